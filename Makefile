@@ -1,0 +1,43 @@
+# epc_ros: `make sim` and `make test` are all a fresh machine needs.
+SHELL := /bin/bash
+ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))
+VENV := $(ROOT)/.venv
+NP_VENV := $(ROOT)/.venv-np126
+WITH_ENV := $(ROOT)/tools/with_env.sh
+PYTEST_ARGS ?=
+
+.PHONY: setup sim test test-main test-np126 msgs-package clean
+
+setup:
+	@bash $(ROOT)/tools/setup_env.sh
+
+sim: setup
+	$(WITH_ENV) $(VENV)/bin/epc-ros sim $(SIM_ARGS)
+
+# Everything (lint is a test: test/packaging/test_lint.py) in the main venv, then test/core
+# again under numpy 1.26 (what Ubuntu 24.04 ships). Both run even if the first fails.
+test: setup
+	@status=0; \
+	$(WITH_ENV) $(VENV)/bin/python -m pytest $(PYTEST_ARGS) test || status=$$?; \
+	[ $$status -ne 5 ] || echo "make test: FAILED: pytest ran no test (exit 5)." >&2; \
+	$(MAKE) --no-print-directory test-np126 || status=$${status:-1}; \
+	[ $$status -eq 0 ] || status=1; exit $$status
+
+test-main: setup
+	$(WITH_ENV) $(VENV)/bin/python -m pytest $(PYTEST_ARGS) test
+
+test-np126: setup
+	@if [ -d $(ROOT)/test/core ] && ls $(ROOT)/test/core/test_*.py >/dev/null 2>&1; then \
+	  echo "== test/core under numpy $$($(NP_VENV)/bin/python -c 'import numpy; print(numpy.__version__)') =="; \
+	  $(NP_VENV)/bin/python -m pytest $(PYTEST_ARGS) test/core; \
+	else echo "== test/core: no tests yet =="; fi
+
+# On a ROS machine: make msgs-package WS=~/ws  (writes $(WS)/src/epc_ros_msgs; stdlib python3 only)
+msgs-package:
+	@test -n "$(WS)" || { echo "usage: make msgs-package WS=<colcon workspace>"; exit 2; }
+	cd $(ROOT) && python3 -m epc_ros.tools.cli msgs-package "$(WS)/src/epc_ros_msgs"
+
+clean:
+	rm -rf $(VENV) $(NP_VENV) $(ROOT)/build $(ROOT)/install $(ROOT)/log $(ROOT)/*.egg-info \
+	  $(ROOT)/.pytest_cache $(ROOT)/.ruff_cache
+	find $(ROOT)/epc_ros $(ROOT)/test -name __pycache__ -type d -prune -exec rm -rf {} +

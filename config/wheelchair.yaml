@@ -1,0 +1,28 @@
+# Deployment values for the collaborative wheelchair (joystick input, unicycle base).
+# Defaults live in the parameter schemas (README "Nodes"); this file sets what differs.
+controller:
+  ros__parameters:
+    vehicle: wheelchair
+    control_rate_hz: 100.0
+    normal_input_method: 3
+    max_speed_mps: 0.8
+    max_reverse_speed_mps: 0.3
+    wheelchair:
+      k_p: 4.0
+      k_v: 4.0
+      k_f: 4.0
+    # Joystick axes are in [-1, 1]: the elastic surface in joystick units.
+    elastic_translation:
+      threshold: 0.15
+      ramp: 0.05
+      max_input: 1.0
+      max_distance_m: 10.0
+input:
+  ros__parameters:
+    vehicle: wheelchair
+odometry:
+  ros__parameters:
+    vehicle: wheelchair
+driver:
+  ros__parameters:
+    vehicle: wheelchair

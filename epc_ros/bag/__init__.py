@@ -1,0 +1,1 @@
+"""Bag writing and reading and the typestore built from msg_defs (no rclpy)."""

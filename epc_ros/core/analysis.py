@@ -1,0 +1,131 @@
+"""Run metrics from recorded series: obstacle clearance of the footprint, return, settling.
+
+Pure numpy over arrays a bag reader or the offline simulator produces. Poses are of the
+base frame in the path frame (m, m, rad); the footprint is a polygon in the base frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+__all__ = [
+    "Obstacle",
+    "polygon_circle_clearance",
+    "footprint_clearance",
+    "travelled_distance",
+    "release_index",
+    "max_abs_after",
+    "settling_distance",
+]
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Obstacle:
+    """A round obstacle in the path frame (m)."""
+
+    x_m: float
+    y_m: float
+    radius_m: float
+
+
+def polygon_circle_clearance(vertices_m: np.ndarray, center_xy, radius_m: float) -> float:
+    """Signed clearance (m) between a convex or concave polygon and a disc.
+
+    Positive: the gap between them; negative: they overlap (the centre inside the polygon
+    counts as the full overlap -(distance to the nearest edge + radius)).
+    """
+    points = np.asarray(vertices_m, dtype=float)
+    center = np.asarray(center_xy, dtype=float)
+    start = points
+    end = np.roll(points, -1, axis=0)
+    edge = end - start
+    length_sq = np.maximum(np.einsum("ij,ij->i", edge, edge), 1e-18)
+    t = np.clip(np.einsum("ij,ij->i", center - start, edge) / length_sq, 0.0, 1.0)
+    nearest = start + t[:, None] * edge
+    distance = float(np.min(np.linalg.norm(center - nearest, axis=1)))
+    if _inside(points, center):
+        return -(distance + radius_m)
+    return distance - radius_m
+
+
+def _inside(points: np.ndarray, point: np.ndarray) -> bool:
+    x, y = point
+    inside = False
+    for (x0, y0), (x1, y1) in zip(points, np.roll(points, -1, axis=0)):
+        if (y0 > y) != (y1 > y):
+            crossing = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+            if x < crossing:
+                inside = not inside
+    return inside
+
+
+def footprint_clearance(x_m, y_m, yaw_rad, footprint_m: np.ndarray,
+                        obstacles: list[Obstacle]) -> float:
+    """Smallest clearance (m) between the moving footprint and any obstacle over a run.
+
+    Args:
+        x_m, y_m, yaw_rad: base-frame poses over time (arrays of equal length).
+        footprint_m: polygon vertices in the base frame (k, 2).
+        obstacles: discs in the path frame.
+
+    Returns:
+        The minimum signed clearance; +inf without obstacles.
+    """
+    if not obstacles:
+        return math.inf
+    footprint = np.asarray(footprint_m, dtype=float)
+    best = math.inf
+    for x, y, yaw in zip(np.asarray(x_m), np.asarray(y_m), np.asarray(yaw_rad)):
+        rotation = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+        world = footprint @ rotation.T + np.array([x, y])
+        for obstacle in obstacles:
+            # Cheap reject: farther than the footprint's radius plus the obstacle's.
+            reach = float(np.max(np.linalg.norm(footprint, axis=1)))
+            gap = math.hypot(obstacle.x_m - x, obstacle.y_m - y) - reach - obstacle.radius_m
+            if gap > best:
+                continue
+            best = min(best, polygon_circle_clearance(world, (obstacle.x_m, obstacle.y_m),
+                                                      obstacle.radius_m))
+    return best
+
+
+def travelled_distance(x_m, y_m) -> np.ndarray:
+    """Cumulative distance travelled along a sampled trajectory (m), starting at 0."""
+    steps = np.hypot(np.diff(np.asarray(x_m, dtype=float)), np.diff(np.asarray(y_m, dtype=float)))
+    return np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def release_index(alpha) -> int | None:
+    """Index of the first sample after the last elastic one (alpha > 0); None if never
+    elastic, or still elastic at the end."""
+    elastic = np.flatnonzero(np.asarray(alpha) > 0.0)
+    if len(elastic) == 0 or elastic[-1] + 1 >= len(alpha):
+        return None
+    return int(elastic[-1] + 1)
+
+
+def max_abs_after(values, distance_m, start_index: int, after_m: float) -> float:
+    """max |value| over the samples more than ``after_m`` of travel past ``start_index``."""
+    distance = np.asarray(distance_m, dtype=float)
+    mask = distance >= distance[start_index] + after_m
+    mask[:start_index] = False
+    if not np.any(mask):
+        return math.nan
+    return float(np.max(np.abs(np.asarray(values)[mask])))
+
+
+def settling_distance(lateral_m, heading_rad, distance_m, *, lateral_tolerance_m: float,
+                      heading_tolerance_rad: float) -> float:
+    """Travel (m) after which |y| and |theta| stay within tolerance to the end (nan: never)."""
+    lateral = np.abs(np.asarray(lateral_m))
+    heading = np.abs(np.asarray(heading_rad))
+    outside = np.flatnonzero((lateral > lateral_tolerance_m) | (heading > heading_tolerance_rad))
+    distance = np.asarray(distance_m, dtype=float)
+    if len(outside) == 0:
+        return 0.0
+    if outside[-1] + 1 >= len(distance):
+        return math.nan
+    return float(distance[outside[-1] + 1])

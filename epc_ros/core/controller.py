@@ -1,0 +1,527 @@
+"""The controller's per-tick logic: modes, safety, comfort limits, and the elastic law.
+
+One :class:`ElasticPathController` per vehicle. Each tick it takes the newest pose, user
+intent and (Scooter) measured steering, with their stamps, and returns everything the
+ElasticState message reports plus the command. The ROS node and the offline re-run share
+this class, so a bag re-run reproduces the node bit for bit.
+
+Modes and their rules (README "Safety" states them for users):
+
+* FAULT: no guiding path, or pose or intent missing or older than its timeout, or a
+  non-finite input. Wheelchair: speed ramps to 0 at ``max_deceleration_mps2`` from the
+  speed last commanded, turn rate 0. Scooter: steering held where it is measured.
+  Recovery: the fault clears when fresh data is back, and motion resumes only after the
+  input has been neutral again (as at start-up).
+* STOPPED: not yet armed (start-up: no motion until pose, path and a neutral input have all
+  been seen), locked, or past the end of an open path. Wheelchair: the same braking ramp.
+  Scooter: the wheels are splayed (no rigid motion is possible: a brake for a passive
+  vehicle), since here the person means to stop.
+* MANUAL: wheelchair: the joystick drives speed and turn rate directly; Scooter: the front
+  wheel turns toward the push, the body does not rotate (a caster-like free mode).
+* GUIDED / ELASTIC: the path controller, ELASTIC when alpha_1 or alpha_2 > 0.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+
+import numpy as np
+
+from epc_ros.core.elastic import ElasticParameters, NormalInputMethod, elastic_factor, normal_input
+from epc_ros.core.parameters import parameter
+from epc_ros.core.path_following import FrenetState, LimitFlag, frenet_state
+from epc_ros.core.scooter_control import (
+    OrientationProfile,
+    ScooterControlParameters,
+    integrate_steering,
+    scooter_law,
+)
+from epc_ros.core.wheelchair_control import WheelchairControlParameters, wheelchair_law
+
+__all__ = [
+    "VehicleKind",
+    "Mode",
+    "ControllerParameters",
+    "PoseSample",
+    "IntentSample",
+    "SteeringSample",
+    "ControllerOutput",
+    "ElasticPathController",
+    "SpeedShaper",
+    "ControllerNodeParameters",
+]
+
+NS_PER_S = 1_000_000_000
+
+
+class VehicleKind(str, enum.Enum):
+    """Which vehicle the controller drives."""
+
+    WHEELCHAIR = "wheelchair"
+    SCOOTER = "scooter"
+
+
+class Mode(enum.IntEnum):
+    """Controller modes (the ElasticState.mode constants)."""
+
+    GUIDED = 0
+    ELASTIC = 1
+    STOPPED = 2
+    FAULT = 3
+    MANUAL = 4
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class ControllerParameters:
+    """The controller's own parameters (the laws' gains are in their own schemas)."""
+
+    vehicle: str = parameter(
+        "wheelchair", choices=("wheelchair", "scooter"), read_only=True,
+        description="which vehicle this controller drives",
+    )
+    control_rate_hz: float = parameter(
+        100.0, unit="Hz", minimum=1.0, maximum=2000.0,
+        description="tick rate in realtime mode (in lockstep a tick follows each step)",
+    )
+    normal_input_method: int = parameter(
+        3, choices=(1, 2, 3),
+        description="F_perp: 1 = along the path normal, 2 = along the vehicle normal, "
+        "3 = vehicle normal projected on the path normal",
+    )
+    pose_timeout_s: float = parameter(
+        0.25, unit="s", minimum=0.0, maximum=5.0, exclusive_minimum=True,
+        description="pose (odometry) older than this is stale: FAULT and a safe stop",
+    )
+    intent_timeout_s: float = parameter(
+        0.25, unit="s", minimum=0.0, maximum=5.0, exclusive_minimum=True,
+        description="user intent older than this is stale: FAULT and a safe stop",
+    )
+    max_speed_mps: float = parameter(
+        1.0, unit="m/s", minimum=0.0, maximum=3.0, exclusive_minimum=True,
+        description="wheelchair speed at full forward deflection",
+    )
+    max_reverse_speed_mps: float = parameter(
+        0.4, unit="m/s", minimum=0.0, maximum=3.0,
+        description="wheelchair speed at full backward deflection",
+    )
+    max_acceleration_mps2: float = parameter(
+        0.6, unit="m/s^2", minimum=0.0, maximum=5.0, exclusive_minimum=True,
+        description="comfort limit on speeding up",
+    )
+    max_deceleration_mps2: float = parameter(
+        1.2, unit="m/s^2", minimum=0.0, maximum=5.0, exclusive_minimum=True,
+        description="braking deceleration a_max, also of every safe stop",
+    )
+    max_jerk_mps3: float = parameter(
+        3.0, unit="m/s^3", minimum=0.0, maximum=50.0, exclusive_minimum=True,
+        description="comfort limit on the change of acceleration",
+    )
+    max_path_lateral_acceleration_mps2: float = parameter(
+        0.8, unit="m/s^2", minimum=0.0, maximum=5.0, exclusive_minimum=True,
+        description="speed is reduced on curves so that v^2 |c_c| stays below this",
+    )
+    neutral_speed_demand: float = parameter(
+        0.05, minimum=0.0, maximum=0.5,
+        description="|speed demand| (joystick units, or N for force) counted as neutral",
+    )
+    neutral_lateral_input: float = parameter(
+        0.05, minimum=0.0, maximum=10.0,
+        description="|lateral input| counted as neutral (joystick units or N)",
+    )
+    manual_max_turn_rate_rad_s: float = parameter(
+        0.8, unit="rad/s", minimum=0.0, maximum=3.0, exclusive_minimum=True,
+        description="MANUAL mode: turn rate at full lateral deflection",
+    )
+    end_of_path_margin_m: float = parameter(
+        0.05, unit="m", minimum=0.0, maximum=5.0,
+        description="an open path counts as ended this far before its last point",
+    )
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class ControllerNodeParameters:
+    """How the controller node is wired (topics' frames, path source, timing)."""
+
+    path_file: str = parameter(
+        "", description="guiding path file (YAML, see config/paths/); empty: wait for one "
+        "on epc/path_request",
+    )
+    path_frame_id: str = parameter(
+        "odom", description="frame of the guiding path; odometry must be in this frame",
+    )
+    base_frame_id: str = parameter("base_link", description="the vehicle's base frame")
+    lockstep: bool = parameter(
+        False, description="tick when the step's odometry and intent have arrived (simulation)"
+        " instead of on a timer",
+    )
+    publish_stamped_twist: bool = parameter(
+        True, description="wheelchair: publish geometry_msgs/TwistStamped (else Twist)",
+    )
+    path_publish_spacing_m: float = parameter(
+        0.05, unit="m", minimum=0.001, maximum=10.0,
+        description="spacing of the poses in the published nav_msgs/Path",
+    )
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class PoseSample:
+    """The tracked point's pose in the path frame (from odometry or localization).
+
+    stamp_ns: when it was measured. x_m, y_m, yaw_rad: position of the tracked point and
+    heading of the body. speed_mps: signed speed of the tracked point along the body x axis
+    (wheelchair) or along the front wheel's rolling direction (Scooter).
+    """
+
+    stamp_ns: int
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    speed_mps: float
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class IntentSample:
+    """The user intent as the input node shaped it (base frame, input units)."""
+
+    stamp_ns: int
+    speed_demand: float
+    force_x: float
+    force_y: float
+    torque_z: float
+    enabled: bool
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class SteeringSample:
+    """The Scooter's measured steering, as (front_wheel_angle, curvature)."""
+
+    stamp_ns: int
+    front_wheel_angle_rad: float
+    curvature_per_m: float
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class ControllerOutput:
+    """One tick: the ElasticState fields and the command (see msg_defs/ElasticState.msg)."""
+
+    stamp_ns: int
+    input_stamp_ns: int
+    mode: Mode
+    fault_reason: str
+    s_m: float = 0.0
+    lateral_m: float = 0.0
+    heading_error_rad: float = 0.0
+    orientation_error_rad: float = 0.0
+    curvature_per_m: float = 0.0
+    speed_mps: float = 0.0
+    alpha_translation: float = 0.0
+    alpha_rotation: float = 0.0
+    normal_input: float = 0.0
+    torque_input: float = 0.0
+    u_y: float = 0.0
+    u_theta: float = 0.0
+    turn_rate_rad_s: float = 0.0
+    front_wheel_angle_rad: float = 0.0
+    curvature_command_per_m: float = 0.0
+    immobilize: bool = False
+    limits: int = 0
+    end_of_path: bool = False
+
+
+class SpeedShaper:
+    """Acceleration- and jerk-limited tracking of a speed target (m/s), explicit state."""
+
+    def __init__(self, params: ControllerParameters) -> None:
+        self._params = params
+        self.speed_mps = 0.0
+        self.acceleration_mps2 = 0.0
+
+    def reset(self) -> None:
+        self.speed_mps = 0.0
+        self.acceleration_mps2 = 0.0
+
+    def brake(self, period_s: float) -> float:
+        """Ramp toward 0 at the braking deceleration (no jerk limit: safety first)."""
+        step = self._params.max_deceleration_mps2 * period_s
+        self.speed_mps = math.copysign(max(abs(self.speed_mps) - step, 0.0), self.speed_mps)
+        self.acceleration_mps2 = 0.0
+        return self.speed_mps
+
+    def track(self, target_mps: float, period_s: float) -> tuple[float, bool]:
+        """One step toward the target; returns (speed, whether a limit shaped it)."""
+        params = self._params
+        error = target_mps - self.speed_mps
+        speeding_up = error * self.speed_mps > 0.0 or self.speed_mps == 0.0
+        limit = params.max_acceleration_mps2 if speeding_up else params.max_deceleration_mps2
+        wanted = float(np.clip(error / period_s, -limit, limit))
+        jerk_step = params.max_jerk_mps3 * period_s
+        acceleration = float(np.clip(wanted, self.acceleration_mps2 - jerk_step,
+                                     self.acceleration_mps2 + jerk_step))
+        new_speed = self.speed_mps + acceleration * period_s
+        # Never overshoot the target because of the jerk limit's lag.
+        if (target_mps - self.speed_mps) * (target_mps - new_speed) < 0.0:
+            new_speed, acceleration = target_mps, 0.0
+        limited = abs(new_speed - target_mps) > 1e-9
+        self.speed_mps, self.acceleration_mps2 = new_speed, acceleration
+        return new_speed, limited
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(value) for value in values)
+
+
+class ElasticPathController:
+    """Stateful tick logic around the pure laws (see the module docstring for the modes)."""
+
+    def __init__(
+        self,
+        params: ControllerParameters,
+        *,
+        wheelchair: WheelchairControlParameters | None = None,
+        scooter: ScooterControlParameters | None = None,
+        elastic_translation: ElasticParameters | None = None,
+        elastic_rotation: ElasticParameters | None = None,
+        orientation: OrientationProfile | None = None,
+        path=None,
+    ) -> None:
+        self.params = params
+        self.vehicle = VehicleKind(params.vehicle)
+        self.wheelchair = wheelchair or WheelchairControlParameters()
+        self.scooter = scooter or ScooterControlParameters()
+        self.elastic_translation = elastic_translation or ElasticParameters()
+        self.elastic_rotation = elastic_rotation or ElasticParameters()
+        self.orientation = orientation or OrientationProfile()
+        self.path = path
+        self.locked = False
+        self.manual = False
+        self._armed = False
+        self._s_hint: float | None = None
+        self._speed = SpeedShaper(params)
+        self._last_steering: tuple[float, float] | None = None
+
+    # ----------------------------------------------------------------- configuration
+    def set_path(self, path) -> None:
+        """Switch to a new guiding path: the projection restarts globally on it, and motion
+        needs a neutral input again (a new path must not yank the vehicle)."""
+        self.path = path
+        self._s_hint = None
+        self._armed = False
+
+    def update_parameters(self, **schemas) -> None:
+        """Replace parameter schemas at run time (already validated by their constructors)."""
+        for name, value in schemas.items():
+            if name == "params":
+                if value.vehicle != self.params.vehicle:
+                    raise ValueError("ControllerParameters.vehicle is read-only")
+                self.params = value
+                self._speed._params = value
+            elif name in ("wheelchair", "scooter", "elastic_translation", "elastic_rotation",
+                          "orientation"):
+                setattr(self, name, value)
+            else:
+                raise ValueError(f"unknown parameter schema {name!r}")
+
+    @property
+    def is_armed(self) -> bool:
+        return self._armed
+
+    # ----------------------------------------------------------------------- the tick
+    def step(
+        self,
+        now_ns: int,
+        pose: PoseSample | None,
+        intent: IntentSample | None,
+        steering: SteeringSample | None = None,
+        *,
+        fault: str = "",
+    ) -> ControllerOutput:
+        """One control tick at time ``now_ns`` with the newest samples (or None).
+
+        ``fault`` is a reason found by the caller (e.g. a frame_id mismatch): the tick is
+        then a FAULT with that reason.
+        """
+        period_s = 1.0 / self.params.control_rate_hz
+        input_stamp = max((sample.stamp_ns for sample in (pose, intent, steering)
+                           if sample is not None), default=0)
+        reason = fault or self._fault_reason(now_ns, pose, intent, steering)
+        if reason:
+            self._armed = False
+            return self._safe_output(now_ns, input_stamp, Mode.FAULT, reason, period_s,
+                                     steering, immobilize=False)
+        assert pose is not None and intent is not None
+        if not self._armed:
+            if self._is_neutral(intent):
+                self._armed = True
+            else:
+                return self._safe_output(now_ns, input_stamp, Mode.STOPPED,
+                                         "waiting for a neutral input", period_s, steering,
+                                         immobilize=True)
+        if self.locked:
+            return self._safe_output(now_ns, input_stamp, Mode.STOPPED, "locked", period_s,
+                                     steering, immobilize=True)
+        if not intent.enabled:
+            return self._safe_output(now_ns, input_stamp, Mode.STOPPED, "input not enabled",
+                                     period_s, steering, immobilize=True)
+        if self.manual:
+            return self._manual_output(now_ns, input_stamp, pose, intent, steering, period_s)
+
+        state = frenet_state(self.path, pose.x_m, pose.y_m, pose.yaw_rad,
+                             s_hint_m=self._s_hint)
+        self._s_hint = float(state.s_m)
+        end_of_path = (not self.path.is_closed
+                       and state.s_m >= self.path.length_m - self.params.end_of_path_margin_m)
+        if self.vehicle is VehicleKind.WHEELCHAIR:
+            return self._wheelchair_output(now_ns, input_stamp, state, pose, intent,
+                                           period_s, end_of_path)
+        return self._scooter_output(now_ns, input_stamp, state, pose, intent, steering,
+                                    period_s, end_of_path)
+
+    # -------------------------------------------------------------------- the pieces
+    def _fault_reason(self, now_ns, pose, intent, steering) -> str:
+        if self.path is None:
+            return "no guiding path"
+        if pose is None:
+            return "no pose yet"
+        if now_ns - pose.stamp_ns > self.params.pose_timeout_s * NS_PER_S:
+            return f"pose stale ({(now_ns - pose.stamp_ns) / NS_PER_S:.3f} s old)"
+        if pose.stamp_ns - now_ns > self.params.pose_timeout_s * NS_PER_S:
+            return "pose stamped in the future"
+        if not _finite(pose.x_m, pose.y_m, pose.yaw_rad, pose.speed_mps):
+            return "pose not finite"
+        if intent is None:
+            return "no user intent yet"
+        if now_ns - intent.stamp_ns > self.params.intent_timeout_s * NS_PER_S:
+            return f"user intent stale ({(now_ns - intent.stamp_ns) / NS_PER_S:.3f} s old)"
+        if intent.stamp_ns - now_ns > self.params.intent_timeout_s * NS_PER_S:
+            return "user intent stamped in the future"
+        if not _finite(intent.speed_demand, intent.force_x, intent.force_y, intent.torque_z):
+            return "user intent not finite"
+        if self.vehicle is VehicleKind.SCOOTER:
+            if steering is None:
+                return "no steering measurement yet"
+            if now_ns - steering.stamp_ns > self.params.pose_timeout_s * NS_PER_S:
+                return "steering measurement stale"
+            if not _finite(steering.front_wheel_angle_rad, steering.curvature_per_m):
+                return "steering measurement not finite"
+        return ""
+
+    def _is_neutral(self, intent: IntentSample) -> bool:
+        return (intent.enabled
+                and abs(intent.speed_demand) <= self.params.neutral_speed_demand
+                and abs(intent.force_y) <= self.params.neutral_lateral_input)
+
+    def _safe_output(self, now_ns, input_stamp, mode, reason, period_s, steering, *,
+                     immobilize) -> ControllerOutput:
+        if self.vehicle is VehicleKind.WHEELCHAIR:
+            speed = self._speed.brake(period_s)
+            return ControllerOutput(stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=mode,
+                                    fault_reason=reason, speed_mps=speed)
+        held = self._last_steering
+        if steering is not None and _finite(steering.front_wheel_angle_rad,
+                                            steering.curvature_per_m):
+            held = (steering.front_wheel_angle_rad, steering.curvature_per_m)
+        angle, curvature = held if held is not None else (0.0, 0.0)
+        return ControllerOutput(stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=mode,
+                                fault_reason=reason, front_wheel_angle_rad=angle,
+                                curvature_command_per_m=curvature, immobilize=immobilize)
+
+    def _manual_output(self, now_ns, input_stamp, pose, intent, steering, period_s):
+        if self.vehicle is VehicleKind.WHEELCHAIR:
+            target = self._demanded_speed(intent)
+            speed, _ = self._speed.track(target, period_s)
+            lateral = float(np.clip(intent.force_y, -1.0, 1.0))
+            turn = lateral * self.params.manual_max_turn_rate_rad_s
+            return ControllerOutput(stamp_ns=now_ns, input_stamp_ns=input_stamp,
+                                    mode=Mode.MANUAL, fault_reason="", speed_mps=speed,
+                                    turn_rate_rad_s=turn)
+        angle = steering.front_wheel_angle_rad
+        if math.hypot(intent.force_x, intent.force_y) > self.params.neutral_lateral_input:
+            angle = math.atan2(intent.force_y, intent.force_x)
+        self._last_steering = (angle, 0.0)
+        return ControllerOutput(stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=Mode.MANUAL,
+                                fault_reason="", front_wheel_angle_rad=angle,
+                                curvature_command_per_m=0.0, speed_mps=pose.speed_mps)
+
+    def _demanded_speed(self, intent: IntentSample) -> float:
+        demand = float(np.clip(intent.speed_demand, -1.0, 1.0))
+        if abs(demand) <= self.params.neutral_speed_demand:
+            return 0.0
+        if demand > 0.0:
+            return demand * self.params.max_speed_mps
+        return demand * self.params.max_reverse_speed_mps
+
+    def _elastic_inputs(self, state: FrenetState, intent: IntentSample):
+        method = NormalInputMethod(self.params.normal_input_method)
+        f_perp = float(normal_input(intent.force_x, intent.force_y, state.heading_error_rad,
+                                    method))
+        distance = abs(float(state.lateral_m))
+        alpha_1 = float(elastic_factor(f_perp, distance, self.elastic_translation))
+        alpha_2 = 0.0
+        if self.vehicle is VehicleKind.SCOOTER:
+            alpha_2 = float(elastic_factor(intent.torque_z, distance, self.elastic_rotation))
+        return f_perp, alpha_1, alpha_2
+
+    def _wheelchair_output(self, now_ns, input_stamp, state, pose, intent, period_s,
+                           end_of_path) -> ControllerOutput:
+        f_perp, alpha_1, _ = self._elastic_inputs(state, intent)
+        limits = 0
+        target = self._demanded_speed(intent)
+        remaining = self.path.length_m - self.params.end_of_path_margin_m - float(state.s_m)
+        if not self.path.is_closed and target > 0.0:
+            # Slow so as to stop at the end with the braking deceleration.
+            stop_speed = math.sqrt(2.0 * self.params.max_deceleration_mps2 * max(remaining, 0.0))
+            if stop_speed < target:
+                target, limits = stop_speed, limits | LimitFlag.SPEED
+        curvature = abs(float(state.curvature_per_m))
+        if curvature > 0.0:
+            curve_speed = math.sqrt(self.params.max_path_lateral_acceleration_mps2 / curvature)
+            if curve_speed < abs(target):
+                target = math.copysign(curve_speed, target)
+                limits |= LimitFlag.SPEED
+        if end_of_path and target >= 0.0:
+            target = 0.0
+        speed, shaped = self._speed.track(target, period_s)
+        command = wheelchair_law(state, speed, f_perp, alpha_1, self.wheelchair)
+        limits |= int(command.limits)
+        mode = Mode.ELASTIC if alpha_1 > 0.0 else Mode.GUIDED
+        reason = ""
+        if end_of_path and speed == 0.0:
+            mode, reason = Mode.STOPPED, "end of path"
+        return ControllerOutput(
+            stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=mode, fault_reason=reason,
+            s_m=float(state.s_m), lateral_m=float(state.lateral_m),
+            heading_error_rad=float(state.heading_error_rad),
+            curvature_per_m=float(state.curvature_per_m), speed_mps=speed,
+            alpha_translation=alpha_1, normal_input=f_perp, u_y=float(command.u),
+            turn_rate_rad_s=float(command.turn_rate_rad_s), limits=int(limits),
+            end_of_path=bool(end_of_path))
+
+    def _scooter_output(self, now_ns, input_stamp, state, pose, intent, steering, period_s,
+                        end_of_path) -> ControllerOutput:
+        f_perp, alpha_1, alpha_2 = self._elastic_inputs(state, intent)
+        if end_of_path:
+            return self._safe_output(now_ns, input_stamp, Mode.STOPPED, "end of path",
+                                     period_s, steering, immobilize=True)
+        command = scooter_law(
+            state, front_wheel_angle_rad=steering.front_wheel_angle_rad,
+            curvature_per_m=steering.curvature_per_m, speed_mps=pose.speed_mps,
+            normal_input=f_perp, torque_input=intent.torque_z, alpha_translation=alpha_1,
+            alpha_rotation=alpha_2, orientation=self.orientation, params=self.scooter)
+        angle, curvature, limits = integrate_steering(
+            steering.front_wheel_angle_rad, steering.curvature_per_m, command, period_s,
+            self.scooter)
+        self._last_steering = (float(angle), float(curvature))
+        mode = Mode.ELASTIC if (alpha_1 > 0.0 or alpha_2 > 0.0) else Mode.GUIDED
+        return ControllerOutput(
+            stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=mode, fault_reason="",
+            s_m=float(state.s_m), lateral_m=float(state.lateral_m),
+            heading_error_rad=float(state.heading_error_rad),
+            orientation_error_rad=float(command.orientation_error_rad),
+            curvature_per_m=float(state.curvature_per_m), speed_mps=pose.speed_mps,
+            alpha_translation=alpha_1, alpha_rotation=alpha_2, normal_input=f_perp,
+            torque_input=intent.torque_z, u_y=float(command.u_y),
+            u_theta=float(command.u_theta), front_wheel_angle_rad=float(angle),
+            curvature_command_per_m=float(curvature), limits=int(limits),
+            end_of_path=False)

@@ -1,0 +1,692 @@
+"""Operator input shaping: joystick deadzone, tremor filter and Table 5.1, and F/T wrenches.
+
+The joystick path (wheelchair) filters tremor from the raw axes, then applies the deadzone,
+then reads the motion semantics of the thesis' joystick table (section 5.1): the forward
+axis picks forward, backward or stop, and a lateral deflection beyond a threshold asks for
+elastic mode. Filtering before the deadzone matters: a filtered signal decays toward zero
+but never reaches it, so only a deadzone applied afterwards gives a true stop.
+
+The force/torque path (Scooter) tares the sensor bias only while the operator's hands are
+off the handle, low-passes, applies a deadband and moves the wrench into the base frame.
+Both shapers check every sample (non-finite, stale, from the future, out of order) and
+answer with ``ok``/``reason`` instead of raising; start-up safety uses their neutral flags.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import enum
+import math
+import numbers
+
+import numpy as np
+import numpy.typing as npt
+
+from epc_ros.core.parameters import parameter, validate_parameters
+
+__all__ = [
+    "MotionDirection",
+    "JoystickMotion",
+    "DeadzoneShape",
+    "FilterKind",
+    "apply_deadzone",
+    "joystick_motion",
+    "LowPassFilter",
+    "NeutralDetector",
+    "JoystickShaperParameters",
+    "JoystickCommand",
+    "JoystickShaper",
+    "WrenchShaperParameters",
+    "ShapedWrench",
+    "WrenchShaper",
+    "wrench_to_base",
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+_NS_PER_S = 1_000_000_000
+
+
+class MotionDirection(enum.Enum):
+    """Direction of travel asked for by the joystick's forward axis."""
+
+    FORWARD = 1
+    STOP = 0
+    BACKWARD = -1
+
+
+class DeadzoneShape(enum.Enum):
+    """How the deadzone treats the two axes."""
+
+    RADIAL = "radial"
+    PER_AXIS = "per_axis"
+
+
+class FilterKind(enum.Enum):
+    """Low-pass filter used against tremor."""
+
+    NONE = "none"
+    FIRST_ORDER = "first_order"
+    BUTTERWORTH_2 = "butterworth_2"
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class JoystickMotion:
+    """What a joystick deflection asks for (thesis Table 5.1)."""
+
+    direction: MotionDirection
+    is_elastic: bool
+
+
+def apply_deadzone(
+    forward_axis: float,
+    lateral_axis: float,
+    *,
+    deadzone: float,
+    shape: DeadzoneShape = DeadzoneShape.RADIAL,
+) -> tuple[float, float]:
+    """Zero small deflections and rescale the rest so the output stays continuous.
+
+    Radial: the deflection vector (clipped to length 1) shrinks by ``deadzone`` along its
+    own direction and is rescaled to reach 1 at full deflection. Per-axis: each axis
+    independently, ``sign(a) (|a| - d) / (1 - d)``.
+
+    Args:
+        forward_axis, lateral_axis: deflections in [-1, 1] (values beyond are clipped).
+        deadzone: the dead radius or half-width, in [0, 1).
+        shape: :class:`DeadzoneShape`.
+
+    Returns:
+        ``(forward, lateral)`` after the deadzone, each in [-1, 1].
+
+    Raises:
+        ValueError: for a deadzone outside [0, 1) or a non-finite axis.
+    """
+    if not 0.0 <= deadzone < 1.0:
+        raise ValueError(f"deadzone must be in [0, 1), got {deadzone!r}")
+    if not (math.isfinite(forward_axis) and math.isfinite(lateral_axis)):
+        raise ValueError(f"axes must be finite, got {(forward_axis, lateral_axis)!r}")
+    if shape is DeadzoneShape.PER_AXIS:
+        return (_axis_deadzone(forward_axis, deadzone), _axis_deadzone(lateral_axis, deadzone))
+    radius = math.hypot(forward_axis, lateral_axis)
+    if radius <= deadzone:
+        return 0.0, 0.0
+    scale = (min(radius, 1.0) - deadzone) / (1.0 - deadzone) / radius
+    return forward_axis * scale, lateral_axis * scale
+
+
+def _axis_deadzone(value: float, deadzone: float) -> float:
+    magnitude = min(abs(value), 1.0)
+    if magnitude <= deadzone:
+        return 0.0
+    return math.copysign((magnitude - deadzone) / (1.0 - deadzone), value)
+
+
+def joystick_motion(
+    forward_axis: float, lateral_axis: float, *, elastic_threshold: float
+) -> JoystickMotion:
+    """The thesis' joystick table (Table 5.1) as a function.
+
+    The forward axis (table's Y) alone sets the direction: > 0 forward, < 0 backward, 0
+    stop. A lateral deflection (table's X) larger than ``elastic_threshold`` in magnitude
+    asks for elastic mode, in any direction including stop (rows e and f). Feed it axes
+    after the deadzone, so "0" means "inside the deadzone".
+
+    Args:
+        forward_axis, lateral_axis: shaped deflections (dimensionless).
+        elastic_threshold: lateral magnitude that must be exceeded (>= 0; 0 reproduces
+            the table's "X != 0").
+
+    Raises:
+        ValueError: for a negative threshold or a non-finite axis.
+    """
+    if not elastic_threshold >= 0.0:
+        raise ValueError(f"elastic_threshold must be >= 0, got {elastic_threshold!r}")
+    if not (math.isfinite(forward_axis) and math.isfinite(lateral_axis)):
+        raise ValueError(f"axes must be finite, got {(forward_axis, lateral_axis)!r}")
+    if forward_axis > 0.0:
+        direction = MotionDirection.FORWARD
+    elif forward_axis < 0.0:
+        direction = MotionDirection.BACKWARD
+    else:
+        direction = MotionDirection.STOP
+    return JoystickMotion(direction=direction, is_elastic=abs(lateral_axis) > elastic_threshold)
+
+
+class LowPassFilter:
+    """A first-order or second-order Butterworth low-pass with explicit state.
+
+    The continuous filter (first order: 1/(1 + s/w); Butterworth: w^2/(s^2 + sqrt(2) w s +
+    w^2), w = 2 pi cutoff) is solved exactly over each interval between stamps for an
+    input held at the newest sample's value, so irregular sample times need no resampling.
+    The first sample initialises the state to the input (no start-up transient); an older or
+    repeated stamp leaves the state as it is.
+    """
+
+    def __init__(self, kind: FilterKind, cutoff_hz: float, size: int = 1):
+        """Args:
+            kind: :class:`FilterKind`.
+            cutoff_hz: -3 dB frequency (Hz, > 0).
+            size: number of channels filtered together.
+
+        Raises:
+            ValueError: for a non-positive cutoff or size.
+        """
+        if not (math.isfinite(cutoff_hz) and cutoff_hz > 0.0):
+            raise ValueError(f"cutoff_hz must be > 0, got {cutoff_hz!r}")
+        if size < 1:
+            raise ValueError(f"size must be >= 1, got {size!r}")
+        self._kind = kind
+        self._omega = 2.0 * math.pi * cutoff_hz
+        self._size = size
+        self._output = np.zeros(size)
+        self._rate = np.zeros(size)
+        self._stamp_ns: int | None = None
+
+    @property
+    def output(self) -> FloatArray:
+        """The present filter output."""
+        return self._output.copy()
+
+    @property
+    def is_initialised(self) -> bool:
+        """True once a sample has been fed."""
+        return self._stamp_ns is not None
+
+    def reset(self) -> None:
+        """Forget the state; the next sample initialises it."""
+        self._output = np.zeros(self._size)
+        self._rate = np.zeros(self._size)
+        self._stamp_ns = None
+
+    def update(self, stamp_ns: int, value: npt.ArrayLike) -> FloatArray:
+        """Feed one sample held since the previous stamp; return the output at ``stamp_ns``."""
+        sample = np.asarray(value, dtype=float).reshape(self._size)
+        if self._stamp_ns is None or self._kind is FilterKind.NONE:
+            self._output = sample.copy()
+            self._rate = np.zeros(self._size)
+            self._stamp_ns = stamp_ns
+            return self._output.copy()
+        if stamp_ns <= self._stamp_ns:
+            return self._output.copy()
+        dt_s = (stamp_ns - self._stamp_ns) / _NS_PER_S
+        self._stamp_ns = stamp_ns
+        # The sample stands for the input over the interval that ends at its stamp, so the
+        # output answers it at once (no extra sample of delay).
+        error = self._output - sample
+        if self._kind is FilterKind.FIRST_ORDER:
+            self._output = sample + error * math.exp(-self._omega * dt_s)
+        else:
+            sigma = self._omega / math.sqrt(2.0)
+            damped = sigma
+            decay = math.exp(-sigma * dt_s)
+            cos_d, sin_d = math.cos(damped * dt_s), math.sin(damped * dt_s)
+            rate = self._rate
+            self._output = sample + decay * (
+                error * (cos_d + sigma / damped * sin_d) + rate * sin_d / damped
+            )
+            self._rate = decay * (
+                -error * self._omega**2 / damped * sin_d + rate * (cos_d - sigma / damped * sin_d)
+            )
+        return self._output.copy()
+
+
+class NeutralDetector:
+    """Whether a condition has held, sample after sample, for at least ``hold_s``."""
+
+    def __init__(self, hold_s: float):
+        """Raises: ValueError for a negative or non-finite hold time."""
+        if not (math.isfinite(hold_s) and hold_s >= 0.0):
+            raise ValueError(f"hold_s must be >= 0, got {hold_s!r}")
+        self._hold_ns = round(hold_s * _NS_PER_S)
+        self._since_ns: int | None = None
+
+    @property
+    def since_ns(self) -> int | None:
+        """Stamp at which the condition started to hold, or None."""
+        return self._since_ns
+
+    def reset(self) -> None:
+        """Forget the streak."""
+        self._since_ns = None
+
+    def update(self, stamp_ns: int, is_within: bool) -> bool:
+        """Record one sample; True once the condition has held for the hold time."""
+        if not is_within:
+            self._since_ns = None
+            return False
+        if self._since_ns is None or stamp_ns < self._since_ns:
+            self._since_ns = stamp_ns
+        return stamp_ns - self._since_ns >= self._hold_ns
+
+
+def _stamp_problem(stamp_ns: object, now_ns: object, last_ns: int | None,
+                   max_age_s: float, future_tolerance_s: float) -> str:
+    for name, value in (("stamp_ns", stamp_ns), ("now_ns", now_ns)):
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            return f"{name} must be an integer, got {value!r}"
+    stamp, now = int(stamp_ns), int(now_ns)  # type: ignore[call-overload]
+    age_s = (now - stamp) / _NS_PER_S
+    if age_s > max_age_s:
+        return f"stale: sample is {age_s:.6g} s old (max_age_s {max_age_s:g})"
+    if -age_s > future_tolerance_s:
+        return (
+            f"from the future: stamp is {-age_s:.6g} s ahead of now "
+            f"(future_tolerance_s {future_tolerance_s:g})"
+        )
+    if last_ns is not None and stamp <= last_ns:
+        return f"out of order: stamp {stamp} ns is not after the previous {last_ns} ns"
+    return ""
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class JoystickShaperParameters:
+    """Deadzone, tremor filter, elastic threshold and sample checks for the joystick."""
+
+    deadzone: float = parameter(
+        0.1, minimum=0.0, maximum=0.95, description="Deadzone radius (or half-width per axis)."
+    )
+    deadzone_shape: str = parameter(
+        DeadzoneShape.RADIAL.value,
+        choices=[shape.value for shape in DeadzoneShape],
+        description="Deadzone on the deflection's length (radial) or on each axis.",
+    )
+    elastic_threshold: float = parameter(
+        0.2,
+        minimum=0.0,
+        maximum=1.0,
+        description="Lateral deflection (after the deadzone) beyond which elastic mode is "
+        "asked for.",
+    )
+    filter_kind: str = parameter(
+        FilterKind.BUTTERWORTH_2.value,
+        choices=[kind.value for kind in FilterKind],
+        description="Tremor low-pass applied to the raw axes before the deadzone.",
+    )
+    filter_cutoff_hz: float = parameter(
+        3.0,
+        unit="Hz",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Cutoff of the tremor filter; tremor sits near 10 Hz.",
+    )
+    require_enable_button: bool = parameter(
+        False, description="Output motion only while the enable (deadman) button is held."
+    )
+    neutral_hold_s: float = parameter(
+        0.5,
+        unit="s",
+        minimum=0.0,
+        description="Both raw axes must stay inside the deadzone this long to count as neutral.",
+    )
+    max_age_s: float = parameter(
+        0.2, unit="s", minimum=0.0, exclusive_minimum=True,
+        description="Older samples are rejected as stale.",
+    )
+    future_tolerance_s: float = parameter(
+        0.05, unit="s", minimum=0.0,
+        description="Samples stamped further ahead of now are rejected.",
+    )
+
+    def __post_init__(self) -> None:
+        validate_parameters(self)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class JoystickCommand:
+    """One shaped joystick sample.
+
+    Attributes:
+        ok: False when the sample was rejected (then everything is neutral and safe).
+        reason: why it was rejected, or a note ('' when nothing to say).
+        stamp_ns: the sample's stamp (ns).
+        forward, lateral: filtered axes after the deadzone, in [-1, 1] (zero when disabled).
+        motion: the Table 5.1 reading of ``forward`` and ``lateral``.
+        is_enabled: the enable button condition is met (always True when not required).
+        is_neutral: the raw axes have stayed inside the deadzone for ``neutral_hold_s``.
+    """
+
+    ok: bool
+    reason: str
+    stamp_ns: int
+    forward: float
+    lateral: float
+    motion: JoystickMotion
+    is_enabled: bool
+    is_neutral: bool
+
+
+_STOPPED = JoystickMotion(direction=MotionDirection.STOP, is_elastic=False)
+
+
+class JoystickShaper:
+    """Raw joystick axes to a shaped, checked command (tremor filter, deadzone, Table 5.1)."""
+
+    def __init__(self, params: JoystickShaperParameters | None = None):
+        self._params = params or JoystickShaperParameters()
+        self._shape = DeadzoneShape(self._params.deadzone_shape)
+        self._filter = LowPassFilter(
+            FilterKind(self._params.filter_kind), self._params.filter_cutoff_hz, size=2
+        )
+        self._neutral = NeutralDetector(self._params.neutral_hold_s)
+        self._last_ns: int | None = None
+
+    def update(
+        self,
+        forward_axis: float,
+        lateral_axis: float,
+        *,
+        stamp_ns: int,
+        now_ns: int,
+        enable_pressed: bool | None = None,
+    ) -> JoystickCommand:
+        """Shape one joystick sample; never raises for bad data.
+
+        Args:
+            forward_axis: raw forward deflection in [-1, 1] (+ = push forward).
+            lateral_axis: raw lateral deflection in [-1, 1] (+ = left).
+            stamp_ns: the sample's stamp (integer ns).
+            now_ns: the present time (integer ns) for the staleness check.
+            enable_pressed: the enable button's state, if the device has one.
+        """
+        params = self._params
+        problem = _stamp_problem(
+            stamp_ns, now_ns, self._last_ns, params.max_age_s, params.future_tolerance_s
+        )
+        if not problem:
+            try:
+                forward_raw, lateral_raw = float(forward_axis), float(lateral_axis)
+            except (TypeError, ValueError):
+                problem = f"axes must be numbers, got {(forward_axis, lateral_axis)!r}"
+            else:
+                if not (math.isfinite(forward_raw) and math.isfinite(lateral_raw)):
+                    problem = f"non-finite axis in {(forward_raw, lateral_raw)!r}"
+        stamp = int(stamp_ns) if isinstance(stamp_ns, numbers.Integral) else -1
+        if problem:
+            self._neutral.reset()
+            return JoystickCommand(False, problem, stamp, 0.0, 0.0, _STOPPED, False, False)
+        self._last_ns = stamp
+        raw = np.clip([forward_raw, lateral_raw], -1.0, 1.0)
+        dead = params.deadzone
+        if self._shape is DeadzoneShape.RADIAL:
+            is_inside = math.hypot(raw[0], raw[1]) <= dead
+        else:
+            is_inside = abs(raw[0]) <= dead and abs(raw[1]) <= dead
+        is_neutral = self._neutral.update(stamp, is_inside)
+        filtered = self._filter.update(stamp, raw)
+        forward, lateral = apply_deadzone(
+            float(filtered[0]), float(filtered[1]), deadzone=dead, shape=self._shape
+        )
+        is_enabled = (not params.require_enable_button) or enable_pressed is True
+        if not is_enabled:
+            return JoystickCommand(
+                True, "enable button not pressed", stamp, 0.0, 0.0, _STOPPED, False, is_neutral
+            )
+        motion = joystick_motion(forward, lateral, elastic_threshold=params.elastic_threshold)
+        return JoystickCommand(True, "", stamp, forward, lateral, motion, True, is_neutral)
+
+
+def wrench_to_base(
+    wrench_in_sensor: npt.ArrayLike, *, sensor_yaw_rad: float, sensor_position_m: npt.ArrayLike
+) -> FloatArray:
+    """Move a planar wrench from the sensor frame to the base frame's origin.
+
+    Args:
+        wrench_in_sensor: ``(f_x_n, f_y_n, torque_z_nm)`` in the sensor frame, torque about
+            the sensor origin.
+        sensor_yaw_rad: yaw of the sensor frame in the base frame (rad).
+        sensor_position_m: sensor origin ``(x, y)`` in the base frame (m).
+
+    Returns:
+        ``(f_x_n, f_y_n, torque_z_nm)`` in the base frame, torque about the base origin M:
+        ``f_b = R f_s`` and ``tau_b = tau_s + p x f_b``.
+    """
+    wrench = np.asarray(wrench_in_sensor, dtype=float).reshape(3)
+    position = np.asarray(sensor_position_m, dtype=float).reshape(2)
+    cos_y, sin_y = math.cos(sensor_yaw_rad), math.sin(sensor_yaw_rad)
+    force = np.array(
+        [cos_y * wrench[0] - sin_y * wrench[1], sin_y * wrench[0] + cos_y * wrench[1]]
+    )
+    torque = wrench[2] + position[0] * force[1] - position[1] * force[0]
+    return np.array([force[0], force[1], torque])
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class WrenchShaperParameters:
+    """Mounting, tare, filter, deadband and sample checks for the handle F/T sensor."""
+
+    sensor_position_m: tuple = parameter(
+        (-1.1, 0.0), unit="m", description="Sensor origin (x, y) in the base frame."
+    )
+    sensor_yaw_rad: float = parameter(
+        0.0, unit="rad", description="Yaw of the sensor frame relative to the base frame."
+    )
+    hands_off_force_n: float = parameter(
+        4.0, unit="N", minimum=0.0, exclusive_minimum=True,
+        description="Tared force (raw and filtered) below which the handle counts as untouched.",
+    )
+    hands_off_torque_nm: float = parameter(
+        0.4, unit="N*m", minimum=0.0, exclusive_minimum=True,
+        description="Tared torque (raw and filtered) below which the handle counts as "
+        "untouched.",
+    )
+    hands_off_hold_s: float = parameter(
+        0.5, unit="s", minimum=0.0, exclusive_minimum=True,
+        description="Hands-off time before taring (the tare is the mean over this window) "
+        "and before the input counts as neutral.",
+    )
+    filter_kind: str = parameter(
+        FilterKind.BUTTERWORTH_2.value,
+        choices=[kind.value for kind in FilterKind],
+        description="Low-pass applied to the sensor wrench.",
+    )
+    filter_cutoff_hz: float = parameter(
+        5.0, unit="Hz", minimum=0.0, exclusive_minimum=True,
+        description="Cutoff of the wrench low-pass.",
+    )
+    force_deadband_n: float = parameter(
+        2.0, unit="N", minimum=0.0,
+        description="Force magnitudes below this give no input; larger ones are reduced by it.",
+    )
+    torque_deadband_nm: float = parameter(
+        0.2, unit="N*m", minimum=0.0,
+        description="Torque magnitudes below this give no input; larger ones are reduced by it.",
+    )
+    sensor_force_range_n: float = parameter(
+        150.0, unit="N", minimum=0.0, exclusive_minimum=True,
+        description="Sensor force range per axis; readings at it are saturated.",
+    )
+    sensor_torque_range_nm: float = parameter(
+        15.0, unit="N*m", minimum=0.0, exclusive_minimum=True,
+        description="Sensor torque range; readings at it are saturated.",
+    )
+    saturation_margin: float = parameter(
+        0.01, minimum=0.0, maximum=0.5,
+        description="A reading within this fraction of the range counts as saturated.",
+    )
+    max_age_s: float = parameter(
+        0.1, unit="s", minimum=0.0, exclusive_minimum=True,
+        description="Older samples are rejected as stale.",
+    )
+    future_tolerance_s: float = parameter(
+        0.02, unit="s", minimum=0.0,
+        description="Samples stamped further ahead of now are rejected.",
+    )
+
+    def __post_init__(self) -> None:
+        validate_parameters(self)
+        if len(self.sensor_position_m) != 2:
+            raise ValueError(
+                f"WrenchShaperParameters.sensor_position_m must be (x, y), got "
+                f"{self.sensor_position_m!r}"
+            )
+
+
+@dataclasses.dataclass(frozen=True, slots=True, eq=False)
+class ShapedWrench:
+    """One shaped handle wrench sample.
+
+    Attributes:
+        ok: False when the sample must not drive the vehicle: rejected (non-finite, stale,
+            future, out of order: state untouched), saturated, or not yet tared.
+        reason: why, or '' when ok.
+        stamp_ns: the sample's stamp (ns).
+        wrench_in_base: ``(f_x_n, f_y_n, torque_z_nm)``, tared, filtered and deadbanded, in
+            the base frame with torque about M (zero when not ok).
+        is_hands_off: the tared wrench, raw and filtered, is below the hands-off thresholds.
+        is_neutral: hands off for ``hands_off_hold_s`` and tared (start-up safety).
+        is_tared: a bias has been measured.
+        is_saturated: the raw reading reached the sensor range on some axis.
+        bias_in_sensor: the present bias estimate (sensor frame).
+    """
+
+    ok: bool
+    reason: str
+    stamp_ns: int
+    wrench_in_base: FloatArray
+    is_hands_off: bool
+    is_neutral: bool
+    is_tared: bool
+    is_saturated: bool
+    bias_in_sensor: FloatArray
+
+
+class WrenchShaper:
+    """Handle F/T sensor samples to a tared, filtered wrench in the base frame.
+
+    Order per sample: checks, saturation test on the raw reading, low-pass of the raw
+    reading, bias subtraction (the filter has unit DC gain, so filtering before the tare
+    equals filtering after it and a new tare causes no transient), hands-off test, tare
+    update, deadband in the sensor frame (so a dead force adds no r x F torque), transform.
+
+    Tare rule: while hands-off has held for ``hands_off_hold_s``, the bias is the mean raw
+    reading over the last ``hands_off_hold_s``; the window is discarded as soon as the
+    wrench exceeds a threshold or a sample saturates, so the bias is never taken under load.
+    Samples just before a push is detected are below the thresholds by definition, which
+    bounds what they can add to the tare. Before the first tare the bias is zero.
+    """
+
+    def __init__(self, params: WrenchShaperParameters | None = None):
+        self._params = params or WrenchShaperParameters()
+        self._filter = LowPassFilter(
+            FilterKind(self._params.filter_kind), self._params.filter_cutoff_hz, size=3
+        )
+        self._hands_off = NeutralDetector(self._params.hands_off_hold_s)
+        self._window: collections.deque[tuple[int, FloatArray]] = collections.deque()
+        self._bias = np.zeros(3)
+        self._is_tared = False
+        self._last_ns: int | None = None
+
+    @property
+    def bias_in_sensor(self) -> FloatArray:
+        """The present bias estimate ``(f_x_n, f_y_n, torque_z_nm)`` (sensor frame)."""
+        return self._bias.copy()
+
+    @property
+    def is_tared(self) -> bool:
+        """True once a bias has been measured."""
+        return self._is_tared
+
+    def _rejected(self, reason: str, stamp: int) -> ShapedWrench:
+        return ShapedWrench(
+            ok=False,
+            reason=reason,
+            stamp_ns=stamp,
+            wrench_in_base=np.zeros(3),
+            is_hands_off=False,
+            is_neutral=False,
+            is_tared=self._is_tared,
+            is_saturated=False,
+            bias_in_sensor=self._bias.copy(),
+        )
+
+    def _deadband(self, wrench: FloatArray) -> FloatArray:
+        params = self._params
+        force = wrench[:2]
+        magnitude = float(np.hypot(force[0], force[1]))
+        if magnitude <= params.force_deadband_n:
+            force = np.zeros(2)
+        else:
+            force = force * (magnitude - params.force_deadband_n) / magnitude
+        torque = float(wrench[2])
+        if abs(torque) <= params.torque_deadband_nm:
+            torque = 0.0
+        else:
+            torque = math.copysign(abs(torque) - params.torque_deadband_nm, torque)
+        return np.array([force[0], force[1], torque])
+
+    def update(
+        self, wrench_in_sensor: npt.ArrayLike, *, stamp_ns: int, now_ns: int
+    ) -> ShapedWrench:
+        """Shape one sensor sample; never raises for bad data.
+
+        Args:
+            wrench_in_sensor: raw ``(f_x_n, f_y_n, torque_z_nm)`` in the sensor frame.
+            stamp_ns: the sample's stamp (integer ns).
+            now_ns: the present time (integer ns) for the staleness checks.
+        """
+        params = self._params
+        problem = _stamp_problem(
+            stamp_ns, now_ns, self._last_ns, params.max_age_s, params.future_tolerance_s
+        )
+        stamp = int(stamp_ns) if isinstance(stamp_ns, numbers.Integral) else -1
+        raw = np.zeros(3)
+        if not problem:
+            try:
+                raw = np.asarray(wrench_in_sensor, dtype=float).reshape(3)
+            except (TypeError, ValueError):
+                problem = f"wrench must be three numbers, got {wrench_in_sensor!r}"
+            else:
+                if not np.all(np.isfinite(raw)):
+                    problem = f"non-finite wrench {raw.tolist()!r}"
+        if problem:
+            return self._rejected(problem, stamp)
+        self._last_ns = stamp
+        limits = np.array([params.sensor_force_range_n] * 2 + [params.sensor_torque_range_nm])
+        saturated_axes = np.abs(raw) >= limits * (1.0 - params.saturation_margin)
+        is_saturated = bool(np.any(saturated_axes))
+        filtered = self._filter.update(stamp, raw)
+        # Hands off needs both the filtered and the raw tared wrench below the thresholds:
+        # the filter lags the onset of a push, and raw samples of a push must never enter
+        # the tare window.
+        is_hands_off = not is_saturated and all(
+            float(np.hypot(tared[0], tared[1])) < params.hands_off_force_n
+            and abs(float(tared[2])) < params.hands_off_torque_nm
+            for tared in (filtered - self._bias, raw - self._bias)
+        )
+        is_held = self._hands_off.update(stamp, is_hands_off)
+        if is_hands_off:
+            self._window.append((stamp, raw))
+            oldest = stamp - round(params.hands_off_hold_s * _NS_PER_S)
+            while self._window and self._window[0][0] < oldest:
+                self._window.popleft()
+            if is_held:
+                self._bias = np.mean([sample for _, sample in self._window], axis=0)
+                self._is_tared = True
+        else:
+            self._window.clear()
+        is_neutral = is_held and self._is_tared
+        shaped = wrench_to_base(
+            self._deadband(filtered - self._bias),
+            sensor_yaw_rad=params.sensor_yaw_rad,
+            sensor_position_m=params.sensor_position_m,
+        )
+        reason = ""
+        if is_saturated:
+            names = [name for name, hit in zip(("f_x", "f_y", "torque_z"), saturated_axes) if hit]
+            reason = f"saturated: {', '.join(names)} at the sensor range"
+        elif not self._is_tared:
+            reason = f"not tared yet: keep hands off the handle for {params.hands_off_hold_s:g} s"
+        ok = not reason
+        return ShapedWrench(
+            ok=ok,
+            reason=reason,
+            stamp_ns=stamp,
+            wrench_in_base=shaped if ok else np.zeros(3),
+            is_hands_off=is_hands_off,
+            is_neutral=is_neutral,
+            is_tared=self._is_tared,
+            is_saturated=is_saturated,
+            bias_in_sensor=self._bias.copy(),
+        )

@@ -1,0 +1,771 @@
+"""Wheel odometry as weighted least squares over every wheel constraint, with fault flags.
+
+Each sample period the fusion differences cumulative encoder angles (rad) against the
+previous accepted sample, so a dropped message loses no distance: the next interval is
+simply longer. The unknown is the body displacement ``xi = (dx, dy, dtheta)`` over the
+interval in exponential coordinates (the twist times dt). For a constant body twist every
+body-fixed point moves with a constant body-frame velocity, so each wheel constraint is
+*exactly* linear in xi:
+
+- a rolling row (glide wheel or drive wheel): ``u_i . (xi_xy + xi_theta z x r_i) = R d_angle``;
+- a no-lateral-slip row (steered wheel at its measured angle, or the wheelchair axle):
+  ``l_i . (xi_xy + xi_theta z x r_i) = 0``.
+
+The weighted solution gives xi, its covariance ``(A^T W A)^-1`` from the encoder noise
+model, and residuals. The pose is advanced with the SE(2) exponential (exact arc
+integration) and its covariance propagated to first order.
+
+Fault rule (Scooter, more rows than unknowns): the weighted residual sum J follows a
+chi-square law with ``rows - 3`` degrees of freedom on healthy data, so ``J`` above the
+quantile for ``fault_false_alarm_probability`` marks the sample as inconsistent. The
+suspect is the constraint whose removal lowers J the most, accepted only when the reduced
+set passes its own test (dof - 1) and no other single removal also does (else ambiguous).
+A fault is *declared* after ``fault_persistence_samples`` consecutive inconsistent samples,
+so with independent noise the declared false-alarm rate is about p ** persistence. Naming
+needs two faults to leave different residual patterns; when they nearly coincide (a glide
+wheel that barely rolls leaves the other two only each other to disagree with; driving
+straight, glide wheel 1 and a front-wheel skid look alike) the fault is flagged but no wheel
+is named. The noise model is conservative (a steering angle averaged over the interval is
+charged the full single-reading variance), so healthy data fails the test less often than p.
+The wheelchair's three rows determine xi exactly, so it has no redundancy to test.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from epc_ros.core.parameters import parameter, validate_parameters
+from epc_ros.core.scooter_geometry import ScooterGeometry, glide_wheel_rows
+
+__all__ = [
+    "WheelchairGeometry",
+    "OdometryParameters",
+    "OdometryUpdate",
+    "WheelchairOdometry",
+    "ScooterOdometry",
+    "wheel_speeds_from_twist",
+    "twist_from_wheel_speeds",
+    "pose_after_displacement",
+    "displacement_between",
+    "chi_square_survival",
+    "chi_square_threshold",
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+_NS_PER_S = 1_000_000_000
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class WheelchairGeometry:
+    """The wheelchair's drive geometry and outline (base frame at the axle midpoint M)."""
+
+    wheel_radius_m: float = parameter(
+        0.17, unit="m", minimum=0.0, exclusive_minimum=True, description="Drive wheel radius."
+    )
+    track_width_m: float = parameter(
+        0.56,
+        unit="m",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Distance between the two drive wheels' contact points.",
+    )
+    footprint_length_m: float = parameter(
+        1.1,
+        unit="m",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Length of the rectangular outline used for obstacle checks.",
+    )
+    footprint_width_m: float = parameter(
+        0.68,
+        unit="m",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Width of the rectangular outline used for obstacle checks.",
+    )
+    reference_point_from_rear_m: float = parameter(
+        0.3,
+        unit="m",
+        minimum=0.0,
+        description="How far the reference point M (axle midpoint) lies ahead of the "
+        "outline's rear edge.",
+    )
+
+    def __post_init__(self) -> None:
+        validate_parameters(self)
+        if self.reference_point_from_rear_m > self.footprint_length_m:
+            raise ValueError(
+                "WheelchairGeometry.reference_point_from_rear_m must be <= footprint_length_m "
+                f"({self.footprint_length_m!r}), got {self.reference_point_from_rear_m!r}"
+            )
+
+    def footprint_vertices(self) -> FloatArray:
+        """Outline corners ``(4, 2)`` (m, base frame, counter-clockwise from front-right)."""
+        front = self.footprint_length_m - self.reference_point_from_rear_m
+        rear = -self.reference_point_from_rear_m
+        half = 0.5 * self.footprint_width_m
+        return np.array([[front, -half], [front, half], [rear, half], [rear, -half]])
+
+    def wheel_positions(self) -> FloatArray:
+        """Drive wheel contact points ``(2, 2)``: left (+y) then right (m, base frame)."""
+        half = 0.5 * self.track_width_m
+        return np.array([[0.0, half], [0.0, -half]])
+
+
+def wheel_speeds_from_twist(
+    geometry: WheelchairGeometry, speed_mps: float, yaw_rate_rad_per_s: float
+) -> tuple[float, float]:
+    """Drive wheel angular speeds for a unicycle motion (thesis eq. 2.3.4).
+
+    Args:
+        geometry: the wheelchair geometry.
+        speed_mps: forward speed of M (m/s).
+        yaw_rate_rad_per_s: yaw rate (rad/s, CCW +).
+
+    Returns:
+        ``(left, right)`` wheel angular speeds (rad/s, + rolls forward).
+    """
+    half = 0.5 * geometry.track_width_m
+    left = (speed_mps - yaw_rate_rad_per_s * half) / geometry.wheel_radius_m
+    right = (speed_mps + yaw_rate_rad_per_s * half) / geometry.wheel_radius_m
+    return left, right
+
+
+def twist_from_wheel_speeds(
+    geometry: WheelchairGeometry, left_rad_per_s: float, right_rad_per_s: float
+) -> tuple[float, float]:
+    """Forward speed (m/s) and yaw rate (rad/s) from the drive wheels' angular speeds."""
+    radius = geometry.wheel_radius_m
+    speed = 0.5 * radius * (left_rad_per_s + right_rad_per_s)
+    yaw_rate = radius * (right_rad_per_s - left_rad_per_s) / geometry.track_width_m
+    return speed, yaw_rate
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class OdometryParameters:
+    """Noise model, plausibility limits and fault test of the odometry fusion."""
+
+    encoder_increment_std_rad: float = parameter(
+        1e-3,
+        unit="rad",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Standard deviation of one wheel's angle increment between consecutive "
+        "samples (quantisation and noise; a 4096-count encoder gives about 6e-4).",
+    )
+    lateral_slip_std_mps: float = parameter(
+        0.005,
+        unit="m/s",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Standard deviation of a rolling wheel's lateral slip velocity, the "
+        "uncertainty of each no-lateral-slip constraint.",
+    )
+    steering_angle_std_rad: float = parameter(
+        0.005,
+        unit="rad",
+        minimum=0.0,
+        description="Standard deviation of a measured steering angle (Scooter).",
+    )
+    max_wheel_speed_rad_per_s: float = parameter(
+        100.0,
+        unit="rad/s",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Encoder increments implying a faster wheel are rejected as glitches.",
+    )
+    max_sample_gap_s: float = parameter(
+        0.5,
+        unit="s",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Longer intervals are still integrated (no distance is lost) but are "
+        "left out of the fault test, whose constant-twist model they stretch too far.",
+    )
+    fault_false_alarm_probability: float = parameter(
+        1e-3,
+        minimum=0.0,
+        maximum=0.5,
+        exclusive_minimum=True,
+        description="Per-sample probability that healthy data fails the chi-square residual "
+        "test (sets the test threshold).",
+    )
+    fault_persistence_samples: int = parameter(
+        3,
+        minimum=1,
+        description="Consecutive inconsistent samples needed to declare a wheel fault.",
+    )
+    exclude_suspect_constraint: bool = parameter(
+        True,
+        description="On an inconsistent sample with an identified suspect, fuse without it.",
+    )
+    rebaseline_after_rejections: int = parameter(
+        5,
+        minimum=1,
+        description="After this many consecutive rejected (finite) samples the newest one "
+        "becomes the new baseline, accepting the loss of that interval's distance.",
+    )
+
+    def __post_init__(self) -> None:
+        validate_parameters(self)
+
+
+@dataclasses.dataclass(frozen=True, slots=True, eq=False)
+class OdometryUpdate:
+    """The outcome of one odometry sample.
+
+    Attributes:
+        ok: True when this sample's interval was fused; False for rejected data (the state
+            did not advance) and for the first sample, which only sets the baseline.
+        reason: why the sample was rejected, or a note on an accepted one ('' otherwise).
+        stamp_ns: the sample's stamp (ns).
+        pose: ``(x_m, y_m, yaw_rad)`` of M in the odometry frame.
+        twist: ``(v_x, v_y, omega)`` at M over the last fused interval (m/s, m/s, rad/s,
+            base frame).
+        pose_covariance: 3x3 covariance of ``pose``.
+        twist_covariance: 3x3 covariance of ``twist``.
+        residuals: each constraint's residual divided by its standard deviation (empty when
+            the sample was not fused).
+        chi_square: the weighted residual sum J of the fused constraints.
+        chi_square_threshold: the test threshold for this sample (inf when not testable).
+        is_inconsistent: this sample failed the residual test.
+        is_fault_detected: the test has failed on enough consecutive samples.
+        suspect_constraint: index (into ``constraint_labels``) of the constraint whose
+            removal explains the inconsistency, or None.
+        suspect_wheel: the glide (or drive) wheel index when the suspect is a rolling
+            constraint, else None.
+        is_suspect_excluded: the fused estimate left the suspect constraint out.
+    """
+
+    ok: bool
+    reason: str
+    stamp_ns: int
+    pose: FloatArray
+    twist: FloatArray
+    pose_covariance: FloatArray
+    twist_covariance: FloatArray
+    residuals: FloatArray
+    chi_square: float
+    chi_square_threshold: float
+    is_inconsistent: bool
+    is_fault_detected: bool
+    suspect_constraint: int | None
+    suspect_wheel: int | None
+    is_suspect_excluded: bool
+
+
+def _exp_coefficients(theta: float) -> tuple[float, float, float, float]:
+    """sin(t)/t, (1 - cos t)/t and their derivatives, without a singularity at t = 0."""
+    if abs(theta) < 1e-3:
+        t2 = theta * theta
+        return (
+            1.0 - t2 / 6.0 + t2 * t2 / 120.0,
+            theta / 2.0 - theta * t2 / 24.0,
+            -theta / 3.0 + theta * t2 / 30.0,
+            0.5 - t2 / 8.0,
+        )
+    sin_t, cos_t = math.sin(theta), math.cos(theta)
+    return (
+        sin_t / theta,
+        (1.0 - cos_t) / theta,
+        (theta * cos_t - sin_t) / (theta * theta),
+        (theta * sin_t - 1.0 + cos_t) / (theta * theta),
+    )
+
+
+def pose_after_displacement(pose: npt.ArrayLike, displacement: npt.ArrayLike) -> FloatArray:
+    """Apply a body displacement, exactly as a constant twist over the interval would.
+
+    Args:
+        pose: ``(x_m, y_m, yaw_rad)`` in the world (odometry) frame.
+        displacement: ``xi = (dx_m, dy_m, dyaw_rad)``, the body twist times the interval,
+            in the base frame at the start of the interval (exponential coordinates).
+
+    Returns:
+        The new pose ``pose * exp(xi)``; the yaw is not wrapped (continuous).
+    """
+    x, y, yaw = (float(value) for value in np.asarray(pose, dtype=float).reshape(3))
+    dx, dy, dyaw = (float(value) for value in np.asarray(displacement, dtype=float).reshape(3))
+    sinc, cosc, _, _ = _exp_coefficients(dyaw)
+    forward = sinc * dx - cosc * dy
+    left = cosc * dx + sinc * dy
+    cos_y, sin_y = math.cos(yaw), math.sin(yaw)
+    return np.array(
+        [x + cos_y * forward - sin_y * left, y + sin_y * forward + cos_y * left, yaw + dyaw]
+    )
+
+
+def displacement_between(pose_from: npt.ArrayLike, pose_to: npt.ArrayLike) -> FloatArray:
+    """The body displacement xi with ``pose_after_displacement(pose_from, xi) == pose_to``.
+
+    The SE(2) logarithm; the yaw change is taken as given (not wrapped), so turns of more
+    than pi within one interval are kept.
+    """
+    x0, y0, yaw0 = (float(value) for value in np.asarray(pose_from, dtype=float).reshape(3))
+    x1, y1, yaw1 = (float(value) for value in np.asarray(pose_to, dtype=float).reshape(3))
+    cos_y, sin_y = math.cos(yaw0), math.sin(yaw0)
+    forward = cos_y * (x1 - x0) + sin_y * (y1 - y0)
+    left = -sin_y * (x1 - x0) + cos_y * (y1 - y0)
+    dyaw = yaw1 - yaw0
+    sinc, cosc, _, _ = _exp_coefficients(dyaw)
+    norm = sinc * sinc + cosc * cosc
+    return np.array(
+        [(sinc * forward + cosc * left) / norm, (-cosc * forward + sinc * left) / norm, dyaw]
+    )
+
+
+def _pose_jacobians(pose: FloatArray, displacement: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """d(pose * exp(xi)) / d pose and / d xi."""
+    yaw = float(pose[2])
+    dx, dy, dyaw = (float(value) for value in displacement)
+    sinc, cosc, dsinc, dcosc = _exp_coefficients(dyaw)
+    cos_y, sin_y = math.cos(yaw), math.sin(yaw)
+    rotation = np.array([[cos_y, -sin_y], [sin_y, cos_y]])
+    local = np.array([sinc * dx - cosc * dy, cosc * dx + sinc * dy])
+    world = rotation @ local
+    by_pose = np.array([[1.0, 0.0, -world[1]], [0.0, 1.0, world[0]], [0.0, 0.0, 1.0]])
+    by_local = np.column_stack(
+        [[sinc, cosc], [-cosc, sinc], [dsinc * dx - dcosc * dy, dcosc * dx + dsinc * dy]]
+    )
+    by_displacement = np.zeros((3, 3))
+    by_displacement[:2, :] = rotation @ by_local
+    by_displacement[2, 2] = 1.0
+    return by_pose, by_displacement
+
+
+def chi_square_survival(value: float, dof: int) -> float:
+    """P(X > value) for a chi-square variable with ``dof`` degrees of freedom (closed form)."""
+    if dof < 1:
+        raise ValueError(f"dof must be >= 1, got {dof!r}")
+    if value <= 0.0:
+        return 1.0
+    half = 0.5 * value
+    if dof % 2 == 0:
+        term, total = 1.0, 1.0
+        for k in range(1, dof // 2):
+            term *= half / k
+            total += term
+        return min(1.0, math.exp(-half) * total)
+    total = math.erfc(math.sqrt(half))
+    term = math.sqrt(half) * 2.0 / math.sqrt(math.pi)
+    for k in range((dof - 1) // 2):
+        total += math.exp(-half) * term
+        term *= half / (k + 1.5)
+    return min(1.0, total)
+
+
+def chi_square_threshold(dof: int, probability: float) -> float:
+    """The value that a chi-square variable with ``dof`` degrees of freedom exceeds with
+    ``probability`` (bisection on :func:`chi_square_survival`).
+
+    Raises:
+        ValueError: for ``dof < 1`` or a probability outside (0, 1).
+    """
+    if not 0.0 < probability < 1.0:
+        raise ValueError(f"probability must be in (0, 1), got {probability!r}")
+    if dof < 1:
+        raise ValueError(f"dof must be >= 1, got {dof!r}")
+    low, high = 0.0, 1.0
+    while chi_square_survival(high, dof) > probability:
+        high *= 2.0
+    for _ in range(200):
+        middle = 0.5 * (low + high)
+        if chi_square_survival(middle, dof) > probability:
+            low = middle
+        else:
+            high = middle
+        if high - low < 1e-12 * high:
+            break
+    return 0.5 * (low + high)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class _Solution:
+    displacement: FloatArray
+    covariance: FloatArray
+    residuals: FloatArray
+    chi_square: float
+
+
+def _weighted_solve(rows: FloatArray, measured: FloatArray, variances: FloatArray) -> _Solution:
+    weights = 1.0 / np.sqrt(variances)
+    weighted_rows = rows * weights[:, None]
+    displacement, *_ = np.linalg.lstsq(weighted_rows, measured * weights, rcond=None)
+    covariance = np.linalg.pinv(weighted_rows.T @ weighted_rows)
+    normalised = (measured - rows @ displacement) * weights
+    return _Solution(
+        displacement=displacement,
+        covariance=0.5 * (covariance + covariance.T),
+        residuals=normalised,
+        chi_square=float(normalised @ normalised),
+    )
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class _Diagnosis:
+    solution: _Solution
+    threshold: float
+    is_inconsistent: bool
+    suspect: int | None
+    is_excluded: bool
+
+
+class _ConstraintOdometry:
+    """State and bookkeeping shared by both vehicles; subclasses supply the constraints."""
+
+    def __init__(self, params: OdometryParameters, wheel_count: int, labels: Sequence[str]):
+        self._params = params
+        self._wheel_count = wheel_count
+        self._rolling_labels = tuple(labels)
+        self._pose = np.zeros(3)
+        self._pose_covariance = np.zeros((3, 3))
+        self._twist = np.zeros(3)
+        self._twist_covariance = np.zeros((3, 3))
+        self._stamp_ns: int | None = None
+        self._positions: FloatArray | None = None
+        self._steering: FloatArray | None = None
+        self._rejections = 0
+        self._inconsistent_streak = 0
+        self._thresholds: dict[int, float] = {}
+
+    @property
+    def pose(self) -> FloatArray:
+        """``(x_m, y_m, yaw_rad)`` of M in the odometry frame."""
+        return self._pose.copy()
+
+    @property
+    def pose_covariance(self) -> FloatArray:
+        """3x3 covariance of :attr:`pose`."""
+        return self._pose_covariance.copy()
+
+    def reset(
+        self, pose: npt.ArrayLike = (0.0, 0.0, 0.0), covariance: npt.ArrayLike | None = None
+    ) -> None:
+        """Restart from ``pose`` (its 3x3 covariance, default zero); the next sample re-baselines.
+
+        Raises:
+            ValueError: for a non-finite pose or a covariance that is not 3x3 and finite.
+        """
+        new_pose = np.asarray(pose, dtype=float).reshape(3)
+        new_covariance = np.zeros((3, 3)) if covariance is None else np.asarray(covariance, float)
+        if not np.all(np.isfinite(new_pose)):
+            raise ValueError(f"pose must be finite, got {pose!r}")
+        if new_covariance.shape != (3, 3) or not np.all(np.isfinite(new_covariance)):
+            raise ValueError(f"covariance must be a finite 3x3 matrix, got {covariance!r}")
+        self._pose = new_pose
+        self._pose_covariance = new_covariance.copy()
+        self._twist = np.zeros(3)
+        self._twist_covariance = np.zeros((3, 3))
+        self._stamp_ns = None
+        self._positions = None
+        self._steering = None
+        self._rejections = 0
+        self._inconsistent_streak = 0
+
+    # Subclass interface ------------------------------------------------------------------
+
+    def _constraints(
+        self, increments: FloatArray, steering: FloatArray | None, dt_s: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray, tuple[str, ...]]:
+        raise NotImplementedError
+
+    # Shared machinery --------------------------------------------------------------------
+
+    def _threshold(self, dof: int) -> float:
+        if dof < 1:
+            return math.inf
+        if dof not in self._thresholds:
+            self._thresholds[dof] = chi_square_threshold(
+                dof, self._params.fault_false_alarm_probability
+            )
+        return self._thresholds[dof]
+
+    def _result(
+        self,
+        ok: bool,
+        reason: str,
+        stamp_ns: int,
+        *,
+        diagnosis: _Diagnosis | None = None,
+        labels: tuple[str, ...] = (),
+    ) -> OdometryUpdate:
+        suspect = None if diagnosis is None else diagnosis.suspect
+        wheel = None
+        if suspect is not None and labels[suspect] in self._rolling_labels:
+            wheel = self._rolling_labels.index(labels[suspect])
+        return OdometryUpdate(
+            ok=ok,
+            reason=reason,
+            stamp_ns=stamp_ns,
+            pose=self._pose.copy(),
+            twist=self._twist.copy(),
+            pose_covariance=self._pose_covariance.copy(),
+            twist_covariance=self._twist_covariance.copy(),
+            residuals=np.zeros(0) if diagnosis is None else diagnosis.solution.residuals,
+            chi_square=0.0 if diagnosis is None else diagnosis.solution.chi_square,
+            chi_square_threshold=math.inf if diagnosis is None else diagnosis.threshold,
+            is_inconsistent=False if diagnosis is None else diagnosis.is_inconsistent,
+            is_fault_detected=self._inconsistent_streak >= self._params.fault_persistence_samples,
+            suspect_constraint=suspect,
+            suspect_wheel=wheel,
+            is_suspect_excluded=False if diagnosis is None else diagnosis.is_excluded,
+        )
+
+    def _reject(
+        self, reason: str, stamp_ns: int, positions: FloatArray | None, steering: FloatArray | None
+    ) -> OdometryUpdate:
+        self._rejections += 1
+        if positions is not None and self._rejections >= self._params.rebaseline_after_rejections:
+            self._stamp_ns, self._positions, self._steering = stamp_ns, positions, steering
+            self._rejections = 0
+            reason += (
+                f"; re-baselined after {self._params.rebaseline_after_rejections} consecutive "
+                "rejections (the distance over that interval is lost)"
+            )
+        return self._result(False, reason, stamp_ns)
+
+    def _diagnose(
+        self, rows: FloatArray, measured: FloatArray, variances: FloatArray, *, is_testable: bool
+    ) -> _Diagnosis:
+        full = _weighted_solve(rows, measured, variances)
+        dof = len(rows) - 3
+        threshold = self._threshold(dof) if is_testable else math.inf
+        if not full.chi_square > threshold:
+            return _Diagnosis(full, threshold, False, None, False)
+        reduced_threshold = self._threshold(dof - 1)
+        candidates: list[tuple[float, int, _Solution]] = []
+        for index in range(len(rows)):
+            keep = np.arange(len(rows)) != index
+            if np.linalg.matrix_rank(rows[keep], tol=1e-9) < 3:
+                continue
+            reduced = _weighted_solve(rows[keep], measured[keep], variances[keep])
+            candidates.append((reduced.chi_square, index, reduced))
+        candidates.sort(key=lambda item: item[0])
+        explained = [item for item in candidates if item[0] <= reduced_threshold]
+        if len(explained) != 1:
+            return _Diagnosis(full, threshold, True, None, False)
+        _, suspect, reduced = explained[0]
+        if not self._params.exclude_suspect_constraint:
+            return _Diagnosis(full, threshold, True, suspect, False)
+        residuals = np.insert(reduced.residuals, suspect, full.residuals[suspect])
+        excluded = dataclasses.replace(reduced, residuals=residuals, chi_square=full.chi_square)
+        return _Diagnosis(excluded, threshold, True, suspect, True)
+
+    def _update(
+        self, stamp_ns: object, wheel_positions_rad: object, steering_angles_rad: object
+    ) -> OdometryUpdate:
+        if isinstance(stamp_ns, bool) or not isinstance(stamp_ns, numbers.Integral):
+            return self._result(False, f"stamp_ns must be an integer, got {stamp_ns!r}", -1)
+        stamp = int(stamp_ns)
+        try:
+            positions = np.asarray(wheel_positions_rad, dtype=float).reshape(-1)
+            steering = (
+                None
+                if steering_angles_rad is None
+                else np.asarray(steering_angles_rad, dtype=float).reshape(-1)
+            )
+        except (TypeError, ValueError) as err:
+            return self._result(False, f"wheel data is not numeric: {err}", stamp)
+        if positions.size != self._wheel_count:
+            return self._result(
+                False,
+                f"expected {self._wheel_count} wheel positions, got {positions.size}",
+                stamp,
+            )
+        if not np.all(np.isfinite(positions)):
+            return self._result(False, f"non-finite wheel position in {positions.tolist()}", stamp)
+        if steering is not None:
+            problem = self._check_steering(steering)
+            if problem:
+                return self._result(False, problem, stamp)
+        if self._stamp_ns is None or self._positions is None:
+            self._stamp_ns, self._positions, self._steering = stamp, positions, steering
+            self._rejections = 0
+            return self._result(False, "first sample: baseline set, no interval fused yet", stamp)
+        if stamp <= self._stamp_ns:
+            return self._reject(
+                f"stamp {stamp} ns is not after the previous accepted stamp {self._stamp_ns} ns",
+                stamp,
+                positions,
+                steering,
+            )
+        dt_s = (stamp - self._stamp_ns) / _NS_PER_S
+        increments = positions - self._positions
+        speeds = np.abs(increments) / dt_s
+        fastest = int(np.argmax(speeds))
+        if speeds[fastest] > self._params.max_wheel_speed_rad_per_s:
+            return self._reject(
+                f"wheel {fastest} moved {increments[fastest]:.6g} rad in {dt_s:.6g} s "
+                f"({speeds[fastest]:.6g} rad/s > max_wheel_speed_rad_per_s "
+                f"{self._params.max_wheel_speed_rad_per_s:g})",
+                stamp,
+                positions,
+                steering,
+            )
+        interval_steering = None
+        if steering is not None and self._steering is not None:
+            # Rows are pi-periodic in the angle, so average along the shorter axle turn.
+            change = np.mod(steering - self._steering + 0.5 * math.pi, math.pi) - 0.5 * math.pi
+            interval_steering = self._steering + 0.5 * change
+        rows, measured, variances, labels = self._constraints(increments, interval_steering, dt_s)
+        is_testable = dt_s <= self._params.max_sample_gap_s
+        diagnosis = self._diagnose(rows, measured, variances, is_testable=is_testable)
+        if diagnosis.is_inconsistent:
+            self._inconsistent_streak += 1
+        elif is_testable:
+            self._inconsistent_streak = 0
+        displacement = diagnosis.solution.displacement
+        by_pose, by_displacement = _pose_jacobians(self._pose, displacement)
+        covariance = (
+            by_pose @ self._pose_covariance @ by_pose.T
+            + by_displacement @ diagnosis.solution.covariance @ by_displacement.T
+        )
+        self._pose = pose_after_displacement(self._pose, displacement)
+        self._pose_covariance = 0.5 * (covariance + covariance.T)
+        self._twist = displacement / dt_s
+        self._twist_covariance = diagnosis.solution.covariance / (dt_s * dt_s)
+        self._stamp_ns, self._positions, self._steering = stamp, positions, steering
+        self._rejections = 0
+        reason = ""
+        if not is_testable:
+            reason = (
+                f"interval of {dt_s:.6g} s exceeds max_sample_gap_s "
+                f"{self._params.max_sample_gap_s:g}: integrated, not fault-tested"
+            )
+        return self._result(True, reason, stamp, diagnosis=diagnosis, labels=labels)
+
+    def _check_steering(self, steering: FloatArray) -> str:
+        return "this vehicle has no steering angles"
+
+
+class WheelchairOdometry(_ConstraintOdometry):
+    """Differential-drive odometry from the two drive-wheel encoders.
+
+    Constraints: the left and right rolling rows and the axle's no-lateral-slip row, three
+    rows for three unknowns, so the fit is exact and the residual test never applies.
+    """
+
+    def __init__(self, geometry: WheelchairGeometry, params: OdometryParameters | None = None):
+        super().__init__(params or OdometryParameters(), 2, ("rolling[left]", "rolling[right]"))
+        self._geometry = geometry
+        half = 0.5 * geometry.track_width_m
+        self._rows = np.array([[1.0, 0.0, -half], [1.0, 0.0, half], [0.0, 1.0, 0.0]])
+
+    @property
+    def constraint_labels(self) -> tuple[str, ...]:
+        """Names of the constraint rows, in the order of ``OdometryUpdate.residuals``."""
+        return ("rolling[left]", "rolling[right]", "lateral[axle]")
+
+    def update(self, stamp_ns: int, wheel_positions_rad: npt.ArrayLike) -> OdometryUpdate:
+        """Fuse one sample; never raises for bad data.
+
+        Args:
+            stamp_ns: sample stamp (integer ns), strictly increasing.
+            wheel_positions_rad: cumulative ``(left, right)`` wheel angles (rad, + forward).
+
+        Returns:
+            An :class:`OdometryUpdate`; ``ok`` is False with a ``reason`` for rejected data.
+        """
+        return self._update(stamp_ns, wheel_positions_rad, None)
+
+    def _constraints(
+        self, increments: FloatArray, steering: FloatArray | None, dt_s: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray, tuple[str, ...]]:
+        radius = self._geometry.wheel_radius_m
+        rolling_var = (radius * self._params.encoder_increment_std_rad) ** 2
+        lateral_var = (self._params.lateral_slip_std_mps * dt_s) ** 2
+        measured = np.array([radius * increments[0], radius * increments[1], 0.0])
+        variances = np.array([rolling_var, rolling_var, lateral_var])
+        return self._rows, measured, variances, self.constraint_labels
+
+
+class ScooterOdometry(_ConstraintOdometry):
+    """Scooter odometry from the glide-wheel encoders and the measured steering angles.
+
+    Constraints: one rolling row per glide wheel and, when steering angles are given, one
+    no-lateral-slip row per steering wheel at its measured angle (the mean over the
+    interval). With three of each there are six rows for three unknowns, so the residuals
+    carry information and a stuck or slipping glide wheel can be flagged and named.
+    """
+
+    def __init__(self, geometry: ScooterGeometry, params: OdometryParameters | None = None):
+        glide_count = len(geometry.glide_wheel_angles_rad)
+        labels = tuple(f"rolling[{index}]" for index in range(glide_count))
+        super().__init__(params or OdometryParameters(), glide_count, labels)
+        self._geometry = geometry
+        self._glide_rows = glide_wheel_rows(
+            geometry.glide_wheel_positions(), geometry.glide_wheel_angles()
+        )
+        self._steering_positions = geometry.steering_wheel_positions()
+
+    @property
+    def constraint_labels(self) -> tuple[str, ...]:
+        """Names of all constraint rows when steering angles are given."""
+        steering = tuple(f"lateral[{index}]" for index in range(len(self._steering_positions)))
+        return self._rolling_labels + steering
+
+    def update(
+        self,
+        stamp_ns: int,
+        wheel_positions_rad: npt.ArrayLike,
+        steering_angles_rad: npt.ArrayLike | None = None,
+    ) -> OdometryUpdate:
+        """Fuse one sample; never raises for bad data.
+
+        Args:
+            stamp_ns: sample stamp (integer ns), strictly increasing.
+            wheel_positions_rad: cumulative glide-wheel angles ``(G,)`` (rad, + along each
+                wheel's mount direction).
+            steering_angles_rad: measured steering angles ``(N,)`` (rad, relative to body x),
+                or None to fuse the glide wheels alone (no redundancy, no fault test).
+
+        Returns:
+            An :class:`OdometryUpdate`; ``ok`` is False with a ``reason`` for rejected data.
+        """
+        return self._update(stamp_ns, wheel_positions_rad, steering_angles_rad)
+
+    def _check_steering(self, steering: FloatArray) -> str:
+        count = len(self._steering_positions)
+        if steering.size != count:
+            return f"expected {count} steering angles, got {steering.size}"
+        if not np.all(np.isfinite(steering)):
+            return f"non-finite steering angle in {steering.tolist()}"
+        return ""
+
+    def _constraints(
+        self, increments: FloatArray, steering: FloatArray | None, dt_s: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray, tuple[str, ...]]:
+        radius = self._geometry.glide_wheel_radius_m
+        measured = radius * increments
+        variances = np.full(len(measured), (radius * self._params.encoder_increment_std_rad) ** 2)
+        if steering is None:
+            return self._glide_rows, measured, variances, self._rolling_labels
+        # The angle noise moves a lateral row by |wheel displacement| * angle error, so its
+        # variance needs the displacement, taken from the glide wheels alone.
+        glide_only, *_ = np.linalg.lstsq(self._glide_rows, measured, rcond=None)
+        positions = self._steering_positions
+        travel = np.hypot(
+            glide_only[0] - glide_only[2] * positions[:, 1],
+            glide_only[1] + glide_only[2] * positions[:, 0],
+        )
+        cos_a, sin_a = np.cos(steering), np.sin(steering)
+        lateral_rows = np.column_stack(
+            [-sin_a, cos_a, positions[:, 0] * cos_a + positions[:, 1] * sin_a]
+        )
+        lateral_var = (self._params.lateral_slip_std_mps * dt_s) ** 2 + (
+            self._params.steering_angle_std_rad * travel
+        ) ** 2
+        rows = np.vstack([self._glide_rows, lateral_rows])
+        return (
+            rows,
+            np.concatenate([measured, np.zeros(len(positions))]),
+            np.concatenate([variances, lateral_var]),
+            self.constraint_labels,
+        )

@@ -1,0 +1,532 @@
+"""Simulated vehicles: a differential-drive wheelchair and the pushed, steered Scooter.
+
+Both plants are deterministic (the only randomness is a seeded numpy Generator for the
+force sensor), advance with ``step(dt_s)``, keep their own clock in integer nanoseconds and
+expose the ground-truth pose and twist next to what their sensors would report: cumulative
+wheel angles for the odometry, and for the Scooter the handle force/torque sensor reading.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from epc_ros.core.odometry_fusion import (
+    WheelchairGeometry,
+    displacement_between,
+    pose_after_displacement,
+    twist_from_wheel_speeds,
+)
+from epc_ros.core.parameters import parameter, validate_parameters
+from epc_ros.core.scooter_geometry import (
+    ScooterGeometry,
+    glide_wheel_rows,
+    limit_steering_angles,
+    limit_steering_rates,
+)
+
+__all__ = [
+    "WheelchairPlantParameters",
+    "WheelchairPlant",
+    "ScooterPlantParameters",
+    "ScooterPlant",
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+_NS_PER_S = 1_000_000_000
+_GRAVITY_MPS2 = 9.81
+
+
+def _rotation(yaw_rad: float) -> FloatArray:
+    cos_y, sin_y = math.cos(yaw_rad), math.sin(yaw_rad)
+    return np.array([[cos_y, -sin_y], [sin_y, cos_y]])
+
+
+def _cross(a: FloatArray, b: FloatArray) -> float:
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class WheelchairPlantParameters:
+    """Drive motor response of the simulated wheelchair."""
+
+    motor_time_constant_s: float = parameter(
+        0.15,
+        unit="s",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="First-order lag of each wheel's speed behind its command.",
+    )
+    max_wheel_speed_rad_per_s: float = parameter(
+        10.0,
+        unit="rad/s",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Commands are clipped to this wheel speed.",
+    )
+    max_wheel_acceleration_rad_per_s2: float = parameter(
+        6.0,
+        unit="rad/s^2",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Largest wheel angular acceleration the drive delivers.",
+    )
+    command_timeout_s: float = parameter(
+        0.25,
+        unit="s",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Without a new command for this long the base brakes to a stop by "
+        "itself, at the acceleration limit.",
+    )
+
+    def __post_init__(self) -> None:
+        validate_parameters(self)
+
+
+def _lagged_wheel(
+    speed: float, target: float, dt_s: float, time_constant_s: float, accel_limit: float
+) -> tuple[float, float]:
+    """Exact end speed and angle travelled of an acceleration-limited first-order lag."""
+    error = target - speed
+    direction = 1.0 if error >= 0.0 else -1.0
+    knee = accel_limit * time_constant_s
+    travelled = 0.0
+    remaining = dt_s
+    if abs(error) > knee:
+        ramp_s = (abs(error) - knee) / accel_limit
+        if remaining <= ramp_s:
+            end = speed + direction * accel_limit * remaining
+            return end, speed * remaining + 0.5 * direction * accel_limit * remaining**2
+        travelled = speed * ramp_s + 0.5 * direction * accel_limit * ramp_s**2
+        speed = target - direction * knee
+        error = direction * knee
+        remaining -= ramp_s
+    decay = math.exp(-remaining / time_constant_s)
+    end = target - error * decay
+    travelled += target * remaining - error * time_constant_s * (1.0 - decay)
+    return end, travelled
+
+
+def _braking_wheel(speed: float, dt_s: float, accel_limit: float) -> tuple[float, float]:
+    """End speed and angle travelled while braking to zero at ``accel_limit``."""
+    stop_s = abs(speed) / accel_limit
+    if dt_s >= stop_s:
+        return 0.0, 0.5 * speed * stop_s
+    direction = 1.0 if speed > 0.0 else -1.0
+    return speed - direction * accel_limit * dt_s, (
+        speed * dt_s - 0.5 * direction * accel_limit * dt_s**2
+    )
+
+
+class WheelchairPlant:
+    """A differential-drive base taking wheel angular-speed commands.
+
+    Each wheel follows its (speed-limited) command through a first-order lag whose
+    acceleration is capped, solved exactly over any step. If no command arrives for
+    ``command_timeout_s`` the base stops by itself: both wheels brake at the acceleration
+    limit. The pose advances by the SE(2) exponential of the step's mean twist, which is
+    exactly what the wheel encoders imply, so odometry on this plant is exact.
+    """
+
+    def __init__(
+        self,
+        geometry: WheelchairGeometry,
+        params: WheelchairPlantParameters | None = None,
+        *,
+        initial_pose: npt.ArrayLike = (0.0, 0.0, 0.0),
+    ):
+        self._geometry = geometry
+        self._params = params or WheelchairPlantParameters()
+        self._pose = np.asarray(initial_pose, dtype=float).reshape(3).copy()
+        if not np.all(np.isfinite(self._pose)):
+            raise ValueError(f"initial_pose must be finite, got {initial_pose!r}")
+        self._time_ns = 0
+        self._speeds = np.zeros(2)
+        self._positions = np.zeros(2)
+        self._command = np.zeros(2)
+        self._deadline_ns: int | None = None
+
+    @property
+    def time_ns(self) -> int:
+        """The plant clock (ns), advanced by :meth:`step`."""
+        return self._time_ns
+
+    @property
+    def pose(self) -> FloatArray:
+        """Ground-truth ``(x_m, y_m, yaw_rad)`` of M in the world frame."""
+        return self._pose.copy()
+
+    @property
+    def twist(self) -> FloatArray:
+        """Ground-truth ``(v_x, v_y, omega)`` at M (m/s, m/s, rad/s, base frame)."""
+        speed, yaw_rate = twist_from_wheel_speeds(self._geometry, *self._speeds)
+        return np.array([speed, 0.0, yaw_rate])
+
+    @property
+    def wheel_speeds(self) -> FloatArray:
+        """``(left, right)`` wheel angular speeds (rad/s)."""
+        return self._speeds.copy()
+
+    @property
+    def wheel_positions(self) -> FloatArray:
+        """Cumulative ``(left, right)`` wheel angles (rad), what the encoders read."""
+        return self._positions.copy()
+
+    @property
+    def is_timed_out(self) -> bool:
+        """True when the last command is older than ``command_timeout_s`` (or none came)."""
+        return self._deadline_ns is None or self._time_ns >= self._deadline_ns
+
+    def set_command(self, stamp_ns: int, left_rad_per_s: float, right_rad_per_s: float) -> bool:
+        """Command both wheel speeds; the timeout runs from ``stamp_ns``.
+
+        Args:
+            stamp_ns: when the command was issued (integer ns, plant clock).
+            left_rad_per_s, right_rad_per_s: wanted wheel speeds (rad/s), clipped to
+                ``max_wheel_speed_rad_per_s``.
+
+        Returns:
+            False (and the command is ignored, the timeout not refreshed) when a value is
+            not finite, as a motor controller would discard a corrupt frame.
+        """
+        wanted = np.array([left_rad_per_s, right_rad_per_s], dtype=float)
+        if not np.all(np.isfinite(wanted)):
+            return False
+        limit = self._params.max_wheel_speed_rad_per_s
+        self._command = np.clip(wanted, -limit, limit)
+        self._deadline_ns = int(stamp_ns) + round(self._params.command_timeout_s * _NS_PER_S)
+        return True
+
+    def step(self, dt_s: float) -> None:
+        """Advance the plant by ``dt_s`` seconds.
+
+        Raises:
+            ValueError: for a negative or non-finite step.
+        """
+        if not (math.isfinite(dt_s) and dt_s >= 0.0):
+            raise ValueError(f"dt_s must be finite and >= 0, got {dt_s!r}")
+        end_ns = self._time_ns + round(dt_s * _NS_PER_S)
+        travelled = np.zeros(2)
+        now_ns = self._time_ns
+        while now_ns < end_ns:
+            deadline_ns = self._deadline_ns
+            timed_out = deadline_ns is None or now_ns >= deadline_ns
+            # Split the step where the timeout expires, so the stop starts on time.
+            until_ns = end_ns if deadline_ns is None or timed_out else min(end_ns, deadline_ns)
+            span_s = (until_ns - now_ns) / _NS_PER_S
+            for wheel in range(2):
+                if timed_out:
+                    speed, angle = _braking_wheel(
+                        self._speeds[wheel], span_s, self._params.max_wheel_acceleration_rad_per_s2
+                    )
+                else:
+                    speed, angle = _lagged_wheel(
+                        self._speeds[wheel],
+                        self._command[wheel],
+                        span_s,
+                        self._params.motor_time_constant_s,
+                        self._params.max_wheel_acceleration_rad_per_s2,
+                    )
+                self._speeds[wheel] = speed
+                travelled[wheel] += angle
+            now_ns = until_ns
+        radius, track = self._geometry.wheel_radius_m, self._geometry.track_width_m
+        displacement = np.array(
+            [
+                0.5 * radius * (travelled[0] + travelled[1]),
+                0.0,
+                radius * (travelled[1] - travelled[0]) / track,
+            ]
+        )
+        self._pose = pose_after_displacement(self._pose, displacement)
+        self._positions += travelled
+        self._time_ns = end_ns
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class ScooterPlantParameters:
+    """Mass, tyre and handle-sensor model of the simulated Scooter."""
+
+    mass_kg: float = parameter(
+        60.0, unit="kg", minimum=0.0, exclusive_minimum=True, description="Vehicle mass."
+    )
+    yaw_inertia_kg_m2: float = parameter(
+        8.0,
+        unit="kg*m^2",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Moment of inertia about the vertical axis through the centre of mass.",
+    )
+    center_of_mass_m: tuple = parameter(
+        (-0.6, 0.0), unit="m", description="Centre of mass (x, y, base frame)."
+    )
+    rolling_resistance_coefficient: float = parameter(
+        0.015,
+        minimum=0.0,
+        description="Rolling resistance force per unit normal load on each steering wheel.",
+    )
+    rolling_regularization_speed_mps: float = parameter(
+        0.02,
+        unit="m/s",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Below this rolling speed the resistance fades linearly to zero, so a "
+        "wheel comes to rest without chattering.",
+    )
+    lateral_slip_damping_n_s_per_m: float = parameter(
+        3000.0,
+        unit="N*s/m",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Tyre lateral force per unit lateral slip velocity of a steering wheel.",
+    )
+    handle_position_m: tuple = parameter(
+        (-1.1, 0.0),
+        unit="m",
+        description="Point where the operator's force acts (x, y, base frame).",
+    )
+    sensor_position_m: tuple = parameter(
+        (-1.1, 0.0), unit="m", description="Force/torque sensor origin (x, y, base frame)."
+    )
+    sensor_yaw_rad: float = parameter(
+        0.0, unit="rad", description="Yaw of the sensor frame relative to the base frame."
+    )
+    sensor_force_bias_n: tuple = parameter(
+        (1.5, -1.0), unit="N", description="Constant offset of the sensor's force reading."
+    )
+    sensor_torque_bias_nm: float = parameter(
+        0.2, unit="N*m", description="Constant offset of the sensor's torque reading."
+    )
+    sensor_force_noise_std_n: float = parameter(
+        0.3, unit="N", minimum=0.0, description="Force reading noise per sample and axis."
+    )
+    sensor_torque_noise_std_nm: float = parameter(
+        0.03, unit="N*m", minimum=0.0, description="Torque reading noise per sample."
+    )
+    sensor_force_range_n: float = parameter(
+        150.0,
+        unit="N",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Force readings saturate at +- this value per axis.",
+    )
+    sensor_torque_range_nm: float = parameter(
+        15.0,
+        unit="N*m",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Torque readings saturate at +- this value.",
+    )
+    sensor_seed: int = parameter(
+        0, minimum=0, description="Seed of the sensor noise generator (runs are repeatable)."
+    )
+
+    def __post_init__(self) -> None:
+        validate_parameters(self)
+        for name in ("center_of_mass_m", "handle_position_m", "sensor_position_m",
+                     "sensor_force_bias_n"):
+            value = getattr(self, name)
+            if len(value) != 2:
+                raise ValueError(f"ScooterPlantParameters.{name} must be (x, y), got {value!r}")
+
+
+class ScooterPlant:
+    """The passive Scooter: moves only when pushed, along where its wheels let it.
+
+    State: the centre of mass velocity (world frame) and yaw rate. Forces: the operator's
+    handle wrench, each steering wheel's lateral tyre force ``-C * lateral slip velocity``
+    and its rolling resistance. Wheels whose rate-limited angles disagree about the ICR
+    therefore make the vehicle skid a little instead of being assumed consistent. Each step
+    solves ``(M/dt + D) v+ = M/dt v + F`` (semi-implicit Euler: the tyre damping is taken
+    implicitly, so stiff tyres never make it unstable, and no wheel's rolling direction is
+    reversed by the resistance). Frozen during a step: the orientation and steering angles.
+    """
+
+    def __init__(
+        self,
+        geometry: ScooterGeometry,
+        params: ScooterPlantParameters | None = None,
+        *,
+        initial_pose: npt.ArrayLike = (0.0, 0.0, 0.0),
+        initial_steering_rad: npt.ArrayLike | None = None,
+    ):
+        self._geometry = geometry
+        self._params = params or ScooterPlantParameters()
+        self._wheels = geometry.steering_wheel_positions()
+        self._glide_rows = glide_wheel_rows(
+            geometry.glide_wheel_positions(), geometry.glide_wheel_angles()
+        )
+        self._center = np.asarray(self._params.center_of_mass_m, dtype=float)
+        pose = np.asarray(initial_pose, dtype=float).reshape(3)
+        if not np.all(np.isfinite(pose)):
+            raise ValueError(f"initial_pose must be finite, got {initial_pose!r}")
+        self._yaw = float(pose[2])
+        self._com = pose[:2] + _rotation(self._yaw) @ self._center
+        self._velocity = np.zeros(3)
+        count = len(self._wheels)
+        steering = (
+            np.zeros(count)
+            if initial_steering_rad is None
+            else np.asarray(initial_steering_rad, dtype=float).reshape(-1)
+        )
+        if steering.size != count or not np.all(np.isfinite(steering)):
+            raise ValueError(
+                f"initial_steering_rad must hold {count} finite angles, "
+                f"got {initial_steering_rad!r}"
+            )
+        self._steering = limit_steering_angles(
+            steering, geometry.max_steering_angle_rad
+        ).angles_rad
+        self._steering_command = self._steering.copy()
+        self._wrench = np.zeros(3)
+        self._glide_positions = np.zeros(len(self._glide_rows))
+        self._lateral_slip = np.zeros(count)
+        self._time_ns = 0
+        self._rng = np.random.default_rng(self._params.sensor_seed)
+
+    @property
+    def time_ns(self) -> int:
+        """The plant clock (ns), advanced by :meth:`step`."""
+        return self._time_ns
+
+    @property
+    def pose(self) -> FloatArray:
+        """Ground-truth ``(x_m, y_m, yaw_rad)`` of M (the front wheel) in the world frame."""
+        position = self._com - _rotation(self._yaw) @ self._center
+        return np.array([position[0], position[1], self._yaw])
+
+    @property
+    def twist(self) -> FloatArray:
+        """Ground-truth ``(v_x, v_y, omega)`` at M (m/s, m/s, rad/s, base frame)."""
+        rotation = _rotation(self._yaw)
+        omega = self._velocity[2]
+        offset = -(rotation @ self._center)
+        velocity_m = self._velocity[:2] + omega * np.array([-offset[1], offset[0]])
+        return np.concatenate([rotation.T @ velocity_m, [omega]])
+
+    @property
+    def steering_angles(self) -> FloatArray:
+        """Present steering angles (rad, relative to body x)."""
+        return self._steering.copy()
+
+    @property
+    def glide_wheel_positions(self) -> FloatArray:
+        """Cumulative glide-wheel angles (rad), what their encoders read."""
+        return self._glide_positions.copy()
+
+    @property
+    def lateral_slip_mps(self) -> FloatArray:
+        """Each steering wheel's lateral slip velocity after the last step (m/s)."""
+        return self._lateral_slip.copy()
+
+    @property
+    def handle_wrench(self) -> FloatArray:
+        """The applied ``(f_x_n, f_y_n, torque_z_nm)`` at the handle point (base frame)."""
+        return self._wrench.copy()
+
+    def set_handle_wrench(self, force_x_n: float, force_y_n: float, torque_z_nm: float) -> None:
+        """Set the operator's push: force at the handle point and torque (base frame).
+
+        Raises:
+            ValueError: for a non-finite value (a simulation input, not sensor data).
+        """
+        wrench = np.array([force_x_n, force_y_n, torque_z_nm], dtype=float)
+        if not np.all(np.isfinite(wrench)):
+            raise ValueError(f"handle wrench must be finite, got {wrench.tolist()!r}")
+        self._wrench = wrench
+
+    def set_steering_command(self, angles_rad: npt.ArrayLike) -> bool:
+        """Command the steering motors; angles beyond the limit are clipped.
+
+        Returns:
+            False (command ignored) for the wrong length or a non-finite angle.
+        """
+        angles = np.asarray(angles_rad, dtype=float).reshape(-1)
+        if angles.size != len(self._wheels) or not np.all(np.isfinite(angles)):
+            return False
+        self._steering_command = limit_steering_angles(
+            angles, self._geometry.max_steering_angle_rad
+        ).angles_rad
+        return True
+
+    def measure_handle_wrench(self) -> FloatArray:
+        """One force/torque sensor sample ``(f_x_n, f_y_n, torque_z_nm)`` in the sensor frame.
+
+        True wrench moved to the sensor origin and rotated into its frame, plus bias and
+        Gaussian noise, clipped to the sensor range. Draws from the seeded generator.
+        """
+        params = self._params
+        force_base = self._wrench[:2]
+        arm = np.asarray(params.handle_position_m) - np.asarray(params.sensor_position_m)
+        torque = self._wrench[2] + _cross(arm, force_base)
+        force = _rotation(params.sensor_yaw_rad).T @ force_base
+        noise = self._rng.normal(size=3) * np.array(
+            [params.sensor_force_noise_std_n] * 2 + [params.sensor_torque_noise_std_nm]
+        )
+        bias = np.array(list(params.sensor_force_bias_n) + [params.sensor_torque_bias_nm])
+        reading = np.array([force[0], force[1], torque]) + bias + noise
+        limits = np.array([params.sensor_force_range_n] * 2 + [params.sensor_torque_range_nm])
+        return np.clip(reading, -limits, limits)
+
+    def step(self, dt_s: float) -> None:
+        """Advance the plant by ``dt_s`` seconds.
+
+        Raises:
+            ValueError: for a negative or non-finite step.
+        """
+        if not (math.isfinite(dt_s) and dt_s >= 0.0):
+            raise ValueError(f"dt_s must be finite and >= 0, got {dt_s!r}")
+        step_ns = round(dt_s * _NS_PER_S)
+        if step_ns == 0:
+            return
+        dt_s = step_ns / _NS_PER_S
+        params = self._params
+        self._steering = limit_steering_rates(
+            self._steering_command,
+            self._steering,
+            max_rate_rad_per_s=self._geometry.steering_rate_limit_rad_per_s,
+            dt_s=dt_s,
+        ).angles_rad
+        rotation = _rotation(self._yaw)
+        pose_before = self.pose
+        mass = np.diag([params.mass_kg, params.mass_kg, params.yaw_inertia_kg_m2])
+        damping = np.zeros((3, 3))
+        load_n = params.mass_kg * _GRAVITY_MPS2 / len(self._wheels)
+        lateral_rows = []
+        for wheel, angle in zip(self._wheels, self._steering):
+            offset = rotation @ (wheel - self._center)
+            to_point = np.array([[1.0, 0.0, -offset[1]], [0.0, 1.0, offset[0]]])
+            rolling = rotation @ np.array([math.cos(angle), math.sin(angle)])
+            lateral = np.array([-rolling[1], rolling[0]])
+            rolling_row = rolling @ to_point
+            lateral_row = lateral @ to_point
+            rolling_speed = abs(float(rolling_row @ self._velocity))
+            resistance = (
+                params.rolling_resistance_coefficient
+                * load_n
+                / max(rolling_speed, params.rolling_regularization_speed_mps)
+            )
+            damping += params.lateral_slip_damping_n_s_per_m * np.outer(lateral_row, lateral_row)
+            damping += resistance * np.outer(rolling_row, rolling_row)
+            lateral_rows.append(lateral_row)
+        force_base = self._wrench[:2]
+        arm = np.asarray(params.handle_position_m) - self._center
+        applied = np.array(
+            [*(rotation @ force_base), self._wrench[2] + _cross(arm, force_base)]
+        )
+        self._velocity = np.linalg.solve(
+            mass / dt_s + damping, mass @ self._velocity / dt_s + applied
+        )
+        self._com = self._com + self._velocity[:2] * dt_s
+        self._yaw += self._velocity[2] * dt_s
+        self._lateral_slip = np.array([row @ self._velocity for row in lateral_rows])
+        displacement = displacement_between(pose_before, self.pose)
+        self._glide_positions += (self._glide_rows @ displacement) / (
+            self._geometry.glide_wheel_radius_m
+        )
+        self._time_ns += step_ns

@@ -1,0 +1,312 @@
+"""The Scooter's elastic path controller: front-wheel angle and curvature rates.
+
+The tracked point M is the front steering wheel. Its velocity has speed v (signed, + along
+the front wheel's rolling direction) and direction theta_m + phi, where phi is the front
+wheel angle relative to the body x axis; the body turns at theta_m-dot = v * sigma, sigma
+being the curvature set by where the wheels' axles meet (thesis eq. 4.2.1). With
+psi = theta + phi (velocity direction minus path tangent) and d = 1 - c*y:
+    s-dot = v cos(psi)/d,   y-dot = v sin(psi),   theta-dot = v sigma - c s-dot.
+M's own path has curvature kappa = sigma + phi-dot / v, and in path length eta
+    y''       = kappa d^2/cos^3 psi - c d (1 + sin^2 psi)/cos^2 psi - g y tan psi   (4.3.2)
+    theta~'   = s' (sigma d / cos psi - (c + c_d))
+    theta~''  = sigma-dot d^2/(v cos^2 psi) - (g + g_d) + sigma B,                  (4.3.3)
+    B         = -g y/cos psi - 2 c d sin psi/cos^2 psi + kappa d^2 sin psi/cos^3 psi,
+with theta~ = theta - theta_d(s) the orientation error and c_d, g_d the first and second
+derivatives of the desired orientation theta_d(s). Two rates linearize both outputs:
+    phi-dot   = v (kappa* - sigma),   kappa* from ``linearizing_curvature`` with u_y
+    sigma-dot = v cos^2 psi / d^2 (u_theta + g + g_d - sigma B)                      (4.3.4)
+so that y'' = u_y and theta~'' = u_theta, with the elastic PD laws of eqs. 4.4.1-4.4.2
+(input signs fixed, as for the wheelchair). B is evaluated with the curvature kappa that the
+rate-limited phi-dot actually produces, so the orientation loop stays exact while the
+translation loop is saturated.
+
+Where |cos psi| is small neither rate has authority: the front wheel is turned toward a
+bounded approach angle (a reaching law) and sigma is held.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from epc_ros.core.parameters import parameter, validate_parameters
+from epc_ros.core.path_following import (
+    FrenetState,
+    LimitFlag,
+    approach_direction,
+    elastic_auxiliary_input,
+    linearizing_curvature,
+    safe_distance_factor,
+    scalar_or_array,
+    travel_sign,
+    wrap_angle,
+)
+
+__all__ = [
+    "OrientationProfile",
+    "ScooterControlParameters",
+    "ScooterCommand",
+    "scooter_law",
+    "integrate_steering",
+]
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class OrientationProfile:
+    """The desired body orientation relative to the path, theta_d(s) (rad).
+
+    theta_d(s) = offset + amplitude * sin(2 pi s / wavelength + phase): constant when the
+    amplitude is 0 (the usual case: body aligned with the path plus an offset).
+    """
+
+    offset_rad: float = parameter(
+        0.0, unit="rad", minimum=-math.pi, maximum=math.pi,
+        description="constant desired orientation of the body relative to the path",
+    )
+    amplitude_rad: float = parameter(
+        0.0, unit="rad", minimum=-math.pi, maximum=math.pi,
+        description="amplitude of a sinusoidal desired orientation along the path",
+    )
+    wavelength_m: float = parameter(
+        10.0, unit="m", minimum=0.0, exclusive_minimum=True,
+        description="wavelength of the sinusoidal desired orientation",
+    )
+    phase_rad: float = parameter(
+        0.0, unit="rad", minimum=-2.0 * math.pi, maximum=2.0 * math.pi,
+        description="phase of the sinusoidal desired orientation at s = 0",
+    )
+
+    def __post_init__(self) -> None:
+        validate_parameters(self)
+
+    def evaluate(self, s_m):
+        """(theta_d in rad, c_d = d theta_d/ds in rad/m, g_d = d^2 theta_d/ds^2 in rad/m^2)."""
+        k = 2.0 * math.pi / self.wavelength_m
+        phase = k * np.asarray(s_m, dtype=float) + self.phase_rad
+        theta_d = self.offset_rad + self.amplitude_rad * np.sin(phase)
+        c_d = self.amplitude_rad * k * np.cos(phase)
+        g_d = -self.amplitude_rad * k * k * np.sin(phase)
+        return scalar_or_array(theta_d), scalar_or_array(c_d), scalar_or_array(g_d)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class ScooterControlParameters:
+    """Gains and guards of the Scooter's path controller."""
+
+    k_p_lateral: float = parameter(
+        1.0, unit="1/m^2", minimum=0.0, exclusive_minimum=True,
+        description="stiffness of y'' + k_v y' + k_p y = 0 (in path length)",
+    )
+    k_v_lateral: float = parameter(
+        2.0, unit="1/m", minimum=0.0, exclusive_minimum=True,
+        description="damping of y'' + k_v y' + k_p y = 0 (in path length)",
+    )
+    k_p_orientation: float = parameter(
+        1.0, unit="1/m^2", minimum=0.0, exclusive_minimum=True,
+        description="stiffness of the orientation error loop (in path length)",
+    )
+    k_v_orientation: float = parameter(
+        2.0, unit="1/m", minimum=0.0, exclusive_minimum=True,
+        description="damping of the orientation error loop (in path length)",
+    )
+    k_f: float = parameter(
+        0.02, unit="1/(N*m)", minimum=0.0,
+        description="gain of the normal force F_perp in u_y",
+    )
+    k_tau: float = parameter(
+        0.02, unit="rad/(N*m^3)", minimum=0.0,
+        description="gain of the handle torque in u_theta",
+    )
+    max_front_wheel_angle_rad: float = parameter(
+        2.0, unit="rad", minimum=0.0, maximum=math.pi, exclusive_minimum=True,
+        description="|front_wheel_angle| limit",
+    )
+    max_front_wheel_rate_rad_s: float = parameter(
+        3.0, unit="rad/s", minimum=0.0, exclusive_minimum=True,
+        description="front wheel steering rate limit",
+    )
+    max_curvature_per_m: float = parameter(
+        2.0, unit="1/m", minimum=0.0, exclusive_minimum=True,
+        description="|sigma| limit (body turn rate = v * sigma)",
+    )
+    max_curvature_rate_per_m_s: float = parameter(
+        5.0, unit="1/(m*s)", minimum=0.0, exclusive_minimum=True,
+        description="|sigma-dot| limit",
+    )
+    min_distance_factor: float = parameter(
+        0.1, minimum=0.0, maximum=1.0, exclusive_minimum=True,
+        description="floor of d = 1 - c*y: guards the centre of curvature",
+    )
+    min_authority_cos: float = parameter(
+        0.2, minimum=0.0, maximum=0.9, exclusive_minimum=True,
+        description="|cos(psi)| below which the reaching law steers the front wheel",
+    )
+    max_approach_angle_rad: float = parameter(
+        1.0, unit="rad", minimum=0.0, maximum=1.3, exclusive_minimum=True,
+        description="steepest approach angle the reaching law aims for",
+    )
+    reaching_gain_per_m: float = parameter(
+        3.0, unit="1/m", minimum=0.0, exclusive_minimum=True,
+        description="front-wheel gain of the reaching law: rate = gain * |v| * error",
+    )
+    max_restoring_deviation_m: float = parameter(
+        2.0, unit="m", minimum=0.0, exclusive_minimum=True,
+        description="|y| beyond which the spring term k_p*y stops growing",
+    )
+
+    def __post_init__(self) -> None:
+        validate_parameters(self)
+        if math.cos(self.max_approach_angle_rad) <= self.min_authority_cos:
+            raise ValueError(
+                "ScooterControlParameters.max_approach_angle_rad "
+                f"({self.max_approach_angle_rad}) must keep cos(angle) above "
+                f"min_authority_cos ({self.min_authority_cos})"
+            )
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class ScooterCommand:
+    """One evaluation of the Scooter's law (floats, or arrays over N vehicles).
+
+    Attributes:
+        front_wheel_rate_rad_s: phi-dot (rad/s), after the rate limit.
+        curvature_rate_per_m_s: sigma-dot (1/(m*s)), after the rate limit.
+        u_y: wanted y'' (1/m). u_theta: wanted orientation_error'' (rad/m^2).
+        lateral_slope: y'. orientation_error_rad: theta~ (rad). orientation_slope: theta~'.
+        limits: LimitFlag bits (int).
+    """
+
+    front_wheel_rate_rad_s: np.ndarray | float
+    curvature_rate_per_m_s: np.ndarray | float
+    u_y: np.ndarray | float
+    u_theta: np.ndarray | float
+    lateral_slope: np.ndarray | float
+    orientation_error_rad: np.ndarray | float
+    orientation_slope: np.ndarray | float
+    limits: np.ndarray | int
+
+
+def scooter_law(
+    state: FrenetState,
+    *,
+    front_wheel_angle_rad,
+    curvature_per_m,
+    speed_mps,
+    normal_input,
+    torque_input,
+    alpha_translation,
+    alpha_rotation,
+    orientation: OrientationProfile,
+    params: ScooterControlParameters,
+) -> ScooterCommand:
+    """Rates of front_wheel_angle and sigma that make y'' = u_y and theta~'' = u_theta.
+
+    Args:
+        state: Frenet state of the front wheel M; its heading error is the body's
+            (theta_m - theta_c).
+        front_wheel_angle_rad: measured phi (rad). curvature_per_m: measured sigma (1/m).
+        speed_mps: v of M along the front wheel's rolling direction (m/s, signed).
+        normal_input: F_perp (N, + toward +y). torque_input: handle torque (N*m, + = CCW).
+        alpha_translation, alpha_rotation: alpha_1 and alpha_2.
+        orientation: the desired orientation profile theta_d(s).
+        params: gains and guards.
+    """
+    y = np.asarray(state.lateral_m, dtype=float)
+    c = np.asarray(state.curvature_per_m, dtype=float)
+    g = np.asarray(state.curvature_rate_per_m2, dtype=float)
+    phi = np.asarray(front_wheel_angle_rad, dtype=float)
+    sigma = np.asarray(curvature_per_m, dtype=float)
+    v = np.asarray(speed_mps, dtype=float)
+    theta_d, c_d, g_d = orientation.evaluate(state.s_m)
+    orientation_error = wrap_angle(np.asarray(state.heading_error_rad) - theta_d)
+
+    psi = np.asarray(state.heading_error_rad, dtype=float) + phi
+    cos_psi, sin_psi = np.cos(psi), np.sin(psi)
+    safe_cos = np.where(np.abs(cos_psi) < 1e-6, np.copysign(1e-6, cos_psi), cos_psi)
+    d, clamped = safe_distance_factor(c, y, params.min_distance_factor)
+    sign = travel_sign(v, cos_psi)
+    limits = np.where(clamped, int(LimitFlag.CURVATURE_SINGULARITY), 0)
+
+    lateral_slope = np.clip(sin_psi / safe_cos * d * sign, -1e6, 1e6)
+    u_y, saturated = elastic_auxiliary_input(
+        y, lateral_slope, normal_input, alpha_translation,
+        stiffness=params.k_p_lateral, damping=params.k_v_lateral, input_gain=params.k_f,
+        error_limit=params.max_restoring_deviation_m)
+    limits = limits | np.where(saturated, int(LimitFlag.DEVIATION), 0)
+    wanted_curvature = linearizing_curvature(y, psi, c, g, d, u_y)
+    front_rate = v * (wanted_curvature - sigma)
+
+    no_authority = np.abs(cos_psi) < params.min_authority_cos
+    if np.any(no_authority):
+        target = approach_direction(
+            v, y, d, sign, stiffness=params.k_p_lateral, damping=params.k_v_lateral,
+            error_limit=params.max_restoring_deviation_m,
+            max_approach_angle_rad=params.max_approach_angle_rad)
+        # psi-dot = v sigma + phi-dot - c s-dot; aim psi-dot at the reaching correction.
+        reach = (params.reaching_gain_per_m * np.abs(v) * wrap_angle(target - psi)
+                 - v * sigma + c * v * cos_psi / d)
+        front_rate = np.where(no_authority, reach, front_rate)
+        limits = limits | np.where(no_authority, int(LimitFlag.NO_AUTHORITY), 0)
+
+    max_front_rate = params.max_front_wheel_rate_rad_s
+    limited_front_rate = np.clip(front_rate, -max_front_rate, max_front_rate)
+    rate_limited = limited_front_rate != front_rate
+
+    # Curvature of M's path that the applied phi-dot really gives (kappa* at standstill).
+    moving = np.abs(v) > 1e-9
+    applied_curvature = np.where(
+        moving, sigma + limited_front_rate / np.where(moving, v, 1.0), wanted_curvature)
+    orientation_slope = sign * (sigma * d / safe_cos - (c + c_d))
+    u_theta, _ = elastic_auxiliary_input(
+        orientation_error, orientation_slope, torque_input, alpha_rotation,
+        stiffness=params.k_p_orientation, damping=params.k_v_orientation,
+        input_gain=params.k_tau)
+    coupling = (-g * y / safe_cos - 2.0 * c * d * sin_psi / safe_cos**2
+                + applied_curvature * d**2 * sin_psi / safe_cos**3)
+    curvature_rate = v * cos_psi**2 / d**2 * (u_theta + g + g_d - sigma * coupling)
+    curvature_rate = np.where(no_authority, 0.0, curvature_rate)
+    max_curvature_rate = params.max_curvature_rate_per_m_s
+    limited_curvature_rate = np.clip(curvature_rate, -max_curvature_rate, max_curvature_rate)
+    rate_limited = rate_limited | (limited_curvature_rate != curvature_rate)
+    limits = limits | np.where(rate_limited, int(LimitFlag.STEERING_RATE), 0)
+
+    return ScooterCommand(
+        front_wheel_rate_rad_s=scalar_or_array(limited_front_rate),
+        curvature_rate_per_m_s=scalar_or_array(limited_curvature_rate),
+        u_y=scalar_or_array(u_y),
+        u_theta=scalar_or_array(u_theta),
+        lateral_slope=scalar_or_array(lateral_slope),
+        orientation_error_rad=scalar_or_array(orientation_error),
+        orientation_slope=scalar_or_array(orientation_slope),
+        limits=scalar_or_array(limits, int),
+    )
+
+
+def integrate_steering(
+    measured_front_wheel_angle_rad,
+    measured_curvature_per_m,
+    command: ScooterCommand,
+    period_s: float,
+    params: ScooterControlParameters,
+):
+    """The next commanded (front_wheel_angle, sigma), integrated from the MEASURED values.
+
+    Integrating from what the wheels really did, not from the last command, means a rate
+    limit downstream cannot wind the command up.
+
+    Returns:
+        (front_wheel_angle_rad, curvature_per_m, limits): limits has STEERING_ANGLE set
+        where the angle or curvature limit clipped the result.
+    """
+    angle = measured_front_wheel_angle_rad + command.front_wheel_rate_rad_s * period_s
+    curvature = measured_curvature_per_m + command.curvature_rate_per_m_s * period_s
+    limited_angle = np.clip(angle, -params.max_front_wheel_angle_rad,
+                            params.max_front_wheel_angle_rad)
+    limited_curvature = np.clip(curvature, -params.max_curvature_per_m,
+                                params.max_curvature_per_m)
+    clipped = (limited_angle != angle) | (limited_curvature != curvature)
+    limits = np.asarray(command.limits) | np.where(clipped, int(LimitFlag.STEERING_ANGLE), 0)
+    return (scalar_or_array(limited_angle), scalar_or_array(limited_curvature),
+            scalar_or_array(limits, int))

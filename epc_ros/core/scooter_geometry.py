@@ -1,0 +1,619 @@
+"""Scooter wheel geometry: rigid-motion velocity fields, steering angles, ICR and splay.
+
+The base frame has x forward, y left, z up, yaw counter-clockwise positive; its origin is the
+tracked point M, the front steering wheel. A planar rigid motion is a body twist
+``(v_x, v_y, omega)`` at M in the base frame (m/s, m/s, rad/s); the control layer describes
+it instead by the front wheel angle phi (direction of M's velocity relative to body x) and
+the curvature sigma, with omega = v * sigma (thesis eq. 4.2.1).
+
+A steering wheel rolls without lateral slip when its rolling direction is parallel to the
+velocity of its contact point. Every wheel then has its axle line through the ICR, but the
+functions here never form the ICR: they work with the velocity field itself, so a straight
+motion (ICR at infinity, sigma = 0) is an ordinary case, not a limit. A wheel can roll
+backwards, so a wheel angle is only defined modulo pi, and the representative nearest the
+wheel's current angle is chosen to avoid half-turn flips.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from epc_ros.core.parameters import parameter, validate_parameters
+
+__all__ = [
+    "ScooterGeometry",
+    "IcrEstimate",
+    "MotionEstimate",
+    "LimitedAngles",
+    "point_velocity",
+    "twist_from_motion",
+    "nearest_axle_equivalent",
+    "steering_angles_from_twist",
+    "steering_angles_from_motion",
+    "rigid_motion_constraint_matrix",
+    "rigid_motion_inconsistency",
+    "icr_from_steering",
+    "motion_from_steering",
+    "splay_angles",
+    "is_immobilising",
+    "glide_wheel_rows",
+    "limit_steering_angles",
+    "limit_steering_rates",
+]
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+_DEG = math.pi / 180.0
+
+
+def _points(flat: Sequence[float], name: str, owner: str) -> FloatArray:
+    if len(flat) % 2 != 0:
+        raise ValueError(f"{owner}.{name} must hold x, y pairs, got {len(flat)} numbers")
+    return np.asarray(flat, dtype=float).reshape(-1, 2)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class ScooterGeometry:
+    """Where the Scooter's wheels are and how far its steering motors may go.
+
+    Point lists are flat ``(x0, y0, x1, y1, ...)`` tuples (ROS double arrays) in the base
+    frame; use the accessor methods for ``(N, 2)`` arrays. The first steering wheel is the
+    tracked point M and must sit at the base-frame origin.
+
+    The steering angle limit defaults to +-3pi/2. A steering wheel needs only a range of pi
+    to reach every axle direction (angles are equivalent modulo pi), but with exactly pi the
+    wheel would have to swing back through a half turn whenever the direction it needs
+    crosses the end of the range. A range of 3pi holds about three representatives of every
+    direction, so the one nearest the current angle is almost always admissible; keeping it
+    finite still protects the wiring that runs through the steering pivots.
+    """
+
+    steering_wheel_positions_m: tuple = parameter(
+        (0.0, 0.0, -0.9, 0.35, -0.9, -0.35),
+        unit="m",
+        description="Steering wheel contact points (x, y pairs, base frame); the first is the "
+        "tracked front wheel M at the origin.",
+    )
+    glide_wheel_positions_m: tuple = parameter(
+        (-0.3, 0.25, -0.3, -0.25, -0.65, 0.0),
+        unit="m",
+        description="Glide (odometry) wheel contact points (x, y pairs, base frame).",
+    )
+    glide_wheel_angles_rad: tuple = parameter(
+        (0.0, 60.0 * _DEG, 120.0 * _DEG),
+        unit="rad",
+        description="Fixed rolling direction of each glide wheel relative to body x.",
+    )
+    glide_wheel_radius_m: float = parameter(
+        0.03,
+        unit="m",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Radius of the glide wheels, which measure only their rolling component.",
+    )
+    steering_wheel_radius_m: float = parameter(
+        0.1,
+        unit="m",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Radius of the steering wheels (not used by the kinematics; for models "
+        "and display).",
+    )
+    max_steering_angle_rad: float = parameter(
+        1.5 * math.pi,
+        unit="rad",
+        minimum=0.5 * math.pi,
+        description="Symmetric limit on each steering wheel angle relative to body x; at least "
+        "pi/2 so every axle direction stays reachable.",
+    )
+    steering_rate_limit_rad_per_s: float = parameter(
+        3.0,
+        unit="rad/s",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Largest steering speed of each steering motor.",
+    )
+    footprint_polygon_m: tuple = parameter(
+        (0.3, 0.0, -1.2, 0.7, -1.2, -0.7),
+        unit="m",
+        description="Vehicle outline for obstacle checks (x, y vertex pairs, base frame, "
+        "counter-clockwise).",
+    )
+
+    def __post_init__(self) -> None:
+        validate_parameters(self)
+        owner = type(self).__name__
+        steering = _points(self.steering_wheel_positions_m, "steering_wheel_positions_m", owner)
+        if len(steering) < 2:
+            raise ValueError(
+                f"{owner}.steering_wheel_positions_m needs at least two wheels, got "
+                f"{self.steering_wheel_positions_m!r}"
+            )
+        if not np.allclose(steering[0], 0.0, atol=1e-12):
+            raise ValueError(
+                f"{owner}.steering_wheel_positions_m must start with the tracked front wheel "
+                f"at the origin (0, 0), got {tuple(steering[0])!r}"
+            )
+        glide = _points(self.glide_wheel_positions_m, "glide_wheel_positions_m", owner)
+        if len(glide) != len(self.glide_wheel_angles_rad):
+            raise ValueError(
+                f"{owner}.glide_wheel_angles_rad must have one angle per glide wheel "
+                f"({len(glide)}), got {self.glide_wheel_angles_rad!r}"
+            )
+        if len(glide) < 3:
+            raise ValueError(
+                f"{owner}.glide_wheel_positions_m needs at least three wheels to observe a "
+                f"planar twist, got {self.glide_wheel_positions_m!r}"
+            )
+        rows = glide_wheel_rows(glide, np.asarray(self.glide_wheel_angles_rad, dtype=float))
+        if np.linalg.matrix_rank(rows, tol=1e-6) < 3:
+            raise ValueError(
+                f"{owner}.glide_wheel_angles_rad {self.glide_wheel_angles_rad!r} at "
+                f"{self.glide_wheel_positions_m!r} cannot observe every planar twist"
+            )
+        footprint = _points(self.footprint_polygon_m, "footprint_polygon_m", owner)
+        if len(footprint) < 3:
+            raise ValueError(
+                f"{owner}.footprint_polygon_m needs at least three vertices, got "
+                f"{self.footprint_polygon_m!r}"
+            )
+
+    def steering_wheel_positions(self) -> FloatArray:
+        """Steering wheel contact points, ``(N, 2)`` (m, base frame)."""
+        return np.asarray(self.steering_wheel_positions_m, dtype=float).reshape(-1, 2)
+
+    def glide_wheel_positions(self) -> FloatArray:
+        """Glide wheel contact points, ``(G, 2)`` (m, base frame)."""
+        return np.asarray(self.glide_wheel_positions_m, dtype=float).reshape(-1, 2)
+
+    def glide_wheel_angles(self) -> FloatArray:
+        """Glide wheel rolling directions relative to body x, ``(G,)`` (rad)."""
+        return np.asarray(self.glide_wheel_angles_rad, dtype=float)
+
+    def footprint_vertices(self) -> FloatArray:
+        """Footprint polygon vertices, ``(K, 2)`` (m, base frame)."""
+        return np.asarray(self.footprint_polygon_m, dtype=float).reshape(-1, 2)
+
+
+def glide_wheel_rows(positions_m: FloatArray, angles_rad: FloatArray) -> FloatArray:
+    """Rows mapping a twist at M to each glide wheel's rolling speed.
+
+    Args:
+        positions_m: glide wheel contact points ``(G, 2)`` (m, base frame).
+        angles_rad: each wheel's rolling direction relative to body x ``(G,)`` (rad).
+
+    Returns:
+        ``(G, 3)``; row i times ``(v_x, v_y, omega)`` is ``u_i . (v + omega z x r_i)``, the
+        speed (m/s) the wheel rolls at, i.e. its radius times its angular speed.
+    """
+    cos_a, sin_a = np.cos(angles_rad), np.sin(angles_rad)
+    x, y = positions_m[:, 0], positions_m[:, 1]
+    return np.column_stack([cos_a, sin_a, x * sin_a - y * cos_a])
+
+
+@dataclasses.dataclass(frozen=True, slots=True, eq=False)
+class IcrEstimate:
+    """Where the steering wheels' axle lines meet, as well as they can.
+
+    Attributes:
+        point_m: least-squares intersection of the axle lines (base frame, m), or None when
+            the axles are parallel (ICR at infinity: a pure translation).
+        residual_m: RMS distance from ``point_m`` to the axle lines (m); 0 when parallel.
+            Meaningful when the ICR is near the vehicle; far away, use ``inconsistency``.
+        inconsistency: smallest singular value of the scaled rigid-motion constraint matrix
+            (dimensionless, 0 = the wheels agree on one rigid motion). Continuous in the
+            angles, also through a straight motion.
+    """
+
+    point_m: FloatArray | None
+    residual_m: float
+    inconsistency: float
+
+
+@dataclasses.dataclass(frozen=True, slots=True, eq=False)
+class MotionEstimate:
+    """The rigid motion that best matches measured steering angles.
+
+    Attributes:
+        front_wheel_angle_rad: phi, direction of M's velocity relative to body x, chosen
+            within pi/2 of the reference angle.
+        curvature_per_m: sigma = omega / v for that direction of travel (1/m); +-inf for a
+            rotation about M itself.
+        inconsistency: as in :class:`IcrEstimate`.
+        unit_twist: the matching twist at M, scaled so that ``|(v_x, v_y, omega L)| = 1``
+            with L the wheels' RMS distance from their centroid, oriented along phi.
+    """
+
+    front_wheel_angle_rad: float
+    curvature_per_m: float
+    inconsistency: float
+    unit_twist: FloatArray
+
+
+@dataclasses.dataclass(frozen=True, slots=True, eq=False)
+class LimitedAngles:
+    """Steering angles after a limit, with which wheels the limit changed.
+
+    Attributes:
+        angles_rad: the limited angles, one per wheel (rad).
+        is_limited: True for each wheel whose angle the limit changed.
+    """
+
+    angles_rad: FloatArray
+    is_limited: BoolArray
+
+    @property
+    def is_any_limited(self) -> bool:
+        """True when the limit engaged on at least one wheel."""
+        return bool(np.any(self.is_limited))
+
+
+def _as_positions(positions_m: npt.ArrayLike) -> FloatArray:
+    points = np.asarray(positions_m, dtype=float)
+    if points.ndim == 1 and points.size % 2 == 0:
+        points = points.reshape(-1, 2)
+    if points.ndim != 2 or points.shape[1] != 2:
+        raise ValueError(f"wheel positions must have shape (N, 2), got {points.shape!r}")
+    return points
+
+
+def _as_angles(angles_rad: npt.ArrayLike, count: int, name: str) -> FloatArray:
+    angles = np.asarray(angles_rad, dtype=float).reshape(-1)
+    if angles.size != count:
+        raise ValueError(f"{name} must have one angle per wheel ({count}), got {angles.size}")
+    return angles
+
+
+def point_velocity(twist: npt.ArrayLike, position_m: npt.ArrayLike) -> FloatArray:
+    """Velocity of body-fixed points under a rigid motion.
+
+    Args:
+        twist: ``(v_x, v_y, omega)`` at the base origin M (m/s, m/s, rad/s, base frame).
+        position_m: a point ``(2,)`` or points ``(N, 2)`` in the base frame (m).
+
+    Returns:
+        The velocity of each point, same shape as ``position_m`` (m/s, base frame):
+        ``v + omega z x r``.
+    """
+    vx, vy, omega = (float(value) for value in np.asarray(twist, dtype=float).reshape(3))
+    points = np.asarray(position_m, dtype=float)
+    x, y = points[..., 0], points[..., 1]
+    return np.stack([vx - omega * y, vy + omega * x], axis=-1)
+
+
+def twist_from_motion(
+    front_wheel_angle_rad: float, curvature_per_m: float, speed_mps: float
+) -> FloatArray:
+    """The twist at M for the control layer's (phi, sigma, v) description.
+
+    Args:
+        front_wheel_angle_rad: phi, direction of M's velocity relative to body x (rad).
+        curvature_per_m: sigma (1/m), so that omega = v * sigma.
+        speed_mps: v, signed speed of M along phi (m/s).
+
+    Returns:
+        ``(v cos phi, v sin phi, v sigma)`` (m/s, m/s, rad/s, base frame).
+    """
+    return np.array(
+        [
+            speed_mps * math.cos(front_wheel_angle_rad),
+            speed_mps * math.sin(front_wheel_angle_rad),
+            speed_mps * curvature_per_m,
+        ]
+    )
+
+
+def nearest_axle_equivalent(
+    angle_rad: npt.ArrayLike,
+    reference_rad: npt.ArrayLike,
+    *,
+    angle_limit_rad: float | None = None,
+) -> FloatArray:
+    """The angle equal to ``angle_rad`` modulo pi that is nearest ``reference_rad``.
+
+    A wheel rolling backwards along the same axle is equally consistent, so ``a`` and
+    ``a + k pi`` describe the same constraint.
+
+    Args:
+        angle_rad: the wanted rolling direction(s) (rad).
+        reference_rad: the current angle(s) (rad), broadcast against ``angle_rad``.
+        angle_limit_rad: if given (>= pi/2), only representatives in
+            ``[-angle_limit_rad, angle_limit_rad]`` are considered.
+
+    Returns:
+        The chosen representatives (rad).
+
+    Raises:
+        ValueError: if ``angle_limit_rad`` is below pi/2 (some directions unreachable).
+    """
+    angle = np.asarray(angle_rad, dtype=float)
+    reference = np.asarray(reference_rad, dtype=float)
+    turns = np.round((reference - angle) / math.pi)
+    if angle_limit_rad is not None:
+        if not angle_limit_rad >= 0.5 * math.pi - 1e-12:
+            raise ValueError(f"angle_limit_rad must be >= pi/2, got {angle_limit_rad!r}")
+        lowest = np.ceil((-angle_limit_rad - angle) / math.pi - 1e-12)
+        highest = np.floor((angle_limit_rad - angle) / math.pi + 1e-12)
+        turns = np.clip(turns, lowest, highest)
+    return np.asarray(angle + math.pi * turns, dtype=float)
+
+
+def steering_angles_from_twist(
+    twist: npt.ArrayLike,
+    positions_m: npt.ArrayLike,
+    current_angles_rad: npt.ArrayLike,
+    *,
+    angle_limit_rad: float | None = None,
+    stationary_ratio: float = 1e-9,
+) -> FloatArray:
+    """Steering angles whose rolling directions follow a rigid motion's velocity field.
+
+    Args:
+        twist: ``(v_x, v_y, omega)`` at M (m/s, m/s, rad/s, base frame).
+        positions_m: wheel contact points ``(N, 2)`` (m, base frame).
+        current_angles_rad: each wheel's present angle ``(N,)`` (rad); the result is the
+            representative modulo pi nearest it.
+        angle_limit_rad: optional steering angle limit (rad, >= pi/2) the choice respects.
+        stationary_ratio: a wheel whose speed is below this fraction of the fastest wheel's
+            is taken to sit at the ICR and keeps its current angle; all wheels keep theirs
+            when the twist is zero.
+
+    Returns:
+        The steering angles ``(N,)`` (rad, relative to body x).
+    """
+    points = _as_positions(positions_m)
+    current = _as_angles(current_angles_rad, len(points), "current_angles_rad")
+    velocity = point_velocity(twist, points)
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    fastest = float(np.max(speed)) if speed.size else 0.0
+    if not fastest > 0.0:
+        return current.copy()
+    wanted = np.arctan2(velocity[:, 1], velocity[:, 0])
+    chosen = nearest_axle_equivalent(wanted, current, angle_limit_rad=angle_limit_rad)
+    at_icr = speed <= stationary_ratio * fastest
+    return np.where(at_icr, current, chosen)
+
+
+def steering_angles_from_motion(
+    front_wheel_angle_rad: float,
+    curvature_per_m: float,
+    positions_m: npt.ArrayLike,
+    current_angles_rad: npt.ArrayLike,
+    *,
+    angle_limit_rad: float | None = None,
+) -> FloatArray:
+    """Steering angles for the motion "M moves along phi at unit speed, omega = sigma".
+
+    Each wheel's rolling direction is ``v_i = (cos phi, sin phi) + sigma z x r_i``, so all
+    axles pass through the ICR ``(-sin phi, cos phi) / sigma`` without that point ever being
+    computed: sigma = 0 gives parallel wheels with no special case.
+
+    Args:
+        front_wheel_angle_rad: phi (rad, relative to body x).
+        curvature_per_m: sigma (1/m).
+        positions_m: wheel contact points ``(N, 2)`` (m, base frame, M at the origin).
+        current_angles_rad: present angles ``(N,)`` (rad) for the modulo-pi choice.
+        angle_limit_rad: optional steering angle limit (rad, >= pi/2).
+
+    Returns:
+        The steering angles ``(N,)`` (rad).
+    """
+    return steering_angles_from_twist(
+        twist_from_motion(front_wheel_angle_rad, curvature_per_m, 1.0),
+        positions_m,
+        current_angles_rad,
+        angle_limit_rad=angle_limit_rad,
+    )
+
+
+def _length_scale(points: FloatArray) -> float:
+    spread = points - points.mean(axis=0)
+    scale = float(np.sqrt(np.mean(np.sum(spread**2, axis=1))))
+    return scale if scale > 1e-9 else 1.0
+
+
+def rigid_motion_constraint_matrix(
+    angles_rad: npt.ArrayLike, positions_m: npt.ArrayLike
+) -> FloatArray:
+    """Each wheel's no-lateral-slip constraint on the twist at M, ``(N, 3)``.
+
+    Row i is ``l_i^T [I | z x r_i]`` with ``l_i = (-sin a_i, cos a_i)`` the wheel's lateral
+    direction, so ``C @ twist`` is the lateral slip velocity of each wheel (m/s).
+    """
+    points = _as_positions(positions_m)
+    angles = _as_angles(angles_rad, len(points), "angles_rad")
+    cos_a, sin_a = np.cos(angles), np.sin(angles)
+    return np.column_stack([-sin_a, cos_a, points[:, 0] * cos_a + points[:, 1] * sin_a])
+
+
+def _scaled_svd(
+    angles_rad: npt.ArrayLike, positions_m: npt.ArrayLike
+) -> tuple[FloatArray, FloatArray, float]:
+    points = _as_positions(positions_m)
+    scale = _length_scale(points)
+    constraint = rigid_motion_constraint_matrix(angles_rad, points)
+    constraint[:, 2] /= scale
+    _, singular, vt = np.linalg.svd(constraint, full_matrices=True)
+    padded = np.zeros(3)
+    padded[: singular.size] = singular
+    return padded, vt, scale
+
+
+def rigid_motion_inconsistency(angles_rad: npt.ArrayLike, positions_m: npt.ArrayLike) -> float:
+    """How far steering angles are from admitting any rigid motion (dimensionless).
+
+    The smallest singular value of the constraint matrix with its rotation column divided
+    by the wheels' RMS distance from their centroid: 0 when some non-zero twist slips no
+    wheel, about 1 when every motion makes the wheels slip as much as they move.
+    """
+    singular, _, _ = _scaled_svd(angles_rad, positions_m)
+    return max(0.0, float(singular[2]))
+
+
+def icr_from_steering(angles_rad: npt.ArrayLike, positions_m: npt.ArrayLike) -> IcrEstimate:
+    """Least-squares intersection of the wheels' axle lines.
+
+    Args:
+        angles_rad: measured steering angles ``(N,)`` (rad, relative to body x).
+        positions_m: wheel contact points ``(N, 2)`` (m, base frame).
+
+    Returns:
+        An :class:`IcrEstimate`; ``point_m`` is None when the axles are parallel.
+    """
+    points = _as_positions(positions_m)
+    angles = _as_angles(angles_rad, len(points), "angles_rad")
+    inconsistency = rigid_motion_inconsistency(angles, points)
+    normals = np.column_stack([np.cos(angles), np.sin(angles)])
+    offsets = np.sum(normals * points, axis=1)
+    singular = np.linalg.svd(normals, compute_uv=False)
+    if singular.size < 2 or singular[1] <= 1e-9 * singular[0]:
+        return IcrEstimate(point_m=None, residual_m=0.0, inconsistency=inconsistency)
+    point, *_ = np.linalg.lstsq(normals, offsets, rcond=None)
+    residual = float(np.sqrt(np.mean((normals @ point - offsets) ** 2)))
+    return IcrEstimate(point_m=point, residual_m=residual, inconsistency=inconsistency)
+
+
+def motion_from_steering(
+    angles_rad: npt.ArrayLike,
+    positions_m: npt.ArrayLike,
+    *,
+    reference_angle_rad: float | None = None,
+) -> MotionEstimate:
+    """The (phi, sigma) whose velocity field best matches measured steering angles.
+
+    The twist is the constraint matrix's least-significant right singular vector, so it
+    needs no ICR and is well defined for straight motion. The twist and its negative are the
+    same motion travelled the other way, ``(phi + pi, -sigma)``; the one with phi within
+    pi/2 of ``reference_angle_rad`` (default: the first wheel's angle, i.e. M's) is returned.
+
+    Args:
+        angles_rad: measured steering angles ``(N,)`` (rad).
+        positions_m: wheel contact points ``(N, 2)`` (m, base frame, M at the origin).
+        reference_angle_rad: direction of travel to prefer (rad).
+
+    Returns:
+        A :class:`MotionEstimate`.
+    """
+    points = _as_positions(positions_m)
+    angles = _as_angles(angles_rad, len(points), "angles_rad")
+    singular, vt, scale = _scaled_svd(angles, points)
+    twist = np.array([vt[2, 0], vt[2, 1], vt[2, 2] / scale])
+    reference = float(angles[0]) if reference_angle_rad is None else float(reference_angle_rad)
+    if twist[0] * math.cos(reference) + twist[1] * math.sin(reference) < 0.0:
+        twist = -twist
+    speed = math.hypot(twist[0], twist[1])
+    if speed <= 1e-12 * abs(twist[2]) * scale:
+        phi = reference
+        sigma = math.copysign(math.inf, twist[2])
+    else:
+        heading = math.atan2(twist[1], twist[0])
+        phi = heading + 2.0 * math.pi * round((reference - heading) / (2.0 * math.pi))
+        sigma = twist[2] / speed
+    return MotionEstimate(
+        front_wheel_angle_rad=float(phi),
+        curvature_per_m=float(sigma),
+        inconsistency=max(0.0, float(singular[2])),
+        unit_twist=twist,
+    )
+
+
+def splay_angles(
+    positions_m: npt.ArrayLike,
+    current_angles_rad: npt.ArrayLike | None = None,
+    *,
+    angle_limit_rad: float | None = None,
+) -> FloatArray:
+    """Steering angles that admit no rigid motion: each wheel rolls radially from the centroid.
+
+    With ``d_i = r_i - c`` (c the centroid of the wheels, so ``sum d_i = 0``) every axle is
+    the line ``d_i . (p - c) = |d_i|^2``. A common point q would give
+    ``0 = sum d_i . q = sum |d_i|^2 > 0``, so no finite ICR exists; parallel axles would need
+    every ``d_i`` parallel, i.e. collinear wheels. Hence for three or more non-collinear
+    wheels the only twist that slips no wheel is zero and the passive vehicle cannot move.
+
+    Args:
+        positions_m: wheel contact points ``(N, 2)`` (m, base frame).
+        current_angles_rad: present angles for the modulo-pi choice (default zeros).
+        angle_limit_rad: optional steering angle limit (rad, >= pi/2).
+
+    Returns:
+        The splay angles ``(N,)`` (rad); a wheel at the centroid keeps its current angle.
+    """
+    points = _as_positions(positions_m)
+    current = (
+        np.zeros(len(points))
+        if current_angles_rad is None
+        else _as_angles(current_angles_rad, len(points), "current_angles_rad")
+    )
+    radial = points - points.mean(axis=0)
+    wanted = np.arctan2(radial[:, 1], radial[:, 0])
+    chosen = nearest_axle_equivalent(wanted, current, angle_limit_rad=angle_limit_rad)
+    at_centroid = np.hypot(radial[:, 0], radial[:, 1]) <= 1e-9 * _length_scale(points)
+    return np.where(at_centroid, current, chosen)
+
+
+def is_immobilising(
+    angles_rad: npt.ArrayLike, positions_m: npt.ArrayLike, *, tolerance: float = 1e-3
+) -> bool:
+    """True when no rigid motion satisfies every wheel's no-slip constraint.
+
+    Args:
+        angles_rad: steering angles ``(N,)`` (rad).
+        positions_m: wheel contact points ``(N, 2)`` (m, base frame).
+        tolerance: the least :func:`rigid_motion_inconsistency` accepted as proof
+            (dimensionless); the check is margin-aware, not a floating-point accident.
+    """
+    return rigid_motion_inconsistency(angles_rad, positions_m) > tolerance
+
+
+def limit_steering_angles(angles_rad: npt.ArrayLike, max_angle_rad: float) -> LimitedAngles:
+    """Clip steering angles to ``[-max_angle_rad, max_angle_rad]``.
+
+    Args:
+        angles_rad: wanted angles (rad).
+        max_angle_rad: the symmetric limit (rad, > 0).
+
+    Raises:
+        ValueError: if ``max_angle_rad`` is not positive.
+    """
+    if not max_angle_rad > 0.0:
+        raise ValueError(f"max_angle_rad must be > 0, got {max_angle_rad!r}")
+    wanted = np.asarray(angles_rad, dtype=float).reshape(-1)
+    limited = np.clip(wanted, -max_angle_rad, max_angle_rad)
+    return LimitedAngles(angles_rad=limited, is_limited=limited != wanted)
+
+
+def limit_steering_rates(
+    target_angles_rad: npt.ArrayLike,
+    current_angles_rad: npt.ArrayLike,
+    *,
+    max_rate_rad_per_s: float,
+    dt_s: float,
+) -> LimitedAngles:
+    """Move each wheel toward its target by at most ``max_rate_rad_per_s * dt_s``.
+
+    Args:
+        target_angles_rad: wanted angles (rad).
+        current_angles_rad: present angles (rad), same length.
+        max_rate_rad_per_s: steering speed limit (rad/s, > 0).
+        dt_s: time step (s, >= 0).
+
+    Raises:
+        ValueError: for a non-positive rate, a negative step or mismatched lengths.
+    """
+    if not max_rate_rad_per_s > 0.0:
+        raise ValueError(f"max_rate_rad_per_s must be > 0, got {max_rate_rad_per_s!r}")
+    if not dt_s >= 0.0:
+        raise ValueError(f"dt_s must be >= 0, got {dt_s!r}")
+    target = np.asarray(target_angles_rad, dtype=float).reshape(-1)
+    current = _as_angles(current_angles_rad, target.size, "current_angles_rad")
+    step = max_rate_rad_per_s * dt_s
+    change = np.clip(target - current, -step, step)
+    limited = current + change
+    return LimitedAngles(angles_rad=limited, is_limited=np.abs(target - current) > step)

@@ -1,0 +1,204 @@
+"""The wheelchair's (unicycle's) elastic path controller: turn rate from the Frenet state.
+
+Kinematics (thesis eq. 2.3.6), with d = 1 - c*y:
+    s-dot = v cos(theta) / d,   y-dot = v sin(theta),   theta_m-dot = w.
+In path length eta (eta-dot = |s-dot|, s' = sign(v cos(theta)/d)):
+    y'  = tan(theta) * d * s'                                          (eq. 2.4.1)
+    y'' = w d^2 / (v cos^3 theta) - c d (1 + sin^2 theta)/cos^2 theta - g y tan(theta)
+                                                                          (eq. 2.4.2)
+Solving y'' = u for w gives the linearizing turn rate (eq. 2.4.3), written here with every
+1/cos(theta) cancelled so that it stays finite at theta = +-90 deg:
+    w = v [u cos^3(theta)/d^2 + c cos(theta) (1 + sin^2 theta)/d + g y sin(theta) cos^2(theta)/d^2]
+and the elastic auxiliary input (eq. 3.2.1, sign fixed so that pushing left moves left):
+    u = -(1 - alpha) (k_p y + k_v y') + alpha k_f F_perp.
+With alpha = 0 the closed loop is y'' + k_v y' + k_p y = 0 in eta, whatever v(t).
+
+Guards (each flagged in ``limits``): d clamped away from 0 near the centre of curvature;
+where |cos(theta)| is small the law has no authority (y' is unbounded and w -> 0, so the
+vehicle would drive perpendicular to the path for ever): a reaching law then turns the
+heading toward an approach angle of at most ``max_approach_angle_rad``; the spring term
+k_p*y is saturated at ``max_restoring_deviation_m`` so that far from the path the vehicle
+approaches along a bounded slope instead of turning perpendicular to it; finally the turn
+rate is limited by ``max_turn_rate_rad_s`` and by the lateral acceleration |v w|.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from epc_ros.core.parameters import parameter, validate_parameters
+from epc_ros.core.path_following import (
+    FrenetState,
+    LimitFlag,
+    approach_direction,
+    elastic_auxiliary_input,
+    linearizing_curvature,
+    safe_distance_factor,
+    scalar_or_array,
+    travel_sign,
+    wrap_angle,
+)
+
+__all__ = [
+    "WheelchairControlParameters",
+    "WheelchairCommand",
+    "wheelchair_law",
+]
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class WheelchairControlParameters:
+    """Gains and guards of the wheelchair's path controller."""
+
+    k_p: float = parameter(
+        1.0, unit="1/m^2", minimum=0.0, exclusive_minimum=True,
+        description="restoring stiffness k_p of y'' + k_v y' + k_p y = 0 (in path length)",
+    )
+    k_v: float = parameter(
+        2.0, unit="1/m", minimum=0.0, exclusive_minimum=True,
+        description="restoring damping k_v of y'' + k_v y' + k_p y = 0 (in path length)",
+    )
+    k_f: float = parameter(
+        1.0, unit="1/(input*m)", minimum=0.0,
+        description="input gain k_f: how strongly F_perp bends the path (1/m per joystick "
+        "unit, 1/(N*m) per newton)",
+    )
+    max_turn_rate_rad_s: float = parameter(
+        1.5, unit="rad/s", minimum=0.0, exclusive_minimum=True,
+        description="turn-rate limit |w|",
+    )
+    max_lateral_acceleration_mps2: float = parameter(
+        1.5, unit="m/s^2", minimum=0.0, exclusive_minimum=True,
+        description="comfort limit on the centripetal acceleration |v w|",
+    )
+    min_distance_factor: float = parameter(
+        0.1, minimum=0.0, maximum=1.0, exclusive_minimum=True,
+        description="floor of d = 1 - c*y: guards the centre of curvature",
+    )
+    min_authority_cos: float = parameter(
+        0.2, minimum=0.0, maximum=0.9, exclusive_minimum=True,
+        description="|cos(theta)| below which the linearizing law has no authority and the "
+        "reaching law turns the vehicle back toward the path",
+    )
+    max_approach_angle_rad: float = parameter(
+        1.0, unit="rad", minimum=0.0, maximum=1.3, exclusive_minimum=True,
+        description="steepest approach angle the reaching law aims for (must be inside the "
+        "region where the linearizing law has authority)",
+    )
+    reaching_gain_per_m: float = parameter(
+        3.0, unit="1/m", minimum=0.0, exclusive_minimum=True,
+        description="heading gain of the reaching law: turn rate = gain * |v| * heading error",
+    )
+    max_restoring_deviation_m: float = parameter(
+        2.0, unit="m", minimum=0.0, exclusive_minimum=True,
+        description="|y| beyond which the spring term k_p*y stops growing (bounded approach "
+        "slope k_p/k_v * this far from the path)",
+    )
+
+    def __post_init__(self) -> None:
+        validate_parameters(self)
+        if math.cos(self.max_approach_angle_rad) <= self.min_authority_cos:
+            raise ValueError(
+                "WheelchairControlParameters.max_approach_angle_rad "
+                f"({self.max_approach_angle_rad}) must keep cos(angle) above "
+                f"min_authority_cos ({self.min_authority_cos})"
+            )
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class WheelchairCommand:
+    """One evaluation of the law (floats, or arrays over N vehicles).
+
+    Attributes:
+        turn_rate_rad_s: w, the commanded yaw rate (rad/s, + = CCW).
+        u: the auxiliary input y'' asked of the closed loop (1/m).
+        lateral_slope: y' = dy/d(eta) (dimensionless; clipped to +-1e6 at theta = +-90 deg).
+        limits: LimitFlag bits (int) of the guards that acted.
+    """
+
+    turn_rate_rad_s: np.ndarray | float
+    u: np.ndarray | float
+    lateral_slope: np.ndarray | float
+    limits: np.ndarray | int
+
+
+def wheelchair_law(
+    state: FrenetState,
+    speed_mps,
+    normal_input,
+    alpha,
+    params: WheelchairControlParameters,
+) -> WheelchairCommand:
+    """The elastic path controller's turn rate for a unicycle.
+
+    Args:
+        state: the tracked point's Frenet state on the guiding path.
+        speed_mps: v, forward speed of the reference point (m/s; < 0 reversing).
+        normal_input: F_perp (input units, + toward +y), from ``elastic.normal_input``.
+        alpha: the elastic factor alpha_1 (0 = guided).
+        params: gains and guards.
+
+    Returns:
+        The command and the guards that acted. Vectorized: every argument may be an array
+        over N vehicles (broadcast together).
+    """
+    y = np.asarray(state.lateral_m, dtype=float)
+    theta = np.asarray(state.heading_error_rad, dtype=float)
+    c = np.asarray(state.curvature_per_m, dtype=float)
+    g = np.asarray(state.curvature_rate_per_m2, dtype=float)
+    v = np.asarray(speed_mps, dtype=float)
+    alpha = np.asarray(alpha, dtype=float)
+    cos_theta = np.cos(theta)
+    d, clamped = safe_distance_factor(c, y, params.min_distance_factor)
+    sign = travel_sign(v, cos_theta)
+    limits = np.where(clamped, int(LimitFlag.CURVATURE_SINGULARITY), 0)
+
+    # y' = tan(theta) d s'; bounded where cos(theta) = 0 (the reaching law takes over there).
+    safe_cos = np.where(np.abs(cos_theta) < 1e-6, np.copysign(1e-6, cos_theta), cos_theta)
+    slope = np.clip(np.sin(theta) / safe_cos * d * sign, -1e6, 1e6)
+    u, saturated = elastic_auxiliary_input(
+        y, slope, normal_input, alpha, stiffness=params.k_p, damping=params.k_v,
+        input_gain=params.k_f, error_limit=params.max_restoring_deviation_m)
+    limits = limits | np.where(saturated, int(LimitFlag.DEVIATION), 0)
+    turn_rate = v * linearizing_curvature(y, theta, c, g, d, u)
+
+    # Reaching law where the linearizing law has no authority.
+    no_authority = np.abs(cos_theta) < params.min_authority_cos
+    if np.any(no_authority):
+        reach = _reaching_turn_rate(v, y, theta, c, d, sign, params)
+        turn_rate = np.where(no_authority, reach, turn_rate)
+        limits = limits | np.where(no_authority, int(LimitFlag.NO_AUTHORITY), 0)
+
+    turn_rate, limits = _limit_turn_rate(turn_rate, v, limits, params)
+    return WheelchairCommand(
+        turn_rate_rad_s=scalar_or_array(turn_rate),
+        u=scalar_or_array(u),
+        lateral_slope=scalar_or_array(slope),
+        limits=scalar_or_array(limits, int),
+    )
+
+
+def _reaching_turn_rate(v, y, theta, c, d, sign, params):
+    """Turn toward a bounded approach angle, on top of the path's own rotation c*s-dot."""
+    target = approach_direction(
+        v, y, d, sign, stiffness=params.k_p, damping=params.k_v,
+        error_limit=params.max_restoring_deviation_m,
+        max_approach_angle_rad=params.max_approach_angle_rad)
+    path_rate = c * v * np.cos(theta) / d
+    return path_rate + params.reaching_gain_per_m * np.abs(v) * wrap_angle(target - theta)
+
+
+def _limit_turn_rate(turn_rate, v, limits, params):
+    max_rate = params.max_turn_rate_rad_s
+    limited = np.clip(turn_rate, -max_rate, max_rate)
+    limits = limits | np.where(limited != turn_rate, int(LimitFlag.TURN_RATE), 0)
+    speed = np.abs(v)
+    lateral_cap = np.where(
+        speed > 0.0, params.max_lateral_acceleration_mps2 / np.maximum(speed, 1e-9), np.inf
+    )
+    capped = np.clip(limited, -lateral_cap, lateral_cap)
+    limits = limits | np.where(capped != limited, int(LimitFlag.LATERAL_ACCELERATION), 0)
+    return capped, limits

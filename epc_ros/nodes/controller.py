@@ -1,0 +1,252 @@
+"""The elastic path controller node: odometry + user intent -> cmd_vel or steering command."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import yaml
+from epc_ros_msgs.msg import ElasticState, SteeringCommand, UserIntent
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry, Path
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, String
+from visualization_msgs.msg import Marker, MarkerArray
+
+from epc_ros.core.controller import (
+    ControllerNodeParameters,
+    ControllerParameters,
+    ElasticPathController,
+    Mode,
+    SteeringSample,
+    VehicleKind,
+)
+from epc_ros.core.elastic import ElasticParameters
+from epc_ros.core.path_files import load_path_file, load_path_yaml, path_to_yaml
+from epc_ros.core.scooter_control import OrientationProfile, ScooterControlParameters
+from epc_ros.core.scooter_geometry import ScooterGeometry, motion_from_steering
+from epc_ros.core.wheelchair_control import WheelchairControlParameters
+from epc_ros.ros_io.controller_io import (
+    elastic_state_message,
+    intent_from_message,
+    path_message,
+    pose_from_odometry,
+    steering_command_message,
+    twist_messages,
+)
+from epc_ros.ros_io.conversions import stamp_to_ns
+from epc_ros.ros_io.diagnostics import DiagnosticsPublisher
+from epc_ros.ros_io.node_main import run_node
+from epc_ros.ros_io.parameters import declare_schemas
+from epc_ros.ros_io.qos import COMMAND, LATCHED, STREAM
+
+SCHEMAS = {
+    "": ControllerParameters,
+    "node": ControllerNodeParameters,
+    "wheelchair": WheelchairControlParameters,
+    "scooter": ScooterControlParameters,
+    "scooter_geometry": ScooterGeometry,
+    "elastic_translation": ElasticParameters,
+    "elastic_rotation": ElasticParameters,
+    "orientation": OrientationProfile,
+}
+"""Every parameter of the node, by prefix (README's table is generated from this)."""
+
+STEERING_JOINTS = ("steering_0", "steering_1", "steering_2")
+
+
+class ControllerNode(Node):
+    """Runs ElasticPathController each tick; publishes commands, state, path and markers.
+
+    Path switching rule: a new path (YAML spec on ``epc/path_request``) replaces the
+    current one at once if it parses; the projection restarts on it and motion pauses
+    until the input is neutral again, so a new path never yanks the vehicle.
+    """
+
+    def __init__(self) -> None:
+        super().__init__("controller")
+        values = declare_schemas(self, SCHEMAS, on_change=self.on_parameters_changed)
+        self.settings: ControllerNodeParameters = values["node"]
+        self.core = ElasticPathController(
+            values[""], wheelchair=values["wheelchair"], scooter=values["scooter"],
+            elastic_translation=values["elastic_translation"],
+            elastic_rotation=values["elastic_rotation"], orientation=values["orientation"])
+        self.geometry: ScooterGeometry = values["scooter_geometry"]
+        self.is_scooter = self.core.vehicle is VehicleKind.SCOOTER
+        self.latest_odometry: Odometry | None = None
+        self.latest_intent: UserIntent | None = None
+        self.latest_steering: SteeringSample | None = None
+        self.last_tick_stamp_ns: int | None = None
+        self.rejected = 0
+
+        if self.is_scooter:
+            self.steering_publisher = self.create_publisher(
+                SteeringCommand, "steering_command", COMMAND)
+        elif self.settings.publish_stamped_twist:
+            self.twist_publisher = self.create_publisher(TwistStamped, "cmd_vel", COMMAND)
+        else:
+            self.twist_publisher = self.create_publisher(Twist, "cmd_vel", COMMAND)
+        self.state_publisher = self.create_publisher(ElasticState, "epc/state", STREAM)
+        self.path_publisher = self.create_publisher(Path, "epc/guide_path", LATCHED)
+        self.definition_publisher = self.create_publisher(String, "epc/path_definition", LATCHED)
+        self.marker_publisher = self.create_publisher(MarkerArray, "epc/markers", STREAM)
+        self.diagnostics = DiagnosticsPublisher(self)
+
+        self.create_subscription(Odometry, "odom", self.on_odometry, STREAM)
+        self.create_subscription(UserIntent, "user_intent", self.on_intent, STREAM)
+        if self.is_scooter:
+            self.create_subscription(JointState, "joint_states", self.on_joint_states, STREAM)
+        self.create_subscription(String, "epc/path_request", self.on_path_request, LATCHED)
+        self.create_subscription(Bool, "epc/lock", self.on_lock, COMMAND)
+        self.create_subscription(Bool, "epc/manual", self.on_manual, COMMAND)
+        if not self.settings.lockstep:
+            self.create_timer(1.0 / self.core.params.control_rate_hz, self.on_control_tick)
+
+        if self.settings.path_file:
+            self.use_path(load_path_file(self.settings.path_file))
+
+    # ------------------------------------------------------------------ callbacks
+    def on_parameters_changed(self, changes) -> None:
+        schemas = {}
+        for prefix, value in changes.items():
+            if prefix == "node":
+                self.settings = value
+            elif prefix == "scooter_geometry":
+                self.geometry = value
+            else:
+                schemas["params" if prefix == "" else prefix] = value
+        self.core.update_parameters(**schemas)
+
+    def on_odometry(self, message: Odometry) -> None:
+        self.latest_odometry = message
+        self.tick_if_step_complete()
+
+    def on_intent(self, message: UserIntent) -> None:
+        self.latest_intent = message
+        self.tick_if_step_complete()
+
+    def on_joint_states(self, message: JointState) -> None:
+        angles = dict(zip(message.name, message.position))
+        if not all(name in angles for name in STEERING_JOINTS):
+            self.rejected += 1
+            return
+        reference = (self.latest_steering.front_wheel_angle_rad
+                     if self.latest_steering is not None else None)
+        try:
+            motion = motion_from_steering([angles[name] for name in STEERING_JOINTS],
+                                          self.geometry.steering_wheel_positions(),
+                                          reference_angle_rad=reference)
+        except ValueError:
+            self.rejected += 1
+            return
+        curvature = motion.curvature_per_m
+        if not math.isfinite(curvature):
+            curvature = math.copysign(self.core.scooter.max_curvature_per_m, curvature)
+        self.latest_steering = SteeringSample(
+            stamp_ns=stamp_to_ns(message.header.stamp),
+            front_wheel_angle_rad=motion.front_wheel_angle_rad, curvature_per_m=curvature)
+        self.tick_if_step_complete()
+
+    def on_path_request(self, message: String) -> None:
+        try:
+            path = load_path_yaml(message.data, filename="epc/path_request")
+        except (ValueError, yaml.YAMLError) as err:
+            self.get_logger().error(f"rejected new path: {err}")
+            self.rejected += 1
+            return
+        self.use_path(path)
+        self.get_logger().info("switched to a new guiding path; waiting for a neutral input")
+
+    def on_lock(self, message: Bool) -> None:
+        self.core.locked = bool(message.data)
+
+    def on_manual(self, message: Bool) -> None:
+        self.core.manual = bool(message.data)
+
+    def on_control_tick(self) -> None:
+        self.tick(self.get_clock().now().nanoseconds)
+
+    # ------------------------------------------------------------------- the work
+    def use_path(self, path) -> None:
+        self.core.set_path(path)
+        stamp_ns = self.get_clock().now().nanoseconds
+        self.path_publisher.publish(path_message(
+            path, frame_id=self.settings.path_frame_id, stamp_ns=stamp_ns,
+            spacing_m=self.settings.path_publish_spacing_m))
+        self.definition_publisher.publish(String(data=path_to_yaml(path)))
+
+    def tick_if_step_complete(self) -> None:
+        """Lockstep: tick once when odometry, intent (and steering) of one stamp are in."""
+        if not self.settings.lockstep:
+            return
+        if self.latest_odometry is None or self.latest_intent is None:
+            return
+        stamp_ns = stamp_to_ns(self.latest_odometry.header.stamp)
+        if stamp_to_ns(self.latest_intent.header.stamp) != stamp_ns:
+            return
+        if self.is_scooter and (self.latest_steering is None
+                                or self.latest_steering.stamp_ns != stamp_ns):
+            return
+        if stamp_ns == self.last_tick_stamp_ns:
+            return
+        self.tick(stamp_ns)
+
+    def tick(self, now_ns: int) -> None:
+        self.last_tick_stamp_ns = now_ns
+        fault = ""
+        pose = None
+        if self.latest_odometry is not None:
+            frame = self.latest_odometry.header.frame_id
+            if frame != self.settings.path_frame_id:
+                fault = (f"odometry frame '{frame}' is not the path frame "
+                         f"'{self.settings.path_frame_id}'")
+            angle = (self.latest_steering.front_wheel_angle_rad
+                     if self.is_scooter and self.latest_steering is not None else None)
+            pose = pose_from_odometry(self.latest_odometry, front_wheel_angle_rad=angle)
+        intent = (intent_from_message(self.latest_intent)
+                  if self.latest_intent is not None else None)
+        output = self.core.step(now_ns, pose, intent, self.latest_steering, fault=fault)
+        self.publish_output(output)
+
+    def publish_output(self, output) -> None:
+        base = self.settings.base_frame_id
+        if self.is_scooter:
+            self.steering_publisher.publish(steering_command_message(output, frame_id=base))
+        else:
+            stamped, twist = twist_messages(output, frame_id=base)
+            self.twist_publisher.publish(stamped if self.settings.publish_stamped_twist
+                                         else twist)
+        self.state_publisher.publish(elastic_state_message(
+            output, frame_id=self.settings.path_frame_id,
+            method=self.core.params.normal_input_method))
+        self.marker_publisher.publish(self.markers(output))
+        level = {Mode.FAULT: "error", Mode.STOPPED: "warn"}.get(output.mode, "ok")
+        self.diagnostics.report(level, output.fault_reason or output.mode.name.lower(),
+                                mode=output.mode.name, rejected_messages=self.rejected,
+                                limits_engaged=output.limits)
+
+    def markers(self, output) -> MarkerArray:
+        """The projection onto the path and the normal input, for RViz."""
+        array = MarkerArray()
+        if self.core.path is None or output.mode is Mode.FAULT:
+            return array
+        sample = self.core.path.sample(output.s_m)
+        marker = Marker(type=Marker.SPHERE, action=Marker.ADD, ns="projection", id=0)
+        marker.header.frame_id = self.settings.path_frame_id
+        marker.header.stamp = self.get_clock().now().to_msg()
+        marker.pose.position.x, marker.pose.position.y = float(sample.x_m), float(sample.y_m)
+        marker.pose.orientation.w = 1.0
+        marker.scale.x = marker.scale.y = marker.scale.z = 0.1
+        marker.color.r, marker.color.g, marker.color.a = 0.1, 0.8, 1.0
+        array.markers.append(marker)
+        return array
+
+
+def main(args=None) -> int:
+    """``ros2 run epc_ros controller``."""
+    return run_node(ControllerNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

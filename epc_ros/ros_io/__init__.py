@@ -1,0 +1,1 @@
+"""The shell's conversions: messages <-> core values, named QoS profiles, parameters, main()."""

@@ -1,0 +1,127 @@
+"""Controller messages <-> core: ElasticState, commands, the guiding path as nav_msgs/Path."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from epc_ros_msgs.msg import ElasticState, SteeringCommand
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+from nav_msgs.msg import Odometry, Path
+from std_msgs.msg import Header
+
+from epc_ros.core.controller import ControllerOutput, IntentSample, PoseSample
+from epc_ros.ros_io.conversions import (
+    ns_to_stamp,
+    quaternion_to_yaw,
+    stamp_to_ns,
+    yaw_to_quaternion,
+)
+
+__all__ = [
+    "pose_from_odometry",
+    "intent_from_message",
+    "elastic_state_message",
+    "twist_messages",
+    "steering_command_message",
+    "path_message",
+]
+
+
+def pose_from_odometry(message: Odometry, *, front_wheel_angle_rad: float | None = None
+                       ) -> PoseSample:
+    """The tracked point's pose and signed speed from odometry of base_link.
+
+    Wheelchair: the speed is twist.linear.x (base frame). Scooter (``front_wheel_angle_rad``
+    given): the speed of M along the front wheel's rolling direction.
+    """
+    pose = message.pose.pose
+    q = pose.orientation
+    linear = message.twist.twist.linear
+    if front_wheel_angle_rad is None:
+        speed = linear.x
+    else:
+        speed = (linear.x * math.cos(front_wheel_angle_rad)
+                 + linear.y * math.sin(front_wheel_angle_rad))
+    return PoseSample(stamp_ns=stamp_to_ns(message.header.stamp), x_m=pose.position.x,
+                      y_m=pose.position.y, yaw_rad=quaternion_to_yaw(q.x, q.y, q.z, q.w),
+                      speed_mps=float(speed))
+
+
+def intent_from_message(message) -> IntentSample:
+    """A UserIntent message as the core's IntentSample."""
+    return IntentSample(stamp_ns=stamp_to_ns(message.header.stamp),
+                        speed_demand=message.speed_demand, force_x=message.force_x,
+                        force_y=message.force_y, torque_z=message.torque_z,
+                        enabled=bool(message.enabled))
+
+
+def elastic_state_message(output: ControllerOutput, *, frame_id: str, method: int
+                          ) -> ElasticState:
+    """One tick's ElasticState."""
+    message = ElasticState()
+    message.header = Header(stamp=ns_to_stamp(output.stamp_ns), frame_id=frame_id)
+    message.s = output.s_m
+    message.y = output.lateral_m
+    message.heading_error = output.heading_error_rad
+    message.orientation_error = output.orientation_error_rad
+    message.curvature = output.curvature_per_m
+    message.speed = output.speed_mps
+    message.alpha_translation = output.alpha_translation
+    message.alpha_rotation = output.alpha_rotation
+    message.normal_input = output.normal_input
+    message.torque_input = output.torque_input
+    message.normal_input_method = method
+    message.mode = int(output.mode)
+    message.fault_reason = output.fault_reason
+    message.u_y = output.u_y
+    message.u_theta = output.u_theta
+    message.front_wheel_angle = output.front_wheel_angle_rad
+    message.curvature_command = output.curvature_command_per_m
+    message.turn_rate = output.turn_rate_rad_s
+    message.limits_engaged = int(output.limits)
+    message.end_of_path = bool(output.end_of_path)
+    message.input_stamp = ns_to_stamp(output.input_stamp_ns)
+    return message
+
+
+def twist_messages(output: ControllerOutput, *, frame_id: str) -> tuple[TwistStamped, Twist]:
+    """The wheelchair's command as (TwistStamped, Twist)."""
+    twist = Twist()
+    twist.linear.x = output.speed_mps
+    twist.angular.z = output.turn_rate_rad_s
+    stamped = TwistStamped()
+    stamped.header = Header(stamp=ns_to_stamp(output.stamp_ns), frame_id=frame_id)
+    stamped.twist = twist
+    return stamped, twist
+
+
+def steering_command_message(output: ControllerOutput, *, frame_id: str) -> SteeringCommand:
+    """The Scooter's command."""
+    message = SteeringCommand()
+    message.header = Header(stamp=ns_to_stamp(output.stamp_ns), frame_id=frame_id)
+    message.front_wheel_angle = output.front_wheel_angle_rad
+    message.curvature = output.curvature_command_per_m
+    message.immobilize = bool(output.immobilize)
+    return message
+
+
+def path_message(path, *, frame_id: str, stamp_ns: int, spacing_m: float) -> Path:
+    """The guiding path sampled every ``spacing_m`` as nav_msgs/Path (for RViz; a bag keeps
+    the exact definition on epc/path_definition, since Path loses c_c and g_c)."""
+    count = max(2, int(math.ceil(path.length_m / spacing_m)) + 1)
+    s = np.linspace(0.0, path.length_m, count)
+    sample = path.sample(s)
+    message = Path()
+    message.header = Header(stamp=ns_to_stamp(stamp_ns), frame_id=frame_id)
+    for x, y, yaw in zip(np.atleast_1d(sample.x_m), np.atleast_1d(sample.y_m),
+                         np.atleast_1d(sample.tangent_rad)):
+        pose = PoseStamped()
+        pose.header = message.header
+        pose.pose.position.x = float(x)
+        pose.pose.position.y = float(y)
+        qx, qy, qz, qw = yaw_to_quaternion(float(yaw))
+        pose.pose.orientation.x, pose.pose.orientation.y = qx, qy
+        pose.pose.orientation.z, pose.pose.orientation.w = qz, qw
+        message.poses.append(pose)
+    return message

@@ -1,0 +1,40 @@
+"""A node's health as diagnostic_msgs/DiagnosticArray on /diagnostics (one status per node)."""
+
+from __future__ import annotations
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+
+from epc_ros.ros_io.qos import STREAM
+
+__all__ = ["DiagnosticsPublisher"]
+
+LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN,
+          "error": DiagnosticStatus.ERROR, "stale": DiagnosticStatus.STALE}
+
+
+class DiagnosticsPublisher:
+    """Publishes the status a node reports through ``report`` every ``period_s``."""
+
+    def __init__(self, node: Node, *, period_s: float = 1.0) -> None:
+        self._node = node
+        self._publisher = node.create_publisher(DiagnosticArray, "/diagnostics", STREAM)
+        self._level = "ok"
+        self._message = "starting"
+        self._values: dict[str, str] = {}
+        node.create_timer(period_s, self.publish)
+
+    def report(self, level: str, message: str, **values) -> None:
+        """Set the current health (level: ok, warn, error or stale)."""
+        self._level = level
+        self._message = message
+        self._values.update({key: str(value) for key, value in values.items()})
+
+    def publish(self) -> None:
+        status = DiagnosticStatus(
+            level=LEVELS[self._level], name=f"epc_ros/{self._node.get_name()}",
+            message=self._message, hardware_id=self._node.get_fully_qualified_name(),
+            values=[KeyValue(key=key, value=value) for key, value in self._values.items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self._node.get_clock().now().to_msg()
+        self._publisher.publish(array)

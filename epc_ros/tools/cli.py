@@ -1,0 +1,68 @@
+"""The `epc-ros` command: one table of subcommands, each imported only when it runs."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Callable, Dict, List, NamedTuple, Optional
+
+
+class Subcommand(NamedTuple):
+    """Where a subcommand lives ("module:function", called with its argv) and its one-line help."""
+
+    target: str
+    help: str
+
+
+# The one registry of subcommands. Each target is `main(argv: list[str], prog: str) -> int` in its
+# own module, imported only when chosen: `epc-ros --help` stays fast and a missing optional
+# dependency of one tool never breaks another.
+SUBCOMMANDS: Dict[str, Subcommand] = {
+    'msgs-package': Subcommand(
+        'epc_ros.tools.msgs_package:main',
+        'write the epc_ros_msgs interface package (from msg_defs/) into a directory',
+    ),
+    'sim': Subcommand(
+        'epc_ros.tools.sim:main',
+        'run a scenario as a graph of node processes, record it, summarize and plot it',
+    ),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser: a subcommand name and the arguments handed on to it."""
+    parser = argparse.ArgumentParser(
+        prog='epc-ros',
+        description="The epc_ros project's tools. `epc-ros <command> --help` for a command.",
+    )
+    subparsers = parser.add_subparsers(dest='command', metavar='<command>', required=True)
+    for name, subcommand in SUBCOMMANDS.items():
+        subparsers.add_parser(name, help=subcommand.help, add_help=False)
+    return parser
+
+
+def load(target: str) -> Callable[..., int]:
+    """Import "module:function" and return the function."""
+    module_name, _, function_name = target.partition(':')
+    return getattr(importlib.import_module(module_name), function_name)
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Run one subcommand; returns its exit status."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv or argv[0] not in SUBCOMMANDS:
+        build_parser().parse_args(argv)  # prints help or the usage error, and exits
+        return 2
+    name, arguments = argv[0], argv[1:]
+    target = SUBCOMMANDS[name].target
+    try:
+        function = load(target)
+    except ImportError as err:
+        print(f'epc-ros {name}: cannot load {target}: {err}', file=sys.stderr)
+        return 2
+    return int(function(arguments, prog=f'epc-ros {name}') or 0)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,250 @@
+"""`epc-ros sim [SCENARIO] [--out DIR]`: run a scenario as a graph of separate node processes.
+
+Starts every node of ``sim_graph.SIM_NODES`` as its own process (exactly the executables
+``ros2 run epc_ros <name>`` runs), in lockstep by default, waits for the plant to finish the
+scenario, stops the rest with SIGINT (then SIGTERM, then SIGKILL, each reaped by PID), lets
+the recorder close the bag, then prints a summary and writes ``summary.json`` and a plot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import yaml
+
+from epc_ros.tools.sim_graph import SIM_NODES, START_LAST
+
+__all__ = ["main", "run_scenario", "resolve_scenario"]
+
+STOP_GRACE_S = 5.0
+
+
+def share_directory() -> Path:
+    """config/ lives in the source tree and, installed, in share/epc_ros."""
+    source = Path(__file__).resolve().parents[2]
+    if (source / "config" / "scenarios").is_dir():
+        return source
+    from ament_index_python.packages import get_package_share_directory
+    return Path(get_package_share_directory("epc_ros"))
+
+
+def resolve_scenario(name_or_path: str | None) -> Path:
+    """A scenario file: a path, or a name in config/scenarios/ ('default' when None)."""
+    candidate = Path(name_or_path or "default")
+    if candidate.suffix in (".yaml", ".yml") and candidate.is_file():
+        return candidate.resolve()
+    directory = share_directory() / "config" / "scenarios"
+    for found in (directory / f"{candidate}.yaml", directory / candidate):
+        if found.is_file():
+            return found
+    names = sorted(p.stem for p in directory.rglob("*.yaml"))
+    raise SystemExit(f"no scenario {name_or_path!r}; bundled: {', '.join(names)}")
+
+
+def executable(name: str) -> Path:
+    """Where `ros2 run epc_ros <name>` finds it: <ament prefix of epc_ros>/lib/epc_ros/."""
+    from ament_index_python.packages import get_package_prefix
+    path = Path(get_package_prefix("epc_ros")) / "lib" / "epc_ros" / name
+    if not path.is_file():
+        raise SystemExit(f"executable {path} is missing: run `make setup` (or colcon build)")
+    return path
+
+
+def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool) -> dict:
+    """The params file for the whole graph: vehicle config, scenario overrides, sim wiring."""
+    vehicle_config = share_directory() / "config" / f"{scenario.vehicle}.yaml"
+    document = yaml.safe_load(vehicle_config.read_text()) or {}
+    start_x, start_y, start_yaw = scenario.start_pose
+    wiring = {
+        "controller": {"node.lockstep": not realtime, "node.path_file": str(
+            run_dir / "path.yaml")},
+        "plant": {"scenario_file": str(scenario_file), "lockstep": not realtime},
+        "operator": {"scenario_file": str(scenario_file)},
+        "odometry": {"initial_x_m": start_x, "initial_y_m": start_y,
+                     "initial_yaw_rad": start_yaw},
+        "recorder": {"output_dir": str(run_dir / "bag")},
+    }
+    for name in SIM_NODES:
+        section = document.setdefault(name, {}).setdefault("ros__parameters", {})
+        section["use_sim_time"] = True
+        if name in ("controller", "input", "odometry", "driver"):
+            section["vehicle"] = scenario.vehicle
+        section.update(_flatten(wiring.get(name, {})))
+        section.update(_flatten(scenario.parameters.get(name, {})))
+    return document
+
+
+def _flatten(values: dict, prefix: str = "") -> dict:
+    flat = {}
+    for key, value in values.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            flat.update(_flatten(value, name + "."))
+        else:
+            flat[name] = list(value) if isinstance(value, tuple) else value
+    return flat
+
+
+def _nest(flat: dict) -> dict:
+    """ROS params files nest dotted names; rclpy accepts either, nesting reads better."""
+    nested: dict = {}
+    for key, value in flat.items():
+        target = nested
+        parts = key.split(".")
+        for part in parts[:-1]:
+            target = target.setdefault(part, {})
+        target[parts[-1]] = value
+    return nested
+
+
+class GraphProcesses:
+    """The running node processes; always stopped and reaped, whatever happens."""
+
+    def __init__(self, run_dir: Path, params_file: Path) -> None:
+        self.run_dir = run_dir
+        self.params_file = params_file
+        self.processes: dict[str, subprocess.Popen] = {}
+        (run_dir / "logs").mkdir(parents=True, exist_ok=True)
+
+    def start(self, name: str) -> None:
+        log = open(self.run_dir / "logs" / f"{name}.log", "wb")
+        argv = [str(executable(name)), "--ros-args", "--params-file", str(self.params_file)]
+        self.processes[name] = subprocess.Popen(
+            argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            start_new_session=True)
+        log.close()
+
+    def wait_for(self, name: str, timeout_s: float) -> int | None:
+        try:
+            return self.processes[name].wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def dead(self) -> list[str]:
+        return [name for name, proc in self.processes.items() if proc.poll() is not None]
+
+    def stop(self, names=None) -> dict[str, int | None]:
+        """SIGINT, then SIGTERM, then SIGKILL of the process group; reap each by PID."""
+        names = list(self.processes) if names is None else names
+        codes = {}
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            alive = [n for n in names if self.processes[n].poll() is None]
+            for name in alive:
+                try:
+                    os.killpg(self.processes[name].pid, sig)
+                except ProcessLookupError:
+                    pass
+            deadline = time.monotonic() + STOP_GRACE_S
+            for name in alive:
+                try:
+                    self.processes[name].wait(timeout=max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+        for name in names:
+            codes[name] = self.processes[name].poll()
+        return codes
+
+
+def wait_for_graph(names, timeout_s: float) -> list[str]:
+    """Wait until every named node is on the graph; returns the missing ones."""
+    import rclpy
+    from rclpy.node import Node
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        probe = Node("epc_ros_sim_probe", context=context)
+        deadline = time.monotonic() + timeout_s
+        missing = list(names)
+        while time.monotonic() < deadline:
+            present = {name for name, _ in probe.get_node_names_and_namespaces()}
+            missing = [name for name in names if name not in present]
+            if not missing:
+                break
+            time.sleep(0.1)
+        probe.destroy_node()
+        return missing
+    finally:
+        context.try_shutdown()
+
+
+def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
+                 plot: bool = True, timeout_s: float | None = None) -> dict:
+    """Run one scenario; returns the summary (also written to run_dir/summary.json)."""
+    from epc_ros.core.path_files import path_to_yaml
+    from epc_ros.core.scenario import load_scenario
+    from epc_ros.tools.run_report import summarize_run
+
+    scenario = load_scenario(scenario_file)
+    realtime = realtime or scenario.realtime
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "path.yaml").write_text(path_to_yaml(scenario.path))
+    document = node_parameters(scenario, scenario_file, run_dir, realtime)
+    params_file = run_dir / "params.yaml"
+    params_file.write_text(yaml.safe_dump(
+        {name: {"ros__parameters": _nest(section["ros__parameters"])}
+         for name, section in document.items()}, sort_keys=False))
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+    graph = GraphProcesses(run_dir, params_file)
+    started = time.monotonic()
+    plant_code: int | None = None
+    try:
+        for name in SIM_NODES:
+            if name != START_LAST:
+                graph.start(name)
+        missing = wait_for_graph([n for n in SIM_NODES if n != START_LAST], timeout_s=30.0)
+        if missing or graph.dead():
+            raise RuntimeError(f"nodes did not come up: {sorted(set(missing) | set(graph.dead()))}"
+                               f" (see {run_dir / 'logs'})")
+        graph.start(START_LAST)
+        limit = timeout_s or max(60.0, 20.0 * scenario.duration_s)
+        plant_code = graph.wait_for(START_LAST, limit)
+        if plant_code is None:
+            raise RuntimeError(f"the plant did not finish within {limit:.0f} s")
+    finally:
+        others = [n for n in SIM_NODES if n not in ("recorder", START_LAST)]
+        codes = graph.stop(others)
+        codes.update(graph.stop(["recorder"]))
+        codes.update(graph.stop([START_LAST]))
+    wall_s = time.monotonic() - started
+    summary = summarize_run(run_dir / "bag", scenario, plot_path=(
+        run_dir / "run.png") if plot else None)
+    summary.update({"scenario": scenario.name, "scenario_file": str(scenario_file),
+                    "mode": "realtime" if realtime else "lockstep", "wall_time_s": wall_s,
+                    "plant_exit_code": plant_code, "exit_codes": codes})
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+    return summary
+
+
+def main(argv: list[str], prog: str = "epc-ros sim") -> int:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    parser.add_argument("scenario", nargs="?", help="scenario name or YAML file (default: "
+                        "default)")
+    parser.add_argument("--out", type=Path, help="run directory (default: runs/<name>-<time>)")
+    parser.add_argument("--realtime", action="store_true",
+                        help="pace to the wall clock with timers instead of lockstep")
+    parser.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
+    options = parser.parse_args(argv)
+    scenario_file = resolve_scenario(options.scenario)
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    run_dir = options.out or Path("runs") / f"{scenario_file.stem}-{stamp}"
+    try:
+        summary = run_scenario(scenario_file, run_dir.resolve(), realtime=options.realtime,
+                               plot=not options.no_plot)
+    except (RuntimeError, ValueError) as err:
+        print(f"{prog}: {err}", file=sys.stderr)
+        return 1
+    for key, value in summary.items():
+        if key != "exit_codes":
+            print(f"{key:>32}: {value}")
+    print(f"{'run directory':>32}: {run_dir}")
+    return 0 if summary.get("plant_exit_code") == 0 else 1

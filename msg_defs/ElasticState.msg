@@ -1,0 +1,44 @@
+# One controller tick of the elastic path controller: where the vehicle is relative to the
+# guiding path, what the user asked, how elastic the path was and what was commanded.
+
+uint8 GUIDED=0
+uint8 ELASTIC=1
+uint8 STOPPED=2
+uint8 FAULT=3
+uint8 MANUAL=4
+
+uint8 METHOD_PATH_NORMAL=1
+uint8 METHOD_VEHICLE_NORMAL=2
+uint8 METHOD_PROJECTED=3
+
+# Bits of limits_engaged: which saturation acted on this tick.
+uint32 LIMIT_TURN_RATE=1
+uint32 LIMIT_LATERAL_ACCELERATION=2
+uint32 LIMIT_STEERING_ANGLE=4
+uint32 LIMIT_STEERING_RATE=8
+uint32 LIMIT_SPEED=16
+uint32 LIMIT_CURVATURE_SINGULARITY=32
+uint32 LIMIT_NO_AUTHORITY=64
+
+std_msgs/Header header               # frame_id: the path's frame; stamp: the tick's time
+float64 s                            # m, arc length of the projection (unwrapped on closed paths)
+float64 y                            # m, signed distance from the path, + = left of the path
+float64 heading_error                # rad, vehicle heading - path tangent angle
+float64 orientation_error            # rad, Scooter: heading - tangent - desired orientation
+float64 curvature                    # 1/m, path curvature at s
+float64 speed                        # m/s, vehicle (tracked point) speed
+float64 alpha_translation            # elastic factor for y, in {0} or [0.1, 0.9]
+float64 alpha_rotation               # elastic factor for the orientation, in {0} or [0.1, 0.9]
+float64 normal_input                 # the input normal to the path (N or joystick units)
+float64 torque_input                 # the handle torque (N*m) used for alpha_rotation
+uint8 normal_input_method            # METHOD_* constant
+uint8 mode                           # GUIDED, ELASTIC, STOPPED, FAULT or MANUAL
+string fault_reason                  # empty unless mode is FAULT or STOPPED
+float64 u_y                          # 1/m, commanded y'' in path length
+float64 u_theta                      # rad/m^2, commanded orientation_error''
+float64 front_wheel_angle            # rad, Scooter: commanded front wheel angle
+float64 curvature_command            # 1/m, Scooter: commanded curvature sigma
+float64 turn_rate                    # rad/s, wheelchair: commanded yaw rate
+uint32 limits_engaged                # LIMIT_* bits
+bool end_of_path                     # true once an open path's end is reached
+builtin_interfaces/Time input_stamp  # stamp of the inputs this tick used

@@ -1,0 +1,17 @@
+# rosdep keys epc_ros needs that ros/rosdistro's python.yaml does not define (pip-only).
+# Add as a source:  echo "yaml file://$PWD/rosdep/epc_ros.yaml" |
+#   sudo tee /etc/ros/rosdep/sources.list.d/50-epc-ros.list && rosdep update
+python3-rosbags-pip:
+  debian:
+    pip:
+      packages: [rosbags]
+  ubuntu:
+    pip:
+      packages: [rosbags]
+python3-mcap-pip:
+  debian:
+    pip:
+      packages: [mcap, mcap-ros2-support]
+  ubuntu:
+    pip:
+      packages: [mcap, mcap-ros2-support]

@@ -1,0 +1,51 @@
+"""Test-run isolation: one ROS_DOMAIN_ID per pytest run, localhost-only discovery (stdlib only).
+
+Imported by every test, including test/core under .venv-np126 where rclpy is absent, so nothing
+here imports rclpy at module level.
+"""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from helpers.ros_domain import claim_domain_id
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Claim a domain before any test (or node subprocess) can create a DDS participant."""
+    domain_id = claim_domain_id()
+    os.environ['ROS_DOMAIN_ID'] = str(domain_id)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.pop('ROS_STATIC_PEERS', None)
+    os.environ.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy; the range above replaces it
+    os.environ['PYTHONUNBUFFERED'] = '1'
+    config.stash[_DOMAIN_KEY] = domain_id
+
+
+_DOMAIN_KEY = pytest.StashKey[int]()
+
+
+def pytest_report_header(config: pytest.Config) -> str:
+    """Show the run's domain in the header, for reading logs of concurrent runs."""
+    domain_id = config.stash.get(_DOMAIN_KEY, '?')
+    return f'ROS_DOMAIN_ID={domain_id} (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)'
+
+
+@pytest.fixture(scope='session')
+def ros_domain_id(pytestconfig: pytest.Config) -> int:
+    """This run's ROS_DOMAIN_ID (0-101), also exported in os.environ for subprocesses."""
+    return pytestconfig.stash[_DOMAIN_KEY]
+
+
+@pytest.fixture
+def rclpy_context(ros_domain_id: int):
+    """An initialised rclpy Context of its own (not the global one), shut down afterwards."""
+    rclpy = pytest.importorskip('rclpy')
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=ros_domain_id)
+    try:
+        yield context
+    finally:
+        context.try_shutdown()

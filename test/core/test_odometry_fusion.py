@@ -1,0 +1,398 @@
+"""Tests for the weighted least-squares odometry fusion and its fault flags."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+
+from epc_ros.core import odometry_fusion
+from epc_ros.core.odometry_fusion import (
+    OdometryParameters,
+    ScooterOdometry,
+    WheelchairGeometry,
+    WheelchairOdometry,
+    chi_square_survival,
+    chi_square_threshold,
+    displacement_between,
+    pose_after_displacement,
+    twist_from_wheel_speeds,
+    wheel_speeds_from_twist,
+)
+from epc_ros.core.scooter_geometry import (
+    ScooterGeometry,
+    glide_wheel_rows,
+    steering_angles_from_motion,
+    twist_from_motion,
+)
+
+PERIOD_NS = 10_000_000
+PERIOD_S = PERIOD_NS / 1e9
+CHAIR = WheelchairGeometry()
+SCOOTER = ScooterGeometry()
+GLIDE_ROWS = glide_wheel_rows(SCOOTER.glide_wheel_positions(), SCOOTER.glide_wheel_angles())
+
+
+def _chair_increments(speed: float, yaw_rate: float, dt_s: float) -> np.ndarray:
+    return np.array(wheel_speeds_from_twist(CHAIR, speed, yaw_rate)) * dt_s
+
+
+def _glide_increments(twist: np.ndarray, dt_s: float) -> np.ndarray:
+    return GLIDE_ROWS @ twist * dt_s / SCOOTER.glide_wheel_radius_m
+
+
+def _scooter_motion(phi: float, sigma: float, speed: float):
+    twist = twist_from_motion(phi, sigma, speed)
+    steering = steering_angles_from_motion(phi, sigma, SCOOTER.steering_wheel_positions(),
+                                           np.zeros(3))
+    return twist, steering
+
+
+@pytest.mark.parametrize(
+    ("dof", "probability", "expected"),
+    [(1, 0.05, 3.841459), (2, 0.05, 5.991465), (3, 1e-3, 16.26624), (4, 0.01, 13.27670),
+     (5, 0.05, 11.07050), (6, 1e-4, 27.85634)],
+)
+def test_chi_square_threshold_matches_tables(dof, probability, expected):
+    assert chi_square_threshold(dof, probability) == pytest.approx(expected, rel=1e-5)
+    assert chi_square_survival(expected, dof) == pytest.approx(probability, rel=1e-4)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.floats(-5, 5), st.floats(-5, 5), st.floats(-6, 6), st.floats(-3, 3))
+def test_displacement_between_inverts_pose_after_displacement(dx, dy, dyaw, yaw):
+    start = np.array([1.0, -2.0, yaw])
+    end = pose_after_displacement(start, (dx, dy, dyaw))
+    assert_allclose(displacement_between(start, end), [dx, dy, dyaw], atol=1e-9)
+
+
+def test_exponential_is_an_exact_arc():
+    # 1 m/s with 0.5 rad/s for 2 s from the origin: a circle of radius 2 m.
+    end = pose_after_displacement((0, 0, 0), (2.0, 0.0, 1.0))
+    assert_allclose(end, [2 * math.sin(1.0), 2 * (1 - math.cos(1.0)), 1.0])
+    tiny = pose_after_displacement((0, 0, 0), (2.0, 0.0, 1e-9))
+    assert_allclose(tiny, [2.0, 1e-9, 1e-9], atol=1e-12)
+
+
+@pytest.mark.parametrize("dyaw", [0.0, 1e-5, 1e-3 * 0.999, 1e-3 * 1.001, 0.7, -2.5])
+def test_pose_jacobians_match_finite_differences(dyaw):
+    pose = np.array([0.3, -0.4, 0.9])
+    displacement = np.array([0.2, -0.05, dyaw])
+    by_pose, by_displacement = odometry_fusion._pose_jacobians(pose, displacement)
+    step = 1e-6
+    for column in range(3):
+        delta = np.zeros(3)
+        delta[column] = step
+        numeric_pose = (pose_after_displacement(pose + delta, displacement)
+                        - pose_after_displacement(pose - delta, displacement)) / (2 * step)
+        numeric_disp = (pose_after_displacement(pose, displacement + delta)
+                        - pose_after_displacement(pose, displacement - delta)) / (2 * step)
+        assert_allclose(by_pose[:, column], numeric_pose, atol=1e-7)
+        assert_allclose(by_displacement[:, column], numeric_disp, atol=1e-7)
+
+
+def test_wheel_speed_conversions_are_inverse():
+    left, right = wheel_speeds_from_twist(CHAIR, 0.8, -0.6)
+    assert twist_from_wheel_speeds(CHAIR, left, right) == pytest.approx((0.8, -0.6))
+
+
+def test_first_sample_only_sets_the_baseline():
+    odometry = WheelchairOdometry(CHAIR)
+    first = odometry.update(0, [10.0, -3.0])
+    assert not first.ok
+    assert "baseline" in first.reason
+    assert_allclose(first.pose, 0.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-2, 2), st.floats(-2, 2))
+def test_wheelchair_recovers_a_known_twist_exactly(speed, yaw_rate):
+    odometry = WheelchairOdometry(CHAIR)
+    positions = np.array([3.0, -1.0])
+    odometry.update(0, positions)
+    for tick in range(1, 51):
+        positions = positions + _chair_increments(speed, yaw_rate, PERIOD_S)
+        update = odometry.update(tick * PERIOD_NS, positions)
+        assert update.ok
+    assert_allclose(update.twist, [speed, 0.0, yaw_rate], atol=1e-9)
+    expected = pose_after_displacement((0, 0, 0), (speed * 0.5, 0.0, yaw_rate * 0.5))
+    assert_allclose(update.pose, expected, atol=1e-9)
+    assert update.chi_square < 1e-12
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-1.2, 1.2), st.floats(-1.5, 1.5), st.floats(-1.5, 1.5))
+def test_scooter_recovers_a_known_twist_exactly(phi, sigma, speed):
+    twist, steering = _scooter_motion(phi, sigma, speed)
+    odometry = ScooterOdometry(SCOOTER)
+    positions = np.zeros(3)
+    odometry.update(0, positions, steering)
+    for tick in range(1, 21):
+        positions = positions + _glide_increments(twist, PERIOD_S)
+        update = odometry.update(tick * PERIOD_NS, positions, steering)
+        assert update.ok
+    assert_allclose(update.twist, twist, atol=1e-9)
+    assert_allclose(update.pose, pose_after_displacement((0, 0, 0), twist * 0.2), atol=1e-9)
+    assert update.chi_square < 1e-6
+    assert not update.is_inconsistent
+
+
+def test_scooter_without_steering_angles_uses_the_glide_wheels_alone():
+    twist, _ = _scooter_motion(0.2, 0.4, 1.0)
+    odometry = ScooterOdometry(SCOOTER)
+    odometry.update(0, np.zeros(3))
+    update = odometry.update(PERIOD_NS, _glide_increments(twist, PERIOD_S))
+    assert update.ok
+    assert_allclose(update.twist, twist, atol=1e-9)
+    assert update.residuals.size == 3
+    assert math.isinf(update.chi_square_threshold)
+
+
+@pytest.mark.parametrize("vehicle", ["wheelchair", "scooter"])
+def test_a_dropped_sample_loses_no_distance(vehicle):
+    if vehicle == "wheelchair":
+        make = lambda: WheelchairOdometry(CHAIR)  # noqa: E731
+        increment = _chair_increments(0.9, 0.4, PERIOD_S)
+        steering = None
+    else:
+        make = lambda: ScooterOdometry(SCOOTER)  # noqa: E731
+        twist, steering = _scooter_motion(0.3, 0.6, 1.1)
+        increment = _glide_increments(twist, PERIOD_S)
+    full, lossy = make(), make()
+    positions = np.zeros(len(increment))
+    for odometry in (full, lossy):
+        odometry._update(0, positions, steering)
+    for tick in range(1, 41):
+        positions = positions + increment
+        full._update(tick * PERIOD_NS, positions, steering)
+        if tick % 3 != 0 and tick not in (10, 11, 12):  # drop every third and a burst
+            lossy._update(tick * PERIOD_NS, positions, steering)
+    assert_allclose(lossy.pose, full.pose, atol=1e-9)
+
+
+def test_twist_covariance_scales_with_encoder_noise_squared():
+    def covariance(std):
+        odometry = WheelchairOdometry(CHAIR, OdometryParameters(encoder_increment_std_rad=std))
+        odometry.update(0, [0.0, 0.0])
+        return odometry.update(PERIOD_NS, _chair_increments(1.0, 0.2, PERIOD_S)).twist_covariance
+
+    small, large = covariance(1e-3), covariance(2e-3)
+    assert large[0, 0] == pytest.approx(4 * small[0, 0])
+    assert large[2, 2] == pytest.approx(4 * small[2, 2])
+    assert large[1, 1] == pytest.approx(small[1, 1])  # set by the no-slip constraint alone
+    # One encoder increment std of R*s on each wheel: var(v) = (R s)^2 / 2 / dt^2.
+    expected = (CHAIR.wheel_radius_m * 1e-3) ** 2 / 2 / PERIOD_S**2
+    assert small[0, 0] == pytest.approx(expected)
+
+
+def test_scooter_covariance_shrinks_with_the_extra_constraints():
+    twist, steering = _scooter_motion(0.2, 0.5, 1.0)
+    with_angles, glide_only = ScooterOdometry(SCOOTER), ScooterOdometry(SCOOTER)
+    with_angles.update(0, np.zeros(3), steering)
+    glide_only.update(0, np.zeros(3))
+    increments = _glide_increments(twist, PERIOD_S)
+    fused = with_angles.update(PERIOD_NS, increments, steering).twist_covariance
+    alone = glide_only.update(PERIOD_NS, increments).twist_covariance
+    assert np.all(np.linalg.eigvalsh(alone - fused) > -1e-18)
+    assert np.trace(fused) < np.trace(alone)
+
+
+def test_pose_covariance_grows_while_driving():
+    odometry = WheelchairOdometry(CHAIR)
+    positions = np.zeros(2)
+    odometry.update(0, positions)
+    traces = []
+    for tick in range(1, 101):
+        positions = positions + _chair_increments(1.0, 0.3, PERIOD_S)
+        traces.append(np.trace(odometry.update(tick * PERIOD_NS, positions).pose_covariance))
+    assert np.all(np.diff(traces) > 0)
+    assert np.all(np.linalg.eigvalsh(odometry.pose_covariance) >= -1e-15)
+
+
+@pytest.mark.parametrize(
+    ("stamp", "positions", "reason"),
+    [
+        (2 * PERIOD_NS, [float("nan"), 0.0], "non-finite"),
+        (2 * PERIOD_NS, [float("inf"), 0.0], "non-finite"),
+        (PERIOD_NS, [0.01, 0.01], "not after"),
+        (PERIOD_NS // 2, [0.01, 0.01], "not after"),
+        (2 * PERIOD_NS, [50.0, 0.0], "max_wheel_speed_rad_per_s"),
+        (2 * PERIOD_NS, [0.0], "expected 2 wheel positions"),
+        (2 * PERIOD_NS, ["a", "b"], "not numeric"),
+        (2.0e7, [0.01, 0.01], "integer"),
+        (True, [0.01, 0.01], "integer"),
+    ],
+)
+def test_bad_samples_are_rejected_with_a_reason_and_change_nothing(stamp, positions, reason):
+    odometry = WheelchairOdometry(CHAIR)
+    odometry.update(0, [0.0, 0.0])
+    before = odometry.update(PERIOD_NS, [0.05, 0.05])
+    update = odometry.update(stamp, positions)
+    assert not update.ok
+    assert reason in update.reason
+    assert_allclose(update.pose, before.pose)
+    # The next good sample fuses the whole interval since the last accepted one.
+    after = odometry.update(3 * PERIOD_NS, [0.15, 0.15])
+    assert after.ok
+    assert after.pose[0] == pytest.approx(0.15 * CHAIR.wheel_radius_m)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(),
+                          st.none(), st.text(max_size=2)), max_size=4),
+       st.one_of(st.integers(-10**12, 10**12), st.floats(), st.none()))
+def test_update_never_raises_on_garbage(positions, stamp):
+    odometry = ScooterOdometry(SCOOTER)
+    odometry.update(0, np.zeros(3), np.zeros(3))
+    update = odometry.update(stamp, positions, positions)  # type: ignore[arg-type]
+    assert isinstance(update.ok, bool)
+
+
+def test_persistent_rejections_rebaseline():
+    params = OdometryParameters(rebaseline_after_rejections=3)
+    odometry = WheelchairOdometry(CHAIR, params)
+    odometry.update(0, [0.0, 0.0])
+    reasons = [odometry.update(tick * PERIOD_NS, [1000.0, 1000.0]).reason for tick in (1, 2, 3)]
+    assert "re-baselined" not in reasons[0]
+    assert "re-baselined" in reasons[2]
+    update = odometry.update(4 * PERIOD_NS, [1000.01, 1000.01])
+    assert update.ok
+    assert update.pose[0] == pytest.approx(0.01 * CHAIR.wheel_radius_m)
+
+
+def test_long_gap_is_integrated_but_not_fault_tested():
+    twist, steering = _scooter_motion(0.0, 0.0, 1.0)
+    odometry = ScooterOdometry(SCOOTER)
+    odometry.update(0, np.zeros(3), steering)
+    update = odometry.update(2 * 10**9, _glide_increments(twist, 2.0), steering)
+    assert update.ok
+    assert "max_sample_gap_s" in update.reason
+    assert update.pose[0] == pytest.approx(2.0)
+    assert math.isinf(update.chi_square_threshold)
+
+
+def _run_faulty(wheel: int, fault: str, ticks: int = 6, *, exclude: bool = True):
+    twist, steering = _scooter_motion(0.3, 0.5, 1.0)
+    odometry = ScooterOdometry(SCOOTER, OdometryParameters(exclude_suspect_constraint=exclude))
+    positions = np.zeros(3)
+    updates = [odometry.update(0, positions, steering)]
+    for tick in range(1, ticks + 1):
+        increments = _glide_increments(twist, PERIOD_S)
+        increments[wheel] = 0.0 if fault == "stuck" else 0.6 * increments[wheel]
+        positions = positions + increments
+        updates.append(odometry.update(tick * PERIOD_NS, positions, steering))
+    return twist, updates
+
+
+@pytest.mark.parametrize("fault", ["stuck", "slipping"])
+@pytest.mark.parametrize("wheel", [0, 1, 2])
+def test_faulty_glide_wheel_is_flagged_and_identified(wheel, fault):
+    twist, updates = _run_faulty(wheel, fault)
+    persistence = OdometryParameters().fault_persistence_samples
+    assert [u.is_fault_detected for u in updates[1:]] == (
+        [False] * (persistence - 1) + [True] * (len(updates) - persistence)
+    )
+    assert all(u.is_inconsistent and u.suspect_wheel == wheel for u in updates[1:])
+    assert updates[-1].suspect_constraint == wheel
+    assert updates[-1].is_suspect_excluded
+    # Leaving the suspect out keeps the estimate exact.
+    assert_allclose(updates[-1].twist, twist, atol=1e-9)
+    assert int(np.argmax(np.abs(updates[-1].residuals))) == wheel
+
+
+@pytest.mark.parametrize(("reading", "expected_suspect"), [(0.8, None), (0.6, 1)])
+def test_identification_abstains_while_two_explanations_fit(reading, expected_suspect):
+    """Driving straight, glide wheel 1 misreading by 20 % fits the data as well as a skid of
+    the front wheel (both leave-one-out fits pass), so no wheel is named; at 40 % only one
+    explanation survives."""
+    twist, steering = _scooter_motion(0.0, 0.0, 1.0)
+    odometry = ScooterOdometry(SCOOTER)
+    odometry.update(0, np.zeros(3), steering)
+    increments = _glide_increments(twist, PERIOD_S)
+    increments[1] *= reading
+    update = odometry.update(PERIOD_NS, increments, steering)
+    assert update.is_inconsistent
+    assert update.suspect_wheel == expected_suspect
+
+
+def test_without_exclusion_a_faulty_wheel_corrupts_the_estimate():
+    twist, updates = _run_faulty(1, "stuck", exclude=False)
+    assert updates[-1].suspect_wheel == 1
+    assert not updates[-1].is_suspect_excluded
+    assert np.max(np.abs(updates[-1].twist - twist)) > 0.01
+
+
+def test_healthy_noisy_data_keeps_false_alarms_below_the_bound():
+    """3000 samples with noise drawn from the stated model: few alarms, none declared."""
+    params = OdometryParameters()
+    rng = np.random.default_rng(7)
+    odometry = ScooterOdometry(SCOOTER, params)
+    positions = np.zeros(3)
+    count, inconsistent, declared = 3000, 0, 0
+    for tick in range(count + 1):
+        phi = 0.5 * math.sin(tick * 0.003)
+        sigma = 0.8 * math.cos(tick * 0.002)
+        twist, steering = _scooter_motion(phi, sigma, 1.0)
+        if tick:
+            positions = positions + _glide_increments(twist, PERIOD_S) + rng.normal(
+                scale=params.encoder_increment_std_rad, size=3)
+        measured = steering + rng.normal(scale=params.steering_angle_std_rad, size=3)
+        update = odometry.update(tick * PERIOD_NS, positions, measured)
+        if tick:
+            assert update.ok
+            inconsistent += update.is_inconsistent
+            declared += update.is_fault_detected
+    # p = 1e-3 per sample; 12 / 3000 is a generous binomial upper bound (expected <= 3).
+    assert inconsistent <= 12
+    assert declared == 0
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-1.2, 1.2), st.floats(-1.5, 1.5), st.integers(0, 2),
+       st.sampled_from([0.0, 0.5, 1.3]), st.integers(0, 2**16))
+def test_a_named_suspect_is_always_the_faulty_wheel(phi, sigma, wheel, scale, seed):
+    """Identification may abstain (one wheel barely rolling makes two faults look alike)
+    but must never blame a healthy wheel."""
+    params = OdometryParameters()
+    rng = np.random.default_rng(seed)
+    twist, steering = _scooter_motion(phi, sigma, 1.2)
+    odometry = ScooterOdometry(SCOOTER, params)
+    positions = np.zeros(3)
+    odometry.update(0, positions, steering)
+    for tick in range(1, 6):
+        increments = _glide_increments(twist, PERIOD_S)
+        increments[wheel] *= scale
+        positions = positions + increments + rng.normal(
+            scale=params.encoder_increment_std_rad, size=3)
+        update = odometry.update(tick * PERIOD_NS, positions, steering)
+        if update.suspect_wheel is not None:
+            assert update.suspect_wheel == wheel
+
+
+def test_bad_configuration_raises():
+    with pytest.raises(ValueError, match="fault_persistence_samples"):
+        OdometryParameters(fault_persistence_samples=0)
+    with pytest.raises(ValueError, match="reference_point_from_rear_m"):
+        WheelchairGeometry(reference_point_from_rear_m=2.0)
+    with pytest.raises(ValueError, match="covariance"):
+        WheelchairOdometry(CHAIR).reset((0, 0, 0), np.eye(2))
+
+
+def test_reset_restarts_from_the_given_pose():
+    odometry = WheelchairOdometry(CHAIR)
+    odometry.reset((1.0, 2.0, math.pi / 2), np.eye(3) * 0.01)
+    odometry.update(0, [0.0, 0.0])
+    update = odometry.update(PERIOD_NS, [0.1, 0.1])
+    assert_allclose(update.pose, [1.0, 2.0 + 0.1 * CHAIR.wheel_radius_m, math.pi / 2])
+    assert update.pose_covariance[0, 0] >= 0.01
+
+
+def test_wheelchair_footprint_places_the_reference_point():
+    corners = CHAIR.footprint_vertices()
+    assert corners[:, 0].max() == pytest.approx(0.8)
+    assert corners[:, 0].min() == pytest.approx(-0.3)
+    assert corners[:, 1].max() == pytest.approx(0.34)

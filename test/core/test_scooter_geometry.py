@@ -1,0 +1,280 @@
+"""Tests for the Scooter's wheel geometry: velocity fields, steering angles, ICR, splay."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+
+from epc_ros.core.parameters import parameter_specs
+from epc_ros.core.scooter_geometry import (
+    ScooterGeometry,
+    icr_from_steering,
+    is_immobilising,
+    limit_steering_angles,
+    limit_steering_rates,
+    motion_from_steering,
+    nearest_axle_equivalent,
+    point_velocity,
+    rigid_motion_constraint_matrix,
+    rigid_motion_inconsistency,
+    splay_angles,
+    steering_angles_from_motion,
+    steering_angles_from_twist,
+    twist_from_motion,
+)
+
+GEOMETRY = ScooterGeometry()
+WHEELS = GEOMETRY.steering_wheel_positions()
+
+angles = st.floats(-1.4, 1.4)
+curvatures = st.floats(-3.0, 3.0).filter(lambda value: abs(value) > 1e-3)
+currents = st.lists(st.floats(-4.0, 4.0), min_size=3, max_size=3)
+
+
+def _same_axle(a: np.ndarray, b: np.ndarray, atol: float = 1e-9) -> bool:
+    """Equal modulo pi."""
+    return bool(np.all(np.abs(np.sin(np.asarray(a) - np.asarray(b))) < atol))
+
+
+def test_point_velocity_is_v_plus_omega_cross_r():
+    twist = (0.5, -0.2, 2.0)
+    assert_allclose(point_velocity(twist, (1.0, 0.0)), [0.5, 1.8])
+    assert_allclose(point_velocity(twist, [[0.0, 1.0], [0.0, 0.0]]), [[-1.5, -0.2], [0.5, -0.2]])
+
+
+def test_twist_from_motion_gives_omega_equal_v_sigma():
+    assert_allclose(twist_from_motion(0.5, 2.0, -1.5), [-1.5 * math.cos(0.5),
+                                                        -1.5 * math.sin(0.5), -3.0])
+
+
+@settings(max_examples=60, deadline=None)
+@given(angles, curvatures, currents)
+def test_axle_lines_meet_at_the_analytic_icr(phi, sigma, current):
+    icr = np.array([-math.sin(phi), math.cos(phi)]) / sigma
+    assume(np.min(np.linalg.norm(WHEELS - icr, axis=1)) > 1e-3)
+    chosen = steering_angles_from_motion(phi, sigma, WHEELS, current)
+    rolling = np.column_stack([np.cos(chosen), np.sin(chosen)])
+    # Every axle line {p : rolling_i . (p - r_i) = 0} passes through the ICR.
+    tolerance = 1e-9 * (1 + abs(1 / sigma))
+    assert_allclose(np.sum(rolling * (icr - WHEELS), axis=1), 0.0, atol=tolerance)
+    estimate = icr_from_steering(chosen, WHEELS)
+    assert estimate.point_m is not None
+    assert_allclose(estimate.point_m, icr, rtol=1e-7, atol=1e-7)
+    assert estimate.residual_m < 1e-8
+    assert estimate.inconsistency < 1e-9
+
+
+def test_front_wheel_angle_is_phi():
+    chosen = steering_angles_from_motion(0.4, 1.2, WHEELS, np.zeros(3))
+    assert chosen[0] == pytest.approx(0.4)
+
+
+def test_zero_curvature_gives_parallel_wheels_and_no_singularity_nearby():
+    straight = steering_angles_from_motion(0.3, 0.0, WHEELS, np.zeros(3))
+    assert_allclose(straight, 0.3)
+    for sigma in (1e-12, -1e-9, 1e-6):
+        assert_allclose(steering_angles_from_motion(0.3, sigma, WHEELS, np.zeros(3)), 0.3,
+                        atol=2e-6)
+    estimate = icr_from_steering(straight, WHEELS)
+    assert estimate.point_m is None
+    assert estimate.residual_m == 0.0
+    assert estimate.inconsistency < 1e-12
+
+
+@settings(max_examples=60, deadline=None)
+@given(angles, st.floats(-3.0, 3.0), currents)
+def test_choice_modulo_pi_is_nearest_the_current_angle(phi, sigma, current):
+    chosen = steering_angles_from_motion(phi, sigma, WHEELS, current)
+    velocity = point_velocity(twist_from_motion(phi, sigma, 1.0), WHEELS)
+    moving = np.linalg.norm(velocity, axis=1) > 1e-6
+    wanted = np.arctan2(velocity[:, 1], velocity[:, 0])
+    assert _same_axle(chosen[moving], wanted[moving])
+    assert np.all(np.abs(chosen - np.asarray(current)) <= math.pi / 2 + 1e-9)
+
+
+def test_no_half_turn_flip_when_the_motion_reverses():
+    forward = steering_angles_from_motion(0.2, 0.5, WHEELS, np.zeros(3))
+    backward = steering_angles_from_twist(-twist_from_motion(0.2, 0.5, 1.0), WHEELS, forward)
+    assert_allclose(backward, forward)
+
+
+def test_wheel_at_the_icr_keeps_its_current_angle():
+    rear_left = WHEELS[1]
+    sigma = 1.0 / float(np.linalg.norm(rear_left))
+    phi = math.atan2(-rear_left[0], rear_left[1])
+    chosen = steering_angles_from_motion(phi, sigma, WHEELS, [0.0, 0.123, 0.0])
+    assert chosen[1] == 0.123
+    assert chosen[0] == pytest.approx(phi)
+
+
+def test_zero_twist_keeps_every_angle():
+    assert_allclose(steering_angles_from_twist((0, 0, 0), WHEELS, [0.1, 0.2, 0.3]),
+                    [0.1, 0.2, 0.3])
+
+
+def test_pure_rotation_about_m_is_expressible_as_a_twist():
+    chosen = steering_angles_from_twist((0.0, 0.0, 1.0), WHEELS, [0.7, 0.0, 0.0])
+    assert chosen[0] == 0.7  # M is the ICR
+    motion = motion_from_steering(chosen, WHEELS)
+    assert math.isinf(motion.curvature_per_m)
+
+
+@pytest.mark.parametrize(
+    ("angle", "reference", "limit", "expected"),
+    [
+        (0.1, 3.0, None, 0.1 + math.pi),
+        (0.1, -3.0, None, 0.1 - math.pi),
+        (0.1, 7.0, None, 0.1 + 2 * math.pi),
+        (0.1, 7.0, 1.5 * math.pi, 0.1 + math.pi),  # the nearest lies beyond the limit
+        (-1.0, -4.5, 1.5 * math.pi, -1.0 - math.pi),
+    ],
+)
+def test_nearest_axle_equivalent(angle, reference, limit, expected):
+    assert float(nearest_axle_equivalent(angle, reference, angle_limit_rad=limit)) == (
+        pytest.approx(expected)
+    )
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-10, 10), st.floats(-10, 10), st.floats(math.pi / 2, 2 * math.pi))
+def test_limited_choice_stays_inside_the_limit(angle, reference, limit):
+    chosen = float(nearest_axle_equivalent(angle, reference, angle_limit_rad=limit))
+    assert abs(chosen) <= limit + 1e-9
+    assert abs(math.sin(chosen - angle)) < 1e-9
+
+
+def test_limit_below_half_pi_is_rejected():
+    with pytest.raises(ValueError, match="angle_limit_rad"):
+        nearest_axle_equivalent(0.0, 0.0, angle_limit_rad=1.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(angles, st.floats(-3.0, 3.0), currents)
+def test_motion_from_steering_inverts_steering_angles_from_motion(phi, sigma, current):
+    chosen = steering_angles_from_motion(phi, sigma, WHEELS, current)
+    motion = motion_from_steering(chosen, WHEELS, reference_angle_rad=phi)
+    assert motion.front_wheel_angle_rad == pytest.approx(phi, abs=1e-7)
+    assert motion.curvature_per_m == pytest.approx(sigma, abs=1e-7)
+    assert motion.inconsistency < 1e-9
+    flipped = motion_from_steering(chosen, WHEELS, reference_angle_rad=phi + math.pi)
+    assert flipped.front_wheel_angle_rad == pytest.approx(phi + math.pi, abs=1e-7)
+    assert flipped.curvature_per_m == pytest.approx(-sigma, abs=1e-7)
+
+
+def test_disagreeing_wheels_have_a_residual():
+    chosen = steering_angles_from_motion(0.2, 0.8, WHEELS, np.zeros(3))
+    disturbed = chosen + np.array([0.0, 0.0, 0.2])
+    estimate = icr_from_steering(disturbed, WHEELS)
+    assert estimate.residual_m > 0.01
+    assert estimate.inconsistency > 0.01
+    motion = motion_from_steering(disturbed, WHEELS)
+    assert motion.inconsistency == pytest.approx(estimate.inconsistency)
+
+
+def test_inconsistency_is_continuous_through_straight_motion():
+    """Nearly parallel wheels: the distance residual is meaningless, the inconsistency not."""
+    straight = np.zeros(3)
+    nudged = np.array([0.0, 1e-4, 0.0])
+    assert rigid_motion_inconsistency(straight, WHEELS) < 1e-12
+    assert rigid_motion_inconsistency(nudged, WHEELS) < 1e-4
+
+
+def test_splay_pose_admits_no_rigid_motion():
+    splay = splay_angles(WHEELS)
+    assert is_immobilising(splay, WHEELS)
+    assert rigid_motion_inconsistency(splay, WHEELS) > 0.5
+    # Independent check: the 3x3 constraint matrix is invertible, so C t = 0 forces t = 0.
+    assert abs(np.linalg.det(rigid_motion_constraint_matrix(splay, WHEELS))) > 0.1
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-2, 2), st.floats(-2, 2)), min_size=3, max_size=5),
+       st.lists(st.floats(-3, 3), min_size=5, max_size=5))
+def test_splay_immobilises_any_non_collinear_wheels(points, current):
+    wheels = np.array(points)
+    spread = wheels - wheels.mean(axis=0)
+    singular = np.linalg.svd(spread, compute_uv=False)
+    assume(singular[-1] > 0.2 and np.min(np.linalg.norm(spread, axis=1)) > 0.05)
+    splay = splay_angles(wheels, current[: len(wheels)])
+    assert is_immobilising(splay, wheels, tolerance=1e-6)
+
+
+def test_splay_check_fails_for_collinear_wheels():
+    collinear = np.array([[0.0, 0.0], [-1.0, 0.0], [-2.0, 0.0]])
+    assert not is_immobilising(splay_angles(collinear), collinear)
+
+
+def test_consistent_angles_are_not_immobilising():
+    assert not is_immobilising(steering_angles_from_motion(0.3, 0.6, WHEELS, np.zeros(3)), WHEELS)
+
+
+def test_angle_limit_reports_which_wheels_were_clipped():
+    result = limit_steering_angles([0.0, 5.0, -5.0], 1.5 * math.pi)
+    assert_allclose(result.angles_rad, [0.0, 1.5 * math.pi, -1.5 * math.pi])
+    assert result.is_limited.tolist() == [False, True, True]
+    assert result.is_any_limited
+    assert not limit_steering_angles([0.1, 0.2], 1.0).is_any_limited
+
+
+def test_rate_limit_moves_at_most_rate_times_dt():
+    result = limit_steering_rates([1.0, 0.05, -1.0], [0.0, 0.0, 0.0], max_rate_rad_per_s=3.0,
+                                  dt_s=0.1)
+    assert_allclose(result.angles_rad, [0.3, 0.05, -0.3])
+    assert result.is_limited.tolist() == [True, False, True]
+    with pytest.raises(ValueError, match="max_rate_rad_per_s"):
+        limit_steering_rates([0.0], [0.0], max_rate_rad_per_s=0.0, dt_s=0.1)
+
+
+def test_geometry_schema_has_units_and_descriptions():
+    specs = {spec.name: spec for spec in parameter_specs(ScooterGeometry)}
+    assert specs["steering_rate_limit_rad_per_s"].unit == "rad/s"
+    assert specs["max_steering_angle_rad"].minimum == pytest.approx(math.pi / 2)
+    assert all(spec.description for spec in specs.values())
+    assert GEOMETRY.footprint_vertices().shape == (3, 2)
+
+
+@pytest.mark.parametrize(
+    ("changes", "field"),
+    [
+        ({"steering_wheel_positions_m": (0.1, 0.0, -0.9, 0.35, -0.9, -0.35)},
+         "steering_wheel_positions_m"),
+        ({"steering_wheel_positions_m": (0.0, 0.0, -0.9)}, "steering_wheel_positions_m"),
+        ({"glide_wheel_angles_rad": (0.0, 1.0)}, "glide_wheel_angles_rad"),
+        ({"glide_wheel_angles_rad": (0.0, 0.0, 0.0)}, "glide_wheel_angles_rad"),
+        ({"max_steering_angle_rad": 1.0}, "max_steering_angle_rad"),
+        ({"glide_wheel_radius_m": 0.0}, "glide_wheel_radius_m"),
+        ({"footprint_polygon_m": (0.0, 0.0, 1.0, 1.0)}, "footprint_polygon_m"),
+    ],
+)
+def test_bad_geometry_is_rejected_naming_the_field(changes, field):
+    with pytest.raises(ValueError, match=field):
+        ScooterGeometry(**changes)
+
+
+def _inside_convex(polygon: np.ndarray, points: np.ndarray) -> np.ndarray:
+    edges = np.roll(polygon, -1, axis=0) - polygon
+    offsets = points[:, None, :] - polygon[None, :, :]
+    cross = edges[None, :, 0] * offsets[:, :, 1] - edges[None, :, 1] * offsets[:, :, 0]
+    return np.all(cross > 0, axis=1)
+
+
+def test_default_footprint_encloses_every_wheel():
+    polygon = GEOMETRY.footprint_vertices()
+    wheels = np.vstack([WHEELS, GEOMETRY.glide_wheel_positions()])
+    assert np.all(_inside_convex(polygon, wheels))
+
+
+def test_limit_aware_choice_takes_the_far_representative_at_the_end_of_travel():
+    limit = GEOMETRY.max_steering_angle_rad
+    current = np.full(3, limit - 0.05)
+    phi = limit + 0.3 - 2 * math.pi
+    wanted = steering_angles_from_motion(phi, 0.0, WHEELS, current)
+    assert_allclose(wanted, phi + 2 * math.pi)  # nearest, but beyond the limit
+    chosen = steering_angles_from_motion(phi, 0.0, WHEELS, current, angle_limit_rad=limit)
+    assert_allclose(chosen, phi + math.pi)
+    assert np.all(np.abs(chosen) <= limit)

@@ -1,0 +1,152 @@
+"""The controller node in-process: odometry + intent of one stamp -> one command and state."""
+
+import subprocess
+from pathlib import Path
+
+import pytest
+from epc_ros_msgs.msg import ElasticState, UserIntent
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
+from nav_msgs.msg import Path as PathMessage
+from rcl_interfaces.srv import SetParameters
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from epc_ros.ros_io.conversions import ns_to_stamp
+from epc_ros.ros_io.qos import LATCHED, STREAM
+
+ROOT = Path(__file__).resolve().parents[2]
+LINE = "kind: line\nstart_xy: [0.0, 0.0]\nheading_rad: 0.0\nlength_m: 50.0\n"
+
+
+@pytest.fixture
+def controller_harness(rclpy_context, tmp_path):
+    from epc_ros.nodes.controller import ControllerNode
+
+    path_file = tmp_path / "line.yaml"
+    path_file.write_text(LINE)
+    overrides = [Parameter("node.lockstep", value=True),
+                 Parameter("node.path_file", value=str(path_file)),
+                 Parameter("elastic_translation.threshold", value=0.15),
+                 Parameter("elastic_translation.max_input", value=1.0)]
+
+    class Harness:
+        pass
+
+    harness = Harness()
+    # rclpy nodes use the global default context unless told; bind ours.
+    import rclpy.node as rclpy_node
+    original = rclpy_node.Node.__init__
+
+    def bound_init(self, name, **kwargs):
+        kwargs.setdefault("context", rclpy_context)
+        if name == "controller":
+            kwargs.setdefault("parameter_overrides", overrides)
+        original(self, name, **kwargs)
+
+    rclpy_node.Node.__init__ = bound_init
+    try:
+        harness.controller = ControllerNode()
+    finally:
+        rclpy_node.Node.__init__ = original
+    harness.probe = Node("probe", context=rclpy_context)
+    harness.executor = SingleThreadedExecutor(context=rclpy_context)
+    harness.executor.add_node(harness.controller)
+    harness.executor.add_node(harness.probe)
+    harness.commands, harness.states, harness.paths = [], [], []
+    harness.probe.create_subscription(TwistStamped, "cmd_vel", harness.commands.append, STREAM)
+    harness.probe.create_subscription(ElasticState, "epc/state", harness.states.append, STREAM)
+    harness.probe.create_subscription(PathMessage, "epc/guide_path", harness.paths.append,
+                                      LATCHED)
+    harness.odom = harness.probe.create_publisher(Odometry, "odom", STREAM)
+    harness.intent = harness.probe.create_publisher(UserIntent, "user_intent", STREAM)
+    yield harness
+    harness.executor.shutdown()
+    harness.controller.destroy_node()
+    harness.probe.destroy_node()
+
+
+def spin_until(harness, condition, timeout_s=10.0):
+    import time
+    deadline = time.monotonic() + timeout_s
+    while not condition() and time.monotonic() < deadline:
+        harness.executor.spin_once(timeout_sec=0.05)
+    return condition()
+
+
+def publish_step(harness, stamp_ns, *, y=0.0, forward=0.0, lateral=0.0, frame="odom"):
+    odometry = Odometry()
+    odometry.header.stamp = ns_to_stamp(stamp_ns)
+    odometry.header.frame_id = frame
+    odometry.pose.pose.position.x = 1.0
+    odometry.pose.pose.position.y = y
+    odometry.pose.pose.orientation.w = 1.0
+    intent = UserIntent()
+    intent.header.stamp = ns_to_stamp(stamp_ns)
+    intent.speed_demand = forward
+    intent.force_x = forward
+    intent.force_y = lateral
+    intent.enabled = True
+    harness.odom.publish(odometry)
+    harness.intent.publish(intent)
+
+
+def test_one_tick_per_step_and_the_latched_path(controller_harness):
+    harness = controller_harness
+    assert spin_until(harness, lambda: harness.paths)
+    assert len(harness.paths[0].poses) > 100
+    # Wait for the controller to be matched before publishing (volatile topics).
+    assert spin_until(harness, lambda: harness.odom.get_subscription_count() > 0)
+    for k in range(5):
+        publish_step(harness, 10_000_000 * k)
+        count = k + 1
+        assert spin_until(harness, lambda count=count: len(harness.states) == count)
+    assert len(harness.commands) == 5
+    assert harness.states[-1].mode == ElasticState.GUIDED
+    assert [c.header.stamp.nanosec for c in harness.commands] == [10_000_000 * k
+                                                                  for k in range(5)]
+    for k in range(5, 50):
+        publish_step(harness, 10_000_000 * k, y=0.3, forward=1.0)
+    assert spin_until(harness, lambda: len(harness.commands) == 50)
+    assert harness.commands[-1].twist.linear.x > 0.0
+    assert harness.commands[-1].twist.angular.z < 0.0        # left of the path: turn right
+
+
+def test_wrong_odometry_frame_is_a_fault(controller_harness):
+    harness = controller_harness
+    assert spin_until(harness, lambda: harness.odom.get_subscription_count() > 0)
+    publish_step(harness, 0, frame="map")
+    assert spin_until(harness, lambda: harness.states)
+    assert harness.states[0].mode == ElasticState.FAULT
+    assert "frame" in harness.states[0].fault_reason
+
+
+def test_run_time_parameter_changes_are_validated(controller_harness):
+    harness = controller_harness
+    client = harness.probe.create_client(SetParameters, "/controller/set_parameters")
+    assert client.wait_for_service(timeout_sec=10.0)
+    bad = Parameter("wheelchair.k_p", value=-2.0).to_parameter_msg()
+    future = client.call_async(SetParameters.Request(parameters=[bad]))
+    assert spin_until(harness, future.done)
+    result = future.result().results[0]
+    assert not result.successful
+    assert "wheelchair.k_p" in result.reason and "(0, inf)" in result.reason
+    good = Parameter("wheelchair.k_p", value=3.0).to_parameter_msg()
+    future = client.call_async(SetParameters.Request(parameters=[good]))
+    assert spin_until(harness, future.done)
+    assert future.result().results[0].successful
+    assert harness.controller.core.wheelchair.k_p == 3.0
+
+
+def test_the_shipped_invalid_config_is_rejected_naming_the_parameter():
+    from ament_index_python.packages import get_package_prefix
+    executable = Path(get_package_prefix("epc_ros")) / "lib" / "epc_ros" / "controller"
+    result = subprocess.run(
+        [str(executable), "--ros-args", "--params-file",
+         str(ROOT / "config" / "invalid_wheelchair.yaml")],
+        capture_output=True, text=True, timeout=30)
+    assert result.returncode != 0
+    output = result.stdout + result.stderr
+    assert "wheelchair.k_p" in output or "max_deceleration_mps2" in output
+    assert "Traceback" not in output
