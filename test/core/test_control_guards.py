@@ -167,3 +167,47 @@ def test_scooter_steering_integrates_from_the_measured_angles():
 def test_scooter_torque_turns_the_body_counter_clockwise():
     command = scooter(frenet(), torque=8.0, a2=0.5)
     assert command.u_theta > 0 and command.curvature_rate_per_m_s > 0
+
+
+# ---- closed-loop: each guard driven there in simulation, and the vehicle recovers ----------
+
+def _simulate(path, pose, duration_s, speed=1.0):
+    from epc_ros.core.simulation import constant_speed, simulate_wheelchair
+    return simulate_wheelchair(path, initial_pose=pose, duration_s=duration_s,
+                               speed=constant_speed(speed), step_s=0.02)
+
+
+def test_starting_perpendicular_to_the_path_rejoins_it():
+    from epc_ros.core.path_geometry import StraightLine
+    run = _simulate(StraightLine(length_m=60.0), (0.0, 0.0, math.pi / 2), 25.0)
+    assert run.limits[0, 0] & LimitFlag.NO_AUTHORITY
+    assert np.all(np.isfinite(run.lateral_m))
+    assert abs(run.lateral_m[-1, 0]) < 0.01
+    assert abs(run.heading_error_rad[-1, 0]) < math.radians(1.0)
+
+
+def test_far_from_the_path_it_approaches_along_a_bounded_slope_and_rejoins():
+    from epc_ros.core.path_geometry import StraightLine
+    run = _simulate(StraightLine(length_m=80.0), (0.0, 8.0, 0.0), 40.0)
+    limits = np.bitwise_or.reduce(run.limits[:, 0])
+    assert limits & LimitFlag.DEVIATION
+    far = np.abs(run.lateral_m[:, 0]) > 3.0
+    # Never steeper than the designed approach (plus the reaching law's transient).
+    assert np.abs(run.heading_error_rad[far, 0]).max() < WHEELCHAIR.max_approach_angle_rad + 0.1
+    assert abs(run.lateral_m[-1, 0]) < 0.01
+
+
+def test_near_the_centre_of_curvature_it_stays_finite_and_rejoins():
+    from epc_ros.core.path_geometry import Circle
+    circle = Circle(center_xy=(0.0, 2.0), radius_m=2.0, start_angle_rad=-math.pi / 2)
+    run = _simulate(circle, (0.0, 1.9, 0.0), 30.0, speed=0.5)     # 0.1 m from the centre
+    assert run.limits[0, 0] & LimitFlag.CURVATURE_SINGULARITY
+    assert np.all(np.isfinite(run.lateral_m)) and np.all(np.isfinite(run.turn_rate_rad_s))
+    assert abs(run.lateral_m[-1, 0]) < 0.02
+
+
+def test_past_the_end_of_an_open_path_the_frenet_state_stays_defined():
+    from epc_ros.core.path_geometry import StraightLine
+    run = _simulate(StraightLine(length_m=5.0), (0.0, 0.3, 0.2), 12.0)
+    assert run.s_m[-1, 0] > 10.0                       # well past the 5 m end
+    assert np.all(np.isfinite(run.lateral_m)) and abs(run.lateral_m[-1, 0]) < 0.01
