@@ -23,6 +23,10 @@ SUBCOMMANDS: Dict[str, Subcommand] = {
         'epc_ros.tools.msgs_package:main',
         'write the epc_ros_msgs interface package (from msg_defs/) into a directory',
     ),
+    'docs': Subcommand(
+        'epc_ros.tools.docs:main',
+        "regenerate README's node parameter tables from the parameter schemas",
+    ),
     'sim': Subcommand(
         'epc_ros.tools.sim:main',
         'run a scenario as a graph of node processes, record it, summarize and plot it',
