@@ -177,8 +177,12 @@ def wait_for_graph(names, timeout_s: float) -> list[str]:
 
 
 def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
-                 plot: bool = True, timeout_s: float | None = None) -> dict:
-    """Run one scenario; returns the summary (also written to run_dir/summary.json)."""
+                 plot: bool = True, timeout_s: float | None = None,
+                 on_started=None) -> dict:
+    """Run one scenario; returns the summary (also written to run_dir/summary.json).
+
+    ``on_started(graph)``, if given, is called once the plant runs (fault injection).
+    """
     from epc_ros.core.path_files import path_to_yaml
     from epc_ros.core.scenario import load_scenario
     from epc_ros.tools.run_report import summarize_run
@@ -206,6 +210,8 @@ def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
             raise RuntimeError(f"nodes did not come up: {sorted(set(missing) | set(graph.dead()))}"
                                f" (see {run_dir / 'logs'})")
         graph.start(START_LAST)
+        if on_started is not None:
+            on_started(graph)
         limit = timeout_s or max(60.0, 20.0 * scenario.duration_s)
         plant_code = graph.wait_for(START_LAST, limit)
         if plant_code is None:

@@ -38,7 +38,7 @@ def run_constant_input(lateral, *, method=NormalInputMethod.PROJECTED, duration_
     return simulate_wheelchair(
         LINE, initial_pose=start, duration_s=duration_s, speed=constant_speed(1.0),
         user_input=lambda t, s: (1.0, lateral), control=CONTROL, elastic=JOYSTICK,
-        method=method, step_s=0.01)
+        method=method, step_s=0.02)
 
 
 def test_guided_mode_tracks_the_path():
