@@ -10,7 +10,13 @@ HERE = Path(__file__).resolve().parent
 # One `ros2 run epc_ros <name>` executable per node, added with the node (never a placeholder):
 # name = module:function, name == module == node name. Tests and docs read this list from here.
 NODE_EXECUTABLES = [
+    'plant = epc_ros.nodes.plant:main',
+    'operator = epc_ros.nodes.operator:main',
     'controller = epc_ros.nodes.controller:main',
+    'recorder = epc_ros.nodes.recorder:main',
+    'input = epc_ros.nodes.input:main',
+    'odometry = epc_ros.nodes.odometry:main',
+    'driver = epc_ros.nodes.driver:main',
 ]
 
 # The project's own command-line tools (see epc_ros/tools/cli.py for the subcommands).

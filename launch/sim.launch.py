@@ -7,10 +7,11 @@ run directory. The node list must equal epc_ros/tools/sim_graph.py's SIM_NODES: 
 parses this file and checks it.
 """
 
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+
+from launch import LaunchDescription
 
 SIM_NODES = ("recorder", "controller", "driver", "input", "odometry", "operator", "plant")
 

@@ -21,6 +21,7 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -114,9 +115,14 @@ def declare_schemas(
         declared = []
         for spec in parameter_specs(schema):
             name = binding.ros_name(spec.name)
-            declared.append(node.declare_parameter(
-                name, ros_value(spec.default), _descriptor(spec, name),
-                ignore_override=False))
+            try:
+                declared.append(node.declare_parameter(
+                    name, ros_value(spec.default), _descriptor(spec, name),
+                    ignore_override=False))
+            except ParameterException as err:
+                # rclpy's own range or type check on a start-up override.
+                raise ValueError(f"{node.get_name()}: invalid parameter {name} "
+                                 f"(valid: {spec.bounds_text()} {spec.unit}): {err}") from err
         changes = schema_overrides(binding, declared)
         try:
             binding.value = schema(**changes)

@@ -31,6 +31,7 @@ SUBCOMMANDS: Dict[str, Subcommand] = {
         'epc_ros.tools.sim:main',
         'run a scenario as a graph of node processes, record it, summarize and plot it',
     ),
+    'bag': Subcommand('epc_ros.tools.bag_tools:main', 'bag info / bag repair (after a crash)'),
 }
 
 

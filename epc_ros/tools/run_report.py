@@ -18,8 +18,8 @@ from epc_ros.core.analysis import (
 
 __all__ = ["load_run_series", "summarize_series", "summarize_run", "plot_run"]
 
-STATE_TOPIC = "epc/state"
-TRUTH_TOPIC = "sim/ground_truth"
+STATE_TOPIC = "/epc/state"
+TRUTH_TOPIC = "/sim/ground_truth"
 AFTER_RELEASE_M = 2.0
 
 
@@ -41,7 +41,9 @@ def load_run_series(bag_path: Path) -> dict[str, np.ndarray]:
     paths = [bag_path]
     with AnyReader(paths, default_typestore=typestore()) as reader:
         connections = [c for c in reader.connections if c.topic in (STATE_TOPIC, TRUTH_TOPIC)]
-        for connection, _, raw in reader.messages(connections=connections):
+        # (an empty list would mean "every connection" to rosbags)
+        for connection, _, raw in (reader.messages(connections=connections)
+                                   if connections else ()):
             message = reader.deserialize(raw, connection.msgtype)
             if connection.topic == STATE_TOPIC:
                 state_rows.append((
@@ -65,6 +67,10 @@ def load_run_series(bag_path: Path) -> dict[str, np.ndarray]:
     }
 
 
+def _vehicle(scenario) -> str:
+    return getattr(scenario.vehicle, "value", scenario.vehicle)
+
+
 def _footprint(vehicle: str) -> np.ndarray:
     if vehicle == "scooter":
         from epc_ros.core.scooter_geometry import ScooterGeometry
@@ -80,7 +86,7 @@ def summarize_series(series: dict[str, np.ndarray], scenario) -> dict:
         return {"ticks": int(len(series["s_m"])), "error": "the bag holds no run"}
     distance = travelled_distance(series["x_m"], series["y_m"])
     clearance = footprint_clearance(series["x_m"], series["y_m"], series["yaw_rad"],
-                                    _footprint(scenario.vehicle), obstacles)
+                                    _footprint(_vehicle(scenario)), obstacles)
     # Per-tick travel along the path, for metrics in the state's own sampling.
     state_distance = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(series["s_m"])))])
     alpha = np.maximum(series["alpha_translation"], series["alpha_rotation"])
@@ -121,7 +127,7 @@ def plot_run(series: dict[str, np.ndarray], scenario, png_path: Path) -> None:
     sample = path.sample(s)
     ax.plot(sample.x_m, sample.y_m, "k--", lw=1, label="guiding path")
     ax.plot(series["x_m"], series["y_m"], "C0", lw=1.5, label="vehicle")
-    footprint = _footprint(scenario.vehicle)
+    footprint = _footprint(_vehicle(scenario))
     distance = travelled_distance(series["x_m"], series["y_m"])
     for target in np.arange(0.0, distance[-1], 1.0):
         i = int(np.searchsorted(distance, target))

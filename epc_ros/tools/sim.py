@@ -60,7 +60,8 @@ def executable(name: str) -> Path:
 
 def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool) -> dict:
     """The params file for the whole graph: vehicle config, scenario overrides, sim wiring."""
-    vehicle_config = share_directory() / "config" / f"{scenario.vehicle}.yaml"
+    vehicle = getattr(scenario.vehicle, "value", scenario.vehicle)
+    vehicle_config = share_directory() / "config" / f"{vehicle}.yaml"
     document = yaml.safe_load(vehicle_config.read_text()) or {}
     start_x, start_y, start_yaw = scenario.start_pose
     wiring = {
@@ -68,6 +69,7 @@ def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool
             run_dir / "path.yaml")},
         "plant": {"scenario_file": str(scenario_file), "lockstep": not realtime},
         "operator": {"scenario_file": str(scenario_file)},
+        "driver": {"lockstep": not realtime},
         "odometry": {"initial_x_m": start_x, "initial_y_m": start_y,
                      "initial_yaw_rad": start_yaw},
         "recorder": {"output_dir": str(run_dir / "bag")},
@@ -76,7 +78,7 @@ def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool
         section = document.setdefault(name, {}).setdefault("ros__parameters", {})
         section["use_sim_time"] = True
         if name in ("controller", "input", "odometry", "driver"):
-            section["vehicle"] = scenario.vehicle
+            section["vehicle"] = vehicle
         section.update(_flatten(wiring.get(name, {})))
         section.update(_flatten(scenario.parameters.get(name, {})))
     return document

@@ -1,0 +1,255 @@
+"""The odometry node: wheel encoders (joint_states) to nav_msgs/Odometry on ``odom`` and /tf.
+
+Wheelchair: ``left_wheel_joint``/``right_wheel_joint`` cumulative angles -> WheelchairOdometry
+(two rolling rows + the axle's no-lateral-slip row). Scooter: ``glide_wheel_0..2`` cumulative
+angles and, unless ``use_steering_constraints`` is false, the measured ``steering_0..2``
+angles -> ScooterOdometry (six rows, chi-square fault test naming a stuck or slipping glide
+wheel). Joints are matched by name; a message missing one is rejected.
+
+Every joint_states message is answered with one ``odom`` message stamped with its stamp (the
+lockstep graph waits for it): the first sample only sets the baseline and publishes the
+initial pose (``initial_x_m``, ``initial_y_m``, ``initial_yaw_rad``: the sim starts the
+vehicle there, so odom is the path frame), a rejected sample republishes the last good pose.
+/tf gets odom -> base_link for every sample whose stamp is newer than the last one sent
+(tf buffers refuse repeated or older stamps). joint_states is subscribed reliable (STREAM,
+like the controller) because lockstep stalls on a lost sample; a best-effort encoder driver
+needs a relay or a QoS override.
+
+Twist convention (what the controller reads as signed speed): ``twist.twist.linear.x`` and
+``.y`` are the velocity of base_link's origin M (wheelchair: the axle midpoint; Scooter: the
+front steering wheel) in the *base* frame, ``angular.z`` the yaw rate, over the last fused
+interval. Covariances are the fusion's 3x3 (x, y, yaw) placed in ROS's 6x6; z, roll and
+pitch carry a large variance (not estimated).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from tf2_msgs.msg import TFMessage
+
+from epc_ros.core.driver_logic import (
+    OdometryNodeParameters,
+    RejectionKind,
+    Vehicle,
+    classify_rejection,
+)
+from epc_ros.core.odometry_fusion import (
+    OdometryParameters,
+    ScooterOdometry,
+    WheelchairGeometry,
+    WheelchairOdometry,
+)
+from epc_ros.core.scooter_geometry import ScooterGeometry
+from epc_ros.ros_io.conversions import stamp_to_ns
+from epc_ros.ros_io.device_io import (
+    GLIDE_WHEEL_JOINTS,
+    STEERING_JOINTS,
+    WHEELCHAIR_JOINTS,
+    diagnostic_array,
+    joint_positions,
+    odometry_message,
+    transform_message,
+)
+from epc_ros.ros_io.node_main import run_node
+from epc_ros.ros_io.parameters import declare_schemas
+from epc_ros.ros_io.qos import STREAM
+
+__all__ = ["OdometryNode", "main"]
+
+DIAGNOSTICS_PERIOD_S = 1.0
+INPUT_LOST_AFTER_S = 1.0
+LOG_THROTTLE_S = 1.0
+_BASELINE_NOTE = "first sample"
+
+
+class OdometryNode(Node):
+    """Fuses wheel encoders into odometry (see the module docstring)."""
+
+    def __init__(self, **node_options) -> None:
+        super().__init__("odometry", **node_options)
+        self._settings: OdometryNodeParameters = declare_schemas(
+            self, {"": OdometryNodeParameters}, self.on_settings_changed)[""]
+        self._vehicle = Vehicle(self._settings.vehicle)
+        self._geometry_prefix = geometry_prefix = f"{self._vehicle.value}_geometry"
+        geometry_schema = (WheelchairGeometry if self._vehicle is Vehicle.WHEELCHAIR
+                           else ScooterGeometry)
+        values = declare_schemas(
+            self, {geometry_prefix: geometry_schema, "odometry": OdometryParameters},
+            self.on_fusion_changed)
+        self._geometry = values[geometry_prefix]
+        self._fusion_params: OdometryParameters = values["odometry"]
+        self._fusion = self._make_fusion()
+        self._fusion.reset((self._settings.initial_x_m, self._settings.initial_y_m,
+                            self._settings.initial_yaw_rad))
+        self._rejections = {kind: 0 for kind in RejectionKind}
+        self._samples = 0
+        self._errors = 0
+        self._inconsistent = 0
+        self._faults = 0
+        self._last_update = None
+        self._estimate = (self._fusion.pose, np.zeros(3), self._fusion.pose_covariance,
+                          np.zeros((3, 3)))
+        self._last_note = "no joint_states yet"
+        self._last_tf_ns: int | None = None
+        self._last_sample_monotonic: float | None = None
+
+        self._odom_publisher = self.create_publisher(Odometry, "odom", STREAM)
+        self._tf_publisher = self.create_publisher(TFMessage, "/tf", STREAM)
+        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+
+        self._subscription = self.create_subscription(
+            JointState, "joint_states", self.on_joint_states, STREAM)
+
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.on_diagnostics_tick,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    # -- parameters -----------------------------------------------------------------------
+
+    def _make_fusion(self):
+        if self._vehicle is Vehicle.WHEELCHAIR:
+            return WheelchairOdometry(self._geometry, self._fusion_params)
+        return ScooterOdometry(self._geometry, self._fusion_params)
+
+    def on_settings_changed(self, values: dict) -> None:
+        """Frame ids, tf and steering use may change at run time."""
+        self._settings = values[""]
+
+    def on_fusion_changed(self, values: dict) -> None:
+        """New geometry or noise model: a new fusion continuing from the present pose."""
+        pose, covariance = self._fusion.pose, self._fusion.pose_covariance
+        self._geometry = values.get(self._geometry_prefix, self._geometry)
+        self._fusion_params = values.get("odometry", self._fusion_params)
+        self._fusion = self._make_fusion()
+        self._fusion.reset(pose, covariance)
+
+    # -- callbacks ------------------------------------------------------------------------
+
+    def on_joint_states(self, message: JointState) -> None:
+        """One encoder sample -> one odom (and, when newer, one /tf)."""
+        stamp_ns = stamp_to_ns(message.header.stamp)
+        try:
+            self._samples += 1
+            self._last_sample_monotonic = time.monotonic()
+            update = self._fuse(message, stamp_ns)
+            self._publish(update, stamp_ns)
+        except Exception as err:  # noqa: BLE001 - no exception may escape a callback
+            self._errors += 1
+            self._last_note = f"internal error: {err}"
+            self.get_logger().error(f"odometry callback failed: {err!r}",
+                                    throttle_duration_sec=LOG_THROTTLE_S)
+
+    def _fuse(self, message: JointState, stamp_ns: int):
+        is_scooter = self._vehicle is Vehicle.SCOOTER
+        names = GLIDE_WHEEL_JOINTS if is_scooter else WHEELCHAIR_JOINTS
+        positions, missing = joint_positions(message, names)
+        steering = None
+        if is_scooter and self._settings.use_steering_constraints:
+            steering, missing_steering = joint_positions(message, STEERING_JOINTS)
+            missing += missing_steering
+        if missing:
+            self._reject(RejectionKind.MISSING_JOINT,
+                         f"joint_states lacks {', '.join(missing)}")
+            return None
+        if is_scooter:
+            update = self._fusion.update(stamp_ns, positions, steering)
+        else:
+            update = self._fusion.update(stamp_ns, positions)
+        if not update.ok and not update.reason.startswith(_BASELINE_NOTE):
+            self._reject(classify_rejection(update.reason), update.reason)
+        else:
+            self._last_note = update.reason
+        self._inconsistent += update.is_inconsistent
+        if update.is_fault_detected:
+            self._faults += 1
+            persistence = self._fusion_params.fault_persistence_samples
+            self.get_logger().warning(
+                f"wheel fault: residual test failed {persistence} samples running; suspect "
+                f"wheel {update.suspect_wheel}",
+                throttle_duration_sec=LOG_THROTTLE_S)
+        self._last_update = update
+        return update
+
+    def _publish(self, update, stamp_ns: int) -> None:
+        settings = self._settings
+        if update is not None:
+            self._estimate = (update.pose, update.twist, update.pose_covariance,
+                              update.twist_covariance)
+        # else rejected before the fusion: the last good estimate, with this stamp
+        self._odom_publisher.publish(odometry_message(
+            *self._estimate, stamp_ns=stamp_ns, frame_id=settings.odom_frame_id,
+            child_frame_id=settings.base_frame_id))
+        if settings.publish_tf and (self._last_tf_ns is None or stamp_ns > self._last_tf_ns):
+            self._last_tf_ns = stamp_ns
+            self._tf_publisher.publish(transform_message(
+                self._estimate[0], stamp_ns=stamp_ns, frame_id=settings.odom_frame_id,
+                child_frame_id=settings.base_frame_id))
+
+    def _reject(self, kind: RejectionKind, reason: str) -> None:
+        self._rejections[kind] += 1
+        self._last_note = reason
+        self.get_logger().warning(f"rejected joint_states ({kind.value}): {reason}",
+                                  throttle_duration_sec=LOG_THROTTLE_S)
+
+    def on_diagnostics_tick(self) -> None:
+        """Publish this node's health on /diagnostics (1 Hz, wall clock)."""
+        try:
+            self._diagnostics_publisher.publish(self._diagnostics())
+        except Exception as err:  # noqa: BLE001
+            self.get_logger().error(f"diagnostics failed: {err}", throttle_duration_sec=10.0)
+
+    def _diagnostics(self) -> DiagnosticArray:
+        update = self._last_update
+        x, y, yaw = (float(value) for value in self._fusion.pose)
+        values: dict[str, object] = {
+            "vehicle": self._vehicle.value,
+            "samples": self._samples,
+            "rejected": sum(self._rejections.values()),
+            **{f"rejected_{kind.value}": count for kind, count in self._rejections.items()},
+            "internal_errors": self._errors,
+            "inconsistent_samples": self._inconsistent,
+            "fault_samples": self._faults,
+            "pose": f"{x:.4f} {y:.4f} {yaw:.4f}",
+        }
+        is_fault = update is not None and update.is_fault_detected
+        if update is not None:
+            values["chi_square"] = update.chi_square
+            values["chi_square_threshold"] = update.chi_square_threshold
+            values["wheel_fault"] = is_fault
+            values["suspect_wheel"] = "" if update.suspect_wheel is None else update.suspect_wheel
+            values["suspect_excluded"] = update.is_suspect_excluded
+        if self._last_sample_monotonic is None:
+            level, text = DiagnosticStatus.WARN, "no joint_states yet"
+        elif time.monotonic() - self._last_sample_monotonic > INPUT_LOST_AFTER_S:
+            age = time.monotonic() - self._last_sample_monotonic
+            level, text = DiagnosticStatus.STALE, f"no joint_states for {age:.1f} s"
+        elif is_fault:
+            wheel = update.suspect_wheel
+            level = DiagnosticStatus.ERROR
+            text = ("wheel fault: stuck or slipping "
+                    + (f"glide wheel {wheel}" if wheel is not None else "wheel (not named)"))
+        elif self._errors or (update is not None and not update.ok
+                              and not update.reason.startswith(_BASELINE_NOTE)):
+            level, text = DiagnosticStatus.WARN, self._last_note
+        else:
+            level, text = DiagnosticStatus.OK, "fusing"
+        return diagnostic_array(
+            stamp_ns=self.get_clock().now().nanoseconds, name="odometry: wheel fusion",
+            hardware_id=self._subscription.topic_name, level=level, message=text,
+            values=values)
+
+
+def main(args: list[str] | None = None) -> int:
+    """``ros2 run epc_ros odometry``."""
+    return run_node(OdometryNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

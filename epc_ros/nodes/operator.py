@@ -1,0 +1,123 @@
+"""The simulated person: follows the scenario's script on each ground-truth sample.
+
+Wheelchair: a joystick (sensor_msgs/Joy on ``joy``: axes[0] lateral, + = left; axes[1]
+forward; buttons[0] the enable button, held). Scooter: the true force and torque on the
+handle (``operator/handle_wrench``, base frame), with the forward push regulated to a
+walking pace. Every output carries the ground truth's stamp, so lockstep matches it.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import Joy
+
+from epc_ros.core.controller import VehicleKind
+from epc_ros.core.operator_behaviour import (
+    ArcLengthTracker,
+    forward_push_force_n,
+    joystick_axes,
+)
+from epc_ros.core.operator_model import operator_input
+from epc_ros.core.scenario import OperatorNodeParameters, load_scenario, resolve_scenario_file
+from epc_ros.ros_io import plant_io
+from epc_ros.ros_io.conversions import NS_PER_S, stamp_to_ns
+from epc_ros.ros_io.node_main import run_node
+from epc_ros.ros_io.parameters import declare_schemas
+from epc_ros.ros_io.qos import STREAM
+
+__all__ = ["OperatorNode", "main"]
+
+DIAGNOSTICS_PERIOD_S = 1.0
+LOG_THROTTLE_S = 1.0
+
+
+class OperatorNode(Node):
+    """Publishes the scripted person's input for each ground-truth sample."""
+
+    def __init__(self, **node_options) -> None:
+        """Args: node_options: passed to rclpy's Node (context, parameter_overrides)."""
+        super().__init__("operator", **node_options)
+        self._params: OperatorNodeParameters = declare_schemas(
+            self, {"": OperatorNodeParameters})[""]
+        scenario_file = resolve_scenario_file(self._params.scenario_file,
+                                              plant_io.scenario_search_dirs())
+        self._scenario = load_scenario(scenario_file)
+        self._tracker = ArcLengthTracker(self._scenario.path)
+        self._counts = collections.Counter()
+        self._last = (0.0, 0.0, 0.0)
+        self._last_stamp_ns = 0
+
+        self._diagnostics_publisher = self.create_publisher(
+            DiagnosticArray, "/diagnostics", STREAM)
+        if self._scenario.vehicle is VehicleKind.SCOOTER:
+            self._wrench_publisher = self.create_publisher(
+                WrenchStamped, "operator/handle_wrench", STREAM)
+        else:
+            self._joy_publisher = self.create_publisher(Joy, "joy", STREAM)
+        self.create_subscription(Odometry, "sim/ground_truth", self.on_ground_truth, STREAM)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.on_diagnostics_tick,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"following scenario {self._scenario.name!r} ({scenario_file})")
+
+    def on_ground_truth(self, message: Odometry) -> None:
+        """Answer one ground-truth sample with the script's input, stamped the same."""
+        position = message.pose.pose.position
+        speed_mps = message.twist.twist.linear.x
+        if not all(math.isfinite(v) for v in (position.x, position.y, speed_mps)):
+            self._counts["rejected_ground_truth"] += 1
+            self.get_logger().warn("rejected non-finite ground truth: hands off",
+                                   throttle_duration_sec=LOG_THROTTLE_S)
+            s_m = None
+        else:
+            s_m = self._tracker.update(position.x, position.y)
+        stamp_ns = stamp_to_ns(message.header.stamp)
+        self._last_stamp_ns = stamp_ns
+        if s_m is None:
+            forward = lateral = torque = 0.0
+        else:
+            scripted = operator_input(self._scenario.operator, stamp_ns / NS_PER_S, s_m)
+            forward, lateral, torque = scripted.forward, scripted.lateral, scripted.torque
+        if self._scenario.vehicle is VehicleKind.SCOOTER:
+            if s_m is not None and self._scenario.pace is not None:
+                forward = forward_push_force_n(self._scenario.pace, forward, speed_mps)
+            self._last = (forward, lateral, torque)
+            self._wrench_publisher.publish(plant_io.wrench_message(
+                stamp_ns, self._last, frame_id=self._params.base_frame_id))
+        else:
+            lateral_axis, forward_axis = joystick_axes(forward, lateral)
+            self._last = (forward_axis, lateral_axis, 0.0)
+            joy = Joy(axes=[lateral_axis, forward_axis], buttons=[1])
+            joy.header.stamp = message.header.stamp
+            self._joy_publisher.publish(joy)
+        self._counts["answered"] += 1
+
+    def on_diagnostics_tick(self) -> None:
+        """1 Hz health report."""
+        level = (DiagnosticStatus.WARN if self._counts["rejected_ground_truth"]
+                 else DiagnosticStatus.OK)
+        forward, lateral, torque = self._last
+        self._diagnostics_publisher.publish(plant_io.diagnostic_array(
+            self._last_stamp_ns, "operator: script", level,
+            f"following {self._scenario.name}",
+            {"answered": self._counts["answered"],
+             "rejected_ground_truth": self._counts["rejected_ground_truth"],
+             "s_m": "" if self._tracker.s_m is None else f"{self._tracker.s_m:.3f}",
+             "forward": f"{forward:.3f}", "lateral": f"{lateral:.3f}",
+             "torque": f"{torque:.3f}"}))
+
+
+def main(args=None) -> int:
+    """Run the operator; exit 2 for a bad configuration."""
+    try:
+        return run_node(OperatorNode, args)
+    except OSError as err:  # an unreadable scenario (bad values: run_node reports them)
+        print(f"error: {err}", file=sys.stderr, flush=True)
+        return 2

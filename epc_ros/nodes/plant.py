@@ -1,0 +1,369 @@
+"""The simulated vehicle and the clock: steps the scenario's plant in lockstep or in real time.
+
+Lockstep (default): publish step k (clock, ground truth, joint states; Scooter: ground truth,
+then after the operator's handle wrench for k, the F/T reading and joint states), then wait
+for the driver's command for step k (matched in FIFO order, one per step) and advance. A
+wall-clock watchdog ends a run whose chain stops answering: diagnostic ERROR, exit 1.
+Realtime: a wall timer steps at 1/step_s with the latest command; the wheelchair's own
+command timeout stops the base when commands stop.
+"""
+
+from __future__ import annotations
+
+import collections
+import enum
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMessage
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from visualization_msgs.msg import MarkerArray
+
+from epc_ros.core.controller import VehicleKind
+from epc_ros.core.odometry_fusion import WheelchairGeometry
+from epc_ros.core.plant_models import (
+    ScooterPlant,
+    ScooterPlantParameters,
+    WheelchairPlant,
+    WheelchairPlantParameters,
+)
+from epc_ros.core.scenario import PlantNodeParameters, load_scenario, resolve_scenario_file
+from epc_ros.core.scooter_geometry import ScooterGeometry
+from epc_ros.ros_io import plant_io
+from epc_ros.ros_io.conversions import stamp_to_ns
+from epc_ros.ros_io.node_main import StopRequest, run_node
+from epc_ros.ros_io.parameters import declare_schemas
+from epc_ros.ros_io.qos import COMMAND, LATCHED, STREAM
+
+__all__ = ["PlantNode", "main"]
+
+SUPERVISOR_PERIOD_S = 0.05  # wall s between graph / watchdog checks
+DIAGNOSTICS_PERIOD_S = 1.0
+LINGER_S = 0.5  # wall s between the final diagnostic and exit, so it is delivered
+LOG_THROTTLE_S = 1.0
+
+MODEL_SCHEMAS = {
+    VehicleKind.WHEELCHAIR: {"wheelchair_plant": WheelchairPlantParameters,
+                             "wheelchair_geometry": WheelchairGeometry},
+    VehicleKind.SCOOTER: {"scooter_plant": ScooterPlantParameters,
+                          "scooter_geometry": ScooterGeometry},
+}
+
+
+class Phase(enum.Enum):
+    """Where the run is."""
+
+    WAITING_FOR_GRAPH = "waiting for the graph"
+    SETTLING = "graph complete, settling"
+    AWAITING_WRENCH = "waiting for the operator's handle wrench"
+    AWAITING_COMMAND = "waiting for the driver's command"
+    RUNNING = "running in real time"
+    FINISHED = "finished"
+    FAULT = "fault"
+
+
+class PlantNode(Node):
+    """Simulates the scenario's vehicle and publishes its sensors, ground truth and clock."""
+
+    def __init__(self, *, stop: StopRequest | None = None, **node_options) -> None:
+        """Args: stop: requested when the run ends (None: keep spinning, as in tests);
+        node_options: passed to rclpy's Node (context, parameter_overrides)."""
+        super().__init__("plant", **node_options)
+        self._stop = stop
+        self.exit_code = 0
+        self._params: PlantNodeParameters = declare_schemas(self, {"": PlantNodeParameters})[""]
+        scenario_file = resolve_scenario_file(self._params.scenario_file,
+                                              plant_io.scenario_search_dirs())
+        self._scenario = load_scenario(scenario_file)
+        self._vehicle = self._scenario.vehicle
+        models = declare_schemas(self, MODEL_SCHEMAS[self._vehicle])
+        self.add_on_set_parameters_callback(self._reject_model_changes)
+        self._plant = self._build_plant(models)
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._phase = Phase.WAITING_FOR_GRAPH
+        self._phase_since = time.monotonic()
+        self._started = time.monotonic()
+        self._step_index = 0
+        self._commands: collections.deque = collections.deque()
+        self._counts = collections.Counter()
+        self._fault_reason = ""
+        self._stop_at: float | None = None
+        self._missing: list[str] = []
+
+        frames = {"frame_id": self._params.odom_frame_id,
+                  "child_frame_id": self._params.base_frame_id}
+        self._frames = frames
+        self._clock_publisher = self.create_publisher(ClockMessage, "/clock", STREAM)
+        self._ground_truth_publisher = self.create_publisher(Odometry, "sim/ground_truth", STREAM)
+        self._joint_state_publisher = self.create_publisher(JointState, "joint_states", STREAM)
+        self._obstacle_publisher = self.create_publisher(MarkerArray, "sim/obstacles", LATCHED)
+        self._diagnostics_publisher = self.create_publisher(
+            DiagnosticArray, "/diagnostics", STREAM)
+        self._outputs = [self._ground_truth_publisher, self._joint_state_publisher]
+        if self._vehicle is VehicleKind.SCOOTER:
+            self._wrench_publisher = self.create_publisher(
+                WrenchStamped, "ft_sensor/wrench", STREAM)
+            self._outputs.append(self._wrench_publisher)
+            self._inputs = [
+                self.create_subscription(Float64MultiArray, "steering_controller/commands",
+                                         self.on_command, COMMAND),
+                self.create_subscription(WrenchStamped, "operator/handle_wrench",
+                                         self.on_handle_wrench, STREAM),
+            ]
+        else:
+            self._inputs = [self.create_subscription(
+                Float64MultiArray, "wheel_controller/commands", self.on_command, COMMAND)]
+
+        self._obstacle_publisher.publish(plant_io.obstacle_markers(
+            self._scenario.obstacles, frame_id=self._params.odom_frame_id))
+        self.create_timer(SUPERVISOR_PERIOD_S, self.on_supervisor_tick, clock=self._wall)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.on_diagnostics_tick, clock=self._wall)
+        self._step_timer = None
+        self.get_logger().info(
+            f"scenario {self._scenario.name!r} ({scenario_file}): {self._vehicle.value}, "
+            f"{self._scenario.step_count} steps of {self._scenario.step_s:g} s, "
+            f"{'lockstep' if self._params.lockstep else 'realtime'}")
+        if not self._params.wait_for_graph:
+            self._begin_run()
+
+    # --- set-up ------------------------------------------------------------------------------
+    def _build_plant(self, models: dict) -> WheelchairPlant | ScooterPlant:
+        pose = self._scenario.start_pose
+        if self._vehicle is VehicleKind.SCOOTER:
+            self._geometry = models["scooter_geometry"]
+            self._joint_names = plant_io.scooter_joint_names(
+                len(self._geometry.glide_wheel_positions()),
+                len(self._geometry.steering_wheel_positions()))
+            self._command_count = len(self._geometry.steering_wheel_positions())
+            return ScooterPlant(self._geometry, models["scooter_plant"], initial_pose=pose)
+        self._geometry = models["wheelchair_geometry"]
+        self._joint_names = plant_io.WHEELCHAIR_JOINTS
+        self._command_count = len(plant_io.WHEELCHAIR_JOINTS)
+        return WheelchairPlant(self._geometry, models["wheelchair_plant"], initial_pose=pose)
+
+    def _reject_model_changes(self, parameters) -> SetParametersResult:
+        prefixes = tuple(prefix + "." for prefix in MODEL_SCHEMAS[self._vehicle])
+        for parameter in parameters:
+            if parameter.name.startswith(prefixes):
+                return SetParametersResult(
+                    successful=False,
+                    reason=f"{parameter.name} is read at start-up only (the plant is built once "
+                    "per run)")
+        return SetParametersResult(successful=True)
+
+    # --- callbacks ---------------------------------------------------------------------------
+    def on_command(self, message: Float64MultiArray) -> None:
+        """A driver command: queued for its step (lockstep) or applied now (realtime)."""
+        values = plant_io.command_values(message.data, self._command_count)
+        if values is None:
+            self._counts["rejected_commands"] += 1
+            self.get_logger().warn(
+                f"rejected command {list(message.data)!r}: need {self._command_count} finite "
+                "values", throttle_duration_sec=LOG_THROTTLE_S)
+        if self._params.lockstep:
+            if self._phase not in (Phase.AWAITING_WRENCH, Phase.AWAITING_COMMAND):
+                self._counts["unexpected_commands"] += 1  # before step 0 or after the end
+                return
+            self._commands.append(values)  # a bad command still answers its step
+            self._advance()
+        elif values is not None:
+            self._apply_command(values)
+
+    def on_handle_wrench(self, message: WrenchStamped) -> None:
+        """The operator's true push on the handle (base frame)."""
+        values = plant_io.wrench_values(message)
+        if values is None or message.header.frame_id not in ("", self._params.base_frame_id):
+            self._counts["rejected_wrenches"] += 1
+            self.get_logger().warn(
+                f"rejected handle wrench (frame {message.header.frame_id!r}, not finite or not "
+                f"{self._params.base_frame_id!r}): the operator lets go",
+                throttle_duration_sec=LOG_THROTTLE_S)
+            values = (0.0, 0.0, 0.0)
+        if not self._params.lockstep:
+            self._plant.set_handle_wrench(*values)
+            return
+        if self._phase is not Phase.AWAITING_WRENCH:
+            self._counts["unexpected_wrenches"] += 1
+            return
+        if stamp_to_ns(message.header.stamp) != self._plant.time_ns:
+            self._counts["stale_wrenches"] += 1
+            return
+        self._plant.set_handle_wrench(*values)
+        self._publish_sensors()
+        self._set_phase(Phase.AWAITING_COMMAND)
+        self._advance()
+
+    def on_supervisor_tick(self) -> None:
+        """Wall-clock checks: graph readiness before the run, the lockstep watchdog, exit."""
+        now = time.monotonic()
+        if self._stop_at is not None and now >= self._stop_at:
+            self._stop_at = None
+            if self._stop is not None:
+                self._stop.request()
+            return
+        if self._phase is Phase.WAITING_FOR_GRAPH:
+            self._missing = self._missing_connections()
+            if not self._missing:
+                self._set_phase(Phase.SETTLING)
+            elif now - self._started > self._params.startup_timeout_s:
+                self._fail(f"the graph is incomplete after {self._params.startup_timeout_s:g} s:"
+                           f" missing {', '.join(self._missing)}")
+        elif self._phase is Phase.SETTLING:
+            if now - self._phase_since >= self._params.graph_settle_s:
+                self._begin_run()
+        elif self._phase in (Phase.AWAITING_WRENCH, Phase.AWAITING_COMMAND):
+            if now - self._phase_since > self._params.lockstep_watchdog_s:
+                awaited = ("operator/handle_wrench" if self._phase is Phase.AWAITING_WRENCH
+                           else "driver command")
+                self._fail(f"lockstep watchdog: no {awaited} for step {self._step_index} "
+                           f"within {self._params.lockstep_watchdog_s:g} s")
+
+    def on_step_tick(self) -> None:
+        """Realtime: advance one step with the latest command."""
+        if self._phase is not Phase.RUNNING:
+            return
+        self._step_and_publish()
+
+    def on_diagnostics_tick(self) -> None:
+        """1 Hz health report."""
+        self._publish_diagnostics()
+
+    # --- the run -----------------------------------------------------------------------------
+    def _begin_run(self) -> None:
+        if self._params.lockstep:
+            self._publish_step()
+        else:
+            self._set_phase(Phase.RUNNING)
+            self._publish_step()
+            self._step_timer = self.create_timer(self._scenario.step_s, self.on_step_tick,
+                                                 clock=self._wall)
+
+    def _advance(self) -> None:
+        """Lockstep: consume queued commands, one per step, while the step awaits one."""
+        while self._phase is Phase.AWAITING_COMMAND and self._commands:
+            values = self._commands.popleft()
+            if values is not None:
+                self._apply_command(values)
+            if self._step_index >= self._scenario.step_count:
+                self._finish()
+                return
+            self._step_and_publish()
+
+    def _step_and_publish(self) -> None:
+        self._plant.step(self._scenario.step_s)
+        self._step_index += 1
+        self._publish_step()
+        if not self._params.lockstep and self._step_index >= self._scenario.step_count:
+            self._finish()
+
+    def _publish_step(self) -> None:
+        time_ns = self._plant.time_ns
+        self._clock_publisher.publish(plant_io.clock_message(time_ns))
+        self._ground_truth_publisher.publish(plant_io.ground_truth_message(
+            time_ns, self._plant.pose, self._plant.twist, **self._frames))
+        if self._vehicle is VehicleKind.SCOOTER and self._params.lockstep:
+            self._set_phase(Phase.AWAITING_WRENCH)
+            return
+        self._publish_sensors()
+        if self._params.lockstep:
+            self._set_phase(Phase.AWAITING_COMMAND)
+
+    def _publish_sensors(self) -> None:
+        time_ns = self._plant.time_ns
+        if self._vehicle is VehicleKind.SCOOTER:
+            self._wrench_publisher.publish(plant_io.wrench_message(
+                time_ns, self._plant.measure_handle_wrench(), frame_id="ft_sensor"))
+            positions = [*self._plant.glide_wheel_positions, *self._plant.steering_angles]
+            self._joint_state_publisher.publish(plant_io.joint_state_message(
+                time_ns, self._joint_names, positions))
+        else:
+            self._joint_state_publisher.publish(plant_io.joint_state_message(
+                time_ns, self._joint_names, self._plant.wheel_positions,
+                self._plant.wheel_speeds))
+
+    def _apply_command(self, values) -> None:
+        if self._vehicle is VehicleKind.SCOOTER:
+            self._plant.set_steering_command(values)
+        else:
+            self._plant.set_command(self._plant.time_ns, float(values[0]), float(values[1]))
+
+    def _finish(self) -> None:
+        self._set_phase(Phase.FINISHED)
+        self.get_logger().info(
+            f"finished: {self._step_index} steps, {self._plant.time_ns / 1e9:g} s simulated")
+        self._publish_diagnostics()
+        if self._params.exit_when_done:
+            self._stop_at = time.monotonic() + LINGER_S
+
+    def _fail(self, reason: str) -> None:
+        self._fault_reason = reason
+        self._set_phase(Phase.FAULT)
+        self.exit_code = 1
+        self.get_logger().error(reason)
+        self._publish_diagnostics()
+        self._stop_at = time.monotonic() + LINGER_S
+
+    def _set_phase(self, phase: Phase) -> None:
+        self._phase = phase
+        self._phase_since = time.monotonic()
+
+    def _missing_connections(self) -> list[str]:
+        missing = [f"a subscriber of {p.topic_name}" for p in self._outputs
+                   if p.get_subscription_count() == 0]
+        missing += [f"a publisher of {s.topic_name}" for s in self._inputs
+                    if s.get_publisher_count() == 0]
+        for topic in self._params.chain_topics(self._vehicle):
+            if self.count_publishers(topic) == 0 or self.count_subscribers(topic) == 0:
+                missing.append(f"a publisher and a subscriber of {topic}")
+        return missing
+
+    def _publish_diagnostics(self) -> None:
+        if self._phase is Phase.FAULT:
+            level, message = DiagnosticStatus.ERROR, self._fault_reason
+        elif self._phase is Phase.WAITING_FOR_GRAPH and self._missing:
+            level, message = DiagnosticStatus.OK, (
+                f"{self._phase.value}: missing {', '.join(self._missing)}")
+        else:
+            level, message = DiagnosticStatus.OK, self._phase.value
+        values = {
+            "scenario": self._scenario.name,
+            "vehicle": self._vehicle.value,
+            "mode": "lockstep" if self._params.lockstep else "realtime",
+            "step": self._step_index,
+            "steps": self._scenario.step_count,
+            "sim_time_s": f"{self._plant.time_ns / 1e9:.3f}",
+            "queued_commands": len(self._commands),
+            "rejected_commands": self._counts["rejected_commands"],
+            "rejected_wrenches": self._counts["rejected_wrenches"],
+            "stale_wrenches": self._counts["stale_wrenches"],
+            "unexpected_commands": self._counts["unexpected_commands"],
+            "finished": self._phase is Phase.FINISHED,
+        }
+        if self._vehicle is VehicleKind.WHEELCHAIR:
+            values["command_timed_out"] = self._plant.is_timed_out
+        self._diagnostics_publisher.publish(plant_io.diagnostic_array(
+            self._plant.time_ns, "plant: simulation", level, message, values))
+
+
+def main(args=None) -> int:
+    """Run the plant; exit 1 after a lockstep watchdog fault, 2 for a bad configuration."""
+    stop = StopRequest()
+    holder: list[PlantNode] = []
+
+    def build() -> PlantNode:
+        holder.append(PlantNode(stop=stop))
+        return holder[0]
+
+    try:
+        status = run_node(build, args, stop=stop)
+    except OSError as err:  # an unreadable scenario (bad values: run_node reports them)
+        print(f"error: {err}", file=sys.stderr, flush=True)
+        return 2
+    return holder[0].exit_code if holder and holder[0].exit_code else status

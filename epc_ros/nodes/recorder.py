@@ -1,0 +1,281 @@
+"""The recorder node: every topic (or a list) into a rosbag2-layout MCAP bag, fsynced each second.
+
+Topics are discovered periodically; each is subscribed raw (the CDR bytes go straight to the
+bag) with QoS adapted to its publishers' offers as rosbag2 does: reliable only if every
+publisher is, transient-local only if every publisher is (so the latched `epc/guide_path` and
+`epc/path_definition` published before the recorder started are still recorded). Each message's
+log and publish times are its receive time (the node clock, so sim time with use_sim_time), as
+rosbag2 records them. Teardown (SIGINT/SIGTERM through run_node, or destroy_node) closes the bag:
+summary and index written, metadata.yaml in place. A write error (disk full) stops recording with
+an ERROR diagnostic but leaves the node, and the rest of the graph, running.
+"""
+
+from __future__ import annotations
+
+import importlib
+import signal
+import sys
+import time
+from pathlib import Path
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+
+from epc_ros.bag.writer import BagWriteError, BagWriter, RecorderParameters, default_bag_path
+from epc_ros.ros_io.diagnostics import DiagnosticsPublisher
+from epc_ros.ros_io.node_main import run_node
+from epc_ros.ros_io.parameters import declare_schemas
+
+__all__ = ['RecorderNode', 'adapted_qos', 'bag_qos', 'main']
+
+NS_PER_S = 1_000_000_000
+DRAIN_LIMIT = 500  # messages taken per callback beyond the dispatched one
+
+
+def bag_qos(profile: QoSProfile) -> Qos:
+    """An rclpy QoS profile (a publisher's offer) as the bag layer's rosbags Qos."""
+    def enum(kind, value, fallback):
+        try:
+            return kind(int(value))
+        except ValueError:
+            return fallback
+
+    def duration(value) -> QosTime:
+        seconds, nanoseconds = divmod(int(value.nanoseconds), NS_PER_S)
+        return QosTime(seconds, nanoseconds)
+
+    return Qos(
+        enum(QosHistory, profile.history, QosHistory.UNKNOWN),
+        int(profile.depth),
+        enum(QosReliability, profile.reliability, QosReliability.UNKNOWN),
+        enum(QosDurability, profile.durability, QosDurability.UNKNOWN),
+        duration(profile.deadline),
+        duration(profile.lifespan),
+        enum(QosLiveliness, profile.liveliness, QosLiveliness.UNKNOWN),
+        duration(profile.liveliness_lease_duration),
+        bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+def adapted_qos(offers: list[QoSProfile], depth: int) -> QoSProfile:
+    """The subscription QoS that matches every offer (rosbag2's adapt_request_to_offers)."""
+    all_reliable = bool(offers) and all(
+        o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
+    all_latched = bool(offers) and all(
+        o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if all_reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if all_latched else DurabilityPolicy.VOLATILE)
+
+
+def _message_class(msgtype: str) -> type:
+    package, _, name = msgtype.partition('/msg/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+def _is_hidden(topic: str) -> bool:
+    return any(part.startswith('_') for part in topic.split('/') if part)
+
+
+class RecorderNode(Node):
+    """Records the graph's topics into one bag (see the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__('recorder')
+        self.parameters: RecorderParameters = declare_schemas(
+            self, {'': RecorderParameters}, self.on_parameters)['']
+        self.bag_path = Path(self.parameters.output_dir) if self.parameters.output_dir else (
+            default_bag_path())
+        self.writer = BagWriter(
+            self.bag_path, flush_period_s=self.parameters.flush_period_s,
+            max_bag_size_bytes=self.parameters.max_bag_size_bytes,
+            max_bag_duration_s=self.parameters.max_bag_duration_s)
+        try:
+            self.writer.open()
+        except FileExistsError as err:
+            raise ValueError(f'recorder: invalid parameter: output_dir {str(self.bag_path)!r} '
+                             'exists already (a bag is never overwritten)') from err
+        self.is_recording = True
+        self.write_error: BagWriteError | None = None
+        self.recorded_subscriptions = {}
+        self.skipped_topics: dict[str, str] = {}
+        self._now_ns = self._receive_clock()
+        self.diagnostics = DiagnosticsPublisher(self)
+        self.diagnostics.report('ok', f'recording to {self.bag_path}', bag=str(self.bag_path))
+        # Wall-clock (steady) timers: discovery and fsync must go on while sim time is paused.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(self.parameters.discovery_period_s, self.on_discovery, clock=steady)
+        self.create_timer(min(0.25, self.parameters.flush_period_s / 2), self.on_flush_tick,
+                          clock=steady)
+        self.create_timer(1.0, self.on_diagnostics_tick, clock=steady)
+        self.get_logger().info(f'recording to {self.bag_path}')
+        self.on_discovery()
+
+    # -- callbacks -----------------------------------------------------------------------------
+    def on_parameters(self, changes: dict) -> None:
+        """topics / exclude_topics changed: the next discovery applies them to new topics."""
+        self.parameters = changes['']
+
+    def on_discovery(self) -> None:
+        """Subscribe new topics that have publishers; refresh offered QoS of known ones."""
+        if not self.is_recording:
+            return
+        wanted = {self._absolute(t) for t in self.parameters.topic_list}
+        excluded = {self._absolute(t) for t in self.parameters.exclude_topic_list}
+        for topic, types in self.get_topic_names_and_types():
+            if topic in excluded or (wanted and topic not in wanted) or not types:
+                continue
+            if not wanted and _is_hidden(topic):
+                continue
+            offers = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+            if topic in self.recorded_subscriptions:
+                if offers:
+                    self.writer.set_offered_qos(topic, [bag_qos(o) for o in offers])
+                continue
+            if offers and topic not in self.skipped_topics:
+                self._subscribe(topic, types[0], offers)
+
+    def on_flush_tick(self) -> None:
+        """fsync when the flush period has passed without a write doing it (idle topics)."""
+        if not self.is_recording:
+            return
+        try:
+            self.writer.sync_if_due()
+        except BagWriteError as err:
+            self.on_write_error(err)
+
+    def on_diagnostics_tick(self) -> None:
+        """Counts per topic, kept (fsynced) count, the error if recording stopped."""
+        counts = self.writer.message_counts()
+        values = {f'count {topic}': count for topic, count in counts.items()}
+        values.update(recorded=sum(counts.values()), kept=self.writer.kept_message_count,
+                      topics=len(counts), files=len(self.writer.file_paths))
+        if self.write_error is not None:
+            self.diagnostics.report('error', f'recording stopped: {self.write_error}', **values)
+        elif self.skipped_topics:
+            self.diagnostics.report('warn', f'{len(self.skipped_topics)} topics cannot be '
+                                    'recorded: ' + ', '.join(sorted(self.skipped_topics)),
+                                    **values)
+        else:
+            self.diagnostics.report('ok', f'recording to {self.bag_path}', **values)
+
+    def on_write_error(self, err: BagWriteError) -> None:
+        """Stop recording (the rest of the graph goes on) and say why, loudly."""
+        if self.write_error is not None:
+            return
+        self.write_error = err
+        self.is_recording = False
+        self.get_logger().error(f'recording stopped: {err}')
+        for subscription in self.recorded_subscriptions.values():
+            self.destroy_subscription(subscription)
+        self.recorded_subscriptions.clear()
+        self.on_diagnostics_tick()
+        self.diagnostics.publish()
+
+    # -- teardown ------------------------------------------------------------------------------
+    def close_bag(self) -> None:
+        """Finish the bag (summary, index, metadata.yaml); safe to call twice."""
+        self.is_recording = False
+        try:
+            self.writer.close()
+        except BagWriteError as err:
+            self.get_logger().error(f'closing the bag failed: {err}')
+        else:
+            self.get_logger().info(
+                f'bag closed: {self.bag_path} ({self.writer.kept_message_count} messages)')
+
+    def destroy_node(self) -> None:
+        """Close the bag before the node goes (run_node calls this on SIGINT/SIGTERM)."""
+        self.close_bag()
+        super().destroy_node()
+
+    # -- internals -----------------------------------------------------------------------------
+    def _subscribe(self, topic: str, msgtype: str, offers: list[QoSProfile]) -> None:
+        try:
+            message_class = _message_class(msgtype)
+        except (ImportError, AttributeError, ValueError) as err:
+            self.skipped_topics[topic] = msgtype
+            self.get_logger().warning(f'not recording {topic}: type {msgtype} is not '
+                                      f'installed for Python ({err})')
+            return
+        try:
+            self.writer.add_topic(topic, msgtype,
+                                  offered_qos_profiles=[bag_qos(o) for o in offers])
+        except ValueError as err:
+            self.skipped_topics[topic] = msgtype
+            self.get_logger().warning(f'not recording {topic}: {err}')
+            return
+        qos = adapted_qos(offers, self.parameters.queue_depth)
+        self.recorded_subscriptions[topic] = self.create_subscription(
+            message_class, topic, self._writer_callback(topic), qos, raw=True)
+        self.get_logger().info(
+            f'recording {topic} ({msgtype}, {qos.reliability.name.lower()}, '
+            f'{qos.durability.name.lower()})')
+
+    def _writer_callback(self, topic: str):
+        """The raw callback of one topic: write the message, then drain what else is queued.
+
+        The executor dispatches one message per wait-set round (~100 us in rclpy), which caps
+        a plain callback near 5-8 kHz; taking the queued messages straight from the
+        subscription (as the executor itself does) reaches the >= 10 kHz the recorder must
+        sustain. The drain is bounded so timers and other topics still get their turn.
+        """
+        write = self.writer.write
+        now_ns = self._now_ns
+
+        def on_message(data: bytes) -> None:
+            if not self.is_recording:
+                return
+            try:
+                write(topic, data, now_ns())
+                subscription = self.recorded_subscriptions.get(topic)
+                if subscription is None:
+                    return
+                handle, message_class = subscription.handle, subscription.msg_type
+                for _ in range(DRAIN_LIMIT):
+                    with handle:
+                        taken = handle.take_message(message_class, True)
+                    if taken is None:
+                        break
+                    write(topic, taken[0], now_ns())
+            except BagWriteError as err:
+                self.on_write_error(err)
+
+        return on_message
+
+    def _receive_clock(self):
+        """The receive-time source: wall time, or the node clock when use_sim_time is set."""
+        if self.get_parameter('use_sim_time').value:
+            clock = self.get_clock()
+            return lambda: clock.now().nanoseconds
+        return time.time_ns
+
+    def _absolute(self, topic: str) -> str:
+        if topic.startswith('/'):
+            return topic
+        try:
+            return self.resolve_topic_name(topic.lstrip('/'))
+        except Exception:  # noqa: BLE001 - older rclpy: resolve against the namespace
+            namespace = self.get_namespace().rstrip('/')
+            return f'{namespace}/{topic}'
+
+
+def main(args=None) -> int:
+    """`ros2 run epc_ros recorder`: record until SIGINT/SIGTERM."""
+    # A full file system under RLIMIT_FSIZE must fail the write (EFBIG), not kill the process.
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    return run_node(RecorderNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

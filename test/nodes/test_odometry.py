@@ -1,0 +1,216 @@
+"""odometry node, in-process: a known motion from synthetic cumulative JointState, faults."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from tf2_msgs.msg import TFMessage  # noqa: E402
+
+from epc_ros.core.odometry_fusion import (  # noqa: E402
+    WheelchairGeometry,
+    pose_after_displacement,
+    wheel_speeds_from_twist,
+)
+from epc_ros.core.scooter_geometry import (  # noqa: E402
+    ScooterGeometry,
+    glide_wheel_rows,
+    steering_angles_from_motion,
+    twist_from_motion,
+)
+from epc_ros.nodes.odometry import OdometryNode  # noqa: E402
+from epc_ros.ros_io.conversions import ns_to_stamp, quaternion_to_yaw, stamp_to_ns  # noqa: E402
+from epc_ros.ros_io.qos import STREAM  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+NS = 1_000_000_000
+STEP_NS = NS // 50
+
+
+class Harness:
+    def __init__(self, context, overrides=()):
+        self.node = OdometryNode(context=context, parameter_overrides=list(overrides))
+        self.probe = Node("odometry_probe", context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.probe)
+        self.joints = self.probe.create_publisher(JointState, "joint_states", STREAM)
+        self.odom: list[Odometry] = []
+        self.tf: list[TFMessage] = []
+        self.diagnostics: list[DiagnosticArray] = []
+        self.probe.create_subscription(Odometry, "odom", self.odom.append, STREAM)
+        self.probe.create_subscription(TFMessage, "/tf", self.tf.append, STREAM)
+        self.probe.create_subscription(DiagnosticArray, "/diagnostics",
+                                       self.diagnostics.append, 10)
+        self.wait_for(lambda: self.joints.get_subscription_count() > 0
+                      and self.probe.count_publishers("odom") > 0)
+
+    def wait_for(self, predicate, timeout_s=5.0):
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            assert time.monotonic() < deadline, "timed out"
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def send(self, stamp_ns, names, positions):
+        message = JointState(name=list(names), position=[float(p) for p in positions])
+        message.header.stamp = ns_to_stamp(stamp_ns)
+        count = len(self.odom)
+        self.joints.publish(message)
+        self.wait_for(lambda: len(self.odom) > count)
+        odom = self.odom[-1]
+        assert len(self.odom) == count + 1
+        assert stamp_to_ns(odom.header.stamp) == stamp_ns
+        assert (odom.header.frame_id, odom.child_frame_id) == ("odom", "base_link")
+        return odom
+
+    def latest_status(self):
+        count = len(self.diagnostics)
+        self.wait_for(lambda: len(self.diagnostics) > count, timeout_s=3.0)
+        status = self.diagnostics[-1].status[0]
+        return status, {value.key: value.value for value in status.values}
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.probe.destroy_node()
+
+
+def _pose(odom):
+    q = odom.pose.pose.orientation
+    return np.array([odom.pose.pose.position.x, odom.pose.pose.position.y,
+                     quaternion_to_yaw(q.x, q.y, q.z, q.w)])
+
+
+def test_wheelchair_arc_is_recovered_from_cumulative_encoders(rclpy_context):
+    start = (1.0, 2.0, 0.5)
+    harness = Harness(rclpy_context, [Parameter("initial_x_m", value=start[0]),
+                                      Parameter("initial_y_m", value=start[1]),
+                                      Parameter("initial_yaw_rad", value=start[2])])
+    try:
+        geometry = WheelchairGeometry()
+        speed, yaw_rate = 0.5, 0.2
+        left_rate, right_rate = wheel_speeds_from_twist(geometry, speed, yaw_rate)
+        names = ("right_wheel_joint", "caster", "left_wheel_joint")  # matched by name
+        first = harness.send(0, names, (5.0, 0.0, -3.0))
+        np.testing.assert_allclose(_pose(first), start, atol=1e-12)  # baseline: initial pose
+        steps = 100
+        for step in range(1, steps + 1):
+            t = step * STEP_NS / NS
+            odom = harness.send(step * STEP_NS, names,
+                                (5.0 + right_rate * t, 0.0, -3.0 + left_rate * t))
+        duration = steps * STEP_NS / NS
+        expected = pose_after_displacement(start, (speed * duration, 0.0, yaw_rate * duration))
+        np.testing.assert_allclose(_pose(odom), expected, atol=1e-9)
+        twist = odom.twist.twist
+        assert twist.linear.x == pytest.approx(speed) and twist.angular.z == pytest.approx(
+            yaw_rate)
+        assert abs(twist.linear.y) < 1e-12
+        covariance = np.array(odom.pose.covariance).reshape(6, 6)
+        np.testing.assert_allclose(covariance, covariance.T)
+        assert covariance[0, 0] > 0.0 and covariance[5, 5] > 0.0 and covariance[2, 2] >= 1e3
+        harness.wait_for(lambda: len(harness.tf) >= steps + 1)
+        transform = harness.tf[-1].transforms[0]
+        assert (transform.header.frame_id, transform.child_frame_id) == ("odom", "base_link")
+        assert transform.transform.translation.x == pytest.approx(expected[0])
+
+        # a message missing a joint, then a NaN: rejected, answered with the last good pose
+        last = _pose(odom)
+        bad = harness.send((steps + 1) * STEP_NS, ("left_wheel_joint",), (0.0,))
+        np.testing.assert_allclose(_pose(bad), last)
+        bad = harness.send((steps + 2) * STEP_NS, names, (math.nan, 0.0, 0.0))
+        np.testing.assert_allclose(_pose(bad), last)
+        status, values = harness.latest_status()
+        assert values["rejected_missing_joint"] == "1"
+        assert values["rejected_non_finite"] == "1"
+        assert status.name == "odometry: wheel fusion"
+    finally:
+        harness.close()
+
+
+def _scooter_samples(geometry, phi, sigma, speed, steps, *, first_step=0, stuck_wheel=None):
+    """Cumulative glide angles and measured steering for a steady motion, 50 Hz."""
+    rows = glide_wheel_rows(geometry.glide_wheel_positions(), geometry.glide_wheel_angles())
+    twist = twist_from_motion(phi, sigma, speed)
+    rates = rows @ twist / geometry.glide_wheel_radius_m
+    steering = steering_angles_from_motion(phi, sigma, geometry.steering_wheel_positions(),
+                                           np.zeros(3))
+    for step in range(first_step, first_step + steps + 1):
+        glide = rates * (step * STEP_NS / NS)
+        if stuck_wheel is not None:  # stops turning at first_step
+            glide[stuck_wheel] = rates[stuck_wheel] * (first_step * STEP_NS / NS)
+        yield step * STEP_NS, np.concatenate([glide, steering])
+
+
+SCOOTER_NAMES = ("glide_wheel_0", "glide_wheel_1", "glide_wheel_2",
+                 "steering_0", "steering_1", "steering_2")
+
+
+def test_scooter_motion_and_a_stuck_glide_wheel_is_flagged(rclpy_context):
+    harness = Harness(rclpy_context, [Parameter("vehicle", value="scooter")])
+    try:
+        geometry = ScooterGeometry()
+        phi, sigma, speed = 0.3, 0.4, 0.6
+        for stamp_ns, positions in _scooter_samples(geometry, phi, sigma, speed, 50):
+            odom = harness.send(stamp_ns, SCOOTER_NAMES, positions)
+        twist = odom.twist.twist
+        assert twist.linear.x == pytest.approx(speed * math.cos(phi), abs=1e-6)
+        assert twist.linear.y == pytest.approx(speed * math.sin(phi), abs=1e-6)
+        assert twist.angular.z == pytest.approx(speed * sigma, abs=1e-6)
+        status, values = harness.latest_status()
+        assert values["wheel_fault"] == "False" and status.level == b"\x00"
+
+        for stamp_ns, positions in _scooter_samples(geometry, phi, sigma, speed, 20,
+                                                    first_step=51, stuck_wheel=2):
+            harness.send(stamp_ns, SCOOTER_NAMES, positions)
+        status, values = harness.latest_status()
+        assert values["wheel_fault"] == "True" and values["suspect_wheel"] == "2"
+        assert "wheel fault" in status.message and status.level == b"\x02"
+    finally:
+        harness.close()
+
+
+def _set_parameter(harness, parameter):
+    client = harness.probe.create_client(SetParameters, "/odometry/set_parameters")
+    assert client.wait_for_service(timeout_sec=5.0)
+    future = client.call_async(SetParameters.Request(parameters=[parameter.to_parameter_msg()]))
+    harness.wait_for(future.done)
+    return future.result().results[0]
+
+
+@pytest.mark.parametrize("parameter, words", [
+    (Parameter("wheelchair_geometry.track_width_m", value=-0.5),
+     "wheelchair_geometry.track_width_m"),
+    (Parameter("odometry.fault_persistence_samples", value=0), "odometry.fault_persistence"),
+    (Parameter("initial_x_m", value=3.0), "read-only"),
+])
+def test_bad_runtime_parameter_is_refused_with_the_reason(rclpy_context, parameter, words):
+    harness = Harness(rclpy_context)
+    try:
+        result = _set_parameter(harness, parameter)
+        assert not result.successful and words in result.reason
+    finally:
+        harness.close()
+
+
+def test_bad_startup_parameter_exits_non_zero_naming_it():
+    result = subprocess.run(
+        [sys.executable, "-m", "epc_ros.nodes.odometry", "--ros-args", "-p",
+         "odometry.encoder_increment_std_rad:=0.0"],
+        cwd=REPO, capture_output=True, text=True, timeout=30)
+    assert result.returncode != 0
+    assert "odometry.encoder_increment_std_rad" in result.stdout + result.stderr

@@ -1,0 +1,115 @@
+"""The operator node: the scripted push between its arc lengths, stamped with the ground truth."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Joy
+
+from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns
+from epc_ros.ros_io.qos import STREAM
+
+SCENARIO = """\
+name: operator_test
+vehicle: VEHICLE
+path: {kind: line, length_m: 20.0}
+operator:
+  forward_input: FORWARD
+  start_delay_s: 0.5
+  pushes: [{start_s_m: 2.0, end_s_m: 6.0, magnitude: PUSH, ramp_m: 1.0, torque: TORQUE}]
+  PACE
+duration_s: 30.0
+"""
+
+
+@pytest.fixture
+def harness(rclpy_context, tmp_path, request):
+    from epc_ros.nodes.operator import OperatorNode
+
+    vehicle = request.param
+    text = SCENARIO.replace("VEHICLE", vehicle)
+    if vehicle == "scooter":
+        text = text.replace("FORWARD", "9.0").replace("PUSH", "30.0").replace("TORQUE", "2.0")
+        text = text.replace("PACE", "pace: {speed_mps: 0.65, gain_n_per_mps: 40.0, "
+                                    "max_force_n: 40.0}")
+    else:
+        text = text.replace("FORWARD", "1.0").replace("PUSH", "0.7").replace("TORQUE", "0.0")
+        text = text.replace("  PACE\n", "")
+    file = tmp_path / "scenario.yaml"
+    file.write_text(text)
+    operator = OperatorNode(context=rclpy_context,
+                            parameter_overrides=[Parameter("scenario_file", value=str(file))])
+    probe = Node("operator_probe", context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(operator)
+    executor.add_node(probe)
+    outputs = []
+    if vehicle == "scooter":
+        probe.create_subscription(WrenchStamped, "operator/handle_wrench", outputs.append, STREAM)
+    else:
+        probe.create_subscription(Joy, "joy", outputs.append, STREAM)
+    truth = probe.create_publisher(Odometry, "sim/ground_truth", STREAM)
+
+    def spin_until(condition, timeout_s=10.0):
+        deadline = time.monotonic() + timeout_s
+        while not condition() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.02)
+        return condition()
+
+    assert spin_until(lambda: truth.get_subscription_count() > 0
+                      and operator.count_subscribers(
+                          "operator/handle_wrench" if vehicle == "scooter" else "joy") > 0)
+
+    def answer(stamp_ns, x_m, speed_mps=0.0):
+        message = Odometry()
+        message.header.stamp = ns_to_stamp(stamp_ns)
+        message.header.frame_id = "odom"
+        message.pose.pose.position.x = x_m
+        message.pose.pose.orientation.w = 1.0
+        message.twist.twist.linear.x = speed_mps
+        count = len(outputs)
+        truth.publish(message)
+        assert spin_until(lambda: len(outputs) == count + 1)
+        return outputs[-1]
+
+    yield answer
+    executor.shutdown()
+    operator.destroy_node()
+    probe.destroy_node()
+
+
+@pytest.mark.parametrize("harness", ["wheelchair"], indirect=True)
+def test_joystick_pushes_between_the_scripted_arc_lengths(harness):
+    cases = [  # (stamp ns, x m, lateral expected, forward expected)
+        (100_000_000, 0.0, 0.0, 0.0),      # start delay: hands off (neutral)
+        (1_000_000_000, 1.0, 0.0, 1.0),    # before the push
+        (2_000_000_000, 3.5, 0.7, 1.0),    # in the push, past its ramp
+        (2_500_000_000, 5.5, 0.35, 1.0),   # halfway down the ramp (raised cosine)
+        (3_000_000_000, 7.0, 0.0, 1.0),    # released
+    ]
+    for stamp_ns, x_m, lateral, forward in cases:
+        joy = harness(stamp_ns, x_m)
+        assert stamp_to_ns(joy.header.stamp) == stamp_ns
+        assert list(joy.axes) == pytest.approx([lateral, forward], abs=1e-6)  # float32
+        assert list(joy.buttons) == [1]
+
+
+@pytest.mark.parametrize("harness", ["scooter"], indirect=True)
+def test_handle_wrench_pushes_at_walking_pace(harness):
+    still = harness(1_000_000_000, 1.0, speed_mps=0.0)
+    assert stamp_to_ns(still.header.stamp) == 1_000_000_000
+    assert still.header.frame_id == "base_link"
+    assert still.wrench.force.x == pytest.approx(9.0 + 40.0 * 0.65)  # slow: pushes harder
+    assert still.wrench.force.y == 0.0
+    pushing = harness(2_000_000_000, 4.0, speed_mps=0.65)
+    assert pushing.wrench.force.x == pytest.approx(9.0)  # at pace: feed-forward only
+    assert pushing.wrench.force.y == pytest.approx(30.0)
+    assert pushing.wrench.torque.z == pytest.approx(2.0)
+    hands_off = harness(3_000_000_000, 7.0, speed_mps=0.65)
+    assert hands_off.wrench.force.y == 0.0
