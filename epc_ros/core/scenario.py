@@ -40,14 +40,13 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from epc_ros.core.controller import VehicleKind
 from epc_ros.core.operator_behaviour import WalkingPace
 from epc_ros.core.operator_model import LateralPush, OperatorScript
 from epc_ros.core.parameters import parameter, validate_parameters
 from epc_ros.core.path_files import PathFileError, load_path_file
 from epc_ros.core.path_geometry import GuidePath, PathSpecError, path_from_spec
+from epc_ros.core.yaml_source import LineMap, SourceError, line_of, parse_yaml
 
 __all__ = [
     "ScenarioError",
@@ -88,24 +87,13 @@ _WORLD_POSE_KEYS = ("x_m", "y_m", "yaw_rad")
 _PATH_POSE_KEYS = ("s_m", "lateral_m", "heading_error_rad")
 _MAX_STEP_S = 1.0
 
-_LineMap = dict[tuple[Any, ...], int]
 
 
-class ScenarioError(ValueError):
+class ScenarioError(SourceError):
     """A scenario file is invalid; the message starts ``<file>:<line>:``.
 
-    Attributes:
-        filename: the file (as given).
-        line: 1-based line of the problem, or None when the parser does not know it.
-        problem: the message without the location.
+    Attributes: ``filename``, ``line`` (1-based, or None) and ``problem``, as SourceError.
     """
-
-    def __init__(self, filename: str, line: int | None, problem: str) -> None:
-        location = f"{filename}:{line}" if line is not None else filename
-        super().__init__(f"{location}: {problem}")
-        self.filename = filename
-        self.line = line
-        self.problem = problem
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -167,31 +155,15 @@ class Scenario:
         return dict(self.parameters.get(node_name, {}))
 
 
-# --- YAML with line numbers ------------------------------------------------------------------
-def _record_lines(node: yaml.Node, path: tuple[Any, ...], lines: _LineMap) -> None:
-    lines[path] = node.start_mark.line + 1
-    if isinstance(node, yaml.MappingNode):
-        for key_node, value_node in node.value:
-            key = key_node.value if isinstance(key_node, yaml.ScalarNode) else None
-            lines[path + (key, "<key>")] = key_node.start_mark.line + 1
-            _record_lines(value_node, path + (key,), lines)
-    elif isinstance(node, yaml.SequenceNode):
-        for index, item in enumerate(node.value):
-            _record_lines(item, path + (index,), lines)
-
-
 class _Reader:
     """Typed access to the parsed document, raising ScenarioError at the field's line."""
 
-    def __init__(self, filename: str, lines: _LineMap) -> None:
+    def __init__(self, filename: str, lines: LineMap) -> None:
         self.filename = filename
         self.lines = lines
 
     def line(self, field: tuple[Any, ...]) -> int | None:
-        for end in range(len(field), -1, -1):
-            if field[:end] in self.lines:
-                return self.lines[field[:end]]
-        return None
+        return line_of(field, self.lines)
 
     def fail(self, field: tuple[Any, ...], problem: str) -> ScenarioError:
         return ScenarioError(self.filename, self.line(field), problem)
@@ -258,26 +230,8 @@ class _Reader:
         return value
 
 
-def _parse(text: str, filename: str) -> tuple[Any, _LineMap]:
-    loader = yaml.SafeLoader(text)
-    try:
-        try:
-            node = loader.get_single_node()
-            data = loader.construct_document(node) if node is not None else None
-        finally:
-            loader.dispose()
-    except yaml.MarkedYAMLError as err:
-        mark = err.problem_mark or err.context_mark
-        problem = err.problem or err.context or str(err)
-        raise ScenarioError(filename, mark.line + 1 if mark is not None else None,
-                            f"invalid YAML: {problem}") from err
-    except yaml.YAMLError as err:
-        raise ScenarioError(filename, None, f"invalid YAML: {err}") from err
-    if node is None:
-        raise ScenarioError(filename, 1, "empty scenario file: expected a mapping")
-    lines: _LineMap = {}
-    _record_lines(node, (), lines)
-    return data, lines
+def _parse(text: str, filename: str) -> tuple[Any, LineMap]:
+    return parse_yaml(text, filename, ScenarioError, what="scenario file")
 
 
 # --- the sections ----------------------------------------------------------------------------
