@@ -17,6 +17,7 @@ NODE_EXECUTABLES = [
     'input = epc_ros.nodes.input:main',
     'odometry = epc_ros.nodes.odometry:main',
     'driver = epc_ros.nodes.driver:main',
+    'replay = epc_ros.nodes.replay:main',
 ]
 
 # The project's own command-line tools (see epc_ros/tools/cli.py for the subcommands).

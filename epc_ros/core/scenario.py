@@ -584,6 +584,10 @@ class PlantNodeParameters:
         "vehicle's default chain (joy, user_intent, odom, cmd_vel or ft_sensor/wrench, "
         "user_intent, odom, steering_command); 'none' or empty: none",
     )
+    required_subscriber_nodes: str = parameter(
+        "", description="comma-separated node names (e.g. recorder) that must subscribe to "
+        "every output of the plant before step 0, so that they miss no message",
+    )
     graph_settle_s: float = parameter(
         0.5, unit="s", minimum=0.0, maximum=30.0,
         description="wall time to wait after the graph is complete, for discovery between "

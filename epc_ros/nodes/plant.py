@@ -317,6 +317,13 @@ class PlantNode(Node):
     def _missing_connections(self) -> list[str]:
         missing = [f"a subscriber of {p.topic_name}" for p in self._outputs
                    if p.get_subscription_count() == 0]
+        required = [name.strip() for name in self._params.required_subscriber_nodes.split(",")
+                    if name.strip()]
+        for publisher in self._outputs:
+            present = {info.node_name for info in
+                       self.get_subscriptions_info_by_topic(publisher.topic_name)}
+            missing += [f"{name} subscribed to {publisher.topic_name}" for name in required
+                        if name not in present]
         missing += [f"a publisher of {s.topic_name}" for s in self._inputs
                     if s.get_publisher_count() == 0]
         for topic in self._params.chain_topics(self._vehicle):

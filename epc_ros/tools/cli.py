@@ -32,6 +32,18 @@ SUBCOMMANDS: Dict[str, Subcommand] = {
         'run a scenario as a graph of node processes, record it, summarize and plot it',
     ),
     'bag': Subcommand('epc_ros.tools.bag_tools:main', 'bag info / bag repair (after a crash)'),
+    'replay': Subcommand('epc_ros.tools.replay:main',
+                         'play a bag like `ros2 bag play` (or only its device topics, into a '
+                         'live graph)'),
+    'rerun': Subcommand('epc_ros.tools.rerun:main',
+                        "re-run the controller offline on a bag's inputs (changed parameters: "
+                        '--set), write a new bag'),
+    'compare': Subcommand('epc_ros.tools.compare:main',
+                          'side-by-side metrics of several runs (Markdown) and an overlay plot'),
+    'report': Subcommand('epc_ros.tools.report:main',
+                         'thesis ch. 6 analyses of a bag or a set of trials: tables and plots'),
+    'learn-path': Subcommand('epc_ros.tools.learn_path:main',
+                             'turn the trajectory driven in a bag into a guiding path YAML'),
 }
 
 

@@ -57,12 +57,13 @@ def load_run_series(bag_path: Path) -> dict[str, np.ndarray]:
     state = np.array(sorted(state_rows), dtype=float).reshape(-1, 10)
     truth = np.array(sorted(truth_rows), dtype=float).reshape(-1, 4)
     return {
-        "state_time_s": (state[:, 0] - (state[0, 0] if len(state) else 0.0)) / 1e9,
+        # Times are the stamps themselves: sim time starts at 0 with the plant.
+        "state_time_s": state[:, 0] / 1e9,
         "s_m": state[:, 1], "lateral_m": state[:, 2], "heading_error_rad": state[:, 3],
         "alpha_translation": state[:, 4], "alpha_rotation": state[:, 5],
         "normal_input": state[:, 6], "speed_mps": state[:, 7], "mode": state[:, 8],
         "limits": state[:, 9],
-        "truth_time_s": (truth[:, 0] - (truth[0, 0] if len(truth) else 0.0)) / 1e9,
+        "truth_time_s": truth[:, 0] / 1e9,
         "x_m": truth[:, 1], "y_m": truth[:, 2], "yaw_rad": truth[:, 3],
     }
 

@@ -67,7 +67,8 @@ def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool
     wiring = {
         "controller": {"node.lockstep": not realtime, "node.path_file": str(
             run_dir / "path.yaml")},
-        "plant": {"scenario_file": str(scenario_file), "lockstep": not realtime},
+        "plant": {"scenario_file": str(scenario_file), "lockstep": not realtime,
+                  "required_subscriber_nodes": "recorder"},
         "operator": {"scenario_file": str(scenario_file)},
         "driver": {"lockstep": not realtime},
         "odometry": {"initial_x_m": start_x, "initial_y_m": start_y,

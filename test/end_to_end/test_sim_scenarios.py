@@ -54,16 +54,25 @@ def test_killing_the_operator_in_realtime_stops_the_wheelchair(tmp_path):
     killed = {}
 
     def kill_operator(graph):
-        time.sleep(6.0)
+        time.sleep(9.0)
         killed["wall"] = time.monotonic()
         graph.stop(["operator"])
 
-    summary = run_scenario(resolve_scenario("wheelchair_line_guided"), tmp_path,
-                           realtime=True, plot=False, on_started=kill_operator)
+    # Hands off for the first 3 s: seven processes starting on two cores can delay the
+    # first samples past the input node's max age, and after a rejected sample the input
+    # must be neutral again before it enables motion (as it must be at start-up).
+    scenario = resolve_scenario("wheelchair_line_guided").read_text().replace(
+        "start_delay_s: 1.0", "start_delay_s: 3.0")
+    assert "start_delay_s: 3.0" in scenario
+    scenario_file = tmp_path / "realtime_kill.yaml"
+    scenario_file.write_text(scenario)
+    summary = run_scenario(scenario_file, tmp_path / "run", realtime=True, plot=False,
+                           on_started=kill_operator)
     assert killed
-    joy = stamped_rows(tmp_path / "bag", "joy", lambda m: ())
+    bag = tmp_path / "run" / "bag"
+    joy = stamped_rows(bag, "/joy", lambda m: ())
     last_input_s = joy[:, 0].max()
-    rows = stamped_rows(tmp_path / "bag", "epc/state", lambda m: (m.speed, m.mode))
+    rows = stamped_rows(bag, "/epc/state", lambda m: (m.speed, m.mode))
     before = rows[rows[:, 0] <= last_input_s]
     speed_at_loss = before[-1, 1]
     assert speed_at_loss > 0.3
@@ -83,6 +92,7 @@ def stamped_rows(bag, topic, fields):
     from epc_ros.bag.typestore import typestore
     with AnyReader([bag], default_typestore=typestore()) as reader:
         connections = [c for c in reader.connections if c.topic == topic]
+        assert connections, f"{topic} is not in the bag"
         rows = []
         for connection, _, raw in reader.messages(connections=connections):
             message = reader.deserialize(raw, connection.msgtype)

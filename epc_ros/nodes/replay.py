@@ -1,0 +1,219 @@
+"""The replay node: publish a recorded bag's topics with their recorded timing and QoS, and /clock.
+
+Like ``ros2 bag play``: rate factor, loop, start offset, duration, topic include/exclude,
+remapping, and a /clock generated from bag time so that nodes with ``use_sim_time`` follow the
+bag (see epc_ros/core/replay_schedule.py for the timing rules). Each message's CDR bytes are
+published as they were recorded (``Publisher.publish(bytes)``; the Python class of each type is
+needed only to create its publisher), so any type installed for Python replays, standard or the
+project's. Each topic's QoS is the one its publishers offered when it was recorded (rosbag2
+metadata or the MCAP channel): reliable if any publisher was, transient-local if all were.
+``into_graph`` plays only device topics (Joy, WrenchStamped, JointState) plus the generated
+clock, so live input, odometry and controller nodes recompute everything else. ``epc-ros
+replay`` runs this same node. The node exits when the bag has played (unless ``loop``).
+
+A damaged bag (truncated, a corrupt chunk) plays up to its damage, with a warning saying where.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import threading
+import time
+from collections.abc import Callable
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.interfaces import QosDurability, QosReliability
+from rosgraph_msgs.msg import Clock
+
+from epc_ros.bag.reader import BagReader, BagReadError, TopicInfo
+from epc_ros.core.replay_schedule import (
+    CLOCK_TOPIC,
+    ReplayParameters,
+    parse_remaps,
+    pass_length_ns,
+    remapped,
+    replay_timeline,
+    replay_window,
+    select_topics,
+)
+from epc_ros.ros_io.conversions import ns_to_stamp
+from epc_ros.ros_io.diagnostics import DiagnosticsPublisher
+from epc_ros.ros_io.node_main import StopRequest, run_node
+from epc_ros.ros_io.parameters import declare_schemas
+from epc_ros.ros_io.qos import STREAM, STREAM_DEPTH
+
+__all__ = ["ReplayNode", "main", "message_class", "replay_qos"]
+
+SCHEMAS = {"": ReplayParameters}
+"""Every parameter of the node, by prefix (README's table is generated from this)."""
+
+NS_PER_S = 1_000_000_000
+LONGEST_WAIT_S = 0.1  # a stop request is noticed within this while waiting for a due time
+
+
+def message_class(msgtype: str) -> type:
+    """The Python class of 'pkg/msg/Type' (rosidl_runtime_py is not in the pip wheels).
+
+    Raises:
+        ImportError: the package is not installed for Python, or has no such type.
+    """
+    package, separator, name = msgtype.partition("/msg/")
+    if not separator:
+        raise ImportError(f"{msgtype!r} is not a message type name (pkg/msg/Type)")
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), name)
+    except (ImportError, AttributeError) as err:
+        raise ImportError(f"message type {msgtype} is not installed for Python ({err})") from err
+
+
+def replay_qos(info: TopicInfo) -> QoSProfile:
+    """The publisher QoS for a recorded topic, from the offers recorded with it."""
+    offers = info.offered_qos_profiles
+    reliable = not offers or any(q.reliability == QosReliability.RELIABLE for q in offers) or all(
+        q.reliability not in (QosReliability.RELIABLE, QosReliability.BEST_EFFORT) for q in offers)
+    latched = bool(offers) and all(q.durability == QosDurability.TRANSIENT_LOCAL for q in offers)
+    recorded_depth = max((int(q.depth) for q in offers), default=0)
+    depth = max(recorded_depth, 1) if latched else max(recorded_depth, STREAM_DEPTH)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+class ReplayNode(Node):
+    """Plays one bag (see the module docstring); calls ``on_finished`` when it has played."""
+
+    def __init__(self, *, on_finished: Callable[[], None] | None = None) -> None:
+        super().__init__("replay")
+        self.parameters: ReplayParameters = declare_schemas(self, SCHEMAS)[""]
+        self.on_finished = on_finished
+        self._stop = threading.Event()
+        self.published_count = 0
+        if not self.parameters.bag:
+            # Idle rather than exit, like the controller without a path: the node stays
+            # inspectable (parameters, diagnostics) and says what is missing.
+            self.get_logger().error("no bag to play: set -p bag:=<directory or .mcap>")
+            self.diagnostics = DiagnosticsPublisher(self)
+            self.diagnostics.report("error", "no bag to play (parameter bag is empty)")
+            self.reader = None
+            self._thread = None
+            return
+        self.reader = BagReader(self.parameters.bag)
+        try:
+            self.reader.open()
+        except BagReadError as err:
+            raise ValueError(f"replay: cannot play bag: {err}") from err
+        for damage in self.reader.damage:
+            self.get_logger().warning(f"bag damaged, playing what precedes it: {damage}")
+        self.skipped_topics: dict[str, str] = {}
+        self.publishers_by_topic = {}
+        remaps = parse_remaps(self.parameters.remap)
+        available = {name: info.msgtype for name, info in self.reader.topics.items()}
+        for topic, msgtype in select_topics(available, self.parameters).items():
+            self.create_replay_publisher(topic, msgtype, remapped(topic, remaps))
+        self.clock_publisher = (self.create_publisher(
+            Clock, remapped(CLOCK_TOPIC, remaps), STREAM) if self.parameters.plays_clock
+            else None)
+        self.diagnostics = DiagnosticsPublisher(self)
+        self.diagnostics.report("ok", f"playing {self.parameters.bag}",
+                                topics=len(self.publishers_by_topic),
+                                damaged=bool(self.reader.damage))
+        self._thread = threading.Thread(target=self.play, name="replay", daemon=True)
+        self._thread.start()
+
+    def create_replay_publisher(self, topic: str, msgtype: str, published_name: str) -> None:
+        """A publisher with the recorded QoS, or a warning when the type is not installed."""
+        try:
+            cls = message_class(msgtype)
+        except ImportError as err:
+            self.skipped_topics[topic] = msgtype
+            self.get_logger().warning(f"not playing {topic}: {err}")
+            return
+        qos = replay_qos(self.reader.topics[topic])
+        self.publishers_by_topic[topic] = self.create_publisher(cls, published_name, qos)
+        self.get_logger().info(
+            f"playing {topic} -> {published_name} ({msgtype}, "
+            f"{qos.reliability.name.lower()}, {qos.durability.name.lower()})")
+
+    # ------------------------------------------------------------------- the player thread
+    def play(self) -> None:
+        """Publish every due event, pass after pass when looping; then report and finish."""
+        params = self.parameters
+        try:
+            if self._stop.wait(params.delay_s):
+                return
+            window = replay_window(self.reader.start_ns, params)
+            loop_offset_ns = 0
+            started_ns = time.monotonic_ns()
+            while not self._stop.is_set():
+                last_log_ns = self.play_pass(window, started_ns, loop_offset_ns)
+                if not params.loop or last_log_ns is None:
+                    break
+                loop_offset_ns += pass_length_ns(window, last_log_ns, params.rate)
+            self.get_logger().info(f"bag played: {self.published_count} messages")
+            self.diagnostics.report("ok", "bag played", published=self.published_count)
+        except Exception as err:  # noqa: BLE001 - a read error ends playback, loudly
+            self.get_logger().error(f"replay stopped: {err}")
+            self.diagnostics.report("error", f"replay stopped: {err}")
+        finally:
+            if self.on_finished is not None and not self._stop.is_set():
+                self.on_finished()
+
+    def play_pass(self, window, started_ns: int, loop_offset_ns: int) -> int | None:
+        """One pass over the window; returns the last message's log time (None: no message)."""
+        params = self.parameters
+        topics = list(self.publishers_by_topic)
+        messages = ((m.log_time_ns, (m.topic, m.data)) for m in self.reader.messages(
+            topics, start_ns=window.start_ns, stop_ns=window.stop_ns, deserialize=False)
+        ) if topics else iter(())
+        last_log_ns = None
+        for event in replay_timeline(messages, window, rate=params.rate,
+                                     clock_rate_hz=params.clock_rate_hz
+                                     if self.clock_publisher is not None else None,
+                                     loop_offset_ns=loop_offset_ns):
+            if not self.wait_until(started_ns + event.wall_offset_ns):
+                return None
+            if event.item is None:
+                self.clock_publisher.publish(Clock(clock=ns_to_stamp(event.bag_time_ns)))
+                continue
+            topic, data = event.item
+            self.publishers_by_topic[topic].publish(data)
+            self.published_count += 1
+            last_log_ns = event.bag_time_ns
+        return last_log_ns if last_log_ns is not None else (
+            window.stop_ns if window.stop_ns is not None else None)
+
+    def wait_until(self, due_ns: int) -> bool:
+        """Sleep until the monotonic time ``due_ns``; False when a stop was requested."""
+        while True:
+            remaining_s = (due_ns - time.monotonic_ns()) / NS_PER_S
+            if remaining_s <= 0.0:
+                return not self._stop.is_set()
+            if self._stop.wait(min(remaining_s, LONGEST_WAIT_S)):
+                return False
+
+    @property
+    def is_playing(self) -> bool:
+        """Whether the player thread is still publishing."""
+        return self._thread is not None and self._thread.is_alive()
+
+    def destroy_node(self) -> None:
+        """Stop the player thread, close the bag, then the node."""
+        self._stop.set()
+        if self.is_playing and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+        if self.reader is not None:
+            self.reader.close()
+        super().destroy_node()
+
+
+def main(args=None) -> int:
+    """``ros2 run epc_ros replay --ros-args -p bag:=<bag>``: play the bag, then exit."""
+    stop = StopRequest()
+    return run_node(lambda: ReplayNode(on_finished=stop.request), args, stop=stop)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

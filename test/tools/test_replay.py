@@ -1,0 +1,206 @@
+"""`epc-ros replay`: recorded timing, rate, topic selection, remapping, /clock, QoS; MCAP bags of
+ours, a sqlite3 bag of rosbags' writer, a truncated bag; a missing bag is a clear error."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rosbags.interfaces import (  # noqa: E402  # noqa: E402
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import Joy  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+
+from epc_ros.bag.typestore import typestore  # noqa: E402
+from epc_ros.bag.writer import BagWriter  # noqa: E402
+from epc_ros.tools.replay import build_parser, ros_arguments  # noqa: E402
+
+from helpers.processes import NodeProcess  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+MS = 1_000_000
+COUNT = 40
+SPACING_MS = 20
+RELIABLE = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED_QOS = Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE,
+                  QosDurability.TRANSIENT_LOCAL, QosTime(0, 0), QosTime(0, 0),
+                  QosLiveliness.AUTOMATIC, QosTime(0, 0), False)
+
+
+def serialized(msgtype: str, **fields) -> bytes:
+    store = typestore()
+    return bytes(store.serialize_cdr(store.types[msgtype](**fields), msgtype))
+
+
+def joy(index: int) -> bytes:
+    types = typestore().types
+    header = types['std_msgs/msg/Header'](
+        stamp=types['builtin_interfaces/msg/Time'](sec=0, nanosec=index * SPACING_MS * MS),
+        frame_id='joy')
+    import numpy as np
+    return serialized('sensor_msgs/msg/Joy', header=header,
+                      axes=np.array([0.0, index / COUNT], dtype=np.float32),
+                      buttons=np.array([1], dtype=np.int32))
+
+
+@pytest.fixture(scope='module')
+def mcap_bag(tmp_path_factory) -> Path:
+    """40 chatter + 40 joy messages every 20 ms from t = 5 s, and a latched string."""
+    bag = tmp_path_factory.mktemp('replay') / 'bag'
+    with BagWriter(bag) as writer:
+        writer.add_topic('/chatter', 'std_msgs/msg/String')
+        writer.add_topic('/joy', 'sensor_msgs/msg/Joy')
+        writer.add_topic('/latched', 'std_msgs/msg/String', offered_qos_profiles=[LATCHED_QOS])
+        start = 5_000 * MS
+        writer.write('/latched', serialized('std_msgs/msg/String', data='latched'), start)
+        for index in range(COUNT):
+            stamp = start + index * SPACING_MS * MS
+            writer.write('/chatter', serialized('std_msgs/msg/String', data=str(index)), stamp)
+            writer.write('/joy', joy(index), stamp)
+    return bag
+
+
+def replay(bag: Path, *options: str) -> NodeProcess:
+    return NodeProcess([sys.executable, '-m', 'epc_ros.tools.cli', 'replay', str(bag),
+                        '--delay', '2.5', *options], cwd=REPO,
+                       env={**os.environ,
+                            'PYTHONPATH': f'{REPO}:{os.environ.get("PYTHONPATH", "")}'})
+
+
+class Listener:
+    """Subscribes to topics and keeps (receive wall time, message) per topic."""
+
+    def __init__(self, context, topics: dict[str, tuple[type, QoSProfile]]) -> None:
+        self.node = Node('replay_listener', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.received: dict[str, list] = {name: [] for name in topics}
+        for name, (cls, qos) in topics.items():
+            self.node.create_subscription(cls, name, self._keeper(name), qos)
+
+    def _keeper(self, name):
+        return lambda message: self.received[name].append((time.monotonic(), message))
+
+    def spin_until_exit(self, process: NodeProcess, timeout_s: float = 30.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while process.is_running():
+            assert time.monotonic() < deadline, f'replay did not end\n{process.output()}'
+            self.executor.spin_once(timeout_sec=0.01)
+        for _ in range(20):
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def listener_factory(rclpy_context):
+    created = []
+
+    def make(topics):
+        listener = Listener(rclpy_context, topics)
+        created.append(listener)
+        return listener
+    yield make
+    for listener in created:
+        listener.close()
+
+
+def test_options_map_to_node_parameters():
+    options = build_parser('x').parse_args(
+        ['b', '--rate', '2', '--loop', '--topics', '/a', '/b', '--remap', '/a:=/c',
+         '--no-clock', '--into-graph'])
+    arguments = ros_arguments(options)
+    assert arguments[0] == '--ros-args'
+    pairs = dict(arguments[i + 1].split(':=', 1) for i in range(1, len(arguments), 2))
+    assert pairs['rate'] == '2.0' and pairs['loop'] == 'true' and pairs['clock'] == 'false'
+    assert pairs['topics'] == '/a,/b' and pairs['remap'] == '/a:=/c'
+    assert pairs['into_graph'] == 'true' and 'exclude_topics' not in pairs
+
+
+@pytest.mark.parametrize('rate', [1.0, 2.0])
+def test_plays_every_message_with_recorded_timing_and_clock(mcap_bag, listener_factory, rate):
+    listener = listener_factory({
+        '/chatter': (String, RELIABLE), '/joy': (Joy, RELIABLE), '/clock': (Clock, RELIABLE),
+        '/latched': (String, QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                        durability=DurabilityPolicy.TRANSIENT_LOCAL))})
+    with replay(mcap_bag, '--rate', str(rate)) as process:
+        listener.spin_until_exit(process)
+        assert process.process.returncode == 0, process.output()
+    chatter = listener.received['/chatter']
+    assert [m.data for _, m in chatter] == [str(i) for i in range(COUNT)]
+    assert len(listener.received['/joy']) == COUNT
+    assert [m.data for _, m in listener.received['/latched']] == ['latched']
+    span_s = chatter[-1][0] - chatter[0][0]
+    expected_s = (COUNT - 1) * SPACING_MS / 1000 / rate
+    assert expected_s * 0.8 < span_s < expected_s * 1.5 + 0.1
+    clock_ns = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in listener.received['/clock']]
+    assert clock_ns == sorted(clock_ns)
+    assert clock_ns[0] == 5_000 * MS and clock_ns[-1] == 5_000 * MS + (COUNT - 1) * SPACING_MS * MS
+
+
+def test_topics_offset_duration_remap(mcap_bag, listener_factory):
+    listener = listener_factory({'/renamed': (String, RELIABLE), '/joy': (Joy, RELIABLE),
+                                 '/clock': (Clock, RELIABLE)})
+    with replay(mcap_bag, '--topics', '/chatter', '--remap', '/chatter:=/renamed',
+                '--start-offset', '0.2', '--duration', '0.4', '--no-clock') as process:
+        listener.spin_until_exit(process)
+        assert process.process.returncode == 0, process.output()
+    assert [m.data for _, m in listener.received['/renamed']] == [str(i) for i in range(10, 30)]
+    assert listener.received['/joy'] == [] and listener.received['/clock'] == []
+
+
+def test_plays_a_sqlite3_bag_of_another_writer(tmp_path, listener_factory):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    bag = tmp_path / 'sqlite'
+    store = typestore()
+    with Writer(bag, version=8, storage_plugin=StoragePlugin.SQLITE3) as writer:
+        connection = writer.add_connection('/chatter', 'std_msgs/msg/String', typestore=store)
+        for index in range(10):
+            writer.write(connection, 1_000 * MS + index * 10 * MS,
+                         serialized('std_msgs/msg/String', data=f's{index}'))
+    listener = listener_factory({'/chatter': (String, RELIABLE)})
+    with replay(bag) as process:
+        listener.spin_until_exit(process)
+        assert process.process.returncode == 0, process.output()
+        output = process.output()
+    assert [m.data for _, m in listener.received['/chatter']] == [f's{i}' for i in range(10)], (
+        output)
+
+
+def test_truncated_bag_plays_its_readable_part(mcap_bag, tmp_path, listener_factory):
+    damaged = tmp_path / 'damaged'
+    damaged.mkdir()
+    source = next(mcap_bag.glob('*.mcap'))
+    data = source.read_bytes()
+    (damaged / source.name).write_bytes(data[: len(data) - 200])
+    listener = listener_factory({'/chatter': (String, RELIABLE)})
+    with replay(damaged) as process:
+        listener.spin_until_exit(process)
+        assert process.process.returncode == 0, process.output()
+        assert 'bag damaged' in process.output()
+    assert len(listener.received['/chatter']) > 0
+
+
+def test_missing_bag_is_a_clear_error(tmp_path):
+    with replay(tmp_path / 'nothing') as process:
+        process.process.wait(timeout=30)
+        assert process.process.returncode == 2
+        assert 'cannot play bag' in process.output() and 'nothing' in process.output()

@@ -1,0 +1,142 @@
+"""`epc-ros rerun`: a real lockstep sim bag re-run offline reproduces its commands to 1e-9; changed
+parameters change them; a bag without a path definition, or a truncated bag, says so clearly."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip('rclpy')
+
+from epc_ros.bag.reader import BagReader  # noqa: E402
+from epc_ros.bag.typestore import typestore  # noqa: E402
+from epc_ros.bag.writer import BagWriter  # noqa: E402
+from epc_ros.tools import rerun as rerun_tool  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+SHORT_SCENARIO = """\
+name: rerun_short
+description: the default scenario, shortened (elastic push early) for the re-run tests
+vehicle: wheelchair
+path: {kind: sine, amplitude_m: 0.5, wavelength_m: 8.0, length_x_m: 24.0, start_xy: [0.0, 0.0],
+       heading_rad: 0.0, phase_rad: 0.0}
+start: {s_m: 0.0, lateral_m: 0.05, heading_error_rad: 0.1}
+obstacles:
+  - {s_m: 3.0, lateral_m: 0.0, radius_m: 0.2}
+operator:
+  forward_input: 1.0
+  start_delay_s: 1.0
+  pushes:
+    - {start_s_m: 1.0, end_s_m: 3.5, magnitude: 0.8, ramp_m: 0.5}
+duration_s: 8.0
+step_s: 0.01
+parameters:
+  controller:
+    wheelchair.k_p: 9.0
+    wheelchair.k_v: 6.0
+  plant:
+    lockstep_watchdog_s: 30.0  # a loaded CI machine can stall the chain for seconds
+"""
+
+
+@pytest.fixture(scope='module')
+def sim_run(tmp_path_factory) -> Path:
+    """One lockstep run of the whole node graph, recorded (the bag every test re-runs)."""
+    from epc_ros.tools.sim import run_scenario
+
+    directory = tmp_path_factory.mktemp('rerun')
+    scenario = directory / 'rerun_short.yaml'
+    scenario.write_text(SHORT_SCENARIO)
+    summary = run_scenario(scenario, directory / 'run', plot=False)
+    assert summary['plant_exit_code'] == 0, summary
+    assert summary['elastic_ticks'] > 0, summary
+    return directory / 'run'
+
+
+def recorded_commands(bag: Path) -> dict[int, tuple[float, float]]:
+    with BagReader(bag) as reader:
+        return {m.message.header.stamp.sec * 10**9 + m.message.header.stamp.nanosec:
+                (m.message.twist.linear.x, m.message.twist.angular.z)
+                for m in reader.messages(['/cmd_vel'])}
+
+
+def test_same_parameters_reproduce_the_recorded_commands(sim_run, tmp_path):
+    out = tmp_path / 'rerun'
+    result = rerun_tool.rerun(sim_run / 'bag', out=out)
+    assert result.max_state_difference <= 1e-9
+    assert result.max_command_difference <= 1e-9
+    assert result.mode_mismatches == 0
+    assert result.ticks_per_s > 50
+    # And independently, through the written bag:
+    recorded, rerun = recorded_commands(sim_run / 'bag'), recorded_commands(out)
+    assert len(recorded) > 500 and recorded.keys() == rerun.keys()
+    difference = max(abs(a - b) for stamp in recorded
+                     for a, b in zip(recorded[stamp], rerun[stamp]))
+    assert difference <= 1e-9
+    speeds = np.array([v[0] for v in recorded.values()])
+    assert speeds.max() > 0.3  # the run moved: the proof is not about a standing vehicle
+    with BagReader(out) as reader:
+        assert {'/epc/state', '/cmd_vel', '/odom', '/user_intent',
+                '/epc/path_definition'} <= set(reader.topics)
+        modes = {int(m.message.mode) for m in reader.messages(['/epc/state'])}
+    assert 1 in modes  # ELASTIC ticks were re-run too
+
+
+def test_changed_parameters_change_the_commands(sim_run):
+    result = rerun_tool.rerun(sim_run / 'bag', sets=['wheelchair.k_p=4.0'])
+    assert result.max_command_difference > 1e-3
+    with pytest.raises(ValueError, match='not a controller parameter'):
+        rerun_tool.rerun(sim_run / 'bag', sets=['wheelchair.k_q=4.0'])
+    with pytest.raises(ValueError, match='k_p'):
+        rerun_tool.rerun(sim_run / 'bag', sets=['wheelchair.k_p=-1'])
+
+
+def test_truncated_bag_reruns_its_readable_part(sim_run, tmp_path, capsys):
+    damaged = tmp_path / 'damaged'
+    damaged.mkdir()
+    source = next((sim_run / 'bag').glob('*.mcap'))
+    data = source.read_bytes()
+    (damaged / source.name).write_bytes(data[: len(data) * 2 // 3])
+    shutil.copy(sim_run / 'params.yaml', tmp_path / 'params.yaml')
+    assert rerun_tool.main([str(damaged)]) == 0
+    captured = capsys.readouterr()
+    assert 'bag damaged' in captured.err and 'truncated' in captured.err
+    figures = dict(line.strip().split(': ', 1) for line in captured.out.splitlines())
+    assert int(figures['ticks']) > 100
+    assert float(figures['max |command - recorded|']) <= 1e-9
+    assert float(figures['speed [ticks/s]']) > 50
+
+
+def test_bag_without_path_definition_says_so(tmp_path, capsys):
+    store = typestore()
+    types = store.types
+    bag = tmp_path / 'no_path'
+    state = types['epc_ros_msgs/msg/ElasticState']
+    header = types['std_msgs/msg/Header'](
+        stamp=types['builtin_interfaces/msg/Time'](sec=0, nanosec=0), frame_id='odom')
+    fields = {name: 0.0 for name in rerun_tool.STATE_FIELDS}
+    message = state(header=header, normal_input_method=3, mode=2, fault_reason='',
+                    limits_engaged=0, end_of_path=False, input_stamp=header.stamp, **fields)
+    with BagWriter(bag) as writer:
+        writer.add_topic('/epc/state', 'epc_ros_msgs/msg/ElasticState')
+        writer.write('/epc/state', bytes(store.serialize_cdr(
+            message, 'epc_ros_msgs/msg/ElasticState')), 0)
+    assert rerun_tool.main([str(bag)]) == 1
+    error = capsys.readouterr().err
+    assert 'no guiding path definition' in error and '--path-file' in error
+
+
+def test_unreadable_bag_is_a_clear_error(tmp_path, capsys):
+    (tmp_path / 'junk').mkdir()
+    (tmp_path / 'junk' / 'junk_0.mcap').write_bytes(b'not an mcap file at all')
+    assert rerun_tool.main([str(tmp_path / 'junk')]) == 1
+    assert 'epc-ros rerun' in capsys.readouterr().err
+
+
+def test_schemas_are_the_controller_nodes():
+    from epc_ros.nodes.controller import SCHEMAS
+
+    assert rerun_tool.CONTROLLER_SCHEMAS == SCHEMAS
