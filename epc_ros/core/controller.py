@@ -30,6 +30,7 @@ import math
 import numpy as np
 
 from epc_ros.core.elastic import ElasticParameters, NormalInputMethod, elastic_factor, normal_input
+from epc_ros.core.joints import STEERING_JOINTS
 from epc_ros.core.parameters import parameter
 from epc_ros.core.path_following import FrenetState, LimitFlag, frenet_state
 from epc_ros.core.scooter_control import (
@@ -38,6 +39,7 @@ from epc_ros.core.scooter_control import (
     integrate_steering,
     scooter_law,
 )
+from epc_ros.core.scooter_geometry import ScooterGeometry, motion_from_steering
 from epc_ros.core.wheelchair_control import WheelchairControlParameters, wheelchair_law
 
 __all__ = [
@@ -51,6 +53,8 @@ __all__ = [
     "ElasticPathController",
     "SpeedShaper",
     "ControllerNodeParameters",
+    "CONTROLLER_SCHEMAS",
+    "steering_sample_from_joints",
 ]
 
 NS_PER_S = 1_000_000_000
@@ -351,25 +355,31 @@ class ElasticPathController:
             return self._safe_output(now_ns, input_stamp, Mode.FAULT, reason, period_s,
                                      steering, immobilize=False)
         assert pose is not None and intent is not None
+        # The pose is fresh and finite here: project it even when stopped, so that the
+        # state reports where the vehicle stands.
+        state = frenet_state(self.path, pose.x_m, pose.y_m, pose.yaw_rad,
+                             s_hint_m=self._s_hint)
+        self._s_hint = float(state.s_m)
+        stop_reason = ""
         if not self._armed:
             if self._is_neutral(intent):
                 self._armed = True
             else:
-                return self._safe_output(now_ns, input_stamp, Mode.STOPPED,
-                                         "waiting for a neutral input", period_s, steering,
-                                         immobilize=True)
-        if self.locked:
-            return self._safe_output(now_ns, input_stamp, Mode.STOPPED, "locked", period_s,
-                                     steering, immobilize=True)
-        if not intent.enabled:
-            return self._safe_output(now_ns, input_stamp, Mode.STOPPED, "input not enabled",
-                                     period_s, steering, immobilize=True)
+                stop_reason = "waiting for a neutral input"
+        if not stop_reason and self.locked:
+            stop_reason = "locked"
+        if not stop_reason and not intent.enabled:
+            stop_reason = "input not enabled"
+        if stop_reason:
+            stopped = self._safe_output(now_ns, input_stamp, Mode.STOPPED, stop_reason,
+                                        period_s, steering, immobilize=True)
+            return dataclasses.replace(
+                stopped, s_m=float(state.s_m), lateral_m=float(state.lateral_m),
+                heading_error_rad=float(state.heading_error_rad),
+                curvature_per_m=float(state.curvature_per_m))
         if self.manual:
             return self._manual_output(now_ns, input_stamp, pose, intent, steering, period_s)
 
-        state = frenet_state(self.path, pose.x_m, pose.y_m, pose.yaw_rad,
-                             s_hint_m=self._s_hint)
-        self._s_hint = float(state.s_m)
         end_of_path = (not self.path.is_closed
                        and state.s_m >= self.path.length_m - self.params.end_of_path_margin_m)
         if self.vehicle is VehicleKind.WHEELCHAIR:
@@ -525,3 +535,53 @@ class ElasticPathController:
             u_theta=float(command.u_theta), front_wheel_angle_rad=float(angle),
             curvature_command_per_m=float(curvature), limits=int(limits),
             end_of_path=False)
+
+
+CONTROLLER_SCHEMAS = {
+    "": ControllerParameters,
+    "node": ControllerNodeParameters,
+    "wheelchair": WheelchairControlParameters,
+    "scooter": ScooterControlParameters,
+    "scooter_geometry": ScooterGeometry,
+    "elastic_translation": ElasticParameters,
+    "elastic_rotation": ElasticParameters,
+    "orientation": OrientationProfile,
+}
+"""Every parameter of the controller node, by ROS prefix (the node declares these, the
+offline re-run reads them, README's table is generated from them)."""
+
+
+def steering_sample_from_joints(
+    stamp_ns: int,
+    positions: dict[str, float],
+    geometry: ScooterGeometry,
+    previous: SteeringSample | None,
+    *,
+    max_curvature_per_m: float,
+) -> SteeringSample | None:
+    """The Scooter's measured (front_wheel_angle, sigma) from its steering joints.
+
+    Args:
+        stamp_ns: the JointState stamp. positions: joint name -> angle (rad).
+        geometry: where the steering wheels are.
+        previous: the last sample: its angle picks which of the two equivalent motions
+            (phi, sigma) and (phi + pi, -sigma) is meant.
+        max_curvature_per_m: an ICR at the front wheel (sigma infinite) is reported as this.
+
+    Returns:
+        The sample, or None when a steering joint is missing or the angles are unusable.
+    """
+    if not all(name in positions for name in STEERING_JOINTS):
+        return None
+    reference = previous.front_wheel_angle_rad if previous is not None else None
+    try:
+        motion = motion_from_steering([positions[name] for name in STEERING_JOINTS],
+                                      geometry.steering_wheel_positions(),
+                                      reference_angle_rad=reference)
+    except ValueError:
+        return None
+    curvature = motion.curvature_per_m
+    if not math.isfinite(curvature):
+        curvature = math.copysign(max_curvature_per_m, curvature)
+    return SteeringSample(stamp_ns=stamp_ns, front_wheel_angle_rad=motion.front_wheel_angle_rad,
+                          curvature_per_m=curvature)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import sys
 
 import yaml
@@ -15,18 +14,16 @@ from std_msgs.msg import Bool, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from epc_ros.core.controller import (
+    CONTROLLER_SCHEMAS,
     ControllerNodeParameters,
-    ControllerParameters,
     ElasticPathController,
     Mode,
     SteeringSample,
     VehicleKind,
+    steering_sample_from_joints,
 )
-from epc_ros.core.elastic import ElasticParameters
 from epc_ros.core.path_files import load_path_file, load_path_yaml, path_to_yaml
-from epc_ros.core.scooter_control import OrientationProfile, ScooterControlParameters
-from epc_ros.core.scooter_geometry import ScooterGeometry, motion_from_steering
-from epc_ros.core.wheelchair_control import WheelchairControlParameters
+from epc_ros.core.scooter_geometry import ScooterGeometry
 from epc_ros.ros_io.controller_io import (
     elastic_state_message,
     intent_from_message,
@@ -41,19 +38,9 @@ from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_schemas
 from epc_ros.ros_io.qos import COMMAND, LATCHED, STREAM
 
-SCHEMAS = {
-    "": ControllerParameters,
-    "node": ControllerNodeParameters,
-    "wheelchair": WheelchairControlParameters,
-    "scooter": ScooterControlParameters,
-    "scooter_geometry": ScooterGeometry,
-    "elastic_translation": ElasticParameters,
-    "elastic_rotation": ElasticParameters,
-    "orientation": OrientationProfile,
-}
+SCHEMAS = CONTROLLER_SCHEMAS
 """Every parameter of the node, by prefix (README's table is generated from this)."""
 
-STEERING_JOINTS = ("steering_0", "steering_1", "steering_2")
 
 
 class ControllerNode(Node):
@@ -127,25 +114,14 @@ class ControllerNode(Node):
         self.tick_if_step_complete()
 
     def on_joint_states(self, message: JointState) -> None:
-        angles = dict(zip(message.name, message.position))
-        if not all(name in angles for name in STEERING_JOINTS):
+        sample = steering_sample_from_joints(
+            stamp_to_ns(message.header.stamp), dict(zip(message.name, message.position)),
+            self.geometry, self.latest_steering,
+            max_curvature_per_m=self.core.scooter.max_curvature_per_m)
+        if sample is None:
             self.rejected += 1
             return
-        reference = (self.latest_steering.front_wheel_angle_rad
-                     if self.latest_steering is not None else None)
-        try:
-            motion = motion_from_steering([angles[name] for name in STEERING_JOINTS],
-                                          self.geometry.steering_wheel_positions(),
-                                          reference_angle_rad=reference)
-        except ValueError:
-            self.rejected += 1
-            return
-        curvature = motion.curvature_per_m
-        if not math.isfinite(curvature):
-            curvature = math.copysign(self.core.scooter.max_curvature_per_m, curvature)
-        self.latest_steering = SteeringSample(
-            stamp_ns=stamp_to_ns(message.header.stamp),
-            front_wheel_angle_rad=motion.front_wheel_angle_rad, curvature_per_m=curvature)
+        self.latest_steering = sample
         self.tick_if_step_complete()
 
     def on_path_request(self, message: String) -> None:

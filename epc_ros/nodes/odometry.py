@@ -41,6 +41,7 @@ from epc_ros.core.driver_logic import (
     Vehicle,
     classify_rejection,
 )
+from epc_ros.core.joints import GLIDE_WHEEL_JOINTS, STEERING_JOINTS, WHEELCHAIR_JOINTS
 from epc_ros.core.odometry_fusion import (
     OdometryParameters,
     ScooterOdometry,
@@ -50,9 +51,6 @@ from epc_ros.core.odometry_fusion import (
 from epc_ros.core.scooter_geometry import ScooterGeometry
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.device_io import (
-    GLIDE_WHEEL_JOINTS,
-    STEERING_JOINTS,
-    WHEELCHAIR_JOINTS,
     diagnostic_array,
     joint_positions,
     odometry_message,

@@ -27,6 +27,7 @@ from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from epc_ros.core.controller import VehicleKind
+from epc_ros.core.joints import WHEELCHAIR_JOINTS
 from epc_ros.core.odometry_fusion import WheelchairGeometry
 from epc_ros.core.plant_models import (
     ScooterPlant,
@@ -144,8 +145,8 @@ class PlantNode(Node):
             self._command_count = len(self._geometry.steering_wheel_positions())
             return ScooterPlant(self._geometry, models["scooter_plant"], initial_pose=pose)
         self._geometry = models["wheelchair_geometry"]
-        self._joint_names = plant_io.WHEELCHAIR_JOINTS
-        self._command_count = len(plant_io.WHEELCHAIR_JOINTS)
+        self._joint_names = WHEELCHAIR_JOINTS
+        self._command_count = len(WHEELCHAIR_JOINTS)
         return WheelchairPlant(self._geometry, models["wheelchair_plant"], initial_pose=pose)
 
     def _reject_model_changes(self, parameters) -> SetParametersResult:

@@ -23,9 +23,6 @@ from tf2_msgs.msg import TFMessage
 from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns, yaw_to_quaternion
 
 __all__ = [
-    "WHEELCHAIR_JOINTS",
-    "GLIDE_WHEEL_JOINTS",
-    "STEERING_JOINTS",
     "UNOBSERVED_VARIANCE",
     "joy_sample",
     "wrench_sample",
@@ -39,9 +36,6 @@ __all__ = [
     "diagnostic_array",
 ]
 
-WHEELCHAIR_JOINTS = ("left_wheel_joint", "right_wheel_joint")
-GLIDE_WHEEL_JOINTS = ("glide_wheel_0", "glide_wheel_1", "glide_wheel_2")
-STEERING_JOINTS = ("steering_0", "steering_1", "steering_2")
 
 UNOBSERVED_VARIANCE = 1e6
 """Variance published for z, roll and pitch, which planar odometry does not estimate."""

@@ -18,7 +18,6 @@ from epc_ros.core.scenario import Obstacle
 from epc_ros.ros_io.conversions import ns_to_stamp, yaw_to_quaternion
 
 __all__ = [
-    "WHEELCHAIR_JOINTS",
     "scooter_joint_names",
     "clock_message",
     "ground_truth_message",
@@ -31,7 +30,6 @@ __all__ = [
     "scenario_search_dirs",
 ]
 
-WHEELCHAIR_JOINTS = ("left_wheel_joint", "right_wheel_joint")
 OBSTACLE_HEIGHT_M = 0.5
 
 

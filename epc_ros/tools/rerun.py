@@ -38,18 +38,16 @@ from epc_ros.bag.reader import BagReader, BagReadError
 from epc_ros.bag.typestore import typestore
 from epc_ros.bag.writer import BagWriter
 from epc_ros.core.controller import (
+    CONTROLLER_SCHEMAS,
     ControllerNodeParameters,
     ControllerOutput,
-    ControllerParameters,
     ElasticPathController,
     SteeringSample,
+    steering_sample_from_joints,
 )
-from epc_ros.core.elastic import ElasticParameters
 from epc_ros.core.parameters import parameter_specs
 from epc_ros.core.path_files import load_path_file, load_path_yaml
-from epc_ros.core.scooter_control import OrientationProfile, ScooterControlParameters
-from epc_ros.core.scooter_geometry import ScooterGeometry, motion_from_steering
-from epc_ros.core.wheelchair_control import WheelchairControlParameters
+from epc_ros.core.scooter_geometry import ScooterGeometry
 
 __all__ = [
     "CONTROLLER_SCHEMAS",
@@ -60,19 +58,6 @@ __all__ = [
     "run_parameters_file",
 ]
 
-CONTROLLER_SCHEMAS = {
-    "": ControllerParameters,
-    "node": ControllerNodeParameters,
-    "wheelchair": WheelchairControlParameters,
-    "scooter": ScooterControlParameters,
-    "scooter_geometry": ScooterGeometry,
-    "elastic_translation": ElasticParameters,
-    "elastic_rotation": ElasticParameters,
-    "orientation": OrientationProfile,
-}
-"""The controller node's parameter schemas by prefix (a test checks they equal the node's)."""
-
-STEERING_JOINTS = ("steering_0", "steering_1", "steering_2")
 STATE_FIELDS = ("s", "y", "heading_error", "orientation_error", "curvature", "speed",
                 "alpha_translation", "alpha_rotation", "normal_input", "torque_input", "u_y",
                 "u_theta", "front_wheel_angle", "curvature_command", "turn_rate")
@@ -178,25 +163,11 @@ def _steering_samples(inputs: ControllerInputs, geometry: ScooterGeometry,
     computes them: each one's reference direction is the previous one's angle)."""
     samples: list[SteeringSample | None] = []
     latest: SteeringSample | None = None
-    positions = geometry.steering_wheel_positions()
     for joint in inputs.joints:
-        if not all(name in joint.positions for name in STEERING_JOINTS):
-            samples.append(None)
-            continue
-        reference = latest.front_wheel_angle_rad if latest is not None else None
-        try:
-            motion = motion_from_steering([joint.positions[n] for n in STEERING_JOINTS],
-                                          positions, reference_angle_rad=reference)
-        except ValueError:
-            samples.append(None)
-            continue
-        curvature = motion.curvature_per_m
-        if not math.isfinite(curvature):
-            curvature = math.copysign(max_curvature_per_m, curvature)
-        latest = SteeringSample(stamp_ns=joint.stamp_ns,
-                                front_wheel_angle_rad=motion.front_wheel_angle_rad,
-                                curvature_per_m=curvature)
-        samples.append(latest)
+        sample = steering_sample_from_joints(joint.stamp_ns, joint.positions, geometry, latest,
+                                             max_curvature_per_m=max_curvature_per_m)
+        samples.append(sample)
+        latest = sample if sample is not None else latest
     return samples
 
 

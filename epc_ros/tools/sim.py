@@ -220,10 +220,12 @@ def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
         if plant_code is None:
             raise RuntimeError(f"the plant did not finish within {limit:.0f} s")
     finally:
+        started_nodes = set(graph.processes)
         others = [n for n in SIM_NODES if n not in ("recorder", START_LAST)]
-        codes = graph.stop(others)
-        codes.update(graph.stop(["recorder"]))
-        codes.update(graph.stop([START_LAST]))
+        codes = graph.stop([n for n in others if n in started_nodes])
+        for name in ("recorder", START_LAST):
+            if name in started_nodes:
+                codes.update(graph.stop([name]))
     wall_s = time.monotonic() - started
     summary = summarize_run(run_dir / "bag", scenario, plot_path=(
         run_dir / "run.png") if plot else None)

@@ -136,7 +136,7 @@ def test_unreadable_bag_is_a_clear_error(tmp_path, capsys):
     assert 'epc-ros rerun' in capsys.readouterr().err
 
 
-def test_schemas_are_the_controller_nodes():
+def test_rerun_reads_the_same_schemas_the_node_declares():
     from epc_ros.nodes.controller import SCHEMAS
 
-    assert rerun_tool.CONTROLLER_SCHEMAS == SCHEMAS
+    assert rerun_tool.CONTROLLER_SCHEMAS is SCHEMAS
