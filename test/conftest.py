@@ -10,7 +10,7 @@ import os
 
 import pytest
 
-from helpers.ros_domain import claim_domain_id
+from epc_ros.tools.ros_domain import claim_domain_id
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -49,3 +49,16 @@ def rclpy_context(ros_domain_id: int):
         yield context
     finally:
         context.try_shutdown()
+
+
+@pytest.fixture(scope='session')
+def default_scenario_run(tmp_path_factory):
+    """The default scenario run once per test session as `epc-ros sim` runs it: (dir, summary).
+
+    Shared by the end-to-end and bag-tool tests, so the suite pays for one graph run, not
+    one per file.
+    """
+    from epc_ros.tools.sim import resolve_scenario, run_scenario
+
+    run_dir = tmp_path_factory.mktemp('default_scenario')
+    return run_dir, run_scenario(resolve_scenario('default'), run_dir)

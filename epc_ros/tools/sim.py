@@ -200,6 +200,10 @@ def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
         {name: {"ros__parameters": _nest(section["ros__parameters"])}
          for name, section in document.items()}, sort_keys=False))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if not os.environ.get("ROS_DOMAIN_ID"):
+        # A domain of its own: two simulations on one machine must never cross-talk.
+        from epc_ros.tools.ros_domain import claim_domain_id
+        os.environ["ROS_DOMAIN_ID"] = str(claim_domain_id())
 
     graph = GraphProcesses(run_dir, params_file)
     started = time.monotonic()
@@ -230,6 +234,7 @@ def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
     summary = summarize_run(run_dir / "bag", scenario, plot_path=(
         run_dir / "run.png") if plot else None)
     summary.update({"scenario": scenario.name, "scenario_file": str(scenario_file),
+                    "ros_domain_id": int(os.environ["ROS_DOMAIN_ID"]),
                     "mode": "realtime" if realtime else "lockstep", "wall_time_s": wall_s,
                     "plant_exit_code": plant_code, "exit_codes": codes})
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))

@@ -12,13 +12,10 @@ pytestmark = pytest.mark.timeout(600)
 
 
 @pytest.fixture(scope="module")
-def default_runs(tmp_path_factory):
+def default_runs(default_scenario_run, tmp_path_factory):
     """The default scenario (wheelchair, sine path, obstacle, elastic) twice in lockstep."""
-    runs = []
-    for index in range(2):
-        run_dir = tmp_path_factory.mktemp(f"default{index}")
-        runs.append((run_dir, run_scenario(resolve_scenario("default"), run_dir)))
-    return runs
+    run_dir = tmp_path_factory.mktemp("default_again")
+    return [default_scenario_run, (run_dir, run_scenario(resolve_scenario("default"), run_dir))]
 
 
 def test_default_scenario_passes_the_obstacle_and_returns(default_runs):

@@ -19,10 +19,9 @@ pytestmark = pytest.mark.timeout(400)
 
 
 @pytest.fixture(scope="session")
-def default_run(tmp_path_factory) -> Path:
-    """The default scenario (wheelchair, elastic, a lateral push past an obstacle), once."""
-    run_dir = tmp_path_factory.mktemp("default_run")
-    summary = run_scenario(resolve_scenario("default"), run_dir, plot=False)
+def default_run(default_scenario_run) -> Path:
+    """The default scenario (wheelchair, elastic, a lateral push past an obstacle)."""
+    run_dir, summary = default_scenario_run
     assert summary["plant_exit_code"] == 0 and summary["elastic_ticks"] > 0, summary
     return run_dir
 

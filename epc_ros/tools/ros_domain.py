@@ -1,4 +1,8 @@
-"""Pick a ROS_DOMAIN_ID no other concurrent test run on this machine holds (stdlib only)."""
+"""Pick a ROS_DOMAIN_ID that no other concurrent run on this machine holds (stdlib only).
+
+Used by the test suite (one domain per pytest run) and by `epc-ros sim` when no
+ROS_DOMAIN_ID is set, so that two simulations on one machine never talk to each other.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +14,7 @@ from typing import List, Optional
 
 # 0-101: higher IDs collide with the ephemeral port range under Fast DDS (port = 7400 + 250 * id).
 DOMAIN_ID_COUNT = 102
-LOCK_DIR = Path(tempfile.gettempdir()) / 'epc_ros_test_domains'
+LOCK_DIR = Path(tempfile.gettempdir()) / 'epc_ros_test_domains'  # shared by tests and sims
 
 _held: List[int] = []  # lock file descriptors held for the life of the process
 
@@ -36,4 +40,4 @@ def claim_domain_id(preferred: Optional[int] = None) -> int:
             continue
         _held.append(fd)
         return domain_id
-    raise RuntimeError(f'all {DOMAIN_ID_COUNT} ROS domain ids are held by other test runs')
+    raise RuntimeError(f'all {DOMAIN_ID_COUNT} ROS domain ids are held by other runs')
