@@ -13,7 +13,7 @@ operator:
   forward_input: 9.0          # N: about the rolling resistance; the pace regulator adds the rest
   start_delay_s: 1.0
   pushes:
-    - {start_s_m: 2.5, end_s_m: 9.5, magnitude: 30.0, ramp_m: 1.5, torque: 0.0}
+    - {start_s_m: 3.0, end_s_m: 10.5, magnitude: 18.0, ramp_m: 1.5, torque: 0.0}
   pace: {speed_mps: 0.65, gain_n_per_mps: 40.0, max_force_n: 40.0}
 duration_s: 26.0
 step_s: 0.01

@@ -32,7 +32,13 @@ import numpy as np
 from epc_ros.core.elastic import ElasticParameters, NormalInputMethod, elastic_factor, normal_input
 from epc_ros.core.joints import STEERING_JOINTS
 from epc_ros.core.parameters import parameter
-from epc_ros.core.path_following import FrenetState, LimitFlag, frenet_state
+from epc_ros.core.path_following import (
+    FrenetState,
+    LimitFlag,
+    frenet_state,
+    safe_distance_factor,
+    wrap_angle,
+)
 from epc_ros.core.scooter_control import (
     OrientationProfile,
     ScooterControlParameters,
@@ -199,11 +205,17 @@ class IntentSample:
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class SteeringSample:
-    """The Scooter's measured steering, as (front_wheel_angle, curvature)."""
+    """The Scooter's measured steering, as (front_wheel_angle, curvature).
+
+    inconsistency: how far the angles are from admitting any rigid motion (dimensionless,
+    ``scooter_geometry.rigid_motion_inconsistency``): about 0.9 in the splay pose, where
+    (phi, sigma) is only a least-squares fit that no motion realises.
+    """
 
     stamp_ns: int
     front_wheel_angle_rad: float
     curvature_per_m: float
+    inconsistency: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -512,16 +524,26 @@ class ElasticPathController:
                         end_of_path) -> ControllerOutput:
         f_perp, alpha_1, alpha_2 = self._elastic_inputs(state, intent)
         if end_of_path:
-            return self._safe_output(now_ns, input_stamp, Mode.STOPPED, "end of path",
-                                     period_s, steering, immobilize=True)
+            stopped = self._safe_output(now_ns, input_stamp, Mode.STOPPED, "end of path",
+                                        period_s, steering, immobilize=True)
+            return dataclasses.replace(
+                stopped, s_m=float(state.s_m), lateral_m=float(state.lateral_m),
+                heading_error_rad=float(state.heading_error_rad),
+                curvature_per_m=float(state.curvature_per_m), end_of_path=True)
+        measured_angle = steering.front_wheel_angle_rad
+        measured_curvature = steering.curvature_per_m
+        if steering.inconsistency > self.scooter.max_steering_inconsistency:
+            # No rigid motion fits the wheels (the splay pose after a stop): there is no
+            # present (phi, sigma) to integrate from; start from M rolling along the path
+            # tangent (psi = 0) with the orientation error held (theta~' = 0).
+            measured_angle, measured_curvature = self._aligned_steering(state)
         command = scooter_law(
-            state, front_wheel_angle_rad=steering.front_wheel_angle_rad,
-            curvature_per_m=steering.curvature_per_m, speed_mps=pose.speed_mps,
+            state, front_wheel_angle_rad=measured_angle,
+            curvature_per_m=measured_curvature, speed_mps=pose.speed_mps,
             normal_input=f_perp, torque_input=intent.torque_z, alpha_translation=alpha_1,
             alpha_rotation=alpha_2, orientation=self.orientation, params=self.scooter)
         angle, curvature, limits = integrate_steering(
-            steering.front_wheel_angle_rad, steering.curvature_per_m, command, period_s,
-            self.scooter)
+            measured_angle, measured_curvature, command, period_s, self.scooter)
         self._last_steering = (float(angle), float(curvature))
         mode = Mode.ELASTIC if (alpha_1 > 0.0 or alpha_2 > 0.0) else Mode.GUIDED
         return ControllerOutput(
@@ -535,6 +557,16 @@ class ElasticPathController:
             u_theta=float(command.u_theta), front_wheel_angle_rad=float(angle),
             curvature_command_per_m=float(curvature), limits=int(limits),
             end_of_path=False)
+
+    def _aligned_steering(self, state: FrenetState) -> tuple[float, float]:
+        """(phi, sigma) moving M along the path tangent without changing theta~."""
+        _, c_d, _ = self.orientation.evaluate(state.s_m)
+        d, _ = safe_distance_factor(state.curvature_per_m, state.lateral_m,
+                                    self.scooter.min_distance_factor)
+        sigma = (float(state.curvature_per_m) + float(c_d)) / float(d)
+        limit = self.scooter.max_curvature_per_m
+        return (float(wrap_angle(-float(state.heading_error_rad))),
+                float(np.clip(sigma, -limit, limit)))
 
 
 CONTROLLER_SCHEMAS = {
@@ -584,4 +616,4 @@ def steering_sample_from_joints(
     if not math.isfinite(curvature):
         curvature = math.copysign(max_curvature_per_m, curvature)
     return SteeringSample(stamp_ns=stamp_ns, front_wheel_angle_rad=motion.front_wheel_angle_rad,
-                          curvature_per_m=curvature)
+                          curvature_per_m=curvature, inconsistency=motion.inconsistency)

@@ -7,7 +7,8 @@ elastic mode. Filtering before the deadzone matters: a filtered signal decays to
 but never reaches it, so only a deadzone applied afterwards gives a true stop.
 
 The force/torque path (Scooter) tares the sensor bias only while the operator's hands are
-off the handle, low-passes, applies a deadband and moves the wrench into the base frame.
+off the handle, low-passes, applies a deadband and moves the wrench into the base frame,
+the torque taken about the handle point (so a lateral push is not read as a yaw torque).
 Both shapers check every sample (non-finite, stale, from the future, out of order) and
 answer with ``ok``/``reason`` instead of raising; start-up safety uses their neutral flags.
 """
@@ -462,6 +463,10 @@ class WrenchShaperParameters:
     sensor_yaw_rad: float = parameter(
         0.0, unit="rad", description="Yaw of the sensor frame relative to the base frame."
     )
+    handle_position_m: tuple = parameter(
+        (-1.1, 0.0), unit="m",
+        description="Handle point (x, y) in the base frame: the output torque is about it.",
+    )
     hands_off_force_n: float = parameter(
         4.0, unit="N", minimum=0.0, exclusive_minimum=True,
         description="Tared force (raw and filtered) below which the handle counts as untouched.",
@@ -516,11 +521,12 @@ class WrenchShaperParameters:
 
     def __post_init__(self) -> None:
         validate_parameters(self)
-        if len(self.sensor_position_m) != 2:
-            raise ValueError(
-                f"WrenchShaperParameters.sensor_position_m must be (x, y), got "
-                f"{self.sensor_position_m!r}"
-            )
+        for name in ("sensor_position_m", "handle_position_m"):
+            if len(getattr(self, name)) != 2:
+                raise ValueError(
+                    f"WrenchShaperParameters.{name} must be (x, y), got "
+                    f"{getattr(self, name)!r}"
+                )
 
 
 @dataclasses.dataclass(frozen=True, slots=True, eq=False)
@@ -533,7 +539,9 @@ class ShapedWrench:
         reason: why, or '' when ok.
         stamp_ns: the sample's stamp (ns).
         wrench_in_base: ``(f_x_n, f_y_n, torque_z_nm)``, tared, filtered and deadbanded, in
-            the base frame with torque about M (zero when not ok).
+            the base frame with the torque about the handle point (UserIntent.torque_z: the
+            person's twist of the handle, not the moment r x F of a lateral push about M;
+            zero when not ok).
         is_hands_off: the tared wrench, raw and filtered, is below the hands-off thresholds.
         is_neutral: hands off for ``hands_off_hold_s`` and tared (start-up safety).
         is_tared: a bias has been measured.
@@ -667,10 +675,12 @@ class WrenchShaper:
         else:
             self._window.clear()
         is_neutral = is_held and self._is_tared
+        # Torque about the handle: move the wrench by the sensor's offset from the handle.
+        offset = np.subtract(params.sensor_position_m, params.handle_position_m)
         shaped = wrench_to_base(
             self._deadband(filtered - self._bias),
             sensor_yaw_rad=params.sensor_yaw_rad,
-            sensor_position_m=params.sensor_position_m,
+            sensor_position_m=offset,
         )
         reason = ""
         if is_saturated:

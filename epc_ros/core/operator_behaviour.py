@@ -45,7 +45,8 @@ def forward_push_force_n(pace: WalkingPace, scripted_force_n: float, speed_mps: 
         pace: the walking pace.
         scripted_force_n: the script's forward input at this instant (N); 0 means hands
             off (start delay, after the stop time), and the push is then 0 too.
-        speed_mps: the Scooter's present forward speed (m/s, base frame).
+        speed_mps: the Scooter's present walking speed (m/s): the speed of M along its
+            motion, |v_M|, not the base-x component (a Scooter rolling sideways is not slow).
 
     Returns:
         The push (N, base x), in ``[0, max_force_n]``.

@@ -155,6 +155,12 @@ class ScooterControlParameters:
         2.0, unit="m", minimum=0.0, exclusive_minimum=True,
         description="|y| beyond which the spring term k_p*y stops growing",
     )
+    max_steering_inconsistency: float = parameter(
+        0.1, minimum=0.0, maximum=1.0, exclusive_minimum=True,
+        description="measured steering angles further than this from any rigid motion (e.g. "
+        "the splay pose) give no (phi, sigma) to integrate from: the command starts from M "
+        "rolling along the path tangent instead",
+    )
 
     def __post_init__(self) -> None:
         validate_parameters(self)

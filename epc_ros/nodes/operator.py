@@ -70,7 +70,10 @@ class OperatorNode(Node):
     def on_ground_truth(self, message: Odometry) -> None:
         """Answer one ground-truth sample with the script's input, stamped the same."""
         position = message.pose.pose.position
-        speed_mps = message.twist.twist.linear.x
+        # The pace is the speed M really moves at (ground-truth twist in the base frame),
+        # not its forward component: a Scooter rolling sideways is not walking slowly.
+        linear = message.twist.twist.linear
+        speed_mps = math.hypot(linear.x, linear.y)
         if not all(math.isfinite(v) for v in (position.x, position.y, speed_mps)):
             self._counts["rejected_ground_truth"] += 1
             self.get_logger().warn("rejected non-finite ground truth: hands off",

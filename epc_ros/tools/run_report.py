@@ -21,6 +21,7 @@ __all__ = ["load_run_series", "summarize_series", "summarize_run", "plot_run"]
 STATE_TOPIC = "/epc/state"
 TRUTH_TOPIC = "/sim/ground_truth"
 AFTER_RELEASE_M = 2.0
+SETTLED_AFTER_RELEASE_M = 3.0
 
 
 def _yaw(q) -> float:
@@ -111,6 +112,8 @@ def summarize_series(series: dict[str, np.ndarray], scenario) -> dict:
         summary["release_s_m"] = float(series["s_m"][release])
         summary["max_abs_lateral_2m_after_release_m"] = max_abs_after(
             series["lateral_m"], state_distance, release, AFTER_RELEASE_M)
+        summary["max_abs_lateral_3m_after_release_m"] = max_abs_after(
+            series["lateral_m"], state_distance, release, SETTLED_AFTER_RELEASE_M)
     return summary
 
 

@@ -295,7 +295,9 @@ def test_force_sensor_model_is_seeded_biased_noisy_and_saturating():
     assert_allclose(first.measure_handle_wrench()[[0, 2]], [150.0, -15.0])
 
 
-def test_sensor_reading_shaped_into_the_base_frame_is_the_true_wrench_about_m():
+def test_sensor_reading_shaped_into_the_base_frame_is_the_true_wrench_about_the_handle():
+    # UserIntent.torque_z is the torque about the handle: the person's twist, not the moment
+    # r x F of a lateral push about M (which would turn every sideways push into a rotation).
     params = ScooterPlantParameters(sensor_yaw_rad=math.pi / 2, sensor_position_m=(-1.0, 0.1),
                                     sensor_force_noise_std_n=0.0, sensor_torque_noise_std_nm=0.0)
     plant = ScooterPlant(SCOOTER, params)
@@ -311,10 +313,9 @@ def test_sensor_reading_shaped_into_the_base_frame_is_the_true_wrench_about_m():
     for _ in range(200):
         shaped = shaper.update(plant.measure_handle_wrench(), stamp_ns=stamp, now_ns=stamp)
         stamp += 10_000_000
-    handle = params.handle_position_m
-    about_m = 1.5 + handle[0] * 12.0 - handle[1] * 30.0
+    assert tuple(params.handle_position_m) == WrenchShaperParameters().handle_position_m
     assert shaped.ok
-    assert_allclose(shaped.wrench_in_base, [30.0, 12.0, about_m], atol=1e-6)
+    assert_allclose(shaped.wrench_in_base, [30.0, 12.0, 1.5], atol=1e-6)
 
 
 @pytest.mark.parametrize(

@@ -1,0 +1,191 @@
+"""The Scooter graph's chain in pure core, in lockstep order: the regression test of its loop.
+
+Per step, as the nodes do it: the plant's ground truth -> the scripted person (pace regulated
+on the ground-truth speed of M) -> handle wrench -> F/T sample -> WrenchShaper + interlock ->
+UserIntent; glide encoders + steering joints -> ScooterOdometry -> pose and the speed of M
+along the front wheel; steering joints -> (phi, sigma) -> ElasticPathController -> driver ->
+steering angles -> plant step. Gains come from config/scooter.yaml, the script from the
+scenario file, so this is what `epc-ros sim scooter_line_obstacle` runs, without DDS.
+"""
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from epc_ros.core.analysis import max_abs_after, release_index
+from epc_ros.core.controller import (
+    ControllerParameters,
+    ElasticPathController,
+    IntentSample,
+    Mode,
+    PoseSample,
+    steering_sample_from_joints,
+)
+from epc_ros.core.driver_logic import DriverParameters, StartupInterlock, SteeringDriver
+from epc_ros.core.elastic import ElasticParameters
+from epc_ros.core.input_shaping import WrenchShaper, WrenchShaperParameters
+from epc_ros.core.joints import STEERING_JOINTS
+from epc_ros.core.odometry_fusion import OdometryParameters, ScooterOdometry
+from epc_ros.core.operator_behaviour import ArcLengthTracker, forward_push_force_n
+from epc_ros.core.operator_model import operator_input
+from epc_ros.core.plant_models import ScooterPlant, ScooterPlantParameters
+from epc_ros.core.scenario import load_scenario
+from epc_ros.core.scooter_control import ScooterControlParameters
+from epc_ros.core.scooter_geometry import ScooterGeometry, splay_angles
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+SCENARIO = CONFIG / "scenarios" / "scooter_line_obstacle.yaml"
+
+
+def _section(document, node, prefix):
+    return dict(document.get(node, {}).get("ros__parameters", {}).get(prefix, {}))
+
+
+def run_chain(scenario):
+    """Columns (numpy arrays) of one lockstep run of the whole chain."""
+    document = yaml.safe_load((CONFIG / "scooter.yaml").read_text())
+    geometry = ScooterGeometry()
+    plant = ScooterPlant(geometry, ScooterPlantParameters(), initial_pose=scenario.start_pose)
+    shaper = WrenchShaper(WrenchShaperParameters())
+    interlock = StartupInterlock()
+    odometry = ScooterOdometry(geometry,
+                               OdometryParameters(**_section(document, "odometry", "odometry")))
+    odometry.reset(scenario.start_pose)
+    controller = ElasticPathController(
+        ControllerParameters(vehicle="scooter"),
+        scooter=ScooterControlParameters(**_section(document, "controller", "scooter")),
+        elastic_translation=ElasticParameters(
+            **_section(document, "controller", "elastic_translation")),
+        elastic_rotation=ElasticParameters(**_section(document, "controller", "elastic_rotation")),
+        path=scenario.path)
+    driver = SteeringDriver(geometry, DriverParameters(vehicle="scooter"))
+    tracker = ArcLengthTracker(scenario.path)
+    steering = None
+    rows = []
+    for step in range(scenario.step_count + 1):
+        now = plant.time_ns
+        x, y, yaw = plant.pose
+        truth = plant.twist
+        scripted = operator_input(scenario.operator, now / 1e9, tracker.update(x, y))
+        push = forward_push_force_n(scenario.pace, scripted.forward, math.hypot(*truth[:2]))
+        plant.set_handle_wrench(push, scripted.lateral, scripted.torque)
+        shaped = shaper.update(plant.measure_handle_wrench(), stamp_ns=now, now_ns=now)
+        enabled = interlock.update(is_rejected=False, is_neutral=shaped.is_neutral,
+                                   is_released=False, is_usable=shaped.ok)
+        force_x, force_y, torque = (float(v) for v in shaped.wrench_in_base)
+        intent = (IntentSample(now, force_x, force_x, force_y, torque, True) if enabled
+                  else IntentSample(now, 0.0, 0.0, 0.0, 0.0, False))
+        angles = plant.steering_angles
+        steering = steering_sample_from_joints(
+            now, dict(zip(STEERING_JOINTS, angles)), geometry, steering,
+            max_curvature_per_m=controller.scooter.max_curvature_per_m)
+        update = odometry.update(now, plant.glide_wheel_positions, angles)
+        vx, vy, _ = update.twist
+        phi = steering.front_wheel_angle_rad
+        pose = PoseSample(now, *(float(v) for v in update.pose),
+                          speed_mps=float(vx * math.cos(phi) + vy * math.sin(phi)))
+        output = controller.step(now, pose, intent, steering)
+        driver.set_measured(angles)
+        command = driver.command(output.front_wheel_angle_rad, output.curvature_command_per_m,
+                                 immobilize=output.immobilize, time_ns=now)
+        plant.set_steering_command(command.angles_rad)
+        rows.append((now / 1e9, x, y, yaw, math.hypot(*truth[:2]), *update.pose, output.s_m,
+                     output.lateral_m, int(output.mode), output.alpha_translation,
+                     output.alpha_rotation, torque, output.front_wheel_angle_rad))
+        if step < scenario.step_count:
+            plant.step(scenario.step_s)
+    names = ("t", "x", "y", "yaw", "speed", "odom_x", "odom_y", "odom_yaw", "s", "lateral",
+             "mode", "alpha_1", "alpha_2", "torque", "phi_command")
+    return {name: np.array(column) for name, column in zip(names, zip(*rows))}
+
+
+@pytest.fixture(scope="module")
+def obstacle_run():
+    scenario = load_scenario(SCENARIO)
+    return scenario, run_chain(scenario)
+
+
+@pytest.fixture(scope="module")
+def guided_run():
+    scenario = load_scenario(SCENARIO)
+    guided = dataclasses.replace(scenario,
+                                 operator=dataclasses.replace(scenario.operator, pushes=()))
+    return guided, run_chain(guided)
+
+
+def _walking(run):
+    return (run["t"] > 4.0) & np.isin(run["mode"], (Mode.GUIDED, Mode.ELASTIC))
+
+
+def test_guided_scooter_starts_straight_and_tracks_the_path(guided_run):
+    _, run = guided_run
+    # Leaving the splay pose (no rigid motion) the wheels are set along the path, not to the
+    # least-squares fit of the splay (a sideways motion).
+    first_guided = int(np.flatnonzero(run["mode"] == Mode.GUIDED)[0])
+    assert abs(run["phi_command"][first_guided]) < 1e-6
+    assert np.max(np.abs(run["y"])) < 0.01
+    assert np.max(np.abs(run["yaw"])) < math.radians(1.0)
+    assert set(np.unique(run["mode"])) <= {Mode.STOPPED, Mode.GUIDED}
+    speed = run["speed"][_walking(run)]
+    assert 0.5 < speed.min() and speed.max() < 0.8
+    assert run["x"][-1] == pytest.approx(14.0, abs=0.2)  # stopped at the end of the path
+
+
+def test_scooter_passes_the_obstacle_at_walking_pace_and_returns(obstacle_run):
+    from epc_ros.tools.run_report import summarize_series
+
+    scenario, run = obstacle_run
+    series = {"state_time_s": run["t"], "s_m": run["s"], "lateral_m": run["lateral"],
+              "heading_error_rad": run["yaw"], "alpha_translation": run["alpha_1"],
+              "alpha_rotation": run["alpha_2"], "normal_input": run["torque"],
+              "speed_mps": run["speed"], "mode": run["mode"], "limits": run["mode"] * 0,
+              "truth_time_s": run["t"], "x_m": run["x"], "y_m": run["y"], "yaw_rad": run["yaw"]}
+    summary = summarize_series(series, scenario)
+    assert summary["min_footprint_clearance_m"] > 0.05, summary
+    assert summary["elastic_ticks"] > 0
+    # A lateral push is a translation request: it gives no yaw torque about the handle.
+    assert np.max(np.abs(run["torque"])) < 1.0
+    assert np.max(run["alpha_2"]) == 0.0
+    speed = run["speed"][_walking(run)]
+    assert 0.45 < speed.min() and speed.max() < 0.9
+    # Back on the path (ground truth, not just odometry) within 3 m of the release.
+    release = release_index(run["alpha_1"])
+    assert release is not None
+    travelled = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(run["x"]),
+                                                          np.diff(run["y"])))])
+    assert max_abs_after(run["y"], travelled, release, 3.0) < 0.05
+    assert summary["max_abs_lateral_3m_after_release_m"] < 0.05
+    # Odometry stays on the ground truth through the sideways push (tyre slip).
+    assert np.max(np.hypot(run["odom_x"] - run["x"], run["odom_y"] - run["y"])) < 0.02
+    assert np.max(np.abs(run["odom_yaw"] - run["yaw"])) < math.radians(0.5)
+
+
+def test_a_lateral_push_on_the_handle_is_no_torque_input():
+    shaper = WrenchShaper(WrenchShaperParameters(filter_kind="none", force_deadband_n=0.0,
+                                                 torque_deadband_nm=0.0))
+    for step in range(60):
+        shaper.update([0.0, 0.0, 0.0], stamp_ns=step * 10_000_000, now_ns=step * 10_000_000)
+    shaped = shaper.update([0.0, 20.0, 0.5], stamp_ns=600_000_000, now_ns=600_000_000)
+    assert shaped.ok
+    np.testing.assert_allclose(shaped.wrench_in_base, [0.0, 20.0, 0.5], atol=1e-12)
+
+
+def test_guided_start_from_the_splay_pose_aligns_the_front_wheel_with_the_path():
+    from epc_ros.core.path_geometry import StraightLine
+
+    geometry = ScooterGeometry()
+    controller = ElasticPathController(ControllerParameters(vehicle="scooter"),
+                                       path=StraightLine(length_m=10.0))
+    splay = splay_angles(geometry.steering_wheel_positions())
+    steering = steering_sample_from_joints(0, dict(zip(STEERING_JOINTS, splay)), geometry, None,
+                                           max_curvature_per_m=2.0)
+    assert steering.inconsistency > 0.5
+    pose = PoseSample(0, 1.0, 0.0, 0.2, 0.0)
+    output = controller.step(0, pose, IntentSample(0, 0.0, 0.0, 0.0, 0.0, True), steering)
+    assert output.mode is Mode.GUIDED
+    assert output.front_wheel_angle_rad == pytest.approx(-0.2, abs=1e-9)  # psi = 0
+    assert output.curvature_command_per_m == pytest.approx(0.0, abs=1e-9)

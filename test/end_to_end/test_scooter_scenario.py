@@ -1,0 +1,17 @@
+"""The Scooter scenario as `epc-ros sim` runs it: the whole graph as separate processes."""
+
+import pytest
+
+from epc_ros.tools.sim import resolve_scenario, run_scenario
+
+pytestmark = pytest.mark.timeout(600)
+
+
+def test_scooter_passes_the_obstacle_and_returns_to_the_path(tmp_path):
+    summary = run_scenario(resolve_scenario("scooter_line_obstacle"), tmp_path, plot=False)
+    assert summary["plant_exit_code"] == 0, summary
+    assert summary["elastic_ticks"] > 0, summary
+    assert not summary["hit_obstacle"], summary
+    assert summary["min_footprint_clearance_m"] > 0.0, summary
+    assert summary["max_abs_lateral_3m_after_release_m"] < 0.05, summary
+    assert abs(summary["final_lateral_m"]) < 0.01, summary
