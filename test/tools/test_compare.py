@@ -80,6 +80,19 @@ def test_table_and_overlay(tmp_path, capsys):
     assert (out / 'compare.png').stat().st_size > 10_000
 
 
+def test_a_bag_written_by_another_tool_compares_the_same(tmp_path, capsys):
+    from helpers.foreign_bags import copy_as_sqlite3
+
+    write_run(tmp_path / 'a', amplitude_m=0.2, turn_gain=1.0)
+    copy_as_sqlite3(tmp_path / 'a', tmp_path / 'a_sqlite3')
+    assert compare.main([str(tmp_path / 'a'), str(tmp_path / 'a_sqlite3')]) == 0
+    table = capsys.readouterr().out
+    rows = {line.split('|')[1].strip(): [c.strip() for c in line.split('|')[2:-1]]
+            for line in table.splitlines() if line.startswith('| ')}
+    assert rows['max abs y [m]'] == ['0.2000', '0.2000']
+    assert rows['max abs command - first run'] == ['0', '0']
+
+
 def test_truncated_bag_compares_its_readable_part(tmp_path, capsys):
     write_run(tmp_path / 'a', amplitude_m=0.2, turn_gain=1.0)
     source = next((tmp_path / 'a').glob('*.mcap'))

@@ -108,6 +108,15 @@ def test_a_truncated_bag_learns_from_its_readable_part(default_run, learned, tmp
     assert 2.0 < load_path_file(out).length_m < load_path_file(learned).length_m - 2.0
 
 
+def test_a_copy_written_by_another_tool_learns_the_same_path(default_run, learned, tmp_path):
+    from helpers.foreign_bags import copy_as_sqlite3
+
+    foreign = copy_as_sqlite3(default_run / "bag", tmp_path / "sqlite3_copy")
+    out = tmp_path / "from_sqlite3.yaml"
+    assert cli(["learn-path", str(foreign), "--out", str(out)]) == 0
+    assert load_path_file(out).spec() == load_path_file(learned).spec()
+
+
 def test_unusable_input_is_a_clear_error(tmp_path, capsys):
     empty = tmp_path / "empty"
     empty.mkdir()

@@ -85,6 +85,17 @@ def test_same_parameters_reproduce_the_recorded_commands(sim_run, tmp_path):
     assert 1 in modes  # ELASTIC ticks were re-run too
 
 
+def test_a_copy_written_by_another_tool_reruns_identically(sim_run, tmp_path):
+    """rosbags' writer, sqlite3 storage: the same inputs, so the same commands."""
+    from helpers.foreign_bags import copy_as_sqlite3
+
+    foreign = copy_as_sqlite3(sim_run / 'bag', tmp_path / 'sqlite3_copy')
+    result = rerun_tool.rerun(foreign, path_file=sim_run / 'path.yaml',
+                              params_file=sim_run / 'params.yaml')
+    assert result.max_command_difference <= 1e-9
+    assert result.mode_mismatches == 0
+
+
 def test_changed_parameters_change_the_commands(sim_run):
     result = rerun_tool.rerun(sim_run / 'bag', sets=['wheelchair.k_p=4.0'])
     assert result.max_command_difference > 1e-3
