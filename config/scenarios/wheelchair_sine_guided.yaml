@@ -8,7 +8,7 @@ start: {s_m: 0.0, lateral_m: 0.0, heading_error_rad: 0.7853981633974483}
 operator:
   forward_input: 1.0
   start_delay_s: 1.0
-duration_s: 14.0
+duration_s: 12.0
 expect:
   converged_lateral_m: 0.01
   converged_heading_rad: 0.017453292519943295

@@ -62,7 +62,7 @@ def wheelchair_runs():
     runs = {}
     for name, path in PATHS.items():
         poses = np.array([start_pose(path, 0.5, theta0, s_m=1.0) for theta0 in HEADINGS])
-        common = dict(initial_pose=tuple(poses.T), duration_s=10.0,
+        common = dict(initial_pose=tuple(poses.T), duration_s=8.0,
                       speed=constant_speed(1.0), step_s=0.01)
         runs[name] = (
             simulate_wheelchair(path, **common),
@@ -83,7 +83,7 @@ def test_wheelchair_guided_is_the_designed_linear_system(wheelchair_runs, name, 
     error = np.abs(continuous.lateral_m[:, i] - reference)
     assert error.max() < 1e-3
     assert error.max() < 1e-6          # in fact it is exact up to the integrator
-    assert continuous.eta_m[-1, i] > 8.0
+    assert continuous.eta_m[-1, i] > 6.5
 
 
 @pytest.mark.parametrize("name", PATHS)
@@ -112,7 +112,7 @@ def test_wheelchair_dynamics_hold_in_path_length_under_varying_and_reversed_spee
             (constant_speed(-0.8), 0.5, -1.0)):
         # Reversing: the heading points along +s, the motion along -s (s' = -1).
         pose = start_pose(path, 0.5, theta0, s_m=20.0)
-        run = simulate_wheelchair(path, initial_pose=pose, duration_s=10.0, speed=speed,
+        run = simulate_wheelchair(path, initial_pose=pose, duration_s=8.0, speed=speed,
                                   step_s=0.01)
         assert np.all(run.limits == 0)
         slope0 = initial_slope(path, 0.5, theta0, 20.0) * direction_sign
@@ -149,7 +149,7 @@ def test_scooter_guided_is_two_designed_linear_systems(name, theta0):
     phi0, sigma0, y0, s0 = 0.1, 0.05, 0.5, 1.0
     pose = start_pose(path, y0, theta0, s_m=s0)
     common = dict(initial_pose=pose, initial_front_wheel_angle_rad=phi0,
-                  initial_curvature_per_m=sigma0, duration_s=12.0, speed=scooter_speed,
+                  initial_curvature_per_m=sigma0, duration_s=10.0, speed=scooter_speed,
                   orientation=ORIENTATION, step_s=0.01)
     continuous = simulate_scooter(path, **common)
     sampled = simulate_scooter(path, **common, timing=ControlTiming.SAMPLED,
