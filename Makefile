@@ -29,7 +29,7 @@ test-main: setup
 test-np126: setup
 	@if [ -d $(ROOT)/test/core ] && ls $(ROOT)/test/core/test_*.py >/dev/null 2>&1; then \
 	  echo "== test/core under numpy $$($(NP_VENV)/bin/python -c 'import numpy; print(numpy.__version__)') =="; \
-	  $(NP_VENV)/bin/python -m pytest $(PYTEST_ARGS) test/core; \
+	  $(NP_VENV)/bin/python -m pytest -n 2 $(PYTEST_ARGS) test/core; \
 	else echo "== test/core: no tests yet =="; fi
 
 # On a ROS machine: make msgs-package WS=~/ws  (writes $(WS)/src/epc_ros_msgs; stdlib python3 only)
