@@ -78,6 +78,13 @@ def node_process(name: str, *parameters: str) -> NodeProcess:
                             'PYTHONPATH': f'{REPO}:{os.environ.get("PYTHONPATH", "")}'})
 
 
+def publisher_nodes(probe, topic):
+    """Names of the nodes publishing ``topic``. DDS can announce an endpoint before its
+    node's name ("_NODE_NAME_UNKNOWN_"): such not-yet-named entries are left out."""
+    return {info.node_name for info in probe.get_publishers_info_by_topic(topic)
+            if info.node_name != '_NODE_NAME_UNKNOWN_'}
+
+
 def test_replay_into_live_input_odometry_controller(tmp_path, rclpy_context):
     bag = tmp_path / 'devices'
     write_device_bag(bag)
@@ -102,11 +109,8 @@ def test_replay_into_live_input_odometry_controller(tmp_path, rclpy_context):
             while replay.is_running():
                 assert time.monotonic() < deadline, replay.output()
                 executor.spin_once(timeout_sec=0.05)
-                odom_publishers |= {info.node_name for info in
-                                    probe.get_publishers_info_by_topic('/odom')}
-                clock_publishers = {info.node_name for info in
-                                    probe.get_publishers_info_by_topic('/clock')}
-                assert clock_publishers <= {'replay'}
+                odom_publishers |= publisher_nodes(probe, '/odom')
+                assert publisher_nodes(probe, '/clock') <= {'replay'}
             assert replay.process.returncode == 0, replay.output()
             assert 'playing /joy' in replay.output() and 'playing /odom' not in replay.output()
         for _ in range(20):
