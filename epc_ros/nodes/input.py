@@ -45,6 +45,7 @@ from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.device_io import (
     diagnostic_array,
     joy_sample,
+    publish_health,
     user_intent_message,
     wrench_sample,
 )
@@ -217,10 +218,7 @@ class InputNode(Node):
 
     def on_diagnostics_tick(self) -> None:
         """Publish this node's health on /diagnostics (1 Hz, wall clock)."""
-        try:
-            self._diagnostics_publisher.publish(self._diagnostics())
-        except Exception as err:  # noqa: BLE001
-            self.get_logger().error(f"diagnostics failed: {err}", throttle_duration_sec=10.0)
+        publish_health(self, self._diagnostics_publisher, self._diagnostics)
 
     # -- helpers --------------------------------------------------------------------------
 

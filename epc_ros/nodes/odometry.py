@@ -54,6 +54,7 @@ from epc_ros.ros_io.device_io import (
     diagnostic_array,
     joint_positions,
     odometry_message,
+    publish_health,
     transform_message,
 )
 from epc_ros.ros_io.node_main import run_node
@@ -198,10 +199,7 @@ class OdometryNode(Node):
 
     def on_diagnostics_tick(self) -> None:
         """Publish this node's health on /diagnostics (1 Hz, wall clock)."""
-        try:
-            self._diagnostics_publisher.publish(self._diagnostics())
-        except Exception as err:  # noqa: BLE001
-            self.get_logger().error(f"diagnostics failed: {err}", throttle_duration_sec=10.0)
+        publish_health(self, self._diagnostics_publisher, self._diagnostics)
 
     def _diagnostics(self) -> DiagnosticArray:
         update = self._last_update

@@ -24,6 +24,7 @@ from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns, yaw_to_quaterni
 
 __all__ = [
     "UNOBSERVED_VARIANCE",
+    "publish_health",
     "joy_sample",
     "wrench_sample",
     "joint_positions",
@@ -214,6 +215,15 @@ def _text(value: object) -> str:
     if isinstance(value, float):
         return "nan" if math.isnan(value) else f"{value:.6g}"
     return str(value)
+
+
+def publish_health(node, publisher, build_array) -> None:
+    """Publish ``build_array()`` on /diagnostics from a timer: a failure is logged, never
+    raised (no exception may escape a callback)."""
+    try:
+        publisher.publish(build_array())
+    except Exception as err:  # noqa: BLE001
+        node.get_logger().error(f"diagnostics failed: {err}", throttle_duration_sec=10.0)
 
 
 def diagnostic_array(
