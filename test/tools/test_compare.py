@@ -85,7 +85,8 @@ def test_a_bag_written_by_another_tool_compares_the_same(tmp_path, capsys):
 
     write_run(tmp_path / 'a', amplitude_m=0.2, turn_gain=1.0)
     copy_as_sqlite3(tmp_path / 'a', tmp_path / 'a_sqlite3')
-    assert compare.main([str(tmp_path / 'a'), str(tmp_path / 'a_sqlite3')]) == 0
+    assert compare.main([str(tmp_path / 'a'), str(tmp_path / 'a_sqlite3'),
+                         '--out', str(tmp_path / 'out')]) == 0
     table = capsys.readouterr().out
     rows = {line.split('|')[1].strip(): [c.strip() for c in line.split('|')[2:-1]]
             for line in table.splitlines() if line.startswith('| ')}
