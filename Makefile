@@ -6,7 +6,7 @@ NP_VENV := $(ROOT)/.venv-np126
 WITH_ENV := $(ROOT)/tools/with_env.sh
 PYTEST_ARGS ?=
 
-.PHONY: setup sim test test-main test-np126 msgs-package clean
+.PHONY: setup sim test test-main test-np126 bench soak msgs-package clean
 
 setup:
 	@bash $(ROOT)/tools/setup_env.sh
@@ -31,6 +31,14 @@ test-np126: setup
 	  echo "== test/core under numpy $$($(NP_VENV)/bin/python -c 'import numpy; print(numpy.__version__)') =="; \
 	  $(NP_VENV)/bin/python -m pytest -n 2 $(PYTEST_ARGS) test/core; \
 	else echo "== test/core: no tests yet =="; fi
+
+# Figures, not tests: bench/*.py one at a time (< 5 min), table in bench/results/latest.md.
+bench: setup
+	$(WITH_ENV) $(VENV)/bin/python $(ROOT)/bench/run_all.py $(BENCH_ARGS)
+
+# Resident memory of every node over a 10-minute realtime run (not part of make bench).
+soak: setup
+	$(WITH_ENV) $(VENV)/bin/python $(ROOT)/bench/soak.py $(SOAK_ARGS)
 
 # On a ROS machine: make msgs-package WS=~/ws  (writes $(WS)/src/epc_ros_msgs; stdlib python3 only)
 msgs-package:
