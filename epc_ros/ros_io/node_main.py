@@ -28,6 +28,7 @@ from typing import Callable, List, Optional
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -84,7 +85,12 @@ def run_node(
     """
     stop = StopRequest() if stop is None else stop
     install_stop_handlers(stop)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except _rclpy.RCLError as err:
+        # A malformed params file or --ros-args: rcl names the file and line; say it once.
+        print(f'error: cannot start: {str(err).split(", at /")[0]}', file=sys.stderr)
+        return 2
     node: Optional[Node] = None
     executor: Optional[SingleThreadedExecutor] = None
     try:

@@ -150,3 +150,16 @@ def test_the_shipped_invalid_config_is_rejected_naming_the_parameter():
     output = result.stdout + result.stderr
     assert "wheelchair.k_p" in output or "max_deceleration_mps2" in output
     assert "Traceback" not in output
+
+
+def test_a_malformed_params_file_stops_with_one_line_naming_file_and_line(tmp_path):
+    from ament_index_python.packages import get_package_prefix
+    executable = Path(get_package_prefix("epc_ros")) / "lib" / "epc_ros" / "controller"
+    params = tmp_path / "broken.yaml"
+    params.write_text("controller:\n  ros__parameters:\n    wheelchair:\n      k_p: [1, 2\n")
+    result = subprocess.run([str(executable), "--ros-args", "--params-file", str(params)],
+                            capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    (line,) = [text for text in result.stderr.splitlines() if text.startswith("error:")]
+    assert str(params) in line and "line 4" in line
