@@ -14,7 +14,7 @@ operator:
   forward_input: 9.0
   start_delay_s: 1.0
   pushes:
-    - {start_s_m: 0.8, end_s_m: 5.5, magnitude: 36.0, ramp_m: 1.0, torque: 0.0}
+    - {start_s_m: 0.8, end_s_m: 5.5, magnitude: 20.0, ramp_m: 1.0, torque: 0.0}
   tremor_amplitude: 1.0
   tremor_frequency_hz: 10.0
   seed: 3
