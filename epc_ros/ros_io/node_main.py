@@ -11,29 +11,42 @@ Why it is written this way:
 - The node spins with `spin_once(timeout_sec=SPIN_TIMEOUT_S)` in a loop that checks the event, so
   shutdown takes at most one timeout plus the callback in progress (well under 2 s), even when
   rclpy's wait set is not woken by the signal.
-- SingleThreadedExecutor, not the experimental EventsExecutor: in this rclpy wheel
-  EventsExecutor.spin() never runs callbacks, and with spin_once(timeout) it measured no
-  faster (1 kHz timer on the 2-core project machine: 908 callbacks/s single-threaded, 924
-  events; `python -m epc_ros.ros_io.node_main single|events`); the standard executor is the
-  one every Jazzy user has and the one the tests exercise.
+- The executor is rclpy's EventsExecutor (C++: no wait set rebuilt in Python per spin), not
+  the SingleThreadedExecutor: on the 2-core project machine one spin_once of a node with five
+  subscriptions costs ~30 us of CPU instead of 150-230 us, and its C++ timer thread wakes a
+  1 kHz timer more punctually (bench/graph_latency.py and bench/control_rate.py measure either
+  executor). Its spin() never runs
+  callbacks in this rclpy wheel and it does not stop on SIGTERM by itself, so it is only ever
+  driven by spin_once(timeout) from this loop, which also checks the stop request.
+  ``EPC_ROS_EXECUTOR=single`` selects the SingleThreadedExecutor (the one the in-process node
+  tests use) for comparison or as a fallback.
+- :class:`DeadlineSchedule` is for a node whose timer must keep a rate the way a plain loop
+  sleeping to absolute deadlines does: an rcl timer that wakes late skips every period it
+  missed (on a loaded 2-core machine 10-30 % of the ticks at 1 kHz); the schedule tells the
+  callback how many deadlines have passed, so a late tick is run late instead of lost.
 - A second signal while shutting down raises KeyboardInterrupt, so a stuck teardown still ends.
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
 from typing import Callable, List, Optional
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ['SPIN_TIMEOUT_S', 'StopRequest', 'run_node']
+__all__ = ['EXECUTOR_ENV', 'SPIN_TIMEOUT_S', 'DeadlineSchedule', 'StopRequest',
+           'create_executor', 'run_node']
 
 SPIN_TIMEOUT_S = 0.1  # s, longest a stop request waits for the executor to return
+EXECUTOR_ENV = 'EPC_ROS_EXECUTOR'
+"""Environment variable naming the executor: ``events`` (default) or ``single``."""
+EXECUTOR_NAMES = ('events', 'single')
 
 
 class StopRequest:
@@ -60,10 +73,70 @@ class StopRequest:
         return self._event.is_set()
 
 
+class DeadlineSchedule:
+    """Absolute deadlines ``start + k * period_ns`` on one clock: how many are due now.
+
+    ``due(now_ns)`` counts the deadlines passed since the previous call, a deadline counting
+    as passed from half a period before it (so a timer waking a little early or late, around
+    the same deadlines, gets exactly one per period). When more than ``max_lag_ns`` worth are
+    due (a stall of the machine), the schedule restarts at now (one due, ``restarts`` + 1)
+    instead of asking for a burst; also when the clock goes backwards.
+    """
+
+    def __init__(self, period_ns: int, *, max_lag_ns: int = 100_000_000) -> None:
+        if period_ns <= 0:
+            raise ValueError(f'period_ns must be > 0, got {period_ns!r}')
+        self.period_ns = int(period_ns)
+        self.max_lag_ns = int(max_lag_ns)
+        self.restarts = 0
+        self._start_ns: Optional[int] = None
+        self._counted = 0
+
+    def set_period(self, period_ns: int) -> None:
+        """A new period; the schedule restarts at the next call."""
+        if period_ns <= 0:
+            raise ValueError(f'period_ns must be > 0, got {period_ns!r}')
+        self.period_ns = int(period_ns)
+        self._start_ns = None
+
+    def due(self, now_ns: int) -> int:
+        """Deadlines passed since the previous call (>= 0; 1 on the first call)."""
+        if self._start_ns is None or now_ns < self._start_ns:
+            self._start_ns, self._counted = now_ns, 0
+        passed = (now_ns - self._start_ns + self.period_ns // 2) // self.period_ns + 1
+        due = passed - self._counted
+        if due * self.period_ns > self.max_lag_ns:
+            self.restarts += 1
+            self._start_ns, passed, due = now_ns, 1, 1
+        self._counted = passed
+        return due
+
+
+def create_executor(name: Optional[str] = None, **kwargs) -> Executor:
+    """The executor named by ``name`` or else $EPC_ROS_EXECUTOR: ``events`` (default), ``single``.
+
+    Raises:
+        ValueError: for any other name.
+    """
+    name = name if name is not None else os.environ.get(EXECUTOR_ENV, '') or 'events'
+    if name == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(**kwargs)
+    if name == 'single':
+        return SingleThreadedExecutor(**kwargs)
+    raise ValueError(f'{EXECUTOR_ENV} must be one of {EXECUTOR_NAMES}, got {name!r}')
+
+
 def install_stop_handlers(stop: StopRequest) -> None:
     """Route SIGINT and SIGTERM to `stop`, whatever disposition was inherited."""
     for signal_number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signal_number, stop.handle)
+
+
+def spin_until_stopped(executor: Executor, stop: StopRequest) -> None:
+    """Spin until a stop is requested (or rclpy shuts down)."""
+    while not stop.is_requested and rclpy.ok():
+        executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
 
 
 def run_node(
@@ -80,25 +153,25 @@ def run_node(
         stop: the stop request to honour; a new one, fed by SIGINT/SIGTERM, when None.
 
     Returns:
-        The process exit status: 0 for a requested stop or an external shutdown.
+        The process exit status: 0 for a requested stop or an external shutdown, 2 for a bad
+        configuration (a parameter or $EPC_ROS_EXECUTOR).
     """
     stop = StopRequest() if stop is None else stop
     install_stop_handlers(stop)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node: Optional[Node] = None
-    executor: Optional[SingleThreadedExecutor] = None
+    executor: Optional[Executor] = None
     try:
         try:
+            executor = create_executor()
             node = node_factory()
         except ValueError as err:
             # Bad configuration: one clear line naming the parameter, no traceback, and
             # nothing left half-started.
             print(f'error: {err}', file=sys.stderr)
             return 2
-        executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while not stop.is_requested and rclpy.ok():
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        spin_until_stopped(executor, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -111,29 +184,3 @@ def run_node(
             pass
         rclpy.try_shutdown()
     return 0
-
-
-def _bench(executor_name: str, duration_s: float = 2.0) -> None:  # pragma: no cover - bench
-    """Print timer callbacks per second and stop latency for one executor (manual bench)."""
-    import time
-
-    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
-    node = Node('executor_bench')
-    count = [0]
-    node.create_timer(0.001, lambda: count.__setitem__(0, count[0] + 1))
-    if executor_name == 'events':
-        from rclpy.experimental import EventsExecutor
-        executor = EventsExecutor()
-    else:
-        executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    end = time.monotonic() + duration_s
-    while time.monotonic() < end:
-        executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
-    print(f'{executor_name}: {count[0] / duration_s:.0f} timer callbacks/s (1 kHz timer)')
-    node.destroy_node()
-    rclpy.try_shutdown()
-
-
-if __name__ == '__main__':  # pragma: no cover - `python -m epc_ros.ros_io.node_main events`
-    _bench(sys.argv[1] if len(sys.argv) > 1 else 'single')

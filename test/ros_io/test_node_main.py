@@ -37,3 +37,105 @@ def test_demo_node_stops_promptly(sig, sigint_ignored, rclpy_context, tmp_path):
             assert 'Traceback' not in node.output()
     finally:
         probe.destroy_node()
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
+def test_single_threaded_executor_also_stops_promptly(sig, rclpy_context, tmp_path):
+    """EPC_ROS_EXECUTOR=single, the fallback, keeps the same prompt, clean stop."""
+    import os
+
+    from rclpy.node import Node
+
+    from helpers.graph import wait_for_node
+
+    probe = Node('node_main_single_probe', context=rclpy_context)
+    env = dict(os.environ, EPC_ROS_EXECUTOR='single')
+    try:
+        with NodeProcess([sys.executable, str(DEMO)], sigint_ignored=True, env=env,
+                         log_path=tmp_path / 'demo.log') as node:
+            assert wait_for_node(probe, 'epc_ros_demo', timeout_s=30.0), node.output()
+            result = node.stop(sig, timeout_s=STOP_WITHIN_S)
+            assert not result.killed, f'{result}\n{node.output()}'
+            assert result.returncode == 0, node.output()
+    finally:
+        probe.destroy_node()
+
+
+def test_an_unknown_executor_is_a_configuration_error(tmp_path):
+    import os
+    import subprocess
+
+    env = dict(os.environ, EPC_ROS_EXECUTOR='multi')
+    completed = subprocess.run([sys.executable, str(DEMO)], env=env, capture_output=True,
+                               text=True, timeout=60, stdin=subprocess.DEVNULL)
+    assert completed.returncode == 2
+    assert "EPC_ROS_EXECUTOR must be one of ('events', 'single'), got 'multi'" in (
+        completed.stderr)
+    assert 'Traceback' not in completed.stderr
+
+
+def test_create_executor_by_name(rclpy_context):
+    from rclpy.executors import SingleThreadedExecutor
+
+    from epc_ros.ros_io.node_main import create_executor
+
+    single = create_executor('single', context=rclpy_context)
+    assert isinstance(single, SingleThreadedExecutor)
+    events = create_executor('events', context=rclpy_context)
+    assert type(events).__name__ == 'EventsExecutor'
+    for executor in (single, events):
+        executor.shutdown(timeout_sec=0.1)
+
+
+PERIOD_NS = 1_000_000  # 1 kHz
+
+
+def test_a_punctual_timer_is_due_once_per_period():
+    from epc_ros.ros_io.node_main import DeadlineSchedule
+
+    schedule = DeadlineSchedule(PERIOD_NS)
+    start = 5_000_000_000
+    # On time, a little early and a little late (under half a period): one tick each.
+    calls = [start, start + 1_000_000, start + 1_800_000, start + 3_400_000, start + 4_000_000]
+    assert [schedule.due(now) for now in calls] == [1, 1, 1, 1, 1]
+    assert schedule.restarts == 0
+
+
+def test_a_late_timer_call_owes_the_ticks_it_missed():
+    from epc_ros.ros_io.node_main import DeadlineSchedule
+
+    schedule = DeadlineSchedule(PERIOD_NS)
+    assert schedule.due(0) == 1
+    assert schedule.due(1_000_000) == 1
+    # Woken 3 periods after the previous call (an rcl timer skips the two it missed).
+    assert schedule.due(4_000_000) == 3
+    assert schedule.due(5_000_000) == 1
+    # Ten periods in total over ten periods: the rate a plain deadline loop keeps.
+    assert sum(schedule.due(now) for now in range(6_000_000, 10_000_001, 1_000_000)) == 5
+
+
+def test_a_stall_longer_than_the_lag_limit_restarts_instead_of_bursting():
+    from epc_ros.ros_io.node_main import DeadlineSchedule
+
+    schedule = DeadlineSchedule(PERIOD_NS, max_lag_ns=50_000_000)
+    assert schedule.due(0) == 1
+    assert schedule.due(40_000_000) == 40        # within the limit: caught up
+    assert schedule.due(200_000_000) == 1        # 160 ms stall: restart at now
+    assert schedule.restarts == 1
+    assert schedule.due(201_000_000) == 1
+    assert schedule.due(150_000_000) == 1        # clock went backwards: restart
+    assert schedule.due(151_000_000) == 1
+
+
+def test_a_new_period_restarts_the_schedule():
+    from epc_ros.ros_io.node_main import DeadlineSchedule
+
+    schedule = DeadlineSchedule(PERIOD_NS)
+    assert schedule.due(0) == 1
+    schedule.set_period(2 * PERIOD_NS)
+    assert schedule.due(10_000_000) == 1
+    assert schedule.due(16_000_000) == 3
+    with pytest.raises(ValueError, match='period_ns must be > 0, got 0'):
+        schedule.set_period(0)
+    with pytest.raises(ValueError, match='period_ns must be > 0, got -1'):
+        DeadlineSchedule(-1)
