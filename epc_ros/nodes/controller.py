@@ -34,13 +34,16 @@ from epc_ros.ros_io.controller_io import (
 )
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher
-from epc_ros.ros_io.node_main import run_node
+from epc_ros.ros_io.node_main import DeadlineSchedule, run_node
 from epc_ros.ros_io.parameters import declare_schemas
 from epc_ros.ros_io.qos import COMMAND, LATCHED, STREAM
 
 SCHEMAS = CONTROLLER_SCHEMAS
 """Every parameter of the node, by prefix (README's table is generated from this)."""
 
+MARKER_PERIOD_NS = 100_000_000
+"""RViz markers at 10 Hz whatever the control rate: a person watching needs no more, and at
+1 kHz building them every tick cost a quarter of the tick."""
 
 
 class ControllerNode(Node):
@@ -49,6 +52,13 @@ class ControllerNode(Node):
     Path switching rule: a new path (YAML spec on ``epc/path_request``) replaces the
     current one at once if it parses; the projection restarts on it and motion pauses
     until the input is neutral again, so a new path never yanks the vehicle.
+
+    Ticking: in lockstep, once per step (odometry and intent of one stamp); in realtime, on a
+    timer at ``control_rate_hz``. On the wall clock a DeadlineSchedule keeps the rate as a loop
+    sleeping to absolute deadlines would: a timer call that comes a period or more late runs
+    the ticks it owes (each stamped with its own time) instead of dropping them. On simulated
+    time (``use_sim_time``) each timer call is one tick (/clock may jump by several periods).
+    Commands, state and diagnostics go out every tick, markers at 10 Hz.
     """
 
     def __init__(self) -> None:
@@ -65,7 +75,14 @@ class ControllerNode(Node):
         self.latest_intent: UserIntent | None = None
         self.latest_steering: SteeringSample | None = None
         self.last_tick_stamp_ns: int | None = None
+        self.last_marker_stamp_ns: int | None = None
         self.rejected = 0
+        self.control_timer = None
+        self.schedule: DeadlineSchedule | None = None
+        # Filled and published every tick (see controller_io: reuse is safe and cheaper).
+        self.state_message = ElasticState()
+        self.twist_pair = (TwistStamped(), Twist())
+        self.steering_message = SteeringCommand()
 
         if self.is_scooter:
             self.steering_publisher = self.create_publisher(
@@ -88,7 +105,10 @@ class ControllerNode(Node):
         self.create_subscription(Bool, "epc/lock", self.on_lock, COMMAND)
         self.create_subscription(Bool, "epc/manual", self.on_manual, COMMAND)
         if not self.settings.lockstep:
-            self.create_timer(1.0 / self.core.params.control_rate_hz, self.on_control_tick)
+            period_s = 1.0 / self.core.params.control_rate_hz
+            if not self.get_parameter("use_sim_time").value:
+                self.schedule = DeadlineSchedule(int(round(period_s * 1e9)))
+            self.control_timer = self.create_timer(period_s, self.on_control_tick)
 
         if self.settings.path_file:
             self.use_path(load_path_file(self.settings.path_file))
@@ -104,6 +124,16 @@ class ControllerNode(Node):
             else:
                 schemas["params" if prefix == "" else prefix] = value
         self.core.update_parameters(**schemas)
+        if "" in changes:
+            self.set_control_period(1.0 / self.core.params.control_rate_hz)
+
+    def set_control_period(self, period_s: float) -> None:
+        """A new control_rate_hz applies from the next tick."""
+        period_ns = int(round(period_s * 1e9))
+        if self.control_timer is not None and self.control_timer.timer_period_ns != period_ns:
+            self.control_timer.timer_period_ns = period_ns
+            if self.schedule is not None:
+                self.schedule.set_period(period_ns)
 
     def on_odometry(self, message: Odometry) -> None:
         self.latest_odometry = message
@@ -141,7 +171,10 @@ class ControllerNode(Node):
         self.core.manual = bool(message.data)
 
     def on_control_tick(self) -> None:
-        self.tick(self.get_clock().now().nanoseconds)
+        now_ns = self.get_clock().now().nanoseconds
+        ticks = 1 if self.schedule is None else self.schedule.due(now_ns)
+        for index in range(ticks):
+            self.tick(now_ns if index == 0 else self.get_clock().now().nanoseconds)
 
     # ------------------------------------------------------------------- the work
     def use_path(self, path) -> None:
@@ -188,15 +221,19 @@ class ControllerNode(Node):
     def publish_output(self, output) -> None:
         base = self.settings.base_frame_id
         if self.is_scooter:
-            self.steering_publisher.publish(steering_command_message(output, frame_id=base))
+            self.steering_publisher.publish(steering_command_message(
+                output, frame_id=base, into=self.steering_message))
         else:
-            stamped, twist = twist_messages(output, frame_id=base)
+            stamped, twist = twist_messages(output, frame_id=base, into=self.twist_pair)
             self.twist_publisher.publish(stamped if self.settings.publish_stamped_twist
                                          else twist)
         self.state_publisher.publish(elastic_state_message(
             output, frame_id=self.settings.path_frame_id,
-            method=self.core.params.normal_input_method))
-        self.marker_publisher.publish(self.markers(output))
+            method=self.core.params.normal_input_method, into=self.state_message))
+        if (self.last_marker_stamp_ns is None or output.stamp_ns < self.last_marker_stamp_ns
+                or output.stamp_ns - self.last_marker_stamp_ns >= MARKER_PERIOD_NS):
+            self.last_marker_stamp_ns = output.stamp_ns
+            self.marker_publisher.publish(self.markers(output))
         level = {Mode.FAULT: "error", Mode.STOPPED: "warn"}.get(output.mode, "ok")
         self.diagnostics.report(level, output.fault_reason or output.mode.name.lower(),
                                 mode=output.mode.name, rejected_messages=self.rejected,

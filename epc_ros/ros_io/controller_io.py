@@ -1,4 +1,9 @@
-"""Controller messages <-> core: ElasticState, commands, the guiding path as nav_msgs/Path."""
+"""Controller messages <-> core: ElasticState, commands, the guiding path as nav_msgs/Path.
+
+The per-tick messages can be filled into messages the caller keeps (``into=``): building
+fresh ones cost the 1 kHz controller ~20 % of its tick, and rclpy serializes a message
+when it is published, so reusing one is safe.
+"""
 
 from __future__ import annotations
 
@@ -14,6 +19,7 @@ from epc_ros.core.controller import ControllerOutput, IntentSample, PoseSample
 from epc_ros.ros_io.conversions import (
     ns_to_stamp,
     quaternion_to_yaw,
+    set_stamp,
     stamp_to_ns,
     yaw_to_quaternion,
 )
@@ -56,11 +62,12 @@ def intent_from_message(message) -> IntentSample:
                         enabled=bool(message.enabled))
 
 
-def elastic_state_message(output: ControllerOutput, *, frame_id: str, method: int
-                          ) -> ElasticState:
-    """One tick's ElasticState."""
-    message = ElasticState()
-    message.header = Header(stamp=ns_to_stamp(output.stamp_ns), frame_id=frame_id)
+def elastic_state_message(output: ControllerOutput, *, frame_id: str, method: int,
+                          into: ElasticState | None = None) -> ElasticState:
+    """One tick's ElasticState (filled into ``into`` when given)."""
+    message = ElasticState() if into is None else into
+    message.header.frame_id = frame_id
+    set_stamp(message.header.stamp, output.stamp_ns)
     message.s = output.s_m
     message.y = output.lateral_m
     message.heading_error = output.heading_error_rad
@@ -81,25 +88,29 @@ def elastic_state_message(output: ControllerOutput, *, frame_id: str, method: in
     message.turn_rate = output.turn_rate_rad_s
     message.limits_engaged = int(output.limits)
     message.end_of_path = bool(output.end_of_path)
-    message.input_stamp = ns_to_stamp(output.input_stamp_ns)
+    set_stamp(message.input_stamp, output.input_stamp_ns)
     return message
 
 
-def twist_messages(output: ControllerOutput, *, frame_id: str) -> tuple[TwistStamped, Twist]:
-    """The wheelchair's command as (TwistStamped, Twist)."""
-    twist = Twist()
-    twist.linear.x = output.speed_mps
-    twist.angular.z = output.turn_rate_rad_s
-    stamped = TwistStamped()
-    stamped.header = Header(stamp=ns_to_stamp(output.stamp_ns), frame_id=frame_id)
-    stamped.twist = twist
+def twist_messages(output: ControllerOutput, *, frame_id: str,
+                   into: tuple[TwistStamped, Twist] | None = None
+                   ) -> tuple[TwistStamped, Twist]:
+    """The wheelchair's command as (TwistStamped, Twist) (filled into ``into`` when given)."""
+    stamped, twist = (TwistStamped(), Twist()) if into is None else into
+    for target in (twist, stamped.twist):
+        target.linear.x = output.speed_mps
+        target.angular.z = output.turn_rate_rad_s
+    stamped.header.frame_id = frame_id
+    set_stamp(stamped.header.stamp, output.stamp_ns)
     return stamped, twist
 
 
-def steering_command_message(output: ControllerOutput, *, frame_id: str) -> SteeringCommand:
-    """The Scooter's command."""
-    message = SteeringCommand()
-    message.header = Header(stamp=ns_to_stamp(output.stamp_ns), frame_id=frame_id)
+def steering_command_message(output: ControllerOutput, *, frame_id: str,
+                             into: SteeringCommand | None = None) -> SteeringCommand:
+    """The Scooter's command (filled into ``into`` when given)."""
+    message = SteeringCommand() if into is None else into
+    message.header.frame_id = frame_id
+    set_stamp(message.header.stamp, output.stamp_ns)
     message.front_wheel_angle = output.front_wheel_angle_rad
     message.curvature = output.curvature_command_per_m
     message.immobilize = bool(output.immobilize)

@@ -6,7 +6,7 @@ import math
 
 from builtin_interfaces.msg import Time
 
-__all__ = ["stamp_to_ns", "ns_to_stamp", "yaw_to_quaternion", "quaternion_to_yaw"]
+__all__ = ["stamp_to_ns", "ns_to_stamp", "set_stamp", "yaw_to_quaternion", "quaternion_to_yaw"]
 
 NS_PER_S = 1_000_000_000
 
@@ -20,6 +20,12 @@ def ns_to_stamp(time_ns: int) -> Time:
     """Integer nanoseconds as a builtin_interfaces/Time."""
     seconds, nanoseconds = divmod(int(time_ns), NS_PER_S)
     return Time(sec=seconds, nanosec=nanoseconds)
+
+
+def set_stamp(stamp: Time, time_ns: int) -> Time:
+    """Set a builtin_interfaces/Time in place to integer nanoseconds (no new message)."""
+    stamp.sec, stamp.nanosec = divmod(int(time_ns), NS_PER_S)
+    return stamp
 
 
 def yaw_to_quaternion(yaw_rad: float) -> tuple[float, float, float, float]:

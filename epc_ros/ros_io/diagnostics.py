@@ -21,20 +21,24 @@ class DiagnosticsPublisher:
         self._publisher = node.create_publisher(DiagnosticArray, "/diagnostics", STREAM)
         self._level = "ok"
         self._message = "starting"
-        self._values: dict[str, str] = {}
+        self._values: dict[str, object] = {}
         node.create_timer(period_s, self.publish)
 
     def report(self, level: str, message: str, **values) -> None:
-        """Set the current health (level: ok, warn, error or stale)."""
+        """Set the current health (level: ok, warn, error or stale).
+
+        Called every control tick: the values are kept as given and turned into text only
+        when published (1 Hz).
+        """
         self._level = level
         self._message = message
-        self._values.update({key: str(value) for key, value in values.items()})
+        self._values.update(values)
 
     def publish(self) -> None:
         status = DiagnosticStatus(
             level=LEVELS[self._level], name=f"epc_ros/{self._node.get_name()}",
             message=self._message, hardware_id=self._node.get_fully_qualified_name(),
-            values=[KeyValue(key=key, value=value) for key, value in self._values.items()])
+            values=[KeyValue(key=key, value=str(value)) for key, value in self._values.items()])
         array = DiagnosticArray(status=[status])
         array.header.stamp = self._node.get_clock().now().to_msg()
         self._publisher.publish(array)

@@ -20,8 +20,9 @@ ROOT = Path(__file__).resolve().parents[2]
 LINE = "kind: line\nstart_xy: [0.0, 0.0]\nheading_rad: 0.0\nlength_m: 50.0\n"
 
 
-@pytest.fixture
-def controller_harness(rclpy_context, tmp_path):
+def build_harness(rclpy_context, tmp_path, extra_overrides=()):
+    from visualization_msgs.msg import MarkerArray
+
     from epc_ros.nodes.controller import ControllerNode
 
     path_file = tmp_path / "line.yaml"
@@ -29,7 +30,7 @@ def controller_harness(rclpy_context, tmp_path):
     overrides = [Parameter("node.lockstep", value=True),
                  Parameter("node.path_file", value=str(path_file)),
                  Parameter("elastic_translation.threshold", value=0.15),
-                 Parameter("elastic_translation.max_input", value=1.0)]
+                 Parameter("elastic_translation.max_input", value=1.0), *extra_overrides]
 
     class Harness:
         pass
@@ -55,16 +56,38 @@ def controller_harness(rclpy_context, tmp_path):
     harness.executor.add_node(harness.controller)
     harness.executor.add_node(harness.probe)
     harness.commands, harness.states, harness.paths = [], [], []
+    harness.markers = []
     harness.probe.create_subscription(TwistStamped, "cmd_vel", harness.commands.append, STREAM)
     harness.probe.create_subscription(ElasticState, "epc/state", harness.states.append, STREAM)
     harness.probe.create_subscription(PathMessage, "epc/guide_path", harness.paths.append,
                                       LATCHED)
+    harness.probe.create_subscription(MarkerArray, "epc/markers", harness.markers.append,
+                                      STREAM)
     harness.odom = harness.probe.create_publisher(Odometry, "odom", STREAM)
     harness.intent = harness.probe.create_publisher(UserIntent, "user_intent", STREAM)
-    yield harness
+    return harness
+
+
+def close_harness(harness):
     harness.executor.shutdown()
     harness.controller.destroy_node()
     harness.probe.destroy_node()
+
+
+@pytest.fixture
+def controller_harness(rclpy_context, tmp_path):
+    harness = build_harness(rclpy_context, tmp_path)
+    yield harness
+    close_harness(harness)
+
+
+@pytest.fixture
+def realtime_harness(rclpy_context, tmp_path):
+    """The controller on a 200 Hz wall-clock timer (realtime mode)."""
+    harness = build_harness(rclpy_context, tmp_path, [
+        Parameter("node.lockstep", value=False), Parameter("control_rate_hz", value=200.0)])
+    yield harness
+    close_harness(harness)
 
 
 def spin_until(harness, condition, timeout_s=10.0):
@@ -111,6 +134,50 @@ def test_one_tick_per_step_and_the_latched_path(controller_harness):
     assert spin_until(harness, lambda: len(harness.commands) == 50)
     assert harness.commands[-1].twist.linear.x > 0.0
     assert harness.commands[-1].twist.angular.z < 0.0        # left of the path: turn right
+    # 50 ticks over 490 ms of stamps: RViz markers at 10 Hz (stamps 0, 100, ..., 400 ms).
+    assert spin_until(harness, lambda: len(harness.markers) >= 5)
+    spin_until(harness, lambda: False, timeout_s=0.2)
+    assert len(harness.markers) == 5
+
+
+def test_realtime_ticks_keep_the_rate_and_a_late_timer_call_catches_up(realtime_harness):
+    import time
+
+    harness = realtime_harness
+    controller = harness.controller
+    assert controller.schedule is not None                  # wall clock: deadline schedule
+    assert spin_until(harness, lambda: len(harness.states) >= 20)
+    stamps = [stamp_ns(state.header.stamp) for state in harness.states]
+    assert stamps == sorted(set(stamps))                    # distinct and increasing
+    # A timer call 4 periods (20 ms) after the previous one runs the 4 ticks it owes, each
+    # stamped with its own time, instead of the one an rcl timer alone would give.
+    ticks = []
+    tick = controller.tick
+    controller.tick = lambda now_ns: (ticks.append(now_ns), tick(now_ns))
+    controller.on_control_tick()
+    started = time.monotonic()
+    time.sleep(0.020)
+    ticks.clear()
+    controller.on_control_tick()
+    periods = (time.monotonic() - started) / 0.005
+    if periods * 0.005 < controller.schedule.max_lag_ns / 1e9:
+        assert len(ticks) >= 4 and abs(len(ticks) - periods) <= 1.5, (ticks, periods)
+    else:  # the VM stalled past the lag limit in between: the schedule restarts instead
+        assert len(ticks) == 1
+    assert ticks == sorted(set(ticks))
+
+
+def test_a_new_control_rate_applies_to_the_timer(realtime_harness):
+    harness = realtime_harness
+    controller = harness.controller
+    result = controller.set_parameters([Parameter("control_rate_hz", value=50.0)])[0]
+    assert result.successful, result.reason
+    assert controller.control_timer.timer_period_ns == 20_000_000
+    assert controller.schedule.period_ns == 20_000_000
+
+
+def stamp_ns(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def test_wrong_odometry_frame_is_a_fault(controller_harness):
