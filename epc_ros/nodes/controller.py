@@ -36,7 +36,7 @@ from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher
 from epc_ros.ros_io.node_main import DeadlineSchedule, run_node
 from epc_ros.ros_io.parameters import declare_schemas
-from epc_ros.ros_io.qos import COMMAND, LATCHED, STREAM
+from epc_ros.ros_io.qos import COMMAND, LATCHED, NEWEST_ONLY, STREAM
 
 SCHEMAS = CONTROLLER_SCHEMAS
 """Every parameter of the node, by prefix (README's table is generated from this)."""
@@ -97,8 +97,10 @@ class ControllerNode(Node):
         self.marker_publisher = self.create_publisher(MarkerArray, "epc/markers", STREAM)
         self.diagnostics = DiagnosticsPublisher(self)
 
-        self.create_subscription(Odometry, "odom", self.on_odometry, STREAM)
-        self.create_subscription(UserIntent, "user_intent", self.on_intent, STREAM)
+        # Lockstep needs every step's sample; a realtime tick uses only the newest.
+        inputs_qos = STREAM if self.settings.lockstep else NEWEST_ONLY
+        self.create_subscription(Odometry, "odom", self.on_odometry, inputs_qos)
+        self.create_subscription(UserIntent, "user_intent", self.on_intent, inputs_qos)
         if self.is_scooter:
             self.create_subscription(JointState, "joint_states", self.on_joint_states, STREAM)
         self.create_subscription(String, "epc/path_request", self.on_path_request, LATCHED)

@@ -22,6 +22,7 @@ __all__ = [
     "STREAM",
     "COMMAND",
     "LATCHED",
+    "NEWEST_ONLY",
 ]
 
 STREAM_DEPTH = 500
@@ -44,3 +45,10 @@ LATCHED = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """The guiding path and its definition: late joiners (RViz, the recorder) still get it."""
+
+NEWEST_ONLY = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+"""Subscribing where only the newest sample is ever used (the realtime controller's odometry
+and intent): after a stall the tick sees the newest at once instead of working through a
+backlog it would discard. Matches the STREAM publishers; never for a recorded consumer."""
