@@ -5,14 +5,15 @@ What runs: three installed ``controller`` executables (namespaces ``/rate_100``,
 ``/rate_500``, ``/rate_1000``; realtime, wall clock, a straight guiding path), each a process
 of its own, all started at once and then paused with SIGSTOP except the one being measured.
 This script feeds the running one odometry at 100 Hz (a still vehicle on the path) and
-UserIntent at 50 Hz (neutral, then half forward: the controller arms and runs the full law in
-GUIDED mode) and records the tick stamps of its ``epc/state`` (ElasticState.header.stamp is
-the tick's time on the controller's own clock, so the periods are the controller's, not this
-probe's receive times; the stream is reliable and 500 deep, so none is lost).
+UserIntent at 50 Hz (enabled and neutral: the controller arms at its first fresh tick after a
+pause and runs the full law in GUIDED mode, commanding zero) and records the tick stamps of
+its ``epc/state`` (ElasticState.header.stamp is the tick's time on the controller's own
+clock, so the periods are the controller's, not this probe's receive times; the stream is
+reliable and 500 deep, so none is lost).
 
 The reference, measured in the same run, alternating with the controller (A B, B A, ...),
 with every controller paused: ``deadline += period; sleep(deadline - now)`` in this process,
-recording ``time.time_ns()`` each wake-up. Per window (1 s after 0.3 s of warm-up): achieved
+recording ``time.time_ns()`` each wake-up. Per window (0.8 s after 0.25 s of warm-up): achieved
 rate = (ticks - 1) / (last - first stamp), and the p99 of the periods. Bar (1 kHz): the
 controller's median achieved rate >= 95 % of the plain loop's, and its median (over windows)
 p99 period <= 1.2 x the plain loop's. $EPC_ROS_EXECUTOR (events, the default, or single) is
@@ -43,9 +44,8 @@ from graph_latency import (  # noqa: E402
 RATES_HZ = (100.0, 500.0, 1000.0)
 BAR_RATE_HZ = 1000.0
 REPETITIONS = 5
-WARMUP_S = 0.3
-NEUTRAL_S = 0.15      # of the warm-up: neutral intent first, so the controller arms
-WINDOW_S = 1.0
+WARMUP_S = 0.25
+WINDOW_S = 0.8
 DRAIN_S = 0.5         # at most this long to receive the window's last states
 ODOMETRY_PERIOD_S = 0.01
 INTENT_PERIOD_S = 0.02
@@ -174,8 +174,6 @@ class RateProbe:
                 next_odometry += ODOMETRY_PERIOD_S
             if now >= next_intent:
                 self.intent.header.stamp = ns_to_stamp(time.time_ns())
-                self.intent.speed_demand = self.intent.force_x = (
-                    0.0 if now - start < NEUTRAL_S else 0.5)
                 self.intent_publishers[rate].publish(self.intent)
                 next_intent += INTENT_PERIOD_S
             wake = min(next_odometry, next_intent)
@@ -216,6 +214,10 @@ def main(argv: list[str]) -> int:
             for name in processes.dead() or list(processes.processes):
                 print(f"--- {name} log:\n{processes.log_tail(name)}", file=sys.stderr)
             raise RuntimeError("the controllers did not come up")
+        for rate in RATES_HZ:
+            # One window each, not counted: discovery on a loaded machine can take seconds
+            # after the graph reports the subscriptions matched.
+            probe.controller_window(rate)
         for name in processes.processes:
             processes.pause(name)
         for rate in RATES_HZ:

@@ -17,11 +17,13 @@ How a driver command is attributed to its tick, and the tick to its input:
   ``cmd_vel`` carries the same tick time;
 - the driver answers each cmd_vel with exactly one wheel command, in order (its timeout
   timer publishes only after 250 ms without cmd_vel), but the command has no stamp. So the
-  k-th wheel command belongs to the (k + offset)-th cmd_vel: the offset is the one for which
-  every wheel command is published (DDS source timestamp) after its cmd_vel and the median
-  gap is smallest (an offset one too small pairs each command with the tick before, a whole
-  period later; one too large gives negative gaps). A window where no offset fits is dropped
-  and counted.
+  k-th wheel command belongs to the (k + offset)-th cmd_vel, in the order the probe receives
+  both. The offset is the one for which every wheel command arrives after the start of its
+  tick (the cmd_vel stamp; one system clock, so this is causality, not a guess) with the
+  smallest median gap: an offset one too large pairs a command with the next tick and gives
+  negative gaps whenever the latency is under a period; one too small adds a whole period.
+  A window where no offset fits is dropped and counted. (DDS source timestamps would do
+  too, but the EventsExecutor of this rclpy wheel fails on callbacks taking a MessageInfo.)
 
 Figures (microseconds; the receive time is taken in the probe's callback, as for the floor):
 
@@ -67,11 +69,11 @@ JOY_MEAN_PERIOD_S = 0.02        # 50 Hz, each period drawn from [0.75, 1.25] x t
 ODOMETRY_PERIOD_S = 0.02
 ODOMETRY_AGE_NS = 100_000_000   # odometry stamped this far back: input_stamp is the joy's
 NEUTRAL_S = 0.8                 # neutral joystick first: the input node and controller arm
-DRIVE_S = 2.0                   # then half forward deflection
+DRIVE_S = 1.5                   # then half forward deflection
 SETTLE_S = 0.3                  # ticks this soon after the deflection starts are not counted
 TAIL_S = 0.15                   # keep receiving after the last joy
 FLOOR_RATE_HZ = 100.0
-FLOOR_WINDOW_S = 1.5
+FLOOR_WINDOW_S = 1.2
 FLOOR_WARMUP_S = 0.2
 STARTUP_TIMEOUT_S = 60.0
 STOP_GRACE_S = 3.0
@@ -199,18 +201,18 @@ class GraphWindow:
 
     joy_sent: dict[int, int] = field(default_factory=dict)           # stamp -> sent
     intent_received: dict[int, int] = field(default_factory=dict)    # stamp -> received
-    commands: list[tuple[int, int]] = field(default_factory=list)    # (source, tick stamp)
+    commands: list[tuple[int, int]] = field(default_factory=list)    # (received, tick stamp)
     states: dict[int, tuple[int, int]] = field(default_factory=dict)  # tick -> (input, mode)
-    wheels: list[tuple[int, int]] = field(default_factory=list)      # (source, received)
+    wheels: list[int] = field(default_factory=list)                  # received
     measure_from_ns: int = 0
 
 
-def command_offset(commands: list[tuple[int, int]], wheels: list[tuple[int, int]],
+def command_offset(commands: list[tuple[int, int]], wheels: list[int],
                    *, search: int = 40) -> int | None:
     """The offset o pairing wheel command k with cmd_vel k + o (see the module docstring)."""
     best: tuple[float, int] | None = None
     for offset in range(-search, search + 1):
-        gaps = [wheels[k][0] - commands[k + offset][0] for k in range(len(wheels))
+        gaps = [wheels[k] - commands[k + offset][1] for k in range(len(wheels))
                 if 0 <= k + offset < len(commands)]
         if len(gaps) < max(10, len(wheels) // 2) or min(gaps) <= 0:
             continue
@@ -230,6 +232,8 @@ class LatencySamples:
     tick_to_command: list[float] = field(default_factory=list)
     joy_to_intent: list[float] = field(default_factory=list)
     chain_without_wait: list[float] = field(default_factory=list)
+    tick_to_cmd_vel: list[float] = field(default_factory=list)
+    cmd_vel_to_command: list[float] = field(default_factory=list)
     dropped_windows: int = 0
 
 
@@ -243,15 +247,17 @@ def window_latencies(window: GraphWindow, samples: LatencySamples) -> None:
         return
     counted_modes = (ElasticState.GUIDED, ElasticState.ELASTIC)
     first_tick_of_input: dict[int, tuple[int, int]] = {}
-    for k, (_, received_ns) in enumerate(window.wheels):
+    for k, received_ns in enumerate(window.wheels):
         if not 0 <= k + offset < len(window.commands):
             continue
-        tick_ns = window.commands[k + offset][1]
+        cmd_vel_received_ns, tick_ns = window.commands[k + offset]
         state = window.states.get(tick_ns)
         if state is None or tick_ns < window.measure_from_ns or state[1] not in counted_modes:
             continue
         input_ns = state[0]
         samples.tick_to_command.append((received_ns - tick_ns) / 1e3)
+        samples.tick_to_cmd_vel.append((cmd_vel_received_ns - tick_ns) / 1e3)
+        samples.cmd_vel_to_command.append((received_ns - cmd_vel_received_ns) / 1e3)
         if input_ns in window.joy_sent and input_ns not in first_tick_of_input:
             first_tick_of_input[input_ns] = (tick_ns, received_ns)
     for input_ns, (tick_ns, received_ns) in first_tick_of_input.items():
@@ -313,17 +319,15 @@ class Probe:
         received_ns = time.time_ns()
         self.window.intent_received[_stamp_ns(message.header.stamp)] = received_ns
 
-    def on_command(self, message, info) -> None:
-        self.window.commands.append((info["source_timestamp"],
-                                     _stamp_ns(message.header.stamp)))
+    def on_command(self, message) -> None:
+        self.window.commands.append((time.time_ns(), _stamp_ns(message.header.stamp)))
 
     def on_state(self, message) -> None:
         self.window.states[_stamp_ns(message.header.stamp)] = (
             _stamp_ns(message.input_stamp), message.mode)
 
-    def on_wheels(self, message, info) -> None:
-        received_ns = time.time_ns()
-        self.window.wheels.append((info["source_timestamp"], received_ns))
+    def on_wheels(self, message) -> None:
+        self.window.wheels.append(time.time_ns())
 
     def on_floor(self, message) -> None:
         self.floor_samples.append((_stamp_ns(message.header.stamp), time.time_ns()))
@@ -481,6 +485,13 @@ def main(argv: list[str]) -> int:
         report.add("joy -> user_intent (input node, 2 hops)", "us",
                    summarize(samples.joy_to_intent),
                    reference=f"2 x floor = {2 * floor.median:.0f} us")
+        report.add("breakdown: tick -> cmd_vel at the probe (1 hop)", "us",
+                   summarize(samples.tick_to_cmd_vel),
+                   reference=f"floor {floor.median:.0f} us", note="the controller's tick + 1 hop")
+        report.add("breakdown: cmd_vel -> driver command, both at the probe", "us",
+                   summarize(samples.cmd_vel_to_command),
+                   note="the driver's callback + 1 hop (the driver and the probe get cmd_vel "
+                        "alike)")
         hop_bar("tick -> driver command (tick's own path, 2 hops)",
                 summarize(samples.tick_to_command), floor, 2, report)
         hop_bar("joy -> driver command without the tick wait (4 hops)",
