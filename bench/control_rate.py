@@ -16,8 +16,8 @@ with every controller paused: ``deadline += period; sleep(deadline - now)`` in t
 recording ``time.time_ns()`` each wake-up. Per window (0.8 s after 0.25 s of warm-up): achieved
 rate = (ticks - 1) / (last - first stamp), and the p99 of the periods. Bar (1 kHz): the
 controller's median achieved rate >= 95 % of the plain loop's, and its median (over windows)
-p99 period <= 1.2 x the plain loop's. $EPC_ROS_EXECUTOR (events, the default, or single) is
-passed on to the controllers, to measure either executor. Run:
+p99 period <= 1.2 x the plain loop's. $EPC_ROS_EXECUTOR (events, the controller's default, or
+single) is passed on to the controllers, to measure either executor. Run:
 ``tools/with_env.sh .venv/bin/python bench/control_rate.py``.
 """
 
@@ -120,8 +120,8 @@ class RateProbe:
 
         rclpy.init(args=[])
         self.node = rclpy.create_node("bench_rate_probe")
-        # The nodes' own executor: at 1 kHz the probe must keep up with the state stream.
-        self.executor = create_executor()
+        # The controller's own executor: at 1 kHz the probe must keep up with the states.
+        self.executor = create_executor("events")
         self.executor.add_node(self.node)
         self.odometry_publishers, self.intent_publishers = {}, {}
         self.ticks: dict[float, list[tuple[int, int]]] = {rate: [] for rate in RATES_HZ}
@@ -197,7 +197,7 @@ class RateProbe:
 
 def main(argv: list[str]) -> int:
     claim_bench_domain()
-    executor_name = os.environ.get("EPC_ROS_EXECUTOR", "") or "events"
+    executor_name = os.environ.get("EPC_ROS_EXECUTOR", "") or "events (the controller's own)"
     run_dir = Path(tempfile.mkdtemp(prefix="epc_bench_control_rate_"))
     (run_dir / "path.yaml").write_text(LINE_PATH)
     processes = NodeProcesses(run_dir)

@@ -27,10 +27,10 @@ How a driver command is attributed to its tick, and the tick to its input:
 
 Figures (microseconds; the receive time is taken in the probe's callback, as for the floor):
 
-- floor: a bare rclpy publisher process (TwistStamped, the nodes' STREAM QoS and executor)
-  -> this probe, one hop; measured in windows alternating with the graph's, the graph idle
-  (no input) during the floor's windows and the floor's publisher stopped (SIGSTOP) during
-  the graph's;
+- floor: a bare rclpy publisher process (TwistStamped, the nodes' STREAM QoS, run_node)
+  -> this probe (the executor of the input and driver nodes), one hop; measured in windows
+  alternating with the graph's, the graph idle (no input) during the floor's windows and the
+  floor's publisher stopped (SIGSTOP) during the graph's;
 - joy -> command: from the Joy that a tick used first to the driver's command of that tick
   (4 hops, plus the wait for the next tick: up to one period);
 - input arrival -> command: from the UserIntent's arrival (at the probe, which subscribes
@@ -287,9 +287,9 @@ class Probe:
         rclpy.init(args=[])
         self.graph_node = rclpy.create_node("bench_graph_probe")
         self.floor_node = rclpy.create_node("bench_floor_probe")
-        # The nodes' executor ($EPC_ROS_EXECUTOR), twice: a floor window spins only the
-        # floor's node, so the idle graph's messages wait in their queues (and are discarded)
-        # instead of disturbing the floor.
+        # The input and driver nodes' executor (single unless $EPC_ROS_EXECUTOR), twice: a
+        # floor window spins only the floor's node, so the idle graph's messages wait in
+        # their queues (and are discarded) instead of disturbing the floor.
         self.graph_executor = create_executor()
         self.graph_executor.add_node(self.graph_node)
         self.floor_executor = create_executor()
@@ -405,6 +405,12 @@ class Probe:
         rclpy.try_shutdown()
 
 
+def executor_label() -> str:
+    """The executors in use: $EPC_ROS_EXECUTOR for all, else each node's own choice."""
+    forced = os.environ.get("EPC_ROS_EXECUTOR", "")
+    return forced or "single (controller: events)"
+
+
 def _stamp_ns(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
@@ -467,9 +473,8 @@ def main(argv: list[str]) -> int:
         floor = summarize(alternate({"graph": graph_side, "floor": floor_side},
                                     repetitions=REPETITIONS)["floor"])
         note = "receive time in the probe's callback; VM shared with other runs (noisy)"
-        executor_name = os.environ.get("EPC_ROS_EXECUTOR", "") or "events"
         report.add("one-hop floor (bare rclpy, TwistStamped)", "us", floor,
-                   reference=f"the nodes' executor ({executor_name}) and QoS (STREAM)",
+                   reference=f"receiver on the {executor_label()} executor, QoS STREAM",
                    note=note)
         if samples.dropped_windows:
             report.add("graph windows dropped (no command offset fits)", "windows",

@@ -260,7 +260,8 @@ class ControllerNode(Node):
 
 def main(args=None) -> int:
     """``ros2 run epc_ros controller``."""
-    return run_node(ControllerNode, args)
+    # EventsExecutor: less CPU per tick and a punctual timer at 1 kHz (see node_main).
+    return run_node(ControllerNode, args, executor="events")
 
 
 if __name__ == "__main__":

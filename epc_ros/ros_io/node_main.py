@@ -11,15 +11,18 @@ Why it is written this way:
 - The node spins with `spin_once(timeout_sec=SPIN_TIMEOUT_S)` in a loop that checks the event, so
   shutdown takes at most one timeout plus the callback in progress (well under 2 s), even when
   rclpy's wait set is not woken by the signal.
-- The executor is rclpy's EventsExecutor (C++: no wait set rebuilt in Python per spin), not
-  the SingleThreadedExecutor: on the 2-core project machine one spin_once of a node with five
-  subscriptions costs ~30 us of CPU instead of 150-230 us, and its C++ timer thread wakes a
-  1 kHz timer more punctually (bench/graph_latency.py and bench/control_rate.py measure either
-  executor). Its spin() never runs
-  callbacks in this rclpy wheel and it does not stop on SIGTERM by itself, so it is only ever
-  driven by spin_once(timeout) from this loop, which also checks the stop request.
-  ``EPC_ROS_EXECUTOR=single`` selects the SingleThreadedExecutor (the one the in-process node
-  tests use) for comparison or as a fallback.
+- The executor is the SingleThreadedExecutor unless the node asks for rclpy's EventsExecutor
+  (``run_node(..., executor='events')``; the controller does). EventsExecutor is C++: no wait
+  set rebuilt in Python per spin_once (~30 us of CPU for a node with five subscriptions
+  instead of 150-230 us on the 2-core project machine) and a C++ timer thread that wakes a
+  1 kHz timer more punctually (bench/control_rate.py). Its spin() never runs callbacks in
+  this rclpy wheel and it does not stop on SIGTERM by itself, so it is only ever driven by
+  spin_once(timeout) from this loop, which checks the stop request. Not the default: with the
+  input or driver node (or plant, recorder) on it, the lockstep simulation stalled at step 0
+  in 3 of 3 runs (the driver did publish its answer; the plant never got it) and the cause is
+  not found yet; and a subscription callback taking ``(message, message_info)`` fails with
+  "SystemError: null argument to internal routine". ``EPC_ROS_EXECUTOR=events|single``
+  overrides the choice for every node (to measure either).
 - :class:`DeadlineSchedule` is for a node whose timer must keep a rate the way a plain loop
   sleeping to absolute deadlines does: an rcl timer that wakes late skips every period it
   missed (on a loaded 2-core machine 10-30 % of the ticks at 1 kHz); the schedule tells the
@@ -45,7 +48,7 @@ __all__ = ['EXECUTOR_ENV', 'SPIN_TIMEOUT_S', 'DeadlineSchedule', 'StopRequest',
 
 SPIN_TIMEOUT_S = 0.1  # s, longest a stop request waits for the executor to return
 EXECUTOR_ENV = 'EPC_ROS_EXECUTOR'
-"""Environment variable naming the executor: ``events`` (default) or ``single``."""
+"""Environment variable that overrides every node's executor: ``events`` or ``single``."""
 EXECUTOR_NAMES = ('events', 'single')
 
 
@@ -112,13 +115,13 @@ class DeadlineSchedule:
         return due
 
 
-def create_executor(name: Optional[str] = None, **kwargs) -> Executor:
-    """The executor named by ``name`` or else $EPC_ROS_EXECUTOR: ``events`` (default), ``single``.
+def create_executor(name: str = 'single', **kwargs) -> Executor:
+    """$EPC_ROS_EXECUTOR's executor if set, else ``name``: ``single`` or ``events``.
 
     Raises:
         ValueError: for any other name.
     """
-    name = name if name is not None else os.environ.get(EXECUTOR_ENV, '') or 'events'
+    name = os.environ.get(EXECUTOR_ENV, '') or name
     if name == 'events':
         from rclpy.experimental import EventsExecutor
         return EventsExecutor(**kwargs)
@@ -144,6 +147,7 @@ def run_node(
     args: Optional[List[str]] = None,
     *,
     stop: Optional[StopRequest] = None,
+    executor: str = 'single',
 ) -> int:
     """Initialise rclpy, build the node, spin until a stop is requested, and tear down.
 
@@ -151,6 +155,8 @@ def run_node(
         node_factory: builds the node after rclpy.init (e.g. the Node subclass itself).
         args: command line for rclpy (`--ros-args ...`); None means sys.argv.
         stop: the stop request to honour; a new one, fed by SIGINT/SIGTERM, when None.
+        executor: ``single`` or ``events`` (see the module docstring); $EPC_ROS_EXECUTOR
+            overrides it.
 
     Returns:
         The process exit status: 0 for a requested stop or an external shutdown, 2 for a bad
@@ -160,24 +166,24 @@ def run_node(
     install_stop_handlers(stop)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node: Optional[Node] = None
-    executor: Optional[Executor] = None
+    spinner: Optional[Executor] = None
     try:
         try:
-            executor = create_executor()
+            spinner = create_executor(executor)
             node = node_factory()
         except ValueError as err:
             # Bad configuration: one clear line naming the parameter, no traceback, and
             # nothing left half-started.
             print(f'error: {err}', file=sys.stderr)
             return 2
-        executor.add_node(node)
-        spin_until_stopped(executor, stop)
+        spinner.add_node(node)
+        spin_until_stopped(spinner, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         try:
-            if executor is not None:
-                executor.shutdown(timeout_sec=SPIN_TIMEOUT_S)
+            if spinner is not None:
+                spinner.shutdown(timeout_sec=SPIN_TIMEOUT_S)
             if node is not None:
                 node.destroy_node()
         except KeyboardInterrupt:

@@ -40,16 +40,16 @@ def test_demo_node_stops_promptly(sig, sigint_ignored, rclpy_context, tmp_path):
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
-def test_single_threaded_executor_also_stops_promptly(sig, rclpy_context, tmp_path):
-    """EPC_ROS_EXECUTOR=single, the fallback, keeps the same prompt, clean stop."""
+def test_events_executor_also_stops_promptly(sig, rclpy_context, tmp_path):
+    """The EventsExecutor (the controller's) keeps the same prompt, clean stop."""
     import os
 
     from rclpy.node import Node
 
     from helpers.graph import wait_for_node
 
-    probe = Node('node_main_single_probe', context=rclpy_context)
-    env = dict(os.environ, EPC_ROS_EXECUTOR='single')
+    probe = Node('node_main_events_probe', context=rclpy_context)
+    env = dict(os.environ, EPC_ROS_EXECUTOR='events')
     try:
         with NodeProcess([sys.executable, str(DEMO)], sigint_ignored=True, env=env,
                          log_path=tmp_path / 'demo.log') as node:
