@@ -17,12 +17,13 @@ Why it is written this way:
   instead of 150-230 us on the 2-core project machine) and a C++ timer thread that wakes a
   1 kHz timer more punctually (bench/control_rate.py). Its spin() never runs callbacks in
   this rclpy wheel and it does not stop on SIGTERM by itself, so it is only ever driven by
-  spin_once(timeout) from this loop, which checks the stop request. Not the default: with the
-  input or driver node (or plant, recorder) on it, the lockstep simulation stalled at step 0
-  in 3 of 3 runs (the driver did publish its answer; the plant never got it) and the cause is
-  not found yet; and a subscription callback taking ``(message, message_info)`` fails with
-  "SystemError: null argument to internal routine". ``EPC_ROS_EXECUTOR=events|single``
-  overrides the choice for every node (to measure either).
+  spin_once(timeout) from this loop, which checks the stop request. Not (yet) the default:
+  with the input, driver, plant or recorder on it the lockstep simulation stalled at step 0
+  in every try (the driver's step-0 command reached the recorder, not the plant), but the
+  same stall then also showed with the SingleThreadedExecutor under pytest on the loaded
+  machine, so the executor is suspected, not convicted; and a subscription callback taking
+  ``(message, message_info)`` fails on it with "SystemError: null argument to internal
+  routine". ``EPC_ROS_EXECUTOR=events|single`` overrides the choice for every node.
 - :class:`DeadlineSchedule` is for a node whose timer must keep a rate the way a plain loop
   sleeping to absolute deadlines does: an rcl timer that wakes late skips every period it
   missed (on a loaded 2-core machine 10-30 % of the ticks at 1 kHz); the schedule tells the
