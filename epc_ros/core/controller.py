@@ -271,10 +271,10 @@ class SpeedShaper:
         error = target_mps - self.speed_mps
         speeding_up = error * self.speed_mps > 0.0 or self.speed_mps == 0.0
         limit = params.max_acceleration_mps2 if speeding_up else params.max_deceleration_mps2
-        wanted = float(np.clip(error / period_s, -limit, limit))
+        wanted = min(max(error / period_s, -limit), limit)
         jerk_step = params.max_jerk_mps3 * period_s
-        acceleration = float(np.clip(wanted, self.acceleration_mps2 - jerk_step,
-                                     self.acceleration_mps2 + jerk_step))
+        acceleration = min(max(wanted, self.acceleration_mps2 - jerk_step),
+                           self.acceleration_mps2 + jerk_step)
         new_speed = self.speed_mps + acceleration * period_s
         # Never overshoot the target because of the jerk limit's lag.
         if (target_mps - self.speed_mps) * (target_mps - new_speed) < 0.0:
@@ -467,7 +467,7 @@ class ElasticPathController:
                                 curvature_command_per_m=0.0, speed_mps=pose.speed_mps)
 
     def _demanded_speed(self, intent: IntentSample) -> float:
-        demand = float(np.clip(intent.speed_demand, -1.0, 1.0))
+        demand = min(max(float(intent.speed_demand), -1.0), 1.0)
         if abs(demand) <= self.params.neutral_speed_demand:
             return 0.0
         if demand > 0.0:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
 
 import numpy as np
 
@@ -60,6 +61,16 @@ def normal_input(
         F_perp in the input's units (same shape as the inputs).
     """
     theta = heading_error_rad
+    if isinstance(theta, float) and isinstance(forward_input, (float, int)) and isinstance(
+            lateral_input, (float, int)):
+        # One vehicle: float arithmetic (numpy's overhead per call exceeds the arithmetic).
+        if method is NormalInputMethod.PATH_NORMAL:
+            return forward_input * math.sin(theta) + lateral_input * math.cos(theta)
+        if method is NormalInputMethod.VEHICLE_NORMAL:
+            return lateral_input + 0.0 * theta
+        if method is NormalInputMethod.PROJECTED:
+            return lateral_input * math.cos(theta)
+        raise ValueError(f"unknown normal input method {method!r}")
     if method is NormalInputMethod.PATH_NORMAL:
         return forward_input * np.sin(theta) + lateral_input * np.cos(theta)
     if method is NormalInputMethod.VEHICLE_NORMAL:
@@ -127,6 +138,14 @@ def elastic_factor(
     Returns:
         alpha in {0} or (0, alpha_max], same shape as the inputs.
     """
+    if isinstance(input_value, (float, int)) and isinstance(distance_m, (float, int)):
+        # One vehicle: float arithmetic, the same steps as below.
+        magnitude_f = abs(float(input_value))
+        surface_f = 0.5 * ((magnitude_f / params.max_input) ** 2
+                           - (float(distance_m) / params.max_distance_m) ** 2 + 1.0)
+        clamped_f = min(max(surface_f, params.alpha_min), params.alpha_max)
+        ramp_f = min(max((magnitude_f - params.threshold) / params.ramp, 0.0), 1.0)
+        return clamped_f * ramp_f
     magnitude = np.abs(input_value)
     surface = 0.5 * ((magnitude / params.max_input) ** 2
                      - (np.asarray(distance_m) / params.max_distance_m) ** 2 + 1.0)

@@ -66,6 +66,8 @@ class FrenetState:
 
 def wrap_angle(angle_rad: np.ndarray | float) -> np.ndarray | float:
     """Wrap an angle to [-pi, pi)."""
+    if isinstance(angle_rad, float):
+        return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
     wrapped = (np.asarray(angle_rad) + math.pi) % (2.0 * math.pi) - math.pi
     return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
 
@@ -81,10 +83,14 @@ def frenet_state(path, x_m, y_m, yaw_rad, *, s_hint_m=None) -> FrenetState:
     """
     projection = path.project(x_m, y_m, s_hint_m=s_hint_m)
     sample = projection.sample
+    if isinstance(yaw_rad, float) and isinstance(sample.tangent_rad, float):
+        heading_error = wrap_angle(yaw_rad - sample.tangent_rad)
+    else:
+        heading_error = wrap_angle(np.asarray(yaw_rad) - sample.tangent_rad)
     return FrenetState(
         s_m=projection.s_m,
         lateral_m=projection.lateral_m,
-        heading_error_rad=wrap_angle(np.asarray(yaw_rad) - sample.tangent_rad),
+        heading_error_rad=heading_error,
         curvature_per_m=sample.curvature_per_m,
         curvature_rate_per_m2=sample.curvature_rate_per_m2,
         tangent_rad=sample.tangent_rad,

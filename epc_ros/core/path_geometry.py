@@ -77,6 +77,16 @@ _FAST_BRACKET_M = 0.25
 _FAST_NEWTON_ITERATIONS = 8
 """Half-width (m of arc length) of the bracket the warm-started Newton search tries first."""
 _NEWTON_ITERATIONS = 40
+_GL_NODES_PLUS_ONE = tuple(float(node + 1.0) for node in _GL_NODES)
+_GL_WEIGHT_LIST = tuple(float(weight) for weight in _GL_WEIGHTS)
+_PARAMETER_CACHE_SIZE = 8
+"""Recent projections whose (s -> u) the scalar search remembers: a simulator's RK stages
+are all hinted with the s of the step's start, a few projections back."""
+_GL_NODE_FRACTIONS = tuple(float(0.5 * (node + 1.0)) for node in _GL_NODES)
+_GL_WEIGHT_LIST = tuple(float(weight) for weight in _GL_WEIGHTS)
+_PARAMETER_CACHE_SIZE = 8
+"""Recent projections whose (s -> u) the scalar search remembers: a simulator's RK stages
+are all hinted with the s of the step's start, a few projections back."""
 _SETUP_CHUNK = 1 << 12  # quadrature intervals processed per vectorized block at set-up
 _CLOSED_SWEEP_TOLERANCE_RAD = 1e-9
 # Where set-up evaluates each interval, as fractions of it: both ends, then the GL nodes.
@@ -410,6 +420,15 @@ class _CurvePath(GuidePath):
         self._window_samples = int(np.clip(2 * math.ceil(window / self._spacing_m) + 1, 9, 65))
         self._dense_u = None
         self._dense_tree = None
+        self._scalar_parameters: dict[float, float] = {}
+        self._interval_cache: tuple | None = None
+        self._fast_tolerance = 1e-12 * max(1.0, abs(self._u0), abs(self._u1))
+        self._start_ray = (float(self._start_point[0]), float(self._start_point[1]),
+                           float(self._start_tangent[0]), float(self._start_tangent[1]))
+        self._end_ray = (float(self._end_point[0]), float(self._end_point[1]),
+                         float(self._end_tangent[0]), float(self._end_tangent[1]))
+        self._scalar_parameters: dict[float, float] = {}
+        self._tolerance_fast = 1e-12 * max(1.0, abs(self._u0), abs(self._u1))
 
     # ------------------------------------------------------ parameter <-> arc length
     def _wrap(self, u: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -534,6 +553,8 @@ class _CurvePath(GuidePath):
         )
 
     def sample(self, s_m: FloatOrArray) -> PathSample:
+        if isinstance(s_m, float) and math.isfinite(s_m):
+            return self._sample_scalar(float(s_m))
         scalar = np.ndim(s_m) == 0
         s = _as_float_array(s_m, "s_m")
         shape = s.shape
@@ -547,6 +568,11 @@ class _CurvePath(GuidePath):
     def project(
         self, x_m: FloatOrArray, y_m: FloatOrArray, *, s_hint_m: FloatOrArray | None = None
     ) -> PathProjection:
+        if (isinstance(s_hint_m, float) and isinstance(x_m, float) and isinstance(y_m, float)
+                and math.isfinite(s_hint_m) and math.isfinite(x_m) and math.isfinite(y_m)):
+            fast = self._project_scalar(float(x_m), float(y_m), float(s_hint_m))
+            if fast is not None:
+                return fast
         scalar = np.ndim(x_m) == 0 and np.ndim(y_m) == 0 and (
             s_hint_m is None or np.ndim(s_hint_m) == 0)
         x = _as_float_array(x_m, "x_m")
@@ -586,6 +612,8 @@ class _CurvePath(GuidePath):
         s = self._arc_length(u)
         # Remembered so that the next call, hinted with this very s, skips u(s).
         self._last_projection = (s, u)
+        if scalar:
+            self._remember_parameter(float(s[0]), float(u[0]))
         r, r1, r2, r3 = self._derivatives(u, 3)
         tangent, curvature, rate = _frame_quantities(r1, r2, r3)
         speed = np.sqrt(_dot(r1, r1))
@@ -603,6 +631,165 @@ class _CurvePath(GuidePath):
             lateral_m=_scalar_or_array(lateral, shape, scalar),
             sample=sample,
         )
+
+    # -------------------------------------------------------------- scalar fast path
+    # One query point with a hint is the controller's case, and the scalar simulator's: the
+    # warm-started Newton search of ``_local_search`` (same steps, same acceptance test) in
+    # plain float arithmetic, since numpy's overhead per call (about 1 us an operation) costs
+    # far more than one point's arithmetic. Where that search does not accept its result
+    # the vectorized search decides, as before. test_path_geometry checks both agree.
+
+    def _point_derivatives(self, u: float) -> tuple[float, ...]:
+        """(x, y, x', y', x'', y'', x''', y''') at u within the domain, as floats.
+
+        Kinds override this with float arithmetic; this default goes through numpy.
+        """
+        derivs = self._curve_derivatives(np.array([u]), 3)
+        return tuple(float(value) for d in derivs for value in d[0])
+
+    def _weighted_speed_sum(self, interval: tuple, start: float, half: float) -> float:
+        """sum_i w_i |r'(start + half (x_i + 1))| over the Gauss-Legendre nodes x_i, all
+        within ``interval`` (an entry of ``_scalar_interval``)."""
+        total = 0.0
+        for node, weight in zip(_GL_NODES_PLUS_ONE, _GL_WEIGHT_LIST):
+            values = self._point_derivatives(start + half * node)
+            total += math.sqrt(values[2] * values[2] + values[3] * values[3]) * weight
+        return total
+
+    def _interval_data(self, index: int) -> Any:
+        """What ``_point_speed`` needs of quadrature interval ``index`` (a spline's piece)."""
+        return None
+
+    def _scalar_interval(self, u: float) -> tuple:
+        """(index, u at its start, u at its end, s at its start, data) of the interval
+        holding u in the domain; the last one found is kept (a vehicle stays in one)."""
+        cached = self._interval_cache
+        if cached is not None and cached[1] <= u < cached[2]:
+            return cached
+        last = len(self._u_breaks) - 2
+        index = int(np.searchsorted(self._u_breaks, u, side="right")) - 1
+        index = 0 if index < 0 else last if index > last else index
+        cached = (index, float(self._u_breaks[index]), float(self._u_breaks[index + 1]),
+                  float(self._s_breaks[index]), self._interval_data(index))
+        self._interval_cache = cached
+        return cached
+
+    def _scalar_derivatives(self, u: float) -> tuple[float, ...]:
+        """``_point_derivatives`` at any u: wrapped (closed) or on the end tangents (open)."""
+        if self._closed:
+            laps = math.floor((u - self._u0) / self._u_period)
+            wrapped = u - laps * self._u_period
+            return self._point_derivatives(min(max(wrapped, self._u0), self._u1))
+        if u < self._u0:
+            x, y, tx, ty = self._start_ray
+            offset = u - self._u0
+            return (x + offset * tx, y + offset * ty, tx, ty, 0.0, 0.0, 0.0, 0.0)
+        if u > self._u1:
+            x, y, tx, ty = self._end_ray
+            offset = u - self._u1
+            return (x + offset * tx, y + offset * ty, tx, ty, 0.0, 0.0, 0.0, 0.0)
+        return self._point_derivatives(u)
+
+    def _scalar_arc_length_in_domain(self, u: float) -> float:
+        if self._unit_speed:
+            return u - self._u0
+        interval = self._scalar_interval(u)
+        start = interval[1]
+        half = 0.5 * (u - start)
+        return interval[3] + half * self._weighted_speed_sum(interval, start, half)
+
+    def _scalar_arc_length(self, u: float) -> float:
+        """``_arc_length`` of one u (m)."""
+        if self._closed:
+            laps = math.floor((u - self._u0) / self._u_period)
+            wrapped = min(max(u - laps * self._u_period, self._u0), self._u1)
+            return laps * self._length_m + self._scalar_arc_length_in_domain(wrapped)
+        if u < self._u0:
+            return u - self._u0
+        if u > self._u1:
+            return self._length_m + (u - self._u1)
+        return self._scalar_arc_length_in_domain(u)
+
+    def _remember_parameter(self, s: float, u: float) -> None:
+        remembered = self._scalar_parameters
+        remembered[s] = u
+        if len(remembered) > _PARAMETER_CACHE_SIZE:
+            del remembered[next(iter(remembered))]
+
+    def _scalar_parameter(self, s: float) -> float:
+        """u(s) of one s: a recent projection's own u when s is its output, else u(s)."""
+        u = self._scalar_parameters.get(s)
+        if u is not None:
+            return u
+        if self._unit_speed and not self._closed:
+            if s < 0.0:
+                return self._u0 + s
+            if s > self._length_m:
+                return self._u1 + (s - self._length_m)
+            return self._u0 + s
+        return float(self._parameter(np.array([s]))[0])
+
+    def _scalar_sample(self, u: float) -> PathSample:
+        x, y, r1x, r1y, r2x, r2y, r3x, r3y = self._scalar_derivatives(u)
+        speed_sq = r1x * r1x + r1y * r1y
+        speed = math.sqrt(speed_sq)
+        cross12 = r1x * r2y - r1y * r2x
+        cross13 = r1x * r3y - r1y * r3x
+        return PathSample(
+            x_m=x, y_m=y, tangent_rad=math.atan2(r1y, r1x),
+            curvature_per_m=cross12 / (speed_sq * speed),
+            curvature_rate_per_m2=(cross13 / (speed_sq * speed_sq) - 3.0 * cross12
+                                   * (r1x * r2x + r1y * r2y)
+                                   / (speed_sq * speed_sq * speed_sq)))
+
+    def _sample_scalar(self, s: float) -> PathSample:
+        return self._scalar_sample(self._scalar_parameter(s))
+
+    def _project_scalar(self, x: float, y: float, s_hint: float) -> PathProjection | None:
+        """The fast path of ``_local_search`` for one point; None where it does not accept."""
+        u_hint = self._scalar_parameter(s_hint)
+        u = u_hint
+        tolerance = self._fast_tolerance
+        half_width = math.inf
+        is_minimum = False
+        step = 0.0
+        for iteration in range(_FAST_NEWTON_ITERATIONS):
+            rx, ry, r1x, r1y, r2x, r2y, _, _ = self._scalar_derivatives(u)
+            offset_x = rx - x
+            offset_y = ry - y
+            speed_sq = r1x * r1x + r1y * r1y
+            if iteration == 0:
+                half_width = _FAST_BRACKET_M / math.sqrt(speed_sq)
+            gradient = offset_x * r1x + offset_y * r1y
+            hessian = speed_sq + (offset_x * r2x + offset_y * r2y)
+            is_minimum = hessian > 0.0
+            step = gradient / hessian if is_minimum else 0.0
+            if step < -half_width:
+                step = -half_width
+            elif step > half_width:
+                step = half_width
+            u = u - step
+            if abs(step) <= tolerance:
+                break
+        else:
+            is_minimum = is_minimum and abs(step) <= 1e3 * tolerance
+        if not (is_minimum and abs(u - u_hint) < half_width * (1.0 - 1e-6)):
+            return None
+        s = self._scalar_arc_length(u)
+        self._remember_parameter(s, u)
+        rx, ry, r1x, r1y, r2x, r2y, r3x, r3y = self._scalar_derivatives(u)
+        speed_sq = r1x * r1x + r1y * r1y
+        speed = math.sqrt(speed_sq)
+        cross12 = r1x * r2y - r1y * r2x
+        cross13 = r1x * r3y - r1y * r3x
+        sample = PathSample(
+            x_m=rx, y_m=ry, tangent_rad=math.atan2(r1y, r1x),
+            curvature_per_m=cross12 / (speed_sq * speed),
+            curvature_rate_per_m2=(cross13 / (speed_sq * speed_sq) - 3.0 * cross12
+                                   * (r1x * r2x + r1y * r2y)
+                                   / (speed_sq * speed_sq * speed_sq)))
+        lateral = (r1x * (y - ry) - r1y * (x - rx)) / speed
+        return PathProjection(s_m=s, lateral_m=lateral, sample=sample)
 
     # ------------------------------------------------------------- projection search
     def _refine(self, points: FloatArray, u_center: FloatArray,
@@ -775,6 +962,7 @@ class StraightLine(_CurvePath):
         self._heading_rad = _finite_float(heading_rad, "heading_rad")
         self._line_length_m = _positive_float(length_m, "length_m")
         self._direction = np.array([math.cos(self._heading_rad), math.sin(self._heading_rad)])
+        self._direction_xy = (float(self._direction[0]), float(self._direction[1]))
         self._setup(np.array([0.0, self._line_length_m]), closed=False, unit_speed=True,
                     spacing_m=max(self._line_length_m / 8.0, 0.25))
 
@@ -786,6 +974,11 @@ class StraightLine(_CurvePath):
             out.append(np.broadcast_to(self._direction, r.shape).copy())
         out.extend(np.zeros_like(r) for _ in range(order - 1))
         return out
+
+    def _point_derivatives(self, u: float) -> tuple[float, ...]:
+        dx, dy = self._direction_xy
+        return (self._start_xy[0] + u * dx, self._start_xy[1] + u * dy, dx, dy,
+                0.0, 0.0, 0.0, 0.0)
 
     def spec(self) -> dict[str, Any]:
         return {"kind": self.kind.value, "start_xy": list(self._start_xy),
@@ -851,6 +1044,17 @@ class CircularArc(_CurvePath):
         if order >= 3:
             out.append(-sign * along / radius**2)
         return out
+
+    def _point_derivatives(self, u: float) -> tuple[float, ...]:
+        radius = self._radius_m
+        sign = self._sign
+        angle = self._start_angle_rad + sign * u / radius
+        cos_a = math.cos(angle)
+        sin_a = math.sin(angle)
+        radius_sq = radius**2
+        return (self._center_xy[0] + radius * cos_a, self._center_xy[1] + radius * sin_a,
+                sign * -sin_a, sign * cos_a, -cos_a / radius, -sin_a / radius,
+                -sign * -sin_a / radius_sq, -sign * cos_a / radius_sq)
 
     def spec(self) -> dict[str, Any]:
         return {"kind": self.kind.value, "center_xy": list(self._center_xy),
@@ -955,6 +1159,33 @@ class SineWave(_CurvePath):
         out[0] += np.asarray(self._start_xy)
         return out
 
+    def _point_derivatives(self, u: float) -> tuple[float, ...]:
+        a = self._amplitude_m
+        k = self._wavenumber
+        phase = k * u + self._phase_rad
+        sin_p = math.sin(phase)
+        cos_p = math.cos(phase)
+        c, s = self._cos_h, self._sin_h
+        y0 = a * sin_p
+        y1 = a * k * cos_p
+        y2 = -a * k**2 * sin_p
+        y3 = -a * k**3 * cos_p
+        return (c * u - s * y0 + self._start_xy[0], s * u + c * y0 + self._start_xy[1],
+                c * 1.0 - s * y1, s * 1.0 + c * y1, c * 0.0 - s * y2, s * 0.0 + c * y2,
+                c * 0.0 - s * y3, s * 0.0 + c * y3)
+
+    def _weighted_speed_sum(self, interval: tuple, start: float, half: float) -> float:
+        ak = self._amplitude_m * self._wavenumber
+        k = self._wavenumber
+        phase = self._phase_rad
+        cos = math.cos
+        sqrt = math.sqrt
+        total = 0.0
+        for node, weight in zip(_GL_NODES_PLUS_ONE, _GL_WEIGHT_LIST):
+            slope = ak * cos(k * (start + half * node) + phase)
+            total += sqrt(1.0 + slope * slope) * weight
+        return total
+
     def spec(self) -> dict[str, Any]:
         return {"kind": self.kind.value, "amplitude_m": self._amplitude_m,
                 "wavelength_m": self._wavelength_m, "length_x_m": self._length_x_m,
@@ -1021,6 +1252,33 @@ class FigureEight(_CurvePath):
         out = [_rotate(v, self._cos_h, self._sin_h) for v in local]
         out[0] += np.asarray(self._center_xy)
         return out
+
+    def _point_derivatives(self, u: float) -> tuple[float, ...]:
+        a = self._half_length_m
+        sigma = self._sigma
+        sin_t, cos_t = math.sin(u), math.cos(u)
+        sin_2t, cos_2t = math.sin(2.0 * u), math.cos(2.0 * u)
+        local = (a * sin_t, sigma * 0.5 * a * sin_2t, a * cos_t, sigma * a * cos_2t,
+                 -a * sin_t, -2.0 * sigma * a * sin_2t, -a * cos_t, -4.0 * sigma * a * cos_2t)
+        c, s = self._cos_h, self._sin_h
+        return (c * local[0] - s * local[1] + self._center_xy[0],
+                s * local[0] + c * local[1] + self._center_xy[1],
+                c * local[2] - s * local[3], s * local[2] + c * local[3],
+                c * local[4] - s * local[5], s * local[4] + c * local[5],
+                c * local[6] - s * local[7], s * local[6] + c * local[7])
+
+    def _weighted_speed_sum(self, interval: tuple, start: float, half: float) -> float:
+        a = self._half_length_m
+        sigma_a = self._sigma * a
+        cos = math.cos
+        sqrt = math.sqrt
+        total = 0.0
+        for node, weight in zip(_GL_NODES_PLUS_ONE, _GL_WEIGHT_LIST):
+            u = start + half * node
+            x1 = a * cos(u)
+            y1 = sigma_a * cos(2.0 * u)
+            total += sqrt(x1 * x1 + y1 * y1) * weight
+        return total
 
     def spec(self) -> dict[str, Any]:
         return {"kind": self.kind.value, "half_length_m": self._half_length_m,
@@ -1174,6 +1432,46 @@ class WaypointPath(_CurvePath):
                 acc = acc * tau + coefficients[..., power, :] * falling[power]
             out.append(acc)
         return out
+
+    def _interval_data(self, index: int) -> tuple[float, ...]:
+        """Piece ``index``'s Horner coefficients a_p p!/(p-d)!, highest power p first, for
+        x then y of each derivative order d = 0..3 (the products ``_curve_derivatives``
+        forms, so both evaluate alike): 6 + 6, 5 + 5, 4 + 4, 3 + 3 values."""
+        piece = self._coefficients[index].tolist()  # (k + 1) rows of (x, y)
+        k = self._DEGREE
+        values: list[float] = []
+        for d in range(4):
+            falling = self._falling[d]
+            for axis in (0, 1):
+                values.extend(piece[p][axis] * falling[p] for p in range(k, d - 1, -1))
+        return tuple(values)
+
+    def _point_derivatives(self, u: float) -> tuple[float, ...]:
+        interval = self._scalar_interval(u)
+        t = u - interval[1]
+        (x5, x4, x3, x2, x1, x0, y5, y4, y3, y2, y1, y0,
+         dx4, dx3, dx2, dx1, dx0, dy4, dy3, dy2, dy1, dy0,
+         ddx3, ddx2, ddx1, ddx0, ddy3, ddy2, ddy1, ddy0,
+         dddx2, dddx1, dddx0, dddy2, dddy1, dddy0) = interval[4]
+        return (((((x5 * t + x4) * t + x3) * t + x2) * t + x1) * t + x0,
+                ((((y5 * t + y4) * t + y3) * t + y2) * t + y1) * t + y0,
+                (((dx4 * t + dx3) * t + dx2) * t + dx1) * t + dx0,
+                (((dy4 * t + dy3) * t + dy2) * t + dy1) * t + dy0,
+                ((ddx3 * t + ddx2) * t + ddx1) * t + ddx0,
+                ((ddy3 * t + ddy2) * t + ddy1) * t + ddy0,
+                (dddx2 * t + dddx1) * t + dddx0,
+                (dddy2 * t + dddy1) * t + dddy0)
+
+    def _weighted_speed_sum(self, interval: tuple, start: float, half: float) -> float:
+        dx4, dx3, dx2, dx1, dx0, dy4, dy3, dy2, dy1, dy0 = interval[4][12:22]
+        sqrt = math.sqrt
+        total = 0.0
+        for node, weight in zip(_GL_NODES_PLUS_ONE, _GL_WEIGHT_LIST):
+            t = start + half * node - start
+            dx = (((dx4 * t + dx3) * t + dx2) * t + dx1) * t + dx0
+            dy = (((dy4 * t + dy3) * t + dy2) * t + dy1) * t + dy0
+            total += sqrt(dx * dx + dy * dy) * weight
+        return total
 
     def _interval_derivatives(self, start: int, stop: int,
                               fractions: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -84,6 +84,12 @@ class OrientationProfile:
     def evaluate(self, s_m):
         """(theta_d in rad, c_d = d theta_d/ds in rad/m, g_d = d^2 theta_d/ds^2 in rad/m^2)."""
         k = 2.0 * math.pi / self.wavelength_m
+        if isinstance(s_m, float):
+            phase = k * s_m + self.phase_rad
+            sin_phase = math.sin(phase)
+            return (self.offset_rad + self.amplitude_rad * sin_phase,
+                    self.amplitude_rad * k * math.cos(phase),
+                    -self.amplitude_rad * k * k * sin_phase)
         phase = k * np.asarray(s_m, dtype=float) + self.phase_rad
         theta_d = self.offset_rad + self.amplitude_rad * np.sin(phase)
         c_d = self.amplitude_rad * k * np.cos(phase)
@@ -219,6 +225,14 @@ def scooter_law(
         orientation: the desired orientation profile theta_d(s).
         params: gains and guards.
     """
+    scalar_inputs = (state.s_m, state.lateral_m, state.heading_error_rad,
+                     state.curvature_per_m, state.curvature_rate_per_m2,
+                     front_wheel_angle_rad, curvature_per_m, speed_mps, normal_input,
+                     torque_input, alpha_translation, alpha_rotation)
+    if all(isinstance(value, (float, int)) and not isinstance(value, bool)
+           for value in scalar_inputs):
+        return _scooter_law_scalar(*(float(value) for value in scalar_inputs),
+                                   orientation, params)
     y = np.asarray(state.lateral_m, dtype=float)
     c = np.asarray(state.curvature_per_m, dtype=float)
     g = np.asarray(state.curvature_rate_per_m2, dtype=float)
@@ -290,6 +304,95 @@ def scooter_law(
     )
 
 
+_CURVATURE_SINGULARITY = int(LimitFlag.CURVATURE_SINGULARITY)
+_DEVIATION = int(LimitFlag.DEVIATION)
+_NO_AUTHORITY = int(LimitFlag.NO_AUTHORITY)
+_STEERING_RATE = int(LimitFlag.STEERING_RATE)
+_STEERING_ANGLE = int(LimitFlag.STEERING_ANGLE)
+
+
+def _wrap(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _clip(value: float, limit: float) -> float:
+    return -limit if value < -limit else limit if value > limit else value
+
+
+def _scooter_law_scalar(s: float, y: float, theta: float, c: float, g: float, phi: float,
+                        sigma: float, v: float, f_perp: float, torque: float, alpha_1: float,
+                        alpha_2: float, orientation: OrientationProfile,
+                        params: ScooterControlParameters) -> ScooterCommand:
+    """``scooter_law`` for one vehicle in float arithmetic: the same steps and guards
+    (numpy's overhead per call would cost more than the arithmetic; tests compare both)."""
+    k = 2.0 * math.pi / orientation.wavelength_m
+    phase = k * s + orientation.phase_rad
+    sin_phase = math.sin(phase)
+    theta_d = orientation.offset_rad + orientation.amplitude_rad * sin_phase
+    c_d = orientation.amplitude_rad * k * math.cos(phase)
+    g_d = -orientation.amplitude_rad * k * k * sin_phase
+    orientation_error = _wrap(theta - theta_d)
+
+    psi = theta + phi
+    cos_psi, sin_psi = math.cos(psi), math.sin(psi)
+    safe_cos = math.copysign(1e-6, cos_psi) if abs(cos_psi) < 1e-6 else cos_psi
+    d = 1.0 - c * y
+    limits = 0
+    if d < params.min_distance_factor:
+        limits |= _CURVATURE_SINGULARITY
+        d = params.min_distance_factor
+    moving = v * cos_psi
+    sign = (1.0 if moving > 0.0 else -1.0 if moving < 0.0
+            else 1.0 if cos_psi > 0.0 else -1.0 if cos_psi < 0.0 else 1.0)
+
+    lateral_slope = _clip(sin_psi / safe_cos * d * sign, 1e6)
+    error_limit = params.max_restoring_deviation_m
+    spring_error = _clip(y, error_limit)
+    if abs(y) > error_limit:
+        limits |= _DEVIATION
+    u_y = (-(1.0 - alpha_1) * (params.k_p_lateral * spring_error
+                               + params.k_v_lateral * lateral_slope)
+           + alpha_1 * params.k_f * f_perp)
+    wanted_curvature = (u_y * cos_psi**3 / d**2
+                        + c * cos_psi * (1.0 + sin_psi**2) / d
+                        + g * y * sin_psi * cos_psi**2 / d**2)
+    front_rate = v * (wanted_curvature - sigma)
+
+    no_authority = abs(cos_psi) < params.min_authority_cos
+    if no_authority:
+        wanted_slope = -(params.k_p_lateral / params.k_v_lateral) * spring_error
+        max_slope = math.tan(params.max_approach_angle_rad)
+        target = math.atan2(_clip(wanted_slope / d, max_slope), sign)
+        if v < 0.0:
+            target = target + math.pi
+        front_rate = (params.reaching_gain_per_m * abs(v) * _wrap(target - psi)
+                      - v * sigma + c * v * cos_psi / d)
+        limits |= _NO_AUTHORITY
+
+    limited_front_rate = _clip(front_rate, params.max_front_wheel_rate_rad_s)
+    rate_limited = limited_front_rate != front_rate
+
+    applied_curvature = (sigma + limited_front_rate / v if abs(v) > 1e-9
+                         else wanted_curvature)
+    orientation_slope = sign * (sigma * d / safe_cos - (c + c_d))
+    u_theta = (-(1.0 - alpha_2) * (params.k_p_orientation * orientation_error
+                                   + params.k_v_orientation * orientation_slope)
+               + alpha_2 * params.k_tau * torque)
+    coupling = (-g * y / safe_cos - 2.0 * c * d * sin_psi / safe_cos**2
+                + applied_curvature * d**2 * sin_psi / safe_cos**3)
+    curvature_rate = v * cos_psi**2 / d**2 * (u_theta + g + g_d - sigma * coupling)
+    if no_authority:
+        curvature_rate = 0.0
+    limited_curvature_rate = _clip(curvature_rate, params.max_curvature_rate_per_m_s)
+    if rate_limited or limited_curvature_rate != curvature_rate:
+        limits |= _STEERING_RATE
+    return ScooterCommand(
+        front_wheel_rate_rad_s=limited_front_rate, curvature_rate_per_m_s=limited_curvature_rate,
+        u_y=u_y, u_theta=u_theta, lateral_slope=lateral_slope,
+        orientation_error_rad=orientation_error, orientation_slope=orientation_slope,
+        limits=limits)
+
+
 def integrate_steering(
     measured_front_wheel_angle_rad,
     measured_curvature_per_m,
@@ -308,6 +411,13 @@ def integrate_steering(
     """
     angle = measured_front_wheel_angle_rad + command.front_wheel_rate_rad_s * period_s
     curvature = measured_curvature_per_m + command.curvature_rate_per_m_s * period_s
+    if isinstance(angle, float) and isinstance(curvature, float) and isinstance(
+            command.limits, int):
+        limited_angle = _clip(angle, params.max_front_wheel_angle_rad)
+        limited_curvature = _clip(curvature, params.max_curvature_per_m)
+        clipped = limited_angle != angle or limited_curvature != curvature
+        return (limited_angle, limited_curvature,
+                command.limits | (_STEERING_ANGLE if clipped else 0))
     limited_angle = np.clip(angle, -params.max_front_wheel_angle_rad,
                             params.max_front_wheel_angle_rad)
     limited_curvature = np.clip(curvature, -params.max_curvature_per_m,

@@ -145,6 +145,12 @@ def wheelchair_law(
         The command and the guards that acted. Vectorized: every argument may be an array
         over N vehicles (broadcast together).
     """
+    if _all_floats(state.lateral_m, state.heading_error_rad, state.curvature_per_m,
+                   state.curvature_rate_per_m2, speed_mps, normal_input, alpha):
+        return _wheelchair_law_scalar(float(state.lateral_m), float(state.heading_error_rad),
+                                      float(state.curvature_per_m),
+                                      float(state.curvature_rate_per_m2), float(speed_mps),
+                                      float(normal_input), float(alpha), params)
     y = np.asarray(state.lateral_m, dtype=float)
     theta = np.asarray(state.heading_error_rad, dtype=float)
     c = np.asarray(state.curvature_per_m, dtype=float)
@@ -179,6 +185,69 @@ def wheelchair_law(
         lateral_slope=scalar_or_array(slope),
         limits=scalar_or_array(limits, int),
     )
+
+
+def _all_floats(*values) -> bool:
+    return all(isinstance(value, (float, int)) and not isinstance(value, bool)
+               for value in values)
+
+
+_CURVATURE_SINGULARITY = int(LimitFlag.CURVATURE_SINGULARITY)
+_DEVIATION = int(LimitFlag.DEVIATION)
+_NO_AUTHORITY = int(LimitFlag.NO_AUTHORITY)
+_TURN_RATE = int(LimitFlag.TURN_RATE)
+_LATERAL_ACCELERATION = int(LimitFlag.LATERAL_ACCELERATION)
+
+
+def _wheelchair_law_scalar(y: float, theta: float, c: float, g: float, v: float,
+                           f_perp: float, alpha: float,
+                           params: WheelchairControlParameters) -> WheelchairCommand:
+    """``wheelchair_law`` for one vehicle in float arithmetic: the same steps and guards
+    (numpy's overhead per call would cost more than the arithmetic; tests compare both)."""
+    cos_theta = math.cos(theta)
+    sin_theta = math.sin(theta)
+    d = 1.0 - c * y
+    limits = 0
+    if d < params.min_distance_factor:
+        limits |= _CURVATURE_SINGULARITY
+        d = params.min_distance_factor
+    moving = v * cos_theta
+    sign = (1.0 if moving > 0.0 else -1.0 if moving < 0.0
+            else 1.0 if cos_theta > 0.0 else -1.0 if cos_theta < 0.0 else 1.0)
+    safe_cos = math.copysign(1e-6, cos_theta) if abs(cos_theta) < 1e-6 else cos_theta
+    slope = min(max(sin_theta / safe_cos * d * sign, -1e6), 1e6)
+    error_limit = params.max_restoring_deviation_m
+    spring_error = min(max(y, -error_limit), error_limit)
+    if abs(y) > error_limit:
+        limits |= _DEVIATION
+    u = (-(1.0 - alpha) * (params.k_p * spring_error + params.k_v * slope)
+         + alpha * params.k_f * f_perp)
+    turn_rate = v * (u * cos_theta**3 / d**2
+                     + c * cos_theta * (1.0 + sin_theta**2) / d
+                     + g * y * sin_theta * cos_theta**2 / d**2)
+    if abs(cos_theta) < params.min_authority_cos:
+        wanted_slope = -(params.k_p / params.k_v) * spring_error
+        max_slope = math.tan(params.max_approach_angle_rad)
+        target = math.atan2(min(max(wanted_slope / d, -max_slope), max_slope), sign)
+        if v < 0.0:
+            target = target + math.pi
+        path_rate = c * v * cos_theta / d
+        error = (target - theta + math.pi) % (2.0 * math.pi) - math.pi
+        turn_rate = path_rate + params.reaching_gain_per_m * abs(v) * error
+        limits |= _NO_AUTHORITY
+    max_rate = params.max_turn_rate_rad_s
+    limited = min(max(turn_rate, -max_rate), max_rate)
+    if limited != turn_rate:
+        limits |= _TURN_RATE
+    speed = abs(v)
+    if speed > 0.0:
+        lateral_cap = params.max_lateral_acceleration_mps2 / max(speed, 1e-9)
+        capped = min(max(limited, -lateral_cap), lateral_cap)
+        if capped != limited:
+            limits |= _LATERAL_ACCELERATION
+    else:
+        capped = limited
+    return WheelchairCommand(turn_rate_rad_s=capped, u=u, lateral_slope=slope, limits=limits)
 
 
 def _reaching_turn_rate(v, y, theta, c, d, sign, params):
