@@ -753,8 +753,13 @@ class _CurvePath(GuidePath):
         half_width = math.inf
         is_minimum = False
         step = 0.0
+        # Inside an open path's domain (the common case) skip the wrapping/extension step.
+        u0, u1 = (math.inf, -math.inf) if self._closed else (self._u0, self._u1)
+        point_derivatives = self._point_derivatives
+        scalar_derivatives = self._scalar_derivatives
         for iteration in range(_FAST_NEWTON_ITERATIONS):
-            rx, ry, r1x, r1y, r2x, r2y, _, _ = self._scalar_derivatives(u)
+            rx, ry, r1x, r1y, r2x, r2y, _, _ = (
+                point_derivatives(u) if u0 <= u <= u1 else scalar_derivatives(u))
             offset_x = rx - x
             offset_y = ry - y
             speed_sq = r1x * r1x + r1y * r1y

@@ -167,6 +167,11 @@ def simulate_wheelchair(
     elastic = elastic or ElasticParameters()
     steps, substeps = _steps(duration_s, step_s, control_period_s, timing)
     count = max(np.size(value) for value in initial_pose)
+    if count == 1:
+        return _simulate_one_wheelchair(
+            path, tuple(float(np.asarray(value).reshape(-1)[0]) for value in initial_pose),
+            steps=steps, substeps=substeps, step_s=step_s, timing=timing, speed=speed,
+            user_input=user_input, control=control, elastic=elastic, method=method)
     state = np.stack([_as_column(value, count) for value in initial_pose] + [np.zeros(count)],
                      axis=1)
     s_hint = np.asarray(path.project(state[:, 0], state[:, 1]).s_m, dtype=float)
@@ -221,6 +226,73 @@ def simulate_wheelchair(
         s_hint = np.asarray(frenet.s_m, dtype=float)
         state = _rk4_step(lambda t_, x_: evaluate(t_, x_)[5], t, state, step_s, first=rates)
 
+    series["limits"] = series["limits"].astype(np.int64)
+    return WheelchairRun(time_s=times, **series)
+
+
+def _simulate_one_wheelchair(path, pose: tuple[float, float, float], *, steps: int,
+                             substeps: int, step_s: float, timing: ControlTiming,
+                             speed: SpeedProfile, user_input: InputProfile | None,
+                             control: WheelchairControlParameters, elastic: ElasticParameters,
+                             method: NormalInputMethod) -> WheelchairRun:
+    """``simulate_wheelchair`` for N = 1 in float arithmetic: the same steps in the same
+    order (numpy's overhead per call would cost more than one vehicle's arithmetic; the
+    tests compare a batch with single runs). In SAMPLED timing the RK stages skip the law,
+    whose output is held there anyway."""
+    sampled = timing is ControlTiming.SAMPLED
+    min_distance_factor = control.min_distance_factor
+    s_hint = float(path.project(pose[0], pose[1]).s_m)
+
+    def evaluate(t: float, x: float, y: float, yaw: float, with_law: bool):
+        frenet = frenet_state(path, x, y, yaw, s_hint_m=s_hint)
+        v = speed(t, frenet.s_m)
+        v = v if isinstance(v, float) else float(np.asarray(v, dtype=float))
+        f_perp = alpha = 0.0
+        command = None
+        if with_law:
+            if user_input is not None:
+                forward, lateral = user_input(t, frenet.s_m)[:2]
+                f_perp = float(normal_input(forward, lateral, frenet.heading_error_rad, method))
+                alpha = float(elastic_factor(f_perp, abs(frenet.lateral_m), elastic))
+            command = wheelchair_law(frenet, v, f_perp, alpha, control)
+        turn_rate = held_turn_rate if sampled else float(command.turn_rate_rad_s)
+        d = 1.0 - frenet.curvature_per_m * frenet.lateral_m
+        d = d if d >= min_distance_factor else min_distance_factor
+        s_rate = v * math.cos(frenet.heading_error_rad) / d
+        rates = (v * math.cos(yaw), v * math.sin(yaw), turn_rate, abs(s_rate))
+        return frenet, v, f_perp, alpha, command, rates
+
+    names = ("x_m", "y_m", "yaw_rad", "s_m", "lateral_m", "heading_error_rad",
+             "curvature_per_m", "eta_m", "speed_mps", "turn_rate_rad_s", "alpha",
+             "normal_input", "u", "limits")
+    rows: list[tuple] = []
+    times = np.arange(steps + 1) * step_s
+    state = (pose[0], pose[1], pose[2], 0.0)
+    held_turn_rate = 0.0
+    h = step_s
+    for index in range(steps + 1):
+        t = float(times[index])
+        frenet, v, f_perp, alpha, command, rates = evaluate(t, *state[:3], True)
+        if sampled and index % substeps == 0:
+            held_turn_rate = float(command.turn_rate_rad_s)
+            rates = (rates[0], rates[1], held_turn_rate, rates[3])
+        rows.append((state[0], state[1], state[2], frenet.s_m, frenet.lateral_m,
+                     frenet.heading_error_rad, frenet.curvature_per_m, state[3], v, rates[2],
+                     alpha, f_perp, command.u, command.limits))
+        if index == steps:
+            break
+        s_hint = frenet.s_m
+        k1 = rates
+        middle = t + 0.5 * h
+        k2 = evaluate(middle, *(a + 0.5 * h * b for a, b in zip(state[:3], k1)),
+                      not sampled)[5]
+        k3 = evaluate(middle, *(a + 0.5 * h * b for a, b in zip(state[:3], k2)),
+                      not sampled)[5]
+        k4 = evaluate(t + h, *(a + h * b for a, b in zip(state[:3], k3)), not sampled)[5]
+        state = tuple(a + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                      for a, b1, b2, b3, b4 in zip(state, k1, k2, k3, k4))
+    columns = np.array(rows, dtype=float).T
+    series = {name: columns[i][:, None].copy() for i, name in enumerate(names)}
     series["limits"] = series["limits"].astype(np.int64)
     return WheelchairRun(time_s=times, **series)
 
@@ -374,5 +446,6 @@ def simulate_scooter(
 
 
 def constant_speed(speed_mps: float) -> SpeedProfile:
-    """v(t, s) = speed_mps for every vehicle."""
-    return lambda t, s: np.full(np.shape(s), float(speed_mps))
+    """v(t, s) = speed_mps for every vehicle (a float for one vehicle's float s)."""
+    value = float(speed_mps)
+    return lambda t, s: value if isinstance(s, float) else np.full(np.shape(s), value)
