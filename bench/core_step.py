@@ -111,8 +111,12 @@ def brute_force_side(projector: BruteForceProjection, xs: list[float],
 
 def core_step_sides(path, xs: list[float], ys: list[float]) -> dict[str, Callable]:
     """Each vehicle's core step, on floats (the controller's case) and on 1-vehicle arrays."""
-    from epc_ros.core.elastic import ElasticParameters, NormalInputMethod, elastic_factor
-    from epc_ros.core.elastic import normal_input
+    from epc_ros.core.elastic import (
+        ElasticParameters,
+        NormalInputMethod,
+        elastic_factor,
+        normal_input,
+    )
     from epc_ros.core.path_following import frenet_state
     from epc_ros.core.scooter_control import (
         OrientationProfile,

@@ -285,7 +285,10 @@ class SpeedShaper:
 
 
 def _finite(*values: float) -> bool:
-    return all(math.isfinite(value) for value in values)
+    for value in values:
+        if not math.isfinite(value):
+            return False
+    return True
 
 
 class ElasticPathController:
@@ -359,8 +362,11 @@ class ElasticPathController:
         then a FAULT with that reason.
         """
         period_s = 1.0 / self.params.control_rate_hz
-        input_stamp = max((sample.stamp_ns for sample in (pose, intent, steering)
-                           if sample is not None), default=0)
+        input_stamp = None
+        for sample in (pose, intent, steering):
+            if sample is not None and (input_stamp is None or sample.stamp_ns > input_stamp):
+                input_stamp = sample.stamp_ns
+        input_stamp = 0 if input_stamp is None else input_stamp
         reason = fault or self._fault_reason(now_ns, pose, intent, steering)
         if reason:
             self._armed = False

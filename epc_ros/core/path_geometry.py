@@ -80,11 +80,7 @@ _NEWTON_ITERATIONS = 40
 _GL_NODES_PLUS_ONE = tuple(float(node + 1.0) for node in _GL_NODES)
 _GL_WEIGHT_LIST = tuple(float(weight) for weight in _GL_WEIGHTS)
 _PARAMETER_CACHE_SIZE = 8
-"""Recent projections whose (s -> u) the scalar search remembers: a simulator's RK stages
-are all hinted with the s of the step's start, a few projections back."""
-_GL_NODE_FRACTIONS = tuple(float(0.5 * (node + 1.0)) for node in _GL_NODES)
-_GL_WEIGHT_LIST = tuple(float(weight) for weight in _GL_WEIGHTS)
-_PARAMETER_CACHE_SIZE = 8
+_RECENT_PROJECTIONS = 4  # the same for arrays: (s, u) of the last few vectorized projections
 """Recent projections whose (s -> u) the scalar search remembers: a simulator's RK stages
 are all hinted with the s of the step's start, a few projections back."""
 _SETUP_CHUNK = 1 << 12  # quadrature intervals processed per vectorized block at set-up
@@ -337,6 +333,13 @@ class _CurvePath(GuidePath):
         each u, when the caller knows it: a spline then skips its own interval search.
         """
 
+    def _curve_speed(self, u: FloatArray, *,
+                     interval: npt.NDArray[np.intp] | None = None) -> FloatArray:
+        """|r'(u)| at u within the domain (``interval`` as for ``_curve_derivatives``);
+        kinds override it where the speed alone is cheaper than r and r'."""
+        r1 = self._curve_derivatives(u, 1, interval=interval)[1]
+        return np.sqrt(_dot(r1, r1))
+
     def _interval_derivatives(self, start: int, stop: int,
                               fractions: FloatArray) -> tuple[FloatArray, FloatArray]:
         """r' and r'' at ``a + fractions (b - a)`` of intervals [start, stop) of
@@ -421,14 +424,13 @@ class _CurvePath(GuidePath):
         self._dense_u = None
         self._dense_tree = None
         self._scalar_parameters: dict[float, float] = {}
+        self._recent_projections: list[tuple[FloatArray, FloatArray]] = []
         self._interval_cache: tuple | None = None
         self._fast_tolerance = 1e-12 * max(1.0, abs(self._u0), abs(self._u1))
         self._start_ray = (float(self._start_point[0]), float(self._start_point[1]),
                            float(self._start_tangent[0]), float(self._start_tangent[1]))
         self._end_ray = (float(self._end_point[0]), float(self._end_point[1]),
                          float(self._end_tangent[0]), float(self._end_tangent[1]))
-        self._scalar_parameters: dict[float, float] = {}
-        self._tolerance_fast = 1e-12 * max(1.0, abs(self._u0), abs(self._u1))
 
     # ------------------------------------------------------ parameter <-> arc length
     def _wrap(self, u: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -470,8 +472,8 @@ class _CurvePath(GuidePath):
         a = self._u_breaks[j]
         half = 0.5 * (u - a)
         nodes = a[..., None] + half[..., None] * (_GL_NODES + 1.0)
-        r1 = self._curve_derivatives(nodes, 1, interval=j[..., None])[1]
-        return self._s_breaks[j] + half * (np.sqrt(_dot(r1, r1)) @ _GL_WEIGHTS)
+        speed = self._curve_speed(nodes, interval=j[..., None])
+        return self._s_breaks[j] + half * (speed @ _GL_WEIGHTS)
 
     def _arc_length(self, u: FloatArray) -> FloatArray:
         """s(u) for any u (m): unwrapped for closed curves, extended for open ones."""
@@ -498,8 +500,7 @@ class _CurvePath(GuidePath):
             half = 0.5 * (u - a)
             nodes = np.concatenate(
                 [a[..., None] + half[..., None] * (_GL_NODES + 1.0), u[..., None]], axis=-1)
-            r1 = self._curve_derivatives(nodes, 1, interval=j[..., None])[1]
-            speed = np.sqrt(_dot(r1, r1))
+            speed = self._curve_speed(nodes, interval=j[..., None])
             s_u = s_a + half * (speed[..., :-1] @ _GL_WEIGHTS)
             step = (s_u - s) / speed[..., -1]
             u_next = np.clip(u - step, a, b)
@@ -510,10 +511,11 @@ class _CurvePath(GuidePath):
         return u
 
     def _cached_parameter(self, s: FloatArray) -> FloatArray:
-        """u(s), reusing the last projection's result when s is exactly its output."""
-        last = getattr(self, "_last_projection", None)
-        if last is not None and last[0].shape == s.shape and np.array_equal(last[0], s):
-            return last[1].copy()
+        """u(s), reusing a recent projection's result when s is exactly its output (a
+        simulator's RK stages are all hinted with the s of the step's start)."""
+        for last_s, last_u in reversed(self._recent_projections):
+            if last_s.shape == s.shape and np.array_equal(last_s, s):
+                return last_u.copy()
         return self._parameter(s)
 
     def _parameter(self, s: FloatArray) -> FloatArray:
@@ -610,8 +612,10 @@ class _CurvePath(GuidePath):
                 u_global = u_global + laps * self._u_period
             u[index] = u_global
         s = self._arc_length(u)
-        # Remembered so that the next call, hinted with this very s, skips u(s).
-        self._last_projection = (s, u)
+        # Remembered so that a later call, hinted with this very s, skips u(s).
+        self._recent_projections.append((s, u))
+        if len(self._recent_projections) > _RECENT_PROJECTIONS:
+            del self._recent_projections[0]
         if scalar:
             self._remember_parameter(float(s[0]), float(u[0]))
         r, r1, r2, r3 = self._derivatives(u, 3)
@@ -750,9 +754,13 @@ class _CurvePath(GuidePath):
         u_hint = self._scalar_parameter(s_hint)
         u = u_hint
         tolerance = self._fast_tolerance
+        # Newton converges quadratically here: once a step is below ~sqrt(tolerance) and a
+        # hundredth of the one before, the next would be far below the tolerance, so it is
+        # not taken (u then differs from the vectorized search's by < 1e-15).
+        settled = 1e-2 * math.sqrt(tolerance)
         half_width = math.inf
         is_minimum = False
-        step = 0.0
+        step = previous_step = math.inf
         # Inside an open path's domain (the common case) skip the wrapping/extension step.
         u0, u1 = (math.inf, -math.inf) if self._closed else (self._u0, self._u1)
         point_derivatives = self._point_derivatives
@@ -774,8 +782,10 @@ class _CurvePath(GuidePath):
             elif step > half_width:
                 step = half_width
             u = u - step
-            if abs(step) <= tolerance:
+            size = abs(step)
+            if size <= tolerance or (size <= settled and size <= 1e-2 * previous_step):
                 break
+            previous_step = size
         else:
             is_minimum = is_minimum and abs(step) <= 1e3 * tolerance
         if not (is_minimum and abs(u - u_hint) < half_width * (1.0 - 1e-6)):
@@ -1179,6 +1189,12 @@ class SineWave(_CurvePath):
                 c * 1.0 - s * y1, s * 1.0 + c * y1, c * 0.0 - s * y2, s * 0.0 + c * y2,
                 c * 0.0 - s * y3, s * 0.0 + c * y3)
 
+    def _curve_speed(self, u: FloatArray, *,
+                     interval: npt.NDArray[np.intp] | None = None) -> FloatArray:
+        slope = (self._amplitude_m * self._wavenumber) * np.cos(
+            self._wavenumber * u + self._phase_rad)
+        return np.sqrt(1.0 + slope * slope)
+
     def _weighted_speed_sum(self, interval: tuple, start: float, half: float) -> float:
         ak = self._amplitude_m * self._wavenumber
         k = self._wavenumber
@@ -1271,6 +1287,13 @@ class FigureEight(_CurvePath):
                 c * local[2] - s * local[3], s * local[2] + c * local[3],
                 c * local[4] - s * local[5], s * local[4] + c * local[5],
                 c * local[6] - s * local[7], s * local[6] + c * local[7])
+
+    def _curve_speed(self, u: FloatArray, *,
+                     interval: npt.NDArray[np.intp] | None = None) -> FloatArray:
+        a = self._half_length_m
+        x1 = a * np.cos(u)
+        y1 = (self._sigma * a) * np.cos(2.0 * u)
+        return np.sqrt(x1 * x1 + y1 * y1)
 
     def _weighted_speed_sum(self, interval: tuple, start: float, half: float) -> float:
         a = self._half_length_m
@@ -1477,6 +1500,23 @@ class WaypointPath(_CurvePath):
             dy = (((dy4 * t + dy3) * t + dy2) * t + dy1) * t + dy0
             total += sqrt(dx * dx + dy * dy) * weight
         return total
+
+    def _curve_speed(self, u: FloatArray, *,
+                     interval: npt.NDArray[np.intp] | None = None) -> FloatArray:
+        # The r' pass of _curve_derivatives alone.
+        breaks = self._u_breaks
+        if interval is None:
+            j = np.clip(np.searchsorted(breaks, u, side="right") - 1, 0, len(breaks) - 2)
+        else:
+            j = interval
+        tau = (u - breaks[j])[..., None]
+        coefficients = self._coefficients[j]
+        k = self._DEGREE
+        falling = self._falling[1]
+        acc = coefficients[..., k, :] * falling[k]
+        for power in range(k - 1, 0, -1):
+            acc = acc * tau + coefficients[..., power, :] * falling[power]
+        return np.sqrt(_dot(acc, acc))
 
     def _interval_derivatives(self, start: int, stop: int,
                               fractions: FloatArray) -> tuple[FloatArray, FloatArray]:

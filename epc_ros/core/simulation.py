@@ -23,7 +23,7 @@ from collections.abc import Callable
 import numpy as np
 
 from epc_ros.core.elastic import ElasticParameters, NormalInputMethod, elastic_factor, normal_input
-from epc_ros.core.path_following import frenet_state, safe_distance_factor
+from epc_ros.core.path_following import frenet_state, safe_distance_factor, wrap_angle
 from epc_ros.core.scooter_control import (
     OrientationProfile,
     ScooterControlParameters,
@@ -176,6 +176,19 @@ def simulate_wheelchair(
                      axis=1)
     s_hint = np.asarray(path.project(state[:, 0], state[:, 1]).s_m, dtype=float)
 
+    def stage_rates(t, pose):
+        """The state derivative at an RK stage: with the law (CONTINUOUS), or under the
+        held turn rate (SAMPLED), where the law's output would not be used."""
+        if timing is not ControlTiming.SAMPLED:
+            return evaluate(t, pose)[5]
+        frenet = frenet_state(path, pose[:, 0], pose[:, 1], pose[:, 2], s_hint_m=s_hint)
+        v = np.broadcast_to(np.asarray(speed(t, frenet.s_m), dtype=float), (count,))
+        d, _ = safe_distance_factor(frenet.curvature_per_m, frenet.lateral_m,
+                                    control.min_distance_factor)
+        s_rate = v * np.cos(frenet.heading_error_rad) / d
+        return np.stack([v * np.cos(pose[:, 2]), v * np.sin(pose[:, 2]), held_turn_rate,
+                         np.abs(s_rate)], axis=1)
+
     def evaluate(t, pose):
         """The law at one state; its state derivative under the command then applied."""
         frenet = frenet_state(path, pose[:, 0], pose[:, 1], pose[:, 2], s_hint_m=s_hint)
@@ -208,9 +221,12 @@ def simulate_wheelchair(
 
     for index in range(steps + 1):
         t = times[index]
-        if timing is ControlTiming.SAMPLED and index % substeps == 0:
-            held_turn_rate = np.asarray(evaluate(t, state)[4].turn_rate_rad_s, dtype=float)
         frenet, v, f_perp, alpha, command, rates = evaluate(t, state)
+        if timing is ControlTiming.SAMPLED and index % substeps == 0:
+            # The law at this very state, held from here on (the same evaluation).
+            held_turn_rate = np.broadcast_to(
+                np.asarray(command.turn_rate_rad_s, dtype=float), (count,)).copy()
+            rates[:, 2] = held_turn_rate
         row = {
             "x_m": state[:, 0], "y_m": state[:, 1], "yaw_rad": state[:, 2],
             "s_m": frenet.s_m, "lateral_m": frenet.lateral_m,
@@ -224,7 +240,7 @@ def simulate_wheelchair(
         if index == steps:
             break
         s_hint = np.asarray(frenet.s_m, dtype=float)
-        state = _rk4_step(lambda t_, x_: evaluate(t_, x_)[5], t, state, step_s, first=rates)
+        state = _rk4_step(stage_rates, t, state, step_s, first=rates)
 
     series["limits"] = series["limits"].astype(np.int64)
     return WheelchairRun(time_s=times, **series)
@@ -243,24 +259,38 @@ def _simulate_one_wheelchair(path, pose: tuple[float, float, float], *, steps: i
     min_distance_factor = control.min_distance_factor
     s_hint = float(path.project(pose[0], pose[1]).s_m)
 
-    def evaluate(t: float, x: float, y: float, yaw: float, with_law: bool):
+    def speed_at(t: float, s: float) -> float:
+        v = speed(t, s)
+        return v if isinstance(v, float) else float(np.asarray(v, dtype=float))
+
+    def evaluate(t: float, x: float, y: float, yaw: float):
+        """The law at one state, and the state's derivative under the command applied."""
         frenet = frenet_state(path, x, y, yaw, s_hint_m=s_hint)
-        v = speed(t, frenet.s_m)
-        v = v if isinstance(v, float) else float(np.asarray(v, dtype=float))
+        v = speed_at(t, frenet.s_m)
         f_perp = alpha = 0.0
-        command = None
-        if with_law:
-            if user_input is not None:
-                forward, lateral = user_input(t, frenet.s_m)[:2]
-                f_perp = float(normal_input(forward, lateral, frenet.heading_error_rad, method))
-                alpha = float(elastic_factor(f_perp, abs(frenet.lateral_m), elastic))
-            command = wheelchair_law(frenet, v, f_perp, alpha, control)
+        if user_input is not None:
+            forward, lateral = user_input(t, frenet.s_m)[:2]
+            f_perp = float(normal_input(forward, lateral, frenet.heading_error_rad, method))
+            alpha = float(elastic_factor(f_perp, abs(frenet.lateral_m), elastic))
+        command = wheelchair_law(frenet, v, f_perp, alpha, control)
         turn_rate = held_turn_rate if sampled else float(command.turn_rate_rad_s)
         d = 1.0 - frenet.curvature_per_m * frenet.lateral_m
         d = d if d >= min_distance_factor else min_distance_factor
         s_rate = v * math.cos(frenet.heading_error_rad) / d
         rates = (v * math.cos(yaw), v * math.sin(yaw), turn_rate, abs(s_rate))
         return frenet, v, f_perp, alpha, command, rates
+
+    def stage_rates(t: float, x: float, y: float, yaw: float) -> tuple:
+        """The derivative at an RK stage; in SAMPLED timing without the (held) law."""
+        if not sampled:
+            return evaluate(t, x, y, yaw)[5]
+        projection = path.project(x, y, s_hint_m=s_hint)
+        v = speed_at(t, projection.s_m)
+        sample = projection.sample
+        d = 1.0 - sample.curvature_per_m * projection.lateral_m
+        d = d if d >= min_distance_factor else min_distance_factor
+        s_rate = v * math.cos(wrap_angle(yaw - sample.tangent_rad)) / d
+        return (v * math.cos(yaw), v * math.sin(yaw), held_turn_rate, abs(s_rate))
 
     names = ("x_m", "y_m", "yaw_rad", "s_m", "lateral_m", "heading_error_rad",
              "curvature_per_m", "eta_m", "speed_mps", "turn_rate_rad_s", "alpha",
@@ -272,7 +302,7 @@ def _simulate_one_wheelchair(path, pose: tuple[float, float, float], *, steps: i
     h = step_s
     for index in range(steps + 1):
         t = float(times[index])
-        frenet, v, f_perp, alpha, command, rates = evaluate(t, *state[:3], True)
+        frenet, v, f_perp, alpha, command, rates = evaluate(t, *state[:3])
         if sampled and index % substeps == 0:
             held_turn_rate = float(command.turn_rate_rad_s)
             rates = (rates[0], rates[1], held_turn_rate, rates[3])
@@ -282,14 +312,15 @@ def _simulate_one_wheelchair(path, pose: tuple[float, float, float], *, steps: i
         if index == steps:
             break
         s_hint = frenet.s_m
+        x, y, yaw, eta = state
         k1 = rates
         middle = t + 0.5 * h
-        k2 = evaluate(middle, *(a + 0.5 * h * b for a, b in zip(state[:3], k1)),
-                      not sampled)[5]
-        k3 = evaluate(middle, *(a + 0.5 * h * b for a, b in zip(state[:3], k2)),
-                      not sampled)[5]
-        k4 = evaluate(t + h, *(a + h * b for a, b in zip(state[:3], k3)), not sampled)[5]
-        state = tuple(a + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        half = 0.5 * h
+        k2 = stage_rates(middle, x + half * k1[0], y + half * k1[1], yaw + half * k1[2])
+        k3 = stage_rates(middle, x + half * k2[0], y + half * k2[1], yaw + half * k2[2])
+        k4 = stage_rates(t + h, x + h * k3[0], y + h * k3[1], yaw + h * k3[2])
+        sixth = h / 6.0
+        state = tuple(a + sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
                       for a, b1, b2, b3, b4 in zip(state, k1, k2, k3, k4))
     columns = np.array(rows, dtype=float).T
     series = {name: columns[i][:, None].copy() for i, name in enumerate(names)}

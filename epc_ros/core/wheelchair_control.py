@@ -188,8 +188,10 @@ def wheelchair_law(
 
 
 def _all_floats(*values) -> bool:
-    return all(isinstance(value, (float, int)) and not isinstance(value, bool)
-               for value in values)
+    for value in values:
+        if not isinstance(value, (float, int)) or isinstance(value, bool):
+            return False
+    return True
 
 
 _CURVATURE_SINGULARITY = int(LimitFlag.CURVATURE_SINGULARITY)
