@@ -31,6 +31,7 @@ from _harness import Report, alternate, summarize  # noqa: E402
 
 REPETITIONS = 7
 CALLS_PER_REPETITION = 1500
+VECTORIZED_CALLS = 300  # the reference costs ~0.4 ms a step: fewer calls suffice
 BRUTE_FORCE_CALLS = 40
 VERTEX_SPACING_M = 0.5
 STEP_M = 0.01  # 1 m/s at 100 Hz
@@ -161,8 +162,9 @@ def core_step_sides(path, xs: list[float], ys: list[float]) -> dict[str, Callabl
         def run() -> list[float]:
             s = path.project(wrap(xs[0]), wrap(ys[0])).s_m
             samples = []
-            for index, (x, y, yaw) in enumerate(zip(xs, ys, yaws)):
-                push = 0.6 if (index // 300) % 2 else 0.0  # elastic half the time
+            count = VECTORIZED_CALLS if as_arrays else len(xs)
+            for index, (x, y, yaw) in enumerate(zip(xs[:count], ys[:count], yaws[:count])):
+                push = 0.6 if (index // 50) % 2 else 0.0  # elastic half the time
                 x, y, yaw, push = wrap(x), wrap(y), wrap(yaw), wrap(push)
                 started = clock()
                 s = step(x, y, yaw, s, push)

@@ -313,6 +313,8 @@ class ElasticPathController:
         self.elastic_rotation = elastic_rotation or ElasticParameters()
         self.orientation = orientation or OrientationProfile()
         self.path = path
+        if path is not None:
+            path.prepare_search()
         self.locked = False
         self.manual = False
         self._armed = False
@@ -323,7 +325,10 @@ class ElasticPathController:
     # ----------------------------------------------------------------- configuration
     def set_path(self, path) -> None:
         """Switch to a new guiding path: the projection restarts globally on it, and motion
-        needs a neutral input again (a new path must not yank the vehicle)."""
+        needs a neutral input again (a new path must not yank the vehicle). The path's
+        global search is set up here, not on the first tick after it."""
+        if path is not None:
+            path.prepare_search()
         self.path = path
         self._s_hint = None
         self._armed = False

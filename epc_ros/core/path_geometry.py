@@ -266,6 +266,12 @@ class GuidePath(abc.ABC):
         """
 
     @abc.abstractmethod
+    def prepare_search(self) -> None:
+        """Do the one-off set-up of the unhinted (global) projection now, so that the first
+        projection does not pay for it (for a curve: a k-d tree of dense samples, and
+        scipy's import). Calling it again does nothing."""
+
+    @abc.abstractmethod
     def is_past_end(self, s_m: FloatOrArray) -> bool | npt.NDArray[np.bool_]:
         """True where s >= length on an open path; always False on a closed path."""
 
@@ -855,6 +861,10 @@ class _CurvePath(GuidePath):
         half_width = np.full(len(points), np.inf)
         tolerance = 1e-12 * max(1.0, abs(self._u0), abs(self._u1))
         is_minimum = np.zeros(len(points), dtype=bool)
+        # Stopped as the scalar search stops (see _project_scalar): at the tolerance, or once
+        # every step is quadratically settled below ~sqrt(tolerance).
+        settled = 1e-2 * math.sqrt(tolerance)
+        previous_step = np.full(len(points), np.inf)
         for iteration in range(_FAST_NEWTON_ITERATIONS):
             r, r1, r2 = self._derivatives(u_fast, 2)
             offset = r - points
@@ -867,8 +877,11 @@ class _CurvePath(GuidePath):
                 step = np.where(is_minimum, gradient / hessian, 0.0)
             step = np.clip(step, -half_width, half_width)
             u_fast = u_fast - step
-            if bool(np.all(np.abs(step) <= tolerance)):
+            size = np.abs(step)
+            if bool(np.all((size <= tolerance)
+                           | ((size <= settled) & (size <= 1e-2 * previous_step)))):
                 break
+            previous_step = size
         else:
             is_minimum &= np.abs(step) <= 1e3 * tolerance
         accepted = is_minimum & (np.abs(u_fast - u_hint) < half_width * (1.0 - 1e-6))
@@ -915,6 +928,9 @@ class _CurvePath(GuidePath):
             window *= 2.0
             samples = 2 * samples - 1
         return u_result, found
+
+    def prepare_search(self) -> None:
+        self._ensure_dense_samples()
 
     def _ensure_dense_samples(self) -> None:
         if self._dense_tree is not None:
@@ -1162,16 +1178,27 @@ class SineWave(_CurvePath):
         k = self._wavenumber
         phase = k * u + self._phase_rad
         sin_p = np.sin(phase)
-        cos_p = np.cos(phase)
-        local = [np.stack([u, a * sin_p], axis=-1)]
+        cos_h, sin_h = self._cos_h, self._sin_h
+
+        def rotated(local_x, local_y: FloatArray) -> FloatArray:
+            # _rotate of (local_x, local_y), local_x 1 or 0 for the derivatives, written
+            # straight into one array (no stacking: this runs for every vehicle and stage).
+            out = np.empty(u.shape + (2,))
+            out[..., 0] = cos_h * local_x - sin_h * local_y
+            out[..., 1] = sin_h * local_x + cos_h * local_y
+            return out
+
+        r = rotated(u, a * sin_p)
+        r[..., 0] += self._start_xy[0]
+        r[..., 1] += self._start_xy[1]
+        out = [r]
         if order >= 1:
-            local.append(np.stack([np.ones_like(u), a * k * cos_p], axis=-1))
+            cos_p = np.cos(phase)
+            out.append(rotated(1.0, a * k * cos_p))
         if order >= 2:
-            local.append(np.stack([np.zeros_like(u), -a * k**2 * sin_p], axis=-1))
+            out.append(rotated(0.0, -a * k**2 * sin_p))
         if order >= 3:
-            local.append(np.stack([np.zeros_like(u), -a * k**3 * cos_p], axis=-1))
-        out = [_rotate(v, self._cos_h, self._sin_h) for v in local]
-        out[0] += np.asarray(self._start_xy)
+            out.append(rotated(0.0, -a * k**3 * cos_p))
         return out
 
     def _point_derivatives(self, u: float) -> tuple[float, ...]:
