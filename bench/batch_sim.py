@@ -100,9 +100,12 @@ def main() -> int:
             ratio = stats[name].median / scalar.median
             report.add(label, "vehicle-steps/s", stats[name],
                        reference=f"scalar: {scalar.median:,.0f}/s",
-                       bar=f">= {RATE_BAR:.0e}/s and >= {RATIO_BAR:.0f}x scalar",
-                       passed=stats[name].median >= RATE_BAR and ratio >= RATIO_BAR,
-                       note=f"{note}; {ratio:.0f}x the scalar simulator")
+                       bar=f">= {RATE_BAR:.0e}/s", passed=stats[name].median >= RATE_BAR,
+                       note=note)
+            report.add("N = 10,000 per vehicle, against the scalar simulator", "x scalar",
+                       ratio, reference=f"scalar: {scalar.median:,.0f}/s",
+                       bar=f">= {RATIO_BAR:.0f}x", passed=ratio >= RATIO_BAR,
+                       note="ratio of the medians, measured alternately")
         else:
             report.add(label, "vehicle-steps/s", stats[name], note=note)
     line_stats = stats["line N=10000"]

@@ -256,3 +256,24 @@ def test_scalar_simulator_matches_a_batch_of_the_same_vehicle(timing):
             continue
         assert_allclose(getattr(single, field)[:, 0], getattr(batch, field)[:, 0],
                         rtol=0.0, atol=TOLERANCE, err_msg=field)
+
+
+def test_a_batch_split_into_chunks_gives_the_same_run(monkeypatch):
+    """Large batches are simulated in chunks (cache-sized arrays); the joined run matches the
+    one-pass run to rounding (the quadrature's dot products sum in another order)."""
+    import epc_ros.core.simulation as simulation
+
+    path = PATHS["corridor"]
+    rng = np.random.default_rng(9)
+    pose = (rng.uniform(0.0, 3.0, 7), rng.uniform(-0.3, 0.3, 7), rng.uniform(-0.3, 0.3, 7))
+    common = dict(initial_pose=pose, duration_s=0.5, speed=constant_speed(1.0),
+                  user_input=lambda t, s: (1.0, np.where(np.asarray(s) > 1.0, 0.6, 0.0)),
+                  elastic=ElasticParameters(threshold=0.15, ramp=0.05, max_input=1.0),
+                  step_s=0.01, control_period_s=0.01, timing=ControlTiming.SAMPLED)
+    whole = simulate_wheelchair(path, **common)
+    monkeypatch.setattr(simulation, "_BATCH_CHUNK", 3)
+    chunked = simulate_wheelchair(path, **common)
+    assert chunked.s_m.shape == whole.s_m.shape == (51, 7)
+    for field in whole.__dataclass_fields__:
+        assert_allclose(getattr(chunked, field), getattr(whole, field), rtol=0.0,
+                        atol=1e-12, err_msg=field)
