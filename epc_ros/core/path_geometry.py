@@ -265,6 +265,14 @@ class GuidePath(abc.ABC):
             ValueError: a coordinate is not finite, or a hint is infinite.
         """
 
+    def frenet_point(self, x_m: float, y_m: float,
+                     s_hint_m: float) -> tuple[float, float, float, float]:
+        """(s_m, lateral_m, tangent_rad, curvature_per_m) of one point's hinted projection
+        (floats), as ``project`` gives them; curves skip building the PathProjection."""
+        projection = self.project(x_m, y_m, s_hint_m=s_hint_m)
+        return (float(projection.s_m), float(projection.lateral_m),
+                float(projection.sample.tangent_rad), float(projection.sample.curvature_per_m))
+
     @abc.abstractmethod
     def prepare_search(self) -> None:
         """Do the one-off set-up of the unhinted (global) projection now, so that the first
@@ -757,6 +765,44 @@ class _CurvePath(GuidePath):
 
     def _project_scalar(self, x: float, y: float, s_hint: float) -> PathProjection | None:
         """The fast path of ``_local_search`` for one point; None where it does not accept."""
+        u = self._fast_parameter(x, y, s_hint)
+        if u is None:
+            return None
+        s = self._scalar_arc_length(u)
+        self._remember_parameter(s, u)
+        rx, ry, r1x, r1y, r2x, r2y, r3x, r3y = self._scalar_derivatives(u)
+        speed_sq = r1x * r1x + r1y * r1y
+        speed = math.sqrt(speed_sq)
+        cross12 = r1x * r2y - r1y * r2x
+        cross13 = r1x * r3y - r1y * r3x
+        sample = PathSample(
+            x_m=rx, y_m=ry, tangent_rad=math.atan2(r1y, r1x),
+            curvature_per_m=cross12 / (speed_sq * speed),
+            curvature_rate_per_m2=(cross13 / (speed_sq * speed_sq) - 3.0 * cross12
+                                   * (r1x * r2x + r1y * r2y)
+                                   / (speed_sq * speed_sq * speed_sq)))
+        lateral = (r1x * (y - ry) - r1y * (x - rx)) / speed
+        return PathProjection(s_m=s, lateral_m=lateral, sample=sample)
+
+    def frenet_point(self, x_m: float, y_m: float,
+                     s_hint_m: float) -> tuple[float, float, float, float]:
+        # The fast path of project() without its value objects (a simulator's RK stages
+        # need only these four floats).
+        u = None
+        if math.isfinite(x_m) and math.isfinite(y_m) and math.isfinite(s_hint_m):
+            u = self._fast_parameter(float(x_m), float(y_m), float(s_hint_m))
+        if u is None:
+            return super().frenet_point(x_m, y_m, s_hint_m)
+        s = self._scalar_arc_length(u)
+        self._remember_parameter(s, u)
+        rx, ry, r1x, r1y, r2x, r2y, _, _ = self._scalar_derivatives(u)
+        speed_sq = r1x * r1x + r1y * r1y
+        speed = math.sqrt(speed_sq)
+        return (s, (r1x * (y_m - ry) - r1y * (x_m - rx)) / speed, math.atan2(r1y, r1x),
+                (r1x * r2y - r1y * r2x) / (speed_sq * speed))
+
+    def _fast_parameter(self, x: float, y: float, s_hint: float) -> float | None:
+        """u of the warm-started Newton search from the hint; None where not accepted."""
         u_hint = self._scalar_parameter(s_hint)
         u = u_hint
         tolerance = self._fast_tolerance
@@ -796,21 +842,7 @@ class _CurvePath(GuidePath):
             is_minimum = is_minimum and abs(step) <= 1e3 * tolerance
         if not (is_minimum and abs(u - u_hint) < half_width * (1.0 - 1e-6)):
             return None
-        s = self._scalar_arc_length(u)
-        self._remember_parameter(s, u)
-        rx, ry, r1x, r1y, r2x, r2y, r3x, r3y = self._scalar_derivatives(u)
-        speed_sq = r1x * r1x + r1y * r1y
-        speed = math.sqrt(speed_sq)
-        cross12 = r1x * r2y - r1y * r2x
-        cross13 = r1x * r3y - r1y * r3x
-        sample = PathSample(
-            x_m=rx, y_m=ry, tangent_rad=math.atan2(r1y, r1x),
-            curvature_per_m=cross12 / (speed_sq * speed),
-            curvature_rate_per_m2=(cross13 / (speed_sq * speed_sq) - 3.0 * cross12
-                                   * (r1x * r2x + r1y * r2y)
-                                   / (speed_sq * speed_sq * speed_sq)))
-        lateral = (r1x * (y - ry) - r1y * (x - rx)) / speed
-        return PathProjection(s_m=s, lateral_m=lateral, sample=sample)
+        return u
 
     # ------------------------------------------------------------- projection search
     def _refine(self, points: FloatArray, u_center: FloatArray,

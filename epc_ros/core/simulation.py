@@ -300,12 +300,11 @@ def _simulate_one_wheelchair(path, pose: tuple[float, float, float], *, steps: i
         """The derivative at an RK stage; in SAMPLED timing without the (held) law."""
         if not sampled:
             return evaluate(t, x, y, yaw)[5]
-        projection = path.project(x, y, s_hint_m=s_hint)
-        v = speed_at(t, projection.s_m)
-        sample = projection.sample
-        d = 1.0 - sample.curvature_per_m * projection.lateral_m
+        s, lateral, tangent, curvature = path.frenet_point(x, y, s_hint)
+        v = speed_at(t, s)
+        d = 1.0 - curvature * lateral
         d = d if d >= min_distance_factor else min_distance_factor
-        s_rate = v * math.cos(wrap_angle(yaw - sample.tangent_rad)) / d
+        s_rate = v * math.cos(wrap_angle(yaw - tangent)) / d
         return (v * math.cos(yaw), v * math.sin(yaw), held_turn_rate, abs(s_rate))
 
     names = ("x_m", "y_m", "yaw_rad", "s_m", "lateral_m", "heading_error_rad",

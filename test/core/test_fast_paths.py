@@ -106,8 +106,11 @@ def test_hinted_projection_of_one_point_agrees_with_the_vectorized_search(name):
         y = float(on_path.y_m[0]) + offset * math.sin(normal) + float(rng.normal(0.0, 0.02))
         hint = s_true + float(rng.normal(0.0, 0.05))
         accepted += path._project_scalar(x, y, hint) is not None
-        assert_projections_agree(path.project(x, y, s_hint_m=hint),
-                                 vectorized_projection(path, x, y, hint))
+        vector = vectorized_projection(path, x, y, hint)
+        assert_projections_agree(path.project(x, y, s_hint_m=hint), vector)
+        assert_allclose(path.frenet_point(x, y, hint),
+                        [vector.s_m[0], vector.lateral_m[0], vector.sample.tangent_rad[0],
+                         vector.sample.curvature_per_m[0]], rtol=0.0, atol=TOLERANCE)
     # The comparison must exercise the fast path, not only its vectorized fallback.
     assert accepted >= 0.9 * trials
 
