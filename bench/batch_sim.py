@@ -29,7 +29,7 @@ from _harness import Report, alternate, summarize  # noqa: E402
 
 REPETITIONS = 5
 COUNTS = (1, 10, 100, 1_000, 10_000, 100_000)
-VEHICLE_STEPS_PER_RUN = 200_000
+VEHICLE_STEPS_PER_RUN = 600_000
 SCALAR_STEPS = 1_000
 STEP_S = 0.01
 RATE_BAR = 5e6
@@ -37,8 +37,9 @@ RATIO_BAR = 20.0
 
 
 def steps_for(count: int) -> int:
-    """Steps per run: about VEHICLE_STEPS_PER_RUN vehicle-steps, 5 to 100 steps (1,000 for
-    the scalar simulator), so that every N costs about the same time."""
+    """Steps per run: 1,000 for the scalar simulator, else 100 and at most
+    VEHICLE_STEPS_PER_RUN vehicle-steps (but at least 5 steps). A run starts with one
+    global projection of every vehicle, which a few steps would not amortize."""
     if count == 1:
         return SCALAR_STEPS
     return int(min(max(VEHICLE_STEPS_PER_RUN // count, 5), 100))

@@ -93,15 +93,19 @@ def simulator_side():
 
     def run() -> float:
         started = time.perf_counter()
+        cpu_started = time.process_time()
         result = simulate_wheelchair(
             path, initial_pose=(0.0, 0.05, 0.1), duration_s=SIMULATED_S,
             speed=constant_speed(1.0), user_input=push, control=control, elastic=joystick,
             step_s=CONTROL_PERIOD_S, control_period_s=CONTROL_PERIOD_S,
             timing=ControlTiming.SAMPLED)
         elapsed = time.perf_counter() - started
+        cpu_speeds.append(SIMULATED_S / (time.process_time() - cpu_started))
         assert float(np.max(result.alpha)) > 0.0, "the push must make the run elastic"
         return SIMULATED_S / elapsed
 
+    cpu_speeds: list[float] = []
+    run.cpu_speeds = cpu_speeds  # type: ignore[attr-defined]
     return run
 
 
@@ -149,7 +153,8 @@ def main() -> int:
                reference="real time (1x)", bar=f">= {BAR:.0f}x real time",
                passed=simulator.median >= BAR,
                note=f"{SIMULATED_S:.0f} s simulated per repetition, sine path, elastic push; "
-               "SAMPLED, one RK4 step per control period")
+               "SAMPLED, one RK4 step per control period; on CPU time (this process's): "
+               f"{float(np.median(simulate.cpu_speeds[1:])):.0f}x")
     report.add("epc-ros rerun, tick loop, wheelchair, 100 Hz", "x real time", rerun_loop,
                reference="real time (1x)", bar=f">= {BAR:.0f}x real time",
                passed=rerun_loop.median >= BAR,
