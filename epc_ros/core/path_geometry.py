@@ -853,26 +853,35 @@ class _CurvePath(GuidePath):
         derivative when a step would leave the shrinking bracket or the curvature of the
         distance is not positive.
         """
-        low = u_center - half_width
-        high = u_center + half_width
         u = u_center.copy()
         tolerance = 1e-13 * max(1.0, abs(self._u0), abs(self._u1), float(np.max(np.abs(u))))
+        # Only the entries still moving iterate: a few bisecting ones need ~35 iterations,
+        # most converge in a handful, and every iteration costs a curve evaluation.
+        active = np.arange(len(u))
+        points_active = points
+        low = u_center - half_width
+        high = u_center + half_width
         for _ in range(_NEWTON_ITERATIONS):
-            r, r1, r2 = self._derivatives(u, 2)
-            offset = r - points
+            u_active = u[active]
+            r, r1, r2 = self._derivatives(u_active, 2)
+            offset = r - points_active
             gradient = _dot(offset, r1)
             hessian = _dot(r1, r1) + _dot(offset, r2)
-            low = np.where(gradient < 0.0, u, low)
-            high = np.where(gradient > 0.0, u, high)
+            low = np.where(gradient < 0.0, u_active, low)
+            high = np.where(gradient > 0.0, u_active, high)
             with np.errstate(divide="ignore", invalid="ignore"):
-                newton = u - gradient / hessian
+                newton = u_active - gradient / hessian
             usable = (hessian > 0.0) & (newton > low) & (newton < high)
             u_next = np.where(usable, newton, 0.5 * (low + high))
-            u_next = np.where(gradient == 0.0, u, u_next)
-            converged = bool(np.all(np.abs(u_next - u) <= tolerance))
-            u = u_next
-            if converged:
+            u_next = np.where(gradient == 0.0, u_active, u_next)
+            u[active] = u_next
+            moving = np.abs(u_next - u_active) > tolerance
+            if not bool(np.any(moving)):
                 break
+            active = active[moving]
+            points_active = points_active[moving]
+            low = low[moving]
+            high = high[moving]
         return u
 
     def _local_search(self, points: FloatArray,
