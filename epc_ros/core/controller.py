@@ -271,10 +271,10 @@ class SpeedShaper:
         error = target_mps - self.speed_mps
         speeding_up = error * self.speed_mps > 0.0 or self.speed_mps == 0.0
         limit = params.max_acceleration_mps2 if speeding_up else params.max_deceleration_mps2
-        wanted = float(np.clip(error / period_s, -limit, limit))
+        wanted = min(max(error / period_s, -limit), limit)
         jerk_step = params.max_jerk_mps3 * period_s
-        acceleration = float(np.clip(wanted, self.acceleration_mps2 - jerk_step,
-                                     self.acceleration_mps2 + jerk_step))
+        acceleration = min(max(wanted, self.acceleration_mps2 - jerk_step),
+                           self.acceleration_mps2 + jerk_step)
         new_speed = self.speed_mps + acceleration * period_s
         # Never overshoot the target because of the jerk limit's lag.
         if (target_mps - self.speed_mps) * (target_mps - new_speed) < 0.0:
@@ -285,7 +285,10 @@ class SpeedShaper:
 
 
 def _finite(*values: float) -> bool:
-    return all(math.isfinite(value) for value in values)
+    for value in values:
+        if not math.isfinite(value):
+            return False
+    return True
 
 
 class ElasticPathController:
@@ -310,6 +313,8 @@ class ElasticPathController:
         self.elastic_rotation = elastic_rotation or ElasticParameters()
         self.orientation = orientation or OrientationProfile()
         self.path = path
+        if path is not None:
+            path.prepare_search()
         self.locked = False
         self.manual = False
         self._armed = False
@@ -320,7 +325,10 @@ class ElasticPathController:
     # ----------------------------------------------------------------- configuration
     def set_path(self, path) -> None:
         """Switch to a new guiding path: the projection restarts globally on it, and motion
-        needs a neutral input again (a new path must not yank the vehicle)."""
+        needs a neutral input again (a new path must not yank the vehicle). The path's
+        global search is set up here, not on the first tick after it."""
+        if path is not None:
+            path.prepare_search()
         self.path = path
         self._s_hint = None
         self._armed = False
@@ -359,8 +367,11 @@ class ElasticPathController:
         then a FAULT with that reason.
         """
         period_s = 1.0 / self.params.control_rate_hz
-        input_stamp = max((sample.stamp_ns for sample in (pose, intent, steering)
-                           if sample is not None), default=0)
+        input_stamp = None
+        for sample in (pose, intent, steering):
+            if sample is not None and (input_stamp is None or sample.stamp_ns > input_stamp):
+                input_stamp = sample.stamp_ns
+        input_stamp = 0 if input_stamp is None else input_stamp
         reason = fault or self._fault_reason(now_ns, pose, intent, steering)
         if reason:
             self._armed = False
@@ -467,7 +478,7 @@ class ElasticPathController:
                                 curvature_command_per_m=0.0, speed_mps=pose.speed_mps)
 
     def _demanded_speed(self, intent: IntentSample) -> float:
-        demand = float(np.clip(intent.speed_demand, -1.0, 1.0))
+        demand = min(max(float(intent.speed_demand), -1.0), 1.0)
         if abs(demand) <= self.params.neutral_speed_demand:
             return 0.0
         if demand > 0.0:

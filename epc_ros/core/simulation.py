@@ -23,7 +23,7 @@ from collections.abc import Callable
 import numpy as np
 
 from epc_ros.core.elastic import ElasticParameters, NormalInputMethod, elastic_factor, normal_input
-from epc_ros.core.path_following import frenet_state, safe_distance_factor
+from epc_ros.core.path_following import frenet_state, safe_distance_factor, wrap_angle
 from epc_ros.core.scooter_control import (
     OrientationProfile,
     ScooterControlParameters,
@@ -106,6 +106,10 @@ def _steps(duration_s: float, step_s: float, control_period_s: float, timing: Co
     return int(round(duration_s / step_s)), substeps
 
 
+_BATCH_CHUNK = 16_384
+"""Most vehicles one vectorized pass simulates; more are split into passes of this many."""
+
+
 def _as_column(values, count: int) -> np.ndarray:
     return np.broadcast_to(np.asarray(values, dtype=float), (count,)).copy()
 
@@ -167,9 +171,39 @@ def simulate_wheelchair(
     elastic = elastic or ElasticParameters()
     steps, substeps = _steps(duration_s, step_s, control_period_s, timing)
     count = max(np.size(value) for value in initial_pose)
+    if count > _BATCH_CHUNK:
+        # Vehicles do not interact: simulate them in chunks whose arrays stay in the CPU's
+        # caches (1.5x faster per vehicle at N = 100,000 here), then join the series.
+        columns = [_as_column(value, count) for value in initial_pose]
+        runs = [simulate_wheelchair(
+            path, initial_pose=tuple(column[start:start + _BATCH_CHUNK] for column in columns),
+            duration_s=duration_s, speed=speed, user_input=user_input, control=control,
+            elastic=elastic, method=method, step_s=step_s, control_period_s=control_period_s,
+            timing=timing) for start in range(0, count, _BATCH_CHUNK)]
+        return WheelchairRun(time_s=runs[0].time_s, **{
+            field: np.concatenate([getattr(run, field) for run in runs], axis=1)
+            for field in WheelchairRun.__dataclass_fields__ if field != "time_s"})
+    if count == 1:
+        return _simulate_one_wheelchair(
+            path, tuple(float(np.asarray(value).reshape(-1)[0]) for value in initial_pose),
+            steps=steps, substeps=substeps, step_s=step_s, timing=timing, speed=speed,
+            user_input=user_input, control=control, elastic=elastic, method=method)
     state = np.stack([_as_column(value, count) for value in initial_pose] + [np.zeros(count)],
                      axis=1)
     s_hint = np.asarray(path.project(state[:, 0], state[:, 1]).s_m, dtype=float)
+
+    def stage_rates(t, pose):
+        """The state derivative at an RK stage: with the law (CONTINUOUS), or under the
+        held turn rate (SAMPLED), where the law's output would not be used."""
+        if timing is not ControlTiming.SAMPLED:
+            return evaluate(t, pose)[5]
+        frenet = frenet_state(path, pose[:, 0], pose[:, 1], pose[:, 2], s_hint_m=s_hint)
+        v = np.broadcast_to(np.asarray(speed(t, frenet.s_m), dtype=float), (count,))
+        d, _ = safe_distance_factor(frenet.curvature_per_m, frenet.lateral_m,
+                                    control.min_distance_factor)
+        s_rate = v * np.cos(frenet.heading_error_rad) / d
+        return np.stack([v * np.cos(pose[:, 2]), v * np.sin(pose[:, 2]), held_turn_rate,
+                         np.abs(s_rate)], axis=1)
 
     def evaluate(t, pose):
         """The law at one state; its state derivative under the command then applied."""
@@ -203,9 +237,12 @@ def simulate_wheelchair(
 
     for index in range(steps + 1):
         t = times[index]
-        if timing is ControlTiming.SAMPLED and index % substeps == 0:
-            held_turn_rate = np.asarray(evaluate(t, state)[4].turn_rate_rad_s, dtype=float)
         frenet, v, f_perp, alpha, command, rates = evaluate(t, state)
+        if timing is ControlTiming.SAMPLED and index % substeps == 0:
+            # The law at this very state, held from here on (the same evaluation).
+            held_turn_rate = np.broadcast_to(
+                np.asarray(command.turn_rate_rad_s, dtype=float), (count,)).copy()
+            rates[:, 2] = held_turn_rate
         row = {
             "x_m": state[:, 0], "y_m": state[:, 1], "yaw_rad": state[:, 2],
             "s_m": frenet.s_m, "lateral_m": frenet.lateral_m,
@@ -219,8 +256,89 @@ def simulate_wheelchair(
         if index == steps:
             break
         s_hint = np.asarray(frenet.s_m, dtype=float)
-        state = _rk4_step(lambda t_, x_: evaluate(t_, x_)[5], t, state, step_s, first=rates)
+        state = _rk4_step(stage_rates, t, state, step_s, first=rates)
 
+    series["limits"] = series["limits"].astype(np.int64)
+    return WheelchairRun(time_s=times, **series)
+
+
+def _simulate_one_wheelchair(path, pose: tuple[float, float, float], *, steps: int,
+                             substeps: int, step_s: float, timing: ControlTiming,
+                             speed: SpeedProfile, user_input: InputProfile | None,
+                             control: WheelchairControlParameters, elastic: ElasticParameters,
+                             method: NormalInputMethod) -> WheelchairRun:
+    """``simulate_wheelchair`` for N = 1 in float arithmetic: the same steps in the same
+    order (numpy's overhead per call would cost more than one vehicle's arithmetic; the
+    tests compare a batch with single runs). In SAMPLED timing the RK stages skip the law,
+    whose output is held there anyway."""
+    sampled = timing is ControlTiming.SAMPLED
+    min_distance_factor = control.min_distance_factor
+    s_hint = float(path.project(pose[0], pose[1]).s_m)
+
+    def speed_at(t: float, s: float) -> float:
+        v = speed(t, s)
+        return v if isinstance(v, float) else float(np.asarray(v, dtype=float))
+
+    def evaluate(t: float, x: float, y: float, yaw: float):
+        """The law at one state, and the state's derivative under the command applied."""
+        frenet = frenet_state(path, x, y, yaw, s_hint_m=s_hint)
+        v = speed_at(t, frenet.s_m)
+        f_perp = alpha = 0.0
+        if user_input is not None:
+            forward, lateral = user_input(t, frenet.s_m)[:2]
+            f_perp = float(normal_input(forward, lateral, frenet.heading_error_rad, method))
+            alpha = float(elastic_factor(f_perp, abs(frenet.lateral_m), elastic))
+        command = wheelchair_law(frenet, v, f_perp, alpha, control)
+        turn_rate = held_turn_rate if sampled else float(command.turn_rate_rad_s)
+        d = 1.0 - frenet.curvature_per_m * frenet.lateral_m
+        d = d if d >= min_distance_factor else min_distance_factor
+        s_rate = v * math.cos(frenet.heading_error_rad) / d
+        rates = (v * math.cos(yaw), v * math.sin(yaw), turn_rate, abs(s_rate))
+        return frenet, v, f_perp, alpha, command, rates
+
+    def stage_rates(t: float, x: float, y: float, yaw: float) -> tuple:
+        """The derivative at an RK stage; in SAMPLED timing without the (held) law."""
+        if not sampled:
+            return evaluate(t, x, y, yaw)[5]
+        s, lateral, tangent, curvature = path.frenet_point(x, y, s_hint)
+        v = speed_at(t, s)
+        d = 1.0 - curvature * lateral
+        d = d if d >= min_distance_factor else min_distance_factor
+        s_rate = v * math.cos(wrap_angle(yaw - tangent)) / d
+        return (v * math.cos(yaw), v * math.sin(yaw), held_turn_rate, abs(s_rate))
+
+    names = ("x_m", "y_m", "yaw_rad", "s_m", "lateral_m", "heading_error_rad",
+             "curvature_per_m", "eta_m", "speed_mps", "turn_rate_rad_s", "alpha",
+             "normal_input", "u", "limits")
+    rows: list[tuple] = []
+    times = np.arange(steps + 1) * step_s
+    state = (pose[0], pose[1], pose[2], 0.0)
+    held_turn_rate = 0.0
+    h = step_s
+    for index in range(steps + 1):
+        t = float(times[index])
+        frenet, v, f_perp, alpha, command, rates = evaluate(t, *state[:3])
+        if sampled and index % substeps == 0:
+            held_turn_rate = float(command.turn_rate_rad_s)
+            rates = (rates[0], rates[1], held_turn_rate, rates[3])
+        rows.append((state[0], state[1], state[2], frenet.s_m, frenet.lateral_m,
+                     frenet.heading_error_rad, frenet.curvature_per_m, state[3], v, rates[2],
+                     alpha, f_perp, command.u, command.limits))
+        if index == steps:
+            break
+        s_hint = frenet.s_m
+        x, y, yaw, eta = state
+        k1 = rates
+        middle = t + 0.5 * h
+        half = 0.5 * h
+        k2 = stage_rates(middle, x + half * k1[0], y + half * k1[1], yaw + half * k1[2])
+        k3 = stage_rates(middle, x + half * k2[0], y + half * k2[1], yaw + half * k2[2])
+        k4 = stage_rates(t + h, x + h * k3[0], y + h * k3[1], yaw + h * k3[2])
+        sixth = h / 6.0
+        state = tuple(a + sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                      for a, b1, b2, b3, b4 in zip(state, k1, k2, k3, k4))
+    columns = np.array(rows, dtype=float).T
+    series = {name: columns[i][:, None].copy() for i, name in enumerate(names)}
     series["limits"] = series["limits"].astype(np.int64)
     return WheelchairRun(time_s=times, **series)
 
@@ -374,5 +492,6 @@ def simulate_scooter(
 
 
 def constant_speed(speed_mps: float) -> SpeedProfile:
-    """v(t, s) = speed_mps for every vehicle."""
-    return lambda t, s: np.full(np.shape(s), float(speed_mps))
+    """v(t, s) = speed_mps for every vehicle (a float for one vehicle's float s)."""
+    value = float(speed_mps)
+    return lambda t, s: value if isinstance(s, float) else np.full(np.shape(s), value)
