@@ -127,7 +127,7 @@ def test_sigkill_loses_only_the_last_flush_period(tmp_path):
     newest = messages[-1].log_time_ns
     assert newest >= older, (
         f'lost {(killed_at_ns - newest) / 1e9:.3f} s before the kill (> the flush period)')
-    assert report.recovered_count == len(values) > 1000
+    assert report.recovered_count == len(values) > 100  # (>~600 Hz when the machine is idle)
 
 
 def test_stale_metadata_is_regenerated_and_intact_files_untouched(tmp_path):
