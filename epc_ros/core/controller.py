@@ -64,6 +64,9 @@ __all__ = [
 ]
 
 NS_PER_S = 1_000_000_000
+MAX_POSE_COORDINATE_M = 1e7
+"""A pose farther from the path frame's origin (m) is corrupt, not a place: FAULT (its squared
+distances would also overflow the projection)."""
 
 
 class VehicleKind(str, enum.Enum):
@@ -412,6 +415,8 @@ class ElasticPathController:
             return "pose stamped in the future"
         if not _finite(pose.x_m, pose.y_m, pose.yaw_rad, pose.speed_mps):
             return "pose not finite"
+        if not max(abs(pose.x_m), abs(pose.y_m)) <= MAX_POSE_COORDINATE_M:
+            return f"pose implausible: ({pose.x_m:.6g}, {pose.y_m:.6g}) m from the origin"
         if intent is None:
             return "no user intent yet"
         if now_ns - intent.stamp_ns > self.params.intent_timeout_s * NS_PER_S:

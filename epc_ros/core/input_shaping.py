@@ -654,6 +654,9 @@ class WrenchShaper:
         limits = np.array([params.sensor_force_range_n] * 2 + [params.sensor_torque_range_nm])
         saturated_axes = np.abs(raw) >= limits * (1.0 - params.saturation_margin)
         is_saturated = bool(np.any(saturated_axes))
+        # A sensor measures nothing beyond its range: clip what enters the filter, so a
+        # corrupt reading (1e300) cannot linger in its state past the saturated sample.
+        raw = np.clip(raw, -limits, limits)
         filtered = self._filter.update(stamp, raw)
         # Hands off needs both the filtered and the raw tared wrench below the thresholds:
         # the filter lags the onset of a push, and raw samples of a push must never enter

@@ -21,12 +21,18 @@ from epc_ros.core.path_geometry import GuidePath, PathSpecError, path_from_spec
 from epc_ros.core.yaml_source import SourceError, line_of, parse_yaml
 
 __all__ = [
+    "MAX_PATH_DOCUMENT_CHARS",
     "PathFileError",
     "load_path_file",
     "load_path_yaml",
     "path_from_spec",
     "path_to_yaml",
 ]
+
+MAX_PATH_DOCUMENT_CHARS = 262_144
+"""Longest path document read (characters): ~5000 waypoints. A longer one, e.g. a huge
+string on epc/path_request, is refused before parsing, which would block its caller."""
+
 
 class PathFileError(SourceError):
     """A path file cannot be read as a valid path; the message starts ``<file>:<line>:``.
@@ -44,8 +50,12 @@ def load_path_yaml(text: str, *, filename: str = "<string>") -> GuidePath:
 
     Raises:
         PathFileError (a ValueError): invalid YAML, or an invalid spec; the message names
-            ``filename`` and the line.
+            ``filename`` and the line; also a document longer than
+            :data:`MAX_PATH_DOCUMENT_CHARS`.
     """
+    if len(text) > MAX_PATH_DOCUMENT_CHARS:
+        raise PathFileError(filename, 1, f"path document of {len(text)} characters is over "
+                            f"the limit of {MAX_PATH_DOCUMENT_CHARS}")
     data, lines = parse_yaml(text, filename, PathFileError, what="path file")
     if not isinstance(data, Mapping):
         raise PathFileError(filename, lines[()],

@@ -55,6 +55,9 @@ __all__ = [
     "MIN_POINT_SPACING_M",
     "MIN_RELATIVE_SPEED",
     "MAX_TURN_PER_SEGMENT_RAD",
+    "MAX_SEARCH_SAMPLES",
+    "MAX_SINE_INTERVALS",
+    "MAX_SPEC_MAGNITUDE",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -68,6 +71,15 @@ MIN_RELATIVE_SPEED = 0.1
 #: Largest admissible total turning (integral of |c_c| ds, rad) between two consecutive
 #: waypoints. Sharper turns make an interpolating spline overshoot into a loop.
 MAX_TURN_PER_SEGMENT_RAD = 0.75 * math.pi
+#: Largest global projection-search table (2 length / search spacing samples; a 1000 km
+#: waypoint path at 0.5 m needs 4e6): a path needing more (absurd sizes or curvature, e.g.
+#: from a path request) is refused when built, not at its first projection in a control tick.
+MAX_SEARCH_SAMPLES = 10_000_000
+#: Most quadrature intervals of a sine (16 per wavelength): its set-up time grows with them.
+MAX_SINE_INTERVALS = 1_000_000
+#: Largest magnitude of any number in a path spec (m for coordinates and lengths, rad for
+#: angles): 1000 km. Beyond it squared distances lose all precision (1e300 overflows).
+MAX_SPEC_MAGNITUDE = 1e6
 
 _TWO_PI = 2.0 * math.pi
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(10)
@@ -147,8 +159,9 @@ def _finite_float(value: Any, name: str) -> float:
         number = float(value)
     except (TypeError, ValueError) as err:
         raise PathSpecError(f"{name} must be a number, got {value!r}", field=(name,)) from err
-    if not math.isfinite(number):
-        raise PathSpecError(f"{name} must be finite, got {value!r}", field=(name,))
+    if not abs(number) <= MAX_SPEC_MAGNITUDE:
+        raise PathSpecError(f"{name} must be finite and within ±{MAX_SPEC_MAGNITUDE:g}, "
+                            f"got {value!r}", field=(name,))
     return number
 
 
@@ -168,8 +181,9 @@ def _xy_pair(value: Any, name: str) -> tuple[float, float]:
     if pair.shape != (2,):
         raise PathSpecError(f"{name} must be an (x, y) pair in m, got {value!r}",
                             field=(name,))
-    if not np.all(np.isfinite(pair)):
-        raise PathSpecError(f"{name} must be finite, got {value!r}", field=(name,))
+    if not np.all(np.abs(pair) <= MAX_SPEC_MAGNITUDE):
+        raise PathSpecError(f"{name} must be finite and within ±{MAX_SPEC_MAGNITUDE:g} m, "
+                            f"got {value!r}", field=(name,))
     return (float(pair[0]), float(pair[1]))
 
 
@@ -390,8 +404,15 @@ class _CurvePath(GuidePath):
             self._interval_turning_rad = turning
             self._max_abs_curvature_per_m = max_curvature
         self._length_m = float(self._s_breaks[-1])
+        if not (math.isfinite(self._length_m) and self._length_m >= MIN_POINT_SPACING_M):
+            raise PathSpecError(f"path length {self._length_m!r} m is not finite and at "
+                                f"least {MIN_POINT_SPACING_M:g} m")
         if self._max_abs_curvature_per_m > 0.0:  # resolve the tightest turn in the search
             spacing_m = min(spacing_m, 0.5 / self._max_abs_curvature_per_m)
+        if not 2.0 * self._length_m <= MAX_SEARCH_SAMPLES * spacing_m:
+            raise PathSpecError(
+                f"path of {self._length_m:.6g} m with detail down to {spacing_m:.6g} m needs "
+                f"more than {MAX_SEARCH_SAMPLES} projection samples")
         r_start, t_start = self._curve_derivatives(np.array([self._u0]), 1)
         r_end, t_end = self._curve_derivatives(np.array([self._u1]), 1)
         self._start_point = r_start[0]
@@ -929,7 +950,12 @@ class SineWave(_CurvePath):
         self._wavenumber = _TWO_PI / self._wavelength_m
         self._cos_h = math.cos(self._heading_rad)
         self._sin_h = math.sin(self._heading_rad)
-        intervals = max(1, math.ceil(16.0 * self._length_x_m / self._wavelength_m))
+        wavelengths = self._length_x_m / self._wavelength_m
+        if not 16.0 * wavelengths <= MAX_SINE_INTERVALS:
+            raise PathSpecError(
+                f"a sine of {wavelengths:.6g} wavelengths needs more than {MAX_SINE_INTERVALS} "
+                "quadrature intervals", field=("wavelength_m",))
+        intervals = max(1, math.ceil(16.0 * wavelengths))
         spacing = self._wavelength_m / 16.0
         crest_curvature = abs(self._amplitude_m) * self._wavenumber**2
         if crest_curvature > 0.0:
@@ -1078,9 +1104,10 @@ class WaypointPath(_CurvePath):
             raise PathSpecError(
                 f"a{' closed' if closed else 'n open'} waypoint path needs at least "
                 f"{minimum} points, got {len(points)}", field=("points",))
-        bad = np.flatnonzero(~np.all(np.isfinite(points), axis=1))
+        bad = np.flatnonzero(~np.all(np.abs(points) <= MAX_SPEC_MAGNITUDE, axis=1))
         if len(bad):
-            raise PathSpecError(f"point {bad[0]} must be finite, got {points[bad[0]].tolist()}",
+            raise PathSpecError(f"point {bad[0]} must be finite and within "
+                                f"±{MAX_SPEC_MAGNITUDE:g} m, got {points[bad[0]].tolist()}",
                                 field=("points", int(bad[0])))
         chords = np.hypot(*np.diff(points, axis=0).T)
         short = np.flatnonzero(chords < MIN_POINT_SPACING_M)

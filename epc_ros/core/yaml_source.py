@@ -56,13 +56,18 @@ def parse_yaml(text: str, filename: str, error: type[SourceError], *, what: str
     Raises:
         error: invalid or empty YAML, at the parser's line.
     """
-    loader = yaml.SafeLoader(text)
     try:
+        # The reader checks the characters already in the constructor: inside the try.
+        loader = yaml.SafeLoader(text)
         try:
             node = loader.get_single_node()
             data = loader.construct_document(node) if node is not None else None
         finally:
             loader.dispose()
+    except yaml.reader.ReaderError as err:  # a non-printable character, at a position
+        line = text.count("\n", 0, err.position) + 1 if isinstance(text, str) else None
+        raise error(filename, line, f"invalid YAML: {err.reason} "
+                    f"(character #x{err.character:04x})") from err
     except yaml.MarkedYAMLError as err:
         mark = err.problem_mark or err.context_mark
         problem = err.problem or err.context or str(err)
