@@ -27,6 +27,8 @@ from epc_ros.core.scooter_geometry import ScooterGeometry
 from epc_ros.ros_io.controller_io import (
     elastic_state_message,
     intent_from_message,
+    intent_problem,
+    odometry_problem,
     path_message,
     pose_from_odometry,
     steering_command_message,
@@ -40,6 +42,8 @@ from epc_ros.ros_io.qos import COMMAND, LATCHED, STREAM
 
 SCHEMAS = CONTROLLER_SCHEMAS
 """Every parameter of the node, by prefix (README's table is generated from this)."""
+
+LOG_THROTTLE_S = 1.0
 
 
 
@@ -62,6 +66,7 @@ class ControllerNode(Node):
         self.geometry: ScooterGeometry = values["scooter_geometry"]
         self.is_scooter = self.core.vehicle is VehicleKind.SCOOTER
         self.latest_odometry: Odometry | None = None
+        self.odometry_fault = ""  # why latest_odometry is unusable ('' when it is usable)
         self.latest_intent: UserIntent | None = None
         self.latest_steering: SteeringSample | None = None
         self.last_tick_stamp_ns: int | None = None
@@ -106,10 +111,17 @@ class ControllerNode(Node):
         self.core.update_parameters(**schemas)
 
     def on_odometry(self, message: Odometry) -> None:
+        # A bad sample is kept (not dropped): it is the newest, so the next ticks FAULT.
+        self.odometry_fault = odometry_problem(message, frame_id=self.settings.path_frame_id)
+        if self.odometry_fault:
+            self.reject(self.odometry_fault)
         self.latest_odometry = message
         self.tick_if_step_complete()
 
     def on_intent(self, message: UserIntent) -> None:
+        problem = intent_problem(message)
+        if problem:
+            self.reject(problem)  # kept too: the core FAULTs on it
         self.latest_intent = message
         self.tick_if_step_complete()
 
@@ -119,7 +131,7 @@ class ControllerNode(Node):
             self.geometry, self.latest_steering,
             max_curvature_per_m=self.core.scooter.max_curvature_per_m)
         if sample is None:
-            self.rejected += 1
+            self.reject("joint_states lack usable steering angles")
             return
         self.latest_steering = sample
         self.tick_if_step_complete()
@@ -128,8 +140,7 @@ class ControllerNode(Node):
         try:
             path = load_path_yaml(message.data, filename="epc/path_request")
         except (ValueError, yaml.YAMLError) as err:
-            self.get_logger().error(f"rejected new path: {err}")
-            self.rejected += 1
+            self.reject(f"new path: {err}")
             return
         self.use_path(path)
         self.get_logger().info("switched to a new guiding path; waiting for a neutral input")
@@ -144,6 +155,11 @@ class ControllerNode(Node):
         self.tick(self.get_clock().now().nanoseconds)
 
     # ------------------------------------------------------------------- the work
+    def reject(self, reason: str) -> None:
+        """Count a refused message (diagnostics rejected_messages) and say why (throttled)."""
+        self.rejected += 1
+        self.get_logger().warning(f"rejected {reason}", throttle_duration_sec=LOG_THROTTLE_S)
+
     def use_path(self, path) -> None:
         self.core.set_path(path)
         stamp_ns = self.get_clock().now().nanoseconds
@@ -173,10 +189,7 @@ class ControllerNode(Node):
         fault = ""
         pose = None
         if self.latest_odometry is not None:
-            frame = self.latest_odometry.header.frame_id
-            if frame != self.settings.path_frame_id:
-                fault = (f"odometry frame '{frame}' is not the path frame "
-                         f"'{self.settings.path_frame_id}'")
+            fault = self.odometry_fault
             angle = (self.latest_steering.front_wheel_angle_rad
                      if self.is_scooter and self.latest_steering is not None else None)
             pose = pose_from_odometry(self.latest_odometry, front_wheel_angle_rad=angle)

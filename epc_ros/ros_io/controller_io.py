@@ -10,7 +10,12 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
 from std_msgs.msg import Header
 
-from epc_ros.core.controller import ControllerOutput, IntentSample, PoseSample
+from epc_ros.core.controller import (
+    MAX_POSE_COORDINATE_M,
+    ControllerOutput,
+    IntentSample,
+    PoseSample,
+)
 from epc_ros.ros_io.conversions import (
     ns_to_stamp,
     quaternion_to_yaw,
@@ -19,6 +24,8 @@ from epc_ros.ros_io.conversions import (
 )
 
 __all__ = [
+    "odometry_problem",
+    "intent_problem",
     "pose_from_odometry",
     "intent_from_message",
     "elastic_state_message",
@@ -26,6 +33,38 @@ __all__ = [
     "steering_command_message",
     "path_message",
 ]
+
+
+UNIT_QUATERNION_TOLERANCE = 0.01
+"""Largest | |q| - 1 | of an accepted odometry orientation: a zero or unnormalised quaternion
+is a broken source (its yaw would be silently arbitrary)."""
+
+
+def odometry_problem(message: Odometry, *, frame_id: str) -> str:
+    """Why the controller cannot use this odometry ('' when it can): wrong frame_id, a
+    non-finite or implausible position, a non-unit orientation, a non-finite twist."""
+    if message.header.frame_id != frame_id:
+        return f"odometry frame '{message.header.frame_id}' is not the path frame '{frame_id}'"
+    pose, linear = message.pose.pose, message.twist.twist.linear
+    q = pose.orientation
+    numbers = (pose.position.x, pose.position.y, q.x, q.y, q.z, q.w, linear.x, linear.y)
+    if not all(math.isfinite(value) for value in numbers):
+        return "odometry not finite"
+    if not max(abs(pose.position.x), abs(pose.position.y)) <= MAX_POSE_COORDINATE_M:
+        return (f"odometry position ({pose.position.x:.6g}, {pose.position.y:.6g}) m "
+                "is implausible")
+    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+    if not abs(norm - 1.0) <= UNIT_QUATERNION_TOLERANCE:
+        return f"odometry orientation is not a unit quaternion (norm {norm:.6g})"
+    return ""
+
+
+def intent_problem(message) -> str:
+    """Why the controller cannot use this UserIntent ('' when it can): a non-finite value."""
+    if not all(math.isfinite(value) for value in (
+            message.speed_demand, message.force_x, message.force_y, message.torque_z)):
+        return "user intent not finite"
+    return ""
 
 
 def pose_from_odometry(message: Odometry, *, front_wheel_angle_rad: float | None = None

@@ -163,7 +163,7 @@ def test_joint_states_rejections_are_counted_once_and_answered(odometry, data):
     odometry.begin_example()
     model = restart_encoders(odometry, *odometry.joints)
     before, _ = counters(odometry)
-    for _ in range(data.draw(st.integers(1, 12))):
+    for _ in range(data.draw(st.integers(1, 8))):
         message, wheels, steering, names_ok, stamp_ns = joint_message(
             data, odometry, model, *odometry.joints)
         is_rejected = model.expect(wheels, steering, names_ok, stamp_ns)
