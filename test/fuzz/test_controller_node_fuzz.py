@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
@@ -131,7 +130,7 @@ def message_of(fields, now_ns: int, offset: int):
     return Bool(data=fields[1])
 
 
-def is_refused(fields, controller) -> bool:
+def is_refused(fields) -> bool:
     kind = fields[0]
     if kind == "odom":
         return expected_odometry_refusal(fields)
@@ -213,7 +212,7 @@ def test_callbacks_count_refusals_and_the_command_stays_safe(controller, data):
         fields = data.draw(events(controller.is_scooter))
         now_ns = controller.advance(data.draw(st.sampled_from([10 * MS] * 4 + [0, S])))
         message = message_of(fields, now_ns, data.draw(stamp_offsets))
-        is_bad = is_refused(fields, controller)
+        is_bad = is_refused(fields)
         if fields[0] in refused_kinds:
             refused_kinds[fields[0]] = is_bad
 
