@@ -19,7 +19,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Joy
 
-from epc_ros.core.controller import VehicleKind
+from epc_ros.core.controller import MAX_POSE_COORDINATE_M, VehicleKind
 from epc_ros.core.operator_behaviour import (
     ArcLengthTracker,
     forward_push_force_n,
@@ -74,9 +74,10 @@ class OperatorNode(Node):
         # not its forward component: a Scooter rolling sideways is not walking slowly.
         linear = message.twist.twist.linear
         speed_mps = math.hypot(linear.x, linear.y)
-        if not all(math.isfinite(v) for v in (position.x, position.y, speed_mps)):
+        if not (math.isfinite(speed_mps) and max(abs(position.x), abs(position.y))
+                <= MAX_POSE_COORDINATE_M):
             self._counts["rejected_ground_truth"] += 1
-            self.get_logger().warn("rejected non-finite ground truth: hands off",
+            self.get_logger().warn("rejected non-finite or implausible ground truth: hands off",
                                    throttle_duration_sec=LOG_THROTTLE_S)
             s_m = None
         else:

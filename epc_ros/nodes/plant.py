@@ -183,8 +183,9 @@ class PlantNode(Node):
         if values is None or message.header.frame_id not in ("", self._params.base_frame_id):
             self._counts["rejected_wrenches"] += 1
             self.get_logger().warn(
-                f"rejected handle wrench (frame {message.header.frame_id!r}, not finite or not "
-                f"{self._params.base_frame_id!r}): the operator lets go",
+                f"rejected handle wrench (frame {message.header.frame_id!r}, not finite, beyond "
+                f"{plant_io.MAX_HANDLE_WRENCH:g} or not {self._params.base_frame_id!r}): the "
+                "operator lets go",
                 throttle_duration_sec=LOG_THROTTLE_S)
             values = (0.0, 0.0, 0.0)
         if not self._params.lockstep:
@@ -352,6 +353,7 @@ class PlantNode(Node):
             "rejected_wrenches": self._counts["rejected_wrenches"],
             "stale_wrenches": self._counts["stale_wrenches"],
             "unexpected_commands": self._counts["unexpected_commands"],
+            "unexpected_wrenches": self._counts["unexpected_wrenches"],
             "finished": self._phase is Phase.FINISHED,
         }
         if self._vehicle is VehicleKind.WHEELCHAIR:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -125,10 +124,16 @@ def command_values(data: Sequence[float], count: int) -> np.ndarray | None:
     return values if np.all(np.isfinite(values)) else None
 
 
+MAX_HANDLE_WRENCH = 1e4
+"""Largest |f_x|, |f_y| (N) and |t_z| (N*m) taken as a person's push on the handle: beyond
+it a value is corrupt, and it would fling the simulated vehicle beyond float range."""
+
+
 def wrench_values(message: WrenchStamped) -> tuple[float, float, float] | None:
-    """The planar part ``(f_x, f_y, t_z)`` of a WrenchStamped, or None if not finite."""
+    """The planar part ``(f_x, f_y, t_z)`` of a WrenchStamped, or None if not finite or
+    beyond :data:`MAX_HANDLE_WRENCH`."""
     values = (message.wrench.force.x, message.wrench.force.y, message.wrench.torque.z)
-    return values if all(math.isfinite(v) for v in values) else None
+    return values if all(abs(v) <= MAX_HANDLE_WRENCH for v in values) else None
 
 
 def scenario_search_dirs() -> list[Path]:
