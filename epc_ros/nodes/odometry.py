@@ -7,7 +7,8 @@ angles -> ScooterOdometry (six rows, chi-square fault test naming a stuck or sli
 wheel). Joints are matched by name; a message missing one is rejected.
 
 Every joint_states message is answered with one ``odom`` message stamped with its stamp (the
-lockstep graph waits for it): the first sample only sets the baseline and publishes the
+lockstep graph waits for it); one stamped over FUTURE_TOLERANCE_NS ahead of the node clock is
+rejected like a missing joint. The first sample only sets the baseline and publishes the
 initial pose (``initial_x_m``, ``initial_y_m``, ``initial_yaw_rad``: the sim starts the
 vehicle there, so odom is the path frame), a rejected sample republishes the last good pose.
 /tf gets odom -> base_link for every sample whose stamp is newer than the last one sent
@@ -66,6 +67,10 @@ __all__ = ["OdometryNode", "main"]
 DIAGNOSTICS_PERIOD_S = 1.0
 INPUT_LOST_AFTER_S = 1.0
 LOG_THROTTLE_S = 1.0
+FUTURE_TOLERANCE_NS = 500_000_000
+"""joint_states stamped further ahead of the node clock are refused (a clock at 0, sim time
+before the first /clock, judges nothing): one such sample would otherwise be fused and make
+every later, true sample look out of order."""
 _BASELINE_NOTE = "first sample"
 
 
@@ -156,6 +161,11 @@ class OdometryNode(Node):
         if missing:
             self._reject(RejectionKind.MISSING_JOINT,
                          f"joint_states lacks {', '.join(missing)}")
+            return None
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns != 0 and stamp_ns - now_ns > FUTURE_TOLERANCE_NS:
+            self._reject(RejectionKind.FUTURE, f"from the future: stamp is "
+                         f"{(stamp_ns - now_ns) / 1e9:.6g} s ahead of now")
             return None
         if is_scooter:
             update = self._fusion.update(stamp_ns, positions, steering)

@@ -27,7 +27,7 @@ from epc_ros.core.joints import (  # noqa: E402
     WHEELCHAIR_JOINTS,
 )
 from epc_ros.core.odometry_fusion import OdometryParameters  # noqa: E402
-from epc_ros.nodes.odometry import OdometryNode  # noqa: E402
+from epc_ros.nodes.odometry import FUTURE_TOLERANCE_NS, OdometryNode  # noqa: E402
 from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns  # noqa: E402
 
 FUZZ = settings.get_profile("epc_ros_fuzz")
@@ -36,7 +36,7 @@ S = 1_000_000_000
 PARAMS = OdometryParameters()
 CORRUPTIONS = ("none", "none", "none", "drop_joint", "rename_joint", "short_positions",
                "non_finite_wheel", "non_finite_steering", "repeat_stamp", "older_stamp",
-               "jump", "absurd_stamp")
+               "jump", "absurd_stamp", "future_stamp")
 non_finite = st.sampled_from([math.nan, math.inf, -math.inf])
 
 
@@ -48,9 +48,11 @@ class EncoderModel:
     wheels: np.ndarray | None = None
     streak: int = 0
 
-    def expect(self, wheels, steering, names_ok: bool, stamp_ns: int) -> bool:
+    def expect(self, wheels, steering, names_ok: bool, stamp_ns: int, now_ns: int) -> bool:
         """Whether the contract rejects this sample; updates the model as the node does."""
-        if not names_ok or not np.all(np.isfinite(wheels)) or (
+        if not names_ok or stamp_ns - now_ns > FUTURE_TOLERANCE_NS:
+            return True
+        if not np.all(np.isfinite(wheels)) or (
                 steering is not None and not np.all(np.isfinite(steering))):
             return True
         if self.stamp_ns is None:
@@ -95,6 +97,8 @@ def joint_message(data, harness, model: EncoderModel, wheel_names, steering_name
         stamp_ns = now_ns - data.draw(st.integers(60 * MS, 100 * S))
     elif corruption == "absurd_stamp":
         stamp_ns = data.draw(st.sampled_from([-(2**31) * S, 0, (2**31 - 1) * S]))
+    elif corruption == "future_stamp":
+        stamp_ns = now_ns + data.draw(st.integers(FUTURE_TOLERANCE_NS + 1, 100 * S))
 
     names = list(wheel_names) + list(steering_names)
     positions = [*wheels.tolist(), *([] if steering is None else steering.tolist())]
@@ -166,7 +170,7 @@ def test_joint_states_rejections_are_counted_once_and_answered(odometry, data):
     for _ in range(data.draw(st.integers(1, 8))):
         message, wheels, steering, names_ok, stamp_ns = joint_message(
             data, odometry, model, *odometry.joints)
-        is_rejected = model.expect(wheels, steering, names_ok, stamp_ns)
+        is_rejected = model.expect(wheels, steering, names_ok, stamp_ns, odometry.now_ns)
 
         odometry.node.on_joint_states(message)
 
