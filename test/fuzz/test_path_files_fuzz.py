@@ -1,4 +1,4 @@
-"""Fuzz of guiding-path documents: a malformed one raises PathFileError naming file:line.
+"""Fuzz of YAML documents: a malformed path or scenario raises its ValueError naming file:line.
 
 The controller takes these documents from a topic (epc/path_request), so anything a
 publisher can send must end as a path or as this one ValueError, never another exception.
@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from epc_ros.core.path_files import MAX_PATH_DOCUMENT_CHARS, PathFileError, load_path_yaml
 from epc_ros.core.path_following import frenet_state
 from epc_ros.core.path_geometry import GuidePath, PathKind
+from epc_ros.core.scenario import ScenarioError, load_scenario_yaml
 
 FUZZ = settings.get_profile("epc_ros_fuzz")
 FILENAME = "fuzz/path_request.yaml"
@@ -127,3 +128,52 @@ def test_huge_documents_are_rejected_before_parsing(extra, character):
         assert f"{MAX_PATH_DOCUMENT_CHARS}" in str(err)
     else:
         raise AssertionError("a document over the size limit was parsed")
+
+
+# -- scenario files: the same YAML source, the same error shape ---------------------------
+
+SCENARIO = {
+    "name": "fuzz", "vehicle": "wheelchair",
+    "path": {"kind": "line", "length_m": 20.0},
+    "start": {"s_m": 0.0, "lateral_m": 0.0, "heading_error_rad": 0.0},
+    "obstacles": [{"s_m": 11.0, "lateral_m": 0.0, "radius_m": 0.2}],
+    "operator": {"forward_input": 1.0, "start_delay_s": 1.0,
+                 "pushes": [{"start_s_m": 7.0, "end_s_m": 14.0, "magnitude": 0.8,
+                             "ramp_m": 1.5}]},
+    "duration_s": 30.0, "step_s": 0.01,
+    "parameters": {"controller": {"wheelchair.k_p": 9.0}},
+    "expect": {"min_footprint_clearance_m": 0.0},
+}
+
+
+@st.composite
+def scenario_documents(draw) -> dict:
+    """The valid scenario above with some fields (top level or one level down) replaced."""
+    document = {key: (dict(value) if isinstance(value, dict) else value)
+                for key, value in SCENARIO.items()}
+    for _ in range(draw(st.integers(1, 4))):
+        key = draw(st.sampled_from(sorted(document) + ["realtime", "path_file", "extra"]))
+        if isinstance(document.get(key), dict) and draw(st.booleans()):
+            inner = draw(st.sampled_from(sorted(document[key]) + ["extra"]))
+            document[key][inner] = draw(st.one_of(numbers, values))
+        elif draw(st.integers(0, 4)) == 0:
+            document.pop(key, None)
+        else:
+            document[key] = draw(st.one_of(numbers, values))
+    return document
+
+
+@FUZZ
+@given(scenario_documents())
+def test_scenario_documents_give_a_scenario_or_a_located_error(document):
+    try:
+        scenario = load_scenario_yaml(yaml.safe_dump(document), filename=FILENAME,
+                                      base_dir="/nonexistent")
+    except ScenarioError as err:
+        assert err.line is not None and err.line >= 1, str(err)
+        assert str(err).startswith(f"{FILENAME}:{err.line}: ") or (
+            # a path_file's own error names that file, still with a line
+            err.filename != FILENAME), str(err)
+    else:
+        assert scenario.duration_s >= scenario.step_s > 0.0
+        assert np.all(np.isfinite(scenario.start_pose))
