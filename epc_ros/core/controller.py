@@ -415,7 +415,7 @@ class ElasticPathController:
             return "pose stamped in the future"
         if not _finite(pose.x_m, pose.y_m, pose.yaw_rad, pose.speed_mps):
             return "pose not finite"
-        if not max(abs(pose.x_m), abs(pose.y_m)) <= MAX_POSE_COORDINATE_M:
+        if not (abs(pose.x_m) <= MAX_POSE_COORDINATE_M and abs(pose.y_m) <= MAX_POSE_COORDINATE_M):
             return f"pose implausible: ({pose.x_m:.6g}, {pose.y_m:.6g}) m from the origin"
         if intent is None:
             return "no user intent yet"

@@ -74,8 +74,8 @@ class OperatorNode(Node):
         # not its forward component: a Scooter rolling sideways is not walking slowly.
         linear = message.twist.twist.linear
         speed_mps = math.hypot(linear.x, linear.y)
-        if not (math.isfinite(speed_mps) and max(abs(position.x), abs(position.y))
-                <= MAX_POSE_COORDINATE_M):
+        if not (math.isfinite(speed_mps) and abs(position.x) <= MAX_POSE_COORDINATE_M
+                and abs(position.y) <= MAX_POSE_COORDINATE_M):  # False for NaN too
             self._counts["rejected_ground_truth"] += 1
             self.get_logger().warn("rejected non-finite or implausible ground truth: hands off",
                                    throttle_duration_sec=LOG_THROTTLE_S)

@@ -50,7 +50,8 @@ def odometry_problem(message: Odometry, *, frame_id: str) -> str:
     numbers = (pose.position.x, pose.position.y, q.x, q.y, q.z, q.w, linear.x, linear.y)
     if not all(math.isfinite(value) for value in numbers):
         return "odometry not finite"
-    if not max(abs(pose.position.x), abs(pose.position.y)) <= MAX_POSE_COORDINATE_M:
+    if not (abs(pose.position.x) <= MAX_POSE_COORDINATE_M
+            and abs(pose.position.y) <= MAX_POSE_COORDINATE_M):
         return (f"odometry position ({pose.position.x:.6g}, {pose.position.y:.6g}) m "
                 "is implausible")
     norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)

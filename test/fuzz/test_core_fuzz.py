@@ -215,10 +215,11 @@ def test_wrench_shaping_never_raises_and_outputs_finite_bounded_wrench(samples):
     while not shaper.is_tared:  # hands off first, so that bad samples meet a live shaper
         now_ns += 10 * MS
         shaper.update((0.0, 0.0, 0.0), stamp_ns=now_ns, now_ns=now_ns)
-    # No output beyond what the sensor can measure, moved to the handle (r x F).
+    # No output beyond what the sensor can measure, moved to the handle (r x F), plus the
+    # tremor filter's step overshoot (4.3 % for a 2nd-order Butterworth; 10 % allowed).
     offset_m = math.dist(params.sensor_position_m, params.handle_position_m)
-    force_bound = math.sqrt(2.0) * params.sensor_force_range_n
-    torque_bound = params.sensor_torque_range_nm + offset_m * force_bound
+    force_bound = 1.1 * math.sqrt(2.0) * params.sensor_force_range_n
+    torque_bound = 1.1 * params.sensor_torque_range_nm + offset_m * force_bound
     for offset, wrench, advance_ns in samples:
         now_ns += advance_ns
         shaped = shaper.update(wrench, stamp_ns=now_ns + offset, now_ns=now_ns)

@@ -24,6 +24,10 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from epc_ros.core.driver_logic import DriverParameters  # noqa: E402
 from epc_ros.core.joints import STEERING_JOINTS  # noqa: E402
+from epc_ros.core.odometry_fusion import (  # noqa: E402
+    WheelchairGeometry,
+    wheel_speeds_from_twist,
+)
 from epc_ros.core.scooter_geometry import ScooterGeometry  # noqa: E402
 from epc_ros.nodes.driver import DriverNode  # noqa: E402
 from epc_ros.ros_io.conversions import ns_to_stamp  # noqa: E402
@@ -34,7 +38,8 @@ S = 1_000_000_000
 TOLERANCE = 1e-9
 
 numbers = st.one_of(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0), st.floats(),
-                    st.sampled_from([math.nan, math.inf, -math.inf, 1e300, -1e300, 5e-324]))
+                    st.sampled_from([math.nan, math.inf, -math.inf, 1e300, -1e300, 5e-324,
+                                     1.7e308]))
 stamp_offsets = st.one_of(st.integers(0, 50 * MS), st.integers(-S, S),
                           st.sampled_from([None, -(2**31) * S, (2**31 - 1) * S]))
 
@@ -68,7 +73,9 @@ def test_cmd_vel_is_limited_and_a_bad_one_brakes(wheels, commands):
         now_ns = wheels.advance(advance_ns)
         message = stamped(TwistStamped(), now_ns, offset)
         message.twist.linear.x, message.twist.angular.z = speed, yaw_rate
-        is_bad = not (math.isfinite(speed) and math.isfinite(yaw_rate))
+        # Refused: a non-finite twist, or one whose wheel speeds overflow (|v| near 1e308).
+        is_bad = not all(math.isfinite(value) for value in (
+            speed, yaw_rate, *wheel_speeds_from_twist(WheelchairGeometry(), speed, yaw_rate)))
 
         wheels.node.on_cmd_vel(message)
 

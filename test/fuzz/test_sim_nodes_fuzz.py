@@ -88,6 +88,7 @@ def plant_counts(harness) -> dict[str, int]:
                 min_size=1, max_size=8))
 def test_plant_counts_bad_inputs_and_answers_every_step(plant, steps):
     count = 3 if plant.is_scooter else 2
+    plant.published.clear()  # /clock and the rest, not looked at: keep the capture short
     before = plant_counts(plant)
     for command, force_x, force_y, torque_z, frame_id, is_stamp_right in steps:
         expected = dict(before)
@@ -138,14 +139,15 @@ def operator(request, node_under_fuzz, tmp_path):
                           st.integers(-(2**31), 2**31 - 1), st.integers(0, S - 1)),
                 min_size=1, max_size=8))
 def test_operator_counts_bad_ground_truth_and_answers_each(operator, samples):
+    operator.published.clear()
     before = None
     for x, y, speed, lateral_speed, seconds, nanoseconds in samples:
         truth = Odometry()
         truth.header.stamp.sec, truth.header.stamp.nanosec = seconds, nanoseconds
         truth.pose.pose.position.x, truth.pose.pose.position.y = x, y
         truth.twist.twist.linear.x, truth.twist.twist.linear.y = speed, lateral_speed
-        is_bad = not (max(abs(x), abs(y)) <= 1e7 and math.isfinite(math.hypot(speed,
-                                                                         lateral_speed)))
+        is_bad = not (abs(x) <= 1e7 and abs(y) <= 1e7
+                      and math.isfinite(math.hypot(speed, lateral_speed)))
         if before is None:
             before = int(operator.diagnostics(operator.node.on_diagnostics_tick)[
                 "rejected_ground_truth"])
@@ -172,7 +174,7 @@ def test_operator_counts_bad_ground_truth_and_answers_each(operator, samples):
         before = after
 
 
-@pytest.mark.parametrize("x_m", [1e300, -1e155, 2e7, math.nan])
+@pytest.mark.parametrize("x_m", [1e300, -1e155, 2e7, math.nan, "nan y"])
 @pytest.mark.parametrize("vehicle", ["wheelchair", "scooter"])
 def test_operator_refuses_an_absurd_first_ground_truth(node_under_fuzz, tmp_path, vehicle, x_m):
     """The first sample has no projection hint: a global search, which an absurd point
@@ -182,7 +184,10 @@ def test_operator_refuses_an_absurd_first_ground_truth(node_under_fuzz, tmp_path
     for x, expected_s_m in ((x_m, ""), (1.0, "1.000")):
         truth = Odometry()
         truth.header.stamp.sec = 10
-        truth.pose.pose.position.x = x
+        if x == "nan y":  # a NaN beside a sane coordinate
+            truth.pose.pose.position.x, truth.pose.pose.position.y = 1.0, math.nan
+        else:
+            truth.pose.pose.position.x = x
         operator.node.on_ground_truth(truth)
         assert len(operator.take(topic)) == 1
         values = operator.diagnostics(operator.node.on_diagnostics_tick)
