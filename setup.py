@@ -18,6 +18,7 @@ NODE_EXECUTABLES = [
     'odometry = epc_ros.nodes.odometry:main',
     'driver = epc_ros.nodes.driver:main',
     'replay = epc_ros.nodes.replay:main',
+    'fault_injector = epc_ros.nodes.fault_injector:main',
 ]
 
 # The project's own command-line tools (see epc_ros/tools/cli.py for the subcommands).

@@ -93,6 +93,7 @@ _REASON_PREFIXES = (
     ("stamp ", RejectionKind.OUT_OF_ORDER),
     ("non-finite", RejectionKind.NON_FINITE),
     ("wheel ", RejectionKind.IMPLAUSIBLE),
+    ("implausible", RejectionKind.IMPLAUSIBLE),
 )
 
 

@@ -42,6 +42,7 @@ __all__ = [
     "ShapedWrench",
     "WrenchShaper",
     "wrench_to_base",
+    "JOY_AXIS_PLAUSIBLE_LIMIT",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -281,6 +282,11 @@ def _stamp_problem(stamp_ns: object, now_ns: object, last_ns: int | None,
     return ""
 
 
+JOY_AXIS_PLAUSIBLE_LIMIT = 1.5
+"""|raw axis| beyond which a joystick sample is rejected (Joy promises [-1, 1]; the margin
+admits a miscalibrated stick, which is clipped)."""
+
+
 @dataclasses.dataclass(frozen=True, slots=True)
 class JoystickShaperParameters:
     """Deadzone, tremor filter, elastic threshold and sample checks for the joystick."""
@@ -403,6 +409,11 @@ class JoystickShaper:
             else:
                 if not (math.isfinite(forward_raw) and math.isfinite(lateral_raw)):
                     problem = f"non-finite axis in {(forward_raw, lateral_raw)!r}"
+                elif max(abs(forward_raw), abs(lateral_raw)) > JOY_AXIS_PLAUSIBLE_LIMIT:
+                    # sensor_msgs/Joy axes are in [-1, 1]: far beyond, the device is broken,
+                    # not pushed hard, and clipping would turn it into full deflection.
+                    problem = (f"implausible axis in {(forward_raw, lateral_raw)!r}: beyond "
+                               f"+-{JOY_AXIS_PLAUSIBLE_LIMIT:g}")
         stamp = int(stamp_ns) if isinstance(stamp_ns, numbers.Integral) else -1
         if problem:
             self._neutral.reset()

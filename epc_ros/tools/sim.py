@@ -115,11 +115,16 @@ class GraphProcesses:
         self.run_dir = run_dir
         self.params_file = params_file
         self.processes: dict[str, subprocess.Popen] = {}
+        # Per process name: the executable (default: the name) and extra ros-args (remaps,
+        # -p overrides), kept so that a restart starts the same process again.
+        self.executables: dict[str, str] = {}
+        self.ros_args: dict[str, list[str]] = {}
         (run_dir / "logs").mkdir(parents=True, exist_ok=True)
 
     def start(self, name: str) -> None:
-        log = open(self.run_dir / "logs" / f"{name}.log", "wb")
-        argv = [str(executable(name)), "--ros-args", "--params-file", str(self.params_file)]
+        log = open(self.run_dir / "logs" / f"{name}.log", "ab")
+        argv = [str(executable(self.executables.get(name, name))), "--ros-args",
+                "--params-file", str(self.params_file), *self.ros_args.get(name, ())]
         self.processes[name] = subprocess.Popen(
             argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             start_new_session=True)
@@ -181,10 +186,14 @@ def wait_for_graph(names, timeout_s: float) -> list[str]:
 
 def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
                  plot: bool = True, timeout_s: float | None = None,
-                 on_started=None) -> dict:
+                 on_started=None, ros_args=None, extra_nodes=None) -> dict:
     """Run one scenario; returns the summary (also written to run_dir/summary.json).
 
     ``on_started(graph)``, if given, is called once the plant runs (fault injection).
+    ``ros_args``: {process name: [extra ros-args]} (remaps, ``-p`` overrides) per node.
+    ``extra_nodes``: {process name: executable} started with the graph, before the plant,
+    and stopped with it (a fault injector, a second recorder); each must be a node of
+    that name on the graph (``-r __node:=<name>`` in ``ros_args`` renames one).
     """
     from epc_ros.core.path_files import path_to_yaml
     from epc_ros.core.scenario import load_scenario
@@ -206,13 +215,15 @@ def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
         os.environ["ROS_DOMAIN_ID"] = str(claim_domain_id())
 
     graph = GraphProcesses(run_dir, params_file)
+    graph.ros_args.update({name: list(args) for name, args in (ros_args or {}).items()})
+    graph.executables.update(extra_nodes or {})
+    first = [n for n in SIM_NODES if n != START_LAST] + list(extra_nodes or {})
     started = time.monotonic()
     plant_code: int | None = None
     try:
-        for name in SIM_NODES:
-            if name != START_LAST:
-                graph.start(name)
-        missing = wait_for_graph([n for n in SIM_NODES if n != START_LAST], timeout_s=30.0)
+        for name in first:
+            graph.start(name)
+        missing = wait_for_graph(first, timeout_s=30.0)
         if missing or graph.dead():
             raise RuntimeError(f"nodes did not come up: {sorted(set(missing) | set(graph.dead()))}"
                                f" (see {run_dir / 'logs'})")
@@ -225,8 +236,8 @@ def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
             raise RuntimeError(f"the plant did not finish within {limit:.0f} s")
     finally:
         started_nodes = set(graph.processes)
-        others = [n for n in SIM_NODES if n not in ("recorder", START_LAST)]
-        codes = graph.stop([n for n in others if n in started_nodes])
+        others = [n for n in graph.processes if n not in ("recorder", START_LAST)]
+        codes = graph.stop(others)
         for name in ("recorder", START_LAST):
             if name in started_nodes:
                 codes.update(graph.stop([name]))

@@ -1,0 +1,161 @@
+"""The fault_injector node (simulation only): relays device streams, faulting them on schedule.
+
+Sits between a device and its consumer: the producer is remapped to publish on
+``<input_prefix>/<topic>`` (``sim/raw/joy``...), this node republishes each sample on
+``<topic>``, faulted when its stamp lies in a scheduled fault's window (see
+:mod:`epc_ros.core.fault_injection`): dropped, NaN/inf, absurd or saturated values, stamps
+moved to the future or the past, a wrong frame_id, one encoder stuck or slipping, or the
+person's hand (joystick centred, or held deflected). Both streams are recorded, and each
+fault's start and end is published on ``sim/fault_events`` (String, JSON), so a bag shows
+what was injected and when. Counts per kind go to /diagnostics.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import math
+import sys
+
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from sensor_msgs.msg import JointState, Joy
+from std_msgs.msg import String
+
+from epc_ros.core.fault_injection import (
+    Fault,
+    FaultInjectorParameters,
+    FaultKind,
+    active_fault,
+    faulted_axes,
+    faulted_frame_id,
+    faulted_positions,
+    faulted_stamp_ns,
+    faulted_values,
+    load_fault_schedule,
+)
+from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns
+from epc_ros.ros_io.diagnostics import DiagnosticsPublisher
+from epc_ros.ros_io.node_main import run_node
+from epc_ros.ros_io.parameters import declare_schemas
+from epc_ros.ros_io.qos import STREAM
+
+__all__ = ["FaultInjectorNode", "main"]
+
+SCHEMAS = {"": FaultInjectorParameters}
+"""Every parameter of the node, by prefix (README's table is generated from this)."""
+
+MESSAGE_TYPES = {"joy": Joy, "ft_sensor/wrench": WrenchStamped,
+                 "operator/handle_wrench": WrenchStamped, "odom": Odometry,
+                 "joint_states": JointState}
+
+
+class FaultInjectorNode(Node):
+    """Relays the configured device topics, applying the schedule's sample faults."""
+
+    def __init__(self, **node_options) -> None:
+        super().__init__("fault_injector", **node_options)
+        self._params: FaultInjectorParameters = declare_schemas(self, SCHEMAS)[""]
+        self._faults: tuple[Fault, ...] = (
+            load_fault_schedule(self._params.schedule_file) if self._params.schedule_file
+            else ())
+        self._counts: collections.Counter = collections.Counter()
+        self._reported: set[tuple[Fault, str]] = set()
+        self._onsets: dict[Fault, dict[str, float]] = {}
+        self._events = self.create_publisher(String, "sim/fault_events", STREAM)
+        self._relays = {}
+        self.diagnostics = DiagnosticsPublisher(self)
+        prefix = self._params.input_prefix.rstrip("/")
+        for topic in self._params.topic_list(self._faults):
+            message_type = MESSAGE_TYPES[topic]
+            self._relays[topic] = self.create_publisher(message_type, topic, STREAM)
+            self.create_subscription(message_type, f"{prefix}/{topic}",
+                                     lambda message, t=topic: self.on_sample(t, message), STREAM)
+        self.diagnostics.report("ok", f"relaying {', '.join(self._relays) or 'nothing'}; "
+                                f"{len(self._faults)} faults scheduled")
+
+    def on_sample(self, topic: str, message) -> None:
+        """One true sample in, zero (drop) or one faulted sample out."""
+        stamp_ns = stamp_to_ns(message.header.stamp)
+        fault = active_fault(self._faults, topic, stamp_ns)
+        self._note(topic, fault, stamp_ns)
+        self._counts["relayed"] += 1
+        if fault is None:
+            self._relays[topic].publish(message)
+            return
+        self._counts[f"faulted_{fault.kind.value}"] += 1
+        if fault.kind is FaultKind.DROP:
+            return
+        message.header.stamp = ns_to_stamp(faulted_stamp_ns(fault, stamp_ns))
+        message.header.frame_id = faulted_frame_id(fault, message.header.frame_id)
+        getattr(self, f"_fault_{type(message).__name__.lower()}")(fault, message)
+        self._relays[topic].publish(message)
+
+    # -- per message type ----------------------------------------------------------------
+    def _fault_joy(self, fault: Fault, message: Joy) -> None:
+        axes = list(message.axes)
+        if fault.kind is FaultKind.DEFLECT:
+            axes = [0.0] * len(axes)
+            if self._params.joystick_forward_axis < len(axes):
+                axes[self._params.joystick_forward_axis] = fault.magnitude
+        elif len(axes) >= 2:
+            lateral, forward = faulted_axes(fault, axes[0], axes[1])
+            axes[:2] = [lateral, forward]
+            axes[2:] = faulted_values(fault, axes[2:])
+        message.axes = [float(value) for value in axes]
+
+    def _fault_wrenchstamped(self, fault: Fault, message: WrenchStamped) -> None:
+        force, torque = message.wrench.force, message.wrench.torque
+        if fault.kind is FaultKind.SATURATE:
+            force.x = fault.value if math.isfinite(fault.value) else (
+                self._params.sensor_force_range_n)
+            return
+        values = faulted_values(fault, (force.x, force.y, force.z, torque.x, torque.y,
+                                        torque.z))
+        force.x, force.y, force.z, torque.x, torque.y, torque.z = values
+
+    def _fault_odometry(self, fault: Fault, message: Odometry) -> None:
+        position, linear = message.pose.pose.position, message.twist.twist.linear
+        position.x, position.y, linear.x = faulted_values(
+            fault, (position.x, position.y, linear.x))
+
+    def _fault_jointstate(self, fault: Fault, message: JointState) -> None:
+        names = list(message.name)
+        onset = self._onsets.setdefault(fault, dict(zip(names, message.position)))
+        message.position = faulted_positions(fault, names, message.position, onset)
+
+    # -- bookkeeping ---------------------------------------------------------------------
+    def _note(self, topic: str, fault: Fault | None, stamp_ns: int) -> None:
+        """Publish a fault's start (first faulted sample) and end (first sample after it)."""
+        for scheduled in self._faults:
+            if scheduled.topic != topic:
+                continue
+            if scheduled is fault and (scheduled, "start") not in self._reported:
+                self._event(scheduled, "start", stamp_ns)
+            elif (stamp_ns >= scheduled.end_ns and (scheduled, "start") in self._reported
+                  and (scheduled, "end") not in self._reported):
+                self._event(scheduled, "end", stamp_ns)
+
+    def _event(self, fault: Fault, event: str, stamp_ns: int) -> None:
+        self._reported.add((fault, event))
+        self._events.publish(String(data=json.dumps({
+            "event": event, "fault": fault.name, "kind": fault.kind.value,
+            "topic": fault.topic, "joint": fault.joint, "at_s": fault.at_s,
+            "duration_s": fault.duration_s, "sample_stamp_ns": stamp_ns})))
+        self.get_logger().info(f"fault {fault.name} {event}s at sample stamp "
+                               f"{stamp_ns / 1e9:.3f} s")
+        active = sorted({f.name for f, e in self._reported
+                         if e == "start" and (f, "end") not in self._reported})
+        self.diagnostics.report("warn" if active else "ok",
+                                f"injecting {', '.join(active)}" if active else "relaying",
+                                **dict(self._counts))
+
+
+def main(args=None) -> int:
+    """``ros2 run epc_ros fault_injector`` (simulation only)."""
+    return run_node(FaultInjectorNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

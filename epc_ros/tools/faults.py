@@ -1,0 +1,720 @@
+"""`epc-ros faults`: inject faults into the running graph, measure how it copes, write the figures.
+
+Each campaign run is a realtime ``epc-ros sim`` of a fault scenario (``config/scenarios/
+*_faults.yaml``) with the ``fault_injector`` node between the devices and their consumers
+(``sim/raw/<topic>`` -> ``<topic>``) and a fault schedule (:mod:`epc_ros.core.fault_injection`)
+written into the run directory. Sample faults (bad or missing data) are applied by the
+injector on the samples' own stamps; process faults (kill, restart) and the late guiding path
+are carried out here, on the simulated clock read from ``/clock``. Extra recorders, each
+recording a few topics, are stopped mid-run by SIGINT, SIGTERM and SIGKILL and compared
+with the main recorder's bag. Everything is then read back from the bags: when each fault
+was detected (ElasticState.mode), when the vehicle stopped (commanded and true speed),
+whether it recovered, what the recorders lost.
+
+``--repeat N`` runs each campaign run N times for p50/max stop times; results go to
+``faults/results.json`` and ``faults/results.md``, and ``--readme`` puts the table in
+README's Safety section (between the ``faults`` markers).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import yaml
+
+from epc_ros.core.controller import ControllerParameters, Mode
+from epc_ros.core.driver_logic import DriverParameters
+from epc_ros.core.fault_injection import (
+    PROCESS_KINDS,
+    Fault,
+    FaultKind,
+    load_fault_schedule,
+)
+from epc_ros.core.odometry_fusion import WheelchairGeometry
+from epc_ros.core.plant_models import WheelchairPlantParameters
+from epc_ros.core.scooter_geometry import ScooterGeometry
+
+__all__ = ["CAMPAIGN", "FaultRun", "run_campaign_run", "analyse_run", "main",
+           "render_markdown", "update_readme"]
+
+ROOT = Path(__file__).resolve().parents[2]
+BEGIN = "<!-- BEGIN GENERATED: faults (make faults) -->"
+END = "<!-- END GENERATED: faults -->"
+NS_PER_S = 1_000_000_000
+INPUT_PREFIX = "sim/raw"
+
+PRODUCERS = {"joy": "operator", "operator/handle_wrench": "operator",
+             "ft_sensor/wrench": "plant", "joint_states": "plant", "odom": "odometry"}
+"""Which node publishes each device topic the injector can sit behind."""
+
+LATENCY_ALLOWANCE_S = 0.1
+"""A rejected sample reaches the controller through the input node: two DDS hops and a
+control tick (20 ms at 50 Hz); the detection limit of a fault found on sight."""
+
+STOP_MARGIN_S = 0.15
+"""Slack on every stop-time bound: the braking ramp's ticks, the machine's stalls."""
+
+STOPPED_SPEED_MPS = 0.02
+"""A true speed below this counts as stopped."""
+
+RECOVERED_SPEED_MPS = 0.3
+"""After a fault and the neutral input the recovery rule asks for, the vehicle must move
+faster than this again before the next fault."""
+
+RECORDED_BY_KILLED_RECORDERS = ("/epc/state", "/sim/ground_truth")
+"""What each extra (killed) recorder records: stamped 100 Hz streams, compared by stamp."""
+
+
+@dataclasses.dataclass(frozen=True)
+class FaultRun:
+    """One realtime graph run of the campaign.
+
+    scenario: bundled scenario name. schedule: the fault schedule's entries (YAML mappings).
+    path_at_s: the controller starts without a guiding path and is sent one at this
+        simulated time (None: it starts with the scenario's path).
+    recorder_kills: (signal name, simulated s) per extra recorder.
+    """
+
+    name: str
+    scenario: str
+    schedule: tuple[dict, ...]
+    path_at_s: float | None = None
+    recorder_kills: tuple[tuple[str, float], ...] = ()
+
+
+def _fault_then_neutral(at_s: float, kind: str, topic: str, *, hand_topic: str = "joy",
+                        duration_s: float = 0.9, neutral_s: float = 1.0, **extra) -> list[dict]:
+    """A sample fault, then the neutral input the recovery rule asks of the person."""
+    return [{"at_s": at_s, "kind": kind, "topic": topic, "duration_s": duration_s, **extra},
+            {"at_s": round(at_s + duration_s, 3), "kind": "neutral", "topic": hand_topic,
+             "duration_s": neutral_s, "label": "recovery: neutral input"}]
+
+
+WHEELCHAIR_SCHEDULE = (
+    # Start-up: no path until 1 s (path_at_s), the joystick held forward until 2.5 s; the
+    # operator pushes from 4 s. Each fault lasts past the stop it causes (detection limit +
+    # v/a_max), then the person centres the joystick, as the recovery rule asks.
+    {"at_s": 0.0, "kind": "deflect", "topic": "joy", "duration_s": 2.5,
+     "label": "start-up: joystick deflected"},
+    *_fault_then_neutral(6.5, "nan", "joy"),
+    *_fault_then_neutral(9.7, "inf", "joy"),
+    *_fault_then_neutral(12.9, "absurd", "joy"),
+    *_fault_then_neutral(16.1, "future_stamp", "joy"),
+    *_fault_then_neutral(19.3, "past_stamp", "joy"),
+    *_fault_then_neutral(22.5, "drop", "joy", duration_s=1.4, label="joystick lost"),
+    *_fault_then_neutral(26.2, "drop", "odom", duration_s=1.4, label="odometry lost"),
+    *_fault_then_neutral(29.9, "nan", "odom"),
+    *_fault_then_neutral(33.1, "wrong_frame", "odom"),
+    {"at_s": 36.3, "kind": "kill", "node": "controller"},
+    {"at_s": 36.5, "kind": "restart", "node": "controller"},
+    {"at_s": 39.0, "kind": "neutral", "topic": "joy", "duration_s": 1.0,
+     "label": "recovery: neutral input"},
+    {"at_s": 42.0, "kind": "kill", "node": "driver"},
+    {"at_s": 42.2, "kind": "restart", "node": "driver"},
+)
+
+SCOOTER_SCHEDULE = (
+    # The person lets go of the handle after each F/T fault (hands off, so the input is
+    # tared and neutral again); the Scooter needs about 2.5 s to be back at pace.
+    *_fault_then_neutral(6.0, "nan", "ft_sensor/wrench", hand_topic="operator/handle_wrench",
+                         duration_s=0.6, neutral_s=1.2),
+    *_fault_then_neutral(10.0, "saturate", "ft_sensor/wrench",
+                         hand_topic="operator/handle_wrench", duration_s=0.6, neutral_s=1.2),
+    *_fault_then_neutral(14.0, "wrong_frame", "ft_sensor/wrench",
+                         hand_topic="operator/handle_wrench", duration_s=0.6, neutral_s=1.2),
+    # Glide wheel 0 rolls fully when going straight, so its fault is nameable (glide wheel 1
+    # and a front-wheel skid look alike then: flagged, not named; odometry_fusion.py).
+    {"at_s": 18.0, "kind": "encoder_stuck", "topic": "joint_states", "joint": "glide_wheel_0",
+     "duration_s": 1.5},
+    {"at_s": 20.0, "kind": "encoder_slip", "topic": "joint_states", "joint": "glide_wheel_2",
+     "duration_s": 1.5, "value": 3.0},
+)
+
+CAMPAIGN = (
+    FaultRun("wheelchair", "wheelchair_faults", WHEELCHAIR_SCHEDULE, path_at_s=1.0,
+             recorder_kills=(("SIGINT", 13.0), ("SIGTERM", 21.0), ("SIGKILL", 31.0))),
+    FaultRun("scooter", "scooter_faults", SCOOTER_SCHEDULE),
+)
+
+
+# --- running -----------------------------------------------------------------------------------
+class SimClock:
+    """The simulated time, read from /clock by a node of the runner's own (rclpy context)."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import String
+
+        from epc_ros.ros_io.qos import LATCHED, STREAM
+
+        self._context = rclpy.Context()
+        rclpy.init(context=self._context)
+        self._node = Node("epc_ros_fault_campaign", context=self._context)
+        self.now_s = 0.0
+        self._node.create_subscription(Clock, "/clock", self._on_clock, STREAM)
+        self._path_publisher = self._node.create_publisher(String, "epc/path_request", LATCHED)
+        self._string = String
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._node)
+
+    def _on_clock(self, message) -> None:
+        self.now_s = message.clock.sec + message.clock.nanosec * 1e-9
+
+    def wait_until(self, at_s: float, *, timeout_s: float,
+                   is_alive: Callable[[], bool] = lambda: True) -> float:
+        """Spin until the simulated time reaches ``at_s``; returns it (s)."""
+        deadline = time.monotonic() + timeout_s
+        while self.now_s < at_s:
+            if time.monotonic() > deadline or not is_alive():
+                raise RuntimeError(f"simulated time stuck at {self.now_s:.2f} s waiting for "
+                                   f"{at_s:.2f} s")
+            self._executor.spin_once(timeout_sec=0.005)
+        return self.now_s
+
+    def publish_path(self, path_yaml: str) -> None:
+        self._path_publisher.publish(self._string(data=path_yaml))
+
+    def close(self) -> None:
+        self._executor.shutdown(timeout_sec=0.1)
+        self._node.destroy_node()
+        self._context.try_shutdown()
+
+
+def _process_signal(graph, name: str, signal_name: str) -> None:
+    process = graph.processes[name]
+    try:
+        os.killpg(process.pid, getattr(signal, signal_name))
+    except ProcessLookupError:
+        pass
+    try:
+        process.wait(timeout=5.0)
+    except Exception:  # noqa: BLE001 - reaped by the graph's stop() at the end in any case
+        pass
+
+
+def run_campaign_run(run: FaultRun, run_dir: Path) -> dict:
+    """Run one campaign run as a realtime graph; returns what happened (actions' times)."""
+    from epc_ros.tools.sim import resolve_scenario, run_scenario
+
+    run_dir.mkdir(parents=True, exist_ok=True)
+    schedule_file = run_dir / "faults.yaml"
+    schedule_file.write_text(yaml.safe_dump({"faults": [dict(f) for f in run.schedule]},
+                                            sort_keys=False))
+    faults = load_fault_schedule(schedule_file)
+    topics = sorted({f.topic for f in faults if f.topic})
+    ros_args: dict[str, list[str]] = {
+        "fault_injector": ["-p", f"schedule_file:={schedule_file}", "-p",
+                           f"topics:={','.join(topics)}", "-p", "use_sim_time:=true"]}
+    for topic in topics:
+        ros_args.setdefault(PRODUCERS[topic], []).extend(
+            ["-r", f"{topic}:={INPUT_PREFIX}/{topic}"])
+    extra_nodes = {"fault_injector": "fault_injector"}
+    for signal_name, _ in run.recorder_kills:
+        name = f"recorder_{signal_name.lower()}"
+        extra_nodes[name] = "recorder"
+        ros_args[name] = ["-r", f"__node:={name}", "-p", "use_sim_time:=true",
+                          "-p", f"output_dir:={run_dir / name}",
+                          "-p", f"topics:={','.join(RECORDED_BY_KILLED_RECORDERS)}"]
+    scenario_file = resolve_scenario(run.scenario)
+    path_yaml = None
+    if run.path_at_s is not None:
+        ros_args.setdefault("controller", []).extend(["-p", "node.path_file:=''"])
+    actions: list[tuple[float, str, Fault | None]] = [
+        (f.at_s, f.kind.value, f) for f in faults if f.kind in PROCESS_KINDS]
+    actions += [(at_s, f"recorder_{sig.lower()}", None) for sig, at_s in run.recorder_kills]
+    if run.path_at_s is not None:
+        actions.append((run.path_at_s, "path", None))
+    actions.sort(key=lambda action: action[0])
+    done: list[dict] = []
+
+    def inject(graph) -> None:
+        nonlocal path_yaml
+        clock = SimClock()
+        try:
+            for at_s, what, fault in actions:
+                now = clock.wait_until(at_s, timeout_s=120.0,
+                                       is_alive=lambda: "plant" not in graph.dead())
+                if what == "path":
+                    path_yaml = (run_dir / "path.yaml").read_text()
+                    clock.publish_path(path_yaml)
+                elif what.startswith("recorder_"):
+                    _process_signal(graph, what, what.split("_", 1)[1].upper())
+                elif fault is not None and fault.kind is FaultKind.KILL:
+                    _process_signal(graph, fault.node, fault.signal)
+                else:
+                    graph.start(fault.node)
+                done.append({"action": what, "node": fault.node if fault else "",
+                             "at_s": at_s, "sim_s": now})
+        finally:
+            clock.close()
+
+    summary = run_scenario(scenario_file, run_dir, realtime=True, plot=False,
+                           on_started=inject, ros_args=ros_args, extra_nodes=extra_nodes)
+    record = {"run": run.name, "scenario": run.scenario, "run_dir": str(run_dir),
+              "actions": done, "plant_exit_code": summary.get("plant_exit_code"),
+              "wall_time_s": summary.get("wall_time_s")}
+    (run_dir / "actions.json").write_text(json.dumps(record, indent=2))
+    return record
+
+
+# --- reading the bag ---------------------------------------------------------------------------
+def _stamp_s(message) -> float:
+    return message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+
+
+@dataclasses.dataclass
+class RunSeries:
+    """What the analysis needs from a run's bag, as arrays sorted by stamp (s)."""
+
+    state: np.ndarray          # stamp, commanded speed, mode
+    reasons: list[str]         # fault_reason per state row
+    truth: np.ndarray          # stamp, true speed (m/s)
+    cmd_vel: np.ndarray        # stamp (TwistStamped)
+    wheel_commands: np.ndarray  # log time (s) of each driver command
+    diagnostics: list[tuple[float, str, int, str, dict]]  # stamp, name, level, message, values
+    events: list[dict]
+
+
+def load_series(bag: Path) -> RunSeries:
+    """Read the topics the analysis uses from a run's bag."""
+    from epc_ros.bag.reader import BagReader
+
+    state, truth, cmd_vel, wheels, diagnostics, events = [], [], [], [], [], []
+    topics = ["/epc/state", "/sim/ground_truth", "/cmd_vel", "/wheel_controller/commands",
+              "/steering_controller/commands", "/diagnostics", "/sim/fault_events"]
+    with BagReader(bag) as reader:
+        present = [t for t in topics if t in reader.topics]
+        for item in reader.messages(present):
+            message = item.message
+            if item.topic == "/epc/state":
+                state.append((_stamp_s(message), message.speed, message.mode,
+                              message.fault_reason))
+            elif item.topic == "/sim/ground_truth":
+                linear = message.twist.twist.linear
+                truth.append((_stamp_s(message), math.hypot(linear.x, linear.y)))
+            elif item.topic == "/cmd_vel":
+                cmd_vel.append((_stamp_s(message),))
+            elif item.topic.endswith("controller/commands"):
+                wheels.append((item.log_time_ns / NS_PER_S,))
+            elif item.topic == "/diagnostics":
+                for status in message.status:
+                    level = status.level if isinstance(status.level, int) else int.from_bytes(
+                        bytes(status.level), "little")
+                    diagnostics.append((_stamp_s(message), status.name, int(level),
+                                        status.message,
+                                        {kv.key: kv.value for kv in status.values}))
+            elif item.topic == "/sim/fault_events":
+                events.append(json.loads(message.data))
+    state.sort(key=lambda row: row[0])
+    return RunSeries(
+        state=np.array([row[:3] for row in state], dtype=float).reshape(-1, 3),
+        reasons=[row[3] for row in state],
+        truth=np.array(sorted(truth), dtype=float).reshape(-1, 2),
+        cmd_vel=np.array(sorted(cmd_vel), dtype=float).reshape(-1, 1),
+        wheel_commands=np.array(sorted(wheels), dtype=float).reshape(-1, 1),
+        diagnostics=sorted(diagnostics, key=lambda row: row[0]), events=events)
+
+
+# --- analysis ----------------------------------------------------------------------------------
+def _first_at_or_after(times: np.ndarray, mask: np.ndarray, start_s: float) -> float | None:
+    hits = times[(times >= start_s) & mask]
+    return float(hits[0]) if len(hits) else None
+
+
+def _value_before(rows: np.ndarray, column: int, at_s: float) -> float:
+    before = rows[rows[:, 0] < at_s]
+    return float(before[-1, column]) if len(before) else math.nan
+
+
+def _max_speed_between(rows: np.ndarray, start_s: float, end_s: float) -> float:
+    window = rows[(rows[:, 0] >= start_s) & (rows[:, 0] < end_s)]
+    return float(np.max(np.abs(window[:, 1]))) if len(window) else math.nan
+
+
+def _sample_fault_result(fault: Fault, series: RunSeries, next_onset_s: float, *,
+                         vehicle: str, controller: ControllerParameters) -> dict:
+    """Detection, stop and recovery around one sample fault."""
+    state, truth = series.state, series.truth
+    onset = fault.at_s
+    is_timeout = fault.kind is FaultKind.DROP
+    detection_limit_s = LATENCY_ALLOWANCE_S + ((
+        controller.pose_timeout_s if fault.topic == "odom" else controller.intent_timeout_s)
+        if is_timeout else 0.0)
+    unsafe = np.isin(state[:, 2], (int(Mode.FAULT), int(Mode.STOPPED)))
+    detected = _first_at_or_after(state[:, 0], unsafe, onset)
+    index = int(np.searchsorted(state[:, 0], detected)) if detected is not None else None
+    speed_at_onset = (_value_before(state, 1, onset) if vehicle == "wheelchair"
+                      else _value_before(truth, 1, onset))
+    result: dict[str, Any] = {
+        "fault": fault.name, "kind": fault.kind.value, "topic": fault.topic,
+        "at_s": onset, "duration_s": fault.duration_s, "speed_at_onset_mps": speed_at_onset,
+        "detected_after_s": None if detected is None else detected - onset,
+        "mode": None if index is None else Mode(int(state[index, 2])).name,
+        "reason": None if index is None else series.reasons[index],
+    }
+    result["detection_limit_s"] = detection_limit_s
+    true_stop = _first_at_or_after(truth[:, 0], truth[:, 1] < STOPPED_SPEED_MPS, onset)
+    if vehicle == "wheelchair":
+        # The commanded speed: braking at a_max from the detection.
+        stopped = _first_at_or_after(state[:, 0], state[:, 1] == 0.0, onset)
+        a_max = controller.max_deceleration_mps2
+        result["stop_bound_s"] = (detection_limit_s + speed_at_onset / a_max + STOP_MARGIN_S)
+        # The base follows with its motor lag, at no more than its own deceleration limit.
+        plant = WheelchairPlantParameters()
+        base_deceleration = min(a_max, plant.max_wheel_acceleration_rad_per_s2
+                                * WheelchairGeometry().wheel_radius_m)
+        result["vehicle_stop_bound_s"] = (detection_limit_s + speed_at_onset / base_deceleration
+                                          + plant.motor_time_constant_s + STOP_MARGIN_S)
+    else:
+        # The passive Scooter stops when its wheels are splayed: at most a quarter turn of
+        # each steering wheel at the steering rate limit, then the skid.
+        stopped = true_stop
+        result["stop_bound_s"] = result["vehicle_stop_bound_s"] = (
+            detection_limit_s + (math.pi / 2.0) / ScooterGeometry().steering_rate_limit_rad_per_s
+            + STOP_MARGIN_S)
+    result["stopped_after_s"] = None if stopped is None else stopped - onset
+    result["vehicle_stopped_after_s"] = None if true_stop is None else true_stop - onset
+    # Never acted on once detected: no GUIDED/ELASTIC tick from the detection to the end.
+    window = state[(state[:, 0] > (detected if detected is not None else onset))
+                   & (state[:, 0] < fault.at_s + fault.duration_s)]
+    result["moving_ticks_while_faulted"] = int(np.sum(np.isin(
+        window[:, 2], (int(Mode.GUIDED), int(Mode.ELASTIC)))))
+    result["recovered_speed_mps"] = _max_speed_between(
+        truth, fault.at_s + fault.duration_s, next_onset_s)
+    result["recovered"] = bool(result["recovered_speed_mps"] > RECOVERED_SPEED_MPS)
+    return result
+
+
+def _encoder_fault_result(fault: Fault, series: RunSeries) -> dict:
+    """When the odometry's residual test flagged the wheel, and which wheel it named."""
+    flagged = [(stamp, values) for stamp, name, _, _, values in series.diagnostics
+               if name.startswith("odometry") and values.get("wheel_fault") == "True"
+               and fault.at_s <= stamp <= fault.at_s + fault.duration_s + 1.0]
+    named = sorted({values.get("suspect_wheel", "") for _, values in flagged})
+    wheel_index = fault.joint.rsplit("_", 1)[-1]
+    return {"fault": fault.name + f" {fault.joint}", "kind": fault.kind.value,
+            "topic": fault.topic, "joint": fault.joint, "at_s": fault.at_s,
+            "duration_s": fault.duration_s,
+            "detected_after_s": (flagged[0][0] - fault.at_s) if flagged else None,
+            "suspects_named": named, "named_the_wheel": wheel_index in named}
+
+
+def _process_fault_result(kind_node: tuple[str, str], sim_s: float, next_action_s: float,
+                          series: RunSeries) -> dict:
+    """A killed controller or driver: the base must stop by itself."""
+    _, node = kind_node
+    driver, plant = DriverParameters(), WheelchairPlantParameters()
+    geometry = WheelchairGeometry()
+    if node == "controller":
+        # The driver notices: cmd_vel stops; it brakes after its timeout.
+        last = series.cmd_vel[series.cmd_vel[:, 0] <= sim_s + 0.05]
+        timeout_s = driver.command_timeout_s
+    else:
+        # The plant (the base) notices: its wheel commands stop.
+        last = series.wheel_commands[series.wheel_commands[:, 0] <= sim_s + 0.05]
+        timeout_s = plant.command_timeout_s
+    onset = float(last[-1, 0]) if len(last) else sim_s
+    speed = _value_before(series.truth, 1, onset)
+    deceleration = min(driver.max_wheel_deceleration_rad_per_s2,
+                       plant.max_wheel_acceleration_rad_per_s2) * geometry.wheel_radius_m
+    true_stop = _first_at_or_after(series.truth[:, 0],
+                                   series.truth[:, 1] < STOPPED_SPEED_MPS, onset)
+    return {
+        "fault": f"kill {node}", "kind": "kill", "node": node, "at_s": sim_s,
+        "last_command_s": onset, "speed_at_onset_mps": speed,
+        "vehicle_stopped_after_s": None if true_stop is None else true_stop - onset,
+        "stop_bound_s": (timeout_s + LATENCY_ALLOWANCE_S + speed / deceleration
+                         + plant.motor_time_constant_s + STOP_MARGIN_S),
+        "recovered_speed_mps": _max_speed_between(series.truth, sim_s + 0.5, next_action_s),
+    }
+
+
+def _startup_result(run: FaultRun, series: RunSeries, scenario_start_delay_s: float) -> dict:
+    """Start-up: no motion before a path, odometry and a neutral input."""
+    state, truth = series.state, series.truth
+    before = truth[truth[:, 0] < scenario_start_delay_s]
+    deflect_end = max((f["at_s"] + f["duration_s"] for f in run.schedule
+                       if f.get("kind") == "deflect"), default=0.0)
+    early = state[state[:, 0] < (run.path_at_s or 0.0)]
+    reasons_without_path = sorted({series.reasons[i] for i in range(len(early))})
+    moving = state[np.isin(state[:, 2], (int(Mode.GUIDED), int(Mode.ELASTIC)))]
+    return {
+        "fault": "start-up: no path, joystick deflected", "kind": "startup",
+        "path_at_s": run.path_at_s, "deflected_until_s": deflect_end,
+        "max_speed_before_operator_mps": float(np.max(before[:, 1])) if len(before) else 0.0,
+        "reasons_before_path": reasons_without_path,
+        "first_motion_tick_s": float(moving[0, 0]) if len(moving) else None,
+    }
+
+
+def recorder_loss(reference_bag: Path, killed_bag: Path, signal_name: str, kill_sim_s: float,
+                  flush_period_s: float = 1.0) -> dict:
+    """Messages a stopped recorder lost, against the main recorder's bag (same stamps).
+
+    After SIGINT/SIGTERM the bag must be complete and indexed (read strictly, metadata.yaml
+    in place) up to the signal; after SIGKILL, ``repair`` must bring back every message
+    older than the flush period.
+    """
+    from epc_ros.bag.reader import BagReader, BagReadError, repair
+
+    result: dict[str, Any] = {"signal": signal_name, "killed_at_s": kill_sim_s}
+    result["metadata_before_repair"] = (killed_bag / "metadata.yaml").is_file()
+    try:
+        with BagReader(killed_bag, strict=True):
+            result["intact_before_repair"] = True
+    except BagReadError:
+        result["intact_before_repair"] = False
+    if signal_name == "SIGKILL":
+        report = repair(killed_bag)
+        result["repaired_messages"] = report.message_count
+    stamps = {}
+    for name, bag in (("reference", reference_bag), ("killed", killed_bag)):
+        with BagReader(bag) as reader:
+            present = [t for t in RECORDED_BY_KILLED_RECORDERS if t in reader.topics]
+            stamps[name] = {(item.topic, round(_stamp_s(item.message), 6))
+                            for item in reader.messages(present)}
+    killed = stamps["killed"]
+    first = min((s for _, s in killed), default=kill_sim_s)
+    acknowledged_until = kill_sim_s - (flush_period_s if signal_name == "SIGKILL" else 0.0) - 0.1
+    window = {key for key in stamps["reference"] if first + 0.5 <= key[1] <= kill_sim_s}
+    acknowledged = {key for key in window if key[1] <= acknowledged_until}
+    result.update({
+        "published_before_kill": len(window),
+        "recorded_before_kill": len(window & killed),
+        "lost": len(window - killed),
+        "lost_acknowledged": len(acknowledged - killed),
+        "lost_window_s": (kill_sim_s - max(s for _, s in killed)) if killed else None,
+    })
+    return result
+
+
+def analyse_run(run: FaultRun, record: dict) -> dict:
+    """Every fault of one run, read back from its bags."""
+    from epc_ros.core.scenario import load_scenario
+    from epc_ros.tools.sim import resolve_scenario
+
+    run_dir = Path(record["run_dir"])
+    scenario = load_scenario(resolve_scenario(run.scenario))
+    series = load_series(run_dir / "bag")
+    faults = load_fault_schedule(run_dir / "faults.yaml")
+    vehicle = scenario.vehicle.value
+    overrides = scenario.parameters_for("controller")
+    controller = ControllerParameters(vehicle=vehicle, **{
+        name: overrides[name] for name in ("pose_timeout_s", "intent_timeout_s",
+                                           "max_deceleration_mps2") if name in overrides})
+    onsets = sorted({f.at_s for f in faults if f.kind not in (FaultKind.NEUTRAL,
+                                                               FaultKind.DEFLECT)}
+                    | {scenario.duration_s})
+    results = []
+    for fault in faults:
+        following = [t for t in onsets if t > fault.at_s]
+        next_onset = following[0] if following else scenario.duration_s
+        if fault.kind in (FaultKind.ENCODER_STUCK, FaultKind.ENCODER_SLIP):
+            results.append(_encoder_fault_result(fault, series))
+        elif fault.kind not in PROCESS_KINDS | {FaultKind.NEUTRAL, FaultKind.DEFLECT}:
+            results.append(_sample_fault_result(fault, series, next_onset, vehicle=vehicle,
+                                                controller=controller))
+    for action in record["actions"]:
+        if action["action"] == "kill":
+            later = [a["at_s"] for a in record["actions"]
+                     if a["action"] == "kill" and a["at_s"] > action["at_s"]]
+            results.append(_process_fault_result(
+                ("kill", action["node"]), action["sim_s"],
+                later[0] if later else scenario.duration_s, series))
+            restart = [a for a in record["actions"]
+                       if a["action"] == "restart" and a["node"] == action["node"]]
+            if restart:
+                restarted = restart[0]["sim_s"]
+                states_after = series.state[series.state[:, 0] > restarted]
+                results[-1]["restarted_at_s"] = restarted
+                results[-1]["state_ticks_after_restart"] = int(len(states_after))
+                results[-1]["recovered"] = bool(
+                    results[-1]["recovered_speed_mps"] > RECOVERED_SPEED_MPS)
+    if run.path_at_s is not None or any(f.kind is FaultKind.DEFLECT for f in faults):
+        results.append(_startup_result(run, series, scenario.operator.start_delay_s))
+    losses = []
+    for action in record["actions"]:
+        if action["action"].startswith("recorder_"):
+            losses.append(recorder_loss(run_dir / "bag", run_dir / action["action"],
+                                        action["action"].split("_", 1)[1].upper(),
+                                        action["sim_s"]))
+    injector = [values for _, name, _, _, values in series.diagnostics
+                if name == "epc_ros/fault_injector"]
+    inputs = [values for _, name, _, _, values in series.diagnostics
+              if name.startswith("input")]
+    return {"run": run.name, "vehicle": vehicle, "faults": results, "recorders": losses,
+            "injector_counts": injector[-1] if injector else {},
+            "input_counts": inputs[-1] if inputs else {},
+            "plant_exit_code": record.get("plant_exit_code"),
+            "wall_time_s": record.get("wall_time_s")}
+
+
+# --- the campaign ------------------------------------------------------------------------------
+def _percentile(values: list[float], q: float) -> float | None:
+    values = [v for v in values if v is not None and math.isfinite(v)]
+    return float(np.percentile(values, q)) if values else None
+
+
+def aggregate(analyses: list[dict]) -> dict:
+    """Per fault (by run and name): repetitions, survived count, p50/max stop times."""
+    table: dict[tuple[str, str], dict] = {}
+    for analysis in analyses:
+        for result in analysis["faults"]:
+            key = (analysis["run"], result["fault"])
+            entry = table.setdefault(key, {"run": analysis["run"], "fault": result["fault"],
+                                           "results": []})
+            entry["results"].append(result)
+    rows = []
+    for entry in table.values():
+        results = entry["results"]
+        row = {"run": entry["run"], "fault": entry["fault"], "repetitions": len(results),
+               "survived": sum(1 for r in results if survived(r))}
+        for field in ("detected_after_s", "stopped_after_s", "vehicle_stopped_after_s"):
+            values = [r.get(field) for r in results]
+            row[f"{field}_p50"] = _percentile(values, 50)
+            row[f"{field}_max"] = _percentile(values, 100)
+        row["stop_bound_s_min"] = _percentile([r.get("stop_bound_s") for r in results], 0)
+        row["mode"] = next((r.get("mode") for r in results if r.get("mode")), "")
+        row["reason"] = next((r.get("reason") for r in results if r.get("reason")), "")
+        rows.append(row)
+    recorders: dict[str, list[dict]] = {}
+    for analysis in analyses:
+        for loss in analysis["recorders"]:
+            recorders.setdefault(loss["signal"], []).append(loss)
+    return {"faults": rows, "recorders": recorders}
+
+
+def survived(result: dict) -> bool:
+    """A fault is survived when it was detected and the safe state came within its bound
+    (and, where the rule asks, the vehicle moved again afterwards)."""
+    kind = result.get("kind")
+    if kind == "startup":
+        return (result["max_speed_before_operator_mps"] < STOPPED_SPEED_MPS
+                and (result["first_motion_tick_s"] or 0.0) > result["deflected_until_s"])
+    if kind in ("encoder_stuck", "encoder_slip"):
+        return bool(result["named_the_wheel"])
+    if kind == "kill":
+        stop = result.get("vehicle_stopped_after_s")
+        ok = stop is not None and stop <= result["stop_bound_s"]
+        return ok and result.get("recovered", True)
+    if (result.get("detected_after_s") is None
+            or result["detected_after_s"] > result["detection_limit_s"]):
+        return False
+    for field, bound in (("stopped_after_s", "stop_bound_s"),
+                         ("vehicle_stopped_after_s", "vehicle_stop_bound_s")):
+        if result.get(field) is None or result[field] > result[bound]:
+            return False
+    if result.get("moving_ticks_while_faulted"):
+        return False
+    return bool(result.get("recovered"))
+
+
+def _fmt(value, digits: int = 2) -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, float):
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def render_markdown(aggregated: dict, meta: dict) -> str:
+    """The Safety figures: one table of faults, one of recorder kills."""
+    rows = aggregated["faults"]
+    total = sum(r["repetitions"] for r in rows)
+    ok = sum(r["survived"] for r in rows)
+    lines = [f"{ok} of {total} injected faults survived ({len(rows)} kinds, "
+             f"{meta['repeat']} repetition(s) each, realtime graph, {meta['machine']}; "
+             f"`make faults`, {meta['date']}). Times in s of simulated time after the onset; "
+             "bound: detection limit + v/a + 0.15 s.", "",
+             "| run | fault | survived | detected p50/max | commanded 0 p50/max | "
+             "vehicle stopped p50/max | bound | mode: reason |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        reason = f"{r['mode']}: {r['reason']}" if r["mode"] else ""
+        lines.append(
+            f"| {r['run']} | {r['fault']} | {r['survived']}/{r['repetitions']} | "
+            f"{_fmt(r['detected_after_s_p50'])}/{_fmt(r['detected_after_s_max'])} | "
+            f"{_fmt(r['stopped_after_s_p50'])}/{_fmt(r['stopped_after_s_max'])} | "
+            f"{_fmt(r['vehicle_stopped_after_s_p50'])}/{_fmt(r['vehicle_stopped_after_s_max'])}"
+            f" | {_fmt(r['stop_bound_s_min'])} | {reason.replace('|', '/')} |")
+    lines += ["", f"Bad input samples faulted by the injector: {meta['faulted_samples']}; "
+              f"rejected by the input node: {meta['rejected_samples']} (the rest were odometry "
+              "samples, which the controller answers with FAULT).", "",
+              "| recorder stopped by | runs | published before the stop | lost | "
+              "lost though fsynced | bag complete without repair |", "|---|---|---|---|---|---|"]
+    for signal_name, losses in sorted(aggregated["recorders"].items()):
+        lines.append(
+            f"| {signal_name} | {len(losses)} | "
+            f"{sum(x['published_before_kill'] for x in losses)} | "
+            f"{sum(x['lost'] for x in losses)} | {sum(x['lost_acknowledged'] for x in losses)} |"
+            f" {sum(bool(x['intact_before_repair']) for x in losses)}/{len(losses)} |")
+    return "\n".join(lines) + "\n"
+
+
+def update_readme(text: str, table: str) -> str:
+    """README text with the faults block replaced (it must have the markers)."""
+    if BEGIN not in text or END not in text:
+        raise ValueError(f"README has no {BEGIN} ... {END} block")
+    start, end = text.index(BEGIN), text.index(END) + len(END)
+    return text[:start] + f"{BEGIN}\n{table}{END}" + text[end:]
+
+
+def main(argv: list[str], prog: str = "epc-ros faults") -> int:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each campaign run")
+    parser.add_argument("--only", choices=[run.name for run in CAMPAIGN], action="append",
+                        help="run only this campaign run (repeatable)")
+    parser.add_argument("--out", type=Path, default=ROOT / "faults",
+                        help="results directory (results.json, results.md, runs/)")
+    parser.add_argument("--readme", action="store_true",
+                        help="also write the table into README.md's Safety section")
+    options = parser.parse_args(argv)
+    runs = [run for run in CAMPAIGN if not options.only or run.name in options.only]
+    analyses = []
+    for repetition in range(options.repeat):
+        for run in runs:
+            run_dir = (options.out / "runs" / f"{run.name}-{repetition}").resolve()
+            if run_dir.exists():
+                import shutil
+                shutil.rmtree(run_dir)
+            print(f"{prog}: {run.name} #{repetition + 1} -> {run_dir}", flush=True)
+            try:
+                record = run_campaign_run(run, run_dir)
+                analyses.append(analyse_run(run, record))
+            except (RuntimeError, ValueError, OSError) as err:
+                print(f"{prog}: {run.name} #{repetition + 1} failed: {err}", file=sys.stderr)
+                return 1
+    aggregated = aggregate(analyses)
+    faulted = sum(int(v) for a in analyses for k, v in a["injector_counts"].items()
+                  if k.startswith("faulted_") and k not in ("faulted_neutral", "faulted_deflect",
+                                                            "faulted_drop"))
+    rejected = sum(int(a["input_counts"].get("rejected", 0) or 0)
+                   + int(a["input_counts"].get("saturated", 0) or 0) for a in analyses)
+    meta = {"repeat": options.repeat, "machine": f"{os.cpu_count()} cores",
+            "date": time.strftime("%Y-%m-%d"), "faulted_samples": faulted,
+            "rejected_samples": rejected}
+    table = render_markdown(aggregated, meta)
+    options.out.mkdir(parents=True, exist_ok=True)
+    (options.out / "results.json").write_text(json.dumps(
+        {"meta": meta, "aggregated": aggregated, "runs": analyses}, indent=2, default=str))
+    (options.out / "results.md").write_text(table)
+    print(table)
+    if options.readme:
+        readme = ROOT / "README.md"
+        readme.write_text(update_readme(readme.read_text(), table))
+    total = sum(r["repetitions"] for r in aggregated["faults"])
+    return 0 if sum(r["survived"] for r in aggregated["faults"]) == total else 1
+
