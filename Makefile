@@ -6,7 +6,7 @@ NP_VENV := $(ROOT)/.venv-np126
 WITH_ENV := $(ROOT)/tools/with_env.sh
 PYTEST_ARGS ?=
 
-.PHONY: setup sim test test-main test-np126 bench soak msgs-package clean
+.PHONY: setup sim test test-main test-np126 bench soak faults msgs-package clean
 
 setup:
 	@bash $(ROOT)/tools/setup_env.sh
@@ -39,6 +39,11 @@ bench: setup
 # Resident memory of every node over a 10-minute realtime run (not part of make bench).
 soak: setup
 	$(WITH_ENV) $(VENV)/bin/python $(ROOT)/bench/soak.py $(SOAK_ARGS)
+
+# Fault campaign (realtime graph runs, each fault repeated; ~6 min): faults/results.{md,json}
+# and README's Safety figures. FAULTS_ARGS="--repeat 5" or "--only wheelchair".
+faults: setup
+	cd $(ROOT) && $(WITH_ENV) $(VENV)/bin/epc-ros faults --readme $(FAULTS_ARGS)
 
 # On a ROS machine: make msgs-package WS=~/ws  (writes $(WS)/src/epc_ros_msgs; stdlib python3 only)
 msgs-package:

@@ -65,6 +65,9 @@ __all__ = [
 
 NS_PER_S = 1_000_000_000
 
+MAX_BRAKE_PERIOD_S = 0.1
+"""Longest time one braking step covers (s); see ElasticPathController.step."""
+
 
 class VehicleKind(str, enum.Enum):
     """Which vehicle the controller drives."""
@@ -316,6 +319,8 @@ class ElasticPathController:
         self._s_hint: float | None = None
         self._speed = SpeedShaper(params)
         self._last_steering: tuple[float, float] | None = None
+        self._last_tick_ns: int | None = None
+        self._brake_period_s = 0.0
 
     # ----------------------------------------------------------------- configuration
     def set_path(self, path) -> None:
@@ -359,6 +364,14 @@ class ElasticPathController:
         then a FAULT with that reason.
         """
         period_s = 1.0 / self.params.control_rate_hz
+        # A safe stop brakes at max_deceleration_mps2 in time, not per tick: a tick that
+        # comes late (a starved machine, a skipped timer) must not lengthen the stop. Capped
+        # at MAX_BRAKE_PERIOD_S so the first tick after a long pause cannot stop abruptly.
+        elapsed_s = (0.0 if self._last_tick_ns is None
+                     else (now_ns - self._last_tick_ns) / NS_PER_S)
+        self._last_tick_ns = now_ns
+        self._brake_period_s = min(elapsed_s if elapsed_s > 0.0 else period_s,
+                                   MAX_BRAKE_PERIOD_S)
         input_stamp = max((sample.stamp_ns for sample in (pose, intent, steering)
                            if sample is not None), default=0)
         reason = fault or self._fault_reason(now_ns, pose, intent, steering)
@@ -437,7 +450,7 @@ class ElasticPathController:
     def _safe_output(self, now_ns, input_stamp, mode, reason, period_s, steering, *,
                      immobilize) -> ControllerOutput:
         if self.vehicle is VehicleKind.WHEELCHAIR:
-            speed = self._speed.brake(period_s)
+            speed = self._speed.brake(self._brake_period_s)
             return ControllerOutput(stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=mode,
                                     fault_reason=reason, speed_mps=speed)
         held = self._last_steering

@@ -47,7 +47,6 @@ from epc_ros.core.scooter_geometry import ScooterGeometry
 __all__ = ["CAMPAIGN", "FaultRun", "run_campaign_run", "analyse_run", "main",
            "render_markdown", "update_readme"]
 
-ROOT = Path(__file__).resolve().parents[2]
 BEGIN = "<!-- BEGIN GENERATED: faults (make faults) -->"
 END = "<!-- END GENERATED: faults -->"
 NS_PER_S = 1_000_000_000
@@ -672,21 +671,37 @@ def update_readme(text: str, table: str) -> str:
     return text[:start] + f"{BEGIN}\n{table}{END}" + text[end:]
 
 
+def _interrupt(_signal_number: int, _frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str], prog: str = "epc-ros faults") -> int:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeat", type=int, default=3, help="runs of each campaign run")
     parser.add_argument("--only", choices=[run.name for run in CAMPAIGN], action="append",
                         help="run only this campaign run (repeatable)")
-    parser.add_argument("--out", type=Path, default=ROOT / "faults",
-                        help="results directory (results.json, results.md, runs/)")
-    parser.add_argument("--readme", action="store_true",
-                        help="also write the table into README.md's Safety section")
+    parser.add_argument("--out", type=Path, default=Path("faults"),
+                        help="results directory: results.json, results.md, runs/ (default: "
+                        "./faults)")
+    parser.add_argument("--readme", type=Path, nargs="?", const=Path("README.md"),
+                        help="also write the table into this README's Safety section "
+                        "(default: ./README.md)")
+    parser.add_argument("--analyse-only", action="store_true",
+                        help="do not run: analyse the runs already in <out>/runs again")
     options = parser.parse_args(argv)
+    # Started in the background, SIGINT may be ignored: both signals unwind, so every node
+    # process is stopped and reaped (run_scenario's finally).
+    for signal_number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signal_number, _interrupt)
     runs = [run for run in CAMPAIGN if not options.only or run.name in options.only]
     analyses = []
     for repetition in range(options.repeat):
         for run in runs:
             run_dir = (options.out / "runs" / f"{run.name}-{repetition}").resolve()
+            if options.analyse_only:
+                analyses.append(analyse_run(run, json.loads(
+                    (run_dir / "actions.json").read_text())))
+                continue
             if run_dir.exists():
                 import shutil
                 shutil.rmtree(run_dir)
@@ -713,8 +728,7 @@ def main(argv: list[str], prog: str = "epc-ros faults") -> int:
     (options.out / "results.md").write_text(table)
     print(table)
     if options.readme:
-        readme = ROOT / "README.md"
-        readme.write_text(update_readme(readme.read_text(), table))
+        options.readme.write_text(update_readme(options.readme.read_text(), table))
     total = sum(r["repetitions"] for r in aggregated["faults"])
     return 0 if sum(r["survived"] for r in aggregated["faults"]) == total else 1
 

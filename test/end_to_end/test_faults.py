@@ -1,0 +1,148 @@
+"""Faults injected into the running graph (separate processes, realtime), outcomes read from bags.
+
+One wheelchair run and one Scooter run carry every fault of epc_ros/tools/faults.py's CAMPAIGN
+in sequence, each followed by the recovery the rules ask for (`make faults` repeats them for
+the README figures). Bounds, not timings: stop <= detection limit + v / a_max + margin, the
+detection limit being the timeout for a lost stream and one hop for a rejected sample.
+"""
+
+import re
+
+import pytest
+
+from epc_ros.core.controller import Mode
+from epc_ros.tools.faults import (
+    CAMPAIGN,
+    RECOVERED_SPEED_MPS,
+    STOPPED_SPEED_MPS,
+    analyse_run,
+    load_series,
+    run_campaign_run,
+)
+
+pytestmark = pytest.mark.timeout(400)
+
+RUNS = {run.name: run for run in CAMPAIGN}
+
+# What ElasticState says for each fault (mode, fault_reason).
+EXPECTED_STATE = {
+    "nan joy": ("STOPPED", r"input not enabled"),
+    "inf joy": ("STOPPED", r"input not enabled"),
+    "absurd joy": ("STOPPED", r"input not enabled"),
+    "future_stamp joy": ("FAULT|STOPPED", r"future|input not enabled"),
+    "past_stamp joy": ("FAULT|STOPPED", r"user intent stale|input not enabled"),
+    "joystick lost": ("FAULT", r"user intent stale"),
+    "odometry lost": ("FAULT", r"pose stale"),
+    "nan odom": ("FAULT", r"pose not finite"),
+    "wrong_frame odom": ("FAULT", r"odometry frame 'not_the_expected_frame' is not the path"),
+    "nan ft_sensor/wrench": ("STOPPED", r"input not enabled"),
+    "saturate ft_sensor/wrench": ("STOPPED", r"input not enabled"),
+    "wrong_frame ft_sensor/wrench": ("STOPPED", r"input not enabled"),
+}
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    """Both campaign runs once: {run name: (analysis, run directory)}."""
+    results = {}
+    for run in CAMPAIGN:
+        run_dir = tmp_path_factory.mktemp(f"faults_{run.name}")
+        record = run_campaign_run(run, run_dir)
+        assert record["plant_exit_code"] == 0, record
+        results[run.name] = (analyse_run(run, record), run_dir)
+    return results
+
+
+def _results(campaign, run_name):
+    return {result["fault"]: result for result in campaign[run_name][0]["faults"]}
+
+
+@pytest.mark.parametrize("run_name", ["wheelchair", "scooter"])
+def test_every_bad_or_missing_sample_is_detected_and_the_vehicle_stops_within_its_bound(
+        campaign, run_name):
+    results = _results(campaign, run_name)
+    sample_faults = [name for name in EXPECTED_STATE if name in results]
+    assert len(sample_faults) == {"wheelchair": 9, "scooter": 3}[run_name]
+    for name in sample_faults:
+        result = results[name]
+        assert result["speed_at_onset_mps"] > RECOVERED_SPEED_MPS, result   # a moving vehicle
+        assert result["detected_after_s"] is not None, result
+        assert result["detected_after_s"] <= result["detection_limit_s"], result
+        mode, reason = EXPECTED_STATE[name]
+        assert re.fullmatch(mode, result["mode"]) and re.search(reason, result["reason"]), result
+        assert result["moving_ticks_while_faulted"] == 0, result
+        assert result["stopped_after_s"] <= result["stop_bound_s"], result
+        assert result["vehicle_stopped_after_s"] <= result["vehicle_stop_bound_s"], result
+        # Recovery: data good again and the input neutral once, the vehicle moves again.
+        assert result["recovered"], result
+
+
+def test_rejected_samples_are_counted_in_the_input_diagnostics(campaign):
+    counts = campaign["wheelchair"][0]["input_counts"]
+    for kind in ("non_finite", "implausible", "future", "stale"):
+        assert int(counts[f"rejected_{kind}"]) > 0, counts
+    scooter = campaign["scooter"][0]["input_counts"]
+    assert int(scooter["rejected_non_finite"]) > 0 and int(scooter["rejected_wrong_frame"]) > 0
+    assert int(scooter["saturated"]) > 0, scooter
+
+
+def test_a_fault_is_reported_on_diagnostics_while_it_lasts(campaign):
+    analysis, run_dir = campaign["wheelchair"]
+    series = load_series(run_dir / "bag")
+    for result in analysis["faults"]:
+        if result.get("topic") != "odom":
+            continue
+        start, end = result["at_s"], result["at_s"] + result["duration_s"] + 1.0
+        levels = [level for stamp, name, level, _, _ in series.diagnostics
+                  if name == "epc_ros/controller" and start <= stamp <= end]
+        assert levels and max(levels) >= 1, (result["fault"], levels)   # WARN or ERROR
+
+
+def test_a_killed_controller_or_driver_the_base_stops_by_itself_and_the_restart_rejoins(
+        campaign):
+    results = _results(campaign, "wheelchair")
+    for node in ("controller", "driver"):
+        result = results[f"kill {node}"]
+        assert result["speed_at_onset_mps"] > RECOVERED_SPEED_MPS, result
+        assert result["vehicle_stopped_after_s"] <= result["stop_bound_s"], result
+        assert result["state_ticks_after_restart"] > 0, result
+        assert result["recovered"], result
+
+
+def test_no_motion_at_start_up_without_a_path_or_with_a_deflected_joystick(campaign):
+    result = _results(campaign, "wheelchair")["start-up: no path, joystick deflected"]
+    assert result["max_speed_before_operator_mps"] < STOPPED_SPEED_MPS, result
+    assert "no guiding path" in result["reasons_before_path"], result
+    # The joystick was held forward until deflected_until_s, with path and odometry present
+    # from path_at_s: nothing moved until it had been neutral.
+    assert result["first_motion_tick_s"] > result["deflected_until_s"], result
+    series = load_series(campaign["wheelchair"][1] / "bag")
+    held = series.state[(series.state[:, 0] > result["path_at_s"] + 0.5)
+                        & (series.state[:, 0] < result["deflected_until_s"])]
+    assert len(held) and set(held[:, 2]) <= {int(Mode.STOPPED), int(Mode.FAULT)}
+
+
+def test_a_stuck_or_slipping_glide_wheel_encoder_is_flagged_and_named(campaign):
+    results = _results(campaign, "scooter")
+    for name in ("encoder_stuck joint_states glide_wheel_0",
+                 "encoder_slip joint_states glide_wheel_2"):
+        result = results[name]
+        assert result["detected_after_s"] is not None, result
+        assert result["named_the_wheel"], result
+
+
+@pytest.mark.parametrize("signal_name", ["SIGINT", "SIGTERM", "SIGKILL"])
+def test_a_recorder_stopped_mid_run_loses_nothing_it_had_acknowledged(campaign, signal_name):
+    losses = {loss["signal"]: loss for loss in campaign["wheelchair"][0]["recorders"]}
+    loss = losses[signal_name]
+    assert loss["published_before_kill"] > 500, loss
+    assert loss["lost_acknowledged"] == 0, loss
+    if signal_name == "SIGKILL":
+        # Only what was not yet fsynced: under one flush period (1 s) before the kill.
+        assert loss["lost_window_s"] <= 1.0 + 0.15, loss
+        assert loss["repaired_messages"] >= loss["recorded_before_kill"], loss
+    else:
+        # Closed on the signal: indexed, metadata.yaml written, nothing missing but the
+        # messages in flight (a tick or two).
+        assert loss["intact_before_repair"] and loss["metadata_before_repair"], loss
+        assert loss["lost_window_s"] <= 0.15, loss
