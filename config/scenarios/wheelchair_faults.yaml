@@ -1,7 +1,8 @@
 # The fault campaign's wheelchair run (`epc-ros faults`, test/end_to_end/test_faults.py): a long
 # straight path driven at full forward deflection, in real time, so that faults injected along
 # the way (epc_ros/tools/faults.py adds the schedule) hit a moving vehicle. The operator waits
-# 4 s: the start-up checks (no path yet, a deflected joystick) happen before.
+# 4 s: the start-up checks (no path yet, a deflected joystick) happen before. duration_s is an
+# upper bound: the campaign ends the run once the restarted nodes are back and it moves again.
 name: wheelchair_faults
 description: >-
   Wheelchair driven straight ahead in real time, the base of the fault-injection campaign.
@@ -11,7 +12,7 @@ start: {s_m: 0.0, lateral_m: 0.0, heading_error_rad: 0.0}
 operator:
   forward_input: 1.0
   start_delay_s: 4.0
-duration_s: 44.0
+duration_s: 70.0
 step_s: 0.02
 realtime: true
 # 50 Hz and timeouts of 0.5 s (defaults: 100 Hz, 0.25 s): the campaign runs beside other work

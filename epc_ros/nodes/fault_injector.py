@@ -34,6 +34,7 @@ from epc_ros.core.fault_injection import (
     faulted_stamp_ns,
     faulted_values,
     load_fault_schedule,
+    load_fault_schedule_yaml,
 )
 from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher
@@ -64,6 +65,9 @@ class FaultInjectorNode(Node):
         self._reported: set[tuple[Fault, str]] = set()
         self._onsets: dict[Fault, dict[str, float]] = {}
         self._events = self.create_publisher(String, "sim/fault_events", STREAM)
+        # Faults asked for while running (a campaign runner reacting to the graph, e.g. the
+        # neutral input once a restarted controller is back): one schedule entry, as YAML.
+        self.create_subscription(String, "sim/fault_requests", self.on_fault_request, STREAM)
         self._relays = {}
         self.diagnostics = DiagnosticsPublisher(self)
         prefix = self._params.input_prefix.rstrip("/")
@@ -74,6 +78,18 @@ class FaultInjectorNode(Node):
                                      lambda message, t=topic: self.on_sample(t, message), STREAM)
         self.diagnostics.report("ok", f"relaying {', '.join(self._relays) or 'nothing'}; "
                                 f"{len(self._faults)} faults scheduled")
+
+    def on_fault_request(self, message: String) -> None:
+        """Add one fault (a schedule entry in YAML) to the schedule; a bad one is logged."""
+        try:
+            added = load_fault_schedule_yaml(f"faults:\n  - {message.data}\n",
+                                             filename="sim/fault_requests")
+        except ValueError as err:
+            self.get_logger().error(f"rejected fault request: {err}")
+            return
+        self._faults = tuple(sorted(self._faults + added, key=lambda fault: fault.at_s))
+        self.get_logger().info(f"fault requested: {', '.join(f.name for f in added)} at "
+                               f"{', '.join(f'{f.at_s:.2f}' for f in added)} s")
 
     def on_sample(self, topic: str, message) -> None:
         """One true sample in, zero (drop) or one faulted sample out."""

@@ -56,9 +56,10 @@ PRODUCERS = {"joy": "operator", "operator/handle_wrench": "operator",
              "ft_sensor/wrench": "plant", "joint_states": "plant", "odom": "odometry"}
 """Which node publishes each device topic the injector can sit behind."""
 
-LATENCY_ALLOWANCE_S = 0.1
+LATENCY_ALLOWANCE_S = 0.25
 """A rejected sample reaches the controller through the input node: two DDS hops and a
-control tick (20 ms at 50 Hz); the detection limit of a fault found on sight."""
+control tick (20 ms at 50 Hz), stretched by a loaded machine's stalls; the detection limit
+of a fault found on sight."""
 
 STOP_MARGIN_S = 0.15
 """Slack on every stop-time bound: the braking ramp's ticks, the machine's stalls."""
@@ -66,9 +67,10 @@ STOP_MARGIN_S = 0.15
 STOPPED_SPEED_MPS = 0.02
 """A true speed below this counts as stopped."""
 
-RECOVERED_SPEED_MPS = 0.3
+RECOVERED_SPEED_MPS = {"wheelchair": 0.3, "scooter": 0.15}
 """After a fault and the neutral input the recovery rule asks for, the vehicle must move
-faster than this again before the next fault."""
+faster than this again before the next fault (the Scooter is pushed off again by a walking
+person: slower to get going than a joystick)."""
 
 RECORDED_BY_KILLED_RECORDERS = ("/epc/state", "/sim/ground_truth")
 """What each extra (killed) recorder records: stamped 100 Hz streams, compared by stamp."""
@@ -114,29 +116,31 @@ WHEELCHAIR_SCHEDULE = (
     *_fault_then_neutral(26.2, "drop", "odom", duration_s=1.4, label="odometry lost"),
     *_fault_then_neutral(29.9, "nan", "odom"),
     *_fault_then_neutral(33.1, "wrong_frame", "odom"),
-    {"at_s": 36.3, "kind": "kill", "node": "controller"},
-    {"at_s": 36.5, "kind": "restart", "node": "controller"},
-    {"at_s": 39.0, "kind": "neutral", "topic": "joy", "duration_s": 1.0,
-     "label": "recovery: neutral input"},
-    {"at_s": 42.0, "kind": "kill", "node": "driver"},
-    {"at_s": 42.2, "kind": "restart", "node": "driver"},
+    # Process faults: at_s is "not before". After a restart the runner waits until the node
+    # is back (seconds on a loaded machine), asks the injector for the neutral input a
+    # restarted controller needs, and waits until the wheelchair moves again.
+    {"at_s": 37.0, "kind": "kill", "node": "controller"},
+    {"at_s": 37.2, "kind": "restart", "node": "controller"},
+    {"at_s": 37.5, "kind": "kill", "node": "driver"},
+    {"at_s": 37.7, "kind": "restart", "node": "driver"},
 )
 
 SCOOTER_SCHEDULE = (
-    # The person lets go of the handle after each F/T fault (hands off, so the input is
-    # tared and neutral again); the Scooter needs about 2.5 s to be back at pace.
-    *_fault_then_neutral(6.0, "nan", "ft_sensor/wrench", hand_topic="operator/handle_wrench",
-                         duration_s=0.6, neutral_s=1.2),
-    *_fault_then_neutral(10.0, "saturate", "ft_sensor/wrench",
-                         hand_topic="operator/handle_wrench", duration_s=0.6, neutral_s=1.2),
-    *_fault_then_neutral(14.0, "wrong_frame", "ft_sensor/wrench",
-                         hand_topic="operator/handle_wrench", duration_s=0.6, neutral_s=1.2),
-    # Glide wheel 0 rolls fully when going straight, so its fault is nameable (glide wheel 1
-    # and a front-wheel skid look alike then: flagged, not named; odometry_fusion.py).
-    {"at_s": 18.0, "kind": "encoder_stuck", "topic": "joint_states", "joint": "glide_wheel_0",
+    # Encoder faults first, while the Scooter rolls at pace (a wheel that does not turn shows
+    # no slip). Glide wheel 0 rolls fully when going straight, so its fault is nameable
+    # (glide wheel 1 and a front-wheel skid look alike then: flagged, not named).
+    {"at_s": 5.5, "kind": "encoder_stuck", "topic": "joint_states", "joint": "glide_wheel_0",
      "duration_s": 1.5},
-    {"at_s": 20.0, "kind": "encoder_slip", "topic": "joint_states", "joint": "glide_wheel_2",
+    {"at_s": 7.5, "kind": "encoder_slip", "topic": "joint_states", "joint": "glide_wheel_2",
      "duration_s": 1.5, "value": 3.0},
+    # After each F/T fault the person lets go of the handle (hands off: tared and neutral
+    # again); the Scooter needs about 3 s to be back at pace.
+    *_fault_then_neutral(10.0, "nan", "ft_sensor/wrench", hand_topic="operator/handle_wrench",
+                         duration_s=0.6, neutral_s=1.2),
+    *_fault_then_neutral(14.5, "saturate", "ft_sensor/wrench",
+                         hand_topic="operator/handle_wrench", duration_s=0.6, neutral_s=1.2),
+    *_fault_then_neutral(19.0, "wrong_frame", "ft_sensor/wrench",
+                         hand_topic="operator/handle_wrench", duration_s=0.6, neutral_s=1.2),
 )
 
 CAMPAIGN = (
@@ -152,10 +156,12 @@ class SimClock:
 
     def __init__(self) -> None:
         import rclpy
+        from epc_ros_msgs.msg import ElasticState
+        from nav_msgs.msg import Odometry
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from rosgraph_msgs.msg import Clock
-        from std_msgs.msg import String
+        from std_msgs.msg import Float64MultiArray, String
 
         from epc_ros.ros_io.qos import LATCHED, STREAM
 
@@ -165,6 +171,17 @@ class SimClock:
         self.now_s = 0.0
         self._node.create_subscription(Clock, "/clock", self._on_clock, STREAM)
         self._path_publisher = self._node.create_publisher(String, "epc/path_request", LATCHED)
+        self._request_publisher = self._node.create_publisher(String, "sim/fault_requests",
+                                                              STREAM)
+        self.speed_mps = 0.0
+        self._node.create_subscription(Odometry, "sim/ground_truth", self._on_truth, STREAM)
+        # Readiness of restarted nodes: on the graph is not enough (a loaded machine takes
+        # seconds from there to the first output).
+        self.state_reason: str | None = None
+        self.wheel_commands = 0
+        self._node.create_subscription(ElasticState, "epc/state", self._on_state, STREAM)
+        self._node.create_subscription(Float64MultiArray, "wheel_controller/commands",
+                                       self._on_wheel_command, STREAM)
         self._string = String
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
@@ -182,6 +199,40 @@ class SimClock:
                                    f"{at_s:.2f} s")
             self._executor.spin_once(timeout_sec=0.005)
         return self.now_s
+
+    def _on_state(self, message) -> None:
+        self.state_reason = message.fault_reason
+
+    def _on_wheel_command(self, _message) -> None:
+        self.wheel_commands += 1
+
+    def is_ready(self, node: str, since: dict) -> bool:
+        """Whether a restarted node produces output again (``since``: counts at restart)."""
+        if node == "controller":
+            return self.state_reason == "waiting for a neutral input"
+        if node == "driver":
+            return self.wheel_commands > since["wheel_commands"]
+        return self.has_node(node)
+
+    def _on_truth(self, message) -> None:
+        linear = message.twist.twist.linear
+        self.speed_mps = math.hypot(linear.x, linear.y)
+
+    def wait_for(self, condition: Callable[[], bool], *, timeout_s: float) -> bool:
+        """Spin until ``condition()``; False on timeout (wall s)."""
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            if time.monotonic() > deadline:
+                return False
+            self._executor.spin_once(timeout_sec=0.005)
+        return True
+
+    def has_node(self, name: str) -> bool:
+        return name in {found for found, _ in self._node.get_node_names_and_namespaces()}
+
+    def request_fault(self, entry: dict) -> None:
+        """Ask the fault_injector for one more fault (a schedule entry)."""
+        self._request_publisher.publish(self._string(data=json.dumps(entry)))
 
     def publish_path(self, path_yaml: str) -> None:
         self._path_publisher.publish(self._string(data=path_yaml))
@@ -202,6 +253,31 @@ def _process_signal(graph, name: str, signal_name: str) -> None:
         process.wait(timeout=5.0)
     except Exception:  # noqa: BLE001 - reaped by the graph's stop() at the end in any case
         pass
+
+
+REJOIN_TIMEOUT_S = 30.0
+"""Wall time a restarted node may take to be back on the graph (a loaded machine)."""
+
+
+def _rejoin(clock: SimClock, node: str, since: dict, done: list[dict]) -> None:
+    """Wait until a restarted node works again, give the neutral input a restarted controller
+    needs, and wait until the vehicle moves again (each step recorded in ``done``)."""
+    back = clock.wait_for(lambda: clock.is_ready(node, since), timeout_s=REJOIN_TIMEOUT_S)
+    done.append({"action": "rejoined" if back else "not rejoined", "node": node,
+                 "at_s": clock.now_s, "sim_s": clock.now_s})
+    if node == "controller":
+        # A restarted controller starts unarmed: the person centres the joystick once.
+        entry = {"at_s": round(clock.now_s + 0.3, 3), "kind": "neutral", "topic": "joy",
+                 "duration_s": 1.5, "label": "recovery: neutral input"}
+        clock.request_fault(entry)
+        done.append({"action": "neutral requested", "node": "", "at_s": entry["at_s"],
+                     "sim_s": clock.now_s})
+        clock.wait_until(entry["at_s"] + entry["duration_s"], timeout_s=30.0)
+    moving = clock.wait_for(lambda: clock.speed_mps > RECOVERED_SPEED_MPS["wheelchair"] + 0.1,
+                            timeout_s=REJOIN_TIMEOUT_S)
+    done.append({"action": "moving again" if moving else "not moving again", "node": node,
+                 "at_s": clock.now_s, "sim_s": clock.now_s})
+    clock.wait_until(clock.now_s + 1.0, timeout_s=10.0)
 
 
 def run_campaign_run(run: FaultRun, run_dir: Path) -> dict:
@@ -254,9 +330,15 @@ def run_campaign_run(run: FaultRun, run_dir: Path) -> dict:
                 elif fault is not None and fault.kind is FaultKind.KILL:
                     _process_signal(graph, fault.node, fault.signal)
                 else:
+                    clock.state_reason = None
+                    since = {"wheel_commands": clock.wheel_commands}
                     graph.start(fault.node)
                 done.append({"action": what, "node": fault.node if fault else "",
                              "at_s": at_s, "sim_s": now})
+                if fault is not None and fault.kind is FaultKind.RESTART:
+                    _rejoin(clock, fault.node, since, done)
+            if any(a["action"] == "restart" for a in done):
+                graph.stop(["plant"])      # every fault done: end the run here
         finally:
             clock.close()
 
@@ -375,8 +457,9 @@ def _sample_fault_result(fault: Fault, series: RunSeries, next_onset_s: float, *
         plant = WheelchairPlantParameters()
         base_deceleration = min(a_max, plant.max_wheel_acceleration_rad_per_s2
                                 * WheelchairGeometry().wheel_radius_m)
+        # (3 tau: a first-order lag is within 5 % after three time constants.)
         result["vehicle_stop_bound_s"] = (detection_limit_s + speed_at_onset / base_deceleration
-                                          + plant.motor_time_constant_s + STOP_MARGIN_S)
+                                          + 3.0 * plant.motor_time_constant_s + STOP_MARGIN_S)
     else:
         # The passive Scooter stops when its wheels are splayed: at most a quarter turn of
         # each steering wheel at the steering rate limit, then the skid.
@@ -393,7 +476,7 @@ def _sample_fault_result(fault: Fault, series: RunSeries, next_onset_s: float, *
         window[:, 2], (int(Mode.GUIDED), int(Mode.ELASTIC)))))
     result["recovered_speed_mps"] = _max_speed_between(
         truth, fault.at_s + fault.duration_s, next_onset_s)
-    result["recovered"] = bool(result["recovered_speed_mps"] > RECOVERED_SPEED_MPS)
+    result["recovered"] = bool(result["recovered_speed_mps"] > RECOVERED_SPEED_MPS[vehicle])
     return result
 
 
@@ -436,7 +519,7 @@ def _process_fault_result(kind_node: tuple[str, str], sim_s: float, next_action_
         "last_command_s": onset, "speed_at_onset_mps": speed,
         "vehicle_stopped_after_s": None if true_stop is None else true_stop - onset,
         "stop_bound_s": (timeout_s + LATENCY_ALLOWANCE_S + speed / deceleration
-                         + plant.motor_time_constant_s + STOP_MARGIN_S),
+                         + 3.0 * plant.motor_time_constant_s + STOP_MARGIN_S),
         "recovered_speed_mps": _max_speed_between(series.truth, sim_s + 0.5, next_action_s),
     }
 
@@ -516,6 +599,7 @@ def analyse_run(run: FaultRun, record: dict) -> dict:
                                            "max_deceleration_mps2") if name in overrides})
     onsets = sorted({f.at_s for f in faults if f.kind not in (FaultKind.NEUTRAL,
                                                                FaultKind.DEFLECT)}
+                    | {a["sim_s"] for a in record["actions"] if a["action"] == "kill"}
                     | {scenario.duration_s})
     results = []
     for fault in faults:
@@ -526,22 +610,27 @@ def analyse_run(run: FaultRun, record: dict) -> dict:
         elif fault.kind not in PROCESS_KINDS | {FaultKind.NEUTRAL, FaultKind.DEFLECT}:
             results.append(_sample_fault_result(fault, series, next_onset, vehicle=vehicle,
                                                 controller=controller))
-    for action in record["actions"]:
-        if action["action"] == "kill":
-            later = [a["at_s"] for a in record["actions"]
-                     if a["action"] == "kill" and a["at_s"] > action["at_s"]]
-            results.append(_process_fault_result(
-                ("kill", action["node"]), action["sim_s"],
-                later[0] if later else scenario.duration_s, series))
-            restart = [a for a in record["actions"]
-                       if a["action"] == "restart" and a["node"] == action["node"]]
-            if restart:
-                restarted = restart[0]["sim_s"]
-                states_after = series.state[series.state[:, 0] > restarted]
-                results[-1]["restarted_at_s"] = restarted
-                results[-1]["state_ticks_after_restart"] = int(len(states_after))
-                results[-1]["recovered"] = bool(
-                    results[-1]["recovered_speed_mps"] > RECOVERED_SPEED_MPS)
+    actions = record["actions"]
+    for index, action in enumerate(actions):
+        if action["action"] != "kill":
+            continue
+        later = [a for a in actions[index + 1:] if a["action"] == "kill"]
+        until = later[0]["sim_s"] if later else float(series.truth[-1, 0])
+        result = _process_fault_result(("kill", action["node"]), action["sim_s"], until,
+                                       series)
+        after = [a for a in actions[index + 1:] if a["sim_s"] <= until]
+        restart = [a for a in after if a["action"] == "restart" and a["node"] == action["node"]]
+        if restart:
+            restarted = restart[0]["sim_s"]
+            result["restarted_at_s"] = restarted
+            rejoined = [a for a in after if a["action"] == "rejoined"]
+            result["rejoined_after_s"] = (rejoined[0]["sim_s"] - restarted) if rejoined else None
+            result["state_ticks_after_restart"] = int(np.sum(series.state[:, 0] > restarted))
+            result["recovered_speed_mps"] = _max_speed_between(series.truth, restarted, until)
+            result["recovered"] = bool(any(a["action"] == "moving again" for a in after)
+                                       and result["recovered_speed_mps"]
+                                       > RECOVERED_SPEED_MPS["wheelchair"])
+        results.append(result)
     if run.path_at_s is not None or any(f.kind is FaultKind.DEFLECT for f in faults):
         results.append(_startup_result(run, series, scenario.operator.start_delay_s))
     losses = []

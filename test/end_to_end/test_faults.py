@@ -65,7 +65,8 @@ def test_every_bad_or_missing_sample_is_detected_and_the_vehicle_stops_within_it
     assert len(sample_faults) == {"wheelchair": 9, "scooter": 3}[run_name]
     for name in sample_faults:
         result = results[name]
-        assert result["speed_at_onset_mps"] > RECOVERED_SPEED_MPS, result   # a moving vehicle
+        # A moving vehicle.
+        assert result["speed_at_onset_mps"] > RECOVERED_SPEED_MPS[run_name], result
         assert result["detected_after_s"] is not None, result
         assert result["detected_after_s"] <= result["detection_limit_s"], result
         mode, reason = EXPECTED_STATE[name]
@@ -103,8 +104,9 @@ def test_a_killed_controller_or_driver_the_base_stops_by_itself_and_the_restart_
     results = _results(campaign, "wheelchair")
     for node in ("controller", "driver"):
         result = results[f"kill {node}"]
-        assert result["speed_at_onset_mps"] > RECOVERED_SPEED_MPS, result
+        assert result["speed_at_onset_mps"] > RECOVERED_SPEED_MPS["wheelchair"], result
         assert result["vehicle_stopped_after_s"] <= result["stop_bound_s"], result
+        assert result["rejoined_after_s"] is not None, result
         assert result["state_ticks_after_restart"] > 0, result
         assert result["recovered"], result
 
