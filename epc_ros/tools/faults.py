@@ -23,7 +23,9 @@ import dataclasses
 import json
 import math
 import os
+import resource
 import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -51,6 +53,9 @@ BEGIN = "<!-- BEGIN GENERATED: faults (make faults) -->"
 END = "<!-- END GENERATED: faults -->"
 NS_PER_S = 1_000_000_000
 INPUT_PREFIX = "sim/raw"
+
+HAND_TOPICS = {"wheelchair": "joy", "scooter": "operator/handle_wrench"}
+"""Where the person's hand is relayed: a neutral window there is the person letting go."""
 
 PRODUCERS = {"joy": "operator", "operator/handle_wrench": "operator",
              "ft_sensor/wrench": "plant", "joint_states": "plant", "odom": "odometry"}
@@ -84,6 +89,7 @@ class FaultRun:
     path_at_s: the controller starts without a guiding path and is sent one at this
         simulated time (None: it starts with the scenario's path).
     recorder_kills: (signal name, simulated s) per extra recorder.
+    full_disk: also run a recorder whose disk fills up (FULL_DISK_BYTES).
     """
 
     name: str
@@ -91,6 +97,7 @@ class FaultRun:
     schedule: tuple[dict, ...]
     path_at_s: float | None = None
     recorder_kills: tuple[tuple[str, float], ...] = ()
+    full_disk: bool = False
 
 
 def _fault_then_neutral(at_s: float, kind: str, topic: str, *, hand_topic: str = "joy",
@@ -107,22 +114,22 @@ WHEELCHAIR_SCHEDULE = (
     # v/a_max), then the person centres the joystick, as the recovery rule asks.
     {"at_s": 0.0, "kind": "deflect", "topic": "joy", "duration_s": 2.5,
      "label": "start-up: joystick deflected"},
-    *_fault_then_neutral(6.5, "nan", "joy"),
-    *_fault_then_neutral(9.7, "inf", "joy"),
-    *_fault_then_neutral(12.9, "absurd", "joy"),
-    *_fault_then_neutral(16.1, "future_stamp", "joy"),
-    *_fault_then_neutral(19.3, "past_stamp", "joy"),
-    *_fault_then_neutral(22.5, "drop", "joy", duration_s=1.4, label="joystick lost"),
-    *_fault_then_neutral(26.2, "drop", "odom", duration_s=1.4, label="odometry lost"),
-    *_fault_then_neutral(29.9, "nan", "odom"),
-    *_fault_then_neutral(33.1, "wrong_frame", "odom"),
+    *_fault_then_neutral(8.0, "nan", "joy"),
+    *_fault_then_neutral(11.5, "inf", "joy"),
+    *_fault_then_neutral(15.0, "absurd", "joy"),
+    *_fault_then_neutral(18.5, "future_stamp", "joy"),
+    *_fault_then_neutral(22.0, "past_stamp", "joy"),
+    *_fault_then_neutral(25.5, "drop", "joy", duration_s=1.4, label="joystick lost"),
+    *_fault_then_neutral(29.4, "drop", "odom", duration_s=1.4, label="odometry lost"),
+    *_fault_then_neutral(33.3, "nan", "odom"),
+    *_fault_then_neutral(36.8, "wrong_frame", "odom"),
     # Process faults: at_s is "not before". After a restart the runner waits until the node
     # is back (seconds on a loaded machine), asks the injector for the neutral input a
     # restarted controller needs, and waits until the wheelchair moves again.
-    {"at_s": 37.0, "kind": "kill", "node": "controller"},
-    {"at_s": 37.2, "kind": "restart", "node": "controller"},
-    {"at_s": 37.5, "kind": "kill", "node": "driver"},
-    {"at_s": 37.7, "kind": "restart", "node": "driver"},
+    {"at_s": 40.3, "kind": "kill", "node": "controller"},
+    {"at_s": 40.5, "kind": "restart", "node": "controller"},
+    {"at_s": 40.8, "kind": "kill", "node": "driver"},
+    {"at_s": 41.0, "kind": "restart", "node": "driver"},
 )
 
 SCOOTER_SCHEDULE = (
@@ -135,17 +142,18 @@ SCOOTER_SCHEDULE = (
      "duration_s": 1.5, "value": 3.0},
     # After each F/T fault the person lets go of the handle (hands off: tared and neutral
     # again); the Scooter needs about 3 s to be back at pace.
-    *_fault_then_neutral(10.0, "nan", "ft_sensor/wrench", hand_topic="operator/handle_wrench",
+    *_fault_then_neutral(11.5, "nan", "ft_sensor/wrench", hand_topic="operator/handle_wrench",
                          duration_s=0.6, neutral_s=1.2),
-    *_fault_then_neutral(14.5, "saturate", "ft_sensor/wrench",
+    *_fault_then_neutral(16.0, "saturate", "ft_sensor/wrench",
                          hand_topic="operator/handle_wrench", duration_s=0.6, neutral_s=1.2),
-    *_fault_then_neutral(19.0, "wrong_frame", "ft_sensor/wrench",
+    *_fault_then_neutral(20.5, "wrong_frame", "ft_sensor/wrench",
                          hand_topic="operator/handle_wrench", duration_s=0.6, neutral_s=1.2),
 )
 
 CAMPAIGN = (
     FaultRun("wheelchair", "wheelchair_faults", WHEELCHAIR_SCHEDULE, path_at_s=1.0,
-             recorder_kills=(("SIGINT", 13.0), ("SIGTERM", 21.0), ("SIGKILL", 31.0))),
+             recorder_kills=(("SIGINT", 14.0), ("SIGTERM", 24.0), ("SIGKILL", 35.0)),
+             full_disk=True),
     FaultRun("scooter", "scooter_faults", SCOOTER_SCHEDULE),
 )
 
@@ -179,6 +187,10 @@ class SimClock:
         # seconds from there to the first output).
         self.state_reason: str | None = None
         self.wheel_commands = 0
+        self._waiting_since_s: float | None = None
+        self._auto_neutral: tuple[str, float] | None = None
+        self._last_request_s = -math.inf
+        self.auto_requests: list[dict] = []
         self._node.create_subscription(ElasticState, "epc/state", self._on_state, STREAM)
         self._node.create_subscription(Float64MultiArray, "wheel_controller/commands",
                                        self._on_wheel_command, STREAM)
@@ -197,11 +209,32 @@ class SimClock:
             if time.monotonic() > deadline or not is_alive():
                 raise RuntimeError(f"simulated time stuck at {self.now_s:.2f} s waiting for "
                                    f"{at_s:.2f} s")
-            self._executor.spin_once(timeout_sec=0.005)
+            self.spin_once()
         return self.now_s
 
     def _on_state(self, message) -> None:
         self.state_reason = message.fault_reason
+        if message.fault_reason not in WAITING_FOR_THE_PERSON:
+            self._waiting_since_s = None
+        elif self._waiting_since_s is None:
+            self._waiting_since_s = self.now_s
+
+    def enable_auto_neutral(self, topic: str, after_s: float) -> None:
+        """From simulated ``after_s`` on, behave as a person would when the vehicle stops and
+        waits for a neutral input for AUTO_NEUTRAL_AFTER_S (a fault the machine's load made,
+        a stale sample): let go once (a neutral window on ``topic``)."""
+        self._auto_neutral = (topic, after_s)
+
+    def _auto_neutral_check(self) -> None:
+        if self._auto_neutral is None or self._waiting_since_s is None:
+            return
+        topic, after_s = self._auto_neutral
+        if (self.now_s >= after_s and self.now_s - self._waiting_since_s > AUTO_NEUTRAL_AFTER_S
+                and self.now_s - self._last_request_s > 2.0 * AUTO_NEUTRAL_AFTER_S):
+            entry = {"at_s": round(self.now_s + 0.1, 3), "kind": "neutral", "topic": topic,
+                     "duration_s": 1.0, "label": "person lets go (vehicle waiting)"}
+            self.request_fault(entry)
+            self.auto_requests.append(entry)
 
     def _on_wheel_command(self, _message) -> None:
         self.wheel_commands += 1
@@ -224,7 +257,7 @@ class SimClock:
         while not condition():
             if time.monotonic() > deadline:
                 return False
-            self._executor.spin_once(timeout_sec=0.005)
+            self.spin_once()
         return True
 
     def has_node(self, name: str) -> bool:
@@ -232,7 +265,12 @@ class SimClock:
 
     def request_fault(self, entry: dict) -> None:
         """Ask the fault_injector for one more fault (a schedule entry)."""
+        self._last_request_s = self.now_s
         self._request_publisher.publish(self._string(data=json.dumps(entry)))
+
+    def spin_once(self) -> None:
+        self._executor.spin_once(timeout_sec=0.005)
+        self._auto_neutral_check()
 
     def publish_path(self, path_yaml: str) -> None:
         self._path_publisher.publish(self._string(data=path_yaml))
@@ -255,6 +293,49 @@ def _process_signal(graph, name: str, signal_name: str) -> None:
         pass
 
 
+FULL_DISK_BYTES = 1_000_000
+"""File size limit (RLIMIT_FSIZE) of the campaign's full-disk recorder: its disk is full
+after a few seconds of every topic."""
+
+
+def _start_full_disk_recorder(run_dir: Path) -> subprocess.Popen:
+    """A recorder of every topic whose files may not grow past FULL_DISK_BYTES (a full disk:
+    writes fail with EFBIG; Python ignores SIGXFSZ)."""
+    from epc_ros.tools.sim import executable
+
+    def limit_file_size() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (FULL_DISK_BYTES, FULL_DISK_BYTES))
+
+    log = open(run_dir / "logs" / "recorder_full_disk.log", "wb")  # noqa: SIM115
+    try:
+        return subprocess.Popen(
+            [str(executable("recorder")), "--ros-args", "-r", "__node:=recorder_full_disk",
+             "-p", "use_sim_time:=true", "-p", f"output_dir:={run_dir / 'recorder_full_disk'}"],
+            stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            start_new_session=True, preexec_fn=limit_file_size)
+    finally:
+        log.close()
+
+
+def _stop(process: subprocess.Popen) -> None:
+    for sig in (signal.SIGINT, signal.SIGKILL):
+        if process.poll() is None:
+            os.killpg(process.pid, sig)
+        try:
+            process.wait(timeout=5.0)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
+AUTO_NEUTRAL_AFTER_S = 2.5
+"""Simulated seconds a vehicle may wait for a neutral input before the campaign's person
+lets go (see SimClock.enable_auto_neutral); longer than any scheduled fault and its neutral
+window, so the schedule's own recoveries come first."""
+
+WAITING_FOR_THE_PERSON = ("waiting for a neutral input", "input not enabled")
+"""The controller's reasons for standing until the input has been neutral."""
+
 REJOIN_TIMEOUT_S = 30.0
 """Wall time a restarted node may take to be back on the graph (a loaded machine)."""
 
@@ -273,6 +354,8 @@ def _rejoin(clock: SimClock, node: str, since: dict, done: list[dict]) -> None:
         done.append({"action": "neutral requested", "node": "", "at_s": entry["at_s"],
                      "sim_s": clock.now_s})
         clock.wait_until(entry["at_s"] + entry["duration_s"], timeout_s=30.0)
+    # (A stale sample on the loaded machine may disarm it again: the person lets go again,
+    # SimClock's auto-neutral.)
     moving = clock.wait_for(lambda: clock.speed_mps > RECOVERED_SPEED_MPS["wheelchair"] + 0.1,
                             timeout_s=REJOIN_TIMEOUT_S)
     done.append({"action": "moving again" if moving else "not moving again", "node": node,
@@ -282,6 +365,7 @@ def _rejoin(clock: SimClock, node: str, since: dict, done: list[dict]) -> None:
 
 def run_campaign_run(run: FaultRun, run_dir: Path) -> dict:
     """Run one campaign run as a realtime graph; returns what happened (actions' times)."""
+    from epc_ros.core.scenario import load_scenario
     from epc_ros.tools.sim import resolve_scenario, run_scenario
 
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -304,6 +388,7 @@ def run_campaign_run(run: FaultRun, run_dir: Path) -> dict:
                           "-p", f"output_dir:={run_dir / name}",
                           "-p", f"topics:={','.join(RECORDED_BY_KILLED_RECORDERS)}"]
     scenario_file = resolve_scenario(run.scenario)
+    scenario = load_scenario(scenario_file)
     path_yaml = None
     if run.path_at_s is not None:
         ros_args.setdefault("controller", []).extend(["-p", "node.path_file:=''"])
@@ -318,6 +403,9 @@ def run_campaign_run(run: FaultRun, run_dir: Path) -> dict:
     def inject(graph) -> None:
         nonlocal path_yaml
         clock = SimClock()
+        clock.enable_auto_neutral(HAND_TOPICS[scenario.vehicle.value],
+                                  scenario.operator.start_delay_s)
+        full_disk = _start_full_disk_recorder(run_dir) if run.full_disk else None
         try:
             for at_s, what, fault in actions:
                 now = clock.wait_until(at_s, timeout_s=120.0,
@@ -329,6 +417,8 @@ def run_campaign_run(run: FaultRun, run_dir: Path) -> dict:
                     _process_signal(graph, what, what.split("_", 1)[1].upper())
                 elif fault is not None and fault.kind is FaultKind.KILL:
                     _process_signal(graph, fault.node, fault.signal)
+                    # The base must stop by itself; restart only once it has.
+                    clock.wait_for(lambda: clock.speed_mps < STOPPED_SPEED_MPS, timeout_s=10.0)
                 else:
                     clock.state_reason = None
                     since = {"wheel_commands": clock.wheel_commands}
@@ -340,6 +430,10 @@ def run_campaign_run(run: FaultRun, run_dir: Path) -> dict:
             if any(a["action"] == "restart" for a in done):
                 graph.stop(["plant"])      # every fault done: end the run here
         finally:
+            done.extend({"action": "person let go", "node": "", "at_s": entry["at_s"],
+                         "sim_s": entry["at_s"]} for entry in clock.auto_requests)
+            if full_disk is not None:
+                _stop(full_disk)
             clock.close()
 
     summary = run_scenario(scenario_file, run_dir, realtime=True, plot=False,
@@ -639,11 +733,25 @@ def analyse_run(run: FaultRun, record: dict) -> dict:
             losses.append(recorder_loss(run_dir / "bag", run_dir / action["action"],
                                         action["action"].split("_", 1)[1].upper(),
                                         action["sim_s"]))
+    full_disk = None
+    if run.full_disk:
+        errors = [(stamp, message) for stamp, name, level, message, _ in series.diagnostics
+                  if name == "epc_ros/recorder_full_disk" and level == 2]
+        stopped_at = errors[0][0] if errors else None
+        full_disk = {
+            "recording_stopped_at_s": stopped_at,
+            "message": errors[0][1] if errors else "",
+            # The graph ran on: the controller ticked and the vehicle moved afterwards.
+            "state_ticks_after": (int(np.sum(series.state[:, 0] > stopped_at))
+                                  if stopped_at is not None else 0),
+            "max_speed_after_mps": (_max_speed_between(series.truth, stopped_at, math.inf)
+                                    if stopped_at is not None else math.nan)}
     injector = [values for _, name, _, _, values in series.diagnostics
                 if name == "epc_ros/fault_injector"]
     inputs = [values for _, name, _, _, values in series.diagnostics
               if name.startswith("input")]
     return {"run": run.name, "vehicle": vehicle, "faults": results, "recorders": losses,
+            "full_disk": full_disk,
             "injector_counts": injector[-1] if injector else {},
             "input_counts": inputs[-1] if inputs else {},
             "plant_exit_code": record.get("plant_exit_code"),
@@ -749,6 +857,14 @@ def render_markdown(aggregated: dict, meta: dict) -> str:
             f"{sum(x['published_before_kill'] for x in losses)} | "
             f"{sum(x['lost'] for x in losses)} | {sum(x['lost_acknowledged'] for x in losses)} |"
             f" {sum(bool(x['intact_before_repair']) for x in losses)}/{len(losses)} |")
+    full = [a["full_disk"] for a in meta.get("full_disk_runs", []) if a.get("full_disk")]
+    if full:
+        stopped = [f for f in full if f["recording_stopped_at_s"] is not None]
+        lines += ["", f"Full disk ({FULL_DISK_BYTES // 1000} kB file limit): the recorder "
+                  f"stopped with an ERROR diagnostic in {len(stopped)} of {len(full)} runs "
+                  f"(\"{stopped[0]['message'][:70] if stopped else ''}...\"); the controller "
+                  f"ticked on ({min(f['state_ticks_after'] for f in full)}+ ticks after) and "
+                  "every later fault was handled as above."]
     return "\n".join(lines) + "\n"
 
 
@@ -809,7 +925,8 @@ def main(argv: list[str], prog: str = "epc-ros faults") -> int:
                    + int(a["input_counts"].get("saturated", 0) or 0) for a in analyses)
     meta = {"repeat": options.repeat, "machine": f"{os.cpu_count()} cores",
             "date": time.strftime("%Y-%m-%d"), "faulted_samples": faulted,
-            "rejected_samples": rejected}
+            "rejected_samples": rejected,
+            "full_disk_runs": [{"full_disk": a.get("full_disk")} for a in analyses]}
     table = render_markdown(aggregated, meta)
     options.out.mkdir(parents=True, exist_ok=True)
     (options.out / "results.json").write_text(json.dumps(

@@ -211,3 +211,36 @@ def test_past_the_end_of_an_open_path_the_frenet_state_stays_defined():
     run = _simulate(StraightLine(length_m=5.0), (0.0, 0.3, 0.2), 12.0)
     assert run.s_m[-1, 0] > 10.0                       # well past the 5 m end
     assert np.all(np.isfinite(run.lateral_m)) and abs(run.lateral_m[-1, 0]) < 0.01
+
+
+def test_before_the_start_of_an_open_path_reversing_and_returning_stay_defined():
+    """Backing off the start of an open path (s < 0) and driving back: the controller keeps
+    guiding on the path's extension, finite, with no end-of-path stop at the start."""
+    from epc_ros.core.controller import (
+        ControllerParameters,
+        ElasticPathController,
+        IntentSample,
+        Mode,
+        PoseSample,
+    )
+    from epc_ros.core.path_geometry import StraightLine
+
+    controller = ElasticPathController(ControllerParameters(), path=StraightLine(length_m=10.0))
+    x, y, yaw, period_ns = -0.5, 0.5, 0.0, 10_000_000
+    controller.step(0, PoseSample(0, x, y, yaw, 0.0), IntentSample(0, 0.0, 0.0, 0.0, 0.0, True))
+    outputs = []
+    for tick in range(1, 1200):
+        t = tick * period_ns
+        demand = -1.0 if tick < 400 else 1.0                # reverse, then forward again
+        output = controller.step(t, PoseSample(t, x, y, yaw, 0.0),
+                                 IntentSample(t, demand, demand, 0.0, 0.0, True))
+        outputs.append(output)
+        x += output.speed_mps * math.cos(yaw) * 0.01
+        y += output.speed_mps * math.sin(yaw) * 0.01
+        yaw += output.turn_rate_rad_s * 0.01
+    assert all(o.mode is Mode.GUIDED and not o.end_of_path for o in outputs)
+    s = np.array([o.s_m for o in outputs])
+    lateral = np.array([o.lateral_m for o in outputs])
+    assert np.all(np.isfinite(s)) and np.all(np.isfinite(lateral))
+    assert s[399] < -1.0 and s[-1] > 0.0                 # backed off the start, came back
+    assert abs(lateral[-1]) < 0.25 < abs(lateral[0])      # and is converging onto the path

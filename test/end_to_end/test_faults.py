@@ -148,3 +148,13 @@ def test_a_recorder_stopped_mid_run_loses_nothing_it_had_acknowledged(campaign, 
         # messages in flight (a tick or two).
         assert loss["intact_before_repair"] and loss["metadata_before_repair"], loss
         assert loss["lost_window_s"] <= 0.15, loss
+
+
+def test_a_full_disk_stops_that_recorder_with_an_error_while_the_graph_runs_on(campaign):
+    full_disk = campaign["wheelchair"][0]["full_disk"]
+    assert full_disk["recording_stopped_at_s"] is not None, full_disk
+    assert "recording stopped" in full_disk["message"], full_disk
+    # The controller kept ticking and the wheelchair kept being driven (and stopped, see the
+    # faults after it) while that recorder could not write.
+    assert full_disk["state_ticks_after"] > 100, full_disk    # 2 s at 50 Hz
+    assert full_disk["max_speed_after_mps"] > RECOVERED_SPEED_MPS["wheelchair"], full_disk
