@@ -534,7 +534,7 @@ def _sample_fault_result(fault: Fault, series: RunSeries, next_onset_s: float, *
     speed_at_onset = (_value_before(state, 1, onset) if vehicle == "wheelchair"
                       else _value_before(truth, 1, onset))
     result: dict[str, Any] = {
-        "fault": fault.name, "kind": fault.kind.value, "topic": fault.topic,
+        "fault": fault.name, "kind": fault.kind.value, "topic": fault.topic, "vehicle": vehicle,
         "at_s": onset, "duration_s": fault.duration_s, "speed_at_onset_mps": speed_at_onset,
         "detected_after_s": None if detected is None else detected - onset,
         "mode": None if index is None else Mode(int(state[index, 2])).name,
@@ -574,11 +574,18 @@ def _sample_fault_result(fault: Fault, series: RunSeries, next_onset_s: float, *
     return result
 
 
+ENCODER_REPORT_S = 2.0
+"""How long after an encoder fault its report may come (s)."""
+
+
 def _encoder_fault_result(fault: Fault, series: RunSeries) -> dict:
     """When the odometry's residual test flagged the wheel, and which wheel it named."""
+    # /diagnostics is 1 Hz and a loaded odometry node works through its backlog late: look
+    # up to ENCODER_REPORT_S after the fault.
+    end_s = fault.at_s + fault.duration_s + ENCODER_REPORT_S
     flagged = [(stamp, values) for stamp, name, _, _, values in series.diagnostics
                if name.startswith("odometry") and values.get("wheel_fault") == "True"
-               and fault.at_s <= stamp <= fault.at_s + fault.duration_s + 1.0]
+               and fault.at_s <= stamp <= end_s]
     named = sorted({values.get("suspect_wheel", "") for _, values in flagged})
     wheel_index = fault.joint.rsplit("_", 1)[-1]
     return {"fault": fault.name + f" {fault.joint}", "kind": fault.kind.value,
@@ -646,6 +653,9 @@ def recorder_loss(reference_bag: Path, killed_bag: Path, signal_name: str, kill_
     """
     from epc_ros.bag.reader import BagReader, BagReadError, repair
 
+    saved = killed_bag.parent / f"{killed_bag.name}_loss.json"
+    if saved.is_file():   # analysed before: the bag may have been repaired since
+        return json.loads(saved.read_text())
     result: dict[str, Any] = {"signal": signal_name, "killed_at_s": kill_sim_s}
     result["metadata_before_repair"] = (killed_bag / "metadata.yaml").is_file()
     try:
@@ -674,6 +684,7 @@ def recorder_loss(reference_bag: Path, killed_bag: Path, signal_name: str, kill_
         "lost_acknowledged": len(acknowledged - killed),
         "lost_window_s": (kill_sim_s - max(s for _, s in killed)) if killed else None,
     })
+    saved.write_text(json.dumps(result, indent=2))
     return result
 
 
@@ -782,7 +793,18 @@ def aggregate(analyses: list[dict]) -> dict:
             values = [r.get(field) for r in results]
             row[f"{field}_p50"] = _percentile(values, 50)
             row[f"{field}_max"] = _percentile(values, 100)
-        row["stop_bound_s_min"] = _percentile([r.get("stop_bound_s") for r in results], 0)
+        ratios = []
+        for r in results:
+            pairs = ((("stopped_after_s", "stop_bound_s"),
+                      ("vehicle_stopped_after_s", "vehicle_stop_bound_s"))
+                     if "vehicle_stop_bound_s" in r
+                     else (("vehicle_stopped_after_s", "stop_bound_s"),))
+            for field, bound in pairs:
+                if r.get(field) is not None and r.get(bound):
+                    ratios.append(r[field] / r[bound])
+        row["worst_stop_over_bound"] = max(ratios) if ratios else None
+        row["speed_at_onset_min_mps"] = _percentile(
+            [r.get("speed_at_onset_mps") for r in results], 0)
         row["mode"] = next((r.get("mode") for r in results if r.get("mode")), "")
         row["reason"] = next((r.get("reason") for r in results if r.get("reason")), "")
         rows.append(row)
@@ -806,6 +828,9 @@ def survived(result: dict) -> bool:
         stop = result.get("vehicle_stopped_after_s")
         ok = stop is not None and stop <= result["stop_bound_s"]
         return ok and result.get("recovered", True)
+    if not result.get("speed_at_onset_mps", 0.0) > RECOVERED_SPEED_MPS.get(
+            result.get("vehicle", "wheelchair"), 0.3):
+        return False   # not exercised: the vehicle was not moving when the fault came
     if (result.get("detected_after_s") is None
             or result["detected_after_s"] > result["detection_limit_s"]):
         return False
@@ -833,19 +858,26 @@ def render_markdown(aggregated: dict, meta: dict) -> str:
     ok = sum(r["survived"] for r in rows)
     lines = [f"{ok} of {total} injected faults survived ({len(rows)} kinds, "
              f"{meta['repeat']} repetition(s) each, realtime graph, {meta['machine']}; "
-             f"`make faults`, {meta['date']}). Times in s of simulated time after the onset; "
-             "bound: detection limit + v/a + 0.15 s.", "",
-             "| run | fault | survived | detected p50/max | commanded 0 p50/max | "
-             "vehicle stopped p50/max | bound | mode: reason |",
-             "|---|---|---|---|---|---|---|---|"]
+             f"`make faults`, {meta['date']}). Survived: hit a moving vehicle, detected "
+             "within its limit (the "
+             f"timeout + {LATENCY_ALLOWANCE_S:g} s for a lost stream, {LATENCY_ALLOWANCE_S:g} s"
+             " for a rejected sample), never moving on bad data, stopped within the bound, "
+             "moving again after the recovery. Times in s of simulated time after the onset; "
+             "bounds: detection limit + v/a_max + 0.15 s (commanded), detection limit + "
+             "v/a_base + 3 tau + 0.15 s (the base).", "",
+             "| run | fault | survived | v at onset, min (m/s) | detected p50/max | "
+             "commanded 0 p50/max | vehicle stopped p50/max | worst stop / bound | "
+             "mode: reason |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         reason = f"{r['mode']}: {r['reason']}" if r["mode"] else ""
         lines.append(
             f"| {r['run']} | {r['fault']} | {r['survived']}/{r['repetitions']} | "
+            f"{_fmt(r['speed_at_onset_min_mps'])} | "
             f"{_fmt(r['detected_after_s_p50'])}/{_fmt(r['detected_after_s_max'])} | "
             f"{_fmt(r['stopped_after_s_p50'])}/{_fmt(r['stopped_after_s_max'])} | "
             f"{_fmt(r['vehicle_stopped_after_s_p50'])}/{_fmt(r['vehicle_stopped_after_s_max'])}"
-            f" | {_fmt(r['stop_bound_s_min'])} | {reason.replace('|', '/')} |")
+            f" | {_fmt(r['worst_stop_over_bound'])} | {reason.replace('|', '/')} |")
     lines += ["", f"Bad input samples faulted by the injector: {meta['faulted_samples']}; "
               f"rejected by the input node: {meta['rejected_samples']} (the rest were odometry "
               "samples, which the controller answers with FAULT).", "",

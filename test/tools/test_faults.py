@@ -104,7 +104,7 @@ def test_the_figures_table_and_the_readme_block():
         {"repeat": 2, "machine": "2 cores", "date": "today", "faulted_samples": 10,
          "rejected_samples": 10})
     assert "2 of 2 injected faults survived" in table
-    assert "| wheelchair | nan odom | 2/2 |" in table
+    assert "| wheelchair | nan odom | 2/2 | 0.80 |" in table
     assert "| SIGKILL | 1 | 100 | 3 | 0 | 0/1 |" in table
     readme = f"# x\n{BEGIN}\nold\n{END}\nrest\n"
     assert update_readme(readme, table) == f"# x\n{BEGIN}\n{table}{END}\nrest\n"
