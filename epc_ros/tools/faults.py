@@ -110,26 +110,28 @@ def _fault_then_neutral(at_s: float, kind: str, topic: str, *, hand_topic: str =
 
 WHEELCHAIR_SCHEDULE = (
     # Start-up: no path until 1 s (path_at_s), the joystick held forward until 2.5 s; the
-    # operator pushes from 4 s. Each fault lasts past the stop it causes (detection limit +
-    # v/a_max), then the person centres the joystick, as the recovery rule asks.
+    # operator pushes from 4 s (the first faults wait until 10 s: on a loaded machine the
+    # graph's first seconds have stalls of their own). Each fault lasts past the stop it
+    # causes (detection limit + v/a_max), then the person centres the joystick, as the
+    # recovery rule asks.
     {"at_s": 0.0, "kind": "deflect", "topic": "joy", "duration_s": 2.5,
      "label": "start-up: joystick deflected"},
-    *_fault_then_neutral(8.0, "nan", "joy"),
-    *_fault_then_neutral(11.5, "inf", "joy"),
-    *_fault_then_neutral(15.0, "absurd", "joy"),
-    *_fault_then_neutral(18.5, "future_stamp", "joy"),
-    *_fault_then_neutral(22.0, "past_stamp", "joy"),
-    *_fault_then_neutral(25.5, "drop", "joy", duration_s=1.4, label="joystick lost"),
-    *_fault_then_neutral(29.4, "drop", "odom", duration_s=1.4, label="odometry lost"),
-    *_fault_then_neutral(33.3, "nan", "odom"),
-    *_fault_then_neutral(36.8, "wrong_frame", "odom"),
+    *_fault_then_neutral(10.0, "nan", "joy"),
+    *_fault_then_neutral(13.5, "inf", "joy"),
+    *_fault_then_neutral(17.0, "absurd", "joy"),
+    *_fault_then_neutral(20.5, "future_stamp", "joy"),
+    *_fault_then_neutral(24.0, "past_stamp", "joy"),
+    *_fault_then_neutral(27.5, "drop", "joy", duration_s=1.4, label="joystick lost"),
+    *_fault_then_neutral(31.4, "drop", "odom", duration_s=1.4, label="odometry lost"),
+    *_fault_then_neutral(35.3, "nan", "odom"),
+    *_fault_then_neutral(38.8, "wrong_frame", "odom"),
     # Process faults: at_s is "not before". After a restart the runner waits until the node
     # is back (seconds on a loaded machine), asks the injector for the neutral input a
     # restarted controller needs, and waits until the wheelchair moves again.
-    {"at_s": 40.3, "kind": "kill", "node": "controller"},
-    {"at_s": 40.5, "kind": "restart", "node": "controller"},
-    {"at_s": 40.8, "kind": "kill", "node": "driver"},
-    {"at_s": 41.0, "kind": "restart", "node": "driver"},
+    {"at_s": 42.3, "kind": "kill", "node": "controller"},
+    {"at_s": 42.5, "kind": "restart", "node": "controller"},
+    {"at_s": 42.8, "kind": "kill", "node": "driver"},
+    {"at_s": 43.0, "kind": "restart", "node": "driver"},
 )
 
 SCOOTER_SCHEDULE = (
@@ -152,7 +154,7 @@ SCOOTER_SCHEDULE = (
 
 CAMPAIGN = (
     FaultRun("wheelchair", "wheelchair_faults", WHEELCHAIR_SCHEDULE, path_at_s=1.0,
-             recorder_kills=(("SIGINT", 14.0), ("SIGTERM", 24.0), ("SIGKILL", 35.0)),
+             recorder_kills=(("SIGINT", 16.0), ("SIGTERM", 26.0), ("SIGKILL", 37.0)),
              full_disk=True),
     FaultRun("scooter", "scooter_faults", SCOOTER_SCHEDULE),
 )
@@ -654,18 +656,21 @@ def recorder_loss(reference_bag: Path, killed_bag: Path, signal_name: str, kill_
     from epc_ros.bag.reader import BagReader, BagReadError, repair
 
     saved = killed_bag.parent / f"{killed_bag.name}_loss.json"
-    if saved.is_file():   # analysed before: the bag may have been repaired since
-        return json.loads(saved.read_text())
     result: dict[str, Any] = {"signal": signal_name, "killed_at_s": kill_sim_s}
-    result["metadata_before_repair"] = (killed_bag / "metadata.yaml").is_file()
-    try:
-        with BagReader(killed_bag, strict=True):
-            result["intact_before_repair"] = True
-    except BagReadError:
-        result["intact_before_repair"] = False
-    if signal_name == "SIGKILL":
-        report = repair(killed_bag)
-        result["repaired_messages"] = report.message_count
+    if saved.is_file():   # analysed before: the bag has been repaired since
+        previous = json.loads(saved.read_text())
+        result.update({key: previous[key] for key in (
+            "metadata_before_repair", "intact_before_repair", "repaired_messages")
+            if key in previous})
+    else:
+        result["metadata_before_repair"] = (killed_bag / "metadata.yaml").is_file()
+        try:
+            with BagReader(killed_bag, strict=True):
+                result["intact_before_repair"] = True
+        except BagReadError:
+            result["intact_before_repair"] = False
+        if signal_name == "SIGKILL":
+            result["repaired_messages"] = repair(killed_bag).message_count
     stamps = {}
     for name, bag in (("reference", reference_bag), ("killed", killed_bag)):
         with BagReader(bag) as reader:
@@ -673,9 +678,12 @@ def recorder_loss(reference_bag: Path, killed_bag: Path, signal_name: str, kill_
             stamps[name] = {(item.topic, round(_stamp_s(item.message), 6))
                             for item in reader.messages(present)}
     killed = stamps["killed"]
-    first = min((s for _, s in killed), default=kill_sim_s)
+    # Each topic from 0.5 s after the killed recorder's first message of it (it subscribes
+    # to each topic when its discovery finds it).
+    first = {topic: min(s for t, s in killed if t == topic) for topic, _ in killed}
     acknowledged_until = kill_sim_s - (flush_period_s if signal_name == "SIGKILL" else 0.0) - 0.1
-    window = {key for key in stamps["reference"] if first + 0.5 <= key[1] <= kill_sim_s}
+    window = {key for key in stamps["reference"]
+              if key[0] in first and first[key[0]] + 0.5 <= key[1] <= kill_sim_s}
     acknowledged = {key for key in window if key[1] <= acknowledged_until}
     result.update({
         "published_before_kill": len(window),
