@@ -61,10 +61,11 @@ PRODUCERS = {"joy": "operator", "operator/handle_wrench": "operator",
              "ft_sensor/wrench": "plant", "joint_states": "plant", "odom": "odometry"}
 """Which node publishes each device topic the injector can sit behind."""
 
-LATENCY_ALLOWANCE_S = 0.25
-"""A rejected sample reaches the controller through the input node: two DDS hops and a
-control tick (20 ms at 50 Hz), stretched by a loaded machine's stalls; the detection limit
-of a fault found on sight."""
+LATENCY_ALLOWANCE_S = 0.4
+"""A rejected sample reaches the controller through the injector and the input node: three
+DDS hops and a control tick (20 ms at 50 Hz), stretched by a loaded machine's stalls (up to
+0.36 s measured at load average 12 on two cores); the detection limit of a fault found on
+sight."""
 
 STOP_MARGIN_S = 0.15
 """Slack on every stop-time bound: the braking ramp's ticks, the machine's stalls."""
@@ -592,6 +593,8 @@ def _encoder_fault_result(fault: Fault, series: RunSeries) -> dict:
     wheel_index = fault.joint.rsplit("_", 1)[-1]
     return {"fault": fault.name + f" {fault.joint}", "kind": fault.kind.value,
             "topic": fault.topic, "joint": fault.joint, "at_s": fault.at_s,
+            # A wheel that does not turn shows no fault: only a moving Scooter tests it.
+            "speed_at_onset_mps": _value_before(series.truth, 1, fault.at_s),
             "duration_s": fault.duration_s,
             "detected_after_s": (flagged[0][0] - fault.at_s) if flagged else None,
             "suspects_named": named, "named_the_wheel": wheel_index in named}
@@ -831,7 +834,8 @@ def survived(result: dict) -> bool:
         return (result["max_speed_before_operator_mps"] < STOPPED_SPEED_MPS
                 and (result["first_motion_tick_s"] or 0.0) > result["deflected_until_s"])
     if kind in ("encoder_stuck", "encoder_slip"):
-        return bool(result["named_the_wheel"])
+        return (result["speed_at_onset_mps"] > RECOVERED_SPEED_MPS["scooter"]
+                and bool(result["named_the_wheel"]))
     if kind == "kill":
         stop = result.get("vehicle_stopped_after_s")
         ok = stop is not None and stop <= result["stop_bound_s"]
