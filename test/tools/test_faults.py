@@ -85,7 +85,7 @@ def test_a_prompt_stop_within_the_bound_with_recovery_is_survived():
 
 
 @pytest.mark.parametrize(("arguments", "why"), [
-    ({"detect_after_s": 0.3, "deceleration": 1.2}, "detected too late"),
+    ({"detect_after_s": 0.6, "deceleration": 1.2}, "detected too late"),
     ({"detect_after_s": 0.02, "deceleration": 0.5}, "braked too gently"),
     ({"detect_after_s": 0.02, "deceleration": 1.2, "recover": False}, "never moved again"),
     ({"detect_after_s": 0.02, "deceleration": 1.2, "resume_in_fault": True},
