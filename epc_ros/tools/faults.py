@@ -432,6 +432,10 @@ def run_campaign_run(run: FaultRun, run_dir: Path) -> dict:
                     _rejoin(clock, fault.node, since, done)
             if any(a["action"] == "restart" for a in done):
                 graph.stop(["plant"])      # every fault done: end the run here
+            else:
+                # Keep watching (the person lets go when the vehicle waits) to the end.
+                clock.wait_for(lambda: "plant" in graph.dead(),
+                               timeout_s=3.0 * scenario.duration_s + 30.0)
         finally:
             done.extend({"action": "person let go", "node": "", "at_s": entry["at_s"],
                          "sim_s": entry["at_s"]} for entry in clock.auto_requests)
