@@ -62,10 +62,11 @@ def test_every_bad_or_missing_sample_is_detected_and_the_vehicle_stops_within_it
         campaign, run_name):
     """Safety, for every fault: detected, never moving on bad data once detected, stopped
     within the bound (detection limit + v/a_max + margin). Liveness (the vehicle was moving
-    when the fault came, and moved again after the recovery) is asserted for at least one fault per run, so the safety checks are
-    never vacuous: on two cores shared with other work a stale sample now and then stops the
-    vehicle by itself (safely, and that is the rule), and it may still be getting going when
-    the next fault comes (`make faults` counts such misses as not survived)."""
+    when the fault came, and moved again after the recovery) is asserted for at least one
+    fault per run, so the safety checks are never vacuous: on two cores shared with other
+    work a stale sample now and then stops the vehicle by itself (safely, and that is the
+    rule), and it may still be getting going when the next fault comes (`make faults`
+    counts such misses as not survived)."""
     results = _results(campaign, run_name)
     sample_faults = [name for name in EXPECTED_STATE if name in results]
     assert len(sample_faults) == {"wheelchair": 9, "scooter": 3}[run_name]
