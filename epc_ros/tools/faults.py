@@ -573,6 +573,9 @@ def _sample_fault_result(fault: Fault, series: RunSeries, next_onset_s: float, *
     # Never acted on once detected: no GUIDED/ELASTIC tick from the detection to the end.
     window = state[(state[:, 0] > (detected if detected is not None else onset))
                    & (state[:, 0] < fault.at_s + fault.duration_s)]
+    during = (state[:, 0] >= onset) & (state[:, 0] < fault.at_s + fault.duration_s + 0.5)
+    result["reasons_during"] = sorted({series.reasons[i] for i in np.flatnonzero(during)
+                                       if series.reasons[i]})
     result["moving_ticks_while_faulted"] = int(np.sum(np.isin(
         window[:, 2], (int(Mode.GUIDED), int(Mode.ELASTIC)))))
     result["recovered_speed_mps"] = _max_speed_between(
