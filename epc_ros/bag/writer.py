@@ -374,8 +374,11 @@ class BagWriter:
         self._topics[name].offered_qos = tuple(profiles)
 
     def write(self, topic: str, data: bytes, log_time_ns: int,
-              publish_time_ns: int | None = None) -> None:
+              publish_time_ns: int | None = None, sequence: int = 0) -> None:
         """Append one serialized message (receive time as log time, like rosbag2).
+
+        ``sequence`` goes into the MCAP record's sequence field (u32; the recorder gives the
+        publisher's DDS sequence number, so a reader can tell whether any was lost).
 
         Raises:
             KeyError: unknown topic (call add_topic first).
@@ -392,7 +395,8 @@ class BagWriter:
             current = self._files[-1]
         try:
             self._mcap.add_message(current.channels[topic], log_time_ns, data,
-                                   log_time_ns if publish_time_ns is None else publish_time_ns)
+                                   log_time_ns if publish_time_ns is None else publish_time_ns,
+                                   sequence & 0xFFFF_FFFF)
         except OSError as err:
             raise self._failure('writing a message', err) from err
         record.pending_count += 1

@@ -49,6 +49,8 @@ SUPERVISOR_PERIOD_S = 0.05  # wall s between graph / watchdog checks
 DIAGNOSTICS_PERIOD_S = 1.0
 LINGER_S = 0.5  # wall s between the final diagnostic and exit, so it is delivered
 LOG_THROTTLE_S = 1.0
+IGNORED_TOPICS = frozenset({"/rosout", "/parameter_events"})
+"""Every node publishes these; a required subscriber need not record them."""
 
 MODEL_SCHEMAS = {
     VehicleKind.WHEELCHAIR: {"wheelchair_plant": WheelchairPlantParameters,
@@ -92,6 +94,7 @@ class PlantNode(Node):
         self._phase_since = time.monotonic()
         self._started = time.monotonic()
         self._step_index = 0
+        self._stepping_since = time.monotonic()  # reset when step 0 is published
         self._commands: collections.deque = collections.deque()
         self._counts = collections.Counter()
         self._fault_reason = ""
@@ -238,6 +241,8 @@ class PlantNode(Node):
 
     # --- the run -----------------------------------------------------------------------------
     def _begin_run(self) -> None:
+        self._stepping_since = time.monotonic()
+        self.get_logger().info("the graph is complete: publishing step 0")
         if self._params.lockstep:
             self._publish_step()
         else:
@@ -265,14 +270,19 @@ class PlantNode(Node):
             self._finish()
 
     def _publish_step(self) -> None:
+        # The messages that start the step's chain go first, /clock after them: the operator
+        # and odometry (which read stamps, not their clock) start at once instead of first
+        # waking for /clock, and the nodes that do read their clock (input, controller,
+        # driver) are one or more hops later, by when /clock for this step has long arrived.
         time_ns = self._plant.time_ns
-        self._clock_publisher.publish(plant_io.clock_message(time_ns))
         self._ground_truth_publisher.publish(plant_io.ground_truth_message(
             time_ns, self._plant.pose, self._plant.twist, **self._frames))
         if self._vehicle is VehicleKind.SCOOTER and self._params.lockstep:
+            self._clock_publisher.publish(plant_io.clock_message(time_ns))
             self._set_phase(Phase.AWAITING_WRENCH)
             return
         self._publish_sensors()
+        self._clock_publisher.publish(plant_io.clock_message(time_ns))
         if self._params.lockstep:
             self._set_phase(Phase.AWAITING_COMMAND)
 
@@ -297,8 +307,11 @@ class PlantNode(Node):
 
     def _finish(self) -> None:
         self._set_phase(Phase.FINISHED)
+        stepping_s = time.monotonic() - self._stepping_since
         self.get_logger().info(
-            f"finished: {self._step_index} steps, {self._plant.time_ns / 1e9:g} s simulated")
+            f"finished: {self._step_index} steps, {self._plant.time_ns / 1e9:g} s simulated "
+            f"in {stepping_s:.3f} s wall ({1e3 * stepping_s / max(1, self._step_index):.3f} "
+            "ms per step)")
         self._publish_diagnostics()
         if self._params.exit_when_done:
             self._stop_at = time.monotonic() + LINGER_S
@@ -320,16 +333,34 @@ class PlantNode(Node):
                    if p.get_subscription_count() == 0]
         required = [name.strip() for name in self._params.required_subscriber_nodes.split(",")
                     if name.strip()]
-        for publisher in self._outputs:
-            present = {info.node_name for info in
-                       self.get_subscriptions_info_by_topic(publisher.topic_name)}
-            missing += [f"{name} subscribed to {publisher.topic_name}" for name in required
-                        if name not in present]
+        if required:
+            missing += self._missing_required_subscriptions(required)
         missing += [f"a publisher of {s.topic_name}" for s in self._inputs
                     if s.get_publisher_count() == 0]
         for topic in self._params.chain_topics(self._vehicle):
             if self.count_publishers(topic) == 0 or self.count_subscribers(topic) == 0:
                 missing.append(f"a publisher and a subscriber of {topic}")
+        return missing
+
+    def _missing_required_subscriptions(self, required: list[str]) -> list[str]:
+        """Each required node (the recorder) on every published topic, so it misses nothing.
+
+        Not only the plant's outputs: every topic of the graph that has a publisher, but for
+        rclpy's own (/rosout, /parameter_events) and hidden ones, so that a recorder started
+        with the graph has subscribed to the controller's and odometry's outputs too before
+        step 0 (it discovers topics periodically).
+        """
+        topics = {publisher.topic_name for publisher in self._outputs}
+        for topic, _types in self.get_topic_names_and_types():
+            if (topic in IGNORED_TOPICS or any(part.startswith("_") for part in topic.split("/"))
+                    or self.count_publishers(topic) == 0):
+                continue
+            topics.add(topic)
+        missing = []
+        for topic in sorted(topics):
+            present = {info.node_name for info in self.get_subscriptions_info_by_topic(topic)}
+            missing += [f"{name} subscribed to {topic}" for name in required
+                        if name not in present]
         return missing
 
     def _publish_diagnostics(self) -> None:

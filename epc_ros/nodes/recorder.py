@@ -5,9 +5,10 @@ bag) with QoS adapted to its publishers' offers as rosbag2 does: reliable only i
 publisher is, transient-local only if every publisher is (so the latched `epc/guide_path` and
 `epc/path_definition` published before the recorder started are still recorded). Each message's
 log and publish times are its receive time (the node clock, so sim time with use_sim_time), as
-rosbag2 records them. Teardown (SIGINT/SIGTERM through run_node, or destroy_node) closes the bag:
-summary and index written, metadata.yaml in place. A write error (disk full) stops recording with
-an ERROR diagnostic but leaves the node, and the rest of the graph, running.
+rosbag2 records them; its MCAP sequence field is the publisher's DDS sequence number, so that a
+gap shows a lost message. Teardown (SIGINT/SIGTERM through run_node, or destroy_node) closes the
+bag: summary and index written, metadata.yaml in place. A write error (disk full) stops recording
+with an ERROR diagnostic but leaves the node, and the rest of the graph, running.
 """
 
 from __future__ import annotations
@@ -38,7 +39,8 @@ from epc_ros.ros_io.parameters import declare_schemas
 __all__ = ['RecorderNode', 'adapted_qos', 'bag_qos', 'main']
 
 NS_PER_S = 1_000_000_000
-DRAIN_LIMIT = 500  # messages taken per callback beyond the dispatched one
+DRAIN_LIMIT = 500  # messages taken per topic and callback beyond the dispatched one
+COALESCE_S = 0.002  # wall s a callback waits for the rest of a burst before draining
 
 
 def bag_qos(profile: QoSProfile) -> Qos:
@@ -81,6 +83,11 @@ def adapted_qos(offers: list[QoSProfile], depth: int) -> QoSProfile:
 def _message_class(msgtype: str) -> type:
     package, _, name = msgtype.partition('/msg/')
     return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+def _sequence(info: dict) -> int:
+    """The publisher's sequence number of a message (1, 2, ... per publisher; 0 unknown)."""
+    return info.get('publication_sequence_number') or 0
 
 
 def _is_hidden(topic: str) -> bool:
@@ -223,35 +230,46 @@ class RecorderNode(Node):
             f'{qos.durability.name.lower()})')
 
     def _writer_callback(self, topic: str):
-        """The raw callback of one topic: write the message, then drain what else is queued.
+        """The raw callback of one topic: write the message, then everything else queued.
 
-        The executor dispatches one message per wait-set round (~100 us in rclpy), which caps
-        a plain callback near 5-8 kHz; taking the queued messages straight from the
-        subscription (as the executor itself does) reaches the >= 10 kHz the recorder must
-        sustain. The drain is bounded so timers and other topics still get their turn.
+        The executor dispatches one message per wait-set round, and each round costs far more
+        than writing a message (rebuilding the wait set in Python, a wake-up of the process):
+        a plain callback tops out near 5-8 kHz, and in the lockstep graph, where a step's
+        dozen messages arrive one by one, each would wake the recorder (which then competes
+        for the two cores with the chain it records). So after the message that woke it, the
+        recorder waits ``COALESCE_S`` for the rest of the burst and takes what is queued on
+        every topic straight from the subscriptions (as the executor itself does), at most
+        ``DRAIN_LIMIT`` per topic so that timers still get their turn.
         """
         write = self.writer.write
         now_ns = self._now_ns
 
-        def on_message(data: bytes) -> None:
+        def on_message(data: bytes, info: dict) -> None:
             if not self.is_recording:
                 return
             try:
-                write(topic, data, now_ns())
-                subscription = self.recorded_subscriptions.get(topic)
-                if subscription is None:
-                    return
-                handle, message_class = subscription.handle, subscription.msg_type
-                for _ in range(DRAIN_LIMIT):
-                    with handle:
-                        taken = handle.take_message(message_class, True)
-                    if taken is None:
-                        break
-                    write(topic, taken[0], now_ns())
+                write(topic, data, now_ns(), sequence=_sequence(info))
+                time.sleep(COALESCE_S)
+                self._drain_queues()
             except BagWriteError as err:
                 self.on_write_error(err)
 
         return on_message
+
+    def _drain_queues(self) -> None:
+        """Write what is queued on every recorded topic (per topic in arrival order)."""
+        write = self.writer.write
+        now_ns = self._now_ns
+        for topic, subscription in list(self.recorded_subscriptions.items()):
+            handle, message_class = subscription.handle, subscription.msg_type
+            for _ in range(DRAIN_LIMIT):
+                with handle:
+                    taken = handle.take_message(message_class, True)
+                if taken is None:
+                    break
+                write(topic, taken[0], now_ns(), sequence=_sequence(taken[1]))
+            if not self.is_recording:
+                return
 
     def _receive_clock(self):
         """The receive-time source: wall time, or the node clock when use_sim_time is set."""

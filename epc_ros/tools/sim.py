@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -25,6 +26,13 @@ from epc_ros.tools.sim_graph import SIM_NODES, START_LAST
 __all__ = ["main", "run_scenario", "resolve_scenario"]
 
 STOP_GRACE_S = 5.0
+LOCKSTEP_WATCHDOG_S = 6.0
+"""The plant's watchdog in the simulated graph (a scenario may set its own): longer than Fast
+DDS's reliable repair of a message the transport dropped, which waits for the writer's next
+heartbeat (every 3 s): in lockstep nothing else is sent meanwhile. With 2 s, 7 of 10 runs on
+the loaded 2-core machine ended at step 0 with a fault; with 8 s none did, one took 3 s more."""
+CLOCK_FREE_NODES = ("plant", "operator")
+"""Nodes that never read their clock, so run without use_sim_time (no /clock subscription)."""
 
 
 def share_directory() -> Path:
@@ -68,7 +76,8 @@ def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool
         "controller": {"node.lockstep": not realtime, "node.path_file": str(
             run_dir / "path.yaml")},
         "plant": {"scenario_file": str(scenario_file), "lockstep": not realtime,
-                  "required_subscriber_nodes": "recorder"},
+                  "required_subscriber_nodes": "recorder",
+                  "lockstep_watchdog_s": LOCKSTEP_WATCHDOG_S},
         "operator": {"scenario_file": str(scenario_file)},
         "driver": {"lockstep": not realtime},
         "odometry": {"initial_x_m": start_x, "initial_y_m": start_y,
@@ -77,7 +86,9 @@ def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool
     }
     for name in SIM_NODES:
         section = document.setdefault(name, {}).setdefault("ros__parameters", {})
-        section["use_sim_time"] = True
+        # The plant is the clock and the operator answers ground-truth stamps: neither reads
+        # its clock, so neither subscribes to /clock (one delivery less each, every step).
+        section["use_sim_time"] = name not in CLOCK_FREE_NODES
         if name in ("controller", "input", "odometry", "driver"):
             section["vehicle"] = vehicle
         section.update(_flatten(wiring.get(name, {})))
@@ -181,10 +192,12 @@ def wait_for_graph(names, timeout_s: float) -> list[str]:
 
 def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
                  plot: bool = True, timeout_s: float | None = None,
-                 on_started=None) -> dict:
+                 on_started=None, analyse: bool = True) -> dict:
     """Run one scenario; returns the summary (also written to run_dir/summary.json).
 
-    ``on_started(graph)``, if given, is called once the plant runs (fault injection).
+    ``on_started(graph)``, if given, is called once every node is up (fault injection).
+    ``analyse=False`` skips reading the bag back (benchmarks): the summary then has the run's
+    timings and exit codes, and ``steps``/``stepping_wall_s`` from the plant's log.
     """
     from epc_ros.core.path_files import path_to_yaml
     from epc_ros.core.scenario import load_scenario
@@ -209,14 +222,17 @@ def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
     started = time.monotonic()
     plant_code: int | None = None
     try:
+        # All at once, as launch/sim.launch.py does (waiting for the others before starting
+        # the plant cost seconds per run): the plant (the clock) holds step 0 until every
+        # chain topic is connected and the recorder subscribes to every topic.
         for name in SIM_NODES:
-            if name != START_LAST:
-                graph.start(name)
+            graph.start(name)
+        # The plant may be done already (a short scenario), so it is judged by its exit code.
         missing = wait_for_graph([n for n in SIM_NODES if n != START_LAST], timeout_s=30.0)
-        if missing or graph.dead():
-            raise RuntimeError(f"nodes did not come up: {sorted(set(missing) | set(graph.dead()))}"
+        dead = [n for n in graph.dead() if n != START_LAST]
+        if missing or dead:
+            raise RuntimeError(f"nodes did not come up: {sorted(set(missing) | set(dead))}"
                                f" (see {run_dir / 'logs'})")
-        graph.start(START_LAST)
         if on_started is not None:
             on_started(graph)
         limit = timeout_s or max(60.0, 20.0 * scenario.duration_s)
@@ -231,14 +247,34 @@ def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
             if name in started_nodes:
                 codes.update(graph.stop([name]))
     wall_s = time.monotonic() - started
-    summary = summarize_run(run_dir / "bag", scenario, plot_path=(
-        run_dir / "run.png") if plot else None)
+    if analyse:
+        summary = summarize_run(run_dir / "bag", scenario, plot_path=(
+            run_dir / "run.png") if plot else None)
+    else:
+        summary = {}
+    summary.update(plant_log_figures(run_dir / "logs" / f"{START_LAST}.log"))
     summary.update({"scenario": scenario.name, "scenario_file": str(scenario_file),
                     "ros_domain_id": int(os.environ["ROS_DOMAIN_ID"]),
                     "mode": "realtime" if realtime else "lockstep", "wall_time_s": wall_s,
                     "plant_exit_code": plant_code, "exit_codes": codes})
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
     return summary
+
+
+_FINISHED_LINE = re.compile(
+    r"finished: (?P<steps>\d+) steps, .* in (?P<wall_s>[0-9.]+) s wall")
+
+
+def plant_log_figures(log_file: Path) -> dict:
+    """``stepping_wall_s`` (step 0 to the last step) and ``steps`` from the plant's log."""
+    try:
+        text = log_file.read_text(errors="replace")
+    except OSError:
+        return {}
+    found = _FINISHED_LINE.search(text)
+    if found is None:
+        return {}
+    return {"steps": int(found["steps"]), "stepping_wall_s": float(found["wall_s"])}
 
 
 def main(argv: list[str], prog: str = "epc-ros sim") -> int:
