@@ -44,8 +44,8 @@ REPETITIONS = 5
 ROUND_TRIPS = 300  # per repetition of the floor
 FLOOR_TOPICS = ("bench_ping", "bench_pong")
 RATES = {  # name: (step_s, simulated duration_s) of the lockstep runs
-    "100 Hz": (0.01, 1.5),
-    "1 kHz": (0.001, 0.25),
+    "100 Hz": (0.01, 1.0),
+    "1 kHz": (0.001, 0.15),
 }
 OPERATOR_START_S = 0.05  # hands off first (the input's start-up interlock), then drive
 NEUTRAL_HOLD_S = 0.02

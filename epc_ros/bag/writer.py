@@ -120,8 +120,8 @@ class RecorderParameters:
         description='start a new storage file after this span of messages (0: never)',
     )
     queue_depth: int = parameter(
-        1000, minimum=1, maximum=100000, read_only=True,
-        description='subscription history per topic (200 ms of stall at 5 kHz)',
+        4000, minimum=1, maximum=100000, read_only=True,
+        description='subscription history per topic (200 ms of stall at 20 kHz)',
     )
 
     def __post_init__(self) -> None:
