@@ -191,13 +191,13 @@ class LockstepRuns:
         except RuntimeError as err:
             self.failures.append(f"run {self.runs}: {err}")
             return float("nan")
-        if summary.get("plant_exit_code") != 0 or "stepping_wall_s" not in summary:
+        if summary.get("plant_exit_code") != 0 or "wall_time_stepping_s" not in summary:
             log = run_dir / "logs" / "plant.log"
             lines = log.read_text(errors="replace").strip().splitlines() if log.is_file() else []
             self.failures.append(f"run {self.runs}: plant exit {summary.get('plant_exit_code')}"
                                  f" {' '.join(lines[-1:])[-160:]}")
             return float("nan")
-        return 1e3 * summary["stepping_wall_s"] / summary["steps"]
+        return 1e3 * summary["wall_time_stepping_s"] / summary["steps"]
 
 
 def main(argv: list[str]) -> int:

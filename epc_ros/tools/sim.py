@@ -197,7 +197,7 @@ def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
 
     ``on_started(graph)``, if given, is called once every node is up (fault injection).
     ``analyse=False`` skips reading the bag back (benchmarks): the summary then has the run's
-    timings and exit codes, and ``steps``/``stepping_wall_s`` from the plant's log.
+    timings and exit codes, and ``steps``/``wall_time_stepping_s`` from the plant's log.
     """
     from epc_ros.core.path_files import path_to_yaml
     from epc_ros.core.scenario import load_scenario
@@ -266,7 +266,7 @@ _FINISHED_LINE = re.compile(
 
 
 def plant_log_figures(log_file: Path) -> dict:
-    """``stepping_wall_s`` (step 0 to the last step) and ``steps`` from the plant's log."""
+    """``wall_time_stepping_s`` (step 0 to the last step) and ``steps`` from the plant's log."""
     try:
         text = log_file.read_text(errors="replace")
     except OSError:
@@ -274,7 +274,7 @@ def plant_log_figures(log_file: Path) -> dict:
     found = _FINISHED_LINE.search(text)
     if found is None:
         return {}
-    return {"steps": int(found["steps"]), "stepping_wall_s": float(found["wall_s"])}
+    return {"steps": int(found["steps"]), "wall_time_stepping_s": float(found["wall_s"])}
 
 
 def main(argv: list[str], prog: str = "epc-ros sim") -> int:

@@ -32,7 +32,7 @@ def test_default_scenario_passes_the_obstacle_and_returns(default_runs):
 def test_the_same_lockstep_scenario_twice_gives_the_same_figures(default_runs):
     (_, first), (_, second) = default_runs
     for key, value in first.items():
-        if isinstance(value, float) and key != "wall_time_s":
+        if isinstance(value, float) and not key.startswith("wall_time"):  # wall clock
             assert second[key] == pytest.approx(value, abs=1e-6), key
 
 
