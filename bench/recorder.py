@@ -42,10 +42,11 @@ GRAPH_RUNS = {  # name: (step_s, simulated duration_s, realtime)
     "lockstep 1 kHz": (0.001, 0.5, False),
     "realtime 200 Hz": (0.005, 2.0, True),
 }
-PER_STEP_TOPICS = ("/clock", "/sim/ground_truth", "/joint_states", "/joy", "/user_intent",
+PER_STEP_TOPICS = ("/sim/ground_truth", "/joint_states", "/joy", "/user_intent",
                    "/odom", "/tf", "/cmd_vel", "/epc/state", "/epc/markers",
                    "/wheel_controller/commands")
-"""Topics that carry exactly one message per lockstep step (wheelchair graph)."""
+"""Topics that carry exactly one message per lockstep step (wheelchair graph; /clock is at
+most 100 Hz, so at 1 kHz every tenth step)."""
 
 RAMP_RATES_HZ = (2_000, 5_000, 10_000, 15_000, 20_000, 30_000)
 RAMP_SEGMENT_S = 0.4  # per rate and repetition

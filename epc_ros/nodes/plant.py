@@ -49,6 +49,7 @@ SUPERVISOR_PERIOD_S = 0.05  # wall s between graph / watchdog checks
 DIAGNOSTICS_PERIOD_S = 1.0
 LINGER_S = 0.5  # wall s between the final diagnostic and exit, so it is delivered
 LOG_THROTTLE_S = 1.0
+CLOCK_PERIOD_NS = 10_000_000  # /clock at most every 10 ms of sim time (100 Hz)
 IGNORED_TOPICS = frozenset({"/rosout", "/parameter_events"})
 """Every node publishes these; a required subscriber need not record them."""
 
@@ -95,6 +96,7 @@ class PlantNode(Node):
         self._started = time.monotonic()
         self._step_index = 0
         self._stepping_since = time.monotonic()  # reset when step 0 is published
+        self._last_clock_ns: int | None = None
         self._commands: collections.deque = collections.deque()
         self._counts = collections.Counter()
         self._fault_reason = ""
@@ -278,13 +280,25 @@ class PlantNode(Node):
         self._ground_truth_publisher.publish(plant_io.ground_truth_message(
             time_ns, self._plant.pose, self._plant.twist, **self._frames))
         if self._vehicle is VehicleKind.SCOOTER and self._params.lockstep:
-            self._clock_publisher.publish(plant_io.clock_message(time_ns))
+            self._publish_clock(time_ns)
             self._set_phase(Phase.AWAITING_WRENCH)
             return
         self._publish_sensors()
-        self._clock_publisher.publish(plant_io.clock_message(time_ns))
+        self._publish_clock(time_ns)
         if self._params.lockstep:
             self._set_phase(Phase.AWAITING_COMMAND)
+
+    def _publish_clock(self, time_ns: int) -> None:
+        """/clock at the plant time, at most every CLOCK_PERIOD_NS of it (each step below).
+
+        /clock goes to every node on sim time (five, with the recorder), so at 1 kHz it
+        was a fifth of all the graph's deliveries. No node computes on its clock: the chain
+        reads stamps; the clock stamps diagnostics and markers and judges the input's
+        staleness, whose tolerances (>= 20 ms ahead) exceed the period.
+        """
+        if self._last_clock_ns is None or time_ns - self._last_clock_ns >= CLOCK_PERIOD_NS:
+            self._last_clock_ns = time_ns
+            self._clock_publisher.publish(plant_io.clock_message(time_ns))
 
     def _publish_sensors(self) -> None:
         time_ns = self._plant.time_ns

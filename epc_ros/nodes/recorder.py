@@ -4,11 +4,12 @@ Topics are discovered periodically; each is subscribed raw (the CDR bytes go str
 bag) with QoS adapted to its publishers' offers as rosbag2 does: reliable only if every
 publisher is, transient-local only if every publisher is (so the latched `epc/guide_path` and
 `epc/path_definition` published before the recorder started are still recorded). Each message's
-log and publish times are its receive time (the node clock, so sim time with use_sim_time), as
-rosbag2 records them; its MCAP sequence field is the publisher's DDS sequence number, so that a
-gap shows a lost message. Teardown (SIGINT/SIGTERM through run_node, or destroy_node) closes the
-bag: summary and index written, metadata.yaml in place. A write error (disk full) stops recording
-with an ERROR diagnostic but leaves the node, and the rest of the graph, running.
+log and publish times are its receive time, as rosbag2 records them (with use_sim_time the node
+clock when the message is taken, else when DDS received it); its MCAP sequence field is the
+publisher's DDS sequence number, so that a gap shows a lost message. Teardown (SIGINT/SIGTERM
+through run_node, or destroy_node) closes the bag: summary and index written, metadata.yaml in
+place. A write error (disk full) stops recording with an ERROR diagnostic but leaves the node,
+and the rest of the graph, running.
 """
 
 from __future__ import annotations
@@ -242,13 +243,13 @@ class RecorderNode(Node):
         ``DRAIN_LIMIT`` per topic so that timers still get their turn.
         """
         write = self.writer.write
-        now_ns = self._now_ns
+        log_time_ns = self._log_time_ns
 
         def on_message(data: bytes, info: dict) -> None:
             if not self.is_recording:
                 return
             try:
-                write(topic, data, now_ns(), sequence=_sequence(info))
+                write(topic, data, log_time_ns(info), sequence=_sequence(info))
                 time.sleep(COALESCE_S)
                 self._drain_queues()
             except BagWriteError as err:
@@ -259,7 +260,7 @@ class RecorderNode(Node):
     def _drain_queues(self) -> None:
         """Write what is queued on every recorded topic (per topic in arrival order)."""
         write = self.writer.write
-        now_ns = self._now_ns
+        log_time_ns = self._log_time_ns
         for topic, subscription in list(self.recorded_subscriptions.items()):
             handle, message_class = subscription.handle, subscription.msg_type
             for _ in range(DRAIN_LIMIT):
@@ -267,16 +268,26 @@ class RecorderNode(Node):
                     taken = handle.take_message(message_class, True)
                 if taken is None:
                     break
-                write(topic, taken[0], now_ns(), sequence=_sequence(taken[1]))
+                write(topic, taken[0], log_time_ns(taken[1]), sequence=_sequence(taken[1]))
             if not self.is_recording:
                 return
 
     def _receive_clock(self):
-        """The receive-time source: wall time, or the node clock when use_sim_time is set."""
+        """The receive-time source: the node clock with use_sim_time, else None (wall time)."""
         if self.get_parameter('use_sim_time').value:
             clock = self.get_clock()
             return lambda: clock.now().nanoseconds
-        return time.time_ns
+        return None
+
+    def _log_time_ns(self, info: dict) -> int:
+        """A message's log time: its receive time, on sim time the node clock when taken.
+
+        On wall time that is when DDS received it (message info), not when the callback ran,
+        so neither executor latency nor COALESCE_S shifts it.
+        """
+        if self._now_ns is not None:
+            return self._now_ns()
+        return info.get('received_timestamp') or time.time_ns()
 
     def _absolute(self, topic: str) -> str:
         if topic.startswith('/'):
