@@ -180,6 +180,8 @@ class LockstepRuns:
         self.name = name
         self.runs = 0
         self.failures: list[str] = []
+        self.messages_per_step: list[float] = []
+        self.topics_per_step: dict[str, float] = {}
 
     def __call__(self) -> float:
         from epc_ros.tools.sim import run_scenario
@@ -197,7 +199,19 @@ class LockstepRuns:
             self.failures.append(f"run {self.runs}: plant exit {summary.get('plant_exit_code')}"
                                  f" {' '.join(lines[-1:])[-160:]}")
             return float("nan")
+        self._count_messages(run_dir / "bag" / "metadata.yaml", summary["steps"] + 1)
         return 1e3 * summary["wall_time_stepping_s"] / summary["steps"]
+
+    def _count_messages(self, metadata_file: Path, steps: int) -> None:
+        """Messages per step, all topics and per topic, from the recorder's metadata.yaml."""
+        try:
+            info = yaml.safe_load(metadata_file.read_text())["rosbag2_bagfile_information"]
+        except (OSError, KeyError, TypeError, yaml.YAMLError):
+            return
+        counts = {entry["topic_metadata"]["name"]: entry["message_count"]
+                  for entry in info["topics_with_message_count"]}
+        self.messages_per_step.append(sum(counts.values()) / steps)
+        self.topics_per_step = {topic: count / steps for topic, count in counts.items()}
 
 
 def main(argv: list[str]) -> int:
@@ -248,6 +262,12 @@ def main(argv: list[str]) -> int:
         report.add(f"lockstep {name}: simulated s per wall s", "s/s",
                    summarize([1e3 * step_s / s for s in finite]),
                    note="1 = real time")
+        if runs[name].messages_per_step:
+            per_topic = ", ".join(f"{topic} {count:.2g}" for topic, count in sorted(
+                runs[name].topics_per_step.items(), key=lambda item: -item[1]) if count >= 0.05)
+            report.add(f"lockstep {name}: messages published per step", "msg",
+                       summarize(runs[name].messages_per_step),
+                       note=f"every topic, from the bag; last run: {per_topic}")
     report.write()
     return 0
 

@@ -343,18 +343,35 @@ class PlantNode(Node):
         self._phase_since = time.monotonic()
 
     def _missing_connections(self) -> list[str]:
-        missing = [f"a subscriber of {p.topic_name}" for p in self._outputs
-                   if p.get_subscription_count() == 0]
+        """What the graph still lacks before step 0 (empty: complete).
+
+        A subscriber counts only if it is not one of ``required_subscriber_nodes``: the
+        recorder subscribes to every topic, and must not stand in for the node that answers
+        it (seen: step 0 published while the driver had not yet subscribed to cmd_vel, a
+        watchdog fault at step 0).
+        """
         required = [name.strip() for name in self._params.required_subscriber_nodes.split(",")
                     if name.strip()]
+        missing = []
+        for publisher in self._outputs:
+            consumers = self._consumer_count(publisher.topic_name, required)
+            # Matched on the plant's side too: at least one subscription per consumer.
+            if consumers == 0 or publisher.get_subscription_count() < consumers:
+                missing.append(f"a subscriber of {publisher.topic_name}")
         if required:
             missing += self._missing_required_subscriptions(required)
         missing += [f"a publisher of {s.topic_name}" for s in self._inputs
                     if s.get_publisher_count() == 0]
         for topic in self._params.chain_topics(self._vehicle):
-            if self.count_publishers(topic) == 0 or self.count_subscribers(topic) == 0:
+            if self.count_publishers(topic) == 0 or self._consumer_count(topic, required) == 0:
                 missing.append(f"a publisher and a subscriber of {topic}")
         return missing
+
+    def _consumer_count(self, topic: str, required: list[str]) -> int:
+        """Subscriptions to ``topic`` of nodes other than the required (recording) ones."""
+        name = self.resolve_topic_name(topic)
+        return sum(1 for info in self.get_subscriptions_info_by_topic(name)
+                   if info.node_name not in required)
 
     def _missing_required_subscriptions(self, required: list[str]) -> list[str]:
         """Each required node (the recorder) on every published topic, so it misses nothing.
