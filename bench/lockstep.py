@@ -7,8 +7,9 @@ Each repetition measures, in alternating order (the harness), three things on th
   QoS (``STREAM``: reliable, keep-last 500), a ping-pong of std_msgs/Float64MultiArray (the
   driver's command type), one hop = half a round trip;
 - the lockstep graph at 100 Hz and at 1 kHz control (the default scenario, shortened), every
-  node its own process exactly as `epc-ros sim` starts it, wall time per step from step 0 to
-  the last step (the plant's log), start-up and shutdown excluded.
+  node its own process exactly as `epc-ros sim` starts it, wall time per step from step 1 to
+  the last step (the plant's log); start-up, step 0 (reported on its own: the first round
+  through the chain waits on DDS completing its connections) and shutdown excluded.
 
 The bar: wall time per step <= 1.5 x (serial hops per step x the floor's median). A step has
 ``SERIAL_HOPS`` = 5 hops in series: plant -> operator (ground truth) -> input (joy) ->
@@ -181,6 +182,7 @@ class LockstepRuns:
         self.runs = 0
         self.failures: list[str] = []
         self.messages_per_step: list[float] = []
+        self.first_step_s: list[float] = []
         self.topics_per_step: dict[str, float] = {}
 
     def __call__(self) -> float:
@@ -200,7 +202,9 @@ class LockstepRuns:
                                  f" {' '.join(lines[-1:])[-160:]}")
             return float("nan")
         self._count_messages(run_dir / "bag" / "metadata.yaml", summary["steps"] + 1)
-        return 1e3 * summary["wall_time_stepping_s"] / summary["steps"]
+        self.first_step_s.append(summary["wall_time_first_step_s"])
+        steady_s = summary["wall_time_stepping_s"] - summary["wall_time_first_step_s"]
+        return 1e3 * steady_s / max(1, summary["steps"] - 1)
 
     def _count_messages(self, metadata_file: Path, steps: int) -> None:
         """Messages per step, all topics and per topic, from the recorder's metadata.yaml."""
@@ -262,6 +266,10 @@ def main(argv: list[str]) -> int:
         report.add(f"lockstep {name}: simulated s per wall s", "s/s",
                    summarize([1e3 * step_s / s for s in finite]),
                    note="1 = real time")
+        report.add(f"lockstep {name}: step 0 (first round through the chain)", "s",
+                   summarize(runs[name].first_step_s),
+                   note="not in the per-step figure: DDS completing its connections (a lost "
+                   "first message waits for the writer's 3 s heartbeat)")
         if runs[name].messages_per_step:
             per_topic = ", ".join(f"{topic} {count:.2g}" for topic, count in sorted(
                 runs[name].topics_per_step.items(), key=lambda item: -item[1]) if count >= 0.05)

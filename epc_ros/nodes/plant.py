@@ -96,6 +96,7 @@ class PlantNode(Node):
         self._started = time.monotonic()
         self._step_index = 0
         self._stepping_since = time.monotonic()  # reset when step 0 is published
+        self._step_1_at: float | None = None  # when step 0's command arrived
         self._last_clock_ns: int | None = None
         self._commands: collections.deque = collections.deque()
         self._counts = collections.Counter()
@@ -267,6 +268,8 @@ class PlantNode(Node):
     def _step_and_publish(self) -> None:
         self._plant.step(self._scenario.step_s)
         self._step_index += 1
+        if self._step_index == 1:
+            self._step_1_at = time.monotonic()
         self._publish_step()
         if not self._params.lockstep and self._step_index >= self._scenario.step_count:
             self._finish()
@@ -321,11 +324,13 @@ class PlantNode(Node):
 
     def _finish(self) -> None:
         self._set_phase(Phase.FINISHED)
-        stepping_s = time.monotonic() - self._stepping_since
+        now = time.monotonic()
+        stepping_s = now - self._stepping_since
+        first_step_s = (self._step_1_at or now) - self._stepping_since
         self.get_logger().info(
             f"finished: {self._step_index} steps, {self._plant.time_ns / 1e9:g} s simulated "
             f"in {stepping_s:.3f} s wall ({1e3 * stepping_s / max(1, self._step_index):.3f} "
-            "ms per step)")
+            f"ms per step; step 0 took {first_step_s:.3f} s)")
         self._publish_diagnostics()
         if self._params.exit_when_done:
             self._stop_at = time.monotonic() + LINGER_S

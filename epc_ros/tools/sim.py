@@ -262,11 +262,14 @@ def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
 
 
 _FINISHED_LINE = re.compile(
-    r"finished: (?P<steps>\d+) steps, .* in (?P<wall_s>[0-9.]+) s wall")
+    r"finished: (?P<steps>\d+) steps, .* in (?P<wall_s>[0-9.]+) s wall"
+    r".*step 0 took (?P<first_s>[0-9.]+) s")
 
 
 def plant_log_figures(log_file: Path) -> dict:
-    """``wall_time_stepping_s`` (step 0 to the last step) and ``steps`` from the plant's log."""
+    """From the plant's log: ``steps``, ``wall_time_stepping_s`` (step 0 to the last step) and
+    ``wall_time_first_step_s`` (step 0 alone: the first round through the chain, which DDS can
+    hold up while connections are still being completed)."""
     try:
         text = log_file.read_text(errors="replace")
     except OSError:
@@ -274,7 +277,8 @@ def plant_log_figures(log_file: Path) -> dict:
     found = _FINISHED_LINE.search(text)
     if found is None:
         return {}
-    return {"steps": int(found["steps"]), "wall_time_stepping_s": float(found["wall_s"])}
+    return {"steps": int(found["steps"]), "wall_time_stepping_s": float(found["wall_s"]),
+            "wall_time_first_step_s": float(found["first_s"])}
 
 
 def main(argv: list[str], prog: str = "epc-ros sim") -> int:
