@@ -122,9 +122,11 @@ def _nest(flat: dict) -> dict:
 class GraphProcesses:
     """The running node processes; always stopped and reaped, whatever happens."""
 
-    def __init__(self, run_dir: Path, params_file: Path) -> None:
+    def __init__(self, run_dir: Path, params_file: Path,
+                 environment: dict[str, str] | None = None) -> None:
         self.run_dir = run_dir
         self.params_file = params_file
+        self.environment = environment
         self.processes: dict[str, subprocess.Popen] = {}
         (run_dir / "logs").mkdir(parents=True, exist_ok=True)
 
@@ -133,7 +135,7 @@ class GraphProcesses:
         argv = [str(executable(name)), "--ros-args", "--params-file", str(self.params_file)]
         self.processes[name] = subprocess.Popen(
             argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            start_new_session=True)
+            start_new_session=True, env=self.environment)
         log.close()
 
     def wait_for(self, name: str, timeout_s: float) -> int | None:
@@ -165,6 +167,38 @@ class GraphProcesses:
         for name in names:
             codes[name] = self.processes[name].poll()
         return codes
+
+
+FAST_DDS_PROFILES = """\
+<?xml version="1.0" encoding="UTF-8"?>
+<!-- Written by epc-ros sim: reliable writers repair a lost sample within 0.2 s, not 3 s. -->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <data_writer profile_name="epc_ros_sim" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>200000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
+</profiles>
+"""
+"""Fast DDS writer profile of the simulated graph. A reliable writer resends a sample that its
+reader missed only when the reader answers a heartbeat, every 3 s by default. In lockstep
+nothing else moves meanwhile, and the first message on a connection often is missed (the
+subscription's side of the match completes a moment after the publisher's): step 0 took ~3 s
+in nearly every run on the loaded 2-core machine, ~0.8 s with this 0.2 s period."""
+
+
+def graph_environment(run_dir: Path) -> dict[str, str]:
+    """The node processes' environment: ours, plus FAST_DDS_PROFILES unless the user set
+    a Fast DDS profiles file or another middleware."""
+    environment = dict(os.environ)
+    rmw = environment.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    if rmw.startswith("rmw_fastrtps") and not (
+            environment.get("FASTRTPS_DEFAULT_PROFILES_FILE")
+            or environment.get("FASTDDS_DEFAULT_PROFILES_FILE")):
+        profiles = run_dir / "fastdds_profiles.xml"
+        profiles.write_text(FAST_DDS_PROFILES)
+        environment["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profiles)
+    return environment
 
 
 def wait_for_graph(names, timeout_s: float) -> list[str]:
@@ -218,7 +252,7 @@ def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
         from epc_ros.tools.ros_domain import claim_domain_id
         os.environ["ROS_DOMAIN_ID"] = str(claim_domain_id())
 
-    graph = GraphProcesses(run_dir, params_file)
+    graph = GraphProcesses(run_dir, params_file, graph_environment(run_dir))
     started = time.monotonic()
     plant_code: int | None = None
     try:
