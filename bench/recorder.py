@@ -40,7 +40,7 @@ from lockstep import NEUTRAL_HOLD_S, OPERATOR_START_S, reap  # noqa: E402
 
 GRAPH_RUNS = {  # name: (step_s, simulated duration_s, realtime)
     "lockstep 1 kHz": (0.001, 0.5, False),
-    "realtime 200 Hz": (0.005, 2.0, True),
+    "realtime 200 Hz": (0.005, 1.5, True),
 }
 PER_STEP_TOPICS = ("/sim/ground_truth", "/joint_states", "/joy", "/user_intent",
                    "/odom", "/tf", "/cmd_vel", "/epc/state", "/epc/markers",
@@ -48,8 +48,8 @@ PER_STEP_TOPICS = ("/sim/ground_truth", "/joint_states", "/joy", "/user_intent",
 """Topics that carry exactly one message per lockstep step (wheelchair graph; /clock is at
 most 100 Hz, so at 1 kHz every tenth step)."""
 
-RAMP_RATES_HZ = (2_000, 5_000, 10_000, 15_000, 20_000, 30_000)
-RAMP_SEGMENT_S = 0.4  # per rate and repetition
+RAMP_RATES_HZ = (5_000, 10_000, 15_000, 20_000, 30_000)
+RAMP_SEGMENT_S = 0.3  # per rate and repetition
 RAMP_PAUSE_S = 0.15  # between segments, so that one rate's backlog is not the next one's
 REPETITIONS = 5
 RAMP_TOPIC = "bench_ramp"
