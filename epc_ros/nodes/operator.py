@@ -51,6 +51,12 @@ class OperatorNode(Node):
                                               plant_io.scenario_search_dirs())
         self._scenario = load_scenario(scenario_file)
         self._tracker = ArcLengthTracker(self._scenario.path)
+        # The path's first projection builds its lookup (3 s for the guided line on this
+        # machine, then ~10 ms): done here, from the start pose, so that it holds up neither
+        # step 0 in lockstep nor, in realtime, the first answers (a 3 s backlog made the input
+        # reject them as stale and stay disabled). The tracker's own state is untouched.
+        start_x, start_y, _ = self._scenario.start_pose
+        self._scenario.path.project(start_x, start_y)
         self._counts = collections.Counter()
         self._last = (0.0, 0.0, 0.0)
         self._last_stamp_ns = 0
