@@ -57,6 +57,21 @@ def wait_until(condition, executor, timeout_s: float, what: str) -> None:
         executor.spin_once(timeout_sec=0.05)
 
 
+def recorded_sequences(bag: Path, topic: str) -> list[int]:
+    """The MCAP sequence field of a topic's messages, in file order."""
+    from mcap.reader import make_reader
+
+    from epc_ros.bag.reader import storage_files
+
+    numbers = []
+    for file in storage_files(bag):
+        with open(file, 'rb') as stream:
+            numbers += [message.sequence for _schema, channel, message in
+                        make_reader(stream).iter_messages(log_time_order=False)
+                        if channel.topic == topic]
+    return numbers
+
+
 def test_records_every_message_with_qos_and_latched(tmp_path, rclpy_context):
     bag = tmp_path / 'run'
     node = Node('recorder_test_publisher', context=rclpy_context)
@@ -98,6 +113,8 @@ def test_records_every_message_with_qos_and_latched(tmp_path, rclpy_context):
         assert values == [float(i) for i in range(COUNT)]
         assert [m.message.data for m in reader.messages(['/epc/path_definition'])] == [
             'path: {type: line}']
+    # Each message carries its publisher's DDS sequence number (what a loss check counts on).
+    assert recorded_sequences(bag, '/chatter') == list(range(1, COUNT + 1))
     info = read_metadata(bag)
     assert info['message_count'] == 3 * COUNT + 1
     qos = {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles']
