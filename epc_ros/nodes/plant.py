@@ -49,6 +49,9 @@ SUPERVISOR_PERIOD_S = 0.05  # wall s between graph / watchdog checks
 DIAGNOSTICS_PERIOD_S = 1.0
 LINGER_S = 0.5  # wall s between the final diagnostic and exit, so it is delivered
 LOG_THROTTLE_S = 1.0
+CLOCK_PERIOD_NS = 10_000_000  # /clock at most every 10 ms of sim time (100 Hz)
+IGNORED_TOPICS = frozenset({"/rosout", "/parameter_events"})
+"""Every node publishes these; a required subscriber need not record them."""
 
 MODEL_SCHEMAS = {
     VehicleKind.WHEELCHAIR: {"wheelchair_plant": WheelchairPlantParameters,
@@ -92,6 +95,9 @@ class PlantNode(Node):
         self._phase_since = time.monotonic()
         self._started = time.monotonic()
         self._step_index = 0
+        self._stepping_since = time.monotonic()  # reset when step 0 is published
+        self._step_1_at: float | None = None  # when step 0's command arrived
+        self._last_clock_ns: int | None = None
         self._commands: collections.deque = collections.deque()
         self._counts = collections.Counter()
         self._fault_reason = ""
@@ -239,6 +245,8 @@ class PlantNode(Node):
 
     # --- the run -----------------------------------------------------------------------------
     def _begin_run(self) -> None:
+        self._stepping_since = time.monotonic()
+        self.get_logger().info("the graph is complete: publishing step 0")
         if self._params.lockstep:
             self._publish_step()
         else:
@@ -261,21 +269,40 @@ class PlantNode(Node):
     def _step_and_publish(self) -> None:
         self._plant.step(self._scenario.step_s)
         self._step_index += 1
+        if self._step_index == 1:
+            self._step_1_at = time.monotonic()
         self._publish_step()
         if not self._params.lockstep and self._step_index >= self._scenario.step_count:
             self._finish()
 
     def _publish_step(self) -> None:
+        # The messages that start the step's chain go first, /clock after them: the operator
+        # and odometry (which read stamps, not their clock) start at once instead of first
+        # waking for /clock, and the nodes that do read their clock (input, controller,
+        # driver) are one or more hops later, by when /clock for this step has long arrived.
         time_ns = self._plant.time_ns
-        self._clock_publisher.publish(plant_io.clock_message(time_ns))
         self._ground_truth_publisher.publish(plant_io.ground_truth_message(
             time_ns, self._plant.pose, self._plant.twist, **self._frames))
         if self._vehicle is VehicleKind.SCOOTER and self._params.lockstep:
+            self._publish_clock(time_ns)
             self._set_phase(Phase.AWAITING_WRENCH)
             return
         self._publish_sensors()
+        self._publish_clock(time_ns)
         if self._params.lockstep:
             self._set_phase(Phase.AWAITING_COMMAND)
+
+    def _publish_clock(self, time_ns: int) -> None:
+        """/clock at the plant time, at most every CLOCK_PERIOD_NS of it (each step below).
+
+        /clock goes to every node on sim time (five, with the recorder), so at 1 kHz it
+        was a fifth of all the graph's deliveries. No node computes on its clock: the chain
+        reads stamps; the clock stamps diagnostics and markers and judges the input's
+        staleness, whose tolerances (>= 20 ms ahead) exceed the period.
+        """
+        if self._last_clock_ns is None or time_ns - self._last_clock_ns >= CLOCK_PERIOD_NS:
+            self._last_clock_ns = time_ns
+            self._clock_publisher.publish(plant_io.clock_message(time_ns))
 
     def _publish_sensors(self) -> None:
         time_ns = self._plant.time_ns
@@ -298,8 +325,13 @@ class PlantNode(Node):
 
     def _finish(self) -> None:
         self._set_phase(Phase.FINISHED)
+        now = time.monotonic()
+        stepping_s = now - self._stepping_since
+        first_step_s = (self._step_1_at or now) - self._stepping_since
         self.get_logger().info(
-            f"finished: {self._step_index} steps, {self._plant.time_ns / 1e9:g} s simulated")
+            f"finished: {self._step_index} steps, {self._plant.time_ns / 1e9:g} s simulated "
+            f"in {stepping_s:.3f} s wall ({1e3 * stepping_s / max(1, self._step_index):.3f} "
+            f"ms per step; step 0 took {first_step_s:.3f} s)")
         self._publish_diagnostics()
         if self._params.exit_when_done:
             self._stop_at = time.monotonic() + LINGER_S
@@ -317,20 +349,55 @@ class PlantNode(Node):
         self._phase_since = time.monotonic()
 
     def _missing_connections(self) -> list[str]:
-        missing = [f"a subscriber of {p.topic_name}" for p in self._outputs
-                   if p.get_subscription_count() == 0]
+        """What the graph still lacks before step 0 (empty: complete).
+
+        A subscriber counts only if it is not one of ``required_subscriber_nodes``: the
+        recorder subscribes to every topic, and must not stand in for the node that answers
+        it (seen: step 0 published while the driver had not yet subscribed to cmd_vel, a
+        watchdog fault at step 0).
+        """
         required = [name.strip() for name in self._params.required_subscriber_nodes.split(",")
                     if name.strip()]
+        missing = []
         for publisher in self._outputs:
-            present = {info.node_name for info in
-                       self.get_subscriptions_info_by_topic(publisher.topic_name)}
-            missing += [f"{name} subscribed to {publisher.topic_name}" for name in required
-                        if name not in present]
+            consumers = self._consumer_count(publisher.topic_name, required)
+            # Matched on the plant's side too: at least one subscription per consumer.
+            if consumers == 0 or publisher.get_subscription_count() < consumers:
+                missing.append(f"a subscriber of {publisher.topic_name}")
+        if required:
+            missing += self._missing_required_subscriptions(required)
         missing += [f"a publisher of {s.topic_name}" for s in self._inputs
                     if s.get_publisher_count() == 0]
         for topic in self._params.chain_topics(self._vehicle):
-            if self.count_publishers(topic) == 0 or self.count_subscribers(topic) == 0:
+            if self.count_publishers(topic) == 0 or self._consumer_count(topic, required) == 0:
                 missing.append(f"a publisher and a subscriber of {topic}")
+        return missing
+
+    def _consumer_count(self, topic: str, required: list[str]) -> int:
+        """Subscriptions to ``topic`` of nodes other than the required (recording) ones."""
+        name = self.resolve_topic_name(topic)
+        return sum(1 for info in self.get_subscriptions_info_by_topic(name)
+                   if info.node_name not in required)
+
+    def _missing_required_subscriptions(self, required: list[str]) -> list[str]:
+        """Each required node (the recorder) on every published topic, so it misses nothing.
+
+        Not only the plant's outputs: every topic of the graph that has a publisher, but for
+        rclpy's own (/rosout, /parameter_events) and hidden ones, so that a recorder started
+        with the graph has subscribed to the controller's and odometry's outputs too before
+        step 0 (it discovers topics periodically).
+        """
+        topics = {publisher.topic_name for publisher in self._outputs}
+        for topic, _types in self.get_topic_names_and_types():
+            if (topic in IGNORED_TOPICS or any(part.startswith("_") for part in topic.split("/"))
+                    or self.count_publishers(topic) == 0):
+                continue
+            topics.add(topic)
+        missing = []
+        for topic in sorted(topics):
+            present = {info.node_name for info in self.get_subscriptions_info_by_topic(topic)}
+            missing += [f"{name} subscribed to {topic}" for name in required
+                        if name not in present]
         return missing
 
     def _publish_diagnostics(self) -> None:

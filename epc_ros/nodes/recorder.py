@@ -4,10 +4,12 @@ Topics are discovered periodically; each is subscribed raw (the CDR bytes go str
 bag) with QoS adapted to its publishers' offers as rosbag2 does: reliable only if every
 publisher is, transient-local only if every publisher is (so the latched `epc/guide_path` and
 `epc/path_definition` published before the recorder started are still recorded). Each message's
-log and publish times are its receive time (the node clock, so sim time with use_sim_time), as
-rosbag2 records them. Teardown (SIGINT/SIGTERM through run_node, or destroy_node) closes the bag:
-summary and index written, metadata.yaml in place. A write error (disk full) stops recording with
-an ERROR diagnostic but leaves the node, and the rest of the graph, running.
+log and publish times are its receive time, as rosbag2 records them (with use_sim_time the node
+clock when the message is taken, else when DDS received it); its MCAP sequence field is the
+publisher's DDS sequence number, so that a gap shows a lost message. Teardown (SIGINT/SIGTERM
+through run_node, or destroy_node) closes the bag: summary and index written, metadata.yaml in
+place. A write error (disk full) stops recording with an ERROR diagnostic but leaves the node,
+and the rest of the graph, running.
 """
 
 from __future__ import annotations
@@ -38,7 +40,8 @@ from epc_ros.ros_io.parameters import declare_schemas
 __all__ = ['RecorderNode', 'adapted_qos', 'bag_qos', 'main']
 
 NS_PER_S = 1_000_000_000
-DRAIN_LIMIT = 500  # messages taken per callback beyond the dispatched one
+DRAIN_LIMIT = 500  # messages taken per topic and callback beyond the dispatched one
+COALESCE_S = 0.002  # wall s a callback waits for the rest of a burst before draining
 
 
 def bag_qos(profile: QoSProfile) -> Qos:
@@ -81,6 +84,11 @@ def adapted_qos(offers: list[QoSProfile], depth: int) -> QoSProfile:
 def _message_class(msgtype: str) -> type:
     package, _, name = msgtype.partition('/msg/')
     return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+def _sequence(info: dict) -> int:
+    """The publisher's sequence number of a message (1, 2, ... per publisher; 0 unknown)."""
+    return info.get('publication_sequence_number') or 0
 
 
 def _is_hidden(topic: str) -> bool:
@@ -223,42 +231,63 @@ class RecorderNode(Node):
             f'{qos.durability.name.lower()})')
 
     def _writer_callback(self, topic: str):
-        """The raw callback of one topic: write the message, then drain what else is queued.
+        """The raw callback of one topic: write the message, then everything else queued.
 
-        The executor dispatches one message per wait-set round (~100 us in rclpy), which caps
-        a plain callback near 5-8 kHz; taking the queued messages straight from the
-        subscription (as the executor itself does) reaches the >= 10 kHz the recorder must
-        sustain. The drain is bounded so timers and other topics still get their turn.
+        The executor dispatches one message per wait-set round, and each round costs far more
+        than writing a message (rebuilding the wait set in Python, a wake-up of the process):
+        a plain callback tops out near 5-8 kHz, and in the lockstep graph, where a step's
+        dozen messages arrive one by one, each would wake the recorder (which then competes
+        for the two cores with the chain it records). So after the message that woke it, the
+        recorder waits ``COALESCE_S`` for the rest of the burst and takes what is queued on
+        every topic straight from the subscriptions (as the executor itself does), at most
+        ``DRAIN_LIMIT`` per topic so that timers still get their turn.
         """
         write = self.writer.write
-        now_ns = self._now_ns
+        log_time_ns = self._log_time_ns
 
-        def on_message(data: bytes) -> None:
+        def on_message(data: bytes, info: dict) -> None:
             if not self.is_recording:
                 return
             try:
-                write(topic, data, now_ns())
-                subscription = self.recorded_subscriptions.get(topic)
-                if subscription is None:
-                    return
-                handle, message_class = subscription.handle, subscription.msg_type
-                for _ in range(DRAIN_LIMIT):
-                    with handle:
-                        taken = handle.take_message(message_class, True)
-                    if taken is None:
-                        break
-                    write(topic, taken[0], now_ns())
+                write(topic, data, log_time_ns(info), sequence=_sequence(info))
+                time.sleep(COALESCE_S)
+                self._drain_queues()
             except BagWriteError as err:
                 self.on_write_error(err)
 
         return on_message
 
+    def _drain_queues(self) -> None:
+        """Write what is queued on every recorded topic (per topic in arrival order)."""
+        write = self.writer.write
+        log_time_ns = self._log_time_ns
+        for topic, subscription in list(self.recorded_subscriptions.items()):
+            handle, message_class = subscription.handle, subscription.msg_type
+            for _ in range(DRAIN_LIMIT):
+                with handle:
+                    taken = handle.take_message(message_class, True)
+                if taken is None:
+                    break
+                write(topic, taken[0], log_time_ns(taken[1]), sequence=_sequence(taken[1]))
+            if not self.is_recording:
+                return
+
     def _receive_clock(self):
-        """The receive-time source: wall time, or the node clock when use_sim_time is set."""
+        """The receive-time source: the node clock with use_sim_time, else None (wall time)."""
         if self.get_parameter('use_sim_time').value:
             clock = self.get_clock()
             return lambda: clock.now().nanoseconds
-        return time.time_ns
+        return None
+
+    def _log_time_ns(self, info: dict) -> int:
+        """A message's log time: its receive time, on sim time the node clock when taken.
+
+        On wall time that is when DDS received it (message info), not when the callback ran,
+        so neither executor latency nor COALESCE_S shifts it.
+        """
+        if self._now_ns is not None:
+            return self._now_ns()
+        return info.get('received_timestamp') or time.time_ns()
 
     def _absolute(self, topic: str) -> str:
         if topic.startswith('/'):

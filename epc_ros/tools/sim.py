@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -25,6 +26,13 @@ from epc_ros.tools.sim_graph import SIM_NODES, START_LAST
 __all__ = ["main", "run_scenario", "resolve_scenario"]
 
 STOP_GRACE_S = 5.0
+LOCKSTEP_WATCHDOG_S = 6.0
+"""The plant's watchdog in the simulated graph (a scenario may set its own): longer than Fast
+DDS's reliable repair of a message the transport dropped, which waits for the writer's next
+heartbeat (every 3 s): in lockstep nothing else is sent meanwhile. With 2 s, 7 of 10 runs on
+the loaded 2-core machine ended at step 0 with a fault; with 8 s none did, one took 3 s more."""
+CLOCK_FREE_NODES = ("plant", "operator")
+"""Nodes that never read their clock, so run without use_sim_time (no /clock subscription)."""
 
 
 def share_directory() -> Path:
@@ -68,7 +76,8 @@ def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool
         "controller": {"node.lockstep": not realtime, "node.path_file": str(
             run_dir / "path.yaml")},
         "plant": {"scenario_file": str(scenario_file), "lockstep": not realtime,
-                  "required_subscriber_nodes": "recorder"},
+                  "required_subscriber_nodes": "recorder",
+                  "lockstep_watchdog_s": LOCKSTEP_WATCHDOG_S},
         "operator": {"scenario_file": str(scenario_file)},
         "driver": {"lockstep": not realtime},
         "odometry": {"initial_x_m": start_x, "initial_y_m": start_y,
@@ -77,7 +86,9 @@ def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool
     }
     for name in SIM_NODES:
         section = document.setdefault(name, {}).setdefault("ros__parameters", {})
-        section["use_sim_time"] = True
+        # The plant is the clock and the operator answers ground-truth stamps: neither reads
+        # its clock, so neither subscribes to /clock (one delivery less each, every step).
+        section["use_sim_time"] = name not in CLOCK_FREE_NODES
         if name in ("controller", "input", "odometry", "driver"):
             section["vehicle"] = vehicle
         section.update(_flatten(wiring.get(name, {})))
@@ -111,9 +122,11 @@ def _nest(flat: dict) -> dict:
 class GraphProcesses:
     """The running node processes; always stopped and reaped, whatever happens."""
 
-    def __init__(self, run_dir: Path, params_file: Path) -> None:
+    def __init__(self, run_dir: Path, params_file: Path,
+                 environment: dict[str, str] | None = None) -> None:
         self.run_dir = run_dir
         self.params_file = params_file
+        self.environment = environment
         self.processes: dict[str, subprocess.Popen] = {}
         # Per process name: the executable (default: the name) and extra ros-args (remaps,
         # -p overrides), kept so that a restart starts the same process again.
@@ -127,7 +140,7 @@ class GraphProcesses:
                 "--params-file", str(self.params_file), *self.ros_args.get(name, ())]
         self.processes[name] = subprocess.Popen(
             argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            start_new_session=True)
+            start_new_session=True, env=self.environment)
         log.close()
 
     def wait_for(self, name: str, timeout_s: float) -> int | None:
@@ -161,6 +174,38 @@ class GraphProcesses:
         return codes
 
 
+FAST_DDS_PROFILES = """\
+<?xml version="1.0" encoding="UTF-8"?>
+<!-- Written by epc-ros sim: reliable writers repair a lost sample within 0.2 s, not 3 s. -->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <data_writer profile_name="epc_ros_sim" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>200000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
+</profiles>
+"""
+"""Fast DDS writer profile of the simulated graph. A reliable writer resends a sample that its
+reader missed only when the reader answers a heartbeat, every 3 s by default. In lockstep
+nothing else moves meanwhile, and the first message on a connection often is missed (the
+subscription's side of the match completes a moment after the publisher's): step 0 took ~3 s
+in nearly every run on the loaded 2-core machine, ~0.8 s with this 0.2 s period."""
+
+
+def graph_environment(run_dir: Path) -> dict[str, str]:
+    """The node processes' environment: ours, plus FAST_DDS_PROFILES unless the user set
+    a Fast DDS profiles file or another middleware."""
+    environment = dict(os.environ)
+    rmw = environment.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    if rmw.startswith("rmw_fastrtps") and not (
+            environment.get("FASTRTPS_DEFAULT_PROFILES_FILE")
+            or environment.get("FASTDDS_DEFAULT_PROFILES_FILE")):
+        profiles = run_dir / "fastdds_profiles.xml"
+        profiles.write_text(FAST_DDS_PROFILES)
+        environment["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profiles)
+    return environment
+
+
 def wait_for_graph(names, timeout_s: float) -> list[str]:
     """Wait until every named node is on the graph; returns the missing ones."""
     import rclpy
@@ -186,14 +231,17 @@ def wait_for_graph(names, timeout_s: float) -> list[str]:
 
 def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
                  plot: bool = True, timeout_s: float | None = None,
-                 on_started=None, ros_args=None, extra_nodes=None) -> dict:
+                 on_started=None, analyse: bool = True, ros_args=None,
+                 extra_nodes=None) -> dict:
     """Run one scenario; returns the summary (also written to run_dir/summary.json).
 
-    ``on_started(graph)``, if given, is called once the plant runs (fault injection).
+    ``on_started(graph)``, if given, is called once every node is up (fault injection).
+    ``analyse=False`` skips reading the bag back (benchmarks): the summary then has the run's
+    timings and exit codes, and ``steps``/``wall_time_stepping_s`` from the plant's log.
     ``ros_args``: {process name: [extra ros-args]} (remaps, ``-p`` overrides) per node.
-    ``extra_nodes``: {process name: executable} started with the graph, before the plant,
-    and stopped with it (a fault injector, a second recorder); each must be a node of
-    that name on the graph (``-r __node:=<name>`` in ``ros_args`` renames one).
+    ``extra_nodes``: {process name: executable} started and stopped with the graph (a fault
+    injector, a second recorder); each must be a node of that name on the graph
+    (``-r __node:=<name>`` in ``ros_args`` renames one).
     """
     from epc_ros.core.path_files import path_to_yaml
     from epc_ros.core.scenario import load_scenario
@@ -214,20 +262,24 @@ def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
         from epc_ros.tools.ros_domain import claim_domain_id
         os.environ["ROS_DOMAIN_ID"] = str(claim_domain_id())
 
-    graph = GraphProcesses(run_dir, params_file)
+    graph = GraphProcesses(run_dir, params_file, graph_environment(run_dir))
     graph.ros_args.update({name: list(args) for name, args in (ros_args or {}).items()})
     graph.executables.update(extra_nodes or {})
-    first = [n for n in SIM_NODES if n != START_LAST] + list(extra_nodes or {})
+    every = list(SIM_NODES) + list(extra_nodes or {})
     started = time.monotonic()
     plant_code: int | None = None
     try:
-        for name in first:
+        # All at once, as launch/sim.launch.py does (waiting for the others before starting
+        # the plant cost seconds per run): the plant (the clock) holds step 0 until every
+        # chain topic is connected and the recorder subscribes to every topic.
+        for name in every:
             graph.start(name)
-        missing = wait_for_graph(first, timeout_s=30.0)
-        if missing or graph.dead():
-            raise RuntimeError(f"nodes did not come up: {sorted(set(missing) | set(graph.dead()))}"
+        # The plant may be done already (a short scenario), so it is judged by its exit code.
+        missing = wait_for_graph([n for n in every if n != START_LAST], timeout_s=30.0)
+        dead = [n for n in graph.dead() if n != START_LAST]
+        if missing or dead:
+            raise RuntimeError(f"nodes did not come up: {sorted(set(missing) | set(dead))}"
                                f" (see {run_dir / 'logs'})")
-        graph.start(START_LAST)
         if on_started is not None:
             on_started(graph)
         limit = timeout_s or max(60.0, 20.0 * scenario.duration_s)
@@ -242,14 +294,38 @@ def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
             if name in started_nodes:
                 codes.update(graph.stop([name]))
     wall_s = time.monotonic() - started
-    summary = summarize_run(run_dir / "bag", scenario, plot_path=(
-        run_dir / "run.png") if plot else None)
+    if analyse:
+        summary = summarize_run(run_dir / "bag", scenario, plot_path=(
+            run_dir / "run.png") if plot else None)
+    else:
+        summary = {}
+    summary.update(plant_log_figures(run_dir / "logs" / f"{START_LAST}.log"))
     summary.update({"scenario": scenario.name, "scenario_file": str(scenario_file),
                     "ros_domain_id": int(os.environ["ROS_DOMAIN_ID"]),
                     "mode": "realtime" if realtime else "lockstep", "wall_time_s": wall_s,
                     "plant_exit_code": plant_code, "exit_codes": codes})
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
     return summary
+
+
+_FINISHED_LINE = re.compile(
+    r"finished: (?P<steps>\d+) steps, .* in (?P<wall_s>[0-9.]+) s wall"
+    r".*step 0 took (?P<first_s>[0-9.]+) s")
+
+
+def plant_log_figures(log_file: Path) -> dict:
+    """From the plant's log: ``steps``, ``wall_time_stepping_s`` (step 0 to the last step) and
+    ``wall_time_first_step_s`` (step 0 alone: the first round through the chain, which DDS can
+    hold up while connections are still being completed)."""
+    try:
+        text = log_file.read_text(errors="replace")
+    except OSError:
+        return {}
+    found = _FINISHED_LINE.search(text)
+    if found is None:
+        return {}
+    return {"steps": int(found["steps"]), "wall_time_stepping_s": float(found["wall_s"]),
+            "wall_time_first_step_s": float(found["first_s"])}
 
 
 def main(argv: list[str], prog: str = "epc-ros sim") -> int:
