@@ -15,16 +15,24 @@ sim: setup
 	$(WITH_ENV) $(VENV)/bin/epc-ros sim $(SIM_ARGS)
 
 # Everything (lint is a test: test/packaging/test_lint.py) in the main venv, then test/core
-# again under numpy 1.26 (what Ubuntu 24.04 ships). Both run even if the first fails.
+# again under numpy 1.26 (what Ubuntu 24.04 ships). All parts run even if one fails.
+# Pure-CPU directories (no DDS between processes) run on two pytest-xdist workers; the rest,
+# which start node processes and time them, run serially.
+PARALLEL_TESTS := test/core test/bag test/fuzz
+SERIAL_TESTS := $(foreach d,$(PARALLEL_TESTS),--ignore=$(d)) test
 test: setup
 	@status=0; \
-	$(WITH_ENV) $(VENV)/bin/python -m pytest $(PYTEST_ARGS) test || status=$$?; \
-	[ $$status -ne 5 ] || echo "make test: FAILED: pytest ran no test (exit 5)." >&2; \
+	$(MAKE) --no-print-directory test-main || status=$$?; \
 	$(MAKE) --no-print-directory test-np126 || status=$${status:-1}; \
 	[ $$status -eq 0 ] || status=1; exit $$status
 
 test-main: setup
-	$(WITH_ENV) $(VENV)/bin/python -m pytest $(PYTEST_ARGS) test
+	@status=0; \
+	$(WITH_ENV) $(VENV)/bin/python -m pytest -n 2 $(PYTEST_ARGS) $(PARALLEL_TESTS) || status=$$?; \
+	[ $$status -ne 5 ] || echo "make test: FAILED: pytest ran no test (exit 5)." >&2; \
+	$(WITH_ENV) $(VENV)/bin/python -m pytest $(PYTEST_ARGS) $(SERIAL_TESTS) || { s=$$?; \
+	  [ $$s -ne 5 ] || echo "make test: FAILED: pytest ran no test (exit 5)." >&2; status=$$s; }; \
+	[ $$status -eq 0 ] || status=1; exit $$status
 
 test-np126: setup
 	@if [ -d $(ROOT)/test/core ] && ls $(ROOT)/test/core/test_*.py >/dev/null 2>&1; then \
