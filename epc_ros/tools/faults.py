@@ -23,6 +23,7 @@ import dataclasses
 import json
 import math
 import os
+import re
 import resource
 import signal
 import subprocess
@@ -912,10 +913,16 @@ def render_markdown(aggregated: dict, meta: dict) -> str:
         stopped = [f for f in full if f["recording_stopped_at_s"] is not None]
         lines += ["", f"Full disk ({FULL_DISK_BYTES // 1000} kB file limit): the recorder "
                   f"stopped with an ERROR diagnostic in {len(stopped)} of {len(full)} runs "
-                  f"(\"{stopped[0]['message'][:70] if stopped else ''}...\"); the controller "
+                  f"(\"{_without_paths(stopped[0]['message']) if stopped else ''}\"); the "
+                  "controller "
                   f"ticked on ({min(f['state_ticks_after'] for f in full)}+ ticks after) and "
                   "every later fault was handled as above."]
     return "\n".join(lines) + "\n"
+
+
+def _without_paths(message: str) -> str:
+    """A diagnostic message for the README: file paths (machine-specific) cut out."""
+    return re.sub(r"\s*/\S+", "", message).strip()[:70]
 
 
 def update_readme(text: str, table: str) -> str:
