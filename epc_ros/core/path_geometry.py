@@ -85,6 +85,11 @@ _RECENT_PROJECTIONS = 4  # the same for arrays: (s, u) of the last few vectorize
 are all hinted with the s of the step's start, a few projections back."""
 _SETUP_CHUNK = 1 << 12  # quadrature intervals processed per vectorized block at set-up
 _CLOSED_SWEEP_TOLERANCE_RAD = 1e-9
+_ARC_TABLE_TOLERANCE_M = 1e-11
+"""Largest error (m) of the tabulated s(u) against the quadrature, checked at set-up."""
+_ARC_TABLE_MAX_CELLS = 1 << 18  # larger tables (very long splines) keep the quadrature
+_ARC_TABLE_MIN_QUERIES = 64  # below this many points per call the quadrature is as cheap
+_ARC_TABLE_CHECK_FRACTIONS = np.array([0.125, 0.25, 0.5, 0.75, 0.875])
 # Where set-up evaluates each interval, as fractions of it: both ends, then the GL nodes.
 _SETUP_FRACTIONS = np.concatenate([[0.0, 1.0], 0.5 * (_GL_NODES + 1.0)])
 
@@ -440,6 +445,7 @@ class _CurvePath(GuidePath):
         self._scalar_parameters: dict[float, float] = {}
         self._recent_projections: list[tuple[FloatArray, FloatArray]] = []
         self._interval_cache: tuple | None = None
+        self._arc_table: tuple | bool | None = None  # None: not built yet; False: none
         self._fast_tolerance = 1e-12 * max(1.0, abs(self._u0), abs(self._u1))
         self._start_ray = (float(self._start_point[0]), float(self._start_point[1]),
                            float(self._start_tangent[0]), float(self._start_tangent[1]))
@@ -477,10 +483,9 @@ class _CurvePath(GuidePath):
                     higher[mask] = 0.0
         return derivs
 
-    def _arc_length_in_domain(self, u: FloatArray) -> FloatArray:
-        """s(u) for u within [u0, u1] (m)."""
-        if self._unit_speed:
-            return u - self._u0
+    def _quadrature_arc_length(self, u: FloatArray) -> FloatArray:
+        """s(u) for u within [u0, u1] (m) by 10-node Gauss-Legendre quadrature from the
+        start of u's interval: the definition of s for curves that are not unit-speed."""
         n_intervals = len(self._u_breaks) - 1
         j = np.clip(np.searchsorted(self._u_breaks, u, side="right") - 1, 0, n_intervals - 1)
         a = self._u_breaks[j]
@@ -488,6 +493,74 @@ class _CurvePath(GuidePath):
         nodes = a[..., None] + half[..., None] * (_GL_NODES + 1.0)
         speed = self._curve_speed(nodes, interval=j[..., None])
         return self._s_breaks[j] + half * (speed @ _GL_WEIGHTS)
+
+    def _build_arc_table(self) -> tuple | bool:
+        """s and ds/du = |r'| at ``cells`` equal sub-steps of every quadrature interval, for
+        cubic Hermite interpolation of s(u); False where no table of at most
+        _ARC_TABLE_MAX_CELLS cells meets _ARC_TABLE_TOLERANCE_M.
+
+        Hermite's error in a cell of width h is at most h^4/384 max|d4s/du4|, so it falls
+        16x per halving; it is measured against the quadrature inside every cell (where it
+        peaks) and the cells halved until it is below the tolerance. Cells never straddle
+        an interval's end, where a spline's higher derivatives jump.
+        """
+        n_intervals = len(self._u_breaks) - 1
+        cells = max(1, math.ceil(float(np.diff(self._s_breaks).max()) / 0.05))
+        a = self._u_breaks[:-1, None]
+        b = self._u_breaks[1:, None]
+        while n_intervals * cells <= _ARC_TABLE_MAX_CELLS:
+            table_u = a + (b - a) * (np.arange(cells + 1) / cells)
+            table_u[:, -1] = self._u_breaks[1:]
+            interval = np.repeat(np.arange(n_intervals), cells + 1)
+            table_u = table_u.reshape(-1)
+            table = (table_u, self._quadrature_arc_length(table_u),
+                     self._curve_speed(table_u, interval=interval), cells)
+            starts = table_u.reshape(n_intervals, cells + 1)[:, :-1, None]
+            check_u = (starts + ((b - a) / cells)[:, :, None]
+                       * _ARC_TABLE_CHECK_FRACTIONS).reshape(-1)
+            error = np.abs(self._tabulated_arc_length(check_u, table)
+                           - self._quadrature_arc_length(check_u))
+            if float(error.max()) <= _ARC_TABLE_TOLERANCE_M:
+                return table
+            cells *= 2
+        return False
+
+    def _tabulated_arc_length(self, u: FloatArray, table: tuple) -> FloatArray:
+        """s(u) for u within [u0, u1] (m) by cubic Hermite interpolation in ``table``."""
+        table_u, table_s, table_speed, cells = table
+        n_intervals = len(self._u_breaks) - 1
+        j = np.searchsorted(self._u_breaks, u, side="right") - 1
+        np.clip(j, 0, n_intervals - 1, out=j)
+        a = self._u_breaks[j]
+        cell = (u - a) / (self._u_breaks[j + 1] - a)
+        cell *= cells
+        k = cell.astype(np.intp)
+        np.clip(k, 0, cells - 1, out=k)
+        k += j * (cells + 1)
+        u_low = table_u[k]
+        width = table_u[k + 1] - u_low
+        t = (u - u_low) / width
+        s_low = table_s[k]
+        delta = table_s[k + 1] - s_low
+        slope_low = table_speed[k] * width
+        slope_high = table_speed[k + 1] * width
+        # The Hermite cubic in Horner form, D = s1 - s0 and m = h ds/du at the cell's ends:
+        # s = s0 + t (m0 + t ((3 D - 2 m0 - m1) + t (m0 + m1 - 2 D))).
+        quadratic = 3.0 * delta - 2.0 * slope_low - slope_high
+        cubic = slope_low + slope_high - 2.0 * delta
+        return s_low + t * (slope_low + t * (quadratic + t * cubic))
+
+    def _arc_length_in_domain(self, u: FloatArray) -> FloatArray:
+        """s(u) for u within [u0, u1] (m): for many points tabulated (within
+        _ARC_TABLE_TOLERANCE_M of the quadrature), else by the quadrature."""
+        if self._unit_speed:
+            return u - self._u0
+        if u.size >= _ARC_TABLE_MIN_QUERIES:
+            if self._arc_table is None:
+                self._arc_table = self._build_arc_table()
+            if self._arc_table is not False:
+                return self._tabulated_arc_length(u, self._arc_table)
+        return self._quadrature_arc_length(u)
 
     def _arc_length(self, u: FloatArray) -> FloatArray:
         """s(u) for any u (m): unwrapped for closed curves, extended for open ones."""

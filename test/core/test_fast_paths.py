@@ -280,3 +280,25 @@ def test_a_batch_split_into_chunks_gives_the_same_run(monkeypatch):
     for field in whole.__dataclass_fields__:
         assert_allclose(getattr(chunked, field), getattr(whole, field), rtol=0.0,
                         atol=1e-12, err_msg=field)
+
+
+@pytest.mark.parametrize("name", [name for name, path in PATHS.items() if not path._unit_speed])
+def test_tabulated_arc_length_agrees_with_the_quadrature(name):
+    """Many-point projections take s(u) from a cubic Hermite table checked against the
+    quadrature at set-up; at random u (and the domain's ends) both agree within that check's
+    tolerance, or the path keeps the quadrature."""
+    from epc_ros.core.path_geometry import _ARC_TABLE_TOLERANCE_M
+
+    path = PATHS[name]
+    table = path._build_arc_table()
+    rng = np.random.default_rng(zlib.crc32(name.encode()))
+    u = np.concatenate([[path._u0, path._u1], path._u_breaks,
+                        rng.uniform(path._u0, path._u1, 20_000)])
+    if table is False:  # the check is not met (random_closed's 9.4 m spline piece)
+        assert_allclose(path._arc_length_in_domain(u), path._quadrature_arc_length(u),
+                        rtol=0.0, atol=0.0)
+        return
+    assert_allclose(path._tabulated_arc_length(u, table), path._quadrature_arc_length(u),
+                    rtol=0.0, atol=_ARC_TABLE_TOLERANCE_M)
+    assert_allclose(path._arc_length_in_domain(u), path._tabulated_arc_length(u, table),
+                    rtol=0.0, atol=0.0)
