@@ -7,7 +7,11 @@ one vehicle advanced 10 ms). The vehicles start spread over the first 10 m of th
 and turned, and a joystick push acts between s = 3 m and 8 m, so part of them are elastic.
 N = 1 is the scalar simulator (the float fast path). Each run is timed whole, including the
 global projection that starts it. All N alternate over the repetitions; the N = 10,000 rate is
-also measured on a straight line, where the path geometry costs least.
+also measured on a straight line, where the path geometry costs least, and in CONTINUOUS timing
+(the law at every RK stage, the proofs' timing). The bar rows use SAMPLED: the controller runs
+sampled at its control rate and holds its command, as SAMPLED simulates. Its RK stages skip the
+law but still project every vehicle (the speed profile v(t, s) and the path length travelled,
+eta' = |s'|, need s there), so a step costs one full law and projection plus three projections.
 
 Bars: >= 5 million vehicle-steps/s at N = 10,000, and >= 20x the scalar simulator's rate.
 
@@ -45,7 +49,7 @@ def steps_for(count: int) -> int:
     return int(min(max(VEHICLE_STEPS_PER_RUN // count, 5), 100))
 
 
-def side(path, count: int, seed: int = 7):
+def side(path, count: int, seed: int = 7, timing: str = "SAMPLED"):
     """One repetition at N = ``count``: vehicle-steps per second of a whole run."""
     from epc_ros.core.elastic import ElasticParameters
     from epc_ros.core.simulation import ControlTiming, constant_speed, simulate_wheelchair
@@ -74,7 +78,7 @@ def side(path, count: int, seed: int = 7):
         simulate_wheelchair(path, initial_pose=pose, duration_s=steps * STEP_S,
                             speed=constant_speed(0.8), user_input=push, control=control,
                             elastic=joystick, step_s=STEP_S, control_period_s=STEP_S,
-                            timing=ControlTiming.SAMPLED)
+                            timing=ControlTiming[timing])
         return count * steps / (time.perf_counter() - started)
 
     return run
@@ -88,6 +92,7 @@ def main() -> int:
     line = StraightLine(length_m=40.0)
     sides = {f"N={count}": side(sine, count) for count in COUNTS}
     sides["line N=10000"] = side(line, 10_000)
+    sides["continuous N=10000"] = side(sine, 10_000, timing="CONTINUOUS")
     for path in (sine, line):  # scipy's import and each path's global-search tree
         path.project(0.0, 0.0)
     samples = alternate(sides, repetitions=REPETITIONS)
@@ -114,6 +119,10 @@ def main() -> int:
                reference=f"sine path: {stats['N=10000'].median:,.0f}/s",
                bar=f">= {RATE_BAR:.0e}/s", passed=line_stats.median >= RATE_BAR,
                note=f"{steps_for(10_000)} steps per run; the cheapest path geometry")
+    continuous = stats["continuous N=10000"]
+    report.add("N = 10,000, CONTINUOUS timing", "vehicle-steps/s", continuous,
+               reference=f"SAMPLED: {stats['N=10000'].median:,.0f}/s",
+               note=f"{steps_for(10_000)} steps per run, sine path; the law at all 4 RK stages")
     report.write()
     return 0
 
