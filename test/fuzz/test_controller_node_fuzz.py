@@ -23,7 +23,11 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Bool, String  # noqa: E402
 
-from epc_ros.core.controller import ControllerParameters, Mode  # noqa: E402
+from epc_ros.core.controller import (  # noqa: E402
+    MAX_BRAKE_PERIOD_S,
+    ControllerParameters,
+    Mode,
+)
 from epc_ros.core.joints import STEERING_JOINTS  # noqa: E402
 from epc_ros.core.path_files import load_path_yaml  # noqa: E402
 from epc_ros.core.scooter_control import ScooterControlParameters  # noqa: E402
@@ -210,7 +214,8 @@ def test_callbacks_count_refusals_and_the_command_stays_safe(controller, data):
     refused_kinds = {"odom": False, "intent": False}
     for _ in range(data.draw(st.integers(1, 10))):
         fields = data.draw(events(controller.is_scooter))
-        now_ns = controller.advance(data.draw(st.sampled_from([10 * MS] * 4 + [0, S])))
+        advance_ns = data.draw(st.sampled_from([10 * MS] * 4 + [0, S]))
+        now_ns = controller.advance(advance_ns)
         message = message_of(fields, now_ns, data.draw(stamp_offsets))
         is_bad = is_refused(fields)
         if fields[0] in refused_kinds:
@@ -247,9 +252,12 @@ def test_callbacks_count_refusals_and_the_command_stays_safe(controller, data):
             assert twist.linear.x <= params.max_speed_mps + TOLERANCE
             assert abs(twist.angular.z) <= max(wheelchair.max_turn_rate_rad_s,
                                                params.manual_max_turn_rate_rad_s) + TOLERANCE
+            # Speed changes at most a_max per tick; a safe stop brakes by the time elapsed
+            # since the last tick, capped at MAX_BRAKE_PERIOD_S.
             step_limit = max(params.max_acceleration_mps2, params.max_deceleration_mps2)
+            step_s = max(1.0 / params.control_rate_hz, min(advance_ns / S, MAX_BRAKE_PERIOD_S))
             assert abs(twist.linear.x - speed_mps) <= (
-                step_limit / params.control_rate_hz + TOLERANCE), (speed_mps, twist)
+                step_limit * step_s + TOLERANCE), (speed_mps, twist)
             speed_mps = twist.linear.x
         after = rejected(controller)
         assert after - before == int(is_bad), (fields, after - before)

@@ -20,6 +20,7 @@ from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from sensor_msgs.msg import Joy  # noqa: E402
 
 from epc_ros.core.input_shaping import (  # noqa: E402
+    JOY_AXIS_PLAUSIBLE_LIMIT,
     JoystickShaperParameters,
     WrenchShaperParameters,
 )
@@ -105,6 +106,7 @@ def test_joy_rejections_are_counted_once_and_answered_disabled(joystick, samples
         message = Joy(axes=axes, buttons=buttons)
         stamp_ns = set_stamp(message, stamp, now_ns)
         is_valid = (len(axes) >= 2 and all(math.isfinite(value) for value in axes[:2])
+                    and all(abs(value) <= JOY_AXIS_PLAUSIBLE_LIMIT for value in axes[:2])
                     and model.is_valid(stamp_ns, now_ns))
 
         joystick.node.on_joy(message)

@@ -49,7 +49,7 @@ def test_every_payload_is_written_once_as_it_came(recorder, payloads):
     callback = recorder.node.recorded_subscriptions[TOPIC].callback
     for payload in payloads:
         recorder.advance(1_000_000)
-        callback(payload)
+        callback(payload, {"publication_sequence_number": len(recorder.written) + 1})
         recorder.written.append(payload)
     assert recorder.node.writer.message_counts()[TOPIC] == len(recorder.written)
     assert recorder.node.write_error is None
@@ -58,9 +58,9 @@ def test_every_payload_is_written_once_as_it_came(recorder, payloads):
 def test_the_fuzzed_bag_reads_back_byte_for_byte(recorder):
     callback = recorder.node.recorded_subscriptions[TOPIC].callback
     payloads = [b"", b"\x00" * 3, bytes(range(256)) * 300, b"not cdr at all"]
-    for payload in payloads:
+    for sequence, payload in enumerate(payloads, start=1):
         recorder.advance(1_000_000)
-        callback(payload)
+        callback(payload, {"publication_sequence_number": sequence})
     recorder.node.close_bag()
     with BagReader(recorder.node.bag_path) as reader:
         assert [m.data for m in reader.messages([TOPIC], deserialize=False)] == payloads
