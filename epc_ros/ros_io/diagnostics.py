@@ -14,13 +14,19 @@ LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN,
 
 
 class DiagnosticsPublisher:
-    """Publishes the status a node reports through ``report`` every ``period_s``."""
+    """Publishes the status a node reports through ``report`` every ``period_s``.
+
+    Each message carries the worst level reported since the previous one (with its message),
+    so a fault shorter than the period is still on /diagnostics.
+    """
 
     def __init__(self, node: Node, *, period_s: float = 1.0) -> None:
         self._node = node
         self._publisher = node.create_publisher(DiagnosticArray, "/diagnostics", STREAM)
         self._level = "ok"
         self._message = "starting"
+        self._worst_level = "ok"
+        self._worst_message = "starting"
         self._values: dict[str, object] = {}
         node.create_timer(period_s, self.publish)
 
@@ -32,13 +38,20 @@ class DiagnosticsPublisher:
         """
         self._level = level
         self._message = message
+        if LEVELS[level] > LEVELS[self._worst_level]:
+            self._worst_level = level
+            self._worst_message = message
         self._values.update(values)
 
     def publish(self) -> None:
+        level, message = self._worst_level, self._worst_message
+        if LEVELS[self._level] >= LEVELS[level]:
+            level, message = self._level, self._message
         status = DiagnosticStatus(
-            level=LEVELS[self._level], name=f"epc_ros/{self._node.get_name()}",
-            message=self._message, hardware_id=self._node.get_fully_qualified_name(),
+            level=LEVELS[level], name=f"epc_ros/{self._node.get_name()}",
+            message=message, hardware_id=self._node.get_fully_qualified_name(),
             values=[KeyValue(key=key, value=str(value)) for key, value in self._values.items()])
         array = DiagnosticArray(status=[status])
         array.header.stamp = self._node.get_clock().now().to_msg()
         self._publisher.publish(array)
+        self._worst_level, self._worst_message = self._level, self._message

@@ -36,7 +36,7 @@ EXPECTED_STATE = {
     "past_stamp joy": ("FAULT|STOPPED", r"user intent stale|" + INPUT_OFF),
     "joystick lost": ("FAULT", r"user intent stale"),
     "odometry lost": ("FAULT", r"pose stale"),
-    "nan odom": ("FAULT", r"pose not finite"),
+    "nan odom": ("FAULT", r"odometry not finite|pose not finite"),
     "wrong_frame odom": ("FAULT", r"odometry frame 'not_the_expected_frame' is not the path"),
     "nan ft_sensor/wrench": ("STOPPED", INPUT_OFF),
     "saturate ft_sensor/wrench": ("STOPPED", INPUT_OFF),
