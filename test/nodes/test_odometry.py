@@ -174,10 +174,23 @@ def test_scooter_motion_and_a_stuck_glide_wheel_is_flagged(rclpy_context):
         status, values = harness.latest_status()
         assert values["wheel_fault"] == "False" and status.level == b"\x00"
 
-        for stamp_ns, positions in _scooter_samples(geometry, phi, sigma, speed, 20,
-                                                    first_step=51, stuck_wheel=2):
+        # The stuck wheel keeps streaming until a diagnostics message published after 20
+        # stuck samples arrives (the stream must stay fresh: a 1 s gap would read as lost).
+        count = None
+        for index, (stamp_ns, positions) in enumerate(_scooter_samples(
+                geometry, phi, sigma, speed, 400, first_step=51, stuck_wheel=2)):
             harness.send(stamp_ns, SCOOTER_NAMES, positions)
-        status, values = harness.latest_status()
+            if index == 20:
+                count = len(harness.diagnostics)
+            if count is not None:
+                time.sleep(0.02)  # ~50 Hz from here on
+                harness.executor.spin_once(timeout_sec=0.0)
+                if len(harness.diagnostics) > count:
+                    break
+        else:
+            raise AssertionError("no diagnostics in 400 samples")
+        status = harness.diagnostics[-1].status[0]
+        values = {value.key: value.value for value in status.values}
         assert values["wheel_fault"] == "True" and values["suspect_wheel"] == "2"
         assert "wheel fault" in status.message and status.level == b"\x02"
     finally:
