@@ -43,10 +43,9 @@ GRAPH_RUNS = {  # name: (step_s, simulated duration_s, realtime)
     "realtime 200 Hz": (0.005, 1.5, True),
 }
 PER_STEP_TOPICS = ("/sim/ground_truth", "/joint_states", "/joy", "/user_intent",
-                   "/odom", "/tf", "/cmd_vel", "/epc/state", "/epc/markers",
-                   "/wheel_controller/commands")
+                   "/odom", "/tf", "/cmd_vel", "/epc/state", "/wheel_controller/commands")
 """Topics that carry exactly one message per lockstep step (wheelchair graph; /clock is at
-most 100 Hz, so at 1 kHz every tenth step)."""
+most 100 Hz, so at 1 kHz every tenth step; /epc/markers at 10 Hz of sim time)."""
 
 RAMP_RATES_HZ = (5_000, 10_000, 15_000, 20_000, 30_000)
 RAMP_SEGMENT_S = 0.3  # per rate and repetition

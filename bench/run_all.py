@@ -67,6 +67,8 @@ def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("only", nargs="*", help="benchmarks to run (default: all)")
     parser.add_argument("--readme", action="store_true", help="update README's table")
+    parser.add_argument("--collect", action="store_true", help="run nothing: merge the "
+                        "results/<name>.json already there (e.g. after rerunning one script)")
     options = parser.parse_args(argv)
     unknown = sorted(set(options.only) - set(BENCHMARKS))
     if unknown:
@@ -76,9 +78,13 @@ def main(argv: list[str]) -> int:
     records = []
     for name in names:
         remaining = BUDGET_S - (time.monotonic() - started)
+        if options.collect:
+            records.append(json.loads((RESULTS_DIR / f"{name}.json").read_text()))
+            continue
         print(f"== {name} ==", flush=True)
         records.append(run_benchmark(name, timeout_s=max(30.0, remaining)))
-    total_s = time.monotonic() - started
+    total_s = (sum(r.get("wall_time_s", 0.0) for r in records) if options.collect
+               else time.monotonic() - started)
     table = markdown_table(records)
     RESULTS_DIR.mkdir(parents=True, exist_ok=True)
     (RESULTS_DIR / "latest.md").write_text(table)
