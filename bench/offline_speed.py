@@ -33,34 +33,16 @@ REPETITIONS = 7
 SIMULATED_S = 20.0
 CONTROL_PERIOD_S = 0.01
 BAR = 200.0
-RECORDED_SCENARIO = """\
-name: bench_rerun_source
-description: the default scenario, shortened (elastic push early), recorded for bench/offline_speed
-vehicle: wheelchair
-path: {kind: sine, amplitude_m: 0.5, wavelength_m: 8.0, length_x_m: 24.0, start_xy: [0.0, 0.0],
-       heading_rad: 0.0, phase_rad: 0.0}
-start: {s_m: 0.0, lateral_m: 0.05, heading_error_rad: 0.1}
-obstacles:
-  - {s_m: 3.0, lateral_m: 0.0, radius_m: 0.2}
-operator:
-  forward_input: 1.0
-  start_delay_s: 1.0
-  pushes:
-    - {start_s_m: 1.0, end_s_m: 3.5, magnitude: 0.8, ramp_m: 0.5}
-duration_s: 8.0
-step_s: 0.01
-parameters:
-  controller:
-    wheelchair.k_p: 9.0
-    wheelchair.k_v: 6.0
-  plant:
-    lockstep_watchdog_s: 30.0
-"""
+RECORDED_SCENARIO = "wheelchair_short_elastic"
+"""The bundled scenario recorded once for the re-run (config/scenarios/)."""
 
 
 def recorded_run() -> Path:
     """A lockstep run of the graph (run directory with bag/ and params.yaml), made once."""
-    digest = hashlib.sha256(RECORDED_SCENARIO.encode()).hexdigest()[:12]
+    from epc_ros.tools.sim import resolve_scenario
+
+    scenario = resolve_scenario(RECORDED_SCENARIO)
+    digest = hashlib.sha256(scenario.read_bytes()).hexdigest()[:12]
     directory = Path(tempfile.gettempdir()) / f"epc_ros_bench_rerun_{digest}"
     run = directory / "run"
     if (run / "bag").is_dir() and (run / "params.yaml").is_file():
@@ -68,8 +50,6 @@ def recorded_run() -> Path:
     from epc_ros.tools.sim import run_scenario
 
     directory.mkdir(parents=True, exist_ok=True)
-    scenario = directory / "bench_rerun_source.yaml"
-    scenario.write_text(RECORDED_SCENARIO)
     partial = directory / f"partial-{time.time_ns()}"
     summary = run_scenario(scenario, partial, plot=False)
     if summary.get("plant_exit_code") != 0:

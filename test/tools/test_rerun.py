@@ -17,40 +17,16 @@ from epc_ros.bag.writer import BagWriter  # noqa: E402
 from epc_ros.tools import rerun as rerun_tool  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
-SHORT_SCENARIO = """\
-name: rerun_short
-description: the default scenario, shortened (elastic push early) for the re-run tests
-vehicle: wheelchair
-path: {kind: sine, amplitude_m: 0.5, wavelength_m: 8.0, length_x_m: 24.0, start_xy: [0.0, 0.0],
-       heading_rad: 0.0, phase_rad: 0.0}
-start: {s_m: 0.0, lateral_m: 0.05, heading_error_rad: 0.1}
-obstacles:
-  - {s_m: 3.0, lateral_m: 0.0, radius_m: 0.2}
-operator:
-  forward_input: 1.0
-  start_delay_s: 1.0
-  pushes:
-    - {start_s_m: 1.0, end_s_m: 3.5, magnitude: 0.8, ramp_m: 0.5}
-duration_s: 8.0
-step_s: 0.01
-parameters:
-  controller:
-    wheelchair.k_p: 9.0
-    wheelchair.k_v: 6.0
-  plant:
-    lockstep_watchdog_s: 30.0  # a loaded CI machine can stall the chain for seconds
-"""
 
 
 @pytest.fixture(scope='module')
 def sim_run(tmp_path_factory) -> Path:
     """One lockstep run of the whole node graph, recorded (the bag every test re-runs)."""
-    from epc_ros.tools.sim import run_scenario
+    from epc_ros.tools.sim import resolve_scenario, run_scenario
 
     directory = tmp_path_factory.mktemp('rerun')
-    scenario = directory / 'rerun_short.yaml'
-    scenario.write_text(SHORT_SCENARIO)
-    summary = run_scenario(scenario, directory / 'run', plot=False)
+    summary = run_scenario(resolve_scenario('wheelchair_short_elastic'), directory / 'run',
+                           plot=False)
     assert summary['plant_exit_code'] == 0, summary
     assert summary['elastic_ticks'] > 0, summary
     return directory / 'run'
