@@ -12,6 +12,7 @@ import argparse
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -229,10 +230,43 @@ def wait_for_graph(names, timeout_s: float) -> list[str]:
         context.try_shutdown()
 
 
-def run_scenario(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
-                 plot: bool = True, timeout_s: float | None = None,
-                 on_started=None, analyse: bool = True, ros_args=None,
-                 extra_nodes=None) -> dict:
+STEP0_NEVER_ANSWERED = "no driver command for step 0"
+"""The plant's watchdog line when the chain never answered the very first step."""
+START_RETRIES = 1
+
+
+def run_scenario(scenario_file: Path, run_dir: Path, **options) -> dict:
+    """Run one scenario (see :func:`run_scenario_once`), starting the graph again once when
+    step 0 was never answered.
+
+    That happens when DDS has not finished matching one mid-chain writer with its reader
+    when step 0's message goes out (a volatile reliable message is then never delivered):
+    seen about once in a few dozen runs on a loaded machine. Nothing had been simulated yet,
+    so the attempt is kept beside the run (``<run_dir>.start-failed-N``) and the graph is
+    started afresh; ``start_retries`` in the summary says it happened. A failure at any
+    later step is never retried.
+    """
+    for attempt in range(START_RETRIES + 1):
+        summary = run_scenario_once(scenario_file, run_dir, **options)
+        plant_log = run_dir / "logs" / f"{START_LAST}.log"
+        never_answered = (summary.get("plant_exit_code") != 0 and plant_log.is_file()
+                          and STEP0_NEVER_ANSWERED in plant_log.read_text(errors="replace"))
+        if not never_answered or attempt == START_RETRIES:
+            break
+        kept = run_dir.with_name(f"{run_dir.name}.start-failed-{attempt + 1}")
+        shutil.rmtree(kept, ignore_errors=True)
+        run_dir.rename(kept)
+        print(f"epc-ros sim: step 0 was never answered; starting the graph again "
+              f"(first attempt kept in {kept})", file=sys.stderr)
+    summary["start_retries"] = attempt
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+    return summary
+
+
+def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
+                      plot: bool = True, timeout_s: float | None = None,
+                      on_started=None, analyse: bool = True, ros_args=None,
+                      extra_nodes=None) -> dict:
     """Run one scenario; returns the summary (also written to run_dir/summary.json).
 
     ``on_started(graph)``, if given, is called once every node is up (fault injection).

@@ -51,3 +51,36 @@ def test_plant_and_operator_run_without_sim_time(tmp_path):
                             "plant": False}
     assert document["plant"]["ros__parameters"]["lockstep_watchdog_s"] == (
         sim.LOCKSTEP_WATCHDOG_S)
+
+
+def _fake_runs(monkeypatch, plant_logs):
+    """run_scenario_once replaced: each call writes the next plant log, exit 0 if 'finished'."""
+    from epc_ros.tools import sim
+
+    calls = []
+
+    def run_once(scenario_file, run_dir, **options):
+        log = plant_logs[len(calls)]
+        calls.append(run_dir)
+        (run_dir / "logs").mkdir(parents=True, exist_ok=True)
+        (run_dir / "logs" / "plant.log").write_text(log)
+        return {"plant_exit_code": 0 if "finished" in log else 1}
+
+    monkeypatch.setattr(sim, "run_scenario_once", run_once)
+    return sim, calls
+
+
+def test_a_graph_whose_step_0_was_never_answered_is_started_again_once(tmp_path, monkeypatch):
+    never = "[ERROR] [plant]: lockstep watchdog: no driver command for step 0 within 6 s\n"
+    sim, calls = _fake_runs(monkeypatch, [never, "finished: 10 steps\n"])
+    summary = sim.run_scenario(tmp_path / "s.yaml", tmp_path / "run")
+    assert summary == {"plant_exit_code": 0, "start_retries": 1}
+    assert len(calls) == 2
+    assert (tmp_path / "run.start-failed-1" / "logs" / "plant.log").read_text() == never
+
+
+def test_a_failure_after_step_0_is_not_retried(tmp_path, monkeypatch):
+    later = "[ERROR] [plant]: lockstep watchdog: no driver command for step 12 within 6 s\n"
+    sim, calls = _fake_runs(monkeypatch, [later, "finished\n"])
+    summary = sim.run_scenario(tmp_path / "s.yaml", tmp_path / "run")
+    assert summary == {"plant_exit_code": 1, "start_retries": 0} and len(calls) == 1
