@@ -22,6 +22,7 @@ __all__ = [
     "wrap_angle",
     "travel_sign",
     "safe_distance_factor",
+    "distance_factor_and_sign_scalar",
     "linearizing_curvature",
     "elastic_auxiliary_input",
     "scalar_or_array",
@@ -118,6 +119,21 @@ def safe_distance_factor(curvature_per_m, lateral_m, minimum: float):
     distance_factor = 1.0 - np.asarray(curvature_per_m) * lateral_m
     engaged = distance_factor < minimum
     return np.maximum(distance_factor, minimum), engaged
+
+
+def distance_factor_and_sign_scalar(curvature_per_m: float, lateral_m: float,
+                                    speed_mps: float, direction_cos: float,
+                                    minimum: float) -> tuple[float, bool, float]:
+    """:func:`safe_distance_factor` and :func:`travel_sign` for one vehicle in floats (the
+    laws' scalar fast paths): (d clamped at ``minimum``, whether the clamp acted, sign)."""
+    distance_factor = 1.0 - curvature_per_m * lateral_m
+    engaged = distance_factor < minimum
+    if engaged:
+        distance_factor = minimum
+    moving = speed_mps * direction_cos
+    sign = (1.0 if moving > 0.0 else -1.0 if moving < 0.0
+            else 1.0 if direction_cos > 0.0 else -1.0 if direction_cos < 0.0 else 1.0)
+    return distance_factor, engaged, sign
 
 
 def linearizing_curvature(lateral_m, direction_rad, curvature_per_m, curvature_rate_per_m2,

@@ -36,6 +36,7 @@ from epc_ros.core.path_following import (
     FrenetState,
     LimitFlag,
     approach_direction,
+    distance_factor_and_sign_scalar,
     elastic_auxiliary_input,
     linearizing_curvature,
     safe_distance_factor,
@@ -336,14 +337,9 @@ def _scooter_law_scalar(s: float, y: float, theta: float, c: float, g: float, ph
     psi = theta + phi
     cos_psi, sin_psi = math.cos(psi), math.sin(psi)
     safe_cos = math.copysign(1e-6, cos_psi) if abs(cos_psi) < 1e-6 else cos_psi
-    d = 1.0 - c * y
-    limits = 0
-    if d < params.min_distance_factor:
-        limits |= _CURVATURE_SINGULARITY
-        d = params.min_distance_factor
-    moving = v * cos_psi
-    sign = (1.0 if moving > 0.0 else -1.0 if moving < 0.0
-            else 1.0 if cos_psi > 0.0 else -1.0 if cos_psi < 0.0 else 1.0)
+    d, clamped, sign = distance_factor_and_sign_scalar(c, y, v, cos_psi,
+                                                       params.min_distance_factor)
+    limits = _CURVATURE_SINGULARITY if clamped else 0
 
     lateral_slope = _clip(sin_psi / safe_cos * d * sign, 1e6)
     error_limit = params.max_restoring_deviation_m

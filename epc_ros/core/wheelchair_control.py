@@ -34,6 +34,7 @@ from epc_ros.core.path_following import (
     FrenetState,
     LimitFlag,
     approach_direction,
+    distance_factor_and_sign_scalar,
     elastic_auxiliary_input,
     linearizing_curvature,
     safe_distance_factor,
@@ -208,14 +209,9 @@ def _wheelchair_law_scalar(y: float, theta: float, c: float, g: float, v: float,
     (numpy's overhead per call would cost more than the arithmetic; tests compare both)."""
     cos_theta = math.cos(theta)
     sin_theta = math.sin(theta)
-    d = 1.0 - c * y
-    limits = 0
-    if d < params.min_distance_factor:
-        limits |= _CURVATURE_SINGULARITY
-        d = params.min_distance_factor
-    moving = v * cos_theta
-    sign = (1.0 if moving > 0.0 else -1.0 if moving < 0.0
-            else 1.0 if cos_theta > 0.0 else -1.0 if cos_theta < 0.0 else 1.0)
+    d, clamped, sign = distance_factor_and_sign_scalar(c, y, v, cos_theta,
+                                                       params.min_distance_factor)
+    limits = _CURVATURE_SINGULARITY if clamped else 0
     safe_cos = math.copysign(1e-6, cos_theta) if abs(cos_theta) < 1e-6 else cos_theta
     slope = min(max(sin_theta / safe_cos * d * sign, -1e6), 1e6)
     error_limit = params.max_restoring_deviation_m
