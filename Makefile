@@ -6,7 +6,7 @@ NP_VENV := $(ROOT)/.venv-np126
 WITH_ENV := $(ROOT)/tools/with_env.sh
 PYTEST_ARGS ?=
 
-.PHONY: setup sim test test-main test-np126 bench soak faults msgs-package clean
+.PHONY: setup sim test test-parts test-main test-np126 bench soak faults msgs-package clean
 
 setup:
 	@bash $(ROOT)/tools/setup_env.sh
@@ -20,11 +20,14 @@ sim: setup
 # which start node processes and time them, run serially.
 PARALLEL_TESTS := test/core test/bag test/fuzz
 SERIAL_TESTS := $(foreach d,$(PARALLEL_TESTS),--ignore=$(d)) test
+TEST_PARTS := test-main test-np126
 test: setup
-	@status=0; \
-	$(MAKE) --no-print-directory test-main || status=$$?; \
-	$(MAKE) --no-print-directory test-np126 || status=$${status:-1}; \
-	[ $$status -eq 0 ] || status=1; exit $$status
+	@$(MAKE) --no-print-directory test-parts
+
+# Every part runs; the exit status is non-zero when any part failed (test/packaging/test_make_status.py).
+test-parts:
+	@bash $(ROOT)/tools/run_parts.sh \
+	  $(foreach part,$(TEST_PARTS),"$(MAKE) --no-print-directory $(foreach f,$(MAKEFILE_LIST),-f $(abspath $(f))) $(part)")
 
 test-main: setup
 	@status=0; \

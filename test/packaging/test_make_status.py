@@ -1,0 +1,61 @@
+"""`make test` fails when any of its parts fails, whichever part it is and whatever ran first."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+
+# Two stand-in parts, added beside the real Makefile with a second -f: the recipe under test
+# (`test-parts`) is the real one, only TEST_PARTS names these instead of test-main/test-np126.
+STAND_IN_PARTS = """
+part-green:
+\t@echo green part ran
+part-red:
+\t@echo red part ran; exit 3
+"""
+
+
+@pytest.fixture()
+def stand_in_makefile(tmp_path):
+    path = tmp_path / 'parts.mk'
+    path.write_text(STAND_IN_PARTS)
+    return path
+
+
+@pytest.mark.skipif(shutil.which('make') is None, reason='make is not installed')
+@pytest.mark.parametrize('parts', [
+    'part-green part-red',   # the bug this guards: a red part after a green one passed
+    'part-red part-green',
+    'part-red part-red',
+])
+def test_any_red_part_fails_make_test(stand_in_makefile, parts):
+    result = subprocess.run(
+        ['make', '--no-print-directory', '-f', str(REPO / 'Makefile'), '-f', str(stand_in_makefile),
+         'test-parts', f'TEST_PARTS={parts}'],
+        cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert result.returncode != 0, result.stdout + result.stderr
+    # Every part ran, the failing one named.
+    assert result.stdout.count('part ran') == len(parts.split()), result.stdout
+    assert 'FAILED part' in result.stderr and 'part-red' in result.stderr, result.stderr
+
+
+@pytest.mark.skipif(shutil.which('make') is None, reason='make is not installed')
+def test_all_green_parts_pass(stand_in_makefile):
+    result = subprocess.run(
+        ['make', '--no-print-directory', '-f', str(REPO / 'Makefile'), '-f', str(stand_in_makefile),
+         'test-parts', 'TEST_PARTS=part-green part-green'],
+        cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert result.stdout.count('green part ran') == 2
+
+
+def test_make_test_runs_both_real_parts_through_test_parts():
+    makefile = (REPO / 'Makefile').read_text()
+    assert 'TEST_PARTS := test-main test-np126' in makefile
+    recipe = makefile.split('\ntest: setup\n', 1)[1].split('\n\n', 1)[0]
+    assert 'test-parts' in recipe
