@@ -1,0 +1,42 @@
+"""Bags recorded before the restructuring still read and re-run to their recorded commands.
+
+The fixtures (test/fixtures/pre_contract_bags, see its README) are the behaviour oracle of every
+refactoring step: the controller of today, fed each recorded tick's inputs, must command what the
+controller of then commanded, to 1e-9.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip('rclpy')
+
+from epc_ros.bag.reader import BagReader  # noqa: E402
+from epc_ros.tools import rerun as rerun_tool  # noqa: E402
+
+FIXTURES = Path(__file__).resolve().parents[1] / 'fixtures' / 'pre_contract_bags'
+
+# Recorded ticks per fixture (a re-run that silently drops ticks must fail, not pass on fewer).
+RECORDED_TICKS = {'wheelchair_short_elastic': 801, 'scooter_line_obstacle_5s': 551}
+
+
+@pytest.mark.parametrize('run', sorted(RECORDED_TICKS))
+def test_pre_contract_bag_reruns_to_its_recorded_commands(run, tmp_path):
+    directory = FIXTURES / run
+    out = tmp_path / 'rerun'
+    result = rerun_tool.rerun(directory / 'bag', out=out, params_file=directory / 'params.yaml')
+    assert result.ticks == RECORDED_TICKS[run]
+    assert result.damage == ()
+    assert result.max_command_difference <= 1e-9
+    assert result.max_state_difference <= 1e-9
+    assert result.mode_mismatches == 0
+    # The re-run's own bag holds a state per recorded tick, in the recorded modes.
+    modes = {}
+    for name, bag in (('recorded', directory / 'bag'), ('rerun', out)):
+        with BagReader(bag) as reader:
+            modes[name] = [int(m.message.mode) for m in reader.messages(['/epc/state'])]
+    assert len(modes['rerun']) == RECORDED_TICKS[run]
+    assert modes['rerun'] == modes['recorded']
+    assert len(set(modes['recorded'])) > 1  # the run changed mode: not a standing vehicle
