@@ -51,9 +51,9 @@ def steps_for(count: int) -> int:
 
 def side(path, count: int, seed: int = 7, timing: str = "SAMPLED"):
     """One repetition at N = ``count``: vehicle-steps per second of a whole run."""
-    from epc_ros.core.elastic import ElasticParameters
-    from epc_ros.core.simulation import ControlTiming, constant_speed, simulate_wheelchair
-    from epc_ros.core.wheelchair_control import WheelchairControlParameters
+    from epc_ros.core.control.elastic import ElasticParameters
+    from epc_ros.core.control.wheelchair_control import WheelchairControlParameters
+    from epc_ros.core.sim.simulation import ControlTiming, constant_speed, simulate_wheelchair
 
     rng = np.random.default_rng(seed)
     s0 = rng.uniform(0.0, 10.0, count)
@@ -85,7 +85,7 @@ def side(path, count: int, seed: int = 7, timing: str = "SAMPLED"):
 
 
 def main() -> int:
-    from epc_ros.core.path_geometry import SineWave, StraightLine
+    from epc_ros.core.geometry.path_geometry import SineWave, StraightLine
 
     report = Report("batch_sim", "Batch simulation: wheelchairs, full law, vehicle-steps/s")
     sine = SineWave(amplitude_m=0.5, wavelength_m=8.0, length_x_m=24.0)

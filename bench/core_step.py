@@ -112,20 +112,20 @@ def brute_force_side(projector: BruteForceProjection, xs: list[float],
 
 def core_step_sides(path, xs: list[float], ys: list[float]) -> dict[str, Callable]:
     """Each vehicle's core step, on floats (the controller's case) and on 1-vehicle arrays."""
-    from epc_ros.core.elastic import (
+    from epc_ros.core.control.elastic import (
         ElasticParameters,
         NormalInputMethod,
         elastic_factor,
         normal_input,
     )
-    from epc_ros.core.path_following import frenet_state
-    from epc_ros.core.scooter_control import (
+    from epc_ros.core.control.path_following import frenet_state
+    from epc_ros.core.control.scooter_control import (
         OrientationProfile,
         ScooterControlParameters,
         integrate_steering,
         scooter_law,
     )
-    from epc_ros.core.wheelchair_control import WheelchairControlParameters, wheelchair_law
+    from epc_ros.core.control.wheelchair_control import WheelchairControlParameters, wheelchair_law
 
     wheelchair = WheelchairControlParameters()
     scooter = ScooterControlParameters()
@@ -180,7 +180,7 @@ def core_step_sides(path, xs: list[float], ys: list[float]) -> dict[str, Callabl
 
 
 def main() -> int:
-    from epc_ros.core.path_geometry import WaypointPath
+    from epc_ros.core.geometry.path_geometry import WaypointPath
 
     report = Report("core_step", "Core step: projection, law and elastic factor (one vehicle)")
     paths = {}

@@ -59,10 +59,10 @@ def recorded_run() -> Path:
 
 
 def simulator_side():
-    from epc_ros.core.elastic import ElasticParameters
-    from epc_ros.core.path_geometry import SineWave
-    from epc_ros.core.simulation import ControlTiming, constant_speed, simulate_wheelchair
-    from epc_ros.core.wheelchair_control import WheelchairControlParameters
+    from epc_ros.core.control.elastic import ElasticParameters
+    from epc_ros.core.control.wheelchair_control import WheelchairControlParameters
+    from epc_ros.core.geometry.path_geometry import SineWave
+    from epc_ros.core.sim.simulation import ControlTiming, constant_speed, simulate_wheelchair
 
     path = SineWave(amplitude_m=0.5, wavelength_m=8.0, length_x_m=24.0)
     joystick = ElasticParameters(threshold=0.15, ramp=0.05, max_input=1.0)

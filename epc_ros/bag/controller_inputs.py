@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from epc_ros.bag.reader import BagReader, BagReadError, DamageReport
-from epc_ros.core.controller import IntentSample, PoseSample
+from epc_ros.core.control.controller import IntentSample, PoseSample
 
 __all__ = [
     "ControllerInputs",

@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from epc_ros.core.controller import (
+from epc_ros.core.control.controller import (
     CONTROLLER_SCHEMAS,
     ControllerNodeParameters,
     ElasticPathController,
@@ -22,8 +22,8 @@ from epc_ros.core.controller import (
     VehicleKind,
     steering_sample_from_joints,
 )
-from epc_ros.core.path_files import load_path_file, load_path_yaml, path_to_yaml
-from epc_ros.core.scooter_geometry import ScooterGeometry
+from epc_ros.core.files.path_files import load_path_file, load_path_yaml, path_to_yaml
+from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.ros_io.controller_io import (
     elastic_state_message,
     intent_from_message,

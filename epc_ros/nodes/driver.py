@@ -39,7 +39,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from epc_ros.core.driver_logic import (
+from epc_ros.core.control.driver_logic import (
     DriverParameters,
     SteeringDriver,
     SteeringOutput,
@@ -47,8 +47,8 @@ from epc_ros.core.driver_logic import (
     WheelCommand,
     WheelDriver,
 )
-from epc_ros.core.odometry_fusion import WheelchairGeometry
-from epc_ros.core.scooter_geometry import ScooterGeometry
+from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
+from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.device_io import (
     diagnostic_array,

@@ -3,7 +3,7 @@
 Sits between a device and its consumer: the producer is remapped to publish on
 ``<input_prefix>/<topic>`` (``sim/raw/joy``...), this node republishes each sample on
 ``<topic>``, faulted when its stamp lies in a scheduled fault's window (see
-:mod:`epc_ros.core.fault_injection`): dropped, NaN/inf, absurd or saturated values, stamps
+:mod:`epc_ros.core.sim.fault_injection`): dropped, NaN/inf, absurd or saturated values, stamps
 moved to the future or the past, a wrong frame_id, one encoder stuck or slipping, or the
 person's hand (joystick centred, or held deflected). Both streams are recorded, and each
 fault's start and end is published on ``sim/fault_events`` (String, JSON), so a bag shows
@@ -23,7 +23,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState, Joy
 from std_msgs.msg import String
 
-from epc_ros.core.fault_injection import (
+from epc_ros.core.sim.fault_injection import (
     Fault,
     FaultInjectorParameters,
     FaultKind,

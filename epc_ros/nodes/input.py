@@ -26,7 +26,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Joy
 
-from epc_ros.core.driver_logic import (
+from epc_ros.core.control.driver_logic import (
     InputParameters,
     JoystickMappingParameters,
     RejectionKind,
@@ -35,7 +35,7 @@ from epc_ros.core.driver_logic import (
     check_enable_button,
     classify_rejection,
 )
-from epc_ros.core.input_shaping import (
+from epc_ros.core.input.input_shaping import (
     JoystickShaper,
     JoystickShaperParameters,
     WrenchShaper,

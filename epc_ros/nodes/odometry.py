@@ -36,20 +36,20 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from tf2_msgs.msg import TFMessage
 
-from epc_ros.core.driver_logic import (
+from epc_ros.core.control.driver_logic import (
     OdometryNodeParameters,
     RejectionKind,
     Vehicle,
     classify_rejection,
 )
-from epc_ros.core.joints import GLIDE_WHEEL_JOINTS, STEERING_JOINTS, WHEELCHAIR_JOINTS
-from epc_ros.core.odometry_fusion import (
+from epc_ros.core.estimation.odometry_fusion import (
     OdometryParameters,
     ScooterOdometry,
     WheelchairGeometry,
     WheelchairOdometry,
 )
-from epc_ros.core.scooter_geometry import ScooterGeometry
+from epc_ros.core.kinematics.joints import GLIDE_WHEEL_JOINTS, STEERING_JOINTS, WHEELCHAIR_JOINTS
+from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.device_io import (
     diagnostic_array,

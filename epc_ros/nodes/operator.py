@@ -19,14 +19,14 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Joy
 
-from epc_ros.core.controller import MAX_POSE_COORDINATE_M, VehicleKind
-from epc_ros.core.operator_behaviour import (
+from epc_ros.core.control.controller import MAX_POSE_COORDINATE_M, VehicleKind
+from epc_ros.core.sim.operator_behaviour import (
     ArcLengthTracker,
     forward_push_force_n,
     joystick_axes,
 )
-from epc_ros.core.operator_model import operator_input
-from epc_ros.core.scenario import OperatorNodeParameters, load_scenario, resolve_scenario_file
+from epc_ros.core.sim.operator_model import operator_input
+from epc_ros.core.sim.scenario import OperatorNodeParameters, load_scenario, resolve_scenario_file
 from epc_ros.ros_io import plant_io
 from epc_ros.ros_io.conversions import NS_PER_S, stamp_to_ns
 from epc_ros.ros_io.node_main import run_node

@@ -26,17 +26,17 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
-from epc_ros.core.controller import VehicleKind
-from epc_ros.core.joints import WHEELCHAIR_JOINTS
-from epc_ros.core.odometry_fusion import WheelchairGeometry
-from epc_ros.core.plant_models import (
+from epc_ros.core.control.controller import VehicleKind
+from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
+from epc_ros.core.kinematics.joints import WHEELCHAIR_JOINTS
+from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
+from epc_ros.core.sim.plant_models import (
     ScooterPlant,
     ScooterPlantParameters,
     WheelchairPlant,
     WheelchairPlantParameters,
 )
-from epc_ros.core.scenario import PlantNodeParameters, load_scenario, resolve_scenario_file
-from epc_ros.core.scooter_geometry import ScooterGeometry
+from epc_ros.core.sim.scenario import PlantNodeParameters, load_scenario, resolve_scenario_file
 from epc_ros.ros_io import plant_io
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.node_main import StopRequest, run_node

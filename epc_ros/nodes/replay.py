@@ -2,10 +2,10 @@
 
 Like ``ros2 bag play``: rate factor, loop, start offset, duration, topic include/exclude,
 remapping, and a /clock generated from bag time so that nodes with ``use_sim_time`` follow the
-bag (see epc_ros/core/replay_schedule.py for the timing rules). Each message's CDR bytes are
-published as they were recorded (``Publisher.publish(bytes)``; the Python class of each type is
-needed only to create its publisher), so any type installed for Python replays, standard or the
-project's. Each topic's QoS is the one its publishers offered when it was recorded (rosbag2
+bag (see epc_ros/core/playback/replay_schedule.py for the timing rules). Each message's CDR
+bytes are published as they were recorded (``Publisher.publish(bytes)``; the Python class of each
+type is needed only to create its publisher), so any type installed for Python replays, standard
+or the project's. Each topic's QoS is the one its publishers offered when it was recorded (rosbag2
 metadata or the MCAP channel): reliable if any publisher was, transient-local if all were.
 ``into_graph`` plays only device topics (Joy, WrenchStamped, JointState) plus the generated
 clock, so live input, odometry and controller nodes recompute everything else. ``epc-ros
@@ -28,7 +28,7 @@ from rosbags.interfaces import QosDurability, QosReliability
 from rosgraph_msgs.msg import Clock
 
 from epc_ros.bag.reader import BagReader, BagReadError, TopicInfo
-from epc_ros.core.replay_schedule import (
+from epc_ros.core.playback.replay_schedule import (
     CLOCK_TOPIC,
     ReplayParameters,
     parse_remaps,

@@ -15,7 +15,7 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
 from std_msgs.msg import Header
 
-from epc_ros.core.controller import (
+from epc_ros.core.control.controller import (
     MAX_POSE_COORDINATE_M,
     ControllerOutput,
     IntentSample,

@@ -13,7 +13,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
-from epc_ros.core.scenario import Obstacle
+from epc_ros.core.sim.scenario import Obstacle
 from epc_ros.ros_io.conversions import ns_to_stamp, yaw_to_quaternion
 
 __all__ = [

@@ -25,7 +25,7 @@ import numpy as np
 
 from epc_ros.bag.controller_inputs import topic_names
 from epc_ros.bag.reader import BagReader, BagReadError
-from epc_ros.core.path_files import load_path_yaml
+from epc_ros.core.files.path_files import load_path_yaml
 from epc_ros.tools.rerun import run_parameters_file
 from epc_ros.tools.run_report import STATE_TOPIC, TRUTH_TOPIC, summarize_series
 
@@ -139,7 +139,7 @@ def _scenario_for(run: RunSeries, scenario_file: Path | None):
             candidates.append(Path(named))
     for candidate in candidates:
         if candidate and Path(candidate).is_file():
-            from epc_ros.core.scenario import load_scenario
+            from epc_ros.core.sim.scenario import load_scenario
             return load_scenario(candidate)
     return SimpleNamespace(name=run.bag.name, vehicle=run.vehicle, obstacles=(), path=run.path)
 

@@ -2,7 +2,7 @@
 
 Each campaign run is a realtime ``epc-ros sim`` of a fault scenario (``config/scenarios/
 *_faults.yaml``) with the ``fault_injector`` node between the devices and their consumers
-(``sim/raw/<topic>`` -> ``<topic>``) and a fault schedule (:mod:`epc_ros.core.fault_injection`)
+(``sim/raw/<topic>`` -> ``<topic>``) and a fault schedule (:mod:`epc_ros.core.sim.fault_injection`)
 written into the run directory. Sample faults (bad or missing data) are applied by the
 injector on the samples' own stamps; process faults (kill, restart) and the late guiding path
 are carried out here, on the simulated clock read from ``/clock``. Extra recorders, each
@@ -35,17 +35,17 @@ from typing import Any, Callable
 import numpy as np
 import yaml
 
-from epc_ros.core.controller import ControllerParameters, Mode
-from epc_ros.core.driver_logic import DriverParameters
-from epc_ros.core.fault_injection import (
+from epc_ros.core.control.controller import ControllerParameters, Mode
+from epc_ros.core.control.driver_logic import DriverParameters
+from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
+from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
+from epc_ros.core.sim.fault_injection import (
     PROCESS_KINDS,
     Fault,
     FaultKind,
     load_fault_schedule,
 )
-from epc_ros.core.odometry_fusion import WheelchairGeometry
-from epc_ros.core.plant_models import WheelchairPlantParameters
-from epc_ros.core.scooter_geometry import ScooterGeometry
+from epc_ros.core.sim.plant_models import WheelchairPlantParameters
 
 __all__ = ["CAMPAIGN", "FaultRun", "run_campaign_run", "analyse_run", "main",
            "render_markdown", "update_readme"]
@@ -369,7 +369,7 @@ def _rejoin(clock: SimClock, node: str, since: dict, done: list[dict]) -> None:
 
 def run_campaign_run(run: FaultRun, run_dir: Path) -> dict:
     """Run one campaign run as a realtime graph; returns what happened (actions' times)."""
-    from epc_ros.core.scenario import load_scenario
+    from epc_ros.core.sim.scenario import load_scenario
     from epc_ros.tools.sim import resolve_scenario, run_scenario
 
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -709,7 +709,7 @@ def recorder_loss(reference_bag: Path, killed_bag: Path, signal_name: str, kill_
 
 def analyse_run(run: FaultRun, record: dict) -> dict:
     """Every fault of one run, read back from its bags."""
-    from epc_ros.core.scenario import load_scenario
+    from epc_ros.core.sim.scenario import load_scenario
     from epc_ros.tools.sim import resolve_scenario
 
     run_dir = Path(record["run_dir"])

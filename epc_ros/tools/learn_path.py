@@ -1,7 +1,8 @@
 """`epc-ros learn-path <bag> --out path.yaml`: the trajectory a person drove, as a guiding path.
 
 Reads the base pose from the bag's ground truth (``sim/ground_truth``) or, without one, its
-odometry (``odom``), in stamp order, and hands it to :func:`epc_ros.core.path_learning.learn_path`
+odometry (``odom``), in stamp order, and hands it to
+:func:`epc_ros.core.geometry.path_learning.learn_path`
 (standstill dropped, smoothed, waypoints every ``--spacing`` m, a C4 quintic WaypointPath).
 The YAML written is a path file (`load_path_file`, the controller's ``node.path_file``); it is
 read back before the command reports success. A damaged bag is read up to its damage.
@@ -17,8 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from epc_ros.bag.reader import BagReader, BagReadError
-from epc_ros.core.path_files import load_path_file, path_to_yaml
-from epc_ros.core.path_learning import LearnedPath, PathLearningParameters, learn_path
+from epc_ros.core.files.path_files import load_path_file, path_to_yaml
+from epc_ros.core.geometry.path_learning import LearnedPath, PathLearningParameters, learn_path
 
 __all__ = ["read_trajectory", "main"]
 

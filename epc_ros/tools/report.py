@@ -12,7 +12,7 @@ in natural name order: that order is the trial number). Output in DIR:
   ``series.png`` (overlays), ``high_frequency.png`` and ``hidden_paths.png`` for sets.
 
 A damaged bag is read up to its damage (the table says so); a bag with no readable run is
-reported and skipped. See :mod:`epc_ros.core.trial_analysis` for the definitions.
+reported and skipped. See :mod:`epc_ros.core.analysis.trial_analysis` for the definitions.
 """
 
 from __future__ import annotations
@@ -32,8 +32,8 @@ import numpy as np
 import yaml
 
 from epc_ros.bag.reader import BagReader, BagReadError
-from epc_ros.core import trial_analysis as ta
-from epc_ros.core.analysis import max_abs_after, release_index, travelled_distance
+from epc_ros.core.analysis import trial_analysis as ta
+from epc_ros.core.analysis.run_metrics import max_abs_after, release_index, travelled_distance
 from epc_ros.tools.run_report import plot_run, summarize_series
 
 __all__ = ["TrialData", "find_trials", "load_trial", "analyse", "main"]
@@ -130,7 +130,7 @@ def _sensor_yaw_from_params(run_dir: Path) -> float | None:
 def _scenario_from_run_dir(run_dir: Path):
     try:
         summary = json.loads((run_dir / "summary.json").read_text())
-        from epc_ros.core.scenario import load_scenario
+        from epc_ros.core.sim.scenario import load_scenario
         return load_scenario(summary["scenario_file"])
     except (OSError, KeyError, ValueError, TypeError):
         return None
@@ -202,7 +202,7 @@ def load_trial(source: Path, *, sensor_yaw_rad: float | None = None) -> TrialDat
     scenario = _scenario_from_run_dir(run_dir) if run_dir else None
     path = scenario.path if scenario is not None else None
     if path_text:
-        from epc_ros.core.path_files import load_path_yaml
+        from epc_ros.core.files.path_files import load_path_yaml
         try:
             path = load_path_yaml(path_text, filename=f"{bag}:{wanted[PATH_DEFINITION]}")
         except ValueError as err:

@@ -37,7 +37,7 @@ from epc_ros.bag.controller_inputs import (
 from epc_ros.bag.reader import BagReader, BagReadError
 from epc_ros.bag.typestore import typestore
 from epc_ros.bag.writer import BagWriter
-from epc_ros.core.controller import (
+from epc_ros.core.control.controller import (
     CONTROLLER_SCHEMAS,
     ControllerNodeParameters,
     ControllerOutput,
@@ -45,9 +45,9 @@ from epc_ros.core.controller import (
     SteeringSample,
     steering_sample_from_joints,
 )
+from epc_ros.core.files.path_files import load_path_file, load_path_yaml
+from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.core.parameters import parameter_specs
-from epc_ros.core.path_files import load_path_file, load_path_yaml
-from epc_ros.core.scooter_geometry import ScooterGeometry
 
 __all__ = [
     "CONTROLLER_SCHEMAS",

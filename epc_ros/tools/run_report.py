@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from epc_ros.core.analysis import (
+from epc_ros.core.analysis.run_metrics import (
     Obstacle,
     footprint_clearance,
     max_abs_after,
@@ -75,9 +75,9 @@ def _vehicle(scenario) -> str:
 
 def _footprint(vehicle: str) -> np.ndarray:
     if vehicle == "scooter":
-        from epc_ros.core.scooter_geometry import ScooterGeometry
+        from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
         return ScooterGeometry().footprint_vertices()
-    from epc_ros.core.odometry_fusion import WheelchairGeometry
+    from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
     return WheelchairGeometry().footprint_vertices()
 
 

@@ -277,8 +277,8 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
     injector, a second recorder); each must be a node of that name on the graph
     (``-r __node:=<name>`` in ``ros_args`` renames one).
     """
-    from epc_ros.core.path_files import path_to_yaml
-    from epc_ros.core.scenario import load_scenario
+    from epc_ros.core.files.path_files import path_to_yaml
+    from epc_ros.core.sim.scenario import load_scenario
     from epc_ros.tools.run_report import summarize_run
 
     scenario = load_scenario(scenario_file)

@@ -20,9 +20,9 @@ import math
 import numpy as np
 import pytest
 
-from epc_ros.core.path_geometry import Circle, SineWave, StraightLine
-from epc_ros.core.scooter_control import OrientationProfile
-from epc_ros.core.simulation import (
+from epc_ros.core.control.scooter_control import OrientationProfile
+from epc_ros.core.geometry.path_geometry import Circle, SineWave, StraightLine
+from epc_ros.core.sim.simulation import (
     ControlTiming,
     constant_speed,
     second_order_response,

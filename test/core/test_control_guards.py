@@ -5,14 +5,14 @@ import math
 import numpy as np
 import pytest
 
-from epc_ros.core.path_following import FrenetState, LimitFlag
-from epc_ros.core.scooter_control import (
+from epc_ros.core.control.path_following import FrenetState, LimitFlag
+from epc_ros.core.control.scooter_control import (
     OrientationProfile,
     ScooterControlParameters,
     integrate_steering,
     scooter_law,
 )
-from epc_ros.core.wheelchair_control import WheelchairControlParameters, wheelchair_law
+from epc_ros.core.control.wheelchair_control import WheelchairControlParameters, wheelchair_law
 
 WHEELCHAIR = WheelchairControlParameters()
 SCOOTER = ScooterControlParameters()
@@ -57,7 +57,7 @@ def test_wheelchair_perpendicular_to_the_path_turns_back_toward_it(theta):
 
 def test_wheelchair_without_the_guard_would_have_no_authority():
     """The linearizing law itself gives w -> 0 at theta = 90 deg: that is why the guard exists."""
-    from epc_ros.core.path_following import linearizing_curvature
+    from epc_ros.core.control.path_following import linearizing_curvature
     kappa = linearizing_curvature(0.5, math.pi / 2, 0.0, 0.0, 1.0, -0.5)
     assert abs(kappa) < 1e-12
 
@@ -172,13 +172,13 @@ def test_scooter_torque_turns_the_body_counter_clockwise():
 # ---- closed-loop: each guard driven there in simulation, and the vehicle recovers ----------
 
 def _simulate(path, pose, duration_s, speed=1.0):
-    from epc_ros.core.simulation import constant_speed, simulate_wheelchair
+    from epc_ros.core.sim.simulation import constant_speed, simulate_wheelchair
     return simulate_wheelchair(path, initial_pose=pose, duration_s=duration_s,
                                speed=constant_speed(speed), step_s=0.02)
 
 
 def test_starting_perpendicular_to_the_path_rejoins_it():
-    from epc_ros.core.path_geometry import StraightLine
+    from epc_ros.core.geometry.path_geometry import StraightLine
     run = _simulate(StraightLine(length_m=60.0), (0.0, 0.0, math.pi / 2), 25.0)
     assert run.limits[0, 0] & LimitFlag.NO_AUTHORITY
     assert np.all(np.isfinite(run.lateral_m))
@@ -187,7 +187,7 @@ def test_starting_perpendicular_to_the_path_rejoins_it():
 
 
 def test_far_from_the_path_it_approaches_along_a_bounded_slope_and_rejoins():
-    from epc_ros.core.path_geometry import StraightLine
+    from epc_ros.core.geometry.path_geometry import StraightLine
     run = _simulate(StraightLine(length_m=80.0), (0.0, 8.0, 0.0), 40.0)
     limits = np.bitwise_or.reduce(run.limits[:, 0])
     assert limits & LimitFlag.DEVIATION
@@ -198,7 +198,7 @@ def test_far_from_the_path_it_approaches_along_a_bounded_slope_and_rejoins():
 
 
 def test_near_the_centre_of_curvature_it_stays_finite_and_rejoins():
-    from epc_ros.core.path_geometry import Circle
+    from epc_ros.core.geometry.path_geometry import Circle
     circle = Circle(center_xy=(0.0, 2.0), radius_m=2.0, start_angle_rad=-math.pi / 2)
     run = _simulate(circle, (0.0, 1.9, 0.0), 30.0, speed=0.5)     # 0.1 m from the centre
     assert run.limits[0, 0] & LimitFlag.CURVATURE_SINGULARITY
@@ -207,7 +207,7 @@ def test_near_the_centre_of_curvature_it_stays_finite_and_rejoins():
 
 
 def test_past_the_end_of_an_open_path_the_frenet_state_stays_defined():
-    from epc_ros.core.path_geometry import StraightLine
+    from epc_ros.core.geometry.path_geometry import StraightLine
     run = _simulate(StraightLine(length_m=5.0), (0.0, 0.3, 0.2), 12.0)
     assert run.s_m[-1, 0] > 10.0                       # well past the 5 m end
     assert np.all(np.isfinite(run.lateral_m)) and abs(run.lateral_m[-1, 0]) < 0.01
@@ -216,14 +216,14 @@ def test_past_the_end_of_an_open_path_the_frenet_state_stays_defined():
 def test_before_the_start_of_an_open_path_reversing_and_returning_stay_defined():
     """Backing off the start of an open path (s < 0) and driving back: the controller keeps
     guiding on the path's extension, finite, with no end-of-path stop at the start."""
-    from epc_ros.core.controller import (
+    from epc_ros.core.control.controller import (
         ControllerParameters,
         ElasticPathController,
         IntentSample,
         Mode,
         PoseSample,
     )
-    from epc_ros.core.path_geometry import StraightLine
+    from epc_ros.core.geometry.path_geometry import StraightLine
 
     controller = ElasticPathController(ControllerParameters(), path=StraightLine(length_m=10.0))
     x, y, yaw, period_ns = -0.5, 0.5, 0.0, 10_000_000

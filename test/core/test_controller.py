@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from epc_ros.core.controller import (
+from epc_ros.core.control.controller import (
     ControllerParameters,
     ElasticPathController,
     IntentSample,
@@ -12,9 +12,9 @@ from epc_ros.core.controller import (
     PoseSample,
     SteeringSample,
 )
-from epc_ros.core.elastic import ElasticParameters
-from epc_ros.core.path_following import LimitFlag
-from epc_ros.core.path_geometry import Circle, StraightLine
+from epc_ros.core.control.elastic import ElasticParameters
+from epc_ros.core.control.path_following import LimitFlag
+from epc_ros.core.geometry.path_geometry import Circle, StraightLine
 
 MS = 1_000_000
 JOYSTICK = ElasticParameters(threshold=0.15, ramp=0.05, max_input=1.0, max_distance_m=10.0)

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from epc_ros.core.driver_logic import (
+from epc_ros.core.control.driver_logic import (
     DriverParameters,
     InputParameters,
     JoystickMappingParameters,
@@ -25,8 +25,8 @@ from epc_ros.core.driver_logic import (
     rate_limited_steering,
     wheel_velocity_bounds,
 )
-from epc_ros.core.odometry_fusion import WheelchairGeometry, wheel_speeds_from_twist
-from epc_ros.core.scooter_geometry import (
+from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry, wheel_speeds_from_twist
+from epc_ros.core.kinematics.scooter_geometry import (
     ScooterGeometry,
     is_immobilising,
     rigid_motion_inconsistency,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from epc_ros.core.elastic import (
+from epc_ros.core.control.elastic import (
     ElasticParameters,
     NormalInputMethod,
     elastic_factor,

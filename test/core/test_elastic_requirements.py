@@ -9,20 +9,20 @@ import math
 import numpy as np
 import pytest
 
-from epc_ros.core.elastic import (
+from epc_ros.core.control.elastic import (
     ElasticParameters,
     NormalInputMethod,
     elastic_factor,
     steady_deviation,
 )
-from epc_ros.core.operator_model import LateralPush, OperatorScript, operator_input
-from epc_ros.core.path_geometry import StraightLine
-from epc_ros.core.simulation import (
+from epc_ros.core.control.wheelchair_control import WheelchairControlParameters
+from epc_ros.core.geometry.path_geometry import StraightLine
+from epc_ros.core.sim.operator_model import LateralPush, OperatorScript, operator_input
+from epc_ros.core.sim.simulation import (
     constant_speed,
     second_order_response,
     simulate_wheelchair,
 )
-from epc_ros.core.wheelchair_control import WheelchairControlParameters
 
 LINE = StraightLine(length_m=200.0)
 # The spring saturation and the turn limits are set beyond what these runs reach, so the

@@ -15,9 +15,21 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from epc_ros.core.elastic import ElasticParameters, NormalInputMethod, elastic_factor, normal_input
-from epc_ros.core.path_following import FrenetState
-from epc_ros.core.path_geometry import (
+from epc_ros.core.control.elastic import (
+    ElasticParameters,
+    NormalInputMethod,
+    elastic_factor,
+    normal_input,
+)
+from epc_ros.core.control.path_following import FrenetState
+from epc_ros.core.control.scooter_control import (
+    OrientationProfile,
+    ScooterControlParameters,
+    integrate_steering,
+    scooter_law,
+)
+from epc_ros.core.control.wheelchair_control import WheelchairControlParameters, wheelchair_law
+from epc_ros.core.geometry.path_geometry import (
     Circle,
     CircularArc,
     FigureEight,
@@ -26,14 +38,7 @@ from epc_ros.core.path_geometry import (
     StraightLine,
     WaypointPath,
 )
-from epc_ros.core.scooter_control import (
-    OrientationProfile,
-    ScooterControlParameters,
-    integrate_steering,
-    scooter_law,
-)
-from epc_ros.core.simulation import ControlTiming, constant_speed, simulate_wheelchair
-from epc_ros.core.wheelchair_control import WheelchairControlParameters, wheelchair_law
+from epc_ros.core.sim.simulation import ControlTiming, constant_speed, simulate_wheelchair
 
 TOLERANCE = 1e-9
 
@@ -264,7 +269,7 @@ def test_scalar_simulator_matches_a_batch_of_the_same_vehicle(timing):
 def test_a_batch_split_into_chunks_gives_the_same_run(monkeypatch):
     """Large batches are simulated in chunks (cache-sized arrays); the joined run matches the
     one-pass run to rounding (the quadrature's dot products sum in another order)."""
-    import epc_ros.core.simulation as simulation
+    import epc_ros.core.sim.simulation as simulation
 
     path = PATHS["corridor"]
     rng = np.random.default_rng(9)
@@ -287,7 +292,7 @@ def test_tabulated_arc_length_agrees_with_the_quadrature(name):
     """Many-point projections take s(u) from a cubic Hermite table checked against the
     quadrature at set-up; at random u (and the domain's ends) both agree within that check's
     tolerance, or the path keeps the quadrature."""
-    from epc_ros.core.path_geometry import _ARC_TABLE_TOLERANCE_M
+    from epc_ros.core.geometry.path_geometry import _ARC_TABLE_TOLERANCE_M
 
     path = PATHS[name]
     table = path._build_arc_table()

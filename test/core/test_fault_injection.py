@@ -4,8 +4,13 @@ import math
 
 import pytest
 
-from epc_ros.core.driver_logic import RejectionKind, classify_rejection
-from epc_ros.core.fault_injection import (
+from epc_ros.core.control.driver_logic import RejectionKind, classify_rejection
+from epc_ros.core.input.input_shaping import (
+    JOY_AXIS_PLAUSIBLE_LIMIT,
+    JoystickShaper,
+    JoystickShaperParameters,
+)
+from epc_ros.core.sim.fault_injection import (
     WRONG_FRAME_ID,
     Fault,
     FaultInjectorParameters,
@@ -19,11 +24,6 @@ from epc_ros.core.fault_injection import (
     faulted_values,
     load_fault_schedule,
     load_fault_schedule_yaml,
-)
-from epc_ros.core.input_shaping import (
-    JOY_AXIS_PLAUSIBLE_LIMIT,
-    JoystickShaper,
-    JoystickShaperParameters,
 )
 
 NS = 1_000_000_000
@@ -134,14 +134,14 @@ def test_the_injector_relays_the_topics_the_schedule_names_unless_told():
 @pytest.mark.parametrize("tick_ms", [10, 40, 70])
 def test_a_safe_stop_brakes_at_a_max_in_time_even_when_ticks_come_late(tick_ms):
     """A starved realtime graph ticks late; the braking ramp must still end by v / a_max."""
-    from epc_ros.core.controller import (
+    from epc_ros.core.control.controller import (
         ControllerParameters,
         ElasticPathController,
         IntentSample,
         Mode,
         PoseSample,
     )
-    from epc_ros.core.path_geometry import StraightLine
+    from epc_ros.core.geometry.path_geometry import StraightLine
 
     params = ControllerParameters()
     controller = ElasticPathController(params, path=StraightLine(length_m=50.0))

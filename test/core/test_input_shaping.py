@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from epc_ros.core.input_shaping import (
+from epc_ros.core.input.input_shaping import (
     DeadzoneShape,
     FilterKind,
     JoystickShaper,

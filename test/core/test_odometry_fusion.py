@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from epc_ros.core import odometry_fusion
-from epc_ros.core.odometry_fusion import (
+from epc_ros.core.estimation import odometry_fusion
+from epc_ros.core.estimation.odometry_fusion import (
     OdometryParameters,
     ScooterOdometry,
     WheelchairGeometry,
@@ -23,7 +23,7 @@ from epc_ros.core.odometry_fusion import (
     twist_from_wheel_speeds,
     wheel_speeds_from_twist,
 )
-from epc_ros.core.scooter_geometry import (
+from epc_ros.core.kinematics.scooter_geometry import (
     ScooterGeometry,
     glide_wheel_rows,
     steering_angles_from_motion,

@@ -1,4 +1,4 @@
-"""Tests of epc_ros.core.path_files: YAML path files, their round trip and their errors."""
+"""Tests of epc_ros.core.files.path_files: YAML path files, their round trip and their errors."""
 
 from __future__ import annotations
 
@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from epc_ros.core.path_files import (
+from epc_ros.core.files.path_files import (
     PathFileError,
     load_path_file,
     load_path_yaml,
     path_from_spec,
     path_to_yaml,
 )
-from epc_ros.core.path_geometry import (
+from epc_ros.core.geometry.path_geometry import (
     Circle,
     CircularArc,
     FigureEight,

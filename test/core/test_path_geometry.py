@@ -1,4 +1,5 @@
-"""Tests of epc_ros.core.path_geometry: analytic values, projection, mirroring, specs, errors."""
+"""Tests of epc_ros.core.geometry.path_geometry: analytic values, projection, mirroring, specs,
+errors."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 from scipy import integrate
 
-from epc_ros.core.path_geometry import (
+from epc_ros.core.geometry.path_geometry import (
     Circle,
     CircularArc,
     FigureEight,

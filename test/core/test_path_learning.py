@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from epc_ros.core.path_files import load_path_yaml, path_to_yaml
-from epc_ros.core.path_geometry import WaypointPath
-from epc_ros.core.path_learning import (
+from epc_ros.core.files.path_files import load_path_yaml, path_to_yaml
+from epc_ros.core.geometry.path_geometry import WaypointPath
+from epc_ros.core.geometry.path_learning import (
     PathLearningError,
     PathLearningParameters,
     drop_standstill,

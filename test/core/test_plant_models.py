@@ -10,20 +10,20 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from epc_ros.core.input_shaping import WrenchShaper, WrenchShaperParameters
-from epc_ros.core.odometry_fusion import (
+from epc_ros.core.estimation.odometry_fusion import (
     ScooterOdometry,
     WheelchairGeometry,
     WheelchairOdometry,
     pose_after_displacement,
 )
-from epc_ros.core.plant_models import (
+from epc_ros.core.input.input_shaping import WrenchShaper, WrenchShaperParameters
+from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry, steering_angles_from_motion
+from epc_ros.core.sim.plant_models import (
     ScooterPlant,
     ScooterPlantParameters,
     WheelchairPlant,
     WheelchairPlantParameters,
 )
-from epc_ros.core.scooter_geometry import ScooterGeometry, steering_angles_from_motion
 
 CHAIR = WheelchairGeometry()
 CHAIR_PARAMS = WheelchairPlantParameters()

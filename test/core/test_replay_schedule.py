@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from epc_ros.core.replay_schedule import (
+from epc_ros.core.playback.replay_schedule import (
     ReplayParameters,
     ReplayWindow,
     parse_remaps,

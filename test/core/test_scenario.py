@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 from numpy.testing import assert_allclose
 
-from epc_ros.core.controller import VehicleKind
-from epc_ros.core.operator_behaviour import WalkingPace, forward_push_force_n
-from epc_ros.core.scenario import (
+from epc_ros.core.control.controller import VehicleKind
+from epc_ros.core.sim.operator_behaviour import WalkingPace, forward_push_force_n
+from epc_ros.core.sim.scenario import (
     PlantNodeParameters,
     ScenarioError,
     bundled_scenario_files,

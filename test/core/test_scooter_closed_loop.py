@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 import yaml
 
-from epc_ros.core.analysis import max_abs_after, release_index
-from epc_ros.core.controller import (
+from epc_ros.core.analysis.run_metrics import max_abs_after, release_index
+from epc_ros.core.control.controller import (
     ControllerParameters,
     ElasticPathController,
     IntentSample,
@@ -25,17 +25,17 @@ from epc_ros.core.controller import (
     PoseSample,
     steering_sample_from_joints,
 )
-from epc_ros.core.driver_logic import DriverParameters, StartupInterlock, SteeringDriver
-from epc_ros.core.elastic import ElasticParameters
-from epc_ros.core.input_shaping import WrenchShaper, WrenchShaperParameters
-from epc_ros.core.joints import STEERING_JOINTS
-from epc_ros.core.odometry_fusion import OdometryParameters, ScooterOdometry
-from epc_ros.core.operator_behaviour import ArcLengthTracker, forward_push_force_n
-from epc_ros.core.operator_model import operator_input
-from epc_ros.core.plant_models import ScooterPlant, ScooterPlantParameters
-from epc_ros.core.scenario import load_scenario
-from epc_ros.core.scooter_control import ScooterControlParameters
-from epc_ros.core.scooter_geometry import ScooterGeometry, splay_angles
+from epc_ros.core.control.driver_logic import DriverParameters, StartupInterlock, SteeringDriver
+from epc_ros.core.control.elastic import ElasticParameters
+from epc_ros.core.control.scooter_control import ScooterControlParameters
+from epc_ros.core.estimation.odometry_fusion import OdometryParameters, ScooterOdometry
+from epc_ros.core.input.input_shaping import WrenchShaper, WrenchShaperParameters
+from epc_ros.core.kinematics.joints import STEERING_JOINTS
+from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry, splay_angles
+from epc_ros.core.sim.operator_behaviour import ArcLengthTracker, forward_push_force_n
+from epc_ros.core.sim.operator_model import operator_input
+from epc_ros.core.sim.plant_models import ScooterPlant, ScooterPlantParameters
+from epc_ros.core.sim.scenario import load_scenario
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 SCENARIO = CONFIG / "scenarios" / "scooter_line_obstacle.yaml"
@@ -175,7 +175,7 @@ def test_a_lateral_push_on_the_handle_is_no_torque_input():
 
 
 def test_guided_start_from_the_splay_pose_aligns_the_front_wheel_with_the_path():
-    from epc_ros.core.path_geometry import StraightLine
+    from epc_ros.core.geometry.path_geometry import StraightLine
 
     geometry = ScooterGeometry()
     controller = ElasticPathController(ControllerParameters(vehicle="scooter"),

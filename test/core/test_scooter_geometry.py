@@ -10,8 +10,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from epc_ros.core.parameters import parameter_specs
-from epc_ros.core.scooter_geometry import (
+from epc_ros.core.kinematics.scooter_geometry import (
     ScooterGeometry,
     icr_from_steering,
     is_immobilising,
@@ -27,6 +26,7 @@ from epc_ros.core.scooter_geometry import (
     steering_angles_from_twist,
     twist_from_motion,
 )
+from epc_ros.core.parameters import parameter_specs
 
 GEOMETRY = ScooterGeometry()
 WHEELS = GEOMETRY.steering_wheel_positions()

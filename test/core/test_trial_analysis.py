@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from epc_ros.core import trial_analysis as ta
+from epc_ros.core.analysis import trial_analysis as ta
 
 RATE_HZ = 100.0
 

@@ -10,7 +10,7 @@ import re
 
 import pytest
 
-from epc_ros.core.controller import Mode
+from epc_ros.core.control.controller import Mode
 from epc_ros.tools.faults import (
     CAMPAIGN,
     RECOVERED_SPEED_MPS,

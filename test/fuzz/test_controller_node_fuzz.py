@@ -23,15 +23,15 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Bool, String  # noqa: E402
 
-from epc_ros.core.controller import (  # noqa: E402
+from epc_ros.core.control.controller import (  # noqa: E402
     MAX_BRAKE_PERIOD_S,
     ControllerParameters,
     Mode,
 )
-from epc_ros.core.joints import STEERING_JOINTS  # noqa: E402
-from epc_ros.core.path_files import load_path_yaml  # noqa: E402
-from epc_ros.core.scooter_control import ScooterControlParameters  # noqa: E402
-from epc_ros.core.wheelchair_control import WheelchairControlParameters  # noqa: E402
+from epc_ros.core.control.scooter_control import ScooterControlParameters  # noqa: E402
+from epc_ros.core.control.wheelchair_control import WheelchairControlParameters  # noqa: E402
+from epc_ros.core.files.path_files import load_path_yaml  # noqa: E402
+from epc_ros.core.kinematics.joints import STEERING_JOINTS  # noqa: E402
 from epc_ros.nodes.controller import ControllerNode  # noqa: E402
 from epc_ros.ros_io.conversions import ns_to_stamp, yaw_to_quaternion  # noqa: E402
 

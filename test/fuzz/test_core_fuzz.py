@@ -13,7 +13,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from epc_ros.core.controller import (
+from epc_ros.core.control.controller import (
     ControllerParameters,
     ElasticPathController,
     IntentSample,
@@ -21,23 +21,23 @@ from epc_ros.core.controller import (
     PoseSample,
     SteeringSample,
 )
-from epc_ros.core.elastic import ElasticParameters
-from epc_ros.core.input_shaping import (
-    JoystickShaper,
-    JoystickShaperParameters,
-    WrenchShaper,
-    WrenchShaperParameters,
-)
-from epc_ros.core.odometry_fusion import (
+from epc_ros.core.control.elastic import ElasticParameters
+from epc_ros.core.control.scooter_control import ScooterControlParameters
+from epc_ros.core.control.wheelchair_control import WheelchairControlParameters
+from epc_ros.core.estimation.odometry_fusion import (
     OdometryParameters,
     ScooterOdometry,
     WheelchairGeometry,
     WheelchairOdometry,
 )
-from epc_ros.core.path_geometry import Circle, StraightLine, WaypointPath
-from epc_ros.core.scooter_control import ScooterControlParameters
-from epc_ros.core.scooter_geometry import ScooterGeometry
-from epc_ros.core.wheelchair_control import WheelchairControlParameters
+from epc_ros.core.geometry.path_geometry import Circle, StraightLine, WaypointPath
+from epc_ros.core.input.input_shaping import (
+    JoystickShaper,
+    JoystickShaperParameters,
+    WrenchShaper,
+    WrenchShaperParameters,
+)
+from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 
 FUZZ = settings.get_profile("epc_ros_fuzz")
 MS = 1_000_000

@@ -22,13 +22,13 @@ from epc_ros_msgs.msg import SteeringCommand  # noqa: E402
 from geometry_msgs.msg import TwistStamped  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from epc_ros.core.driver_logic import DriverParameters  # noqa: E402
-from epc_ros.core.joints import STEERING_JOINTS  # noqa: E402
-from epc_ros.core.odometry_fusion import (  # noqa: E402
+from epc_ros.core.control.driver_logic import DriverParameters  # noqa: E402
+from epc_ros.core.estimation.odometry_fusion import (  # noqa: E402
     WheelchairGeometry,
     wheel_speeds_from_twist,
 )
-from epc_ros.core.scooter_geometry import ScooterGeometry  # noqa: E402
+from epc_ros.core.kinematics.joints import STEERING_JOINTS  # noqa: E402
+from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry  # noqa: E402
 from epc_ros.nodes.driver import DriverNode  # noqa: E402
 from epc_ros.ros_io.conversions import ns_to_stamp  # noqa: E402
 

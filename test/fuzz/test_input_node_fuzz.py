@@ -19,7 +19,7 @@ pytest.importorskip("rclpy")
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from sensor_msgs.msg import Joy  # noqa: E402
 
-from epc_ros.core.input_shaping import (  # noqa: E402
+from epc_ros.core.input.input_shaping import (  # noqa: E402
     JOY_AXIS_PLAUSIBLE_LIMIT,
     JoystickShaperParameters,
     WrenchShaperParameters,

@@ -21,12 +21,12 @@ pytest.importorskip("rclpy")
 
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from epc_ros.core.joints import (  # noqa: E402
+from epc_ros.core.estimation.odometry_fusion import OdometryParameters  # noqa: E402
+from epc_ros.core.kinematics.joints import (  # noqa: E402
     GLIDE_WHEEL_JOINTS,
     STEERING_JOINTS,
     WHEELCHAIR_JOINTS,
 )
-from epc_ros.core.odometry_fusion import OdometryParameters  # noqa: E402
 from epc_ros.nodes.odometry import FUTURE_TOLERANCE_NS, OdometryNode  # noqa: E402
 from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns  # noqa: E402
 

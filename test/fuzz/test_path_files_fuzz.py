@@ -13,10 +13,10 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from epc_ros.core.path_files import MAX_PATH_DOCUMENT_CHARS, PathFileError, load_path_yaml
-from epc_ros.core.path_following import frenet_state
-from epc_ros.core.path_geometry import GuidePath, PathKind
-from epc_ros.core.scenario import ScenarioError, load_scenario_yaml
+from epc_ros.core.control.path_following import frenet_state
+from epc_ros.core.files.path_files import MAX_PATH_DOCUMENT_CHARS, PathFileError, load_path_yaml
+from epc_ros.core.geometry.path_geometry import GuidePath, PathKind
+from epc_ros.core.sim.scenario import ScenarioError, load_scenario_yaml
 
 FUZZ = settings.get_profile("epc_ros_fuzz")
 FILENAME = "fuzz/path_request.yaml"

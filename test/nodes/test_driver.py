@@ -24,9 +24,9 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from epc_ros.core.driver_logic import DriverParameters  # noqa: E402
-from epc_ros.core.odometry_fusion import WheelchairGeometry, wheel_speeds_from_twist  # noqa: E402
-from epc_ros.core.scooter_geometry import (  # noqa: E402
+from epc_ros.core.control.driver_logic import DriverParameters  # noqa: E402
+from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry, wheel_speeds_from_twist  # noqa: E402
+from epc_ros.core.kinematics.scooter_geometry import (  # noqa: E402
     ScooterGeometry,
     is_immobilising,
     rigid_motion_inconsistency,

@@ -22,12 +22,12 @@ from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from tf2_msgs.msg import TFMessage  # noqa: E402
 
-from epc_ros.core.odometry_fusion import (  # noqa: E402
+from epc_ros.core.estimation.odometry_fusion import (  # noqa: E402
     WheelchairGeometry,
     pose_after_displacement,
     wheel_speeds_from_twist,
 )
-from epc_ros.core.scooter_geometry import (  # noqa: E402
+from epc_ros.core.kinematics.scooter_geometry import (  # noqa: E402
     ScooterGeometry,
     glide_wheel_rows,
     steering_angles_from_motion,

@@ -27,6 +27,13 @@ def stand_in_makefile(tmp_path):
     return path
 
 
+def make_test_parts(stand_in_makefile, parts: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        ['make', '--no-print-directory', '-f', str(REPO / 'Makefile'),
+         '-f', str(stand_in_makefile), 'test-parts', f'TEST_PARTS={parts}'],
+        cwd=REPO, capture_output=True, text=True, timeout=60)
+
+
 @pytest.mark.skipif(shutil.which('make') is None, reason='make is not installed')
 @pytest.mark.parametrize('parts', [
     'part-green part-red',   # the bug this guards: a red part after a green one passed
@@ -34,10 +41,7 @@ def stand_in_makefile(tmp_path):
     'part-red part-red',
 ])
 def test_any_red_part_fails_make_test(stand_in_makefile, parts):
-    result = subprocess.run(
-        ['make', '--no-print-directory', '-f', str(REPO / 'Makefile'), '-f', str(stand_in_makefile),
-         'test-parts', f'TEST_PARTS={parts}'],
-        cwd=REPO, capture_output=True, text=True, timeout=60)
+    result = make_test_parts(stand_in_makefile, parts)
     assert result.returncode != 0, result.stdout + result.stderr
     # Every part ran, the failing one named.
     assert result.stdout.count('part ran') == len(parts.split()), result.stdout
@@ -46,10 +50,7 @@ def test_any_red_part_fails_make_test(stand_in_makefile, parts):
 
 @pytest.mark.skipif(shutil.which('make') is None, reason='make is not installed')
 def test_all_green_parts_pass(stand_in_makefile):
-    result = subprocess.run(
-        ['make', '--no-print-directory', '-f', str(REPO / 'Makefile'), '-f', str(stand_in_makefile),
-         'test-parts', 'TEST_PARTS=part-green part-green'],
-        cwd=REPO, capture_output=True, text=True, timeout=60)
+    result = make_test_parts(stand_in_makefile, 'part-green part-green')
     assert result.returncode == 0, result.stdout + result.stderr
     assert result.stdout.count('green part ran') == 2
 

@@ -3,8 +3,13 @@
 import numpy as np
 import pytest
 
-from epc_ros.core.controller import ControllerParameters, Mode
-from epc_ros.core.fault_injection import PROCESS_KINDS, Fault, FaultKind, load_fault_schedule_yaml
+from epc_ros.core.control.controller import ControllerParameters, Mode
+from epc_ros.core.sim.fault_injection import (
+    PROCESS_KINDS,
+    Fault,
+    FaultKind,
+    load_fault_schedule_yaml,
+)
 from epc_ros.tools import faults as campaign_tool
 from epc_ros.tools.faults import (
     BEGIN,

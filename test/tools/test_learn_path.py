@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import yaml
 
-from epc_ros.core.path_files import load_path_file
-from epc_ros.core.scenario import load_scenario
+from epc_ros.core.files.path_files import load_path_file
+from epc_ros.core.sim.scenario import load_scenario
 from epc_ros.tools.cli import main as cli
 from epc_ros.tools.sim import resolve_scenario, run_scenario
 

@@ -39,7 +39,7 @@ def test_graph_environment_keeps_the_users_profiles_and_middleware(tmp_path, mon
 
 
 def test_plant_and_operator_run_without_sim_time(tmp_path):
-    from epc_ros.core.scenario import load_scenario
+    from epc_ros.core.sim.scenario import load_scenario
 
     scenario_file = sim.resolve_scenario("default")
     document = sim.node_parameters(load_scenario(scenario_file), scenario_file, tmp_path,

@@ -17,8 +17,8 @@ from collections.abc import Mapping
 
 import yaml
 
-from epc_ros.core.path_geometry import GuidePath, PathSpecError, path_from_spec
-from epc_ros.core.yaml_source import SourceError, line_of, parse_yaml
+from epc_ros.core.files.yaml_source import SourceError, line_of, parse_yaml
+from epc_ros.core.geometry.path_geometry import GuidePath, PathSpecError, path_from_spec
 
 __all__ = [
     "MAX_PATH_DOCUMENT_CHARS",

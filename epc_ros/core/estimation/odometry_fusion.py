@@ -40,8 +40,8 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry, glide_wheel_rows
 from epc_ros.core.parameters import parameter, validate_parameters
-from epc_ros.core.scooter_geometry import ScooterGeometry, glide_wheel_rows
 
 __all__ = [
     "WheelchairGeometry",

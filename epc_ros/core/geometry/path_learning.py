@@ -10,7 +10,7 @@ next guiding path. The steps, each a choice made here:
    shorter than a knot interval, such as tremor, are averaged out). The two ends are weighted
    ``endpoint_weight`` times more, and the first and last waypoint are the driven endpoints.
 3. The fit is sampled every ``waypoint_spacing_m`` of s; those waypoints define a
-   :class:`~epc_ros.core.path_geometry.WaypointPath` (a C4 quintic spline: curvature
+   :class:`~epc_ros.core.geometry.path_geometry.WaypointPath` (a C4 quintic spline: curvature
    continuous). Should WaypointPath refuse them (a cusp or a loop between two waypoints), or
    the path curve more than ``max_curvature_per_m``, the spacings grow by ``spacing_growth``
    and the fit is tried again, up to ``max_attempts`` times. A drive that reverses or turns
@@ -25,8 +25,8 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from epc_ros.core.geometry.path_geometry import PathSpecError, WaypointPath
 from epc_ros.core.parameters import parameter, validate_parameters
-from epc_ros.core.path_geometry import PathSpecError, WaypointPath
 
 __all__ = [
     "PathLearningError",

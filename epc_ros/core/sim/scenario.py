@@ -26,7 +26,7 @@ A scenario file (``config/scenarios/*.yaml``) describes one simulated run::
     expect: {max_abs_lateral_after_release_m: 0.05}   # assertions for end-to-end tests
 
 Unknown keys are rejected. Every problem is a ``ScenarioError("<file>:<line>: <problem>")``
-with the line of the offending field, as :mod:`epc_ros.core.path_files` reports path files.
+with the line of the offending field, as :mod:`epc_ros.core.files.path_files` reports path files.
 The plant and operator node parameter schemas live here too (the scenario is what they run).
 """
 
@@ -40,13 +40,13 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from epc_ros.core.controller import VehicleKind
-from epc_ros.core.operator_behaviour import WalkingPace
-from epc_ros.core.operator_model import LateralPush, OperatorScript
+from epc_ros.core.control.controller import VehicleKind
+from epc_ros.core.files.path_files import PathFileError, load_path_file
+from epc_ros.core.files.yaml_source import LineMap, SourceError, line_of, parse_yaml
+from epc_ros.core.geometry.path_geometry import GuidePath, PathSpecError, path_from_spec
 from epc_ros.core.parameters import parameter, validate_parameters
-from epc_ros.core.path_files import PathFileError, load_path_file
-from epc_ros.core.path_geometry import GuidePath, PathSpecError, path_from_spec
-from epc_ros.core.yaml_source import LineMap, SourceError, line_of, parse_yaml
+from epc_ros.core.sim.operator_behaviour import WalkingPace
+from epc_ros.core.sim.operator_model import LateralPush, OperatorScript
 
 __all__ = [
     "ScenarioError",

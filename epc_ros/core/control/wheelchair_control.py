@@ -29,8 +29,7 @@ import math
 
 import numpy as np
 
-from epc_ros.core.parameters import parameter, validate_parameters
-from epc_ros.core.path_following import (
+from epc_ros.core.control.path_following import (
     FrenetState,
     LimitFlag,
     approach_direction,
@@ -42,6 +41,7 @@ from epc_ros.core.path_following import (
     travel_sign,
     wrap_angle,
 )
+from epc_ros.core.parameters import parameter, validate_parameters
 
 __all__ = [
     "WheelchairControlParameters",

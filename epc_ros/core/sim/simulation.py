@@ -22,14 +22,19 @@ from collections.abc import Callable
 
 import numpy as np
 
-from epc_ros.core.elastic import ElasticParameters, NormalInputMethod, elastic_factor, normal_input
-from epc_ros.core.path_following import frenet_state, safe_distance_factor, wrap_angle
-from epc_ros.core.scooter_control import (
+from epc_ros.core.control.elastic import (
+    ElasticParameters,
+    NormalInputMethod,
+    elastic_factor,
+    normal_input,
+)
+from epc_ros.core.control.path_following import frenet_state, safe_distance_factor, wrap_angle
+from epc_ros.core.control.scooter_control import (
     OrientationProfile,
     ScooterControlParameters,
     scooter_law,
 )
-from epc_ros.core.wheelchair_control import WheelchairControlParameters, wheelchair_law
+from epc_ros.core.control.wheelchair_control import WheelchairControlParameters, wheelchair_law
 
 __all__ = [
     "ControlTiming",

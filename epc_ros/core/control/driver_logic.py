@@ -28,9 +28,8 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from epc_ros.core.odometry_fusion import WheelchairGeometry, wheel_speeds_from_twist
-from epc_ros.core.parameters import parameter, validate_parameters
-from epc_ros.core.scooter_geometry import (
+from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry, wheel_speeds_from_twist
+from epc_ros.core.kinematics.scooter_geometry import (
     ScooterGeometry,
     motion_from_steering,
     splay_angles,
@@ -38,6 +37,7 @@ from epc_ros.core.scooter_geometry import (
     steering_angles_from_twist,
     twist_from_motion,
 )
+from epc_ros.core.parameters import parameter, validate_parameters
 
 __all__ = [
     "Vehicle",

@@ -31,8 +31,8 @@ import os
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from epc_ros.core.files.yaml_source import SourceError, line_of, parse_yaml
 from epc_ros.core.parameters import parameter, validate_parameters
-from epc_ros.core.yaml_source import SourceError, line_of, parse_yaml
 
 __all__ = [
     "FaultKind",
@@ -115,7 +115,7 @@ class FaultInjectorParameters:
 
     schedule_file: str = parameter(
         "", read_only=True,
-        description="fault schedule YAML (see epc_ros/core/fault_injection.py); empty: relay "
+        description="fault schedule YAML (see epc_ros/core/sim/fault_injection.py); empty: relay "
         "unchanged",
     )
     topics: str = parameter(

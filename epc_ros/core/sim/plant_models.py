@@ -14,19 +14,19 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from epc_ros.core.odometry_fusion import (
+from epc_ros.core.estimation.odometry_fusion import (
     WheelchairGeometry,
     displacement_between,
     pose_after_displacement,
     twist_from_wheel_speeds,
 )
-from epc_ros.core.parameters import parameter, validate_parameters
-from epc_ros.core.scooter_geometry import (
+from epc_ros.core.kinematics.scooter_geometry import (
     ScooterGeometry,
     glide_wheel_rows,
     limit_steering_angles,
     limit_steering_rates,
 )
+from epc_ros.core.parameters import parameter, validate_parameters
 
 __all__ = [
     "WheelchairPlantParameters",

@@ -29,24 +29,29 @@ import math
 
 import numpy as np
 
-from epc_ros.core.elastic import ElasticParameters, NormalInputMethod, elastic_factor, normal_input
-from epc_ros.core.joints import STEERING_JOINTS
-from epc_ros.core.parameters import parameter
-from epc_ros.core.path_following import (
+from epc_ros.core.control.elastic import (
+    ElasticParameters,
+    NormalInputMethod,
+    elastic_factor,
+    normal_input,
+)
+from epc_ros.core.control.path_following import (
     FrenetState,
     LimitFlag,
     frenet_state,
     safe_distance_factor,
     wrap_angle,
 )
-from epc_ros.core.scooter_control import (
+from epc_ros.core.control.scooter_control import (
     OrientationProfile,
     ScooterControlParameters,
     integrate_steering,
     scooter_law,
 )
-from epc_ros.core.scooter_geometry import ScooterGeometry, motion_from_steering
-from epc_ros.core.wheelchair_control import WheelchairControlParameters, wheelchair_law
+from epc_ros.core.control.wheelchair_control import WheelchairControlParameters, wheelchair_law
+from epc_ros.core.kinematics.joints import STEERING_JOINTS
+from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry, motion_from_steering
+from epc_ros.core.parameters import parameter
 
 __all__ = [
     "VehicleKind",

@@ -1,0 +1,1 @@
+"""Run and trial analyses (thesis ch. 6): metrics over recorded or simulated series."""

@@ -1,0 +1,1 @@
+"""State estimation: wheel and glide-wheel odometry fusion."""

@@ -1,0 +1,1 @@
+"""File formats read by the core: YAML sources with line numbers, guiding-path files."""

@@ -1,0 +1,1 @@
+"""Guiding-path geometry: curves, arc length, curvature, projection, learned paths."""

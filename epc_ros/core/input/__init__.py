@@ -1,0 +1,1 @@
+"""Operator input shaping: joystick and force/torque to the user intent."""

@@ -1,0 +1,1 @@
+"""Vehicle kinematics: the Scooter's wheel geometry, ICR and steering; joint names."""

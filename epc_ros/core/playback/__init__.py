@@ -1,0 +1,1 @@
+"""Bag playback timing: which topics play and when."""

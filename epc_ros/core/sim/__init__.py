@@ -1,0 +1,1 @@
+"""Simulation: plants, the simulated operator, scenarios, faults, the offline simulator."""
