@@ -41,6 +41,8 @@ from graph_latency import (  # noqa: E402
     executable,
 )
 
+from epc_ros.graph import names  # noqa: E402
+
 RATES_HZ = (100.0, 500.0, 1000.0)
 BAR_RATE_HZ = 1000.0
 REPETITIONS = 5
@@ -137,7 +139,7 @@ class RateProbe:
                     (message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec,
                      message.mode)), STREAM)
         self.odometry = Odometry()
-        self.odometry.header.frame_id = "odom"
+        self.odometry.header.frame_id = names.ODOM_FRAME
         self.odometry.pose.pose.position.x = 1.0
         self.odometry.pose.pose.orientation.w = 1.0
         self.intent = UserIntent()

@@ -62,6 +62,8 @@ sys.path.insert(0, str(BENCH_DIR))
 
 from _harness import Report, Stats, alternate, summarize  # noqa: E402
 
+from epc_ros.graph import names  # noqa: E402
+
 ROOT = BENCH_DIR.parent
 REPETITIONS = 5
 CONTROL_RATE_HZ = 100.0
@@ -297,18 +299,18 @@ class Probe:
         self.window = GraphWindow()
         self.floor_samples: list[tuple[int, int]] = []
         node = self.graph_node
-        self.joy_publisher = node.create_publisher(Joy, "joy", STREAM)
-        self.odometry_publisher = node.create_publisher(Odometry, "odom", STREAM)
-        node.create_subscription(UserIntent, "user_intent", self.on_intent, STREAM)
-        node.create_subscription(TwistStamped, "cmd_vel", self.on_command, COMMAND)
-        node.create_subscription(ElasticState, "epc/state", self.on_state, STREAM)
-        node.create_subscription(Float64MultiArray, "wheel_controller/commands",
+        self.joy_publisher = node.create_publisher(Joy, names.JOY, STREAM)
+        self.odometry_publisher = node.create_publisher(Odometry, names.ODOM, STREAM)
+        node.create_subscription(UserIntent, names.USER_INTENT, self.on_intent, STREAM)
+        node.create_subscription(TwistStamped, names.CMD_VEL, self.on_command, COMMAND)
+        node.create_subscription(ElasticState, names.ELASTIC_STATE, self.on_state, STREAM)
+        node.create_subscription(Float64MultiArray, names.WHEEL_COMMANDS,
                                  self.on_wheels, COMMAND)
         self.floor_node.create_subscription(TwistStamped, "bench/floor", self.on_floor, STREAM)
         self.joy = Joy()
         self.joy.axes = [0.0, 0.0]
         self.odometry = Odometry()
-        self.odometry.header.frame_id = "odom"
+        self.odometry.header.frame_id = names.ODOM_FRAME
         self.odometry.child_frame_id = "base_link"
         self.odometry.pose.pose.position.x = 1.0
         self.odometry.pose.pose.orientation.w = 1.0
@@ -339,8 +341,8 @@ class Probe:
         def ready() -> bool:
             return (self.joy_publisher.get_subscription_count() > 0
                     and self.odometry_publisher.get_subscription_count() > 0
-                    and node.count_publishers("wheel_controller/commands") > 0
-                    and node.count_publishers("epc/state") > 0
+                    and node.count_publishers(names.WHEEL_COMMANDS) > 0
+                    and node.count_publishers(names.ELASTIC_STATE) > 0
                     and (not floor_publisher_started
                          or self.floor_node.count_publishers("bench/floor") > 0))
 

@@ -38,12 +38,15 @@ sys.path.insert(0, str(BENCH_DIR))
 from _harness import Report, summarize  # noqa: E402
 from lockstep import NEUTRAL_HOLD_S, OPERATOR_START_S, reap  # noqa: E402
 
+from epc_ros.graph import names  # noqa: E402
+
 GRAPH_RUNS = {  # name: (step_s, simulated duration_s, realtime)
     "lockstep 1 kHz": (0.001, 0.5, False),
     "realtime 200 Hz": (0.005, 1.5, True),
 }
-PER_STEP_TOPICS = ("/sim/ground_truth", "/joint_states", "/joy", "/user_intent",
-                   "/odom", "/tf", "/cmd_vel", "/epc/state", "/wheel_controller/commands")
+PER_STEP_TOPICS = tuple(names.resolved(name) for name in (
+    names.GROUND_TRUTH, names.JOINT_STATES, names.JOY, names.USER_INTENT, names.ODOM, names.TF,
+    names.CMD_VEL, names.ELASTIC_STATE, names.WHEEL_COMMANDS))
 """Topics that carry exactly one message per lockstep step (wheelchair graph; /clock is at
 most 100 Hz, so at 1 kHz every tenth step; /epc/markers at 10 Hz of sim time)."""
 

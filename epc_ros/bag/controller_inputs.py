@@ -27,6 +27,7 @@ from typing import Any
 
 from epc_ros.bag.reader import BagReader, BagReadError, DamageReport
 from epc_ros.core.control.controller import IntentSample, PoseSample
+from epc_ros.graph import names
 
 __all__ = [
     "ControllerInputs",
@@ -115,10 +116,10 @@ class TickSamples:
 
 def topic_names(namespace: str = "/") -> dict[str, str]:
     """The absolute topic names of the controller's streams under ``namespace``."""
-    prefix = "/" + namespace.strip("/") if namespace.strip("/") else ""
-    names = ("odom", "user_intent", "joint_states", "epc/state", "epc/path_definition",
-             "epc/lock", "epc/manual", "cmd_vel", "steering_command")
-    return {name: f"{prefix}/{name}" for name in names}
+    streams = (names.ODOM, names.USER_INTENT, names.JOINT_STATES, names.ELASTIC_STATE,
+               names.PATH_DEFINITION, names.LOCK, names.MANUAL, names.CMD_VEL,
+               names.STEERING_COMMAND)
+    return {name: names.resolved(name, namespace) for name in streams}
 
 
 def _stamp_ns(header) -> int:
@@ -148,41 +149,41 @@ def read_controller_inputs(bag: os.PathLike | str, *, namespace: str = "/",
         BagReadError: the bag cannot be read.
         MissingPathDefinitionError: no ``epc/path_definition`` message (with require_path).
     """
-    names = topic_names(namespace)
+    resolved_topics = topic_names(namespace)
     inputs = ControllerInputs(Path(bag))
     with BagReader(bag) as reader:
         inputs.damage = list(reader.damage)
         inputs.topics = {name: info.msgtype for name, info in reader.topics.items()}
-        for candidate in (names["cmd_vel"], names["steering_command"]):
+        for candidate in (resolved_topics[names.CMD_VEL], resolved_topics[names.STEERING_COMMAND]):
             if candidate in inputs.topics:
                 inputs.command_topic = candidate
                 inputs.command_type = inputs.topics[candidate]
-        wanted = [n for n in names.values() if n in inputs.topics]
+        wanted = [n for n in resolved_topics.values() if n in inputs.topics]
         for record in reader.messages(wanted):
             message, log_ns, topic = record.message, record.log_time_ns, record.topic
-            if topic == names["odom"]:
+            if topic == resolved_topics[names.ODOM]:
                 pose, twist = message.pose.pose, message.twist.twist
                 inputs.odometry.append(OdometrySample(
                     _stamp_ns(message.header), log_ns, message.header.frame_id,
                     pose.position.x, pose.position.y, _yaw(pose.orientation),
                     twist.linear.x, twist.linear.y))
-            elif topic == names["user_intent"]:
+            elif topic == resolved_topics[names.USER_INTENT]:
                 inputs.intents.append((log_ns, IntentSample(
                     stamp_ns=_stamp_ns(message.header), speed_demand=message.speed_demand,
                     force_x=message.force_x, force_y=message.force_y,
                     torque_z=message.torque_z, enabled=bool(message.enabled))))
-            elif topic == names["joint_states"]:
+            elif topic == resolved_topics[names.JOINT_STATES]:
                 inputs.joints.append(JointSample(
                     _stamp_ns(message.header), log_ns,
                     dict(zip(message.name, (float(p) for p in message.position)))))
-            elif topic == names["epc/state"]:
+            elif topic == resolved_topics[names.ELASTIC_STATE]:
                 inputs.ticks.append(RecordedTick(
                     _stamp_ns(message.header), _time_ns(message.input_stamp), log_ns, message))
-            elif topic == names["epc/path_definition"]:
+            elif topic == resolved_topics[names.PATH_DEFINITION]:
                 inputs.path_definitions.append((log_ns, message.data))
-            elif topic == names["epc/lock"]:
+            elif topic == resolved_topics[names.LOCK]:
                 inputs.locks.append((log_ns, bool(message.data)))
-            elif topic == names["epc/manual"]:
+            elif topic == resolved_topics[names.MANUAL]:
                 inputs.manuals.append((log_ns, bool(message.data)))
             elif topic == inputs.command_topic:
                 header = getattr(message, "header", None)
@@ -190,9 +191,10 @@ def read_controller_inputs(bag: os.PathLike | str, *, namespace: str = "/",
                 inputs.commands[key] = message
     if require_path and not inputs.path_definitions:
         raise MissingPathDefinitionError(
-            f"{bag}: no guiding path definition in the bag (topic {names['epc/path_definition']}"
-            " is missing or empty; it is recorded when the controller's latched "
-            "epc/path_definition is recorded); give the path with --path-file")
+            f"{bag}: no guiding path definition in the bag (topic "
+            f"{resolved_topics[names.PATH_DEFINITION]} is missing or empty; it is recorded when "
+            f"the controller's latched {names.PATH_DEFINITION} is recorded); give the path with "
+            "--path-file")
     return inputs
 
 

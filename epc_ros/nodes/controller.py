@@ -24,6 +24,7 @@ from epc_ros.core.control.controller import (
 )
 from epc_ros.core.files.path_files import load_path_file, load_path_yaml, path_to_yaml
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
+from epc_ros.graph import names
 from epc_ros.ros_io.controller_io import (
     elastic_state_message,
     intent_from_message,
@@ -90,26 +91,26 @@ class ControllerNode(Node):
 
         if self.is_scooter:
             self.steering_publisher = self.create_publisher(
-                SteeringCommand, "steering_command", COMMAND)
+                SteeringCommand, names.STEERING_COMMAND, COMMAND)
         elif self.settings.publish_stamped_twist:
-            self.twist_publisher = self.create_publisher(TwistStamped, "cmd_vel", COMMAND)
+            self.twist_publisher = self.create_publisher(TwistStamped, names.CMD_VEL, COMMAND)
         else:
-            self.twist_publisher = self.create_publisher(Twist, "cmd_vel", COMMAND)
-        self.state_publisher = self.create_publisher(ElasticState, "epc/state", STREAM)
-        self.path_publisher = self.create_publisher(Path, "epc/guide_path", LATCHED)
-        self.definition_publisher = self.create_publisher(String, "epc/path_definition", LATCHED)
-        self.marker_publisher = self.create_publisher(MarkerArray, "epc/markers", STREAM)
+            self.twist_publisher = self.create_publisher(Twist, names.CMD_VEL, COMMAND)
+        self.state_publisher = self.create_publisher(ElasticState, names.ELASTIC_STATE, STREAM)
+        self.path_publisher = self.create_publisher(Path, names.GUIDE_PATH, LATCHED)
+        self.definition_publisher = self.create_publisher(String, names.PATH_DEFINITION, LATCHED)
+        self.marker_publisher = self.create_publisher(MarkerArray, names.MARKERS, STREAM)
         self.diagnostics = DiagnosticsPublisher(self)
 
         # Lockstep needs every step's sample; a realtime tick uses only the newest.
         inputs_qos = STREAM if self.settings.lockstep else NEWEST_ONLY
-        self.create_subscription(Odometry, "odom", self.on_odometry, inputs_qos)
-        self.create_subscription(UserIntent, "user_intent", self.on_intent, inputs_qos)
+        self.create_subscription(Odometry, names.ODOM, self.on_odometry, inputs_qos)
+        self.create_subscription(UserIntent, names.USER_INTENT, self.on_intent, inputs_qos)
         if self.is_scooter:
-            self.create_subscription(JointState, "joint_states", self.on_joint_states, STREAM)
-        self.create_subscription(String, "epc/path_request", self.on_path_request, LATCHED)
-        self.create_subscription(Bool, "epc/lock", self.on_lock, COMMAND)
-        self.create_subscription(Bool, "epc/manual", self.on_manual, COMMAND)
+            self.create_subscription(JointState, names.JOINT_STATES, self.on_joint_states, STREAM)
+        self.create_subscription(String, names.PATH_REQUEST, self.on_path_request, LATCHED)
+        self.create_subscription(Bool, names.LOCK, self.on_lock, COMMAND)
+        self.create_subscription(Bool, names.MANUAL, self.on_manual, COMMAND)
         if not self.settings.lockstep:
             period_s = 1.0 / self.core.params.control_rate_hz
             if not self.get_parameter("use_sim_time").value:
@@ -169,7 +170,7 @@ class ControllerNode(Node):
 
     def on_path_request(self, message: String) -> None:
         try:
-            path = load_path_yaml(message.data, filename="epc/path_request")
+            path = load_path_yaml(message.data, filename=names.PATH_REQUEST)
         except (ValueError, yaml.YAMLError) as err:
             self.reject(f"new path: {err}")
             return

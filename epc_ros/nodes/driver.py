@@ -49,6 +49,7 @@ from epc_ros.core.control.driver_logic import (
 )
 from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
+from epc_ros.graph import names
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.device_io import (
     diagnostic_array,
@@ -95,21 +96,21 @@ class DriverNode(Node):
         if self._vehicle is Vehicle.WHEELCHAIR:
             self._wheels = WheelDriver(geometry, self._params, start_ns=self._now_ns())
             self._command_publisher = self.create_publisher(
-                Float64MultiArray, "wheel_controller/commands", COMMAND)
+                Float64MultiArray, names.WHEEL_COMMANDS, COMMAND)
         else:
             self._steering = SteeringDriver(geometry, self._params)
             self._command_publisher = self.create_publisher(
-                Float64MultiArray, "steering_controller/commands", COMMAND)
-        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+                Float64MultiArray, names.STEERING_COMMANDS, COMMAND)
+        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
 
         if self._vehicle is Vehicle.WHEELCHAIR:
             twist_type = TwistStamped if self._params.use_stamped_twist else Twist
             self._subscription = self.create_subscription(
-                twist_type, "cmd_vel", self.on_cmd_vel, COMMAND)
+                twist_type, names.CMD_VEL, self.on_cmd_vel, COMMAND)
         else:
             self._subscription = self.create_subscription(
-                SteeringCommand, "steering_command", self.on_steering_command, COMMAND)
-            self.create_subscription(JointState, "joint_states", self.on_joint_states, STREAM)
+                SteeringCommand, names.STEERING_COMMAND, self.on_steering_command, COMMAND)
+            self.create_subscription(JointState, names.JOINT_STATES, self.on_joint_states, STREAM)
 
         self._start_timeout_timer()
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.on_diagnostics_tick,

@@ -36,6 +36,7 @@ from epc_ros.core.sim.fault_injection import (
     load_fault_schedule,
     load_fault_schedule_yaml,
 )
+from epc_ros.graph import names
 from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher
 from epc_ros.ros_io.node_main import run_node
@@ -47,9 +48,9 @@ __all__ = ["FaultInjectorNode", "main"]
 SCHEMAS = {"": FaultInjectorParameters}
 """Every parameter of the node, by prefix (README's table is generated from this)."""
 
-MESSAGE_TYPES = {"joy": Joy, "ft_sensor/wrench": WrenchStamped,
-                 "operator/handle_wrench": WrenchStamped, "odom": Odometry,
-                 "joint_states": JointState}
+MESSAGE_TYPES = {names.JOY: Joy, names.FT_WRENCH: WrenchStamped,
+                 names.HANDLE_WRENCH: WrenchStamped, names.ODOM: Odometry,
+                 names.JOINT_STATES: JointState}
 
 
 class FaultInjectorNode(Node):
@@ -64,10 +65,10 @@ class FaultInjectorNode(Node):
         self._counts: collections.Counter = collections.Counter()
         self._reported: set[tuple[Fault, str]] = set()
         self._onsets: dict[Fault, dict[str, float]] = {}
-        self._events = self.create_publisher(String, "sim/fault_events", STREAM)
+        self._events = self.create_publisher(String, names.FAULT_EVENTS, STREAM)
         # Faults asked for while running (a campaign runner reacting to the graph, e.g. the
         # neutral input once a restarted controller is back): one schedule entry, as YAML.
-        self.create_subscription(String, "sim/fault_requests", self.on_fault_request, STREAM)
+        self.create_subscription(String, names.FAULT_REQUESTS, self.on_fault_request, STREAM)
         self._relays = {}
         self.diagnostics = DiagnosticsPublisher(self)
         prefix = self._params.input_prefix.rstrip("/")
@@ -83,7 +84,7 @@ class FaultInjectorNode(Node):
         """Add one fault (a schedule entry in YAML) to the schedule; a bad one is logged."""
         try:
             added = load_fault_schedule_yaml(f"faults:\n  - {message.data}\n",
-                                             filename="sim/fault_requests")
+                                             filename=names.FAULT_REQUESTS)
         except ValueError as err:
             self.get_logger().error(f"rejected fault request: {err}")
             return

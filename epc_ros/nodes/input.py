@@ -41,6 +41,7 @@ from epc_ros.core.input.input_shaping import (
     WrenchShaper,
     WrenchShaperParameters,
 )
+from epc_ros.graph import names
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.device_io import (
     diagnostic_array,
@@ -97,15 +98,15 @@ class InputNode(Node):
             self._source = UserIntent.FORCE_TORQUE
             self._device = "force_torque"
 
-        self._intent_publisher = self.create_publisher(UserIntent, "user_intent", STREAM)
-        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._intent_publisher = self.create_publisher(UserIntent, names.USER_INTENT, STREAM)
+        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
 
         if self._vehicle is Vehicle.WHEELCHAIR:
             self._subscription = self.create_subscription(
-                Joy, "joy", self.on_joy, SENSOR_SUBSCRIPTION)
+                Joy, names.JOY, self.on_joy, SENSOR_SUBSCRIPTION)
         else:
             self._subscription = self.create_subscription(
-                WrenchStamped, "ft_sensor/wrench", self.on_wrench, SENSOR_SUBSCRIPTION)
+                WrenchStamped, names.FT_WRENCH, self.on_wrench, SENSOR_SUBSCRIPTION)
 
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.on_diagnostics_tick,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))

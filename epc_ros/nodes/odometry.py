@@ -50,6 +50,7 @@ from epc_ros.core.estimation.odometry_fusion import (
 )
 from epc_ros.core.kinematics.joints import GLIDE_WHEEL_JOINTS, STEERING_JOINTS, WHEELCHAIR_JOINTS
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
+from epc_ros.graph import names
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.device_io import (
     diagnostic_array,
@@ -105,12 +106,12 @@ class OdometryNode(Node):
         self._last_tf_ns: int | None = None
         self._last_sample_monotonic: float | None = None
 
-        self._odom_publisher = self.create_publisher(Odometry, "odom", STREAM)
-        self._tf_publisher = self.create_publisher(TFMessage, "/tf", STREAM)
-        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._odom_publisher = self.create_publisher(Odometry, names.ODOM, STREAM)
+        self._tf_publisher = self.create_publisher(TFMessage, names.TF, STREAM)
+        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
 
         self._subscription = self.create_subscription(
-            JointState, "joint_states", self.on_joint_states, STREAM)
+            JointState, names.JOINT_STATES, self.on_joint_states, STREAM)
 
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.on_diagnostics_tick,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))

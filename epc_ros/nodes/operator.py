@@ -27,6 +27,7 @@ from epc_ros.core.sim.operator_behaviour import (
 )
 from epc_ros.core.sim.operator_model import operator_input
 from epc_ros.core.sim.scenario import OperatorNodeParameters, load_scenario, resolve_scenario_file
+from epc_ros.graph import names
 from epc_ros.ros_io import plant_io
 from epc_ros.ros_io.conversions import NS_PER_S, stamp_to_ns
 from epc_ros.ros_io.node_main import run_node
@@ -62,13 +63,13 @@ class OperatorNode(Node):
         self._last_stamp_ns = 0
 
         self._diagnostics_publisher = self.create_publisher(
-            DiagnosticArray, "/diagnostics", STREAM)
+            DiagnosticArray, names.DIAGNOSTICS, STREAM)
         if self._scenario.vehicle is VehicleKind.SCOOTER:
             self._wrench_publisher = self.create_publisher(
-                WrenchStamped, "operator/handle_wrench", STREAM)
+                WrenchStamped, names.HANDLE_WRENCH, STREAM)
         else:
-            self._joy_publisher = self.create_publisher(Joy, "joy", STREAM)
-        self.create_subscription(Odometry, "sim/ground_truth", self.on_ground_truth, STREAM)
+            self._joy_publisher = self.create_publisher(Joy, names.JOY, STREAM)
+        self.create_subscription(Odometry, names.GROUND_TRUTH, self.on_ground_truth, STREAM)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.on_diagnostics_tick,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"following scenario {self._scenario.name!r} ({scenario_file})")

@@ -37,6 +37,7 @@ from epc_ros.core.sim.plant_models import (
     WheelchairPlantParameters,
 )
 from epc_ros.core.sim.scenario import PlantNodeParameters, load_scenario, resolve_scenario_file
+from epc_ros.graph import names
 from epc_ros.ros_io import plant_io
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.node_main import StopRequest, run_node
@@ -50,7 +51,7 @@ DIAGNOSTICS_PERIOD_S = 1.0
 LINGER_S = 0.5  # wall s between the final diagnostic and exit, so it is delivered
 LOG_THROTTLE_S = 1.0
 CLOCK_PERIOD_NS = 10_000_000  # /clock at most every 10 ms of sim time (100 Hz)
-IGNORED_TOPICS = frozenset({"/rosout", "/parameter_events"})
+IGNORED_TOPICS = frozenset({names.ROSOUT, names.PARAMETER_EVENTS})
 """Every node publishes these; a required subscriber need not record them."""
 
 MODEL_SCHEMAS = {
@@ -107,26 +108,26 @@ class PlantNode(Node):
         frames = {"frame_id": self._params.odom_frame_id,
                   "child_frame_id": self._params.base_frame_id}
         self._frames = frames
-        self._clock_publisher = self.create_publisher(ClockMessage, "/clock", STREAM)
-        self._ground_truth_publisher = self.create_publisher(Odometry, "sim/ground_truth", STREAM)
-        self._joint_state_publisher = self.create_publisher(JointState, "joint_states", STREAM)
-        self._obstacle_publisher = self.create_publisher(MarkerArray, "sim/obstacles", LATCHED)
+        self._clock_publisher = self.create_publisher(ClockMessage, names.CLOCK, STREAM)
+        self._ground_truth_publisher = self.create_publisher(Odometry, names.GROUND_TRUTH, STREAM)
+        self._joint_state_publisher = self.create_publisher(JointState, names.JOINT_STATES, STREAM)
+        self._obstacle_publisher = self.create_publisher(MarkerArray, names.OBSTACLES, LATCHED)
         self._diagnostics_publisher = self.create_publisher(
-            DiagnosticArray, "/diagnostics", STREAM)
+            DiagnosticArray, names.DIAGNOSTICS, STREAM)
         self._outputs = [self._ground_truth_publisher, self._joint_state_publisher]
         if self._vehicle is VehicleKind.SCOOTER:
             self._wrench_publisher = self.create_publisher(
-                WrenchStamped, "ft_sensor/wrench", STREAM)
+                WrenchStamped, names.FT_WRENCH, STREAM)
             self._outputs.append(self._wrench_publisher)
             self._inputs = [
-                self.create_subscription(Float64MultiArray, "steering_controller/commands",
+                self.create_subscription(Float64MultiArray, names.STEERING_COMMANDS,
                                          self.on_command, COMMAND),
-                self.create_subscription(WrenchStamped, "operator/handle_wrench",
+                self.create_subscription(WrenchStamped, names.HANDLE_WRENCH,
                                          self.on_handle_wrench, STREAM),
             ]
         else:
             self._inputs = [self.create_subscription(
-                Float64MultiArray, "wheel_controller/commands", self.on_command, COMMAND)]
+                Float64MultiArray, names.WHEEL_COMMANDS, self.on_command, COMMAND)]
 
         self._obstacle_publisher.publish(plant_io.obstacle_markers(
             self._scenario.obstacles, frame_id=self._params.odom_frame_id))
@@ -228,7 +229,7 @@ class PlantNode(Node):
                 self._begin_run()
         elif self._phase in (Phase.AWAITING_WRENCH, Phase.AWAITING_COMMAND):
             if now - self._phase_since > self._params.lockstep_watchdog_s:
-                awaited = ("operator/handle_wrench" if self._phase is Phase.AWAITING_WRENCH
+                awaited = (names.HANDLE_WRENCH if self._phase is Phase.AWAITING_WRENCH
                            else "driver command")
                 self._fail(f"lockstep watchdog: no {awaited} for step {self._step_index} "
                            f"within {self._params.lockstep_watchdog_s:g} s")

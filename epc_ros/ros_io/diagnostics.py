@@ -5,6 +5,7 @@ from __future__ import annotations
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
+from epc_ros.graph import names
 from epc_ros.ros_io.qos import STREAM
 
 __all__ = ["DiagnosticsPublisher"]
@@ -22,7 +23,7 @@ class DiagnosticsPublisher:
 
     def __init__(self, node: Node, *, period_s: float = 1.0) -> None:
         self._node = node
-        self._publisher = node.create_publisher(DiagnosticArray, "/diagnostics", STREAM)
+        self._publisher = node.create_publisher(DiagnosticArray, names.DIAGNOSTICS, STREAM)
         self._level = "ok"
         self._message = "starting"
         self._worst_level = "ok"

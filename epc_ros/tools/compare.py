@@ -26,12 +26,13 @@ import numpy as np
 from epc_ros.bag.controller_inputs import topic_names
 from epc_ros.bag.reader import BagReader, BagReadError
 from epc_ros.core.files.path_files import load_path_yaml
+from epc_ros.graph import names
 from epc_ros.tools.rerun import run_parameters_file
 from epc_ros.tools.run_report import STATE_TOPIC, TRUTH_TOPIC, summarize_series
 
 __all__ = ["RunSeries", "load_series", "compare_runs", "markdown_table", "plot_overlay", "main"]
 
-ODOM_TOPIC = "/odom"
+ODOM_TOPIC = names.resolved(names.ODOM)
 TABLE_ROWS = (
     ("ticks", "ticks", "{:d}"),
     ("time [s]", "sim_time_s", "{:.2f}"),
@@ -81,15 +82,15 @@ def load_series(bag: Path) -> RunSeries:
     Raises:
         BagReadError: unreadable, or no /epc/state.
     """
-    names = topic_names("/")
+    resolved_topics = topic_names("/")
     with BagReader(bag) as reader:
         topics = reader.topics
         if STATE_TOPIC not in topics:
             raise BagReadError(f"{bag}: no {STATE_TOPIC} in the bag: not a controller run")
         trajectory = TRUTH_TOPIC if TRUTH_TOPIC in topics else ODOM_TOPIC
-        scooter = names["steering_command"] in topics
+        scooter = resolved_topics[names.STEERING_COMMAND] in topics
         state_rows, pose_rows, definition = [], [], None
-        wanted = [STATE_TOPIC, trajectory, names["epc/path_definition"]]
+        wanted = [STATE_TOPIC, trajectory, resolved_topics[names.PATH_DEFINITION]]
         for record in reader.messages([t for t in wanted if t in topics]):
             message = record.message
             if record.topic == STATE_TOPIC:

@@ -46,6 +46,7 @@ from epc_ros.core.sim.fault_injection import (
     load_fault_schedule,
 )
 from epc_ros.core.sim.plant_models import WheelchairPlantParameters
+from epc_ros.graph import names
 
 __all__ = ["CAMPAIGN", "FaultRun", "run_campaign_run", "analyse_run", "main",
            "render_markdown", "update_readme"]
@@ -53,13 +54,13 @@ __all__ = ["CAMPAIGN", "FaultRun", "run_campaign_run", "analyse_run", "main",
 BEGIN = "<!-- BEGIN GENERATED: faults (make faults) -->"
 END = "<!-- END GENERATED: faults -->"
 NS_PER_S = 1_000_000_000
-INPUT_PREFIX = "sim/raw"
+INPUT_PREFIX = names.RAW_INPUT_PREFIX
 
-HAND_TOPICS = {"wheelchair": "joy", "scooter": "operator/handle_wrench"}
+HAND_TOPICS = {"wheelchair": names.JOY, "scooter": names.HANDLE_WRENCH}
 """Where the person's hand is relayed: a neutral window there is the person letting go."""
 
-PRODUCERS = {"joy": "operator", "operator/handle_wrench": "operator",
-             "ft_sensor/wrench": "plant", "joint_states": "plant", "odom": "odometry"}
+PRODUCERS = {names.JOY: "operator", names.HANDLE_WRENCH: "operator",
+             names.FT_WRENCH: "plant", names.JOINT_STATES: "plant", names.ODOM: "odometry"}
 """Which node publishes each device topic the injector can sit behind."""
 
 LATENCY_ALLOWANCE_S = 0.4
@@ -79,7 +80,8 @@ RECOVERED_SPEED_MPS = {"wheelchair": 0.3, "scooter": 0.15}
 faster than this again before the next fault (the Scooter is pushed off again by a walking
 person: slower to get going than a joystick)."""
 
-RECORDED_BY_KILLED_RECORDERS = ("/epc/state", "/sim/ground_truth")
+RECORDED_BY_KILLED_RECORDERS = (names.resolved(names.ELASTIC_STATE),
+                                names.resolved(names.GROUND_TRUTH))
 """What each extra (killed) recorder records: stamped 100 Hz streams, compared by stamp."""
 
 
@@ -102,7 +104,7 @@ class FaultRun:
     full_disk: bool = False
 
 
-def _fault_then_neutral(at_s: float, kind: str, topic: str, *, hand_topic: str = "joy",
+def _fault_then_neutral(at_s: float, kind: str, topic: str, *, hand_topic: str = names.JOY,
                         duration_s: float = 0.9, neutral_s: float = 1.0, **extra) -> list[dict]:
     """A sample fault, then the neutral input the recovery rule asks of the person."""
     return [{"at_s": at_s, "kind": kind, "topic": topic, "duration_s": duration_s, **extra},
@@ -116,17 +118,17 @@ WHEELCHAIR_SCHEDULE = (
     # graph's first seconds have stalls of their own). Each fault lasts past the stop it
     # causes (detection limit + v/a_max), then the person centres the joystick, as the
     # recovery rule asks.
-    {"at_s": 0.0, "kind": "deflect", "topic": "joy", "duration_s": 2.5,
+    {"at_s": 0.0, "kind": "deflect", "topic": names.JOY, "duration_s": 2.5,
      "label": "start-up: joystick deflected"},
-    *_fault_then_neutral(10.0, "nan", "joy"),
-    *_fault_then_neutral(13.5, "inf", "joy"),
-    *_fault_then_neutral(17.0, "absurd", "joy"),
-    *_fault_then_neutral(20.5, "future_stamp", "joy"),
-    *_fault_then_neutral(24.0, "past_stamp", "joy"),
-    *_fault_then_neutral(27.5, "drop", "joy", duration_s=1.4, label="joystick lost"),
-    *_fault_then_neutral(31.4, "drop", "odom", duration_s=1.4, label="odometry lost"),
-    *_fault_then_neutral(35.3, "nan", "odom"),
-    *_fault_then_neutral(38.8, "wrong_frame", "odom"),
+    *_fault_then_neutral(10.0, "nan", names.JOY),
+    *_fault_then_neutral(13.5, "inf", names.JOY),
+    *_fault_then_neutral(17.0, "absurd", names.JOY),
+    *_fault_then_neutral(20.5, "future_stamp", names.JOY),
+    *_fault_then_neutral(24.0, "past_stamp", names.JOY),
+    *_fault_then_neutral(27.5, "drop", names.JOY, duration_s=1.4, label="joystick lost"),
+    *_fault_then_neutral(31.4, "drop", names.ODOM, duration_s=1.4, label="odometry lost"),
+    *_fault_then_neutral(35.3, "nan", names.ODOM),
+    *_fault_then_neutral(38.8, "wrong_frame", names.ODOM),
     # Process faults: at_s is "not before". After a restart the runner waits until the node
     # is back (seconds on a loaded machine), asks the injector for the neutral input a
     # restarted controller needs, and waits until the wheelchair moves again.
@@ -140,18 +142,18 @@ SCOOTER_SCHEDULE = (
     # Encoder faults first, while the Scooter rolls at pace (a wheel that does not turn shows
     # no slip). Glide wheel 0 rolls fully when going straight, so its fault is nameable
     # (glide wheel 1 and a front-wheel skid look alike then: flagged, not named).
-    {"at_s": 5.5, "kind": "encoder_stuck", "topic": "joint_states", "joint": "glide_wheel_0",
+    {"at_s": 5.5, "kind": "encoder_stuck", "topic": names.JOINT_STATES, "joint": "glide_wheel_0",
      "duration_s": 1.5},
-    {"at_s": 7.5, "kind": "encoder_slip", "topic": "joint_states", "joint": "glide_wheel_2",
+    {"at_s": 7.5, "kind": "encoder_slip", "topic": names.JOINT_STATES, "joint": "glide_wheel_2",
      "duration_s": 1.5, "value": 3.0},
     # After each F/T fault the person lets go of the handle (hands off: tared and neutral
     # again); the Scooter needs about 3 s to be back at pace.
-    *_fault_then_neutral(11.5, "nan", "ft_sensor/wrench", hand_topic="operator/handle_wrench",
+    *_fault_then_neutral(11.5, "nan", names.FT_WRENCH, hand_topic=names.HANDLE_WRENCH,
                          duration_s=0.6, neutral_s=1.2),
-    *_fault_then_neutral(16.0, "saturate", "ft_sensor/wrench",
-                         hand_topic="operator/handle_wrench", duration_s=0.6, neutral_s=1.2),
-    *_fault_then_neutral(20.5, "wrong_frame", "ft_sensor/wrench",
-                         hand_topic="operator/handle_wrench", duration_s=0.6, neutral_s=1.2),
+    *_fault_then_neutral(16.0, "saturate", names.FT_WRENCH,
+                         hand_topic=names.HANDLE_WRENCH, duration_s=0.6, neutral_s=1.2),
+    *_fault_then_neutral(20.5, "wrong_frame", names.FT_WRENCH,
+                         hand_topic=names.HANDLE_WRENCH, duration_s=0.6, neutral_s=1.2),
 )
 
 CAMPAIGN = (
@@ -181,12 +183,12 @@ class SimClock:
         rclpy.init(context=self._context)
         self._node = Node("epc_ros_fault_campaign", context=self._context)
         self.now_s = 0.0
-        self._node.create_subscription(Clock, "/clock", self._on_clock, STREAM)
-        self._path_publisher = self._node.create_publisher(String, "epc/path_request", LATCHED)
-        self._request_publisher = self._node.create_publisher(String, "sim/fault_requests",
+        self._node.create_subscription(Clock, names.CLOCK, self._on_clock, STREAM)
+        self._path_publisher = self._node.create_publisher(String, names.PATH_REQUEST, LATCHED)
+        self._request_publisher = self._node.create_publisher(String, names.FAULT_REQUESTS,
                                                               STREAM)
         self.speed_mps = 0.0
-        self._node.create_subscription(Odometry, "sim/ground_truth", self._on_truth, STREAM)
+        self._node.create_subscription(Odometry, names.GROUND_TRUTH, self._on_truth, STREAM)
         # Readiness of restarted nodes: on the graph is not enough (a loaded machine takes
         # seconds from there to the first output).
         self.state_reason: str | None = None
@@ -195,8 +197,8 @@ class SimClock:
         self._auto_neutral: tuple[str, float] | None = None
         self._last_request_s = -math.inf
         self.auto_requests: list[dict] = []
-        self._node.create_subscription(ElasticState, "epc/state", self._on_state, STREAM)
-        self._node.create_subscription(Float64MultiArray, "wheel_controller/commands",
+        self._node.create_subscription(ElasticState, names.ELASTIC_STATE, self._on_state, STREAM)
+        self._node.create_subscription(Float64MultiArray, names.WHEEL_COMMANDS,
                                        self._on_wheel_command, STREAM)
         self._string = String
         self._executor = SingleThreadedExecutor(context=self._context)
@@ -352,7 +354,7 @@ def _rejoin(clock: SimClock, node: str, since: dict, done: list[dict]) -> None:
                  "at_s": clock.now_s, "sim_s": clock.now_s})
     if node == "controller":
         # A restarted controller starts unarmed: the person centres the joystick once.
-        entry = {"at_s": round(clock.now_s + 0.3, 3), "kind": "neutral", "topic": "joy",
+        entry = {"at_s": round(clock.now_s + 0.3, 3), "kind": "neutral", "topic": names.JOY,
                  "duration_s": 1.5, "label": "recovery: neutral input"}
         clock.request_fault(entry)
         done.append({"action": "neutral requested", "node": "", "at_s": entry["at_s"],
@@ -476,30 +478,31 @@ def load_series(bag: Path) -> RunSeries:
     from epc_ros.bag.reader import BagReader
 
     state, truth, cmd_vel, wheels, diagnostics, events = [], [], [], [], [], []
-    topics = ["/epc/state", "/sim/ground_truth", "/cmd_vel", "/wheel_controller/commands",
-              "/steering_controller/commands", "/diagnostics", "/sim/fault_events"]
+    topics = [names.resolved(name) for name in (
+        names.ELASTIC_STATE, names.GROUND_TRUTH, names.CMD_VEL, names.WHEEL_COMMANDS,
+        names.STEERING_COMMANDS, names.DIAGNOSTICS, names.FAULT_EVENTS)]
     with BagReader(bag) as reader:
         present = [t for t in topics if t in reader.topics]
         for item in reader.messages(present):
             message = item.message
-            if item.topic == "/epc/state":
+            if item.topic == names.resolved(names.ELASTIC_STATE):
                 state.append((_stamp_s(message), message.speed, message.mode,
                               message.fault_reason))
-            elif item.topic == "/sim/ground_truth":
+            elif item.topic == names.resolved(names.GROUND_TRUTH):
                 linear = message.twist.twist.linear
                 truth.append((_stamp_s(message), math.hypot(linear.x, linear.y)))
-            elif item.topic == "/cmd_vel":
+            elif item.topic == names.resolved(names.CMD_VEL):
                 cmd_vel.append((_stamp_s(message),))
             elif item.topic.endswith("controller/commands"):
                 wheels.append((item.log_time_ns / NS_PER_S,))
-            elif item.topic == "/diagnostics":
+            elif item.topic == names.DIAGNOSTICS:
                 for status in message.status:
                     level = status.level if isinstance(status.level, int) else int.from_bytes(
                         bytes(status.level), "little")
                     diagnostics.append((_stamp_s(message), status.name, int(level),
                                         status.message,
                                         {kv.key: kv.value for kv in status.values}))
-            elif item.topic == "/sim/fault_events":
+            elif item.topic == names.resolved(names.FAULT_EVENTS):
                 events.append(json.loads(message.data))
     state.sort(key=lambda row: row[0])
     return RunSeries(
@@ -534,7 +537,7 @@ def _sample_fault_result(fault: Fault, series: RunSeries, next_onset_s: float, *
     onset = fault.at_s
     is_timeout = fault.kind is FaultKind.DROP
     detection_limit_s = LATENCY_ALLOWANCE_S + ((
-        controller.pose_timeout_s if fault.topic == "odom" else controller.intent_timeout_s)
+        controller.pose_timeout_s if fault.topic == names.ODOM else controller.intent_timeout_s)
         if is_timeout else 0.0)
     unsafe = np.isin(state[:, 2], (int(Mode.FAULT), int(Mode.STOPPED)))
     detected = _first_at_or_after(state[:, 0], unsafe, onset)

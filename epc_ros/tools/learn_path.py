@@ -20,10 +20,11 @@ import numpy as np
 from epc_ros.bag.reader import BagReader, BagReadError
 from epc_ros.core.files.path_files import load_path_file, path_to_yaml
 from epc_ros.core.geometry.path_learning import LearnedPath, PathLearningParameters, learn_path
+from epc_ros.graph import names
 
 __all__ = ["read_trajectory", "main"]
 
-TRAJECTORY_TOPICS = ("sim/ground_truth", "odom")
+TRAJECTORY_TOPICS = (names.GROUND_TRUTH, names.ODOM)
 
 
 def _topic(topics, suffix: str) -> str | None:

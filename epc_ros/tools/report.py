@@ -34,16 +34,17 @@ import yaml
 from epc_ros.bag.reader import BagReader, BagReadError
 from epc_ros.core.analysis import trial_analysis as ta
 from epc_ros.core.analysis.run_metrics import max_abs_after, release_index, travelled_distance
+from epc_ros.graph import names
 from epc_ros.tools.run_report import plot_run, summarize_series
 
 __all__ = ["TrialData", "find_trials", "load_trial", "analyse", "main"]
 
-STATE = "epc/state"
-TRUTH = "sim/ground_truth"
-ODOM = "odom"
-WRENCH = "ft_sensor/wrench"
-PATH_DEFINITION = "epc/path_definition"
-OBSTACLES = "sim/obstacles"
+STATE = names.ELASTIC_STATE
+TRUTH = names.GROUND_TRUTH
+ODOM = names.ODOM
+WRENCH = names.FT_WRENCH
+PATH_DEFINITION = names.PATH_DEFINITION
+OBSTACLES = names.OBSTACLES
 DIRECTION_PATTERN = r"^(?P<direction>.+?)[_-]?trial[_-]?\d+$"
 NS_PER_S = 1e9
 

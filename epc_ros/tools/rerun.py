@@ -48,6 +48,7 @@ from epc_ros.core.control.controller import (
 from epc_ros.core.files.path_files import load_path_file, load_path_yaml
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.core.parameters import parameter_specs
+from epc_ros.graph import names
 
 __all__ = [
     "CONTROLLER_SCHEMAS",
@@ -255,7 +256,7 @@ def rerun(bag: Path, *, out: Path | None = None, sets: list[str] | None = None,
     inputs = read_controller_inputs(bag, namespace=namespace, require_path=path_file is None)
     if not inputs.ticks:
         raise BagReadError(f"{bag}: no recorded controller ticks "
-                           f"({topic_names(namespace)['epc/state']} is empty or missing)")
+                           f"({topic_names(namespace)[names.ELASTIC_STATE]} is empty or missing)")
     settings: ControllerNodeParameters = values["node"]
     core = ElasticPathController(
         values[""], wheelchair=values["wheelchair"], scooter=values["scooter"],
@@ -268,19 +269,20 @@ def rerun(bag: Path, *, out: Path | None = None, sets: list[str] | None = None,
     steering = (_steering_samples(inputs, values["scooter_geometry"],
                                   core.scooter.max_curvature_per_m) if scooter else [])
     definitions = list(inputs.path_definitions)
+    resolved_topics = topic_names(namespace)
+    definition_topic = resolved_topics[names.PATH_DEFINITION]
     if path_file is not None:
         core.set_path(load_path_file(path_file))
         current_definition = None
     else:
         current_definition = definitions[0][1]
-        core.set_path(load_path_yaml(current_definition, filename="/epc/path_definition"))
+        core.set_path(load_path_yaml(current_definition, filename=definition_topic))
     switches = sorted([(log, "path", text) for log, text in definitions[1:]]
                       + [(log, "lock", flag) for log, flag in inputs.locks]
                       + [(log, "manual", flag) for log, flag in inputs.manuals],
                       key=lambda item: item[0])
     builders = _message_builders()
     method = core.params.normal_input_method
-    names = topic_names(namespace)
 
     tick_records: list[tuple[int, str, bytes]] = []
     max_state = max_command = 0.0
@@ -296,7 +298,7 @@ def rerun(bag: Path, *, out: Path | None = None, sets: list[str] | None = None,
             next_switch += 1
             if kind == "path" and value != current_definition:
                 current_definition = value
-                core.set_path(load_path_yaml(value, filename="/epc/path_definition"))
+                core.set_path(load_path_yaml(value, filename=definition_topic))
             elif kind == "lock":
                 core.locked = value
             elif kind == "manual":
@@ -328,28 +330,30 @@ def rerun(bag: Path, *, out: Path | None = None, sets: list[str] | None = None,
                             _output_command_values(output, scooter)):
                 max_command = max(max_command, abs(a - b))
         if out is not None:
-            tick_records += _tick_records(output, names, scooter, settings, method, builders,
-                                          pair.tick.log_time_ns)
+            tick_records += _tick_records(output, resolved_topics, scooter, settings, method,
+                                          builders, pair.tick.log_time_ns)
     if out is not None:
-        _write_output(out, inputs, names, scooter, settings, tick_records)
+        _write_output(out, inputs, resolved_topics, scooter, settings, tick_records)
     return RerunResult(len(outputs), wall_time_s, max_state, max_command, mismatched_modes,
                        out, tuple(str(d) for d in inputs.damage))
 
 
-def _write_output(out: Path, inputs: ControllerInputs, names: dict[str, str], scooter: bool,
+def _write_output(out: Path, inputs: ControllerInputs, resolved_topics: dict[str, str],
+                  scooter: bool,
                   settings: ControllerNodeParameters, tick_records: list[tuple[int, str, bytes]]
                   ) -> None:
     """The new bag: the re-run's state and commands, and the inputs and path as recorded
     (so it is a self-contained run), all in log-time order."""
     store = typestore()
-    command_topic = names["steering_command"] if scooter else names["cmd_vel"]
+    command_topic = resolved_topics[names.STEERING_COMMAND if scooter else names.CMD_VEL]
     command_type = ("epc_ros_msgs/msg/SteeringCommand" if scooter
                     else "geometry_msgs/msg/TwistStamped" if settings.publish_stamped_twist
                     else "geometry_msgs/msg/Twist")
-    copied = [names[n] for n in ("odom", "user_intent", "joint_states", "epc/path_definition",
-                                 "epc/lock", "epc/manual") if names[n] in inputs.topics]
+    copied = [resolved_topics[n] for n in (names.ODOM, names.USER_INTENT, names.JOINT_STATES,
+                                           names.PATH_DEFINITION, names.LOCK, names.MANUAL)
+              if resolved_topics[n] in inputs.topics]
     with BagWriter(out, store=store) as writer, BagReader(inputs.bag) as reader:
-        writer.add_topic(names["epc/state"], "epc_ros_msgs/msg/ElasticState")
+        writer.add_topic(resolved_topics[names.ELASTIC_STATE], "epc_ros_msgs/msg/ElasticState")
         writer.add_topic(command_topic, command_type)
         for topic in copied:
             info = reader.topics[topic]
@@ -361,7 +365,7 @@ def _write_output(out: Path, inputs: ControllerInputs, names: dict[str, str], sc
             writer.write(topic, data, log_time_ns)
 
 
-def _tick_records(output: ControllerOutput, names: dict[str, str], scooter: bool,
+def _tick_records(output: ControllerOutput, resolved_topics: dict[str, str], scooter: bool,
                   settings: ControllerNodeParameters, method: int, builders,
                   log_time_ns: int) -> list[tuple[int, str, bytes]]:
     """One tick's command and state, serialized, at the recorded tick's log time."""
@@ -370,9 +374,9 @@ def _tick_records(output: ControllerOutput, names: dict[str, str], scooter: bool
     msgtype, command = _command_message(output, scooter=scooter,
                                         stamped=settings.publish_stamped_twist,
                                         base=settings.base_frame_id, builders=builders)
-    command_topic = names["steering_command"] if scooter else names["cmd_vel"]
+    command_topic = resolved_topics[names.STEERING_COMMAND if scooter else names.CMD_VEL]
     return [(log_time_ns, command_topic, bytes(store.serialize_cdr(command, msgtype))),
-            (log_time_ns, names["epc/state"],
+            (log_time_ns, resolved_topics[names.ELASTIC_STATE],
              bytes(store.serialize_cdr(state, "epc_ros_msgs/msg/ElasticState")))]
 
 

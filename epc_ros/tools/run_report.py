@@ -15,11 +15,12 @@ from epc_ros.core.analysis.run_metrics import (
     settling_distance,
     travelled_distance,
 )
+from epc_ros.graph import names
 
 __all__ = ["load_run_series", "summarize_series", "summarize_run", "plot_run"]
 
-STATE_TOPIC = "/epc/state"
-TRUTH_TOPIC = "/sim/ground_truth"
+STATE_TOPIC = names.resolved(names.ELASTIC_STATE)
+TRUTH_TOPIC = names.resolved(names.GROUND_TRUTH)
 AFTER_RELEASE_M = 2.0
 SETTLED_AFTER_RELEASE_M = 3.0
 
