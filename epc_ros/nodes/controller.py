@@ -36,7 +36,7 @@ from epc_ros.ros_io.controller_io import (
     twist_messages,
 )
 from epc_ros.ros_io.conversions import stamp_to_ns
-from epc_ros.ros_io.diagnostics import DiagnosticsPublisher
+from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Level
 from epc_ros.ros_io.node_main import DeadlineSchedule, run_node
 from epc_ros.ros_io.parameters import declare_schemas
 from epc_ros.ros_io.qos import COMMAND, LATCHED, NEWEST_ONLY, STREAM
@@ -249,7 +249,7 @@ class ControllerNode(Node):
                 or output.stamp_ns - self.last_marker_stamp_ns >= MARKER_PERIOD_NS):
             self.last_marker_stamp_ns = output.stamp_ns
             self.marker_publisher.publish(self.markers(output))
-        level = {Mode.FAULT: "error", Mode.STOPPED: "warn"}.get(output.mode, "ok")
+        level = {Mode.FAULT: Level.ERROR, Mode.STOPPED: Level.WARN}.get(output.mode, Level.OK)
         self.diagnostics.report(level, output.fault_reason or output.mode.name.lower(),
                                 mode=output.mode.name, rejected_messages=self.rejected,
                                 limits_engaged=output.limits)

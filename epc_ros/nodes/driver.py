@@ -31,10 +31,8 @@ from __future__ import annotations
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from epc_ros_msgs.msg import SteeringCommand
 from geometry_msgs.msg import Twist, TwistStamped
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -52,19 +50,17 @@ from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.graph import names
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.device_io import (
-    diagnostic_array,
     float64_array,
     joint_positions,
-    publish_health,
     twist_command,
 )
+from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_schemas
 from epc_ros.ros_io.qos import COMMAND, STREAM
 
 __all__ = ["DriverNode", "main"]
 
-DIAGNOSTICS_PERIOD_S = 1.0
 COMMANDS_LOST_AFTER_S = 1.0
 LOG_THROTTLE_S = 1.0
 
@@ -101,7 +97,6 @@ class DriverNode(Node):
             self._steering = SteeringDriver(geometry, self._params)
             self._command_publisher = self.create_publisher(
                 Float64MultiArray, names.STEERING_COMMANDS, COMMAND)
-        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
 
         if self._vehicle is Vehicle.WHEELCHAIR:
             twist_type = TwistStamped if self._params.use_stamped_twist else Twist
@@ -113,8 +108,8 @@ class DriverNode(Node):
             self.create_subscription(JointState, names.JOINT_STATES, self.on_joint_states, STREAM)
 
         self._start_timeout_timer()
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self.on_diagnostics_tick,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.diagnostics = DiagnosticsPublisher(
+            self, sample=self._health, hardware_id=self._command_publisher.topic_name)
 
     # -- parameters -----------------------------------------------------------------------
 
@@ -214,10 +209,6 @@ class DriverNode(Node):
             except Exception:  # noqa: BLE001
                 pass
 
-    def on_diagnostics_tick(self) -> None:
-        """Publish this node's health on /diagnostics (1 Hz, wall clock)."""
-        publish_health(self, self._diagnostics_publisher, self._diagnostics)
-
     # -- helpers --------------------------------------------------------------------------
 
     def _now_ns(self) -> int:
@@ -250,7 +241,8 @@ class DriverNode(Node):
         self.get_logger().error(f"driver callback failed: {err!r}",
                                 throttle_duration_sec=LOG_THROTTLE_S)
 
-    def _diagnostics(self) -> DiagnosticArray:
+    def _health(self) -> Health:
+        """This node's health for /diagnostics (sampled once a wall second)."""
         values: dict[str, object] = {
             "vehicle": self._vehicle.value,
             "mode": "lockstep" if self._params.lockstep else "realtime",
@@ -273,23 +265,20 @@ class DriverNode(Node):
             values["measured_steering"] = ("" if measured is None
                                            else " ".join(f"{value:.4g}" for value in measured))
         if is_timed_out:
-            level = DiagnosticStatus.WARN
+            level = Level.WARN
             text = f"no cmd_vel for over {self._params.command_timeout_s:g} s: braking / stopped"
         elif self._last_command_monotonic is None:
-            level, text = DiagnosticStatus.WARN, "no command yet"
+            level, text = Level.WARN, "no command yet"
         elif time.monotonic() - self._last_command_monotonic > COMMANDS_LOST_AFTER_S:
             age = time.monotonic() - self._last_command_monotonic
-            level, text = DiagnosticStatus.STALE, f"no command for {age:.1f} s"
+            level, text = Level.STALE, f"no command for {age:.1f} s"
         elif self._errors:
-            level, text = DiagnosticStatus.ERROR, self._last_note or "internal errors"
+            level, text = Level.ERROR, self._last_note or "internal errors"
         elif self._last_note:
-            level, text = DiagnosticStatus.WARN, self._last_note
+            level, text = Level.WARN, self._last_note
         else:
-            level, text = DiagnosticStatus.OK, "driving"
-        return diagnostic_array(
-            stamp_ns=self._now_ns(), name=f"driver: {self._vehicle.value}",
-            hardware_id=self._command_publisher.topic_name, level=level, message=text,
-            values=values)
+            level, text = Level.OK, "driving"
+        return Health(level, text, values)
 
 
 def main(args: list[str] | None = None) -> int:

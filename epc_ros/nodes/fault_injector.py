@@ -38,7 +38,7 @@ from epc_ros.core.sim.fault_injection import (
 )
 from epc_ros.graph import names
 from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns
-from epc_ros.ros_io.diagnostics import DiagnosticsPublisher
+from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Level
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_schemas
 from epc_ros.ros_io.qos import STREAM
@@ -77,7 +77,7 @@ class FaultInjectorNode(Node):
             self._relays[topic] = self.create_publisher(message_type, topic, STREAM)
             self.create_subscription(message_type, f"{prefix}/{topic}",
                                      lambda message, t=topic: self.on_sample(t, message), STREAM)
-        self.diagnostics.report("ok", f"relaying {', '.join(self._relays) or 'nothing'}; "
+        self.diagnostics.report(Level.OK, f"relaying {', '.join(self._relays) or 'nothing'}; "
                                 f"{len(self._faults)} faults scheduled")
 
     def on_fault_request(self, message: String) -> None:
@@ -164,7 +164,7 @@ class FaultInjectorNode(Node):
                                f"{stamp_ns / 1e9:.3f} s")
         active = sorted({f.name for f, e in self._reported
                          if e == "start" and (f, "end") not in self._reported})
-        self.diagnostics.report("warn" if active else "ok",
+        self.diagnostics.report(Level.WARN if active else Level.OK,
                                 f"injecting {', '.join(active)}" if active else "relaying",
                                 **dict(self._counts))
 

@@ -17,11 +17,9 @@ from __future__ import annotations
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from epc_ros_msgs.msg import UserIntent
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Joy
@@ -44,19 +42,17 @@ from epc_ros.core.input.input_shaping import (
 from epc_ros.graph import names
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.device_io import (
-    diagnostic_array,
     joy_sample,
-    publish_health,
     user_intent_message,
     wrench_sample,
 )
+from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_schemas
 from epc_ros.ros_io.qos import SENSOR_SUBSCRIPTION, STREAM
 
 __all__ = ["InputNode", "main"]
 
-DIAGNOSTICS_PERIOD_S = 1.0  # the graph contract's 1 Hz
 INPUT_LOST_AFTER_S = 1.0  # wall time without a sample before the diagnostics say STALE
 LOG_THROTTLE_S = 1.0
 
@@ -99,7 +95,6 @@ class InputNode(Node):
             self._device = "force_torque"
 
         self._intent_publisher = self.create_publisher(UserIntent, names.USER_INTENT, STREAM)
-        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
 
         if self._vehicle is Vehicle.WHEELCHAIR:
             self._subscription = self.create_subscription(
@@ -108,8 +103,8 @@ class InputNode(Node):
             self._subscription = self.create_subscription(
                 WrenchStamped, names.FT_WRENCH, self.on_wrench, SENSOR_SUBSCRIPTION)
 
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self.on_diagnostics_tick,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.diagnostics = DiagnosticsPublisher(
+            self, sample=self._health, hardware_id=self._subscription.topic_name)
 
     # -- parameters -----------------------------------------------------------------------
 
@@ -217,10 +212,6 @@ class InputNode(Node):
         except Exception as err:  # noqa: BLE001 - no exception may escape a callback
             self._internal_error(err, stamp_ns)
 
-    def on_diagnostics_tick(self) -> None:
-        """Publish this node's health on /diagnostics (1 Hz, wall clock)."""
-        publish_health(self, self._diagnostics_publisher, self._diagnostics)
-
     # -- helpers --------------------------------------------------------------------------
 
     def _now_ns(self) -> int:
@@ -259,10 +250,12 @@ class InputNode(Node):
         except Exception:  # noqa: BLE001
             pass
 
-    def _diagnostics(self) -> DiagnosticArray:
+    def _health(self) -> Health:
+        """This node's health for /diagnostics (sampled once a wall second)."""
         total = sum(self._rejections.values())
         values: dict[str, object] = {
             "vehicle": self._vehicle.value,
+            "device": self._device,
             "samples": self._samples,
             "enabled": self._is_enabled,
             "neutral_seen": self._interlock.is_armed,
@@ -275,20 +268,17 @@ class InputNode(Node):
             values["tared"] = self._wrench.is_tared
             values["bias"] = " ".join(f"{value:.4g}" for value in self._wrench.bias_in_sensor)
         if self._last_sample_monotonic is None:
-            level, text = DiagnosticStatus.WARN, "no input yet"
+            level, text = Level.WARN, "no input yet"
         elif time.monotonic() - self._last_sample_monotonic > INPUT_LOST_AFTER_S:
             age = time.monotonic() - self._last_sample_monotonic
-            level, text = DiagnosticStatus.STALE, f"no input for {age:.1f} s"
+            level, text = Level.STALE, f"no input for {age:.1f} s"
         elif self._errors:
-            level, text = DiagnosticStatus.ERROR, self._last_note or "internal errors"
+            level, text = Level.ERROR, self._last_note or "internal errors"
         elif not self._is_enabled:
-            level, text = DiagnosticStatus.WARN, f"disabled: {self._last_note}"
+            level, text = Level.WARN, f"disabled: {self._last_note}"
         else:
-            level, text = DiagnosticStatus.OK, "enabled"
-        return diagnostic_array(
-            stamp_ns=self._now_ns(), name=f"input: {self._device}",
-            hardware_id=self._subscription.topic_name, level=level, message=text,
-            values=values)
+            level, text = Level.OK, "enabled"
+        return Health(level, text, values)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -29,9 +29,7 @@ import sys
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from tf2_msgs.msg import TFMessage
@@ -53,19 +51,17 @@ from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.graph import names
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.device_io import (
-    diagnostic_array,
     joint_positions,
     odometry_message,
-    publish_health,
     transform_message,
 )
+from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_schemas
 from epc_ros.ros_io.qos import STREAM
 
 __all__ = ["OdometryNode", "main"]
 
-DIAGNOSTICS_PERIOD_S = 1.0
 INPUT_LOST_AFTER_S = 1.0
 LOG_THROTTLE_S = 1.0
 FUTURE_TOLERANCE_NS = 500_000_000
@@ -108,13 +104,12 @@ class OdometryNode(Node):
 
         self._odom_publisher = self.create_publisher(Odometry, names.ODOM, STREAM)
         self._tf_publisher = self.create_publisher(TFMessage, names.TF, STREAM)
-        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, 10)
 
         self._subscription = self.create_subscription(
             JointState, names.JOINT_STATES, self.on_joint_states, STREAM)
 
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self.on_diagnostics_tick,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.diagnostics = DiagnosticsPublisher(
+            self, sample=self._health, hardware_id=self._subscription.topic_name)
 
     # -- parameters -----------------------------------------------------------------------
 
@@ -208,11 +203,8 @@ class OdometryNode(Node):
         self.get_logger().warning(f"rejected joint_states ({kind.value}): {reason}",
                                   throttle_duration_sec=LOG_THROTTLE_S)
 
-    def on_diagnostics_tick(self) -> None:
-        """Publish this node's health on /diagnostics (1 Hz, wall clock)."""
-        publish_health(self, self._diagnostics_publisher, self._diagnostics)
-
-    def _diagnostics(self) -> DiagnosticArray:
+    def _health(self) -> Health:
+        """This node's health for /diagnostics (sampled once a wall second)."""
         update = self._last_update
         x, y, yaw = (float(value) for value in self._fusion.pose)
         values: dict[str, object] = {
@@ -233,24 +225,21 @@ class OdometryNode(Node):
             values["suspect_wheel"] = "" if update.suspect_wheel is None else update.suspect_wheel
             values["suspect_excluded"] = update.is_suspect_excluded
         if self._last_sample_monotonic is None:
-            level, text = DiagnosticStatus.WARN, "no joint_states yet"
+            level, text = Level.WARN, "no joint_states yet"
         elif time.monotonic() - self._last_sample_monotonic > INPUT_LOST_AFTER_S:
             age = time.monotonic() - self._last_sample_monotonic
-            level, text = DiagnosticStatus.STALE, f"no joint_states for {age:.1f} s"
+            level, text = Level.STALE, f"no joint_states for {age:.1f} s"
         elif is_fault:
             wheel = update.suspect_wheel
-            level = DiagnosticStatus.ERROR
+            level = Level.ERROR
             text = ("wheel fault: stuck or slipping "
                     + (f"glide wheel {wheel}" if wheel is not None else "wheel (not named)"))
         elif self._errors or (update is not None and not update.ok
                               and not update.reason.startswith(_BASELINE_NOTE)):
-            level, text = DiagnosticStatus.WARN, self._last_note
+            level, text = Level.WARN, self._last_note
         else:
-            level, text = DiagnosticStatus.OK, "fusing"
-        return diagnostic_array(
-            stamp_ns=self.get_clock().now().nanoseconds, name="odometry: wheel fusion",
-            hardware_id=self._subscription.topic_name, level=level, message=text,
-            values=values)
+            level, text = Level.OK, "fusing"
+        return Health(level, text, values)
 
 
 def main(args: list[str] | None = None) -> int:

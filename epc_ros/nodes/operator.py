@@ -12,10 +12,8 @@ import collections
 import math
 import sys
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Joy
 
@@ -30,13 +28,13 @@ from epc_ros.core.sim.scenario import OperatorNodeParameters, load_scenario, res
 from epc_ros.graph import names
 from epc_ros.ros_io import plant_io
 from epc_ros.ros_io.conversions import NS_PER_S, stamp_to_ns
+from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_schemas
 from epc_ros.ros_io.qos import STREAM
 
 __all__ = ["OperatorNode", "main"]
 
-DIAGNOSTICS_PERIOD_S = 1.0
 LOG_THROTTLE_S = 1.0
 
 
@@ -62,16 +60,14 @@ class OperatorNode(Node):
         self._last = (0.0, 0.0, 0.0)
         self._last_stamp_ns = 0
 
-        self._diagnostics_publisher = self.create_publisher(
-            DiagnosticArray, names.DIAGNOSTICS, STREAM)
         if self._scenario.vehicle is VehicleKind.SCOOTER:
             self._wrench_publisher = self.create_publisher(
                 WrenchStamped, names.HANDLE_WRENCH, STREAM)
         else:
             self._joy_publisher = self.create_publisher(Joy, names.JOY, STREAM)
         self.create_subscription(Odometry, names.GROUND_TRUTH, self.on_ground_truth, STREAM)
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self.on_diagnostics_tick,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.diagnostics = DiagnosticsPublisher(
+            self, sample=self._health, stamp_ns=lambda: self._last_stamp_ns)
         self.get_logger().info(f"following scenario {self._scenario.name!r} ({scenario_file})")
 
     def on_ground_truth(self, message: Odometry) -> None:
@@ -110,19 +106,16 @@ class OperatorNode(Node):
             self._joy_publisher.publish(joy)
         self._counts["answered"] += 1
 
-    def on_diagnostics_tick(self) -> None:
-        """1 Hz health report."""
-        level = (DiagnosticStatus.WARN if self._counts["rejected_ground_truth"]
-                 else DiagnosticStatus.OK)
+    def _health(self) -> Health:
+        """This node's health for /diagnostics (sampled once a wall second)."""
+        level = Level.WARN if self._counts["rejected_ground_truth"] else Level.OK
         forward, lateral, torque = self._last
-        self._diagnostics_publisher.publish(plant_io.diagnostic_array(
-            self._last_stamp_ns, "operator: script", level,
-            f"following {self._scenario.name}",
-            {"answered": self._counts["answered"],
-             "rejected_ground_truth": self._counts["rejected_ground_truth"],
-             "s_m": "" if self._tracker.s_m is None else f"{self._tracker.s_m:.3f}",
-             "forward": f"{forward:.3f}", "lateral": f"{lateral:.3f}",
-             "torque": f"{torque:.3f}"}))
+        return Health(level, f"following {self._scenario.name}", {
+            "answered": self._counts["answered"],
+            "rejected_ground_truth": self._counts["rejected_ground_truth"],
+            "s_m": "" if self._tracker.s_m is None else f"{self._tracker.s_m:.3f}",
+            "forward": f"{forward:.3f}", "lateral": f"{lateral:.3f}",
+            "torque": f"{torque:.3f}"})
 
 
 def main(args=None) -> int:

@@ -15,7 +15,6 @@ import enum
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
@@ -40,6 +39,7 @@ from epc_ros.core.sim.scenario import PlantNodeParameters, load_scenario, resolv
 from epc_ros.graph import names
 from epc_ros.ros_io import plant_io
 from epc_ros.ros_io.conversions import stamp_to_ns
+from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.node_main import StopRequest, run_node
 from epc_ros.ros_io.parameters import declare_schemas
 from epc_ros.ros_io.qos import COMMAND, LATCHED, STREAM
@@ -47,7 +47,6 @@ from epc_ros.ros_io.qos import COMMAND, LATCHED, STREAM
 __all__ = ["PlantNode", "main"]
 
 SUPERVISOR_PERIOD_S = 0.05  # wall s between graph / watchdog checks
-DIAGNOSTICS_PERIOD_S = 1.0
 LINGER_S = 0.5  # wall s between the final diagnostic and exit, so it is delivered
 LOG_THROTTLE_S = 1.0
 CLOCK_PERIOD_NS = 10_000_000  # /clock at most every 10 ms of sim time (100 Hz)
@@ -112,8 +111,6 @@ class PlantNode(Node):
         self._ground_truth_publisher = self.create_publisher(Odometry, names.GROUND_TRUTH, STREAM)
         self._joint_state_publisher = self.create_publisher(JointState, names.JOINT_STATES, STREAM)
         self._obstacle_publisher = self.create_publisher(MarkerArray, names.OBSTACLES, LATCHED)
-        self._diagnostics_publisher = self.create_publisher(
-            DiagnosticArray, names.DIAGNOSTICS, STREAM)
         self._outputs = [self._ground_truth_publisher, self._joint_state_publisher]
         if self._vehicle is VehicleKind.SCOOTER:
             self._wrench_publisher = self.create_publisher(
@@ -132,7 +129,8 @@ class PlantNode(Node):
         self._obstacle_publisher.publish(plant_io.obstacle_markers(
             self._scenario.obstacles, frame_id=self._params.odom_frame_id))
         self.create_timer(SUPERVISOR_PERIOD_S, self.on_supervisor_tick, clock=self._wall)
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self.on_diagnostics_tick, clock=self._wall)
+        self.diagnostics = DiagnosticsPublisher(
+            self, sample=self._health, stamp_ns=lambda: self._plant.time_ns)
         self._step_timer = None
         self.get_logger().info(
             f"scenario {self._scenario.name!r} ({scenario_file}): {self._vehicle.value}, "
@@ -240,10 +238,6 @@ class PlantNode(Node):
             return
         self._step_and_publish()
 
-    def on_diagnostics_tick(self) -> None:
-        """1 Hz health report."""
-        self._publish_diagnostics()
-
     # --- the run -----------------------------------------------------------------------------
     def _begin_run(self) -> None:
         self._stepping_since = time.monotonic()
@@ -309,7 +303,7 @@ class PlantNode(Node):
         time_ns = self._plant.time_ns
         if self._vehicle is VehicleKind.SCOOTER:
             self._wrench_publisher.publish(plant_io.wrench_message(
-                time_ns, self._plant.measure_handle_wrench(), frame_id="ft_sensor"))
+                time_ns, self._plant.measure_handle_wrench(), frame_id=names.FT_FRAME))
             positions = [*self._plant.glide_wheel_positions, *self._plant.steering_angles]
             self._joint_state_publisher.publish(plant_io.joint_state_message(
                 time_ns, self._joint_names, positions))
@@ -333,7 +327,7 @@ class PlantNode(Node):
             f"finished: {self._step_index} steps, {self._plant.time_ns / 1e9:g} s simulated "
             f"in {stepping_s:.3f} s wall ({1e3 * stepping_s / max(1, self._step_index):.3f} "
             f"ms per step; step 0 took {first_step_s:.3f} s)")
-        self._publish_diagnostics()
+        self.diagnostics.publish()
         if self._params.exit_when_done:
             self._stop_at = time.monotonic() + LINGER_S
 
@@ -342,7 +336,7 @@ class PlantNode(Node):
         self._set_phase(Phase.FAULT)
         self.exit_code = 1
         self.get_logger().error(reason)
-        self._publish_diagnostics()
+        self.diagnostics.publish()
         self._stop_at = time.monotonic() + LINGER_S
 
     def _set_phase(self, phase: Phase) -> None:
@@ -401,14 +395,14 @@ class PlantNode(Node):
                         if name not in present]
         return missing
 
-    def _publish_diagnostics(self) -> None:
+    def _health(self) -> Health:
+        """This node's health for /diagnostics (sampled once a wall second, and at the end)."""
         if self._phase is Phase.FAULT:
-            level, message = DiagnosticStatus.ERROR, self._fault_reason
+            level, message = Level.ERROR, self._fault_reason
         elif self._phase is Phase.WAITING_FOR_GRAPH and self._missing:
-            level, message = DiagnosticStatus.OK, (
-                f"{self._phase.value}: missing {', '.join(self._missing)}")
+            level, message = Level.OK, f"{self._phase.value}: missing {', '.join(self._missing)}"
         else:
-            level, message = DiagnosticStatus.OK, self._phase.value
+            level, message = Level.OK, self._phase.value
         values = {
             "scenario": self._scenario.name,
             "vehicle": self._vehicle.value,
@@ -426,8 +420,7 @@ class PlantNode(Node):
         }
         if self._vehicle is VehicleKind.WHEELCHAIR:
             values["command_timed_out"] = self._plant.is_timed_out
-        self._diagnostics_publisher.publish(plant_io.diagnostic_array(
-            self._plant.time_ns, "plant: simulation", level, message, values))
+        return Health(level, message, values)
 
 
 def main(args=None) -> int:

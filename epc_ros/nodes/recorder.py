@@ -33,7 +33,7 @@ from rosbags.interfaces import (
 )
 
 from epc_ros.bag.writer import BagWriteError, BagWriter, RecorderParameters, default_bag_path
-from epc_ros.ros_io.diagnostics import DiagnosticsPublisher
+from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_schemas
 
@@ -118,14 +118,12 @@ class RecorderNode(Node):
         self.recorded_subscriptions = {}
         self.skipped_topics: dict[str, str] = {}
         self._now_ns = self._receive_clock()
-        self.diagnostics = DiagnosticsPublisher(self)
-        self.diagnostics.report('ok', f'recording to {self.bag_path}', bag=str(self.bag_path))
+        self.diagnostics = DiagnosticsPublisher(self, sample=self._health)
         # Wall-clock (steady) timers: discovery and fsync must go on while sim time is paused.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.parameters.discovery_period_s, self.on_discovery, clock=steady)
         self.create_timer(min(0.25, self.parameters.flush_period_s / 2), self.on_flush_tick,
                           clock=steady)
-        self.create_timer(1.0, self.on_diagnostics_tick, clock=steady)
         self.get_logger().info(f'recording to {self.bag_path}')
         self.on_discovery()
 
@@ -162,20 +160,19 @@ class RecorderNode(Node):
         except BagWriteError as err:
             self.on_write_error(err)
 
-    def on_diagnostics_tick(self) -> None:
+    def _health(self) -> Health:
         """Counts per topic, kept (fsynced) count, the error if recording stopped."""
         counts = self.writer.message_counts()
-        values = {f'count {topic}': count for topic, count in counts.items()}
-        values.update(recorded=sum(counts.values()), kept=self.writer.kept_message_count,
-                      topics=len(counts), files=len(self.writer.file_paths))
+        values: dict[str, object] = {f'count {topic}': count for topic, count in counts.items()}
+        values.update(bag=str(self.bag_path), recorded=sum(counts.values()),
+                      kept=self.writer.kept_message_count, topics=len(counts),
+                      files=len(self.writer.file_paths))
         if self.write_error is not None:
-            self.diagnostics.report('error', f'recording stopped: {self.write_error}', **values)
-        elif self.skipped_topics:
-            self.diagnostics.report('warn', f'{len(self.skipped_topics)} topics cannot be '
-                                    'recorded: ' + ', '.join(sorted(self.skipped_topics)),
-                                    **values)
-        else:
-            self.diagnostics.report('ok', f'recording to {self.bag_path}', **values)
+            return Health(Level.ERROR, f'recording stopped: {self.write_error}', values)
+        if self.skipped_topics:
+            return Health(Level.WARN, f'{len(self.skipped_topics)} topics cannot be recorded: '
+                          + ', '.join(sorted(self.skipped_topics)), values)
+        return Health(Level.OK, f'recording to {self.bag_path}', values)
 
     def on_write_error(self, err: BagWriteError) -> None:
         """Stop recording (the rest of the graph goes on) and say why, loudly."""
@@ -187,7 +184,6 @@ class RecorderNode(Node):
         for subscription in self.recorded_subscriptions.values():
             self.destroy_subscription(subscription)
         self.recorded_subscriptions.clear()
-        self.on_diagnostics_tick()
         self.diagnostics.publish()
 
     # -- teardown ------------------------------------------------------------------------------

@@ -39,7 +39,7 @@ from epc_ros.core.playback.replay_schedule import (
     select_topics,
 )
 from epc_ros.ros_io.conversions import ns_to_stamp
-from epc_ros.ros_io.diagnostics import DiagnosticsPublisher
+from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Level
 from epc_ros.ros_io.node_main import StopRequest, run_node
 from epc_ros.ros_io.parameters import declare_schemas
 from epc_ros.ros_io.qos import STREAM, STREAM_DEPTH
@@ -96,7 +96,7 @@ class ReplayNode(Node):
             # inspectable (parameters, diagnostics) and says what is missing.
             self.get_logger().error("no bag to play: set -p bag:=<directory or .mcap>")
             self.diagnostics = DiagnosticsPublisher(self)
-            self.diagnostics.report("error", "no bag to play (parameter bag is empty)")
+            self.diagnostics.report(Level.ERROR, "no bag to play (parameter bag is empty)")
             self.reader = None
             self._thread = None
             return
@@ -117,7 +117,7 @@ class ReplayNode(Node):
             Clock, remapped(CLOCK_TOPIC, remaps), STREAM) if self.parameters.plays_clock
             else None)
         self.diagnostics = DiagnosticsPublisher(self)
-        self.diagnostics.report("ok", f"playing {self.parameters.bag}",
+        self.diagnostics.report(Level.OK, f"playing {self.parameters.bag}",
                                 topics=len(self.publishers_by_topic),
                                 damaged=bool(self.reader.damage))
         self._thread = threading.Thread(target=self.play, name="replay", daemon=True)
@@ -153,10 +153,10 @@ class ReplayNode(Node):
                     break
                 loop_offset_ns += pass_length_ns(window, last_log_ns, params.rate)
             self.get_logger().info(f"bag played: {self.published_count} messages")
-            self.diagnostics.report("ok", "bag played", published=self.published_count)
+            self.diagnostics.report(Level.OK, "bag played", published=self.published_count)
         except Exception as err:  # noqa: BLE001 - a read error ends playback, loudly
             self.get_logger().error(f"replay stopped: {err}")
-            self.diagnostics.report("error", f"replay stopped: {err}")
+            self.diagnostics.report(Level.ERROR, f"replay stopped: {err}")
         finally:
             if self.on_finished is not None and not self._stop.is_set():
                 self.on_finished()

@@ -7,12 +7,10 @@ steering_0 = the front wheel M). They are matched by name, never by index.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from epc_ros_msgs.msg import UserIntent
 from geometry_msgs.msg import TransformStamped, Twist, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
@@ -24,7 +22,6 @@ from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns, yaw_to_quaterni
 
 __all__ = [
     "UNOBSERVED_VARIANCE",
-    "publish_health",
     "joy_sample",
     "wrench_sample",
     "joint_positions",
@@ -34,7 +31,6 @@ __all__ = [
     "transform_message",
     "user_intent_message",
     "float64_array",
-    "diagnostic_array",
 ]
 
 
@@ -210,31 +206,3 @@ def float64_array(values: Sequence[float] | npt.ArrayLike) -> Float64MultiArray:
     """A std_msgs/Float64MultiArray holding ``values`` (no layout: a plain vector)."""
     return Float64MultiArray(data=[float(value) for value in np.asarray(values).reshape(-1)])
 
-
-def _text(value: object) -> str:
-    if isinstance(value, float):
-        return "nan" if math.isnan(value) else f"{value:.6g}"
-    return str(value)
-
-
-def publish_health(node, publisher, build_array) -> None:
-    """Publish ``build_array()`` on /diagnostics from a timer: a failure is logged, never
-    raised (no exception may escape a callback)."""
-    try:
-        publisher.publish(build_array())
-    except Exception as err:  # noqa: BLE001
-        node.get_logger().error(f"diagnostics failed: {err}", throttle_duration_sec=10.0)
-
-
-def diagnostic_array(
-    *, stamp_ns: int, name: str, hardware_id: str, level: bytes, message: str,
-    values: dict[str, object],
-) -> DiagnosticArray:
-    """A DiagnosticArray with one status (``level``: DiagnosticStatus.OK, WARN, ...)."""
-    status = DiagnosticStatus(
-        level=level, name=name, message=message, hardware_id=hardware_id,
-        values=[KeyValue(key=key, value=_text(value)) for key, value in values.items()],
-    )
-    array = DiagnosticArray(status=[status])
-    array.header.stamp = ns_to_stamp(max(int(stamp_ns), 0))
-    return array

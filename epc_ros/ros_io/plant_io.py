@@ -6,7 +6,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
@@ -23,7 +22,6 @@ __all__ = [
     "joint_state_message",
     "wrench_message",
     "obstacle_markers",
-    "diagnostic_array",
     "command_values",
     "wrench_values",
     "scenario_search_dirs",
@@ -103,17 +101,6 @@ def obstacle_markers(obstacles: Sequence[Obstacle], *, frame_id: str) -> MarkerA
         marker.color.r, marker.color.g, marker.color.b, marker.color.a = 0.85, 0.2, 0.15, 0.9
         markers.append(marker)
     return MarkerArray(markers=markers)
-
-
-def diagnostic_array(time_ns: int, name: str, level: bytes, message: str,
-                     values: dict[str, object], *, hardware_id: str = "") -> DiagnosticArray:
-    """One DiagnosticStatus (``level``: DiagnosticStatus.OK, WARN or ERROR) in an array."""
-    status = DiagnosticStatus(level=level, name=name, message=message,
-                              hardware_id=hardware_id,
-                              values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
-    array = DiagnosticArray(status=[status])
-    array.header.stamp = ns_to_stamp(time_ns)
-    return array
 
 
 def command_values(data: Sequence[float], count: int) -> np.ndarray | None:

@@ -598,7 +598,7 @@ def _encoder_fault_result(fault: Fault, series: RunSeries) -> dict:
     # up to ENCODER_REPORT_S after the fault.
     end_s = fault.at_s + fault.duration_s + ENCODER_REPORT_S
     flagged = [(stamp, values) for stamp, name, _, _, values in series.diagnostics
-               if name.startswith("odometry") and values.get("wheel_fault") == "True"
+               if name == "epc_ros/odometry" and values.get("wheel_fault") == "True"
                and fault.at_s <= stamp <= end_s]
     named = sorted({values.get("suspect_wheel", "") for _, values in flagged})
     wheel_index = fault.joint.rsplit("_", 1)[-1]
@@ -782,7 +782,7 @@ def analyse_run(run: FaultRun, record: dict) -> dict:
     injector = [values for _, name, _, _, values in series.diagnostics
                 if name == "epc_ros/fault_injector"]
     inputs = [values for _, name, _, _, values in series.diagnostics
-              if name.startswith("input")]
+              if name == "epc_ros/input"]
     return {"run": run.name, "vehicle": vehicle, "faults": results, "recorders": losses,
             "full_disk": full_disk,
             "injector_counts": injector[-1] if injector else {},

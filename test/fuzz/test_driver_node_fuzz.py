@@ -45,7 +45,7 @@ stamp_offsets = st.one_of(st.integers(0, 50 * MS), st.integers(-S, S),
 
 
 def counters(harness) -> tuple[int, int]:
-    values = harness.diagnostics(harness.node.on_diagnostics_tick)
+    values = harness.diagnostics(harness.node.diagnostics.publish)
     return int(values["rejected"]), int(values["internal_errors"])
 
 

@@ -68,7 +68,7 @@ class StampModel:
 
 
 def rejected(harness) -> tuple[int, int, int]:
-    values = harness.diagnostics(harness.node.on_diagnostics_tick)
+    values = harness.diagnostics(harness.node.diagnostics.publish)
     kinds = sum(int(value) for key, value in values.items()
                 if key.startswith("rejected_"))
     return int(values["rejected"]), kinds, int(values["internal_errors"])

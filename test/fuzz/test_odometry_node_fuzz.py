@@ -132,7 +132,7 @@ def joint_message(data, harness, model: EncoderModel, wheel_names, steering_name
 
 
 def counters(harness) -> tuple[int, int]:
-    values = harness.diagnostics(harness.node.on_diagnostics_tick)
+    values = harness.diagnostics(harness.node.diagnostics.publish)
     assert int(values["rejected"]) == sum(
         int(value) for key, value in values.items() if key.startswith("rejected_"))
     return int(values["rejected"]), int(values["internal_errors"])

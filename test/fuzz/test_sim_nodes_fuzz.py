@@ -74,7 +74,7 @@ def plant(request, node_under_fuzz, tmp_path):
 
 
 def plant_counts(harness) -> dict[str, int]:
-    values = harness.diagnostics(harness.node.on_diagnostics_tick)
+    values = harness.diagnostics(harness.node.diagnostics.publish)
     return {key: int(values[key]) for key in (
         "rejected_commands", "rejected_wrenches", "stale_wrenches", "unexpected_commands",
         "unexpected_wrenches")}
@@ -149,7 +149,7 @@ def test_operator_counts_bad_ground_truth_and_answers_each(operator, samples):
         is_bad = not (abs(x) <= 1e7 and abs(y) <= 1e7
                       and math.isfinite(math.hypot(speed, lateral_speed)))
         if before is None:
-            before = int(operator.diagnostics(operator.node.on_diagnostics_tick)[
+            before = int(operator.diagnostics(operator.node.diagnostics.publish)[
                 "rejected_ground_truth"])
 
         operator.node.on_ground_truth(truth)
@@ -167,7 +167,7 @@ def test_operator_counts_bad_ground_truth_and_answers_each(operator, samples):
         assert all(math.isfinite(value) for value in values), (truth, answer)
         if is_bad:
             assert not any(values), answer  # hands off
-        after = int(operator.diagnostics(operator.node.on_diagnostics_tick)[
+        after = int(operator.diagnostics(operator.node.diagnostics.publish)[
             "rejected_ground_truth"])
         assert after - before == int(is_bad), truth
         event("rejected" if is_bad else "accepted")
@@ -190,6 +190,6 @@ def test_operator_refuses_an_absurd_first_ground_truth(node_under_fuzz, tmp_path
             truth.pose.pose.position.x = x
         operator.node.on_ground_truth(truth)
         assert len(operator.take(topic)) == 1
-        values = operator.diagnostics(operator.node.on_diagnostics_tick)
+        values = operator.diagnostics(operator.node.diagnostics.publish)
         assert int(values["rejected_ground_truth"]) == 1
         assert values["s_m"] == expected_s_m

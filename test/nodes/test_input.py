@@ -159,7 +159,7 @@ def test_bad_samples_are_rejected_counted_and_answered_disabled(joystick, case):
     kind = {"nan": "non_finite", "inf": "non_finite"}.get(case, case)
     status, values = joystick.latest_status()
     assert values[f"rejected_{kind}"] == "1" and values["rejected"] == "1"
-    assert status.name == "input: joystick"
+    assert status.name == "epc_ros/input" and values["device"] == "joystick"
     # after a loss the input must be neutral again before it drives
     _assert_safe(joystick.send_joy(0.8))
     for _ in range(11):
@@ -197,7 +197,7 @@ def test_force_torque_tares_hands_off_then_drives_and_rejects_wrong_frame(scoote
     _assert_safe(scooter.send_wrench(*bias, frame_id="base_link"))
     _assert_safe(scooter.send_wrench(math.nan, 0.0, 0.0))
     status, values = scooter.latest_status()
-    assert status.name == "input: force_torque"
+    assert status.name == "epc_ros/input" and values["device"] == "force_torque"
     assert values["rejected_wrong_frame"] == "1" and values["rejected_non_finite"] == "1"
     assert values["tared"] == "True"
 

@@ -137,7 +137,7 @@ def test_wheelchair_arc_is_recovered_from_cumulative_encoders(rclpy_context):
         status, values = harness.latest_status()
         assert values["rejected_missing_joint"] == "1"
         assert values["rejected_non_finite"] == "1"
-        assert status.name == "odometry: wheel fusion"
+        assert status.name == "epc_ros/odometry"
     finally:
         harness.close()
 

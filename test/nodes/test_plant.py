@@ -57,7 +57,7 @@ class Probe:
             Float64MultiArray, "wheel_controller/commands", COMMAND)
 
     def on_diagnostics(self, message):
-        self.diagnostics.extend(s for s in message.status if s.name.startswith("plant"))
+        self.diagnostics.extend(s for s in message.status if s.name == "epc_ros/plant")
 
     def spin_until(self, condition, timeout_s=10.0):
         deadline = time.monotonic() + timeout_s
