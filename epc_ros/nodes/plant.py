@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import collections
 import enum
+import math
 import sys
 import time
+from pathlib import Path
 
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
@@ -35,7 +37,13 @@ from epc_ros.core.sim.plant_models import (
     WheelchairPlant,
     WheelchairPlantParameters,
 )
-from epc_ros.core.sim.scenario import PlantNodeParameters, load_scenario, resolve_scenario_file
+from epc_ros.core.sim.scenario import (
+    PlantNodeParameters,
+    PlantOutcome,
+    RunOutcome,
+    load_scenario,
+    resolve_scenario_file,
+)
 from epc_ros.graph import names
 from epc_ros.ros_io import plant_io
 from epc_ros.ros_io.conversions import stamp_to_ns
@@ -220,7 +228,8 @@ class PlantNode(Node):
             if not self._missing:
                 self._set_phase(Phase.SETTLING)
             elif now - self._started > self._params.startup_timeout_s:
-                self._fail(f"the graph is incomplete after {self._params.startup_timeout_s:g} s:"
+                self._fail(RunOutcome.GRAPH_INCOMPLETE,
+                           f"the graph is incomplete after {self._params.startup_timeout_s:g} s:"
                            f" missing {', '.join(self._missing)}")
         elif self._phase is Phase.SETTLING:
             if now - self._phase_since >= self._params.graph_settle_s:
@@ -229,8 +238,9 @@ class PlantNode(Node):
             if now - self._phase_since > self._params.lockstep_watchdog_s:
                 awaited = (names.HANDLE_WRENCH if self._phase is Phase.AWAITING_WRENCH
                            else "driver command")
-                self._fail(f"lockstep watchdog: no {awaited} for step {self._step_index} "
-                           f"within {self._params.lockstep_watchdog_s:g} s")
+                self._fail(RunOutcome.LOCKSTEP_STALL,
+                           f"lockstep watchdog: no {awaited} for step {self._step_index} "
+                           f"within {self._params.lockstep_watchdog_s:g} s", awaited=awaited)
 
     def on_step_tick(self) -> None:
         """Realtime: advance one step with the latest command."""
@@ -328,16 +338,41 @@ class PlantNode(Node):
             f"in {stepping_s:.3f} s wall ({1e3 * stepping_s / max(1, self._step_index):.3f} "
             f"ms per step; step 0 took {first_step_s:.3f} s)")
         self.diagnostics.publish()
+        self._write_outcome(PlantOutcome(
+            RunOutcome.FINISHED, self._step_index, wall_time_stepping_s=stepping_s,
+            wall_time_first_step_s=first_step_s))
         if self._params.exit_when_done:
             self._stop_at = time.monotonic() + LINGER_S
 
-    def _fail(self, reason: str) -> None:
+    def _fail(self, outcome: RunOutcome, reason: str, *, awaited: str = "") -> None:
         self._fault_reason = reason
+        stepping = self._phase not in (Phase.WAITING_FOR_GRAPH, Phase.SETTLING)  # step 0 out
+        now = time.monotonic()
+        self._write_outcome(PlantOutcome(
+            outcome, self._step_index, reason=reason,
+            stalled_step=self._step_index if outcome is RunOutcome.LOCKSTEP_STALL else None,
+            awaited=awaited,
+            wall_time_stepping_s=now - self._stepping_since if stepping else math.nan,
+            wall_time_first_step_s=((self._step_1_at - self._stepping_since)
+                                    if stepping and self._step_1_at else math.nan)))
         self._set_phase(Phase.FAULT)
         self.exit_code = 1
         self.get_logger().error(reason)
         self.diagnostics.publish()
         self._stop_at = time.monotonic() + LINGER_S
+
+    def _write_outcome(self, outcome: PlantOutcome) -> None:
+        """Write ``outcome_file`` whole or not at all (a reader never sees half of it)."""
+        if not self._params.outcome_file:
+            return
+        target = Path(self._params.outcome_file)
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            partial = target.with_name(target.name + ".partial")
+            partial.write_text(outcome.to_json())
+            partial.replace(target)
+        except OSError as err:
+            self.get_logger().error(f"cannot write the outcome file {target}: {err}")
 
     def _set_phase(self, phase: Phase) -> None:
         self._phase = phase

@@ -15,6 +15,7 @@ from epc_ros.core.analysis.run_metrics import (
     settling_distance,
     travelled_distance,
 )
+from epc_ros.core.control.controller import Mode
 from epc_ros.graph import names
 
 __all__ = ["load_run_series", "summarize_series", "summarize_run", "plot_run"]
@@ -108,6 +109,7 @@ def summarize_series(series: dict[str, np.ndarray], scenario) -> dict:
             series["lateral_m"], series["heading_error_rad"], state_distance,
             lateral_tolerance_m=0.01, heading_tolerance_rad=math.radians(1.0)),
         "modes_seen": sorted({int(m) for m in series["mode"]}),
+        "fault_ticks": int(np.count_nonzero(series["mode"] == int(Mode.FAULT))),
     }
     if release is not None:
         summary["release_s_m"] = float(series["s_m"][release])

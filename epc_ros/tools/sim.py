@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import shutil
 import signal
 import subprocess
@@ -22,6 +21,7 @@ from pathlib import Path
 
 import yaml
 
+from epc_ros.core.sim.scenario import PlantOutcome, RunOutcome
 from epc_ros.tools.sim_graph import SIM_NODES, START_LAST
 
 __all__ = ["main", "run_scenario", "resolve_scenario"]
@@ -78,7 +78,8 @@ def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool
             run_dir / "path.yaml")},
         "plant": {"scenario_file": str(scenario_file), "lockstep": not realtime,
                   "required_subscriber_nodes": "recorder",
-                  "lockstep_watchdog_s": LOCKSTEP_WATCHDOG_S},
+                  "lockstep_watchdog_s": LOCKSTEP_WATCHDOG_S,
+                  "outcome_file": str(outcome_path(run_dir))},
         "operator": {"scenario_file": str(scenario_file)},
         "driver": {"lockstep": not realtime},
         "odometry": {"initial_x_m": start_x, "initial_y_m": start_y,
@@ -230,9 +231,27 @@ def wait_for_graph(names, timeout_s: float) -> list[str]:
         context.try_shutdown()
 
 
-STEP0_NEVER_ANSWERED = "no driver command for step 0"
-"""The plant's watchdog line when the chain never answered the very first step."""
 START_RETRIES = 1
+
+
+def outcome_path(run_dir: Path) -> Path:
+    """Where the plant of a run writes its PlantOutcome."""
+    return run_dir / "logs" / "plant_outcome.json"
+
+
+def read_outcome(run_dir: Path):
+    """The run's PlantOutcome, or None when the plant wrote none (it died, or never ran)."""
+    try:
+        return PlantOutcome.from_json(outcome_path(run_dir).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def step_0_never_answered(run_dir: Path) -> bool:
+    """The plant reports that its lockstep chain never answered the very first step."""
+    outcome = read_outcome(run_dir)
+    return (outcome is not None and outcome.outcome is RunOutcome.LOCKSTEP_STALL
+            and outcome.stalled_step == 0)
 
 
 def run_scenario(scenario_file: Path, run_dir: Path, **options) -> dict:
@@ -248,9 +267,7 @@ def run_scenario(scenario_file: Path, run_dir: Path, **options) -> dict:
     """
     for attempt in range(START_RETRIES + 1):
         summary = run_scenario_once(scenario_file, run_dir, **options)
-        plant_log = run_dir / "logs" / f"{START_LAST}.log"
-        never_answered = (summary.get("plant_exit_code") != 0 and plant_log.is_file()
-                          and STEP0_NEVER_ANSWERED in plant_log.read_text(errors="replace"))
+        never_answered = summary.get("plant_exit_code") != 0 and step_0_never_answered(run_dir)
         if not never_answered or attempt == START_RETRIES:
             break
         kept = run_dir.with_name(f"{run_dir.name}.start-failed-{attempt + 1}")
@@ -259,6 +276,8 @@ def run_scenario(scenario_file: Path, run_dir: Path, **options) -> dict:
         print(f"epc-ros sim: step 0 was never answered; starting the graph again "
               f"(first attempt kept in {kept})", file=sys.stderr)
     summary["start_retries"] = attempt
+    passed, reasons = verdict(summary)
+    summary["verdict"] = "pass" if passed else "fail: " + "; ".join(reasons)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
     return summary
 
@@ -333,7 +352,7 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
             run_dir / "run.png") if plot else None)
     else:
         summary = {}
-    summary.update(plant_log_figures(run_dir / "logs" / f"{START_LAST}.log"))
+    summary.update(outcome_figures(read_outcome(run_dir)))
     summary.update({"scenario": scenario.name, "scenario_file": str(scenario_file),
                     "ros_domain_id": int(os.environ["ROS_DOMAIN_ID"]),
                     "mode": "realtime" if realtime else "lockstep", "wall_time_s": wall_s,
@@ -342,24 +361,32 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
     return summary
 
 
-_FINISHED_LINE = re.compile(
-    r"finished: (?P<steps>\d+) steps, .* in (?P<wall_s>[0-9.]+) s wall"
-    r".*step 0 took (?P<first_s>[0-9.]+) s")
-
-
-def plant_log_figures(log_file: Path) -> dict:
-    """From the plant's log: ``steps``, ``wall_time_stepping_s`` (step 0 to the last step) and
+def outcome_figures(outcome) -> dict:
+    """The summary's view of the plant's outcome: ``outcome`` and its reason; for a finished
+    run ``steps``, ``wall_time_stepping_s`` (step 0 to the last step) and
     ``wall_time_first_step_s`` (step 0 alone: the first round through the chain, which DDS can
-    hold up while connections are still being completed)."""
-    try:
-        text = log_file.read_text(errors="replace")
-    except OSError:
+    hold up while connections are still being completed). Empty without an outcome."""
+    if outcome is None:
         return {}
-    found = _FINISHED_LINE.search(text)
-    if found is None:
-        return {}
-    return {"steps": int(found["steps"]), "wall_time_stepping_s": float(found["wall_s"]),
-            "wall_time_first_step_s": float(found["first_s"])}
+    figures = {"outcome": outcome.outcome.value, "steps": outcome.steps}
+    if outcome.outcome is RunOutcome.FINISHED:
+        figures.update(wall_time_stepping_s=outcome.wall_time_stepping_s,
+                       wall_time_first_step_s=outcome.wall_time_first_step_s)
+    else:
+        figures["outcome_reason"] = outcome.reason
+    return figures
+
+
+def verdict(summary: dict) -> tuple[bool, list[str]]:
+    """Whether a run passed, and why not: the plant finished its scenario (exit 0) and the
+    controller never reported FAULT. (A fault campaign judges its runs itself.)"""
+    reasons = []
+    if summary.get("plant_exit_code") != 0:
+        reasons.append("the plant did not finish: " + (
+            summary.get("outcome_reason") or f"exit code {summary.get('plant_exit_code')}"))
+    if summary.get("fault_ticks", 0):
+        reasons.append(f"{summary['fault_ticks']} controller ticks in FAULT")
+    return not reasons, reasons
 
 
 def main(argv: list[str], prog: str = "epc-ros sim") -> int:
@@ -384,4 +411,4 @@ def main(argv: list[str], prog: str = "epc-ros sim") -> int:
         if key != "exit_codes":
             print(f"{key:>32}: {value}")
     print(f"{'run directory':>32}: {run_dir}")
-    return 0 if summary.get("plant_exit_code") == 0 else 1
+    return 0 if summary["verdict"] == "pass" else 1

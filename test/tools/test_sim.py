@@ -1,23 +1,54 @@
-"""epc-ros sim's helpers that need no graph: the plant log's figures, the nodes' environment."""
+"""epc-ros sim's helpers that need no graph: the plant's outcome, the verdict, the nodes'
+environment, the start-up retry."""
 
+import math
+
+from epc_ros.core.sim.scenario import PlantOutcome, RunOutcome
 from epc_ros.tools import sim
 
-FINISHED = ("[INFO] [1797097622.731703868] [plant]: finished: 1200 steps, 12 s simulated in "
-            "15.148 s wall (12.623 ms per step; step 0 took 0.014 s)\n")
+FINISHED = PlantOutcome(RunOutcome.FINISHED, 1200, wall_time_stepping_s=15.148,
+                        wall_time_first_step_s=0.014)
+STALLED_AT_0 = PlantOutcome(RunOutcome.LOCKSTEP_STALL, 0, stalled_step=0,
+                            awaited="driver command",
+                            reason="lockstep watchdog: no driver command for step 0 within 6 s")
 
 
-def test_plant_log_figures_reads_the_finished_line(tmp_path):
-    log = tmp_path / "plant.log"
-    log.write_text("[INFO] [1797097603.2] [plant]: scenario 'x'\n" + FINISHED)
-    assert sim.plant_log_figures(log) == {"steps": 1200, "wall_time_stepping_s": 15.148,
-                                          "wall_time_first_step_s": 0.014}
+def test_the_plant_outcome_round_trips_through_its_file(tmp_path):
+    for outcome in (FINISHED, STALLED_AT_0,
+                    PlantOutcome(RunOutcome.GRAPH_INCOMPLETE, 0, reason="missing odom")):
+        sim.outcome_path(tmp_path).parent.mkdir(parents=True, exist_ok=True)
+        sim.outcome_path(tmp_path).write_text(outcome.to_json())
+        read = sim.read_outcome(tmp_path)
+        assert read.outcome is outcome.outcome and read.steps == outcome.steps
+        assert read.stalled_step == outcome.stalled_step and read.reason == outcome.reason
+        assert (read.wall_time_stepping_s == outcome.wall_time_stepping_s
+                or math.isnan(read.wall_time_stepping_s))
 
 
-def test_plant_log_figures_of_an_unfinished_run_are_empty(tmp_path):
-    log = tmp_path / "plant.log"
-    log.write_text("[ERROR] [1797097603.2] [plant]: lockstep watchdog: no driver command\n")
-    assert sim.plant_log_figures(log) == {}
-    assert sim.plant_log_figures(tmp_path / "missing.log") == {}
+def test_outcome_figures_of_a_finished_and_a_stalled_run():
+    assert sim.outcome_figures(FINISHED) == {
+        "outcome": "finished", "steps": 1200, "wall_time_stepping_s": 15.148,
+        "wall_time_first_step_s": 0.014}
+    assert sim.outcome_figures(STALLED_AT_0) == {
+        "outcome": "lockstep_stall", "steps": 0, "outcome_reason": STALLED_AT_0.reason}
+    assert sim.outcome_figures(None) == {}
+
+
+def test_a_missing_or_malformed_outcome_file_reads_as_none(tmp_path):
+    assert sim.read_outcome(tmp_path) is None
+    sim.outcome_path(tmp_path).parent.mkdir(parents=True)
+    sim.outcome_path(tmp_path).write_text('{"outcome": "exploded", "steps": 3}')
+    assert sim.read_outcome(tmp_path) is None
+
+
+def test_the_verdict_fails_a_run_that_did_not_finish_or_ticked_in_fault():
+    assert sim.verdict({"plant_exit_code": 0, "fault_ticks": 0}) == (True, [])
+    passed, reasons = sim.verdict({"plant_exit_code": 0, "fault_ticks": 26})
+    assert not passed and reasons == ["26 controller ticks in FAULT"]
+    passed, reasons = sim.verdict({"plant_exit_code": 1, "outcome_reason": "stalled"})
+    assert not passed and reasons == ["the plant did not finish: stalled"]
+    passed, reasons = sim.verdict({"plant_exit_code": None})
+    assert not passed and reasons == ["the plant did not finish: exit code None"]
 
 
 def test_graph_environment_gives_fast_dds_a_short_heartbeat(tmp_path, monkeypatch):
@@ -53,34 +84,41 @@ def test_plant_and_operator_run_without_sim_time(tmp_path):
         sim.LOCKSTEP_WATCHDOG_S)
 
 
-def _fake_runs(monkeypatch, plant_logs):
-    """run_scenario_once replaced: each call writes the next plant log, exit 0 if 'finished'."""
-    from epc_ros.tools import sim
-
+def _fake_runs(monkeypatch, outcomes):
+    """run_scenario_once replaced: each call writes the next plant outcome (exit 0 when it is
+    FINISHED)."""
     calls = []
 
     def run_once(scenario_file, run_dir, **options):
-        log = plant_logs[len(calls)]
+        outcome = outcomes[len(calls)]
         calls.append(run_dir)
-        (run_dir / "logs").mkdir(parents=True, exist_ok=True)
-        (run_dir / "logs" / "plant.log").write_text(log)
-        return {"plant_exit_code": 0 if "finished" in log else 1}
+        sim.outcome_path(run_dir).parent.mkdir(parents=True, exist_ok=True)
+        sim.outcome_path(run_dir).write_text(outcome.to_json())
+        return {"plant_exit_code": 0 if outcome.outcome is RunOutcome.FINISHED else 1}
 
     monkeypatch.setattr(sim, "run_scenario_once", run_once)
-    return sim, calls
+    return calls
 
 
 def test_a_graph_whose_step_0_was_never_answered_is_started_again_once(tmp_path, monkeypatch):
-    never = "[ERROR] [plant]: lockstep watchdog: no driver command for step 0 within 6 s\n"
-    sim, calls = _fake_runs(monkeypatch, [never, "finished: 10 steps\n"])
+    calls = _fake_runs(monkeypatch, [STALLED_AT_0, FINISHED])
     summary = sim.run_scenario(tmp_path / "s.yaml", tmp_path / "run")
-    assert summary == {"plant_exit_code": 0, "start_retries": 1}
+    assert summary == {"plant_exit_code": 0, "start_retries": 1, "verdict": "pass"}
     assert len(calls) == 2
-    assert (tmp_path / "run.start-failed-1" / "logs" / "plant.log").read_text() == never
+    kept = sim.read_outcome(tmp_path / "run.start-failed-1")
+    assert kept.outcome is RunOutcome.LOCKSTEP_STALL and kept.stalled_step == 0
 
 
 def test_a_failure_after_step_0_is_not_retried(tmp_path, monkeypatch):
-    later = "[ERROR] [plant]: lockstep watchdog: no driver command for step 12 within 6 s\n"
-    sim, calls = _fake_runs(monkeypatch, [later, "finished\n"])
+    later = PlantOutcome(RunOutcome.LOCKSTEP_STALL, 12, stalled_step=12, reason="no command")
+    calls = _fake_runs(monkeypatch, [later, FINISHED])
     summary = sim.run_scenario(tmp_path / "s.yaml", tmp_path / "run")
-    assert summary == {"plant_exit_code": 1, "start_retries": 0} and len(calls) == 1
+    assert summary["plant_exit_code"] == 1 and summary["start_retries"] == 0
+    assert summary["verdict"].startswith("fail: the plant did not finish") and len(calls) == 1
+
+
+def test_an_incomplete_graph_is_not_retried(tmp_path, monkeypatch):
+    incomplete = PlantOutcome(RunOutcome.GRAPH_INCOMPLETE, 0, reason="missing odom")
+    calls = _fake_runs(monkeypatch, [incomplete, FINISHED])
+    summary = sim.run_scenario(tmp_path / "s.yaml", tmp_path / "run")
+    assert summary["start_retries"] == 0 and len(calls) == 1

@@ -33,6 +33,8 @@ The plant and operator node parameter schemas live here too (the scenario is wha
 from __future__ import annotations
 
 import dataclasses
+import enum
+import json
 import math
 import os
 import types
@@ -58,6 +60,8 @@ __all__ = [
     "resolve_scenario_file",
     "bundled_scenario_files",
     "PlantNodeParameters",
+    "PlantOutcome",
+    "RunOutcome",
     "OperatorNodeParameters",
     "lockstep_chain_topics",
 ]
@@ -597,6 +601,11 @@ class PlantNodeParameters:
         60.0, unit="s", minimum=0.0, maximum=3600.0, exclusive_minimum=True,
         description="a graph that is not complete after this long ends the run as a fault",
     )
+    outcome_file: str = parameter(
+        "", read_only=True,
+        description="JSON file the plant writes when the run ends (PlantOutcome: finished or "
+        "why not, steps, stalled step, timings), for tools that started it; empty: none",
+    )
     odom_frame_id: str = parameter("odom", read_only=True,
                                    description="frame of the ground truth and obstacles")
     base_frame_id: str = parameter("base_link", read_only=True,
@@ -628,3 +637,49 @@ class OperatorNodeParameters:
 
     def __post_init__(self) -> None:
         validate_parameters(self)
+
+
+class RunOutcome(str, enum.Enum):
+    """How a plant's run ended."""
+
+    FINISHED = "finished"                  # the scenario's duration was simulated
+    LOCKSTEP_STALL = "lockstep_stall"      # the awaited message of a step never came
+    GRAPH_INCOMPLETE = "graph_incomplete"  # the graph never had every topic before step 0
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class PlantOutcome:
+    """What the plant reports when its run ends (``outcome_file``), as data for the tools.
+
+    Attributes:
+        outcome: how the run ended.
+        steps: steps simulated.
+        reason: one line for a person ("" when finished).
+        stalled_step: the step whose awaited message never came (LOCKSTEP_STALL), else None.
+        awaited: what that step awaited (a topic name or "driver command"), else "".
+        wall_time_stepping_s: wall s from step 0 to the end (nan before step 0).
+        wall_time_first_step_s: wall s of step 0's round through the chain (nan if none).
+    """
+
+    outcome: RunOutcome
+    steps: int
+    reason: str = ""
+    stalled_step: int | None = None
+    awaited: str = ""
+    wall_time_stepping_s: float = math.nan
+    wall_time_first_step_s: float = math.nan
+
+    def to_json(self) -> str:
+        fields = dataclasses.asdict(self)
+        fields["outcome"] = self.outcome.value
+        return json.dumps(fields, allow_nan=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> PlantOutcome:
+        """Parse ``to_json``'s output. Raises ValueError when it is not one."""
+        try:
+            fields = json.loads(text)
+            fields["outcome"] = RunOutcome(fields["outcome"])
+            return cls(**fields)
+        except (TypeError, KeyError, ValueError) as err:
+            raise ValueError(f"not a plant outcome: {err}") from err
