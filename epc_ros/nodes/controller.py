@@ -39,7 +39,7 @@ from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Level
 from epc_ros.ros_io.node_main import DeadlineSchedule, run_node
 from epc_ros.ros_io.parameters import declare_schemas
-from epc_ros.ros_io.qos import COMMAND, LATCHED, NEWEST_ONLY, STREAM
+from epc_ros.ros_io.qos import COMMAND, LATCHED, LOCKSTEP_CHAIN, NEWEST_ONLY, STREAM, chain_qos
 
 SCHEMAS = CONTROLLER_SCHEMAS
 """Every parameter of the node, by prefix (README's table is generated from this)."""
@@ -89,13 +89,14 @@ class ControllerNode(Node):
         self.twist_pair = (TwistStamped(), Twist())
         self.steering_message = SteeringCommand()
 
+        command_qos = chain_qos(self.settings.lockstep, COMMAND)
         if self.is_scooter:
             self.steering_publisher = self.create_publisher(
-                SteeringCommand, names.STEERING_COMMAND, COMMAND)
+                SteeringCommand, names.STEERING_COMMAND, command_qos)
         elif self.settings.publish_stamped_twist:
-            self.twist_publisher = self.create_publisher(TwistStamped, names.CMD_VEL, COMMAND)
+            self.twist_publisher = self.create_publisher(TwistStamped, names.CMD_VEL, command_qos)
         else:
-            self.twist_publisher = self.create_publisher(Twist, names.CMD_VEL, COMMAND)
+            self.twist_publisher = self.create_publisher(Twist, names.CMD_VEL, command_qos)
         self.state_publisher = self.create_publisher(ElasticState, names.ELASTIC_STATE, STREAM)
         self.path_publisher = self.create_publisher(Path, names.GUIDE_PATH, LATCHED)
         self.definition_publisher = self.create_publisher(String, names.PATH_DEFINITION, LATCHED)
@@ -103,11 +104,12 @@ class ControllerNode(Node):
         self.diagnostics = DiagnosticsPublisher(self)
 
         # Lockstep needs every step's sample; a realtime tick uses only the newest.
-        inputs_qos = STREAM if self.settings.lockstep else NEWEST_ONLY
+        inputs_qos = LOCKSTEP_CHAIN if self.settings.lockstep else NEWEST_ONLY
         self.create_subscription(Odometry, names.ODOM, self.on_odometry, inputs_qos)
         self.create_subscription(UserIntent, names.USER_INTENT, self.on_intent, inputs_qos)
         if self.is_scooter:
-            self.create_subscription(JointState, names.JOINT_STATES, self.on_joint_states, STREAM)
+            self.create_subscription(JointState, names.JOINT_STATES, self.on_joint_states,
+                                     chain_qos(self.settings.lockstep, STREAM))
         self.create_subscription(String, names.PATH_REQUEST, self.on_path_request, LATCHED)
         self.create_subscription(Bool, names.LOCK, self.on_lock, COMMAND)
         self.create_subscription(Bool, names.MANUAL, self.on_manual, COMMAND)

@@ -57,7 +57,7 @@ from epc_ros.ros_io.device_io import (
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_schemas
-from epc_ros.ros_io.qos import COMMAND, STREAM
+from epc_ros.ros_io.qos import COMMAND, STREAM, chain_qos
 
 __all__ = ["DriverNode", "main"]
 
@@ -89,23 +89,25 @@ class DriverNode(Node):
         self._wheels: WheelDriver | None = None
         self._steering: SteeringDriver | None = None
 
+        command_qos = chain_qos(self._params.lockstep, COMMAND)
         if self._vehicle is Vehicle.WHEELCHAIR:
             self._wheels = WheelDriver(geometry, self._params, start_ns=self._now_ns())
             self._command_publisher = self.create_publisher(
-                Float64MultiArray, names.WHEEL_COMMANDS, COMMAND)
+                Float64MultiArray, names.WHEEL_COMMANDS, command_qos)
         else:
             self._steering = SteeringDriver(geometry, self._params)
             self._command_publisher = self.create_publisher(
-                Float64MultiArray, names.STEERING_COMMANDS, COMMAND)
+                Float64MultiArray, names.STEERING_COMMANDS, command_qos)
 
         if self._vehicle is Vehicle.WHEELCHAIR:
             twist_type = TwistStamped if self._params.use_stamped_twist else Twist
             self._subscription = self.create_subscription(
-                twist_type, names.CMD_VEL, self.on_cmd_vel, COMMAND)
+                twist_type, names.CMD_VEL, self.on_cmd_vel, command_qos)
         else:
             self._subscription = self.create_subscription(
-                SteeringCommand, names.STEERING_COMMAND, self.on_steering_command, COMMAND)
-            self.create_subscription(JointState, names.JOINT_STATES, self.on_joint_states, STREAM)
+                SteeringCommand, names.STEERING_COMMAND, self.on_steering_command, command_qos)
+            self.create_subscription(JointState, names.JOINT_STATES, self.on_joint_states,
+                                     chain_qos(self._params.lockstep, STREAM))
 
         self._start_timeout_timer()
         self.diagnostics = DiagnosticsPublisher(

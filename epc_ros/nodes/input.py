@@ -49,7 +49,7 @@ from epc_ros.ros_io.device_io import (
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_schemas
-from epc_ros.ros_io.qos import SENSOR_SUBSCRIPTION, STREAM
+from epc_ros.ros_io.qos import SENSOR_SUBSCRIPTION, STREAM, chain_qos
 
 __all__ = ["InputNode", "main"]
 
@@ -94,14 +94,17 @@ class InputNode(Node):
             self._source = UserIntent.FORCE_TORQUE
             self._device = "force_torque"
 
-        self._intent_publisher = self.create_publisher(UserIntent, names.USER_INTENT, STREAM)
+        lockstep = self._settings.lockstep
+        self._intent_publisher = self.create_publisher(
+            UserIntent, names.USER_INTENT, chain_qos(lockstep, STREAM))
 
+        device_qos = chain_qos(lockstep, SENSOR_SUBSCRIPTION)
         if self._vehicle is Vehicle.WHEELCHAIR:
             self._subscription = self.create_subscription(
-                Joy, names.JOY, self.on_joy, SENSOR_SUBSCRIPTION)
+                Joy, names.JOY, self.on_joy, device_qos)
         else:
             self._subscription = self.create_subscription(
-                WrenchStamped, names.FT_WRENCH, self.on_wrench, SENSOR_SUBSCRIPTION)
+                WrenchStamped, names.FT_WRENCH, self.on_wrench, device_qos)
 
         self.diagnostics = DiagnosticsPublisher(
             self, sample=self._health, hardware_id=self._subscription.topic_name)

@@ -58,7 +58,7 @@ from epc_ros.ros_io.device_io import (
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_schemas
-from epc_ros.ros_io.qos import STREAM
+from epc_ros.ros_io.qos import STREAM, chain_qos
 
 __all__ = ["OdometryNode", "main"]
 
@@ -102,11 +102,12 @@ class OdometryNode(Node):
         self._last_tf_ns: int | None = None
         self._last_sample_monotonic: float | None = None
 
-        self._odom_publisher = self.create_publisher(Odometry, names.ODOM, STREAM)
+        chain = chain_qos(self._settings.lockstep, STREAM)
+        self._odom_publisher = self.create_publisher(Odometry, names.ODOM, chain)
         self._tf_publisher = self.create_publisher(TFMessage, names.TF, STREAM)
 
         self._subscription = self.create_subscription(
-            JointState, names.JOINT_STATES, self.on_joint_states, STREAM)
+            JointState, names.JOINT_STATES, self.on_joint_states, chain)
 
         self.diagnostics = DiagnosticsPublisher(
             self, sample=self._health, hardware_id=self._subscription.topic_name)

@@ -31,7 +31,7 @@ from epc_ros.ros_io.conversions import NS_PER_S, stamp_to_ns
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_schemas
-from epc_ros.ros_io.qos import STREAM
+from epc_ros.ros_io.qos import STREAM, chain_qos
 
 __all__ = ["OperatorNode", "main"]
 
@@ -60,12 +60,13 @@ class OperatorNode(Node):
         self._last = (0.0, 0.0, 0.0)
         self._last_stamp_ns = 0
 
+        chain = chain_qos(self._params.lockstep, STREAM)
         if self._scenario.vehicle is VehicleKind.SCOOTER:
             self._wrench_publisher = self.create_publisher(
-                WrenchStamped, names.HANDLE_WRENCH, STREAM)
+                WrenchStamped, names.HANDLE_WRENCH, chain)
         else:
-            self._joy_publisher = self.create_publisher(Joy, names.JOY, STREAM)
-        self.create_subscription(Odometry, names.GROUND_TRUTH, self.on_ground_truth, STREAM)
+            self._joy_publisher = self.create_publisher(Joy, names.JOY, chain)
+        self.create_subscription(Odometry, names.GROUND_TRUTH, self.on_ground_truth, chain)
         self.diagnostics = DiagnosticsPublisher(
             self, sample=self._health, stamp_ns=lambda: self._last_stamp_ns)
         self.get_logger().info(f"following scenario {self._scenario.name!r} ({scenario_file})")

@@ -50,7 +50,7 @@ from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.node_main import StopRequest, run_node
 from epc_ros.ros_io.parameters import declare_schemas
-from epc_ros.ros_io.qos import COMMAND, LATCHED, STREAM
+from epc_ros.ros_io.qos import COMMAND, LATCHED, STREAM, chain_qos
 
 __all__ = ["PlantNode", "main"]
 
@@ -116,23 +116,26 @@ class PlantNode(Node):
                   "child_frame_id": self._params.base_frame_id}
         self._frames = frames
         self._clock_publisher = self.create_publisher(ClockMessage, names.CLOCK, STREAM)
-        self._ground_truth_publisher = self.create_publisher(Odometry, names.GROUND_TRUTH, STREAM)
-        self._joint_state_publisher = self.create_publisher(JointState, names.JOINT_STATES, STREAM)
+        chain = chain_qos(self._params.lockstep, STREAM)
+        self._ground_truth_publisher = self.create_publisher(Odometry, names.GROUND_TRUTH, chain)
+        self._joint_state_publisher = self.create_publisher(JointState, names.JOINT_STATES, chain)
         self._obstacle_publisher = self.create_publisher(MarkerArray, names.OBSTACLES, LATCHED)
         self._outputs = [self._ground_truth_publisher, self._joint_state_publisher]
         if self._vehicle is VehicleKind.SCOOTER:
             self._wrench_publisher = self.create_publisher(
-                WrenchStamped, names.FT_WRENCH, STREAM)
+                WrenchStamped, names.FT_WRENCH, chain)
             self._outputs.append(self._wrench_publisher)
             self._inputs = [
                 self.create_subscription(Float64MultiArray, names.STEERING_COMMANDS,
-                                         self.on_command, COMMAND),
+                                         self.on_command, chain_qos(self._params.lockstep,
+                                                                    COMMAND)),
                 self.create_subscription(WrenchStamped, names.HANDLE_WRENCH,
-                                         self.on_handle_wrench, STREAM),
+                                         self.on_handle_wrench, chain),
             ]
         else:
             self._inputs = [self.create_subscription(
-                Float64MultiArray, names.WHEEL_COMMANDS, self.on_command, COMMAND)]
+                Float64MultiArray, names.WHEEL_COMMANDS, self.on_command,
+                chain_qos(self._params.lockstep, COMMAND))]
 
         self._obstacle_publisher.publish(plant_io.obstacle_markers(
             self._scenario.obstacles, frame_id=self._params.odom_frame_id))

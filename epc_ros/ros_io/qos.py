@@ -23,6 +23,8 @@ __all__ = [
     "COMMAND",
     "LATCHED",
     "NEWEST_ONLY",
+    "LOCKSTEP_CHAIN",
+    "chain_qos",
 ]
 
 STREAM_DEPTH = 500
@@ -52,3 +54,17 @@ NEWEST_ONLY = QoSProfile(
 """Subscribing where only the newest sample is ever used (the realtime controller's odometry
 and intent): after a stall the tick sees the newest at once instead of working through a
 backlog it would discard. Matches the STREAM publishers; never for a recorded consumer."""
+
+LOCKSTEP_CHAIN = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=STREAM_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""Simulated lockstep only, on both ends of every topic of the step chain (plant -> operator,
+input, odometry -> controller -> driver -> plant): a message is published once per step and
+the next waits for it, so one published before DDS finished matching its writer with a reader
+would stall the run. Transient local delivers it when the match completes. Never on a robot:
+a transient-local reader does not match a volatile driver's publisher."""
+
+
+def chain_qos(lockstep: bool, otherwise: QoSProfile) -> QoSProfile:
+    """The QoS of a step-chain endpoint: LOCKSTEP_CHAIN in lockstep, else ``otherwise``."""
+    return LOCKSTEP_CHAIN if lockstep else otherwise

@@ -80,10 +80,11 @@ def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool
                   "required_subscriber_nodes": "recorder",
                   "lockstep_watchdog_s": LOCKSTEP_WATCHDOG_S,
                   "outcome_file": str(outcome_path(run_dir))},
-        "operator": {"scenario_file": str(scenario_file)},
+        "operator": {"scenario_file": str(scenario_file), "lockstep": not realtime},
+        "input": {"lockstep": not realtime},
         "driver": {"lockstep": not realtime},
         "odometry": {"initial_x_m": start_x, "initial_y_m": start_y,
-                     "initial_yaw_rad": start_yaw},
+                     "initial_yaw_rad": start_yaw, "lockstep": not realtime},
         "recorder": {"output_dir": str(run_dir / "bag")},
     }
     for name in SIM_NODES:

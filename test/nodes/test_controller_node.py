@@ -14,7 +14,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from epc_ros.ros_io.conversions import ns_to_stamp
-from epc_ros.ros_io.qos import LATCHED, STREAM
+from epc_ros.ros_io.qos import LATCHED, LOCKSTEP_CHAIN, STREAM
 
 ROOT = Path(__file__).resolve().parents[2]
 LINE = "kind: line\nstart_xy: [0.0, 0.0]\nheading_rad: 0.0\nlength_m: 50.0\n"
@@ -63,8 +63,9 @@ def build_harness(rclpy_context, tmp_path, extra_overrides=()):
                                       LATCHED)
     harness.probe.create_subscription(MarkerArray, "epc/markers", harness.markers.append,
                                       STREAM)
-    harness.odom = harness.probe.create_publisher(Odometry, "odom", STREAM)
-    harness.intent = harness.probe.create_publisher(UserIntent, "user_intent", STREAM)
+    # The controller runs in lockstep: its step inputs are on the lockstep chain's QoS.
+    harness.odom = harness.probe.create_publisher(Odometry, "odom", LOCKSTEP_CHAIN)
+    harness.intent = harness.probe.create_publisher(UserIntent, "user_intent", LOCKSTEP_CHAIN)
     return harness
 
 

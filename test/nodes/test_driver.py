@@ -33,7 +33,7 @@ from epc_ros.core.kinematics.scooter_geometry import (  # noqa: E402
 )
 from epc_ros.nodes.driver import DriverNode  # noqa: E402
 from epc_ros.ros_io.conversions import ns_to_stamp  # noqa: E402
-from epc_ros.ros_io.qos import COMMAND, STREAM  # noqa: E402
+from epc_ros.ros_io.qos import COMMAND, LOCKSTEP_CHAIN, STREAM  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 NS = 1_000_000_000
@@ -159,7 +159,7 @@ def test_lockstep_is_event_driven_and_twist_can_be_unstamped(rclpy_context):
     harness = Harness(rclpy_context, [Parameter("lockstep", value=True),
                                       Parameter("use_stamped_twist", value=False)])
     try:
-        cmd_vel = harness.probe.create_publisher(Twist, "cmd_vel", COMMAND)
+        cmd_vel = harness.probe.create_publisher(Twist, "cmd_vel", LOCKSTEP_CHAIN)
         harness.wait_for(lambda: cmd_vel.get_subscription_count() > 0)
         for step in range(1, 4):
             harness.set_time(step * STEP_NS)

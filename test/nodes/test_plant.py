@@ -17,7 +17,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from epc_ros.ros_io.conversions import stamp_to_ns
-from epc_ros.ros_io.qos import COMMAND, STREAM
+from epc_ros.ros_io.qos import LOCKSTEP_CHAIN, STREAM
 
 from helpers.processes import NodeProcess
 
@@ -54,7 +54,7 @@ class Probe:
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics,
                                       STREAM)
         self.commands = self.node.create_publisher(
-            Float64MultiArray, "wheel_controller/commands", COMMAND)
+            Float64MultiArray, "wheel_controller/commands", LOCKSTEP_CHAIN)  # lockstep plant
 
     def on_diagnostics(self, message):
         self.diagnostics.extend(s for s in message.status if s.name == "epc_ros/plant")

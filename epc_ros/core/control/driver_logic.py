@@ -176,6 +176,12 @@ class InputParameters:
     base_frame_id: str = parameter(
         "base_link", description="frame_id of the published UserIntent (the base frame)."
     )
+    lockstep: bool = parameter(
+        False, read_only=True,
+        description="Simulated lockstep: the device subscription and the intent use the lockstep "
+        "chain's QoS (reliable, transient local), so a connection completed after a step went "
+        "out still delivers it; never on a robot (a volatile device publisher would not match).",
+    )
 
     def __post_init__(self) -> None:
         validate_parameters(self)
@@ -236,6 +242,12 @@ class OdometryNodeParameters:
         "base_link", description="child_frame_id of the published odometry."
     )
     publish_tf: bool = parameter(True, description="Also publish odom->base_link on /tf.")
+    lockstep: bool = parameter(
+        False, read_only=True,
+        description="Simulated lockstep: joint_states and odom use the lockstep chain's QoS "
+        "(reliable, transient local), so a connection completed after a step went out still "
+        "delivers it; never on a robot (a volatile joint_states publisher would not match).",
+    )
     use_steering_constraints: bool = parameter(
         True,
         description="Scooter: fuse the measured steering angles' no-slip rows too (six rows, "

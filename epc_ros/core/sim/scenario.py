@@ -634,6 +634,11 @@ class OperatorNodeParameters:
     )
     base_frame_id: str = parameter("base_link", read_only=True,
                                    description="frame of the handle wrench (Scooter)")
+    lockstep: bool = parameter(
+        False, read_only=True,
+        description="the plant steps in lockstep: subscribe to the ground truth and publish "
+        "the input with the lockstep chain's QoS (reliable, transient local)",
+    )
 
     def __post_init__(self) -> None:
         validate_parameters(self)
