@@ -59,15 +59,18 @@ def namespace(rate_hz: float) -> str:
 
 
 def write_controller_params(directory: Path, rate_hz: float) -> Path:
-    """config/wheelchair.yaml's controller section for every node ("/**"), realtime, rate."""
+    """config/wheelchair.yaml's controller section (as /**/controller), realtime, rate."""
     import yaml
 
+    from epc_ros.graph.nodes import node_block, params_file_key
+
     document = yaml.safe_load((ROOT / "config" / "wheelchair.yaml").read_text()) or {}
-    values = dict(document["controller"]["ros__parameters"])
+    values = node_block(document, "controller")
     values.update({"control_rate_hz": rate_hz, "node": {
         "lockstep": False, "path_file": str(directory / "path.yaml")}})
     path = directory / f"controller_{rate_hz:.0f}.yaml"
-    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": values}}, sort_keys=False))
+    path.write_text(yaml.safe_dump({params_file_key("controller"): {"ros__parameters": values}},
+                                   sort_keys=False))
     return path
 
 

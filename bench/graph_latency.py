@@ -153,8 +153,11 @@ def write_params_file(directory: Path, sections: dict[str, dict]) -> Path:
     import yaml
 
     document = yaml.safe_load((ROOT / "config" / "wheelchair.yaml").read_text()) or {}
+    from epc_ros.graph.nodes import params_file_key
+
     for node_name, values in sections.items():
-        document.setdefault(node_name, {}).setdefault("ros__parameters", {}).update(values)
+        document.setdefault(params_file_key(node_name), {}).setdefault(
+            "ros__parameters", {}).update(values)
     path = directory / "params.yaml"
     path.write_text(yaml.safe_dump(document, sort_keys=False))
     return path

@@ -1,6 +1,6 @@
 # Shipped on purpose: every value below breaks its schema, and the nodes refuse to start.
 # test/nodes/test_controller_node.py proves the controller exits naming the parameter.
-controller:
+/**/controller:
   ros__parameters:
     vehicle: wheelchair
     wheelchair:

@@ -1,5 +1,5 @@
 # Deployment values for the Scooter cobot (handle force/torque input, three steered wheels).
-controller:
+/**/controller:
   ros__parameters:
     vehicle: scooter
     control_rate_hz: 100.0
@@ -23,16 +23,16 @@ controller:
       ramp: 1.0
       max_input: 15.0
       max_distance_m: 3.0
-input:
+/**/input:
   ros__parameters:
     vehicle: scooter
-odometry:
+/**/odometry:
   ros__parameters:
     vehicle: scooter
     odometry:
       # The tyres slip a few mm/s under a sideways push: systematic, not noise. Weighting the
       # steering no-slip rows like the encoders turned that slip into heading drift.
       lateral_slip_std_mps: 0.05
-driver:
+/**/driver:
   ros__parameters:
     vehicle: scooter

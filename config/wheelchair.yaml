@@ -1,6 +1,6 @@
 # Deployment values for the collaborative wheelchair (joystick input, unicycle base).
 # Defaults live in the parameter schemas (README "Nodes"); this file sets what differs.
-controller:
+/**/controller:
   ros__parameters:
     vehicle: wheelchair
     control_rate_hz: 100.0
@@ -17,12 +17,12 @@ controller:
       ramp: 0.05
       max_input: 1.0
       max_distance_m: 10.0
-input:
+/**/input:
   ros__parameters:
     vehicle: wheelchair
-odometry:
+/**/odometry:
   ros__parameters:
     vehicle: wheelchair
-driver:
+/**/driver:
   ros__parameters:
     vehicle: wheelchair

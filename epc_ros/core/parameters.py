@@ -1,8 +1,11 @@
 """Parameter schemas: frozen dataclasses whose fields carry unit, bounds and description.
 
-Each node's (or core component's) parameters are one frozen dataclass built from
-:func:`parameter` fields. Construction validates every field and raises ``ValueError``
-naming the field, the bad value and the bounds, so nothing starts half-configured. The ROS
+Each node's (or core component's) parameters are one frozen dataclass declared with
+:func:`parameter_schema` from :func:`parameter` fields. Construction validates every field
+(type, every bound, every choice) before the class's own ``__post_init__`` (cross-field
+rules) runs, and raises ``ValueError`` naming the field, the bad value and the rule, so
+nothing starts half-configured and no schema can forget a check. An option is an Enum: its
+field accepts the member or its ROS value (``3``, ``"radial"``) and refuses any other. The ROS
 shell (``epc_ros.ros_io``) reads the same metadata to declare ROS parameters with
 descriptors and to reject bad ``ros2 param set`` calls, and the README tables are generated
 from it, so the schema is the single source of truth.
@@ -11,13 +14,16 @@ from it, so the schema is the single source of truth.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, TypeVar
 
 __all__ = [
     "ParameterSpec",
     "parameter",
+    "parameter_schema",
+    "is_parameter_schema",
     "parameter_specs",
     "validate_parameters",
     "replace_parameters",
@@ -37,6 +43,31 @@ class ParameterSpec:
     exclusive_minimum: bool
     choices: tuple[Any, ...] | None
     read_only: bool
+    options: type[enum.Enum] | None = None
+
+    @property
+    def ros_type(self) -> type:
+        """The Python type of the ROS value: an option's value type, else the default's."""
+        if self.options is not None:
+            return type(self.default.value)
+        return type(self.default)
+
+    @property
+    def ros_default(self) -> Any:
+        """The default as ROS holds it (an option's value, a list for a tuple)."""
+        if isinstance(self.default, enum.Enum):
+            return self.default.value
+        return list(self.default) if isinstance(self.default, tuple) else self.default
+
+    @property
+    def is_constrained(self) -> bool:
+        """Whether the field has a bound or a choice to enforce."""
+        return not (self.minimum is None and self.maximum is None and self.choices is None)
+
+    @property
+    def has_exclusive_bound(self) -> bool:
+        """A strict lower bound (rcl's ranges are inclusive, so it cannot be a range)."""
+        return self.minimum is not None and self.exclusive_minimum
 
     def bounds_text(self) -> str:
         """Human-readable bounds, e.g. ``(0, 10]`` or ``one of ('a', 'b')``."""
@@ -68,11 +99,18 @@ def parameter(
         description: one sentence for the ROS descriptor and the README.
         minimum, maximum: inclusive bounds for numbers (``exclusive_minimum`` makes the lower
             bound strict, for quantities that must be > 0).
-        choices: the allowed values, for enumerated strings or integers.
+        choices: the allowed values, for enumerated integers or strings; for an Enum
+            default they are the enum's values (an option is best an Enum).
         read_only: cannot change after start-up (e.g. the vehicle kind).
     """
     if isinstance(default, (list, dict, set)):
         raise TypeError("use a tuple default: mutable defaults are shared between instances")
+    options = type(default) if isinstance(default, enum.Enum) else None
+    if options is not None:
+        allowed = tuple(member.value for member in options)
+        if choices is not None and tuple(choices) != allowed:
+            raise TypeError(f"an Enum field's choices are its values {allowed!r}")
+        choices = allowed
     metadata = {
         "unit": unit,
         "description": description,
@@ -81,12 +119,47 @@ def parameter(
         "exclusive_minimum": exclusive_minimum,
         "choices": None if choices is None else tuple(choices),
         "read_only": read_only,
+        "options": options,
     }
     return dataclasses.field(default=default, metadata=metadata)
 
 
+_SCHEMA_MARK = "__parameter_schema__"
+SchemaT = TypeVar("SchemaT", bound=type)
+
+
+def parameter_schema(cls: SchemaT) -> SchemaT:
+    """Make ``cls`` a frozen, slotted dataclass that validates every field at construction.
+
+    Every bound and choice a :func:`parameter` field declares is enforced (and raw option
+    values become their Enum member) before the class's own ``__post_init__`` runs, so a
+    schema holds only cross-field rules there and cannot forget a field's check.
+    """
+    own_post_init = cls.__dict__.get("__post_init__")
+
+    def validate_then_check(self: Any) -> None:
+        validate_parameters(self)
+        if own_post_init is not None:
+            own_post_init(self)
+
+    validate_then_check.__name__ = "__post_init__"
+    cls.__post_init__ = validate_then_check  # type: ignore[attr-defined]
+    setattr(cls, _SCHEMA_MARK, True)
+    return dataclasses.dataclass(frozen=True, slots=True)(cls)  # type: ignore[return-value]
+
+
+def is_parameter_schema(schema: type | Any) -> bool:
+    """Whether ``schema`` was declared with :func:`parameter_schema`."""
+    return bool(getattr(schema, _SCHEMA_MARK, False))
+
+
 def parameter_specs(schema: type | Any) -> tuple[ParameterSpec, ...]:
-    """The :class:`ParameterSpec` of every field of a schema class or instance."""
+    """The :class:`ParameterSpec` of every field of a schema class or instance.
+
+    Raises:
+        TypeError: ``schema`` has parameter fields but is not a :func:`parameter_schema`
+            (its construction would not check them).
+    """
     specs = []
     for field in dataclasses.fields(schema):
         meta = field.metadata
@@ -103,14 +176,35 @@ def parameter_specs(schema: type | Any) -> tuple[ParameterSpec, ...]:
                 exclusive_minimum=meta["exclusive_minimum"],
                 choices=meta["choices"],
                 read_only=meta["read_only"],
+                options=meta.get("options"),
             )
         )
+    if specs and not is_parameter_schema(schema):
+        name = getattr(schema, "__name__", type(schema).__name__)
+        raise TypeError(f"{name} has parameter() fields: declare it with @parameter_schema "
+                        "so that construction enforces them")
     return tuple(specs)
+
+
+def _option(spec: ParameterSpec, value: Any, where: str) -> enum.Enum:
+    """The option member named by ``value`` (a member or its ROS value)."""
+    assert spec.options is not None
+    if isinstance(value, spec.options):
+        return value
+    kind = spec.ros_type
+    if type(value) is kind or (kind is int and isinstance(value, int)
+                               and not isinstance(value, bool)):
+        for member in spec.options:
+            if member.value == value:
+                return member
+    raise ValueError(f"{where} must be {spec.bounds_text()}, got {value!r}")
 
 
 def _check_value(spec: ParameterSpec, value: Any, owner: str) -> None:
     where = f"{owner}.{spec.name}"
     expected = type(spec.default)
+    if spec.options is not None:
+        return  # converted (or refused) by _option
     if expected is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"{where} must be a number, got {value!r}")
@@ -148,12 +242,16 @@ def _check_value(spec: ParameterSpec, value: Any, owner: str) -> None:
 def validate_parameters(instance: Any) -> None:
     """Raise ``ValueError`` naming the first field whose value breaks its schema.
 
-    Call it from a schema's ``__post_init__``. Integers are accepted for float fields and
-    converted (YAML and ROS give ``1`` for ``1.0``), every other type mismatch is an error.
+    :func:`parameter_schema` calls it before the class's own ``__post_init__``. Integers
+    are accepted for float fields and converted (YAML and ROS give ``1`` for ``1.0``), an
+    option's ROS value becomes its Enum member; every other mismatch is an error.
     """
     owner = type(instance).__name__
     for spec in parameter_specs(instance):
         value = getattr(instance, spec.name)
+        if spec.options is not None:
+            object.__setattr__(instance, spec.name, _option(spec, value, f"{owner}.{spec.name}"))
+            continue
         if type(spec.default) is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
             object.__setattr__(instance, spec.name, value)

@@ -14,7 +14,6 @@ from std_msgs.msg import Bool, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from epc_ros.core.control.controller import (
-    CONTROLLER_SCHEMAS,
     ControllerNodeParameters,
     ElasticPathController,
     Mode,
@@ -24,6 +23,7 @@ from epc_ros.core.control.controller import (
 )
 from epc_ros.core.files.path_files import load_path_file, load_path_yaml, path_to_yaml
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
+from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.controller_io import (
     elastic_state_message,
     intent_from_message,
@@ -37,11 +37,8 @@ from epc_ros.ros_io.controller_io import (
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher
 from epc_ros.ros_io.node_main import DeadlineSchedule, run_node
-from epc_ros.ros_io.parameters import declare_schemas
+from epc_ros.ros_io.parameters import declare_node_parameters
 from epc_ros.ros_io.qos import COMMAND, LATCHED, NEWEST_ONLY, STREAM
-
-SCHEMAS = CONTROLLER_SCHEMAS
-"""Every parameter of the node, by prefix (README's table is generated from this)."""
 
 MARKER_PERIOD_NS = 100_000_000
 """RViz markers at 10 Hz whatever the control rate: a person watching needs no more, and at
@@ -66,7 +63,8 @@ class ControllerNode(Node):
 
     def __init__(self) -> None:
         super().__init__("controller")
-        values = declare_schemas(self, SCHEMAS, on_change=self.on_parameters_changed)
+        values = declare_node_parameters(self, NODES["controller"],
+                                         on_change=self.on_parameters_changed)
         self.settings: ControllerNodeParameters = values["node"]
         self.core = ElasticPathController(
             values[""], wheelchair=values["wheelchair"], scooter=values["scooter"],

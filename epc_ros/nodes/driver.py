@@ -47,8 +47,7 @@ from epc_ros.core.control.driver_logic import (
     WheelCommand,
     WheelDriver,
 )
-from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
-from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
+from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.device_io import (
     diagnostic_array,
@@ -58,7 +57,7 @@ from epc_ros.ros_io.device_io import (
     twist_command,
 )
 from epc_ros.ros_io.node_main import run_node
-from epc_ros.ros_io.parameters import declare_schemas
+from epc_ros.ros_io.parameters import declare_node_parameters
 from epc_ros.ros_io.qos import COMMAND, STREAM
 
 __all__ = ["DriverNode", "main"]
@@ -73,14 +72,12 @@ class DriverNode(Node):
 
     def __init__(self, **node_options) -> None:
         super().__init__("driver", **node_options)
-        self._params: DriverParameters = declare_schemas(
-            self, {"": DriverParameters}, self.on_parameters_changed)[""]
-        self._vehicle = Vehicle(self._params.vehicle)
+        values = declare_node_parameters(self, NODES["driver"],
+                                         on_change=self.on_parameters_changed)
+        self._params: DriverParameters = values[""]
+        self._vehicle = Vehicle(self._params.vehicle.value)
         self._geometry_prefix = f"{self._vehicle.value}_geometry"
-        geometry_schema = (WheelchairGeometry if self._vehicle is Vehicle.WHEELCHAIR
-                           else ScooterGeometry)
-        geometry = declare_schemas(self, {self._geometry_prefix: geometry_schema},
-                                   self.on_geometry_changed)[self._geometry_prefix]
+        geometry = values[self._geometry_prefix]
         self._received = 0
         self._published = 0
         self._rejected = 0
@@ -127,7 +124,12 @@ class DriverNode(Node):
                 1.0 / self._params.timeout_publish_rate_hz, self.on_timeout_tick)
 
     def on_parameters_changed(self, values: dict) -> None:
-        """New limits apply from the next command; a new rate restarts the timer."""
+        """New limits apply from the next command; a new rate restarts the timer; a new
+        geometry applies from the next command."""
+        if self._geometry_prefix in values:
+            self.on_geometry_changed(values)
+        if "" not in values:
+            return
         rate_changed = (values[""].timeout_publish_rate_hz
                         != self._params.timeout_publish_rate_hz)
         self._params = values[""]

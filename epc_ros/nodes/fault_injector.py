@@ -36,16 +36,14 @@ from epc_ros.core.sim.fault_injection import (
     load_fault_schedule,
     load_fault_schedule_yaml,
 )
+from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher
 from epc_ros.ros_io.node_main import run_node
-from epc_ros.ros_io.parameters import declare_schemas
+from epc_ros.ros_io.parameters import declare_node_parameters
 from epc_ros.ros_io.qos import STREAM
 
 __all__ = ["FaultInjectorNode", "main"]
-
-SCHEMAS = {"": FaultInjectorParameters}
-"""Every parameter of the node, by prefix (README's table is generated from this)."""
 
 MESSAGE_TYPES = {"joy": Joy, "ft_sensor/wrench": WrenchStamped,
                  "operator/handle_wrench": WrenchStamped, "odom": Odometry,
@@ -57,7 +55,8 @@ class FaultInjectorNode(Node):
 
     def __init__(self, **node_options) -> None:
         super().__init__("fault_injector", **node_options)
-        self._params: FaultInjectorParameters = declare_schemas(self, SCHEMAS)[""]
+        self._params: FaultInjectorParameters = declare_node_parameters(
+            self, NODES["fault_injector"])[""]
         self._faults: tuple[Fault, ...] = (
             load_fault_schedule(self._params.schedule_file) if self._params.schedule_file
             else ())

@@ -20,10 +20,8 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from epc_ros_msgs.msg import UserIntent
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import Joy
 
 from epc_ros.core.control.driver_logic import (
@@ -32,15 +30,13 @@ from epc_ros.core.control.driver_logic import (
     RejectionKind,
     StartupInterlock,
     Vehicle,
-    check_enable_button,
     classify_rejection,
 )
 from epc_ros.core.input.input_shaping import (
     JoystickShaper,
-    JoystickShaperParameters,
     WrenchShaper,
-    WrenchShaperParameters,
 )
+from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.device_io import (
     diagnostic_array,
@@ -50,7 +46,7 @@ from epc_ros.ros_io.device_io import (
     wrench_sample,
 )
 from epc_ros.ros_io.node_main import run_node
-from epc_ros.ros_io.parameters import declare_schemas
+from epc_ros.ros_io.parameters import declare_node_parameters
 from epc_ros.ros_io.qos import SENSOR_SUBSCRIPTION, STREAM
 
 __all__ = ["InputNode", "main"]
@@ -65,9 +61,10 @@ class InputNode(Node):
 
     def __init__(self, **node_options) -> None:
         super().__init__("input", **node_options)
-        self._settings: InputParameters = declare_schemas(
-            self, {"": InputParameters}, self.on_settings_changed)[""]
-        self._vehicle = Vehicle(self._settings.vehicle)
+        values = declare_node_parameters(self, NODES["input"],
+                                         on_change=self.on_parameters_changed)
+        self._settings: InputParameters = values[""]
+        self._vehicle = Vehicle(self._settings.vehicle.value)
         self._interlock = StartupInterlock()
         self._rejections = {kind: 0 for kind in RejectionKind}
         self._samples = 0
@@ -79,20 +76,13 @@ class InputNode(Node):
         self._joystick: JoystickShaper | None = None
         self._wrench: WrenchShaper | None = None
         if self._vehicle is Vehicle.WHEELCHAIR:
-            self._shaper_params = declare_schemas(
-                self, {"joystick": JoystickShaperParameters}, self.on_shaper_changed)["joystick"]
-            self._mapping: JoystickMappingParameters = declare_schemas(
-                self, {"joystick": JoystickMappingParameters}, self.on_mapping_changed
-            )["joystick"]
-            check_enable_button(
-                self._shaper_params.require_enable_button, self._mapping.enable_button)
-            self.add_on_set_parameters_callback(self.check_enable_button_change)
+            self._shaper_params = values["joystick"]
+            self._mapping: JoystickMappingParameters = values["joystick_mapping"]
             self._joystick = JoystickShaper(self._shaper_params)
             self._source = UserIntent.JOYSTICK
             self._device = "joystick"
         else:
-            self._shaper_params = declare_schemas(
-                self, {"wrench": WrenchShaperParameters}, self.on_shaper_changed)["wrench"]
+            self._shaper_params = values["wrench"]
             self._wrench = WrenchShaper(self._shaper_params)
             self._source = UserIntent.FORCE_TORQUE
             self._device = "force_torque"
@@ -112,35 +102,29 @@ class InputNode(Node):
 
     # -- parameters -----------------------------------------------------------------------
 
-    def on_settings_changed(self, values: dict) -> None:
-        """Frame ids may change at run time."""
-        self._settings = values[""]
+    def on_parameters_changed(self, values: dict) -> None:
+        """Frame ids may change at run time; shaper and mapping changes start over."""
+        if "" in values:
+            self._settings = values[""]
+        shaper = values.get("joystick", values.get("wrench"))
+        if shaper is not None:
+            self.on_shaper_changed(shaper)
+        if "joystick_mapping" in values:
+            self.on_mapping_changed(values["joystick_mapping"])
 
-    def on_shaper_changed(self, values: dict) -> None:
+    def on_shaper_changed(self, shaper) -> None:
         """A new shaper (filter, tare and neutral state start over: neutral needed again)."""
-        self._shaper_params = next(iter(values.values()))
+        self._shaper_params = shaper
         if self._vehicle is Vehicle.WHEELCHAIR:
             self._joystick = JoystickShaper(self._shaper_params)
         else:
             self._wrench = WrenchShaper(self._shaper_params)
         self._interlock.reset()
 
-    def on_mapping_changed(self, values: dict) -> None:
+    def on_mapping_changed(self, mapping: JoystickMappingParameters) -> None:
         """Axis and button indices may change at run time (neutral needed again)."""
-        self._mapping = values["joystick"]
+        self._mapping = mapping
         self._interlock.reset()
-
-    def check_enable_button_change(self, parameters: list[Parameter]) -> SetParametersResult:
-        """Refuse a change that requires an enable button while none is mapped."""
-        changes = {parameter.name: parameter.value for parameter in parameters}
-        require = changes.get("joystick.require_enable_button",
-                              self._shaper_params.require_enable_button)
-        button = changes.get("joystick.enable_button", self._mapping.enable_button)
-        try:
-            check_enable_button(bool(require), int(button))
-        except (TypeError, ValueError) as err:
-            return SetParametersResult(successful=False, reason=str(err))
-        return SetParametersResult(successful=True)
 
     # -- callbacks ------------------------------------------------------------------------
 

@@ -45,11 +45,10 @@ from epc_ros.core.control.driver_logic import (
 from epc_ros.core.estimation.odometry_fusion import (
     OdometryParameters,
     ScooterOdometry,
-    WheelchairGeometry,
     WheelchairOdometry,
 )
 from epc_ros.core.kinematics.joints import GLIDE_WHEEL_JOINTS, STEERING_JOINTS, WHEELCHAIR_JOINTS
-from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
+from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.device_io import (
     diagnostic_array,
@@ -59,7 +58,7 @@ from epc_ros.ros_io.device_io import (
     transform_message,
 )
 from epc_ros.ros_io.node_main import run_node
-from epc_ros.ros_io.parameters import declare_schemas
+from epc_ros.ros_io.parameters import declare_node_parameters
 from epc_ros.ros_io.qos import STREAM
 
 __all__ = ["OdometryNode", "main"]
@@ -79,16 +78,12 @@ class OdometryNode(Node):
 
     def __init__(self, **node_options) -> None:
         super().__init__("odometry", **node_options)
-        self._settings: OdometryNodeParameters = declare_schemas(
-            self, {"": OdometryNodeParameters}, self.on_settings_changed)[""]
-        self._vehicle = Vehicle(self._settings.vehicle)
-        self._geometry_prefix = geometry_prefix = f"{self._vehicle.value}_geometry"
-        geometry_schema = (WheelchairGeometry if self._vehicle is Vehicle.WHEELCHAIR
-                           else ScooterGeometry)
-        values = declare_schemas(
-            self, {geometry_prefix: geometry_schema, "odometry": OdometryParameters},
-            self.on_fusion_changed)
-        self._geometry = values[geometry_prefix]
+        values = declare_node_parameters(self, NODES["odometry"],
+                                         on_change=self.on_parameters_changed)
+        self._settings: OdometryNodeParameters = values[""]
+        self._vehicle = Vehicle(self._settings.vehicle.value)
+        self._geometry_prefix = f"{self._vehicle.value}_geometry"
+        self._geometry = values[self._geometry_prefix]
         self._fusion_params: OdometryParameters = values["odometry"]
         self._fusion = self._make_fusion()
         self._fusion.reset((self._settings.initial_x_m, self._settings.initial_y_m,
@@ -122,9 +117,13 @@ class OdometryNode(Node):
             return WheelchairOdometry(self._geometry, self._fusion_params)
         return ScooterOdometry(self._geometry, self._fusion_params)
 
-    def on_settings_changed(self, values: dict) -> None:
-        """Frame ids, tf and steering use may change at run time."""
-        self._settings = values[""]
+    def on_parameters_changed(self, values: dict) -> None:
+        """Frame ids, tf and steering use may change at run time; a new geometry or noise
+        model makes a new fusion."""
+        if "" in values:
+            self._settings = values[""]
+        if self._geometry_prefix in values or "odometry" in values:
+            self.on_fusion_changed(values)
 
     def on_fusion_changed(self, values: dict) -> None:
         """New geometry or noise model: a new fusion continuing from the present pose."""

@@ -27,10 +27,11 @@ from epc_ros.core.sim.operator_behaviour import (
 )
 from epc_ros.core.sim.operator_model import operator_input
 from epc_ros.core.sim.scenario import OperatorNodeParameters, load_scenario, resolve_scenario_file
+from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io import plant_io
 from epc_ros.ros_io.conversions import NS_PER_S, stamp_to_ns
 from epc_ros.ros_io.node_main import run_node
-from epc_ros.ros_io.parameters import declare_schemas
+from epc_ros.ros_io.parameters import declare_node_parameters
 from epc_ros.ros_io.qos import STREAM
 
 __all__ = ["OperatorNode", "main"]
@@ -45,8 +46,8 @@ class OperatorNode(Node):
     def __init__(self, **node_options) -> None:
         """Args: node_options: passed to rclpy's Node (context, parameter_overrides)."""
         super().__init__("operator", **node_options)
-        self._params: OperatorNodeParameters = declare_schemas(
-            self, {"": OperatorNodeParameters})[""]
+        self._params: OperatorNodeParameters = declare_node_parameters(
+            self, NODES["operator"])[""]
         scenario_file = resolve_scenario_file(self._params.scenario_file,
                                               plant_io.scenario_search_dirs())
         self._scenario = load_scenario(scenario_file)

@@ -27,20 +27,17 @@ from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from epc_ros.core.control.controller import VehicleKind
-from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
 from epc_ros.core.kinematics.joints import WHEELCHAIR_JOINTS
-from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.core.sim.plant_models import (
     ScooterPlant,
-    ScooterPlantParameters,
     WheelchairPlant,
-    WheelchairPlantParameters,
 )
 from epc_ros.core.sim.scenario import PlantNodeParameters, load_scenario, resolve_scenario_file
+from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io import plant_io
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.node_main import StopRequest, run_node
-from epc_ros.ros_io.parameters import declare_schemas
+from epc_ros.ros_io.parameters import declare_node_parameters, startup_value
 from epc_ros.ros_io.qos import COMMAND, LATCHED, STREAM
 
 __all__ = ["PlantNode", "main"]
@@ -52,14 +49,6 @@ LOG_THROTTLE_S = 1.0
 CLOCK_PERIOD_NS = 10_000_000  # /clock at most every 10 ms of sim time (100 Hz)
 IGNORED_TOPICS = frozenset({"/rosout", "/parameter_events"})
 """Every node publishes these; a required subscriber need not record them."""
-
-MODEL_SCHEMAS = {
-    VehicleKind.WHEELCHAIR: {"wheelchair_plant": WheelchairPlantParameters,
-                             "wheelchair_geometry": WheelchairGeometry},
-    VehicleKind.SCOOTER: {"scooter_plant": ScooterPlantParameters,
-                          "scooter_geometry": ScooterGeometry},
-}
-
 
 class Phase(enum.Enum):
     """Where the run is."""
@@ -82,12 +71,14 @@ class PlantNode(Node):
         super().__init__("plant", **node_options)
         self._stop = stop
         self.exit_code = 0
-        self._params: PlantNodeParameters = declare_schemas(self, {"": PlantNodeParameters})[""]
-        scenario_file = resolve_scenario_file(self._params.scenario_file,
-                                              plant_io.scenario_search_dirs())
+        # The scenario says which vehicle (so which models) before anything is declared.
+        scenario_file = resolve_scenario_file(
+            startup_value(self, "scenario_file", PlantNodeParameters().scenario_file),
+            plant_io.scenario_search_dirs())
         self._scenario = load_scenario(scenario_file)
         self._vehicle = self._scenario.vehicle
-        models = declare_schemas(self, MODEL_SCHEMAS[self._vehicle])
+        models = declare_node_parameters(self, NODES["plant"], vehicle=self._vehicle)
+        self._params: PlantNodeParameters = models[""]
         self.add_on_set_parameters_callback(self._reject_model_changes)
         self._plant = self._build_plant(models)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -156,7 +147,8 @@ class PlantNode(Node):
         return WheelchairPlant(self._geometry, models["wheelchair_plant"], initial_pose=pose)
 
     def _reject_model_changes(self, parameters) -> SetParametersResult:
-        prefixes = tuple(prefix + "." for prefix in MODEL_SCHEMAS[self._vehicle])
+        prefixes = tuple(slot.prefix + "." for slot in NODES["plant"].slots(self._vehicle)
+                         if slot.prefix)
         for parameter in parameters:
             if parameter.name.startswith(prefixes):
                 return SetParametersResult(

@@ -33,9 +33,10 @@ from rosbags.interfaces import (
 )
 
 from epc_ros.bag.writer import BagWriteError, BagWriter, RecorderParameters, default_bag_path
+from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher
 from epc_ros.ros_io.node_main import run_node
-from epc_ros.ros_io.parameters import declare_schemas
+from epc_ros.ros_io.parameters import declare_node_parameters
 
 __all__ = ['RecorderNode', 'adapted_qos', 'bag_qos', 'main']
 
@@ -100,8 +101,8 @@ class RecorderNode(Node):
 
     def __init__(self) -> None:
         super().__init__('recorder')
-        self.parameters: RecorderParameters = declare_schemas(
-            self, {'': RecorderParameters}, self.on_parameters)['']
+        self.parameters: RecorderParameters = declare_node_parameters(
+            self, NODES['recorder'], on_change=self.on_parameters)['']
         self.bag_path = Path(self.parameters.output_dir) if self.parameters.output_dir else (
             default_bag_path())
         self.writer = BagWriter(

@@ -38,16 +38,14 @@ from epc_ros.core.playback.replay_schedule import (
     replay_window,
     select_topics,
 )
+from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.conversions import ns_to_stamp
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher
 from epc_ros.ros_io.node_main import StopRequest, run_node
-from epc_ros.ros_io.parameters import declare_schemas
+from epc_ros.ros_io.parameters import declare_node_parameters
 from epc_ros.ros_io.qos import STREAM, STREAM_DEPTH
 
 __all__ = ["ReplayNode", "main", "message_class", "replay_qos"]
-
-SCHEMAS = {"": ReplayParameters}
-"""Every parameter of the node, by prefix (README's table is generated from this)."""
 
 NS_PER_S = 1_000_000_000
 LONGEST_WAIT_S = 0.1  # a stop request is noticed within this while waiting for a due time
@@ -87,7 +85,7 @@ class ReplayNode(Node):
 
     def __init__(self, *, on_finished: Callable[[], None] | None = None) -> None:
         super().__init__("replay")
-        self.parameters: ReplayParameters = declare_schemas(self, SCHEMAS)[""]
+        self.parameters: ReplayParameters = declare_node_parameters(self, NODES["replay"])[""]
         self.on_finished = on_finished
         self._stop = threading.Event()
         self.published_count = 0

@@ -45,6 +45,8 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from epc_ros.ros_io.parameters import remember_arguments
+
 __all__ = ['EXECUTOR_ENV', 'SPIN_TIMEOUT_S', 'DeadlineSchedule', 'StopRequest',
            'create_executor', 'run_node']
 
@@ -166,6 +168,7 @@ def run_node(
     """
     stop = StopRequest() if stop is None else stop
     install_stop_handlers(stop)
+    remember_arguments(args)
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except _rclpy.RCLError as err:

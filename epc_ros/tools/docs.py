@@ -1,21 +1,24 @@
-"""`epc-ros docs [--check]`: README's node parameter tables, generated from the schemas.
+"""`epc-ros docs [--check]`: README's node parameter tables, generated from the graph spec.
 
-Each node module exposes ``SCHEMAS = {prefix: schema class}``; every field becomes a row
-(ROS name, type, unit, default, bounds, description), so the README cannot drift from the
-code: ``--check`` (run by the tests) fails when README.md is not what this would write.
+Every node of ``epc_ros.graph.nodes.NODES`` gets a table (one per vehicle when the vehicle
+changes what it declares); every field of its schemas becomes a row (ROS name, unit,
+default, valid values, meaning), so the README cannot drift from the code. ``--check`` (run
+by the tests) fails when README.md is not what this would write, and when a node that
+declares parameters would get an empty table (it has no spec, or its spec lists nothing).
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
+import enum
 import re
 import sys
 from pathlib import Path
 
 from epc_ros.core.parameters import parameter_specs
+from epc_ros.graph.nodes import NODES, NodeSpec, SchemaSlot
 
-__all__ = ["parameter_tables", "update_readme", "main"]
+__all__ = ["parameter_tables", "table_problems", "update_readme", "main"]
 
 BEGIN = "<!-- BEGIN GENERATED: node parameters (epc-ros docs) -->"
 END = "<!-- END GENERATED: node parameters -->"
@@ -29,6 +32,8 @@ def node_names() -> list[str]:
 
 
 def _format(value) -> str:
+    if isinstance(value, enum.Enum):
+        return _format(value.value)
     if isinstance(value, tuple):
         return "[" + ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in value) + "]"
     if isinstance(value, float):
@@ -38,25 +43,58 @@ def _format(value) -> str:
     return f"`{value}`".lower() if isinstance(value, bool) else str(value)
 
 
+def _rows(slots: tuple[SchemaSlot, ...]) -> list[str]:
+    rows = []
+    for slot in slots:
+        for spec in parameter_specs(slot.schema):
+            valid = spec.bounds_text() if spec.is_constrained else ""
+            meaning = spec.description + (" (read-only)" if spec.read_only else "")
+            meaning = meaning.replace("|", "\\|")   # a pipe would end the cell
+            rows.append(f"| `{slot.ros_name(spec.name)}` | {spec.unit} | "
+                        f"{_format(spec.default)} | {valid} | {meaning} |")
+    return rows
+
+
+def _tables(spec: NodeSpec) -> list[tuple[str, list[str]]]:
+    """(heading, rows) of the node's tables: one, or one per vehicle."""
+    if spec.is_vehicle_independent():
+        slots = next(iter(spec.parameters.values()))
+        return [(f"### `{spec.name}` parameters", _rows(slots))]
+    return [(f"### `{spec.name}` parameters ({vehicle.value})", _rows(slots))
+            for vehicle, slots in spec.parameters.items()]
+
+
+def _declares_parameters(name: str) -> bool:
+    source = ROOT / "epc_ros" / "nodes" / f"{name}.py"
+    return source.is_file() and "declare_" in source.read_text()
+
+
+def table_problems() -> list[str]:
+    """Why the tables would be incomplete: a node declaring parameters with no rows."""
+    problems = []
+    for name in node_names():
+        spec = NODES.get(name)
+        if spec is None:
+            if _declares_parameters(name):
+                problems.append(f"node {name!r} declares parameters but has no spec in "
+                                "epc_ros.graph.nodes.NODES: its table would be empty")
+            continue
+        for heading, rows in _tables(spec):
+            if not rows and _declares_parameters(name):
+                problems.append(f"{heading.lstrip('# ')}: empty table, but node {name!r} "
+                                "declares parameters")
+    return problems
+
+
 def parameter_tables() -> str:
-    """Markdown: one table per node."""
+    """Markdown: one table per node (per vehicle where the vehicle matters)."""
     lines = []
     for name in node_names():
-        module = importlib.import_module(f"epc_ros.nodes.{name}")
-        schemas = getattr(module, "SCHEMAS", {})
-        lines += [f"### `{name}` parameters", "",
-                  "| parameter | unit | default | valid | meaning |",
-                  "|---|---|---|---|---|"]
-        for prefix, schema in schemas.items():
-            for spec in parameter_specs(schema):
-                ros_name = f"{prefix}.{spec.name}" if prefix else spec.name
-                valid = "" if (spec.minimum is None and spec.maximum is None
-                               and spec.choices is None) else spec.bounds_text()
-                meaning = spec.description + (" (read-only)" if spec.read_only else "")
-                meaning = meaning.replace("|", "\\|")   # a pipe would end the cell
-                lines.append(f"| `{ros_name}` | {spec.unit} | {_format(spec.default)} | "
-                             f"{valid} | {meaning} |")
-        lines.append("")
+        spec = NODES.get(name)
+        for heading, rows in _tables(spec) if spec is not None else []:
+            lines += [heading, "",
+                      "| parameter | unit | default | valid | meaning |",
+                      "|---|---|---|---|---|", *rows, ""]
     return "\n".join(lines).rstrip() + "\n"
 
 
@@ -82,11 +120,16 @@ def main(argv: list[str], prog: str = "epc-ros docs") -> int:
     options = parser.parse_args(argv)
     current = options.readme.read_text()
     wanted = update_readme(current)
+    problems = table_problems()
+    for problem in problems:
+        print(f"{prog}: {problem}", file=sys.stderr)
     if options.check:
+        if problems:
+            return 1
         if current != wanted:
             print(f"{prog}: {options.readme} is out of date: run `epc-ros docs`",
                   file=sys.stderr)
             return 1
         return 0
     options.readme.write_text(wanted)
-    return 0
+    return 1 if problems else 0

@@ -34,6 +34,7 @@ import yaml
 from epc_ros.bag.reader import BagReader, BagReadError
 from epc_ros.core.analysis import trial_analysis as ta
 from epc_ros.core.analysis.run_metrics import max_abs_after, release_index, travelled_distance
+from epc_ros.graph.nodes import node_block
 from epc_ros.tools.run_report import plot_run, summarize_series
 
 __all__ = ["TrialData", "find_trials", "load_trial", "analyse", "main"]
@@ -119,7 +120,7 @@ def _sensor_yaw_from_params(run_dir: Path) -> float | None:
         return None
     try:
         document = yaml.safe_load(params.read_text()) or {}
-        section = document["input"]["ros__parameters"]
+        section = node_block(document, "input")
         value = section.get("wrench", {}).get("sensor_yaw_rad",
                                               section.get("wrench.sensor_yaw_rad"))
     except (KeyError, TypeError, AttributeError, yaml.YAMLError):

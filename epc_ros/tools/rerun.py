@@ -48,6 +48,7 @@ from epc_ros.core.control.controller import (
 from epc_ros.core.files.path_files import load_path_file, load_path_yaml
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.core.parameters import parameter_specs
+from epc_ros.graph.nodes import params_file_key
 
 __all__ = [
     "CONTROLLER_SCHEMAS",
@@ -90,7 +91,7 @@ def _flatten(values: dict, prefix: str = "") -> dict[str, Any]:
 
 
 def _controller_section(document: dict, node_name: str) -> dict:
-    for key in (node_name, "/" + node_name, "/**"):
+    for key in (params_file_key(node_name), node_name, "/" + node_name, "/**"):
         section = (document or {}).get(key)
         if isinstance(section, dict) and isinstance(section.get("ros__parameters"), dict):
             return section["ros__parameters"]

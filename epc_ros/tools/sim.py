@@ -22,6 +22,13 @@ from pathlib import Path
 
 import yaml
 
+from epc_ros.graph.nodes import (
+    NODES,
+    closest_name,
+    is_rclpy_parameter,
+    node_block,
+    params_file_key,
+)
 from epc_ros.tools.sim_graph import SIM_NODES, START_LAST
 
 __all__ = ["main", "run_scenario", "resolve_scenario"]
@@ -70,8 +77,11 @@ def executable(name: str) -> Path:
 def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool) -> dict:
     """The params file for the whole graph: vehicle config, scenario overrides, sim wiring."""
     vehicle = getattr(scenario.vehicle, "value", scenario.vehicle)
+    check_scenario_parameters(scenario, scenario_file)
     vehicle_config = share_directory() / "config" / f"{vehicle}.yaml"
-    document = yaml.safe_load(vehicle_config.read_text()) or {}
+    config = yaml.safe_load(vehicle_config.read_text()) or {}
+    document = {name: {"ros__parameters": node_block(config, name)} for name in SIM_NODES
+                if node_block(config, name)}
     start_x, start_y, start_yaw = scenario.start_pose
     wiring = {
         "controller": {"node.lockstep": not realtime, "node.path_file": str(
@@ -95,6 +105,35 @@ def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool
         section.update(_flatten(wiring.get(name, {})))
         section.update(_flatten(scenario.parameters.get(name, {})))
     return document
+
+
+def check_scenario_parameters(scenario, scenario_file: Path) -> None:
+    """Refuse a scenario override naming a node or parameter the graph does not have.
+
+    Raises:
+        ScenarioError: one line naming the file, the node, the parameter and the closest
+            declared name (the node would refuse it at start-up too, less directly).
+    """
+    from epc_ros.core.control.controller import VehicleKind
+    from epc_ros.core.sim.scenario import ScenarioError
+
+    vehicle = VehicleKind(getattr(scenario.vehicle, "value", scenario.vehicle))
+    for node_name, overrides in scenario.parameters.items():
+        spec = NODES.get(node_name)
+        if spec is None:
+            closest = closest_name(node_name, list(NODES))
+            hint = f" (closest: {closest!r})" if closest else ""
+            raise ScenarioError(str(scenario_file), None,
+                                f"parameters: no node {node_name!r} in the graph{hint}")
+        declared = spec.parameter_names(vehicle)
+        for name in _flatten(dict(overrides)):
+            if name not in declared and not is_rclpy_parameter(name):
+                closest = closest_name(name, declared)
+                hint = f" (closest: {closest!r})" if closest else ""
+                raise ScenarioError(
+                    str(scenario_file), None,
+                    f"parameters.{node_name}: node {node_name} ({vehicle.value}) has no "
+                    f"parameter {name!r}{hint}")
 
 
 def _flatten(values: dict, prefix: str = "") -> dict:
@@ -288,7 +327,7 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
     document = node_parameters(scenario, scenario_file, run_dir, realtime)
     params_file = run_dir / "params.yaml"
     params_file.write_text(yaml.safe_dump(
-        {name: {"ros__parameters": _nest(section["ros__parameters"])}
+        {params_file_key(name): {"ros__parameters": _nest(section["ros__parameters"])}
          for name, section in document.items()}, sort_keys=False))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if not os.environ.get("ROS_DOMAIN_ID"):

@@ -36,13 +36,14 @@ from epc_ros.core.sim.operator_behaviour import ArcLengthTracker, forward_push_f
 from epc_ros.core.sim.operator_model import operator_input
 from epc_ros.core.sim.plant_models import ScooterPlant, ScooterPlantParameters
 from epc_ros.core.sim.scenario import load_scenario
+from epc_ros.graph.nodes import node_block
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 SCENARIO = CONFIG / "scenarios" / "scooter_line_obstacle.yaml"
 
 
 def _section(document, node, prefix):
-    return dict(document.get(node, {}).get("ros__parameters", {}).get(prefix, {}))
+    return dict(node_block(document, node).get(prefix, {}))
 
 
 def run_chain(scenario):

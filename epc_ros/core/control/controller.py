@@ -51,7 +51,7 @@ from epc_ros.core.control.scooter_control import (
 from epc_ros.core.control.wheelchair_control import WheelchairControlParameters, wheelchair_law
 from epc_ros.core.kinematics.joints import STEERING_JOINTS
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry, motion_from_steering
-from epc_ros.core.parameters import parameter
+from epc_ros.core.parameters import parameter, parameter_schema
 
 __all__ = [
     "VehicleKind",
@@ -94,20 +94,20 @@ class Mode(enum.IntEnum):
     MANUAL = 4
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class ControllerParameters:
     """The controller's own parameters (the laws' gains are in their own schemas)."""
 
-    vehicle: str = parameter(
-        "wheelchair", choices=("wheelchair", "scooter"), read_only=True,
+    vehicle: VehicleKind = parameter(
+        VehicleKind.WHEELCHAIR, read_only=True,
         description="which vehicle this controller drives",
     )
     control_rate_hz: float = parameter(
         100.0, unit="Hz", minimum=1.0, maximum=2000.0,
         description="tick rate in realtime mode (in lockstep a tick follows each step)",
     )
-    normal_input_method: int = parameter(
-        3, choices=(1, 2, 3),
+    normal_input_method: NormalInputMethod = parameter(
+        NormalInputMethod.PROJECTED,
         description="F_perp: 1 = along the path normal, 2 = along the vehicle normal, "
         "3 = vehicle normal projected on the path normal",
     )
@@ -161,7 +161,7 @@ class ControllerParameters:
     )
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class ControllerNodeParameters:
     """How the controller node is wired (topics' frames, path source, timing)."""
 

@@ -37,7 +37,7 @@ from epc_ros.core.kinematics.scooter_geometry import (
     steering_angles_from_twist,
     twist_from_motion,
 )
-from epc_ros.core.parameters import parameter, validate_parameters
+from epc_ros.core.parameters import parameter, parameter_schema
 
 __all__ = [
     "Vehicle",
@@ -116,12 +116,12 @@ def classify_rejection(reason: str) -> RejectionKind:
 # --- parameter schemas ---------------------------------------------------------------------
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class DriverParameters:
     """The driver node's own parameters (wheel limits and command timeout)."""
 
-    vehicle: str = parameter(
-        Vehicle.WHEELCHAIR.value, choices=_VEHICLES, read_only=True,
+    vehicle: Vehicle = parameter(
+        Vehicle.WHEELCHAIR, read_only=True,
         description="Vehicle driven: wheel velocities (wheelchair) or steering angles (scooter).",
     )
     use_stamped_twist: bool = parameter(
@@ -156,16 +156,13 @@ class DriverParameters:
         description="Rate of the braking / zero commands published while timed out.",
     )
 
-    def __post_init__(self) -> None:
-        validate_parameters(self)
 
-
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class InputParameters:
     """The input node's own parameters (the shapers' are JoystickShaper/WrenchShaper ones)."""
 
-    vehicle: str = parameter(
-        Vehicle.WHEELCHAIR.value, choices=_VEHICLES, read_only=True,
+    vehicle: Vehicle = parameter(
+        Vehicle.WHEELCHAIR, read_only=True,
         description="Input device: joystick (wheelchair) or handle force/torque sensor "
         "(scooter).",
     )
@@ -177,11 +174,8 @@ class InputParameters:
         "base_link", description="frame_id of the published UserIntent (the base frame)."
     )
 
-    def __post_init__(self) -> None:
-        validate_parameters(self)
 
-
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class JoystickMappingParameters:
     """Which sensor_msgs/Joy axes and button the input node reads."""
 
@@ -197,7 +191,6 @@ class JoystickMappingParameters:
     )
 
     def __post_init__(self) -> None:
-        validate_parameters(self)
         if self.forward_axis == self.lateral_axis:
             raise ValueError(
                 "JoystickMappingParameters.lateral_axis must differ from forward_axis "
@@ -214,12 +207,12 @@ def check_enable_button(require_enable_button: bool, enable_button: int) -> None
         )
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class OdometryNodeParameters:
     """The odometry node's own parameters (fusion: OdometryParameters; geometries)."""
 
-    vehicle: str = parameter(
-        Vehicle.WHEELCHAIR.value, choices=_VEHICLES, read_only=True,
+    vehicle: Vehicle = parameter(
+        Vehicle.WHEELCHAIR, read_only=True,
         description="Vehicle whose wheel encoders are fused.",
     )
     initial_x_m: float = parameter(
@@ -241,9 +234,6 @@ class OdometryNodeParameters:
         description="Scooter: fuse the measured steering angles' no-slip rows too (six rows, "
         "fault test); false fuses the glide wheels alone.",
     )
-
-    def __post_init__(self) -> None:
-        validate_parameters(self)
 
 
 # --- input start-up interlock ----------------------------------------------------------------

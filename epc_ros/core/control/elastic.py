@@ -14,13 +14,12 @@ The elastic factor alpha weighs the user's input against the path's restoring ac
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 import math
 
 import numpy as np
 
-from epc_ros.core.parameters import parameter, validate_parameters
+from epc_ros.core.parameters import parameter, parameter_schema
 
 __all__ = [
     "NormalInputMethod",
@@ -80,7 +79,7 @@ def normal_input(
     raise ValueError(f"unknown normal input method {method!r}")
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class ElasticParameters:
     """The elastic factor's surface (eq. 3.2.2) for one input channel."""
 
@@ -112,7 +111,6 @@ class ElasticParameters:
     )
 
     def __post_init__(self) -> None:
-        validate_parameters(self)
         if self.alpha_min > self.alpha_max:
             raise ValueError(
                 f"ElasticParameters.alpha_min ({self.alpha_min}) must not exceed "

@@ -43,7 +43,7 @@ from epc_ros.core.control.path_following import (
     travel_sign,
     wrap_angle,
 )
-from epc_ros.core.parameters import parameter, validate_parameters
+from epc_ros.core.parameters import parameter, parameter_schema
 
 __all__ = [
     "OrientationProfile",
@@ -54,7 +54,7 @@ __all__ = [
 ]
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class OrientationProfile:
     """The desired body orientation relative to the path, theta_d(s) (rad).
 
@@ -79,9 +79,6 @@ class OrientationProfile:
         description="phase of the sinusoidal desired orientation at s = 0",
     )
 
-    def __post_init__(self) -> None:
-        validate_parameters(self)
-
     def evaluate(self, s_m):
         """(theta_d in rad, c_d = d theta_d/ds in rad/m, g_d = d^2 theta_d/ds^2 in rad/m^2)."""
         k = 2.0 * math.pi / self.wavelength_m
@@ -98,7 +95,7 @@ class OrientationProfile:
         return scalar_or_array(theta_d), scalar_or_array(c_d), scalar_or_array(g_d)
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class ScooterControlParameters:
     """Gains and guards of the Scooter's path controller."""
 
@@ -170,7 +167,6 @@ class ScooterControlParameters:
     )
 
     def __post_init__(self) -> None:
-        validate_parameters(self)
         if math.cos(self.max_approach_angle_rad) <= self.min_authority_cos:
             raise ValueError(
                 "ScooterControlParameters.max_approach_angle_rad "

@@ -41,7 +41,7 @@ from epc_ros.core.control.path_following import (
     travel_sign,
     wrap_angle,
 )
-from epc_ros.core.parameters import parameter, validate_parameters
+from epc_ros.core.parameters import parameter, parameter_schema
 
 __all__ = [
     "WheelchairControlParameters",
@@ -50,7 +50,7 @@ __all__ = [
 ]
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class WheelchairControlParameters:
     """Gains and guards of the wheelchair's path controller."""
 
@@ -100,7 +100,6 @@ class WheelchairControlParameters:
     )
 
     def __post_init__(self) -> None:
-        validate_parameters(self)
         if math.cos(self.max_approach_angle_rad) <= self.min_authority_cos:
             raise ValueError(
                 "WheelchairControlParameters.max_approach_angle_rad "

@@ -41,7 +41,7 @@ import numpy as np
 import numpy.typing as npt
 
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry, glide_wheel_rows
-from epc_ros.core.parameters import parameter, validate_parameters
+from epc_ros.core.parameters import parameter, parameter_schema
 
 __all__ = [
     "WheelchairGeometry",
@@ -62,7 +62,7 @@ FloatArray = npt.NDArray[np.float64]
 _NS_PER_S = 1_000_000_000
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class WheelchairGeometry:
     """The wheelchair's drive geometry and outline (base frame at the axle midpoint M)."""
 
@@ -99,7 +99,6 @@ class WheelchairGeometry:
     )
 
     def __post_init__(self) -> None:
-        validate_parameters(self)
         if self.reference_point_from_rear_m > self.footprint_length_m:
             raise ValueError(
                 "WheelchairGeometry.reference_point_from_rear_m must be <= footprint_length_m "
@@ -148,7 +147,7 @@ def twist_from_wheel_speeds(
     return speed, yaw_rate
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class OdometryParameters:
     """Noise model, plausibility limits and fault test of the odometry fusion."""
 
@@ -212,9 +211,6 @@ class OdometryParameters:
         description="After this many consecutive rejected (finite) samples the newest one "
         "becomes the new baseline, accepting the loss of that interval's distance.",
     )
-
-    def __post_init__(self) -> None:
-        validate_parameters(self)
 
 
 @dataclasses.dataclass(frozen=True, slots=True, eq=False)

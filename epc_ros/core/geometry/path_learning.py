@@ -26,7 +26,7 @@ import numpy as np
 import numpy.typing as npt
 
 from epc_ros.core.geometry.path_geometry import PathSpecError, WaypointPath
-from epc_ros.core.parameters import parameter, validate_parameters
+from epc_ros.core.parameters import parameter, parameter_schema
 
 __all__ = [
     "PathLearningError",
@@ -43,7 +43,7 @@ class PathLearningError(ValueError):
     """A trajectory cannot be turned into a guiding path; the message says why."""
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class PathLearningParameters:
     """How a driven trajectory becomes a guiding path."""
 
@@ -69,9 +69,6 @@ class PathLearningParameters:
     spacing_growth: float = parameter(
         1.5, minimum=1.0, exclusive_minimum=True,
         description="Factor on both spacings after a waypoint set WaypointPath refuses.")
-
-    def __post_init__(self) -> None:
-        validate_parameters(self)
 
 
 @dataclasses.dataclass(frozen=True, slots=True)

@@ -24,7 +24,7 @@ import numbers
 import numpy as np
 import numpy.typing as npt
 
-from epc_ros.core.parameters import parameter, validate_parameters
+from epc_ros.core.parameters import parameter, parameter_schema
 
 __all__ = [
     "MotionDirection",
@@ -287,16 +287,15 @@ JOY_AXIS_PLAUSIBLE_LIMIT = 1.5
 admits a miscalibrated stick, which is clipped)."""
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class JoystickShaperParameters:
     """Deadzone, tremor filter, elastic threshold and sample checks for the joystick."""
 
     deadzone: float = parameter(
         0.1, minimum=0.0, maximum=0.95, description="Deadzone radius (or half-width per axis)."
     )
-    deadzone_shape: str = parameter(
-        DeadzoneShape.RADIAL.value,
-        choices=[shape.value for shape in DeadzoneShape],
+    deadzone_shape: DeadzoneShape = parameter(
+        DeadzoneShape.RADIAL,
         description="Deadzone on the deflection's length (radial) or on each axis.",
     )
     elastic_threshold: float = parameter(
@@ -306,9 +305,8 @@ class JoystickShaperParameters:
         description="Lateral deflection (after the deadzone) beyond which elastic mode is "
         "asked for.",
     )
-    filter_kind: str = parameter(
-        FilterKind.BUTTERWORTH_2.value,
-        choices=[kind.value for kind in FilterKind],
+    filter_kind: FilterKind = parameter(
+        FilterKind.BUTTERWORTH_2,
         description="Tremor low-pass applied to the raw axes before the deadzone.",
     )
     filter_cutoff_hz: float = parameter(
@@ -335,9 +333,6 @@ class JoystickShaperParameters:
         0.05, unit="s", minimum=0.0,
         description="Samples stamped further ahead of now are rejected.",
     )
-
-    def __post_init__(self) -> None:
-        validate_parameters(self)
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -464,7 +459,7 @@ def wrench_to_base(
     return np.array([force[0], force[1], torque])
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class WrenchShaperParameters:
     """Mounting, tare, filter, deadband and sample checks for the handle F/T sensor."""
 
@@ -492,9 +487,8 @@ class WrenchShaperParameters:
         description="Hands-off time before taring (the tare is the mean over this window) "
         "and before the input counts as neutral.",
     )
-    filter_kind: str = parameter(
-        FilterKind.BUTTERWORTH_2.value,
-        choices=[kind.value for kind in FilterKind],
+    filter_kind: FilterKind = parameter(
+        FilterKind.BUTTERWORTH_2,
         description="Low-pass applied to the sensor wrench.",
     )
     filter_cutoff_hz: float = parameter(
@@ -531,7 +525,6 @@ class WrenchShaperParameters:
     )
 
     def __post_init__(self) -> None:
-        validate_parameters(self)
         for name in ("sensor_position_m", "handle_position_m"):
             if len(getattr(self, name)) != 2:
                 raise ValueError(

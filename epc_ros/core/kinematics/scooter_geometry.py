@@ -23,7 +23,7 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from epc_ros.core.parameters import parameter, validate_parameters
+from epc_ros.core.parameters import parameter, parameter_schema
 
 __all__ = [
     "ScooterGeometry",
@@ -58,7 +58,7 @@ def _points(flat: Sequence[float], name: str, owner: str) -> FloatArray:
     return np.asarray(flat, dtype=float).reshape(-1, 2)
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class ScooterGeometry:
     """Where the Scooter's wheels are and how far its steering motors may go.
 
@@ -127,7 +127,6 @@ class ScooterGeometry:
     )
 
     def __post_init__(self) -> None:
-        validate_parameters(self)
         owner = type(self).__name__
         steering = _points(self.steering_wheel_positions_m, "steering_wheel_positions_m", owner)
         if len(steering) < 2:

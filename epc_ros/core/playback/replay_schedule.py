@@ -11,11 +11,10 @@ time and, before each message, at that message's log time, so that a subscriber 
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Iterable, Iterator
 from typing import Generic, NamedTuple, TypeVar
 
-from epc_ros.core.parameters import parameter, validate_parameters
+from epc_ros.core.parameters import parameter, parameter_schema
 
 __all__ = [
     "CLOCK_TOPIC",
@@ -52,7 +51,7 @@ RECORDED_OUTPUT_TOPICS = frozenset({
 T = TypeVar("T")
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class ReplayParameters:
     """The replay node's parameters (``epc-ros replay`` options map one to one)."""
 
@@ -105,7 +104,6 @@ class ReplayParameters:
     )
 
     def __post_init__(self) -> None:
-        validate_parameters(self)
         parse_remaps(self.remap)  # raises ValueError on a malformed entry
 
     @property

@@ -32,7 +32,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from epc_ros.core.files.yaml_source import SourceError, line_of, parse_yaml
-from epc_ros.core.parameters import parameter, validate_parameters
+from epc_ros.core.parameters import parameter, parameter_schema
 
 __all__ = [
     "FaultKind",
@@ -109,7 +109,7 @@ _KEYS = {"at_s", "kind", "topic", "node", "joint", "duration_s", "value", "label
 SIGNALS = ("SIGKILL", "SIGTERM", "SIGINT")
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class FaultInjectorParameters:
     """The fault_injector node (simulation only): what it relays and which faults it applies."""
 
@@ -136,9 +136,6 @@ class FaultInjectorParameters:
         description="F/T range a 'saturate' fault pins force.x at (the input node's "
         "wrench.sensor_force_range_n)",
     )
-
-    def __post_init__(self) -> None:
-        validate_parameters(self)
 
     def topic_list(self, faults: Sequence[Fault]) -> tuple[str, ...]:
         """The relayed topics (the schedule's when ``topics`` is empty); validated."""

@@ -8,7 +8,6 @@ wheel angles for the odometry, and for the Scooter the handle force/torque senso
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -26,7 +25,7 @@ from epc_ros.core.kinematics.scooter_geometry import (
     limit_steering_angles,
     limit_steering_rates,
 )
-from epc_ros.core.parameters import parameter, validate_parameters
+from epc_ros.core.parameters import parameter, parameter_schema
 
 __all__ = [
     "WheelchairPlantParameters",
@@ -50,7 +49,7 @@ def _cross(a: FloatArray, b: FloatArray) -> float:
     return float(a[0] * b[1] - a[1] * b[0])
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class WheelchairPlantParameters:
     """Drive motor response of the simulated wheelchair."""
 
@@ -83,9 +82,6 @@ class WheelchairPlantParameters:
         description="Without a new command for this long the base brakes to a stop by "
         "itself, at the acceleration limit.",
     )
-
-    def __post_init__(self) -> None:
-        validate_parameters(self)
 
 
 def _lagged_wheel(
@@ -248,7 +244,7 @@ class WheelchairPlant:
         self._time_ns = end_ns
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class ScooterPlantParameters:
     """Mass, tyre and handle-sensor model of the simulated Scooter."""
 
@@ -327,7 +323,6 @@ class ScooterPlantParameters:
     )
 
     def __post_init__(self) -> None:
-        validate_parameters(self)
         for name in ("center_of_mass_m", "handle_position_m", "sensor_position_m",
                      "sensor_force_bias_n"):
             value = getattr(self, name)

@@ -44,7 +44,7 @@ from epc_ros.core.control.controller import VehicleKind
 from epc_ros.core.files.path_files import PathFileError, load_path_file
 from epc_ros.core.files.yaml_source import LineMap, SourceError, line_of, parse_yaml
 from epc_ros.core.geometry.path_geometry import GuidePath, PathSpecError, path_from_spec
-from epc_ros.core.parameters import parameter, validate_parameters
+from epc_ros.core.parameters import parameter, parameter_schema
 from epc_ros.core.sim.operator_behaviour import WalkingPace
 from epc_ros.core.sim.operator_model import LateralPush, OperatorScript
 
@@ -86,7 +86,6 @@ _PACE_KEYS = {"speed_mps", "gain_n_per_mps", "max_force_n"}
 _WORLD_POSE_KEYS = ("x_m", "y_m", "yaw_rad")
 _PATH_POSE_KEYS = ("s_m", "lateral_m", "heading_error_rad")
 _MAX_STEP_S = 1.0
-
 
 
 class ScenarioError(SourceError):
@@ -551,7 +550,7 @@ def lockstep_chain_topics(vehicle: VehicleKind) -> tuple[str, ...]:
     return ("joy", "user_intent", "odom", "cmd_vel")
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class PlantNodeParameters:
     """How the plant node runs its scenario."""
 
@@ -602,9 +601,6 @@ class PlantNodeParameters:
     base_frame_id: str = parameter("base_link", read_only=True,
                                    description="the vehicle's base frame")
 
-    def __post_init__(self) -> None:
-        validate_parameters(self)
-
     def chain_topics(self, vehicle: VehicleKind) -> tuple[str, ...]:
         """The topics of ``graph_topics`` (the vehicle's default chain for 'auto')."""
         if self.graph_topics.strip() == "auto":
@@ -614,7 +610,7 @@ class PlantNodeParameters:
         return tuple(t.strip() for t in self.graph_topics.split(",") if t.strip())
 
 
-@dataclasses.dataclass(frozen=True, slots=True)
+@parameter_schema
 class OperatorNodeParameters:
     """Which scenario the simulated person follows."""
 
@@ -625,6 +621,3 @@ class OperatorNodeParameters:
     )
     base_frame_id: str = parameter("base_link", read_only=True,
                                    description="frame of the handle wrench (Scooter)")
-
-    def __post_init__(self) -> None:
-        validate_parameters(self)
