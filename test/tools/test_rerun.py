@@ -124,6 +124,7 @@ def test_unreadable_bag_is_a_clear_error(tmp_path, capsys):
 
 
 def test_rerun_reads_the_same_schemas_the_node_declares():
-    from epc_ros.nodes.controller import SCHEMAS
+    from epc_ros.graph.nodes import NODES
 
-    assert rerun_tool.CONTROLLER_SCHEMAS is SCHEMAS
+    for slots in NODES["controller"].parameters.values():
+        assert {slot.prefix: slot.schema for slot in slots} == rerun_tool.CONTROLLER_SCHEMAS
