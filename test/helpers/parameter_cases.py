@@ -69,25 +69,32 @@ def violations() -> list[Violation]:
     return found
 
 
+def _other_value(field: ParameterSpec) -> Any:
+    kind = field.ros_type
+    if field.choices is not None or kind not in (float, int, bool):
+        return None
+    if kind is bool:
+        return not field.default
+    step = kind(1)
+    if field.minimum is not None and field.maximum is not None and kind is float:
+        return (field.minimum + field.maximum) / 2.0
+    if field.maximum is not None:
+        return field.default - step
+    return field.default + step
+
+
 def valid_change(spec_: NodeSpec, vehicle: VehicleKind) -> tuple[str, Any] | None:
-    """A writable float field and an in-range value other than its default."""
-    for slot in spec_.slots(vehicle):
-        for field in parameter_specs(slot.schema):
-            if field.read_only or field.ros_type is not float:
-                continue
-            if field.minimum is not None and field.maximum is not None:
-                value = (field.minimum + field.maximum) / 2.0
-            elif field.minimum is not None:
-                value = field.default + 1.0
-            elif field.maximum is not None:
-                value = field.default - 1.0
-            else:
-                continue
-            if value == field.default:
-                continue
-            try:
-                slot.schema(**{field.name: value})
-            except ValueError:
-                continue
-            return slot.ros_name(field.name), value
+    """A writable number (else flag) and a valid value other than its default."""
+    fields = [(slot, field) for slot in spec_.slots(vehicle)
+              for field in parameter_specs(slot.schema) if not field.read_only]
+    fields.sort(key=lambda pair: (pair[1].ros_type is not float, pair[1].ros_type is not int))
+    for slot, field in fields:
+        value = _other_value(field)
+        if value is None or value == field.default:
+            continue
+        try:
+            slot.schema(**{field.name: value})
+        except ValueError:
+            continue
+        return slot.ros_name(field.name), value
     return None
