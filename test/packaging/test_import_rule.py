@@ -62,9 +62,19 @@ def test_core_imports_without_ros():
     if not modules:
         pytest.skip('epc_ros/core does not exist yet')
     report = run_check(ROS_AND_BAG_LIBRARIES, modules,
+                       ['epc_ros.graph', 'epc_ros.ros_io', 'epc_ros.nodes', 'epc_ros.bag',
+                        'epc_ros.tools'])
+    assert report['failures'] == {}
+    assert report['leaked'] == [], 'core imports upward (graph, ros_io, nodes, bag or tools)'
+
+
+def test_graph_imports_only_core():
+    modules = modules_of('epc_ros.graph')
+    assert 'epc_ros.graph.nodes' in modules
+    report = run_check(ROS_AND_BAG_LIBRARIES, modules,
                        ['epc_ros.ros_io', 'epc_ros.nodes', 'epc_ros.bag', 'epc_ros.tools'])
     assert report['failures'] == {}
-    assert report['leaked'] == [], 'core imports upward (ros_io, nodes, bag or tools)'
+    assert report['leaked'] == [], 'graph imports upward (ros_io, nodes, bag or tools)'
 
 
 def test_bag_interfaces_and_tools_import_without_rclpy():

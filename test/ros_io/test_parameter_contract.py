@@ -15,7 +15,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-from helpers.parameter_cases import valid_change, violations
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -26,6 +25,8 @@ from epc_ros.core.parameters import parameter_specs
 from epc_ros.graph.nodes import NODES, node_block
 from epc_ros.ros_io import parameters as ros_parameters
 from epc_ros.ros_io.parameters import declare_node_parameters, descriptor
+
+from helpers.parameter_cases import valid_change, violations
 
 ROOT = Path(__file__).resolve().parents[2]
 NAMESPACE = "/contract"
@@ -95,7 +96,8 @@ def test_every_violation_is_refused_over_the_service_and_changes_nothing(
         # Atomic: one valid change with one violation of another field -> nothing changes.
         change = valid_change(NODES[name], vehicle)
         if change is None:   # no writable number or flag (the fault injector, the recorder)
-            assert all(field.read_only or field.ros_type is str for slot in NODES[name].slots(vehicle)
+            assert all(field.read_only or field.ros_type is str
+                       for slot in NODES[name].slots(vehicle)
                        for field in parameter_specs(slot.schema)), name
             return
         good_name, good_value = change
