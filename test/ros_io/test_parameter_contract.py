@@ -225,11 +225,12 @@ def _flat(values, prefix=""):
     return flat
 
 
-def test_a_namespaced_node_reads_every_configured_value_of_the_wheelchair_config(
-        file_context, tmp_path):
-    config = yaml.safe_load((ROOT / "config" / "wheelchair.yaml").read_text())
+@pytest.mark.parametrize("vehicle", list(VehicleKind), ids=[v.value for v in VehicleKind])
+def test_a_namespaced_node_reads_every_configured_value_of_the_vehicle_config(
+        file_context, tmp_path, vehicle):
+    config = yaml.safe_load((ROOT / "config" / f"{vehicle.value}.yaml").read_text())
     document = {"/**": {"ros__parameters": {"use_sim_time": False}}, **config}
-    params = tmp_path / "wheelchair_with_sim_time.yaml"
+    params = tmp_path / f"{vehicle.value}_with_sim_time.yaml"
     params.write_text(yaml.safe_dump(document))
     context = file_context(["--ros-args", "--params-file", str(params),
                             "-r", "__ns:=/chair1"])
@@ -242,7 +243,6 @@ def test_a_namespaced_node_reads_every_configured_value_of_the_wheelchair_config
         try:
             assert node.get_fully_qualified_name() == f"/chair1/{name}"
             values = declare_node_parameters(node, spec)
-            vehicle = VehicleKind.WHEELCHAIR
             for ros_name, configured in _flat(block).items():
                 assert _ros(node.get_parameter(ros_name).value) == configured, ros_name
                 slot = next(slot for slot in spec.slots(vehicle)
