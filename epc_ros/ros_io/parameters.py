@@ -189,6 +189,9 @@ def startup_value(node: Node, name: str, default: Any) -> Any:
 
 
 def _override(node: Node, name: str, default: Any) -> Any:
+    # rclpy keeps the overrides meant for this node (params files, -p, parameter_overrides)
+    # in Node._parameter_overrides and has no public accessor; the unknown-name check needs
+    # every one of them, declared or not.
     overrides = getattr(node, "_parameter_overrides", {})
     return overrides[name].value if name in overrides else default
 
@@ -197,6 +200,8 @@ def _vehicle(node: Node, spec: NodeSpec, vehicle: VehicleKind | None) -> Vehicle
     if vehicle is not None:
         return vehicle
     if spec.vehicle_parameter is None:
+        if not spec.is_vehicle_independent():
+            raise TypeError(f"{spec.name}: the node must say which vehicle it serves")
         return next(iter(spec.parameters))
     slot = next(slot for vehicles in spec.parameters.values() for slot in vehicles
                 if not slot.prefix)
@@ -339,7 +344,7 @@ def unknown_parameter_problem(node: Node, declared: set[str]) -> str:
     address a node as ``/**/<node>:``.
     """
     where = node.get_fully_qualified_name()
-    overrides = getattr(node, "_parameter_overrides", {})
+    overrides = getattr(node, "_parameter_overrides", {})  # see _override
     unknown = [name for name in overrides if name not in declared and not is_rclpy_parameter(name)]
     arguments = sys.argv if _arguments is None else _arguments
     files = _params_files(arguments)
