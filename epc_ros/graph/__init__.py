@@ -1,1 +1,2 @@
-"""The graph's contract, as data: topic, frame and joint names (names.py), no rclpy."""
+"""The graph's contract as data (pure, no rclpy): topic, frame and joint names
+(names.py), node specs with their parameter schemas (nodes.py)."""
