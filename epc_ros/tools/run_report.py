@@ -11,6 +11,7 @@ from epc_ros.core.analysis.run_metrics import (
     Obstacle,
     footprint_clearance,
     max_abs_after,
+    peak_deceleration,
     release_index,
     settling_distance,
     travelled_distance,
@@ -103,6 +104,8 @@ def summarize_series(series: dict[str, np.ndarray], scenario) -> dict:
         "min_footprint_clearance_m": float(clearance),
         "hit_obstacle": bool(clearance <= 0.0),
         "elastic_ticks": int(np.count_nonzero(alpha > 0.0)),
+        "peak_deceleration_mps2": peak_deceleration(
+            series["truth_time_s"], series["x_m"], series["y_m"]),
         "settling_distance_m": settling_distance(
             series["lateral_m"], series["heading_error_rad"], state_distance,
             lateral_tolerance_m=0.01, heading_tolerance_rad=math.radians(1.0)),

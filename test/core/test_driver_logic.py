@@ -128,18 +128,47 @@ def test_wheel_driver_converts_twist_then_brakes_after_the_timeout():
     assert driver.tick(last_ns + NS // 10) is None  # 0.1 s: not yet
     timeout_ns = last_ns + round(params.command_timeout_s * NS)
     fastest = max(map(abs, wanted))
-    stop_ns = timeout_ns + round(fastest / params.max_wheel_deceleration_rad_per_s2 * NS)
+    braking = driver.stop_deceleration_rad_per_s2
+    assert braking == pytest.approx(params.max_deceleration_mps2 / geometry.wheel_radius_m)
+    stop_ns = timeout_ns + round(fastest / braking * NS)
     first = driver.tick(timeout_ns + NS // 50)
     assert first is not None and driver.is_timed_out
     # 20 ms after the timeout: exactly 20 ms of braking, not 0.27 s
-    assert max(map(abs, first.as_tuple())) == pytest.approx(
-        fastest - 0.02 * params.max_wheel_deceleration_rad_per_s2)
+    assert max(map(abs, first.as_tuple())) == pytest.approx(fastest - 0.02 * braking)
     assert _ratio(first.as_tuple()) == pytest.approx(_ratio(wanted))
+    for tick_ns in range(timeout_ns + NS // 25, stop_ns - NS // 100, NS // 100):
+        driver.tick(tick_ns)  # the ramp at the timer's rate (one step spans at most 0.25 s)
     assert max(map(abs, driver.tick(stop_ns - NS // 100).as_tuple())) > 0.0
     assert driver.tick(stop_ns + 1).as_tuple() == (0.0, 0.0)
     assert driver.timeout_count == 1
     driver.command(0.1, 0.0, time_ns=stop_ns + NS, received_ns=stop_ns + NS)
     assert not driver.is_timed_out
+
+
+@pytest.mark.parametrize("wheel_deceleration", [8.0, 12.0, 40.0])
+def test_the_timeout_brake_of_any_base_decelerates_the_tracked_point_at_a_max(
+        wheel_deceleration):
+    """A stronger base (a larger wheel deceleration limit) brakes no harder: the timeout
+    ramp is a_max / wheel radius per wheel, so M decelerates at a_max (here 1.2 m/s^2, the
+    controller's default), not at 12 rad/s^2 * 0.17 m = 2.0 m/s^2."""
+    geometry = WheelchairGeometry()
+    params = DriverParameters(max_wheel_deceleration_rad_per_s2=wheel_deceleration)
+    driver = WheelDriver(geometry, params, start_ns=0)
+    time_ns = 0
+    for _ in range(200):
+        driver.command(0.8, 0.0, time_ns=time_ns, received_ns=time_ns)
+        time_ns += NS // 100
+    speeds = []
+    tick_ns = time_ns + round(params.command_timeout_s * NS)
+    for _ in range(100):
+        tick_ns += NS // 100
+        left, right = driver.tick(tick_ns).as_tuple()
+        speeds.append(0.5 * geometry.wheel_radius_m * (left + right))
+    deceleration = -np.diff(speeds) / 0.01
+    assert deceleration.max() <= params.max_deceleration_mps2 * (1.0 + 1e-9)
+    assert deceleration.max() >= 0.99 * min(
+        params.max_deceleration_mps2, wheel_deceleration * geometry.wheel_radius_m)
+    assert speeds[-1] == 0.0
 
 
 def test_wheel_driver_brakes_on_a_bad_command_and_rejects_nan():

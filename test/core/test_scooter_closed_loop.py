@@ -16,7 +16,12 @@ import numpy as np
 import pytest
 import yaml
 
-from epc_ros.core.analysis.run_metrics import max_abs_after, release_index
+from epc_ros.core.analysis.run_metrics import (
+    DECELERATION_TOLERANCE,
+    max_abs_after,
+    peak_deceleration,
+    release_index,
+)
 from epc_ros.core.control.controller import (
     ControllerParameters,
     ElasticPathController,
@@ -45,8 +50,9 @@ def _section(document, node, prefix):
     return dict(document.get(node, {}).get("ros__parameters", {}).get(prefix, {}))
 
 
-def run_chain(scenario):
-    """Columns (numpy arrays) of one lockstep run of the whole chain."""
+def run_chain(scenario, *, lock_at_s=None):
+    """Columns (numpy arrays) of one lockstep run of the whole chain (the controller locked
+    from ``lock_at_s`` on, if given)."""
     document = yaml.safe_load((CONFIG / "scooter.yaml").read_text())
     geometry = ScooterGeometry()
     plant = ScooterPlant(geometry, ScooterPlantParameters(), initial_pose=scenario.start_pose)
@@ -88,6 +94,7 @@ def run_chain(scenario):
         phi = steering.front_wheel_angle_rad
         pose = PoseSample(now, *(float(v) for v in update.pose),
                           speed_mps=float(vx * math.cos(phi) + vy * math.sin(phi)))
+        controller.locked = lock_at_s is not None and now / 1e9 >= lock_at_s
         output = controller.step(now, pose, intent, steering)
         driver.set_measured(angles)
         command = driver.command(output.front_wheel_angle_rad, output.curvature_command_per_m,
@@ -118,7 +125,9 @@ def guided_run():
 
 
 def _walking(run):
-    return (run["t"] > 4.0) & np.isin(run["mode"], (Mode.GUIDED, Mode.ELASTIC))
+    # (the last half metre of the 14 m line is the braking approach to its end)
+    return ((run["t"] > 4.0) & (run["s"] < 13.5)
+            & np.isin(run["mode"], (Mode.GUIDED, Mode.ELASTIC)))
 
 
 def test_guided_scooter_starts_straight_and_tracks_the_path(guided_run):
@@ -189,3 +198,26 @@ def test_guided_start_from_the_splay_pose_aligns_the_front_wheel_with_the_path()
     assert output.mode is Mode.GUIDED
     assert output.front_wheel_angle_rad == pytest.approx(-0.2, abs=1e-9)  # psi = 0
     assert output.curvature_command_per_m == pytest.approx(0.0, abs=1e-9)
+
+
+A_MAX = ControllerParameters().max_deceleration_mps2
+
+
+def test_the_end_of_path_stop_brakes_within_a_max_while_the_person_walks_on(guided_run):
+    """The splay all at once took M from 0.65 m/s to 0.01 m/s in 0.25 s (4.6 m/s^2 peak);
+    the profiled splay keeps the 50 ms peak within 1.1 a_max and still stops at the end."""
+    _, run = guided_run
+    peak = peak_deceleration(run["t"], run["x"], run["y"])
+    assert peak <= DECELERATION_TOLERANCE * A_MAX, peak
+    assert peak > 0.5 * A_MAX  # it did brake (not a roll-out)
+    assert run["speed"][-1] < 0.02 and run["mode"][-1] == Mode.STOPPED
+    assert run["x"][-1] == pytest.approx(14.0, abs=0.1)
+
+
+def test_locking_the_scooter_at_walking_pace_brakes_within_a_max(obstacle_run):
+    scenario, _ = obstacle_run
+    run = run_chain(scenario, lock_at_s=6.0)
+    at_lock = int(np.searchsorted(run["t"], 6.0))
+    assert run["speed"][at_lock] > 0.5
+    assert peak_deceleration(run["t"], run["x"], run["y"]) <= DECELERATION_TOLERANCE * A_MAX
+    assert np.max(run["speed"][run["t"] > 7.5]) < 0.02  # held by the splay, pushed or not

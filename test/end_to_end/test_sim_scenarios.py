@@ -5,7 +5,9 @@ import time
 
 import numpy as np
 import pytest
+from helpers.stops import assert_stops_within_deceleration
 
+from epc_ros.core.sim.scenario import load_scenario
 from epc_ros.tools.sim import resolve_scenario, run_scenario
 
 pytestmark = pytest.mark.timeout(600)
@@ -25,6 +27,7 @@ def test_default_scenario_passes_the_obstacle_and_returns(default_runs):
     assert not summary["hit_obstacle"]
     assert summary["min_footprint_clearance_m"] > 0.0
     assert summary["max_abs_lateral_2m_after_release_m"] < 0.05
+    assert_stops_within_deceleration(summary, load_scenario(resolve_scenario("default")))
     assert (run_dir / "run.png").stat().st_size > 10_000
     assert (run_dir / "bag" / "metadata.yaml").is_file()
 
@@ -40,6 +43,7 @@ def test_the_same_lockstep_scenario_twice_gives_the_same_figures(default_runs):
 def test_guided_runs_converge(tmp_path, name):
     summary = run_scenario(resolve_scenario(name), tmp_path, plot=False)
     assert summary["plant_exit_code"] == 0, summary
+    assert_stops_within_deceleration(summary, load_scenario(resolve_scenario(name)))
     # |y| < 1 cm and |theta| < 1 deg from a stated path length on: 8 m of travel.
     assert summary["settling_distance_m"] < 8.0, summary
 
@@ -80,6 +84,8 @@ def test_killing_the_operator_in_realtime_stops_the_wheelchair(tmp_path):
     assert stop_delay <= timeout_s + speed_at_loss / a_max + 0.05
     assert np.all(after[after[:, 0] > last_input_s + timeout_s + 0.05, 2] == 3)   # FAULT
     assert math.isfinite(summary["sim_time_s"])
+    # The controller's stop, not the driver's, and both within a_max.
+    assert_stops_within_deceleration(summary, load_scenario(scenario_file))
 
 
 def stamped_rows(bag, topic, fields):

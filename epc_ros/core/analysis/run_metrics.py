@@ -19,7 +19,17 @@ __all__ = [
     "release_index",
     "max_abs_after",
     "settling_distance",
+    "DECELERATION_WINDOW_S",
+    "DECELERATION_TOLERANCE",
+    "peak_deceleration",
 ]
+
+DECELERATION_WINDOW_S = 0.05
+"""Averaging window (s) of the deceleration a person feels: a single 10 ms spike is not a
+jolt, 50 ms of it is."""
+
+DECELERATION_TOLERANCE = 1.1
+"""A run passes when its peak deceleration is at most this times max_deceleration_mps2."""
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -96,6 +106,52 @@ def travelled_distance(x_m, y_m) -> np.ndarray:
     """Cumulative distance travelled along a sampled trajectory (m), starting at 0."""
     steps = np.hypot(np.diff(np.asarray(x_m, dtype=float)), np.diff(np.asarray(y_m, dtype=float)))
     return np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def peak_deceleration(time_s, x_m, y_m, *, window_s: float = DECELERATION_WINDOW_S) -> float:
+    """The largest ``window_s`` moving average of the tracked point's deceleration (m/s^2).
+
+    The speed is |displacement| / dt between consecutive samples (at the interval's
+    midpoint); the deceleration -d|v|/dt averaged over a window is the speed lost across it
+    divided by its length, so each window from one speed sample to the first at least
+    ``window_s`` later gives one value.
+
+    Args:
+        time_s: sample times (s, increasing; repeated stamps are dropped).
+        x_m, y_m: the tracked point's position at those times (m, world frame).
+        window_s: averaging window (s, > 0).
+
+    Returns:
+        The peak (m/s^2, > 0 when braking); 0.0 when the run is shorter than one window or
+        never slows down.
+
+    Raises:
+        ValueError: for a non-positive window or arrays of different lengths.
+    """
+    if not window_s > 0.0:
+        raise ValueError(f"window_s must be > 0, got {window_s!r}")
+    t = np.asarray(time_s, dtype=float)
+    x = np.asarray(x_m, dtype=float)
+    y = np.asarray(y_m, dtype=float)
+    if not (t.shape == x.shape == y.shape):
+        raise ValueError(f"time_s, x_m and y_m must have one shape, got {t.shape}, "
+                         f"{x.shape}, {y.shape}")
+    if t.size:
+        keep = np.concatenate([[True], np.diff(t) > 0.0])
+        t, x, y = t[keep], x[keep], y[keep]
+    if t.size < 3:
+        return 0.0
+    dt = np.diff(t)
+    speed = np.hypot(np.diff(x), np.diff(y)) / dt
+    middle = t[:-1] + 0.5 * dt
+    later = np.searchsorted(middle, middle + window_s - 1e-9)
+    valid = later < len(middle)
+    if not np.any(valid):
+        return 0.0
+    start = np.flatnonzero(valid)
+    end = later[valid]
+    lost = (speed[start] - speed[end]) / (middle[end] - middle[start])
+    return max(0.0, float(np.max(lost)))
 
 
 def release_index(alpha) -> int | None:

@@ -77,6 +77,10 @@ MAX_BRAKE_PERIOD_S = 0.1
 """Longest time one braking step covers (s); see ElasticPathController.step."""
 
 
+SPLAY_LEAD_S = 0.03
+"""How far ahead (s) a Scooter stop predicts M's speed when it decides to splay."""
+
+
 class VehicleKind(str, enum.Enum):
     """Which vehicle the controller drives."""
 
@@ -334,6 +338,8 @@ class ElasticPathController:
         self._last_steering: tuple[float, float] | None = None
         self._last_tick_ns: int | None = None
         self._brake_period_s = 0.0
+        self._brake_onset: tuple[int, float] | None = None
+        self._last_brake_speed: tuple[int, float] | None = None
 
     # ----------------------------------------------------------------- configuration
     def set_path(self, path) -> None:
@@ -396,6 +402,7 @@ class ElasticPathController:
         reason = fault or self._fault_reason(now_ns, pose, intent, steering)
         if reason:
             self._armed = False
+            self._brake_onset = None  # the Scooter's wheels are held: it rolls, no brake
             return self._safe_output(now_ns, input_stamp, Mode.FAULT, reason, period_s,
                                      steering, immobilize=False)
         assert pose is not None and intent is not None
@@ -416,7 +423,8 @@ class ElasticPathController:
             stop_reason = "input not enabled"
         if stop_reason:
             stopped = self._safe_output(now_ns, input_stamp, Mode.STOPPED, stop_reason,
-                                        period_s, steering, immobilize=True)
+                                        period_s, steering, immobilize=True,
+                                        speed_mps=pose.speed_mps)
             return dataclasses.replace(
                 stopped, s_m=float(state.s_m), lateral_m=float(state.lateral_m),
                 heading_error_rad=float(state.heading_error_rad),
@@ -469,11 +477,13 @@ class ElasticPathController:
                 and abs(intent.force_y) <= self.params.neutral_lateral_input)
 
     def _safe_output(self, now_ns, input_stamp, mode, reason, period_s, steering, *,
-                     immobilize) -> ControllerOutput:
+                     immobilize, speed_mps: float | None = None) -> ControllerOutput:
         if self.vehicle is VehicleKind.WHEELCHAIR:
             speed = self._speed.brake(self._brake_period_s)
             return ControllerOutput(stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=mode,
                                     fault_reason=reason, speed_mps=speed)
+        if immobilize and speed_mps is not None:
+            immobilize = self._scooter_splays(now_ns, speed_mps)
         held = self._last_steering
         if steering is not None and _finite(steering.front_wheel_angle_rad,
                                             steering.curvature_per_m):
@@ -483,7 +493,40 @@ class ElasticPathController:
                                 fault_reason=reason, front_wheel_angle_rad=angle,
                                 curvature_command_per_m=curvature, immobilize=immobilize)
 
+    def _brake_deceleration_mps2(self) -> float:
+        """The Scooter's stop profile deceleration: a fraction of a_max, as headroom."""
+        return self.params.max_deceleration_mps2 * self.scooter.brake_deceleration_fraction
+
+    def _scooter_splays(self, now_ns: int, speed_mps: float) -> bool:
+        """Whether a Scooter stop splays its wheels this tick.
+
+        The splay's tyre drag is the only brake a passive vehicle has, and all at once it
+        stops M within centimetres (about 4 g/10 of deceleration from walking pace). So the
+        stop follows a profile braking from the speed at its onset at
+        ``_brake_deceleration_mps2``: the wheels move toward the splay (at the steering rate
+        limit) while M is faster than the profile and back toward rolling while slower, a
+        drag that rises only as far as the push behind it needs. Once the profile is at 0
+        the splay holds the vehicle.
+        """
+        speed = abs(speed_mps)
+        if self._brake_onset is None:
+            self._brake_onset = (now_ns, speed)
+        onset_ns, onset_speed = self._brake_onset
+        profile = onset_speed - self._brake_deceleration_mps2() * (now_ns - onset_ns) / NS_PER_S
+        return profile <= 0.0 or self._predicted_speed(now_ns, speed) > profile
+
+    def _predicted_speed(self, now_ns: int, speed: float) -> float:
+        """|v| SPLAY_LEAD_S ahead at the present deceleration: the splay acts a tick or two
+        after it is commanded, so switching on the present speed alone overshoots."""
+        last = self._last_brake_speed
+        self._last_brake_speed = (now_ns, speed)
+        if last is None or now_ns <= last[0]:
+            return speed
+        deceleration = (last[1] - speed) / ((now_ns - last[0]) / NS_PER_S)
+        return speed - max(deceleration, 0.0) * SPLAY_LEAD_S
+
     def _manual_output(self, now_ns, input_stamp, pose, intent, steering, period_s):
+        self._brake_onset = None
         if self.vehicle is VehicleKind.WHEELCHAIR:
             target = self._demanded_speed(intent)
             speed, _ = self._speed.track(target, period_s)
@@ -559,7 +602,8 @@ class ElasticPathController:
         f_perp, alpha_1, alpha_2 = self._elastic_inputs(state, intent)
         if end_of_path:
             stopped = self._safe_output(now_ns, input_stamp, Mode.STOPPED, "end of path",
-                                        period_s, steering, immobilize=True)
+                                        period_s, steering, immobilize=True,
+                                        speed_mps=pose.speed_mps)
             return dataclasses.replace(
                 stopped, s_m=float(state.s_m), lateral_m=float(state.lateral_m),
                 heading_error_rad=float(state.heading_error_rad),
@@ -579,6 +623,16 @@ class ElasticPathController:
         angle, curvature, limits = integrate_steering(
             measured_angle, measured_curvature, command, period_s, self.scooter)
         self._last_steering = (float(angle), float(curvature))
+        self._brake_onset = None
+        immobilize = False
+        if not self.path.is_closed:
+            # Over the last stretch: splay while M is faster than the speed from which the
+            # brake profile stops it at the end (the wheelchair slows on the same profile).
+            remaining = (self.path.length_m - self.params.end_of_path_margin_m
+                         - float(state.s_m))
+            stop_speed = math.sqrt(2.0 * self._brake_deceleration_mps2() * max(remaining, 0.0))
+            if self._predicted_speed(now_ns, abs(pose.speed_mps)) > stop_speed:
+                immobilize, limits = True, int(limits) | int(LimitFlag.SPEED)
         mode = Mode.ELASTIC if (alpha_1 > 0.0 or alpha_2 > 0.0) else Mode.GUIDED
         return ControllerOutput(
             stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=mode, fault_reason="",
@@ -589,8 +643,8 @@ class ElasticPathController:
             alpha_translation=alpha_1, alpha_rotation=alpha_2, normal_input=f_perp,
             torque_input=intent.torque_z, u_y=float(command.u_y),
             u_theta=float(command.u_theta), front_wheel_angle_rad=float(angle),
-            curvature_command_per_m=float(curvature), limits=int(limits),
-            end_of_path=False)
+            curvature_command_per_m=float(curvature), immobilize=immobilize,
+            limits=int(limits), end_of_path=False)
 
     def _aligned_steering(self, state: FrenetState) -> tuple[float, float]:
         """(phi, sigma) moving M along the path tangent without changing theta~."""

@@ -4,8 +4,9 @@ Wheelchair driver: a twist ``(v, omega)`` at M becomes left/right wheel angular 
 (thesis eq. 2.3.4), limited in speed and acceleration by scaling *both* wheels together, so
 the commanded curvature ``omega / v`` is kept whenever one step can reach it (see
 :func:`limit_wheel_velocities`). A :class:`WheelDriver` adds the command timeout: once
-commands stop for ``command_timeout_s`` it brakes along the present arc at the deceleration
-limit, so a base driven by a forward-command controller stops by timeout + v / a_dec.
+commands stop for ``command_timeout_s`` it brakes along the present arc at the controller's
+a_max (``max_deceleration_mps2`` / wheel radius per wheel), so a base driven by a
+forward-command controller stops by timeout + v / a_max and no harder however strong it is.
 
 Scooter driver: a ``SteeringCommand`` (front wheel angle phi, curvature sigma) becomes three
 wheel angles whose axles meet at the ICR (``steering_angles_from_motion``, the representative
@@ -144,7 +145,14 @@ class DriverParameters:
     max_wheel_deceleration_rad_per_s2: float = parameter(
         12.0, unit="rad/s^2", minimum=0.0, exclusive_minimum=True,
         description="Largest rate at which a wheel's commanded speed magnitude may shrink "
-        "(also the braking rate after a command timeout).",
+        "while commands arrive (the controller shapes its own braking below this).",
+    )
+    max_deceleration_mps2: float = parameter(
+        1.2, unit="m/s^2", minimum=0.0, maximum=5.0, exclusive_minimum=True,
+        description="Wheelchair: the controller's braking deceleration a_max; the driver's own "
+        "stops (command timeout, bad command) brake each wheel at a_max / wheel radius "
+        "(never above max_wheel_deceleration_rad_per_s2), so a stronger base brakes no "
+        "harder.",
     )
     command_timeout_s: float = parameter(
         0.25, unit="s", minimum=0.0, exclusive_minimum=True,
@@ -458,14 +466,24 @@ class WheelDriver:
         dt_s = (int(time_ns) - self._output_ns) / _NS_PER_S
         return min(max(dt_s, 0.0), self.params.command_timeout_s)
 
-    def _limit(self, target: tuple[float, float], time_ns: int) -> WheelCommand:
+    @property
+    def stop_deceleration_rad_per_s2(self) -> float:
+        """Each wheel's braking rate in the driver's own stops: a_max / wheel radius, so the
+        tracked point (the mean of the wheels) decelerates at most at a_max."""
+        return min(self.params.max_wheel_deceleration_rad_per_s2,
+                   self.params.max_deceleration_mps2 / self.geometry.wheel_radius_m)
+
+    def _limit(self, target: tuple[float, float], time_ns: int, *,
+               is_stop: bool = False) -> WheelCommand:
         params = self.params
         dt_s = self._step_s(time_ns)
+        deceleration = (self.stop_deceleration_rad_per_s2 if is_stop
+                        else params.max_wheel_deceleration_rad_per_s2)
         self._output = limit_wheel_velocities(
             target, self._output.as_tuple(), dt_s,
             max_speed=params.max_wheel_speed_rad_per_s,
             max_acceleration=params.max_wheel_acceleration_rad_per_s2,
-            max_deceleration=params.max_wheel_deceleration_rad_per_s2,
+            max_deceleration=deceleration,
         )
         if self._output_ns is None or time_ns > self._output_ns:
             self._output_ns = int(time_ns)
@@ -493,8 +511,8 @@ class WheelDriver:
         return self._limit(target, time_ns)
 
     def brake(self, *, time_ns: int) -> WheelCommand:
-        """The safe answer to a bad command: brake toward zero at the deceleration limit."""
-        return self._limit((0.0, 0.0), time_ns)
+        """The safe answer to a bad command: brake toward zero at a_max."""
+        return self._limit((0.0, 0.0), time_ns, is_stop=True)
 
     def tick(self, now_ns: int) -> WheelCommand | None:
         """Timeout check (realtime timer): the braking command when timed out, else None."""
@@ -507,7 +525,7 @@ class WheelDriver:
             self.timeout_count += 1
             # Braking starts at the timeout instant, not at the last command.
             self._output_ns = max(self._output_ns or deadline_ns, deadline_ns)
-        return self._limit((0.0, 0.0), int(now_ns))
+        return self._limit((0.0, 0.0), int(now_ns), is_stop=True)
 
 
 # --- scooter: SteeringCommand -> three wheel angles ----------------------------------------
