@@ -30,9 +30,14 @@ odometry:
   ros__parameters:
     vehicle: scooter
     odometry:
-      # The tyres slip a few mm/s under a sideways push: systematic, not noise. Weighting the
-      # steering no-slip rows like the encoders turned that slip into heading drift.
-      lateral_slip_std_mps: 0.05
+      # The glide wheels own the pose; the steering no-slip rows only test them (chi-square).
+      # Scaled so the test's statistic has its nominal mean on healthy data (0.96 x dof in
+      # scooter_line_obstacle with 2048-count glide encoders): one count is 2 pi/2048 rad and
+      # an increment of two floored readings has std count/sqrt(6) = 1.25e-3 rad (1.3e-3
+      # with the plant's 2e-4 rad reading noise); the tyres' sideways slip under the push is
+      # about 9 mm/s rms. (At 0.05 m/s the mean was 0.04 x dof: a test with no power.)
+      encoder_increment_std_rad: 1.3e-3
+      lateral_slip_std_mps: 0.009
 driver:
   ros__parameters:
     vehicle: scooter

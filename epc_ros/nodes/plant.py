@@ -309,7 +309,8 @@ class PlantNode(Node):
         if self._vehicle is VehicleKind.SCOOTER:
             self._wrench_publisher.publish(plant_io.wrench_message(
                 time_ns, self._plant.measure_handle_wrench(), frame_id="ft_sensor"))
-            positions = [*self._plant.glide_wheel_positions, *self._plant.steering_angles]
+            positions = [*self._plant.measure_glide_wheel_positions(),
+                         *self._plant.steering_angles]
             self._joint_state_publisher.publish(plant_io.joint_state_message(
                 time_ns, self._joint_names, positions))
         else:

@@ -189,7 +189,7 @@ def test_twist_covariance_scales_with_encoder_noise_squared():
     assert small[0, 0] == pytest.approx(expected)
 
 
-def test_scooter_covariance_shrinks_with_the_extra_constraints():
+def test_the_glide_wheels_own_the_scooter_pose_the_steering_rows_only_test_it():
     twist, steering = _scooter_motion(0.2, 0.5, 1.0)
     with_angles, glide_only = ScooterOdometry(SCOOTER), ScooterOdometry(SCOOTER)
     with_angles.update(0, np.zeros(3), steering)
@@ -197,8 +197,9 @@ def test_scooter_covariance_shrinks_with_the_extra_constraints():
     increments = _glide_increments(twist, PERIOD_S)
     fused = with_angles.update(PERIOD_NS, increments, steering).twist_covariance
     alone = glide_only.update(PERIOD_NS, increments).twist_covariance
-    assert np.all(np.linalg.eigvalsh(alone - fused) > -1e-18)
-    assert np.trace(fused) < np.trace(alone)
+    # The steering wheels' tyres slip under the push: their rows would bias the pose, so
+    # it (and its covariance) is the glide wheels' alone; the rows feed the chi-square test.
+    assert_allclose(fused, alone, rtol=1e-12, atol=0.0)
 
 
 def test_pose_covariance_grows_while_driving():

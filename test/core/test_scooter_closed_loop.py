@@ -50,17 +50,20 @@ def _section(document, node, prefix):
     return dict(document.get(node, {}).get("ros__parameters", {}).get(prefix, {}))
 
 
-def run_chain(scenario, *, lock_at_s=None):
+def run_chain(scenario, *, lock_at_s=None, plant_params=None):
     """Columns (numpy arrays) of one lockstep run of the whole chain (the controller locked
     from ``lock_at_s`` on, if given)."""
     document = yaml.safe_load((CONFIG / "scooter.yaml").read_text())
     geometry = ScooterGeometry()
-    plant = ScooterPlant(geometry, ScooterPlantParameters(), initial_pose=scenario.start_pose)
+    plant = ScooterPlant(geometry, plant_params or ScooterPlantParameters(),
+                         initial_pose=scenario.start_pose)
     shaper = WrenchShaper(WrenchShaperParameters())
     interlock = StartupInterlock()
     odometry = ScooterOdometry(geometry,
                                OdometryParameters(**_section(document, "odometry", "odometry")))
     odometry.reset(scenario.start_pose)
+    dead_reckoning = ScooterOdometry(geometry, odometry._params)  # glide wheels alone
+    dead_reckoning.reset(scenario.start_pose)
     controller = ElasticPathController(
         ControllerParameters(vehicle="scooter"),
         scooter=ScooterControlParameters(**_section(document, "controller", "scooter")),
@@ -89,7 +92,9 @@ def run_chain(scenario, *, lock_at_s=None):
         steering = steering_sample_from_joints(
             now, dict(zip(STEERING_JOINTS, angles)), geometry, steering,
             max_curvature_per_m=controller.scooter.max_curvature_per_m)
-        update = odometry.update(now, plant.glide_wheel_positions, angles)
+        encoders = plant.measure_glide_wheel_positions()
+        update = odometry.update(now, encoders, angles)
+        glide_only = dead_reckoning.update(now, encoders)
         vx, vy, _ = update.twist
         phi = steering.front_wheel_angle_rad
         pose = PoseSample(now, *(float(v) for v in update.pose),
@@ -102,11 +107,15 @@ def run_chain(scenario, *, lock_at_s=None):
         plant.set_steering_command(command.angles_rad)
         rows.append((now / 1e9, x, y, yaw, math.hypot(*truth[:2]), *update.pose, output.s_m,
                      output.lateral_m, int(output.mode), output.alpha_translation,
-                     output.alpha_rotation, torque, output.front_wheel_angle_rad))
+                     output.alpha_rotation, torque, output.front_wheel_angle_rad,
+                     *glide_only.pose[:2], float(np.trace(update.pose_covariance[:2, :2])),
+                     update.chi_square if update.ok else math.nan,
+                     len(update.residuals) - 3 if update.ok else 0))
         if step < scenario.step_count:
             plant.step(scenario.step_s)
     names = ("t", "x", "y", "yaw", "speed", "odom_x", "odom_y", "odom_yaw", "s", "lateral",
-             "mode", "alpha_1", "alpha_2", "torque", "phi_command")
+             "mode", "alpha_1", "alpha_2", "torque", "phi_command", "dead_x", "dead_y",
+             "position_variance", "chi_square", "dof")
     return {name: np.array(column) for name, column in zip(names, zip(*rows))}
 
 
@@ -221,3 +230,31 @@ def test_locking_the_scooter_at_walking_pace_brakes_within_a_max(obstacle_run):
     assert run["speed"][at_lock] > 0.5
     assert peak_deceleration(run["t"], run["x"], run["y"]) <= DECELERATION_TOLERANCE * A_MAX
     assert np.max(run["speed"][run["t"] > 7.5]) < 0.02  # held by the splay, pushed or not
+
+
+def _final_position_error(run, prefix):
+    return math.hypot(run[f"{prefix}_x"][-1] - run["x"][-1], run[f"{prefix}_y"][-1] - run["y"][-1])
+
+
+def test_ideal_glide_wheels_give_the_pose_to_2_mm(guided_run):
+    """Ideal encoders (the default plant has 2048 counts; here 0 = exact): the steering
+    rows, whose tyres slip, no longer bias the pose (they did by 6.3 mm)."""
+    scenario, _ = guided_run
+    run = run_chain(scenario, plant_params=ScooterPlantParameters(glide_encoder_counts_per_rev=0))
+    assert _final_position_error(run, "odom") <= 0.002
+
+
+def test_quantized_noisy_glide_wheels_and_slipping_tyres_the_pose_and_its_test(obstacle_run):
+    """2048 counts/rev, 2e-4 rad reading noise, tyres slipping under the 18 N push: the pose
+    error is within the estimator's own 2 sigma and no larger than glide-only dead
+    reckoning on the same readings, and the chi-square statistic (steering rows against the
+    glide wheels) averages its degrees of freedom (0.8-1.2 x), so the test has power."""
+    scenario, _ = obstacle_run
+    run = run_chain(scenario, plant_params=ScooterPlantParameters(
+        glide_encoder_counts_per_rev=2048, glide_encoder_noise_std_rad=2e-4))
+    error = _final_position_error(run, "odom")
+    assert error <= 2.0 * math.sqrt(run["position_variance"][-1])
+    assert error <= _final_position_error(run, "dead") + 1e-12
+    tested = np.isfinite(run["chi_square"]) & (run["dof"] > 0)
+    ratio = np.mean(run["chi_square"][tested]) / np.mean(run["dof"][tested])
+    assert 0.8 <= ratio <= 1.2, ratio

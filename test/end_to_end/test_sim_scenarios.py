@@ -5,10 +5,11 @@ import time
 
 import numpy as np
 import pytest
-from helpers.stops import assert_stops_within_deceleration
 
 from epc_ros.core.sim.scenario import load_scenario
 from epc_ros.tools.sim import resolve_scenario, run_scenario
+
+from helpers.stops import assert_stops_within_deceleration
 
 pytestmark = pytest.mark.timeout(600)
 

@@ -23,6 +23,7 @@ Modes and their rules (README "Safety" states them for users):
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import enum
 import math
@@ -79,6 +80,9 @@ MAX_BRAKE_PERIOD_S = 0.1
 
 SPLAY_LEAD_S = 0.03
 """How far ahead (s) a Scooter stop predicts M's speed when it decides to splay."""
+SPLAY_RATE_WINDOW_S = 0.04
+"""Its deceleration is the speed lost over this long (s): one tick's difference of an
+odometry speed in encoder counts (9 mm/s per 10 ms with 2048 counts) is 0.9 m/s^2 of noise."""
 
 
 class VehicleKind(str, enum.Enum):
@@ -339,7 +343,7 @@ class ElasticPathController:
         self._last_tick_ns: int | None = None
         self._brake_period_s = 0.0
         self._brake_onset: tuple[int, float] | None = None
-        self._last_brake_speed: tuple[int, float] | None = None
+        self._brake_speeds: collections.deque[tuple[int, float]] = collections.deque()
 
     # ----------------------------------------------------------------- configuration
     def set_path(self, path) -> None:
@@ -518,11 +522,16 @@ class ElasticPathController:
     def _predicted_speed(self, now_ns: int, speed: float) -> float:
         """|v| SPLAY_LEAD_S ahead at the present deceleration: the splay acts a tick or two
         after it is commanded, so switching on the present speed alone overshoots."""
-        last = self._last_brake_speed
-        self._last_brake_speed = (now_ns, speed)
-        if last is None or now_ns <= last[0]:
+        history = self._brake_speeds
+        if history and now_ns <= history[-1][0]:
+            history.clear()  # time went back (a new run): no rate to take
+        history.append((now_ns, speed))
+        while len(history) > 2 and now_ns - history[1][0] >= SPLAY_RATE_WINDOW_S * NS_PER_S:
+            history.popleft()
+        first_ns, first_speed = history[0]
+        if now_ns <= first_ns:
             return speed
-        deceleration = (last[1] - speed) / ((now_ns - last[0]) / NS_PER_S)
+        deceleration = (first_speed - speed) / ((now_ns - first_ns) / NS_PER_S)
         return speed - max(deceleration, 0.0) * SPLAY_LEAD_S
 
     def _manual_output(self, now_ns, input_stamp, pose, intent, steering, period_s):

@@ -170,7 +170,7 @@ class ScooterControlParameters:
     )
 
     brake_deceleration_fraction: float = parameter(
-        0.75, minimum=0.0, maximum=1.0, exclusive_minimum=True,
+        0.5, minimum=0.0, maximum=1.0, exclusive_minimum=True,
         description="a Scooter stop follows a speed profile braking at this fraction of the "
         "controller's max_deceleration_mps2, splaying the wheels while M is faster than the "
         "profile (the splay's drag on/off around it: the headroom absorbs that ripple)",

@@ -621,16 +621,17 @@ class _ConstraintOdometry:
             self._inconsistent_streak += 1
         elif is_testable:
             self._inconsistent_streak = 0
-        displacement = diagnosis.solution.displacement
+        solution = self._pose_solution(diagnosis, rows, measured, variances)
+        displacement = solution.displacement
         by_pose, by_displacement = _pose_jacobians(self._pose, displacement)
         covariance = (
             by_pose @ self._pose_covariance @ by_pose.T
-            + by_displacement @ diagnosis.solution.covariance @ by_displacement.T
+            + by_displacement @ solution.covariance @ by_displacement.T
         )
         self._pose = pose_after_displacement(self._pose, displacement)
         self._pose_covariance = 0.5 * (covariance + covariance.T)
         self._twist = displacement / dt_s
-        self._twist_covariance = diagnosis.solution.covariance / (dt_s * dt_s)
+        self._twist_covariance = solution.covariance / (dt_s * dt_s)
         self._stamp_ns, self._positions, self._steering = stamp, positions, steering
         self._rejections = 0
         reason = ""
@@ -643,6 +644,13 @@ class _ConstraintOdometry:
 
     def _check_steering(self, steering: FloatArray) -> str:
         return "this vehicle has no steering angles"
+
+    def _pose_solution(
+        self, diagnosis: _Diagnosis, rows: FloatArray, measured: FloatArray,
+        variances: FloatArray,
+    ) -> _Solution:
+        """The displacement the pose advances by: the fused one (subclasses may choose)."""
+        return diagnosis.solution
 
 
 class WheelchairOdometry(_ConstraintOdometry):
@@ -692,7 +700,8 @@ class ScooterOdometry(_ConstraintOdometry):
     Constraints: one rolling row per glide wheel and, when steering angles are given, one
     no-lateral-slip row per steering wheel at its measured angle (the mean over the
     interval). With three of each there are six rows for three unknowns, so the residuals
-    carry information and a stuck or slipping glide wheel can be flagged and named.
+    carry information and a stuck or slipping glide wheel can be flagged and named. The pose
+    advances by the glide wheels alone (see ``_pose_solution``): the steering rows detect.
     """
 
     def __init__(self, geometry: ScooterGeometry, params: OdometryParameters | None = None):
@@ -730,6 +739,22 @@ class ScooterOdometry(_ConstraintOdometry):
             An :class:`OdometryUpdate`; ``ok`` is False with a ``reason`` for rejected data.
         """
         return self._update(stamp_ns, wheel_positions_rad, steering_angles_rad)
+
+    def _pose_solution(
+        self, diagnosis: _Diagnosis, rows: FloatArray, measured: FloatArray,
+        variances: FloatArray,
+    ) -> _Solution:
+        """The glide wheels own the pose: they roll on a load-free plastic tyre that does
+        not slip, while the steering wheels' tyres carry the push and slip sideways, so
+        their no-slip rows would bias the pose. The steering rows only test the glide
+        wheels (the chi-square test above); when a glide wheel is named and excluded, the
+        rest of the set (two glide wheels and the steering rows) carries the pose."""
+        glide = len(self._glide_rows)
+        if diagnosis.is_excluded and diagnosis.suspect is not None and diagnosis.suspect < glide:
+            return diagnosis.solution
+        if len(rows) == glide:
+            return diagnosis.solution
+        return _weighted_solve(rows[:glide], measured[:glide], variances[:glide])
 
     def _check_steering(self, steering: FloatArray) -> str:
         count = len(self._steering_positions)

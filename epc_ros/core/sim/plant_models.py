@@ -325,6 +325,16 @@ class ScooterPlantParameters:
     sensor_seed: int = parameter(
         0, minimum=0, description="Seed of the sensor noise generator (runs are repeatable)."
     )
+    glide_encoder_counts_per_rev: int = parameter(
+        2048, minimum=0,
+        description="Glide-wheel encoder resolution: readings are whole counts of "
+        "2 pi / this (0: ideal, the exact angle).",
+    )
+    glide_encoder_noise_std_rad: float = parameter(
+        0.0, unit="rad", minimum=0.0,
+        description="Gaussian noise on each glide-wheel reading before quantization (its own "
+        "generator, seeded from sensor_seed + 1).",
+    )
 
     def __post_init__(self) -> None:
         validate_parameters(self)
@@ -388,6 +398,7 @@ class ScooterPlant:
         self._lateral_slip = np.zeros(count)
         self._time_ns = 0
         self._rng = np.random.default_rng(self._params.sensor_seed)
+        self._encoder_rng = np.random.default_rng(self._params.sensor_seed + 1)
 
     @property
     def time_ns(self) -> int:
@@ -418,6 +429,19 @@ class ScooterPlant:
     def glide_wheel_positions(self) -> FloatArray:
         """Cumulative glide-wheel angles (rad), what their encoders read."""
         return self._glide_positions.copy()
+
+    def measure_glide_wheel_positions(self) -> FloatArray:
+        """One glide-encoder reading (rad): the true angles plus Gaussian noise, in whole
+        counts (floor, as an incremental counter reports). Draws from its own generator."""
+        params = self._params
+        angles = self._glide_positions.copy()
+        if params.glide_encoder_noise_std_rad > 0.0:
+            angles += self._encoder_rng.normal(size=angles.size) * (
+                params.glide_encoder_noise_std_rad)
+        if params.glide_encoder_counts_per_rev == 0:
+            return angles
+        count_rad = 2.0 * math.pi / params.glide_encoder_counts_per_rev
+        return np.floor(angles / count_rad) * count_rad
 
     @property
     def lateral_slip_mps(self) -> FloatArray:
