@@ -16,7 +16,12 @@ import numpy as np
 import pytest
 import yaml
 
-from epc_ros.core.analysis.run_metrics import max_abs_after, release_index
+from epc_ros.core.analysis.run_metrics import (
+    DECELERATION_TOLERANCE,
+    max_abs_after,
+    peak_deceleration,
+    release_index,
+)
 from epc_ros.core.control.controller import (
     ControllerParameters,
     ElasticPathController,
@@ -46,16 +51,20 @@ def _section(document, node, prefix):
     return dict(node_block(document, node).get(prefix, {}))
 
 
-def run_chain(scenario):
-    """Columns (numpy arrays) of one lockstep run of the whole chain."""
+def run_chain(scenario, *, lock_at_s=None, plant_params=None):
+    """Columns (numpy arrays) of one lockstep run of the whole chain (the controller locked
+    from ``lock_at_s`` on, if given)."""
     document = yaml.safe_load((CONFIG / "scooter.yaml").read_text())
     geometry = ScooterGeometry()
-    plant = ScooterPlant(geometry, ScooterPlantParameters(), initial_pose=scenario.start_pose)
+    plant = ScooterPlant(geometry, plant_params or ScooterPlantParameters(),
+                         initial_pose=scenario.start_pose)
     shaper = WrenchShaper(WrenchShaperParameters())
     interlock = StartupInterlock()
     odometry = ScooterOdometry(geometry,
                                OdometryParameters(**_section(document, "odometry", "odometry")))
     odometry.reset(scenario.start_pose)
+    dead_reckoning = ScooterOdometry(geometry, odometry._params)  # glide wheels alone
+    dead_reckoning.reset(scenario.start_pose)
     controller = ElasticPathController(
         ControllerParameters(vehicle="scooter"),
         scooter=ScooterControlParameters(**_section(document, "controller", "scooter")),
@@ -84,11 +93,14 @@ def run_chain(scenario):
         steering = steering_sample_from_joints(
             now, dict(zip(STEERING_JOINTS, angles)), geometry, steering,
             max_curvature_per_m=controller.scooter.max_curvature_per_m)
-        update = odometry.update(now, plant.glide_wheel_positions, angles)
+        encoders = plant.measure_glide_wheel_positions()
+        update = odometry.update(now, encoders, angles)
+        glide_only = dead_reckoning.update(now, encoders)
         vx, vy, _ = update.twist
         phi = steering.front_wheel_angle_rad
         pose = PoseSample(now, *(float(v) for v in update.pose),
                           speed_mps=float(vx * math.cos(phi) + vy * math.sin(phi)))
+        controller.locked = lock_at_s is not None and now / 1e9 >= lock_at_s
         output = controller.step(now, pose, intent, steering)
         driver.set_measured(angles)
         command = driver.command(output.front_wheel_angle_rad, output.curvature_command_per_m,
@@ -96,11 +108,15 @@ def run_chain(scenario):
         plant.set_steering_command(command.angles_rad)
         rows.append((now / 1e9, x, y, yaw, math.hypot(*truth[:2]), *update.pose, output.s_m,
                      output.lateral_m, int(output.mode), output.alpha_translation,
-                     output.alpha_rotation, torque, output.front_wheel_angle_rad))
+                     output.alpha_rotation, torque, output.front_wheel_angle_rad,
+                     *glide_only.pose[:2], float(np.trace(update.pose_covariance[:2, :2])),
+                     update.chi_square if update.ok else math.nan,
+                     len(update.residuals) - 3 if update.ok else 0))
         if step < scenario.step_count:
             plant.step(scenario.step_s)
     names = ("t", "x", "y", "yaw", "speed", "odom_x", "odom_y", "odom_yaw", "s", "lateral",
-             "mode", "alpha_1", "alpha_2", "torque", "phi_command")
+             "mode", "alpha_1", "alpha_2", "torque", "phi_command", "dead_x", "dead_y",
+             "position_variance", "chi_square", "dof")
     return {name: np.array(column) for name, column in zip(names, zip(*rows))}
 
 
@@ -119,7 +135,9 @@ def guided_run():
 
 
 def _walking(run):
-    return (run["t"] > 4.0) & np.isin(run["mode"], (Mode.GUIDED, Mode.ELASTIC))
+    # (the last half metre of the 14 m line is the braking approach to its end)
+    return ((run["t"] > 4.0) & (run["s"] < 13.5)
+            & np.isin(run["mode"], (Mode.GUIDED, Mode.ELASTIC)))
 
 
 def test_guided_scooter_starts_straight_and_tracks_the_path(guided_run):
@@ -190,3 +208,54 @@ def test_guided_start_from_the_splay_pose_aligns_the_front_wheel_with_the_path()
     assert output.mode is Mode.GUIDED
     assert output.front_wheel_angle_rad == pytest.approx(-0.2, abs=1e-9)  # psi = 0
     assert output.curvature_command_per_m == pytest.approx(0.0, abs=1e-9)
+
+
+A_MAX = ControllerParameters().max_deceleration_mps2
+
+
+def test_the_end_of_path_stop_brakes_within_a_max_while_the_person_walks_on(guided_run):
+    """The splay all at once took M from 0.65 m/s to 0.01 m/s in 0.25 s (4.6 m/s^2 peak);
+    the profiled splay keeps the 50 ms peak within 1.1 a_max and still stops at the end."""
+    _, run = guided_run
+    peak = peak_deceleration(run["t"], run["x"], run["y"])
+    assert peak <= DECELERATION_TOLERANCE * A_MAX, peak
+    assert peak > 0.5 * A_MAX  # it did brake (not a roll-out)
+    assert run["speed"][-1] < 0.02 and run["mode"][-1] == Mode.STOPPED
+    assert run["x"][-1] == pytest.approx(14.0, abs=0.1)
+
+
+def test_locking_the_scooter_at_walking_pace_brakes_within_a_max(obstacle_run):
+    scenario, _ = obstacle_run
+    run = run_chain(scenario, lock_at_s=6.0)
+    at_lock = int(np.searchsorted(run["t"], 6.0))
+    assert run["speed"][at_lock] > 0.5
+    assert peak_deceleration(run["t"], run["x"], run["y"]) <= DECELERATION_TOLERANCE * A_MAX
+    assert np.max(run["speed"][run["t"] > 7.5]) < 0.02  # held by the splay, pushed or not
+
+
+def _final_position_error(run, prefix):
+    return math.hypot(run[f"{prefix}_x"][-1] - run["x"][-1], run[f"{prefix}_y"][-1] - run["y"][-1])
+
+
+def test_ideal_glide_wheels_give_the_pose_to_2_mm(guided_run):
+    """Ideal encoders (the default plant has 2048 counts; here 0 = exact): the steering
+    rows, whose tyres slip, no longer bias the pose (they did by 6.3 mm)."""
+    scenario, _ = guided_run
+    run = run_chain(scenario, plant_params=ScooterPlantParameters(glide_encoder_counts_per_rev=0))
+    assert _final_position_error(run, "odom") <= 0.002
+
+
+def test_quantized_noisy_glide_wheels_and_slipping_tyres_the_pose_and_its_test(obstacle_run):
+    """2048 counts/rev, 2e-4 rad reading noise, tyres slipping under the 18 N push: the pose
+    error is within the estimator's own 2 sigma and no larger than glide-only dead
+    reckoning on the same readings, and the chi-square statistic (steering rows against the
+    glide wheels) averages its degrees of freedom (0.8-1.2 x), so the test has power."""
+    scenario, _ = obstacle_run
+    run = run_chain(scenario, plant_params=ScooterPlantParameters(
+        glide_encoder_counts_per_rev=2048, glide_encoder_noise_std_rad=2e-4))
+    error = _final_position_error(run, "odom")
+    assert error <= 2.0 * math.sqrt(run["position_variance"][-1])
+    assert error <= _final_position_error(run, "dead") + 1e-12
+    tested = np.isfinite(run["chi_square"]) & (run["dof"] > 0)
+    ratio = np.mean(run["chi_square"][tested]) / np.mean(run["dof"][tested])
+    assert 0.8 <= ratio <= 1.2, ratio
