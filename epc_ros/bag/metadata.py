@@ -4,6 +4,11 @@ Jazzy's rosbag2 (metadata version 9) stores a topic's offered QoS profiles in me
 YAML *list* of maps with lower-case enum names (``history: keep_last``), and in each MCAP
 channel's ``offered_qos_profiles`` metadata as the same list serialized to a YAML *string*. Both
 forms are produced here from rosbags' ``Qos`` tuples, so no rclpy is needed.
+
+The bag's *information map* (``version: 9``, ``storage_identifier``, ...) appears twice: in
+metadata.yaml under the top-level key ``rosbag2_bagfile_information``, and bare (no wrapping key)
+as the ``serialized_metadata`` value of each MCAP file's ``rosbag2`` Metadata record, which
+rosbag2's MCAP storage plugin loads as YAML and reads ``node["version"]`` from.
 """
 
 from __future__ import annotations
@@ -27,12 +32,17 @@ from rosbags.rosbag2.metadata import parse_qos
 
 __all__ = [
     'METADATA_FILENAME',
+    'METADATA_KEY',
+    'METADATA_RECORD_KEY',
+    'METADATA_RECORD_NAME',
     'METADATA_VERSION',
     'NO_MESSAGES_START_NS',
     'FileSummary',
     'TopicSummary',
     'bag_metadata',
+    'metadata_document',
     'metadata_text',
+    'serialized_metadata',
     'default_qos',
     'dump_qos_list',
     'dump_qos_string',
@@ -43,6 +53,11 @@ __all__ = [
 ]
 
 METADATA_FILENAME = 'metadata.yaml'
+METADATA_KEY = 'rosbag2_bagfile_information'
+"""metadata.yaml's top-level key, whose value is the bag's information map."""
+METADATA_RECORD_NAME = 'rosbag2'
+METADATA_RECORD_KEY = 'serialized_metadata'
+"""The MCAP Metadata record (name, key) holding the bare information map as YAML."""
 METADATA_VERSION = 9
 ROS_DISTRO = 'jazzy'
 NO_MESSAGES_START_NS = 2**63 - 1
@@ -129,7 +144,7 @@ def bag_metadata(
     storage_identifier: str = 'mcap',
     custom_data: Mapping[str, str] | None = None,
 ) -> dict[str, Any]:
-    """The metadata.yaml document (``{'rosbag2_bagfile_information': {...}}``) of a bag."""
+    """The bag's information map (``{'version': 9, ...}``, bare: see metadata_document)."""
     with_messages = [f for f in files if f.message_count]
     if with_messages:
         start_ns = min(f.start_ns for f in with_messages)
@@ -171,11 +186,26 @@ def bag_metadata(
         'custom_data': dict(custom_data) if custom_data else None,
         'ros_distro': ROS_DISTRO,
     }
-    return {'rosbag2_bagfile_information': information}
+    return information
 
 
-def metadata_text(document: Mapping[str, Any]) -> str:
+def metadata_document(information: Mapping[str, Any]) -> dict[str, Any]:
+    """metadata.yaml's document: the information map under METADATA_KEY."""
+    return {METADATA_KEY: dict(information)}
+
+
+def metadata_text(information: Mapping[str, Any]) -> str:
     """metadata.yaml's text (block style, keys in rosbag2's order)."""
+    return _yaml_text(metadata_document(information))
+
+
+def serialized_metadata(information: Mapping[str, Any]) -> str:
+    """The MCAP ``rosbag2`` record's ``serialized_metadata`` value: the bare information map
+    as YAML (what rosbag2's MCAP storage writes with YAML::Dump and reads back)."""
+    return _yaml_text(dict(information))
+
+
+def _yaml_text(document: Mapping[str, Any]) -> str:
     return yaml.safe_dump(dict(document), sort_keys=False, default_flow_style=False,
                           allow_unicode=True)
 
@@ -193,15 +223,17 @@ def write_text_atomically(path: Path, text: str) -> None:
     _fsync_directory(path.parent)
 
 
-def write_metadata(bag_dir: Path, document: Mapping[str, Any]) -> Path:
-    """Write `<bag_dir>/metadata.yaml` atomically; returns its path."""
+def write_metadata(bag_dir: Path, information: Mapping[str, Any]) -> Path:
+    """Write `<bag_dir>/metadata.yaml` (the information map under METADATA_KEY) atomically;
+    returns its path."""
     path = Path(bag_dir) / METADATA_FILENAME
-    write_text_atomically(path, metadata_text(document))
+    write_text_atomically(path, metadata_text(information))
     return path
 
 
 def read_metadata(bag_dir: Path) -> dict[str, Any] | None:
-    """The ``rosbag2_bagfile_information`` map of `<bag_dir>/metadata.yaml`, or None if absent.
+    """The information map (under METADATA_KEY) of `<bag_dir>/metadata.yaml`, or None if
+    absent.
 
     Raises:
         ValueError: the file exists but is not a rosbag2 metadata document (names the file).
@@ -213,10 +245,9 @@ def read_metadata(bag_dir: Path) -> dict[str, Any] | None:
         document = yaml.safe_load(path.read_text(encoding='utf-8'))
     except yaml.YAMLError as err:
         raise ValueError(f'{path}: not valid YAML: {err}') from err
-    if not isinstance(document, dict) or not isinstance(
-            document.get('rosbag2_bagfile_information'), dict):
-        raise ValueError(f'{path}: no rosbag2_bagfile_information map')
-    return document['rosbag2_bagfile_information']
+    if not isinstance(document, dict) or not isinstance(document.get(METADATA_KEY), dict):
+        raise ValueError(f'{path}: no {METADATA_KEY} map')
+    return document[METADATA_KEY]
 
 
 def _fsync_directory(directory: Path) -> None:

@@ -34,19 +34,22 @@ from mcap.writer import Writer as McapWriter
 from rosbags.interfaces import MessageDefinitionFormat, Qos
 from rosbags.rosbag2 import Reader as Rosbag2Reader
 from rosbags.rosbag2 import ReaderError
-from rosbags.typesys import get_types_from_msg
 from rosbags.typesys.store import Typestore
 
+from epc_ros.bag.conversion import MessageConverter
+from epc_ros.bag.definitions import bag_typestore
 from epc_ros.bag.metadata import (
+    METADATA_RECORD_KEY,
+    METADATA_RECORD_NAME,
     NO_MESSAGES_START_NS,
     FileSummary,
     TopicSummary,
     bag_metadata,
     parse_qos_profiles,
     read_metadata,
+    serialized_metadata,
     write_metadata,
 )
-from epc_ros.bag.typestore import build_typestore
 from epc_ros.bag.typestore import typestore as project_typestore
 
 __all__ = [
@@ -253,8 +256,9 @@ class BagReader:
 
         Args:
             path: bag directory, .mcap or .db3 file.
-            store: typestore for deserializing (default: the project's, extended with any
-                type the bag defines that it lacks).
+            store: the installed types (default: the project's typestore). Messages are
+                deserialized with the bag's own definition of each type it defines (see
+                epc_ros.bag.definitions), with these for the rest.
             strict: raise BagReadError on a damaged file instead of reading its good part.
         """
         self.path = Path(path)
@@ -263,6 +267,8 @@ class BagReader:
         self._store = store
         self._sources: list[_Source] = []
         self._topics: dict[str, TopicInfo] = {}
+        self._installed: Typestore | None = None
+        self._differing: frozenset[str] = frozenset()
         self._is_open = False
 
     def open(self) -> BagReader:
@@ -337,6 +343,26 @@ class BagReader:
         """The typestore messages are deserialized with."""
         assert self._store is not None
         return self._store
+
+    @property
+    def installed_typestore(self) -> Typestore:
+        """The installed types the bag's are compared with (the project's by default)."""
+        assert self._installed is not None
+        return self._installed
+
+    @property
+    def types_differing_from_installed(self) -> frozenset[str]:
+        """Recorded types whose bag definition differs from the installed one (or that are
+        not installed): their bytes decode only with the bag's definition."""
+        return self._differing
+
+    def converter(self, msgtype: str) -> MessageConverter:
+        """Converts `msgtype`'s recorded bytes to the installed definition (for replay).
+
+        Raises:
+            ConversionError: the type is not installed.
+        """
+        return MessageConverter(msgtype, self.typestore, self.installed_typestore)
 
     def deserialize(self, data: bytes, msgtype: str) -> Any:
         """A CDR message as a rosbags message object.
@@ -464,25 +490,16 @@ class BagReader:
                 for name, (msgtype, count, qos) in merged.items()}
 
     def _typestore_for_bag(self, store: Typestore | None) -> Typestore:
-        base = project_typestore() if store is None else store
-        missing: dict[str, tuple[str, str]] = {}
+        installed = project_typestore() if store is None else store
+        definitions: dict[str, tuple[str, str]] = {}
         for source in self._sources:
             for msgtype, definition in source.definitions.items():
-                if msgtype not in base.fielddefs:
-                    missing.setdefault(msgtype, definition)
-        if not missing:
-            return base
-        extended = build_typestore() if store is None else store
-        for msgtype, (fmt, text) in missing.items():
-            if fmt != 'msg':
-                continue
-            try:
-                types = get_types_from_msg(text, msgtype)
-                extended.register({k: v for k, v in types.items()
-                                   if k not in extended.fielddefs})
-            except Exception:  # noqa: BLE001 - an unparsable definition: type stays unknown
-                continue
-        return extended
+                definitions.setdefault(msgtype, definition)
+        types = bag_typestore(definitions, installed)
+        self._installed = installed
+        self._differing = types.differing
+        # Every definition as installed: the installed store (and its cached codecs) serves.
+        return types.store if types.differing else installed
 
     def _source_messages(self, source: _Source, wanted: set[str] | None,
                          start_ns: int | None, stop_ns: int | None
@@ -623,6 +640,7 @@ def _tally_file(path: Path, tallies: dict[str, _TopicTally], *, rewrite_to: Path
     channel_ids: dict[int, int] = {}
     channel_topics: dict[int, str] = {}
     count, start_ns, end_ns = 0, NO_MESSAGES_START_NS, 0
+    file_counts: dict[str, int] = {}
     store = project_typestore()
     started = False
     try:
@@ -660,16 +678,23 @@ def _tally_file(path: Path, tallies: dict[str, _TopicTally], *, rewrite_to: Path
                     writer.add_message(channel_ids[record.channel_id], record.log_time,
                                        record.data, record.publish_time, record.sequence)
                 tallies[topic].count += 1
+                file_counts[topic] = file_counts.get(topic, 0) + 1
                 count += 1
                 start_ns = min(start_ns, record.log_time)
                 end_ns = max(end_ns, record.log_time)
             elif isinstance(record, Metadata) and writer is not None:
-                if record.name != 'rosbag2':  # rosbag2's is regenerated from the files
+                if record.name != METADATA_RECORD_NAME:  # rosbag2's is regenerated from the files
                     writer.add_metadata(record.name, dict(record.metadata))
         if writer is not None:
             if not started:
                 writer.start(profile='ros2', library='epc_ros.bag.repair')
-            writer.add_metadata('rosbag2', {'ROS_DISTRO': 'jazzy', 'serialized_metadata': ''})
+            file_summary = FileSummary(path.name, start_ns if count else NO_MESSAGES_START_NS,
+                                       end_ns - start_ns if count else 0, count)
+            file_topics = [TopicSummary(name, tallies[name].msgtype, file_counts.get(name, 0),
+                                        tallies[name].qos, tallies[name].type_hash)
+                           for name in dict.fromkeys(channel_topics.values())]
+            writer.add_metadata(METADATA_RECORD_NAME, {METADATA_RECORD_KEY: serialized_metadata(
+                bag_metadata(file_topics, [file_summary]))})
             writer.finish()
             stream.flush()
             os.fsync(stream.fileno())

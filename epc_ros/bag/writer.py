@@ -39,12 +39,14 @@ from rosbags.interfaces import Qos
 from rosbags.typesys.store import Typestore
 
 from epc_ros.bag.metadata import (
+    METADATA_RECORD_KEY,
+    METADATA_RECORD_NAME,
     NO_MESSAGES_START_NS,
     FileSummary,
     TopicSummary,
     bag_metadata,
     dump_qos_string,
-    metadata_text,
+    serialized_metadata,
     write_metadata,
 )
 from epc_ros.bag.typestore import typestore as project_typestore
@@ -211,6 +213,7 @@ class _Topic:
     definition: str
     type_hash: str
     offered_qos: tuple[Qos, ...]
+    is_qos_fixed: bool = False  # a channel carries offered_qos: it can no longer change
     kept_count: int = 0
     pending_count: int = 0
 
@@ -343,6 +346,10 @@ class BagWriter:
 
         The definition and RIHS01 hash come from the typestore unless given; a type the
         typestore does not know is recorded with an empty schema (readers then need it).
+        The offered QoS profiles may still change (``set_offered_qos``) until the topic's
+        MCAP channel is written, just before its first message; from then on every file's
+        channel and metadata.yaml carry that same list (readers such as rosbags match a
+        file's channels to metadata.yaml's topics by it, and a channel cannot change).
 
         Raises:
             ValueError: the topic exists with another type.
@@ -366,12 +373,15 @@ class BagWriter:
                 type_hash = ''
         topic = _Topic(name, msgtype, definition, type_hash, tuple(offered_qos_profiles))
         self._topics[name] = topic
-        if self._mcap is not None and self._error is None:
-            self._register_channel(topic)
 
-    def set_offered_qos(self, name: str, profiles: Iterable[Qos]) -> None:
-        """Update a topic's offered QoS (new publishers); metadata.yaml gets the new list."""
-        self._topics[name].offered_qos = tuple(profiles)
+    def set_offered_qos(self, name: str, profiles: Iterable[Qos]) -> bool:
+        """Replace a topic's offered QoS (publishers found since add_topic) while its channel
+        is not written yet; returns whether the list was taken (False once it is fixed)."""
+        topic = self._topics[name]
+        if topic.is_qos_fixed:
+            return False
+        topic.offered_qos = tuple(profiles)
+        return True
 
     def write(self, topic: str, data: bytes, log_time_ns: int,
               publish_time_ns: int | None = None, sequence: int = 0) -> None:
@@ -394,7 +404,10 @@ class BagWriter:
             self._split()
             current = self._files[-1]
         try:
-            self._mcap.add_message(current.channels[topic], log_time_ns, data,
+            channel_id = current.channels.get(topic)
+            if channel_id is None:
+                channel_id = self._register_channel(record)
+            self._mcap.add_message(channel_id, log_time_ns, data,
                                    log_time_ns if publish_time_ns is None else publish_time_ns,
                                    sequence & 0xFFFF_FFFF)
         except OSError as err:
@@ -468,7 +481,7 @@ class BagWriter:
         return self._error
 
     def metadata(self) -> dict:
-        """The metadata.yaml document for what is kept so far."""
+        """The bag's information map (metadata.yaml's, bare) for what is kept so far."""
         topics = [TopicSummary(t.name, t.msgtype, t.kept_count, t.offered_qos, t.type_hash)
                   for t in self._topics.values()]
         return bag_metadata(topics, [f.summary() for f in self._files])
@@ -493,7 +506,8 @@ class BagWriter:
         self._files.append(_File(name, {}))
         self._schemas = {}
         for topic in self._topics.values():
-            self._register_channel(topic)
+            if topic.is_qos_fixed:  # a later file: the channel as in the first
+                self._register_channel(topic)
         try:
             self._flush_to_disk()
         except OSError as err:
@@ -502,7 +516,8 @@ class BagWriter:
         self._pending_bytes = 0
         self._last_sync = self._clock()
 
-    def _register_channel(self, topic: _Topic) -> None:
+    def _register_channel(self, topic: _Topic) -> int:
+        """Write the topic's schema (once per file) and channel into the current file."""
         assert self._mcap is not None
         try:
             schema_id = self._schemas.get(topic.msgtype)
@@ -511,13 +526,14 @@ class BagWriter:
                 schema_id = self._mcap.register_schema(
                     topic.msgtype, encoding, topic.definition.encode('utf-8'))
                 self._schemas[topic.msgtype] = schema_id
-            metadata = {'offered_qos_profiles': dump_qos_string(topic.offered_qos)}
-            if topic.type_hash:
-                metadata['topic_type_hash'] = topic.type_hash
+            metadata = {'offered_qos_profiles': dump_qos_string(topic.offered_qos),
+                        'topic_type_hash': topic.type_hash}
             channel_id = self._mcap.register_channel(topic.name, 'cdr', schema_id, metadata)
         except OSError as err:
             raise self._failure(f'registering {topic.name}', err) from err
         self._files[-1].channels[topic.name] = channel_id
+        topic.is_qos_fixed = True
+        return channel_id
 
     def _is_split_due(self, current: _File, log_time_ns: int) -> bool:
         if not (current.pending_count or current.kept_count):
@@ -565,12 +581,14 @@ class BagWriter:
 
     def _finish_file(self) -> None:
         assert self._mcap is not None and self._stream is not None
+        current = self._files[-1]
+        for topic in self._topics.values():
+            if topic.name not in current.channels:  # no message yet: listed all the same
+                self._register_channel(topic)
         self._flush_to_disk()
         self._mark_kept()
-        self._mcap.add_metadata('rosbag2', {
-            'ROS_DISTRO': 'jazzy',
-            'serialized_metadata': metadata_text(self.metadata()).strip(),
-        })
+        self._mcap.add_metadata(METADATA_RECORD_NAME, {
+            METADATA_RECORD_KEY: serialized_metadata(self.metadata())})
         self._mcap.finish()
         self._stream.flush()
         os.fsync(self._stream.fileno())

@@ -6,10 +6,12 @@ publisher is, transient-local only if every publisher is (so the latched `epc/gu
 `epc/path_definition` published before the recorder started are still recorded). Each message's
 log and publish times are its receive time, as rosbag2 records them (with use_sim_time the node
 clock when the message is taken, else when DDS received it); its MCAP sequence field is the
-publisher's DDS sequence number, so that a gap shows a lost message. Teardown (SIGINT/SIGTERM
-through run_node, or destroy_node) closes the bag: summary and index written, metadata.yaml in
-place. A write error (disk full) stops recording with an ERROR diagnostic but leaves the node,
-and the rest of the graph, running.
+publisher's DDS sequence number, so that a gap shows a lost message. A topic's offered QoS list
+(every publisher's offer, as rosbag2 stores it) is taken from the graph up to its first
+message, then fixed: every storage file's channel and metadata.yaml carry that same list.
+Teardown (SIGINT/SIGTERM through run_node, or destroy_node) closes the bag: summary and index
+written, metadata.yaml in place. A write error (disk full) stops recording with an ERROR
+diagnostic but leaves the node, and the rest of the graph, running.
 """
 
 from __future__ import annotations
@@ -116,6 +118,7 @@ class RecorderNode(Node):
         self.is_recording = True
         self.write_error: BagWriteError | None = None
         self.recorded_subscriptions = {}
+        self._offers_open: set[str] = set()  # topics whose QoS list the bag has not fixed
         self.skipped_topics: dict[str, str] = {}
         self._now_ns = self._receive_clock()
         self.diagnostics = DiagnosticsPublisher(self)
@@ -147,7 +150,7 @@ class RecorderNode(Node):
                 continue
             offers = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
             if topic in self.recorded_subscriptions:
-                if offers:
+                if offers:  # publishers found late: taken until the topic's first message
                     self.writer.set_offered_qos(topic, [bag_qos(o) for o in offers])
                 continue
             if offers and topic not in self.skipped_topics:
@@ -223,6 +226,7 @@ class RecorderNode(Node):
             self.skipped_topics[topic] = msgtype
             self.get_logger().warning(f'not recording {topic}: {err}')
             return
+        self._offers_open.add(topic)
         qos = adapted_qos(offers, self.parameters.queue_depth)
         self.recorded_subscriptions[topic] = self.create_subscription(
             message_class, topic, self._writer_callback(topic), qos, raw=True)
@@ -249,6 +253,8 @@ class RecorderNode(Node):
             if not self.is_recording:
                 return
             try:
+                if topic in self._offers_open:
+                    self._take_offers(topic)
                 write(topic, data, log_time_ns(info), sequence=_sequence(info))
                 time.sleep(COALESCE_S)
                 self._drain_queues()
@@ -268,9 +274,19 @@ class RecorderNode(Node):
                     taken = handle.take_message(message_class, True)
                 if taken is None:
                     break
+                if topic in self._offers_open:
+                    self._take_offers(topic)
                 write(topic, taken[0], log_time_ns(taken[1]), sequence=_sequence(taken[1]))
             if not self.is_recording:
                 return
+
+    def _take_offers(self, topic: str) -> None:
+        """Give the writer every publisher's offer just before the topic's first message
+        fixes its QoS list in the bag (publishers discovered after the subscription count)."""
+        self._offers_open.discard(topic)
+        offers = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+        if offers:
+            self.writer.set_offered_qos(topic, [bag_qos(o) for o in offers])
 
     def _receive_clock(self):
         """The receive-time source: the node clock with use_sim_time, else None (wall time)."""
