@@ -8,15 +8,19 @@ from __future__ import annotations
 from pathlib import Path
 
 import yaml
-from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
-from rosbags.highlevel import AnyReader
 from rosbags.interfaces import QosDurability, QosReliability
 
-from epc_ros.bag.metadata import default_qos, parse_qos_profiles, read_metadata
+from epc_ros.bag.metadata import default_qos, read_metadata
 from epc_ros.bag.reader import repair, storage_files
 from epc_ros.bag.typestore import typestore
 from epc_ros.bag.writer import BagWriter
+
+from helpers.foreign_bags import (
+    channel_offers,
+    independent_counts,
+    metadata_offers,
+    rosbag2_records,
+)
 
 STRING = 'std_msgs/msg/String'
 STATUS = 'diagnostic_msgs/msg/DiagnosticArray'
@@ -35,47 +39,6 @@ def status(index: int) -> bytes:
     header = types['std_msgs/msg/Header'](
         stamp=types['builtin_interfaces/msg/Time'](sec=index, nanosec=0), frame_id='')
     return serialized(STATUS, header=header, status=[])
-
-
-def rosbag2_records(mcap_file: Path) -> list[dict]:
-    """Each ``rosbag2`` Metadata record of a file, loaded as rosbag2's MCAP storage loads
-    it: ``YAML::Load(metadata.at("serialized_metadata"))``."""
-    with open(mcap_file, 'rb') as stream:
-        records = [record for record in make_reader(stream).iter_metadata()
-                   if record.name == 'rosbag2']
-    assert all(set(record.metadata) == {'serialized_metadata'} for record in records)
-    return [yaml.safe_load(record.metadata['serialized_metadata']) for record in records]
-
-
-def channel_offers(mcap_file: Path) -> dict[str, list]:
-    """{topic: offered QoS list} of a file's channels (from its summary)."""
-    with open(mcap_file, 'rb') as stream:
-        summary = make_reader(stream).get_summary()
-    return {channel.topic: parse_qos_profiles(channel.metadata['offered_qos_profiles'])
-            for channel in summary.channels.values()}
-
-
-def metadata_offers(bag: Path) -> dict[str, list]:
-    return {entry['topic_metadata']['name']: parse_qos_profiles(
-        entry['topic_metadata']['offered_qos_profiles'])
-        for entry in read_metadata(bag)['topics_with_message_count']}
-
-
-def independent_counts(bag: Path) -> dict[str, int]:
-    """Messages each independent reader yields: rosbags on the directory, on each bare .mcap
-    file, and the mcap library's ROS 2 decoder (which decodes every one)."""
-    with AnyReader([bag], default_typestore=typestore()) as reader:
-        directory = sum(1 for _ in reader.messages())
-    bare = 0
-    for file in storage_files(bag):
-        with AnyReader([file], default_typestore=typestore()) as reader:
-            bare += sum(1 for _ in reader.messages())
-    decoded = 0
-    for file in storage_files(bag):
-        with open(file, 'rb') as stream:
-            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-            decoded += sum(1 for _ in reader.iter_decoded_messages())
-    return {'rosbags directory': directory, 'rosbags bare mcap': bare, 'mcap ros2': decoded}
 
 
 def split_bag(path: Path, *, count: int = 30) -> Path:

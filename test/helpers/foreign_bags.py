@@ -1,15 +1,22 @@
-"""Bags written by another tool: a copy of one of ours in rosbags' sqlite3 storage (no ROS)."""
+"""Bags as other tools write and read them (no ROS): a copy of one of ours in rosbags' sqlite3
+storage, and our bags parsed the way rosbag2 and independent readers parse them."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from epc_ros.bag.reader import BagReader
+from epc_ros.bag.metadata import parse_qos_profiles, read_metadata
+from epc_ros.bag.reader import BagReader, storage_files
 from epc_ros.bag.typestore import typestore
 
-__all__ = ['copy_as_sqlite3']
+__all__ = ['channel_offers', 'copy_as_sqlite3', 'independent_counts', 'metadata_offers',
+           'rosbag2_records']
 
 
 def copy_as_sqlite3(source: Path, destination: Path) -> Path:
@@ -25,3 +32,44 @@ def copy_as_sqlite3(source: Path, destination: Path) -> Path:
             writer.write(connections[message.topic], message.log_time_ns, bytes(message.data))
     assert list(destination.glob('*.db3')), 'rosbags wrote no sqlite3 file'
     return destination
+
+
+def rosbag2_records(mcap_file: Path) -> list[dict]:
+    """Each ``rosbag2`` Metadata record of a file, loaded as rosbag2's MCAP storage loads
+    it: ``YAML::Load(metadata.at("serialized_metadata"))``."""
+    with open(mcap_file, 'rb') as stream:
+        records = [record for record in make_reader(stream).iter_metadata()
+                   if record.name == 'rosbag2']
+    assert all(set(record.metadata) == {'serialized_metadata'} for record in records)
+    return [yaml.safe_load(record.metadata['serialized_metadata']) for record in records]
+
+
+def channel_offers(mcap_file: Path) -> dict[str, list]:
+    """{topic: offered QoS list} of a file's channels (from its summary)."""
+    with open(mcap_file, 'rb') as stream:
+        summary = make_reader(stream).get_summary()
+    return {channel.topic: parse_qos_profiles(channel.metadata['offered_qos_profiles'])
+            for channel in summary.channels.values()}
+
+
+def metadata_offers(bag: Path) -> dict[str, list]:
+    return {entry['topic_metadata']['name']: parse_qos_profiles(
+        entry['topic_metadata']['offered_qos_profiles'])
+        for entry in read_metadata(bag)['topics_with_message_count']}
+
+
+def independent_counts(bag: Path) -> dict[str, int]:
+    """Messages each independent reader yields: rosbags on the directory, on each bare .mcap
+    file, and the mcap library's ROS 2 decoder (which decodes every one)."""
+    with AnyReader([bag], default_typestore=typestore()) as reader:
+        directory = sum(1 for _ in reader.messages())
+    bare = 0
+    for file in storage_files(bag):
+        with AnyReader([file], default_typestore=typestore()) as reader:
+            bare += sum(1 for _ in reader.messages())
+    decoded = 0
+    for file in storage_files(bag):
+        with open(file, 'rb') as stream:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            decoded += sum(1 for _ in reader.iter_decoded_messages())
+    return {'rosbags directory': directory, 'rosbags bare mcap': bare, 'mcap ros2': decoded}

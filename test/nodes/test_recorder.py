@@ -17,6 +17,7 @@ pytest.importorskip('epc_ros_msgs.msg')
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from epc_ros_msgs.msg import UserIntent  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.duration import Duration  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import (  # noqa: E402
@@ -29,6 +30,12 @@ from std_msgs.msg import String  # noqa: E402
 from epc_ros.bag.metadata import read_metadata  # noqa: E402
 from epc_ros.bag.reader import BagReader  # noqa: E402
 
+from helpers.foreign_bags import (  # noqa: E402
+    channel_offers,
+    independent_counts,
+    metadata_offers,
+    rosbag2_records,
+)
 from helpers.processes import NodeProcess  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
@@ -40,12 +47,12 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 TOPICS = 'user_intent,chatter,odom,epc/path_definition'
 
 
-def recorder(bag: Path, *extra: str, prelude: str = '') -> NodeProcess:
+def recorder(bag: Path, *extra: str, prelude: str = '', topics: str = TOPICS) -> NodeProcess:
     code = (f'import sys\n{prelude}\nfrom epc_ros.nodes.recorder import main\n'
             'sys.exit(main(sys.argv[1:]))')
     return NodeProcess(
         [sys.executable, '-c', code, '--ros-args', '-p', f'output_dir:={bag}',
-         '-p', f'topics:={TOPICS}', '-p', 'discovery_period_s:=0.2', *extra],
+         '-p', f'topics:={topics}', '-p', 'discovery_period_s:=0.2', *extra],
         cwd=REPO, env={**os.environ, 'PYTHONPATH': f'{REPO}:{os.environ.get("PYTHONPATH", "")}'})
 
 
@@ -159,3 +166,68 @@ def test_write_error_stops_recording_not_the_node(tmp_path, rclpy_context):
     with BagReader(bag) as reader:  # the fsynced prefix is readable
         assert reader.damage
         assert 0 < reader.topics['/chatter'].message_count < 200
+
+
+def recorder_counts(statuses: list[DiagnosticStatus]) -> dict[str, int]:
+    """The latest per-topic counts the recorder reported ('count /topic' values)."""
+    for status in reversed(statuses):
+        counts = {v.key.removeprefix('count '): int(v.value) for v in status.values
+                  if v.key.startswith('count ')}
+        if counts:
+            return counts
+    return {}
+
+
+def test_several_publishers_a_bag_every_reader_reads_whole(tmp_path, rclpy_context):
+    """Three nodes publish a diagnostics-like topic with three QoS offers (told apart by their
+    lifespans: DDS discovery does not carry the depth), and every node logs to /rosout:
+    metadata.yaml lists every offer as each channel does, the MCAP record is the bare
+    information map, and rosbags (directory, bare .mcap) and the mcap ROS 2 decoder each yield
+    every recorded message."""
+    bag = tmp_path / 'graph'
+    lifespans_s = (10, 20, 30)
+    nodes = [Node(f'recorder_test_status_{index}', context=rclpy_context) for index in range(3)]
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    for node in nodes:
+        executor.add_node(node)
+    statuses: list[DiagnosticStatus] = []
+    nodes[0].create_subscription(
+        DiagnosticArray, '/diagnostics',
+        lambda array: statuses.extend(s for s in array.status if 'recorder' in s.name), 10)
+    publishers = [node.create_publisher(DiagnosticArray, 'status', QoSProfile(
+        depth=500, reliability=ReliabilityPolicy.RELIABLE, lifespan=Duration(seconds=seconds)))
+        for node, seconds in zip(nodes, lifespans_s)]
+    with recorder(bag, topics='status,rosout') as process:
+        wait_until(lambda: all(p.get_subscription_count() for p in publishers), executor, 20.0,
+                   f'the recorder to subscribe\n{process.output()}')
+        for index in range(COUNT):
+            for number, publisher in enumerate(publishers):
+                array = DiagnosticArray()
+                array.status = [DiagnosticStatus(name=f'part {number}', message=str(index))]
+                publisher.publish(array)
+            if index % 100 == 0:
+                for node in nodes:
+                    node.get_logger().info(f'published {index}')
+            executor.spin_once(timeout_sec=0.001)
+        wait_until(lambda: recorder_counts(statuses).get('/status') == 3 * COUNT, executor,
+                   20.0, f'the recorder to write every /status message\n{process.output()}')
+        result = process.stop(signal.SIGINT, timeout_s=5.0)
+        assert result.returncode == 0 and not result.killed, process.output()
+    executor.shutdown()
+    for node in nodes:
+        node.destroy_node()
+
+    information = read_metadata(bag)
+    (mcap_file,) = bag.glob('*.mcap')
+    (record,) = rosbag2_records(mcap_file)
+    assert record == information and record['version'] == 9
+    offers = metadata_offers(bag)
+    assert offers == channel_offers(mcap_file)
+    assert sorted(q.lifespan.sec for q in offers['/status']) == list(lifespans_s)
+    assert len(offers['/rosout']) >= 4  # three test nodes and the recorder log to /rosout
+    with BagReader(bag, strict=True) as reader:
+        counts = {name: info.message_count for name, info in reader.topics.items()}
+        assert counts['/status'] == 3 * COUNT and counts['/rosout'] >= 3 * 3
+        assert reader.message_count == information['message_count']
+    assert independent_counts(bag) == dict.fromkeys(
+        ('rosbags directory', 'rosbags bare mcap', 'mcap ros2'), information['message_count'])
