@@ -10,13 +10,28 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys.store import Typestore
 
 from epc_ros.bag.metadata import parse_qos_profiles, read_metadata
 from epc_ros.bag.reader import BagReader, storage_files
 from epc_ros.bag.typestore import typestore
 
 __all__ = ['channel_offers', 'copy_as_sqlite3', 'independent_counts', 'metadata_offers',
-           'rosbag2_records']
+           'rosbag2_records', 'write_with_rosbags']
+
+
+def write_with_rosbags(bag: Path, store: Typestore, topic: str, msgtype: str,
+                       messages: list, *, storage: StoragePlugin = StoragePlugin.MCAP,
+                       start_ns: int = 1_000_000_000, spacing_ns: int = 10_000_000) -> Path:
+    """A bag of one topic written by rosbags' writer (metadata v9) with `store`'s definition
+    of `msgtype` embedded, as another distribution (or an older epc_ros) records it; the
+    messages are ``spacing_ns`` apart from ``start_ns``."""
+    with Writer(bag, version=9, storage_plugin=storage) as writer:
+        connection = writer.add_connection(topic, msgtype, typestore=store)
+        for index, message in enumerate(messages):
+            writer.write(connection, start_ns + index * spacing_ns,
+                         bytes(store.serialize_cdr(message, msgtype)))
+    return bag
 
 
 def copy_as_sqlite3(source: Path, destination: Path) -> Path:
