@@ -5,8 +5,12 @@ remapping, and a /clock generated from bag time so that nodes with ``use_sim_tim
 bag (see epc_ros/core/replay_schedule.py for the timing rules). Each message's CDR bytes are
 published as they were recorded (``Publisher.publish(bytes)``; the Python class of each type is
 needed only to create its publisher), so any type installed for Python replays, standard or the
-project's. Each topic's QoS is the one its publishers offered when it was recorded (rosbag2
-metadata or the MCAP channel): reliable if any publisher was, transient-local if all were.
+project's. A topic whose bag definition differs from the installed one (another distribution,
+an older msg_defs) is converted message by message (decoded with the bag's definition, encoded
+with the installed one: fields by name, missing ones at their defaults; one warning per topic),
+or skipped with the reason: bytes a subscriber cannot decode are never published. Each topic's
+QoS is the one its publishers offered when it was recorded (rosbag2 metadata or the MCAP
+channel): reliable if any publisher was, transient-local if all were.
 ``into_graph`` plays only device topics (Joy, WrenchStamped, JointState) plus the generated
 clock, so live input, odometry and controller nodes recompute everything else. ``epc-ros
 replay`` runs this same node. The node exits when the bag has played (unless ``loop``).
@@ -27,6 +31,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosbags.interfaces import QosDurability, QosReliability
 from rosgraph_msgs.msg import Clock
 
+from epc_ros.bag.conversion import ConversionError, MessageConverter
 from epc_ros.bag.reader import BagReader, BagReadError, TopicInfo
 from epc_ros.core.replay_schedule import (
     CLOCK_TOPIC,
@@ -108,6 +113,8 @@ class ReplayNode(Node):
         for damage in self.reader.damage:
             self.get_logger().warning(f"bag damaged, playing what precedes it: {damage}")
         self.skipped_topics: dict[str, str] = {}
+        self.converters: dict[str, MessageConverter] = {}
+        self.unconverted_counts: dict[str, int] = {}
         self.publishers_by_topic = {}
         remaps = parse_remaps(self.parameters.remap)
         available = {name: info.msgtype for name, info in self.reader.topics.items()}
@@ -131,11 +138,37 @@ class ReplayNode(Node):
             self.skipped_topics[topic] = msgtype
             self.get_logger().warning(f"not playing {topic}: {err}")
             return
+        if msgtype in self.reader.types_differing_from_installed:
+            reason = self.prepare_conversion(topic, msgtype, cls)
+            if reason:
+                self.skipped_topics[topic] = msgtype
+                self.get_logger().warning(f"not playing {topic}: {reason}")
+                return
         qos = replay_qos(self.reader.topics[topic])
         self.publishers_by_topic[topic] = self.create_publisher(cls, published_name, qos)
         self.get_logger().info(
             f"playing {topic} -> {published_name} ({msgtype}, "
             f"{qos.reliability.name.lower()}, {qos.durability.name.lower()})")
+
+    def prepare_conversion(self, topic: str, msgtype: str, cls: type) -> str:
+        """Convert a topic whose bag definition differs from the installed one (one warning);
+        returns why it cannot be played instead ('' when it can)."""
+        try:
+            converter = self.reader.converter(msgtype)
+        except ConversionError as err:
+            return f"the bag's {msgtype} differs from the installed one and {err}"
+        installed_fields = set(cls.get_fields_and_field_types())
+        known_fields = {name for name, _desc in converter.target.fielddefs[msgtype][1]}
+        if installed_fields != known_fields:
+            return (f"the bag's {msgtype} differs from the installed one, and the installed "
+                    f"Python type's fields {sorted(installed_fields)} are not the typestore's "
+                    f"{sorted(known_fields)}: no conversion is safe")
+        self.converters[topic] = converter
+        self.get_logger().warning(
+            f"converting {topic}: the bag's {msgtype} differs from the installed one "
+            f"({'; '.join(converter.differences)}): fields matched by name, missing ones at "
+            "their defaults")
+        return ""
 
     # ------------------------------------------------------------------- the player thread
     def play(self) -> None:
@@ -179,11 +212,25 @@ class ReplayNode(Node):
                 self.clock_publisher.publish(Clock(clock=ns_to_stamp(event.bag_time_ns)))
                 continue
             topic, data = event.item
+            converter = self.converters.get(topic)
+            if converter is not None:
+                try:
+                    data = converter.convert_bytes(data)
+                except ConversionError as err:
+                    self.on_unconvertible(topic, err)
+                    continue
             self.publishers_by_topic[topic].publish(data)
             self.published_count += 1
             last_log_ns = event.bag_time_ns
         return last_log_ns if last_log_ns is not None else (
             window.stop_ns if window.stop_ns is not None else None)
+
+    def on_unconvertible(self, topic: str, err: ConversionError) -> None:
+        """A message that does not convert is not published (a warning once per topic)."""
+        self.unconverted_counts[topic] = self.unconverted_counts.get(topic, 0) + 1
+        if self.unconverted_counts[topic] == 1:
+            self.get_logger().warning(f"not publishing {topic} messages that do not convert: "
+                                      f"{err}")
 
     def wait_until(self, due_ns: int) -> bool:
         """Sleep until the monotonic time ``due_ns``; False when a stop was requested."""

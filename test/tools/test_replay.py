@@ -23,8 +23,9 @@ from rosbags.interfaces import (  # noqa: E402  # noqa: E402
     QosReliability,
     QosTime,
 )
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import Joy  # noqa: E402
+from sensor_msgs.msg import Joy, Range  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
 from epc_ros.bag.typestore import typestore  # noqa: E402
@@ -204,3 +205,43 @@ def test_missing_bag_is_a_clear_error(tmp_path):
         process.process.wait(timeout=30)
         assert process.process.returncode == 2
         assert 'cannot play bag' in process.output() and 'nothing' in process.output()
+
+
+def test_topics_of_other_definitions_are_converted_never_sent_undecodable(tmp_path,
+                                                                          listener_factory):
+    """A Humble-recorded sensor_msgs/Range (no variance) plays converted to the installed
+    definition; a String recorded under an older definition where ``data`` was an int32
+    cannot be converted field by field: it plays with the default ('') rather than as
+    bytes the subscriber cannot decode."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    humble = get_typestore(Stores.ROS2_HUMBLE)
+    old = get_typestore(Stores.EMPTY)
+    old.register(get_types_from_msg('int32 data\n', 'std_msgs/msg/String'))
+    bag = tmp_path / 'humble'
+    types = humble.types
+    with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        ranges = writer.add_connection('/range', 'sensor_msgs/msg/Range', typestore=humble)
+        numbers = writer.add_connection('/chatter', 'std_msgs/msg/String', typestore=old)
+        for index in range(COUNT):
+            stamp = 1_000 * MS + index * SPACING_MS * MS
+            message = types['sensor_msgs/msg/Range'](
+                header=types['std_msgs/msg/Header'](
+                    stamp=types['builtin_interfaces/msg/Time'](sec=index, nanosec=0),
+                    frame_id='sonar'),
+                radiation_type=0, field_of_view=0.5, min_range=0.1, max_range=4.0,
+                range=float(index))
+            writer.write(ranges, stamp, bytes(humble.serialize_cdr(
+                message, 'sensor_msgs/msg/Range')))
+            writer.write(numbers, stamp, bytes(old.serialize_cdr(
+                old.types['std_msgs/msg/String'](data=index), 'std_msgs/msg/String')))
+    listener = listener_factory({'/range': (Range, RELIABLE), '/chatter': (String, RELIABLE)})
+    with replay(bag) as process:
+        listener.spin_until_exit(process)
+        assert process.process.returncode == 0, process.output()
+        output = process.output()
+    received = [m for _, m in listener.received['/range']]
+    assert [m.range for m in received] == [float(i) for i in range(COUNT)], output
+    assert all(m.variance == 0.0 and m.header.frame_id == 'sonar' for m in received)
+    assert output.count('converting /range') == 1 and 'variance: only installed' in output
+    assert [m.data for _, m in listener.received['/chatter']] == [''] * COUNT
+    assert 'data: int32 -> string' in output
