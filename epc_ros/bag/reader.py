@@ -67,6 +67,8 @@ __all__ = [
 ]
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
+SERIALIZATION_FORMAT = 'cdr'
+"""The one message serialization this reader decodes (rosbag2's default, ROS 2's wire format)."""
 _VALID_OPCODES = frozenset(int(op) for op in Opcode)
 _SPLIT_INDEX = re.compile(r'_(\d+)$')
 
@@ -196,6 +198,13 @@ class McapScanner:
 
 class _CorruptChunkError(Exception):
     pass
+
+
+def _check_serialization_format(path: Path, topic: str, serialization_format: str) -> None:
+    """Refuse a topic whose messages are not CDR (the only format decoded and replayed)."""
+    if serialization_format != SERIALIZATION_FORMAT:
+        raise BagReadError(f'{path}: topic {topic} has serialization_format '
+                           f'{serialization_format!r}; only {SERIALIZATION_FORMAT!r} can be read')
 
 
 def _is_intact_mcap(path: Path) -> bool:
@@ -421,6 +430,8 @@ class BagReader:
             raise BagReadError(f'{path}: cannot read this storage file: {err}') from err
         source.reader = reader
         for connection in reader.connections:
+            _check_serialization_format(
+                path, connection.topic, getattr(connection.ext, 'serialization_format', 'cdr'))
             entry = source.topics.setdefault(
                 connection.topic, [connection.msgtype, 0, tuple(
                     getattr(connection.ext, 'offered_qos_profiles', ()) or ())])
@@ -443,6 +454,7 @@ class BagReader:
             if isinstance(record, Schema):
                 schemas[record.id] = record
             elif isinstance(record, Channel):
+                _check_serialization_format(source.path, record.topic, record.message_encoding)
                 channels[record.id] = record
                 schema = schemas.get(record.schema_id)
                 msgtype = schema.name if schema else ''
@@ -479,6 +491,8 @@ class BagReader:
                     qos = ()
                 if topic.get('name'):
                     recorded_qos[topic['name']] = qos
+                    _check_serialization_format(self.path / 'metadata.yaml', topic['name'],
+                                                topic.get('serialization_format', 'cdr'))
         merged: dict[str, list[Any]] = {}
         for source in self._sources:
             for name, (msgtype, count, qos) in source.topics.items():

@@ -10,19 +10,26 @@ from epc_ros.bag.reader import BagReader, BagReadError, repair
 
 __all__ = ['info', 'main', 'repair_command']
 
-NS_PER_S = 1e9
+NS_PER_S = 1_000_000_000
+
+
+def seconds(time_ns: int) -> str:
+    """Integer nanoseconds as exact decimal seconds ('1700000000.000000001'), no float."""
+    whole, fraction = divmod(int(time_ns), NS_PER_S)
+    return f'{whole}.{fraction:09d}'
 
 
 def info(bag: str) -> int:
-    """Print files, duration, message counts and types per topic; 1 if unreadable."""
+    """Print files, times (exact integer ns), message counts and types per topic; 1 if
+    unreadable (one line on stderr)."""
     try:
         with BagReader(bag) as reader:
             print(f'bag:       {reader.path}')
             print(f'files:     {", ".join(p.name for p in reader.files)}')
-            print(f'duration:  {reader.duration_ns / NS_PER_S:.3f} s')
+            print(f'duration:  {reader.duration_ns} ns ({seconds(reader.duration_ns)} s)')
             if reader.message_count:
-                print(f'start:     {reader.start_ns / NS_PER_S:.9f} s')
-                print(f'end:       {reader.end_ns / NS_PER_S:.9f} s')
+                print(f'start:     {reader.start_ns} ns ({seconds(reader.start_ns)} s)')
+                print(f'end:       {reader.end_ns} ns ({seconds(reader.end_ns)} s)')
             print(f'messages:  {reader.message_count}')
             topics = sorted(reader.topics.values(), key=lambda t: t.name)
             width = max((len(t.name) for t in topics), default=5)
