@@ -20,6 +20,8 @@ A damaged bag (truncated, a corrupt chunk) plays up to its damage, with a warnin
 
 from __future__ import annotations
 
+import dataclasses
+import enum
 import importlib
 import sys
 import threading
@@ -33,9 +35,11 @@ from rosgraph_msgs.msg import Clock
 
 from epc_ros.bag.conversion import ConversionError, MessageConverter
 from epc_ros.bag.reader import BagReader, BagReadError, TopicInfo
+from epc_ros.core.parameters import parameter, validate_parameters
 from epc_ros.core.replay_schedule import (
     CLOCK_TOPIC,
     ReplayParameters,
+    parse_name_list,
     parse_remaps,
     pass_length_ns,
     remapped,
@@ -49,13 +53,80 @@ from epc_ros.ros_io.node_main import StopRequest, run_node
 from epc_ros.ros_io.parameters import declare_schemas
 from epc_ros.ros_io.qos import STREAM, STREAM_DEPTH
 
-__all__ = ["ReplayNode", "main", "message_class", "replay_qos"]
-
-SCHEMAS = {"": ReplayParameters}
-"""Every parameter of the node, by prefix (README's table is generated from this)."""
+__all__ = ["ReplayExit", "ReplayNode", "SubscriberWaitParameters", "main", "message_class",
+           "parse_wait_for", "replay_qos"]
 
 NS_PER_S = 1_000_000_000
 LONGEST_WAIT_S = 0.1  # a stop request is noticed within this while waiting for a due time
+MATCH_POLL_S = 0.05  # how often subscriber matching is checked while waiting for it
+LATCHED_DEPTH_LIMIT = 100
+"""Most messages a transient-local topic keeps for late joiners (its depth: the bag's count)."""
+
+
+class ReplayExit(enum.IntEnum):
+    """The replay process's exit status: whether anything played."""
+
+    PLAYED = 0
+    """Messages were published (the whole window, or until a requested stop)."""
+    NOTHING_PLAYED = 1
+    """No message was published: none selected or in the window, or the subscribers named
+    by ``wait.for_topics`` did not match in time."""
+    BAD_CONFIGURATION = 2
+    """A bad parameter or a bag that cannot be opened (run_node's status)."""
+    STOPPED_BY_ERROR = 3
+    """Some messages were published, then a read error ended playback."""
+
+
+def parse_wait_for(text: str) -> dict[str, int]:
+    """'/joy:2, /odom' -> {'/joy': 2, '/odom': 1}: topics and how many subscribers to await.
+
+    Raises:
+        ValueError: a count that is not an integer >= 1 (names the entry).
+    """
+    wanted = {}
+    for entry in parse_name_list(text):
+        topic, separator, count = entry.rpartition(":") if ":" in entry else (entry, "", "1")
+        try:
+            number = int(count)
+        except ValueError:
+            number = 0
+        if not topic or number < 1:
+            raise ValueError(f"wait.for_topics entry {entry!r} is not TOPIC or TOPIC:N "
+                             "with N >= 1")
+        wanted[topic] = number
+    return wanted
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class SubscriberWaitParameters:
+    """How long the replay node waits for subscribers before playing (so no start is lost).
+
+    (Beside ReplayParameters in core/replay_schedule.py once core may change again.)
+    """
+
+    timeout_s: float = parameter(
+        5.0, unit="s", minimum=0.0, maximum=600.0, read_only=True,
+        description="longest wait, after delay_s, until every topic with a subscription in "
+        "the graph is matched by its publisher and the for_topics subscribers are there",
+    )
+    for_topics: str = parameter(
+        "", read_only=True,
+        description="subscribers to wait for, comma-separated `topic` or `topic:N` (recorded "
+        "or published names; N subscribers, default 1); not matched in time: nothing plays",
+    )
+
+    def __post_init__(self) -> None:
+        validate_parameters(self)
+        parse_wait_for(self.for_topics)  # raises ValueError on a malformed entry
+
+    @property
+    def subscriber_counts(self) -> dict[str, int]:
+        """`for_topics` as {topic: subscribers to wait for}."""
+        return parse_wait_for(self.for_topics)
+
+
+SCHEMAS = {"": ReplayParameters, "wait": SubscriberWaitParameters}
+"""Every parameter of the node, by prefix (README's table is generated from this)."""
 
 
 def message_class(msgtype: str) -> type:
@@ -74,13 +145,18 @@ def message_class(msgtype: str) -> type:
 
 
 def replay_qos(info: TopicInfo) -> QoSProfile:
-    """The publisher QoS for a recorded topic, from the offers recorded with it."""
+    """The publisher QoS for a recorded topic, from the offers recorded with it.
+
+    A transient-local topic keeps the bag's count of its messages (at most
+    LATCHED_DEPTH_LIMIT), so a late subscriber gets every one, as it would have live.
+    """
     offers = info.offered_qos_profiles
     reliable = not offers or any(q.reliability == QosReliability.RELIABLE for q in offers) or all(
         q.reliability not in (QosReliability.RELIABLE, QosReliability.BEST_EFFORT) for q in offers)
     latched = bool(offers) and all(q.durability == QosDurability.TRANSIENT_LOCAL for q in offers)
     recorded_depth = max((int(q.depth) for q in offers), default=0)
-    depth = max(recorded_depth, 1) if latched else max(recorded_depth, STREAM_DEPTH)
+    depth = (min(max(info.message_count, 1), LATCHED_DEPTH_LIMIT) if latched
+             else max(recorded_depth, STREAM_DEPTH))
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
@@ -92,10 +168,13 @@ class ReplayNode(Node):
 
     def __init__(self, *, on_finished: Callable[[], None] | None = None) -> None:
         super().__init__("replay")
-        self.parameters: ReplayParameters = declare_schemas(self, SCHEMAS)[""]
+        values = declare_schemas(self, SCHEMAS)
+        self.parameters: ReplayParameters = values[""]
+        self.wait_parameters: SubscriberWaitParameters = values["wait"]
         self.on_finished = on_finished
         self._stop = threading.Event()
         self.published_count = 0
+        self.exit_status = ReplayExit.NOTHING_PLAYED
         if not self.parameters.bag:
             # Idle rather than exit, like the controller without a path: the node stays
             # inspectable (parameters, diagnostics) and says what is missing.
@@ -177,6 +256,8 @@ class ReplayNode(Node):
         try:
             if self._stop.wait(params.delay_s):
                 return
+            if not self.wait_for_subscribers():
+                return
             window = replay_window(self.reader.start_ns, params)
             loop_offset_ns = 0
             started_ns = time.monotonic_ns()
@@ -187,12 +268,85 @@ class ReplayNode(Node):
                 loop_offset_ns += pass_length_ns(window, last_log_ns, params.rate)
             self.get_logger().info(f"bag played: {self.published_count} messages")
             self.diagnostics.report("ok", "bag played", published=self.published_count)
+            if self.published_count:
+                self.exit_status = ReplayExit.PLAYED
+            else:
+                self.get_logger().error("nothing played: no message of the selected topics "
+                                        "in the window")
         except Exception as err:  # noqa: BLE001 - a read error ends playback, loudly
             self.get_logger().error(f"replay stopped: {err}")
             self.diagnostics.report("error", f"replay stopped: {err}")
+            if self.published_count:
+                self.exit_status = ReplayExit.STOPPED_BY_ERROR
         finally:
             if self.on_finished is not None and not self._stop.is_set():
                 self.on_finished()
+
+    def wait_for_subscribers(self) -> bool:
+        """Wait (up to wait.timeout_s) until every publisher is matched by as many subscribers
+        as the graph holds on its topic, and the wait.for_topics ones are there.
+
+        Returns False (nothing is to play) when stopped, or when a wait.for_topics topic is
+        not matched in time; graph subscribers still unmatched then only warn (a QoS that
+        cannot match, a node still starting).
+        """
+        required = self.required_subscribers()
+        if required is None:
+            return False
+        deadline_ns = time.monotonic_ns() + int(self.wait_parameters.timeout_s * NS_PER_S)
+        while True:
+            unmatched = self.unmatched_publishers(required)
+            if not unmatched:
+                return True
+            if time.monotonic_ns() >= deadline_ns:
+                break
+            if self._stop.wait(MATCH_POLL_S):
+                return False
+        missing = "; ".join(f"{name}: {matched} of {wanted} subscribers matched"
+                            for name, (matched, wanted) in sorted(unmatched.items()))
+        if any(name in required for name in unmatched):
+            self.get_logger().error(
+                f"nothing played: subscribers not matched after {self.wait_parameters.timeout_s}"
+                f" s (wait.timeout_s): {missing}")
+            self.diagnostics.report("error", f"subscribers not matched: {missing}")
+            return False
+        self.get_logger().warning(f"playing although not every subscriber matched after "
+                                  f"{self.wait_parameters.timeout_s} s: {missing}")
+        return True
+
+    def required_subscribers(self) -> dict[str, int] | None:
+        """wait.for_topics as {published name: subscribers}; None (and an error) when one
+        names no topic that plays."""
+        published = self.published_publishers()
+        aliases = {topic: publisher.topic_name
+                   for topic, publisher in self.publishers_by_topic.items()}
+        required = {}
+        for topic, count in self.wait_parameters.subscriber_counts.items():
+            name = aliases.get(topic, topic)
+            if name not in published:
+                self.get_logger().error(f"nothing played: wait.for_topics names {topic}, "
+                                        "which this replay does not publish")
+                return None
+            required[name] = count
+        return required
+
+    def published_publishers(self) -> dict:
+        """{published topic name: publisher} of every message topic and /clock."""
+        publishers = {p.topic_name: p for p in self.publishers_by_topic.values()}
+        if self.clock_publisher is not None:
+            publishers[self.clock_publisher.topic_name] = self.clock_publisher
+        return publishers
+
+    def unmatched_publishers(self, required: dict[str, int]) -> dict[str, tuple[int, int]]:
+        """{published name: (matched, wanted)} of publishers with fewer matched subscribers
+        than the graph holds on the topic (or than `required` asks)."""
+        unmatched = {}
+        for name, publisher in self.published_publishers().items():
+            wanted = max(self.count_subscribers(name), required.get(name, 0))
+            matched = publisher.get_subscription_count()
+            if matched < wanted:
+                unmatched[name] = (matched, wanted)
+        return unmatched
 
     def play_pass(self, window, started_ns: int, loop_offset_ns: int) -> int | None:
         """One pass over the window; returns the last message's log time (None: no message)."""
@@ -257,9 +411,20 @@ class ReplayNode(Node):
 
 
 def main(args=None) -> int:
-    """``ros2 run epc_ros replay --ros-args -p bag:=<bag>``: play the bag, then exit."""
+    """``ros2 run epc_ros replay --ros-args -p bag:=<bag>``: play the bag, then exit with a
+    :class:`ReplayExit` status (0 played, 1 nothing played, 2 bad configuration, 3 stopped by
+    a read error)."""
     stop = StopRequest()
-    return run_node(lambda: ReplayNode(on_finished=stop.request), args, stop=stop)
+    nodes: list[ReplayNode] = []
+
+    def build() -> ReplayNode:
+        nodes.append(ReplayNode(on_finished=stop.request))
+        return nodes[-1]
+
+    status = run_node(build, args, stop=stop)
+    if status != 0 or not nodes:
+        return status
+    return int(nodes[0].exit_status)
 
 
 if __name__ == "__main__":

@@ -11,9 +11,15 @@ import sys
 
 __all__ = ["main", "ros_arguments"]
 
+EXIT_STATUS_HELP = """exit status: 0 messages played; 1 nothing played (no message selected, or the
+--wait-for subscribers did not match in time); 2 bad option or unreadable bag; 3 stopped
+by a read error after some messages played"""
+
 
 def build_parser(prog: str) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog=prog, description=__doc__.split("\n\n")[0], epilog=EXIT_STATUS_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("bag", help="bag directory (MCAP or sqlite3) or a bare .mcap file")
     parser.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
     parser.add_argument("--loop", action="store_true", help="play again and again")
@@ -35,7 +41,14 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
                         help="play only device topics (Joy, WrenchStamped, JointState) and "
                         "/clock, for live input/odometry/controller nodes")
     parser.add_argument("--delay", type=float, default=0.5, metavar="S",
-                        help="wait S seconds for subscribers to connect before playing")
+                        help="pause S seconds after creating the publishers, before the wait "
+                        "for subscribers (default 0.5)")
+    parser.add_argument("--wait-timeout", type=float, default=5.0, metavar="S",
+                        help="wait up to S seconds until every topic with a subscription in "
+                        "the graph is matched by its publisher (default 5)")
+    parser.add_argument("--wait-for", nargs="+", default=[], metavar="TOPIC[:N]",
+                        help="also wait for N (default 1) subscribers of TOPIC; if they do not "
+                        "match within --wait-timeout, nothing plays")
     return parser
 
 
@@ -51,7 +64,8 @@ def ros_arguments(options: argparse.Namespace) -> list[str]:
         "topics": ",".join(options.topics), "exclude_topics": ",".join(options.exclude),
         "remap": ",".join(options.remap), "clock": options.clock,
         "clock_rate_hz": float(options.clock_rate), "into_graph": options.into_graph,
-        "delay_s": float(options.delay),
+        "delay_s": float(options.delay), "wait.timeout_s": float(options.wait_timeout),
+        "wait.for_topics": ",".join(options.wait_for),
     }
     arguments = ["--ros-args"]
     for name, value in values.items():

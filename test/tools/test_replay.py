@@ -28,8 +28,10 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Joy, Range  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
+from epc_ros.bag.reader import TopicInfo  # noqa: E402
 from epc_ros.bag.typestore import typestore  # noqa: E402
 from epc_ros.bag.writer import BagWriter  # noqa: E402
+from epc_ros.nodes.replay import ReplayExit, parse_wait_for, replay_qos  # noqa: E402
 from epc_ros.tools.replay import build_parser, ros_arguments  # noqa: E402
 
 from helpers.processes import NodeProcess  # noqa: E402
@@ -78,8 +80,9 @@ def mcap_bag(tmp_path_factory) -> Path:
 
 
 def replay(bag: Path, *options: str) -> NodeProcess:
+    """`epc-ros replay` as a process (no fixed delay: it waits for the subscribers)."""
     return NodeProcess([sys.executable, '-m', 'epc_ros.tools.cli', 'replay', str(bag),
-                        '--delay', '2.5', *options], cwd=REPO,
+                        *options], cwd=REPO,
                        env={**os.environ,
                             'PYTHONPATH': f'{REPO}:{os.environ.get("PYTHONPATH", "")}'})
 
@@ -134,6 +137,29 @@ def test_options_map_to_node_parameters():
     assert pairs['rate'] == '2.0' and pairs['loop'] == 'true' and pairs['clock'] == 'false'
     assert pairs['topics'] == '/a,/b' and pairs['remap'] == '/a:=/c'
     assert pairs['into_graph'] == 'true' and 'exclude_topics' not in pairs
+    assert pairs['wait.timeout_s'] == '5.0' and 'wait.for_topics' not in pairs
+    waits = build_parser('x').parse_args(['b', '--wait-for', '/a:2', '/b', '--wait-timeout',
+                                          '1.5'])
+    pairs = dict(a.split(':=', 1) for a in ros_arguments(waits)[2::2])
+    assert pairs['wait.for_topics'] == '/a:2,/b' and pairs['wait.timeout_s'] == '1.5'
+
+
+@pytest.mark.parametrize('text, counts', [('', {}), ('/a', {'/a': 1}),
+                                          ('/a:3, b', {'/a': 3, 'b': 1})])
+def test_wait_for_entries(text, counts):
+    assert parse_wait_for(text) == counts
+
+
+@pytest.mark.parametrize('text', ['/a:0', '/a:x', ':2'])
+def test_bad_wait_for_entries_are_refused(text):
+    with pytest.raises(ValueError, match='TOPIC or TOPIC:N'):
+        parse_wait_for(text)
+
+
+@pytest.mark.parametrize('count, depth', [(1, 1), (7, 7), (100, 100), (500, 100)])
+def test_latched_topics_keep_the_bags_messages(count, depth):
+    qos = replay_qos(TopicInfo('/latched', 'std_msgs/msg/String', count, (LATCHED_QOS,)))
+    assert qos.durability == DurabilityPolicy.TRANSIENT_LOCAL and qos.depth == depth
 
 
 @pytest.mark.parametrize('rate', [1.0, 2.0])
@@ -142,7 +168,8 @@ def test_plays_every_message_with_recorded_timing_and_clock(mcap_bag, listener_f
         '/chatter': (String, RELIABLE), '/joy': (Joy, RELIABLE), '/clock': (Clock, RELIABLE),
         '/latched': (String, QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                         durability=DurabilityPolicy.TRANSIENT_LOCAL))})
-    with replay(mcap_bag, '--rate', str(rate)) as process:
+    with replay(mcap_bag, '--rate', str(rate),
+                '--wait-for', '/chatter', '/joy', '/clock', '/latched') as process:
         listener.spin_until_exit(process)
         assert process.process.returncode == 0, process.output()
     chatter = listener.received['/chatter']
@@ -161,6 +188,7 @@ def test_topics_offset_duration_remap(mcap_bag, listener_factory):
     listener = listener_factory({'/renamed': (String, RELIABLE), '/joy': (Joy, RELIABLE),
                                  '/clock': (Clock, RELIABLE)})
     with replay(mcap_bag, '--topics', '/chatter', '--remap', '/chatter:=/renamed',
+                '--wait-for', '/renamed',
                 '--start-offset', '0.2', '--duration', '0.4', '--no-clock') as process:
         listener.spin_until_exit(process)
         assert process.process.returncode == 0, process.output()
@@ -178,7 +206,7 @@ def test_plays_a_sqlite3_bag_of_another_writer(tmp_path, listener_factory):
             writer.write(connection, 1_000 * MS + index * 10 * MS,
                          serialized('std_msgs/msg/String', data=f's{index}'))
     listener = listener_factory({'/chatter': (String, RELIABLE)})
-    with replay(bag) as process:
+    with replay(bag, '--wait-for', '/chatter') as process:
         listener.spin_until_exit(process)
         assert process.process.returncode == 0, process.output()
         output = process.output()
@@ -193,7 +221,7 @@ def test_truncated_bag_plays_its_readable_part(mcap_bag, tmp_path, listener_fact
     data = source.read_bytes()
     (damaged / source.name).write_bytes(data[: len(data) - 200])
     listener = listener_factory({'/chatter': (String, RELIABLE)})
-    with replay(damaged) as process:
+    with replay(damaged, '--wait-for', '/chatter') as process:
         listener.spin_until_exit(process)
         assert process.process.returncode == 0, process.output()
         assert 'bag damaged' in process.output()
@@ -235,7 +263,7 @@ def test_topics_of_other_definitions_are_converted_never_sent_undecodable(tmp_pa
             writer.write(numbers, stamp, bytes(old.serialize_cdr(
                 old.types['std_msgs/msg/String'](data=index), 'std_msgs/msg/String')))
     listener = listener_factory({'/range': (Range, RELIABLE), '/chatter': (String, RELIABLE)})
-    with replay(bag) as process:
+    with replay(bag, '--wait-for', '/range', '/chatter') as process:
         listener.spin_until_exit(process)
         assert process.process.returncode == 0, process.output()
         output = process.output()
@@ -245,3 +273,57 @@ def test_topics_of_other_definitions_are_converted_never_sent_undecodable(tmp_pa
     assert output.count('converting /range') == 1 and 'variance: only installed' in output
     assert [m.data for _, m in listener.received['/chatter']] == [''] * COUNT
     assert 'data: int32 -> string' in output
+
+
+def test_default_wait_loses_no_start(mcap_bag, listener_factory):
+    """No --wait-for and no --delay: the graph's subscriptions are awaited by default."""
+    listener = listener_factory({'/chatter': (String, RELIABLE), '/joy': (Joy, RELIABLE)})
+    with replay(mcap_bag, '--delay', '0.5', '--no-clock') as process:
+        listener.spin_until_exit(process)
+        assert process.process.returncode == ReplayExit.PLAYED, process.output()
+    assert [m.data for _, m in listener.received['/chatter']] == [str(i) for i in range(COUNT)]
+    assert len(listener.received['/joy']) == COUNT
+
+
+def test_unmatched_wait_for_plays_nothing(mcap_bag, listener_factory):
+    listener = listener_factory({'/chatter': (String, RELIABLE)})
+    with replay(mcap_bag, '--wait-for', '/chatter', '/joy:2', '--wait-timeout', '1.0') as process:
+        listener.spin_until_exit(process)
+        assert process.process.returncode == ReplayExit.NOTHING_PLAYED, process.output()
+        assert '/joy: 0 of 2 subscribers matched' in process.output()
+    assert listener.received['/chatter'] == []
+
+
+def test_nothing_selected_exits_nothing_played(mcap_bag):
+    with replay(mcap_bag, '--topics', '/absent', '--no-clock', '--delay', '0') as process:
+        process.process.wait(timeout=30)
+        assert process.process.returncode == ReplayExit.NOTHING_PLAYED, process.output()
+        assert 'nothing played' in process.output()
+
+
+def test_a_late_subscriber_gets_every_latched_message(tmp_path, listener_factory):
+    """Five transient-local messages at the start, a chatter message 3 s later: a subscription
+    made after the first ones were published still gets all five."""
+    bag = tmp_path / 'latched'
+    with BagWriter(bag) as writer:
+        writer.add_topic('/latched', 'std_msgs/msg/String', offered_qos_profiles=[LATCHED_QOS])
+        writer.add_topic('/chatter', 'std_msgs/msg/String')
+        for index in range(5):
+            writer.write('/latched', serialized('std_msgs/msg/String', data=f'l{index}'),
+                         1_000 * MS + index * MS)
+        writer.write('/chatter', serialized('std_msgs/msg/String', data='first'), 1_000 * MS)
+        writer.write('/chatter', serialized('std_msgs/msg/String', data='last'), 4_000 * MS)
+    listener = listener_factory({'/chatter': (String, RELIABLE)})
+    late: list[str] = []
+    with replay(bag, '--wait-for', '/chatter', '--no-clock') as process:
+        deadline = time.monotonic() + 30.0
+        while not listener.received['/chatter']:
+            assert time.monotonic() < deadline and process.is_running(), process.output()
+            listener.executor.spin_once(timeout_sec=0.01)
+        listener.node.create_subscription(
+            String, '/latched', lambda message: late.append(message.data),
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        listener.spin_until_exit(process)
+        assert process.process.returncode == ReplayExit.PLAYED, process.output()
+    assert late == [f'l{i}' for i in range(5)]
