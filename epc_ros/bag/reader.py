@@ -1,10 +1,13 @@
 """Read rosbag2 bags (MCAP or sqlite3, with or without metadata.yaml) and repair crashed ones.
 
-Reading goes through rosbags (``rosbags.rosbag2.Reader`` per storage file) with the project's
-typestore, plus any type a bag defines that the typestore lacks. A bag is read from what is on
-disk, not from metadata.yaml alone: every ``*.mcap``/``*.db3`` in the directory is read (in split
-order), so a bag with no metadata.yaml, a stale one, or a bare ``.mcap`` file all read the same;
-metadata.yaml contributes only what the files cannot hold (offered QoS of sqlite3 bags).
+Reading goes through rosbags (``rosbags.rosbag2.Reader`` per storage file), decoding with the
+bag's own definition of each type (epc_ros.bag.definitions) and the project's typestore for the
+rest. A bag is read from what is on disk, not from metadata.yaml alone: every storage file in the
+directory is read (in split order), so a bag with no metadata.yaml, a stale one, one of any
+metadata version (4-9), or a bare ``.mcap`` file all read the same; metadata.yaml contributes
+only what the files cannot hold (offered QoS of sqlite3 bags). rosbag2's zstd compression is
+undone on reading: file compression (``.mcap.zstd``/``.db3.zstd``, decompressed into a temporary
+directory while the reader is open) and message compression (each message a zstd frame).
 
 A damaged MCAP file (a truncated tail after SIGKILL or power loss, a corrupt record) is read up to
 its first incomplete or corrupt record by a tolerant scanner; the damage is reported in
@@ -17,7 +20,9 @@ from __future__ import annotations
 import heapq
 import os
 import re
+import shutil
 import struct
+import tempfile
 import zlib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -25,6 +30,7 @@ from io import BytesIO
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
@@ -67,6 +73,9 @@ __all__ = [
 ]
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
+ZSTD_MAGIC = b'\x28\xb5\x2f\xfd'
+ZSTD_SUFFIX = '.zstd'
+STORAGE_SUFFIXES = ('.mcap', '.db3', '.mcap.zstd', '.db3.zstd')
 SERIALIZATION_FORMAT = 'cdr'
 """The one message serialization this reader decodes (rosbag2's default, ROS 2's wire format)."""
 _VALID_OPCODES = frozenset(int(op) for op in Opcode)
@@ -225,25 +234,70 @@ def _is_intact_mcap(path: Path) -> bool:
 
 # -- storage files ----------------------------------------------------------------------------
 def storage_files(bag: os.PathLike | str) -> list[Path]:
-    """The storage files of a bag: a bare .mcap/.db3 itself, or a directory's, in split order."""
+    """The storage files of a bag: a bare storage file itself, or a directory's, in split
+    order (``x_0``, ``x_1``, ... ``x_10``). Storage files are ``.mcap`` and ``.db3``, and
+    the same zstd-compressed (``.mcap.zstd``, ``.db3.zstd``: rosbag2's file compression)."""
     path = Path(bag)
     if path.is_file():
         return [path]
     if not path.is_dir():
         raise BagReadError(f'{path}: no such bag (neither a directory nor a file)')
     files = [p for p in path.iterdir()
-             if p.is_file() and p.suffix in ('.mcap', '.db3') and not p.name.startswith('.')]
+             if p.is_file() and storage_kind(p) and not p.name.startswith('.')]
 
     def order(file: Path) -> tuple[int, str]:
-        match = _SPLIT_INDEX.search(file.stem)
+        match = _SPLIT_INDEX.search(file.name[: -len(storage_kind(file))])
         return (int(match.group(1)) if match else -1, file.name)
 
     return sorted(files, key=order)
 
 
+def storage_kind(path: Path) -> str:
+    """The storage suffix of a file ('.mcap', '.db3', '.mcap.zstd', '.db3.zstd'), or ''."""
+    return next((suffix for suffix in STORAGE_SUFFIXES if path.name.endswith(suffix)), '')
+
+
+def decompress_message(data: bytes) -> bytes:
+    """A message's CDR bytes, zstd-decompressed if rosbag2 message compression wrote it so.
+
+    A zstd frame starts with its magic number, which no CDR message can (CDR starts with
+    the encapsulation kind 0x00 0x0N), so this needs no metadata.yaml.
+
+    Raises:
+        BagReadError: a zstd frame that does not decompress.
+    """
+    if data[:4] != ZSTD_MAGIC:
+        return data
+    decompressor = zstandard.ZstdDecompressor().decompressobj()
+    try:
+        message = decompressor.decompress(data)
+    except zstandard.ZstdError as err:
+        raise BagReadError(f'a zstd-compressed message does not decompress: {err}') from err
+    if not decompressor.eof:
+        raise BagReadError('a zstd-compressed message does not decompress: the frame is cut off')
+    return message
+
+
+def decompress_file(path: Path, directory: Path) -> Path:
+    """Decompress a ``.mcap.zstd``/``.db3.zstd`` file into `directory`; returns the copy.
+
+    Raises:
+        BagReadError: the file is not zstd or is cut off (names the file).
+    """
+    target = Path(directory) / path.name.removesuffix(ZSTD_SUFFIX)
+    try:
+        with open(path, 'rb') as source, open(target, 'wb') as copy:
+            reader = zstandard.ZstdDecompressor().stream_reader(source, read_across_frames=True)
+            shutil.copyfileobj(reader, copy, length=1 << 20)
+    except zstandard.ZstdError as err:
+        raise BagReadError(f'{path}: cannot decompress this zstd file: {err}') from err
+    return target
+
+
 @dataclass(slots=True)
 class _Source:
-    path: Path
+    path: Path                                   # as in the bag (named in errors)
+    storage_path: Path                           # what is read (a decompressed copy of .zstd)
     reader: Rosbag2Reader | None = None          # rosbags, for intact files
     scanned: list[tuple[int, str, bytes]] | None = None  # (log time, topic, data), damaged
     topics: dict[str, list[Any]] = field(default_factory=dict)  # name -> [type, count, qos]
@@ -277,6 +331,7 @@ class BagReader:
         self._sources: list[_Source] = []
         self._topics: dict[str, TopicInfo] = {}
         self._installed: Typestore | None = None
+        self._decompressed: tempfile.TemporaryDirectory | None = None
         self._differing: frozenset[str] = frozenset()
         self._is_open = False
 
@@ -289,7 +344,8 @@ class BagReader:
         """
         files = storage_files(self.path)
         if not files:
-            raise BagReadError(f'{self.path}: no .mcap or .db3 storage file in the bag')
+            raise BagReadError(f'{self.path}: no storage file in the bag (none of '
+                               f'{", ".join(STORAGE_SUFFIXES)})')
         try:
             metadata = read_metadata(self.path) if self.path.is_dir() else None
         except ValueError:
@@ -302,11 +358,14 @@ class BagReader:
         return self
 
     def close(self) -> None:
-        """Close every storage file."""
+        """Close every storage file (and delete decompressed copies)."""
         for source in self._sources:
             if source.reader is not None:
                 source.reader.close()
         self._sources = []
+        if self._decompressed is not None:
+            self._decompressed.cleanup()
+            self._decompressed = None
         self._is_open = False
 
     def __enter__(self) -> BagReader:
@@ -396,7 +455,7 @@ class BagReader:
         stop_ns: int | None = None,
         deserialize: bool = True,
     ) -> Iterator[BagMessage]:
-        """Messages in log-time order.
+        """Messages in log-time order (message-compressed ones decompressed).
 
         Args:
             topics: only these topics (None: all).
@@ -410,21 +469,31 @@ class BagReader:
         types = {name: info.msgtype for name, info in self._topics.items()}
         streams = [self._source_messages(s, wanted, start_ns, stop_ns) for s in self._sources]
         for log_time_ns, topic, data in heapq.merge(*streams, key=lambda item: item[0]):
+            try:
+                data = decompress_message(data)
+            except BagReadError as err:
+                raise BagReadError(f'{self.path}: {topic} at {log_time_ns} ns: {err}') from err
             msgtype = types[topic]
             message = self.deserialize(data, msgtype) if deserialize else None
             yield BagMessage(topic, msgtype, log_time_ns, data, message)
 
     # -- internals -----------------------------------------------------------------------------
     def _open_source(self, path: Path) -> _Source:
-        source = _Source(path)
-        if path.suffix == '.mcap' and not _is_intact_mcap(path):
+        storage_path = path
+        if path.name.endswith(ZSTD_SUFFIX):
+            if self._decompressed is None:
+                self._decompressed = tempfile.TemporaryDirectory(prefix='epc_ros_bag_')
+            storage_path = decompress_file(path, Path(self._decompressed.name))
+        source = _Source(path, storage_path)
+        is_mcap = storage_path.suffix == '.mcap'
+        if is_mcap and not _is_intact_mcap(storage_path):
             self._scan_damaged(source)
             return source
-        reader = Rosbag2Reader(path)
+        reader = Rosbag2Reader(storage_path)
         try:
             reader.open()
         except (ReaderError, OSError, ValueError, KeyError) as err:
-            if path.suffix == '.mcap':
+            if is_mcap:
                 self._scan_damaged(source)
                 return source
             raise BagReadError(f'{path}: cannot read this storage file: {err}') from err
@@ -446,7 +515,7 @@ class BagReader:
         return source
 
     def _scan_damaged(self, source: _Source) -> None:
-        scanner = McapScanner(source.path)
+        scanner = McapScanner(source.storage_path)
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
         messages: list[tuple[int, str, bytes]] = []

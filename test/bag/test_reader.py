@@ -125,7 +125,7 @@ def test_not_a_bag(tmp_path):
     with pytest.raises(BagReadError, match='no such bag'):
         BagReader(tmp_path / 'missing').open()
     (tmp_path / 'empty').mkdir()
-    with pytest.raises(BagReadError, match='no .mcap or .db3'):
+    with pytest.raises(BagReadError, match=r'no storage file in the bag \(none of .mcap, .db3'):
         BagReader(tmp_path / 'empty').open()
     junk = tmp_path / 'junk' / 'junk_0.mcap'
     junk.parent.mkdir()

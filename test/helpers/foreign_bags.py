@@ -9,15 +9,16 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.interfaces import QosDurability
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.typesys.store import Typestore
 
-from epc_ros.bag.metadata import parse_qos_profiles, read_metadata
+from epc_ros.bag.metadata import default_qos, parse_qos_profiles, read_metadata
 from epc_ros.bag.reader import BagReader, storage_files
 from epc_ros.bag.typestore import typestore
 
 __all__ = ['channel_offers', 'copy_as_sqlite3', 'independent_counts', 'metadata_offers',
-           'rosbag2_records', 'write_with_rosbags']
+           'rosbag2_records', 'write_in_layout', 'write_with_rosbags']
 
 
 def write_with_rosbags(bag: Path, store: Typestore, topic: str, msgtype: str,
@@ -31,6 +32,43 @@ def write_with_rosbags(bag: Path, store: Typestore, topic: str, msgtype: str,
         for index, message in enumerate(messages):
             writer.write(connection, start_ns + index * spacing_ns,
                          bytes(store.serialize_cdr(message, msgtype)))
+    return bag
+
+
+_KEYS_SINCE_VERSION = {'files': 5, 'custom_data': 6, 'ros_distro': 8}
+
+
+def write_in_layout(bag: Path, texts: list[str], *, version: int,
+                    storage: StoragePlugin = StoragePlugin.SQLITE3,
+                    compression: CompressionMode = CompressionMode.NONE,
+                    start_ns: int = 1_000_000_000, spacing_ns: int = 10_000_000) -> Path:
+    """A bag of std_msgs/String messages on /chatter in rosbag2's layout of metadata `version`
+    (4-9), as rosbag2's own test resources show each: v4 without ``files``, v5 with them,
+    v6 ``custom_data``, v7 ``type_description_hash``, v8 ``ros_distro``, all with the offered
+    QoS as a YAML string of integer enums until v9 makes it a list. Storage files and
+    compression (zstd ``file``: ``.db3.zstd``/``.mcap.zstd``; ``message``: each message a zstd
+    frame) are rosbags' writer's, which follows rosbag2."""
+    store = typestore()
+    writer = Writer(bag, version=9 if version >= 9 else 8, storage_plugin=storage)
+    writer.set_compression(compression, CompressionFormat.ZSTD)
+    with writer:
+        connection = writer.add_connection(
+            '/chatter', 'std_msgs/msg/String', typestore=store,
+            offered_qos_profiles=[default_qos(durability=QosDurability.TRANSIENT_LOCAL)])
+        for index, text in enumerate(texts):
+            writer.write(connection, start_ns + index * spacing_ns, bytes(store.serialize_cdr(
+                store.types['std_msgs/msg/String'](data=text), 'std_msgs/msg/String')))
+    path = bag / 'metadata.yaml'
+    document = yaml.safe_load(path.read_text())
+    information = document['rosbag2_bagfile_information']
+    information['version'] = version
+    for key, since in _KEYS_SINCE_VERSION.items():
+        if version < since:
+            information.pop(key, None)
+    if version < 7:
+        for entry in information['topics_with_message_count']:
+            entry['topic_metadata'].pop('type_description_hash', None)
+    path.write_text(yaml.safe_dump(document, sort_keys=False))
     return bag
 
 
