@@ -34,6 +34,7 @@ from epc_ros.bag.writer import BagWriter  # noqa: E402
 from epc_ros.nodes.replay import ReplayExit, parse_wait_for, replay_qos  # noqa: E402
 from epc_ros.tools.replay import build_parser, ros_arguments  # noqa: E402
 
+from helpers.foreign_bags import write_in_layout  # noqa: E402
 from helpers.processes import NodeProcess  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
@@ -327,3 +328,17 @@ def test_a_late_subscriber_gets_every_latched_message(tmp_path, listener_factory
         listener.spin_until_exit(process)
         assert process.process.returncode == ReplayExit.PLAYED, process.output()
     assert late == [f'l{i}' for i in range(5)]
+
+
+@pytest.mark.parametrize('compression', ['message', 'file'])
+def test_plays_a_compressed_sqlite3_bag(tmp_path, listener_factory, compression):
+    from rosbags.rosbag2 import CompressionMode, StoragePlugin
+    texts = [f'z{index}' for index in range(10)]
+    bag = write_in_layout(tmp_path / 'compressed', texts, version=8,
+                          storage=StoragePlugin.SQLITE3,
+                          compression=CompressionMode[compression.upper()])
+    listener = listener_factory({'/chatter': (String, RELIABLE)})
+    with replay(bag, '--wait-for', '/chatter', '--no-clock') as process:
+        listener.spin_until_exit(process)
+        assert process.process.returncode == ReplayExit.PLAYED, process.output()
+    assert [m.data for _, m in listener.received['/chatter']] == texts
