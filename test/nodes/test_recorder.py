@@ -224,7 +224,9 @@ def test_several_publishers_a_bag_every_reader_reads_whole(tmp_path, rclpy_conte
     offers = metadata_offers(bag)
     assert offers == channel_offers(mcap_file)
     assert sorted(q.lifespan.sec for q in offers['/status']) == list(lifespans_s)
-    assert len(offers['/rosout']) >= 4  # three test nodes and the recorder log to /rosout
+    # /rosout's list is fixed by its first message, often the recorder's own start-up line
+    # before the test nodes are discovered: whatever it holds, every file and metadata agree.
+    assert offers['/rosout']
     with BagReader(bag, strict=True) as reader:
         counts = {name: info.message_count for name, info in reader.topics.items()}
         assert counts['/status'] == 3 * COUNT and counts['/rosout'] >= 3 * 3

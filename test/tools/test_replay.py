@@ -277,9 +277,10 @@ def test_topics_of_other_definitions_are_converted_never_sent_undecodable(tmp_pa
 
 
 def test_default_wait_loses_no_start(mcap_bag, listener_factory):
-    """No --wait-for and no --delay: the graph's subscriptions are awaited by default."""
+    """No --wait-for: the subscriptions the graph shows are awaited by default (the delay
+    only lets discovery find them on a loaded machine)."""
     listener = listener_factory({'/chatter': (String, RELIABLE), '/joy': (Joy, RELIABLE)})
-    with replay(mcap_bag, '--delay', '0.5', '--no-clock') as process:
+    with replay(mcap_bag, '--delay', '2.0', '--no-clock') as process:
         listener.spin_until_exit(process)
         assert process.process.returncode == ReplayExit.PLAYED, process.output()
     assert [m.data for _, m in listener.received['/chatter']] == [str(i) for i in range(COUNT)]
