@@ -6,9 +6,10 @@ import argparse
 import sys
 from typing import List, Optional
 
+from epc_ros.bag.conversion import ConversionError
 from epc_ros.bag.reader import BagReader, BagReadError, repair
 
-__all__ = ['info', 'main', 'repair_command']
+__all__ = ['definition_differences', 'info', 'main', 'repair_command', 'seconds']
 
 NS_PER_S = 1_000_000_000
 
@@ -40,12 +41,24 @@ def info(bag: str) -> int:
                            if qos else 'qos unknown')
                 print(f'  {topic.name:<{width}}  {topic.message_count:>9}  {topic.msgtype}'
                       f'  ({offered})')
+            for msgtype in sorted(reader.types_differing_from_installed):
+                print(f'definition: {msgtype} differs from the installed one '
+                      f'({definition_differences(reader, msgtype)}); decoded with the bag\'s')
             for damage in reader.damage:
                 print(f'DAMAGED: {damage} (epc-ros bag repair {bag})', file=sys.stderr)
     except (BagReadError, OSError) as err:
         print(f'epc-ros bag info: {err}', file=sys.stderr)
         return 1
     return 0
+
+
+def definition_differences(reader: BagReader, msgtype: str) -> str:
+    """What differs between the bag's and the installed `msgtype`, e.g. 'variance: only
+    installed'."""
+    try:
+        return '; '.join(reader.converter(msgtype).differences)
+    except ConversionError:
+        return 'not installed'
 
 
 def repair_command(bag: str, *, keep_original: bool = False) -> int:

@@ -7,11 +7,14 @@ from pathlib import Path
 import pytest
 import yaml
 from mcap.writer import Writer as McapWriter
+from rosbags.typesys import Stores, get_typestore
 
 from epc_ros.bag.reader import BagReader, BagReadError
 from epc_ros.bag.typestore import typestore
 from epc_ros.bag.writer import BagWriter
 from epc_ros.tools.bag_tools import info, seconds
+
+from helpers.foreign_bags import write_with_rosbags
 
 START_NS = 1_700_000_000_123_456_789  # not representable as a float64 number of seconds
 STRING = 'std_msgs/msg/String'
@@ -72,3 +75,17 @@ def test_an_mcap_channel_of_another_encoding_is_refused(tmp_path, capsys, comple
         BagReader(file).open()
     assert info(str(file)) == 1
     assert capsys.readouterr().err.count('\n') == 1
+
+
+def test_info_names_definitions_that_differ_from_the_installed(tmp_path, capsys):
+    humble = get_typestore(Stores.ROS2_HUMBLE)
+    types = humble.types
+    ranges = [types['sensor_msgs/msg/Range'](
+        header=types['std_msgs/msg/Header'](
+            stamp=types['builtin_interfaces/msg/Time'](sec=1, nanosec=0), frame_id='s'),
+        radiation_type=0, field_of_view=0.5, min_range=0.1, max_range=4.0, range=2.0)]
+    bag = write_with_rosbags(tmp_path / 'humble', humble, '/range', 'sensor_msgs/msg/Range',
+                             ranges)
+    assert info(str(bag)) == 0
+    assert ('definition: sensor_msgs/msg/Range differs from the installed one (variance: only '
+            "installed); decoded with the bag's") in capsys.readouterr().out.splitlines()
