@@ -343,3 +343,24 @@ def test_plays_a_compressed_sqlite3_bag(tmp_path, listener_factory, compression)
         listener.spin_until_exit(process)
         assert process.process.returncode == ReplayExit.PLAYED, process.output()
     assert [m.data for _, m in listener.received['/chatter']] == texts
+
+
+def test_a_read_error_after_some_messages_exits_stopped_by_error(tmp_path, listener_factory):
+    """The last message of a message-compressed bag is a cut-off zstd frame: the ones before
+    it play, then playback stops with a clear error and exit status 3."""
+    import sqlite3
+
+    from rosbags.rosbag2 import CompressionMode, StoragePlugin
+    texts = [f'z{index}' for index in range(10)]
+    bag = write_in_layout(tmp_path / 'corrupt', texts, version=8,
+                          storage=StoragePlugin.SQLITE3, compression=CompressionMode.MESSAGE)
+    (database,) = bag.glob('*.db3')
+    with sqlite3.connect(database) as connection:
+        connection.execute('UPDATE messages SET data = ? WHERE id = (SELECT max(id) FROM '
+                           'messages)', (b'\x28\xb5\x2f\xfd' + b'\x00' * 8,))
+    listener = listener_factory({'/chatter': (String, RELIABLE)})
+    with replay(bag, '--wait-for', '/chatter', '--no-clock') as process:
+        listener.spin_until_exit(process)
+        assert process.process.returncode == ReplayExit.STOPPED_BY_ERROR, process.output()
+        assert 'does not decompress' in process.output()
+    assert [m.data for _, m in listener.received['/chatter']] == texts[:-1]
