@@ -11,8 +11,11 @@ part that decides how the bytes decode; comments, constants and text layout do n
 
 from __future__ import annotations
 
+from collections import ChainMap
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import lru_cache
+from types import MappingProxyType
 
 from rosbags.interfaces import Nodetype
 from rosbags.typesys import get_types_from_idl, get_types_from_msg
@@ -30,7 +33,8 @@ class BagTypes:
     """The typestore a bag decodes with, and which of its types differ from the installed.
 
     Attributes:
-        store: the bag's definitions plus installed types for those the bag does not define.
+        store: the bag's definitions plus installed types for those the bag does not define
+            (the installed store itself when every definition in the bag is the installed one).
         differing: recorded types whose bag definition differs from the installed one (or
             that are not installed at all).
         unparsable: {type: reason} of definitions that could not be parsed (installed used).
@@ -41,18 +45,20 @@ class BagTypes:
     unparsable: Mapping[str, str]
 
 
+@lru_cache(maxsize=1024)
 def parse_definition(msgtype: str, definition_format: DefinitionFormat,
-                     text: str) -> dict:
-    """The rosbags parse trees of a full definition (the type and its nested sections).
+                     text: str) -> Mapping:
+    """The rosbags parse trees of a full definition (the type and its nested sections);
+    cached, as a report over many trials opens the same definitions again (do not modify).
 
     Raises:
         ValueError: unknown format or a definition that does not parse (names the type).
     """
     try:
         if definition_format == 'msg':
-            return dict(get_types_from_msg(text, msgtype))
+            return MappingProxyType(dict(get_types_from_msg(text, msgtype)))
         if definition_format == 'idl':
-            return dict(get_types_from_idl(text))
+            return MappingProxyType(dict(get_types_from_idl(text)))
     except Exception as err:  # noqa: BLE001 - the parser raises several kinds
         raise ValueError(f'definition of {msgtype} does not parse: {err}') from err
     raise ValueError(f'definition of {msgtype} has unknown format {definition_format!r}')
@@ -78,17 +84,28 @@ def bag_typestore(definitions: Mapping[str, tuple[DefinitionFormat, str]],
             continue
         for name, tree in types.items():
             parsed.setdefault(name, tree)  # nested sections repeat across types
+    # Compared on the parse trees first: generating a store's code costs ~50 ms per bag, and
+    # a bag whose every definition is the installed one is read with the installed store.
+    bag_view = _FieldView(ChainMap(parsed, installed.fielddefs))
+    differing = frozenset(
+        msgtype for msgtype in definitions
+        if msgtype in parsed and not same_structure(bag_view, installed, msgtype))
+    if not differing:
+        return BagTypes(installed, differing, unparsable)
     store = Typestore()
-    if parsed:
-        store.register(parsed)
+    store.register(parsed)
     for name, fielddef in installed.fielddefs.items():
         if name not in store.fielddefs:
             store.fielddefs[name] = fielddef
             store.types[name] = installed.types[name]
-    differing = frozenset(
-        msgtype for msgtype in definitions
-        if msgtype in parsed and not same_structure(store, installed, msgtype))
     return BagTypes(store, differing, unparsable)
+
+
+@dataclass(frozen=True, slots=True)
+class _FieldView:
+    """Just the ``fielddefs`` of a typestore (what the comparison reads)."""
+
+    fielddefs: Mapping
 
 
 def same_structure(first: Typestore, second: Typestore, msgtype: str) -> bool:

@@ -581,8 +581,7 @@ class BagReader:
         types = bag_typestore(definitions, installed)
         self._installed = installed
         self._differing = types.differing
-        # Every definition as installed: the installed store (and its cached codecs) serves.
-        return types.store if types.differing else installed
+        return types.store
 
     def _source_messages(self, source: _Source, wanted: set[str] | None,
                          start_ns: int | None, stop_ns: int | None
