@@ -10,10 +10,17 @@ an older msg_defs) is converted message by message (decoded with the bag's defin
 with the installed one: fields by name, missing ones at their defaults; one warning per topic),
 or skipped with the reason: bytes a subscriber cannot decode are never published. Each topic's
 QoS is the one its publishers offered when it was recorded (rosbag2 metadata or the MCAP
-channel): reliable if any publisher was, transient-local if all were.
+channel): reliable if any publisher was, transient-local if all were (keeping the bag's count of
+its messages, at most 100, for late subscribers).
 ``into_graph`` plays only device topics (Joy, WrenchStamped, JointState) plus the generated
 clock, so live input, odometry and controller nodes recompute everything else. ``epc-ros
-replay`` runs this same node. The node exits when the bag has played (unless ``loop``).
+replay`` runs this same node. The node exits when the bag has played (unless ``loop``), with a
+:class:`ReplayExit` status saying whether anything played.
+
+No start is lost: after ``delay_s`` the player waits (up to ``wait.timeout_s``) until every
+publisher is matched by as many subscribers as the graph shows on its topic, and by the
+``wait.for_topics`` ones, which must match (else nothing plays). Subscribers not yet discovered
+when the wait ends are not waited for: name them in ``wait.for_topics`` to be sure.
 
 A damaged bag (truncated, a corrupt chunk) plays up to its damage, with a warning saying where.
 """
