@@ -66,6 +66,7 @@ __all__ = ["ReplayExit", "ReplayNode", "SubscriberWaitParameters", "main", "mess
 NS_PER_S = 1_000_000_000
 LONGEST_WAIT_S = 0.1  # a stop request is noticed within this while waiting for a due time
 MATCH_POLL_S = 0.05  # how often subscriber matching is checked while waiting for it
+MATCH_SETTLE_S = 0.3  # s after the publishers matched, for the subscribers' side of the match
 LATCHED_DEPTH_LIMIT = 100
 """Most messages a transient-local topic keeps for late joiners (its depth: the bag's count)."""
 
@@ -304,7 +305,11 @@ class ReplayNode(Node):
         while True:
             unmatched = self.unmatched_publishers(required)
             if not unmatched:
-                return True
+                # DDS matches each side on its own discovery: the subscriber may not have
+                # matched this publisher yet, and a volatile one would miss what comes first.
+                has_subscribers = any(p.get_subscription_count()
+                                      for p in self.published_publishers().values())
+                return not (has_subscribers and self._stop.wait(MATCH_SETTLE_S))
             if time.monotonic_ns() >= deadline_ns:
                 break
             if self._stop.wait(MATCH_POLL_S):
