@@ -32,6 +32,7 @@
   <!-- pip-only keys, defined in rosdep/epc_ros.yaml (see README: add it as a rosdep source). -->
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-zstandard</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>

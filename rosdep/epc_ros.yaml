@@ -15,3 +15,7 @@ python3-mcap-pip:
   ubuntu:
     pip:
       packages: [mcap, mcap-ros2-support]
+# zstd (file- and message-compressed bags): Debian and Ubuntu ship it as python3-zstandard.
+python3-zstandard:
+  debian: [python3-zstandard]
+  ubuntu: [python3-zstandard]

@@ -1,10 +1,13 @@
 """Read rosbag2 bags (MCAP or sqlite3, with or without metadata.yaml) and repair crashed ones.
 
-Reading goes through rosbags (``rosbags.rosbag2.Reader`` per storage file) with the project's
-typestore, plus any type a bag defines that the typestore lacks. A bag is read from what is on
-disk, not from metadata.yaml alone: every ``*.mcap``/``*.db3`` in the directory is read (in split
-order), so a bag with no metadata.yaml, a stale one, or a bare ``.mcap`` file all read the same;
-metadata.yaml contributes only what the files cannot hold (offered QoS of sqlite3 bags).
+Reading goes through rosbags (``rosbags.rosbag2.Reader`` per storage file), decoding with the
+bag's own definition of each type (epc_ros.bag.definitions) and the project's typestore for the
+rest. A bag is read from what is on disk, not from metadata.yaml alone: every storage file in the
+directory is read (in split order), so a bag with no metadata.yaml, a stale one, one of any
+metadata version (4-9), or a bare ``.mcap`` file all read the same; metadata.yaml contributes
+only what the files cannot hold (offered QoS of sqlite3 bags). rosbag2's zstd compression is
+undone on reading: file compression (``.mcap.zstd``/``.db3.zstd``, decompressed into a temporary
+directory while the reader is open) and message compression (each message a zstd frame).
 
 A damaged MCAP file (a truncated tail after SIGKILL or power loss, a corrupt record) is read up to
 its first incomplete or corrupt record by a tolerant scanner; the damage is reported in
@@ -17,7 +20,9 @@ from __future__ import annotations
 import heapq
 import os
 import re
+import shutil
 import struct
+import tempfile
 import zlib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -25,6 +30,7 @@ from io import BytesIO
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
@@ -34,19 +40,22 @@ from mcap.writer import Writer as McapWriter
 from rosbags.interfaces import MessageDefinitionFormat, Qos
 from rosbags.rosbag2 import Reader as Rosbag2Reader
 from rosbags.rosbag2 import ReaderError
-from rosbags.typesys import get_types_from_msg
 from rosbags.typesys.store import Typestore
 
+from epc_ros.bag.conversion import MessageConverter
+from epc_ros.bag.definitions import bag_typestore
 from epc_ros.bag.metadata import (
+    METADATA_RECORD_KEY,
+    METADATA_RECORD_NAME,
     NO_MESSAGES_START_NS,
     FileSummary,
     TopicSummary,
     bag_metadata,
     parse_qos_profiles,
     read_metadata,
+    serialized_metadata,
     write_metadata,
 )
-from epc_ros.bag.typestore import build_typestore
 from epc_ros.bag.typestore import typestore as project_typestore
 
 __all__ = [
@@ -64,6 +73,11 @@ __all__ = [
 ]
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
+ZSTD_MAGIC = b'\x28\xb5\x2f\xfd'
+ZSTD_SUFFIX = '.zstd'
+STORAGE_SUFFIXES = ('.mcap', '.db3', '.mcap.zstd', '.db3.zstd')
+SERIALIZATION_FORMAT = 'cdr'
+"""The one message serialization this reader decodes (rosbag2's default, ROS 2's wire format)."""
 _VALID_OPCODES = frozenset(int(op) for op in Opcode)
 _SPLIT_INDEX = re.compile(r'_(\d+)$')
 
@@ -195,6 +209,13 @@ class _CorruptChunkError(Exception):
     pass
 
 
+def _check_serialization_format(path: Path, topic: str, serialization_format: str) -> None:
+    """Refuse a topic whose messages are not CDR (the only format decoded and replayed)."""
+    if serialization_format != SERIALIZATION_FORMAT:
+        raise BagReadError(f'{path}: topic {topic} has serialization_format '
+                           f'{serialization_format!r}; only {SERIALIZATION_FORMAT!r} can be read')
+
+
 def _is_intact_mcap(path: Path) -> bool:
     """Whether the file ends with a footer and its closing magic (a finished MCAP file)."""
     try:
@@ -213,25 +234,70 @@ def _is_intact_mcap(path: Path) -> bool:
 
 # -- storage files ----------------------------------------------------------------------------
 def storage_files(bag: os.PathLike | str) -> list[Path]:
-    """The storage files of a bag: a bare .mcap/.db3 itself, or a directory's, in split order."""
+    """The storage files of a bag: a bare storage file itself, or a directory's, in split
+    order (``x_0``, ``x_1``, ... ``x_10``). Storage files are ``.mcap`` and ``.db3``, and
+    the same zstd-compressed (``.mcap.zstd``, ``.db3.zstd``: rosbag2's file compression)."""
     path = Path(bag)
     if path.is_file():
         return [path]
     if not path.is_dir():
         raise BagReadError(f'{path}: no such bag (neither a directory nor a file)')
     files = [p for p in path.iterdir()
-             if p.is_file() and p.suffix in ('.mcap', '.db3') and not p.name.startswith('.')]
+             if p.is_file() and storage_kind(p) and not p.name.startswith('.')]
 
     def order(file: Path) -> tuple[int, str]:
-        match = _SPLIT_INDEX.search(file.stem)
+        match = _SPLIT_INDEX.search(file.name[: -len(storage_kind(file))])
         return (int(match.group(1)) if match else -1, file.name)
 
     return sorted(files, key=order)
 
 
+def storage_kind(path: Path) -> str:
+    """The storage suffix of a file ('.mcap', '.db3', '.mcap.zstd', '.db3.zstd'), or ''."""
+    return next((suffix for suffix in STORAGE_SUFFIXES if path.name.endswith(suffix)), '')
+
+
+def decompress_message(data: bytes) -> bytes:
+    """A message's CDR bytes, zstd-decompressed if rosbag2 message compression wrote it so.
+
+    A zstd frame starts with its magic number, which no CDR message can (CDR starts with
+    the encapsulation kind 0x00 0x0N), so this needs no metadata.yaml.
+
+    Raises:
+        BagReadError: a zstd frame that does not decompress.
+    """
+    if data[:4] != ZSTD_MAGIC:
+        return data
+    decompressor = zstandard.ZstdDecompressor().decompressobj()
+    try:
+        message = decompressor.decompress(data)
+    except zstandard.ZstdError as err:
+        raise BagReadError(f'a zstd-compressed message does not decompress: {err}') from err
+    if not decompressor.eof:
+        raise BagReadError('a zstd-compressed message does not decompress: the frame is cut off')
+    return message
+
+
+def decompress_file(path: Path, directory: Path) -> Path:
+    """Decompress a ``.mcap.zstd``/``.db3.zstd`` file into `directory`; returns the copy.
+
+    Raises:
+        BagReadError: the file is not zstd or is cut off (names the file).
+    """
+    target = Path(directory) / path.name.removesuffix(ZSTD_SUFFIX)
+    try:
+        with open(path, 'rb') as source, open(target, 'wb') as copy:
+            reader = zstandard.ZstdDecompressor().stream_reader(source, read_across_frames=True)
+            shutil.copyfileobj(reader, copy, length=1 << 20)
+    except zstandard.ZstdError as err:
+        raise BagReadError(f'{path}: cannot decompress this zstd file: {err}') from err
+    return target
+
+
 @dataclass(slots=True)
 class _Source:
-    path: Path
+    path: Path                                   # as in the bag (named in errors)
+    storage_path: Path                           # what is read (a decompressed copy of .zstd)
     reader: Rosbag2Reader | None = None          # rosbags, for intact files
     scanned: list[tuple[int, str, bytes]] | None = None  # (log time, topic, data), damaged
     topics: dict[str, list[Any]] = field(default_factory=dict)  # name -> [type, count, qos]
@@ -253,8 +319,9 @@ class BagReader:
 
         Args:
             path: bag directory, .mcap or .db3 file.
-            store: typestore for deserializing (default: the project's, extended with any
-                type the bag defines that it lacks).
+            store: the installed types (default: the project's typestore). Messages are
+                deserialized with the bag's own definition of each type it defines (see
+                epc_ros.bag.definitions), with these for the rest.
             strict: raise BagReadError on a damaged file instead of reading its good part.
         """
         self.path = Path(path)
@@ -263,6 +330,9 @@ class BagReader:
         self._store = store
         self._sources: list[_Source] = []
         self._topics: dict[str, TopicInfo] = {}
+        self._installed: Typestore | None = None
+        self._decompressed: tempfile.TemporaryDirectory | None = None
+        self._differing: frozenset[str] = frozenset()
         self._is_open = False
 
     def open(self) -> BagReader:
@@ -274,7 +344,8 @@ class BagReader:
         """
         files = storage_files(self.path)
         if not files:
-            raise BagReadError(f'{self.path}: no .mcap or .db3 storage file in the bag')
+            raise BagReadError(f'{self.path}: no storage file in the bag (none of '
+                               f'{", ".join(STORAGE_SUFFIXES)})')
         try:
             metadata = read_metadata(self.path) if self.path.is_dir() else None
         except ValueError:
@@ -287,11 +358,14 @@ class BagReader:
         return self
 
     def close(self) -> None:
-        """Close every storage file."""
+        """Close every storage file (and delete decompressed copies)."""
         for source in self._sources:
             if source.reader is not None:
                 source.reader.close()
         self._sources = []
+        if self._decompressed is not None:
+            self._decompressed.cleanup()
+            self._decompressed = None
         self._is_open = False
 
     def __enter__(self) -> BagReader:
@@ -338,6 +412,26 @@ class BagReader:
         assert self._store is not None
         return self._store
 
+    @property
+    def installed_typestore(self) -> Typestore:
+        """The installed types the bag's are compared with (the project's by default)."""
+        assert self._installed is not None
+        return self._installed
+
+    @property
+    def types_differing_from_installed(self) -> frozenset[str]:
+        """Recorded types whose bag definition differs from the installed one (or that are
+        not installed): their bytes decode only with the bag's definition."""
+        return self._differing
+
+    def converter(self, msgtype: str) -> MessageConverter:
+        """Converts `msgtype`'s recorded bytes to the installed definition (for replay).
+
+        Raises:
+            ConversionError: the type is not installed.
+        """
+        return MessageConverter(msgtype, self.typestore, self.installed_typestore)
+
     def deserialize(self, data: bytes, msgtype: str) -> Any:
         """A CDR message as a rosbags message object.
 
@@ -361,7 +455,7 @@ class BagReader:
         stop_ns: int | None = None,
         deserialize: bool = True,
     ) -> Iterator[BagMessage]:
-        """Messages in log-time order.
+        """Messages in log-time order (message-compressed ones decompressed).
 
         Args:
             topics: only these topics (None: all).
@@ -375,26 +469,38 @@ class BagReader:
         types = {name: info.msgtype for name, info in self._topics.items()}
         streams = [self._source_messages(s, wanted, start_ns, stop_ns) for s in self._sources]
         for log_time_ns, topic, data in heapq.merge(*streams, key=lambda item: item[0]):
+            try:
+                data = decompress_message(data)
+            except BagReadError as err:
+                raise BagReadError(f'{self.path}: {topic} at {log_time_ns} ns: {err}') from err
             msgtype = types[topic]
             message = self.deserialize(data, msgtype) if deserialize else None
             yield BagMessage(topic, msgtype, log_time_ns, data, message)
 
     # -- internals -----------------------------------------------------------------------------
     def _open_source(self, path: Path) -> _Source:
-        source = _Source(path)
-        if path.suffix == '.mcap' and not _is_intact_mcap(path):
+        storage_path = path
+        if path.name.endswith(ZSTD_SUFFIX):
+            if self._decompressed is None:
+                self._decompressed = tempfile.TemporaryDirectory(prefix='epc_ros_bag_')
+            storage_path = decompress_file(path, Path(self._decompressed.name))
+        source = _Source(path, storage_path)
+        is_mcap = storage_path.suffix == '.mcap'
+        if is_mcap and not _is_intact_mcap(storage_path):
             self._scan_damaged(source)
             return source
-        reader = Rosbag2Reader(path)
+        reader = Rosbag2Reader(storage_path)
         try:
             reader.open()
         except (ReaderError, OSError, ValueError, KeyError) as err:
-            if path.suffix == '.mcap':
+            if is_mcap:
                 self._scan_damaged(source)
                 return source
             raise BagReadError(f'{path}: cannot read this storage file: {err}') from err
         source.reader = reader
         for connection in reader.connections:
+            _check_serialization_format(
+                path, connection.topic, getattr(connection.ext, 'serialization_format', 'cdr'))
             entry = source.topics.setdefault(
                 connection.topic, [connection.msgtype, 0, tuple(
                     getattr(connection.ext, 'offered_qos_profiles', ()) or ())])
@@ -409,7 +515,7 @@ class BagReader:
         return source
 
     def _scan_damaged(self, source: _Source) -> None:
-        scanner = McapScanner(source.path)
+        scanner = McapScanner(source.storage_path)
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
         messages: list[tuple[int, str, bytes]] = []
@@ -417,6 +523,7 @@ class BagReader:
             if isinstance(record, Schema):
                 schemas[record.id] = record
             elif isinstance(record, Channel):
+                _check_serialization_format(source.path, record.topic, record.message_encoding)
                 channels[record.id] = record
                 schema = schemas.get(record.schema_id)
                 msgtype = schema.name if schema else ''
@@ -453,6 +560,8 @@ class BagReader:
                     qos = ()
                 if topic.get('name'):
                     recorded_qos[topic['name']] = qos
+                    _check_serialization_format(self.path / 'metadata.yaml', topic['name'],
+                                                topic.get('serialization_format', 'cdr'))
         merged: dict[str, list[Any]] = {}
         for source in self._sources:
             for name, (msgtype, count, qos) in source.topics.items():
@@ -464,25 +573,15 @@ class BagReader:
                 for name, (msgtype, count, qos) in merged.items()}
 
     def _typestore_for_bag(self, store: Typestore | None) -> Typestore:
-        base = project_typestore() if store is None else store
-        missing: dict[str, tuple[str, str]] = {}
+        installed = project_typestore() if store is None else store
+        definitions: dict[str, tuple[str, str]] = {}
         for source in self._sources:
             for msgtype, definition in source.definitions.items():
-                if msgtype not in base.fielddefs:
-                    missing.setdefault(msgtype, definition)
-        if not missing:
-            return base
-        extended = build_typestore() if store is None else store
-        for msgtype, (fmt, text) in missing.items():
-            if fmt != 'msg':
-                continue
-            try:
-                types = get_types_from_msg(text, msgtype)
-                extended.register({k: v for k, v in types.items()
-                                   if k not in extended.fielddefs})
-            except Exception:  # noqa: BLE001 - an unparsable definition: type stays unknown
-                continue
-        return extended
+                definitions.setdefault(msgtype, definition)
+        types = bag_typestore(definitions, installed)
+        self._installed = installed
+        self._differing = types.differing
+        return types.store
 
     def _source_messages(self, source: _Source, wanted: set[str] | None,
                          start_ns: int | None, stop_ns: int | None
@@ -623,6 +722,7 @@ def _tally_file(path: Path, tallies: dict[str, _TopicTally], *, rewrite_to: Path
     channel_ids: dict[int, int] = {}
     channel_topics: dict[int, str] = {}
     count, start_ns, end_ns = 0, NO_MESSAGES_START_NS, 0
+    file_counts: dict[str, int] = {}
     store = project_typestore()
     started = False
     try:
@@ -660,16 +760,23 @@ def _tally_file(path: Path, tallies: dict[str, _TopicTally], *, rewrite_to: Path
                     writer.add_message(channel_ids[record.channel_id], record.log_time,
                                        record.data, record.publish_time, record.sequence)
                 tallies[topic].count += 1
+                file_counts[topic] = file_counts.get(topic, 0) + 1
                 count += 1
                 start_ns = min(start_ns, record.log_time)
                 end_ns = max(end_ns, record.log_time)
             elif isinstance(record, Metadata) and writer is not None:
-                if record.name != 'rosbag2':  # rosbag2's is regenerated from the files
+                if record.name != METADATA_RECORD_NAME:  # rosbag2's is regenerated from the files
                     writer.add_metadata(record.name, dict(record.metadata))
         if writer is not None:
             if not started:
                 writer.start(profile='ros2', library='epc_ros.bag.repair')
-            writer.add_metadata('rosbag2', {'ROS_DISTRO': 'jazzy', 'serialized_metadata': ''})
+            file_summary = FileSummary(path.name, start_ns if count else NO_MESSAGES_START_NS,
+                                       end_ns - start_ns if count else 0, count)
+            file_topics = [TopicSummary(name, tallies[name].msgtype, file_counts.get(name, 0),
+                                        tallies[name].qos, tallies[name].type_hash)
+                           for name in dict.fromkeys(channel_topics.values())]
+            writer.add_metadata(METADATA_RECORD_NAME, {METADATA_RECORD_KEY: serialized_metadata(
+                bag_metadata(file_topics, [file_summary]))})
             writer.finish()
             stream.flush()
             os.fsync(stream.fileno())

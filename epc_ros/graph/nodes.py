@@ -27,7 +27,7 @@ from epc_ros.core.files.recording import RecorderParameters
 from epc_ros.core.input.input_shaping import JoystickShaperParameters, WrenchShaperParameters
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.core.parameters import parameter_specs
-from epc_ros.core.playback.replay_schedule import ReplayParameters
+from epc_ros.core.playback.replay_schedule import ReplayParameters, SubscriberWaitParameters
 from epc_ros.core.sim.fault_injection import FaultInjectorParameters
 from epc_ros.core.sim.plant_models import ScooterPlantParameters, WheelchairPlantParameters
 from epc_ros.core.sim.scenario import OperatorNodeParameters, PlantNodeParameters
@@ -165,7 +165,8 @@ _SPECS = (
         vehicle: (SchemaSlot("", DriverParameters), _geometry(vehicle))
         for vehicle in VehicleKind
     }, vehicle_parameter="vehicle"),
-    NodeSpec("replay", "replay", _same_for_every_vehicle((SchemaSlot("", ReplayParameters),))),
+    NodeSpec("replay", "replay", _same_for_every_vehicle((
+        SchemaSlot("", ReplayParameters), SchemaSlot("wait", SubscriberWaitParameters)))),
     NodeSpec("fault_injector", "fault_injector",
              _same_for_every_vehicle((SchemaSlot("", FaultInjectorParameters),))),
 )

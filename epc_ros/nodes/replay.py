@@ -5,17 +5,26 @@ remapping, and a /clock generated from bag time so that nodes with ``use_sim_tim
 bag (see epc_ros/core/playback/replay_schedule.py for the timing rules). Each message's CDR
 bytes are published as they were recorded (``Publisher.publish(bytes)``; the Python class of each
 type is needed only to create its publisher), so any type installed for Python replays, standard
-or the project's. Each topic's QoS is the one its publishers offered when it was recorded (rosbag2
-metadata or the MCAP channel): reliable if any publisher was, transient-local if all were.
-``into_graph`` plays only device topics (Joy, WrenchStamped, JointState) plus the generated
-clock, so live input, odometry and controller nodes recompute everything else. ``epc-ros
-replay`` runs this same node. The node exits when the bag has played (unless ``loop``).
-
-A damaged bag (truncated, a corrupt chunk) plays up to its damage, with a warning saying where.
+or the project's. A topic whose bag definition differs from the installed one (another
+distribution, an older msg_defs) is converted message by message (decoded with the bag's
+definition, encoded with the installed one: fields by name, missing ones at their defaults; one
+warning per topic), or skipped with the reason: bytes a subscriber cannot decode are never
+published. Each topic's QoS is the one its publishers offered when it was recorded (rosbag2
+metadata or the MCAP channel): reliable if any publisher was, transient-local if all were (keeping
+the bag's count of its messages, at most 100, for late subscribers). ``into_graph`` plays only
+device topics (Joy, WrenchStamped, JointState) plus the generated clock, so live input, odometry
+and controller nodes recompute everything else. ``epc-ros replay`` runs this same node. The node
+exits when the bag has played (unless ``loop``), with a :class:`ReplayExit` status saying whether
+anything played. No start is lost: after ``delay_s`` the player waits (up to ``wait.timeout_s``)
+until every publisher is matched by as many subscribers as the graph shows on its topic, and by the
+``wait.for_topics`` ones, which must match (else nothing plays). Subscribers not yet discovered
+when the wait ends are not waited for: name them in ``wait.for_topics`` to be sure. A damaged bag
+(truncated, a corrupt chunk) plays up to its damage, with a warning saying where.
 """
 
 from __future__ import annotations
 
+import enum
 import importlib
 import sys
 import threading
@@ -27,10 +36,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosbags.interfaces import QosDurability, QosReliability
 from rosgraph_msgs.msg import Clock
 
+from epc_ros.bag.conversion import ConversionError, MessageConverter
 from epc_ros.bag.reader import BagReader, BagReadError, TopicInfo
 from epc_ros.core.playback.replay_schedule import (
     CLOCK_TOPIC,
     ReplayParameters,
+    SubscriberWaitParameters,
     parse_remaps,
     pass_length_ns,
     remapped,
@@ -45,10 +56,28 @@ from epc_ros.ros_io.node_main import StopRequest, run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
 from epc_ros.ros_io.qos import STREAM, STREAM_DEPTH
 
-__all__ = ["ReplayNode", "main", "message_class", "replay_qos"]
+__all__ = ["ReplayExit", "ReplayNode", "main", "message_class", "replay_qos"]
 
 NS_PER_S = 1_000_000_000
 LONGEST_WAIT_S = 0.1  # a stop request is noticed within this while waiting for a due time
+MATCH_POLL_S = 0.05  # how often subscriber matching is checked while waiting for it
+MATCH_SETTLE_S = 0.3  # s after the publishers matched, for the subscribers' side of the match
+LATCHED_DEPTH_LIMIT = 100
+"""Most messages a transient-local topic keeps for late joiners (its depth: the bag's count)."""
+
+
+class ReplayExit(enum.IntEnum):
+    """The replay process's exit status: whether anything played."""
+
+    PLAYED = 0
+    """Messages were published (the whole window, or until a requested stop)."""
+    NOTHING_PLAYED = 1
+    """No message was published: none selected or in the window, or the subscribers named
+    by ``wait.for_topics`` did not match in time."""
+    BAD_CONFIGURATION = 2
+    """A bad parameter or a bag that cannot be opened (run_node's status)."""
+    STOPPED_BY_ERROR = 3
+    """Some messages were published, then a read error ended playback."""
 
 
 def message_class(msgtype: str) -> type:
@@ -67,13 +96,18 @@ def message_class(msgtype: str) -> type:
 
 
 def replay_qos(info: TopicInfo) -> QoSProfile:
-    """The publisher QoS for a recorded topic, from the offers recorded with it."""
+    """The publisher QoS for a recorded topic, from the offers recorded with it.
+
+    A transient-local topic keeps the bag's count of its messages (at most
+    LATCHED_DEPTH_LIMIT), so a late subscriber gets every one, as it would have live.
+    """
     offers = info.offered_qos_profiles
     reliable = not offers or any(q.reliability == QosReliability.RELIABLE for q in offers) or all(
         q.reliability not in (QosReliability.RELIABLE, QosReliability.BEST_EFFORT) for q in offers)
     latched = bool(offers) and all(q.durability == QosDurability.TRANSIENT_LOCAL for q in offers)
     recorded_depth = max((int(q.depth) for q in offers), default=0)
-    depth = max(recorded_depth, 1) if latched else max(recorded_depth, STREAM_DEPTH)
+    depth = (min(max(info.message_count, 1), LATCHED_DEPTH_LIMIT) if latched
+             else max(recorded_depth, STREAM_DEPTH))
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
@@ -85,10 +119,13 @@ class ReplayNode(Node):
 
     def __init__(self, *, on_finished: Callable[[], None] | None = None) -> None:
         super().__init__("replay")
-        self.parameters: ReplayParameters = declare_node_parameters(self, NODES["replay"])[""]
+        values = declare_node_parameters(self, NODES["replay"])
+        self.parameters: ReplayParameters = values[""]
+        self.wait_parameters: SubscriberWaitParameters = values["wait"]
         self.on_finished = on_finished
         self._stop = threading.Event()
         self.published_count = 0
+        self.exit_status = ReplayExit.NOTHING_PLAYED
         if not self.parameters.bag:
             # Idle rather than exit, like the controller without a path: the node stays
             # inspectable (parameters, diagnostics) and says what is missing.
@@ -106,6 +143,8 @@ class ReplayNode(Node):
         for damage in self.reader.damage:
             self.get_logger().warning(f"bag damaged, playing what precedes it: {damage}")
         self.skipped_topics: dict[str, str] = {}
+        self.converters: dict[str, MessageConverter] = {}
+        self.unconverted_counts: dict[str, int] = {}
         self.publishers_by_topic = {}
         remaps = parse_remaps(self.parameters.remap)
         available = {name: info.msgtype for name, info in self.reader.topics.items()}
@@ -129,11 +168,37 @@ class ReplayNode(Node):
             self.skipped_topics[topic] = msgtype
             self.get_logger().warning(f"not playing {topic}: {err}")
             return
+        if msgtype in self.reader.types_differing_from_installed:
+            reason = self.prepare_conversion(topic, msgtype, cls)
+            if reason:
+                self.skipped_topics[topic] = msgtype
+                self.get_logger().warning(f"not playing {topic}: {reason}")
+                return
         qos = replay_qos(self.reader.topics[topic])
         self.publishers_by_topic[topic] = self.create_publisher(cls, published_name, qos)
         self.get_logger().info(
             f"playing {topic} -> {published_name} ({msgtype}, "
             f"{qos.reliability.name.lower()}, {qos.durability.name.lower()})")
+
+    def prepare_conversion(self, topic: str, msgtype: str, cls: type) -> str:
+        """Convert a topic whose bag definition differs from the installed one (one warning);
+        returns why it cannot be played instead ('' when it can)."""
+        try:
+            converter = self.reader.converter(msgtype)
+        except ConversionError as err:
+            return f"the bag's {msgtype} differs from the installed one and {err}"
+        installed_fields = set(cls.get_fields_and_field_types())
+        known_fields = {name for name, _desc in converter.target.fielddefs[msgtype][1]}
+        if installed_fields != known_fields:
+            return (f"the bag's {msgtype} differs from the installed one, and the installed "
+                    f"Python type's fields {sorted(installed_fields)} are not the typestore's "
+                    f"{sorted(known_fields)}: no conversion is safe")
+        self.converters[topic] = converter
+        self.get_logger().warning(
+            f"converting {topic}: the bag's {msgtype} differs from the installed one "
+            f"({'; '.join(converter.differences)}): fields matched by name, missing ones at "
+            "their defaults")
+        return ""
 
     # ------------------------------------------------------------------- the player thread
     def play(self) -> None:
@@ -141,6 +206,8 @@ class ReplayNode(Node):
         params = self.parameters
         try:
             if self._stop.wait(params.delay_s):
+                return
+            if not self.wait_for_subscribers():
                 return
             window = replay_window(self.reader.start_ns, params)
             loop_offset_ns = 0
@@ -152,12 +219,112 @@ class ReplayNode(Node):
                 loop_offset_ns += pass_length_ns(window, last_log_ns, params.rate)
             self.get_logger().info(f"bag played: {self.published_count} messages")
             self.diagnostics.report(Level.OK, "bag played", published=self.published_count)
+            if self.published_count:
+                self.exit_status = ReplayExit.PLAYED
+            else:
+                self.get_logger().error("nothing played: no message of the selected topics "
+                                        "in the window")
         except Exception as err:  # noqa: BLE001 - a read error ends playback, loudly
             self.get_logger().error(f"replay stopped: {err}")
             self.diagnostics.report(Level.ERROR, f"replay stopped: {err}")
+            if self.published_count:
+                self.exit_status = ReplayExit.STOPPED_BY_ERROR
         finally:
             if self.on_finished is not None and not self._stop.is_set():
                 self.on_finished()
+
+    def wait_for_subscribers(self) -> bool:
+        """Wait (up to wait.timeout_s) until every publisher is matched by as many subscribers
+        as the graph holds on its topic, and the wait.for_topics ones are there.
+
+        Returns False (nothing is to play) when stopped, or when a wait.for_topics topic is
+        not matched in time; graph subscribers still unmatched then only warn (a QoS that
+        cannot match, a node still starting).
+        """
+        required = self.required_subscribers()
+        if required is None:
+            return False
+        deadline_ns = time.monotonic_ns() + int(self.wait_parameters.timeout_s * NS_PER_S)
+        nodes_seen_ns = None
+        while True:
+            unmatched = self.unmatched_publishers(required)
+            # A graph showing no other node at all has most likely not been discovered yet
+            # (Fast DDS can take a few seconds to announce a new participant): nothing to
+            # match is not yet a reason to play. A node's endpoints come a moment after it.
+            if nodes_seen_ns is None and self.sees_other_nodes():
+                nodes_seen_ns = time.monotonic_ns()
+            if not unmatched and (nodes_seen_ns is None or time.monotonic_ns() - nodes_seen_ns
+                                  < MATCH_SETTLE_S * NS_PER_S):
+                if time.monotonic_ns() >= deadline_ns:
+                    if nodes_seen_ns is None:
+                        self.get_logger().warning(
+                            f"no other node discovered within {self.wait_parameters.timeout_s} "
+                            "s (wait.timeout_s): playing to an empty graph")
+                    return True
+                if self._stop.wait(MATCH_POLL_S):
+                    return False
+                continue
+            if not unmatched:
+                # DDS matches each side on its own discovery: the subscriber may not have
+                # matched this publisher yet, and a volatile one would miss what comes first.
+                has_subscribers = any(p.get_subscription_count()
+                                      for p in self.published_publishers().values())
+                return not (has_subscribers and self._stop.wait(MATCH_SETTLE_S))
+            if time.monotonic_ns() >= deadline_ns:
+                break
+            if self._stop.wait(MATCH_POLL_S):
+                return False
+        missing = "; ".join(f"{name}: {matched} of {wanted} subscribers matched"
+                            for name, (matched, wanted) in sorted(unmatched.items()))
+        if any(name in required for name in unmatched):
+            self.get_logger().error(
+                f"nothing played: subscribers not matched after {self.wait_parameters.timeout_s}"
+                f" s (wait.timeout_s): {missing}")
+            self.diagnostics.report("error", f"subscribers not matched: {missing}")
+            return False
+        self.get_logger().warning(f"playing although not every subscriber matched after "
+                                  f"{self.wait_parameters.timeout_s} s: {missing}")
+        return True
+
+    def sees_other_nodes(self) -> bool:
+        """Whether discovery has shown this node any node but itself."""
+        own = (self.get_namespace(), self.get_name())
+        return any((namespace, name) != own
+                   for name, namespace in self.get_node_names_and_namespaces())
+
+    def required_subscribers(self) -> dict[str, int] | None:
+        """wait.for_topics as {published name: subscribers}; None (and an error) when one
+        names no topic that plays."""
+        published = self.published_publishers()
+        aliases = {topic: publisher.topic_name
+                   for topic, publisher in self.publishers_by_topic.items()}
+        required = {}
+        for topic, count in self.wait_parameters.subscriber_counts.items():
+            name = aliases.get(topic, topic)
+            if name not in published:
+                self.get_logger().error(f"nothing played: wait.for_topics names {topic}, "
+                                        "which this replay does not publish")
+                return None
+            required[name] = count
+        return required
+
+    def published_publishers(self) -> dict:
+        """{published topic name: publisher} of every message topic and /clock."""
+        publishers = {p.topic_name: p for p in self.publishers_by_topic.values()}
+        if self.clock_publisher is not None:
+            publishers[self.clock_publisher.topic_name] = self.clock_publisher
+        return publishers
+
+    def unmatched_publishers(self, required: dict[str, int]) -> dict[str, tuple[int, int]]:
+        """{published name: (matched, wanted)} of publishers with fewer matched subscribers
+        than the graph holds on the topic (or than `required` asks)."""
+        unmatched = {}
+        for name, publisher in self.published_publishers().items():
+            wanted = max(self.count_subscribers(name), required.get(name, 0))
+            matched = publisher.get_subscription_count()
+            if matched < wanted:
+                unmatched[name] = (matched, wanted)
+        return unmatched
 
     def play_pass(self, window, started_ns: int, loop_offset_ns: int) -> int | None:
         """One pass over the window; returns the last message's log time (None: no message)."""
@@ -177,11 +344,25 @@ class ReplayNode(Node):
                 self.clock_publisher.publish(Clock(clock=ns_to_stamp(event.bag_time_ns)))
                 continue
             topic, data = event.item
+            converter = self.converters.get(topic)
+            if converter is not None:
+                try:
+                    data = converter.convert_bytes(data)
+                except ConversionError as err:
+                    self.on_unconvertible(topic, err)
+                    continue
             self.publishers_by_topic[topic].publish(data)
             self.published_count += 1
             last_log_ns = event.bag_time_ns
         return last_log_ns if last_log_ns is not None else (
             window.stop_ns if window.stop_ns is not None else None)
+
+    def on_unconvertible(self, topic: str, err: ConversionError) -> None:
+        """A message that does not convert is not published (a warning once per topic)."""
+        self.unconverted_counts[topic] = self.unconverted_counts.get(topic, 0) + 1
+        if self.unconverted_counts[topic] == 1:
+            self.get_logger().warning(f"not publishing {topic} messages that do not convert: "
+                                      f"{err}")
 
     def wait_until(self, due_ns: int) -> bool:
         """Sleep until the monotonic time ``due_ns``; False when a stop was requested."""
@@ -208,9 +389,22 @@ class ReplayNode(Node):
 
 
 def main(args=None) -> int:
-    """``ros2 run epc_ros replay --ros-args -p bag:=<bag>``: play the bag, then exit."""
+    """``ros2 run epc_ros replay --ros-args -p bag:=<bag>``: play the bag, then exit with a
+    :class:`ReplayExit` status (0 played, 1 nothing played, 2 bad configuration, 3 stopped by
+    a read error)."""
     stop = StopRequest()
-    return run_node(lambda: ReplayNode(on_finished=stop.request), args, stop=stop)
+    nodes: list[ReplayNode] = []
+
+    def build() -> ReplayNode:
+        nodes.append(ReplayNode(on_finished=stop.request))
+        return nodes[-1]
+
+    status = run_node(build, args, stop=stop)
+    if status != 0 or not nodes:
+        return status
+    if not nodes[0].parameters.bag:
+        return 0  # started without a bag, idled (inspectable) until stopped: a clean stop
+    return int(nodes[0].exit_status)
 
 
 if __name__ == "__main__":

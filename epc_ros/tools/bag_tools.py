@@ -6,23 +6,31 @@ import argparse
 import sys
 from typing import List, Optional
 
+from epc_ros.bag.conversion import ConversionError
 from epc_ros.bag.reader import BagReader, BagReadError, repair
 
-__all__ = ['info', 'main', 'repair_command']
+__all__ = ['definition_differences', 'info', 'main', 'repair_command', 'seconds']
 
-NS_PER_S = 1e9
+NS_PER_S = 1_000_000_000
+
+
+def seconds(time_ns: int) -> str:
+    """Integer nanoseconds as exact decimal seconds ('1700000000.000000001'), no float."""
+    whole, fraction = divmod(int(time_ns), NS_PER_S)
+    return f'{whole}.{fraction:09d}'
 
 
 def info(bag: str) -> int:
-    """Print files, duration, message counts and types per topic; 1 if unreadable."""
+    """Print files, times (exact integer ns), message counts and types per topic; 1 if
+    unreadable (one line on stderr)."""
     try:
         with BagReader(bag) as reader:
             print(f'bag:       {reader.path}')
             print(f'files:     {", ".join(p.name for p in reader.files)}')
-            print(f'duration:  {reader.duration_ns / NS_PER_S:.3f} s')
+            print(f'duration:  {reader.duration_ns} ns ({seconds(reader.duration_ns)} s)')
             if reader.message_count:
-                print(f'start:     {reader.start_ns / NS_PER_S:.9f} s')
-                print(f'end:       {reader.end_ns / NS_PER_S:.9f} s')
+                print(f'start:     {reader.start_ns} ns ({seconds(reader.start_ns)} s)')
+                print(f'end:       {reader.end_ns} ns ({seconds(reader.end_ns)} s)')
             print(f'messages:  {reader.message_count}')
             topics = sorted(reader.topics.values(), key=lambda t: t.name)
             width = max((len(t.name) for t in topics), default=5)
@@ -33,12 +41,24 @@ def info(bag: str) -> int:
                            if qos else 'qos unknown')
                 print(f'  {topic.name:<{width}}  {topic.message_count:>9}  {topic.msgtype}'
                       f'  ({offered})')
+            for msgtype in sorted(reader.types_differing_from_installed):
+                print(f'definition: {msgtype} differs from the installed one '
+                      f'({definition_differences(reader, msgtype)}); decoded with the bag\'s')
             for damage in reader.damage:
                 print(f'DAMAGED: {damage} (epc-ros bag repair {bag})', file=sys.stderr)
     except (BagReadError, OSError) as err:
         print(f'epc-ros bag info: {err}', file=sys.stderr)
         return 1
     return 0
+
+
+def definition_differences(reader: BagReader, msgtype: str) -> str:
+    """What differs between the bag's and the installed `msgtype`, e.g. 'variance: only
+    installed'."""
+    try:
+        return '; '.join(reader.converter(msgtype).differences)
+    except ConversionError:
+        return 'not installed'
 
 
 def repair_command(bag: str, *, keep_original: bool = False) -> int:

@@ -22,6 +22,8 @@ __all__ = [
     "RECORDED_OUTPUT_TOPICS",
     "ReplayEvent",
     "ReplayParameters",
+    "SubscriberWaitParameters",
+    "parse_wait_for",
     "ReplayWindow",
     "parse_name_list",
     "pass_length_ns",
@@ -251,3 +253,49 @@ def pass_length_ns(window: ReplayWindow, last_log_ns: int, rate: float) -> int:
     message), plus 1 ns so that two passes never share an instant."""
     end = window.stop_ns if window.stop_ns is not None else last_log_ns
     return round(max(end - window.start_ns, 0) / rate) + 1
+
+
+def parse_wait_for(text: str) -> dict[str, int]:
+    """'/joy:2, /odom' -> {'/joy': 2, '/odom': 1}: topics and how many subscribers to await.
+
+    Raises:
+        ValueError: a count that is not an integer >= 1 (names the entry).
+    """
+    wanted = {}
+    for entry in parse_name_list(text):
+        topic, separator, count = entry.rpartition(":") if ":" in entry else (entry, "", "1")
+        try:
+            number = int(count)
+        except ValueError:
+            number = 0
+        if not topic or number < 1:
+            raise ValueError(f"wait.for_topics entry {entry!r} is not TOPIC or TOPIC:N "
+                             "with N >= 1")
+        wanted[topic] = number
+    return wanted
+
+
+@parameter_schema
+class SubscriberWaitParameters:
+    """How long the replay node waits for subscribers before playing (so no start is lost).
+
+    """
+
+    timeout_s: float = parameter(
+        5.0, unit="s", minimum=0.0, maximum=600.0, read_only=True,
+        description="longest wait, after delay_s, until every topic with a subscription in "
+        "the graph is matched by its publisher and the for_topics subscribers are there",
+    )
+    for_topics: str = parameter(
+        "", read_only=True,
+        description="subscribers to wait for, comma-separated `topic` or `topic:N` (recorded "
+        "or published names; N subscribers, default 1); not matched in time: nothing plays",
+    )
+
+    def __post_init__(self) -> None:
+        parse_wait_for(self.for_topics)  # raises ValueError on a malformed entry
+
+    @property
+    def subscriber_counts(self) -> dict[str, int]:
+        """`for_topics` as {topic: subscribers to wait for}."""
+        return parse_wait_for(self.for_topics)
