@@ -17,14 +17,17 @@ def stamps_ns(duration_s: float, rate_hz: float = RATE_HZ) -> np.ndarray:
     return np.round(np.arange(0.0, duration_s, 1.0 / rate_hz) * 1e9).astype(np.int64)
 
 
-@pytest.mark.parametrize("method", list(ta.SpectrumMethod))
+POWER_MEASURES = [ta.HighFrequencyMeasure.WELCH_POWER, ta.HighFrequencyMeasure.PERIODOGRAM_POWER]
+
+
+@pytest.mark.parametrize("measure", POWER_MEASURES)
 @pytest.mark.parametrize("low_amplitude, high_amplitude", [(3.0, 1.0), (1.0, 1.0), (2.0, 0.5)])
-def test_two_sines_give_the_ratio_of_their_powers(method, low_amplitude, high_amplitude):
+def test_two_sines_give_the_ratio_of_their_powers(measure, low_amplitude, high_amplitude):
     t_ns = stamps_ns(40.0)
     t = t_ns / 1e9
     force = 5.0 + low_amplitude * np.sin(2 * np.pi * 3.0 * t) + high_amplitude * np.sin(
         2 * np.pi * 20.0 * t + 0.3)
-    content = ta.high_frequency_content(t_ns, force, method=method)
+    content = ta.high_frequency_content(t_ns, force, measure=measure)
     expected = high_amplitude ** 2 / (low_amplitude ** 2 + high_amplitude ** 2)
     assert_allclose(content.ratio, expected, rtol=1e-3)  # the 5 N offset is not content
     assert_allclose([content.cutoff_hz, content.max_hz, content.rate_hz], [10.0, 50.0, RATE_HZ])
@@ -40,11 +43,65 @@ def test_band_edges_are_parameters():
     assert_allclose(ta.high_frequency_content(t_ns, force, cutoff_hz=2.0).ratio, 1.0, rtol=1e-6)
 
 
+@pytest.mark.parametrize("amplitudes", [(3.0, 1.0, 0.0), (1.0, 1.0, 1.0), (2.0, 0.5, 0.25)])
+def test_thesis_measure_is_the_ratio_of_fourier_amplitudes(amplitudes):
+    # 3, 20 and 40 Hz are FFT bins of a 40 s trial at 100 Hz: the ratio is exact.
+    t_ns = stamps_ns(40.0)
+    t = t_ns / 1e9
+    low, high, higher = amplitudes
+    force = (7.0 + low * np.sin(2 * np.pi * 3.0 * t) + high * np.cos(2 * np.pi * 20.0 * t)
+             + higher * np.sin(2 * np.pi * 40.0 * t + 1.0))
+    content = ta.high_frequency_content(t_ns, force)
+    assert content.measure is ta.HighFrequencyMeasure.FOURIER_AMPLITUDE
+    assert_allclose(content.ratio, (high + higher) / (low + high + higher), rtol=1e-9)
+    assert_allclose([content.cutoff_hz, content.max_hz, content.rate_hz], [10.0, 50.0, 100.0])
+    spectrum = content.spectrum
+    assert_allclose(spectrum.amplitude[np.isclose(spectrum.frequency_hz, 3.0)], [low])
+
+
+def test_the_nyquist_bin_counts_once_and_belongs_to_the_band():
+    t_ns = stamps_ns(4.0)
+    force = 2.0 * np.sin(2 * np.pi * 5.0 * t_ns / 1e9) + 1.0 * (-1.0) ** np.arange(len(t_ns))
+    assert_allclose(ta.high_frequency_content(t_ns, force).ratio, 1.0 / 3.0, rtol=1e-9)
+
+
+def test_amplitude_and_power_ratios_differ_as_squares_do():
+    t_ns = stamps_ns(40.0)
+    t = t_ns / 1e9
+    force = 4.0 * np.sin(2 * np.pi * 2.0 * t) + 1.0 * np.sin(2 * np.pi * 12.0 * t)
+    amplitude = ta.high_frequency_content(t_ns, force).ratio
+    power = ta.high_frequency_content(
+        t_ns, force, measure=ta.HighFrequencyMeasure.PERIODOGRAM_POWER).ratio
+    assert_allclose([amplitude, power], [1 / 5, 1 / 17], rtol=1e-9)
+
+
+def test_a_faster_sensor_is_resampled_to_100_hz_without_folding_into_the_band():
+    # 200 Hz sensor: 70 Hz lies above the 50 Hz band; linear resampling would fold it to 30 Hz.
+    t_ns = stamps_ns(20.0, rate_hz=200.0)
+    t = t_ns / 1e9
+    force = 2.0 * np.sin(2 * np.pi * 3.0 * t) + np.sin(2 * np.pi * 20.0 * t) + 5.0 * np.sin(
+        2 * np.pi * 70.0 * t)
+    content = ta.high_frequency_content(t_ns, force)
+    assert content.sensor_rate_hz == pytest.approx(200.0)
+    assert content.rate_hz == pytest.approx(100.0) and content.max_hz == pytest.approx(50.0)
+    assert_allclose(content.ratio, 1.0 / 3.0, rtol=1e-6)
+
+
+def test_band_ratio_sweeps_cutoffs_on_one_spectrum():
+    t_ns = stamps_ns(40.0)
+    t = t_ns / 1e9
+    force = sum(np.sin(2 * np.pi * f * t) for f in (2.0, 6.0, 12.0, 18.0))
+    spectrum = ta.high_frequency_content(t_ns, force).spectrum
+    ratios = [ta.band_ratio(spectrum, cutoff_hz=c, max_hz=50.0) for c in (1, 4, 8, 14, 20)]
+    assert_allclose(ratios, [1.0, 0.75, 0.5, 0.25, 0.0], atol=1e-9)
+
+
 def test_irregular_stamps_are_resampled_and_max_clips_to_nyquist():
     rng = np.random.default_rng(3)
     t = np.cumsum(rng.uniform(0.004, 0.006, 8000))  # ~200 Hz, jittered
     force = 2.0 * np.sin(2 * np.pi * 2.0 * t) + 1.0 * np.sin(2 * np.pi * 15.0 * t)
-    content = ta.high_frequency_content((t * 1e9).astype(np.int64), force, max_hz=500.0)
+    content = ta.high_frequency_content((t * 1e9).astype(np.int64), force, max_hz=500.0,
+                                        measure=ta.HighFrequencyMeasure.WELCH_POWER)
     assert content.max_hz == pytest.approx(content.rate_hz / 2)
     assert_allclose(content.ratio, 1 / 5, rtol=0.05)  # linear interpolation damps 15 Hz a little
 

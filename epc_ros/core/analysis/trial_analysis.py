@@ -9,11 +9,15 @@ Choices the thesis leaves open, made here once:
   frame by the sensor's mounting yaw and projected onto the path normal with method 3,
   ``F_perp = f_y_base * cos(theta)``, theta being the heading error of the controller tick
   nearest in time to each sensor sample. Only samples inside the ticks' time span are kept.
-- Spectrum: the force is resampled onto a uniform grid at the sensor's median rate, the
-  constant part is removed (a sensor bias or a steady push is not "frequency content" of the
-  motion) and Welch's estimate is taken; the ratio is a sum of power-spectral-density bins,
-  ``sum(P, cutoff <= f <= max) / sum(P, 0 <= f <= Nyquist)`` (uniform bins: the bin width
-  cancels).
+- High-frequency share, by default as thesis 6.1.1 defines it: F_perp over the whole trial
+  on a uniform 100 Hz grid (the sensor's samples are put on a grid at their median rate and,
+  when that rate differs, Fourier-resampled to 100 Hz, so the band ends at 50 Hz), mean
+  removed, one rectangular window; the ratio is of one-sided Fourier *amplitudes*,
+  ``sum |X(f)|, cutoff <= f <= 50 Hz`` over ``sum |X(f)|, 0 < f <= 50 Hz`` (a lower band top
+  leaves the full content up to the Nyquist frequency). The power
+  ratios (Welch's estimate, or one periodogram, ``sum P`` over ``[cutoff, max]`` by ``sum P``
+  over ``[0, Nyquist]`` at the sensor's own rate) stay as options; they weigh a few strong
+  bins far more than the amplitude sum does (0.0135 against 0.306 on one Scooter run).
 - Hidden paths (section 6.2): trials are aligned in time from their motion onset (the thesis
   plots the deviation over time; aligning by x fails on paths that turn 90 degrees, where x
   stops growing). The across-trial deviation is the standard deviation of the world y
@@ -39,8 +43,10 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "HighFrequencyMeasure",
     "SpectrumMethod",
     "Spectrum",
+    "AmplitudeSpectrum",
     "HighFrequencyContent",
     "LearningTrend",
     "GroupComparison",
@@ -54,6 +60,10 @@ __all__ = [
     "resample_uniform",
     "power_spectrum",
     "band_power_ratio",
+    "amplitude_spectrum",
+    "band_amplitude_ratio",
+    "band_ratio",
+    "fourier_resample",
     "high_frequency_content",
     "learning_trend",
     "first_vs_last",
@@ -67,6 +77,8 @@ __all__ = [
 FloatArray = npt.NDArray[np.float64]
 
 _NS_PER_S = 1_000_000_000
+THESIS_RATE_HZ = 100.0
+"""The rate the thesis's spectrum was taken at (its band ends at 50 Hz, the Nyquist)."""
 
 
 def _array(values: npt.ArrayLike, name: str) -> FloatArray:
@@ -84,6 +96,14 @@ def _same_length(**arrays: FloatArray) -> None:
 
 
 # --- high-frequency content of the normal force (section 6.1) -------------------------------
+class HighFrequencyMeasure(enum.Enum):
+    """Which ratio the high-frequency share is."""
+
+    FOURIER_AMPLITUDE = "fourier-amplitude"   # thesis 6.1.1: one-sided |X(f)| at 100 Hz
+    WELCH_POWER = "welch-power"               # Welch power spectral density
+    PERIODOGRAM_POWER = "periodogram-power"   # one rectangular-window periodogram
+
+
 class SpectrumMethod(enum.Enum):
     """How the power spectrum is estimated."""
 
@@ -100,21 +120,36 @@ class Spectrum:
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
+class AmplitudeSpectrum:
+    """A one-sided Fourier amplitude spectrum: frequencies (Hz) and amplitudes (unit).
+
+    A sinusoid of amplitude A on a bin shows as A at that bin.
+    """
+
+    frequency_hz: FloatArray
+    amplitude: FloatArray
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
 class HighFrequencyContent:
     """The high-frequency share of a trial's normal force.
 
     Attributes:
-        ratio: power in [cutoff_hz, max_hz] over the power in [0, Nyquist] (0..1).
+        ratio: the band's share (0..1), of amplitudes or powers as ``measure`` says.
         cutoff_hz, max_hz: the band used (max_hz clipped to the Nyquist frequency).
-        rate_hz: the uniform rate the force was resampled to.
+        rate_hz: the uniform rate the spectrum was taken at.
         spectrum: the spectrum the ratio was taken from.
+        measure: which ratio.
+        sensor_rate_hz: the median rate of the samples given.
     """
 
     ratio: float
     cutoff_hz: float
     max_hz: float
     rate_hz: float
-    spectrum: Spectrum
+    spectrum: Spectrum | AmplitudeSpectrum
+    measure: HighFrequencyMeasure = HighFrequencyMeasure.FOURIER_AMPLITUDE
+    sensor_rate_hz: float = math.nan
 
 
 def normal_force_from_wrench(
@@ -247,39 +282,126 @@ def band_power_ratio(spectrum: Spectrum, *, cutoff_hz: float = 10.0,
     return float(np.sum(p[band]) / total)
 
 
+def amplitude_spectrum(values: npt.ArrayLike, rate_hz: float) -> AmplitudeSpectrum:
+    """One-sided Fourier amplitude spectrum, mean removed, one rectangular window.
+
+    Amplitudes are ``2 |X_k| / N`` for 0 < k < N/2 and ``|X_k| / N`` at 0 and at the Nyquist
+    bin (even N), so a sinusoid on a bin reads as its amplitude.
+
+    Raises:
+        ValueError: fewer than 8 samples, or a bad rate.
+    """
+    x = _array(values, "values")
+    if len(x) < 8:
+        raise ValueError(f"need at least 8 samples for a spectrum, got {len(x)}")
+    if not (math.isfinite(rate_hz) and rate_hz > 0.0):
+        raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
+    transform = np.abs(np.fft.rfft(x - np.mean(x))) / len(x)
+    transform[1: (len(x) + 1) // 2] *= 2.0  # the bins that stand for +f and -f
+    return AmplitudeSpectrum(np.fft.rfftfreq(len(x), 1.0 / rate_hz), transform)
+
+
+def band_amplitude_ratio(spectrum: AmplitudeSpectrum, *, cutoff_hz: float = 10.0,
+                         max_hz: float = 50.0) -> float:
+    """``sum A(f), cutoff_hz <= f <= max_hz`` over ``sum A(f), 0 < f <= Nyquist`` (6.1.1).
+
+    The full content runs over the whole spectrum (at the thesis's 100 Hz its top is the
+    band's 50 Hz); the constant (f = 0) is not content.
+
+    Raises:
+        ValueError: a bad or empty band, or a spectrum with no content above 0 Hz.
+    """
+    if not (0.0 <= cutoff_hz < max_hz):
+        raise ValueError(f"need 0 <= cutoff_hz < max_hz, got {cutoff_hz!r} and {max_hz!r}")
+    f, a = spectrum.frequency_hz, spectrum.amplitude
+    total = float(np.sum(a[f > 0.0]))
+    if not total > 0.0:
+        raise ValueError("the signal has no content (constant after removing its mean)")
+    band = (f >= cutoff_hz - 1e-9) & (f <= max_hz + 1e-9)
+    if not np.any(band):
+        raise ValueError(f"no spectrum bin in [{cutoff_hz:g}, {max_hz:g}] Hz (bins up to "
+                         f"{f[-1]:g} Hz)")
+    return float(np.sum(a[band]) / total)
+
+
+def band_ratio(spectrum: Spectrum | AmplitudeSpectrum, *, cutoff_hz: float,
+               max_hz: float) -> float:
+    """The band share of either kind of spectrum (amplitude or power), e.g. for a sweep."""
+    if isinstance(spectrum, AmplitudeSpectrum):
+        return band_amplitude_ratio(spectrum, cutoff_hz=cutoff_hz, max_hz=max_hz)
+    return band_power_ratio(spectrum, cutoff_hz=cutoff_hz, max_hz=max_hz)
+
+
+def fourier_resample(values: npt.ArrayLike, rate_hz: float, target_rate_hz: float
+                     ) -> tuple[FloatArray, float]:
+    """Band-limited (Fourier) resampling of a uniform signal to about ``target_rate_hz``.
+
+    Content above the new Nyquist frequency is dropped, not folded into the band as linear
+    interpolation would. The sample count is rounded, so the rate returned can differ from
+    the target by less than one sample over the signal's length.
+
+    Returns:
+        ``(values, rate_hz)`` at the new rate.
+    """
+    from scipy import signal
+
+    x = _array(values, "values")
+    count = max(2, int(round(len(x) * target_rate_hz / rate_hz)))
+    return np.asarray(signal.resample(x, count), dtype=float), rate_hz * count / len(x)
+
+
 def high_frequency_content(time_ns: npt.ArrayLike, normal_force: npt.ArrayLike, *,
                            cutoff_hz: float = 10.0, max_hz: float = 50.0,
+                           measure: HighFrequencyMeasure = HighFrequencyMeasure.FOURIER_AMPLITUDE,
                            rate_hz: float | None = None,
-                           method: SpectrumMethod = SpectrumMethod.WELCH,
                            segment_s: float = 4.0) -> HighFrequencyContent:
     """The high-frequency share of one trial's normal force (thesis 6.1.1).
 
     Args:
         time_ns: sample stamps (ns), increasing (repeated stamps are dropped).
-        normal_force: F_perp per sample (N, or input units).
+        normal_force: F_perp per sample (N, or input units), the whole trial.
         cutoff_hz: lower edge of the high band (Hz).
-        max_hz: upper edge (Hz); clipped to the Nyquist frequency of the resampled signal.
-        rate_hz: resampling rate (Hz); None: the samples' median rate.
-        method, segment_s: see :func:`power_spectrum`.
+        max_hz: upper edge (Hz); clipped to the Nyquist frequency of the spectrum's rate.
+        measure: the thesis's amplitude ratio (default) or a power ratio.
+        rate_hz: the spectrum's rate (Hz); None: 100 Hz for the amplitude ratio (the
+            thesis's), the samples' median rate for the power ratios.
+        segment_s: Welch segment length (s), for ``WELCH_POWER`` only.
 
     Raises:
-        ValueError: too few samples, or a cut-off at or above the Nyquist frequency (the
-            sensor is too slow for the band: the message names both).
+        ValueError: too few samples, or a cut-off at or above the Nyquist frequency of the
+            sensor or of ``rate_hz`` (the sensor is too slow for the band: the message names
+            both).
     """
     t_ns = np.asarray(time_ns, dtype=np.int64).reshape(-1)
     force = _array(normal_force, "normal_force")
     _same_length(time_ns=t_ns.astype(float), normal_force=force)
     keep = np.concatenate([[True], np.diff(t_ns) > 0]) if len(t_ns) else np.zeros(0, bool)
     t_s = (t_ns[keep] - (t_ns[0] if len(t_ns) else 0)) / _NS_PER_S
-    _, grid_values, rate = resample_uniform(t_s, force[keep], rate_hz=rate_hz)
-    nyquist = 0.5 * rate
+    _, grid_values, sensor_rate = resample_uniform(t_s, force[keep])
+    amplitude = measure is HighFrequencyMeasure.FOURIER_AMPLITUDE
+    rate = float(rate_hz) if rate_hz is not None else (
+        THESIS_RATE_HZ if amplitude else sensor_rate)
+    nyquist = 0.5 * min(rate, sensor_rate)
     if cutoff_hz >= nyquist:
         raise ValueError(f"cutoff_hz {cutoff_hz:g} Hz is at or above the Nyquist frequency "
-                         f"{nyquist:g} Hz of a signal sampled at {rate:g} Hz")
-    spectrum = power_spectrum(grid_values, rate, method=method, segment_s=segment_s)
-    top = min(max_hz, nyquist)
-    ratio = band_power_ratio(spectrum, cutoff_hz=cutoff_hz, max_hz=top)
-    return HighFrequencyContent(ratio, float(cutoff_hz), float(top), rate, spectrum)
+                         f"{nyquist:g} Hz of a signal sampled at {min(rate, sensor_rate):g} Hz")
+    if not math.isclose(rate, sensor_rate, rel_tol=1e-6):
+        if amplitude:
+            grid_values, rate = fourier_resample(grid_values, sensor_rate, rate)
+        else:
+            _, grid_values, rate = resample_uniform(t_s, force[keep], rate_hz=rate)
+    top = min(max_hz, 0.5 * rate)
+    spectrum: Spectrum | AmplitudeSpectrum
+    if amplitude:
+        spectrum = amplitude_spectrum(grid_values, rate)
+        ratio = band_amplitude_ratio(spectrum, cutoff_hz=cutoff_hz, max_hz=top)
+    else:
+        method = (SpectrumMethod.WELCH if measure is HighFrequencyMeasure.WELCH_POWER
+                  else SpectrumMethod.PERIODOGRAM)
+        spectrum = power_spectrum(grid_values, rate, method=method, segment_s=segment_s)
+        ratio = band_power_ratio(spectrum, cutoff_hz=cutoff_hz, max_hz=top)
+    return HighFrequencyContent(ratio, float(cutoff_hz), float(top), float(rate), spectrum,
+                                measure, float(sensor_rate))
 
 
 # --- learning over trials --------------------------------------------------------------------
