@@ -19,6 +19,12 @@ __all__ = [
     "release_index",
     "max_abs_after",
     "settling_distance",
+    "ReturnCriterion",
+    "lateral_slope_at",
+    "steady_tracking_error",
+    "return_tolerance",
+    "designed_settle_distance",
+    "return_criterion",
 ]
 
 
@@ -129,3 +135,110 @@ def settling_distance(lateral_m, heading_rad, distance_m, *, lateral_tolerance_m
     if outside[-1] + 1 >= len(distance):
         return math.nan
     return float(distance[outside[-1] + 1])
+
+
+# --- success criteria from the run's own gains -----------------------------------------------
+@dataclasses.dataclass(frozen=True, slots=True)
+class ReturnCriterion:
+    """When a run counts as returned to its path, from its gains and its release state.
+
+    Attributes:
+        settle_m: travel (path length, m) after the release from which |y| is judged: where
+            the designed response y'' + k_v y' + k_p y = 0 from the release state stays
+            within the tolerance, plus a margin for the real loop's lag.
+        tolerance_m: |y| at or below which the run is on its path (m).
+        steady_error_m: the run's own steady tracking error before the push (m).
+        release_lateral_m, release_slope: y and dy/ds at the release.
+        k_p, k_v: the gains the response was designed with (1/m^2, 1/m).
+    """
+
+    settle_m: float
+    tolerance_m: float
+    steady_error_m: float
+    release_lateral_m: float
+    release_slope: float
+    k_p: float
+    k_v: float
+
+
+def lateral_slope_at(lateral_m, distance_m, index: int, *, window_m: float = 0.1) -> float:
+    """dy/ds at ``index``: least-squares slope of y over the travel within ``window_m`` of it.
+
+    Returns 0 when the window holds fewer than two distinct distances (the vehicle stood).
+    """
+    lateral = np.asarray(lateral_m, dtype=float)
+    distance = np.asarray(distance_m, dtype=float)
+    near = np.abs(distance - distance[index]) <= window_m
+    if np.ptp(distance[near]) <= 0.0:
+        return 0.0
+    return float(np.polyfit(distance[near], lateral[near], 1)[0])
+
+
+def steady_tracking_error(lateral_m, distance_m, alpha, *, skip_m: float = 1.0) -> float:
+    """max |y| (m) while guided (alpha = 0) before the first elastic sample, past the first
+    ``skip_m`` of travel (the start-up transient); 0 when there is no such stretch."""
+    lateral = np.abs(np.asarray(lateral_m, dtype=float))
+    distance = np.asarray(distance_m, dtype=float)
+    elastic = np.flatnonzero(np.asarray(alpha) > 0.0)
+    end = int(elastic[0]) if len(elastic) else len(lateral)
+    window = np.arange(len(lateral)) < end
+    window &= distance >= distance[0] + skip_m
+    return float(np.max(lateral[window])) if np.any(window) else 0.0
+
+
+def return_tolerance(steady_error_m: float, *, floor_m: float = 0.02, factor: float = 2.0
+                     ) -> float:
+    """max(floor_m, factor x the steady tracking error) (m)."""
+    if not (math.isfinite(steady_error_m) and steady_error_m >= 0.0):
+        raise ValueError(f"steady_error_m must be finite and >= 0, got {steady_error_m!r}")
+    return max(floor_m, factor * steady_error_m)
+
+
+def designed_settle_distance(lateral_m: float, slope: float, *, k_p: float, k_v: float,
+                             tolerance_m: float, step_m: float = 0.005) -> float:
+    """Travel (m) after which y'' + k_v y' + k_p y = 0 from (y, y') stays within tolerance.
+
+    Args:
+        lateral_m, slope: y (m) and dy/ds at the start.
+        k_p, k_v: the lateral gains (1/m^2, 1/m), both > 0 (a stable response).
+        tolerance_m: the band (m), > 0.
+        step_m: resolution of the answer (m).
+
+    Raises:
+        ValueError: a gain or the tolerance not > 0.
+    """
+    from epc_ros.core.sim.simulation import second_order_response
+
+    for name, value in (("k_p", k_p), ("k_v", k_v), ("tolerance_m", tolerance_m)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} must be > 0, got {value!r}")
+    # The slowest mode decays as exp(-rate s); past the horizon the response is far inside.
+    discriminant = 0.25 * k_v * k_v - k_p
+    rate = 0.5 * k_v - math.sqrt(discriminant) if discriminant > 0.0 else 0.5 * k_v
+    scale = abs(lateral_m) + abs(slope) / max(rate, 1e-9) + tolerance_m
+    horizon = (math.log(scale / tolerance_m) + 8.0) / rate
+    eta = np.arange(0.0, horizon + step_m, step_m)
+    outside = np.flatnonzero(np.abs(second_order_response(eta, lateral_m, slope, k_p, k_v))
+                             > tolerance_m)
+    return 0.0 if len(outside) == 0 else float(eta[min(outside[-1] + 1, len(eta) - 1)])
+
+
+def return_criterion(lateral_m, distance_m, alpha, release: int, *, k_p: float, k_v: float,
+                     margin_m: float = 1.0, floor_m: float = 0.02,
+                     steady_factor: float = 2.0) -> ReturnCriterion:
+    """The return criterion of one run (see ReturnCriterion).
+
+    Args:
+        lateral_m, distance_m, alpha: y (m), travel along the path (m) and the elastic
+            factor per controller tick.
+        release: index of the first tick after the last elastic one.
+        k_p, k_v: the run's lateral gains.
+        margin_m: added to the designed settle distance (m).
+        floor_m, steady_factor: see :func:`return_tolerance`.
+    """
+    steady = steady_tracking_error(lateral_m, distance_m, alpha)
+    tolerance = return_tolerance(steady, floor_m=floor_m, factor=steady_factor)
+    y0 = float(np.asarray(lateral_m, dtype=float)[release])
+    slope = lateral_slope_at(lateral_m, distance_m, release)
+    settle = designed_settle_distance(y0, slope, k_p=k_p, k_v=k_v, tolerance_m=tolerance)
+    return ReturnCriterion(settle + margin_m, tolerance, steady, y0, slope, k_p, k_v)
