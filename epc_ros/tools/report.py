@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import enum
 import json
 import math
 import re
@@ -32,8 +33,17 @@ import numpy as np
 import yaml
 
 from epc_ros.bag.reader import BagReader, BagReadError
+from epc_ros.core.analysis import subject_statistics as ss
 from epc_ros.core.analysis import trial_analysis as ta
-from epc_ros.core.analysis.run_metrics import max_abs_after, release_index, travelled_distance
+from epc_ros.core.analysis.run_metrics import (
+    max_abs_after,
+    release_index,
+    return_criterion,
+    return_tolerance,
+    steady_tracking_error,
+    travelled_distance,
+)
+from epc_ros.core.control.controller import Mode
 from epc_ros.tools.run_report import plot_run, summarize_series
 
 __all__ = ["TrialData", "find_trials", "load_trial", "analyse", "main"]
@@ -233,6 +243,75 @@ def _motion_time_s(trial: TrialData, onset_distance_m: float) -> float:
     return float(t[min(end, len(t) - 1)] - t[start])
 
 
+def run_gains(trial: TrialData, options: argparse.Namespace) -> tuple[float, float, str]:
+    """The lateral gains (k_p, k_v) the run was driven with, and where they were read.
+
+    From ``--params-file``, else the run's params.yaml (beside its bag), else the vehicle's
+    deployment config (config/<vehicle>.yaml), else the parameter schemas' defaults.
+    """
+    from epc_ros.tools.rerun import controller_parameters, run_parameters_file
+
+    vehicle = str(trial.scenario.vehicle)
+    bag = trial.source / "bag" if _is_run_dir(trial.source) else trial.source
+    candidates = [options.params_file, run_parameters_file(bag)]
+    try:
+        from epc_ros.tools.sim import share_directory
+        candidates.append(share_directory() / "config" / f"{vehicle}.yaml")
+    except Exception:  # noqa: BLE001 - no installed share directory: the defaults follow
+        pass
+    for candidate in candidates:
+        if candidate is None or not Path(candidate).is_file():
+            continue
+        try:
+            values = controller_parameters(Path(candidate), [])
+        except (ValueError, OSError, yaml.YAMLError):
+            continue
+        return (*_lateral_gains(values, vehicle), str(candidate))
+    return (*_lateral_gains(controller_parameters(None, []), vehicle), "schema defaults")
+
+
+def _lateral_gains(values: dict, vehicle: str) -> tuple[float, float]:
+    if vehicle == "scooter":
+        return float(values["scooter"].k_p_lateral), float(values["scooter"].k_v_lateral)
+    return float(values["wheelchair"].k_p), float(values["wheelchair"].k_v)
+
+
+def _return_columns(trial: TrialData, lateral: np.ndarray, distance: np.ndarray,
+                    alpha: np.ndarray, options: argparse.Namespace) -> dict[str, Any]:
+    """returned_to_path and how it was judged: from the run's gains unless overridden."""
+    columns: dict[str, Any] = {"returned_to_path": False,
+                               "max_abs_lateral_after_release_m": None}
+    if len(lateral) == 0:
+        return columns
+    release = release_index(alpha)
+    if release is None and np.any(alpha > 0.0):
+        columns["return_note"] = "still elastic at the end: the push was never released"
+        columns["max_abs_lateral_after_release_m"] = float(abs(lateral[-1]))
+        return columns
+    k_p, k_v, source = run_gains(trial, options)
+    columns.update(k_p_lateral=k_p, k_v_lateral=k_v, gains_source=source)
+    if release is None:  # never elastic: judged on where the run ends
+        after = float(abs(lateral[-1]))
+        tolerance = options.return_tolerance or return_tolerance(
+            steady_tracking_error(lateral, distance, alpha))
+        columns.update(return_tolerance_m=tolerance)
+    else:
+        criterion = return_criterion(lateral, distance, alpha, release, k_p=k_p, k_v=k_v)
+        settle = options.settle_m if options.settle_m is not None else criterion.settle_m
+        tolerance = (options.return_tolerance if options.return_tolerance is not None
+                     else criterion.tolerance_m)
+        columns.update(settle_m=settle, return_tolerance_m=tolerance,
+                       steady_tracking_error_m=criterion.steady_error_m)
+        after = max_abs_after(lateral, distance, release, settle)
+        if not math.isfinite(after):
+            columns["return_note"] = (f"the run ends {distance[-1] - distance[release]:.3g} m "
+                                      f"after the release, before the {settle:.3g} m it "
+                                      f"needs to settle")
+    columns["max_abs_lateral_after_release_m"] = after if math.isfinite(after) else None
+    columns["returned_to_path"] = bool(math.isfinite(after) and after <= tolerance)
+    return columns
+
+
 def trial_row(trial: TrialData, options: argparse.Namespace) -> dict[str, Any]:
     """The table row of one trial (plain numbers, booleans and strings)."""
     row: dict[str, Any] = {"trial": trial.name, "source": str(trial.source),
@@ -245,15 +324,12 @@ def trial_row(trial: TrialData, options: argparse.Namespace) -> dict[str, Any]:
     row["hit_obstacle"] = summary.get("hit_obstacle")
     clearance = summary.get("min_footprint_clearance_m", math.nan)
     row["min_footprint_clearance_m"] = clearance if math.isfinite(clearance) else None
-    alpha = np.maximum(series["alpha_translation"], series["alpha_rotation"])
-    distance = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(series["s_m"])))])
-    release = release_index(alpha)
-    if release is not None:
-        after = max_abs_after(series["lateral_m"], distance, release, options.settle_m)
-    else:
-        after = float(abs(series["lateral_m"][-1]))
-    row["max_abs_lateral_after_release_m"] = after if math.isfinite(after) else None
-    row["returned_to_path"] = bool(math.isfinite(after) and after < options.return_tolerance)
+    # STOPPED/FAULT ticks carry no projection (s = y = 0) and no elastic factor: the return
+    # is judged on the ticks that track the path.
+    tracked = ~np.isin(series["mode"], (Mode.STOPPED, Mode.FAULT))
+    alpha = np.maximum(series["alpha_translation"], series["alpha_rotation"])[tracked]
+    distance = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(series["s_m"][tracked])))])
+    row.update(_return_columns(trial, series["lateral_m"][tracked], distance, alpha, options))
     row["success"] = bool(row["returned_to_path"] and row["hit_obstacle"] is False)
     row["time_s"] = _motion_time_s(trial, options.onset_distance)
     row["path_length_m"] = (float(travelled_distance(series["x_m"], series["y_m"])[-1])
@@ -267,13 +343,19 @@ def trial_row(trial: TrialData, options: argparse.Namespace) -> dict[str, Any]:
                 sensor_yaw_rad=trial.sensor_yaw_rad)
             content = ta.high_frequency_content(
                 t_ns, force, cutoff_hz=options.cutoff_hz, max_hz=options.max_hz,
+                measure=ta.HighFrequencyMeasure(options.hf_measure),
                 segment_s=options.segment_s)
             row["hf_ratio"] = content.ratio
+            row["hf_measure"] = content.measure.value
             row["hf_band_hz"] = f"{content.cutoff_hz:g}-{content.max_hz:g}"
-            row["wrench_rate_hz"] = content.rate_hz
+            row["wrench_rate_hz"] = content.sensor_rate_hz
+            row["spectrum_rate_hz"] = content.rate_hz
             trial.spectrum = content.spectrum
         except ValueError as err:
-            row["hf_note"] = str(err)
+            row["hf_note"] = f"{trial.name}: no high-frequency share: {err}"
+    else:
+        row["hf_note"] = (f"{trial.name}: no high-frequency share: {len(trial.wrench_time_ns)} "
+                          f"raw {WRENCH} samples (needs 16)")
     row["damage"] = "; ".join(trial.damage)
     return row
 
@@ -301,6 +383,8 @@ def hidden_path_trials(trials: list[TrialData], pattern: re.Pattern
 
 
 def _clean(value: Any) -> Any:
+    if isinstance(value, enum.Enum):
+        return value.value
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, (np.floating, np.integer)):
@@ -315,18 +399,21 @@ def _clean(value: Any) -> Any:
 def analyse(trials: list[TrialData], rows: list[dict], options: argparse.Namespace) -> dict:
     """Learning trend, first-vs-last t-test and the hidden-path analysis, where they apply."""
     result: dict[str, Any] = {}
-    numbered = [(index + 1, row["hf_ratio"]) for index, row in enumerate(rows)
+    pattern = re.compile(options.direction_pattern)
+    learning_rows = [row for row in rows if _is_learning_row(row, pattern)]
+    numbered = [(index + 1, row["hf_ratio"]) for index, row in enumerate(learning_rows)
                 if row["hf_ratio"] is not None]
     if len(numbered) >= 3:
         numbers, ratios = zip(*numbered)
         trend = ta.learning_trend(ratios, numbers)
-        result["learning_trend"] = dataclasses.asdict(trend)
+        result["learning_trend"] = {**dataclasses.asdict(trend),
+                                    "scope": ss.SampleScope.WITHIN_SUBJECT.value}
         try:
             comparison = ta.first_vs_last(ratios, count=options.compare_count)
-            result["first_vs_last"] = dataclasses.asdict(comparison)
+            result["first_vs_last"] = {**dataclasses.asdict(comparison),
+                                       "scope": ss.SampleScope.WITHIN_SUBJECT.value}
         except ValueError as err:
             result["first_vs_last"] = {"note": str(err)}
-    pattern = re.compile(options.direction_pattern)
     hidden = hidden_path_trials(trials, pattern)
     if options.hidden_paths == "auto":
         run_hidden = len(hidden) >= 2 and len({t.direction for t in hidden}) >= 2
@@ -338,7 +425,8 @@ def analyse(trials: list[TrialData], rows: list[dict], options: argparse.Namespa
         except ValueError as err:
             result["hidden_paths"] = {"note": str(err)}
         else:
-            result["hidden_paths"] = _hidden_summary(analysis, hidden)
+            result["hidden_paths"] = {**_hidden_summary(analysis, hidden),
+                                      "scope": ss.SampleScope.WITHIN_SUBJECT.value}
             result["_hidden_analysis"] = (analysis, hidden)
             by_name = {row["trial"]: row for row in rows}
             for trial, drop, difference in zip(hidden, analysis.drops,
@@ -368,9 +456,216 @@ def _hidden_summary(analysis: ta.HiddenPathAnalysis, hidden: list[ta.HiddenPathT
     }
 
 
+# --- subjects ------------------------------------------------------------------------------
+SUBJECTS_MANIFEST = "subjects.yaml"
+"""In the input directory: ``{subject: [trial or directory, ...]}``, paths relative to it."""
+
+
+def group_by_subject(root: Path, sources: list[Path], mode: str = "auto"
+                     ) -> dict[str, list[Path]]:
+    """{subject: its trials in order}; one subject named "" when the input is one subject.
+
+    A ``subjects.yaml`` manifest in ``root`` names the subjects; else (``auto`` or ``dirs``)
+    each directory directly under ``root`` is a subject, when the trials lie in two or more
+    of them and none lies loose in ``root`` (``dirs`` forces it; loose trials then form a
+    subject named after ``root``).
+
+    Raises:
+        ValueError: a manifest that is not a mapping of lists, or names a missing path.
+    """
+    if mode == "none" or not root.is_dir():
+        return {"": sources}
+    manifest = root / SUBJECTS_MANIFEST
+    if manifest.is_file():
+        document = yaml.safe_load(manifest.read_text()) or {}
+        if not isinstance(document, dict) or not all(
+                isinstance(v, list) for v in document.values()):
+            raise ValueError(f"{manifest}: expected {{subject: [trial path, ...]}}")
+        groups: dict[str, list[Path]] = {}
+        for subject, entries in document.items():
+            for entry in entries:
+                path = root / str(entry)
+                if not path.exists():
+                    raise ValueError(f"{manifest}: subject {subject}: no {path}")
+                groups.setdefault(str(subject), []).extend(find_trials(path))
+        return groups
+    by_directory: dict[str | None, list[Path]] = {}
+    for source in sources:
+        parts = source.relative_to(root).parts
+        by_directory.setdefault(parts[0] if len(parts) > 1 else None, []).append(source)
+    if mode == "dirs" or (None not in by_directory and len(by_directory) >= 2):
+        loose = by_directory.pop(None, [])
+        groups = {str(k): v for k, v in sorted(by_directory.items(),
+                                              key=lambda item: _natural_key(Path(item[0])))}
+        if loose:
+            groups[root.name] = loose
+        return groups
+    return {"": sources}
+
+
+def _is_learning_row(row: dict, pattern: re.Pattern) -> bool:
+    return _direction(row["trial"], pattern) is None
+
+
+def subject_learning(subject: str, rows: list[dict], pattern: re.Pattern
+                     ) -> ss.SubjectLearning:
+    """Table 6.1's row of one subject from its learning trials (those without a direction).
+
+    Raises:
+        ValueError: no learning trial, or a trial whose obstacle contact is unknown.
+    """
+    learning = [row for row in rows if _is_learning_row(row, pattern)]
+    if not learning:
+        raise ValueError(f"{subject}: no learning trial (every trial names a direction)")
+    unknown = [row["trial"] for row in learning if row.get("hit_obstacle") is None]
+    if unknown:
+        raise ValueError(f"{subject}: obstacle contact unknown (no trajectory, path or "
+                         f"obstacle) in {', '.join(unknown)}")
+    return ss.SubjectLearning(subject, len(learning), tuple(
+        number for number, row in enumerate(learning, start=1) if row["hit_obstacle"]))
+
+
+def _learning_ratios(rows: list[dict], pattern: re.Pattern) -> list[float]:
+    return [row["hf_ratio"] for row in rows
+            if _is_learning_row(row, pattern) and row["hf_ratio"] is not None]
+
+
+def _test_dict(test: ss.OneSampleTest | None) -> dict | None:
+    return None if test is None else _clean(dataclasses.asdict(test))
+
+
+def across_subjects(subjects: dict[str, tuple[list[TrialData], list[dict]]],
+                    options: argparse.Namespace) -> dict[str, Any]:
+    """The thesis's tests across subjects; ``notes`` holds one line per thing left out."""
+    pattern = re.compile(options.direction_pattern)
+    notes: list[str] = []
+    result: dict[str, Any] = {"notes": notes}
+    records = []
+    for subject, (_, rows) in subjects.items():
+        try:
+            records.append(subject_learning(subject, rows, pattern))
+        except ValueError as err:
+            notes.append(str(err))
+    learners = set(subjects)
+    if records:
+        result["table_6_1"] = [{"subject": r.subject, "trials": r.trials, "hits": list(r.hits),
+                                "last_hit_trial": r.last_hit_trial} for r in records]
+        try:
+            learning = ss.learning_statistics(records)
+        except ValueError as err:
+            notes.append(str(err))
+        else:
+            result["learning"] = _clean(dataclasses.asdict(learning))
+            learners = set(learning.subjects) | (set(subjects) - {r.subject for r in records})
+            notes += [f"{name}: never hit the obstacle (no learning): left out of the "
+                      f"learning figures and the first-vs-last test" for name in
+                      learning.excluded]
+    ratios = {subject: _learning_ratios(rows, pattern)
+              for subject, (_, rows) in subjects.items() if subject in learners}
+    try:
+        paired = ss.paired_first_vs_last(ratios, count=options.compare_count)
+    except ValueError as err:
+        notes.append(f"first vs last across subjects: {err}")
+    else:
+        notes += list(paired.skipped)
+        result["first_vs_last"] = {
+            "differences": [dataclasses.asdict(d) for d in paired.differences],
+            "test": _test_dict(paired.test)}
+    result["cutoff_sweep"] = _sweep_across(subjects, learners, options, pattern)
+    hidden = {subject: [(row["direction"], row["divergence_minus_drop_x_m"]
+                         if row.get("divergence_minus_drop_x_m") is not None else math.nan)
+                        for row in rows if row.get("direction")]
+              for subject, (_, rows) in subjects.items()}
+    hidden = {subject: trials for subject, trials in hidden.items() if trials}
+    if hidden:
+        try:
+            across = ss.hidden_paths_across_subjects(hidden)
+        except ValueError as err:
+            notes.append(f"hidden paths across subjects: {err}")
+        else:
+            notes += list(across.skipped)
+            result["hidden_paths"] = {
+                "subject_means_m": dict(across.subject_means_m),
+                "direction_means_m": {k: dict(v) for k, v in across.direction_means_m.items()},
+                "across_subjects": _test_dict(across.across_subjects),
+                "all_differences": _test_dict(across.all_differences),
+                "anova": (None if across.anova is None
+                          else _clean(dataclasses.asdict(across.anova)))}
+    return result
+
+
+def _sweep_ratios(trials: list[TrialData], rows: list[dict], pattern: re.Pattern,
+                  cutoff_hz: float, max_hz: float) -> list[float]:
+    ratios = []
+    for trial, row in zip(trials, rows):
+        if trial.spectrum is None or not _is_learning_row(row, pattern):
+            continue
+        try:
+            ratios.append(ta.band_ratio(trial.spectrum, cutoff_hz=cutoff_hz, max_hz=max_hz))
+        except ValueError:
+            continue
+    return ratios
+
+
+def _sweep_across(subjects, learners, options, pattern) -> list[dict]:
+    sweep = []
+    for cutoff in options.cutoffs_hz:
+        per_subject = {subject: _sweep_ratios(trials, rows, pattern, cutoff, options.max_hz)
+                       for subject, (trials, rows) in subjects.items() if subject in learners}
+        try:
+            paired = ss.paired_first_vs_last(per_subject, count=options.compare_count)
+        except ValueError:
+            continue
+        sweep.append({"cutoff_hz": cutoff, "mean_difference": paired.test.mean,
+                      "p_value": paired.test.p_value, "subjects": paired.test.count,
+                      "scope": ss.SampleScope.ACROSS_SUBJECTS.value})
+    return sweep
+
+
+def _sweep_within(trials: list[TrialData], rows: list[dict], options) -> list[dict]:
+    pattern = re.compile(options.direction_pattern)
+    sweep = []
+    for cutoff in options.cutoffs_hz:
+        ratios = _sweep_ratios(trials, rows, pattern, cutoff, options.max_hz)
+        try:
+            comparison = ta.first_vs_last(ratios, count=options.compare_count)
+        except ValueError:
+            continue
+        sweep.append({"cutoff_hz": cutoff, "mean_difference": comparison.mean_difference,
+                      "p_value": comparison.p_value, "trials": len(ratios),
+                      "scope": ss.SampleScope.WITHIN_SUBJECT.value})
+    return sweep
+
+
+def plot_cutoff_sweep(sweep: list[dict], out: Path) -> Path | None:
+    """cutoff_sweep.png: the first-minus-last difference and its p against the cut-off."""
+    if not sweep:
+        return None
+    plt = _pyplot()
+    figure, left = plt.subplots(figsize=(8, 4.5))
+    cutoffs = [entry["cutoff_hz"] for entry in sweep]
+    left.plot(cutoffs, [entry["mean_difference"] for entry in sweep], "o-", color="C0",
+              label="first - last (mean)")
+    left.axhline(0.0, color="k", lw=0.5)
+    left.set_xlabel("cut-off [Hz]")
+    left.set_ylabel("first - last high-frequency share", color="C0")
+    right = left.twinx()
+    right.semilogy(cutoffs, [max(entry["p_value"], 1e-12) for entry in sweep], "s--",
+                   color="C3", label="p")
+    right.axhline(0.05, color="C3", lw=0.5, ls=":")
+    right.set_ylabel("p", color="C3")
+    left.set_title(f"cut-off sweep ({sweep[0]['scope']})")
+    left.grid(alpha=0.3)
+    figure.tight_layout()
+    figure.savefig(out / "cutoff_sweep.png", dpi=110)
+    plt.close(figure)
+    return out / "cutoff_sweep.png"
+
+
 # --- output ----------------------------------------------------------------------------------
 COLUMNS = ["trial", "vehicle", "success", "hit_obstacle", "min_footprint_clearance_m",
-           "returned_to_path", "max_abs_lateral_after_release_m", "time_s", "path_length_m",
+           "returned_to_path", "max_abs_lateral_after_release_m", "settle_m",
+           "return_tolerance_m", "time_s", "path_length_m",
            "hf_ratio", "direction", "drop_time_s", "drop_x_m", "divergence_minus_drop_x_m",
            "damage"]
 
@@ -407,7 +702,8 @@ def _analysis_lines(analyses: dict) -> list[str]:
     lines: list[str] = []
     trend = analyses.get("learning_trend")
     if trend:
-        lines += ["", "## High-frequency content of the normal force", "",
+        lines += ["", "## High-frequency content of the normal force (tests within one "
+                  "subject)", "",
                   f"- learning trend: slope {trend['slope_per_trial']:+.4g} per trial "
                   f"(p = {trend['p_value']:.3g}, r = {trend['r_value']:+.3f})"]
         comparison = analyses.get("first_vs_last", {})
@@ -421,7 +717,8 @@ def _analysis_lines(analyses: dict) -> list[str]:
             lines.append(f"- first vs last: {comparison['note']}")
     hidden = analyses.get("hidden_paths")
     if hidden:
-        lines += ["", "## Hidden paths", ""]
+        lines += ["", "## Hidden paths", "", "Tests over this subject's trials (within one "
+                  "subject).", ""]
         if "note" in hidden:
             lines.append(f"- not analysed: {hidden['note']}")
         else:
@@ -537,7 +834,9 @@ def plot_high_frequency(trials: list[TrialData], rows: list[dict], analyses: dic
                      label=f"first/last {count}: p = {comparison['p_value']:.2g}")
         left.axvspan(numbers[-count] - 0.4, numbers[-1] + 0.4, color="C1", alpha=0.12)
     left.set_xlabel("trial")
-    left.set_ylabel(f"power {options.cutoff_hz:g}-{options.max_hz:g} Hz / total")
+    amplitude = options.hf_measure == ta.HighFrequencyMeasure.FOURIER_AMPLITUDE.value
+    left.set_ylabel(f"{'amplitude' if amplitude else 'power'} {options.cutoff_hz:g}-"
+                    f"{options.max_hz:g} Hz / total")
     left.set_title("high-frequency share of the normal force")
     left.grid(alpha=0.3)
     left.legend(fontsize=8)
@@ -545,13 +844,15 @@ def plot_high_frequency(trials: list[TrialData], rows: list[dict], analyses: dic
     for trial, style in zip([with_spectrum[0], with_spectrum[-1]][: len(with_spectrum)],
                             ("C0", "C3")):
         spectrum = trial.spectrum
-        right.semilogy(spectrum.frequency_hz, np.maximum(spectrum.power, 1e-12), style, lw=1,
+        values = (spectrum.amplitude if isinstance(spectrum, ta.AmplitudeSpectrum)
+                  else spectrum.power)
+        right.semilogy(spectrum.frequency_hz, np.maximum(values, 1e-12), style, lw=1,
                        label=trial.name)
     right.axvspan(options.cutoff_hz, options.max_hz, color="C1", alpha=0.12,
                   label="high band")
     right.set_xlabel("f [Hz]")
-    right.set_ylabel("PSD of F_perp [N^2/Hz]")
-    right.set_title("spectrum (Welch), first and last trial")
+    right.set_ylabel("|X(f)| of F_perp [N]" if amplitude else "PSD of F_perp [N^2/Hz]")
+    right.set_title(f"spectrum ({options.hf_measure}), first and last trial")
     right.grid(alpha=0.3)
     right.legend(fontsize=8)
     figure.tight_layout()
@@ -644,14 +945,35 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
                         help="lower edge of the high-frequency band (default 10)")
     parser.add_argument("--max-hz", type=float, default=50.0,
                         help="upper edge of the band, clipped to Nyquist (default 50)")
+    parser.add_argument("--hf-measure", choices=[m.value for m in ta.HighFrequencyMeasure],
+                        default=ta.HighFrequencyMeasure.FOURIER_AMPLITUDE.value,
+                        help="high-frequency share: the thesis's Fourier-amplitude ratio at "
+                             "100 Hz (default), or a power ratio")
     parser.add_argument("--segment-s", type=float, default=4.0,
-                        help="Welch segment length (default 4 s)")
+                        help="Welch segment length (welch-power only; default 4 s)")
+    parser.add_argument("--cutoffs-hz", type=lambda text: [float(v) for v in text.split(",")],
+                        default=[2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 20.0],
+                        help="cut-offs of the sweep figure, comma-separated")
     parser.add_argument("--compare-count", type=int, default=5,
-                        help="trials in each group of the first-vs-last t-test (default 5)")
-    parser.add_argument("--return-tolerance", type=float, default=0.05,
-                        help="|y| below which a trial has returned to the path (default 0.05 m)")
-    parser.add_argument("--settle-m", type=float, default=2.0,
-                        help="travel after the release before 'returned' is judged (default 2)")
+                        help="trials in each group of the first-vs-last test (default 5)")
+    parser.add_argument("--subjects", choices=("auto", "dirs", "none"), default="auto",
+                        help="trials grouped by subject: a directory per subject (dirs), one "
+                             "subject (none), or auto: subjects.yaml in the input, else a "
+                             "directory per subject when the trials lie in two or more")
+    parser.add_argument("--tests", choices=("auto", "across", "within", "both"),
+                        default="auto",
+                        help="across subjects (the thesis's), within each subject, or both; "
+                             "auto: across with two or more subjects, else within")
+    parser.add_argument("--return-tolerance", type=float, default=None,
+                        help="|y| at or below which a trial has returned (default: max(2 cm, "
+                             "2 x the run's steady tracking error))")
+    parser.add_argument("--settle-m", type=float, default=None,
+                        help="travel after the release before 'returned' is judged (default: "
+                             "the designed response's settle distance from the release "
+                             "state, with the run's gains, + 1 m)")
+    parser.add_argument("--params-file", type=Path, default=None,
+                        help="ROS params file with the run's gains (default: the run's "
+                             "params.yaml, else config/<vehicle>.yaml)")
     parser.add_argument("--onset-distance", type=float, default=0.02,
                         help="motion onset: first sample this far from the start (default 0.02 m)")
     parser.add_argument("--sensor-yaw-rad", type=float, default=None,
@@ -667,17 +989,8 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str], prog: str = "epc-ros report") -> int:
-    options = build_parser(prog).parse_args(argv)
-    try:
-        sources = find_trials(options.input)
-    except FileNotFoundError as err:
-        print(f"{prog}: {err}", file=sys.stderr)
-        return 2
-    if not sources:
-        print(f"{prog}: {options.input}: no bag or run directory found", file=sys.stderr)
-        return 2
-    trials, skipped = [], []
+def _load_all(sources: list[Path], options, prog: str) -> tuple[dict, list[str]]:
+    loaded, skipped = {}, []
     for source in sources:
         try:
             trial = load_trial(source, sensor_yaw_rad=options.sensor_yaw_rad)
@@ -688,27 +1001,222 @@ def main(argv: list[str], prog: str = "epc-ros report") -> int:
         for damage in trial.damage:
             print(f"{prog}: {source}: damaged, read up to the damage: {damage}",
                   file=sys.stderr)
-        trials.append(trial)
-    if not trials:
-        print(f"{prog}: no readable trial", file=sys.stderr)
-        return 1
-    options.out.mkdir(parents=True, exist_ok=True)
-    rows = [trial_row(trial, options) for trial in trials]
-    analyses = analyse(trials, rows, options)
-    if skipped:
-        analyses["skipped"] = skipped
-    write_tables(rows, analyses, options.out)
+        loaded[source] = trial
+    return loaded, skipped
+
+
+def _within_only(analyses: dict, tests: str) -> dict:
+    """The per-subject analyses without their within-subject tests unless asked for."""
+    if tests in ("within", "both"):
+        return analyses
+    kept = {k: v for k, v in analyses.items() if k not in ("learning_trend", "first_vs_last")}
+    if "hidden_paths" in kept and "note" not in kept["hidden_paths"]:
+        kept["hidden_paths"] = {k: v for k, v in kept["hidden_paths"].items() if k not in (
+            "differences_t_statistic", "differences_p_value_greater_than_0", "anova_f",
+            "anova_p_value")}
+    return kept
+
+
+def _write_subject_figures(trials: list[TrialData], rows: list[dict], analyses: dict,
+                           options, out: Path) -> list[Path]:
     plots = []
     if len(trials) == 1 and trials[0].scenario.path is not None and len(
             trials[0].series["x_m"]):
-        plot_run(trials[0].series, trials[0].scenario, options.out / "run.png")
-        plots.append(options.out / "run.png")
+        plot_run(trials[0].series, trials[0].scenario, out / "run.png")
+        plots.append(out / "run.png")
     elif len(trials) > 1:
-        plots += plot_overlays(trials, rows, options.out)
-    for plot in (plot_high_frequency(trials, rows, analyses, options, options.out),
-                 plot_hidden_paths(analyses, options.out)):
+        plots += plot_overlays(trials, rows, out)
+    for plot in (plot_high_frequency(trials, rows, analyses, options, out),
+                 plot_hidden_paths(analyses, out)):
         if plot is not None:
             plots.append(plot)
+    return plots
+
+
+def _note_lines(notes: list[str]) -> list[str]:
+    return ["", "## Left out", ""] + [f"- {note}" for note in notes] if notes else []
+
+
+def _row_notes(rows: list[dict]) -> list[str]:
+    """One line per trial a measure could not be taken of (subject/trial: what is missing)."""
+    return [(f"{row['subject']}/" if row.get("subject") else "") + row[key]
+            for row in rows for key in ("hf_note",) if row.get(key)]
+
+
+def _fmt_test(test: dict | None) -> str:
+    if not test:
+        return "not run"
+    return (f"mean {test['mean']:+.4g} (SD {test['std']:.4g}, n = {test['count']}), "
+            f"t = {test['statistic']:.3g}, df = {test['df']}, p = {test['p_value']:.3g} "
+            f"({test['alternative']}; {test['scope']})")
+
+
+def across_lines(across: dict) -> list[str]:
+    """The Markdown of the across-subject analyses."""
+    lines: list[str] = []
+    learning = across.get("learning")
+    if across.get("table_6_1"):
+        lines += ["", "## Learning (Table 6.1)", "", "| subject | trials | trials hitting the "
+                  "obstacle | last hit |", "|---|---|---|---|"]
+        for entry in across["table_6_1"]:
+            lines.append(f"| {entry['subject']} | {entry['trials']} | "
+                         f"{', '.join(map(str, entry['hits'])) or '-'} | "
+                         f"{entry['last_hit_trial']} |")
+    if learning:
+        trials, last = learning["trials"], learning["last_hit_trial"]
+        literal = learning["trials_before_first_success_run"]
+        lines += ["", f"Over the {len(learning['subjects'])} subjects who learnt: "
+                  f"{trials['mean']:.4g} trials (min {trials['minimum']:.0f}, max "
+                  f"{trials['maximum']:.0f}, SD {_format(trials['std'])}); last trial that "
+                  f"hit {last['mean']:.3g} (SD {_format(last['std'])}); trials before the "
+                  f"first five successes in a row {_format(literal['mean'])} (SD "
+                  f"{_format(literal['std'])})."]
+    paired = across.get("first_vs_last")
+    if paired:
+        lines += ["", "## High-frequency content: first five vs last five, across subjects",
+                  "", "| subject | first mean | last mean | difference |", "|---|---|---|---|"]
+        for entry in paired["differences"]:
+            lines.append(f"| {entry['subject']} | {entry['first_mean']:.4g} | "
+                         f"{entry['last_mean']:.4g} | {entry['difference']:+.4g} |")
+        lines += ["", f"- paired t-test (one-sample on the differences): "
+                      f"{_fmt_test(paired['test'])}"]
+    hidden = across.get("hidden_paths")
+    if hidden:
+        anova = hidden.get("anova")
+        groups = ", ".join(f"{g} ({n})" for g, n in zip(anova["groups"], anova["group_sizes"])
+                           ) if anova else ""
+        lines += ["", "## Hidden paths across subjects", "",
+                  f"- divergence x - drop x > 0, subject means (default): "
+                  f"{_fmt_test(hidden['across_subjects'])}",
+                  f"- the same over all trials' differences: "
+                  f"{_fmt_test(hidden['all_differences'])}",
+                  "- ANOVA of the subject x direction means across directions: " + (
+                      f"F = {anova['statistic']:.3g}, p = {anova['p_value']:.4g} (groups "
+                      f"{groups})" if anova else "not run")]
+    return lines + _note_lines(across.get("notes", []))
+
+
+def _subject_summary(subject: str, rows: list[dict], analyses: dict) -> dict:
+    ratios = [row["hf_ratio"] for row in rows if row["hf_ratio"] is not None]
+    hidden = analyses.get("hidden_paths", {})
+    return {"subject": subject, "trials": len(rows),
+            "hits": sum(1 for row in rows if row.get("hit_obstacle")),
+            "successes": sum(1 for row in rows if row.get("success")),
+            "hf_trials": len(ratios),
+            "mean_divergence_minus_drop_x_m": (float(np.nanmean(
+                [row["divergence_minus_drop_x_m"] for row in rows
+                 if row.get("divergence_minus_drop_x_m") is not None] or [math.nan]))
+                if hidden and "note" not in hidden else None)}
+
+
+def main(argv: list[str], prog: str = "epc-ros report") -> int:
+    options = build_parser(prog).parse_args(argv)
+    try:
+        sources = find_trials(options.input)
+    except FileNotFoundError as err:
+        print(f"{prog}: {err}", file=sys.stderr)
+        return 2
+    if not sources:
+        print(f"{prog}: {options.input}: no bag or run directory found", file=sys.stderr)
+        return 2
+    try:
+        groups = group_by_subject(options.input, sources, options.subjects)
+    except ValueError as err:
+        print(f"{prog}: {err}", file=sys.stderr)
+        return 2
+    loaded, skipped = _load_all([s for group in groups.values() for s in group], options, prog)
+    if not loaded:
+        print(f"{prog}: no readable trial", file=sys.stderr)
+        return 1
+    options.out.mkdir(parents=True, exist_ok=True)
+    tests = options.tests
+    if tests == "auto":
+        tests = "across" if len(groups) >= 2 else "within"
+    if len(groups) == 1:
+        return _main_one_subject(list(loaded.values()), skipped, tests, options, prog)
+    subjects: dict[str, tuple[list[TrialData], list[dict]]] = {}
+    per_subject: dict[str, Any] = {}
+    plots: list[Path] = []
+    all_rows: list[dict] = []
+    for subject, group in groups.items():
+        trials = [loaded[source] for source in group if source in loaded]
+        if not trials:
+            skipped.append(f"{subject}: no readable trial")
+            continue
+        rows = [{"subject": subject, **trial_row(trial, options)} for trial in trials]
+        analyses = _within_only(analyse(trials, rows, options), tests)
+        out = options.out / subject
+        out.mkdir(parents=True, exist_ok=True)
+        write_tables(rows, analyses, out)
+        plots += _write_subject_figures(trials, rows, analyses, options, out)
+        subjects[subject] = (trials, rows)
+        per_subject[subject] = {k: v for k, v in analyses.items() if not k.startswith("_")}
+        all_rows += rows
+    across = across_subjects(subjects, options) if tests in ("across", "both") else {
+        "notes": []}
+    across["notes"] = skipped + _row_notes(all_rows) + across["notes"]
+    sweep = across.get("cutoff_sweep") or []
+    sweep_plot = plot_cutoff_sweep(sweep, options.out)
+    plots += [sweep_plot] if sweep_plot else []
+    columns = ["subject"] + [c for c in COLUMNS if any(row.get(c) not in (None, "")
+                                                      for row in all_rows)]
+    with open(options.out / "trials.csv", "w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(columns)
+        for row in all_rows:
+            writer.writerow(["" if row.get(c) is None else row.get(c) for c in columns])
+    summaries = [_subject_summary(subject, rows, per_subject[subject])
+                 for subject, (_, rows) in subjects.items()]
+    lines = [f"# {len(subjects)} subjects, {len(all_rows)} trials", "",
+             "Tests: " + {"across": "across subjects", "within": "within each subject "
+                          "(see each subject's trials.md)", "both": "across subjects, and "
+                          "within each subject in its trials.md"}[tests] + ".", "",
+             "| subject | trials | hit the obstacle | successes | with HF share | mean "
+             "divergence - drop x [m] |", "|---|---|---|---|---|---|"]
+    for entry in summaries:
+        lines.append(f"| {entry['subject']} | {entry['trials']} | {entry['hits']} | "
+                     f"{entry['successes']} | {entry['hf_trials']} | "
+                     f"{_format(entry['mean_divergence_minus_drop_x_m'])} |")
+    lines += across_lines(across)
+    (options.out / "trials.md").write_text("\n".join(lines) + "\n")
+    document = {"subjects": {entry["subject"]: {**entry, "trials": subjects[entry["subject"]][1],
+                                                **per_subject[entry["subject"]]}
+                             for entry in summaries},
+                "tests": tests, "across_subjects": across}
+    (options.out / "report.json").write_text(json.dumps(_clean(document), indent=2))
+    for note in across["notes"]:
+        print(f"{prog}: {note}", file=sys.stderr)
+    print((options.out / "trials.md").read_text())
+    print(f"written: trials.md, trials.csv, report.json, {len(plots)} figures in "
+          f"{options.out} (one directory per subject)")
+    return 0
+
+
+def _main_one_subject(trials: list[TrialData], skipped: list[str], tests: str, options,
+                      prog: str) -> int:
+    rows = [trial_row(trial, options) for trial in trials]
+    analyses = analyse(trials, rows, options)
+    notes = list(skipped) + _row_notes(rows)
+    if tests in ("across", "both"):
+        notes.append("tests across subjects need two or more subjects: give a directory "
+                     "per subject or subjects.yaml (--tests within runs them over this "
+                     "subject's trials)")
+    if tests == "across":
+        analyses = _within_only(analyses, tests)
+    sweep = _sweep_within(trials, rows, options) if tests != "across" else []
+    if sweep:
+        analyses["cutoff_sweep"] = sweep
+    if skipped:
+        analyses["skipped"] = skipped
+    analyses["notes"] = notes
+    write_tables(rows, analyses, options.out)
+    with open(options.out / "trials.md", "a") as stream:
+        stream.write("\n".join(_note_lines(notes)) + ("\n" if notes else ""))
+    plots = _write_subject_figures(trials, rows, analyses, options, options.out)
+    sweep_plot = plot_cutoff_sweep(sweep, options.out)
+    plots += [sweep_plot] if sweep_plot else []
+    for note in notes[len(skipped):]:
+        print(f"{prog}: {note}", file=sys.stderr)
     print((options.out / "trials.md").read_text())
     print(f"written: {', '.join(p.name for p in plots + [options.out / 'trials.md'])} "
           f"in {options.out}")

@@ -143,8 +143,11 @@ def test_one_bag_gives_a_table_and_the_run_plot(tmp_path):
     assert row["returned_to_path"] is True and row["success"] is True
     assert row["path_length_m"] == pytest.approx(0.6 * 15.0 + 0.5, abs=0.5)
     assert row["time_s"] == pytest.approx(15.0, abs=0.1)
-    # tremor 1 N at 11 Hz against the push: its power share is the 10-50 Hz band
-    assert 0.001 < row["hf_ratio"] < 0.05
+    # tremor 1 N at 11 Hz against the push: by default the thesis's amplitude share of the
+    # 10-50 Hz band; its power share (an option) is far smaller, as squares weigh the push
+    assert row["hf_measure"] == "fourier-amplitude" and 0.02 < row["hf_ratio"] < 0.15
+    (power,) = report(bag, tmp_path / "power", "--hf-measure", "welch-power")["trials"]
+    assert 0.001 < power["hf_ratio"] < 0.05 and power["hf_ratio"] < row["hf_ratio"] / 2
     for name in ("trials.md", "trials.csv", "run.png", "high_frequency.png"):
         assert (tmp_path / "out" / name).stat().st_size > 200, name
     with open(tmp_path / "out" / "trials.csv") as stream:
