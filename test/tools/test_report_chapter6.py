@@ -193,6 +193,10 @@ def write_chain_bag(path: Path, scenario, run: dict) -> Path:
             store, bags.TYPES[bags.STATE], header=bags.header(store, t_s), s=run["s"][k],
             y=run["lateral"][k], speed=run["speed"][k], mode=int(run["mode"][k]),
             alpha_translation=run["alpha_1"][k], alpha_rotation=run["alpha_2"][k])))
+        messages.append((bags.WRENCH, t_s, bags.build(  # a Scooter bag: it has a wrench
+            store, bags.TYPES[bags.WRENCH], header=bags.header(store, t_s, "ft_sensor"),
+            wrench=bags.build(store, "geometry_msgs/msg/Wrench", force=bags.build(
+                store, "geometry_msgs/msg/Vector3", x=9.0, y=0.1 * math.sin(7.0 * t_s))))))
     return bags.write_ours(path, messages)
 
 
@@ -217,6 +221,7 @@ def test_the_designed_obstacle_run_succeeds_by_its_own_gains(obstacle_runs, tmp_
     (row,) = report(obstacle_runs["designed"], tmp_path / "out")["trials"]
     assert row["hit_obstacle"] is False and row["returned_to_path"] is True
     assert row["success"] is True
+    assert row["vehicle"] == "scooter" and row["gains_source"].endswith("scooter.yaml")
     assert (row["k_p_lateral"], row["k_v_lateral"]) == (4.0, 4.0)  # config/scooter.yaml
     assert row["return_tolerance_m"] == pytest.approx(0.02)
     assert 2.0 < row["settle_m"] < 4.2
