@@ -1,15 +1,22 @@
-"""`epc-ros report <bag|dir> --out DIR`: the thesis chapter 6 analyses of one trial or a set.
+"""`epc-ros report <bag|dir> --out DIR`: the thesis chapter 6 analyses of one trial, a set, or
+a study of several subjects.
 
 Input: one bag (directory, bare .mcap or .db3), one run directory of `epc-ros sim` (``bag/``
 beside ``summary.json``), or a directory holding several of them (found recursively, taken
-in natural name order: that order is the trial number). Output in DIR:
+in natural name order: that order is the trial number). Subjects: a directory per subject
+under the input, or ``subjects.yaml`` in it; then the thesis's tests run across subjects
+(one figure per subject) and each subject gets its own directory of tables and figures.
+Output in DIR:
 
 - ``trials.md``, ``trials.csv``, ``report.json``: per trial, success (obstacle passed,
-  returned to the path), time, path length, high-frequency share of the normal force and,
-  for hidden-path sets, the force-dropping point; then the learning trend, the first-five vs
-  last-five t-test and the hidden-path statistics.
+  returned to the path as the run's own gains design it), time, path length, high-frequency
+  share of the normal force (the thesis's Fourier-amplitude ratio by default) and, for
+  hidden-path trials, the force-dropping point; then the learning figures, the first-five vs
+  last-five test and the hidden-path statistics, each named by its scope (across subjects,
+  all differences pooled, or within one subject); one line per thing left out.
 - PNG plots: ``run.png`` (one trial: `run_report.plot_run`), or ``trajectories.png`` and
-  ``series.png`` (overlays), ``high_frequency.png`` and ``hidden_paths.png`` for sets.
+  ``series.png`` (overlays), ``high_frequency.png``, ``hidden_paths.png`` and
+  ``cutoff_sweep.png`` for sets.
 
 A damaged bag is read up to its damage (the table says so); a bag with no readable run is
 reported and skipped. See :mod:`epc_ros.core.analysis.trial_analysis` for the definitions.
