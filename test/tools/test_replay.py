@@ -284,7 +284,8 @@ def test_default_wait_loses_no_start(mcap_bag, listener_factory):
     with replay(mcap_bag, '--delay', '2.0', '--no-clock') as process:
         listener.spin_until_exit(process)
         assert process.process.returncode == ReplayExit.PLAYED, process.output()
-    assert [m.data for _, m in listener.received['/chatter']] == [str(i) for i in range(COUNT)], process.output()
+    chatter = [m.data for _, m in listener.received['/chatter']]
+    assert chatter == [str(i) for i in range(COUNT)], process.output()
     assert len(listener.received['/joy']) == COUNT
 
 
