@@ -11,6 +11,11 @@ controller:
       k_p: 4.0
       k_v: 4.0
       k_f: 4.0
+    # The drive's response, which the wheelchair's lag compensation inverts (the simulated
+    # plant's wheelchair_plant defaults); time_constant_s: 0.0 switches the compensation off.
+    drive:
+      time_constant_s: 0.15
+      max_wheel_acceleration_rad_per_s2: 6.0
     # Joystick axes are in [-1, 1]: the elastic surface in joystick units.
     elastic_translation:
       threshold: 0.15

@@ -71,7 +71,8 @@ class ControllerNode(Node):
         self.core = ElasticPathController(
             values[""], wheelchair=values["wheelchair"], scooter=values["scooter"],
             elastic_translation=values["elastic_translation"],
-            elastic_rotation=values["elastic_rotation"], orientation=values["orientation"])
+            elastic_rotation=values["elastic_rotation"], orientation=values["orientation"],
+        drive=values["drive"], wheelchair_geometry=values["wheelchair_geometry"])
         self.geometry: ScooterGeometry = values["scooter_geometry"]
         self.is_scooter = self.core.vehicle is VehicleKind.SCOOTER
         self.latest_odometry: Odometry | None = None

@@ -314,7 +314,7 @@ class PlantNode(Node):
                 time_ns, self._joint_names, positions))
         else:
             self._joint_state_publisher.publish(plant_io.joint_state_message(
-                time_ns, self._joint_names, self._plant.wheel_positions,
+                time_ns, self._joint_names, self._plant.encoder_positions,
                 self._plant.wheel_speeds))
 
     def _apply_command(self, values) -> None:

@@ -47,6 +47,9 @@ SUBCOMMANDS: Dict[str, Subcommand] = {
                          '(README Safety figures)'),
     'learn-path': Subcommand('epc_ros.tools.learn_path:main',
                              'turn the trajectory driven in a bag into a guiding path YAML'),
+    'identify': Subcommand('epc_ros.tools.identify:main',
+                           "fit a wheelchair run's closed loop y'' = -a y - b y' and compare "
+                           'it with the designed response'),
 }
 
 

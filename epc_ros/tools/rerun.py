@@ -120,6 +120,10 @@ def controller_parameters(params_file: Path | None, sets: list[str], *,
             target = _schema_field(name)
             if target is not None:  # use_sim_time and the like are not the controller's
                 changes[target[0]][target[1]] = value
+        if not changes["drive"]:
+            # A run whose parameters name no drive.* predates the wheelchair's lag
+            # compensation: its controller commanded the law as it is (tau = 0).
+            changes["drive"]["time_constant_s"] = 0.0
     for entry in sets:
         name, separator, text = entry.partition("=")
         if not separator or not name:
@@ -260,7 +264,8 @@ def rerun(bag: Path, *, out: Path | None = None, sets: list[str] | None = None,
     core = ElasticPathController(
         values[""], wheelchair=values["wheelchair"], scooter=values["scooter"],
         elastic_translation=values["elastic_translation"],
-        elastic_rotation=values["elastic_rotation"], orientation=values["orientation"])
+        elastic_rotation=values["elastic_rotation"], orientation=values["orientation"],
+        drive=values["drive"], wheelchair_geometry=values["wheelchair_geometry"])
     scooter = core.vehicle.value == "scooter"
     if inputs.command_type and scooter != inputs.is_scooter:
         raise ValueError(f"{bag}: recorded commands are {inputs.command_type} but the "

@@ -48,7 +48,13 @@ from epc_ros.core.control.scooter_control import (
     integrate_steering,
     scooter_law,
 )
-from epc_ros.core.control.wheelchair_control import WheelchairControlParameters, wheelchair_law
+from epc_ros.core.control.wheelchair_control import (
+    DriveParameters,
+    WheelchairControlParameters,
+    compensate_drive_lag,
+    wheelchair_law,
+)
+from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
 from epc_ros.core.kinematics.joints import STEERING_JOINTS
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry, motion_from_steering
 from epc_ros.core.parameters import parameter
@@ -75,6 +81,10 @@ distances would also overflow the projection)."""
 
 MAX_BRAKE_PERIOD_S = 0.1
 """Longest time one braking step covers (s); see ElasticPathController.step."""
+
+CURVATURE_DIFFERENCE_STEP_M = 1e-3
+"""Half-width (m) of the central difference of the path's g = dc/ds that gives h = dg/ds for
+the wheelchair's lag compensation (a property of the path's geometry, not of the motion)."""
 
 
 class VehicleKind(str, enum.Enum):
@@ -314,6 +324,8 @@ class ElasticPathController:
         elastic_translation: ElasticParameters | None = None,
         elastic_rotation: ElasticParameters | None = None,
         orientation: OrientationProfile | None = None,
+        drive: DriveParameters | None = None,
+        wheelchair_geometry: WheelchairGeometry | None = None,
         path=None,
     ) -> None:
         self.params = params
@@ -323,6 +335,8 @@ class ElasticPathController:
         self.elastic_translation = elastic_translation or ElasticParameters()
         self.elastic_rotation = elastic_rotation or ElasticParameters()
         self.orientation = orientation or OrientationProfile()
+        self.drive = drive or DriveParameters()
+        self.wheelchair_geometry = wheelchair_geometry or WheelchairGeometry()
         self.path = path
         if path is not None:
             path.prepare_search()
@@ -334,6 +348,7 @@ class ElasticPathController:
         self._last_steering: tuple[float, float] | None = None
         self._last_tick_ns: int | None = None
         self._brake_period_s = 0.0
+        self._drive_speed_mps = 0.0
 
     # ----------------------------------------------------------------- configuration
     def set_path(self, path) -> None:
@@ -355,7 +370,7 @@ class ElasticPathController:
                 self.params = value
                 self._speed._params = value
             elif name in ("wheelchair", "scooter", "elastic_translation", "elastic_rotation",
-                          "orientation"):
+                          "orientation", "drive", "wheelchair_geometry"):
                 setattr(self, name, value)
             else:
                 raise ValueError(f"unknown parameter schema {name!r}")
@@ -388,6 +403,7 @@ class ElasticPathController:
         self._last_tick_ns = now_ns
         self._brake_period_s = min(elapsed_s if elapsed_s > 0.0 else period_s,
                                    MAX_BRAKE_PERIOD_S)
+        self._advance_drive_model(elapsed_s)
         input_stamp = None
         for sample in (pose, intent, steering):
             if sample is not None and (input_stamp is None or sample.stamp_ns > input_stamp):
@@ -539,8 +555,23 @@ class ElasticPathController:
         if end_of_path and target >= 0.0:
             target = 0.0
         speed, shaped = self._speed.track(target, period_s)
-        command = wheelchair_law(state, speed, f_perp, alpha_1, self.wheelchair)
-        limits |= int(command.limits)
+        tau = self.drive.time_constant_s
+        if tau > 0.0:
+            # The law at the speed the drive really has (its lag model), not the one
+            # commanded; the turn rate then leads by tau (wheelchair_control docstring).
+            base_speed = self._drive_speed_mps
+            command = wheelchair_law(state, base_speed, f_perp, alpha_1, self.wheelchair)
+            lead = compensate_drive_lag(
+                state, command, speed_mps=base_speed,
+                acceleration_mps2=(speed - base_speed) / tau, alpha=alpha_1,
+                curvature_acceleration_per_m3=self._curvature_acceleration(float(state.s_m)),
+                params=self.wheelchair, drive=self.drive, geometry=self.wheelchair_geometry)
+            turn_command = lead.turn_rate_rad_s
+            limits |= int(command.limits) | lead.limits
+        else:
+            command = wheelchair_law(state, speed, f_perp, alpha_1, self.wheelchair)
+            turn_command = float(command.turn_rate_rad_s)
+            limits |= int(command.limits)
         mode = Mode.ELASTIC if alpha_1 > 0.0 else Mode.GUIDED
         reason = ""
         if end_of_path and speed == 0.0:
@@ -551,8 +582,26 @@ class ElasticPathController:
             heading_error_rad=float(state.heading_error_rad),
             curvature_per_m=float(state.curvature_per_m), speed_mps=speed,
             alpha_translation=alpha_1, normal_input=f_perp, u_y=float(command.u),
-            turn_rate_rad_s=float(command.turn_rate_rad_s), limits=int(limits),
+            turn_rate_rad_s=turn_command, limits=int(limits),
             end_of_path=bool(end_of_path))
+
+    def _advance_drive_model(self, elapsed_s: float) -> None:
+        """Move the drive model's speed on by ``elapsed_s`` under the speed last commanded
+        (held since the last tick): tau v-dot = v_cmd - v, solved exactly."""
+        tau = self.drive.time_constant_s
+        commanded = self._speed.speed_mps
+        if tau <= 0.0:
+            self._drive_speed_mps = commanded
+            return
+        decay = math.exp(-elapsed_s / tau)
+        self._drive_speed_mps = commanded + (self._drive_speed_mps - commanded) * decay
+
+    def _curvature_acceleration(self, s_m: float) -> float:
+        """h = dg/ds of the guiding path at ``s_m`` (1/m^3), by a central difference of g."""
+        step = CURVATURE_DIFFERENCE_STEP_M
+        ahead = self.path.sample(s_m + step).curvature_rate_per_m2
+        behind = self.path.sample(s_m - step).curvature_rate_per_m2
+        return (float(ahead) - float(behind)) / (2.0 * step)
 
     def _scooter_output(self, now_ns, input_stamp, state, pose, intent, steering, period_s,
                         end_of_path) -> ControllerOutput:
@@ -612,6 +661,8 @@ CONTROLLER_SCHEMAS = {
     "elastic_translation": ElasticParameters,
     "elastic_rotation": ElasticParameters,
     "orientation": OrientationProfile,
+    "drive": DriveParameters,
+    "wheelchair_geometry": WheelchairGeometry,
 }
 """Every parameter of the controller node, by ROS prefix (the node declares these, the
 offline re-run reads them, README's table is generated from them)."""

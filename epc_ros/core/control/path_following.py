@@ -31,7 +31,13 @@ __all__ = [
 
 
 class LimitFlag(enum.IntFlag):
-    """Which guard or saturation acted on a tick (matches ElasticState.LIMIT_* bits)."""
+    """Which guard or saturation acted on a tick (matches ElasticState.LIMIT_* bits).
+
+    DEVIATION (128) and DRIVE_ACCELERATION (256) have no LIMIT_* constant in
+    ElasticState.msg (its interface is frozen); ``limits_engaged`` is a uint32 and carries
+    them all the same. DRIVE_ACCELERATION: the wheelchair's lag compensation would have
+    needed more wheel acceleration than the drive delivers, so its lead was saturated.
+    """
 
     NONE = 0
     TURN_RATE = 1
@@ -42,6 +48,7 @@ class LimitFlag(enum.IntFlag):
     CURVATURE_SINGULARITY = 32
     NO_AUTHORITY = 64
     DEVIATION = 128
+    DRIVE_ACCELERATION = 256
 
 
 @dataclasses.dataclass(frozen=True, slots=True)

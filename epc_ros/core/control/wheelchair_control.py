@@ -20,6 +20,39 @@ heading toward an approach angle of at most ``max_approach_angle_rad``; the spri
 k_p*y is saturated at ``max_restoring_deviation_m`` so that far from the path the vehicle
 approaches along a bounded slope instead of turning perpendicular to it; finally the turn
 rate is limited by ``max_turn_rate_rad_s`` and by the lateral acceleration |v w|.
+
+Lag compensation (:func:`compensate_drive_lag`). The law is exact when the base turns at
+the commanded rate; a real drive lags. Model: each wheel speed omega_i follows its command
+through tau * omega_i-dot = omega_i_cmd - omega_i, with |omega_i-dot| <= A. The map
+(v, w) -> (omega_L, omega_R) is linear and constant, so v and w lag alike:
+tau v-dot = v_cmd - v and tau w-dot = w_cmd - w. The closed loop in eta sees only the
+curvature of the motion, kappa = w / v (y'' above is a function of kappa and the state), so
+the design holds when w(t) = v(t) kappa_d(state(t)) with v the speed the base really has.
+Inverting the lag, q_cmd = q_d + tau q_d-dot for q in {v, w}, leaves the error
+e = q - q_d with tau e-dot = -e: zero from rest, and it stays zero. Both need it: with only
+w compensated the base still lags in speed (v < v_d while speeding up), the curvature
+driven is kappa_d v_d / v, not kappa_d, and the loop is stiffer than designed exactly
+while it converges. So v_cmd = v_d + tau a_d (v_d, a_d: the speed profile and its
+acceleration, both known exactly) and w_cmd = w_d + tau w_d-dot with
+    w_d-dot = a_d kappa_d + v_d kappa_d-dot,
+kappa_d-dot by the chain rule along the unicycle kinematics under the motion designed
+(w = w_d), never from a difference across ticks:
+    s-dot = v cos(theta)/d,  y-dot = v sin(theta),  theta-dot = w_d - c s-dot,
+    c-dot = g s-dot,  g-dot = h s-dot (h = dg/ds),  d-dot = -(c-dot y + c y-dot),
+    y'-dot = s' (d-dot tan(theta) + d theta-dot / cos^2(theta)),
+    u-dot = -(1 - alpha)(k_p y-dot [|y| < max_restoring_deviation_m] + k_v y'-dot),
+and with C = cos(theta), S = sin(theta):
+    kappa_d-dot = u-dot C^3/d^2 - 3 u C^2 S theta-dot/d^2 - 2 u C^3 d-dot/d^3
+                + c-dot C (1 + S^2)/d + c S (1 - 3 S^2) theta-dot/d - c C (1 + S^2) d-dot/d^2
+                + (g-dot y + g y-dot) S C^2/d^2 + g y C (C^2 - 2 S^2) theta-dot/d^2
+                - 2 g y S C^2 d-dot/d^3.
+alpha and F_perp are held over the tick (their rates are the person's, not the vehicle's).
+The turn-rate lead is left out where the linearizing law is not what commands the turn
+(reaching law, turn-rate or lateral-acceleration limit, clamped d); the speed lead stays.
+Saturation: the inverse asks each wheel for alpha_i = (a_d -+ w_d-dot b/2)/r; a lagging drive
+gives at most A (its lag saturates once |omega_cmd - omega| > tau A), so each wheel's lead
+tau alpha_i is clipped to +-tau A and LimitFlag.DRIVE_ACCELERATION is set. With tau = 0
+the caller skips the compensation: the command is the law's, bit for bit.
 """
 
 from __future__ import annotations
@@ -41,12 +74,16 @@ from epc_ros.core.control.path_following import (
     travel_sign,
     wrap_angle,
 )
+from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
 from epc_ros.core.parameters import parameter, validate_parameters
 
 __all__ = [
     "WheelchairControlParameters",
     "WheelchairCommand",
     "wheelchair_law",
+    "DriveParameters",
+    "DriveCommand",
+    "compensate_drive_lag",
 ]
 
 
@@ -269,3 +306,120 @@ def _limit_turn_rate(turn_rate, v, limits, params):
     capped = np.clip(limited, -lateral_cap, lateral_cap)
     limits = limits | np.where(capped != limited, int(LimitFlag.LATERAL_ACCELERATION), 0)
     return capped, limits
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class DriveParameters:
+    """The controller's model of the wheelchair's drive (what its lag compensation inverts)."""
+
+    time_constant_s: float = parameter(
+        0.15, unit="s", minimum=0.0, maximum=2.0,
+        description="first-order lag of each drive wheel's speed behind its command "
+        "(0: no lag compensation, the law's command as it is)",
+    )
+    max_wheel_acceleration_rad_per_s2: float = parameter(
+        6.0, unit="rad/s^2", minimum=0.0, exclusive_minimum=True,
+        description="largest wheel angular acceleration the drive delivers; the lag "
+        "compensation's lead is saturated there (LimitFlag.DRIVE_ACCELERATION)",
+    )
+
+    def __post_init__(self) -> None:
+        validate_parameters(self)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class DriveCommand:
+    """The turn-rate command for a lagging drive.
+
+    Attributes:
+        turn_rate_rad_s: w_cmd = w_d + tau w_d-dot (rad/s, + = CCW), w_d-dot saturated.
+        turn_acceleration_rad_s2: w_d-dot as the kinematics ask it (rad/s^2, unsaturated).
+        limits: LimitFlag.DRIVE_ACCELERATION when the lead was saturated, else 0.
+    """
+
+    turn_rate_rad_s: float
+    turn_acceleration_rad_s2: float
+    limits: int
+
+
+_TURN_LEAD_BLOCKERS = (_NO_AUTHORITY | _TURN_RATE | _LATERAL_ACCELERATION
+                       | _CURVATURE_SINGULARITY)
+_DRIVE_ACCELERATION = int(LimitFlag.DRIVE_ACCELERATION)
+
+
+def compensate_drive_lag(
+    state: FrenetState,
+    command: WheelchairCommand,
+    *,
+    speed_mps: float,
+    acceleration_mps2: float,
+    alpha: float,
+    curvature_acceleration_per_m3: float,
+    params: WheelchairControlParameters,
+    drive: DriveParameters,
+    geometry: WheelchairGeometry,
+) -> DriveCommand:
+    """The turn rate that makes a lagging drive turn as the law designed (module docstring).
+
+    Args:
+        state: the Frenet state the law was evaluated at (one vehicle, floats).
+        command: :func:`wheelchair_law`'s output at that state and at ``speed_mps``.
+        speed_mps: v, the base's speed by the drive model (m/s).
+        acceleration_mps2: v-dot, the base's acceleration by the drive model (m/s^2).
+        alpha: the elastic factor alpha_1 the law used (held over the tick).
+        curvature_acceleration_per_m3: h = dg/ds of the path at s (1/m^3).
+        params: the law's gains and guards. drive: the drive model (tau, A).
+        geometry: wheel radius r and track width b (m).
+
+    Returns:
+        The turn-rate command with its lead, and the saturation bit.
+    """
+    v = float(speed_mps)
+    a = float(acceleration_mps2)
+    turn_rate = float(command.turn_rate_rad_s)
+    if int(command.limits) & _TURN_LEAD_BLOCKERS:
+        return DriveCommand(turn_rate_rad_s=turn_rate, turn_acceleration_rad_s2=0.0, limits=0)
+    turn_acceleration = _turn_acceleration(
+        float(state.lateral_m), float(state.heading_error_rad), float(state.curvature_per_m),
+        float(state.curvature_rate_per_m2), float(curvature_acceleration_per_m3), v, a,
+        turn_rate, float(command.u), float(alpha), params)
+    # Wheel accelerations (a -+ w-dot b/2)/r within +-A: |w-dot| <= 2 (A r - |a|)/b.
+    radius, track = geometry.wheel_radius_m, geometry.track_width_m
+    reachable = max(2.0 * (drive.max_wheel_acceleration_rad_per_s2 * radius - abs(a)) / track,
+                    0.0)
+    limits = 0
+    delivered = turn_acceleration
+    if abs(turn_acceleration) > reachable:
+        delivered = math.copysign(reachable, turn_acceleration)
+        limits = _DRIVE_ACCELERATION
+    return DriveCommand(turn_rate_rad_s=turn_rate + drive.time_constant_s * delivered,
+                        turn_acceleration_rad_s2=turn_acceleration, limits=limits)
+
+
+def _turn_acceleration(y: float, theta: float, c: float, g: float, h: float, v: float,
+                       a: float, turn_rate: float, u: float, alpha: float,
+                       params: WheelchairControlParameters) -> float:
+    """w_d-dot = a kappa_d + v kappa_d-dot along the kinematics (module docstring)."""
+    cos_t, sin_t = math.cos(theta), math.sin(theta)
+    d, _, sign = distance_factor_and_sign_scalar(c, y, v, cos_t, params.min_distance_factor)
+    s_rate = v * cos_t / d
+    y_rate = v * sin_t
+    theta_rate = turn_rate - c * s_rate
+    c_rate = g * s_rate
+    g_rate = h * s_rate
+    d_rate = -(c_rate * y + c * y_rate)
+    slope_rate = sign * (d_rate * sin_t / cos_t + d * theta_rate / cos_t**2)
+    spring_rate = y_rate if abs(y) <= params.max_restoring_deviation_m else 0.0
+    u_rate = -(1.0 - alpha) * (params.k_p * spring_rate + params.k_v * slope_rate)
+    d2, d3 = d * d, d * d * d
+    cos2, cos3, sin2 = cos_t * cos_t, cos_t**3, sin_t * sin_t
+    kappa = u * cos3 / d2 + c * cos_t * (1.0 + sin2) / d + g * y * sin_t * cos2 / d2
+    kappa_rate = (u_rate * cos3 / d2 - 3.0 * u * cos2 * sin_t * theta_rate / d2
+                  - 2.0 * u * cos3 * d_rate / d3
+                  + c_rate * cos_t * (1.0 + sin2) / d
+                  + c * sin_t * (1.0 - 3.0 * sin2) * theta_rate / d
+                  - c * cos_t * (1.0 + sin2) * d_rate / d2
+                  + (g_rate * y + g * y_rate) * sin_t * cos2 / d2
+                  + g * y * cos_t * (cos2 - 2.0 * sin2) * theta_rate / d2
+                  - 2.0 * g * y * sin_t * cos2 * d_rate / d3)
+    return a * kappa + v * kappa_rate

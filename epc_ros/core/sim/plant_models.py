@@ -83,6 +83,12 @@ class WheelchairPlantParameters:
         description="Without a new command for this long the base brakes to a stop by "
         "itself, at the acceleration limit.",
     )
+    encoder_counts_per_revolution: int = parameter(
+        4096,
+        minimum=0,
+        description="Resolution of each wheel encoder: the angle read is a whole number of "
+        "counts (floor); 0 reads the exact angle.",
+    )
 
     def __post_init__(self) -> None:
         validate_parameters(self)
@@ -130,7 +136,8 @@ class WheelchairPlant:
     acceleration is capped, solved exactly over any step. If no command arrives for
     ``command_timeout_s`` the base stops by itself: both wheels brake at the acceleration
     limit. The pose advances by the SE(2) exponential of the step's mean twist, which is
-    exactly what the wheel encoders imply, so odometry on this plant is exact.
+    exactly what the true wheel angles imply, so odometry on them is exact; the encoders
+    (:attr:`encoder_positions`) read those angles in whole counts.
     """
 
     def __init__(
@@ -174,8 +181,17 @@ class WheelchairPlant:
 
     @property
     def wheel_positions(self) -> FloatArray:
-        """Cumulative ``(left, right)`` wheel angles (rad), what the encoders read."""
+        """True cumulative ``(left, right)`` wheel angles (rad)."""
         return self._positions.copy()
+
+    @property
+    def encoder_positions(self) -> FloatArray:
+        """What the encoders read: :attr:`wheel_positions` floored to whole counts (rad)."""
+        counts = self._params.encoder_counts_per_revolution
+        if counts == 0:
+            return self._positions.copy()
+        resolution = 2.0 * math.pi / counts
+        return np.floor(self._positions / resolution) * resolution
 
     @property
     def is_timed_out(self) -> bool:

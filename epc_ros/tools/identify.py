@@ -1,0 +1,246 @@
+"""`epc-ros identify`: how a run's closed loop responded, and the drive model that fits it.
+
+The response fit: take the ticks of ``/epc/state`` with alpha_translation = 0, y against s,
+resample uniformly in s (as many points as ticks), form y' and y'' by central differences,
+drop ``trim`` points at each end and fit y'' = -a y - b y' by least squares. A wheelchair
+loop that does what it was designed to gives a = k_p and b = k_v with a small residual
+RMS(y'' + a y + b y') / RMS(y''); the designed response solves y'' + k_v y' + k_p y = 0
+from the first tick's y and y' = tan(theta) (1 - c y), and ``max_error_m`` is how far the
+run strays from it.
+
+:func:`simulate_guided_run` runs the simulated graph's chain in one process, tick for tick
+as lockstep does (plant -> encoders -> odometry -> controller -> driver -> plant), with the
+same core objects the nodes wrap: what the tests and bench/lag_compensation.py use to try
+drive models the graph would take minutes for.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from epc_ros.core.control.controller import ElasticPathController, IntentSample, PoseSample
+from epc_ros.core.control.driver_logic import DriverParameters, WheelDriver
+from epc_ros.core.control.path_following import LimitFlag
+from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry, WheelchairOdometry
+from epc_ros.core.input.input_shaping import JoystickShaper
+from epc_ros.core.sim.operator_model import operator_input
+from epc_ros.core.sim.plant_models import WheelchairPlant, WheelchairPlantParameters
+from epc_ros.core.sim.simulation import second_order_response
+
+__all__ = [
+    "ResponseFit",
+    "fit_lateral_response",
+    "state_series_from_bag",
+    "GuidedRun",
+    "simulate_guided_run",
+    "main",
+]
+
+NS_PER_S = 1_000_000_000
+TRIM_SAMPLES = 5
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class ResponseFit:
+    """The fitted closed loop y'' = -a y - b y' (in path length) and its distance from design.
+
+    stiffness: a (1/m^2). damping: b (1/m). residual: RMS(y'' + a y + b y') / RMS(y'').
+    max_error_m: largest |y - y_designed| over the resampled window (m).
+    samples: ticks used. limits: OR of the LimitFlag bits of those ticks.
+    """
+
+    stiffness: float
+    damping: float
+    residual: float
+    max_error_m: float
+    samples: int
+    limits: int
+
+
+def fit_lateral_response(s_m, lateral_m, heading_error_rad, curvature_per_m, *,
+                         stiffness: float, damping: float, alpha=None, limits=None,
+                         trim: int = TRIM_SAMPLES) -> ResponseFit:
+    """Fit y'' = -a y - b y' to one run's ticks (module docstring).
+
+    Args:
+        s_m, lateral_m, heading_error_rad, curvature_per_m: per tick (arrays, same length).
+        stiffness, damping: the designed k_p (1/m^2) and k_v (1/m).
+        alpha: alpha_translation per tick; only ticks with alpha = 0 count (None: all).
+        limits: limits_engaged per tick (None: 0).
+        trim: points dropped at each end of the differentiated series.
+
+    Raises:
+        ValueError: fewer than 2 * trim + 3 usable ticks, or s not advancing.
+    """
+    s = np.asarray(s_m, dtype=float)
+    y = np.asarray(lateral_m, dtype=float)
+    theta = np.asarray(heading_error_rad, dtype=float)
+    c = np.asarray(curvature_per_m, dtype=float)
+    keep = np.ones(s.shape, dtype=bool) if alpha is None else np.asarray(alpha) == 0.0
+    bits = np.zeros(s.shape, dtype=np.int64) if limits is None else np.asarray(limits)
+    s, y, theta, c, bits = s[keep], y[keep], theta[keep], c[keep], bits[keep]
+    count = s.size
+    if count < 2 * trim + 3 or not s[-1] > s[0]:
+        raise ValueError(f"need >= {2 * trim + 3} ticks along the path, got {count}")
+    # y as a function of s: ticks standing still (or backing) add no new point.
+    advancing = np.concatenate([[True], s[1:] > np.maximum.accumulate(s)[:-1]])
+    grid = np.linspace(s[0], s[-1], count)
+    y_grid = np.interp(grid, s[advancing], y[advancing])
+    spacing = grid[1] - grid[0]
+    slope = np.gradient(y_grid, spacing)
+    curvature_y = np.gradient(slope, spacing)
+    window = slice(trim, count - trim)
+    rows = np.column_stack([-y_grid[window], -slope[window]])
+    (a, b), *_ = np.linalg.lstsq(rows, curvature_y[window], rcond=None)
+    misfit = curvature_y[window] + a * y_grid[window] + b * slope[window]
+    residual = float(np.sqrt(np.mean(misfit**2)) / np.sqrt(np.mean(curvature_y[window]**2)))
+    designed = second_order_response(grid - s[0], float(y[0]),
+                                     math.tan(theta[0]) * (1.0 - c[0] * y[0]),
+                                     stiffness, damping)
+    in_window = (s >= grid[trim]) & (s <= grid[count - trim - 1])
+    return ResponseFit(stiffness=float(a), damping=float(b), residual=residual,
+                       max_error_m=float(np.max(np.abs(y_grid - designed))),
+                       samples=int(count), limits=int(np.bitwise_or.reduce(bits[in_window])))
+
+
+def state_series_from_bag(bag: Path, *, topic: str = "/epc/state") -> dict[str, np.ndarray]:
+    """The ElasticState fields the fit needs, per recorded tick, from a bag."""
+    from epc_ros.bag.reader import BagReader
+
+    names = ("s", "y", "heading_error", "curvature", "alpha_translation", "limits_engaged",
+             "speed", "turn_rate")
+    columns: dict[str, list[float]] = {name: [] for name in names}
+    with BagReader(bag) as reader:
+        for record in reader.messages([topic]):
+            for name in names:
+                columns[name].append(getattr(record.message, name))
+    return {name: np.asarray(values) for name, values in columns.items()}
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class GuidedRun:
+    """One in-process run, per tick: the controller's state and commands, the driver's.
+
+    time_s, s_m, lateral_m, heading_error_rad, curvature_per_m, alpha, limits, speed_mps
+    and turn_rate_rad_s (the controller's commands), wheel_commands (N, 2: the driver's,
+    rad/s), is_driver_limited (the driver's acceleration limit shaped the command),
+    true_s_m, true_lateral_m (the plant's ground truth projected, not odometry).
+    """
+
+    time_s: np.ndarray
+    s_m: np.ndarray
+    lateral_m: np.ndarray
+    heading_error_rad: np.ndarray
+    curvature_per_m: np.ndarray
+    alpha: np.ndarray
+    limits: np.ndarray
+    speed_mps: np.ndarray
+    turn_rate_rad_s: np.ndarray
+    wheel_commands: np.ndarray
+    is_driver_limited: np.ndarray
+    true_s_m: np.ndarray
+    true_lateral_m: np.ndarray
+
+    def response(self, *, stiffness: float, damping: float) -> ResponseFit:
+        """The response fit of this run's ticks."""
+        return fit_lateral_response(self.s_m, self.lateral_m, self.heading_error_rad,
+                                    self.curvature_per_m, stiffness=stiffness,
+                                    damping=damping, alpha=self.alpha, limits=self.limits)
+
+
+def simulate_guided_run(scenario, controller_values: dict[str, Any], *,
+                        plant: WheelchairPlantParameters | None = None,
+                        geometry: WheelchairGeometry | None = None,
+                        driver: DriverParameters | None = None) -> GuidedRun:
+    """Run a wheelchair scenario's graph chain in-process, lockstep, tick by tick.
+
+    Args:
+        scenario: a loaded wheelchair Scenario (path, start, operator, step, duration).
+        controller_values: {prefix: schema} as ``rerun.controller_parameters`` returns.
+        plant, geometry, driver: the simulated drive, the wheelchair and the driver node's
+            limits (defaults: the nodes' defaults, as the graph runs them).
+    """
+    geometry = geometry or WheelchairGeometry()
+    driver_params = driver or DriverParameters()
+    base = WheelchairPlant(geometry, plant, initial_pose=scenario.start_pose)
+    odometry = WheelchairOdometry(geometry)
+    odometry.reset(scenario.start_pose)
+    joystick = JoystickShaper()
+    core = ElasticPathController(
+        controller_values[""], wheelchair=controller_values["wheelchair"],
+        elastic_translation=controller_values["elastic_translation"],
+        drive=controller_values["drive"],
+        wheelchair_geometry=controller_values["wheelchair_geometry"], path=scenario.path)
+    wheels = WheelDriver(geometry, driver_params, start_ns=0)
+    step_ns = scenario.step_ns
+    step_s = step_ns / NS_PER_S
+    rows: list[tuple] = []
+    commands: list[tuple[float, float]] = []
+    limited: list[bool] = []
+    s_now = 0.0
+    for index in range(scenario.step_count + 1):
+        now_ns = index * step_ns
+        update = odometry.update(now_ns, base.encoder_positions)
+        x, y, yaw = (float(value) for value in update.pose)
+        pose = PoseSample(now_ns, x, y, yaw, float(update.twist[0]))
+        person = operator_input(scenario.operator, now_ns / NS_PER_S, s_now)
+        shaped = joystick.update(float(person.forward), float(person.lateral),
+                                 stamp_ns=now_ns, now_ns=now_ns)
+        intent = IntentSample(now_ns, shaped.forward, shaped.forward, shaped.lateral, 0.0,
+                              shaped.ok)
+        out = core.step(now_ns, pose, intent)
+        s_now = out.s_m
+        command = wheels.command(out.speed_mps, out.turn_rate_rad_s, time_ns=now_ns,
+                                 received_ns=now_ns)
+        truth = scenario.path.project(*base.pose[:2], s_hint_m=s_now)
+        rows.append((now_ns / NS_PER_S, out.s_m, out.lateral_m, out.heading_error_rad,
+                     out.curvature_per_m, out.alpha_translation, out.limits, out.speed_mps,
+                     out.turn_rate_rad_s, float(truth.s_m), float(truth.lateral_m)))
+        commands.append(command.as_tuple())
+        limited.append(bool(command.is_acceleration_limited))
+        base.set_command(now_ns, *command.as_tuple())
+        base.step(step_s)
+    columns = np.array(rows, dtype=float).T
+    return GuidedRun(time_s=columns[0], s_m=columns[1], lateral_m=columns[2],
+                     heading_error_rad=columns[3], curvature_per_m=columns[4],
+                     alpha=columns[5], limits=columns[6].astype(np.int64),
+                     speed_mps=columns[7], turn_rate_rad_s=columns[8],
+                     wheel_commands=np.array(commands), is_driver_limited=np.array(limited),
+                     true_s_m=columns[9], true_lateral_m=columns[10])
+
+
+def _limit_names(bits: int) -> str:
+    names = [flag.name for flag in LimitFlag if flag and bits & flag]
+    return ", ".join(str(name) for name in names) or "none"
+
+
+def main(argv: list[str], prog: str = "epc-ros identify") -> int:
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    parser.add_argument("bag", type=Path, help="a run's bag directory")
+    parser.add_argument("--k-p", type=float, default=None,
+                        help="designed k_p (default: the run's params.yaml, else 1.0)")
+    parser.add_argument("--k-v", type=float, default=None,
+                        help="designed k_v (default: the run's params.yaml, else 2.0)")
+    args = parser.parse_args(argv)
+    from epc_ros.tools.rerun import controller_parameters, run_parameters_file
+
+    gains = controller_parameters(run_parameters_file(args.bag), [])["wheelchair"]
+    k_p = gains.k_p if args.k_p is None else args.k_p
+    k_v = gains.k_v if args.k_v is None else args.k_v
+    series = state_series_from_bag(args.bag)
+    fit = fit_lateral_response(series["s"], series["y"], series["heading_error"],
+                               series["curvature"], stiffness=k_p, damping=k_v,
+                               alpha=series["alpha_translation"],
+                               limits=series["limits_engaged"])
+    print(f"closed loop in path length (designed k_p = {k_p:g}, k_v = {k_v:g}):")
+    print(f"  a = {fit.stiffness:.3f} 1/m^2, b = {fit.damping:.3f} 1/m, "
+          f"residual {100 * fit.residual:.1f} %, {fit.samples} ticks")
+    print(f"  largest distance from the designed response: {1000 * fit.max_error_m:.1f} mm")
+    print(f"  limits in the fitted window: {_limit_names(fit.limits)}")
+    return 0
