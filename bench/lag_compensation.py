@@ -1,4 +1,4 @@
-"""Benchmark 8: the wheelchair's closed loop on its lagging drive, with and without lag compensation.
+"""Benchmark 8: the wheelchair on its lagging drive, with and without lag compensation.
 
 For ``wheelchair_line_guided`` and ``wheelchair_sine_guided`` (theta0 = 45 deg, k_p = k_v = 4,
 v <= 0.8 m/s) the simulated graph's chain runs in-process (``epc_ros.tools.identify.

@@ -331,3 +331,18 @@ def test_sensor_reading_shaped_into_the_base_frame_is_the_true_wrench_about_the_
 def test_bad_plant_parameters_are_rejected(factory, kwargs, field):
     with pytest.raises(ValueError, match=field):
         factory(**kwargs)
+
+
+def test_wheelchair_encoders_read_whole_counts():
+    params = WheelchairPlantParameters(encoder_counts_per_revolution=4096)
+    plant = WheelchairPlant(CHAIR, params)
+    plant.set_command(0, 0.5, -0.3)
+    _run(plant, 0.37, 0.01, lambda p: p.set_command(p.time_ns, 0.5, -0.3))
+    resolution = 2.0 * math.pi / 4096
+    counts = plant.encoder_positions / resolution
+    assert_allclose(counts, np.round(counts), atol=1e-9)
+    true = plant.wheel_positions
+    assert np.all(plant.encoder_positions <= true)
+    assert np.all(true - plant.encoder_positions < resolution)
+    exact = WheelchairPlant(CHAIR, WheelchairPlantParameters(encoder_counts_per_revolution=0))
+    assert_allclose(exact.encoder_positions, exact.wheel_positions, atol=0.0)

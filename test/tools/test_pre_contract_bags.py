@@ -40,3 +40,16 @@ def test_pre_contract_bag_reruns_to_its_recorded_commands(run, tmp_path):
     assert len(modes['rerun']) == RECORDED_TICKS[run]
     assert modes['rerun'] == modes['recorded']
     assert len(set(modes['recorded'])) > 1  # the run changed mode: not a standing vehicle
+
+
+def test_a_run_without_drive_parameters_reruns_without_lag_compensation(tmp_path):
+    # Old runs had no lag compensation: their params.yaml names no drive.*, so tau = 0.
+    old = FIXTURES / 'wheelchair_short_elastic' / 'params.yaml'
+    assert 'drive:' not in old.read_text()
+    assert rerun_tool.controller_parameters(old, [])['drive'].time_constant_s == 0.0
+    new = tmp_path / 'params.yaml'
+    new.write_text('controller:\n  ros__parameters:\n    drive:\n      time_constant_s: 0.12\n')
+    assert rerun_tool.controller_parameters(new, [])['drive'].time_constant_s == 0.12
+    assert rerun_tool.controller_parameters(None, [])['drive'].time_constant_s == 0.15
+    assert rerun_tool.controller_parameters(
+        old, ['drive.time_constant_s=0.2'])['drive'].time_constant_s == 0.2
