@@ -27,6 +27,7 @@ BENCHMARKS = (
     "control_rate",    # 5. achieved controller period at 100 Hz, 500 Hz, 1 kHz
     "lockstep",        # 6. lockstep graph: wall time per step against hops x floor
     "recorder",        # 7. lossless recording: whole graph, and a rate ramp
+    "lag_compensation",  # 8. wheelchair on its lagging drive: fitted loop, with and without
 )
 """Run order; `make soak` (memory, 10 minutes) is separate: bench/soak.py."""
 
