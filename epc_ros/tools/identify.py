@@ -1,5 +1,12 @@
 """`epc-ros identify`: how a run's closed loop responded, and the drive model that fits it.
 
+The drive fit (:func:`identify_drive`): for each wheel, the recorded commands (one per
+lockstep step, ``wheel_controller/commands``) are replayed through the plant's drive model,
+a gain g on the command, a first-order lag tau and an acceleration limit A, and (g, tau, A)
+are chosen by least squares so the simulated wheel angle matches the recorded encoder angle
+(``joint_states``) at every step. A limit the run never reached cannot be identified: the
+fit then says so and reports the largest acceleration the run needed instead.
+
 The response fit: take the ticks of ``/epc/state`` with alpha_translation = 0, y against s,
 resample uniformly in s (as many points as ticks), form y' and y'' by central differences,
 drop ``trim`` points at each end and fit y'' = -a y - b y' by least squares. A wheelchair
@@ -29,11 +36,19 @@ from epc_ros.core.control.driver_logic import DriverParameters, WheelDriver
 from epc_ros.core.control.path_following import LimitFlag
 from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry, WheelchairOdometry
 from epc_ros.core.input.input_shaping import JoystickShaper
+from epc_ros.core.kinematics.joints import WHEELCHAIR_JOINTS
 from epc_ros.core.sim.operator_model import operator_input
-from epc_ros.core.sim.plant_models import WheelchairPlant, WheelchairPlantParameters
+from epc_ros.core.sim.plant_models import (
+    WheelchairPlant,
+    WheelchairPlantParameters,
+    lagged_wheel,
+)
 from epc_ros.core.sim.simulation import second_order_response
 
 __all__ = [
+    "DriveFit",
+    "identify_drive",
+    "fit_drive",
     "ResponseFit",
     "fit_lateral_response",
     "state_series_from_bag",
@@ -215,6 +230,117 @@ def simulate_guided_run(scenario, controller_values: dict[str, Any], *,
                      true_s_m=columns[9], true_lateral_m=columns[10])
 
 
+@dataclasses.dataclass(frozen=True, slots=True)
+class DriveFit:
+    """One wheel's fitted drive model.
+
+    gain: wheel speed reached per commanded rad/s. time_constant_s: tau (s).
+    max_acceleration_rad_per_s2: A, or None when the run never reached it.
+    needed_acceleration_rad_per_s2: the largest |acceleration| of the fitted response.
+    rms_error_rad: RMS of simulated - recorded wheel angle. steps: steps used.
+    """
+
+    gain: float
+    time_constant_s: float
+    max_acceleration_rad_per_s2: float | None
+    needed_acceleration_rad_per_s2: float
+    rms_error_rad: float
+    steps: int
+
+
+def _wheel_response(commands: np.ndarray, spans_s: np.ndarray, gain: float, tau_s: float,
+                    limit: float) -> tuple[np.ndarray, float]:
+    """Angles travelled (cumulative, from 0 at rest) and the largest |acceleration|."""
+    angles = np.empty(commands.size + 1)
+    angles[0] = 0.0
+    speed = angle = needed = 0.0
+    for index, (command, span) in enumerate(zip(commands.tolist(), spans_s.tolist())):
+        end, travelled = lagged_wheel(speed, gain * command, span, tau_s, limit)
+        if span > 0.0:
+            needed = max(needed, abs(end - speed) / span)
+        speed = end
+        angle += travelled
+        angles[index + 1] = angle
+    return angles, needed
+
+
+def identify_drive(bag: Path, *, namespace: str = "") -> dict[str, DriveFit]:
+    """Fit (gain, tau, A) per drive wheel to a lockstep run's commands and encoder angles.
+
+    Raises:
+        ValueError: too few commands or joint states, or the wheel joints are missing.
+    """
+    from epc_ros.bag.reader import BagReader
+
+    prefix = f"/{namespace.strip('/')}" if namespace.strip("/") else ""
+    command_topic = f"{prefix}/wheel_controller/commands"
+    joint_topic = f"{prefix}/joint_states"
+    commands: list[list[float]] = []
+    stamps: list[int] = []
+    angles: list[list[float]] = []
+    with BagReader(bag) as reader:
+        for record in reader.messages([command_topic, joint_topic]):
+            message = record.message
+            if record.topic == command_topic:
+                commands.append([float(value) for value in message.data])
+                continue
+            names = list(message.name)
+            if not all(name in names for name in WHEELCHAIR_JOINTS):
+                raise ValueError(f"{bag}: {joint_topic} lacks {WHEELCHAIR_JOINTS}")
+            stamps.append(message.header.stamp.sec * NS_PER_S + message.header.stamp.nanosec)
+            angles.append([float(message.position[names.index(name)])
+                           for name in WHEELCHAIR_JOINTS])
+    return fit_drive(np.asarray(commands, dtype=float).reshape(-1, 2),
+                     np.asarray(stamps, dtype=np.int64), np.asarray(angles, dtype=float))
+
+
+def fit_drive(commands: np.ndarray, stamps_ns: np.ndarray,
+              angles_rad: np.ndarray) -> dict[str, DriveFit]:
+    """Fit (gain, tau, A) per wheel: lockstep, command k is held from stamp k to stamp k + 1.
+
+    Args:
+        commands: (K, 2) commanded (left, right) wheel speeds (rad/s), one per step.
+        stamps_ns: (M,) the encoder samples' stamps (ns), M >= K ... K + 1.
+        angles_rad: (M, 2) recorded cumulative (left, right) wheel angles (rad).
+
+    Raises:
+        ValueError: fewer than 10 steps with both a command and the next encoder sample.
+    """
+    from scipy.optimize import least_squares
+
+    steps = min(len(commands), len(stamps_ns) - 1)
+    if steps < 10:
+        raise ValueError(f"{steps} commanded steps with encoder angles, need >= 10")
+    spans_s = np.diff(np.asarray(stamps_ns[:steps + 1], dtype=np.int64)) / NS_PER_S
+    recorded = np.asarray(angles_rad[:steps + 1])
+    held = np.asarray(commands[:steps])
+    fits = {}
+    for wheel, joint in enumerate(WHEELCHAIR_JOINTS):
+        target = recorded[:, wheel] - recorded[0, wheel]
+        command = held[:, wheel]
+
+        def misfit(x, command=command, target=target):
+            simulated, _ = _wheel_response(command, spans_s, x[0], x[1], x[2])
+            return simulated - target
+
+        # A few starts: a low acceleration limit can mimic a long lag (a local minimum).
+        result = min((least_squares(misfit, x0=[1.0, tau_start, limit_start],
+                                    bounds=([0.2, 1e-3, 0.1], [5.0, 2.0, 1e3]),
+                                    x_scale=[0.1, 0.05, 1.0], diff_step=1e-4)
+                      for tau_start in (0.05, 0.3) for limit_start in (3.0, 30.0)),
+                     key=lambda candidate: candidate.cost)
+        gain, tau, limit = (float(value) for value in result.x)
+        _, needed = _wheel_response(command, spans_s, gain, tau, limit)
+        _, free = _wheel_response(command, spans_s, gain, tau, 1e6)
+        reached = free > 1.02 * limit  # the unlimited lag would have needed more than A
+        fits[joint] = DriveFit(
+            gain=gain, time_constant_s=tau,
+            max_acceleration_rad_per_s2=limit if reached else None,
+            needed_acceleration_rad_per_s2=needed,
+            rms_error_rad=float(np.sqrt(np.mean(result.fun**2))), steps=steps)
+    return fits
+
+
 def _limit_names(bits: int) -> str:
     names = [flag.name for flag in LimitFlag if flag and bits & flag]
     return ", ".join(str(name) for name in names) or "none"
@@ -227,6 +353,9 @@ def main(argv: list[str], prog: str = "epc-ros identify") -> int:
                         help="designed k_p (default: the run's params.yaml, else 1.0)")
     parser.add_argument("--k-v", type=float, default=None,
                         help="designed k_v (default: the run's params.yaml, else 2.0)")
+    parser.add_argument("--drive", action="store_true",
+                        help="also fit each wheel's drive gain, time constant and acceleration "
+                        "limit to the recorded commands and encoder angles (lockstep runs)")
     args = parser.parse_args(argv)
     from epc_ros.tools.rerun import controller_parameters, run_parameters_file
 
@@ -243,4 +372,16 @@ def main(argv: list[str], prog: str = "epc-ros identify") -> int:
           f"residual {100 * fit.residual:.1f} %, {fit.samples} ticks")
     print(f"  largest distance from the designed response: {1000 * fit.max_error_m:.1f} mm")
     print(f"  limits in the fitted window: {_limit_names(fit.limits)}")
+    if args.drive:
+        print("drive model per wheel (simulated on the recorded commands, matched to the "
+              "recorded encoder angles):")
+        for joint, drive in identify_drive(args.bag).items():
+            limit = (f"{drive.max_acceleration_rad_per_s2:.2f} rad/s^2"
+                     if drive.max_acceleration_rad_per_s2 is not None else
+                     f"not reached (the run needed at most "
+                     f"{drive.needed_acceleration_rad_per_s2:.2f} rad/s^2)")
+            print(f"  {joint}: gain {drive.gain:.4f}, time constant "
+                  f"{1000 * drive.time_constant_s:.1f} ms, acceleration limit {limit}; "
+                  f"RMS angle error {1000 * drive.rms_error_rad:.2f} mrad over "
+                  f"{drive.steps} steps")
     return 0

@@ -109,3 +109,34 @@ def test_compensation_is_robust_to_a_wrong_time_constant(ratio):
         assert lead_error < plain_error
     else:
         assert lead_error <= 1.5 * plain_error
+
+
+@pytest.mark.parametrize("gain, tau, limit", [(1.0, 0.15, 6.0), (0.9, 0.25, 2.5)])
+def test_drive_fit_recovers_the_simulated_drive(gain, tau, limit):
+    from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
+    from epc_ros.core.sim.plant_models import WheelchairPlant
+    from epc_ros.tools.identify import fit_drive
+
+    params = WheelchairPlantParameters(motor_time_constant_s=tau,
+                                       max_wheel_acceleration_rad_per_s2=limit)
+    base = WheelchairPlant(WheelchairGeometry(), params)
+    step_ns = 10_000_000
+    commands, stamps, angles = [], [], []
+    for index in range(400):
+        t = index * 0.01
+        step = 2.0 if (t > 1.5 and limit < 6.0) else 0.0  # 2 rad/s / tau needs > 2.5 rad/s^2
+        wanted = np.array([2.0 * np.sin(0.8 * t), 1.5 * (1.0 - np.cos(1.1 * t)) + step])
+        stamps.append(base.time_ns)
+        angles.append(base.encoder_positions)
+        commands.append(wanted)
+        base.set_command(base.time_ns, *(gain * wanted))
+        base.step(step_ns / 1e9)
+    fits = fit_drive(np.array(commands), np.array(stamps), np.array(angles))
+    for fit in fits.values():
+        assert fit.gain == pytest.approx(gain, rel=0.01)
+        assert fit.time_constant_s == pytest.approx(tau, abs=0.005)
+    right = fits["right_wheel_joint"]
+    if limit < 6.0:
+        assert right.max_acceleration_rad_per_s2 == pytest.approx(limit, rel=0.03)
+    else:
+        assert right.max_acceleration_rad_per_s2 is None

@@ -31,6 +31,7 @@ from epc_ros.core.parameters import parameter, validate_parameters
 __all__ = [
     "WheelchairPlantParameters",
     "WheelchairPlant",
+    "lagged_wheel",
     "ScooterPlantParameters",
     "ScooterPlant",
 ]
@@ -94,10 +95,14 @@ class WheelchairPlantParameters:
         validate_parameters(self)
 
 
-def _lagged_wheel(
+def lagged_wheel(
     speed: float, target: float, dt_s: float, time_constant_s: float, accel_limit: float
 ) -> tuple[float, float]:
-    """Exact end speed and angle travelled of an acceleration-limited first-order lag."""
+    """Exact end speed and angle travelled of an acceleration-limited first-order lag.
+
+    One wheel of the simulated drive over ``dt_s`` toward ``target`` (rad/s, rad, s); also
+    what ``epc-ros identify`` replays recorded commands through.
+    """
     error = target - speed
     direction = 1.0 if error >= 0.0 else -1.0
     knee = accel_limit * time_constant_s
@@ -241,7 +246,7 @@ class WheelchairPlant:
                         self._speeds[wheel], span_s, self._params.max_wheel_acceleration_rad_per_s2
                     )
                 else:
-                    speed, angle = _lagged_wheel(
+                    speed, angle = lagged_wheel(
                         self._speeds[wheel],
                         self._command[wheel],
                         span_s,
