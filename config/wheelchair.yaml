@@ -11,8 +11,9 @@ controller:
       k_p: 4.0
       k_v: 4.0
       k_f: 4.0
-    # The drive's response, which the wheelchair's lag compensation inverts (the simulated
-    # plant's wheelchair_plant defaults); time_constant_s: 0.0 switches the compensation off.
+    # The drive's response, which the lag compensation inverts (the simulated plant's
+    # defaults; 0.0 s switches it off). Spelled out although they are the defaults: a run's
+    # params.yaml then records that it ran compensated (`rerun` of one without drive.*: 0 s).
     drive:
       time_constant_s: 0.15
       max_wheel_acceleration_rad_per_s2: 6.0

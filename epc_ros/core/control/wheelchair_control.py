@@ -28,15 +28,19 @@ through tau * omega_i-dot = omega_i_cmd - omega_i, with |omega_i-dot| <= A. The 
 tau v-dot = v_cmd - v and tau w-dot = w_cmd - w. The closed loop in eta sees only the
 curvature of the motion, kappa = w / v (y'' above is a function of kappa and the state), so
 the design holds when w(t) = v(t) kappa_d(state(t)) with v the speed the base really has.
-Inverting the lag, q_cmd = q_d + tau q_d-dot for q in {v, w}, leaves the error
-e = q - q_d with tau e-dot = -e: zero from rest, and it stays zero. Both need it: with only
-w compensated the base still lags in speed (v < v_d while speeding up), the curvature
-driven is kappa_d v_d / v, not kappa_d, and the loop is stiffer than designed exactly
-while it converges. So v_cmd = v_d + tau a_d (v_d, a_d: the speed profile and its
-acceleration, both known exactly) and w_cmd = w_d + tau w_d-dot with
-    w_d-dot = a_d kappa_d + v_d kappa_d-dot,
-kappa_d-dot by the chain rule along the unicycle kinematics under the motion designed
-(w = w_d), never from a difference across ticks:
+The speed lags too, so it matters: with w compensated against the commanded speed v_d, the
+base drives kappa_d v_d / v, too sharp while it speeds up (v < v_d), just when the loop
+converges. Two cures: invert the speed lag as well (v_cmd = v_d + tau v_d-dot), or evaluate
+the law at the speed the base has. The controller's speed profile is jerk-limited only on
+the way up: its acceleration drops to 0 in one tick when the target is reached, so the
+inverse v_cmd would step by tau * a there, which the driver's rate limits clip. Hence the
+second: the controller runs the drive model on its own speed commands (the commanded speed
+held over each tick, solved exactly), evaluates the law at that speed v with v-dot =
+(v_cmd - v)/tau, leaves the speed command as it is and commands w_cmd = w_d + tau w_d-dot.
+Inverting the lag this way leaves the error e = w - w_d with tau e-dot = -e: zero from rest,
+and it stays zero. w_d-dot = v-dot kappa_d + v kappa_d-dot, kappa_d-dot by the chain rule
+along the unicycle kinematics under the motion designed (w = w_d), never from a difference
+across ticks:
     s-dot = v cos(theta)/d,  y-dot = v sin(theta),  theta-dot = w_d - c s-dot,
     c-dot = g s-dot,  g-dot = h s-dot (h = dg/ds),  d-dot = -(c-dot y + c y-dot),
     y'-dot = s' (d-dot tan(theta) + d theta-dot / cos^2(theta)),
@@ -48,11 +52,11 @@ and with C = cos(theta), S = sin(theta):
                 - 2 g y S C^2 d-dot/d^3.
 alpha and F_perp are held over the tick (their rates are the person's, not the vehicle's).
 The turn-rate lead is left out where the linearizing law is not what commands the turn
-(reaching law, turn-rate or lateral-acceleration limit, clamped d); the speed lead stays.
-Saturation: the inverse asks each wheel for alpha_i = (a_d -+ w_d-dot b/2)/r; a lagging drive
-gives at most A (its lag saturates once |omega_cmd - omega| > tau A), so each wheel's lead
-tau alpha_i is clipped to +-tau A and LimitFlag.DRIVE_ACCELERATION is set. With tau = 0
-the caller skips the compensation: the command is the law's, bit for bit.
+(reaching law, turn-rate or lateral-acceleration limit, clamped d).
+Saturation: the motion asks each wheel for (v-dot -+ w_d-dot b/2)/r; the drive gives at most
+A (its lag saturates once |omega_cmd - omega| > tau A), so |w_d-dot| is capped at
+2 (A r - |v-dot|)/b in the lead and LimitFlag.DRIVE_ACCELERATION is set. With tau = 0 the
+caller skips all of this: the command is the law's at the commanded speed, bit for bit.
 """
 
 from __future__ import annotations
