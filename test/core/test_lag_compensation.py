@@ -156,3 +156,10 @@ def test_drive_parameters_are_validated():
         DriveParameters(time_constant_s=-0.1)
     with pytest.raises(ValueError, match="max_wheel_acceleration_rad_per_s2"):
         DriveParameters(max_wheel_acceleration_rad_per_s2=0.0)
+
+
+def test_the_controllers_curvature_table_gives_dg_ds():
+    controller = ElasticPathController(ControllerParameters(), path=SINE)
+    for s in (0.3, 2.0, 5.5, 9.1):
+        assert controller._curvature_acceleration(s) == pytest.approx(
+            _curvature_acceleration(SINE, s), rel=1e-3, abs=1e-4)

@@ -82,9 +82,10 @@ distances would also overflow the projection)."""
 MAX_BRAKE_PERIOD_S = 0.1
 """Longest time one braking step covers (s); see ElasticPathController.step."""
 
-CURVATURE_DIFFERENCE_STEP_M = 1e-3
-"""Half-width (m) of the central difference of the path's g = dc/ds that gives h = dg/ds for
-the wheelchair's lag compensation (a property of the path's geometry, not of the motion)."""
+CURVATURE_TABLE_SPACING_M = 0.01
+"""Spacing (m) of the table of h = dg/ds the wheelchair's lag compensation reads: g = dc/ds
+sampled once per path and differenced centrally (a property of the path, not of the motion;
+sampling the path twice per tick would cost several times the tick)."""
 
 
 class VehicleKind(str, enum.Enum):
@@ -340,6 +341,9 @@ class ElasticPathController:
         self.path = path
         if path is not None:
             path.prepare_search()
+        self._curvature_table: tuple[object, np.ndarray, np.ndarray] | None = None
+        if path is not None and self.vehicle is VehicleKind.WHEELCHAIR:
+            self._curvature_acceleration(0.0)  # its table, now rather than on a tick
         self.locked = False
         self.manual = False
         self._armed = False
@@ -358,6 +362,8 @@ class ElasticPathController:
         if path is not None:
             path.prepare_search()
         self.path = path
+        if path is not None and self.vehicle is VehicleKind.WHEELCHAIR:
+            self._curvature_acceleration(0.0)  # its table, now rather than on a tick
         self._s_hint = None
         self._armed = False
 
@@ -597,11 +603,19 @@ class ElasticPathController:
         self._drive_speed_mps = commanded + (self._drive_speed_mps - commanded) * decay
 
     def _curvature_acceleration(self, s_m: float) -> float:
-        """h = dg/ds of the guiding path at ``s_m`` (1/m^3), by a central difference of g."""
-        step = CURVATURE_DIFFERENCE_STEP_M
-        ahead = self.path.sample(s_m + step).curvature_rate_per_m2
-        behind = self.path.sample(s_m - step).curvature_rate_per_m2
-        return (float(ahead) - float(behind)) / (2.0 * step)
+        """h = dg/ds of the guiding path at ``s_m`` (1/m^3), from the path's table."""
+        table = self._curvature_table
+        if table is None or table[0] is not self.path:
+            length = self.path.length_m
+            count = max(int(math.ceil(length / CURVATURE_TABLE_SPACING_M)) + 1, 3)
+            nodes = np.linspace(0.0, length, count)
+            rates = np.asarray(self.path.sample(nodes).curvature_rate_per_m2, dtype=float)
+            table = (self.path, nodes, np.gradient(rates, nodes))
+            self._curvature_table = table
+        _, nodes, values = table
+        if self.path.is_closed:
+            s_m = s_m % float(nodes[-1])
+        return float(np.interp(s_m, nodes, values))
 
     def _scooter_output(self, now_ns, input_stamp, state, pose, intent, steering, period_s,
                         end_of_path) -> ControllerOutput:
