@@ -11,6 +11,12 @@
       k_p: 4.0
       k_v: 4.0
       k_f: 4.0
+    # The drive's response, which the lag compensation inverts (the simulated plant's
+    # defaults; 0.0 s switches it off). Spelled out although they are the defaults: a run's
+    # params.yaml then records that it ran compensated (`rerun` of one without drive.*: 0 s).
+    drive:
+      time_constant_s: 0.15
+      max_wheel_acceleration_rad_per_s2: 6.0
     # Joystick axes are in [-1, 1]: the elastic surface in joystick units.
     elastic_translation:
       threshold: 0.15

@@ -49,7 +49,13 @@ from epc_ros.core.control.scooter_control import (
     integrate_steering,
     scooter_law,
 )
-from epc_ros.core.control.wheelchair_control import WheelchairControlParameters, wheelchair_law
+from epc_ros.core.control.wheelchair_control import (
+    DriveParameters,
+    WheelchairControlParameters,
+    compensate_drive_lag,
+    wheelchair_law,
+)
+from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
 from epc_ros.core.kinematics.joints import STEERING_JOINTS
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry, motion_from_steering
 from epc_ros.core.parameters import parameter, parameter_schema
@@ -76,6 +82,11 @@ distances would also overflow the projection)."""
 
 MAX_BRAKE_PERIOD_S = 0.1
 """Longest time one braking step covers (s); see ElasticPathController.step."""
+
+CURVATURE_TABLE_SPACING_M = 0.01
+"""Spacing (m) of the table of h = dg/ds the wheelchair's lag compensation reads: g = dc/ds
+sampled once per path and differenced centrally (a property of the path, not of the motion;
+sampling the path twice per tick would cost several times the tick)."""
 
 
 SPLAY_LEAD_S = 0.03
@@ -322,6 +333,8 @@ class ElasticPathController:
         elastic_translation: ElasticParameters | None = None,
         elastic_rotation: ElasticParameters | None = None,
         orientation: OrientationProfile | None = None,
+        drive: DriveParameters | None = None,
+        wheelchair_geometry: WheelchairGeometry | None = None,
         path=None,
     ) -> None:
         self.params = params
@@ -331,9 +344,14 @@ class ElasticPathController:
         self.elastic_translation = elastic_translation or ElasticParameters()
         self.elastic_rotation = elastic_rotation or ElasticParameters()
         self.orientation = orientation or OrientationProfile()
+        self.drive = drive or DriveParameters()
+        self.wheelchair_geometry = wheelchair_geometry or WheelchairGeometry()
         self.path = path
         if path is not None:
             path.prepare_search()
+        self._curvature_table: tuple[object, np.ndarray, np.ndarray] | None = None
+        if path is not None and self.vehicle is VehicleKind.WHEELCHAIR:
+            self._curvature_acceleration(0.0)  # its table, now rather than on a tick
         self.locked = False
         self.manual = False
         self._armed = False
@@ -344,6 +362,7 @@ class ElasticPathController:
         self._brake_period_s = 0.0
         self._brake_onset: tuple[int, float] | None = None
         self._brake_speeds: collections.deque[tuple[int, float]] = collections.deque()
+        self._drive_speed_mps = 0.0
 
     # ----------------------------------------------------------------- configuration
     def set_path(self, path) -> None:
@@ -353,6 +372,8 @@ class ElasticPathController:
         if path is not None:
             path.prepare_search()
         self.path = path
+        if path is not None and self.vehicle is VehicleKind.WHEELCHAIR:
+            self._curvature_acceleration(0.0)  # its table, now rather than on a tick
         self._s_hint = None
         self._armed = False
 
@@ -365,7 +386,7 @@ class ElasticPathController:
                 self.params = value
                 self._speed._params = value
             elif name in ("wheelchair", "scooter", "elastic_translation", "elastic_rotation",
-                          "orientation"):
+                          "orientation", "drive", "wheelchair_geometry"):
                 setattr(self, name, value)
             else:
                 raise ValueError(f"unknown parameter schema {name!r}")
@@ -398,6 +419,7 @@ class ElasticPathController:
         self._last_tick_ns = now_ns
         self._brake_period_s = min(elapsed_s if elapsed_s > 0.0 else period_s,
                                    MAX_BRAKE_PERIOD_S)
+        self._advance_drive_model(elapsed_s)
         input_stamp = None
         for sample in (pose, intent, steering):
             if sample is not None and (input_stamp is None or sample.stamp_ns > input_stamp):
@@ -591,8 +613,23 @@ class ElasticPathController:
         if end_of_path and target >= 0.0:
             target = 0.0
         speed, shaped = self._speed.track(target, period_s)
-        command = wheelchair_law(state, speed, f_perp, alpha_1, self.wheelchair)
-        limits |= int(command.limits)
+        tau = self.drive.time_constant_s
+        if tau > 0.0:
+            # The law at the speed the drive really has (its lag model), not the one
+            # commanded; the turn rate then leads by tau (wheelchair_control docstring).
+            base_speed = self._drive_speed_mps
+            command = wheelchair_law(state, base_speed, f_perp, alpha_1, self.wheelchair)
+            lead = compensate_drive_lag(
+                state, command, speed_mps=base_speed,
+                acceleration_mps2=(speed - base_speed) / tau, alpha=alpha_1,
+                curvature_acceleration_per_m3=self._curvature_acceleration(float(state.s_m)),
+                params=self.wheelchair, drive=self.drive, geometry=self.wheelchair_geometry)
+            turn_command = lead.turn_rate_rad_s
+            limits |= int(command.limits) | lead.limits
+        else:
+            command = wheelchair_law(state, speed, f_perp, alpha_1, self.wheelchair)
+            turn_command = float(command.turn_rate_rad_s)
+            limits |= int(command.limits)
         mode = Mode.ELASTIC if alpha_1 > 0.0 else Mode.GUIDED
         reason = ""
         if end_of_path and speed == 0.0:
@@ -603,8 +640,34 @@ class ElasticPathController:
             heading_error_rad=float(state.heading_error_rad),
             curvature_per_m=float(state.curvature_per_m), speed_mps=speed,
             alpha_translation=alpha_1, normal_input=f_perp, u_y=float(command.u),
-            turn_rate_rad_s=float(command.turn_rate_rad_s), limits=int(limits),
+            turn_rate_rad_s=turn_command, limits=int(limits),
             end_of_path=bool(end_of_path))
+
+    def _advance_drive_model(self, elapsed_s: float) -> None:
+        """Move the drive model's speed on by ``elapsed_s`` under the speed last commanded
+        (held since the last tick): tau v-dot = v_cmd - v, solved exactly."""
+        tau = self.drive.time_constant_s
+        commanded = self._speed.speed_mps
+        if tau <= 0.0:
+            self._drive_speed_mps = commanded
+            return
+        decay = math.exp(-elapsed_s / tau)
+        self._drive_speed_mps = commanded + (self._drive_speed_mps - commanded) * decay
+
+    def _curvature_acceleration(self, s_m: float) -> float:
+        """h = dg/ds of the guiding path at ``s_m`` (1/m^3), from the path's table."""
+        table = self._curvature_table
+        if table is None or table[0] is not self.path:
+            length = self.path.length_m
+            count = max(int(math.ceil(length / CURVATURE_TABLE_SPACING_M)) + 1, 3)
+            nodes = np.linspace(0.0, length, count)
+            rates = np.asarray(self.path.sample(nodes).curvature_rate_per_m2, dtype=float)
+            table = (self.path, nodes, np.gradient(rates, nodes))
+            self._curvature_table = table
+        _, nodes, values = table
+        if self.path.is_closed:
+            s_m = s_m % float(nodes[-1])
+        return float(np.interp(s_m, nodes, values))
 
     def _scooter_output(self, now_ns, input_stamp, state, pose, intent, steering, period_s,
                         end_of_path) -> ControllerOutput:
@@ -675,6 +738,8 @@ CONTROLLER_SCHEMAS = {
     "elastic_translation": ElasticParameters,
     "elastic_rotation": ElasticParameters,
     "orientation": OrientationProfile,
+    "drive": DriveParameters,
+    "wheelchair_geometry": WheelchairGeometry,
 }
 """Every parameter of the controller node, by ROS prefix (the node declares these, the
 offline re-run reads them, README's table is generated from them)."""

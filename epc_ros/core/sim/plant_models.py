@@ -30,6 +30,7 @@ from epc_ros.core.parameters import parameter, parameter_schema
 __all__ = [
     "WheelchairPlantParameters",
     "WheelchairPlant",
+    "lagged_wheel",
     "ScooterPlantParameters",
     "ScooterPlant",
 ]
@@ -82,12 +83,22 @@ class WheelchairPlantParameters:
         description="Without a new command for this long the base brakes to a stop by "
         "itself, at the acceleration limit.",
     )
+    encoder_counts_per_revolution: int = parameter(
+        4096,
+        minimum=0,
+        description="Resolution of each wheel encoder: the angle read is a whole number of "
+        "counts (floor); 0 reads the exact angle.",
+    )
 
 
-def _lagged_wheel(
+def lagged_wheel(
     speed: float, target: float, dt_s: float, time_constant_s: float, accel_limit: float
 ) -> tuple[float, float]:
-    """Exact end speed and angle travelled of an acceleration-limited first-order lag."""
+    """Exact end speed and angle travelled of an acceleration-limited first-order lag.
+
+    One wheel of the simulated drive over ``dt_s`` toward ``target`` (rad/s, rad, s); also
+    what ``epc-ros identify`` replays recorded commands through.
+    """
     error = target - speed
     direction = 1.0 if error >= 0.0 else -1.0
     knee = accel_limit * time_constant_s
@@ -126,7 +137,8 @@ class WheelchairPlant:
     acceleration is capped, solved exactly over any step. If no command arrives for
     ``command_timeout_s`` the base stops by itself: both wheels brake at the acceleration
     limit. The pose advances by the SE(2) exponential of the step's mean twist, which is
-    exactly what the wheel encoders imply, so odometry on this plant is exact.
+    exactly what the true wheel angles imply, so odometry on them is exact; the encoders
+    (:attr:`encoder_positions`) read those angles in whole counts.
     """
 
     def __init__(
@@ -170,8 +182,17 @@ class WheelchairPlant:
 
     @property
     def wheel_positions(self) -> FloatArray:
-        """Cumulative ``(left, right)`` wheel angles (rad), what the encoders read."""
+        """True cumulative ``(left, right)`` wheel angles (rad)."""
         return self._positions.copy()
+
+    @property
+    def encoder_positions(self) -> FloatArray:
+        """What the encoders read: :attr:`wheel_positions` floored to whole counts (rad)."""
+        counts = self._params.encoder_counts_per_revolution
+        if counts == 0:
+            return self._positions.copy()
+        resolution = 2.0 * math.pi / counts
+        return np.floor(self._positions / resolution) * resolution
 
     @property
     def is_timed_out(self) -> bool:
@@ -221,7 +242,7 @@ class WheelchairPlant:
                         self._speeds[wheel], span_s, self._params.max_wheel_acceleration_rad_per_s2
                     )
                 else:
-                    speed, angle = _lagged_wheel(
+                    speed, angle = lagged_wheel(
                         self._speeds[wheel],
                         self._command[wheel],
                         span_s,
