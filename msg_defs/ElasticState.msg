@@ -20,6 +20,27 @@ uint32 LIMIT_SPEED=16
 uint32 LIMIT_CURVATURE_SINGULARITY=32
 uint32 LIMIT_NO_AUTHORITY=64
 
+# reason_code: why a tick is FAULT or STOPPED, as data (fault_reason says it for a person).
+uint8 REASON_NONE=0
+uint8 REASON_NO_PATH=1
+uint8 REASON_NO_POSE=2
+uint8 REASON_POSE_STALE=3
+uint8 REASON_POSE_IN_FUTURE=4
+uint8 REASON_POSE_NOT_FINITE=5
+uint8 REASON_POSE_IMPLAUSIBLE=6
+uint8 REASON_ODOMETRY_REJECTED=7
+uint8 REASON_NO_INTENT=8
+uint8 REASON_INTENT_STALE=9
+uint8 REASON_INTENT_IN_FUTURE=10
+uint8 REASON_INTENT_NOT_FINITE=11
+uint8 REASON_NO_STEERING=12
+uint8 REASON_STEERING_STALE=13
+uint8 REASON_STEERING_NOT_FINITE=14
+uint8 REASON_WAITING_FOR_NEUTRAL=20
+uint8 REASON_LOCKED=21
+uint8 REASON_INPUT_DISABLED=22
+uint8 REASON_END_OF_PATH=23
+
 std_msgs/Header header               # frame_id: the path's frame; stamp: the tick's time
 float64 s                            # m, arc length of the projection (unwrapped on closed paths)
 float64 y                            # m, signed distance from the path, + = left of the path
@@ -34,6 +55,7 @@ float64 torque_input                 # the handle torque (N*m) used for alpha_ro
 uint8 normal_input_method            # METHOD_* constant
 uint8 mode                           # GUIDED, ELASTIC, STOPPED, FAULT or MANUAL
 string fault_reason                  # empty unless mode is FAULT or STOPPED
+uint8 reason_code                    # REASON_* constant (REASON_NONE unless FAULT or STOPPED)
 float64 u_y                          # 1/m, commanded y'' in path length
 float64 u_theta                      # rad/m^2, commanded orientation_error''
 float64 front_wheel_angle            # rad, Scooter: commanded front wheel angle

@@ -121,6 +121,7 @@ def elastic_state_message(output: ControllerOutput, *, frame_id: str, method: in
     message.normal_input_method = method
     message.mode = int(output.mode)
     message.fault_reason = output.fault_reason
+    message.reason_code = int(output.reason_code)
     message.u_y = output.u_y
     message.u_theta = output.u_theta
     message.front_wheel_angle = output.front_wheel_angle_rad

@@ -35,7 +35,7 @@ from typing import Any, Callable
 import numpy as np
 import yaml
 
-from epc_ros.core.control.controller import ControllerParameters, Mode
+from epc_ros.core.control.controller import ControllerParameters, Mode, ReasonCode
 from epc_ros.core.control.driver_logic import DriverParameters
 from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
@@ -191,7 +191,7 @@ class SimClock:
         self._node.create_subscription(Odometry, names.GROUND_TRUTH, self._on_truth, STREAM)
         # Readiness of restarted nodes: on the graph is not enough (a loaded machine takes
         # seconds from there to the first output).
-        self.state_reason: str | None = None
+        self.state_reason: ReasonCode | None = None
         self.wheel_commands = 0
         self._waiting_since_s: float | None = None
         self._auto_neutral: tuple[str, float] | None = None
@@ -219,8 +219,8 @@ class SimClock:
         return self.now_s
 
     def _on_state(self, message) -> None:
-        self.state_reason = message.fault_reason
-        if message.fault_reason not in WAITING_FOR_THE_PERSON:
+        self.state_reason = ReasonCode(message.reason_code)
+        if self.state_reason not in WAITING_FOR_THE_PERSON:
             self._waiting_since_s = None
         elif self._waiting_since_s is None:
             self._waiting_since_s = self.now_s
@@ -248,7 +248,7 @@ class SimClock:
     def is_ready(self, node: str, since: dict) -> bool:
         """Whether a restarted node produces output again (``since``: counts at restart)."""
         if node == "controller":
-            return self.state_reason == "waiting for a neutral input"
+            return self.state_reason is ReasonCode.WAITING_FOR_NEUTRAL
         if node == "driver":
             return self.wheel_commands > since["wheel_commands"]
         return self.has_node(node)
@@ -339,7 +339,7 @@ AUTO_NEUTRAL_AFTER_S = 2.5
 lets go (see SimClock.enable_auto_neutral); longer than any scheduled fault and its neutral
 window, so the schedule's own recoveries come first."""
 
-WAITING_FOR_THE_PERSON = ("waiting for a neutral input", "input not enabled")
+WAITING_FOR_THE_PERSON = frozenset({ReasonCode.WAITING_FOR_NEUTRAL, ReasonCode.INPUT_DISABLED})
 """The controller's reasons for standing until the input has been neutral."""
 
 REJOIN_TIMEOUT_S = 30.0

@@ -200,6 +200,7 @@ def _state_message(output: ControllerOutput, frame_id: str, method: int, builder
     return types["epc_ros_msgs/msg/ElasticState"](
         header=header(output.stamp_ns, frame_id), normal_input_method=int(method),
         mode=int(output.mode), fault_reason=output.fault_reason,
+        reason_code=int(output.reason_code),
         limits_engaged=int(output.limits), end_of_path=bool(output.end_of_path),
         input_stamp=stamp(output.input_stamp_ns), **values)
 

@@ -53,3 +53,17 @@ def test_constants_match():
     ours = store.types['epc_ros_msgs/msg/ElasticState']
     for constant in ('GUIDED', 'FAULT', 'METHOD_PROJECTED', 'LIMIT_NO_AUTHORITY'):
         assert getattr(ElasticState, constant) == getattr(ours, constant)
+
+
+def test_every_reason_code_is_an_elastic_state_constant():
+    """ReasonCode (core) and ElasticState's REASON_* (msg_defs) are one list, both ways."""
+    from epc_ros_msgs.msg import ElasticState
+
+    from epc_ros.core.control.controller import ReasonCode
+
+    ours = build_typestore().types['epc_ros_msgs/msg/ElasticState']
+    for code in ReasonCode:
+        assert getattr(ElasticState, f'REASON_{code.name}') == int(code)
+        assert getattr(ours, f'REASON_{code.name}') == int(code)
+    declared = {name for name in dir(ElasticState) if name.startswith('REASON_')}
+    assert declared == {f'REASON_{code.name}' for code in ReasonCode}

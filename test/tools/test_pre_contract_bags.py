@@ -53,3 +53,17 @@ def test_a_run_without_drive_parameters_reruns_without_lag_compensation(tmp_path
     assert rerun_tool.controller_parameters(None, [])['drive'].time_constant_s == 0.15
     assert rerun_tool.controller_parameters(
         old, ['drive.time_constant_s=0.2'])['drive'].time_constant_s == 0.2
+
+
+@pytest.mark.parametrize('run', sorted(RECORDED_TICKS))
+def test_pre_contract_bag_still_reports(run, tmp_path, capsys):
+    """Recorded before ElasticState gained reason_code: the run summary and `epc-ros report`
+    read it with the bag's own definition (fault_ticks from its modes)."""
+    from epc_ros.core.sim.scenario import load_scenario
+    from epc_ros.tools import report
+    from epc_ros.tools.run_report import summarize_run
+
+    directory = FIXTURES / run
+    summary = summarize_run(directory / 'bag', load_scenario(directory / 'scenario.yaml'))
+    assert summary['ticks'] == RECORDED_TICKS[run] and summary['fault_ticks'] == 0
+    assert report.main([str(directory / 'bag'), '--out', str(tmp_path / 'report')]) == 0

@@ -105,7 +105,7 @@ def test_bag_without_path_definition_says_so(tmp_path, capsys):
     header = types['std_msgs/msg/Header'](
         stamp=types['builtin_interfaces/msg/Time'](sec=0, nanosec=0), frame_id='odom')
     fields = {name: 0.0 for name in rerun_tool.STATE_FIELDS}
-    message = state(header=header, normal_input_method=3, mode=2, fault_reason='',
+    message = state(header=header, normal_input_method=3, mode=2, fault_reason='', reason_code=0,
                     limits_engaged=0, end_of_path=False, input_stamp=header.stamp, **fields)
     with BagWriter(bag) as writer:
         writer.add_topic('/epc/state', 'epc_ros_msgs/msg/ElasticState')

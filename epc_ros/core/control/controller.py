@@ -68,6 +68,10 @@ __all__ = [
     "IntentSample",
     "SteeringSample",
     "ControllerOutput",
+    "ReasonCode",
+    "STOP_TEXT",
+    "ReasonCode",
+    "STOP_TEXT",
     "ElasticPathController",
     "SpeedShaper",
     "ControllerNodeParameters",
@@ -248,6 +252,43 @@ class SteeringSample:
     inconsistency: float = 0.0
 
 
+class ReasonCode(enum.IntEnum):
+    """Why a tick is FAULT or STOPPED, as data (ElasticState.reason_code, REASON_* constants;
+    ``fault_reason`` says the same for a person). NONE on a moving tick."""
+
+    NONE = 0
+    # FAULT: what the controller needs is missing, stale, in the future, non-finite,
+    # implausible, or was refused before it reached the law.
+    NO_PATH = 1
+    NO_POSE = 2
+    POSE_STALE = 3
+    POSE_IN_FUTURE = 4
+    POSE_NOT_FINITE = 5
+    POSE_IMPLAUSIBLE = 6
+    ODOMETRY_REJECTED = 7  # refused by the node: wrong frame, not a unit quaternion, ...
+    NO_INTENT = 8
+    INTENT_STALE = 9
+    INTENT_IN_FUTURE = 10
+    INTENT_NOT_FINITE = 11
+    NO_STEERING = 12
+    STEERING_STALE = 13
+    STEERING_NOT_FINITE = 14
+    # STOPPED: the data is good; the controller holds the vehicle.
+    WAITING_FOR_NEUTRAL = 20
+    LOCKED = 21
+    INPUT_DISABLED = 22
+    END_OF_PATH = 23
+
+
+STOP_TEXT = {
+    ReasonCode.WAITING_FOR_NEUTRAL: "waiting for a neutral input",
+    ReasonCode.LOCKED: "locked",
+    ReasonCode.INPUT_DISABLED: "input not enabled",
+    ReasonCode.END_OF_PATH: "end of path",
+}
+"""The fault_reason text of each STOPPED code (FAULT texts carry the offending value)."""
+
+
 @dataclasses.dataclass(frozen=True, slots=True)
 class ControllerOutput:
     """One tick: the ElasticState fields and the command (see msg_defs/ElasticState.msg)."""
@@ -256,6 +297,7 @@ class ControllerOutput:
     input_stamp_ns: int
     mode: Mode
     fault_reason: str
+    reason_code: ReasonCode = ReasonCode.NONE
     s_m: float = 0.0
     lateral_m: float = 0.0
     heading_error_rad: float = 0.0
@@ -408,7 +450,7 @@ class ElasticPathController:
         """One control tick at time ``now_ns`` with the newest samples (or None).
 
         ``fault`` is a reason found by the caller (e.g. a frame_id mismatch): the tick is
-        then a FAULT with that reason.
+        then a FAULT with that reason (ReasonCode.ODOMETRY_REJECTED).
         """
         period_s = 1.0 / self.params.control_rate_hz
         # A safe stop brakes at max_deceleration_mps2 in time, not per tick: a tick that
@@ -425,11 +467,12 @@ class ElasticPathController:
             if sample is not None and (input_stamp is None or sample.stamp_ns > input_stamp):
                 input_stamp = sample.stamp_ns
         input_stamp = 0 if input_stamp is None else input_stamp
-        reason = fault or self._fault_reason(now_ns, pose, intent, steering)
-        if reason:
+        code, reason = ((ReasonCode.ODOMETRY_REJECTED, fault) if fault
+                        else self._fault_reason(now_ns, pose, intent, steering))
+        if code is not ReasonCode.NONE:
             self._armed = False
             self._brake_onset = None  # the Scooter's wheels are held: it rolls, no brake
-            return self._safe_output(now_ns, input_stamp, Mode.FAULT, reason, period_s,
+            return self._safe_output(now_ns, input_stamp, Mode.FAULT, code, reason, period_s,
                                      steering, immobilize=False)
         assert pose is not None and intent is not None
         # The pose is fresh and finite here: project it even when stopped, so that the
@@ -437,19 +480,19 @@ class ElasticPathController:
         state = frenet_state(self.path, pose.x_m, pose.y_m, pose.yaw_rad,
                              s_hint_m=self._s_hint)
         self._s_hint = float(state.s_m)
-        stop_reason = ""
+        stop = ReasonCode.NONE
         if not self._armed:
             if self._is_neutral(intent):
                 self._armed = True
             else:
-                stop_reason = "waiting for a neutral input"
-        if not stop_reason and self.locked:
-            stop_reason = "locked"
-        if not stop_reason and not intent.enabled:
-            stop_reason = "input not enabled"
-        if stop_reason:
-            stopped = self._safe_output(now_ns, input_stamp, Mode.STOPPED, stop_reason,
-                                        period_s, steering, immobilize=True,
+                stop = ReasonCode.WAITING_FOR_NEUTRAL
+        if stop is ReasonCode.NONE and self.locked:
+            stop = ReasonCode.LOCKED
+        if stop is ReasonCode.NONE and not intent.enabled:
+            stop = ReasonCode.INPUT_DISABLED
+        if stop is not ReasonCode.NONE:
+            stopped = self._safe_output(now_ns, input_stamp, Mode.STOPPED, stop,
+                                        STOP_TEXT[stop], period_s, steering, immobilize=True,
                                         speed_mps=pose.speed_mps)
             return dataclasses.replace(
                 stopped, s_m=float(state.s_m), lateral_m=float(state.lateral_m),
@@ -467,47 +510,51 @@ class ElasticPathController:
                                     period_s, end_of_path)
 
     # -------------------------------------------------------------------- the pieces
-    def _fault_reason(self, now_ns, pose, intent, steering) -> str:
+    def _fault_reason(self, now_ns, pose, intent, steering) -> tuple[ReasonCode, str]:
+        """Why this tick cannot run the law (code and text), or (NONE, "")."""
         if self.path is None:
-            return "no guiding path"
+            return ReasonCode.NO_PATH, "no guiding path"
         if pose is None:
-            return "no pose yet"
+            return ReasonCode.NO_POSE, "no pose yet"
         if now_ns - pose.stamp_ns > self.params.pose_timeout_s * NS_PER_S:
-            return f"pose stale ({(now_ns - pose.stamp_ns) / NS_PER_S:.3f} s old)"
+            return ReasonCode.POSE_STALE, (
+                f"pose stale ({(now_ns - pose.stamp_ns) / NS_PER_S:.3f} s old)")
         if pose.stamp_ns - now_ns > self.params.pose_timeout_s * NS_PER_S:
-            return "pose stamped in the future"
+            return ReasonCode.POSE_IN_FUTURE, "pose stamped in the future"
         if not _finite(pose.x_m, pose.y_m, pose.yaw_rad, pose.speed_mps):
-            return "pose not finite"
+            return ReasonCode.POSE_NOT_FINITE, "pose not finite"
         if not (abs(pose.x_m) <= MAX_POSE_COORDINATE_M and abs(pose.y_m) <= MAX_POSE_COORDINATE_M):
-            return f"pose implausible: ({pose.x_m:.6g}, {pose.y_m:.6g}) m from the origin"
+            return ReasonCode.POSE_IMPLAUSIBLE, (
+                f"pose implausible: ({pose.x_m:.6g}, {pose.y_m:.6g}) m from the origin")
         if intent is None:
-            return "no user intent yet"
+            return ReasonCode.NO_INTENT, "no user intent yet"
         if now_ns - intent.stamp_ns > self.params.intent_timeout_s * NS_PER_S:
-            return f"user intent stale ({(now_ns - intent.stamp_ns) / NS_PER_S:.3f} s old)"
+            return ReasonCode.INTENT_STALE, (
+                f"user intent stale ({(now_ns - intent.stamp_ns) / NS_PER_S:.3f} s old)")
         if intent.stamp_ns - now_ns > self.params.intent_timeout_s * NS_PER_S:
-            return "user intent stamped in the future"
+            return ReasonCode.INTENT_IN_FUTURE, "user intent stamped in the future"
         if not _finite(intent.speed_demand, intent.force_x, intent.force_y, intent.torque_z):
-            return "user intent not finite"
+            return ReasonCode.INTENT_NOT_FINITE, "user intent not finite"
         if self.vehicle is VehicleKind.SCOOTER:
             if steering is None:
-                return "no steering measurement yet"
+                return ReasonCode.NO_STEERING, "no steering measurement yet"
             if now_ns - steering.stamp_ns > self.params.pose_timeout_s * NS_PER_S:
-                return "steering measurement stale"
+                return ReasonCode.STEERING_STALE, "steering measurement stale"
             if not _finite(steering.front_wheel_angle_rad, steering.curvature_per_m):
-                return "steering measurement not finite"
-        return ""
+                return ReasonCode.STEERING_NOT_FINITE, "steering measurement not finite"
+        return ReasonCode.NONE, ""
 
     def _is_neutral(self, intent: IntentSample) -> bool:
         return (intent.enabled
                 and abs(intent.speed_demand) <= self.params.neutral_speed_demand
                 and abs(intent.force_y) <= self.params.neutral_lateral_input)
 
-    def _safe_output(self, now_ns, input_stamp, mode, reason, period_s, steering, *,
+    def _safe_output(self, now_ns, input_stamp, mode, code, reason, period_s, steering, *,
                      immobilize, speed_mps: float | None = None) -> ControllerOutput:
         if self.vehicle is VehicleKind.WHEELCHAIR:
             speed = self._speed.brake(self._brake_period_s)
             return ControllerOutput(stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=mode,
-                                    fault_reason=reason, speed_mps=speed)
+                                    fault_reason=reason, reason_code=code, speed_mps=speed)
         if immobilize and speed_mps is not None:
             immobilize = self._scooter_splays(now_ns, speed_mps)
         held = self._last_steering
@@ -516,7 +563,8 @@ class ElasticPathController:
             held = (steering.front_wheel_angle_rad, steering.curvature_per_m)
         angle, curvature = held if held is not None else (0.0, 0.0)
         return ControllerOutput(stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=mode,
-                                fault_reason=reason, front_wheel_angle_rad=angle,
+                                fault_reason=reason, reason_code=code,
+                                front_wheel_angle_rad=angle,
                                 curvature_command_per_m=curvature, immobilize=immobilize)
 
     def _brake_deceleration_mps2(self) -> float:
@@ -631,11 +679,12 @@ class ElasticPathController:
             turn_command = float(command.turn_rate_rad_s)
             limits |= int(command.limits)
         mode = Mode.ELASTIC if alpha_1 > 0.0 else Mode.GUIDED
-        reason = ""
+        code = ReasonCode.NONE
         if end_of_path and speed == 0.0:
-            mode, reason = Mode.STOPPED, "end of path"
+            mode, code = Mode.STOPPED, ReasonCode.END_OF_PATH
         return ControllerOutput(
-            stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=mode, fault_reason=reason,
+            stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=mode,
+            fault_reason=STOP_TEXT.get(code, ""), reason_code=code,
             s_m=float(state.s_m), lateral_m=float(state.lateral_m),
             heading_error_rad=float(state.heading_error_rad),
             curvature_per_m=float(state.curvature_per_m), speed_mps=speed,
@@ -673,8 +722,10 @@ class ElasticPathController:
                         end_of_path) -> ControllerOutput:
         f_perp, alpha_1, alpha_2 = self._elastic_inputs(state, intent)
         if end_of_path:
-            stopped = self._safe_output(now_ns, input_stamp, Mode.STOPPED, "end of path",
-                                        period_s, steering, immobilize=True,
+            stopped = self._safe_output(now_ns, input_stamp, Mode.STOPPED,
+                                        ReasonCode.END_OF_PATH,
+                                        STOP_TEXT[ReasonCode.END_OF_PATH], period_s, steering,
+                                        immobilize=True,
                                         speed_mps=pose.speed_mps)
             return dataclasses.replace(
                 stopped, s_m=float(state.s_m), lateral_m=float(state.lateral_m),
