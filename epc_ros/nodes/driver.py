@@ -41,10 +41,10 @@ from epc_ros.core.control.driver_logic import (
     DriverParameters,
     SteeringDriver,
     SteeringOutput,
-    Vehicle,
     WheelCommand,
     WheelDriver,
 )
+from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.conversions import stamp_to_ns
@@ -72,7 +72,7 @@ class DriverNode(Node):
         values = declare_node_parameters(self, NODES["driver"],
                                          on_change=self.on_parameters_changed)
         self._params: DriverParameters = values[""]
-        self._vehicle = Vehicle(self._params.vehicle.value)
+        self._vehicle = VehicleKind(self._params.vehicle.value)
         self._geometry_prefix = f"{self._vehicle.value}_geometry"
         geometry = values[self._geometry_prefix]
         self._received = 0
@@ -87,7 +87,7 @@ class DriverNode(Node):
         self._steering: SteeringDriver | None = None
 
         command_qos = chain_qos(self._params.lockstep, COMMAND)
-        if self._vehicle is Vehicle.WHEELCHAIR:
+        if self._vehicle is VehicleKind.WHEELCHAIR:
             self._wheels = WheelDriver(geometry, self._params, start_ns=self._now_ns())
             self._command_publisher = self.create_publisher(
                 Float64MultiArray, names.WHEEL_COMMANDS, command_qos)
@@ -96,7 +96,7 @@ class DriverNode(Node):
             self._command_publisher = self.create_publisher(
                 Float64MultiArray, names.STEERING_COMMANDS, command_qos)
 
-        if self._vehicle is Vehicle.WHEELCHAIR:
+        if self._vehicle is VehicleKind.WHEELCHAIR:
             twist_type = TwistStamped if self._params.use_stamped_twist else Twist
             self._subscription = self.create_subscription(
                 twist_type, names.CMD_VEL, self.on_cmd_vel, command_qos)

@@ -27,13 +27,13 @@ from epc_ros.core.control.driver_logic import (
     JoystickMappingParameters,
     RejectionKind,
     StartupInterlock,
-    Vehicle,
     classify_rejection,
 )
 from epc_ros.core.input.input_shaping import (
     JoystickShaper,
     WrenchShaper,
 )
+from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.conversions import stamp_to_ns
@@ -61,7 +61,7 @@ class InputNode(Node):
         values = declare_node_parameters(self, NODES["input"],
                                          on_change=self.on_parameters_changed)
         self._settings: InputParameters = values[""]
-        self._vehicle = Vehicle(self._settings.vehicle.value)
+        self._vehicle = VehicleKind(self._settings.vehicle.value)
         self._interlock = StartupInterlock()
         self._rejections = {kind: 0 for kind in RejectionKind}
         self._samples = 0
@@ -72,7 +72,7 @@ class InputNode(Node):
         self._last_sample_monotonic: float | None = None
         self._joystick: JoystickShaper | None = None
         self._wrench: WrenchShaper | None = None
-        if self._vehicle is Vehicle.WHEELCHAIR:
+        if self._vehicle is VehicleKind.WHEELCHAIR:
             self._shaper_params = values["joystick"]
             self._mapping: JoystickMappingParameters = values["joystick_mapping"]
             self._joystick = JoystickShaper(self._shaper_params)
@@ -89,7 +89,7 @@ class InputNode(Node):
             UserIntent, names.USER_INTENT, chain_qos(lockstep, STREAM))
 
         device_qos = chain_qos(lockstep, SENSOR_SUBSCRIPTION)
-        if self._vehicle is Vehicle.WHEELCHAIR:
+        if self._vehicle is VehicleKind.WHEELCHAIR:
             self._subscription = self.create_subscription(
                 Joy, names.JOY, self.on_joy, device_qos)
         else:
@@ -114,7 +114,7 @@ class InputNode(Node):
     def on_shaper_changed(self, shaper) -> None:
         """A new shaper (filter, tare and neutral state start over: neutral needed again)."""
         self._shaper_params = shaper
-        if self._vehicle is Vehicle.WHEELCHAIR:
+        if self._vehicle is VehicleKind.WHEELCHAIR:
             self._joystick = JoystickShaper(self._shaper_params)
         else:
             self._wrench = WrenchShaper(self._shaper_params)

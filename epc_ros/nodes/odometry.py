@@ -37,7 +37,6 @@ from tf2_msgs.msg import TFMessage
 from epc_ros.core.control.driver_logic import (
     OdometryNodeParameters,
     RejectionKind,
-    Vehicle,
     classify_rejection,
 )
 from epc_ros.core.estimation.odometry_fusion import (
@@ -46,6 +45,7 @@ from epc_ros.core.estimation.odometry_fusion import (
     WheelchairOdometry,
 )
 from epc_ros.core.kinematics.joints import GLIDE_WHEEL_JOINTS, STEERING_JOINTS, WHEELCHAIR_JOINTS
+from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.conversions import stamp_to_ns
@@ -78,7 +78,7 @@ class OdometryNode(Node):
         values = declare_node_parameters(self, NODES["odometry"],
                                          on_change=self.on_parameters_changed)
         self._settings: OdometryNodeParameters = values[""]
-        self._vehicle = Vehicle(self._settings.vehicle.value)
+        self._vehicle = VehicleKind(self._settings.vehicle.value)
         self._geometry_prefix = f"{self._vehicle.value}_geometry"
         self._geometry = values[self._geometry_prefix]
         self._fusion_params: OdometryParameters = values["odometry"]
@@ -110,7 +110,7 @@ class OdometryNode(Node):
     # -- parameters -----------------------------------------------------------------------
 
     def _make_fusion(self):
-        if self._vehicle is Vehicle.WHEELCHAIR:
+        if self._vehicle is VehicleKind.WHEELCHAIR:
             return WheelchairOdometry(self._geometry, self._fusion_params)
         return ScooterOdometry(self._geometry, self._fusion_params)
 
@@ -147,7 +147,7 @@ class OdometryNode(Node):
                                     throttle_duration_sec=LOG_THROTTLE_S)
 
     def _fuse(self, message: JointState, stamp_ns: int):
-        is_scooter = self._vehicle is Vehicle.SCOOTER
+        is_scooter = self._vehicle is VehicleKind.SCOOTER
         names = GLIDE_WHEEL_JOINTS if is_scooter else WHEELCHAIR_JOINTS
         positions, missing = joint_positions(message, names)
         steering = None

@@ -125,10 +125,13 @@ def test_wheel_commands_are_limited_and_brake_after_the_timeout(rclpy_context):
         np.testing.assert_allclose(previous, target)
         last_ns = harness.time_ns
 
-        # cmd_vel stops: nothing until the timeout, then braking at the deceleration limit
+        # cmd_vel stops: nothing until the timeout, then braking at the deceleration limit:
+        # the wheel's own limit or a_max / wheel radius, whichever is gentler
         count = len(harness.commands)
         timeout_ns = last_ns + round(PARAMS.command_timeout_s * NS)
-        stop_ns = timeout_ns + round(max(target) / PARAMS.max_wheel_deceleration_rad_per_s2 * NS)
+        braking = min(PARAMS.max_wheel_deceleration_rad_per_s2,
+                      PARAMS.max_deceleration_mps2 / WheelchairGeometry().wheel_radius_m)
+        stop_ns = timeout_ns + round(max(target) / braking * NS)
         while harness.time_ns + STEP_NS <= timeout_ns:
             harness.set_time(harness.time_ns + STEP_NS)
         assert len(harness.commands) == count
@@ -139,9 +142,8 @@ def test_wheel_commands_are_limited_and_brake_after_the_timeout(rclpy_context):
             if len(harness.commands) > count:
                 elapsed_s = (harness.time_ns - timeout_ns) / NS
                 newest = np.array(harness.commands[-1])
-                allowed = max(0.0, max(target) - PARAMS.max_wheel_deceleration_rad_per_s2
-                              * elapsed_s)
-                assert np.abs(newest).max() <= allowed + 0.02 * 12.0 + 1e-9
+                allowed = max(0.0, max(target) - braking * elapsed_s)
+                assert np.abs(newest).max() <= allowed + 0.02 * braking + 1e-9
         assert harness.commands[-1] == [0.0, 0.0]
         status, values = harness.latest_status()
         assert values["timed_out"] == "True" and values["timeouts"] == "1"

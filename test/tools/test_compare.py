@@ -42,8 +42,8 @@ def write_run(bag: Path, *, amplitude_m: float, turn_gain: float, with_state: bo
             if with_state:
                 state = types['epc_ros_msgs/msg/ElasticState'](
                     header=header(ns, 'odom'), normal_input_method=3, mode=0, fault_reason='',
-                    reason_code=0, limits_engaged=0, end_of_path=False, input_stamp=header(ns, '').stamp,
-                    **fields)
+                    reason_code=0, limits_engaged=0, end_of_path=False,
+                    input_stamp=header(ns, '').stamp, **fields)
                 writer.write('/epc/state', bytes(store.serialize_cdr(
                     state, 'epc_ros_msgs/msg/ElasticState')), ns)
             pose = types['geometry_msgs/msg/Pose'](

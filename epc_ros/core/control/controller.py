@@ -59,6 +59,7 @@ from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
 from epc_ros.core.kinematics.joints import STEERING_JOINTS
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry, motion_from_steering
 from epc_ros.core.parameters import parameter, parameter_schema
+from epc_ros.core.vehicle import VehicleKind
 
 __all__ = [
     "VehicleKind",
@@ -98,13 +99,6 @@ SPLAY_LEAD_S = 0.03
 SPLAY_RATE_WINDOW_S = 0.04
 """Its deceleration is the speed lost over this long (s): one tick's difference of an
 odometry speed in encoder counts (9 mm/s per 10 ms with 2048 counts) is 0.9 m/s^2 of noise."""
-
-
-class VehicleKind(str, enum.Enum):
-    """Which vehicle the controller drives."""
-
-    WHEELCHAIR = "wheelchair"
-    SCOOTER = "scooter"
 
 
 class Mode(enum.IntEnum):

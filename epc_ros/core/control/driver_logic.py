@@ -39,9 +39,9 @@ from epc_ros.core.kinematics.scooter_geometry import (
     twist_from_motion,
 )
 from epc_ros.core.parameters import parameter, parameter_schema
+from epc_ros.core.vehicle import VehicleKind
 
 __all__ = [
-    "Vehicle",
     "RejectionKind",
     "classify_rejection",
     "DriverParameters",
@@ -64,14 +64,7 @@ FloatArray = npt.NDArray[np.float64]
 _NS_PER_S = 1_000_000_000
 
 
-class Vehicle(enum.Enum):
-    """The vehicle a node serves (its read-only ``vehicle`` parameter)."""
-
-    WHEELCHAIR = "wheelchair"
-    SCOOTER = "scooter"
-
-
-_VEHICLES = tuple(vehicle.value for vehicle in Vehicle)
+_VEHICLES = tuple(vehicle.value for vehicle in VehicleKind)
 
 
 class RejectionKind(enum.Enum):
@@ -121,8 +114,8 @@ def classify_rejection(reason: str) -> RejectionKind:
 class DriverParameters:
     """The driver node's own parameters (wheel limits and command timeout)."""
 
-    vehicle: Vehicle = parameter(
-        Vehicle.WHEELCHAIR, read_only=True,
+    vehicle: VehicleKind = parameter(
+        VehicleKind.WHEELCHAIR, read_only=True,
         description="Vehicle driven: wheel velocities (wheelchair) or steering angles (scooter).",
     )
     use_stamped_twist: bool = parameter(
@@ -169,8 +162,8 @@ class DriverParameters:
 class InputParameters:
     """The input node's own parameters (the shapers' are JoystickShaper/WrenchShaper ones)."""
 
-    vehicle: Vehicle = parameter(
-        Vehicle.WHEELCHAIR, read_only=True,
+    vehicle: VehicleKind = parameter(
+        VehicleKind.WHEELCHAIR, read_only=True,
         description="Input device: joystick (wheelchair) or handle force/torque sensor "
         "(scooter).",
     )
@@ -225,8 +218,8 @@ def check_enable_button(require_enable_button: bool, enable_button: int) -> None
 class OdometryNodeParameters:
     """The odometry node's own parameters (fusion: OdometryParameters; geometries)."""
 
-    vehicle: Vehicle = parameter(
-        Vehicle.WHEELCHAIR, read_only=True,
+    vehicle: VehicleKind = parameter(
+        VehicleKind.WHEELCHAIR, read_only=True,
         description="Vehicle whose wheel encoders are fused.",
     )
     initial_x_m: float = parameter(
