@@ -1,16 +1,19 @@
-"""Every node of the graph as data: name, executable, parameter schemas per vehicle.
+"""Every node of the graph as data: name, executable, parameter schemas and endpoints per vehicle.
 
 One :class:`NodeSpec` per node in :data:`NODES`. The nodes declare their parameters from
-it (``epc_ros.ros_io.parameters.declare_node_parameters``), README's parameter tables are
-generated from it (``epc-ros docs``), and the simulation tool checks scenario overrides
-against it. Endpoints (topics with their QoS role) are to join each spec here, beside the
-topic names of ``epc_ros.graph.names``.
+it (``epc_ros.ros_io.parameters.declare_node_parameters``) and create their publishers and
+subscriptions from it (``epc_ros.ros_io.endpoints.create_endpoints``); README's parameter and
+topic tables are generated from it (``epc-ros docs``), the simulation tool checks scenario
+overrides against it and starts :data:`SIM_NODES`. An endpoint is a topic of
+``epc_ros.graph.names``, a message type spelled ``pkg/msg/Type`` (the graph imports no
+message package) and a :class:`QosRole` that ``epc_ros.ros_io.qos`` maps to a profile.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import difflib
+import enum
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -31,11 +34,22 @@ from epc_ros.core.playback.replay_schedule import ReplayParameters, SubscriberWa
 from epc_ros.core.sim.fault_injection import FaultInjectorParameters
 from epc_ros.core.sim.plant_models import ScooterPlantParameters, WheelchairPlantParameters
 from epc_ros.core.sim.scenario import OperatorNodeParameters, PlantNodeParameters
+from epc_ros.graph import names
 
 __all__ = [
+    "QosRole",
+    "Endpoint",
+    "Endpoints",
+    "EndpointsRule",
     "SchemaSlot",
     "NodeSpec",
     "NODES",
+    "SIM_NODES",
+    "SIM_START_LAST",
+    "DIAGNOSTICS_ENDPOINT",
+    "RELAYED_TYPES",
+    "relay_endpoints",
+    "default_values",
     "NODE_RCLPY_PARAMETERS",
     "is_rclpy_parameter",
     "node_spec",
@@ -51,6 +65,225 @@ NODE_RCLPY_PARAMETERS = ("use_sim_time", "start_type_description_service")
 def is_rclpy_parameter(name: str) -> bool:
     """Whether rclpy, not the node's schemas, owns the parameter ``name``."""
     return name in NODE_RCLPY_PARAMETERS or name.startswith("qos_overrides.")
+
+
+class QosRole(enum.Enum):
+    """What an endpoint's QoS is for; ``epc_ros.ros_io.qos`` holds the profile of each."""
+
+    STREAM = "stream"
+    """Sensor data, state and diagnostics inside the graph: reliable, volatile, deep."""
+    COMMAND = "command"
+    """Motion and mode commands: reliable, volatile, deep."""
+    LATCHED = "latched"
+    """The guiding path and the scenario's obstacles: reliable, transient local."""
+    SENSOR = "sensor"
+    """Subscribing to device data: best effort, so it matches any driver's publisher."""
+    NEWEST_ONLY = "newest_only"
+    """Subscribing where only the newest sample is used (the realtime controller's inputs)."""
+    LOCKSTEP_CHAIN = "lockstep_chain"
+    """Simulated lockstep's step chain, on both ends: reliable, transient local, deep."""
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Endpoint:
+    """One publication or subscription of a node.
+
+    topic: its name (relative unless global, see ``epc_ros.graph.names``). msgtype:
+    ``pkg/msg/Type``. role: its QoS role outside lockstep. on_chain: it is on simulated
+    lockstep's step chain, so in lockstep its role is ``LOCKSTEP_CHAIN`` instead.
+    """
+
+    topic: str
+    msgtype: str
+    role: QosRole
+    on_chain: bool = False
+
+    def role_in(self, *, lockstep: bool) -> QosRole:
+        """The QoS role the endpoint has when the node runs in lockstep or not."""
+        return QosRole.LOCKSTEP_CHAIN if lockstep and self.on_chain else self.role
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Endpoints:
+    """A node's publications and subscriptions for one vehicle and one set of parameters.
+
+    lockstep: the node runs in simulated lockstep (its ``on_chain`` endpoints take that QoS).
+    dynamic_publications / dynamic_subscriptions: beyond these, the node adds endpoints it
+    decides at run time (the recorder subscribes every discovered topic, replay publishes a
+    bag's), so in that direction only the listed ones are its contract.
+    """
+
+    publications: tuple[Endpoint, ...]
+    subscriptions: tuple[Endpoint, ...]
+    lockstep: bool = False
+    dynamic_publications: bool = False
+    dynamic_subscriptions: bool = False
+
+    def role(self, endpoint: Endpoint) -> QosRole:
+        """The QoS role of one of these endpoints."""
+        return endpoint.role_in(lockstep=self.lockstep)
+
+
+EndpointsRule = Callable[[VehicleKind, Mapping[str, Any]], Endpoints]
+"""A node's endpoints as a function of its vehicle and validated parameter values by slot key
+(what ``declare_node_parameters`` returns; :func:`default_values` gives the defaults)."""
+
+# Message types, spelled once (the graph imports no message package).
+_BOOL = "std_msgs/msg/Bool"
+_CLOCK = "rosgraph_msgs/msg/Clock"
+_DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+_ELASTIC_STATE = "epc_ros_msgs/msg/ElasticState"
+_FLOAT64_ARRAY = "std_msgs/msg/Float64MultiArray"
+_JOINT_STATE = "sensor_msgs/msg/JointState"
+_JOY = "sensor_msgs/msg/Joy"
+_MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+_ODOMETRY = "nav_msgs/msg/Odometry"
+_PATH = "nav_msgs/msg/Path"
+_STEERING_COMMAND = "epc_ros_msgs/msg/SteeringCommand"
+_STRING = "std_msgs/msg/String"
+_TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+_TWIST = "geometry_msgs/msg/Twist"
+_TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
+_USER_INTENT = "epc_ros_msgs/msg/UserIntent"
+_WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
+
+DIAGNOSTICS_ENDPOINT = Endpoint(names.DIAGNOSTICS, _DIAGNOSTIC_ARRAY, QosRole.STREAM)
+"""Every node publishes its health here (``epc_ros.ros_io.diagnostics``)."""
+
+RELAYED_TYPES: Mapping[str, str] = {
+    names.JOY: _JOY, names.FT_WRENCH: _WRENCH_STAMPED, names.HANDLE_WRENCH: _WRENCH_STAMPED,
+    names.ODOM: _ODOMETRY, names.JOINT_STATES: _JOINT_STATE}
+"""The topics the fault injector can relay, and their message types."""
+
+
+def _twist_type(is_stamped: bool) -> str:
+    return _TWIST_STAMPED if is_stamped else _TWIST
+
+
+def _controller_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoints:
+    node = values["node"]
+    if vehicle is VehicleKind.SCOOTER:
+        command = Endpoint(names.STEERING_COMMAND, _STEERING_COMMAND, QosRole.COMMAND,
+                           on_chain=True)
+        steering = (Endpoint(names.JOINT_STATES, _JOINT_STATE, QosRole.STREAM, on_chain=True),)
+    else:
+        command = Endpoint(names.CMD_VEL, _twist_type(node.publish_stamped_twist),
+                           QosRole.COMMAND, on_chain=True)
+        steering = ()
+    return Endpoints(
+        publications=(
+            command,
+            Endpoint(names.ELASTIC_STATE, _ELASTIC_STATE, QosRole.STREAM),
+            Endpoint(names.GUIDE_PATH, _PATH, QosRole.LATCHED),
+            Endpoint(names.PATH_DEFINITION, _STRING, QosRole.LATCHED),
+            Endpoint(names.MARKERS, _MARKER_ARRAY, QosRole.STREAM),
+            DIAGNOSTICS_ENDPOINT),
+        subscriptions=(
+            # Lockstep needs every step's sample; a realtime tick uses only the newest.
+            Endpoint(names.ODOM, _ODOMETRY, QosRole.NEWEST_ONLY, on_chain=True),
+            Endpoint(names.USER_INTENT, _USER_INTENT, QosRole.NEWEST_ONLY, on_chain=True),
+            *steering,
+            Endpoint(names.PATH_REQUEST, _STRING, QosRole.LATCHED),
+            Endpoint(names.LOCK, _BOOL, QosRole.COMMAND),
+            Endpoint(names.MANUAL, _BOOL, QosRole.COMMAND)),
+        lockstep=node.lockstep)
+
+
+def _driver_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoints:
+    params = values[""]
+    if vehicle is VehicleKind.SCOOTER:
+        command = Endpoint(names.STEERING_COMMANDS, _FLOAT64_ARRAY, QosRole.COMMAND,
+                           on_chain=True)
+        inputs: tuple[Endpoint, ...] = (
+            Endpoint(names.STEERING_COMMAND, _STEERING_COMMAND, QosRole.COMMAND, on_chain=True),
+            Endpoint(names.JOINT_STATES, _JOINT_STATE, QosRole.STREAM, on_chain=True))
+    else:
+        command = Endpoint(names.WHEEL_COMMANDS, _FLOAT64_ARRAY, QosRole.COMMAND, on_chain=True)
+        inputs = (Endpoint(names.CMD_VEL, _twist_type(params.use_stamped_twist),
+                           QosRole.COMMAND, on_chain=True),)
+    return Endpoints((command, DIAGNOSTICS_ENDPOINT), inputs, lockstep=params.lockstep)
+
+
+def _input_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoints:
+    device = (Endpoint(names.FT_WRENCH, _WRENCH_STAMPED, QosRole.SENSOR, on_chain=True)
+              if vehicle is VehicleKind.SCOOTER
+              else Endpoint(names.JOY, _JOY, QosRole.SENSOR, on_chain=True))
+    return Endpoints(
+        (Endpoint(names.USER_INTENT, _USER_INTENT, QosRole.STREAM, on_chain=True),
+         DIAGNOSTICS_ENDPOINT),
+        (device,), lockstep=values[""].lockstep)
+
+
+def _odometry_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoints:
+    return Endpoints(
+        (Endpoint(names.ODOM, _ODOMETRY, QosRole.STREAM, on_chain=True),
+         Endpoint(names.TF, _TF_MESSAGE, QosRole.STREAM),
+         DIAGNOSTICS_ENDPOINT),
+        (Endpoint(names.JOINT_STATES, _JOINT_STATE, QosRole.STREAM, on_chain=True),),
+        lockstep=values[""].lockstep)
+
+
+def _operator_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoints:
+    hand = (Endpoint(names.HANDLE_WRENCH, _WRENCH_STAMPED, QosRole.STREAM, on_chain=True)
+            if vehicle is VehicleKind.SCOOTER
+            else Endpoint(names.JOY, _JOY, QosRole.STREAM, on_chain=True))
+    return Endpoints(
+        (hand, DIAGNOSTICS_ENDPOINT),
+        (Endpoint(names.GROUND_TRUTH, _ODOMETRY, QosRole.STREAM, on_chain=True),),
+        lockstep=values[""].lockstep)
+
+
+def _plant_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoints:
+    if vehicle is VehicleKind.SCOOTER:
+        sensors: tuple[Endpoint, ...] = (
+            Endpoint(names.FT_WRENCH, _WRENCH_STAMPED, QosRole.STREAM, on_chain=True),)
+        inputs: tuple[Endpoint, ...] = (
+            Endpoint(names.STEERING_COMMANDS, _FLOAT64_ARRAY, QosRole.COMMAND, on_chain=True),
+            Endpoint(names.HANDLE_WRENCH, _WRENCH_STAMPED, QosRole.STREAM, on_chain=True))
+    else:
+        sensors = ()
+        inputs = (Endpoint(names.WHEEL_COMMANDS, _FLOAT64_ARRAY, QosRole.COMMAND,
+                           on_chain=True),)
+    return Endpoints(
+        (Endpoint(names.CLOCK, _CLOCK, QosRole.STREAM),
+         Endpoint(names.GROUND_TRUTH, _ODOMETRY, QosRole.STREAM, on_chain=True),
+         Endpoint(names.JOINT_STATES, _JOINT_STATE, QosRole.STREAM, on_chain=True),
+         Endpoint(names.OBSTACLES, _MARKER_ARRAY, QosRole.LATCHED),
+         *sensors, DIAGNOSTICS_ENDPOINT),
+        inputs, lockstep=values[""].lockstep)
+
+
+def _recorder_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoints:
+    # Subscribes every discovered topic (per topics/exclude_topics) with the QoS offered.
+    return Endpoints((DIAGNOSTICS_ENDPOINT,), (), dynamic_subscriptions=True)
+
+
+def _replay_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoints:
+    # Publishes the bag's topics (and /clock), remapped as asked, with their recorded QoS.
+    return Endpoints((DIAGNOSTICS_ENDPOINT,), (), dynamic_publications=True)
+
+
+def relay_endpoints(topics: tuple[str, ...], input_prefix: str) -> Endpoints:
+    """The fault injector's relays: each of ``topics`` taken from ``<input_prefix>/<topic>``.
+
+    Raises:
+        KeyError: a topic the injector cannot relay (FaultInjectorParameters validates them).
+    """
+    prefix = input_prefix.rstrip("/")
+    return Endpoints(
+        tuple(Endpoint(topic, RELAYED_TYPES[topic], QosRole.STREAM) for topic in topics),
+        tuple(Endpoint(f"{prefix}/{topic}", RELAYED_TYPES[topic], QosRole.STREAM)
+              for topic in topics))
+
+
+def _fault_injector_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoints:
+    # Relays the topics named by ``topics``; the node fills it from its schedule when empty.
+    params = values[""]
+    relays = relay_endpoints(params.topic_list(()), params.input_prefix)
+    return Endpoints(
+        (Endpoint(names.FAULT_EVENTS, _STRING, QosRole.STREAM), *relays.publications,
+         DIAGNOSTICS_ENDPOINT),
+        (Endpoint(names.FAULT_REQUESTS, _STRING, QosRole.STREAM), *relays.subscriptions))
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -94,6 +327,8 @@ class NodeSpec:
     parameters: per vehicle, the schemas it declares. vehicle_parameter: the ROS parameter
     that says which vehicle (None: the node is told, e.g. the plant from its scenario).
     check: a cross-field rule over the validated values by slot key; raises ValueError.
+    endpoints: its publications and subscriptions from its vehicle and values (besides
+    rclpy's own: /rosout, /parameter_events, the parameter services, /clock on sim time).
     """
 
     name: str
@@ -101,6 +336,14 @@ class NodeSpec:
     parameters: Mapping[VehicleKind, tuple[SchemaSlot, ...]]
     vehicle_parameter: str | None = None
     check: Callable[[Mapping[str, Any]], None] | None = None
+    endpoints: EndpointsRule = dataclasses.field(kw_only=True)
+
+    def endpoints_for(self, vehicle: VehicleKind,
+                      values: Mapping[str, Any] | None = None) -> Endpoints:
+        """The node's endpoints serving ``vehicle`` with the validated ``values`` by slot key
+        (None: every schema's defaults)."""
+        return self.endpoints(vehicle, default_values(self, vehicle) if values is None
+                              else values)
 
     def slots(self, vehicle: VehicleKind) -> tuple[SchemaSlot, ...]:
         """The schemas declared when serving ``vehicle``."""
@@ -140,14 +383,16 @@ _SPECS = (
         VehicleKind.SCOOTER: (SchemaSlot("", PlantNodeParameters),
                               SchemaSlot("scooter_plant", ScooterPlantParameters),
                               _geometry(VehicleKind.SCOOTER)),
-    }),
+    }, endpoints=_plant_endpoints),
     NodeSpec("operator", "operator",
-             _same_for_every_vehicle((SchemaSlot("", OperatorNodeParameters),))),
+             _same_for_every_vehicle((SchemaSlot("", OperatorNodeParameters),)),
+             endpoints=_operator_endpoints),
     NodeSpec("controller", "controller",
              _same_for_every_vehicle(_slots(CONTROLLER_SCHEMAS)),
-             vehicle_parameter="vehicle"),
+             vehicle_parameter="vehicle", endpoints=_controller_endpoints),
     NodeSpec("recorder", "recorder",
-             _same_for_every_vehicle((SchemaSlot("", RecorderParameters),))),
+             _same_for_every_vehicle((SchemaSlot("", RecorderParameters),)),
+             endpoints=_recorder_endpoints),
     NodeSpec("input", "input", {
         VehicleKind.WHEELCHAIR: (
             SchemaSlot("", InputParameters),
@@ -155,24 +400,44 @@ _SPECS = (
             SchemaSlot("joystick", JoystickMappingParameters, key="joystick_mapping")),
         VehicleKind.SCOOTER: (SchemaSlot("", InputParameters),
                               SchemaSlot("wrench", WrenchShaperParameters)),
-    }, vehicle_parameter="vehicle", check=_input_check),
+    }, vehicle_parameter="vehicle", check=_input_check, endpoints=_input_endpoints),
     NodeSpec("odometry", "odometry", {
         vehicle: (SchemaSlot("", OdometryNodeParameters), _geometry(vehicle),
                   SchemaSlot("odometry", OdometryParameters))
         for vehicle in VehicleKind
-    }, vehicle_parameter="vehicle"),
+    }, vehicle_parameter="vehicle", endpoints=_odometry_endpoints),
     NodeSpec("driver", "driver", {
         vehicle: (SchemaSlot("", DriverParameters), _geometry(vehicle))
         for vehicle in VehicleKind
-    }, vehicle_parameter="vehicle"),
+    }, vehicle_parameter="vehicle", endpoints=_driver_endpoints),
     NodeSpec("replay", "replay", _same_for_every_vehicle((
-        SchemaSlot("", ReplayParameters), SchemaSlot("wait", SubscriberWaitParameters)))),
+        SchemaSlot("", ReplayParameters), SchemaSlot("wait", SubscriberWaitParameters))),
+        endpoints=_replay_endpoints),
     NodeSpec("fault_injector", "fault_injector",
-             _same_for_every_vehicle((SchemaSlot("", FaultInjectorParameters),))),
+             _same_for_every_vehicle((SchemaSlot("", FaultInjectorParameters),)),
+             endpoints=_fault_injector_endpoints),
 )
 
 NODES: Mapping[str, NodeSpec] = {spec.name: spec for spec in _SPECS}
 """Every node of the graph by node name."""
+
+SIM_NODES = ("recorder", "controller", "driver", "input", "odometry", "operator", "plant")
+"""The simulated graph (``epc-ros sim``, launch/sim.launch.py) in start order: the recorder
+first (it must see every message), the plant (the clock) last."""
+
+SIM_START_LAST = "plant"
+"""The simulated node started once every other one is up."""
+
+
+def default_values(spec: NodeSpec, vehicle: VehicleKind) -> dict[str, Any]:
+    """Every schema's defaults by slot key, the vehicle set where a schema has one."""
+    values: dict[str, Any] = {}
+    for slot in spec.slots(vehicle):
+        value = slot.schema()
+        if hasattr(value, "vehicle"):
+            value = dataclasses.replace(value, vehicle=type(value.vehicle)(vehicle.value))
+        values[slot.name] = value
+    return values
 
 
 def node_spec(name: str) -> NodeSpec:

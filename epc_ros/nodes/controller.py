@@ -7,7 +7,7 @@ import sys
 import yaml
 from epc_ros_msgs.msg import ElasticState, SteeringCommand, UserIntent
 from geometry_msgs.msg import Twist, TwistStamped
-from nav_msgs.msg import Odometry, Path
+from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, String
@@ -37,9 +37,9 @@ from epc_ros.ros_io.controller_io import (
 )
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Level
+from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import DeadlineSchedule, run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
-from epc_ros.ros_io.qos import COMMAND, LATCHED, LOCKSTEP_CHAIN, NEWEST_ONLY, STREAM, chain_qos
 
 MARKER_PERIOD_NS = 100_000_000
 """RViz markers at 10 Hz whatever the control rate: a person watching needs no more, and at
@@ -88,30 +88,23 @@ class ControllerNode(Node):
         self.twist_pair = (TwistStamped(), Twist())
         self.steering_message = SteeringCommand()
 
-        command_qos = chain_qos(self.settings.lockstep, COMMAND)
+        subscriptions = {names.ODOM: self.on_odometry, names.USER_INTENT: self.on_intent,
+                         names.PATH_REQUEST: self.on_path_request, names.LOCK: self.on_lock,
+                         names.MANUAL: self.on_manual}
         if self.is_scooter:
-            self.steering_publisher = self.create_publisher(
-                SteeringCommand, names.STEERING_COMMAND, command_qos)
-        elif self.settings.publish_stamped_twist:
-            self.twist_publisher = self.create_publisher(TwistStamped, names.CMD_VEL, command_qos)
+            subscriptions[names.JOINT_STATES] = self.on_joint_states
+        endpoints = NODES["controller"].endpoints_for(self.core.vehicle, values)
+        publishers = create_endpoints(self, endpoints, subscriptions).publishers
+        if self.is_scooter:
+            self.steering_publisher = publishers[names.STEERING_COMMAND]
         else:
-            self.twist_publisher = self.create_publisher(Twist, names.CMD_VEL, command_qos)
-        self.state_publisher = self.create_publisher(ElasticState, names.ELASTIC_STATE, STREAM)
-        self.path_publisher = self.create_publisher(Path, names.GUIDE_PATH, LATCHED)
-        self.definition_publisher = self.create_publisher(String, names.PATH_DEFINITION, LATCHED)
-        self.marker_publisher = self.create_publisher(MarkerArray, names.MARKERS, STREAM)
+            self.twist_publisher = publishers[names.CMD_VEL]
+        self.state_publisher = publishers[names.ELASTIC_STATE]
+        self.path_publisher = publishers[names.GUIDE_PATH]
+        self.definition_publisher = publishers[names.PATH_DEFINITION]
+        self.marker_publisher = publishers[names.MARKERS]
         self.diagnostics = DiagnosticsPublisher(self)
 
-        # Lockstep needs every step's sample; a realtime tick uses only the newest.
-        inputs_qos = LOCKSTEP_CHAIN if self.settings.lockstep else NEWEST_ONLY
-        self.create_subscription(Odometry, names.ODOM, self.on_odometry, inputs_qos)
-        self.create_subscription(UserIntent, names.USER_INTENT, self.on_intent, inputs_qos)
-        if self.is_scooter:
-            self.create_subscription(JointState, names.JOINT_STATES, self.on_joint_states,
-                                     chain_qos(self.settings.lockstep, STREAM))
-        self.create_subscription(String, names.PATH_REQUEST, self.on_path_request, LATCHED)
-        self.create_subscription(Bool, names.LOCK, self.on_lock, COMMAND)
-        self.create_subscription(Bool, names.MANUAL, self.on_manual, COMMAND)
         if not self.settings.lockstep:
             period_s = 1.0 / self.core.params.control_rate_hz
             if not self.get_parameter("use_sim_time").value:

@@ -35,8 +35,8 @@ from epc_ros_msgs.msg import SteeringCommand
 from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 
+from epc_ros.core.control.controller import VehicleKind
 from epc_ros.core.control.driver_logic import (
     DriverParameters,
     SteeringDriver,
@@ -54,9 +54,9 @@ from epc_ros.ros_io.device_io import (
     twist_command,
 )
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
+from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
-from epc_ros.ros_io.qos import COMMAND, STREAM, chain_qos
 
 __all__ = ["DriverNode", "main"]
 
@@ -86,25 +86,18 @@ class DriverNode(Node):
         self._wheels: WheelDriver | None = None
         self._steering: SteeringDriver | None = None
 
-        command_qos = chain_qos(self._params.lockstep, COMMAND)
         if self._vehicle is Vehicle.WHEELCHAIR:
             self._wheels = WheelDriver(geometry, self._params, start_ns=self._now_ns())
-            self._command_publisher = self.create_publisher(
-                Float64MultiArray, names.WHEEL_COMMANDS, command_qos)
+            command_topic, callbacks = names.WHEEL_COMMANDS, {names.CMD_VEL: self.on_cmd_vel}
         else:
             self._steering = SteeringDriver(geometry, self._params)
-            self._command_publisher = self.create_publisher(
-                Float64MultiArray, names.STEERING_COMMANDS, command_qos)
-
-        if self._vehicle is Vehicle.WHEELCHAIR:
-            twist_type = TwistStamped if self._params.use_stamped_twist else Twist
-            self._subscription = self.create_subscription(
-                twist_type, names.CMD_VEL, self.on_cmd_vel, command_qos)
-        else:
-            self._subscription = self.create_subscription(
-                SteeringCommand, names.STEERING_COMMAND, self.on_steering_command, command_qos)
-            self.create_subscription(JointState, names.JOINT_STATES, self.on_joint_states,
-                                     chain_qos(self._params.lockstep, STREAM))
+            command_topic = names.STEERING_COMMANDS
+            callbacks = {names.STEERING_COMMAND: self.on_steering_command,
+                         names.JOINT_STATES: self.on_joint_states}
+        endpoints = create_endpoints(self, NODES["driver"].endpoints_for(
+            VehicleKind(self._vehicle.value), values), callbacks)
+        self._command_publisher = endpoints.publishers[command_topic]
+        self._subscription = endpoints.subscriptions[next(iter(callbacks))]
 
         self._start_timeout_timer()
         self.diagnostics = DiagnosticsPublisher(

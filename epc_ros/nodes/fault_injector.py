@@ -13,6 +13,7 @@ what was injected and when. Counts per kind go to /diagnostics.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import json
 import math
 import sys
@@ -23,6 +24,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState, Joy
 from std_msgs.msg import String
 
+from epc_ros.core.control.controller import VehicleKind
 from epc_ros.core.sim.fault_injection import (
     Fault,
     FaultInjectorParameters,
@@ -40,42 +42,39 @@ from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Level
+from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
-from epc_ros.ros_io.qos import STREAM
 
 __all__ = ["FaultInjectorNode", "main"]
-
-MESSAGE_TYPES = {names.JOY: Joy, names.FT_WRENCH: WrenchStamped,
-                 names.HANDLE_WRENCH: WrenchStamped, names.ODOM: Odometry,
-                 names.JOINT_STATES: JointState}
-
 
 class FaultInjectorNode(Node):
     """Relays the configured device topics, applying the schedule's sample faults."""
 
     def __init__(self, **node_options) -> None:
         super().__init__("fault_injector", **node_options)
-        self._params: FaultInjectorParameters = declare_node_parameters(
-            self, NODES["fault_injector"])[""]
+        values = declare_node_parameters(self, NODES["fault_injector"])
+        self._params: FaultInjectorParameters = values[""]
         self._faults: tuple[Fault, ...] = (
             load_fault_schedule(self._params.schedule_file) if self._params.schedule_file
             else ())
         self._counts: collections.Counter = collections.Counter()
         self._reported: set[tuple[Fault, str]] = set()
         self._onsets: dict[Fault, dict[str, float]] = {}
-        self._events = self.create_publisher(String, names.FAULT_EVENTS, STREAM)
+        # The relayed topics: those named, else the schedule's (the spec relays `topics`).
+        relayed = self._params.topic_list(self._faults)
+        values[""] = dataclasses.replace(self._params, topics=",".join(relayed))
+        prefix = self._params.input_prefix.rstrip("/")
+        callbacks = {f"{prefix}/{topic}": (lambda message, t=topic: self.on_sample(t, message))
+                     for topic in relayed}
         # Faults asked for while running (a campaign runner reacting to the graph, e.g. the
         # neutral input once a restarted controller is back): one schedule entry, as YAML.
-        self.create_subscription(String, names.FAULT_REQUESTS, self.on_fault_request, STREAM)
-        self._relays = {}
+        callbacks[names.FAULT_REQUESTS] = self.on_fault_request
+        publishers = create_endpoints(self, NODES["fault_injector"].endpoints_for(
+            VehicleKind.WHEELCHAIR, values), callbacks).publishers
+        self._events = publishers[names.FAULT_EVENTS]
+        self._relays = {topic: publishers[topic] for topic in relayed}
         self.diagnostics = DiagnosticsPublisher(self)
-        prefix = self._params.input_prefix.rstrip("/")
-        for topic in self._params.topic_list(self._faults):
-            message_type = MESSAGE_TYPES[topic]
-            self._relays[topic] = self.create_publisher(message_type, topic, STREAM)
-            self.create_subscription(message_type, f"{prefix}/{topic}",
-                                     lambda message, t=topic: self.on_sample(t, message), STREAM)
         self.diagnostics.report(Level.OK, f"relaying {', '.join(self._relays) or 'nothing'}; "
                                 f"{len(self._faults)} faults scheduled")
 

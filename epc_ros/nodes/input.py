@@ -22,6 +22,7 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import Joy
 
+from epc_ros.core.control.controller import VehicleKind
 from epc_ros.core.control.driver_logic import (
     InputParameters,
     JoystickMappingParameters,
@@ -43,9 +44,9 @@ from epc_ros.ros_io.device_io import (
     wrench_sample,
 )
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
+from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
-from epc_ros.ros_io.qos import SENSOR_SUBSCRIPTION, STREAM, chain_qos
 
 __all__ = ["InputNode", "main"]
 
@@ -84,17 +85,12 @@ class InputNode(Node):
             self._source = UserIntent.FORCE_TORQUE
             self._device = "force_torque"
 
-        lockstep = self._settings.lockstep
-        self._intent_publisher = self.create_publisher(
-            UserIntent, names.USER_INTENT, chain_qos(lockstep, STREAM))
-
-        device_qos = chain_qos(lockstep, SENSOR_SUBSCRIPTION)
-        if self._vehicle is Vehicle.WHEELCHAIR:
-            self._subscription = self.create_subscription(
-                Joy, names.JOY, self.on_joy, device_qos)
-        else:
-            self._subscription = self.create_subscription(
-                WrenchStamped, names.FT_WRENCH, self.on_wrench, device_qos)
+        device_topic, on_device = ((names.JOY, self.on_joy) if self._vehicle is Vehicle.WHEELCHAIR
+                                   else (names.FT_WRENCH, self.on_wrench))
+        endpoints = create_endpoints(self, NODES["input"].endpoints_for(
+            VehicleKind(self._vehicle.value), values), {device_topic: on_device})
+        self._intent_publisher = endpoints.publishers[names.USER_INTENT]
+        self._subscription = endpoints.subscriptions[device_topic]
 
         self.diagnostics = DiagnosticsPublisher(
             self, sample=self._health, hardware_id=self._subscription.topic_name)

@@ -29,11 +29,10 @@ import sys
 import time
 
 import numpy as np
-from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from tf2_msgs.msg import TFMessage
 
+from epc_ros.core.control.controller import VehicleKind
 from epc_ros.core.control.driver_logic import (
     OdometryNodeParameters,
     RejectionKind,
@@ -55,9 +54,9 @@ from epc_ros.ros_io.device_io import (
     transform_message,
 )
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
+from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
-from epc_ros.ros_io.qos import STREAM, chain_qos
 
 __all__ = ["OdometryNode", "main"]
 
@@ -97,12 +96,11 @@ class OdometryNode(Node):
         self._last_tf_ns: int | None = None
         self._last_sample_monotonic: float | None = None
 
-        chain = chain_qos(self._settings.lockstep, STREAM)
-        self._odom_publisher = self.create_publisher(Odometry, names.ODOM, chain)
-        self._tf_publisher = self.create_publisher(TFMessage, names.TF, STREAM)
-
-        self._subscription = self.create_subscription(
-            JointState, names.JOINT_STATES, self.on_joint_states, chain)
+        endpoints = create_endpoints(self, NODES["odometry"].endpoints_for(
+            VehicleKind(self._vehicle.value), values), {names.JOINT_STATES: self.on_joint_states})
+        self._odom_publisher = endpoints.publishers[names.ODOM]
+        self._tf_publisher = endpoints.publishers[names.TF]
+        self._subscription = endpoints.subscriptions[names.JOINT_STATES]
 
         self.diagnostics = DiagnosticsPublisher(
             self, sample=self._health, hardware_id=self._subscription.topic_name)

@@ -12,7 +12,6 @@ import collections
 import math
 import sys
 
-from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import Joy
@@ -30,9 +29,9 @@ from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io import plant_io
 from epc_ros.ros_io.conversions import NS_PER_S, stamp_to_ns
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
+from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
-from epc_ros.ros_io.qos import STREAM, chain_qos
 
 __all__ = ["OperatorNode", "main"]
 
@@ -45,8 +44,8 @@ class OperatorNode(Node):
     def __init__(self, **node_options) -> None:
         """Args: node_options: passed to rclpy's Node (context, parameter_overrides)."""
         super().__init__("operator", **node_options)
-        self._params: OperatorNodeParameters = declare_node_parameters(
-            self, NODES["operator"])[""]
+        values = declare_node_parameters(self, NODES["operator"])
+        self._params: OperatorNodeParameters = values[""]
         scenario_file = resolve_scenario_file(self._params.scenario_file,
                                               plant_io.scenario_search_dirs())
         self._scenario = load_scenario(scenario_file)
@@ -61,13 +60,13 @@ class OperatorNode(Node):
         self._last = (0.0, 0.0, 0.0)
         self._last_stamp_ns = 0
 
-        chain = chain_qos(self._params.lockstep, STREAM)
+        publishers = create_endpoints(
+            self, NODES["operator"].endpoints_for(self._scenario.vehicle, values),
+            {names.GROUND_TRUTH: self.on_ground_truth}).publishers
         if self._scenario.vehicle is VehicleKind.SCOOTER:
-            self._wrench_publisher = self.create_publisher(
-                WrenchStamped, names.HANDLE_WRENCH, chain)
+            self._wrench_publisher = publishers[names.HANDLE_WRENCH]
         else:
-            self._joy_publisher = self.create_publisher(Joy, names.JOY, chain)
-        self.create_subscription(Odometry, names.GROUND_TRUTH, self.on_ground_truth, chain)
+            self._joy_publisher = publishers[names.JOY]
         self.diagnostics = DiagnosticsPublisher(
             self, sample=self._health, stamp_ns=lambda: self._last_stamp_ns)
         self.get_logger().info(f"following scenario {self._scenario.name!r} ({scenario_file})")

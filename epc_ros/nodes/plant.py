@@ -18,14 +18,10 @@ import time
 from pathlib import Path
 
 from geometry_msgs.msg import WrenchStamped
-from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock as ClockMessage
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from visualization_msgs.msg import MarkerArray
 
 from epc_ros.core.control.controller import VehicleKind
 from epc_ros.core.kinematics.joints import WHEELCHAIR_JOINTS
@@ -45,9 +41,9 @@ from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io import plant_io
 from epc_ros.ros_io.conversions import stamp_to_ns
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
+from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import StopRequest, run_node
 from epc_ros.ros_io.parameters import declare_node_parameters, startup_value
-from epc_ros.ros_io.qos import COMMAND, LATCHED, STREAM, chain_qos
 
 __all__ = ["PlantNode", "main"]
 
@@ -106,27 +102,23 @@ class PlantNode(Node):
         frames = {"frame_id": self._params.odom_frame_id,
                   "child_frame_id": self._params.base_frame_id}
         self._frames = frames
-        self._clock_publisher = self.create_publisher(ClockMessage, names.CLOCK, STREAM)
-        chain = chain_qos(self._params.lockstep, STREAM)
-        self._ground_truth_publisher = self.create_publisher(Odometry, names.GROUND_TRUTH, chain)
-        self._joint_state_publisher = self.create_publisher(JointState, names.JOINT_STATES, chain)
-        self._obstacle_publisher = self.create_publisher(MarkerArray, names.OBSTACLES, LATCHED)
+        if self._vehicle is VehicleKind.SCOOTER:
+            callbacks = {names.STEERING_COMMANDS: self.on_command,
+                         names.HANDLE_WRENCH: self.on_handle_wrench}
+        else:
+            callbacks = {names.WHEEL_COMMANDS: self.on_command}
+        endpoints = create_endpoints(
+            self, NODES["plant"].endpoints_for(self._vehicle, models), callbacks)
+        publishers = endpoints.publishers
+        self._clock_publisher = publishers[names.CLOCK]
+        self._ground_truth_publisher = publishers[names.GROUND_TRUTH]
+        self._joint_state_publisher = publishers[names.JOINT_STATES]
+        self._obstacle_publisher = publishers[names.OBSTACLES]
         self._outputs = [self._ground_truth_publisher, self._joint_state_publisher]
         if self._vehicle is VehicleKind.SCOOTER:
-            self._wrench_publisher = self.create_publisher(
-                WrenchStamped, names.FT_WRENCH, chain)
+            self._wrench_publisher = publishers[names.FT_WRENCH]
             self._outputs.append(self._wrench_publisher)
-            self._inputs = [
-                self.create_subscription(Float64MultiArray, names.STEERING_COMMANDS,
-                                         self.on_command, chain_qos(self._params.lockstep,
-                                                                    COMMAND)),
-                self.create_subscription(WrenchStamped, names.HANDLE_WRENCH,
-                                         self.on_handle_wrench, chain),
-            ]
-        else:
-            self._inputs = [self.create_subscription(
-                Float64MultiArray, names.WHEEL_COMMANDS, self.on_command,
-                chain_qos(self._params.lockstep, COMMAND))]
+        self._inputs = list(endpoints.subscriptions.values())
 
         self._obstacle_publisher.publish(plant_io.obstacle_markers(
             self._scenario.obstacles, frame_id=self._params.odom_frame_id))

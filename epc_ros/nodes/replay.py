@@ -25,7 +25,6 @@ when the wait ends are not waited for: name them in ``wait.for_topics`` to be su
 from __future__ import annotations
 
 import enum
-import importlib
 import sys
 import threading
 import time
@@ -52,6 +51,7 @@ from epc_ros.core.playback.replay_schedule import (
 from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.conversions import ns_to_stamp
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Level
+from epc_ros.ros_io.endpoints import message_class
 from epc_ros.ros_io.node_main import StopRequest, run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
 from epc_ros.ros_io.qos import STREAM, STREAM_DEPTH
@@ -78,21 +78,6 @@ class ReplayExit(enum.IntEnum):
     """A bad parameter or a bag that cannot be opened (run_node's status)."""
     STOPPED_BY_ERROR = 3
     """Some messages were published, then a read error ended playback."""
-
-
-def message_class(msgtype: str) -> type:
-    """The Python class of 'pkg/msg/Type' (rosidl_runtime_py is not in the pip wheels).
-
-    Raises:
-        ImportError: the package is not installed for Python, or has no such type.
-    """
-    package, separator, name = msgtype.partition("/msg/")
-    if not separator:
-        raise ImportError(f"{msgtype!r} is not a message type name (pkg/msg/Type)")
-    try:
-        return getattr(importlib.import_module(f"{package}.msg"), name)
-    except (ImportError, AttributeError) as err:
-        raise ImportError(f"message type {msgtype} is not installed for Python ({err})") from err
 
 
 def replay_qos(info: TopicInfo) -> QoSProfile:

@@ -19,8 +19,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from epc_ros.graph import names
-from epc_ros.ros_io.qos import STREAM
+from epc_ros.graph.nodes import DIAGNOSTICS_ENDPOINT
+from epc_ros.ros_io.endpoints import create_publisher
 
 __all__ = ["DIAGNOSTICS_PERIOD_S", "DiagnosticsPublisher", "Health", "Level"]
 
@@ -70,7 +70,7 @@ class DiagnosticsPublisher:
         self._sample = sample
         self._stamp_ns = stamp_ns or (lambda: node.get_clock().now().nanoseconds)
         self._hardware_id = hardware_id or node.get_fully_qualified_name()
-        self._publisher = node.create_publisher(DiagnosticArray, names.DIAGNOSTICS, STREAM)
+        self._publisher = create_publisher(node, DIAGNOSTICS_ENDPOINT)
         self._current = Health(Level.OK, "starting")
         self._worst = self._current
         self._values: dict[str, object] = {}

@@ -1,0 +1,101 @@
+"""A node's publishers and subscriptions created from its spec (epc_ros.graph.nodes.Endpoints)."""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Mapping
+from typing import Any, NamedTuple
+
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import QoSProfile
+from rclpy.subscription import Subscription
+
+from epc_ros.graph.nodes import DIAGNOSTICS_ENDPOINT, Endpoint, Endpoints, QosRole
+from epc_ros.ros_io.qos import (
+    COMMAND,
+    LATCHED,
+    LOCKSTEP_CHAIN,
+    NEWEST_ONLY,
+    SENSOR_SUBSCRIPTION,
+    STREAM,
+)
+
+__all__ = ["CreatedEndpoints", "PROFILES", "create_endpoints", "create_publisher", "message_class",
+           "qos_profile"]
+
+PROFILES: Mapping[QosRole, QoSProfile] = {
+    QosRole.STREAM: STREAM,
+    QosRole.COMMAND: COMMAND,
+    QosRole.LATCHED: LATCHED,
+    QosRole.SENSOR: SENSOR_SUBSCRIPTION,
+    QosRole.NEWEST_ONLY: NEWEST_ONLY,
+    QosRole.LOCKSTEP_CHAIN: LOCKSTEP_CHAIN,
+}
+"""The QoS profile of each graph role."""
+
+
+def qos_profile(role: QosRole) -> QoSProfile:
+    """The profile of QoS ``role``."""
+    return PROFILES[role]
+
+
+def message_class(msgtype: str) -> type:
+    """The Python class of 'pkg/msg/Type' (rosidl_runtime_py is not in the pip wheels).
+
+    Raises:
+        ImportError: the package is not installed for Python, or has no such type.
+    """
+    package, separator, name = msgtype.partition("/msg/")
+    if not separator:
+        raise ImportError(f"{msgtype!r} is not a message type name (pkg/msg/Type)")
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), name)
+    except (ImportError, AttributeError) as err:
+        raise ImportError(f"message type {msgtype} is not installed for Python ({err})") from err
+
+
+class CreatedEndpoints(NamedTuple):
+    """What create_endpoints made, by the spec's topic name."""
+
+    publishers: dict[str, Publisher]
+    subscriptions: dict[str, Subscription]
+
+
+def create_endpoints(node: Node, endpoints: Endpoints,
+                     callbacks: Mapping[str, Callable[[Any], None]]) -> CreatedEndpoints:
+    """Create every publication and subscription of ``endpoints`` on ``node``.
+
+    The /diagnostics publisher is the node's DiagnosticsPublisher's (it creates it from
+    ``DIAGNOSTICS_ENDPOINT``), so it is not created here.
+
+    Args:
+        node: the node they belong to.
+        endpoints: its spec's endpoints (``NodeSpec.endpoints_for``).
+        callbacks: the callback of each subscription, by its topic name.
+
+    Raises:
+        ValueError: a subscription has no callback, or a callback no subscription.
+    """
+    topics = {endpoint.topic for endpoint in endpoints.subscriptions}
+    if topics != set(callbacks):
+        raise ValueError(f"{node.get_name()}: callbacks for {sorted(callbacks)} but the spec "
+                         f"subscribes {sorted(topics)}")
+    publishers = {endpoint.topic: _publisher(node, endpoints, endpoint)
+                  for endpoint in endpoints.publications if endpoint != DIAGNOSTICS_ENDPOINT}
+    subscriptions = {
+        endpoint.topic: node.create_subscription(
+            message_class(endpoint.msgtype), endpoint.topic, callbacks[endpoint.topic],
+            qos_profile(endpoints.role(endpoint)))
+        for endpoint in endpoints.subscriptions}
+    return CreatedEndpoints(publishers, subscriptions)
+
+
+def create_publisher(node: Node, endpoint: Endpoint, *, lockstep: bool = False) -> Publisher:
+    """One publisher of ``node`` as ``endpoint`` specifies it."""
+    return node.create_publisher(message_class(endpoint.msgtype), endpoint.topic,
+                                 qos_profile(endpoint.role_in(lockstep=lockstep)))
+
+
+def _publisher(node: Node, endpoints: Endpoints, endpoint: Endpoint) -> Publisher:
+    return create_publisher(node, endpoint, lockstep=endpoints.lockstep)
