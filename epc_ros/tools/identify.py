@@ -44,6 +44,7 @@ from epc_ros.core.sim.plant_models import (
     lagged_wheel,
 )
 from epc_ros.core.sim.simulation import second_order_response
+from epc_ros.graph.names import ELASTIC_STATE, JOINT_STATES, WHEEL_COMMANDS, resolved
 
 __all__ = [
     "DriveFit",
@@ -124,7 +125,8 @@ def fit_lateral_response(s_m, lateral_m, heading_error_rad, curvature_per_m, *,
                        samples=int(count), limits=int(np.bitwise_or.reduce(bits[in_window])))
 
 
-def state_series_from_bag(bag: Path, *, topic: str = "/epc/state") -> dict[str, np.ndarray]:
+def state_series_from_bag(bag: Path, *, topic: str = resolved(ELASTIC_STATE)
+                          ) -> dict[str, np.ndarray]:
     """The ElasticState fields the fit needs, per recorded tick, from a bag."""
     from epc_ros.bag.reader import BagReader
 
@@ -272,9 +274,8 @@ def identify_drive(bag: Path, *, namespace: str = "") -> dict[str, DriveFit]:
     """
     from epc_ros.bag.reader import BagReader
 
-    prefix = f"/{namespace.strip('/')}" if namespace.strip("/") else ""
-    command_topic = f"{prefix}/wheel_controller/commands"
-    joint_topic = f"{prefix}/joint_states"
+    command_topic = resolved(WHEEL_COMMANDS, namespace)
+    joint_topic = resolved(JOINT_STATES, namespace)
     commands: list[list[float]] = []
     stamps: list[int] = []
     angles: list[list[float]] = []
