@@ -37,8 +37,8 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from epc_ros.core.control.controller import VehicleKind
 from epc_ros.core.parameters import ParameterSpec, parameter_specs
+from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph.nodes import NodeSpec, SchemaSlot, closest_name, is_rclpy_parameter
 
 __all__ = [

@@ -116,8 +116,8 @@ def check_scenario_parameters(scenario, scenario_file: Path) -> None:
         ScenarioError: one line naming the file, the node, the parameter and the closest
             declared name (the node would refuse it at start-up too, less directly).
     """
-    from epc_ros.core.control.controller import VehicleKind
     from epc_ros.core.sim.scenario import ScenarioError
+    from epc_ros.core.vehicle import VehicleKind
 
     vehicle = VehicleKind(getattr(scenario.vehicle, "value", scenario.vehicle))
     for node_name, overrides in scenario.parameters.items():

@@ -7,7 +7,7 @@ import enum
 
 import pytest
 
-from epc_ros.core.control.controller import ControllerParameters, VehicleKind
+from epc_ros.core.control.controller import ControllerParameters
 from epc_ros.core.control.elastic import NormalInputMethod
 from epc_ros.core.parameters import (
     is_parameter_schema,
@@ -15,6 +15,7 @@ from epc_ros.core.parameters import (
     parameter_schema,
     parameter_specs,
 )
+from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph.nodes import NODES, closest_name
 
 from helpers.parameter_cases import violations

@@ -8,7 +8,6 @@ from pathlib import Path
 import pytest
 from numpy.testing import assert_allclose
 
-from epc_ros.core.control.controller import VehicleKind
 from epc_ros.core.sim.operator_behaviour import WalkingPace, forward_push_force_n
 from epc_ros.core.sim.scenario import (
     PlantNodeParameters,
@@ -18,6 +17,7 @@ from epc_ros.core.sim.scenario import (
     load_scenario_yaml,
     resolve_scenario_file,
 )
+from epc_ros.core.vehicle import VehicleKind
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "config" / "scenarios"
 BUNDLED = bundled_scenario_files(SCENARIOS)

@@ -6,8 +6,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from epc_ros.core.control.controller import VehicleKind
 from epc_ros.core.parameters import ParameterSpec, parameter_specs
+from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph.nodes import NODES, NodeSpec, SchemaSlot
 
 __all__ = ["Violation", "violations", "violations_of", "valid_change"]

@@ -20,8 +20,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from epc_ros.core.control.controller import VehicleKind
 from epc_ros.core.parameters import parameter_specs
+from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph.nodes import NODES, node_block
 from epc_ros.ros_io import parameters as ros_parameters
 from epc_ros.ros_io.parameters import declare_node_parameters, descriptor

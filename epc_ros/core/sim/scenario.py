@@ -42,13 +42,13 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from epc_ros.core.control.controller import VehicleKind
 from epc_ros.core.files.path_files import PathFileError, load_path_file
 from epc_ros.core.files.yaml_source import LineMap, SourceError, line_of, parse_yaml
 from epc_ros.core.geometry.path_geometry import GuidePath, PathSpecError, path_from_spec
 from epc_ros.core.parameters import parameter, parameter_schema
 from epc_ros.core.sim.operator_behaviour import WalkingPace
 from epc_ros.core.sim.operator_model import LateralPush, OperatorScript
+from epc_ros.core.vehicle import VehicleKind
 
 __all__ = [
     "ScenarioError",
