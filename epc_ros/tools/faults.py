@@ -366,7 +366,10 @@ def _rejoin(clock: SimClock, node: str, since: dict, done: list[dict]) -> None:
                             timeout_s=REJOIN_TIMEOUT_S)
     done.append({"action": "moving again" if moving else "not moving again", "node": node,
                  "at_s": clock.now_s, "sim_s": clock.now_s})
-    clock.wait_until(clock.now_s + 1.0, timeout_s=10.0)
+    try:
+        clock.wait_until(clock.now_s + 1.0, timeout_s=10.0)
+    except RuntimeError:
+        pass  # the scenario ended meanwhile (its clock stopped): nothing more to watch
 
 
 def run_campaign_run(run: FaultRun, run_dir: Path) -> dict:

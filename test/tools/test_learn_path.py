@@ -121,7 +121,7 @@ def test_unusable_input_is_a_clear_error(tmp_path, capsys):
     empty = tmp_path / "empty"
     empty.mkdir()
     assert cli(["learn-path", str(empty), "--out", str(tmp_path / "x.yaml")]) == 1
-    assert "no .mcap or .db3" in capsys.readouterr().err
+    assert "no storage file in the bag" in capsys.readouterr().err
     garbage = tmp_path / "garbage.mcap"
     garbage.write_bytes(b"not a bag at all")
     assert cli(["learn-path", str(garbage), "--out", str(tmp_path / "x.yaml")]) == 1
