@@ -7,17 +7,23 @@
     scooter:
       # Critically damped return with a 0.5 m length constant: back within a few cm of the
       # path about 3 m after the person lets go; k_f sized for the stiffer spring (an 18 N
-      # push holds the Scooter about 1 m off the path).
+      # push holds the Scooter about 0.9 m off the path, 40 N about 2.1 m).
       k_p_lateral: 4.0
       k_v_lateral: 4.0
       k_f: 0.25
       k_tau: 0.05
+      # Beyond the deviation at full input (README "Elastic feel").
+      max_restoring_deviation_m: 3.0
+      # Spelled out although it is the default: a run's params.yaml then records it (`rerun`
+      # of one without it: the thesis's 1 - alpha).
+      elastic_damping: sqrt_one_minus_alpha
     # Handle force in N and torque in N*m (threshold 5 N and 5 N*m, as in the thesis).
     elastic_translation:
       threshold: 5.0
       ramp: 1.0
       max_input: 40.0
-      max_distance_m: 3.0
+      # D_m = 0.8 k_f F_m / k_p: the compliance dy/dF falls with the deviation.
+      max_distance_m: 2.0
     elastic_rotation:
       threshold: 5.0
       ramp: 1.0

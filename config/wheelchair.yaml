@@ -10,7 +10,14 @@
     wheelchair:
       k_p: 4.0
       k_v: 4.0
-      k_f: 4.0
+      # The feel (README "Elastic feel"): D_m = 0.8 k_f F_m / k_p, so the compliance dy/dF
+      # falls with the deviation (the person feels where the path is) and full input holds
+      # the chair 1.67 m off the path; the spring saturates beyond that, at 2.5 m.
+      k_f: 8.0
+      max_restoring_deviation_m: 2.5
+      # Spelled out although it is the default: a run's params.yaml then records it (`rerun`
+      # of one without it: the thesis's 1 - alpha).
+      elastic_damping: sqrt_one_minus_alpha
     # The drive's response, which the lag compensation inverts (the simulated plant's
     # defaults; 0.0 s switches it off). Spelled out although they are the defaults: a run's
     # params.yaml then records that it ran compensated (`rerun` of one without drive.*: 0 s).
@@ -22,7 +29,7 @@
       threshold: 0.15
       ramp: 0.05
       max_input: 1.0
-      max_distance_m: 10.0
+      max_distance_m: 1.6
 /**/input:
   ros__parameters:
     vehicle: wheelchair

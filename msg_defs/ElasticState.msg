@@ -27,8 +27,11 @@ float64 heading_error                # rad, vehicle heading - path tangent angle
 float64 orientation_error            # rad, Scooter: heading - tangent - desired orientation
 float64 curvature                    # 1/m, path curvature at s
 float64 speed                        # m/s, vehicle (tracked point) speed
-float64 alpha_translation            # elastic factor for y, in {0} or [0.1, 0.9]
-float64 alpha_rotation               # elastic factor for the orientation, in {0} or [0.1, 0.9]
+# The elastic factors are the clamped surface [0.1, 0.9] times a ramp from 0 at the threshold
+# to 1 at threshold + ramp: any value in [0, 0.9], below 0.1 only on the ramp; near the path
+# about 0.5 just above the ramp (default clamps alpha_min 0.1, alpha_max 0.9).
+float64 alpha_translation            # elastic factor for y, in [0, alpha_max]
+float64 alpha_rotation               # elastic factor for the orientation, in [0, alpha_max]
 float64 normal_input                 # the input normal to the path (N or joystick units)
 float64 torque_input                 # the handle torque (N*m) used for alpha_rotation
 uint8 normal_input_method            # METHOD_* constant

@@ -10,4 +10,6 @@ float64 force_x          # forward input (N, or joystick units in [-1, 1])
 float64 force_y          # lateral input, + = left (N, or joystick units in [-1, 1])
 float64 torque_z         # yaw torque about the handle, + = counter-clockwise (N*m; 0 for joystick)
 bool enabled             # false: deadman released, input stale or not yet neutral since start-up
-bool elastic_requested   # joystick: the elastic button of Table 5.1 is held
+# Deprecated: no node reads it (the controller's elastic_translation.threshold alone decides
+# how elastic the path is). Joystick: the lateral axis is outside the deadzone (Table 5.1's X != 0).
+bool elastic_requested

@@ -126,6 +126,10 @@ def controller_parameters(params_file: Path | None, sets: list[str], *,
             # A run whose parameters name no drive.* predates the wheelchair's lag
             # compensation: its controller commanded the law as it is (tau = 0).
             changes["drive"]["time_constant_s"] = 0.0
+        for law in ("wheelchair", "scooter"):
+            if "elastic_damping" not in changes[law]:
+                # Runs from before the damping option scaled k_v by (1 - alpha).
+                changes[law]["elastic_damping"] = "one_minus_alpha"
     for entry in sets:
         name, separator, text = entry.partition("=")
         if not separator or not name:

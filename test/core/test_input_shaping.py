@@ -32,7 +32,7 @@ unit = st.floats(-1.0, 1.0)
 # Deadzone ---------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("shape", list(DeadzoneShape))
+@pytest.mark.parametrize("shape", [DeadzoneShape.RADIAL, DeadzoneShape.PER_AXIS])
 @settings(max_examples=100, deadline=None)
 @given(a=st.tuples(unit, unit), b=st.tuples(unit, unit), deadzone=st.floats(0.0, 0.5))
 def test_deadzone_is_continuous_with_the_rescaled_slope(shape, a, b, deadzone):
@@ -57,6 +57,16 @@ def test_deadzone_is_continuous_with_the_rescaled_slope(shape, a, b, deadzone):
 )
 def test_deadzone_values(shape, axes, expected):
     assert_allclose(apply_deadzone(*axes, deadzone=0.1, shape=shape), expected, atol=1e-12)
+
+
+@settings(max_examples=100, deadline=None)
+@given(a=st.tuples(unit, unit), deadzone=st.floats(0.0, 0.5))
+def test_per_axis_pass_zeroes_inside_and_passes_each_axis_unchanged(a, deadzone):
+    # Not continuous (a step of d at the edge): the controller's thresholds, which lie
+    # beyond the deadzone, act on the deflection itself.
+    out = apply_deadzone(*a, deadzone=deadzone, shape=DeadzoneShape.PER_AXIS_PASS)
+    for value, shaped in zip(a, out):
+        assert shaped == (0.0 if abs(value) <= deadzone else value)
 
 
 def test_deadzone_rejects_bad_arguments():
@@ -188,7 +198,7 @@ def test_tremor_is_filtered_out_of_the_shaped_axes():
     samples = [(0.6 + 0.2 * math.sin(2 * math.pi * 10 * k / 100), 0.0) for k in range(400)]
     forward = np.array([r.forward for r in _feed(shaper, samples)][200:])
     assert np.ptp(forward) < 0.05
-    assert np.mean(forward) == pytest.approx((0.6 - 0.1) / 0.9, abs=0.01)
+    assert np.mean(forward) == pytest.approx(0.6, abs=0.01)  # per_axis_pass: unchanged
 
 
 def test_lateral_deflection_asks_for_elastic_mode():
@@ -321,7 +331,8 @@ def test_low_pass_and_deadband_shape_the_step():
     t = (np.arange(100) + 1) * 0.01  # each sample stands for the interval ending at it
     filtered = 30.0 * (1 - np.exp(-omega / math.sqrt(2) * t) * (
         np.cos(omega / math.sqrt(2) * t) + np.sin(omega / math.sqrt(2) * t)))
-    expected = np.maximum(filtered - params.force_deadband_n, 0.0)
+    # Per axis, passed unchanged beyond the deadband (the default shape).
+    expected = np.where(filtered > params.force_deadband_n, filtered, 0.0)
     assert_allclose(forces, expected, atol=1e-9)
     small = _feed_wrench(shaper, [[1.5, 0.0, 0.1]] * 100, start_ns=2000 * MS)
     assert_allclose(small[-1].wrench_in_base, 0.0)

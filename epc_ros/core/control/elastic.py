@@ -7,9 +7,17 @@ The elastic factor alpha weighs the user's input against the path's restoring ac
   ``+ alpha * k_f * F_perp`` with F_perp > 0 toward +y (left of the path), so pushing left
   moves the vehicle left.
 * Threshold: instead of the indicator ``I{|F| > threshold}`` (which makes alpha jump from 0
-  to 0.1 and chatter under tremor at the threshold) alpha rises linearly from 0 at the
-  threshold to its clamped value at ``threshold + ramp``. Above that, it is the thesis's
-  surface exactly. The ramp keeps the factor a pure, continuous function of its inputs.
+  to the clamped surface, about 0.5 near the path, and chatter under tremor at the
+  threshold) alpha is the surface times a ramp from 0 at the threshold to 1 at
+  ``threshold + ramp``. Above that, it is the thesis's surface exactly. So alpha takes any
+  value in [0, alpha_max]: on the ramp it is below alpha_min.
+
+This threshold is the only one: the input nodes zero small inputs (a deadzone, a deadband)
+but pass larger ones unchanged, so it acts on the input the person applies.
+
+The steady state on a line, (1 - alpha) k_p y = alpha k_f F, gives the feel (README "Elastic
+feel"): with D_m = k_f F_m / k_p the input that holds y is F = (k_p / k_f) y (alpha = 1/2),
+a larger D_m makes the compliance dy/dF grow with y, a smaller one makes it fall.
 """
 
 from __future__ import annotations
@@ -27,6 +35,10 @@ __all__ = [
     "normal_input",
     "elastic_factor",
     "steady_deviation",
+    "hold_input",
+    "NoEquilibrium",
+    "DampingScaling",
+    "damping_factor",
 ]
 
 
@@ -79,6 +91,46 @@ def normal_input(
     raise ValueError(f"unknown normal input method {method!r}")
 
 
+class DampingScaling(str, enum.Enum):
+    """How the elastic factor scales the restoring damping k_v (the spring always gets 1 - a).
+
+    The closed loop while elastic is y'' + delta(a) k_v y' + (1 - a) k_p y = a k_f F, so its
+    damping ratio is delta(a) k_v / (2 sqrt((1 - a) k_p)).
+    """
+
+    ONE_MINUS_ALPHA = "one_minus_alpha"
+    """delta = 1 - a, as the thesis writes it (eq. 3.2.1): the damping ratio falls as
+    sqrt(1 - a), so the loop overshoots while elastic."""
+    UNSCALED = "unscaled"
+    """delta = 1: the damping ratio rises as 1/sqrt(1 - a) (slower, no overshoot)."""
+    SQRT_ONE_MINUS_ALPHA = "sqrt_one_minus_alpha"
+    """delta = sqrt(1 - a): the damping ratio stays k_v / (2 sqrt(k_p)), as when guided."""
+
+
+def damping_factor(alpha, scaling: DampingScaling):
+    """delta(alpha), the factor on the restoring damping k_v y' (see DampingScaling).
+
+    Args:
+        alpha: the elastic factor in [0, 1] (float or array).
+        scaling: the rule.
+
+    Returns:
+        delta, same shape as alpha.
+    """
+    scaling = DampingScaling(scaling)
+    if scaling is DampingScaling.ONE_MINUS_ALPHA:
+        return 1.0 - alpha
+    if scaling is DampingScaling.UNSCALED:
+        return 1.0 + 0.0 * alpha
+    if isinstance(alpha, (float, int)):
+        return math.sqrt(max(1.0 - alpha, 0.0))
+    return np.sqrt(np.maximum(1.0 - np.asarray(alpha, dtype=float), 0.0))
+
+
+class NoEquilibrium(ValueError):
+    """A constant input that the saturated spring cannot hold: the deviation grows for ever."""
+
+
 @parameter_schema
 class ElasticParameters:
     """The elastic factor's surface (eq. 3.2.2) for one input channel."""
@@ -86,7 +138,8 @@ class ElasticParameters:
     threshold: float = parameter(
         5.0, unit="input", minimum=0.0,
         description="|input| below which the path is rigid (alpha = 0): 5 N for force, "
-        "about 0.15 for a joystick axis, 5 N*m for torque",
+        "about 0.15 for a joystick axis, 5 N*m for torque (the only elastic threshold; "
+        "the input node's deadzone and deadband pass larger inputs unchanged)",
     )
     ramp: float = parameter(
         1.0, unit="input", minimum=0.0, exclusive_minimum=True,
@@ -103,7 +156,8 @@ class ElasticParameters:
     )
     alpha_min: float = parameter(
         0.1, minimum=0.0, maximum=1.0,
-        description="lower clamp of alpha while elastic: the user can always deform a little",
+        description="lower clamp of the surface: the user can always deform a little "
+        "(alpha on the threshold ramp is below it)",
     )
     alpha_max: float = parameter(
         0.9, minimum=0.0, maximum=1.0,
@@ -159,41 +213,105 @@ def steady_deviation(
     *,
     k_p: float,
     k_f: float,
+    saturation_m: float = math.inf,
     tolerance_m: float = 1e-12,
 ) -> float:
     """The steady deviation y* under a constant normal input on a straight path.
 
-    Solves (1 - alpha(F, y)) * k_p * y = alpha(F, y) * k_f * F by bisection. The left side
-    grows with |y| and the right side shrinks, so the root exists and is unique (for
-    F != 0 and alpha_max < 1); it has the sign of F.
+    Solves (1 - alpha(F, y)) * k_p * sat(y) = alpha(F, y) * k_f * F by bisection, sat
+    limiting |y| at ``saturation_m`` (the laws' ``max_restoring_deviation_m``). The left side
+    never falls as |y| grows and the right side never rises, so a root is unique; it exists
+    unless far from the path, where alpha is alpha_min times the ramp, the input still
+    beats the saturated spring: alpha k_f |F| >= (1 - alpha) k_p saturation_m.
 
     Args:
         input_value: F_perp (input units).
         params: the elastic surface.
         k_p: the restoring gain (1/m^2).
         k_f: the input gain (1/(input*m)).
+        saturation_m: |y| beyond which the spring stops growing (m; inf = never).
         tolerance_m: bisection stops when the bracket is narrower than this.
 
     Returns:
-        y* in m.
+        y* in m, with the sign of F.
+
+    Raises:
+        ValueError: alpha_max >= 1 (no restoring force).
+        NoEquilibrium: no equilibrium at this input (the message names the input).
     """
     if params.alpha_max >= 1.0:
         raise ValueError("steady_deviation needs alpha_max < 1 (no restoring force otherwise)")
+    if not saturation_m > 0.0:
+        raise ValueError(f"saturation_m must be > 0, got {saturation_m!r}")
+    magnitude = abs(float(input_value))
+    far_alpha = float(elastic_factor(magnitude, math.inf, params))
+    if (magnitude > 0.0 and math.isfinite(saturation_m)
+            and far_alpha * k_f * magnitude >= (1.0 - far_alpha) * k_p * saturation_m):
+        raise NoEquilibrium(
+            f"no equilibrium at input {input_value!r}: far from the path alpha*k_f*|F| = "
+            f"{far_alpha * k_f * magnitude:.6g} exceeds (1-alpha)*k_p*y_sat = "
+            f"{(1.0 - far_alpha) * k_p * saturation_m:.6g}")
 
     def excess(y: float) -> float:
-        alpha = elastic_factor(input_value, abs(y), params)
-        return (1.0 - alpha) * k_p * y - alpha * k_f * input_value
+        alpha = elastic_factor(magnitude, y, params)
+        return (1.0 - alpha) * k_p * min(y, saturation_m) - alpha * k_f * magnitude
 
-    if excess(0.0) == 0.0:
+    if excess(0.0) >= 0.0:
         return 0.0
-    sign = 1.0 if input_value > 0 else -1.0
     low, high = 0.0, 1.0
-    while sign * excess(sign * high) < 0.0:
+    while excess(high) < 0.0:
         high *= 2.0
-    while high - low > tolerance_m:
+    while high - low > tolerance_m * max(1.0, high):
         middle = 0.5 * (low + high)
-        if sign * excess(sign * middle) < 0.0:
+        if excess(middle) < 0.0:
             low = middle
         else:
             high = middle
-    return sign * 0.5 * (low + high)
+    return math.copysign(0.5 * (low + high), float(input_value))
+
+
+def hold_input(
+    deviation_m: float,
+    params: ElasticParameters,
+    *,
+    k_p: float,
+    k_f: float,
+    saturation_m: float = math.inf,
+    tolerance: float = 1e-12,
+) -> float:
+    """F_hold(y): the constant normal input that holds the vehicle at deviation y on a line.
+
+    The inverse of :func:`steady_deviation`: solves alpha(F, y) k_f F = (1 - alpha(F, y))
+    k_p sat(y) for F by bisection (the left side grows with F, the right side falls). Its
+    slope's inverse dy/dF_hold is the compliance the person feels at y.
+
+    Args:
+        deviation_m: y (m); the result has its sign.
+        params, k_p, k_f, saturation_m: as for :func:`steady_deviation`.
+        tolerance: bisection stops when the bracket is narrower than this (input units,
+            relative above 1).
+
+    Returns:
+        F_hold in input units (0 at y = 0, the threshold just above it).
+    """
+    if not k_f > 0.0:
+        raise ValueError(f"hold_input needs k_f > 0, got {k_f!r}")
+    distance = abs(float(deviation_m))
+    if distance == 0.0:
+        return 0.0
+    spring = k_p * min(distance, saturation_m)
+
+    def shortfall(force: float) -> float:
+        alpha = elastic_factor(force, distance, params)
+        return alpha * k_f * force - (1.0 - alpha) * spring
+
+    low, high = 0.0, max(params.threshold + params.ramp, 1e-9)
+    while shortfall(high) < 0.0:
+        high *= 2.0
+    while high - low > tolerance * max(1.0, high):
+        middle = 0.5 * (low + high)
+        if shortfall(middle) < 0.0:
+            low = middle
+        else:
+            high = middle
+    return math.copysign(0.5 * (low + high), float(deviation_m))

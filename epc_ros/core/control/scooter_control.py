@@ -16,7 +16,8 @@ derivatives of the desired orientation theta_d(s). Two rates linearize both outp
     phi-dot   = v (kappa* - sigma),   kappa* from ``linearizing_curvature`` with u_y
     sigma-dot = v cos^2 psi / d^2 (u_theta + g + g_d - sigma B)                      (4.3.4)
 so that y'' = u_y and theta~'' = u_theta, with the elastic PD laws of eqs. 4.4.1-4.4.2
-(input signs fixed, as for the wheelchair). B is evaluated with the curvature kappa that the
+(input signs fixed, as for the wheelchair; the damping terms scaled by delta(alpha), by
+default sqrt(1 - alpha), see ``elastic.DampingScaling``). B is evaluated with the curvature kappa that the
 rate-limited phi-dot actually produces, so the orientation loop stays exact while the
 translation loop is saturated.
 
@@ -43,6 +44,7 @@ from epc_ros.core.control.path_following import (
     travel_sign,
     wrap_angle,
 )
+from epc_ros.core.control.elastic import DampingScaling, damping_factor
 from epc_ros.core.parameters import parameter, parameter_schema
 
 __all__ = [
@@ -157,7 +159,14 @@ class ScooterControlParameters:
     )
     max_restoring_deviation_m: float = parameter(
         2.0, unit="m", minimum=0.0, exclusive_minimum=True,
-        description="|y| beyond which the spring term k_p*y stops growing",
+        description="|y| beyond which the spring term k_p*y stops growing; set it beyond "
+        "the deviation at full input",
+    )
+    elastic_damping: DampingScaling = parameter(
+        DampingScaling.SQRT_ONE_MINUS_ALPHA,
+        description="how alpha_1 and alpha_2 scale the damping terms: one_minus_alpha (the "
+        "thesis: overshoots while elastic), unscaled, or sqrt_one_minus_alpha (keeps the "
+        "damping ratios)",
     )
     max_steering_inconsistency: float = parameter(
         0.1, minimum=0.0, maximum=1.0, exclusive_minimum=True,
@@ -254,10 +263,15 @@ def scooter_law(
     limits = np.where(clamped, int(LimitFlag.CURVATURE_SINGULARITY), 0)
 
     lateral_slope = np.clip(sin_psi / safe_cos * d * sign, -1e6, 1e6)
+    scaling = DampingScaling(params.elastic_damping)
+    thesis = scaling is DampingScaling.ONE_MINUS_ALPHA
     u_y, saturated = elastic_auxiliary_input(
         y, lateral_slope, normal_input, alpha_translation,
-        stiffness=params.k_p_lateral, damping=params.k_v_lateral, input_gain=params.k_f,
-        error_limit=params.max_restoring_deviation_m)
+        stiffness=params.k_p_lateral, damping=params.k_v_lateral if thesis else 0.0,
+        input_gain=params.k_f, error_limit=params.max_restoring_deviation_m)
+    if not thesis:
+        u_y = u_y - (damping_factor(np.asarray(alpha_translation, dtype=float), scaling)
+                     * params.k_v_lateral * lateral_slope)
     limits = limits | np.where(saturated, int(LimitFlag.DEVIATION), 0)
     wanted_curvature = linearizing_curvature(y, psi, c, g, d, u_y)
     front_rate = v * (wanted_curvature - sigma)
@@ -285,8 +299,11 @@ def scooter_law(
     orientation_slope = sign * (sigma * d / safe_cos - (c + c_d))
     u_theta, _ = elastic_auxiliary_input(
         orientation_error, orientation_slope, torque_input, alpha_rotation,
-        stiffness=params.k_p_orientation, damping=params.k_v_orientation,
+        stiffness=params.k_p_orientation, damping=params.k_v_orientation if thesis else 0.0,
         input_gain=params.k_tau)
+    if not thesis:
+        u_theta = u_theta - (damping_factor(np.asarray(alpha_rotation, dtype=float), scaling)
+                             * params.k_v_orientation * orientation_slope)
     coupling = (-g * y / safe_cos - 2.0 * c * d * sin_psi / safe_cos**2
                 + applied_curvature * d**2 * sin_psi / safe_cos**3)
     curvature_rate = v * cos_psi**2 / d**2 * (u_theta + g + g_d - sigma * coupling)
@@ -349,9 +366,16 @@ def _scooter_law_scalar(s: float, y: float, theta: float, c: float, g: float, ph
     spring_error = _clip(y, error_limit)
     if abs(y) > error_limit:
         limits |= _DEVIATION
-    u_y = (-(1.0 - alpha_1) * (params.k_p_lateral * spring_error
-                               + params.k_v_lateral * lateral_slope)
-           + alpha_1 * params.k_f * f_perp)
+    scaling = params.elastic_damping
+    thesis = scaling is DampingScaling.ONE_MINUS_ALPHA
+    if thesis:
+        u_y = (-(1.0 - alpha_1) * (params.k_p_lateral * spring_error
+                                   + params.k_v_lateral * lateral_slope)
+               + alpha_1 * params.k_f * f_perp)
+    else:
+        u_y = (-(1.0 - alpha_1) * params.k_p_lateral * spring_error
+               - damping_factor(alpha_1, scaling) * params.k_v_lateral * lateral_slope
+               + alpha_1 * params.k_f * f_perp)
     wanted_curvature = (u_y * cos_psi**3 / d**2
                         + c * cos_psi * (1.0 + sin_psi**2) / d
                         + g * y * sin_psi * cos_psi**2 / d**2)
@@ -374,9 +398,15 @@ def _scooter_law_scalar(s: float, y: float, theta: float, c: float, g: float, ph
     applied_curvature = (sigma + limited_front_rate / v if abs(v) > 1e-9
                          else wanted_curvature)
     orientation_slope = sign * (sigma * d / safe_cos - (c + c_d))
-    u_theta = (-(1.0 - alpha_2) * (params.k_p_orientation * orientation_error
-                                   + params.k_v_orientation * orientation_slope)
-               + alpha_2 * params.k_tau * torque)
+    if thesis:
+        u_theta = (-(1.0 - alpha_2) * (params.k_p_orientation * orientation_error
+                                       + params.k_v_orientation * orientation_slope)
+                   + alpha_2 * params.k_tau * torque)
+    else:
+        u_theta = (-(1.0 - alpha_2) * params.k_p_orientation * orientation_error
+                   - damping_factor(alpha_2, scaling) * params.k_v_orientation
+                   * orientation_slope
+                   + alpha_2 * params.k_tau * torque)
     coupling = (-g * y / safe_cos - 2.0 * c * d * sin_psi / safe_cos**2
                 + applied_curvature * d**2 * sin_psi / safe_cos**3)
     curvature_rate = v * cos_psi**2 / d**2 * (u_theta + g + g_d - sigma * coupling)

@@ -10,8 +10,9 @@ Solving y'' = u for w gives the linearizing turn rate (eq. 2.4.3), written here 
 1/cos(theta) cancelled so that it stays finite at theta = +-90 deg:
     w = v [u cos^3(theta)/d^2 + c cos(theta) (1 + sin^2 theta)/d + g y sin(theta) cos^2(theta)/d^2]
 and the elastic auxiliary input (eq. 3.2.1, sign fixed so that pushing left moves left):
-    u = -(1 - alpha) (k_p y + k_v y') + alpha k_f F_perp.
-With alpha = 0 the closed loop is y'' + k_v y' + k_p y = 0 in eta, whatever v(t).
+    u = -(1 - alpha) k_p y - delta(alpha) k_v y' + alpha k_f F_perp,
+delta = 1 - alpha in the thesis, sqrt(1 - alpha) by default (``elastic_damping``, which keeps
+the damping ratio while elastic: ``elastic.DampingScaling``). With alpha = 0 the closed loop is y'' + k_v y' + k_p y = 0 in eta, whatever v(t).
 
 Guards (each flagged in ``limits``): d clamped away from 0 near the centre of curvature;
 where |cos(theta)| is small the law has no authority (y' is unbounded and w -> 0, so the
@@ -44,7 +45,7 @@ across ticks:
     s-dot = v cos(theta)/d,  y-dot = v sin(theta),  theta-dot = w_d - c s-dot,
     c-dot = g s-dot,  g-dot = h s-dot (h = dg/ds),  d-dot = -(c-dot y + c y-dot),
     y'-dot = s' (d-dot tan(theta) + d theta-dot / cos^2(theta)),
-    u-dot = -(1 - alpha)(k_p y-dot [|y| < max_restoring_deviation_m] + k_v y'-dot),
+    u-dot = -(1 - alpha) k_p y-dot [|y| < max_restoring_deviation_m] - delta k_v y'-dot,
 and with C = cos(theta), S = sin(theta):
     kappa_d-dot = u-dot C^3/d^2 - 3 u C^2 S theta-dot/d^2 - 2 u C^3 d-dot/d^3
                 + c-dot C (1 + S^2)/d + c S (1 - 3 S^2) theta-dot/d - c C (1 + S^2) d-dot/d^2
@@ -78,6 +79,7 @@ from epc_ros.core.control.path_following import (
     travel_sign,
     wrap_angle,
 )
+from epc_ros.core.control.elastic import DampingScaling, damping_factor
 from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
 from epc_ros.core.parameters import parameter, parameter_schema
 
@@ -137,7 +139,13 @@ class WheelchairControlParameters:
     max_restoring_deviation_m: float = parameter(
         2.0, unit="m", minimum=0.0, exclusive_minimum=True,
         description="|y| beyond which the spring term k_p*y stops growing (bounded approach "
-        "slope k_p/k_v * this far from the path)",
+        "slope k_p/k_v * this far from the path); set it beyond the deviation at full input",
+    )
+    elastic_damping: DampingScaling = parameter(
+        DampingScaling.SQRT_ONE_MINUS_ALPHA,
+        description="how alpha scales the damping k_v: one_minus_alpha (the thesis: "
+        "overshoots while elastic), unscaled, or sqrt_one_minus_alpha (keeps the damping "
+        "ratio k_v/(2 sqrt(k_p)))",
     )
 
     def __post_init__(self) -> None:
@@ -206,9 +214,13 @@ def wheelchair_law(
     # y' = tan(theta) d s'; bounded where cos(theta) = 0 (the reaching law takes over there).
     safe_cos = np.where(np.abs(cos_theta) < 1e-6, np.copysign(1e-6, cos_theta), cos_theta)
     slope = np.clip(np.sin(theta) / safe_cos * d * sign, -1e6, 1e6)
+    scaling = DampingScaling(params.elastic_damping)
     u, saturated = elastic_auxiliary_input(
-        y, slope, normal_input, alpha, stiffness=params.k_p, damping=params.k_v,
+        y, slope, normal_input, alpha, stiffness=params.k_p,
+        damping=params.k_v if scaling is DampingScaling.ONE_MINUS_ALPHA else 0.0,
         input_gain=params.k_f, error_limit=params.max_restoring_deviation_m)
+    if scaling is not DampingScaling.ONE_MINUS_ALPHA:
+        u = u - damping_factor(alpha, scaling) * params.k_v * slope
     limits = limits | np.where(saturated, int(LimitFlag.DEVIATION), 0)
     turn_rate = v * linearizing_curvature(y, theta, c, g, d, u)
 
@@ -258,8 +270,14 @@ def _wheelchair_law_scalar(y: float, theta: float, c: float, g: float, v: float,
     spring_error = min(max(y, -error_limit), error_limit)
     if abs(y) > error_limit:
         limits |= _DEVIATION
-    u = (-(1.0 - alpha) * (params.k_p * spring_error + params.k_v * slope)
-         + alpha * params.k_f * f_perp)
+    scaling = params.elastic_damping
+    if scaling is DampingScaling.ONE_MINUS_ALPHA:
+        u = (-(1.0 - alpha) * (params.k_p * spring_error + params.k_v * slope)
+             + alpha * params.k_f * f_perp)
+    else:
+        u = (-(1.0 - alpha) * params.k_p * spring_error
+             - damping_factor(alpha, scaling) * params.k_v * slope
+             + alpha * params.k_f * f_perp)
     turn_rate = v * (u * cos_theta**3 / d**2
                      + c * cos_theta * (1.0 + sin_theta**2) / d
                      + g * y * sin_theta * cos_theta**2 / d**2)
@@ -410,7 +428,11 @@ def _turn_acceleration(y: float, theta: float, c: float, g: float, h: float, v: 
     d_rate = -(c_rate * y + c * y_rate)
     slope_rate = sign * (d_rate * sin_t / cos_t + d * theta_rate / cos_t**2)
     spring_rate = y_rate if abs(y) <= params.max_restoring_deviation_m else 0.0
-    u_rate = -(1.0 - alpha) * (params.k_p * spring_rate + params.k_v * slope_rate)
+    if params.elastic_damping is DampingScaling.ONE_MINUS_ALPHA:
+        u_rate = -(1.0 - alpha) * (params.k_p * spring_rate + params.k_v * slope_rate)
+    else:
+        u_rate = (-(1.0 - alpha) * params.k_p * spring_rate
+                  - damping_factor(alpha, params.elastic_damping) * params.k_v * slope_rate)
     d2, d3 = d * d, d * d * d
     cos2, cos3, sin2 = cos_t * cos_t, cos_t**3, sin_t * sin_t
     kappa = u * cos3 / d2 + c * cos_t * (1.0 + sin2) / d + g * y * sin_t * cos2 / d2

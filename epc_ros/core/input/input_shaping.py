@@ -2,12 +2,18 @@
 
 The joystick path (wheelchair) filters tremor from the raw axes, then applies the deadzone,
 then reads the motion semantics of the thesis' joystick table (section 5.1): the forward
-axis picks forward, backward or stop, and a lateral deflection beyond a threshold asks for
-elastic mode. Filtering before the deadzone matters: a filtered signal decays toward zero
-but never reaches it, so only a deadzone applied afterwards gives a true stop.
+axis picks forward, backward or stop, and a lateral deflection outside the deadzone is the
+table's "elastic" (the controller's elastic threshold then decides how elastic). Filtering
+before the deadzone matters: a filtered signal decays toward zero but never reaches it, so
+only a deadzone applied afterwards gives a true stop. By default the deadzone acts on each
+axis alone and passes a deflection outside it unchanged, so the speed demand does not depend
+on the lateral deflection (nor the lateral on the forward) and the controller's thresholds
+act on the deflection the person makes.
 
 The force/torque path (Scooter) tares the sensor bias only while the operator's hands are
-off the handle, low-passes, applies a deadband and moves the wrench into the base frame,
+off the handle, low-passes, applies a per-axis deadband (zeroing sensor noise, passing
+larger readings unchanged, so the controller's 5 N elastic threshold is 5 N applied) and moves
+the wrench into the base frame,
 the torque taken about the handle point (so a lateral push is not read as a yaw torque).
 Both shapers check every sample (non-finite, stale, from the future, out of order) and
 answer with ``ok``/``reason`` instead of raising; start-up safety uses their neutral flags.
@@ -62,7 +68,14 @@ class DeadzoneShape(enum.Enum):
     """How the deadzone treats the two axes."""
 
     RADIAL = "radial"
+    """The deflection vector shrinks by the deadzone along its direction, rescaled to reach 1
+    (a wrench: its force shrinks by the deadband). Couples the axes: with one axis at full
+    deflection the other's output shrinks."""
     PER_AXIS = "per_axis"
+    """Each axis alone: ``sign(a) (|a| - d) / (1 - d)`` (a wrench: ``sign(a) (|a| - d)``)."""
+    PER_AXIS_PASS = "per_axis_pass"
+    """Each axis alone: zero inside the deadzone, unchanged outside it, so a threshold
+    downstream acts on the deflection (or force) itself."""
 
 
 class FilterKind(enum.Enum):
@@ -92,7 +105,8 @@ def apply_deadzone(
 
     Radial: the deflection vector (clipped to length 1) shrinks by ``deadzone`` along its
     own direction and is rescaled to reach 1 at full deflection. Per-axis: each axis
-    independently, ``sign(a) (|a| - d) / (1 - d)``.
+    independently, ``sign(a) (|a| - d) / (1 - d)``. Per-axis pass: each axis independently,
+    0 for ``|a| <= d``, else ``a``.
 
     Args:
         forward_axis, lateral_axis: deflections in [-1, 1] (values beyond are clipped).
@@ -111,11 +125,20 @@ def apply_deadzone(
         raise ValueError(f"axes must be finite, got {(forward_axis, lateral_axis)!r}")
     if shape is DeadzoneShape.PER_AXIS:
         return (_axis_deadzone(forward_axis, deadzone), _axis_deadzone(lateral_axis, deadzone))
+    if shape is DeadzoneShape.PER_AXIS_PASS:
+        return (_axis_cut(forward_axis, deadzone), _axis_cut(lateral_axis, deadzone))
     radius = math.hypot(forward_axis, lateral_axis)
     if radius <= deadzone:
         return 0.0, 0.0
     scale = (min(radius, 1.0) - deadzone) / (1.0 - deadzone) / radius
     return forward_axis * scale, lateral_axis * scale
+
+
+def _axis_cut(value: float, deadzone: float) -> float:
+    magnitude = min(abs(value), 1.0)
+    if magnitude <= deadzone:
+        return 0.0
+    return math.copysign(magnitude, value)
 
 
 def _axis_deadzone(value: float, deadzone: float) -> float:
@@ -289,21 +312,18 @@ admits a miscalibrated stick, which is clipped)."""
 
 @parameter_schema
 class JoystickShaperParameters:
-    """Deadzone, tremor filter, elastic threshold and sample checks for the joystick."""
+    """Deadzone, tremor filter and sample checks for the joystick (no elastic threshold: the
+    controller's ``elastic_translation.threshold`` is the only one)."""
 
     deadzone: float = parameter(
         0.1, minimum=0.0, maximum=0.95, description="Deadzone radius (or half-width per axis)."
     )
     deadzone_shape: DeadzoneShape = parameter(
-        DeadzoneShape.RADIAL,
-        description="Deadzone on the deflection's length (radial) or on each axis.",
-    )
-    elastic_threshold: float = parameter(
-        0.2,
-        minimum=0.0,
-        maximum=1.0,
-        description="Lateral deflection (after the deadzone) beyond which elastic mode is "
-        "asked for.",
+        DeadzoneShape.PER_AXIS_PASS,
+        description="Deadzone on each axis, passing deflections outside it unchanged "
+        "(per_axis_pass: the axes stay independent and the controller's elastic threshold "
+        "acts on the deflection), rescaled per axis (per_axis), or on the deflection's "
+        "length (radial: full forward shrinks the lateral).",
     )
     filter_kind: FilterKind = parameter(
         FilterKind.BUTTERWORTH_2,
@@ -344,7 +364,8 @@ class JoystickCommand:
         reason: why it was rejected, or a note ('' when nothing to say).
         stamp_ns: the sample's stamp (ns).
         forward, lateral: filtered axes after the deadzone, in [-1, 1] (zero when disabled).
-        motion: the Table 5.1 reading of ``forward`` and ``lateral``.
+        motion: the Table 5.1 reading of ``forward`` and ``lateral`` (elastic: the lateral
+            axis is outside the deadzone).
         is_enabled: the enable button condition is met (always True when not required).
         is_neutral: the raw axes have stayed inside the deadzone for ``neutral_hold_s``.
     """
@@ -430,7 +451,7 @@ class JoystickShaper:
             return JoystickCommand(
                 True, "enable button not pressed", stamp, 0.0, 0.0, _STOPPED, False, is_neutral
             )
-        motion = joystick_motion(forward, lateral, elastic_threshold=params.elastic_threshold)
+        motion = joystick_motion(forward, lateral, elastic_threshold=0.0)
         return JoystickCommand(True, "", stamp, forward, lateral, motion, True, is_neutral)
 
 
@@ -497,11 +518,19 @@ class WrenchShaperParameters:
     )
     force_deadband_n: float = parameter(
         2.0, unit="N", minimum=0.0,
-        description="Force magnitudes below this give no input; larger ones are reduced by it.",
+        description="Force readings (per axis, or the magnitude if radial) up to this give "
+        "no input.",
     )
     torque_deadband_nm: float = parameter(
         0.2, unit="N*m", minimum=0.0,
-        description="Torque magnitudes below this give no input; larger ones are reduced by it.",
+        description="Torque readings up to this give no input.",
+    )
+    deadband_shape: DeadzoneShape = parameter(
+        DeadzoneShape.PER_AXIS_PASS,
+        description="per_axis_pass: each force axis and the torque zeroed inside the "
+        "deadband, unchanged outside (the 5 N elastic threshold is then 5 N applied, and "
+        "the lateral force does not depend on the forward push); per_axis: reduced by it "
+        "per axis; radial: the force magnitude reduced by it (the old shaping).",
     )
     sensor_force_range_n: float = parameter(
         150.0, unit="N", minimum=0.0, exclusive_minimum=True,
@@ -615,6 +644,19 @@ class WrenchShaper:
 
     def _deadband(self, wrench: FloatArray) -> FloatArray:
         params = self._params
+        shape = DeadzoneShape(params.deadband_shape)
+        if shape is not DeadzoneShape.RADIAL:
+            limits = (params.force_deadband_n, params.force_deadband_n,
+                      params.torque_deadband_nm)
+            out = []
+            for value, limit in zip((float(v) for v in wrench), limits):
+                if abs(value) <= limit:
+                    out.append(0.0)
+                elif shape is DeadzoneShape.PER_AXIS_PASS:
+                    out.append(value)
+                else:
+                    out.append(math.copysign(abs(value) - limit, value))
+            return np.array(out)
         force = wrench[:2]
         magnitude = float(np.hypot(force[0], force[1]))
         if magnitude <= params.force_deadband_n:
