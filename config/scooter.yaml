@@ -16,7 +16,7 @@
       max_restoring_deviation_m: 3.0
       # Spelled out although it is the default: a run's params.yaml then records it (`rerun`
       # of one without it: the thesis's 1 - alpha).
-      elastic_damping: sqrt_one_minus_alpha
+      elastic_damping: unscaled
     # Handle force in N and torque in N*m (threshold 5 N and 5 N*m, as in the thesis).
     elastic_translation:
       threshold: 5.0

@@ -17,7 +17,7 @@
       max_restoring_deviation_m: 2.5
       # Spelled out although it is the default: a run's params.yaml then records it (`rerun`
       # of one without it: the thesis's 1 - alpha).
-      elastic_damping: sqrt_one_minus_alpha
+      elastic_damping: unscaled
     # The drive's response, which the lag compensation inverts (the simulated plant's
     # defaults; 0.0 s switches it off). Spelled out although they are the defaults: a run's
     # params.yaml then records that it ran compensated (`rerun` of one without drive.*: 0 s).

@@ -102,9 +102,12 @@ class DampingScaling(str, enum.Enum):
     """delta = 1 - a, as the thesis writes it (eq. 3.2.1): the damping ratio falls as
     sqrt(1 - a), so the loop overshoots while elastic."""
     UNSCALED = "unscaled"
-    """delta = 1: the damping ratio rises as 1/sqrt(1 - a) (slower, no overshoot)."""
+    """delta = 1 (the default): the ratio rises as 1/sqrt(1 - a) for a constant a. alpha
+    also falls with |y|, which stiffens the loop by |d alpha/dy| (k_p y + k_f F): with
+    D_m = 0.8 k_f F_m / k_p only this keeps the elastic step response within 1 %."""
     SQRT_ONE_MINUS_ALPHA = "sqrt_one_minus_alpha"
-    """delta = sqrt(1 - a): the damping ratio stays k_v / (2 sqrt(k_p)), as when guided."""
+    """delta = sqrt(1 - a): the ratio stays k_v / (2 sqrt(k_p)) for a constant a (the
+    stiffening above still makes it overshoot, about 7 % in wheelchair_methods_method2)."""
 
 
 def damping_factor(alpha, scaling: DampingScaling):

@@ -17,7 +17,7 @@ derivatives of the desired orientation theta_d(s). Two rates linearize both outp
     sigma-dot = v cos^2 psi / d^2 (u_theta + g + g_d - sigma B)                      (4.3.4)
 so that y'' = u_y and theta~'' = u_theta, with the elastic PD laws of eqs. 4.4.1-4.4.2
 (input signs fixed, as for the wheelchair; the damping terms scaled by delta(alpha), by
-default sqrt(1 - alpha), see ``elastic.DampingScaling``). B is evaluated with the curvature kappa that the
+default 1, see ``elastic.DampingScaling``). B is evaluated with the curvature kappa that the
 rate-limited phi-dot actually produces, so the orientation loop stays exact while the
 translation loop is saturated.
 
@@ -163,7 +163,7 @@ class ScooterControlParameters:
         "the deviation at full input",
     )
     elastic_damping: DampingScaling = parameter(
-        DampingScaling.SQRT_ONE_MINUS_ALPHA,
+        DampingScaling.UNSCALED,
         description="how alpha_1 and alpha_2 scale the damping terms: one_minus_alpha (the "
         "thesis: overshoots while elastic), unscaled, or sqrt_one_minus_alpha (keeps the "
         "damping ratios)",

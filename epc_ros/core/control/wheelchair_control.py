@@ -11,8 +11,8 @@ Solving y'' = u for w gives the linearizing turn rate (eq. 2.4.3), written here 
     w = v [u cos^3(theta)/d^2 + c cos(theta) (1 + sin^2 theta)/d + g y sin(theta) cos^2(theta)/d^2]
 and the elastic auxiliary input (eq. 3.2.1, sign fixed so that pushing left moves left):
     u = -(1 - alpha) k_p y - delta(alpha) k_v y' + alpha k_f F_perp,
-delta = 1 - alpha in the thesis, sqrt(1 - alpha) by default (``elastic_damping``, which keeps
-the damping ratio while elastic: ``elastic.DampingScaling``). With alpha = 0 the closed loop is y'' + k_v y' + k_p y = 0 in eta, whatever v(t).
+delta = 1 - alpha in the thesis, 1 by default (``elastic_damping``, ``elastic.DampingScaling``).
+With alpha = 0 the closed loop is y'' + k_v y' + k_p y = 0 in eta, whatever v(t).
 
 Guards (each flagged in ``limits``): d clamped away from 0 near the centre of curvature;
 where |cos(theta)| is small the law has no authority (y' is unbounded and w -> 0, so the
@@ -142,7 +142,7 @@ class WheelchairControlParameters:
         "slope k_p/k_v * this far from the path); set it beyond the deviation at full input",
     )
     elastic_damping: DampingScaling = parameter(
-        DampingScaling.SQRT_ONE_MINUS_ALPHA,
+        DampingScaling.UNSCALED,
         description="how alpha scales the damping k_v: one_minus_alpha (the thesis: "
         "overshoots while elastic), unscaled, or sqrt_one_minus_alpha (keeps the damping "
         "ratio k_v/(2 sqrt(k_p)))",

@@ -1,0 +1,441 @@
+"""Thesis section 3.1 in closed loop, on both deployed configs (README "Elastic feel").
+
+Each requirement is a named test on the chain the graph runs, in process and in lockstep:
+the person's input -> JoystickShaper / WrenchShaper -> ElasticPathController (gains from
+config/wheelchair.yaml, config/scooter.yaml) -> driver -> plant, the pose from the plant's
+ground truth (wheelchair) or the odometry node's fusion (Scooter). Steady points are the mean
+ground-truth deviation over the last 2 s of a constant input on a long line.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from epc_ros.core.analysis.run_metrics import Obstacle, footprint_clearance
+from epc_ros.core.control.controller import (
+    CONTROLLER_SCHEMAS,
+    ElasticPathController,
+    IntentSample,
+    PoseSample,
+    steering_sample_from_joints,
+)
+from epc_ros.core.control.driver_logic import (
+    DriverParameters,
+    StartupInterlock,
+    SteeringDriver,
+    WheelDriver,
+)
+from epc_ros.core.control.elastic import (
+    DampingScaling,
+    NoEquilibrium,
+    hold_input,
+    steady_deviation,
+)
+from epc_ros.core.estimation.odometry_fusion import OdometryParameters, ScooterOdometry
+from epc_ros.core.geometry.path_geometry import StraightLine
+from epc_ros.core.input.input_shaping import (
+    JoystickShaper,
+    WrenchShaper,
+    WrenchShaperParameters,
+)
+from epc_ros.core.kinematics.joints import STEERING_JOINTS
+from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
+from epc_ros.core.sim.operator_behaviour import WalkingPace, forward_push_force_n
+from epc_ros.core.sim.operator_model import operator_input
+from epc_ros.core.sim.plant_models import (
+    ScooterPlant,
+    ScooterPlantParameters,
+    WheelchairPlant,
+    WheelchairPlantParameters,
+)
+from epc_ros.core.sim.scenario import load_scenario
+from epc_ros.graph.nodes import node_block
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+NS_PER_S = 1_000_000_000
+STEP_NS = 10_000_000
+LINE = StraightLine(length_m=80.0)
+PACE = WalkingPace(speed_mps=0.65, gain_n_per_mps=40.0, max_force_n=40.0)
+SCOOTER_FORWARD_N = 9.0
+
+
+def controller_values(vehicle: str, overrides: dict | None = None) -> dict:
+    """{prefix: schema} from config/<vehicle>.yaml's controller block, with overrides."""
+    block = node_block(yaml.safe_load((CONFIG / f"{vehicle}.yaml").read_text()), "controller")
+    for name, value in (overrides or {}).items():
+        prefix, _, field = name.rpartition(".")
+        (block.setdefault(prefix, {}) if prefix else block)[field] = value
+    values = {}
+    for prefix, schema in CONTROLLER_SCHEMAS.items():
+        fields = ({k: v for k, v in block.items() if not isinstance(v, dict)} if not prefix
+                  else dict(block.get(prefix, {})))
+        fields = {k: v for k, v in fields.items()
+                  if k in schema.__dataclass_fields__}
+        values[prefix] = schema(**fields)
+    return values
+
+
+def gains(vehicle: str, overrides: dict | None = None):
+    """(elastic surface, k_p, k_f, saturation) of the translation channel."""
+    values = controller_values(vehicle, overrides)
+    law = values[vehicle]
+    k_p = law.k_p if vehicle == "wheelchair" else law.k_p_lateral
+    return values["elastic_translation"], k_p, law.k_f, law.max_restoring_deviation_m
+
+
+def run_wheelchair(person, *, path=LINE, start=(0.0, 0.0, 0.0), duration_s=20.0,
+                   overrides=None) -> dict:
+    """One run of the wheelchair chain; ``person(t, s) -> (forward, lateral)`` raw axes."""
+    values = controller_values("wheelchair", overrides)
+    geometry = values["wheelchair_geometry"]
+    base = WheelchairPlant(geometry, WheelchairPlantParameters(), initial_pose=start)
+    shaper = JoystickShaper()
+    core = ElasticPathController(
+        values[""], wheelchair=values["wheelchair"],
+        elastic_translation=values["elastic_translation"], drive=values["drive"],
+        wheelchair_geometry=geometry, path=path)
+    wheels = WheelDriver(geometry, DriverParameters(), start_ns=0)
+    rows = []
+    s_now = 0.0
+    for index in range(round(duration_s * NS_PER_S / STEP_NS) + 1):
+        now = index * STEP_NS
+        x, y, yaw = (float(v) for v in base.pose)
+        pose = PoseSample(now, x, y, yaw, float(base.twist[0]))
+        forward, lateral = person(now / NS_PER_S, s_now)
+        shaped = shaper.update(float(forward), float(lateral), stamp_ns=now, now_ns=now)
+        intent = IntentSample(now, shaped.forward, shaped.forward, shaped.lateral, 0.0,
+                              shaped.ok)
+        out = core.step(now, pose, intent)
+        s_now = out.s_m
+        command = wheels.command(out.speed_mps, out.turn_rate_rad_s, time_ns=now,
+                                 received_ns=now)
+        rows.append((now / NS_PER_S, x, y, yaw, out.s_m, out.lateral_m, out.alpha_translation,
+                     int(out.mode), out.limits, out.speed_mps, shaped.forward, shaped.lateral))
+        base.set_command(now, *command.as_tuple())
+        base.step(STEP_NS / NS_PER_S)
+    names = ("t", "x", "y", "yaw", "s", "lateral", "alpha", "mode", "limits", "speed",
+             "forward", "shaped_lateral")
+    return {name: np.array(column) for name, column in zip(names, zip(*rows))}
+
+
+def run_scooter(person, *, path=LINE, start=(0.0, 0.0, 0.0), duration_s=20.0,
+                overrides=None) -> dict:
+    """One run of the Scooter chain; ``person(t, s) -> (forward N, lateral N, torque N*m)``,
+    the forward push regulated to walking pace as the operator node does."""
+    document = yaml.safe_load((CONFIG / "scooter.yaml").read_text())
+    values = controller_values("scooter", overrides)
+    geometry = ScooterGeometry()
+    plant = ScooterPlant(geometry, ScooterPlantParameters(), initial_pose=start)
+    shaper = WrenchShaper(WrenchShaperParameters())
+    interlock = StartupInterlock()
+    odometry = ScooterOdometry(
+        geometry, OdometryParameters(**dict(node_block(document, "odometry").get("odometry",
+                                                                                  {}))))
+    odometry.reset(start)
+    controller = ElasticPathController(
+        values[""], scooter=values["scooter"],
+        elastic_translation=values["elastic_translation"],
+        elastic_rotation=values["elastic_rotation"], path=path)
+    driver = SteeringDriver(geometry, DriverParameters(vehicle="scooter"))
+    steering = None
+    rows = []
+    s_now = 0.0
+    for index in range(round(duration_s * NS_PER_S / STEP_NS) + 1):
+        now = plant.time_ns
+        x, y, yaw = plant.pose
+        truth = plant.twist
+        forward, lateral, torque = person(now / NS_PER_S, s_now)
+        push = forward_push_force_n(PACE, forward, math.hypot(*truth[:2])) if forward else 0.0
+        plant.set_handle_wrench(push, lateral, torque)
+        shaped = shaper.update(plant.measure_handle_wrench(), stamp_ns=now, now_ns=now)
+        enabled = interlock.update(is_rejected=False, is_neutral=shaped.is_neutral,
+                                   is_released=False, is_usable=shaped.ok)
+        force_x, force_y, torque_z = (float(v) for v in shaped.wrench_in_base)
+        intent = (IntentSample(now, force_x, force_x, force_y, torque_z, True) if enabled
+                  else IntentSample(now, 0.0, 0.0, 0.0, 0.0, False))
+        angles = plant.steering_angles
+        steering = steering_sample_from_joints(
+            now, dict(zip(STEERING_JOINTS, angles)), geometry, steering,
+            max_curvature_per_m=controller.scooter.max_curvature_per_m)
+        update = odometry.update(now, plant.measure_glide_wheel_positions(), angles)
+        vx, vy, _ = update.twist
+        phi = steering.front_wheel_angle_rad
+        pose = PoseSample(now, *(float(v) for v in update.pose),
+                          speed_mps=float(vx * math.cos(phi) + vy * math.sin(phi)))
+        out = controller.step(now, pose, intent, steering)
+        s_now = out.s_m
+        driver.set_measured(angles)
+        command = driver.command(out.front_wheel_angle_rad, out.curvature_command_per_m,
+                                 immobilize=out.immobilize, time_ns=now)
+        plant.set_steering_command(command.angles_rad)
+        true_lateral = float(path.project(x, y, s_hint_m=max(s_now, 0.0)).lateral_m)
+        rows.append((now / NS_PER_S, x, y, yaw, out.s_m, true_lateral, out.alpha_translation,
+                     int(out.mode), out.limits, out.speed_mps, force_x, force_y))
+        plant.step(STEP_NS / NS_PER_S)
+    names = ("t", "x", "y", "yaw", "s", "lateral", "alpha", "mode", "limits", "speed",
+             "forward", "shaped_lateral")
+    return {name: np.array(column) for name, column in zip(names, zip(*rows))}
+
+
+def _held(value, onset_s=1.0, ramp_s=1.0):
+    """A constant input from onset_s, reached over ramp_s (raised cosine)."""
+    def profile(t):
+        if t < onset_s:
+            return 0.0
+        phase = min((t - onset_s) / ramp_s, 1.0)
+        return value * 0.5 * (1.0 - math.cos(math.pi * phase))
+    return profile
+
+
+def wheelchair_constant(lateral, **kwargs):
+    profile = _held(lateral)
+    return run_wheelchair(lambda t, s: (1.0 if t >= 0.5 else 0.0, profile(t)), **kwargs)
+
+
+def scooter_constant(lateral_n, **kwargs):
+    profile = _held(lateral_n, onset_s=2.0)
+    return run_scooter(lambda t, s: (SCOOTER_FORWARD_N if t >= 1.0 else 0.0, profile(t), 0.0),
+                       **kwargs)
+
+
+def steady(run, window_s=2.0) -> float:
+    return float(np.mean(run["lateral"][run["t"] >= run["t"][-1] - window_s]))
+
+
+RUNNERS = {"wheelchair": wheelchair_constant, "scooter": scooter_constant}
+# Five constant inputs per vehicle, up to full input F_m (joystick units; N).
+INPUTS = {"wheelchair": (0.25, 0.4, 0.55, 0.75, 1.0), "scooter": (10.0, 16.0, 22.0, 30.0, 40.0)}
+DURATION = {"wheelchair": 22.0, "scooter": 24.0}
+
+
+@functools.lru_cache(maxsize=None)
+def steady_points(vehicle: str) -> tuple[float, ...]:
+    return tuple(steady(RUNNERS[vehicle](value, duration_s=DURATION[vehicle]))
+                 for value in INPUTS[vehicle])
+
+
+VEHICLES = ("wheelchair", "scooter")
+
+
+# R1 -----------------------------------------------------------------------------------------
+
+
+R1_CASES = [("wheelchair", 0.5, math.pi / 4), ("wheelchair", 0.5, -math.pi / 4),
+            ("wheelchair", -0.5, math.pi / 4), ("scooter", 0.5, math.pi / 4),
+            ("scooter", 0.5, 0.0), ("scooter", -0.5, 0.0)]
+# (The Scooter chain from 0.5 m with the body at -45 deg reverses: the front wheel meets its
+# angle limit and M's speed is negative from the first push (README "Elastic feel"); its
+# law from +-45 deg is proved in test_closed_loop_proofs.)
+
+
+@pytest.mark.parametrize(("vehicle", "offset", "theta0"), R1_CASES)
+def test_r1_guided_mode_tracks_the_path(vehicle, offset, theta0):
+    if vehicle == "wheelchair":
+        run = run_wheelchair(lambda t, s: (1.0 if t >= 0.5 else 0.0, 0.0),
+                             start=(0.0, offset, theta0), duration_s=16.0)
+    else:
+        run = run_scooter(lambda t, s: (SCOOTER_FORWARD_N if t >= 1.0 else 0.0, 0.0, 0.0),
+                          start=(0.0, offset, theta0), duration_s=20.0)
+    assert np.all(run["alpha"] == 0.0)
+    settled = run["s"] > 6.0
+    assert np.any(settled)
+    assert np.abs(run["lateral"][settled]).max() < 0.02
+    assert abs(run["lateral"][-1]) < 0.005
+    assert abs(math.remainder(run["yaw"][-1], 2 * math.pi)) < math.radians(1.0)
+
+
+# R2 and steady_deviation --------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_r2_steady_deviation_strictly_increases_with_the_input(vehicle):
+    points = steady_points(vehicle)
+    assert np.all(np.diff(points) > 0.0), points
+    assert points[0] > 0.1
+
+
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_steady_deviation_matches_the_closed_loop_within_2_percent(vehicle):
+    surface, k_p, k_f, saturation = gains(vehicle)
+    for value, simulated in zip(INPUTS[vehicle], steady_points(vehicle)):
+        predicted = steady_deviation(value, surface, k_p=k_p, k_f=k_f, saturation_m=saturation)
+        assert simulated == pytest.approx(predicted, rel=0.02), (value, simulated, predicted)
+        # F_hold inverts it: the input that holds the simulated deviation is the input.
+        assert hold_input(simulated, surface, k_p=k_p, k_f=k_f,
+                          saturation_m=saturation) == pytest.approx(value, rel=0.02)
+
+
+def test_steady_deviation_respects_the_saturation_and_says_when_there_is_none():
+    # The deployed wheelchair before this change: D_m = 10 m against k_f F_m / k_p = 1 m.
+    surface, _, _, _ = gains("wheelchair", {"elastic_translation.max_distance_m": 10.0})
+    free = steady_deviation(0.8, surface, k_p=4.0, k_f=4.0)
+    saturated = steady_deviation(0.8, surface, k_p=4.0, k_f=4.0, saturation_m=2.0)
+    assert free == pytest.approx(2.83, abs=0.01)
+    assert saturated == pytest.approx(4.60, abs=0.01)
+    # Far from the path alpha = alpha_min = 0.1: 0.1 * k_f * F >= 0.9 * k_p * y_sat has no
+    # equilibrium (the spring cannot hold the input, the deviation grows for ever).
+    with pytest.raises(NoEquilibrium, match="no equilibrium"):
+        steady_deviation(1.0, surface, k_p=4.0, k_f=4.0 * 9 * 2.0, saturation_m=2.0)
+    assert steady_deviation(-0.8, surface, k_p=4.0, k_f=4.0, saturation_m=2.0) == -saturated
+
+
+# R3 -------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_r3_no_deformation_below_the_threshold_under_10hz_tremor(vehicle):
+    surface, _, _, _ = gains(vehicle)
+    peak = 0.9 * surface.threshold
+
+    def lateral(t):
+        # A held input at 75 % of the threshold plus 10 Hz tremor up to 90 % of it.
+        if t < 1.0:
+            return 0.0
+        return 0.75 * surface.threshold + 0.15 * surface.threshold * math.sin(20 * math.pi * t)
+
+    if vehicle == "wheelchair":
+        run = run_wheelchair(lambda t, s: (1.0 if t >= 0.5 else 0.0, lateral(t)),
+                             duration_s=12.0)
+    else:
+        run = run_scooter(lambda t, s: (SCOOTER_FORWARD_N if t >= 1.0 else 0.0,
+                                        lateral(t), 0.0), duration_s=12.0)
+    assert np.max(np.abs(run["shaped_lateral"])) <= peak + 1e-9
+    assert np.max(np.abs(run["shaped_lateral"])) > 0.5 * surface.threshold  # it got through
+    assert np.all(run["alpha"] == 0.0)
+    # (the Scooter's tyres slip sideways by about a millimetre under the held push)
+    assert np.max(np.abs(run["lateral"])) < (1e-3 if vehicle == "wheelchair" else 3e-3)
+
+
+# R4 -------------------------------------------------------------------------------------------
+
+
+# D_m and the spring saturation at 50 m, full input; k_f lowered so that the deviation,
+# 9 k_f F_m / k_p at alpha = 0.9, is reached within the run (6.75 m and 7.2 m).
+R4 = {"wheelchair": {"elastic_translation.max_distance_m": 50.0,
+                     "wheelchair.max_restoring_deviation_m": 50.0, "wheelchair.k_f": 3.0},
+      "scooter": {"elastic_translation.max_distance_m": 50.0,
+                  "scooter.max_restoring_deviation_m": 50.0, "scooter.k_f": 0.08}}
+
+
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_r4_no_clamp_on_the_deviation(vehicle):
+    overrides = R4[vehicle]
+    surface, k_p, k_f, saturation = gains(vehicle, overrides)
+    predicted = steady_deviation(surface.max_input, surface, k_p=k_p, k_f=k_f,
+                                 saturation_m=saturation)
+    assert predicted >= 5.0
+    run = RUNNERS[vehicle](surface.max_input, duration_s=45.0, overrides=overrides)
+    assert steady(run) == pytest.approx(predicted, rel=0.02)
+
+
+# R5 -------------------------------------------------------------------------------------------
+
+
+def compliance_curve(vehicle: str, overrides: dict | None = None, count: int = 60):
+    """(y, F_hold(y), dy/dF_hold) from the deviation at threshold + ramp to y_full."""
+    surface, k_p, k_f, saturation = gains(vehicle, overrides)
+    kwargs = dict(k_p=k_p, k_f=k_f, saturation_m=saturation)
+    low = steady_deviation(surface.threshold + surface.ramp, surface, **kwargs)
+    full = steady_deviation(surface.max_input, surface, **kwargs)
+    y = np.linspace(low, full, count)
+    force = np.array([hold_input(value, surface, **kwargs) for value in y])
+    return y, force, np.diff(y) / np.diff(force), full, saturation
+
+
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_r5_the_compliance_falls_with_the_deviation_so_the_path_is_felt(vehicle):
+    y, _, compliance, full, saturation = compliance_curve(vehicle)
+    assert full >= 1.5
+    assert saturation > full
+    # Non-increasing, with 5 % tolerance between any two points of the curve.
+    assert np.all(compliance[1:] <= 1.05 * np.minimum.accumulate(compliance)[:-1])
+    assert compliance[-1] < 0.95 * compliance[0]  # and it does fall
+
+
+def test_r5_fails_with_the_thesis_sized_d_m():
+    # D_m = 10 m against k_f F_m / k_p = 1 m: the compliance grows with the deviation.
+    _, _, compliance, _, _ = compliance_curve(
+        "wheelchair", {"elastic_translation.max_distance_m": 10.0, "wheelchair.k_f": 4.0,
+                       "wheelchair.max_restoring_deviation_m": 20.0})
+    assert compliance[-1] > 2.0 * compliance[0]
+
+
+def test_f_hold_is_linear_when_d_m_is_k_f_f_m_over_k_p():
+    surface, k_p, k_f, _ = gains("wheelchair", {"elastic_translation.max_distance_m": 2.0})
+    for y in (0.5, 1.0, 1.5, 1.9):
+        assert hold_input(y, surface, k_p=k_p, k_f=k_f) == pytest.approx(k_p / k_f * y,
+                                                                            rel=1e-9)
+
+
+# Damping ------------------------------------------------------------------------------------
+
+
+def test_damping_keeps_the_method2_peak_within_5_percent_of_its_steady_deviation():
+    scenario = load_scenario(CONFIG / "scenarios" / "wheelchair_methods_method2.yaml")
+    overrides = {"normal_input_method": 2}
+    run = run_scenario_wheelchair(scenario, overrides)
+    y = run["lateral"]
+    final = steady(run)
+    assert final > 0.5
+    assert y.max() <= 1.05 * final
+    thesis = run_scenario_wheelchair(
+        scenario, {**overrides, "wheelchair.elastic_damping": DampingScaling.ONE_MINUS_ALPHA})
+    assert thesis["lateral"].max() > 1.05 * steady(thesis)  # the thesis's scaling overshoots
+
+
+def test_the_return_after_release_crosses_the_path_by_at_most_5_percent():
+    scenario = load_scenario(CONFIG / "scenarios" / "default.yaml")
+    run = run_scenario_wheelchair(scenario, scenario_overrides(scenario))
+    released = np.flatnonzero(run["alpha"] > 0.0)[-1] + 1
+    at_release = run["lateral"][released]
+    after = run["lateral"][released:] * math.copysign(1.0, at_release)
+    assert abs(at_release) > 0.3
+    assert -after.min() <= 0.05 * abs(at_release)
+
+
+# Scenarios ------------------------------------------------------------------------------------
+
+
+def scenario_overrides(scenario) -> dict:
+    return dict(scenario.parameters.get("controller", {}))
+
+
+def run_scenario_wheelchair(scenario, overrides=None) -> dict:
+    def person(t, s):
+        sample = operator_input(scenario.operator, t, s)
+        return sample.forward, sample.lateral
+    return run_wheelchair(person, path=scenario.path, start=scenario.start_pose,
+                          duration_s=scenario.duration_s, overrides=overrides)
+
+
+def run_scenario_scooter(scenario, overrides=None) -> dict:
+    def person(t, s):
+        sample = operator_input(scenario.operator, t, s)
+        return sample.forward, sample.lateral, sample.torque
+    return run_scooter(person, path=scenario.path, start=scenario.start_pose,
+                       duration_s=scenario.duration_s, overrides=overrides)
+
+
+def scenario_clearance(name: str) -> float:
+    scenario = load_scenario(CONFIG / "scenarios" / f"{name}.yaml")
+    vehicle = getattr(scenario.vehicle, "value", scenario.vehicle)
+    if vehicle == "wheelchair":
+        from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
+        run = run_scenario_wheelchair(scenario, scenario_overrides(scenario))
+        footprint = WheelchairGeometry().footprint_vertices()
+    else:
+        run = run_scenario_scooter(scenario, scenario_overrides(scenario))
+        footprint = ScooterGeometry().footprint_vertices()
+    obstacles = [Obstacle(o.x_m, o.y_m, o.radius_m) for o in scenario.obstacles]
+    return float(footprint_clearance(run["x"], run["y"], run["yaw"], footprint, obstacles))
+
+
+@pytest.mark.parametrize("name", ["default", "wheelchair_short_elastic", "scooter_line_obstacle"])
+def test_the_elastic_scenarios_pass_their_obstacles_with_10_cm_clearance(name):
+    assert scenario_clearance(name) >= 0.1
