@@ -7,7 +7,7 @@
     scooter:
       # Critically damped return with a 0.5 m length constant: back within a few cm of the
       # path about 3 m after the person lets go; k_f sized for the stiffer spring (an 18 N
-      # push holds the Scooter about 0.9 m off the path, 40 N about 2.1 m).
+      # push holds the Scooter about 1 m off the path, 40 N about 2.1 m).
       k_p_lateral: 4.0
       k_v_lateral: 4.0
       k_f: 0.25

@@ -33,7 +33,7 @@ from epc_ros.core.control.driver_logic import (
 )
 from epc_ros.core.control.elastic import (
     DampingScaling,
-    NoEquilibrium,
+    NoEquilibriumError,
     hold_input,
     steady_deviation,
 )
@@ -146,7 +146,7 @@ def run_scooter(person, *, path=LINE, start=(0.0, 0.0, 0.0), duration_s=20.0,
     steering = None
     rows = []
     s_now = 0.0
-    for index in range(round(duration_s * NS_PER_S / STEP_NS) + 1):
+    for _ in range(round(duration_s * NS_PER_S / STEP_NS) + 1):
         now = plant.time_ns
         x, y, yaw = plant.pose
         truth = plant.twist
@@ -280,7 +280,7 @@ def test_steady_deviation_respects_the_saturation_and_says_when_there_is_none():
     assert saturated == pytest.approx(4.60, abs=0.01)
     # Far from the path alpha = alpha_min = 0.1: 0.1 * k_f * F >= 0.9 * k_p * y_sat has no
     # equilibrium (the spring cannot hold the input, the deviation grows for ever).
-    with pytest.raises(NoEquilibrium, match="no equilibrium"):
+    with pytest.raises(NoEquilibriumError, match="no equilibrium"):
         steady_deviation(1.0, surface, k_p=4.0, k_f=4.0 * 9 * 2.0, saturation_m=2.0)
     assert steady_deviation(-0.8, surface, k_p=4.0, k_f=4.0, saturation_m=2.0) == -saturated
 

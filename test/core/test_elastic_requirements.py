@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from epc_ros.core.control.elastic import (
+    DampingScaling,
     ElasticParameters,
     NormalInputMethod,
     elastic_factor,
@@ -27,9 +28,11 @@ from epc_ros.core.sim.simulation import (
 LINE = StraightLine(length_m=200.0)
 # The spring saturation and the turn limits are set beyond what these runs reach, so the
 # law is the plain one (each test that relies on it asserts that no limiter engaged).
+# The thesis's law: its damping scaled by 1 - alpha (eq. 3.2.1).
 CONTROL = WheelchairControlParameters(k_p=1.0, k_v=2.0, k_f=1.0, max_restoring_deviation_m=20.0,
                                       max_turn_rate_rad_s=3.0,
-                                      max_lateral_acceleration_mps2=3.0)
+                                      max_lateral_acceleration_mps2=3.0,
+                                      elastic_damping=DampingScaling.ONE_MINUS_ALPHA)
 JOYSTICK = ElasticParameters(threshold=0.15, ramp=0.05, max_input=1.0, max_distance_m=10.0)
 
 

@@ -36,7 +36,7 @@ __all__ = [
     "elastic_factor",
     "steady_deviation",
     "hold_input",
-    "NoEquilibrium",
+    "NoEquilibriumError",
     "DampingScaling",
     "damping_factor",
 ]
@@ -130,7 +130,7 @@ def damping_factor(alpha, scaling: DampingScaling):
     return np.sqrt(np.maximum(1.0 - np.asarray(alpha, dtype=float), 0.0))
 
 
-class NoEquilibrium(ValueError):
+class NoEquilibriumError(ValueError):
     """A constant input that the saturated spring cannot hold: the deviation grows for ever."""
 
 
@@ -191,7 +191,8 @@ def elastic_factor(
         params: the surface.
 
     Returns:
-        alpha in {0} or (0, alpha_max], same shape as the inputs.
+        alpha in [0, alpha_max] (below alpha_min only on the threshold ramp), same shape
+        as the inputs.
     """
     if isinstance(input_value, (float, int)) and isinstance(distance_m, (float, int)):
         # One vehicle: float arithmetic, the same steps as below.
@@ -240,7 +241,7 @@ def steady_deviation(
 
     Raises:
         ValueError: alpha_max >= 1 (no restoring force).
-        NoEquilibrium: no equilibrium at this input (the message names the input).
+        NoEquilibriumError: no equilibrium at this input (the message names the input).
     """
     if params.alpha_max >= 1.0:
         raise ValueError("steady_deviation needs alpha_max < 1 (no restoring force otherwise)")
@@ -250,7 +251,7 @@ def steady_deviation(
     far_alpha = float(elastic_factor(magnitude, math.inf, params))
     if (magnitude > 0.0 and math.isfinite(saturation_m)
             and far_alpha * k_f * magnitude >= (1.0 - far_alpha) * k_p * saturation_m):
-        raise NoEquilibrium(
+        raise NoEquilibriumError(
             f"no equilibrium at input {input_value!r}: far from the path alpha*k_f*|F| = "
             f"{far_alpha * k_f * magnitude:.6g} exceeds (1-alpha)*k_p*y_sat = "
             f"{(1.0 - far_alpha) * k_p * saturation_m:.6g}")

@@ -32,6 +32,7 @@ import math
 
 import numpy as np
 
+from epc_ros.core.control.elastic import DampingScaling, damping_factor
 from epc_ros.core.control.path_following import (
     FrenetState,
     LimitFlag,
@@ -44,7 +45,6 @@ from epc_ros.core.control.path_following import (
     travel_sign,
     wrap_angle,
 )
-from epc_ros.core.control.elastic import DampingScaling, damping_factor
 from epc_ros.core.parameters import parameter, parameter_schema
 
 __all__ = [

@@ -67,6 +67,7 @@ import math
 
 import numpy as np
 
+from epc_ros.core.control.elastic import DampingScaling, damping_factor
 from epc_ros.core.control.path_following import (
     FrenetState,
     LimitFlag,
@@ -79,7 +80,6 @@ from epc_ros.core.control.path_following import (
     travel_sign,
     wrap_angle,
 )
-from epc_ros.core.control.elastic import DampingScaling, damping_factor
 from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
 from epc_ros.core.parameters import parameter, parameter_schema
 
