@@ -22,6 +22,7 @@ from epc_ros.core.control.controller import (
     CONTROLLER_SCHEMAS,
     ElasticPathController,
     IntentSample,
+    Mode,
     PoseSample,
     steering_sample_from_joints,
 )
@@ -34,6 +35,7 @@ from epc_ros.core.control.driver_logic import (
 from epc_ros.core.control.elastic import (
     DampingScaling,
     NoEquilibriumError,
+    elastic_factor,
     hold_input,
     steady_deviation,
 )
@@ -439,3 +441,87 @@ def scenario_clearance(name: str) -> float:
 @pytest.mark.parametrize("name", ["default", "wheelchair_short_elastic", "scooter_line_obstacle"])
 def test_the_elastic_scenarios_pass_their_obstacles_with_10_cm_clearance(name):
     assert scenario_clearance(name) >= 0.1
+
+
+# One threshold, independent axes ------------------------------------------------------------
+
+# Thesis Table 5.1, rows a-i: raw lateral X, raw forward Y, movement, elastic.
+TABLE_5_1 = [
+    ("a", +0.5, +0.5, 1, True), ("b", -0.5, +0.5, 1, True), ("c", -0.5, -0.5, -1, True),
+    ("d", +0.5, -0.5, -1, True), ("e", +0.5, 0.0, 0, True), ("f", -0.5, 0.0, 0, True),
+    ("g", 0.0, +0.5, 1, False), ("h", 0.0, -0.5, -1, False), ("i", 0.0, 0.0, 0, False),
+]
+
+
+def standing_chair(forward, lateral, *, seconds=3.0):
+    """Shaper -> controller with the chair held on the path (x = 5 m): the last tick's
+    shaped axes and controller output, the axes held from 0.1 s on."""
+    values = controller_values("wheelchair")
+    shaper = JoystickShaper()
+    core = ElasticPathController(
+        values[""], wheelchair=values["wheelchair"],
+        elastic_translation=values["elastic_translation"], drive=values["drive"],
+        wheelchair_geometry=values["wheelchair_geometry"], path=LINE)
+    for index in range(round(seconds * NS_PER_S / STEP_NS) + 1):
+        now = index * STEP_NS
+        axes = (forward, lateral) if now >= 100_000_000 else (0.0, 0.0)
+        shaped = shaper.update(*axes, stamp_ns=now, now_ns=now)
+        out = core.step(now, PoseSample(now, 5.0, 0.0, 0.0, 0.0),
+                        IntentSample(now, shaped.forward, shaped.forward, shaped.lateral, 0.0,
+                                     shaped.ok))
+    return shaped, out
+
+
+@pytest.mark.parametrize(("row", "lateral", "forward", "direction", "elastic"), TABLE_5_1)
+def test_table_5_1_through_the_shaper_and_the_controller(row, lateral, forward, direction,
+                                                         elastic):
+    shaped, out = standing_chair(forward, lateral)
+    assert np.sign(out.speed_mps) == direction, row
+    assert (out.mode is Mode.ELASTIC) is elastic, row
+    assert (out.alpha_translation > 0.0) is elastic, row
+    assert shaped.motion.is_elastic is elastic, row   # elastic_requested: X outside the deadzone
+
+
+def test_full_forward_with_lateral_06_keeps_both_axes():
+    shaped, out = standing_chair(1.0, 0.6, seconds=6.0)
+    assert shaped.forward == pytest.approx(1.0, abs=1e-6)
+    assert shaped.lateral == pytest.approx(0.6, abs=1e-6)
+    assert out.normal_input == pytest.approx(0.6, abs=1e-6)
+    assert out.speed_mps == pytest.approx(controller_values("wheelchair")[""].max_speed_mps)
+
+
+@pytest.mark.parametrize("lateral", [0.0, 0.3, -0.6, 1.0])
+def test_each_shaped_joystick_axis_is_independent_of_the_other(lateral):
+    reference = standing_chair(0.0, lateral, seconds=2.0)[0].lateral
+    for forward in (-1.0, -0.4, 0.5, 1.0):
+        shaped = standing_chair(forward, lateral, seconds=2.0)[0]
+        assert shaped.lateral == pytest.approx(reference, abs=1e-9)
+        alone = standing_chair(forward, 0.0, seconds=2.0)[0].forward
+        assert shaped.forward == pytest.approx(alone, abs=1e-9)
+
+
+def shaped_wrenches(forces):
+    """WrenchShaper (deployed defaults) over sensor samples at 100 Hz after a 1 s tare."""
+    shaper = WrenchShaper(WrenchShaperParameters(sensor_position_m=(0.0, 0.0),
+                                                 handle_position_m=(0.0, 0.0)))
+    samples = [(0.0, 0.0, 0.0)] * 100 + list(forces)
+    return np.array([shaper.update(sample, stamp_ns=k * STEP_NS, now_ns=k * STEP_NS)
+                     .wrench_in_base for k, sample in enumerate(samples)])[100:]
+
+
+def test_the_force_threshold_acts_on_the_applied_force():
+    surface = controller_values("scooter")["elastic_translation"]
+    applied = np.linspace(0.0, 10.0, 2001)            # 0.5 N/s: a slow ramp
+    # The hands are on the handle (the 9 N walking push): a slow ramp from hands off would
+    # be tared away (the tare follows any hands-off drift below 4 N).
+    shaped = shaped_wrenches([(SCOOTER_FORWARD_N, f, 0.0) for f in applied])
+    alpha = np.array([elastic_factor(f, 0.0, surface) for f in shaped[:, 1]])
+    onset = applied[np.flatnonzero(alpha > 0.0)[0]]
+    assert onset == pytest.approx(5.0, abs=0.5)
+
+
+@pytest.mark.parametrize("forward_n", [0.0, 9.0, 30.0])
+def test_the_shaped_lateral_force_does_not_depend_on_the_forward_push(forward_n):
+    shaped = shaped_wrenches([(forward_n, 18.0, 0.0)] * 200)
+    assert shaped[-1, 1] == pytest.approx(18.0, abs=1e-6)
+    assert shaped[-1, 0] == pytest.approx(forward_n, abs=1e-6)
