@@ -318,11 +318,15 @@ def test_r3_no_deformation_below_the_threshold_under_10hz_tremor(vehicle):
 
 
 # D_m and the spring saturation at 50 m, full input; k_f lowered so that the deviation,
-# 9 k_f F_m / k_p at alpha = 0.9, is reached within the run (6.75 m and 7.2 m).
+# 9 k_f F_m / k_p at alpha = 0.9, is reached within the run (6.75 m and 7.2 m), and the
+# damping scaled by sqrt(1 - alpha) (the steady state does not depend on it; unscaled, the
+# loop at alpha = 0.9 has a damping ratio of 3.2 and creeps toward it for a minute).
 R4 = {"wheelchair": {"elastic_translation.max_distance_m": 50.0,
-                     "wheelchair.max_restoring_deviation_m": 50.0, "wheelchair.k_f": 3.0},
+                     "wheelchair.max_restoring_deviation_m": 50.0, "wheelchair.k_f": 3.0,
+                     "wheelchair.elastic_damping": "sqrt_one_minus_alpha"},
       "scooter": {"elastic_translation.max_distance_m": 50.0,
-                  "scooter.max_restoring_deviation_m": 50.0, "scooter.k_f": 0.08}}
+                  "scooter.max_restoring_deviation_m": 50.0, "scooter.k_f": 0.08,
+                  "scooter.elastic_damping": "sqrt_one_minus_alpha"}}
 
 
 @pytest.mark.parametrize("vehicle", VEHICLES)
