@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -262,16 +263,7 @@ def steady_deviation(
 
     if excess(0.0) >= 0.0:
         return 0.0
-    low, high = 0.0, 1.0
-    while excess(high) < 0.0:
-        high *= 2.0
-    while high - low > tolerance_m * max(1.0, high):
-        middle = 0.5 * (low + high)
-        if excess(middle) < 0.0:
-            low = middle
-        else:
-            high = middle
-    return math.copysign(0.5 * (low + high), float(input_value))
+    return math.copysign(_increasing_root(excess, 1.0, tolerance_m), float(input_value))
 
 
 def hold_input(
@@ -309,13 +301,23 @@ def hold_input(
         alpha = elastic_factor(force, distance, params)
         return alpha * k_f * force - (1.0 - alpha) * spring
 
-    low, high = 0.0, max(params.threshold + params.ramp, 1e-9)
-    while shortfall(high) < 0.0:
+    return math.copysign(
+        _increasing_root(shortfall, max(params.threshold + params.ramp, 1e-9), tolerance),
+        float(deviation_m))
+
+
+def _increasing_root(function: Callable[[float], float], first_high: float,
+                     tolerance: float) -> float:
+    """The x >= 0 where ``function`` (negative at 0, rising through 0 once) crosses 0, by
+    bisection: the bracket doubles from ``first_high`` until the function is >= 0 there,
+    then halves to ``tolerance`` (relative above 1)."""
+    low, high = 0.0, first_high
+    while function(high) < 0.0:
         high *= 2.0
     while high - low > tolerance * max(1.0, high):
         middle = 0.5 * (low + high)
-        if shortfall(middle) < 0.0:
+        if function(middle) < 0.0:
             low = middle
         else:
             high = middle
-    return math.copysign(0.5 * (low + high), float(deviation_m))
+    return 0.5 * (low + high)

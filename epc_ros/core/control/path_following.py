@@ -17,6 +17,7 @@ import numpy as np
 
 __all__ = [
     "LimitFlag",
+    "check_approach_angle",
     "FrenetState",
     "frenet_state",
     "wrap_angle",
@@ -214,3 +215,17 @@ def approach_direction(speed_mps, lateral_m, distance_factor, sign, *, stiffness
     motion_angle = np.arctan2(np.clip(wanted_slope / distance_factor, -max_slope, max_slope),
                               sign)
     return np.where(np.asarray(speed_mps) < 0.0, motion_angle + math.pi, motion_angle)
+
+
+def check_approach_angle(schema: str, max_approach_angle_rad: float,
+                         min_authority_cos: float) -> None:
+    """A law's cross-field rule: its largest approach angle must leave it authority.
+
+    Raises:
+        ValueError: cos(max_approach_angle_rad) <= min_authority_cos (names ``schema``).
+    """
+    if math.cos(max_approach_angle_rad) <= min_authority_cos:
+        raise ValueError(
+            f"{schema}.max_approach_angle_rad ({max_approach_angle_rad}) must keep cos(angle) "
+            f"above min_authority_cos ({min_authority_cos})"
+        )

@@ -37,6 +37,7 @@ from epc_ros.core.control.path_following import (
     FrenetState,
     LimitFlag,
     approach_direction,
+    check_approach_angle,
     distance_factor_and_sign_scalar,
     elastic_auxiliary_input,
     linearizing_curvature,
@@ -183,12 +184,8 @@ class ScooterControlParameters:
     )
 
     def __post_init__(self) -> None:
-        if math.cos(self.max_approach_angle_rad) <= self.min_authority_cos:
-            raise ValueError(
-                "ScooterControlParameters.max_approach_angle_rad "
-                f"({self.max_approach_angle_rad}) must keep cos(angle) above "
-                f"min_authority_cos ({self.min_authority_cos})"
-            )
+        check_approach_angle("ScooterControlParameters", self.max_approach_angle_rad,
+                             self.min_authority_cos)
 
 
 @dataclasses.dataclass(frozen=True, slots=True)

@@ -72,6 +72,7 @@ from epc_ros.core.control.path_following import (
     FrenetState,
     LimitFlag,
     approach_direction,
+    check_approach_angle,
     distance_factor_and_sign_scalar,
     elastic_auxiliary_input,
     linearizing_curvature,
@@ -149,12 +150,8 @@ class WheelchairControlParameters:
     )
 
     def __post_init__(self) -> None:
-        if math.cos(self.max_approach_angle_rad) <= self.min_authority_cos:
-            raise ValueError(
-                "WheelchairControlParameters.max_approach_angle_rad "
-                f"({self.max_approach_angle_rad}) must keep cos(angle) above "
-                f"min_authority_cos ({self.min_authority_cos})"
-            )
+        check_approach_angle("WheelchairControlParameters", self.max_approach_angle_rad,
+                             self.min_authority_cos)
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
