@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import threading
 
 import yaml
 from epc_ros_msgs.msg import ElasticState, SteeringCommand, UserIntent
@@ -83,6 +84,8 @@ class ControllerNode(Node):
         self.rejected = 0
         self.control_timer = None
         self.schedule: DeadlineSchedule | None = None
+        self._pending_path = None  # realtime: a requested path whose set-up is done
+        self._pending_path_lock = threading.Lock()
         # Filled and published every tick (see controller_io: reuse is safe and cheaper).
         self.state_message = ElasticState()
         self.twist_pair = (TwistStamped(), Twist())
@@ -168,8 +171,27 @@ class ControllerNode(Node):
         except (ValueError, yaml.YAMLError) as err:
             self.reject(f"new path: {err}")
             return
-        self.use_path(path)
-        self.get_logger().info("switched to a new guiding path; waiting for a neutral input")
+        if self.settings.lockstep:
+            # Lockstep: the switch happens at this message, whatever the set-up costs, so
+            # that a run is the same at any machine load (a re-run switches at the same tick).
+            self.use_path(path)
+            self.get_logger().info("switched to a new guiding path; waiting for a neutral input")
+            return
+        # Realtime: the new path's global-search set-up (a k-d tree, and scipy's import the
+        # first time: 0.6 s here, seconds on a loaded machine) runs beside the control loop,
+        # which ticks on meanwhile (on the old path, or FAULT without one); the next tick
+        # after it is ready switches.
+        threading.Thread(target=self._prepare_path, args=(path,), daemon=True,
+                         name="path set-up").start()
+
+    def _prepare_path(self, path) -> None:
+        try:
+            path.prepare_search()
+        except Exception as err:  # noqa: BLE001 - a worker thread must not die silently
+            self.get_logger().error(f"new path: set-up failed: {err!r}")
+            return
+        with self._pending_path_lock:
+            self._pending_path = path
 
     def on_lock(self, message: Bool) -> None:
         self.core.locked = bool(message.data)
@@ -214,6 +236,11 @@ class ControllerNode(Node):
         self.tick(stamp_ns)
 
     def tick(self, now_ns: int) -> None:
+        with self._pending_path_lock:
+            pending, self._pending_path = self._pending_path, None
+        if pending is not None:
+            self.use_path(pending)
+            self.get_logger().info("switched to a new guiding path; waiting for a neutral input")
         self.last_tick_stamp_ns = now_ns
         fault = ""
         pose = None

@@ -37,6 +37,7 @@ import yaml
 
 from epc_ros.core.control.controller import ControllerParameters, Mode, ReasonCode
 from epc_ros.core.control.driver_logic import DriverParameters
+from epc_ros.core.control.scooter_control import ScooterControlParameters
 from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.core.sim.fault_injection import (
@@ -569,11 +570,16 @@ def _sample_fault_result(fault: Fault, series: RunSeries, next_onset_s: float, *
         result["vehicle_stop_bound_s"] = (detection_limit_s + speed_at_onset / base_deceleration
                                           + 3.0 * plant.motor_time_constant_s + STOP_MARGIN_S)
     else:
-        # The passive Scooter stops when its wheels are splayed: at most a quarter turn of
-        # each steering wheel at the steering rate limit, then the skid.
+        # The passive Scooter stops on its braking profile (the wheels splay while it is
+        # faster than the profile, at a fraction of a_max), or by the splay itself: at most a
+        # quarter turn of each steering wheel at the steering rate limit, then the skid.
         stopped = true_stop
+        profile_deceleration = (controller.max_deceleration_mps2
+                                * ScooterControlParameters().brake_deceleration_fraction)
         result["stop_bound_s"] = result["vehicle_stop_bound_s"] = (
-            detection_limit_s + (math.pi / 2.0) / ScooterGeometry().steering_rate_limit_rad_per_s
+            detection_limit_s + max(
+                (math.pi / 2.0) / ScooterGeometry().steering_rate_limit_rad_per_s,
+                speed_at_onset / profile_deceleration)
             + STOP_MARGIN_S)
     result["stopped_after_s"] = None if stopped is None else stopped - onset
     result["vehicle_stopped_after_s"] = None if true_stop is None else true_stop - onset
@@ -630,7 +636,9 @@ def _process_fault_result(kind_node: tuple[str, str], sim_s: float, next_action_
         timeout_s = plant.command_timeout_s
     onset = float(last[-1, 0]) if len(last) else sim_s
     speed = _value_before(series.truth, 1, onset)
+    # The driver's own stop brakes at min(its wheel limit, a_max / wheel radius).
     deceleration = min(driver.max_wheel_deceleration_rad_per_s2,
+                       driver.max_deceleration_mps2 / geometry.wheel_radius_m,
                        plant.max_wheel_acceleration_rad_per_s2) * geometry.wheel_radius_m
     true_stop = _first_at_or_after(series.truth[:, 0],
                                    series.truth[:, 1] < STOPPED_SPEED_MPS, onset)

@@ -192,7 +192,7 @@ def test_force_torque_tares_hands_off_then_drives_and_rejects_wrong_frame(scoote
     for _ in range(20):
         intent = scooter.send_wrench(bias[0] + 30.0, bias[1], bias[2])
     assert intent.enabled
-    assert intent.force_x == pytest.approx(28.0, abs=0.5)  # 30 N minus the 2 N deadband
+    assert intent.force_x == pytest.approx(30.0, abs=0.5)  # outside the per-axis deadband
     assert intent.speed_demand == intent.force_x
     _assert_safe(scooter.send_wrench(*bias, frame_id="base_link"))
     _assert_safe(scooter.send_wrench(math.nan, 0.0, 0.0))
