@@ -426,6 +426,13 @@ def run_campaign_run(run: FaultRun, run_dir: Path) -> dict:
                 elif what.startswith("recorder_"):
                     _process_signal(graph, what, what.split("_", 1)[1].upper())
                 elif fault is not None and fault.kind is FaultKind.KILL:
+                    # at_s is "not before": kill a moving vehicle's node (on a loaded machine
+                    # the previous recovery may still be getting it going), so the stop that
+                    # follows is a stop from speed, not a vacuous one.
+                    clock.wait_for(lambda: clock.speed_mps
+                                   > RECOVERED_SPEED_MPS[scenario.vehicle.value] + 0.1,
+                                   timeout_s=REJOIN_TIMEOUT_S)
+                    now = clock.now_s  # when the kill really comes (recorded below)
                     _process_signal(graph, fault.node, fault.signal)
                     # The base must stop by itself; restart only once it has.
                     clock.wait_for(lambda: clock.speed_mps < STOPPED_SPEED_MPS, timeout_s=10.0)
