@@ -71,7 +71,7 @@ class DriverNode(Node):
         values = declare_node_parameters(self, NODES["driver"],
                                          on_change=self.on_parameters_changed)
         self._params: DriverParameters = values[""]
-        self._vehicle = VehicleKind(self._params.vehicle.value)
+        self._vehicle = self._params.vehicle
         self._geometry_prefix = f"{self._vehicle.value}_geometry"
         geometry = values[self._geometry_prefix]
         self._received = 0

@@ -61,7 +61,7 @@ class InputNode(Node):
         values = declare_node_parameters(self, NODES["input"],
                                          on_change=self.on_parameters_changed)
         self._settings: InputParameters = values[""]
-        self._vehicle = VehicleKind(self._settings.vehicle.value)
+        self._vehicle = self._settings.vehicle
         self._interlock = StartupInterlock()
         self._rejections = {kind: 0 for kind in RejectionKind}
         self._samples = 0

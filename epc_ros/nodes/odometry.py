@@ -76,7 +76,7 @@ class OdometryNode(Node):
         values = declare_node_parameters(self, NODES["odometry"],
                                          on_change=self.on_parameters_changed)
         self._settings: OdometryNodeParameters = values[""]
-        self._vehicle = VehicleKind(self._settings.vehicle.value)
+        self._vehicle = self._settings.vehicle
         self._geometry_prefix = f"{self._vehicle.value}_geometry"
         self._geometry = values[self._geometry_prefix]
         self._fusion_params: OdometryParameters = values["odometry"]
