@@ -25,14 +25,13 @@ from sensor_msgs.msg import Joy
 from epc_ros.core.control.driver_logic import (
     InputParameters,
     JoystickMappingParameters,
-    RejectionKind,
     StartupInterlock,
-    classify_rejection,
 )
 from epc_ros.core.input.input_shaping import (
     JoystickShaper,
     WrenchShaper,
 )
+from epc_ros.core.rejection import RejectionKind
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
@@ -140,8 +139,8 @@ class InputNode(Node):
             command = self._joystick.update(
                 forward, lateral, stamp_ns=stamp_ns, now_ns=self._now_ns(),
                 enable_pressed=pressed)
-            if not command.ok:
-                self._reject(classify_rejection(command.reason), command.reason)
+            if command.rejection is not None:
+                self._reject(command.rejection, command.reason)
             enabled = self._interlock.update(
                 is_rejected=not command.ok, is_neutral=command.is_neutral,
                 is_released=command.ok and not command.is_enabled, is_usable=command.ok)
@@ -173,10 +172,9 @@ class InputNode(Node):
                 self._publish_safe(stamp_ns)
                 return
             shaped = self._wrench.update(wrench, stamp_ns=stamp_ns, now_ns=self._now_ns())
-            is_rejected = not (shaped.ok or shaped.is_saturated
-                               or shaped.reason.startswith("not tared"))
-            if is_rejected:
-                self._reject(classify_rejection(shaped.reason), shaped.reason)
+            is_rejected = shaped.rejection is not None
+            if shaped.rejection is not None:
+                self._reject(shaped.rejection, shaped.reason)
             if shaped.is_saturated:
                 self._saturated += 1
                 self.get_logger().warning(shaped.reason, throttle_duration_sec=LOG_THROTTLE_S)

@@ -32,17 +32,14 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from epc_ros.core.control.driver_logic import (
-    OdometryNodeParameters,
-    RejectionKind,
-    classify_rejection,
-)
+from epc_ros.core.control.driver_logic import OdometryNodeParameters
 from epc_ros.core.estimation.odometry_fusion import (
     OdometryParameters,
     ScooterOdometry,
     WheelchairOdometry,
 )
 from epc_ros.core.kinematics.joints import GLIDE_WHEEL_JOINTS, STEERING_JOINTS, WHEELCHAIR_JOINTS
+from epc_ros.core.rejection import RejectionKind
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
@@ -65,7 +62,6 @@ FUTURE_TOLERANCE_NS = 500_000_000
 """joint_states stamped further ahead of the node clock are refused (a clock at 0, sim time
 before the first /clock, judges nothing): one such sample would otherwise be fused and make
 every later, true sample look out of order."""
-_BASELINE_NOTE = "first sample"
 
 
 class OdometryNode(Node):
@@ -164,8 +160,8 @@ class OdometryNode(Node):
             update = self._fusion.update(stamp_ns, positions, steering)
         else:
             update = self._fusion.update(stamp_ns, positions)
-        if not update.ok and not update.reason.startswith(_BASELINE_NOTE):
-            self._reject(classify_rejection(update.reason), update.reason)
+        if update.rejection is not None:
+            self._reject(update.rejection, update.reason)
         else:
             self._last_note = update.reason
         self._inconsistent += update.is_inconsistent
@@ -231,8 +227,7 @@ class OdometryNode(Node):
             level = Level.ERROR
             text = ("wheel fault: stuck or slipping "
                     + (f"glide wheel {wheel}" if wheel is not None else "wheel (not named)"))
-        elif self._errors or (update is not None and not update.ok
-                              and not update.reason.startswith(_BASELINE_NOTE)):
+        elif self._errors or (update is not None and update.rejection is not None):
             level, text = Level.WARN, self._last_note
         else:
             level, text = Level.OK, "fusing"

@@ -15,12 +15,10 @@ from epc_ros.core.control.driver_logic import (
     InputParameters,
     JoystickMappingParameters,
     OdometryNodeParameters,
-    RejectionKind,
     StartupInterlock,
     SteeringDriver,
     WheelDriver,
     check_enable_button,
-    classify_rejection,
     limit_wheel_velocities,
     rate_limited_steering,
     wheel_velocity_bounds,
@@ -310,17 +308,3 @@ def test_interlock_needs_neutral_first_and_again_after_a_loss_or_a_deflected_rel
     assert interlock.update(is_neutral=False, **sample)  # unusable (saturated) keeps it armed
 
 
-@pytest.mark.parametrize(
-    "reason, kind",
-    [
-        ("stale: sample is 1 s old (max_age_s 0.2)", RejectionKind.STALE),
-        ("from the future: stamp is 1 s ahead", RejectionKind.FUTURE),
-        ("out of order: stamp 5 ns is not after", RejectionKind.OUT_OF_ORDER),
-        ("stamp 5 ns is not after the previous accepted stamp", RejectionKind.OUT_OF_ORDER),
-        ("non-finite axis in (nan, 0.0)", RejectionKind.NON_FINITE),
-        ("wheel 0 moved 30 rad in 0.01 s", RejectionKind.IMPLAUSIBLE),
-        ("axes must be numbers", RejectionKind.MALFORMED),
-    ],
-)
-def test_rejection_reasons_are_classified(reason, kind):
-    assert classify_rejection(reason) is kind

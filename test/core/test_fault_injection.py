@@ -4,12 +4,12 @@ import math
 
 import pytest
 
-from epc_ros.core.control.driver_logic import RejectionKind, classify_rejection
 from epc_ros.core.input.input_shaping import (
     JOY_AXIS_PLAUSIBLE_LIMIT,
     JoystickShaper,
     JoystickShaperParameters,
 )
+from epc_ros.core.rejection import RejectionKind
 from epc_ros.core.sim.fault_injection import (
     WRONG_FRAME_ID,
     Fault,
@@ -115,7 +115,7 @@ def test_an_absurd_joystick_sample_is_rejected_as_implausible_not_clipped_to_ful
     lateral, forward = faulted_axes(absurd, 0.0, 0.5)
     command = shaper.update(forward, lateral, stamp_ns=NS, now_ns=NS)
     assert not command.ok and command.forward == 0.0
-    assert classify_rejection(command.reason) is RejectionKind.IMPLAUSIBLE
+    assert command.rejection is RejectionKind.IMPLAUSIBLE
     # A stick a little past full scale (miscalibrated) is still clipped, not rejected.
     slightly = shaper.update(min(1.2, JOY_AXIS_PLAUSIBLE_LIMIT), 0.0, stamp_ns=2 * NS,
                              now_ns=2 * NS)

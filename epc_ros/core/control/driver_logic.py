@@ -17,13 +17,12 @@ way; from a configuration that admits no rigid motion (the splay pose) all wheel
 same fraction of their remaining change. ``immobilize`` asks for the splay pose.
 
 Also here, because they are the same nodes' schemas and pure: the input and odometry nodes'
-own parameter schemas, the input's start-up interlock and the naming of rejection reasons.
+own parameter schemas and the input's start-up interlock.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import enum
 import math
 
 import numpy as np
@@ -42,8 +41,6 @@ from epc_ros.core.parameters import parameter, parameter_schema
 from epc_ros.core.vehicle import VehicleKind
 
 __all__ = [
-    "RejectionKind",
-    "classify_rejection",
     "DriverParameters",
     "InputParameters",
     "JoystickMappingParameters",
@@ -65,46 +62,6 @@ _NS_PER_S = 1_000_000_000
 
 
 _VEHICLES = tuple(vehicle.value for vehicle in VehicleKind)
-
-
-class RejectionKind(enum.Enum):
-    """Why an input message was refused (diagnostic counter names)."""
-
-    NON_FINITE = "non_finite"
-    STALE = "stale"
-    FUTURE = "future"
-    OUT_OF_ORDER = "out_of_order"
-    WRONG_FRAME = "wrong_frame"
-    MISSING_JOINT = "missing_joint"
-    IMPLAUSIBLE = "implausible"
-    MALFORMED = "malformed"
-
-
-_REASON_PREFIXES = (
-    ("stale", RejectionKind.STALE),
-    ("from the future", RejectionKind.FUTURE),
-    ("out of order", RejectionKind.OUT_OF_ORDER),
-    ("stamp ", RejectionKind.OUT_OF_ORDER),
-    ("non-finite", RejectionKind.NON_FINITE),
-    ("wheel ", RejectionKind.IMPLAUSIBLE),
-    ("implausible", RejectionKind.IMPLAUSIBLE),
-)
-
-
-def classify_rejection(reason: str) -> RejectionKind:
-    """The kind of a rejection reason given by the input shapers or the odometry fusion.
-
-    Args:
-        reason: the ``reason`` of a rejected ``JoystickCommand``, ``ShapedWrench`` or
-            ``OdometryUpdate``.
-
-    Returns:
-        The matching :class:`RejectionKind`; ``MALFORMED`` for anything else.
-    """
-    for prefix, kind in _REASON_PREFIXES:
-        if reason.startswith(prefix):
-            return kind
-    return RejectionKind.MALFORMED
 
 
 # --- parameter schemas ---------------------------------------------------------------------

@@ -42,6 +42,7 @@ import numpy.typing as npt
 
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry, glide_wheel_rows
 from epc_ros.core.parameters import parameter, parameter_schema
+from epc_ros.core.rejection import Rejection, RejectionKind
 
 __all__ = [
     "WheelchairGeometry",
@@ -238,6 +239,8 @@ class OdometryUpdate:
         suspect_wheel: the glide (or drive) wheel index when the suspect is a rolling
             constraint, else None.
         is_suspect_excluded: the fused estimate left the suspect constraint out.
+        rejection: the kind of refusal for rejected data; None when fused and for the first
+            sample (which only sets the baseline).
     """
 
     ok: bool
@@ -255,6 +258,7 @@ class OdometryUpdate:
     suspect_constraint: int | None
     suspect_wheel: int | None
     is_suspect_excluded: bool
+    rejection: RejectionKind | None = None
 
 
 def _exp_coefficients(theta: float) -> tuple[float, float, float, float]:
@@ -491,6 +495,7 @@ class _ConstraintOdometry:
         *,
         diagnosis: _Diagnosis | None = None,
         labels: tuple[str, ...] = (),
+        rejection: RejectionKind | None = None,
     ) -> OdometryUpdate:
         suspect = None if diagnosis is None else diagnosis.suspect
         wheel = None
@@ -512,10 +517,12 @@ class _ConstraintOdometry:
             suspect_constraint=suspect,
             suspect_wheel=wheel,
             is_suspect_excluded=False if diagnosis is None else diagnosis.is_excluded,
+            rejection=rejection,
         )
 
     def _reject(
-        self, reason: str, stamp_ns: int, positions: FloatArray | None, steering: FloatArray | None
+        self, kind: RejectionKind, reason: str, stamp_ns: int, positions: FloatArray | None,
+        steering: FloatArray | None,
     ) -> OdometryUpdate:
         self._rejections += 1
         if positions is not None and self._rejections >= self._params.rebaseline_after_rejections:
@@ -525,7 +532,7 @@ class _ConstraintOdometry:
                 f"; re-baselined after {self._params.rebaseline_after_rejections} consecutive "
                 "rejections (the distance over that interval is lost)"
             )
-        return self._result(False, reason, stamp_ns)
+        return self._result(False, reason, stamp_ns, rejection=kind)
 
     def _diagnose(
         self, rows: FloatArray, measured: FloatArray, variances: FloatArray, *, is_testable: bool
@@ -558,7 +565,8 @@ class _ConstraintOdometry:
         self, stamp_ns: object, wheel_positions_rad: object, steering_angles_rad: object
     ) -> OdometryUpdate:
         if isinstance(stamp_ns, bool) or not isinstance(stamp_ns, numbers.Integral):
-            return self._result(False, f"stamp_ns must be an integer, got {stamp_ns!r}", -1)
+            return self._result(False, f"stamp_ns must be an integer, got {stamp_ns!r}", -1,
+                                rejection=RejectionKind.MALFORMED)
         stamp = int(stamp_ns)
         try:
             positions = np.asarray(wheel_positions_rad, dtype=float).reshape(-1)
@@ -568,25 +576,29 @@ class _ConstraintOdometry:
                 else np.asarray(steering_angles_rad, dtype=float).reshape(-1)
             )
         except (TypeError, ValueError) as err:
-            return self._result(False, f"wheel data is not numeric: {err}", stamp)
+            return self._result(False, f"wheel data is not numeric: {err}", stamp,
+                                rejection=RejectionKind.MALFORMED)
         if positions.size != self._wheel_count:
             return self._result(
                 False,
                 f"expected {self._wheel_count} wheel positions, got {positions.size}",
                 stamp,
+                rejection=RejectionKind.MALFORMED,
             )
         if not np.all(np.isfinite(positions)):
-            return self._result(False, f"non-finite wheel position in {positions.tolist()}", stamp)
+            return self._result(False, f"non-finite wheel position in {positions.tolist()}", stamp,
+                                rejection=RejectionKind.NON_FINITE)
         if steering is not None:
             problem = self._check_steering(steering)
-            if problem:
-                return self._result(False, problem, stamp)
+            if problem is not None:
+                return self._result(False, problem.text, stamp, rejection=problem.kind)
         if self._stamp_ns is None or self._positions is None:
             self._stamp_ns, self._positions, self._steering = stamp, positions, steering
             self._rejections = 0
             return self._result(False, "first sample: baseline set, no interval fused yet", stamp)
         if stamp <= self._stamp_ns:
             return self._reject(
+                RejectionKind.OUT_OF_ORDER,
                 f"stamp {stamp} ns is not after the previous accepted stamp {self._stamp_ns} ns",
                 stamp,
                 positions,
@@ -598,6 +610,7 @@ class _ConstraintOdometry:
         fastest = int(np.argmax(speeds))
         if speeds[fastest] > self._params.max_wheel_speed_rad_per_s:
             return self._reject(
+                RejectionKind.IMPLAUSIBLE,
                 f"wheel {fastest} moved {increments[fastest]:.6g} rad in {dt_s:.6g} s "
                 f"({speeds[fastest]:.6g} rad/s > max_wheel_speed_rad_per_s "
                 f"{self._params.max_wheel_speed_rad_per_s:g})",
@@ -638,8 +651,8 @@ class _ConstraintOdometry:
             )
         return self._result(True, reason, stamp, diagnosis=diagnosis, labels=labels)
 
-    def _check_steering(self, steering: FloatArray) -> str:
-        return "this vehicle has no steering angles"
+    def _check_steering(self, steering: FloatArray) -> Rejection | None:
+        return Rejection(RejectionKind.MALFORMED, "this vehicle has no steering angles")
 
     def _pose_solution(
         self, diagnosis: _Diagnosis, rows: FloatArray, measured: FloatArray,
@@ -752,13 +765,15 @@ class ScooterOdometry(_ConstraintOdometry):
             return diagnosis.solution
         return _weighted_solve(rows[:glide], measured[:glide], variances[:glide])
 
-    def _check_steering(self, steering: FloatArray) -> str:
+    def _check_steering(self, steering: FloatArray) -> Rejection | None:
         count = len(self._steering_positions)
         if steering.size != count:
-            return f"expected {count} steering angles, got {steering.size}"
+            return Rejection(RejectionKind.MALFORMED,
+                             f"expected {count} steering angles, got {steering.size}")
         if not np.all(np.isfinite(steering)):
-            return f"non-finite steering angle in {steering.tolist()}"
-        return ""
+            return Rejection(RejectionKind.NON_FINITE,
+                             f"non-finite steering angle in {steering.tolist()}")
+        return None
 
     def _constraints(
         self, increments: FloatArray, steering: FloatArray | None, dt_s: float

@@ -16,7 +16,8 @@ larger readings unchanged, so the controller's 5 N elastic threshold is 5 N appl
 the wrench into the base frame,
 the torque taken about the handle point (so a lateral push is not read as a yaw torque).
 Both shapers check every sample (non-finite, stale, from the future, out of order) and
-answer with ``ok``/``reason`` instead of raising; start-up safety uses their neutral flags.
+answer with ``ok``, ``reason`` and a ``rejection`` kind instead of raising; start-up safety
+uses their neutral flags.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 from epc_ros.core.parameters import parameter, parameter_schema
+from epc_ros.core.rejection import Rejection, RejectionKind
 
 __all__ = [
     "MotionDirection",
@@ -287,22 +289,23 @@ class NeutralDetector:
 
 
 def _stamp_problem(stamp_ns: object, now_ns: object, last_ns: int | None,
-                   max_age_s: float, future_tolerance_s: float) -> str:
+                   max_age_s: float, future_tolerance_s: float) -> Rejection | None:
     for name, value in (("stamp_ns", stamp_ns), ("now_ns", now_ns)):
         if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-            return f"{name} must be an integer, got {value!r}"
+            return Rejection(RejectionKind.MALFORMED, f"{name} must be an integer, got {value!r}")
     stamp, now = int(stamp_ns), int(now_ns)  # type: ignore[call-overload]
     age_s = (now - stamp) / _NS_PER_S
     if age_s > max_age_s:
-        return f"stale: sample is {age_s:.6g} s old (max_age_s {max_age_s:g})"
+        return Rejection(RejectionKind.STALE,
+                         f"stale: sample is {age_s:.6g} s old (max_age_s {max_age_s:g})")
     if -age_s > future_tolerance_s:
-        return (
-            f"from the future: stamp is {-age_s:.6g} s ahead of now "
-            f"(future_tolerance_s {future_tolerance_s:g})"
-        )
+        return Rejection(RejectionKind.FUTURE,
+                         f"from the future: stamp is {-age_s:.6g} s ahead of now "
+                         f"(future_tolerance_s {future_tolerance_s:g})")
     if last_ns is not None and stamp <= last_ns:
-        return f"out of order: stamp {stamp} ns is not after the previous {last_ns} ns"
-    return ""
+        return Rejection(RejectionKind.OUT_OF_ORDER,
+                         f"out of order: stamp {stamp} ns is not after the previous {last_ns} ns")
+    return None
 
 
 JOY_AXIS_PLAUSIBLE_LIMIT = 1.5
@@ -363,6 +366,7 @@ class JoystickCommand:
         ok: False when the sample was rejected (then everything is neutral and safe).
         reason: why it was rejected, or a note ('' when nothing to say).
         stamp_ns: the sample's stamp (ns).
+        rejection: the kind of refusal when rejected, else None.
         forward, lateral: filtered axes after the deadzone, in [-1, 1] (zero when disabled).
         motion: the Table 5.1 reading of ``forward`` and ``lateral`` (elastic: the lateral
             axis is outside the deadzone).
@@ -378,6 +382,7 @@ class JoystickCommand:
     motion: JoystickMotion
     is_enabled: bool
     is_neutral: bool
+    rejection: RejectionKind | None = None
 
 
 _STOPPED = JoystickMotion(direction=MotionDirection.STOP, is_elastic=False)
@@ -417,23 +422,28 @@ class JoystickShaper:
         problem = _stamp_problem(
             stamp_ns, now_ns, self._last_ns, params.max_age_s, params.future_tolerance_s
         )
-        if not problem:
+        if problem is None:
             try:
                 forward_raw, lateral_raw = float(forward_axis), float(lateral_axis)
             except (TypeError, ValueError):
-                problem = f"axes must be numbers, got {(forward_axis, lateral_axis)!r}"
+                problem = Rejection(RejectionKind.MALFORMED, "axes must be numbers, got "
+                                    f"{(forward_axis, lateral_axis)!r}")
             else:
                 if not (math.isfinite(forward_raw) and math.isfinite(lateral_raw)):
-                    problem = f"non-finite axis in {(forward_raw, lateral_raw)!r}"
+                    problem = Rejection(RejectionKind.NON_FINITE, "non-finite axis in "
+                                        f"{(forward_raw, lateral_raw)!r}")
                 elif max(abs(forward_raw), abs(lateral_raw)) > JOY_AXIS_PLAUSIBLE_LIMIT:
                     # sensor_msgs/Joy axes are in [-1, 1]: far beyond, the device is broken,
                     # not pushed hard, and clipping would turn it into full deflection.
-                    problem = (f"implausible axis in {(forward_raw, lateral_raw)!r}: beyond "
-                               f"+-{JOY_AXIS_PLAUSIBLE_LIMIT:g}")
+                    problem = Rejection(
+                        RejectionKind.IMPLAUSIBLE,
+                        f"implausible axis in {(forward_raw, lateral_raw)!r}: beyond "
+                        f"+-{JOY_AXIS_PLAUSIBLE_LIMIT:g}")
         stamp = int(stamp_ns) if isinstance(stamp_ns, numbers.Integral) else -1
-        if problem:
+        if problem is not None:
             self._neutral.reset()
-            return JoystickCommand(False, problem, stamp, 0.0, 0.0, _STOPPED, False, False)
+            return JoystickCommand(False, problem.text, stamp, 0.0, 0.0, _STOPPED, False, False,
+                                   rejection=problem.kind)
         self._last_ns = stamp
         raw = np.clip([forward_raw, lateral_raw], -1.0, 1.0)
         dead = params.deadzone
@@ -571,6 +581,8 @@ class ShapedWrench:
             future, out of order: state untouched), saturated, or not yet tared.
         reason: why, or '' when ok.
         stamp_ns: the sample's stamp (ns).
+        rejection: the kind of refusal for rejected data, else None (saturated and not yet
+            tared samples are states of the sensor, not refused data).
         wrench_in_base: ``(f_x_n, f_y_n, torque_z_nm)``, tared, filtered and deadbanded, in
             the base frame with the torque about the handle point (UserIntent.torque_z: the
             person's twist of the handle, not the moment r x F of a lateral push about M;
@@ -591,6 +603,7 @@ class ShapedWrench:
     is_tared: bool
     is_saturated: bool
     bias_in_sensor: FloatArray
+    rejection: RejectionKind | None = None
 
 
 class WrenchShaper:
@@ -629,10 +642,11 @@ class WrenchShaper:
         """True once a bias has been measured."""
         return self._is_tared
 
-    def _rejected(self, reason: str, stamp: int) -> ShapedWrench:
+    def _rejected(self, problem: Rejection, stamp: int) -> ShapedWrench:
         return ShapedWrench(
             ok=False,
-            reason=reason,
+            reason=problem.text,
+            rejection=problem.kind,
             stamp_ns=stamp,
             wrench_in_base=np.zeros(3),
             is_hands_off=False,
@@ -686,15 +700,17 @@ class WrenchShaper:
         )
         stamp = int(stamp_ns) if isinstance(stamp_ns, numbers.Integral) else -1
         raw = np.zeros(3)
-        if not problem:
+        if problem is None:
             try:
                 raw = np.asarray(wrench_in_sensor, dtype=float).reshape(3)
             except (TypeError, ValueError):
-                problem = f"wrench must be three numbers, got {wrench_in_sensor!r}"
+                problem = Rejection(RejectionKind.MALFORMED,
+                                    f"wrench must be three numbers, got {wrench_in_sensor!r}")
             else:
                 if not np.all(np.isfinite(raw)):
-                    problem = f"non-finite wrench {raw.tolist()!r}"
-        if problem:
+                    problem = Rejection(RejectionKind.NON_FINITE,
+                                        f"non-finite wrench {raw.tolist()!r}")
+        if problem is not None:
             return self._rejected(problem, stamp)
         self._last_ns = stamp
         limits = np.array([params.sensor_force_range_n] * 2 + [params.sensor_torque_range_nm])
