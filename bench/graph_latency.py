@@ -63,6 +63,7 @@ sys.path.insert(0, str(BENCH_DIR))
 from _harness import Report, Stats, alternate, summarize  # noqa: E402
 
 from epc_ros.graph import names  # noqa: E402
+from epc_ros.tools.child_processes import popen_tied  # noqa: E402
 
 ROOT = BENCH_DIR.parent
 REPETITIONS = 5
@@ -95,8 +96,8 @@ class NodeProcesses:
 
     def start(self, name: str, argv: list[str]) -> subprocess.Popen:
         with open(self.log_dir / f"{name}.log", "wb") as log:
-            process = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT,
-                                       stdin=subprocess.DEVNULL, start_new_session=True)
+            process = popen_tied(argv, stdout=log, stderr=subprocess.STDOUT,
+                                 stdin=subprocess.DEVNULL)
         self.processes[name] = process
         return process
 

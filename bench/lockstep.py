@@ -39,6 +39,8 @@ sys.path.insert(0, str(BENCH_DIR))
 
 from _harness import Report, alternate, summarize  # noqa: E402
 
+from epc_ros.tools.child_processes import popen_tied  # noqa: E402
+
 SERIAL_HOPS = 5
 BAR_FACTOR = 1.5
 REPETITIONS = 5
@@ -115,9 +117,9 @@ class OneHopFloor:
         from epc_ros.ros_io.qos import STREAM
 
         environment = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
-        self.echo = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--echo"],
-                                     env=environment, stdin=subprocess.DEVNULL,
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+        self.echo = popen_tied([sys.executable, str(Path(__file__).resolve()), "--echo"],
+                               env=environment, stdin=subprocess.DEVNULL,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
         self.context = rclpy.Context()
         rclpy.init(args=[], context=self.context, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)

@@ -24,6 +24,7 @@ import argparse
 import collections
 import json
 import os
+import signal
 import sys
 import tempfile
 import time
@@ -39,6 +40,7 @@ from _harness import Report, summarize  # noqa: E402
 from lockstep import NEUTRAL_HOLD_S, OPERATOR_START_S, reap  # noqa: E402
 
 from epc_ros.graph import names  # noqa: E402
+from epc_ros.tools.child_processes import popen_tied  # noqa: E402
 
 GRAPH_RUNS = {  # name: (step_s, simulated duration_s, realtime)
     "lockstep 1 kHz": (0.001, 0.5, False),
@@ -220,13 +222,13 @@ def measure_ramp(report: Report, work_dir: Path, *, publisher_depth: int,
     plan_file.write_text(json.dumps({"rates": ramp_plan(), "segment_s": RAMP_SEGMENT_S,
                                      "pause_s": RAMP_PAUSE_S, "depth": publisher_depth}))
     log = open(work_dir / "ramp_recorder.log", "wb")
-    recorder = subprocess.Popen(
+    recorder = popen_tied(
         [str(executable("recorder")), "--ros-args", "-p", f"output_dir:={bag}",
          "-p", f"topics:=/{RAMP_TOPIC}", *recorder_arguments],
         stdout=log, stderr=subprocess.STDOUT,
-        stdin=subprocess.DEVNULL)
+        stdin=subprocess.DEVNULL, death_signal=signal.SIGTERM)
     log.close()
-    publisher = subprocess.Popen(
+    publisher = popen_tied(
         [sys.executable, str(Path(__file__).resolve()), "--publish", str(plan_file)],
         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, text=True)
     try:

@@ -19,6 +19,8 @@ sys.path.insert(0, str(BENCH_DIR))
 
 from _harness import RESULTS_DIR, markdown_table  # noqa: E402
 
+from epc_ros.tools.child_processes import popen_tied  # noqa: E402
+
 BENCHMARKS = (
     "core_step",       # 1. projection + law + elastic factor, both vehicles
     "batch_sim",       # 2. vectorized simulation over N vehicles
@@ -39,12 +41,15 @@ README_END = "<!-- END GENERATED: bench -->"
 def run_benchmark(name: str, timeout_s: float) -> dict:
     script = BENCH_DIR / f"{name}.py"
     started = time.monotonic()
+    # Tied to this process: `make bench` interrupted or killed leaves no benchmark running
+    # (and each benchmark's own children are tied to it).
+    process = popen_tied([sys.executable, str(script)], stdin=subprocess.DEVNULL)
     try:
-        completed = subprocess.run([sys.executable, str(script)], timeout=timeout_s,
-                                   stdin=subprocess.DEVNULL)
-        code: int | str = completed.returncode
+        code: int | str = process.wait(timeout=timeout_s)
     except subprocess.TimeoutExpired:
         code = "timeout"
+        process.kill()
+        process.wait()
     elapsed = time.monotonic() - started
     result = RESULTS_DIR / f"{name}.json"
     if code == 0 and result.is_file() and result.stat().st_mtime >= time.time() - elapsed - 1:

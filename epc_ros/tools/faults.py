@@ -308,6 +308,7 @@ after a few seconds of every topic."""
 def _start_full_disk_recorder(run_dir: Path) -> subprocess.Popen:
     """A recorder of every topic whose files may not grow past FULL_DISK_BYTES (a full disk:
     writes fail with EFBIG; Python ignores SIGXFSZ)."""
+    from epc_ros.tools.child_processes import popen_tied
     from epc_ros.tools.sim import executable
 
     def limit_file_size() -> None:
@@ -315,11 +316,11 @@ def _start_full_disk_recorder(run_dir: Path) -> subprocess.Popen:
 
     log = open(run_dir / "logs" / "recorder_full_disk.log", "wb")  # noqa: SIM115
     try:
-        return subprocess.Popen(
+        return popen_tied(
             [str(executable("recorder")), "--ros-args", "-r", "__node:=recorder_full_disk",
              "-p", "use_sim_time:=true", "-p", f"output_dir:={run_dir / 'recorder_full_disk'}"],
             stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            start_new_session=True, preexec_fn=limit_file_size)
+            death_signal=signal.SIGTERM, preexec=limit_file_size)
     finally:
         log.close()
 

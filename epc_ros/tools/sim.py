@@ -29,6 +29,7 @@ from epc_ros.graph.nodes import (
     node_block,
     params_file_key,
 )
+from epc_ros.tools.child_processes import popen_tied
 from epc_ros.tools.sim_graph import SIM_NODES, START_LAST
 
 __all__ = ["main", "run_scenario", "resolve_scenario"]
@@ -180,9 +181,12 @@ class GraphProcesses:
         log = open(self.run_dir / "logs" / f"{name}.log", "ab")
         argv = [str(executable(self.executables.get(name, name))), "--ros-args",
                 "--params-file", str(self.params_file), *self.ros_args.get(name, ())]
-        self.processes[name] = subprocess.Popen(
+        # A recorder that outlives this tool closes its bag (SIGTERM); any other node dies.
+        is_recorder = self.executables.get(name, name) == "recorder"
+        self.processes[name] = popen_tied(
             argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            start_new_session=True, env=self.environment)
+            env=self.environment,
+            death_signal=signal.SIGTERM if is_recorder else signal.SIGKILL)
         log.close()
 
     def wait_for(self, name: str, timeout_s: float) -> int | None:

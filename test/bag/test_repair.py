@@ -19,6 +19,7 @@ from rosbags.highlevel import AnyReader
 from epc_ros.bag.reader import BagReader, repair
 from epc_ros.bag.typestore import typestore
 from epc_ros.bag.writer import BagWriter
+from epc_ros.tools.child_processes import popen_tied
 
 REPO = Path(__file__).resolve().parents[2]
 STRING = 'std_msgs/msg/String'
@@ -108,9 +109,9 @@ KILLED_WRITER = textwrap.dedent('''
 def test_sigkill_loses_only_the_last_flush_period(tmp_path):
     bag = tmp_path / 'killed'
     flush_period_s = 0.25
-    process = subprocess.Popen(
+    process = popen_tied(
         [sys.executable, '-c', KILLED_WRITER, str(bag), str(REPO), str(flush_period_s)],
-        stdout=subprocess.PIPE, text=True, start_new_session=True)
+        stdout=subprocess.PIPE, text=True)
     try:
         assert process.stdout.readline().strip() == 'started'
         time.sleep(1.6)

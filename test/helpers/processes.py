@@ -17,6 +17,8 @@ import time
 from pathlib import Path
 from typing import Dict, List, Mapping, Optional, Sequence
 
+from epc_ros.tools.child_processes import popen_tied
+
 __all__ = ['NodeProcess', 'StopResult', 'kill_all']
 
 _live: Dict[int, NodeProcess] = {}
@@ -68,10 +70,11 @@ class NodeProcess:
         """Start the process in a new session (own process group)."""
         log = open(self.log_path, 'wb')  # noqa: SIM115 - handed to the child, closed below
         try:
-            self.process = subprocess.Popen(
+            # Tied to this test process: a killed pytest leaves no node running.
+            self.process = popen_tied(
                 self.argv, env=self.env, cwd=self.cwd, stdin=subprocess.DEVNULL, stdout=log,
-                stderr=subprocess.STDOUT, start_new_session=True,
-                preexec_fn=_ignore_sigint if self.sigint_ignored else None,
+                stderr=subprocess.STDOUT,
+                preexec=_ignore_sigint if self.sigint_ignored else None,
             )
         finally:
             log.close()
