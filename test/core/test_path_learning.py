@@ -13,6 +13,7 @@ from epc_ros.core.geometry.path_geometry import WaypointPath
 from epc_ros.core.geometry.path_learning import (
     PathLearningError,
     PathLearningParameters,
+    drive_segments,
     drop_standstill,
     learn_path,
 )
@@ -83,12 +84,85 @@ def test_too_short_or_static_trajectories_are_refused():
         learn_path(np.linspace(0, 0.6, 100), np.zeros(100))
 
 
-def test_a_reversal_is_refused_with_a_reason():
-    # forward 5 m, then straight back over the same line: no path can be smooth there
-    x = np.concatenate([np.linspace(0.0, 5.0, 500), np.linspace(5.0, 0.0, 500)[1:]])
-    y = np.concatenate([np.zeros(500), np.full(499, 0.001)])
-    with pytest.raises(PathLearningError, match="reverse"):
-        learn_path(x, y, parameters=PathLearningParameters(max_attempts=3))
+def test_forward_then_backward_learns_the_forward_part():
+    # forward 5 m facing +x, then backed up 3 m over the same line, still facing +x
+    x = np.concatenate([np.linspace(0.0, 5.0, 501), np.linspace(5.0, 2.0, 301)[1:]])
+    y = np.concatenate([np.zeros(501), np.full(300, 0.001)])
+    learned = learn_path(x, y, heading_rad=np.zeros_like(x))
+    assert [(s.first_index, s.last_index, s.forward) for s in learned.segments] == [
+        (0, 500, True), (500, 800, False)]
+    assert learned.segment == learned.segments[0]
+    assert learned.segment.length_m == pytest.approx(5.0)
+    assert learned.path.length_m == pytest.approx(5.0, abs=1e-6)
+    assert_allclose(learned.path.points_xy[-1], [5.0, 0.0])
+
+
+def test_a_three_point_turn_learns_the_longest_forward_leg():
+    """Forward 4 m east, back 1 m, then forward 7 m north: three segments, the third taken."""
+    east = np.linspace(0.0, 4.0, 201)           # samples 0-200, 2 cm apart
+    back = np.linspace(4.0, 3.0, 51)[1:]        # 201-250
+    north = np.linspace(0.0, 7.0, 351)[1:]      # 251-600
+    x = np.concatenate([east, back, np.full(350, 3.0)])
+    y = np.concatenate([np.zeros(251), north])
+    heading = np.concatenate([np.zeros(251), np.full(350, math.pi / 2)])
+    learned = learn_path(x, y, heading_rad=heading)
+    assert [s.forward for s in learned.segments] == [True, False, True]
+    assert learned.segment == learned.segments[2]
+    assert [(s.first_index, s.last_index) for s in learned.segments] == [
+        (0, 200), (200, 250), (250, 600)]
+    assert learned.path.length_m == pytest.approx(7.0, abs=0.02)
+    end = learned.path.sample(learned.path.length_m)
+    assert float(end.tangent_rad) == pytest.approx(math.pi / 2, abs=1e-3)
+
+
+def test_without_headings_a_reversal_of_travel_still_cuts():
+    # 5 m out and 3 m back: the positions alone show the cusp; the longer leg is learned
+    x = np.concatenate([np.linspace(0.0, 5.0, 501), np.linspace(5.0, 2.0, 301)[1:]])
+    y = np.concatenate([np.zeros(501), np.full(300, 0.001)])
+    segments = drive_segments(x, y, min_step_m=0.01, look_m=0.5)
+    assert len(segments) == 2 and all(s.forward for s in segments)
+    assert segments[0].last_index < 500 < segments[1].first_index  # the cusp in neither
+    learned = learn_path(x, y, parameters=PathLearningParameters(max_attempts=3))
+    assert learned.segment == segments[0]
+    assert 4.4 < learned.path.length_m <= 5.0
+
+
+def test_a_turn_on_the_spot_cuts_the_drive():
+    # 3 m east, turn on the spot, 6 m back west: the path is the west leg
+    x = np.concatenate([np.linspace(0.0, 3.0, 301), np.full(50, 3.0),
+                        np.linspace(3.0, -3.0, 601)[1:]])
+    y = np.concatenate([np.zeros(351), np.full(600, 0.002)])
+    heading = np.concatenate([np.zeros(301), np.linspace(0.0, math.pi, 50),
+                              np.full(600, math.pi)])
+    learned = learn_path(x, y, heading_rad=heading)
+    assert len(learned.segments) == 2 and all(s.forward for s in learned.segments)
+    assert learned.segment == learned.segments[1]
+    assert learned.path.length_m == pytest.approx(6.0, abs=0.5)
+
+
+def test_a_drive_backward_all_along_is_refused():
+    x = np.linspace(0.0, 5.0, 501)
+    with pytest.raises(PathLearningError, match="backward all along"):
+        learn_path(x, np.zeros_like(x), heading_rad=np.full_like(x, math.pi))
+
+
+def test_spacings_are_honoured_or_refused_never_grown_with_one_attempt():
+    t = np.linspace(0.0, 10.0, 1001)
+    x, y = t, 0.5 * np.sin(2 * np.pi * t / 8.0)
+    asked = PathLearningParameters(waypoint_spacing_m=0.4, knot_spacing_m=1.0, max_attempts=1)
+    learned = learn_path(x, y, parameters=asked)
+    assert (learned.waypoint_spacing_m, learned.knot_spacing_m, learned.attempts) == (
+        0.4, 1.0, 1)
+    # the length in equal parts: no farther apart (waypoints), no closer (knots) than asked
+    assert 0.38 < learned.actual_waypoint_spacing_m <= 0.4
+    assert 1.0 <= learned.actual_knot_spacing_m < 1.2
+    assert_allclose(np.diff(learned.path.waypoint_arc_lengths_m), 0.4, rtol=0.1)
+    sharp = PathLearningParameters(max_curvature_per_m=0.05, max_attempts=1)
+    with pytest.raises(PathLearningError, match="exceeds max_curvature_per_m"):
+        learn_path(x, y, parameters=sharp)
+    grown = learn_path(x, y, parameters=PathLearningParameters(max_curvature_per_m=0.3))
+    assert grown.attempts > 1 and "exceeds max_curvature_per_m" in grown.first_refusal
+    assert grown.knot_spacing_m == pytest.approx(0.75 * 1.5 ** (grown.attempts - 1))
 
 
 @pytest.mark.parametrize("field, value", [("waypoint_spacing_m", 0.0), ("knot_spacing_m", -1.0),
