@@ -56,6 +56,7 @@ __all__ = [
     "RerunResult",
     "controller_parameters",
     "main",
+    "missing_inputs",
     "rerun",
     "run_parameters_file",
 ]
@@ -242,6 +243,24 @@ def _output_command_values(output: ControllerOutput, scooter: bool) -> tuple[flo
     return (output.speed_mps, output.turn_rate_rad_s)
 
 
+def missing_inputs(inputs: ControllerInputs, namespace: str = "/", *, scooter: bool,
+                   path_file_given: bool) -> list[str]:
+    """Each input a re-run needs that the bag lacks (a topic missing or empty), as
+    "<topic> (<what it is>)": the controller's ticks, the guiding path (unless a path file
+    is given), odometry, user intent and, for a Scooter, joint states."""
+    resolved = topic_names(namespace)
+    needed = [
+        (names.ELASTIC_STATE, inputs.ticks, "the controller's recorded ticks"),
+        (names.PATH_DEFINITION, inputs.path_definitions or path_file_given,
+         "the guiding path, or give --path-file"),
+        (names.ODOM, inputs.odometry, "odometry"),
+        (names.USER_INTENT, inputs.intents, "user intent"),
+    ]
+    if scooter:
+        needed.append((names.JOINT_STATES, inputs.joints, "the Scooter's steering joints"))
+    return [f"{resolved[name]} ({what})" for name, present, what in needed if not present]
+
+
 def rerun(bag: Path, *, out: Path | None = None, sets: list[str] | None = None,
           params_file: Path | None = None, path_file: Path | None = None,
           namespace: str = "/") -> RerunResult:
@@ -256,17 +275,15 @@ def rerun(bag: Path, *, out: Path | None = None, sets: list[str] | None = None,
         namespace: the controller's namespace in the bag.
 
     Raises:
-        BagReadError: unreadable bag; MissingPathDefinitionError: no path definition and
-            no ``path_file``; ValueError: a bad parameter.
+        BagReadError: unreadable bag, or inputs missing (every one named, see
+            :func:`missing_inputs`); MissingPathDefinitionError (a BagReadError): among them
+            the path definition, and no ``path_file``; ValueError: a bad parameter.
     """
     if out is not None and Path(out).exists() and any(Path(out).iterdir()):
         raise FileExistsError(f"{out} exists already, not overwriting")
     params_file = params_file or run_parameters_file(bag)
     values = controller_parameters(params_file, list(sets or ()))
-    inputs = read_controller_inputs(bag, namespace=namespace, require_path=path_file is None)
-    if not inputs.ticks:
-        raise BagReadError(f"{bag}: no recorded controller ticks "
-                           f"({topic_names(namespace)[names.ELASTIC_STATE]} is empty or missing)")
+    inputs = read_controller_inputs(bag, namespace=namespace, require_path=False)
     settings: ControllerNodeParameters = values["node"]
     core = ElasticPathController(
         values[""], wheelchair=values["wheelchair"], scooter=values["scooter"],
@@ -274,6 +291,14 @@ def rerun(bag: Path, *, out: Path | None = None, sets: list[str] | None = None,
         elastic_rotation=values["elastic_rotation"], orientation=values["orientation"],
         drive=values["drive"], wheelchair_geometry=values["wheelchair_geometry"])
     scooter = core.vehicle.value == "scooter"
+    lacking = missing_inputs(inputs, namespace, scooter=scooter or inputs.is_scooter,
+                             path_file_given=path_file is not None)
+    if lacking:
+        # Everything at once, so that one more option or recording is never followed by a
+        # second refusal naming the next missing piece.
+        error = (MissingPathDefinitionError if any("--path-file" in entry for entry in lacking)
+                 else BagReadError)
+        raise error(f"{bag}: cannot re-run, the bag lacks {'; '.join(lacking)}")
     if inputs.command_type and scooter != inputs.is_scooter:
         raise ValueError(f"{bag}: recorded commands are {inputs.command_type} but the "
                          f"controller parameters say vehicle={core.vehicle.value}")
@@ -408,9 +433,6 @@ def main(argv: list[str], prog: str = "epc-ros rerun") -> int:
         result = rerun(options.bag, out=options.out, sets=options.set,
                        params_file=options.params_file, path_file=options.path_file,
                        namespace=options.namespace)
-    except MissingPathDefinitionError as err:
-        print(f"{prog}: {err}", file=sys.stderr)
-        return 1
     except (BagReadError, ValueError, FileExistsError) as err:
         print(f"{prog}: {err}", file=sys.stderr)
         return 1

@@ -1,5 +1,5 @@
 """`epc-ros rerun`: a real lockstep sim bag re-run offline reproduces its commands to 1e-9; changed
-parameters change them; a bag without a path definition, or a truncated bag, says so clearly."""
+parameters change them; a truncated bag says so; a bag lacking inputs names all in one line."""
 
 from __future__ import annotations
 
@@ -97,10 +97,10 @@ def test_truncated_bag_reruns_its_readable_part(sim_run, tmp_path, capsys):
     assert float(figures['speed [ticks/s]']) > 50
 
 
-def test_bag_without_path_definition_says_so(tmp_path, capsys):
+def state_only_bag(bag: Path) -> Path:
+    """A bag holding one recorded controller tick (/epc/state) and nothing else."""
     store = typestore()
     types = store.types
-    bag = tmp_path / 'no_path'
     state = types['epc_ros_msgs/msg/ElasticState']
     header = types['std_msgs/msg/Header'](
         stamp=types['builtin_interfaces/msg/Time'](sec=0, nanosec=0), frame_id='odom')
@@ -111,9 +111,42 @@ def test_bag_without_path_definition_says_so(tmp_path, capsys):
         writer.add_topic('/epc/state', 'epc_ros_msgs/msg/ElasticState')
         writer.write('/epc/state', bytes(store.serialize_cdr(
             message, 'epc_ros_msgs/msg/ElasticState')), 0)
-    assert rerun_tool.main([str(bag)]) == 1
+    return bag
+
+
+def one_line_error(capsys) -> str:
     error = capsys.readouterr().err
-    assert 'no guiding path definition' in error and '--path-file' in error
+    assert error.endswith('\n') and error.count('\n') == 1, error
+    return error
+
+
+def test_bag_without_path_definition_says_everything_it_lacks_at_once(tmp_path, capsys):
+    bag = state_only_bag(tmp_path / 'no_path')
+    assert rerun_tool.main([str(bag)]) == 1
+    error = one_line_error(capsys)
+    assert '/epc/path_definition (the guiding path, or give --path-file)' in error
+    assert '/odom (odometry)' in error and '/user_intent (user intent)' in error
+    assert '/epc/state' not in error  # it is there
+    # The hint followed: the remaining gaps, the same as before, and no new one.
+    path_file = REPO / 'test/fixtures/pre_contract_bags/wheelchair_short_elastic/path.yaml'
+    assert rerun_tool.main([str(bag), '--path-file', str(path_file)]) == 1
+    error = one_line_error(capsys)
+    assert '--path-file' not in error
+    assert error.split('lacks ')[1].strip() == '/odom (odometry); /user_intent (user intent)'
+
+
+def test_a_bag_of_no_controller_run_names_every_input(tmp_path, capsys):
+    store = typestore()
+    bag = tmp_path / 'chatter'
+    with BagWriter(bag) as writer:
+        writer.add_topic('/chatter', 'std_msgs/msg/String')
+        writer.write('/chatter', bytes(store.serialize_cdr(
+            store.types['std_msgs/msg/String'](data='hi'), 'std_msgs/msg/String')), 1)
+    assert rerun_tool.main([str(bag), '--set', 'vehicle=scooter']) == 1
+    error = one_line_error(capsys)
+    named = error.split('lacks ')[1].strip().split('; ')
+    assert [entry.split(' ')[0] for entry in named] == [
+        '/epc/state', '/epc/path_definition', '/odom', '/user_intent', '/joint_states']
 
 
 def test_unreadable_bag_is_a_clear_error(tmp_path, capsys):
