@@ -1,16 +1,24 @@
 """`epc-ros learn-path <bag> --out path.yaml`: the trajectory a person drove, as a guiding path.
 
-Reads the base pose from the bag's ground truth (``sim/ground_truth``) or, without one, its
-odometry (``odom``), in stamp order, and hands it to
+Reads the base pose from ``--topic`` (nav_msgs/Odometry, geometry_msgs/PoseStamped or
+PoseWithCovarianceStamped) or, without it, from the bag's ground truth (``sim/ground_truth``)
+or its odometry (``odom``), in stamp order, limited to ``--start``/``--end`` (seconds of bag
+time from the bag's first message), and hands it to
 :func:`epc_ros.core.geometry.path_learning.learn_path`
-(standstill dropped, smoothed, waypoints every ``--spacing`` m, a C4 quintic WaypointPath).
-The YAML written is a path file (`load_path_file`, the controller's ``node.path_file``); it is
-read back before the command reports success. A damaged bag is read up to its damage.
+(cut where the drive reverses, the longest forward-driven segment kept, standstill dropped,
+smoothed, waypoints every ``--spacing`` m, a C4 quintic WaypointPath). When the drive was cut,
+one line says which segment was learned, as ``--start``/``--end`` that pick it. ``--spacing``
+and ``--smoothing`` given are used as given (the path's length in equal parts) or the drive is
+refused with the reason; left out, they grow from their defaults until a smooth path fits,
+and the output says so. The YAML written is a path file (`load_path_file`, the controller's
+``node.path_file``); it is read back before the command reports success. A damaged bag is read
+up to its damage.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -22,59 +30,163 @@ from epc_ros.core.files.path_files import load_path_file, path_to_yaml
 from epc_ros.core.geometry.path_learning import LearnedPath, PathLearningParameters, learn_path
 from epc_ros.graph import names
 
-__all__ = ["read_trajectory", "main"]
+__all__ = ["POSE_TYPES", "Trajectory", "read_trajectory", "main"]
 
+NS_PER_S = 1_000_000_000
 TRAJECTORY_TOPICS = (names.GROUND_TRUTH, names.ODOM)
+"""Looked for, in this order, when no --topic is given (relative names; any namespace)."""
+
+POSE_TYPES = ("nav_msgs/msg/Odometry", "geometry_msgs/msg/PoseStamped",
+              "geometry_msgs/msg/PoseWithCovarianceStamped")
+"""Message types a trajectory is read from (each has a header and a pose of the base)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Trajectory:
+    """A base trajectory read from a bag, in stamp order.
+
+    Attributes:
+        topic, msgtype: where it was read from.
+        stamp_ns, log_time_ns: header stamps and bag (log) times of the samples (ns).
+        x_m, y_m: positions (m, the messages' frame).
+        heading_rad: the base's yaw (rad), or None when the poses carry no orientation
+            (every quaternion zero).
+        bag_start_ns: the bag's first log time (ns): --start/--end count from it.
+        damage: what stopped the reading early, if anything.
+    """
+
+    topic: str
+    msgtype: str
+    stamp_ns: np.ndarray
+    log_time_ns: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+    heading_rad: np.ndarray | None
+    bag_start_ns: int
+    damage: list[str]
 
 
 def _topic(topics, suffix: str) -> str | None:
-    names = [name for name in topics if name == "/" + suffix or name.endswith("/" + suffix)]
-    return min(names, key=len) if names else None
+    matches = [name for name in topics if name == "/" + suffix or name.endswith("/" + suffix)]
+    return min(matches, key=len) if matches else None
 
 
-def read_trajectory(bag: Path) -> tuple[str, np.ndarray, list[str]]:
-    """``(topic, rows of (stamp_ns, x_m, y_m), damage)`` of the bag's trajectory.
+def _pose(message, msgtype: str):
+    """The pose of a POSE_TYPES message."""
+    return message.pose if msgtype == "geometry_msgs/msg/PoseStamped" else message.pose.pose
+
+
+def _choose_topic(source: Path, topics, topic: str | None) -> str:
+    usable = sorted(name for name, info in topics.items() if info.msgtype in POSE_TYPES)
+    hint = (f"give --topic, one of: {', '.join(usable)}" if usable
+            else "the bag has no " + " or ".join(POSE_TYPES) + " topic")
+    if topic is not None:
+        name = topic if topic.startswith("/") else "/" + topic
+        if name not in topics:
+            raise BagReadError(f"{source}: no topic {name} in the bag; {hint}")
+        if topics[name].msgtype not in POSE_TYPES:
+            raise BagReadError(f"{source}: {name} is {topics[name].msgtype}, not "
+                               f"{' or '.join(POSE_TYPES)}; {hint}")
+        return name
+    for suffix in TRAJECTORY_TOPICS:
+        found = _topic(topics, suffix)
+        if found is not None and topics[found].msgtype == "nav_msgs/msg/Odometry":
+            return found
+    raise BagReadError(f"{source}: no nav_msgs/msg/Odometry on "
+                       f"{' or '.join('/' + t for t in TRAJECTORY_TOPICS)}; {hint}")
+
+
+def read_trajectory(bag: Path, *, topic: str | None = None, start_s: float | None = None,
+                    end_s: float | None = None) -> Trajectory:
+    """The bag's base trajectory (see :class:`Trajectory`).
+
+    Args:
+        bag: a bag, or an `epc-ros sim` run directory.
+        topic: the pose topic (None: ground truth, else odometry).
+        start_s, end_s: only samples logged in [start_s, end_s) s after the bag's first
+            message (None: from the beginning, to the end).
 
     Raises:
-        BagReadError: the bag cannot be read or holds no Odometry on either topic.
+        BagReadError: the bag cannot be read, holds no usable topic, or no sample of it in
+            the window.
     """
     source = bag / "bag" if (bag / "bag").is_dir() and (bag / "summary.json").is_file() else bag
     with BagReader(source) as reader:
         topics = reader.topics
-        for suffix in TRAJECTORY_TOPICS:
-            topic = _topic(topics, suffix)
-            if topic is None or topics[topic].msgtype != "nav_msgs/msg/Odometry":
-                continue
-            rows = []
-            try:
-                for record in reader.messages([topic]):
-                    stamp = record.message.header.stamp
-                    position = record.message.pose.pose.position
-                    rows.append((int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec),
-                                 float(position.x), float(position.y)))
-            except BagReadError as err:
-                if not rows:
-                    raise
-                damage = [str(err)]
-            else:
-                damage = []
-            if rows:
-                rows.sort()
-                return topic, np.array(rows, dtype=float), [str(d) for d in reader.damage] + (
-                    damage)
-        raise BagReadError(f"{source}: no nav_msgs/msg/Odometry on "
-                           f"{' or '.join('/' + t for t in TRAJECTORY_TOPICS)} (topics: "
-                           f"{', '.join(sorted(topics)) or 'none'})")
+        name = _choose_topic(source, topics, topic)
+        msgtype = topics[name].msgtype
+        bag_start_ns = reader.start_ns if reader.message_count else 0
+        start_ns = None if start_s is None else bag_start_ns + round(start_s * NS_PER_S)
+        stop_ns = None if end_s is None else bag_start_ns + round(end_s * NS_PER_S)
+        rows = []
+        damage: list[str] = []
+        try:
+            for record in reader.messages([name], start_ns=start_ns, stop_ns=stop_ns):
+                stamp = record.message.header.stamp
+                pose = _pose(record.message, msgtype)
+                q = pose.orientation
+                rows.append((int(stamp.sec) * NS_PER_S + int(stamp.nanosec), record.log_time_ns,
+                             float(pose.position.x), float(pose.position.y),
+                             float(q.x), float(q.y), float(q.z), float(q.w)))
+        except BagReadError as err:
+            if not rows:
+                raise
+            damage = [str(err)]
+        damage = [str(d) for d in reader.damage] + damage
+    if not rows:
+        window = ("" if start_s is None and end_s is None else
+                  f" between --start {start_s if start_s is not None else 0:g} s and --end "
+                  f"{'the end' if end_s is None else f'{end_s:g} s'}")
+        raise BagReadError(f"{source}: no {msgtype} message on {name}{window}")
+    times = np.array([row[:2] for row in rows], dtype=np.int64)
+    values = np.array([row[2:] for row in rows], dtype=float)
+    # Stamp order; samples of one stamp (a source that stamps nothing) keep their log order.
+    order = np.argsort(times[:, 0], kind="stable")
+    times, values = times[order], values[order]
+    qx, qy, qz, qw = values[:, 2:6].T
+    heading = (np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+               if np.all(np.linalg.norm(values[:, 2:6], axis=1) > 0.0) else None)
+    return Trajectory(name, msgtype, times[:, 0], times[:, 1], values[:, 0], values[:, 1],
+                      heading, bag_start_ns, damage)
 
 
-def _header(bag: Path, topic: str, learned: LearnedPath) -> str:
+def _header(bag: Path, trajectory: Trajectory, learned: LearnedPath) -> str:
     path = learned.path
-    return (f"# Learned by `epc-ros learn-path` from {bag} ({topic}):\n"
+    return (f"# Learned by `epc-ros learn-path` from {bag} ({trajectory.topic}):\n"
             f"# {learned.samples_used} moving samples, waypoints every "
-            f"{learned.waypoint_spacing_m:.3g} m, smoothing knots every "
-            f"{learned.knot_spacing_m:.3g} m; length {path.length_m:.3f} m, max |curvature| "
-            f"{path.max_abs_curvature_per_m:.3f} 1/m; deviation from the drive: max "
-            f"{learned.max_deviation_m:.4f} m, rms {learned.rms_deviation_m:.4f} m.\n")
+            f"{learned.actual_waypoint_spacing_m:.4g} m, smoothing knots every "
+            f"{learned.actual_knot_spacing_m:.4g} m; length {path.length_m:.3f} m, max "
+            f"|curvature| {path.max_abs_curvature_per_m:.3f} 1/m; deviation from the drive: "
+            f"max {learned.max_deviation_m:.4f} m, rms {learned.rms_deviation_m:.4f} m.\n")
+
+
+def _bag_time_ns(trajectory: Trajectory, index: int) -> int:
+    """The sample's log time, in ns after the bag's first message (as --start/--end count)."""
+    return int(trajectory.log_time_ns[index]) - trajectory.bag_start_ns
+
+
+def segment_line(trajectory: Trajectory, learned: LearnedPath) -> str:
+    """One line: which part of a cut drive was learned, and the options that pick it."""
+    segment = learned.segment
+    forward = sum(s.forward for s in learned.segments)
+    first_ns = _bag_time_ns(trajectory, segment.first_index)
+    last_ns = _bag_time_ns(trajectory, segment.last_index)
+    # Whole milliseconds around the segment: --start at or before its first sample, --end
+    # (exclusive) after its last.
+    start_ms, end_ms = first_ns // 1_000_000, last_ns // 1_000_000 + 1
+    reason = ("reverses or turns on the spot" if forward == len(learned.segments)
+              else "is driven backward in parts")
+    return (f"the drive {reason} ({len(learned.segments)} segments, {forward} forward): "
+            f"learned the longest forward-driven one, {segment.length_m:.3f} m logged from "
+            f"{first_ns / NS_PER_S:.3f} s to {last_ns / NS_PER_S:.3f} s "
+            f"(--start {start_ms / 1000:.3f} --end {end_ms / 1000:.3f} picks it)")
+
+
+def _nonnegative(text: str) -> float:
+    value = float(text)
+    if not (value >= 0.0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds >= 0, got {text}")
+    return value
 
 
 def main(argv: list[str], prog: str = "epc-ros learn-path") -> int:
@@ -82,32 +194,66 @@ def main(argv: list[str], prog: str = "epc-ros learn-path") -> int:
     parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     parser.add_argument("bag", type=Path, help="a bag (or an `epc-ros sim` run directory)")
     parser.add_argument("--out", type=Path, required=True, help="path YAML to write")
-    parser.add_argument("--spacing", type=float, default=defaults.waypoint_spacing_m,
-                        help=f"waypoint spacing in m (default {defaults.waypoint_spacing_m:g})")
-    parser.add_argument("--smoothing", type=float, default=defaults.knot_spacing_m,
-                        help="smoothing spline knot spacing in m: larger is smoother "
-                             f"(default {defaults.knot_spacing_m:g})")
+    parser.add_argument("--topic", help="pose topic: nav_msgs/Odometry, geometry_msgs/"
+                        "PoseStamped or PoseWithCovarianceStamped (default: /sim/ground_truth, "
+                        "else /odom)")
+    parser.add_argument("--start", type=_nonnegative, metavar="S",
+                        help="use samples logged from S s after the bag's first message")
+    parser.add_argument("--end", type=_nonnegative, metavar="S",
+                        help="use samples logged before S s after the bag's first message")
+    parser.add_argument("--spacing", type=float, default=None,
+                        help=f"waypoint spacing in m, used as given or refused (default "
+                             f"{defaults.waypoint_spacing_m:g}, grown if no smooth path fits)")
+    parser.add_argument("--smoothing", type=float, default=None,
+                        help="smoothing spline knot spacing in m: larger is smoother; used as "
+                             f"given or refused (default {defaults.knot_spacing_m:g}, grown if "
+                             "no smooth path fits)")
     parser.add_argument("--min-step", type=float, default=defaults.min_step_m,
                         help=f"standstill threshold in m (default {defaults.min_step_m:g})")
     options = parser.parse_args(argv)
+    if options.start is not None and options.end is not None and options.end <= options.start:
+        print(f"{prog}: --end {options.end:g} s is not after --start {options.start:g} s",
+              file=sys.stderr)
+        return 1
+    asked = options.spacing is not None or options.smoothing is not None
     try:
         parameters = PathLearningParameters(
-            waypoint_spacing_m=options.spacing, knot_spacing_m=options.smoothing,
-            min_step_m=options.min_step)
-        topic, rows, damage = read_trajectory(options.bag)
-        for entry in damage:
+            waypoint_spacing_m=(defaults.waypoint_spacing_m if options.spacing is None
+                                else options.spacing),
+            knot_spacing_m=(defaults.knot_spacing_m if options.smoothing is None
+                            else options.smoothing),
+            min_step_m=options.min_step,
+            # Spacings given are the user's: one attempt, no growth behind their back.
+            max_attempts=1 if asked else defaults.max_attempts)
+        trajectory = read_trajectory(options.bag, topic=options.topic, start_s=options.start,
+                                     end_s=options.end)
+        for entry in trajectory.damage:
             print(f"{prog}: damaged bag, using what precedes the damage: {entry}",
                   file=sys.stderr)
-        learned = learn_path(rows[:, 1], rows[:, 2], parameters=parameters)
+        learned = learn_path(trajectory.x_m, trajectory.y_m, heading_rad=trajectory.heading_rad,
+                             parameters=parameters)
     except (BagReadError, ValueError) as err:
-        print(f"{prog}: {err}", file=sys.stderr)
+        given = " ".join(f"--{name} {value:g}" for name, value in
+                         (("spacing", options.spacing), ("smoothing", options.smoothing))
+                         if value is not None)
+        advice = (f" ({given} used as given: a larger --smoothing or --spacing, or neither "
+                  "to let them grow, may fit)" if asked and "no smooth path" in str(err)
+                  else "")
+        print(f"{prog}: {err}{advice}", file=sys.stderr)
         return 1
+    if len(learned.segments) > 1:
+        print(segment_line(trajectory, learned))
+    if learned.attempts > 1:
+        print(f"spacings grown from the defaults ({defaults.waypoint_spacing_m:g} m, "
+              f"{defaults.knot_spacing_m:g} m) in {learned.attempts - 1} steps: the first fit "
+              f"was refused ({learned.first_refusal})")
     options.out.parent.mkdir(parents=True, exist_ok=True)
-    options.out.write_text(_header(options.bag, topic, learned) + path_to_yaml(learned.path))
+    options.out.write_text(_header(options.bag, trajectory, learned)
+                           + path_to_yaml(learned.path))
     reloaded = load_path_file(options.out)
     if not math.isclose(reloaded.length_m, learned.path.length_m, rel_tol=1e-9):
         print(f"{prog}: {options.out} does not read back as the learned path", file=sys.stderr)
         return 1
-    print(_header(options.bag, topic, learned).replace("# ", "").rstrip())
+    print(_header(options.bag, trajectory, learned).replace("# ", "").rstrip())
     print(f"written: {options.out} ({len(learned.path.points_xy)} waypoints)")
     return 0

@@ -82,10 +82,11 @@ def test_the_learned_path_clears_the_obstacle_with_no_input(default_run, learned
 def test_the_learned_path_lies_on_the_drive(default_run, learned):
     from epc_ros.tools.learn_path import read_trajectory
 
-    topic, rows, damage = read_trajectory(default_run / "bag")
-    assert topic == "/sim/ground_truth" and damage == []
+    trajectory = read_trajectory(default_run / "bag")
+    assert trajectory.topic == "/sim/ground_truth" and trajectory.damage == []
+    assert trajectory.heading_rad is not None
     path = load_path_file(learned)
-    offset = np.asarray(path.project(rows[:, 1], rows[:, 2]).lateral_m)
+    offset = np.asarray(path.project(trajectory.x_m, trajectory.y_m).lateral_m)
     assert np.max(np.abs(offset)) < 0.03
     s = np.linspace(0.0, path.length_m, 3000)
     sample = path.sample(s)
