@@ -13,7 +13,8 @@ published. Each topic's QoS is the one its publishers offered when it was record
 metadata or the MCAP channel): reliable if any publisher was, transient-local if all were (keeping
 the bag's count of its messages, at most 100, for late subscribers). ``into_graph`` plays only
 device topics (Joy, WrenchStamped, JointState) plus the generated clock, so live input, odometry
-and controller nodes recompute everything else. ``epc-ros replay`` runs this same node. The node
+and controller nodes recompute everything else; a bag without device topics then plays only the
+clock, over its whole span, with a warning. ``epc-ros replay`` runs this same node. The node
 exits when the bag has played (unless ``loop``), with a :class:`ReplayExit` status saying whether
 anything played. No start is lost: after ``delay_s`` the player waits (up to ``wait.timeout_s``)
 until every publisher is matched by as many subscribers as the graph shows on its topic, and by the
@@ -39,8 +40,11 @@ from epc_ros.bag.conversion import ConversionError, MessageConverter
 from epc_ros.bag.reader import BagReader, BagReadError, TopicInfo
 from epc_ros.core.playback.replay_schedule import (
     CLOCK_TOPIC,
+    DEVICE_TYPES,
     ReplayParameters,
+    ReplayWindow,
     SubscriberWaitParameters,
+    device_topics,
     parse_remaps,
     pass_length_ns,
     remapped,
@@ -72,8 +76,9 @@ class ReplayExit(enum.IntEnum):
     PLAYED = 0
     """Messages were published (the whole window, or until a requested stop)."""
     NOTHING_PLAYED = 1
-    """No message was published: none selected or in the window, or the subscribers named
-    by ``wait.for_topics`` did not match in time."""
+    """No message of the bag was published (the generated /clock may have run): none selected
+    or in the window (``into_graph`` on a bag without device topics), or the subscribers
+    named by ``wait.for_topics`` did not match in time."""
     BAD_CONFIGURATION = 2
     """A bad parameter or a bag that cannot be opened (run_node's status)."""
     STOPPED_BY_ERROR = 3
@@ -110,6 +115,7 @@ class ReplayNode(Node):
         self.on_finished = on_finished
         self._stop = threading.Event()
         self.published_count = 0
+        self.clock_count = 0
         self.exit_status = ReplayExit.NOTHING_PLAYED
         if not self.parameters.bag:
             # Idle rather than exit, like the controller without a path: the node stays
@@ -133,6 +139,12 @@ class ReplayNode(Node):
         self.publishers_by_topic = {}
         remaps = parse_remaps(self.parameters.remap)
         available = {name: info.msgtype for name, info in self.reader.topics.items()}
+        if self.parameters.into_graph and not device_topics(available):
+            self.get_logger().warning(
+                f"into_graph: the bag holds no device topic ({', '.join(sorted(DEVICE_TYPES))}"
+                f"): only /clock is published, from bag time "
+                f"{self.reader.start_ns / NS_PER_S:.3f} s to {self.reader.end_ns / NS_PER_S:.3f}"
+                " s; the live nodes get no input from it")
         for topic, msgtype in select_topics(available, self.parameters).items():
             self.create_replay_publisher(topic, msgtype, remapped(topic, remaps))
         self.clock_publisher = (self.create_publisher(
@@ -195,6 +207,9 @@ class ReplayNode(Node):
             if not self.wait_for_subscribers():
                 return
             window = replay_window(self.reader.start_ns, params)
+            if not self.publishers_by_topic and window.stop_ns is None:
+                # No message to carry the clock along: it runs over the bag's span by itself.
+                window = ReplayWindow(window.start_ns, self.reader.end_ns + 1)
             loop_offset_ns = 0
             started_ns = time.monotonic_ns()
             while not self._stop.is_set():
@@ -207,8 +222,10 @@ class ReplayNode(Node):
             if self.published_count:
                 self.exit_status = ReplayExit.PLAYED
             else:
+                clock = (f" (only the generated /clock: {self.clock_count} ticks)"
+                         if self.clock_count else "")
                 self.get_logger().error("nothing played: no message of the selected topics "
-                                        "in the window")
+                                        f"in the window{clock}")
         except Exception as err:  # noqa: BLE001 - a read error ends playback, loudly
             self.get_logger().error(f"replay stopped: {err}")
             self.diagnostics.report(Level.ERROR, f"replay stopped: {err}")
@@ -327,6 +344,7 @@ class ReplayNode(Node):
                 return None
             if event.item is None:
                 self.clock_publisher.publish(Clock(clock=ns_to_stamp(event.bag_time_ns)))
+                self.clock_count += 1
                 continue
             topic, data = event.item
             converter = self.converters.get(topic)

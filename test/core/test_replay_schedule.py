@@ -7,6 +7,7 @@ import pytest
 from epc_ros.core.playback.replay_schedule import (
     ReplayParameters,
     ReplayWindow,
+    device_topics,
     parse_remaps,
     pass_length_ns,
     remapped,
@@ -89,6 +90,9 @@ def test_into_graph_plays_only_device_topics():
     chosen = select_topics(BAG_TOPICS, ReplayParameters(into_graph=True, clock=False))
     assert set(chosen) == {"/joy", "/joint_states", "/ft_sensor/wrench"}
     assert ReplayParameters(into_graph=True, clock=False).plays_clock
+    assert device_topics(BAG_TOPICS) == chosen
+    outputs_only = {name: t for name, t in BAG_TOPICS.items() if name not in chosen}
+    assert device_topics(outputs_only) == {}  # /operator/handle_wrench is an output
 
 
 def test_include_and_exclude_lists():

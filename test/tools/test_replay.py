@@ -305,6 +305,39 @@ def test_nothing_selected_exits_nothing_played(mcap_bag):
         assert 'nothing played' in process.output()
 
 
+def test_into_graph_without_device_topics_runs_the_clock_warns_and_exits_nothing_played(
+        tmp_path, listener_factory):
+    """A bag of chatter and a vector only (no Joy, WrenchStamped, JointState): --into-graph
+    publishes neither, but /clock runs over the bag's whole span, with a warning."""
+    bag = tmp_path / 'no_devices'
+    with BagWriter(bag) as writer:
+        writer.add_topic('/velocity', 'geometry_msgs/msg/Vector3')
+        writer.add_topic('/chatter', 'std_msgs/msg/String')
+        for index in range(21):
+            writer.write('/chatter', serialized('std_msgs/msg/String', data=str(index)),
+                         7_000 * MS + index * SPACING_MS * MS)
+        writer.write('/velocity', serialized('geometry_msgs/msg/Vector3', x=1.0, y=0.0, z=0.0),
+                     7_000 * MS)
+    listener = listener_factory({'/clock': (Clock, RELIABLE), '/chatter': (String, RELIABLE)})
+    with replay(bag, '--into-graph', '--wait-for', '/clock') as process:
+        listener.spin_until_exit(process)
+        assert process.process.returncode == ReplayExit.NOTHING_PLAYED, process.output()
+        output = process.output()
+    assert 'the bag holds no device topic' in output and 'only /clock is published' in output
+    assert 'nothing played' in output
+    assert listener.received['/chatter'] == []
+    clock_ns = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in listener.received['/clock']]
+    # 100 Hz of bag time from the first message to the last (400 ms): 41 ticks, every one
+    assert clock_ns == [7_000 * MS + index * 10 * MS for index in range(41)], output
+
+
+def test_selected_topics_outside_the_window_exit_nothing_played(mcap_bag):
+    with replay(mcap_bag, '--start-offset', '60', '--delay', '0') as process:
+        process.process.wait(timeout=30)
+        assert process.process.returncode == ReplayExit.NOTHING_PLAYED, process.output()
+        assert 'nothing played' in process.output()
+
+
 def test_a_late_subscriber_gets_every_latched_message(tmp_path, listener_factory):
     """Five transient-local messages at the start, a chatter message 3 s later: a subscription
     made after the first ones were published still gets all five."""

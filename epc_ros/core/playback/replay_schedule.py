@@ -19,6 +19,7 @@ from epc_ros.core.parameters import parameter, parameter_schema
 __all__ = [
     "CLOCK_TOPIC",
     "DEVICE_TYPES",
+    "device_topics",
     "RECORDED_OUTPUT_TOPICS",
     "ReplayEvent",
     "ReplayParameters",
@@ -144,6 +145,14 @@ def remapped(topic: str, remaps: dict[str, str]) -> str:
     return absolute.get(_absolute(topic), topic)
 
 
+def device_topics(available: dict[str, str]) -> dict[str, str]:
+    """The {topic: type} of a bag's topics that hold device data (what `into_graph` plays):
+    a DEVICE_TYPES type, and not one of the RECORDED_OUTPUT_TOPICS."""
+    not_devices = {_absolute(t) for t in RECORDED_OUTPUT_TOPICS}
+    return {topic: msgtype for topic, msgtype in available.items()
+            if msgtype in DEVICE_TYPES and _absolute(topic) not in not_devices}
+
+
 def select_topics(available: dict[str, str], params: ReplayParameters) -> dict[str, str]:
     """The {recorded topic: type} to play.
 
@@ -159,7 +168,7 @@ def select_topics(available: dict[str, str], params: ReplayParameters) -> dict[s
     """
     wanted = {_absolute(t) for t in parse_name_list(params.topics)}
     excluded = {_absolute(t) for t in parse_name_list(params.exclude_topics)}
-    not_devices = {_absolute(t) for t in RECORDED_OUTPUT_TOPICS}
+    devices = device_topics(available)
     chosen = {}
     for topic, msgtype in available.items():
         name = _absolute(topic)
@@ -167,7 +176,7 @@ def select_topics(available: dict[str, str], params: ReplayParameters) -> dict[s
             continue
         if params.plays_clock and name == CLOCK_TOPIC:
             continue
-        if params.into_graph and (msgtype not in DEVICE_TYPES or name in not_devices):
+        if params.into_graph and topic not in devices:
             continue
         chosen[topic] = msgtype
     return chosen
