@@ -40,19 +40,36 @@ def qos_profile(role: QosRole) -> QoSProfile:
     return PROFILES[role]
 
 
+SERVICE_EVENT_SUFFIX = "_Event"
+"""rosbag2 (Jazzy) records a service's introspection events on ``<service>/_service_event`` as
+type ``pkg/srv/<Service>_Event``, the message class ``pkg.srv.<Service>.Event``."""
+
+
 def message_class(msgtype: str) -> type:
-    """The Python class of 'pkg/msg/Type' (rosidl_runtime_py is not in the pip wheels).
+    """The Python class of 'pkg/msg/Type', or of a service event type 'pkg/srv/Name_Event'
+    (rosidl_runtime_py is not in the pip wheels).
 
     Raises:
-        ImportError: the package is not installed for Python, or has no such type.
+        ImportError: not a message or service event type name, the package is not installed
+            for Python, or it has no such type.
     """
     package, separator, name = msgtype.partition("/msg/")
-    if not separator:
-        raise ImportError(f"{msgtype!r} is not a message type name (pkg/msg/Type)")
+    if separator:
+        module, attribute, kind = f"{package}.msg", (name,), "message type"
+    else:
+        package, separator, name = msgtype.partition("/srv/")
+        if not separator or not name.endswith(SERVICE_EVENT_SUFFIX):
+            raise ImportError(f"{msgtype!r} is neither a message type (pkg/msg/Type) nor a "
+                              "service event type (pkg/srv/Service_Event)")
+        module, kind = f"{package}.srv", "service event type"
+        attribute = (name[: -len(SERVICE_EVENT_SUFFIX)], "Event")
     try:
-        return getattr(importlib.import_module(f"{package}.msg"), name)
+        found = importlib.import_module(module)
+        for part in attribute:
+            found = getattr(found, part)
+        return found
     except (ImportError, AttributeError) as err:
-        raise ImportError(f"message type {msgtype} is not installed for Python ({err})") from err
+        raise ImportError(f"{kind} {msgtype} is not installed for Python ({err})") from err
 
 
 class CreatedEndpoints(NamedTuple):

@@ -158,6 +158,21 @@ def test_bad_wait_for_entries_are_refused(text):
         parse_wait_for(text)
 
 
+def test_service_event_types_resolve_to_their_message_classes():
+    """rosbag2 records service introspection as pkg/srv/<Service>_Event: replay publishes such
+    a topic with the service's Event class, or skips it naming it as a service event."""
+    from rcl_interfaces.srv import GetParameters
+
+    from epc_ros.nodes.replay import message_class
+    assert message_class('rcl_interfaces/srv/GetParameters_Event') is GetParameters.Event
+    assert message_class('std_msgs/msg/String') is String
+    with pytest.raises(ImportError, match='service event type example_interfaces/srv/'
+                                          'AddTwoInts_Event is not installed'):
+        message_class('example_interfaces/srv/AddTwoInts_Event')
+    with pytest.raises(ImportError, match='neither a message type'):
+        message_class('rcl_interfaces/srv/GetParameters')
+
+
 @pytest.mark.parametrize('count, depth', [(1, 1), (7, 7), (100, 100), (500, 100)])
 def test_latched_topics_keep_the_bags_messages(count, depth):
     qos = replay_qos(TopicInfo('/latched', 'std_msgs/msg/String', count, (LATCHED_QOS,)))
