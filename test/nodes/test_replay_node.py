@@ -95,9 +95,12 @@ def test_replay_into_live_input_odometry_controller(tmp_path, rclpy_context):
     states: list[ElasticState] = []
     probe.create_subscription(ElasticState, 'epc/state', states.append,
                               QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE))
-    live = [node_process('input', 'vehicle:=wheelchair'),
+    # The wiring is under test, not the timing: generous sample ages, so that a loaded
+    # machine's late deliveries (0.26-0.30 s seen) do not stop the controller.
+    live = [node_process('input', 'vehicle:=wheelchair', 'joystick.max_age_s:=2.0'),
             node_process('odometry', 'vehicle:=wheelchair'),
             node_process('controller', 'vehicle:=wheelchair', 'node.lockstep:=false',
+                         'pose_timeout_s:=2.0', 'intent_timeout_s:=2.0',
                          f'node.path_file:={tmp_path / "path.yaml"}')]
     for process in live:
         process.start()
