@@ -27,6 +27,7 @@ from typing import Any
 
 from epc_ros.bag.reader import BagReader, BagReadError, DamageReport
 from epc_ros.core.control.controller import IntentSample, PoseSample
+from epc_ros.core.units import ns_from_header, ns_from_stamp, yaw_of
 from epc_ros.graph import names
 
 __all__ = [
@@ -122,19 +123,6 @@ def topic_names(namespace: str = "/") -> dict[str, str]:
     return {name: names.resolved(name, namespace) for name in streams}
 
 
-def _stamp_ns(header) -> int:
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
-
-
-def _time_ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def _yaw(q) -> float:
-    # The same expression as epc_ros.ros_io.conversions.quaternion_to_yaw (bit for bit).
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
 def read_controller_inputs(bag: os.PathLike | str, *, namespace: str = "/",
                            require_path: bool = True) -> ControllerInputs:
     """Read the controller's inputs, ticks and commands from a bag.
@@ -164,21 +152,22 @@ def read_controller_inputs(bag: os.PathLike | str, *, namespace: str = "/",
             if topic == resolved_topics[names.ODOM]:
                 pose, twist = message.pose.pose, message.twist.twist
                 inputs.odometry.append(OdometrySample(
-                    _stamp_ns(message.header), log_ns, message.header.frame_id,
-                    pose.position.x, pose.position.y, _yaw(pose.orientation),
+                    ns_from_header(message.header), log_ns, message.header.frame_id,
+                    pose.position.x, pose.position.y, yaw_of(pose.orientation),
                     twist.linear.x, twist.linear.y))
             elif topic == resolved_topics[names.USER_INTENT]:
                 inputs.intents.append((log_ns, IntentSample(
-                    stamp_ns=_stamp_ns(message.header), speed_demand=message.speed_demand,
+                    stamp_ns=ns_from_header(message.header), speed_demand=message.speed_demand,
                     force_x=message.force_x, force_y=message.force_y,
                     torque_z=message.torque_z, enabled=bool(message.enabled))))
             elif topic == resolved_topics[names.JOINT_STATES]:
                 inputs.joints.append(JointSample(
-                    _stamp_ns(message.header), log_ns,
+                    ns_from_header(message.header), log_ns,
                     dict(zip(message.name, (float(p) for p in message.position)))))
             elif topic == resolved_topics[names.ELASTIC_STATE]:
                 inputs.ticks.append(RecordedTick(
-                    _stamp_ns(message.header), _time_ns(message.input_stamp), log_ns, message))
+                    ns_from_header(message.header), ns_from_stamp(message.input_stamp), log_ns,
+                    message))
             elif topic == resolved_topics[names.PATH_DEFINITION]:
                 inputs.path_definitions.append((log_ns, message.data))
             elif topic == resolved_topics[names.LOCK]:
@@ -187,7 +176,7 @@ def read_controller_inputs(bag: os.PathLike | str, *, namespace: str = "/",
                 inputs.manuals.append((log_ns, bool(message.data)))
             elif topic == inputs.command_topic:
                 header = getattr(message, "header", None)
-                key = _stamp_ns(header) if header is not None else len(inputs.commands)
+                key = ns_from_header(header) if header is not None else len(inputs.commands)
                 inputs.commands[key] = message
     if require_path and not inputs.path_definitions:
         raise MissingPathDefinitionError(

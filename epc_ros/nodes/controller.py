@@ -36,7 +36,7 @@ from epc_ros.ros_io.controller_io import (
     steering_command_message,
     twist_messages,
 )
-from epc_ros.ros_io.conversions import stamp_to_ns
+from epc_ros.ros_io.conversions import ns_from_stamp
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Level
 from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import DeadlineSchedule, run_node
@@ -156,7 +156,7 @@ class ControllerNode(Node):
 
     def on_joint_states(self, message: JointState) -> None:
         sample = steering_sample_from_joints(
-            stamp_to_ns(message.header.stamp), dict(zip(message.name, message.position)),
+            ns_from_stamp(message.header.stamp), dict(zip(message.name, message.position)),
             self.geometry, self.latest_steering,
             max_curvature_per_m=self.core.scooter.max_curvature_per_m)
         if sample is None:
@@ -225,8 +225,8 @@ class ControllerNode(Node):
             return
         if self.latest_odometry is None or self.latest_intent is None:
             return
-        stamp_ns = stamp_to_ns(self.latest_odometry.header.stamp)
-        if stamp_to_ns(self.latest_intent.header.stamp) != stamp_ns:
+        stamp_ns = ns_from_stamp(self.latest_odometry.header.stamp)
+        if ns_from_stamp(self.latest_intent.header.stamp) != stamp_ns:
             return
         if self.is_scooter and (self.latest_steering is None
                                 or self.latest_steering.stamp_ns != stamp_ns):

@@ -46,7 +46,7 @@ from epc_ros.core.control.driver_logic import (
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
-from epc_ros.ros_io.conversions import stamp_to_ns
+from epc_ros.ros_io.conversions import ns_from_stamp
 from epc_ros.ros_io.device_io import (
     float64_array,
     joint_positions,
@@ -187,7 +187,7 @@ class DriverNode(Node):
 
     def on_steering_command(self, message: SteeringCommand) -> None:
         """One SteeringCommand -> one set of steering angles."""
-        time_ns = stamp_to_ns(message.header.stamp) or self._now_ns()
+        time_ns = ns_from_stamp(message.header.stamp) or self._now_ns()
         try:
             self._note_command()
             try:

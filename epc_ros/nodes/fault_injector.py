@@ -40,7 +40,7 @@ from epc_ros.core.sim.fault_injection import (
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
-from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns
+from epc_ros.ros_io.conversions import ns_from_stamp, ns_to_stamp
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Level
 from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import run_node
@@ -92,7 +92,7 @@ class FaultInjectorNode(Node):
 
     def on_sample(self, topic: str, message) -> None:
         """One true sample in, zero (drop) or one faulted sample out."""
-        stamp_ns = stamp_to_ns(message.header.stamp)
+        stamp_ns = ns_from_stamp(message.header.stamp)
         fault = active_fault(self._faults, topic, stamp_ns)
         self._note(topic, fault, stamp_ns)
         self._counts["relayed"] += 1

@@ -35,7 +35,7 @@ from epc_ros.core.rejection import RejectionKind
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
-from epc_ros.ros_io.conversions import stamp_to_ns
+from epc_ros.ros_io.conversions import ns_from_stamp
 from epc_ros.ros_io.device_io import (
     joy_sample,
     user_intent_message,
@@ -124,7 +124,7 @@ class InputNode(Node):
 
     def on_joy(self, message: Joy) -> None:
         """One Joy sample -> one UserIntent."""
-        stamp_ns = stamp_to_ns(message.header.stamp)
+        stamp_ns = ns_from_stamp(message.header.stamp)
         try:
             self._note_sample()
             mapping = self._mapping
@@ -158,7 +158,7 @@ class InputNode(Node):
 
     def on_wrench(self, message: WrenchStamped) -> None:
         """One handle wrench sample -> one UserIntent."""
-        stamp_ns = stamp_to_ns(message.header.stamp)
+        stamp_ns = ns_from_stamp(message.header.stamp)
         try:
             self._note_sample()
             stamp_ns, frame_id, wrench = wrench_sample(message)

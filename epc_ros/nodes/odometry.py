@@ -43,7 +43,7 @@ from epc_ros.core.rejection import RejectionKind
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
-from epc_ros.ros_io.conversions import stamp_to_ns
+from epc_ros.ros_io.conversions import ns_from_stamp
 from epc_ros.ros_io.device_io import (
     joint_positions,
     odometry_message,
@@ -127,7 +127,7 @@ class OdometryNode(Node):
 
     def on_joint_states(self, message: JointState) -> None:
         """One encoder sample -> one odom (and, when newer, one /tf)."""
-        stamp_ns = stamp_to_ns(message.header.stamp)
+        stamp_ns = ns_from_stamp(message.header.stamp)
         try:
             self._samples += 1
             self._last_sample_monotonic = time.monotonic()

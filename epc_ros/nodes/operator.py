@@ -24,11 +24,12 @@ from epc_ros.core.sim.operator_behaviour import (
 )
 from epc_ros.core.sim.operator_model import operator_input
 from epc_ros.core.sim.scenario import OperatorNodeParameters, load_scenario, resolve_scenario_file
+from epc_ros.core.units import NS_PER_S
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io import plant_io
-from epc_ros.ros_io.conversions import NS_PER_S, stamp_to_ns
+from epc_ros.ros_io.conversions import ns_from_stamp
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import run_node
@@ -87,7 +88,7 @@ class OperatorNode(Node):
             s_m = None
         else:
             s_m = self._tracker.update(position.x, position.y)
-        stamp_ns = stamp_to_ns(message.header.stamp)
+        stamp_ns = ns_from_stamp(message.header.stamp)
         self._last_stamp_ns = stamp_ns
         if s_m is None:
             forward = lateral = torque = 0.0

@@ -39,7 +39,7 @@ from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io import plant_io
-from epc_ros.ros_io.conversions import stamp_to_ns
+from epc_ros.ros_io.conversions import ns_from_stamp
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import StopRequest, run_node
@@ -194,7 +194,7 @@ class PlantNode(Node):
         if self._phase is not Phase.AWAITING_WRENCH:
             self._counts["unexpected_wrenches"] += 1
             return
-        if stamp_to_ns(message.header.stamp) != self._plant.time_ns:
+        if ns_from_stamp(message.header.stamp) != self._plant.time_ns:
             self._counts["stale_wrenches"] += 1
             return
         self._plant.set_handle_wrench(*values)

@@ -35,6 +35,7 @@ from rosbags.interfaces import (
 )
 
 from epc_ros.bag.writer import BagWriteError, BagWriter, RecorderParameters, default_bag_path
+from epc_ros.core.units import NS_PER_S
 from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.node_main import run_node
@@ -42,7 +43,6 @@ from epc_ros.ros_io.parameters import declare_node_parameters
 
 __all__ = ['RecorderNode', 'adapted_qos', 'bag_qos', 'main']
 
-NS_PER_S = 1_000_000_000
 DRAIN_LIMIT = 500  # messages taken per topic and callback beyond the dispatched one
 COALESCE_S = 0.002  # wall s a callback waits for the rest of a burst before draining
 

@@ -52,6 +52,7 @@ from epc_ros.core.playback.replay_schedule import (
     replay_window,
     select_topics,
 )
+from epc_ros.core.units import NS_PER_S
 from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.conversions import ns_to_stamp
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Level
@@ -62,7 +63,6 @@ from epc_ros.ros_io.qos import STREAM, STREAM_DEPTH
 
 __all__ = ["ReplayExit", "ReplayNode", "main", "message_class", "replay_qos"]
 
-NS_PER_S = 1_000_000_000
 LONGEST_WAIT_S = 0.1  # a stop request is noticed within this while waiting for a due time
 MATCH_POLL_S = 0.05  # how often subscriber matching is checked while waiting for it
 MATCH_SETTLE_S = 0.3  # s after the publishers matched, for the subscribers' side of the match

@@ -22,11 +22,11 @@ from epc_ros.core.control.controller import (
     PoseSample,
 )
 from epc_ros.ros_io.conversions import (
+    ns_from_stamp,
     ns_to_stamp,
-    quaternion_to_yaw,
+    quaternion_from_yaw,
     set_stamp,
-    stamp_to_ns,
-    yaw_to_quaternion,
+    yaw_from_quaternion,
 )
 
 __all__ = [
@@ -89,14 +89,14 @@ def pose_from_odometry(message: Odometry, *, front_wheel_angle_rad: float | None
     else:
         speed = (linear.x * math.cos(front_wheel_angle_rad)
                  + linear.y * math.sin(front_wheel_angle_rad))
-    return PoseSample(stamp_ns=stamp_to_ns(message.header.stamp), x_m=pose.position.x,
-                      y_m=pose.position.y, yaw_rad=quaternion_to_yaw(q.x, q.y, q.z, q.w),
+    return PoseSample(stamp_ns=ns_from_stamp(message.header.stamp), x_m=pose.position.x,
+                      y_m=pose.position.y, yaw_rad=yaw_from_quaternion(q.x, q.y, q.z, q.w),
                       speed_mps=float(speed))
 
 
 def intent_from_message(message) -> IntentSample:
     """A UserIntent message as the core's IntentSample."""
-    return IntentSample(stamp_ns=stamp_to_ns(message.header.stamp),
+    return IntentSample(stamp_ns=ns_from_stamp(message.header.stamp),
                         speed_demand=message.speed_demand, force_x=message.force_x,
                         force_y=message.force_y, torque_z=message.torque_z,
                         enabled=bool(message.enabled))
@@ -172,7 +172,7 @@ def path_message(path, *, frame_id: str, stamp_ns: int, spacing_m: float) -> Pat
         pose.header = message.header
         pose.pose.position.x = float(x)
         pose.pose.position.y = float(y)
-        qx, qy, qz, qw = yaw_to_quaternion(float(yaw))
+        qx, qy, qz, qw = quaternion_from_yaw(float(yaw))
         pose.pose.orientation.x, pose.pose.orientation.y = qx, qy
         pose.pose.orientation.z, pose.pose.orientation.w = qz, qw
         message.poses.append(pose)

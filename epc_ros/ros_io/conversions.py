@@ -1,19 +1,17 @@
-"""Message <-> core conversions: stamps, angles, poses (the only place that knows both)."""
+"""Message <-> core conversions: stamps, angles, poses (the only place that knows both).
+
+The arithmetic lives in :mod:`epc_ros.core.units`; here it meets the message classes.
+"""
 
 from __future__ import annotations
 
-import math
-
 from builtin_interfaces.msg import Time
 
-__all__ = ["stamp_to_ns", "ns_to_stamp", "set_stamp", "yaw_to_quaternion", "quaternion_to_yaw"]
+from epc_ros.core.units import NS_PER_S, ns_from_stamp, quaternion_from_yaw, yaw_from_quaternion
 
-NS_PER_S = 1_000_000_000
-
-
-def stamp_to_ns(stamp: Time) -> int:
-    """A builtin_interfaces/Time as integer nanoseconds."""
-    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+# The core's stamp and yaw conversions, re-exported beside the message-building ones.
+__all__ = ["ns_from_stamp", "ns_to_stamp", "set_stamp", "quaternion_from_yaw",
+           "yaw_from_quaternion"]
 
 
 def ns_to_stamp(time_ns: int) -> Time:
@@ -27,12 +25,3 @@ def set_stamp(stamp: Time, time_ns: int) -> Time:
     stamp.sec, stamp.nanosec = divmod(int(time_ns), NS_PER_S)
     return stamp
 
-
-def yaw_to_quaternion(yaw_rad: float) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of a rotation by yaw about +z."""
-    return (0.0, 0.0, math.sin(0.5 * yaw_rad), math.cos(0.5 * yaw_rad))
-
-
-def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
-    """Yaw (rad) of a quaternion, about +z (roll and pitch ignored)."""
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

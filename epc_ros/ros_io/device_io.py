@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState, Joy
 from std_msgs.msg import Float64MultiArray
 from tf2_msgs.msg import TFMessage
 
-from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns, yaw_to_quaternion
+from epc_ros.ros_io.conversions import ns_from_stamp, ns_to_stamp, quaternion_from_yaw
 
 __all__ = [
     "UNOBSERVED_VARIANCE",
@@ -61,14 +61,14 @@ def joy_sample(
                 f"joy has {len(buttons)} buttons, joystick.enable_button is {enable_button}"
             )
         pressed = bool(buttons[enable_button])
-    return (stamp_to_ns(message.header.stamp), float(axes[forward_axis]),
+    return (ns_from_stamp(message.header.stamp), float(axes[forward_axis]),
             float(axes[lateral_axis]), pressed)
 
 
 def wrench_sample(message: WrenchStamped) -> tuple[int, str, tuple[float, float, float]]:
     """``(stamp_ns, frame_id, (f_x_n, f_y_n, torque_z_nm))`` of a planar handle wrench."""
     wrench = message.wrench
-    return (stamp_to_ns(message.header.stamp), message.header.frame_id,
+    return (ns_from_stamp(message.header.stamp), message.header.frame_id,
             (float(wrench.force.x), float(wrench.force.y), float(wrench.torque.z)))
 
 
@@ -95,7 +95,7 @@ def twist_command(message: Twist | TwistStamped) -> tuple[int | None, float, flo
     The stamp is None for a Twist and for a TwistStamped whose stamp is zero (unset).
     """
     if isinstance(message, TwistStamped):
-        stamp_ns: int | None = stamp_to_ns(message.header.stamp)
+        stamp_ns: int | None = ns_from_stamp(message.header.stamp)
         twist = message.twist
         if stamp_ns == 0:
             stamp_ns = None
@@ -147,7 +147,7 @@ def odometry_message(
     x, y, yaw = (float(value) for value in np.asarray(pose, dtype=float).reshape(3))
     message.pose.pose.position.x = x
     message.pose.pose.position.y = y
-    qx, qy, qz, qw = yaw_to_quaternion(yaw)
+    qx, qy, qz, qw = quaternion_from_yaw(yaw)
     orientation = message.pose.pose.orientation
     orientation.x, orientation.y, orientation.z, orientation.w = qx, qy, qz, qw
     message.pose.covariance = covariance_6x6(pose_covariance)
@@ -170,7 +170,7 @@ def transform_message(
     transform.child_frame_id = child_frame_id
     transform.transform.translation.x = x
     transform.transform.translation.y = y
-    qx, qy, qz, qw = yaw_to_quaternion(yaw)
+    qx, qy, qz, qw = quaternion_from_yaw(yaw)
     rotation = transform.transform.rotation
     rotation.x, rotation.y, rotation.z, rotation.w = qx, qy, qz, qw
     return TFMessage(transforms=[transform])

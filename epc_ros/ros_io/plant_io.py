@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
 from epc_ros.core.sim.scenario import Obstacle
-from epc_ros.ros_io.conversions import ns_to_stamp, yaw_to_quaternion
+from epc_ros.ros_io.conversions import ns_to_stamp, quaternion_from_yaw
 
 __all__ = [
     "scooter_joint_names",
@@ -50,7 +50,7 @@ def ground_truth_message(time_ns: int, pose: Sequence[float], twist: Sequence[fl
     message.child_frame_id = child_frame_id
     message.pose.pose.position.x = float(pose[0])
     message.pose.pose.position.y = float(pose[1])
-    qx, qy, qz, qw = yaw_to_quaternion(float(pose[2]))
+    qx, qy, qz, qw = quaternion_from_yaw(float(pose[2]))
     orientation = message.pose.pose.orientation
     orientation.x, orientation.y, orientation.z, orientation.w = qx, qy, qz, qw
     message.twist.twist.linear.x = float(twist[0])

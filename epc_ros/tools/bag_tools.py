@@ -8,10 +8,10 @@ from typing import List, Optional
 
 from epc_ros.bag.conversion import ConversionError
 from epc_ros.bag.reader import BagReader, BagReadError, repair
+from epc_ros.core.units import NS_PER_S
 
 __all__ = ['definition_differences', 'info', 'main', 'repair_command', 'seconds']
 
-NS_PER_S = 1_000_000_000
 
 
 def seconds(time_ns: int) -> str:

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +25,7 @@ import numpy as np
 from epc_ros.bag.controller_inputs import topic_names
 from epc_ros.bag.reader import BagReader, BagReadError
 from epc_ros.core.files.path_files import load_path_yaml
+from epc_ros.core.units import ns_from_header, yaw_of
 from epc_ros.graph import names
 from epc_ros.tools.rerun import run_parameters_file
 from epc_ros.tools.run_report import STATE_TOPIC, TRUTH_TOPIC, summarize_series
@@ -68,13 +68,6 @@ class RunSeries:
     damage: list[str]
 
 
-def _yaw(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def _stamp(header) -> int:
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
-
 
 def load_series(bag: Path) -> RunSeries:
     """The run_report series of a bag, read with BagReader (a damaged bag: its good part).
@@ -95,14 +88,14 @@ def load_series(bag: Path) -> RunSeries:
             message = record.message
             if record.topic == STATE_TOPIC:
                 command = message.front_wheel_angle if scooter else message.turn_rate
-                state_rows.append((_stamp(message.header), message.s, message.y,
+                state_rows.append((ns_from_header(message.header), message.s, message.y,
                                    message.heading_error, message.alpha_translation,
                                    message.alpha_rotation, message.normal_input, message.speed,
                                    message.mode, message.limits_engaged, command))
             elif record.topic == trajectory:
                 pose = message.pose.pose
-                pose_rows.append((_stamp(message.header), pose.position.x, pose.position.y,
-                                  _yaw(pose.orientation)))
+                pose_rows.append((ns_from_header(message.header), pose.position.x, pose.position.y,
+                                  yaw_of(pose.orientation)))
             elif definition is None:
                 definition = message.data
         damage = [str(d) for d in reader.damage]

@@ -44,6 +44,7 @@ from epc_ros.core.sim.plant_models import (
     lagged_wheel,
 )
 from epc_ros.core.sim.simulation import second_order_response
+from epc_ros.core.units import NS_PER_S
 from epc_ros.graph.names import ELASTIC_STATE, JOINT_STATES, WHEEL_COMMANDS, resolved
 
 __all__ = [
@@ -58,7 +59,6 @@ __all__ = [
     "main",
 ]
 
-NS_PER_S = 1_000_000_000
 TRIM_SAMPLES = 5
 
 

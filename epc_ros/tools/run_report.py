@@ -17,6 +17,7 @@ from epc_ros.core.analysis.run_metrics import (
     travelled_distance,
 )
 from epc_ros.core.control.controller import Mode
+from epc_ros.core.units import ns_from_header, yaw_of
 from epc_ros.graph import names
 
 __all__ = ["load_run_series", "summarize_series", "summarize_run", "plot_run"]
@@ -26,13 +27,6 @@ TRUTH_TOPIC = names.resolved(names.GROUND_TRUTH)
 AFTER_RELEASE_M = 2.0
 SETTLED_AFTER_RELEASE_M = 3.0
 
-
-def _yaw(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def _stamp(header) -> int:
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
 def load_run_series(bag_path: Path) -> dict[str, np.ndarray]:
@@ -51,13 +45,13 @@ def load_run_series(bag_path: Path) -> dict[str, np.ndarray]:
             message = reader.deserialize(raw, connection.msgtype)
             if connection.topic == STATE_TOPIC:
                 state_rows.append((
-                    _stamp(message.header), message.s, message.y, message.heading_error,
+                    ns_from_header(message.header), message.s, message.y, message.heading_error,
                     message.alpha_translation, message.alpha_rotation, message.normal_input,
                     message.speed, message.mode, message.limits_engaged))
             else:
                 pose = message.pose.pose
-                truth_rows.append((_stamp(message.header), pose.position.x, pose.position.y,
-                                   _yaw(pose.orientation)))
+                truth_rows.append((ns_from_header(message.header), pose.position.x,
+                                   pose.position.y, yaw_of(pose.orientation)))
     state = np.array(sorted(state_rows), dtype=float).reshape(-1, 10)
     truth = np.array(sorted(truth_rows), dtype=float).reshape(-1, 4)
     return {

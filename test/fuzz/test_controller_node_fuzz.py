@@ -33,7 +33,7 @@ from epc_ros.core.control.wheelchair_control import WheelchairControlParameters 
 from epc_ros.core.files.path_files import load_path_yaml  # noqa: E402
 from epc_ros.core.kinematics.joints import STEERING_JOINTS  # noqa: E402
 from epc_ros.nodes.controller import ControllerNode  # noqa: E402
-from epc_ros.ros_io.conversions import ns_to_stamp, yaw_to_quaternion  # noqa: E402
+from epc_ros.ros_io.conversions import ns_to_stamp, quaternion_from_yaw  # noqa: E402
 
 FUZZ = settings.get_profile("epc_ros_fuzz")
 MS = 1_000_000
@@ -46,8 +46,8 @@ near = st.floats(-3.0, 3.0)
 values = st.one_of(near, near, near, near, absurd, st.floats())
 corrupt = st.one_of(absurd, absurd, st.floats())
 quaternions = st.one_of(
-    st.floats(-math.pi, math.pi).map(yaw_to_quaternion),
-    st.floats(-math.pi, math.pi).map(yaw_to_quaternion),
+    st.floats(-math.pi, math.pi).map(quaternion_from_yaw),
+    st.floats(-math.pi, math.pi).map(quaternion_from_yaw),
     st.tuples(values, values, values, values),
     st.just((0.0, 0.0, 0.0, 0.0)), st.just((0.0, 0.0, 0.0, 2.0)))
 frames = st.one_of(st.just("odom"), st.just("odom"), st.just("odom"), st.just("map"),
@@ -83,7 +83,7 @@ def events(draw, is_scooter: bool):
     # then, half the time, one field corrupted.
     if kind == "odom":
         fields = [kind, "odom", draw(st.floats(-1.0, 50.0)), draw(st.floats(-2.0, 2.0)),
-                  yaw_to_quaternion(draw(st.floats(-math.pi, math.pi))),
+                  quaternion_from_yaw(draw(st.floats(-math.pi, math.pi))),
                   draw(st.floats(-1.0, 1.0)), draw(st.floats(-0.2, 0.2))]
         if draw(st.booleans()):
             index = draw(st.integers(1, 6))

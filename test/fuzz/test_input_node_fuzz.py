@@ -25,7 +25,7 @@ from epc_ros.core.input.input_shaping import (  # noqa: E402
     WrenchShaperParameters,
 )
 from epc_ros.nodes.input import InputNode  # noqa: E402
-from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns  # noqa: E402
+from epc_ros.ros_io.conversions import ns_from_stamp, ns_to_stamp  # noqa: E402
 
 FUZZ = settings.get_profile("epc_ros_fuzz")
 MS = 1_000_000
@@ -50,7 +50,7 @@ def set_stamp(message, stamp, now_ns: int) -> int:
         message.header.stamp.sec, message.header.stamp.nanosec = stamp
     else:
         message.header.stamp = ns_to_stamp(now_ns + stamp)
-    return stamp_to_ns(message.header.stamp)
+    return ns_from_stamp(message.header.stamp)
 
 
 class StampModel:
@@ -78,7 +78,7 @@ def assert_one_safe_or_bounded_intent(harness, stamp_ns: int, is_valid: bool):
     intents = harness.take("user_intent")
     assert len(intents) == 1, intents
     intent = intents[0]
-    assert stamp_to_ns(intent.header.stamp) == max(stamp_ns, 0)
+    assert ns_from_stamp(intent.header.stamp) == max(stamp_ns, 0)
     assert intent.header.frame_id == "base_link"
     fields = (intent.speed_demand, intent.force_x, intent.force_y, intent.torque_z)
     assert all(math.isfinite(value) for value in fields), intent

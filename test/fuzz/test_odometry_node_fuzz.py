@@ -28,7 +28,7 @@ from epc_ros.core.kinematics.joints import (  # noqa: E402
     WHEELCHAIR_JOINTS,
 )
 from epc_ros.nodes.odometry import FUTURE_TOLERANCE_NS, OdometryNode  # noqa: E402
-from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns  # noqa: E402
+from epc_ros.ros_io.conversions import ns_from_stamp, ns_to_stamp  # noqa: E402
 
 FUZZ = settings.get_profile("epc_ros_fuzz")
 MS = 1_000_000
@@ -176,7 +176,7 @@ def test_joint_states_rejections_are_counted_once_and_answered(odometry, data):
 
         answers = odometry.take("odom")
         assert len(answers) == 1
-        assert stamp_to_ns(answers[0].header.stamp) == stamp_ns
+        assert ns_from_stamp(answers[0].header.stamp) == stamp_ns
         pose, twist = answers[0].pose.pose, answers[0].twist.twist
         assert all(math.isfinite(value) for value in (
             pose.position.x, pose.position.y, pose.orientation.z, pose.orientation.w,

@@ -24,7 +24,7 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from epc_ros.nodes.operator import OperatorNode  # noqa: E402
 from epc_ros.nodes.plant import PlantNode  # noqa: E402
-from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns  # noqa: E402
+from epc_ros.ros_io.conversions import ns_from_stamp, ns_to_stamp  # noqa: E402
 
 FUZZ = settings.get_profile("epc_ros_fuzz")
 S = 1_000_000_000
@@ -69,7 +69,7 @@ def plant(request, node_under_fuzz, tmp_path):
     harness.is_scooter = request.param == "scooter"
     truths = harness.take("sim/ground_truth")
     assert len(truths) == 1  # step 0, published at once
-    harness.time_ns = stamp_to_ns(truths[0].header.stamp)
+    harness.time_ns = ns_from_stamp(truths[0].header.stamp)
     return harness
 
 
@@ -116,8 +116,8 @@ def test_plant_counts_bad_inputs_and_answers_every_step(plant, steps):
         truths = plant.take("sim/ground_truth")
         assert len(truths) == 1, "one step per command, a bad one too"
         assert is_finite_odometry(truths[0]), (command, truths[0])
-        assert stamp_to_ns(truths[0].header.stamp) > plant.time_ns
-        plant.time_ns = stamp_to_ns(truths[0].header.stamp)
+        assert ns_from_stamp(truths[0].header.stamp) > plant.time_ns
+        plant.time_ns = ns_from_stamp(truths[0].header.stamp)
         for joints in plant.take("joint_states"):
             assert all(math.isfinite(value) for value in joints.position), joints
         expected["rejected_commands"] += is_bad
@@ -158,7 +158,7 @@ def test_operator_counts_bad_ground_truth_and_answers_each(operator, samples):
         answers = operator.take(topic)
         assert len(answers) == 1
         answer = answers[0]
-        assert stamp_to_ns(answer.header.stamp) == stamp_to_ns(truth.header.stamp)
+        assert ns_from_stamp(answer.header.stamp) == ns_from_stamp(truth.header.stamp)
         if operator.is_scooter:
             values = (answer.wrench.force.x, answer.wrench.force.y, answer.wrench.torque.z)
         else:

@@ -25,7 +25,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Joy  # noqa: E402
 
 from epc_ros.nodes.input import InputNode  # noqa: E402
-from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns  # noqa: E402
+from epc_ros.ros_io.conversions import ns_from_stamp, ns_to_stamp  # noqa: E402
 from epc_ros.ros_io.qos import STREAM  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
@@ -82,7 +82,7 @@ class Harness:
             self.executor.spin_once(timeout_sec=0.01)
         assert len(self.intents) == count + 1, "exactly one UserIntent per sample"
         intent = self.intents[-1]
-        assert stamp_to_ns(intent.header.stamp) == stamp_to_ns(message.header.stamp)
+        assert ns_from_stamp(intent.header.stamp) == ns_from_stamp(message.header.stamp)
         assert intent.header.frame_id == "base_link"
         return intent
 

@@ -34,7 +34,7 @@ from epc_ros.core.kinematics.scooter_geometry import (  # noqa: E402
     twist_from_motion,
 )
 from epc_ros.nodes.odometry import OdometryNode  # noqa: E402
-from epc_ros.ros_io.conversions import ns_to_stamp, quaternion_to_yaw, stamp_to_ns  # noqa: E402
+from epc_ros.ros_io.conversions import ns_from_stamp, ns_to_stamp, yaw_from_quaternion  # noqa: E402
 from epc_ros.ros_io.qos import STREAM  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
@@ -74,7 +74,7 @@ class Harness:
         self.wait_for(lambda: len(self.odom) > count)
         odom = self.odom[-1]
         assert len(self.odom) == count + 1
-        assert stamp_to_ns(odom.header.stamp) == stamp_ns
+        assert ns_from_stamp(odom.header.stamp) == stamp_ns
         assert (odom.header.frame_id, odom.child_frame_id) == ("odom", "base_link")
         return odom
 
@@ -93,7 +93,7 @@ class Harness:
 def _pose(odom):
     q = odom.pose.pose.orientation
     return np.array([odom.pose.pose.position.x, odom.pose.pose.position.y,
-                     quaternion_to_yaw(q.x, q.y, q.z, q.w)])
+                     yaw_from_quaternion(q.x, q.y, q.z, q.w)])
 
 
 def test_wheelchair_arc_is_recovered_from_cumulative_encoders(rclpy_context):

@@ -12,7 +12,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Joy
 
-from epc_ros.ros_io.conversions import ns_to_stamp, stamp_to_ns
+from epc_ros.ros_io.conversions import ns_from_stamp, ns_to_stamp
 from epc_ros.ros_io.qos import STREAM
 
 SCENARIO = """\
@@ -95,7 +95,7 @@ def test_joystick_pushes_between_the_scripted_arc_lengths(harness):
     ]
     for stamp_ns, x_m, lateral, forward in cases:
         joy = harness(stamp_ns, x_m)
-        assert stamp_to_ns(joy.header.stamp) == stamp_ns
+        assert ns_from_stamp(joy.header.stamp) == stamp_ns
         assert list(joy.axes) == pytest.approx([lateral, forward], abs=1e-6)  # float32
         assert list(joy.buttons) == [1]
 
@@ -103,7 +103,7 @@ def test_joystick_pushes_between_the_scripted_arc_lengths(harness):
 @pytest.mark.parametrize("harness", ["scooter"], indirect=True)
 def test_handle_wrench_pushes_at_walking_pace(harness):
     still = harness(1_000_000_000, 1.0, speed_mps=0.0)
-    assert stamp_to_ns(still.header.stamp) == 1_000_000_000
+    assert ns_from_stamp(still.header.stamp) == 1_000_000_000
     assert still.header.frame_id == "base_link"
     assert still.wrench.force.x == pytest.approx(9.0 + 40.0 * 0.65)  # slow: pushes harder
     assert still.wrench.force.y == 0.0

@@ -16,7 +16,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from epc_ros.ros_io.conversions import stamp_to_ns
+from epc_ros.ros_io.conversions import ns_from_stamp
 from epc_ros.ros_io.qos import LOCKSTEP_CHAIN, STREAM
 
 from helpers.processes import NodeProcess
@@ -93,10 +93,10 @@ def test_lockstep_steps_once_per_command_and_finishes(rclpy_context, tmp_path):
             assert len(probe.truth) == step
             probe.command(3.0, 3.0)
             assert probe.spin_until(lambda s=step: len(probe.truth) == s + 1), probe.diagnostics
-        stamps = [stamp_to_ns(m.header.stamp) for m in probe.truth]
+        stamps = [ns_from_stamp(m.header.stamp) for m in probe.truth]
         assert stamps == [k * STEP_NS for k in range(11)]
         assert probe.spin_until(lambda: len(probe.joints) == 11)
-        assert [stamp_to_ns(m.header.stamp) for m in probe.joints] == stamps
+        assert [ns_from_stamp(m.header.stamp) for m in probe.joints] == stamps
         assert probe.truth[-1].pose.pose.position.x > 0.0
         assert probe.joints[-1].name == ["left_wheel_joint", "right_wheel_joint"]
         probe.command(3.0, 3.0)  # the last step's command ends the run
@@ -167,10 +167,10 @@ def test_realtime_base_stops_by_its_own_timeout(rclpy_context, tmp_path):
                                 timeout_s=3.0)
         braking = probe.truth[stopped_at:]
         first_zero = next(m for m in braking if m.twist.twist.linear.x == 0.0)
-        elapsed_s = (stamp_to_ns(first_zero.header.stamp)
-                     - stamp_to_ns(braking[0].header.stamp)) / 1e9
+        elapsed_s = (ns_from_stamp(first_zero.header.stamp)
+                     - ns_from_stamp(braking[0].header.stamp)) / 1e9
         assert elapsed_s <= 0.25 + 5.0 / 6.0 + 0.05
-        stamps = [stamp_to_ns(m.header.stamp) for m in probe.truth]
+        stamps = [ns_from_stamp(m.header.stamp) for m in probe.truth]
         assert all(b - a == STEP_NS for a, b in zip(stamps, stamps[1:]))
     finally:
         probe.close()

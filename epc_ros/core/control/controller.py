@@ -59,6 +59,7 @@ from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
 from epc_ros.core.kinematics.joints import STEERING_JOINTS
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry, motion_from_steering
 from epc_ros.core.parameters import parameter, parameter_schema
+from epc_ros.core.units import NS_PER_S
 from epc_ros.core.vehicle import VehicleKind
 
 __all__ = [
@@ -80,7 +81,6 @@ __all__ = [
     "steering_sample_from_joints",
 ]
 
-NS_PER_S = 1_000_000_000
 MAX_POSE_COORDINATE_M = 1e7
 """A pose farther from the path frame's origin (m) is corrupt, not a place: FAULT (its squared
 distances would also overflow the projection)."""

@@ -38,6 +38,7 @@ from epc_ros.core.kinematics.scooter_geometry import (
     twist_from_motion,
 )
 from epc_ros.core.parameters import parameter, parameter_schema
+from epc_ros.core.units import NS_PER_S
 from epc_ros.core.vehicle import VehicleKind
 
 __all__ = [
@@ -58,7 +59,6 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 
-_NS_PER_S = 1_000_000_000
 
 
 _VEHICLES = tuple(vehicle.value for vehicle in VehicleKind)
@@ -415,7 +415,7 @@ class WheelDriver:
     def _step_s(self, time_ns: int) -> float:
         if self._output_ns is None:
             return 0.0
-        dt_s = (int(time_ns) - self._output_ns) / _NS_PER_S
+        dt_s = (int(time_ns) - self._output_ns) / NS_PER_S
         return min(max(dt_s, 0.0), self.params.command_timeout_s)
 
     @property
@@ -468,7 +468,7 @@ class WheelDriver:
 
     def tick(self, now_ns: int) -> WheelCommand | None:
         """Timeout check (realtime timer): the braking command when timed out, else None."""
-        timeout_ns = round(self.params.command_timeout_s * _NS_PER_S)
+        timeout_ns = round(self.params.command_timeout_s * NS_PER_S)
         deadline_ns = self._received_ns + timeout_ns
         if int(now_ns) <= deadline_ns:
             return None
@@ -642,7 +642,7 @@ class SteeringDriver:
     def _step_rad(self, time_ns: int) -> float:
         if self._command_ns is None:
             return 0.0 if self._measured is not None else math.inf
-        dt_s = max(0.0, (int(time_ns) - self._command_ns) / _NS_PER_S)
+        dt_s = max(0.0, (int(time_ns) - self._command_ns) / NS_PER_S)
         return self.geometry.steering_rate_limit_rad_per_s * dt_s
 
     def command(

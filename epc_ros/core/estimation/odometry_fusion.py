@@ -43,6 +43,7 @@ import numpy.typing as npt
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry, glide_wheel_rows
 from epc_ros.core.parameters import parameter, parameter_schema
 from epc_ros.core.rejection import Rejection, RejectionKind
+from epc_ros.core.units import NS_PER_S
 
 __all__ = [
     "WheelchairGeometry",
@@ -60,7 +61,6 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 
-_NS_PER_S = 1_000_000_000
 
 
 @parameter_schema
@@ -604,7 +604,7 @@ class _ConstraintOdometry:
                 positions,
                 steering,
             )
-        dt_s = (stamp - self._stamp_ns) / _NS_PER_S
+        dt_s = (stamp - self._stamp_ns) / NS_PER_S
         increments = positions - self._positions
         speeds = np.abs(increments) / dt_s
         fastest = int(np.argmax(speeds))

@@ -33,6 +33,7 @@ import numpy.typing as npt
 
 from epc_ros.core.parameters import parameter, parameter_schema
 from epc_ros.core.rejection import Rejection, RejectionKind
+from epc_ros.core.units import NS_PER_S
 
 __all__ = [
     "MotionDirection",
@@ -55,7 +56,6 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 
-_NS_PER_S = 1_000_000_000
 
 
 class MotionDirection(enum.Enum):
@@ -237,7 +237,7 @@ class LowPassFilter:
             return self._output.copy()
         if stamp_ns <= self._stamp_ns:
             return self._output.copy()
-        dt_s = (stamp_ns - self._stamp_ns) / _NS_PER_S
+        dt_s = (stamp_ns - self._stamp_ns) / NS_PER_S
         self._stamp_ns = stamp_ns
         # The sample stands for the input over the interval that ends at its stamp, so the
         # output answers it at once (no extra sample of delay).
@@ -266,7 +266,7 @@ class NeutralDetector:
         """Raises: ValueError for a negative or non-finite hold time."""
         if not (math.isfinite(hold_s) and hold_s >= 0.0):
             raise ValueError(f"hold_s must be >= 0, got {hold_s!r}")
-        self._hold_ns = round(hold_s * _NS_PER_S)
+        self._hold_ns = round(hold_s * NS_PER_S)
         self._since_ns: int | None = None
 
     @property
@@ -294,7 +294,7 @@ def _stamp_problem(stamp_ns: object, now_ns: object, last_ns: int | None,
         if isinstance(value, bool) or not isinstance(value, numbers.Integral):
             return Rejection(RejectionKind.MALFORMED, f"{name} must be an integer, got {value!r}")
     stamp, now = int(stamp_ns), int(now_ns)  # type: ignore[call-overload]
-    age_s = (now - stamp) / _NS_PER_S
+    age_s = (now - stamp) / NS_PER_S
     if age_s > max_age_s:
         return Rejection(RejectionKind.STALE,
                          f"stale: sample is {age_s:.6g} s old (max_age_s {max_age_s:g})")
@@ -731,7 +731,7 @@ class WrenchShaper:
         is_held = self._hands_off.update(stamp, is_hands_off)
         if is_hands_off:
             self._window.append((stamp, raw))
-            oldest = stamp - round(params.hands_off_hold_s * _NS_PER_S)
+            oldest = stamp - round(params.hands_off_hold_s * NS_PER_S)
             while self._window and self._window[0][0] < oldest:
                 self._window.popleft()
             if is_held:

@@ -15,6 +15,7 @@ from collections.abc import Iterable, Iterator
 from typing import Generic, NamedTuple, TypeVar
 
 from epc_ros.core.parameters import parameter, parameter_schema
+from epc_ros.core.units import NS_PER_S
 
 __all__ = [
     "CLOCK_TOPIC",
@@ -35,7 +36,6 @@ __all__ = [
     "select_topics",
 ]
 
-NS_PER_S = 1_000_000_000
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 

@@ -33,6 +33,7 @@ from typing import Any
 
 from epc_ros.core.files.yaml_source import SourceError, line_of, parse_yaml
 from epc_ros.core.parameters import parameter, parameter_schema
+from epc_ros.core.units import NS_PER_S
 
 __all__ = [
     "FaultKind",
@@ -52,7 +53,6 @@ __all__ = [
     "faulted_positions",
 ]
 
-NS_PER_S = 1_000_000_000
 
 
 class FaultKind(str, enum.Enum):

@@ -26,6 +26,7 @@ from epc_ros.core.kinematics.scooter_geometry import (
     limit_steering_rates,
 )
 from epc_ros.core.parameters import parameter, parameter_schema
+from epc_ros.core.units import NS_PER_S
 
 __all__ = [
     "WheelchairPlantParameters",
@@ -37,7 +38,6 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 
-_NS_PER_S = 1_000_000_000
 _GRAVITY_MPS2 = 9.81
 
 
@@ -216,7 +216,7 @@ class WheelchairPlant:
             return False
         limit = self._params.max_wheel_speed_rad_per_s
         self._command = np.clip(wanted, -limit, limit)
-        self._deadline_ns = int(stamp_ns) + round(self._params.command_timeout_s * _NS_PER_S)
+        self._deadline_ns = int(stamp_ns) + round(self._params.command_timeout_s * NS_PER_S)
         return True
 
     def step(self, dt_s: float) -> None:
@@ -227,7 +227,7 @@ class WheelchairPlant:
         """
         if not (math.isfinite(dt_s) and dt_s >= 0.0):
             raise ValueError(f"dt_s must be finite and >= 0, got {dt_s!r}")
-        end_ns = self._time_ns + round(dt_s * _NS_PER_S)
+        end_ns = self._time_ns + round(dt_s * NS_PER_S)
         travelled = np.zeros(2)
         now_ns = self._time_ns
         while now_ns < end_ns:
@@ -235,7 +235,7 @@ class WheelchairPlant:
             timed_out = deadline_ns is None or now_ns >= deadline_ns
             # Split the step where the timeout expires, so the stop starts on time.
             until_ns = end_ns if deadline_ns is None or timed_out else min(end_ns, deadline_ns)
-            span_s = (until_ns - now_ns) / _NS_PER_S
+            span_s = (until_ns - now_ns) / NS_PER_S
             for wheel in range(2):
                 if timed_out:
                     speed, angle = _braking_wheel(
@@ -521,10 +521,10 @@ class ScooterPlant:
         """
         if not (math.isfinite(dt_s) and dt_s >= 0.0):
             raise ValueError(f"dt_s must be finite and >= 0, got {dt_s!r}")
-        step_ns = round(dt_s * _NS_PER_S)
+        step_ns = round(dt_s * NS_PER_S)
         if step_ns == 0:
             return
-        dt_s = step_ns / _NS_PER_S
+        dt_s = step_ns / NS_PER_S
         params = self._params
         self._steering = limit_steering_rates(
             self._steering_command,

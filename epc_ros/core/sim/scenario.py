@@ -48,6 +48,7 @@ from epc_ros.core.geometry.path_geometry import GuidePath, PathSpecError, path_f
 from epc_ros.core.parameters import parameter, parameter_schema
 from epc_ros.core.sim.operator_behaviour import WalkingPace
 from epc_ros.core.sim.operator_model import LateralPush, OperatorScript
+from epc_ros.core.units import NS_PER_S
 from epc_ros.core.vehicle import VehicleKind
 
 __all__ = [
@@ -66,7 +67,6 @@ __all__ = [
     "lockstep_chain_topics",
 ]
 
-NS_PER_S = 1_000_000_000
 
 EXPECTATION_KEYS = {
     "max_abs_lateral_after_release_m": "|y| bound once the vehicle is settle distance past "
