@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from epc_ros.bag.reader import BagReader, BagReadError
+from epc_ros.bag.reader import BagReader, BagReadError, storage_kind
 from epc_ros.core.analysis import subject_statistics as ss
 from epc_ros.core.analysis import trial_analysis as ta
 from epc_ros.core.analysis.run_metrics import (
@@ -91,10 +91,12 @@ def _natural_key(path: Path) -> list:
 
 
 def _is_bag(path: Path) -> bool:
+    """A storage file or a directory of them (the reader's suffixes, file-compressed
+    ``.mcap.zstd``/``.db3.zstd`` included), or a directory with a metadata.yaml."""
     if path.is_file():
-        return path.suffix in (".mcap", ".db3")
+        return bool(storage_kind(path))
     return path.is_dir() and ((path / "metadata.yaml").is_file() or any(
-        p.suffix in (".mcap", ".db3") for p in path.iterdir() if p.is_file()))
+        storage_kind(p) for p in path.iterdir() if p.is_file()))
 
 
 def _is_run_dir(path: Path) -> bool:
@@ -998,14 +1000,16 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
     return parser
 
 
-def _load_all(sources: list[Path], options, prog: str) -> tuple[dict, list[str]]:
+def _load_all(sources: list[Path], options, prog: str, *,
+              announce_skips: bool = True) -> tuple[dict, list[str]]:
     loaded, skipped = {}, []
     for source in sources:
         try:
             trial = load_trial(source, sensor_yaw_rad=options.sensor_yaw_rad)
         except BagReadError as err:
             skipped.append(f"{source}: {err}")
-            print(f"{prog}: skipped {source}: {err}", file=sys.stderr)
+            if announce_skips:
+                print(f"{prog}: skipped {source}: {err}", file=sys.stderr)
             continue
         for damage in trial.damage:
             print(f"{prog}: {source}: damaged, read up to the damage: {damage}",
@@ -1133,9 +1137,14 @@ def main(argv: list[str], prog: str = "epc-ros report") -> int:
     except ValueError as err:
         print(f"{prog}: {err}", file=sys.stderr)
         return 2
-    loaded, skipped = _load_all([s for group in groups.values() for s in group], options, prog)
+    trials_found = [s for group in groups.values() for s in group]
+    loaded, skipped = _load_all(trials_found, options, prog,
+                                announce_skips=len(trials_found) > 1)
     if not loaded:
-        print(f"{prog}: no readable trial", file=sys.stderr)
+        # One bag given: its reason is the whole refusal, in one line; several: each was
+        # named as skipped above.
+        print(f"{prog}: cannot report, {skipped[0]}" if len(trials_found) == 1
+              else f"{prog}: no readable trial", file=sys.stderr)
         return 1
     options.out.mkdir(parents=True, exist_ok=True)
     tests = options.tests
