@@ -31,6 +31,7 @@ import threading
 import time
 from collections.abc import Callable
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import QosDurability, QosReliability
@@ -217,6 +218,7 @@ class ReplayNode(Node):
                 if not params.loop or last_log_ns is None:
                     break
                 loop_offset_ns += pass_length_ns(window, last_log_ns, params.rate)
+            self.wait_for_delivery()
             self.get_logger().info(f"bag played: {self.published_count} messages")
             self.diagnostics.report(Level.OK, "bag played", published=self.published_count)
             if self.published_count:
@@ -287,6 +289,15 @@ class ReplayNode(Node):
         self.get_logger().warning(f"playing although not every subscriber matched after "
                                   f"{self.wait_parameters.timeout_s} s: {missing}")
         return True
+
+    def wait_for_delivery(self) -> None:
+        """Wait (up to wait.timeout_s) until the reliable subscribers acknowledged every
+        message: the node exits next, and a writer deleted with messages in flight loses
+        the bag's last ones."""
+        timeout = Duration(nanoseconds=int(self.wait_parameters.timeout_s * NS_PER_S))
+        for publisher in self.publishers_by_topic.values():
+            if publisher.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
+                publisher.wait_for_all_acked(timeout)
 
     def sees_other_nodes(self) -> bool:
         """Whether discovery has shown this node any node but itself."""
