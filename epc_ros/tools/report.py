@@ -1007,9 +1007,11 @@ def _load_all(sources: list[Path], options, prog: str, *,
         try:
             trial = load_trial(source, sensor_yaw_rad=options.sensor_yaw_rad)
         except BagReadError as err:
-            skipped.append(f"{source}: {err}")
+            # The reader's errors mostly name the bag already: name it once.
+            reason = str(err) if str(err).startswith(str(source)) else f"{source}: {err}"
+            skipped.append(reason)
             if announce_skips:
-                print(f"{prog}: skipped {source}: {err}", file=sys.stderr)
+                print(f"{prog}: skipped {reason}", file=sys.stderr)
             continue
         for damage in trial.damage:
             print(f"{prog}: {source}: damaged, read up to the damage: {damage}",

@@ -403,6 +403,7 @@ def test_report_names_what_the_bag_lacks_in_one_line(bags, tmp_path, capsys, nam
     error = one_line(capsys)
     assert 'no readable epc/state messages' in error
     assert f'(topics: {", ".join(sorted(kind.counts))})' in error
+    assert error.count(str(bags[name])) == 1, error   # the bag named once
 
 
 def test_a_replay_loses_no_start_while_a_busy_loop_loads_the_machine(bags, rclpy_context):
