@@ -42,6 +42,9 @@ SUBCOMMANDS: Dict[str, Subcommand] = {
                           'side-by-side metrics of several runs (Markdown) and an overlay plot'),
     'report': Subcommand('epc_ros.tools.report:main',
                          'thesis ch. 6 analyses of a bag or a set of trials: tables and plots'),
+    'study': Subcommand('epc_ros.tools.study:main',
+                        'simulate a group of subjects doing the thesis ch. 6 experiments '
+                        '(in process); their figures, tests and the power table'),
     'faults': Subcommand('epc_ros.tools.faults:main',
                          'inject faults into the running graph; stop times and recorder losses '
                          '(README Safety figures)'),

@@ -1118,6 +1118,128 @@ def _subject_summary(subject: str, rows: list[dict], analyses: dict) -> dict:
                 if hidden and "note" not in hidden else None)}
 
 
+def report_subjects(trials_by_subject: dict[str, list[TrialData]], skipped: list[str],
+                    tests: str, options: argparse.Namespace, *, title: str | None = None
+                    ) -> tuple[dict, list[Path]]:
+    """The analyses of several subjects' trials, written into ``options.out``: per subject a
+    directory of tables and figures, then the across-subject tests, ``trials.md``,
+    ``trials.csv``, ``report.json`` and the page a person reads, ``report.md``.
+
+    Returns:
+        (the report.json document, the figures written).
+    """
+    skipped = list(skipped)
+    subjects: dict[str, tuple[list[TrialData], list[dict]]] = {}
+    per_subject: dict[str, Any] = {}
+    plots: list[Path] = []
+    all_rows: list[dict] = []
+    for subject, trials in trials_by_subject.items():
+        if not trials:
+            skipped.append(f"{subject}: no readable trial")
+            continue
+        rows = [{"subject": subject, **trial_row(trial, options)} for trial in trials]
+        analyses = _within_only(analyse(trials, rows, options), tests)
+        out = options.out / subject
+        out.mkdir(parents=True, exist_ok=True)
+        write_tables(rows, analyses, out)
+        plots += _write_subject_figures(trials, rows, analyses, options, out)
+        subjects[subject] = (trials, rows)
+        per_subject[subject] = {k: v for k, v in analyses.items() if not k.startswith("_")}
+        all_rows += rows
+    across = across_subjects(subjects, options) if tests in ("across", "both") else {
+        "notes": []}
+    across["notes"] = skipped + _row_notes(all_rows) + across["notes"]
+    sweep = across.get("cutoff_sweep") or []
+    sweep_plot = plot_cutoff_sweep(sweep, options.out)
+    plots += [sweep_plot] if sweep_plot else []
+    bars = plot_across_subjects(across, options.out)
+    plots += [bars] if bars else []
+    columns = ["subject"] + [c for c in COLUMNS if any(row.get(c) not in (None, "")
+                                                      for row in all_rows)]
+    with open(options.out / "trials.csv", "w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(columns)
+        for row in all_rows:
+            writer.writerow(["" if row.get(c) is None else row.get(c) for c in columns])
+    summaries = [_subject_summary(subject, rows, per_subject[subject])
+                 for subject, (_, rows) in subjects.items()]
+    lines = [f"# {len(subjects)} subjects, {len(all_rows)} trials", "",
+             "Tests: " + {"across": "across subjects", "within": "within each subject "
+                          "(see each subject's trials.md)", "both": "across subjects, and "
+                          "within each subject in its trials.md"}[tests] + ".", ""]
+    lines += subject_table_lines(summaries)
+    lines += across_lines(across)
+    (options.out / "trials.md").write_text("\n".join(lines) + "\n")
+    document = {"subjects": {entry["subject"]: {**entry, "trials": subjects[entry["subject"]][1],
+                                                **per_subject[entry["subject"]]}
+                             for entry in summaries},
+                "tests": tests, "across_subjects": across}
+    document = _clean(document)
+    (options.out / "report.json").write_text(json.dumps(document, indent=2))
+    write_page(options.out, document, plots,
+               title or f"{len(subjects)} subjects, {len(all_rows)} trials")
+    return document, plots
+
+
+def subject_table_lines(summaries: list[dict]) -> list[str]:
+    """The Markdown table of per-subject counts."""
+    lines = ["| subject | trials | hit the obstacle | successes | with HF share | mean "
+             "divergence - drop x [m] |", "|---|---|---|---|---|---|"]
+    for entry in summaries:
+        lines.append(f"| {entry['subject']} | {entry['trials']} | {entry['hits']} | "
+                     f"{entry['successes']} | {entry['hf_trials']} | "
+                     f"{_format(entry['mean_divergence_minus_drop_x_m'])} |")
+    return lines
+
+
+def plot_across_subjects(across: dict, out: Path) -> Path | None:
+    """across_subjects.png: per subject, the first-five minus last-five difference and the
+    mean divergence-minus-drop difference, each bar a subject (thesis Figs. 6.8-6.17)."""
+    paired = (across.get("first_vs_last") or {}).get("differences") or []
+    hidden = (across.get("hidden_paths") or {}).get("subject_means_m") or {}
+    if not paired and not hidden:
+        return None
+    plt = _pyplot()
+    figure, axes = plt.subplots(1, 2, figsize=(11, 4))
+    left, right = axes
+    left.bar([d["subject"] for d in paired], [d["difference"] for d in paired], color="C0")
+    left.axhline(0.0, color="k", lw=0.5)
+    left.set_ylabel("first five - last five HF share")
+    left.set_title("high-frequency content per subject")
+    right.bar(list(hidden), [hidden[k] for k in hidden], color="C2")
+    right.axhline(0.0, color="k", lw=0.5)
+    right.set_ylabel("divergence x - drop x [m]")
+    right.set_title("hidden paths per subject (mean)")
+    figure.tight_layout()
+    path = out / "across_subjects.png"
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+    return path
+
+
+PAGE_NAME = "report.md"
+
+
+def write_page(out: Path, document: dict, plots: list[Path], title: str) -> Path:
+    """``report.md``: the page a person reads, its numbers taken from the report.json
+    ``document`` (so the two agree), its figures linked relative to ``out``."""
+    across = document.get("across_subjects", {})
+    summaries = [{**entry, "trials": len(entry["trials"])}
+                 for entry in document.get("subjects", {}).values()]
+    lines = [f"# {title}", "", "Tables: [trials.csv](trials.csv), "
+             "[report.json](report.json); per subject: its directory.", "",
+             "## Subjects", ""]
+    lines += subject_table_lines(summaries)
+    lines += across_lines(across)
+    lines += ["", "## Figures", ""]
+    for plot in plots:
+        relative = Path(plot).resolve().relative_to(Path(out).resolve())
+        lines += [f"### {relative.with_suffix('')}", "", f"![{relative.stem}]({relative})", ""]
+    page = out / PAGE_NAME
+    page.write_text("\n".join(lines) + "\n")
+    return page
+
+
 def main(argv: list[str], prog: str = "epc-ros report") -> int:
     options = build_parser(prog).parse_args(argv)
     try:
@@ -1143,60 +1265,13 @@ def main(argv: list[str], prog: str = "epc-ros report") -> int:
         tests = "across" if len(groups) >= 2 else "within"
     if len(groups) == 1:
         return _main_one_subject(list(loaded.values()), skipped, tests, options, prog)
-    subjects: dict[str, tuple[list[TrialData], list[dict]]] = {}
-    per_subject: dict[str, Any] = {}
-    plots: list[Path] = []
-    all_rows: list[dict] = []
-    for subject, group in groups.items():
-        trials = [loaded[source] for source in group if source in loaded]
-        if not trials:
-            skipped.append(f"{subject}: no readable trial")
-            continue
-        rows = [{"subject": subject, **trial_row(trial, options)} for trial in trials]
-        analyses = _within_only(analyse(trials, rows, options), tests)
-        out = options.out / subject
-        out.mkdir(parents=True, exist_ok=True)
-        write_tables(rows, analyses, out)
-        plots += _write_subject_figures(trials, rows, analyses, options, out)
-        subjects[subject] = (trials, rows)
-        per_subject[subject] = {k: v for k, v in analyses.items() if not k.startswith("_")}
-        all_rows += rows
-    across = across_subjects(subjects, options) if tests in ("across", "both") else {
-        "notes": []}
-    across["notes"] = skipped + _row_notes(all_rows) + across["notes"]
-    sweep = across.get("cutoff_sweep") or []
-    sweep_plot = plot_cutoff_sweep(sweep, options.out)
-    plots += [sweep_plot] if sweep_plot else []
-    columns = ["subject"] + [c for c in COLUMNS if any(row.get(c) not in (None, "")
-                                                      for row in all_rows)]
-    with open(options.out / "trials.csv", "w", newline="") as stream:
-        writer = csv.writer(stream)
-        writer.writerow(columns)
-        for row in all_rows:
-            writer.writerow(["" if row.get(c) is None else row.get(c) for c in columns])
-    summaries = [_subject_summary(subject, rows, per_subject[subject])
-                 for subject, (_, rows) in subjects.items()]
-    lines = [f"# {len(subjects)} subjects, {len(all_rows)} trials", "",
-             "Tests: " + {"across": "across subjects", "within": "within each subject "
-                          "(see each subject's trials.md)", "both": "across subjects, and "
-                          "within each subject in its trials.md"}[tests] + ".", "",
-             "| subject | trials | hit the obstacle | successes | with HF share | mean "
-             "divergence - drop x [m] |", "|---|---|---|---|---|---|"]
-    for entry in summaries:
-        lines.append(f"| {entry['subject']} | {entry['trials']} | {entry['hits']} | "
-                     f"{entry['successes']} | {entry['hf_trials']} | "
-                     f"{_format(entry['mean_divergence_minus_drop_x_m'])} |")
-    lines += across_lines(across)
-    (options.out / "trials.md").write_text("\n".join(lines) + "\n")
-    document = {"subjects": {entry["subject"]: {**entry, "trials": subjects[entry["subject"]][1],
-                                                **per_subject[entry["subject"]]}
-                             for entry in summaries},
-                "tests": tests, "across_subjects": across}
-    (options.out / "report.json").write_text(json.dumps(_clean(document), indent=2))
-    for note in across["notes"]:
+    trials_by_subject = {subject: [loaded[source] for source in group if source in loaded]
+                         for subject, group in groups.items()}
+    document, _plots = report_subjects(trials_by_subject, skipped, tests, options)
+    for note in document["across_subjects"]["notes"]:
         print(f"{prog}: {note}", file=sys.stderr)
     print((options.out / "trials.md").read_text())
-    print(f"written: trials.md, trials.csv, report.json, {len(plots)} figures in "
+    print(f"written: trials.md, report.md, trials.csv, report.json, {len(_plots)} figures in "
           f"{options.out} (one directory per subject)")
     return 0
 

@@ -1,0 +1,389 @@
+"""The simulated graph in one process: the nodes' core objects stepped in lockstep, no DDS.
+
+Each step does what the lockstep graph does in the same order (see the nodes in
+``epc_ros.nodes``): the plant's ground truth goes to the operator, whose input (a joystick,
+or the handle wrench the plant then measures with its F/T sensor) goes through the input
+node's shaper and start-up interlock; the encoders go through the odometry fusion; the
+controller ticks on odometry, intent (and, for the Scooter, the measured steering) of one
+stamp; the driver turns its command into what the plant's motors take; the plant steps.
+The objects are built from the same parameters the graph's nodes get
+(``sim.node_parameters``: the vehicle config, the scenario's overrides, the sim wiring).
+
+What the nodes' messages do to values is kept: joystick axes are float32 in sensor_msgs/Joy;
+a command stamped 0 is timed by the driver's clock; clocks advance with /clock, which the
+plant publishes at most every ``CLOCK_PERIOD_NS``. Rejections the graph counts and logs
+(non-finite samples, wrong frames) are answered as the nodes answer them, without the logs.
+
+A run gives the arrays ``run_report.load_run_series`` reads from a graph run's bag, so its
+summary is computed by the same code (``run_report.summarize_series``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from epc_ros.core.control.controller import (
+    ElasticPathController,
+    IntentSample,
+    PoseSample,
+    steering_sample_from_joints,
+)
+from epc_ros.core.control.driver_logic import StartupInterlock, SteeringDriver, WheelDriver
+from epc_ros.core.estimation.odometry_fusion import ScooterOdometry, WheelchairOdometry
+from epc_ros.core.files.path_files import load_path_yaml, path_to_yaml
+from epc_ros.core.input.input_shaping import JoystickShaper, WrenchShaper
+from epc_ros.core.kinematics.joints import STEERING_JOINTS
+from epc_ros.core.parameters import parameter_specs
+from epc_ros.core.sim.operator_behaviour import (
+    ArcLengthTracker,
+    forward_push_force_n,
+    joystick_axes,
+)
+from epc_ros.core.sim.operator_model import operator_input
+from epc_ros.core.sim.plant_models import ScooterPlant, WheelchairPlant
+from epc_ros.core.sim.scenario import Scenario, load_scenario
+from epc_ros.core.vehicle import VehicleKind
+from epc_ros.graph import names
+from epc_ros.graph.nodes import NODES
+
+__all__ = ["CLOCK_PERIOD_NS", "InProcessRun", "node_values", "run_in_process"]
+
+NS_PER_S = 1_000_000_000
+CLOCK_PERIOD_NS = 10_000_000
+"""The plant's /clock period on sim time (nodes/plant.py): the clocks the input node and the
+driver read lag a step shorter than this."""
+MAX_HANDLE_WRENCH = 1e4
+"""The plant's bound on a plausible handle wrench (ros_io.plant_io.MAX_HANDLE_WRENCH, which
+imports ROS messages): beyond it the operator counts as letting go."""
+MAX_POSE_COORDINATE_M = 1e6
+
+
+@dataclasses.dataclass
+class InProcessRun:
+    """One in-process run.
+
+    series: the arrays of ``run_report.load_run_series`` (times in s from 0).
+    state_time_ns, truth_time_ns: the stamps of the controller ticks and ground truth.
+    wrench_time_ns, wrench_force_n: the F/T sensor's samples (Scooter; empty otherwise):
+        stamps and raw (f_x, f_y) in the sensor frame (N).
+    document: the params file the graph would have run with ({node: {ros__parameters}}).
+    """
+
+    scenario: Scenario
+    series: dict[str, np.ndarray]
+    state_time_ns: np.ndarray
+    truth_time_ns: np.ndarray
+    wrench_time_ns: np.ndarray
+    wrench_force_n: np.ndarray
+    document: dict[str, Any]
+
+
+def node_values(node_name: str, vehicle: VehicleKind, section: dict[str, Any]) -> dict[str, Any]:
+    """{slot key: validated schema} of one node from its flat ``ros__parameters``, as
+    ``ros_io.parameters.declare_node_parameters`` builds them (arrays become tuples).
+
+    Raises:
+        ValueError: a value breaks its schema or the node's cross-field check.
+    """
+    spec = NODES[node_name]
+    values: dict[str, Any] = {}
+    for slot in spec.slots(vehicle):
+        changes = {}
+        for field in parameter_specs(slot.schema):
+            name = slot.ros_name(field.name)
+            if name in section:
+                value = section[name]
+                changes[field.name] = tuple(value) if isinstance(value, list) else value
+        values[slot.name] = slot.schema(**changes)
+    if spec.check is not None:
+        spec.check(values)
+    return values
+
+
+def _flat_sections(document: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """{node: {dotted ROS name: value}}: the config's nested blocks and the scenario's dotted
+    overrides in one spelling (later entries win, as in the params file ``sim`` writes)."""
+    from epc_ros.tools.sim import _flatten
+
+    return {name: _flatten(dict(section.get("ros__parameters", {})))
+            for name, section in document.items()}
+
+
+class _Clock:
+    """A node's sim-time clock: the last /clock the plant published (0 before the first)."""
+
+    def __init__(self) -> None:
+        self.now_ns = 0
+        self._last_ns: int | None = None
+
+    def publish(self, time_ns: int) -> None:
+        if self._last_ns is None or time_ns - self._last_ns >= CLOCK_PERIOD_NS:
+            self._last_ns = self.now_ns = time_ns
+
+
+class _Recorder:
+    """What the recorder keeps of a run, as rows."""
+
+    def __init__(self) -> None:
+        self.state: list[tuple] = []
+        self.truth: list[tuple] = []
+        self.wrench: list[tuple] = []
+
+    def tick(self, output) -> None:
+        self.state.append((output.stamp_ns, output.s_m, output.lateral_m,
+                           output.heading_error_rad, output.alpha_translation,
+                           output.alpha_rotation, output.normal_input, output.speed_mps,
+                           int(output.mode), int(output.limits)))
+
+    def ground_truth(self, time_ns: int, pose) -> None:
+        self.truth.append((time_ns, float(pose[0]), float(pose[1]), float(pose[2])))
+
+
+def _interlocked_intent(interlock: StartupInterlock, stamp_ns: int, *, is_rejected: bool,
+                        is_neutral: bool, is_released: bool, is_usable: bool,
+                        force: tuple[float, float, float]) -> IntentSample:
+    """The input node's UserIntent as the controller reads it: the shaped force when the
+    interlock allows motion, else zeros and disabled (nodes/input.py)."""
+    enabled = interlock.update(is_rejected=is_rejected, is_neutral=is_neutral,
+                               is_released=is_released, is_usable=is_usable)
+    if not enabled:
+        return IntentSample(stamp_ns, 0.0, 0.0, 0.0, 0.0, False)
+    force_x, force_y, torque_z = force
+    return IntentSample(stamp_ns, force_x, force_x, force_y, torque_z, True)
+
+
+def _joystick_intent(shaper: JoystickShaper, interlock: StartupInterlock, axes: list[float],
+                     mapping, stamp_ns: int, now_ns: int) -> IntentSample:
+    """The input node's answer to one Joy sample (nodes/input.py ``on_joy``)."""
+    pressed = None if mapping.enable_button < 0 else True
+    command = shaper.update(axes[mapping.forward_axis], axes[mapping.lateral_axis],
+                            stamp_ns=stamp_ns, now_ns=now_ns, enable_pressed=pressed)
+    return _interlocked_intent(
+        interlock, stamp_ns, is_rejected=not command.ok, is_neutral=command.is_neutral,
+        is_released=command.ok and not command.is_enabled, is_usable=command.ok,
+        force=(command.forward, command.lateral, 0.0))
+
+
+def _operator_position(truth_pose, tracker: ArcLengthTracker) -> float | None:
+    """The operator's arc length, None for implausible ground truth (hands off)."""
+    x, y = float(truth_pose[0]), float(truth_pose[1])
+    if not (abs(x) <= MAX_POSE_COORDINATE_M and abs(y) <= MAX_POSE_COORDINATE_M):
+        return None
+    return tracker.update(x, y)
+
+
+def run_in_process(scenario_file: Path, *, scenario: Scenario | None = None,
+                   run_dir: Path | None = None) -> InProcessRun:
+    """Run a scenario in lockstep in this process (see the module docstring).
+
+    Args:
+        scenario_file: the scenario YAML (also what the graph's plant and operator read).
+        scenario: the loaded scenario (default: loaded from ``scenario_file``).
+        run_dir: where the graph's params would point (only names in the document).
+    """
+    from epc_ros.tools.sim import node_parameters
+
+    scenario_file = Path(scenario_file)
+    scenario = scenario or load_scenario(scenario_file)
+    document = node_parameters(scenario, scenario_file, Path(run_dir or "."), False)
+    sections = _flat_sections(document)
+    vehicle = VehicleKind(getattr(scenario.vehicle, "value", scenario.vehicle))
+    values = {name: node_values(name, vehicle, sections.get(name, {}))
+              for name in ("plant", "input", "odometry", "controller", "driver")}
+    if vehicle is VehicleKind.SCOOTER:
+        recorder = _run_scooter(scenario, values)
+    else:
+        recorder = _run_wheelchair(scenario, values)
+    state = np.array(recorder.state, dtype=float).reshape(-1, 10)
+    truth = np.array(recorder.truth, dtype=float).reshape(-1, 4)
+    wrench = np.array(recorder.wrench, dtype=float).reshape(-1, 3)
+    state_ns = np.array([row[0] for row in recorder.state], dtype=np.int64)
+    truth_ns = np.array([row[0] for row in recorder.truth], dtype=np.int64)
+    series = {
+        "state_time_s": state_ns / NS_PER_S,
+        "s_m": state[:, 1], "lateral_m": state[:, 2], "heading_error_rad": state[:, 3],
+        "alpha_translation": state[:, 4], "alpha_rotation": state[:, 5],
+        "normal_input": state[:, 6], "speed_mps": state[:, 7], "mode": state[:, 8],
+        "limits": state[:, 9],
+        "truth_time_s": truth_ns / NS_PER_S,
+        "x_m": truth[:, 1], "y_m": truth[:, 2], "yaw_rad": truth[:, 3],
+    }
+    return InProcessRun(scenario, series, state_ns, truth_ns,
+                        np.array([row[0] for row in recorder.wrench], dtype=np.int64),
+                        wrench[:, 1:3], document)
+
+
+def _controller(values: dict[str, Any], scenario: Scenario) -> ElasticPathController:
+    """The controller node's core, on the path it loads from the run's path file."""
+    settings = values["controller"]
+    core = ElasticPathController(
+        settings[""], wheelchair=settings["wheelchair"], scooter=settings["scooter"],
+        elastic_translation=settings["elastic_translation"],
+        elastic_rotation=settings["elastic_rotation"], orientation=settings["orientation"],
+        drive=settings["drive"], wheelchair_geometry=settings["wheelchair_geometry"])
+    # Through the path file's text, as `epc-ros sim` hands the path to the controller.
+    core.set_path(load_path_yaml(path_to_yaml(scenario.path), filename="path.yaml"))
+    return core
+
+
+def _run_wheelchair(scenario: Scenario, values: dict[str, Any]) -> _Recorder:
+    plant_values, input_values = values["plant"], values["input"]
+    odometry_values, driver_values = values["odometry"], values["driver"]
+    plant = WheelchairPlant(plant_values["wheelchair_geometry"],
+                            plant_values["wheelchair_plant"], initial_pose=scenario.start_pose)
+    tracker = ArcLengthTracker(scenario.path)
+    shaper = JoystickShaper(input_values["joystick"])
+    mapping = input_values["joystick_mapping"]
+    interlock = StartupInterlock()
+    odometry_settings = odometry_values[""]
+    odometry = WheelchairOdometry(odometry_values["wheelchair_geometry"],
+                                  odometry_values["odometry"])
+    odometry.reset((odometry_settings.initial_x_m, odometry_settings.initial_y_m,
+                    odometry_settings.initial_yaw_rad))
+    core = _controller(values, scenario)
+    clock = _Clock()
+    wheels = WheelDriver(driver_values["wheelchair_geometry"], driver_values[""], start_ns=0)
+    recorder = _Recorder()
+    step_s = scenario.step_s
+    for index in range(scenario.step_count + 1):
+        stamp_ns = plant.time_ns
+        pose, twist = plant.pose, plant.twist
+        recorder.ground_truth(stamp_ns, pose)
+        # operator: joystick axes for this ground truth (Joy axes are float32)
+        s_m = _operator_position(pose, tracker) if math.isfinite(
+            math.hypot(float(twist[0]), float(twist[1]))) else None
+        forward = lateral = 0.0
+        if s_m is not None:
+            scripted = operator_input(scenario.operator, stamp_ns / NS_PER_S, s_m)
+            forward, lateral = scripted.forward, scripted.lateral
+        lateral_axis, forward_axis = joystick_axes(forward, lateral)
+        axes = [float(np.float32(lateral_axis)), float(np.float32(forward_axis))]
+        positions = plant.encoder_positions
+        clock.publish(stamp_ns)
+        # input node: the operator's Joy holds one button, pressed
+        if mapping.enable_button > 0:  # a button the Joy lacks: the sample is malformed
+            intent = IntentSample(stamp_ns, 0.0, 0.0, 0.0, 0.0, False)
+        else:
+            intent = _joystick_intent(shaper, interlock, axes, mapping, stamp_ns,
+                                      clock.now_ns)
+        # odometry node
+        update = odometry.update(stamp_ns, positions)
+        x, y, yaw = (float(value) for value in update.pose)
+        sample = PoseSample(stamp_ns, x, y, yaw, float(update.twist[0]))
+        # controller node
+        output = core.step(stamp_ns, sample, intent)
+        recorder.tick(output)
+        # driver node: a command stamped 0 (step 0) is timed by its clock
+        time_ns = output.stamp_ns or clock.now_ns
+        try:
+            wheel_command = wheels.command(output.speed_mps, output.turn_rate_rad_s,
+                                           time_ns=time_ns, received_ns=clock.now_ns)
+        except ValueError:
+            wheel_command = wheels.brake(time_ns=time_ns)
+        # plant
+        if index == scenario.step_count:
+            break
+        plant.set_command(plant.time_ns, *wheel_command.as_tuple())
+        plant.step(step_s)
+    return recorder
+
+
+def _run_scooter(scenario: Scenario, values: dict[str, Any]) -> _Recorder:
+    plant_values, input_values = values["plant"], values["input"]
+    odometry_values, driver_values = values["odometry"], values["driver"]
+    plant = ScooterPlant(plant_values["scooter_geometry"], plant_values["scooter_plant"],
+                         initial_pose=scenario.start_pose)
+    tracker = ArcLengthTracker(scenario.path)
+    input_settings = input_values[""]
+    shaper = WrenchShaper(input_values["wrench"])
+    interlock = StartupInterlock()
+    odometry_settings = odometry_values[""]
+    odometry = ScooterOdometry(odometry_values["scooter_geometry"], odometry_values["odometry"])
+    odometry.reset((odometry_settings.initial_x_m, odometry_settings.initial_y_m,
+                    odometry_settings.initial_yaw_rad))
+    core = _controller(values, scenario)
+    controller_geometry = values["controller"]["scooter_geometry"]
+    steering_driver = SteeringDriver(driver_values["scooter_geometry"], driver_values[""])
+    glide_count = len(plant_values["scooter_geometry"].glide_wheel_positions())
+    clock = _Clock()
+    recorder = _Recorder()
+    latest_steering = None
+    step_s = scenario.step_s
+    for index in range(scenario.step_count + 1):
+        stamp_ns = plant.time_ns
+        pose, twist = plant.pose, plant.twist
+        recorder.ground_truth(stamp_ns, pose)
+        clock.publish(stamp_ns)
+        # operator: the true handle wrench, the forward push regulated to a walking pace
+        speed_mps = math.hypot(float(twist[0]), float(twist[1]))
+        s_m = _operator_position(pose, tracker) if math.isfinite(speed_mps) else None
+        wrench = (0.0, 0.0, 0.0)
+        if s_m is not None:
+            scripted = operator_input(scenario.operator, stamp_ns / NS_PER_S, s_m)
+            forward = scripted.forward
+            if scenario.pace is not None:
+                forward = forward_push_force_n(scenario.pace, forward, speed_mps)
+            wrench = (float(forward), float(scripted.lateral), float(scripted.torque))
+        # plant: the push, then the F/T reading and the joint states of this step
+        if not all(abs(value) <= MAX_HANDLE_WRENCH for value in wrench):
+            wrench = (0.0, 0.0, 0.0)
+        plant.set_handle_wrench(*wrench)
+        measured = plant.measure_handle_wrench()
+        glide = np.asarray(plant.measure_glide_wheel_positions(), dtype=float)
+        steering_angles = np.asarray(plant.steering_angles, dtype=float)
+        recorder.wrench.append((stamp_ns, float(measured[0]), float(measured[1])))
+        # input node (the plant's F/T frame is the one the input expects by default)
+        frame_ok = input_settings.expected_frame_id == names.FT_FRAME
+        if frame_ok:
+            shaped = shaper.update((float(measured[0]), float(measured[1]),
+                                    float(measured[2])), stamp_ns=stamp_ns,
+                                   now_ns=clock.now_ns)
+            is_rejected = not (shaped.ok or shaped.is_saturated
+                               or shaped.reason.startswith("not tared"))
+            intent = _interlocked_intent(
+                interlock, stamp_ns, is_rejected=is_rejected, is_neutral=shaped.is_neutral,
+                is_released=False, is_usable=shaped.ok,
+                force=tuple(float(value) for value in shaped.wrench_in_base))
+        else:
+            interlock.update(is_rejected=True, is_neutral=False, is_released=False,
+                             is_usable=False)
+            intent = IntentSample(stamp_ns, 0.0, 0.0, 0.0, 0.0, False)
+        # odometry node
+        if odometry_settings.use_steering_constraints:
+            update = odometry.update(stamp_ns, glide[:glide_count], steering_angles)
+        else:
+            update = odometry.update(stamp_ns, glide[:glide_count])
+        # controller node: the measured steering, then the tick
+        joints = dict(zip([f"glide_wheel_{i}" for i in range(glide_count)], glide))
+        joints.update(zip(STEERING_JOINTS, steering_angles))
+        sample = steering_sample_from_joints(
+            stamp_ns, joints, controller_geometry, latest_steering,
+            max_curvature_per_m=core.scooter.max_curvature_per_m)
+        if sample is not None:
+            latest_steering = sample
+        # driver node: the measured angles first (one hop), then the command (three)
+        steering_driver.set_measured(steering_angles)
+        x, y, yaw = (float(value) for value in update.pose)
+        vx, vy = float(update.twist[0]), float(update.twist[1])
+        angle = latest_steering.front_wheel_angle_rad if latest_steering is not None else 0.0
+        pose_sample = PoseSample(stamp_ns, x, y, yaw,
+                                 float(vx * math.cos(angle) + vy * math.sin(angle)))
+        output = core.step(stamp_ns, pose_sample, intent, latest_steering)
+        recorder.tick(output)
+        time_ns = output.stamp_ns or clock.now_ns
+        try:
+            steering = steering_driver.command(
+                float(output.front_wheel_angle_rad), float(output.curvature_command_per_m),
+                immobilize=bool(output.immobilize), time_ns=time_ns)
+        except ValueError:
+            steering = steering_driver.hold(time_ns=time_ns)
+        if index == scenario.step_count:
+            break
+        plant.set_steering_command(steering.angles_rad)
+        plant.step(step_s)
+    return recorder
