@@ -6,7 +6,7 @@ NP_VENV := $(ROOT)/.venv-np126
 WITH_ENV := $(ROOT)/tools/with_env.sh
 PYTEST_ARGS ?=
 
-.PHONY: setup sim test test-parts test-main test-np126 bench soak faults msgs-package clean
+.PHONY: setup sim test test-parts test-main test-np126 bench soak faults study msgs-package clean
 
 setup:
 	@bash $(ROOT)/tools/setup_env.sh
@@ -55,6 +55,10 @@ soak: setup
 # and README's Safety figures. FAULTS_ARGS="--repeat 5" or "--only wheelchair".
 faults: setup
 	cd $(ROOT) && $(WITH_ENV) $(VENV)/bin/epc-ros faults --readme $(FAULTS_ARGS)
+
+# Simulated 7-subject study (in process, two workers; < 10 min): studies/thesis_seven/report.md
+study: setup
+	cd $(ROOT) && $(WITH_ENV) $(VENV)/bin/epc-ros study config/studies/thesis_seven.yaml --out studies/thesis_seven $(STUDY_ARGS)
 
 # On a ROS machine: make msgs-package WS=~/ws  (writes $(WS)/src/epc_ros_msgs; stdlib python3 only)
 msgs-package:
