@@ -6,7 +6,7 @@ NP_VENV := $(ROOT)/.venv-np126
 WITH_ENV := $(ROOT)/tools/with_env.sh
 PYTEST_ARGS ?=
 
-.PHONY: setup sim test test-parts test-main test-np126 bench soak faults study msgs-package clean
+.PHONY: setup sim test test-parts test-main test-np126 bench soak faults msgs-package clean
 
 setup:
 	@bash $(ROOT)/tools/setup_env.sh
