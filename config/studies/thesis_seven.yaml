@@ -6,8 +6,8 @@ seed: 2024
 subjects: 7
 experiments:
   # Obstacle on a line: ten trials each (first five vs last five), the push learnt trial
-  # by trial; the run ends 2 m after the obstacle's release, enough for the return.
-  - {kind: obstacle_learning, scenario: scooter_line_obstacle, trials: 10, duration_s: 20.0}
+  # by trial; the run lasts long enough for the return after the release.
+  - {kind: obstacle_learning, scenario: scooter_learning_line.yaml, trials: 10}
   # Hidden paths: the bundled four directions x three trials, with each subject's learnt
   # push and drop point.
-  - {kind: hidden_paths, scenarios: scooter_hidden_paths, duration_s: 20.0}
+  - {kind: hidden_paths, scenarios: scooter_hidden_paths, duration_s: 16.0}
