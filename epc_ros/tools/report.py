@@ -1231,13 +1231,18 @@ def write_page(out: Path, document: dict, plots: list[Path], title: str) -> Path
              "## Subjects", ""]
     lines += subject_table_lines(summaries)
     lines += across_lines(across)
-    lines += ["", "## Figures", ""]
+    page = out / PAGE_NAME
+    page.write_text("\n".join(lines + figure_lines(out, plots)) + "\n")
+    return page
+
+
+def figure_lines(out: Path, plots: list[Path]) -> list[str]:
+    """A Markdown section linking each figure, relative to ``out``."""
+    lines = ["", "## Figures", ""]
     for plot in plots:
         relative = Path(plot).resolve().relative_to(Path(out).resolve())
         lines += [f"### {relative.with_suffix('')}", "", f"![{relative.stem}]({relative})", ""]
-    page = out / PAGE_NAME
-    page.write_text("\n".join(lines) + "\n")
-    return page
+    return lines
 
 
 def main(argv: list[str], prog: str = "epc-ros report") -> int:
@@ -1299,6 +1304,10 @@ def _main_one_subject(trials: list[TrialData], skipped: list[str], tests: str, o
     plots = _write_subject_figures(trials, rows, analyses, options, options.out)
     sweep_plot = plot_cutoff_sweep(sweep, options.out)
     plots += [sweep_plot] if sweep_plot else []
+    # The page: trials.md's tables (the JSON's numbers) with the figures.
+    (options.out / PAGE_NAME).write_text(
+        (options.out / "trials.md").read_text() + "\n".join(
+            figure_lines(options.out, plots)) + "\n")
     for note in notes[len(skipped):]:
         print(f"{prog}: {note}", file=sys.stderr)
     print((options.out / "trials.md").read_text())

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 import shutil
 from pathlib import Path
 
@@ -153,6 +154,10 @@ def test_one_bag_gives_a_table_and_the_run_plot(tmp_path):
     with open(tmp_path / "out" / "trials.csv") as stream:
         (csv_row,) = list(csv.DictReader(stream))
     assert float(csv_row["hf_ratio"]) == pytest.approx(row["hf_ratio"])
+    page = (tmp_path / "out" / "report.md").read_text()
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", page)
+    assert "run.png" in links and all((tmp_path / "out" / link).is_file() for link in links)
+    assert page.startswith((tmp_path / "out" / "trials.md").read_text())
 
 
 def test_a_sqlite3_bag_from_another_tool_reads_the_same(tmp_path):
