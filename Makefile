@@ -56,6 +56,10 @@ soak: setup
 faults: setup
 	cd $(ROOT) && $(WITH_ENV) $(VENV)/bin/epc-ros faults --readme $(FAULTS_ARGS)
 
+# Simulated 7-subject study (in process, two workers; < 10 min): studies/thesis_seven/report.md
+study: setup
+	cd $(ROOT) && $(WITH_ENV) $(VENV)/bin/epc-ros study config/studies/thesis_seven.yaml --out studies/thesis_seven $(STUDY_ARGS)
+
 # On a ROS machine: make msgs-package WS=~/ws  (writes $(WS)/src/epc_ros_msgs; stdlib python3 only)
 msgs-package:
 	@test -n "$(WS)" || { echo "usage: make msgs-package WS=<colcon workspace>"; exit 2; }
