@@ -21,6 +21,7 @@ import math
 from collections.abc import Callable
 
 import numpy as np
+import numpy.typing as npt
 
 from epc_ros.core.control.elastic import (
     ElasticParameters,
@@ -28,7 +29,12 @@ from epc_ros.core.control.elastic import (
     elastic_factor,
     normal_input,
 )
-from epc_ros.core.control.path_following import frenet_state, safe_distance_factor, wrap_angle
+from epc_ros.core.control.path_following import (
+    FrenetState,
+    frenet_state,
+    safe_distance_factor,
+    wrap_angle,
+)
 from epc_ros.core.control.scooter_control import (
     OrientationProfile,
     ScooterControlParameters,
@@ -380,6 +386,22 @@ class ScooterRun:
     limits: np.ndarray
 
 
+def _frenet_states(path, state: npt.NDArray[np.float64],
+                   s_hint: npt.NDArray[np.float64]) -> FrenetState:
+    """The Frenet states of N poses (columns x, y, yaw of ``state``), as arrays of N.
+
+    One vehicle is projected through the path's float fast path (the same projection to
+    1e-9, test/core/test_fast_paths.py), which numpy's per-call cost on arrays of one would
+    otherwise make 3-4x slower; the law then runs on the same arrays either way.
+    """
+    if len(state) != 1:
+        return frenet_state(path, state[:, 0], state[:, 1], state[:, 2], s_hint_m=s_hint)
+    one = frenet_state(path, float(state[0, 0]), float(state[0, 1]), float(state[0, 2]),
+                       s_hint_m=float(s_hint[0]))
+    return FrenetState(**{field.name: np.array([float(getattr(one, field.name))])
+                          for field in dataclasses.fields(FrenetState)})
+
+
 def simulate_scooter(
     path,
     *,
@@ -424,7 +446,7 @@ def simulate_scooter(
 
     def evaluate(t, full):
         """The law at one state; its state derivative under the rates then applied."""
-        frenet = frenet_state(path, full[:, 0], full[:, 1], full[:, 2], s_hint_m=s_hint)
+        frenet = _frenet_states(path, full, s_hint)
         v = np.broadcast_to(np.asarray(speed(t, frenet.s_m), dtype=float), (count,))
         zeros = np.zeros(count)
         if user_input is None:
