@@ -24,6 +24,8 @@
     drive:
       time_constant_s: 0.15
       max_wheel_acceleration_rad_per_s2: 6.0
+      # Lead by tau + T/2 (the command is held one period; `rerun` of a run without it: tau).
+      compensate_command_hold: true
     # Joystick axes are in [-1, 1]: the elastic surface in joystick units.
     elastic_translation:
       threshold: 0.15
@@ -36,6 +38,10 @@
 /**/odometry:
   ros__parameters:
     vehicle: wheelchair
+    # The drive encoders read whole counts (the simulated plant's 4096 per revolution): the
+    # odometry tracks each wheel's angle inside its count (EncoderCountTracker).
+    odometry:
+      encoder_counts_per_revolution: 4096
 /**/driver:
   ros__parameters:
     vehicle: wheelchair

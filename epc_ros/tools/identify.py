@@ -34,7 +34,11 @@ import numpy as np
 from epc_ros.core.control.controller import ElasticPathController, IntentSample, PoseSample
 from epc_ros.core.control.driver_logic import DriverParameters, WheelDriver
 from epc_ros.core.control.path_following import LimitFlag
-from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry, WheelchairOdometry
+from epc_ros.core.estimation.odometry_fusion import (
+    OdometryParameters,
+    WheelchairGeometry,
+    WheelchairOdometry,
+)
 from epc_ros.core.input.input_shaping import JoystickShaper
 from epc_ros.core.kinematics.joints import WHEELCHAIR_JOINTS
 from epc_ros.core.sim.operator_model import operator_input
@@ -174,7 +178,8 @@ class GuidedRun:
 def simulate_guided_run(scenario, controller_values: dict[str, Any], *,
                         plant: WheelchairPlantParameters | None = None,
                         geometry: WheelchairGeometry | None = None,
-                        driver: DriverParameters | None = None) -> GuidedRun:
+                        driver: DriverParameters | None = None,
+                        odometry: OdometryParameters | None = None) -> GuidedRun:
     """Run a wheelchair scenario's graph chain in-process, lockstep, tick by tick.
 
     Args:
@@ -182,11 +187,15 @@ def simulate_guided_run(scenario, controller_values: dict[str, Any], *,
         controller_values: {prefix: schema} as ``rerun.controller_parameters`` returns.
         plant, geometry, driver: the simulated drive, the wheelchair and the driver node's
             limits (defaults: the nodes' defaults, as the graph runs them).
+        odometry: the odometry's fusion parameters (default: the defaults with the plant's
+            encoder resolution, as config/wheelchair.yaml gives the odometry node).
     """
     geometry = geometry or WheelchairGeometry()
     driver_params = driver or DriverParameters()
+    plant = plant or WheelchairPlantParameters()
     base = WheelchairPlant(geometry, plant, initial_pose=scenario.start_pose)
-    odometry = WheelchairOdometry(geometry)
+    odometry = WheelchairOdometry(geometry, odometry or OdometryParameters(
+        encoder_counts_per_revolution=plant.encoder_counts_per_revolution))
     odometry.reset(scenario.start_pose)
     joystick = JoystickShaper()
     core = ElasticPathController(

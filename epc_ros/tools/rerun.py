@@ -127,6 +127,9 @@ def controller_parameters(params_file: Path | None, sets: list[str], *,
             # A run whose parameters name no drive.* predates the wheelchair's lag
             # compensation: its controller commanded the law as it is (tau = 0).
             changes["drive"]["time_constant_s"] = 0.0
+        if "compensate_command_hold" not in changes["drive"]:
+            # Runs from before the hold was accounted for led by tau alone.
+            changes["drive"]["compensate_command_hold"] = False
         for law in ("wheelchair", "scooter"):
             if "elastic_damping" not in changes[law]:
                 # Runs from before the damping option scaled k_v by (1 - alpha).

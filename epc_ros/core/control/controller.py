@@ -665,7 +665,8 @@ class ElasticPathController:
                 state, command, speed_mps=base_speed,
                 acceleration_mps2=(speed - base_speed) / tau, alpha=alpha_1,
                 curvature_acceleration_per_m3=self._curvature_acceleration(float(state.s_m)),
-                params=self.wheelchair, drive=self.drive, geometry=self.wheelchair_geometry)
+                params=self.wheelchair, drive=self.drive, geometry=self.wheelchair_geometry,
+                hold_delay_s=0.5 * period_s if self.drive.compensate_command_hold else 0.0)
             turn_command = lead.turn_rate_rad_s
             limits |= int(command.limits) | lead.limits
         else:

@@ -58,6 +58,17 @@ Saturation: the motion asks each wheel for (v-dot -+ w_d-dot b/2)/r; the drive g
 A (its lag saturates once |omega_cmd - omega| > tau A), so |w_d-dot| is capped at
 2 (A r - |v-dot|)/b in the lead and LimitFlag.DRIVE_ACCELERATION is set. With tau = 0 the
 caller skips all of this: the command is the law's at the commanded speed, bit for bit.
+
+The command hold. The controller samples the state at t_k = k T (T = 1/control_rate_hz)
+and its command is held until the next tick, so over [t_k, t_k + T] the drive is fed
+w_cmd(t_k) = w_cmd(t) - (t - t_k) w_cmd-dot + O(T^2): on average over the tick the command the
+drive sees is w_cmd(t - T/2), the zero-order hold's delay of half a period (its transfer
+function (1 - e^{-sT})/(sT) = e^{-sT/2} (1 + O(s^2 T^2))). The drive in Laplace terms is
+1/(1 + tau s); what makes drive(hold(w_cmd)) = w_d to first order in s is
+w_cmd = (1 + tau s)(1 + s T/2) w_d = w_d + (tau + T/2) w_d-dot + O(s^2). So the lead's time
+constant is tau + T/2 (``hold_delay_s`` = T/2, from the caller; 0 leaves the lead tau w_d-dot
+as it was before the hold was accounted for). The speed needs no such term: the drive model
+the law is evaluated at already solves the held speed command exactly over each tick.
 """
 
 from __future__ import annotations
@@ -340,6 +351,11 @@ class DriveParameters:
         description="largest wheel angular acceleration the drive delivers; the lag "
         "compensation's lead is saturated there (LimitFlag.DRIVE_ACCELERATION)",
     )
+    compensate_command_hold: bool = parameter(
+        True,
+        description="lead by tau + T/2 instead of tau: the controller's command is held for "
+        "its period T, which delays it by T/2 on average (only with time_constant_s > 0)",
+    )
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -347,7 +363,8 @@ class DriveCommand:
     """The turn-rate command for a lagging drive.
 
     Attributes:
-        turn_rate_rad_s: w_cmd = w_d + tau w_d-dot (rad/s, + = CCW), w_d-dot saturated.
+        turn_rate_rad_s: w_cmd = w_d + (tau + T/2) w_d-dot (rad/s, + = CCW), w_d-dot
+            saturated (T/2 the command hold's delay, module docstring).
         turn_acceleration_rad_s2: w_d-dot as the kinematics ask it (rad/s^2, unsaturated).
         limits: LimitFlag.DRIVE_ACCELERATION when the lead was saturated, else 0.
     """
@@ -373,6 +390,7 @@ def compensate_drive_lag(
     params: WheelchairControlParameters,
     drive: DriveParameters,
     geometry: WheelchairGeometry,
+    hold_delay_s: float = 0.0,
 ) -> DriveCommand:
     """The turn rate that makes a lagging drive turn as the law designed (module docstring).
 
@@ -385,6 +403,8 @@ def compensate_drive_lag(
         curvature_acceleration_per_m3: h = dg/ds of the path at s (1/m^3).
         params: the law's gains and guards. drive: the drive model (tau, A).
         geometry: wheel radius r and track width b (m).
+        hold_delay_s: the command hold's mean delay, T/2 for a command held one control
+            period T (s); the lead is (tau + hold_delay_s) w_d-dot (module docstring).
 
     Returns:
         The turn-rate command with its lead, and the saturation bit.
@@ -407,7 +427,8 @@ def compensate_drive_lag(
     if abs(turn_acceleration) > reachable:
         delivered = math.copysign(reachable, turn_acceleration)
         limits = _DRIVE_ACCELERATION
-    return DriveCommand(turn_rate_rad_s=turn_rate + drive.time_constant_s * delivered,
+    lead_s = drive.time_constant_s + hold_delay_s
+    return DriveCommand(turn_rate_rad_s=turn_rate + lead_s * delivered,
                         turn_acceleration_rad_s2=turn_acceleration, limits=limits)
 
 

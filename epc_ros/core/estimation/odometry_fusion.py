@@ -49,6 +49,7 @@ __all__ = [
     "WheelchairGeometry",
     "OdometryParameters",
     "OdometryUpdate",
+    "EncoderCountTracker",
     "WheelchairOdometry",
     "ScooterOdometry",
     "wheel_speeds_from_twist",
@@ -211,6 +212,21 @@ class OdometryParameters:
         minimum=1,
         description="After this many consecutive rejected (finite) samples the newest one "
         "becomes the new baseline, accepting the loss of that interval's distance.",
+    )
+    encoder_counts_per_revolution: int = parameter(
+        0,
+        minimum=0,
+        description="Wheelchair drive encoders: counts per wheel revolution of readings that "
+        "are whole counts (floor); the angle is then tracked inside the count "
+        "(EncoderCountTracker). 0: the readings are taken as exact angles.",
+    )
+    encoder_speed_time_constant_s: float = parameter(
+        0.05,
+        unit="s",
+        minimum=0.0,
+        exclusive_minimum=True,
+        description="Smoothing time constant of the wheel speed the count tracker predicts "
+        "with (only with encoder_counts_per_revolution > 0).",
     )
 
 
@@ -662,6 +678,58 @@ class _ConstraintOdometry:
         return diagnosis.solution
 
 
+class EncoderCountTracker:
+    """Wheel angles inside their encoder counts, from whole-count readings.
+
+    A reading n (floor convention, resolution q = 2 pi / counts) says only that the angle is
+    in [n q, (n + 1) q). Taken as it is, its error is uniform over one count and, at the tens
+    of counts a wheel turns per sample, independent from sample to sample: the heading
+    r (right - left) / b then carries white noise, and the position, which integrates the
+    heading over the distance driven, a random walk whose steps are what a second
+    difference of y(s) sees. The wheel's angle is smooth over a sample period, so the
+    tracker predicts it from its previous estimate at the tracked speed,
+        predicted = estimate + speed * dt,
+    and keeps the prediction where the reading allows it: estimate = clip(predicted,
+    n q, (n + 1) q). The estimate is never outside the count the encoder reads (so never more
+    than one count off, as the raw reading), and it follows the reading's interval rather
+    than its noise. The speed is the estimate's steps smoothed with time constant
+    tau_v: speed += (1 - exp(-dt / tau_v)) ((new - old) / dt - speed). The first reading
+    (and any after a reset) starts at the middle of its count with zero speed.
+
+    Units: angles in rad, speeds in rad/s, stamps in integer ns.
+    """
+
+    def __init__(self, counts_per_revolution: int, speed_time_constant_s: float):
+        if counts_per_revolution <= 0:
+            raise ValueError(f"counts_per_revolution must be > 0, got {counts_per_revolution}")
+        self._resolution = 2.0 * math.pi / counts_per_revolution
+        self._speed_time_constant_s = float(speed_time_constant_s)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the track: the next reading starts it again."""
+        self._stamp_ns: int | None = None
+        self._estimate: FloatArray | None = None
+        self._speed: FloatArray | None = None
+
+    def update(self, stamp_ns: int, readings_rad: FloatArray) -> FloatArray:
+        """The tracked angles for whole-count ``readings_rad`` at ``stamp_ns`` (rad)."""
+        low = np.asarray(readings_rad, dtype=float)
+        high = low + self._resolution
+        if (self._stamp_ns is None or self._estimate is None or self._speed is None
+                or stamp_ns <= self._stamp_ns or self._estimate.shape != low.shape):
+            estimate = low + 0.5 * self._resolution
+            self._speed = np.zeros(low.shape)
+        else:
+            dt_s = (stamp_ns - self._stamp_ns) / NS_PER_S
+            estimate = np.clip(self._estimate + self._speed * dt_s, low, high)
+            smoothing = 1.0 - math.exp(-dt_s / self._speed_time_constant_s)
+            self._speed = self._speed + smoothing * ((estimate - self._estimate) / dt_s
+                                                     - self._speed)
+        self._stamp_ns, self._estimate = int(stamp_ns), estimate
+        return estimate.copy()
+
+
 class WheelchairOdometry(_ConstraintOdometry):
     """Differential-drive odometry from the two drive-wheel encoders.
 
@@ -674,6 +742,16 @@ class WheelchairOdometry(_ConstraintOdometry):
         self._geometry = geometry
         half = 0.5 * geometry.track_width_m
         self._rows = np.array([[1.0, 0.0, -half], [1.0, 0.0, half], [0.0, 1.0, 0.0]])
+        counts = self._params.encoder_counts_per_revolution
+        self._counts = (EncoderCountTracker(counts, self._params.encoder_speed_time_constant_s)
+                        if counts > 0 else None)
+
+    def reset(self, pose: npt.ArrayLike = (0.0, 0.0, 0.0),
+              covariance: npt.ArrayLike | None = None) -> None:
+        """Restart from ``pose`` (see the base class); the count tracker starts again too."""
+        super().reset(pose, covariance)
+        if self._counts is not None:
+            self._counts.reset()
 
     @property
     def constraint_labels(self) -> tuple[str, ...]:
@@ -689,7 +767,13 @@ class WheelchairOdometry(_ConstraintOdometry):
 
         Returns:
             An :class:`OdometryUpdate`; ``ok`` is False with a ``reason`` for rejected data.
+            With ``encoder_counts_per_revolution`` > 0 the angles fused are the count
+            tracker's (:class:`EncoderCountTracker`), each within the count read.
         """
+        if self._counts is not None:
+            readings = _finite_pair(stamp_ns, wheel_positions_rad)
+            if readings is not None:  # malformed data goes on as it is, to be rejected
+                wheel_positions_rad = self._counts.update(int(stamp_ns), readings)
         return self._update(stamp_ns, wheel_positions_rad, None)
 
     def _constraints(
@@ -701,6 +785,19 @@ class WheelchairOdometry(_ConstraintOdometry):
         measured = np.array([radius * increments[0], radius * increments[1], 0.0])
         variances = np.array([rolling_var, rolling_var, lateral_var])
         return self._rows, measured, variances, self.constraint_labels
+
+
+def _finite_pair(stamp_ns: object, positions: object) -> FloatArray | None:
+    """Two finite wheel angles with an integer stamp, or None (for the rejection path)."""
+    if isinstance(stamp_ns, bool) or not isinstance(stamp_ns, numbers.Integral):
+        return None
+    try:
+        values = np.asarray(positions, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        return None
+    if values.size != 2 or not np.all(np.isfinite(values)):
+        return None
+    return values
 
 
 class ScooterOdometry(_ConstraintOdometry):
