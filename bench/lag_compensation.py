@@ -8,12 +8,13 @@ true time constant is tau_true = ratio * 0.15 s, the controller's model stays at
 "uncompensated" is drive.time_constant_s = 0. Figures per run: the fitted a and b of
 y'' = -a y - b y' (path length), its residual, the largest distance from the designed
 response, |y| at the end, and the ratio of the command's RMS tick-to-tick change
-(compensated / uncompensated). The encoders have 4096 counts per revolution; the residual's
-floor from the fit itself (the designed response sampled at the run's ticks) is reported.
+(compensated / uncompensated). The encoders have 4096 counts per revolution and the odometry
+tracks each wheel's angle inside its count (config/wheelchair.yaml); the compensated lead is
+(tau + T/2) w_d-dot, T/2 the command hold's delay. The residual's floor from the fit itself
+(the designed response sampled at the run's ticks) is reported.
 
-Bars: at tau_true = tau_model a within 5 % of k_p, b within 5 % of k_v, residual <= 2 %
-(missed by the encoders' quantization noise in the odometry's y, see README), max error
-<= 5 mm; every line run ends with |y| < 1 mm (on the sine a wrong model leaves a forced
+Bars: at tau_true = tau_model a within 5 % of k_p, b within 5 % of k_v, residual <= 2 %,
+max error <= 5 mm; every line run ends with |y| < 1 mm (on the sine a wrong model leaves a forced
 error); compensated max error below the uncompensated one for ratios 0.75-2, at most 1.5x
 at 0.5; RMS command change <= 1.5x; the driver's rate limits never shape the command.
 

@@ -55,6 +55,7 @@ __all__ = [
     "DriveFit",
     "identify_drive",
     "fit_drive",
+    "acceleration_limit_text",
     "ResponseFit",
     "fit_lateral_response",
     "state_series_from_bag",
@@ -351,6 +352,14 @@ def fit_drive(commands: np.ndarray, stamps_ns: np.ndarray,
     return fits
 
 
+def acceleration_limit_text(fit: DriveFit) -> str:
+    """The fitted acceleration limit as ``identify`` prints it, or why there is none."""
+    if fit.max_acceleration_rad_per_s2 is None:
+        return (f"not identifiable from this bag (the run never reached it: it needed at "
+                f"most {fit.needed_acceleration_rad_per_s2:.2f} rad/s^2)")
+    return f"{fit.max_acceleration_rad_per_s2:.2f} rad/s^2"
+
+
 def _limit_names(bits: int) -> str:
     names = [flag.name for flag in LimitFlag if flag and bits & flag]
     return ", ".join(str(name) for name in names) or "none"
@@ -386,10 +395,7 @@ def main(argv: list[str], prog: str = "epc-ros identify") -> int:
         print("drive model per wheel (simulated on the recorded commands, matched to the "
               "recorded encoder angles):")
         for joint, drive in identify_drive(args.bag).items():
-            limit = (f"{drive.max_acceleration_rad_per_s2:.2f} rad/s^2"
-                     if drive.max_acceleration_rad_per_s2 is not None else
-                     f"not reached (the run needed at most "
-                     f"{drive.needed_acceleration_rad_per_s2:.2f} rad/s^2)")
+            limit = acceleration_limit_text(drive)
             print(f"  {joint}: gain {drive.gain:.4f}, time constant "
                   f"{1000 * drive.time_constant_s:.1f} ms, acceleration limit {limit}; "
                   f"RMS angle error {1000 * drive.rms_error_rad:.2f} mrad over "

@@ -163,3 +163,18 @@ def test_the_controllers_curvature_table_gives_dg_ds():
     for s in (0.3, 2.0, 5.5, 9.1):
         assert controller._curvature_acceleration(s) == pytest.approx(
             _curvature_acceleration(SINE, s), rel=1e-3, abs=1e-4)
+
+
+def test_the_command_hold_adds_half_a_period_to_the_lead():
+    path = StraightLine(length_m=20.0)
+    state, command = _law(path, (0.0, 0.05, 0.5), 0.6)
+    arguments = dict(speed_mps=0.6, acceleration_mps2=0.1, alpha=0.0,
+                     curvature_acceleration_per_m3=0.0, params=GAINS, drive=DRIVE,
+                     geometry=GEOMETRY)
+    tau_only = compensate_drive_lag(state, command, **arguments)
+    held = compensate_drive_lag(state, command, hold_delay_s=0.005, **arguments)
+    assert held.turn_acceleration_rad_s2 == tau_only.turn_acceleration_rad_s2 != 0.0
+    assert held.turn_rate_rad_s == pytest.approx(
+        float(command.turn_rate_rad_s) + (DRIVE.time_constant_s + 0.005)
+        * tau_only.turn_acceleration_rad_s2, rel=1e-12)
+

@@ -397,3 +397,37 @@ def test_wheelchair_footprint_places_the_reference_point():
     assert corners[:, 0].max() == pytest.approx(0.8)
     assert corners[:, 0].min() == pytest.approx(-0.3)
     assert corners[:, 1].max() == pytest.approx(0.34)
+
+
+def test_count_tracker_stays_inside_the_count_and_removes_most_of_its_noise():
+    counts = 4096
+    resolution = 2.0 * math.pi / counts
+    tracker = odometry_fusion.EncoderCountTracker(counts, 0.05)
+    time = np.arange(600) * 0.01
+    # A wheel speeding up from rest and weaving: 2-9 rad/s, as the wheelchair's.
+    truth = np.column_stack([2.0 * time + 0.5 * time**2, 3.0 * time - 0.4 * np.cos(1.3 * time)])
+    readings = np.floor(truth / resolution) * resolution
+    tracked = np.array([tracker.update(index * 10_000_000, reading)
+                        for index, reading in enumerate(readings)])
+    assert np.all(tracked >= readings) and np.all(tracked <= readings + resolution)
+    raw_error = (readings + 0.5 * resolution - truth)[50:]
+    tracked_error = (tracked - truth)[50:]
+    # The step-to-step error (what a heading difference integrates) shrinks (to 0.65x here).
+    assert (np.std(np.diff(tracked_error, axis=0))
+            < 0.75 * np.std(np.diff(raw_error, axis=0)))
+
+
+def test_wheelchair_odometry_tracks_counts_only_when_told_its_resolution():
+    geometry = WheelchairGeometry()
+    exact = WheelchairOdometry(geometry)
+    tracked = WheelchairOdometry(geometry, OdometryParameters(encoder_counts_per_revolution=4096))
+    for odometry in (exact, tracked):
+        odometry.update(0, [0.0, 0.0])
+        odometry.update(10_000_000, [0.05, 0.05])
+    assert exact.pose[0] == pytest.approx(0.05 * geometry.wheel_radius_m, rel=1e-12)
+    # Both wheels start at the middle of their counts and turn alike: the tracked chair
+    # drives straight, within a count of the exact distance.
+    assert tracked.pose[0] == pytest.approx(exact.pose[0], abs=2 * math.pi / 4096 * 0.17)
+    assert tracked.pose[2] == pytest.approx(0.0, abs=1e-12)
+    tracked.reset()
+    assert tracked.update(20_000_000, [float("nan"), 0.0]).ok is False

@@ -1,9 +1,9 @@
 """The wheelchair on its lagging drive: the bundled guided scenarios close the designed loop.
 
 The in-process chain (``identify.simulate_guided_run``) is the simulated graph's own: the same
-plant (lag 0.15 s, 6 rad/s^2, 4096-count encoders), odometry, controller and driver objects,
-ticked as lockstep does (a lockstep graph run of wheelchair_line_guided gives the same fit to
-the printed digits: a = 4.065, b = 3.995, residual 2.2 %, 1.9 mm).
+plant (lag 0.15 s, 6 rad/s^2, 4096-count encoders), odometry (tracking the angle inside each
+count, as config/wheelchair.yaml sets it), controller and driver objects, ticked as lockstep
+does.
 """
 
 from pathlib import Path
@@ -66,9 +66,9 @@ def test_compensated_loop_is_the_designed_one_on_the_lagging_drive(runs, name):
     truth = fit_lateral_response(run.true_s_m, run.true_lateral_m, run.heading_error_rad,
                                  run.curvature_per_m, stiffness=K, damping=K, alpha=run.alpha)
     assert truth.residual <= 0.02
-    # Read through 4096-count encoders the odometry adds ~1.8 % of y'' noise (module docstring
-    # of bench/lag_compensation.py): the residual of /epc/state's y is above 2 % by that.
-    assert fit.residual <= 0.026
+    # Read through 4096-count encoders and tracked inside the counts, /epc/state's y adds
+    # ~1 % of y'' noise to the fit's own floor of 1.1-1.2 %.
+    assert fit.residual <= 0.02
     plain = runs[(name, False)].response(stiffness=K, damping=K)
     assert plain.max_error_m > 5 * fit.max_error_m
     assert abs(plain.stiffness - K) > 0.2 * K
@@ -115,7 +115,7 @@ def test_compensation_is_robust_to_a_wrong_time_constant(ratio):
 def test_drive_fit_recovers_the_simulated_drive(gain, tau, limit):
     from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
     from epc_ros.core.sim.plant_models import WheelchairPlant
-    from epc_ros.tools.identify import fit_drive
+    from epc_ros.tools.identify import acceleration_limit_text, fit_drive
 
     params = WheelchairPlantParameters(motor_time_constant_s=tau,
                                        max_wheel_acceleration_rad_per_s2=limit)
@@ -136,7 +136,9 @@ def test_drive_fit_recovers_the_simulated_drive(gain, tau, limit):
         assert fit.gain == pytest.approx(gain, rel=0.01)
         assert fit.time_constant_s == pytest.approx(tau, abs=0.005)
     right = fits["right_wheel_joint"]
-    if limit < 6.0:
+    if limit < 6.0:  # the step asks 8 rad/s^2 of a 2.5 rad/s^2 drive: exciting
         assert right.max_acceleration_rad_per_s2 == pytest.approx(limit, rel=0.03)
-    else:
+        assert acceleration_limit_text(right) == f"{right.max_acceleration_rad_per_s2:.2f} rad/s^2"
+    else:  # a gentle run: the limit is never reached, so it is not guessed
         assert right.max_acceleration_rad_per_s2 is None
+        assert acceleration_limit_text(right).startswith("not identifiable from this bag")

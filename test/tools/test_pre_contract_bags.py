@@ -55,6 +55,19 @@ def test_a_run_without_drive_parameters_reruns_without_lag_compensation(tmp_path
         old, ['drive.time_constant_s=0.2'])['drive'].time_constant_s == 0.2
 
 
+def test_a_run_led_by_tau_alone_reruns_without_the_command_hold(tmp_path):
+    # Runs from before the hold was accounted for name drive.* but not
+    # compensate_command_hold: they led by tau alone.
+    before = tmp_path / 'before.yaml'
+    before.write_text('controller:\n  ros__parameters:\n    drive:\n      time_constant_s: 0.15\n')
+    assert not rerun_tool.controller_parameters(before, [])['drive'].compensate_command_hold
+    after = tmp_path / 'after.yaml'
+    after.write_text('controller:\n  ros__parameters:\n    drive:\n      time_constant_s: 0.15\n'
+                     '      compensate_command_hold: true\n')
+    assert rerun_tool.controller_parameters(after, [])['drive'].compensate_command_hold
+    assert rerun_tool.controller_parameters(None, [])['drive'].compensate_command_hold
+
+
 @pytest.mark.parametrize('run', sorted(RECORDED_TICKS))
 def test_pre_contract_bag_still_reports(run, tmp_path, capsys):
     """Recorded before ElasticState gained reason_code: the run summary and `epc-ros report`
