@@ -34,7 +34,11 @@ import numpy as np
 from epc_ros.core.control.controller import ElasticPathController, IntentSample, PoseSample
 from epc_ros.core.control.driver_logic import DriverParameters, WheelDriver
 from epc_ros.core.control.path_following import LimitFlag
-from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry, WheelchairOdometry
+from epc_ros.core.estimation.odometry_fusion import (
+    OdometryParameters,
+    WheelchairGeometry,
+    WheelchairOdometry,
+)
 from epc_ros.core.input.input_shaping import JoystickShaper
 from epc_ros.core.kinematics.joints import WHEELCHAIR_JOINTS
 from epc_ros.core.sim.operator_model import operator_input
@@ -51,6 +55,7 @@ __all__ = [
     "DriveFit",
     "identify_drive",
     "fit_drive",
+    "acceleration_limit_text",
     "ResponseFit",
     "fit_lateral_response",
     "state_series_from_bag",
@@ -174,7 +179,8 @@ class GuidedRun:
 def simulate_guided_run(scenario, controller_values: dict[str, Any], *,
                         plant: WheelchairPlantParameters | None = None,
                         geometry: WheelchairGeometry | None = None,
-                        driver: DriverParameters | None = None) -> GuidedRun:
+                        driver: DriverParameters | None = None,
+                        odometry: OdometryParameters | None = None) -> GuidedRun:
     """Run a wheelchair scenario's graph chain in-process, lockstep, tick by tick.
 
     Args:
@@ -182,11 +188,15 @@ def simulate_guided_run(scenario, controller_values: dict[str, Any], *,
         controller_values: {prefix: schema} as ``rerun.controller_parameters`` returns.
         plant, geometry, driver: the simulated drive, the wheelchair and the driver node's
             limits (defaults: the nodes' defaults, as the graph runs them).
+        odometry: the odometry's fusion parameters (default: the defaults with the plant's
+            encoder resolution, as config/wheelchair.yaml gives the odometry node).
     """
     geometry = geometry or WheelchairGeometry()
     driver_params = driver or DriverParameters()
+    plant = plant or WheelchairPlantParameters()
     base = WheelchairPlant(geometry, plant, initial_pose=scenario.start_pose)
-    odometry = WheelchairOdometry(geometry)
+    odometry = WheelchairOdometry(geometry, odometry or OdometryParameters(
+        encoder_counts_per_revolution=plant.encoder_counts_per_revolution))
     odometry.reset(scenario.start_pose)
     joystick = JoystickShaper()
     core = ElasticPathController(
@@ -342,6 +352,14 @@ def fit_drive(commands: np.ndarray, stamps_ns: np.ndarray,
     return fits
 
 
+def acceleration_limit_text(fit: DriveFit) -> str:
+    """The fitted acceleration limit as ``identify`` prints it, or why there is none."""
+    if fit.max_acceleration_rad_per_s2 is None:
+        return (f"not identifiable from this bag (the run never reached it: it needed at "
+                f"most {fit.needed_acceleration_rad_per_s2:.2f} rad/s^2)")
+    return f"{fit.max_acceleration_rad_per_s2:.2f} rad/s^2"
+
+
 def _limit_names(bits: int) -> str:
     names = [flag.name for flag in LimitFlag if flag and bits & flag]
     return ", ".join(str(name) for name in names) or "none"
@@ -377,10 +395,7 @@ def main(argv: list[str], prog: str = "epc-ros identify") -> int:
         print("drive model per wheel (simulated on the recorded commands, matched to the "
               "recorded encoder angles):")
         for joint, drive in identify_drive(args.bag).items():
-            limit = (f"{drive.max_acceleration_rad_per_s2:.2f} rad/s^2"
-                     if drive.max_acceleration_rad_per_s2 is not None else
-                     f"not reached (the run needed at most "
-                     f"{drive.needed_acceleration_rad_per_s2:.2f} rad/s^2)")
+            limit = acceleration_limit_text(drive)
             print(f"  {joint}: gain {drive.gain:.4f}, time constant "
                   f"{1000 * drive.time_constant_s:.1f} ms, acceleration limit {limit}; "
                   f"RMS angle error {1000 * drive.rms_error_rad:.2f} mrad over "
