@@ -3,6 +3,7 @@
 import pytest
 
 from epc_ros.core.sim.scenario import load_scenario
+from epc_ros.tools.identify import fit_lateral_response, state_series_from_bag
 from epc_ros.tools.sim import resolve_scenario, run_scenario
 
 from helpers.stops import assert_stops_within_deceleration
@@ -43,6 +44,15 @@ def test_guided_runs_converge(tmp_path, name):
     assert_stops_within_deceleration(summary, load_scenario(resolve_scenario(name)))
     # |y| < 1 cm and |theta| < 1 deg from a stated path length on: 8 m of travel.
     assert summary["settling_distance_m"] < 8.0, summary
+    # The configured dynamics on the lagging simulated drive, fitted on the recorded ticks
+    # (issue 13's fit): y'' + k_v y' + k_p y = 0 in path length, k_p = k_v = 4.
+    series = state_series_from_bag(tmp_path / "bag")
+    fit = fit_lateral_response(series["s"], series["y"], series["heading_error"],
+                               series["curvature"], stiffness=4.0, damping=4.0,
+                               alpha=series["alpha_translation"],
+                               limits=series["limits_engaged"])
+    assert abs(fit.stiffness - 4.0) <= 0.2 and abs(fit.damping - 4.0) <= 0.2, fit
+    assert fit.residual <= 0.02 and fit.max_error_m <= 0.005 and fit.limits == 0, fit
 
 
 # A lost joystick stream in realtime (the operator gone) is the fault campaign's "joystick
