@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -22,6 +24,9 @@ __all__ = [
     "DECELERATION_WINDOW_S",
     "DECELERATION_TOLERANCE",
     "peak_deceleration",
+    "deceleration_limit_mps2",
+    "DecelerationCheck",
+    "check_deceleration",
     "ReturnCriterion",
     "lateral_slope_at",
     "steady_tracking_error",
@@ -158,6 +163,64 @@ def peak_deceleration(time_s, x_m, y_m, *, window_s: float = DECELERATION_WINDOW
     end = later[valid]
     lost = (speed[start] - speed[end]) / (middle[end] - middle[start])
     return max(0.0, float(np.max(lost)))
+
+
+def deceleration_limit_mps2(controller_overrides: Mapping[str, Any]) -> float:
+    """A run's a_max (m/s^2): ``max_deceleration_mps2`` among the controller's parameter
+    overrides (a scenario's ``parameters.controller``), else the parameter's default."""
+    from epc_ros.core.control.controller import ControllerParameters
+
+    return float(controller_overrides.get("max_deceleration_mps2",
+                                          ControllerParameters().max_deceleration_mps2))
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class DecelerationCheck:
+    """The stop check of a run or of a stretch of one, on the tracked point's ground truth.
+
+    Attributes:
+        peak_mps2: the peak 50 ms moving average of the deceleration (m/s^2).
+        max_deceleration_mps2: the controller's a_max for the run (m/s^2).
+    """
+
+    peak_mps2: float
+    max_deceleration_mps2: float
+
+    @property
+    def bar_mps2(self) -> float:
+        """The most a stop may brake (m/s^2): DECELERATION_TOLERANCE x a_max."""
+        return DECELERATION_TOLERANCE * self.max_deceleration_mps2
+
+    @property
+    def is_within_bar(self) -> bool:
+        return self.peak_mps2 <= self.bar_mps2
+
+    @property
+    def peak_over_limit(self) -> float:
+        """The peak as a multiple of a_max (the bar is DECELERATION_TOLERANCE)."""
+        return self.peak_mps2 / self.max_deceleration_mps2
+
+
+def check_deceleration(time_s, x_m, y_m, max_deceleration_mps2: float, *,
+                       start_s: float = -math.inf, end_s: float = math.inf
+                       ) -> DecelerationCheck:
+    """:func:`peak_deceleration` of the samples with ``start_s <= time_s < end_s`` (s) against
+    ``max_deceleration_mps2`` (m/s^2, > 0); positions in m, world frame.
+
+    Raises:
+        ValueError: a non-positive limit, or arrays of different lengths.
+    """
+    if not (math.isfinite(max_deceleration_mps2) and max_deceleration_mps2 > 0.0):
+        raise ValueError(f"max_deceleration_mps2 must be > 0, got {max_deceleration_mps2!r}")
+    t = np.asarray(time_s, dtype=float)
+    x = np.asarray(x_m, dtype=float)
+    y = np.asarray(y_m, dtype=float)
+    if not (t.shape == x.shape == y.shape):
+        raise ValueError(f"time_s, x_m and y_m must have one shape, got {t.shape}, "
+                         f"{x.shape}, {y.shape}")
+    inside = (t >= start_s) & (t < end_s)
+    return DecelerationCheck(peak_deceleration(t[inside], x[inside], y[inside]),
+                             float(max_deceleration_mps2))
 
 
 def release_index(alpha) -> int | None:
