@@ -21,6 +21,9 @@ Twist convention (what the controller reads as signed speed): ``twist.twist.line
 front steering wheel) in the *base* frame, ``angular.z`` the yaw rate, over the last fused
 interval. Covariances are the fusion's 3x3 (x, y, yaw) placed in ROS's 6x6; z, roll and
 pitch carry a large variance (not estimated).
+
+Health goes to /diagnostics once a wall second, and at once when a wheel fault is declared:
+that message, stamped with the node's clock, is when the fault was flagged.
 """
 
 from __future__ import annotations
@@ -169,6 +172,8 @@ class OdometryNode(Node):
         else:
             self._last_note = update.reason
         self._inconsistent += update.is_inconsistent
+        was_faulted = self._last_update is not None and self._last_update.is_fault_detected
+        self._last_update = update
         if update.is_fault_detected:
             self._faults += 1
             persistence = self._fusion_params.fault_persistence_samples
@@ -176,7 +181,10 @@ class OdometryNode(Node):
                 f"wheel fault: residual test failed {persistence} samples running; suspect "
                 f"wheel {update.suspect_wheel}",
                 throttle_duration_sec=LOG_THROTTLE_S)
-        self._last_update = update
+            if not was_faulted:
+                # Reported with the sample that raised it, stamped now: waiting for the
+                # once-a-second health message would hide a stuck wheel for up to a second.
+                self.diagnostics.publish()
         return update
 
     def _publish(self, update, stamp_ns: int) -> None:

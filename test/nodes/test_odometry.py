@@ -23,6 +23,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from tf2_msgs.msg import TFMessage  # noqa: E402
 
 from epc_ros.core.estimation.odometry_fusion import (  # noqa: E402
+    ScooterOdometry,
     WheelchairGeometry,
     pose_after_displacement,
     wheel_speeds_from_twist,
@@ -174,24 +175,30 @@ def test_scooter_motion_and_a_stuck_glide_wheel_is_flagged(rclpy_context):
         status, values = harness.latest_status()
         assert values["wheel_fault"] == "False" and status.level == b"\x00"
 
-        # The stuck wheel keeps streaming until a diagnostics message published after 20
-        # stuck samples arrives (the stream must stay fresh: a 1 s gap would read as lost).
-        count = None
-        for index, (stamp_ns, positions) in enumerate(_scooter_samples(
-                geometry, phi, sigma, speed, 400, first_step=51, stuck_wheel=2)):
+        # The fault is declared on the sample the core's own fusion (same defaults, same
+        # samples) first declares it; the node reports it with that sample, not on its next
+        # once-a-second health message.
+        reference = ScooterOdometry(geometry)
+        samples = [*_scooter_samples(geometry, phi, sigma, speed, 50),
+                   *_scooter_samples(geometry, phi, sigma, speed, 100, first_step=51,
+                                     stuck_wheel=2)]
+        declared_at = next(count for count, (stamp_ns, positions) in enumerate(samples, 1)
+                           if reference.update(stamp_ns, positions[:3],
+                                               positions[3:]).is_fault_detected)
+        assert declared_at > 52  # (the persistence: not on the first stuck sample)
+        for stamp_ns, positions in samples[51:declared_at + 3]:
             harness.send(stamp_ns, SCOOTER_NAMES, positions)
-            if index == 20:
-                count = len(harness.diagnostics)
-            if count is not None:
-                time.sleep(0.02)  # ~50 Hz from here on
-                harness.executor.spin_once(timeout_sec=0.0)
-                if len(harness.diagnostics) > count:
-                    break
-        else:
-            raise AssertionError("no diagnostics in 400 samples")
-        status = harness.diagnostics[-1].status[0]
+
+        def first_fault_report():
+            return next((array.status[0] for array in harness.diagnostics
+                         if {v.key: v.value for v in array.status[0].values}.get(
+                             "wheel_fault") == "True"), None)
+
+        harness.wait_for(lambda: first_fault_report() is not None, timeout_s=3.0)
+        status = first_fault_report()
         values = {value.key: value.value for value in status.values}
-        assert values["wheel_fault"] == "True" and values["suspect_wheel"] == "2"
+        assert values["samples"] == str(declared_at)
+        assert values["suspect_wheel"] == "2"
         assert "wheel fault" in status.message and status.level == b"\x02"
     finally:
         harness.close()
