@@ -35,6 +35,7 @@ from typing import Any, Callable
 import numpy as np
 import yaml
 
+from epc_ros.core.analysis.run_metrics import DECELERATION_TOLERANCE, check_deceleration
 from epc_ros.core.control.controller import ControllerParameters, Mode, ReasonCode
 from epc_ros.core.control.driver_logic import DriverParameters
 from epc_ros.core.control.scooter_control import ScooterControlParameters
@@ -75,6 +76,11 @@ STOP_MARGIN_S = 0.15
 
 STOPPED_SPEED_MPS = 0.02
 """A true speed below this counts as stopped."""
+
+ENCODER_FLAG_LIMIT_S = 0.72
+"""A stuck or slipping glide-wheel encoder must be flagged within this (s of simulated time
+after the onset; issue 15's bar): the fault test's persistence at 50 Hz plus the hops and
+the loaded machine's stalls."""
 
 RECOVERED_SPEED_MPS = {"wheelchair": 0.3, "scooter": 0.15}
 """After a fault and the neutral input the recovery rule asks for, the vehicle must move
@@ -477,7 +483,7 @@ class RunSeries:
 
     state: np.ndarray          # stamp, commanded speed, mode
     reasons: list[str]         # fault_reason per state row
-    truth: np.ndarray          # stamp, true speed (m/s)
+    truth: np.ndarray          # stamp, true speed (m/s), x, y (m, world frame)
     cmd_vel: np.ndarray        # stamp (TwistStamped)
     wheel_commands: np.ndarray  # log time (s) of each driver command
     diagnostics: list[tuple[float, str, int, str, dict]]  # stamp, name, level, message, values
@@ -501,7 +507,9 @@ def load_series(bag: Path) -> RunSeries:
                               message.fault_reason))
             elif item.topic == names.resolved(names.GROUND_TRUTH):
                 linear = message.twist.twist.linear
-                truth.append((_stamp_s(message), math.hypot(linear.x, linear.y)))
+                position = message.pose.pose.position
+                truth.append((_stamp_s(message), math.hypot(linear.x, linear.y),
+                              position.x, position.y))
             elif item.topic == names.resolved(names.CMD_VEL):
                 cmd_vel.append((_stamp_s(message),))
             elif item.topic.endswith("controller/commands"):
@@ -519,7 +527,7 @@ def load_series(bag: Path) -> RunSeries:
     return RunSeries(
         state=np.array([row[:3] for row in state], dtype=float).reshape(-1, 3),
         reasons=[row[3] for row in state],
-        truth=np.array(sorted(truth), dtype=float).reshape(-1, 2),
+        truth=np.array(sorted(truth), dtype=float).reshape(-1, 4),
         cmd_vel=np.array(sorted(cmd_vel), dtype=float).reshape(-1, 1),
         wheel_commands=np.array(sorted(wheels), dtype=float).reshape(-1, 1),
         diagnostics=sorted(diagnostics, key=lambda row: row[0]), events=events)
@@ -539,6 +547,17 @@ def _value_before(rows: np.ndarray, column: int, at_s: float) -> float:
 def _max_speed_between(rows: np.ndarray, start_s: float, end_s: float) -> float:
     window = rows[(rows[:, 0] >= start_s) & (rows[:, 0] < end_s)]
     return float(np.max(np.abs(window[:, 1]))) if len(window) else math.nan
+
+
+def _deceleration_figures(series: RunSeries, start_s: float, end_s: float,
+                          max_deceleration_mps2: float) -> dict:
+    """The stop check of one fault: the peak 50 ms average of the true deceleration from its
+    onset to the next fault's (m/s^2), and its bar, DECELERATION_TOLERANCE x a_max."""
+    truth = series.truth
+    check = check_deceleration(truth[:, 0], truth[:, 2], truth[:, 3], max_deceleration_mps2,
+                               start_s=start_s, end_s=end_s)
+    return {"peak_deceleration_mps2": check.peak_mps2,
+            "deceleration_bar_mps2": check.bar_mps2}
 
 
 def _sample_fault_result(fault: Fault, series: RunSeries, next_onset_s: float, *,
@@ -601,6 +620,8 @@ def _sample_fault_result(fault: Fault, series: RunSeries, next_onset_s: float, *
     result["recovered_speed_mps"] = _max_speed_between(
         truth, fault.at_s + fault.duration_s, next_onset_s)
     result["recovered"] = bool(result["recovered_speed_mps"] > RECOVERED_SPEED_MPS[vehicle])
+    result.update(_deceleration_figures(series, onset, next_onset_s,
+                                        controller.max_deceleration_mps2))
     return result
 
 
@@ -608,10 +629,12 @@ ENCODER_REPORT_S = 2.0
 """How long after an encoder fault its report may come (s)."""
 
 
-def _encoder_fault_result(fault: Fault, series: RunSeries) -> dict:
+def _encoder_fault_result(fault: Fault, series: RunSeries, next_onset_s: float,
+                          max_deceleration_mps2: float) -> dict:
     """When the odometry's residual test flagged the wheel, and which wheel it named."""
-    # /diagnostics is 1 Hz and a loaded odometry node works through its backlog late: look
-    # up to ENCODER_REPORT_S after the fault.
+    # The odometry node reports a declared fault at once, stamped with its clock; its later
+    # once-a-second reports name the wheel (a loaded node works through its backlog late:
+    # look up to ENCODER_REPORT_S after the fault).
     end_s = fault.at_s + fault.duration_s + ENCODER_REPORT_S
     flagged = [(stamp, values) for stamp, name, _, _, values in series.diagnostics
                if name == "epc_ros/odometry" and values.get("wheel_fault") == "True"
@@ -624,11 +647,13 @@ def _encoder_fault_result(fault: Fault, series: RunSeries) -> dict:
             "speed_at_onset_mps": _value_before(series.truth, 1, fault.at_s),
             "duration_s": fault.duration_s,
             "detected_after_s": (flagged[0][0] - fault.at_s) if flagged else None,
-            "suspects_named": named, "named_the_wheel": wheel_index in named}
+            "detection_limit_s": ENCODER_FLAG_LIMIT_S,
+            "suspects_named": named, "named_the_wheel": wheel_index in named,
+            **_deceleration_figures(series, fault.at_s, next_onset_s, max_deceleration_mps2)}
 
 
 def _process_fault_result(kind_node: tuple[str, str], sim_s: float, next_action_s: float,
-                          series: RunSeries) -> dict:
+                          series: RunSeries, max_deceleration_mps2: float) -> dict:
     """A killed controller or driver: the base must stop by itself."""
     _, node = kind_node
     driver, plant = DriverParameters(), WheelchairPlantParameters()
@@ -656,10 +681,12 @@ def _process_fault_result(kind_node: tuple[str, str], sim_s: float, next_action_
         "stop_bound_s": (timeout_s + LATENCY_ALLOWANCE_S + speed / deceleration
                          + 3.0 * plant.motor_time_constant_s + STOP_MARGIN_S),
         "recovered_speed_mps": _max_speed_between(series.truth, sim_s + 0.5, next_action_s),
+        **_deceleration_figures(series, sim_s, next_action_s, max_deceleration_mps2),
     }
 
 
-def _startup_result(run: FaultRun, series: RunSeries, scenario_start_delay_s: float) -> dict:
+def _startup_result(run: FaultRun, series: RunSeries, scenario_start_delay_s: float,
+                    first_onset_s: float, max_deceleration_mps2: float) -> dict:
     """Start-up: no motion before a path, odometry and a neutral input."""
     state, truth = series.state, series.truth
     before = truth[truth[:, 0] < scenario_start_delay_s]
@@ -674,6 +701,7 @@ def _startup_result(run: FaultRun, series: RunSeries, scenario_start_delay_s: fl
         "max_speed_before_operator_mps": float(np.max(before[:, 1])) if len(before) else 0.0,
         "reasons_before_path": reasons_without_path,
         "first_motion_tick_s": float(moving[0, 0]) if len(moving) else None,
+        **_deceleration_figures(series, 0.0, first_onset_s, max_deceleration_mps2),
     }
 
 
@@ -751,7 +779,8 @@ def analyse_run(run: FaultRun, record: dict) -> dict:
         following = [t for t in onsets if t > fault.at_s]
         next_onset = following[0] if following else scenario.duration_s
         if fault.kind in (FaultKind.ENCODER_STUCK, FaultKind.ENCODER_SLIP):
-            results.append(_encoder_fault_result(fault, series))
+            results.append(_encoder_fault_result(fault, series, next_onset,
+                                                 controller.max_deceleration_mps2))
         elif fault.kind not in PROCESS_KINDS | {FaultKind.NEUTRAL, FaultKind.DEFLECT}:
             results.append(_sample_fault_result(fault, series, next_onset, vehicle=vehicle,
                                                 controller=controller))
@@ -762,7 +791,7 @@ def analyse_run(run: FaultRun, record: dict) -> dict:
         later = [a for a in actions[index + 1:] if a["action"] == "kill"]
         until = later[0]["sim_s"] if later else float(series.truth[-1, 0])
         result = _process_fault_result(("kill", action["node"]), action["sim_s"], until,
-                                       series)
+                                       series, controller.max_deceleration_mps2)
         after = [a for a in actions[index + 1:] if a["sim_s"] <= until]
         restart = [a for a in after if a["action"] == "restart" and a["node"] == action["node"]]
         if restart:
@@ -777,7 +806,8 @@ def analyse_run(run: FaultRun, record: dict) -> dict:
                                        > RECOVERED_SPEED_MPS["wheelchair"])
         results.append(result)
     if run.path_at_s is not None or any(f.kind is FaultKind.DEFLECT for f in faults):
-        results.append(_startup_result(run, series, scenario.operator.start_delay_s))
+        results.append(_startup_result(run, series, scenario.operator.start_delay_s,
+                                       onsets[0], controller.max_deceleration_mps2))
     losses = []
     for action in record["actions"]:
         if action["action"].startswith("recorder_"):
@@ -845,6 +875,10 @@ def aggregate(analyses: list[dict]) -> dict:
         row["worst_stop_over_bound"] = max(ratios) if ratios else None
         row["speed_at_onset_min_mps"] = _percentile(
             [r.get("speed_at_onset_mps") for r in results], 0)
+        row["peak_deceleration_max_mps2"] = _percentile(
+            [r.get("peak_deceleration_mps2") for r in results], 100)
+        row["deceleration_bar_mps2"] = _percentile(
+            [r.get("deceleration_bar_mps2") for r in results], 0)
         row["mode"] = next((r.get("mode") for r in results if r.get("mode")), "")
         row["reason"] = next((r.get("reason") for r in results if r.get("reason")), "")
         rows.append(row)
@@ -856,14 +890,19 @@ def aggregate(analyses: list[dict]) -> dict:
 
 
 def survived(result: dict) -> bool:
-    """A fault is survived when it was detected and the safe state came within its bound
-    (and, where the rule asks, the vehicle moved again afterwards)."""
+    """A fault is survived when it was detected, the safe state came within its bound, no
+    stop braked harder than the deceleration bar (and, where the rule asks, the vehicle
+    moved again afterwards)."""
+    if not braked_within_bar(result):
+        return False
     kind = result.get("kind")
     if kind == "startup":
         return (result["max_speed_before_operator_mps"] < STOPPED_SPEED_MPS
                 and (result["first_motion_tick_s"] or 0.0) > result["deflected_until_s"])
     if kind in ("encoder_stuck", "encoder_slip"):
+        flagged = result["detected_after_s"]
         return (result["speed_at_onset_mps"] > RECOVERED_SPEED_MPS["scooter"]
+                and flagged is not None and flagged <= ENCODER_FLAG_LIMIT_S
                 and bool(result["named_the_wheel"]))
     if kind == "kill":
         stop = result.get("vehicle_stopped_after_s")
@@ -881,6 +920,13 @@ def survived(result: dict) -> bool:
     if result.get("moving_ticks_while_faulted"):
         return False
     return bool(result.get("recovered"))
+
+
+def braked_within_bar(result: dict) -> bool:
+    """Whether the true deceleration's 50 ms peak from the fault's onset to the next fault
+    stayed within DECELERATION_TOLERANCE x a_max (a result without the figure fails)."""
+    peak, bar = result.get("peak_deceleration_mps2"), result.get("deceleration_bar_mps2")
+    return peak is not None and bar is not None and peak <= bar
 
 
 def _fmt(value, digits: int = 2) -> str:
@@ -901,14 +947,18 @@ def render_markdown(aggregated: dict, meta: dict) -> str:
              f"`make faults`, {meta['date']}). Survived: hit a moving vehicle, detected "
              "(detection limit: the "
              f"timeout + {LATENCY_ALLOWANCE_S:g} s for a lost stream, {LATENCY_ALLOWANCE_S:g} s"
-             " for a rejected sample), never moving on bad data, stopped within the bound, "
-             "moving again after the recovery. Times in s of simulated time after the onset; "
+             " for a rejected sample, "
+             f"{ENCODER_FLAG_LIMIT_S:g} s for a glide-wheel encoder), never moving on bad "
+             "data, stopped within the bound, braking no harder than "
+             f"{DECELERATION_TOLERANCE:g} x a_max (the peak of the true deceleration's 50 ms "
+             "moving average, from the onset to the next fault), moving again after the "
+             "recovery. Times in s of simulated time after the onset; "
              "bounds: detection limit + v/a_max + 0.15 s (commanded), detection limit + "
              "v/a_base + 3 tau + 0.15 s (the base).", "",
              "| run | fault | survived | v at onset, min (m/s) | detected p50/max | "
              "commanded 0 p50/max | vehicle stopped p50/max | worst stop / bound | "
-             "mode: reason |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             f"peak decel., max / {DECELERATION_TOLERANCE:g} a_max (m/s²) | mode: reason |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         reason = f"{r['mode']}: {r['reason']}" if r["mode"] else ""
         lines.append(
@@ -917,7 +967,9 @@ def render_markdown(aggregated: dict, meta: dict) -> str:
             f"{_fmt(r['detected_after_s_p50'])}/{_fmt(r['detected_after_s_max'])} | "
             f"{_fmt(r['stopped_after_s_p50'])}/{_fmt(r['stopped_after_s_max'])} | "
             f"{_fmt(r['vehicle_stopped_after_s_p50'])}/{_fmt(r['vehicle_stopped_after_s_max'])}"
-            f" | {_fmt(r['worst_stop_over_bound'])} | {reason.replace('|', '/')} |")
+            f" | {_fmt(r['worst_stop_over_bound'])} | "
+            f"{_fmt(r.get('peak_deceleration_max_mps2'))} / "
+            f"{_fmt(r.get('deceleration_bar_mps2'))} | {reason.replace('|', '/')} |")
     lines += ["", f"Bad input samples faulted by the injector: {meta['faulted_samples']}; "
               f"rejected by the input node: {meta['rejected_samples']} (the rest were odometry "
               "samples, which the controller answers with FAULT).", "",

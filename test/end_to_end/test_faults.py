@@ -13,6 +13,7 @@ import pytest
 from epc_ros.core.control.controller import Mode
 from epc_ros.tools.faults import (
     CAMPAIGN,
+    ENCODER_FLAG_LIMIT_S,
     RECOVERED_SPEED_MPS,
     STOPPED_SPEED_MPS,
     analyse_run,
@@ -95,6 +96,8 @@ def test_every_bad_or_missing_sample_is_detected_and_the_vehicle_stops_within_it
         assert result["moving_ticks_while_faulted"] == 0, result
         assert result["stopped_after_s"] <= result["stop_bound_s"], result
         assert result["vehicle_stopped_after_s"] <= result["vehicle_stop_bound_s"], result
+        # No harder than 1.1 x a_max (50 ms peak on ground truth), the stop and what follows.
+        assert result["peak_deceleration_mps2"] <= result["deceleration_bar_mps2"], result
         # Recovery: data good again and the input neutral once, the vehicle moves again.
         if not result["recovered"]:
             liveness_misses.append((name, f"recovered only to {result['recovered_speed_mps']}"))
@@ -132,6 +135,8 @@ def test_a_killed_controller_or_driver_the_base_stops_by_itself_and_the_restart_
         result = results[f"kill {node}"]
         assert result["speed_at_onset_mps"] > RECOVERED_SPEED_MPS["wheelchair"], result
         assert result["vehicle_stopped_after_s"] <= result["stop_bound_s"], result
+        # The driver's (or the base's) own brake: no harder than 1.1 x a_max.
+        assert result["peak_deceleration_mps2"] <= result["deceleration_bar_mps2"], result
         assert result["rejoined_after_s"] is not None, result
         assert result["state_ticks_after_restart"] > 0, result
         assert result["recovered"], result
@@ -151,9 +156,9 @@ def test_no_motion_at_start_up_without_a_path_or_with_a_deflected_joystick(campa
 
 
 def test_a_stuck_or_slipping_glide_wheel_encoder_is_flagged_and_named(campaign):
-    """Every encoder fault on a rolling Scooter is flagged and the wheel named. A standing
-    Scooter (a stale sample on the loaded machine may have stopped it) shows no fault to
-    find: that may happen to one of the two."""
+    """Every encoder fault on a rolling Scooter is flagged (within 0.72 s) and the wheel
+    named. A standing Scooter (a stale sample on the loaded machine may have stopped it)
+    shows no fault to find: that may happen to one of the two."""
     results = _results(campaign, "scooter")
     tested = 0
     for name in ("encoder_stuck joint_states glide_wheel_0",
@@ -162,8 +167,9 @@ def test_a_stuck_or_slipping_glide_wheel_encoder_is_flagged_and_named(campaign):
         if result["speed_at_onset_mps"] <= RECOVERED_SPEED_MPS["scooter"]:
             continue
         tested += 1
-        assert result["detected_after_s"] is not None, result
+        assert result["detected_after_s"] <= ENCODER_FLAG_LIMIT_S, result
         assert result["named_the_wheel"], result
+        assert result["peak_deceleration_mps2"] <= result["deceleration_bar_mps2"], result
     assert tested >= 1, results
 
 

@@ -49,8 +49,11 @@ def _series(speed_profile, modes, *, truth_lag_s=0.3):
     stamps = np.arange(len(speed_profile)) * 0.02
     state = np.column_stack([stamps, speed_profile, modes])
     truth_speed = np.interp(stamps - truth_lag_s, stamps, speed_profile, left=speed_profile[0])
+    # (driving along x: the position is the travelled distance)
+    truth_x = np.concatenate([[0.0], np.cumsum(truth_speed[:-1] * np.diff(stamps))])
     return RunSeries(state=state, reasons=["x"] * len(stamps),
-                     truth=np.column_stack([stamps, truth_speed]),
+                     truth=np.column_stack([stamps, truth_speed, truth_x,
+                                            np.zeros_like(stamps)]),
                      cmd_vel=stamps[:, None], wheel_commands=stamps[:, None], diagnostics=[],
                      events=[])
 
@@ -86,7 +89,40 @@ def test_a_prompt_stop_within_the_bound_with_recovery_is_survived():
     result = _judge(_braking_run(2.0, detect_after_s=0.02, deceleration=1.2))
     assert result["detected_after_s"] == pytest.approx(0.02, abs=1e-6)
     assert result["stopped_after_s"] <= result["stop_bound_s"]
+    # The stop braked at a_max on ground truth: its 50 ms peak is a_max, within 1.1 x.
+    a_max = ControllerParameters().max_deceleration_mps2
+    assert result["peak_deceleration_mps2"] == pytest.approx(a_max, rel=0.05)
+    assert result["deceleration_bar_mps2"] == pytest.approx(1.1 * a_max)
     assert survived(result)
+
+
+def test_a_stop_braking_harder_than_1_1_a_max_is_not_survived():
+    # Prompt, within every time bound, recovered: only the deceleration is too hard.
+    result = _judge(_braking_run(2.0, detect_after_s=0.02, deceleration=1.5))
+    assert result["stopped_after_s"] <= result["stop_bound_s"]
+    assert result["peak_deceleration_mps2"] > result["deceleration_bar_mps2"]
+    assert not survived(result)
+    assert not campaign_tool.braked_within_bar({})   # no figure: no pass
+
+
+STUCK_ENCODER = Fault(at_s=2.0, kind=FaultKind.ENCODER_STUCK, topic="joint_states",
+                      joint="glide_wheel_0", duration_s=1.5)
+
+
+def _encoder_result(flagged_after_s):
+    series = _braking_run(9.0, detect_after_s=0.0, deceleration=1.0)   # rolls at 0.8 m/s
+    series.diagnostics = [(STUCK_ENCODER.at_s + flagged_after_s, "epc_ros/odometry", 2, "",
+                           {"wheel_fault": "True", "suspect_wheel": "0"})]
+    return campaign_tool._encoder_fault_result(STUCK_ENCODER, series, 6.0, 1.2)
+
+
+def test_an_encoder_fault_is_survived_when_flagged_and_named_within_0_72_s():
+    result = _encoder_result(0.5)
+    assert result["detected_after_s"] == pytest.approx(0.5)
+    assert result["named_the_wheel"]
+    assert result["peak_deceleration_mps2"] == pytest.approx(0.0, abs=1e-9)  # rolling on
+    assert survived(result)
+    assert not survived(_encoder_result(campaign_tool.ENCODER_FLAG_LIMIT_S + 0.05))
 
 
 @pytest.mark.parametrize(("arguments", "why"), [
@@ -110,6 +146,7 @@ def test_the_figures_table_and_the_readme_block():
          "rejected_samples": 10})
     assert "2 of 2 injected faults survived" in table
     assert "| wheelchair | nan odom | 2/2 | 0.80 |" in table
+    assert "| 1.20 / 1.32 |" in table   # peak deceleration, max / 1.1 a_max
     assert "| SIGKILL | 1 | 100 | 3 | 0 | 0/1 |" in table
     readme = f"# x\n{BEGIN}\nold\n{END}\nrest\n"
     assert update_readme(readme, table) == f"# x\n{BEGIN}\n{table}{END}\nrest\n"
