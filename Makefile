@@ -6,7 +6,7 @@ NP_VENV := $(ROOT)/.venv-np126
 WITH_ENV := $(ROOT)/tools/with_env.sh
 PYTEST_ARGS ?=
 
-.PHONY: setup sim test test-parts test-main test-np126 bench soak faults msgs-package clean
+.PHONY: setup sim test test-parts test-main test-np126 bench soak faults scenarios msgs-package clean
 
 setup:
 	@bash $(ROOT)/tools/setup_env.sh
@@ -55,6 +55,11 @@ soak: setup
 # and README's Safety figures. FAULTS_ARGS="--repeat 5" or "--only wheelchair".
 faults: setup
 	cd $(ROOT) && $(WITH_ENV) $(VENV)/bin/epc-ros faults --readme $(FAULTS_ARGS)
+
+# Every bundled scenario once, lockstep (~10 min): verdict and peak 50 ms deceleration vs
+# 1.1 x a_max in scenarios/results.{md,json} (committed). SCENARIOS_ARGS="--only NAME".
+scenarios: setup
+	cd $(ROOT) && $(WITH_ENV) $(VENV)/bin/epc-ros scenarios $(SCENARIOS_ARGS)
 
 # On a ROS machine: make msgs-package WS=~/ws  (writes $(WS)/src/epc_ros_msgs; stdlib python3 only)
 msgs-package:

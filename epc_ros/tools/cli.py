@@ -45,6 +45,9 @@ SUBCOMMANDS: Dict[str, Subcommand] = {
     'faults': Subcommand('epc_ros.tools.faults:main',
                          'inject faults into the running graph; stop times and recorder losses '
                          '(README Safety figures)'),
+    'scenarios': Subcommand('epc_ros.tools.scenarios:main',
+                            'run every bundled scenario (lockstep); verdicts and peak '
+                            'decelerations in scenarios/results.md'),
     'learn-path': Subcommand('epc_ros.tools.learn_path:main',
                              'turn the trajectory driven in a bag into a guiding path YAML'),
     'identify': Subcommand('epc_ros.tools.identify:main',

@@ -325,8 +325,11 @@ def run_scenario(scenario_file: Path, run_dir: Path, **options) -> dict:
 def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
                       plot: bool = True, timeout_s: float | None = None,
                       on_started=None, analyse: bool = True, ros_args=None,
-                      extra_nodes=None) -> dict:
+                      extra_nodes=None, force_lockstep: bool = False) -> dict:
     """Run one scenario; returns the summary (also written to run_dir/summary.json).
+
+    It runs in real time when ``realtime`` or the scenario asks for it, unless
+    ``force_lockstep`` (`make scenarios`: every bundled scenario, deterministic).
 
     ``on_started(graph)``, if given, is called once every node is up (fault injection).
     ``analyse=False`` skips reading the bag back (benchmarks): the summary then has the run's
@@ -341,7 +344,7 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
     from epc_ros.tools.run_report import summarize_run
 
     scenario = load_scenario(scenario_file)
-    realtime = realtime or scenario.realtime
+    realtime = (realtime or scenario.realtime) and not force_lockstep
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "path.yaml").write_text(path_to_yaml(scenario.path))
     document = node_parameters(scenario, scenario_file, run_dir, realtime)
