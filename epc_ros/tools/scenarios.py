@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import signal
 import sys
 import time
@@ -130,6 +131,7 @@ def main(argv: list[str], prog: str = "epc-ros scenarios") -> int:
         if options.only and name not in options.only:
             continue
         run_dir = (options.out / "runs" / name).resolve()
+        shutil.rmtree(run_dir, ignore_errors=True)   # a fresh bag each time
         print(f"{prog}: {name} -> {run_dir}", flush=True)
         scenario = load_scenario(scenario_file)
         try:

@@ -237,10 +237,12 @@ def _final_position_error(run, prefix):
     return math.hypot(run[f"{prefix}_x"][-1] - run["x"][-1], run[f"{prefix}_y"][-1] - run["y"][-1])
 
 
-def test_ideal_glide_wheels_give_the_pose_to_2_mm(guided_run):
+@pytest.mark.parametrize("which", ["guided_run", "obstacle_run"])
+def test_ideal_glide_wheels_give_the_pose_to_2_mm(which, request):
     """Ideal encoders (the default plant has 2048 counts; here 0 = exact): the steering
-    rows, whose tyres slip, no longer bias the pose (they did by 6.3 mm)."""
-    scenario, _ = guided_run
+    rows, whose tyres slip, no longer bias the pose (they did by 6.3 mm), guided or pushed
+    round the obstacle of scooter_line_obstacle."""
+    scenario, _ = request.getfixturevalue(which)
     run = run_chain(scenario, plant_params=ScooterPlantParameters(glide_encoder_counts_per_rev=0))
     assert _final_position_error(run, "odom") <= 0.002
 

@@ -94,8 +94,10 @@ sampled once per path and differenced centrally (a property of the path, not of 
 sampling the path twice per tick would cost several times the tick)."""
 
 
-SPLAY_LEAD_S = 0.03
-"""How far ahead (s) a Scooter stop predicts M's speed when it decides to splay."""
+SPLAY_LEAD_S = 0.05
+"""How far ahead (s) a Scooter stop predicts M's speed when it decides to splay. With 0.03 s
+the splay overshot at the end of scooter_hidden_paths/left_45_trial3 (the hardest push):
+1.35 m/s^2 on the 50 ms average, over 1.1 a_max; 0.05 s: 1.05 m/s^2 (`make scenarios`)."""
 SPLAY_RATE_WINDOW_S = 0.04
 """Its deceleration is the speed lost over this long (s): one tick's difference of an
 odometry speed in encoder counts (9 mm/s per 10 ms with 2048 counts) is 0.9 m/s^2 of noise."""
