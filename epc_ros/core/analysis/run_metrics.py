@@ -12,6 +12,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 __all__ = [
     "Obstacle",
@@ -119,6 +120,21 @@ def travelled_distance(x_m, y_m) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(steps)])
 
 
+def _track_samples(time_s, x_m, y_m) -> tuple[npt.NDArray[np.float64], ...]:
+    """``(t, x, y)`` as float arrays of one shape (a track's samples: s, m, m).
+
+    Raises:
+        ValueError: arrays of different shapes.
+    """
+    t = np.asarray(time_s, dtype=float)
+    x = np.asarray(x_m, dtype=float)
+    y = np.asarray(y_m, dtype=float)
+    if not (t.shape == x.shape == y.shape):
+        raise ValueError(f"time_s, x_m and y_m must have one shape, got {t.shape}, "
+                         f"{x.shape}, {y.shape}")
+    return t, x, y
+
+
 def peak_deceleration(time_s, x_m, y_m, *, window_s: float = DECELERATION_WINDOW_S) -> float:
     """The largest ``window_s`` moving average of the tracked point's deceleration (m/s^2).
 
@@ -141,12 +157,7 @@ def peak_deceleration(time_s, x_m, y_m, *, window_s: float = DECELERATION_WINDOW
     """
     if not window_s > 0.0:
         raise ValueError(f"window_s must be > 0, got {window_s!r}")
-    t = np.asarray(time_s, dtype=float)
-    x = np.asarray(x_m, dtype=float)
-    y = np.asarray(y_m, dtype=float)
-    if not (t.shape == x.shape == y.shape):
-        raise ValueError(f"time_s, x_m and y_m must have one shape, got {t.shape}, "
-                         f"{x.shape}, {y.shape}")
+    t, x, y = _track_samples(time_s, x_m, y_m)
     if t.size:
         keep = np.concatenate([[True], np.diff(t) > 0.0])
         t, x, y = t[keep], x[keep], y[keep]
@@ -212,12 +223,7 @@ def check_deceleration(time_s, x_m, y_m, max_deceleration_mps2: float, *,
     """
     if not (math.isfinite(max_deceleration_mps2) and max_deceleration_mps2 > 0.0):
         raise ValueError(f"max_deceleration_mps2 must be > 0, got {max_deceleration_mps2!r}")
-    t = np.asarray(time_s, dtype=float)
-    x = np.asarray(x_m, dtype=float)
-    y = np.asarray(y_m, dtype=float)
-    if not (t.shape == x.shape == y.shape):
-        raise ValueError(f"time_s, x_m and y_m must have one shape, got {t.shape}, "
-                         f"{x.shape}, {y.shape}")
+    t, x, y = _track_samples(time_s, x_m, y_m)
     inside = (t >= start_s) & (t < end_s)
     return DecelerationCheck(peak_deceleration(t[inside], x[inside], y[inside]),
                              float(max_deceleration_mps2))
