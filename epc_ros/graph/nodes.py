@@ -163,6 +163,7 @@ def _twist_type(is_stamped: bool) -> str:
 
 def _controller_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoints:
     node = values["node"]
+    steering: tuple[Endpoint, ...]
     if vehicle is VehicleKind.SCOOTER:
         command = Endpoint(names.STEERING_COMMAND, _STEERING_COMMAND, QosRole.COMMAND,
                            on_chain=True)
@@ -367,7 +368,8 @@ class NodeSpec:
         return len(set(self.parameters.values())) == 1
 
 
-def _same_for_every_vehicle(slots: tuple[SchemaSlot, ...]) -> dict[VehicleKind, tuple]:
+def _same_for_every_vehicle(slots: tuple[SchemaSlot, ...]
+                            ) -> dict[VehicleKind, tuple[SchemaSlot, ...]]:
     return {vehicle: slots for vehicle in VehicleKind}
 
 
