@@ -16,11 +16,11 @@ from epc_ros.tools.ros_domain import claim_domain_id
 def pytest_configure(config: pytest.Config) -> None:
     """Claim a domain before any test (or node subprocess) can create a DDS participant."""
     domain_id = claim_domain_id()
-    os.environ['ROS_DOMAIN_ID'] = str(domain_id)
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ.pop('ROS_STATIC_PEERS', None)
-    os.environ.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy; the range above replaces it
-    os.environ['PYTHONUNBUFFERED'] = '1'
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.pop("ROS_STATIC_PEERS", None)
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above replaces it
+    os.environ["PYTHONUNBUFFERED"] = "1"
     config.stash[_DOMAIN_KEY] = domain_id
 
 
@@ -29,11 +29,11 @@ _DOMAIN_KEY = pytest.StashKey[int]()
 
 def pytest_report_header(config: pytest.Config) -> str:
     """Show the run's domain in the header, for reading logs of concurrent runs."""
-    domain_id = config.stash.get(_DOMAIN_KEY, '?')
-    return f'ROS_DOMAIN_ID={domain_id} (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)'
+    domain_id = config.stash.get(_DOMAIN_KEY, "?")
+    return f"ROS_DOMAIN_ID={domain_id} (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)"
 
 
-@pytest.fixture(scope='session')
+@pytest.fixture(scope="session")
 def ros_domain_id(pytestconfig: pytest.Config) -> int:
     """This run's ROS_DOMAIN_ID (0-101), also exported in os.environ for subprocesses."""
     return pytestconfig.stash[_DOMAIN_KEY]
@@ -42,7 +42,7 @@ def ros_domain_id(pytestconfig: pytest.Config) -> int:
 @pytest.fixture
 def rclpy_context(ros_domain_id: int):
     """An initialised rclpy Context of its own (not the global one), shut down afterwards."""
-    rclpy = pytest.importorskip('rclpy')
+    rclpy = pytest.importorskip("rclpy")
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=ros_domain_id)
     try:
@@ -51,7 +51,7 @@ def rclpy_context(ros_domain_id: int):
         context.try_shutdown()
 
 
-@pytest.fixture(scope='session')
+@pytest.fixture(scope="session")
 def default_scenario_run(tmp_path_factory):
     """The default scenario run once per test session as `epc-ros sim` runs it: (dir, summary).
 
@@ -60,5 +60,5 @@ def default_scenario_run(tmp_path_factory):
     """
     from epc_ros.tools.sim import resolve_scenario, run_scenario
 
-    run_dir = tmp_path_factory.mktemp('default_scenario')
-    return run_dir, run_scenario(resolve_scenario('default'), run_dir)
+    run_dir = tmp_path_factory.mktemp("default_scenario")
+    return run_dir, run_scenario(resolve_scenario("default"), run_dir)

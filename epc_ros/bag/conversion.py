@@ -19,16 +19,16 @@ from rosbags.typesys.store import Typestore
 
 from epc_ros.bag.definitions import differing_fields
 
-__all__ = ['ConversionError', 'MessageConverter']
+__all__ = ["ConversionError", "MessageConverter"]
 
 _NUMPY_TYPES = {
-    'bool': np.bool_, 'byte': np.uint8, 'char': np.uint8, 'octet': np.uint8,
-    'int8': np.int8, 'uint8': np.uint8, 'int16': np.int16, 'uint16': np.uint16,
-    'int32': np.int32, 'uint32': np.uint32, 'int64': np.int64, 'uint64': np.uint64,
-    'float32': np.float32, 'float64': np.float64,
-    'float': np.float32, 'double': np.float64,
+    "bool": np.bool_, "byte": np.uint8, "char": np.uint8, "octet": np.uint8,
+    "int8": np.int8, "uint8": np.uint8, "int16": np.int16, "uint16": np.uint16,
+    "int32": np.int32, "uint32": np.uint32, "int64": np.int64, "uint64": np.uint64,
+    "float32": np.float32, "float64": np.float64,
+    "float": np.float32, "double": np.float64,
 }
-_STRINGS = frozenset({'string', 'wstring'})
+_STRINGS = frozenset({"string", "wstring"})
 
 
 class ConversionError(ValueError):
@@ -54,7 +54,7 @@ class MessageConverter:
             ConversionError: the installed store has no such type.
         """
         if msgtype not in target.fielddefs:
-            raise ConversionError(f'{msgtype} is not installed: nothing to convert it to')
+            raise ConversionError(f"{msgtype} is not installed: nothing to convert it to")
         self.msgtype = msgtype
         self.source = source
         self.target = target
@@ -71,14 +71,14 @@ class MessageConverter:
         try:
             message = self.source.deserialize_cdr(data, self.msgtype)
         except Exception as err:  # noqa: BLE001 - any decoding failure
-            raise ConversionError(f'a {self.msgtype} does not decode with the bag\'s '
-                                  f'definition: {err}') from err
+            raise ConversionError(f"a {self.msgtype} does not decode with the bag's "
+                                  f"definition: {err}") from err
         converted = self.convert_message(message)
         try:
             return bytes(self.target.serialize_cdr(converted, self.msgtype))
         except Exception as err:  # noqa: BLE001 - e.g. a value out of range
-            raise ConversionError(f'a {self.msgtype} does not fit the installed definition: '
-                                  f'{err}') from err
+            raise ConversionError(f"a {self.msgtype} does not fit the installed definition: "
+                                  f"{err}") from err
 
     def convert_message(self, message: Any) -> Any:
         """A rosbags message of the bag's definition as one of the installed definition."""
@@ -97,7 +97,7 @@ class MessageConverter:
                 continue
             try:
                 values[attribute] = self._value(getattr(message, normalize_fieldname(name)),
-                                                source_desc, target_desc, f'{target_type}.{name}')
+                                                source_desc, target_desc, f"{target_type}.{name}")
             except _MismatchError:
                 values[attribute] = self._default(target_desc)
         return self.target.types[target_type](**values)
@@ -119,7 +119,7 @@ class MessageConverter:
         if source_element[0] != target_element[0] or (
                 target_element[0] not in (Nodetype.BASE, Nodetype.NAME)):
             raise _MismatchError
-        items = [self._value(item, source_element, target_element, f'{path}[]')
+        items = [self._value(item, source_element, target_element, f"{path}[]")
                  for item in value]
         if target_kind == Nodetype.ARRAY:
             length = target_detail[1]
@@ -130,9 +130,9 @@ class MessageConverter:
     def _default(self, desc) -> Any:
         kind, detail = desc
         if kind == Nodetype.BASE:
-            return '' if detail[0] in _STRINGS else _NUMPY_TYPES[detail[0]](0).item()
+            return "" if detail[0] in _STRINGS else _NUMPY_TYPES[detail[0]](0).item()
         if kind == Nodetype.NAME:
-            return self._message(None, '', detail)
+            return self._message(None, "", detail)
         element = detail[0]
         count = detail[1] if kind == Nodetype.ARRAY else 0
         return self._sequence([self._default(element) for _ in range(count)], element)
@@ -157,9 +157,9 @@ def _cast(value: Any, source_type: str, target_type: str, path: str) -> Any:
         return bool(value)
     if np.issubdtype(numpy_type, np.integer):
         if isinstance(value, float) and not float(value).is_integer():
-            raise ConversionError(f'{path}: {value!r} is not an integer ({target_type})')
+            raise ConversionError(f"{path}: {value!r} is not an integer ({target_type})")
         limits = np.iinfo(numpy_type)
         if not limits.min <= int(value) <= limits.max:
-            raise ConversionError(f'{path}: {value!r} does not fit {target_type}')
+            raise ConversionError(f"{path}: {value!r} does not fit {target_type}")
         return int(value)
     return float(value)

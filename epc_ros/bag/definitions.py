@@ -21,8 +21,8 @@ from rosbags.interfaces import Nodetype
 from rosbags.typesys import get_types_from_idl, get_types_from_msg
 from rosbags.typesys.store import Typestore
 
-__all__ = ['BagTypes', 'bag_typestore', 'differing_fields', 'parse_definition',
-           'same_structure']
+__all__ = ["BagTypes", "bag_typestore", "differing_fields", "parse_definition",
+           "same_structure"]
 
 DefinitionFormat = str
 """'msg' (ros2msg) or 'idl' (ros2idl)."""
@@ -55,13 +55,13 @@ def parse_definition(msgtype: str, definition_format: DefinitionFormat,
         ValueError: unknown format or a definition that does not parse (names the type).
     """
     try:
-        if definition_format == 'msg':
+        if definition_format == "msg":
             return MappingProxyType(dict(get_types_from_msg(text, msgtype)))
-        if definition_format == 'idl':
+        if definition_format == "idl":
             return MappingProxyType(dict(get_types_from_idl(text)))
     except Exception as err:  # noqa: BLE001 - the parser raises several kinds
-        raise ValueError(f'definition of {msgtype} does not parse: {err}') from err
-    raise ValueError(f'definition of {msgtype} has unknown format {definition_format!r}')
+        raise ValueError(f"definition of {msgtype} does not parse: {err}") from err
+    raise ValueError(f"definition of {msgtype} has unknown format {definition_format!r}")
 
 
 def bag_typestore(definitions: Mapping[str, tuple[DefinitionFormat, str]],
@@ -126,39 +126,39 @@ def differing_fields(source: Typestore, target: Typestore, msgtype: str, *,
             return
         seen.add((source_type, target_type))
         if target_type not in target.fielddefs:
-            found.append(f'{prefix or target_type}: not installed')
+            found.append(f"{prefix or target_type}: not installed")
             return
         if source_type not in source.fielddefs:
-            found.append(f'{prefix or source_type}: not in the bag')
+            found.append(f"{prefix or source_type}: not in the bag")
             return
         source_fields = dict(source.fielddefs[source_type][1])
         target_fields = dict(target.fielddefs[target_type][1])
         if list(source_fields) != list(target_fields):
             for name in source_fields.keys() - target_fields.keys():
-                found.append(f'{prefix}{name}: only in bag')
+                found.append(f"{prefix}{name}: only in bag")
             for name in target_fields.keys() - source_fields.keys():
-                found.append(f'{prefix}{name}: only installed')
+                found.append(f"{prefix}{name}: only installed")
             if source_fields.keys() == target_fields.keys():
-                found.append(f'{prefix or source_type}: fields in another order')
+                found.append(f"{prefix or source_type}: fields in another order")
         for name in source_fields.keys() & target_fields.keys():
-            compare_desc(source_fields[name], target_fields[name], f'{prefix}{name}')
+            compare_desc(source_fields[name], target_fields[name], f"{prefix}{name}")
 
     def compare_desc(source_desc, target_desc, path: str) -> None:
         source_kind, source_detail = source_desc
         target_kind, target_detail = target_desc
         if source_kind != target_kind:
-            found.append(f'{path}: {describe(source_desc)} -> {describe(target_desc)}')
+            found.append(f"{path}: {describe(source_desc)} -> {describe(target_desc)}")
         elif source_kind == Nodetype.BASE:
             if source_detail != target_detail:
-                found.append(f'{path}: {describe(source_desc)} -> {describe(target_desc)}')
+                found.append(f"{path}: {describe(source_desc)} -> {describe(target_desc)}")
         elif source_kind == Nodetype.NAME:
-            compare(source_detail, target_detail, f'{path}.')
+            compare(source_detail, target_detail, f"{path}.")
         else:  # ARRAY or SEQUENCE: (element, length or bound)
             if source_detail[1] != target_detail[1]:
-                found.append(f'{path}: {describe(source_desc)} -> {describe(target_desc)}')
-            compare_desc(source_detail[0], target_detail[0], f'{path}[]')
+                found.append(f"{path}: {describe(source_desc)} -> {describe(target_desc)}")
+            compare_desc(source_detail[0], target_detail[0], f"{path}[]")
 
-    compare(msgtype, msgtype, '')
+    compare(msgtype, msgtype, "")
     return sorted(found)[:limit]
 
 
@@ -167,10 +167,10 @@ def describe(desc) -> str:
     kind, detail = desc
     if kind == Nodetype.BASE:
         name, bound = detail
-        return f'{name}<={bound}' if bound else name
+        return f"{name}<={bound}" if bound else name
     if kind == Nodetype.NAME:
         return detail
     element, count = detail
     if kind == Nodetype.ARRAY:
-        return f'{describe(element)}[{count}]'
-    return f'{describe(element)}[<={count}]' if count else f'{describe(element)}[]'
+        return f"{describe(element)}[{count}]"
+    return f"{describe(element)}[<={count}]" if count else f"{describe(element)}[]"

@@ -31,35 +31,35 @@ from rosbags.interfaces import (
 from rosbags.rosbag2.metadata import parse_qos
 
 __all__ = [
-    'METADATA_FILENAME',
-    'METADATA_KEY',
-    'METADATA_RECORD_KEY',
-    'METADATA_RECORD_NAME',
-    'METADATA_VERSION',
-    'NO_MESSAGES_START_NS',
-    'FileSummary',
-    'TopicSummary',
-    'bag_metadata',
-    'metadata_document',
-    'metadata_text',
-    'serialized_metadata',
-    'default_qos',
-    'dump_qos_list',
-    'dump_qos_string',
-    'parse_qos_profiles',
-    'read_metadata',
-    'write_metadata',
-    'write_text_atomically',
+    "METADATA_FILENAME",
+    "METADATA_KEY",
+    "METADATA_RECORD_KEY",
+    "METADATA_RECORD_NAME",
+    "METADATA_VERSION",
+    "NO_MESSAGES_START_NS",
+    "FileSummary",
+    "TopicSummary",
+    "bag_metadata",
+    "metadata_document",
+    "metadata_text",
+    "serialized_metadata",
+    "default_qos",
+    "dump_qos_list",
+    "dump_qos_string",
+    "parse_qos_profiles",
+    "read_metadata",
+    "write_metadata",
+    "write_text_atomically",
 ]
 
-METADATA_FILENAME = 'metadata.yaml'
-METADATA_KEY = 'rosbag2_bagfile_information'
+METADATA_FILENAME = "metadata.yaml"
+METADATA_KEY = "rosbag2_bagfile_information"
 """metadata.yaml's top-level key, whose value is the bag's information map."""
-METADATA_RECORD_NAME = 'rosbag2'
-METADATA_RECORD_KEY = 'serialized_metadata'
+METADATA_RECORD_NAME = "rosbag2"
+METADATA_RECORD_KEY = "serialized_metadata"
 """The MCAP Metadata record (name, key) holding the bare information map as YAML."""
 METADATA_VERSION = 9
-ROS_DISTRO = 'jazzy'
+ROS_DISTRO = "jazzy"
 NO_MESSAGES_START_NS = 2**63 - 1
 """starting_time of a bag or file without messages (rosbag2 starts from time_point::max())."""
 
@@ -82,18 +82,18 @@ def dump_qos_list(profiles: Iterable[Qos]) -> list[dict[str, Any]]:
     """Profiles as metadata.yaml v9 holds them: maps with lower-case enum names."""
     return [
         {
-            'history': qos.history.name.lower(),
-            'depth': int(qos.depth),
-            'reliability': qos.reliability.name.lower(),
-            'durability': qos.durability.name.lower(),
-            'deadline': {'sec': int(qos.deadline.sec), 'nsec': int(qos.deadline.nsec)},
-            'lifespan': {'sec': int(qos.lifespan.sec), 'nsec': int(qos.lifespan.nsec)},
-            'liveliness': qos.liveliness.name.lower(),
-            'liveliness_lease_duration': {
-                'sec': int(qos.liveliness_lease_duration.sec),
-                'nsec': int(qos.liveliness_lease_duration.nsec),
+            "history": qos.history.name.lower(),
+            "depth": int(qos.depth),
+            "reliability": qos.reliability.name.lower(),
+            "durability": qos.durability.name.lower(),
+            "deadline": {"sec": int(qos.deadline.sec), "nsec": int(qos.deadline.nsec)},
+            "lifespan": {"sec": int(qos.lifespan.sec), "nsec": int(qos.lifespan.nsec)},
+            "liveliness": qos.liveliness.name.lower(),
+            "liveliness_lease_duration": {
+                "sec": int(qos.liveliness_lease_duration.sec),
+                "nsec": int(qos.liveliness_lease_duration.nsec),
             },
-            'avoid_ros_namespace_conventions': bool(qos.avoid_ros_namespace_conventions),
+            "avoid_ros_namespace_conventions": bool(qos.avoid_ros_namespace_conventions),
         }
         for qos in profiles
     ]
@@ -103,7 +103,7 @@ def dump_qos_string(profiles: Iterable[Qos]) -> str:
     """Profiles as an MCAP channel's ``offered_qos_profiles`` string (YAML, v9 enums)."""
     dumped = dump_qos_list(profiles)
     if not dumped:
-        return ''
+        return ""
     return yaml.safe_dump(dumped, sort_keys=False, default_flow_style=False).strip()
 
 
@@ -122,8 +122,8 @@ class TopicSummary:
     msgtype: str
     message_count: int
     offered_qos_profiles: tuple[Qos, ...] = ()
-    type_description_hash: str = ''
-    serialization_format: str = 'cdr'
+    type_description_hash: str = ""
+    serialization_format: str = "cdr"
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,7 +141,7 @@ def bag_metadata(
     topics: Sequence[TopicSummary],
     files: Sequence[FileSummary],
     *,
-    storage_identifier: str = 'mcap',
+    storage_identifier: str = "mcap",
     custom_data: Mapping[str, str] | None = None,
 ) -> dict[str, Any]:
     """The bag's information map (``{'version': 9, ...}``, bare: see metadata_document)."""
@@ -153,38 +153,38 @@ def bag_metadata(
     else:
         start_ns, duration_ns = NO_MESSAGES_START_NS, 0
     information = {
-        'version': METADATA_VERSION,
-        'storage_identifier': storage_identifier,
-        'duration': {'nanoseconds': int(duration_ns)},
-        'starting_time': {'nanoseconds_since_epoch': int(start_ns)},
-        'message_count': int(sum(f.message_count for f in files)),
-        'topics_with_message_count': [
+        "version": METADATA_VERSION,
+        "storage_identifier": storage_identifier,
+        "duration": {"nanoseconds": int(duration_ns)},
+        "starting_time": {"nanoseconds_since_epoch": int(start_ns)},
+        "message_count": int(sum(f.message_count for f in files)),
+        "topics_with_message_count": [
             {
-                'topic_metadata': {
-                    'name': topic.name,
-                    'type': topic.msgtype,
-                    'serialization_format': topic.serialization_format,
-                    'offered_qos_profiles': dump_qos_list(topic.offered_qos_profiles),
-                    'type_description_hash': topic.type_description_hash,
+                "topic_metadata": {
+                    "name": topic.name,
+                    "type": topic.msgtype,
+                    "serialization_format": topic.serialization_format,
+                    "offered_qos_profiles": dump_qos_list(topic.offered_qos_profiles),
+                    "type_description_hash": topic.type_description_hash,
                 },
-                'message_count': int(topic.message_count),
+                "message_count": int(topic.message_count),
             }
             for topic in topics
         ],
-        'compression_format': '',
-        'compression_mode': '',
-        'relative_file_paths': [f.path for f in files],
-        'files': [
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": [f.path for f in files],
+        "files": [
             {
-                'path': f.path,
-                'starting_time': {'nanoseconds_since_epoch': int(f.start_ns)},
-                'duration': {'nanoseconds': int(f.duration_ns)},
-                'message_count': int(f.message_count),
+                "path": f.path,
+                "starting_time": {"nanoseconds_since_epoch": int(f.start_ns)},
+                "duration": {"nanoseconds": int(f.duration_ns)},
+                "message_count": int(f.message_count),
             }
             for f in files
         ],
-        'custom_data': dict(custom_data) if custom_data else None,
-        'ros_distro': ROS_DISTRO,
+        "custom_data": dict(custom_data) if custom_data else None,
+        "ros_distro": ROS_DISTRO,
     }
     return information
 
@@ -214,8 +214,8 @@ def write_text_atomically(path: Path, text: str) -> None:
     """Write `text` to `path` so a reader sees the old or the new file, never half of one:
     write a temporary file beside it, fsync it, rename it over `path`, fsync the directory."""
     path = Path(path)
-    tmp = path.with_name(f'.{path.name}.tmp')
-    with open(tmp, 'w', encoding='utf-8') as handle:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", encoding="utf-8") as handle:
         handle.write(text)
         handle.flush()
         os.fsync(handle.fileno())
@@ -242,11 +242,11 @@ def read_metadata(bag_dir: Path) -> dict[str, Any] | None:
     if not path.is_file():
         return None
     try:
-        document = yaml.safe_load(path.read_text(encoding='utf-8'))
+        document = yaml.safe_load(path.read_text(encoding="utf-8"))
     except yaml.YAMLError as err:
-        raise ValueError(f'{path}: not valid YAML: {err}') from err
+        raise ValueError(f"{path}: not valid YAML: {err}") from err
     if not isinstance(document, dict) or not isinstance(document.get(METADATA_KEY), dict):
-        raise ValueError(f'{path}: no {METADATA_KEY} map')
+        raise ValueError(f"{path}: no {METADATA_KEY} map")
     return document[METADATA_KEY]
 
 

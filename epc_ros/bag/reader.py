@@ -59,27 +59,27 @@ from epc_ros.bag.metadata import (
 from epc_ros.bag.typestore import typestore as project_typestore
 
 __all__ = [
-    'BagMessage',
-    'BagReadError',
-    'BagReader',
-    'DamageReport',
-    'FileRepair',
-    'McapScanner',
-    'RepairReport',
-    'TopicInfo',
-    'read_messages',
-    'repair',
-    'storage_files',
+    "BagMessage",
+    "BagReadError",
+    "BagReader",
+    "DamageReport",
+    "FileRepair",
+    "McapScanner",
+    "RepairReport",
+    "TopicInfo",
+    "read_messages",
+    "repair",
+    "storage_files",
 ]
 
-MCAP_MAGIC = b'\x89MCAP0\r\n'
-ZSTD_MAGIC = b'\x28\xb5\x2f\xfd'
-ZSTD_SUFFIX = '.zstd'
-STORAGE_SUFFIXES = ('.mcap', '.db3', '.mcap.zstd', '.db3.zstd')
-SERIALIZATION_FORMAT = 'cdr'
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+ZSTD_MAGIC = b"\x28\xb5\x2f\xfd"
+ZSTD_SUFFIX = ".zstd"
+STORAGE_SUFFIXES = (".mcap", ".db3", ".mcap.zstd", ".db3.zstd")
+SERIALIZATION_FORMAT = "cdr"
 """The one message serialization this reader decodes (rosbag2's default, ROS 2's wire format)."""
 _VALID_OPCODES = frozenset(int(op) for op in Opcode)
-_SPLIT_INDEX = re.compile(r'_(\d+)$')
+_SPLIT_INDEX = re.compile(r"_(\d+)$")
 
 
 class BagReadError(Exception):
@@ -95,7 +95,7 @@ class DamageReport:
     reason: str
 
     def __str__(self) -> str:
-        return f'{self.path}: {self.reason} at byte {self.offset}'
+        return f"{self.path}: {self.reason} at byte {self.offset}"
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,15 +134,15 @@ class McapScanner:
         self.complete = False
         self.damage: DamageReport | None = None
         self.valid_end = 0
-        self.profile = ''
+        self.profile = ""
 
     def records(self) -> Iterator[Schema | Channel | Message | Metadata]:
         """The file's records in file order (see the class docstring)."""
-        with open(self.path, 'rb') as handle:
+        with open(self.path, "rb") as handle:
             size = os.fstat(handle.fileno()).st_size
             magic = handle.read(len(MCAP_MAGIC))
             if magic != MCAP_MAGIC:
-                reason = 'empty file' if not magic else 'not an MCAP file (bad magic)'
+                reason = "empty file" if not magic else "not an MCAP file (bad magic)"
                 self.damage = DamageReport(self.path, 0, reason)
                 return
             offset = self.valid_end = len(MCAP_MAGIC)
@@ -150,15 +150,15 @@ class McapScanner:
             while True:
                 head = handle.read(9)
                 if len(head) < 9:
-                    self._stop(offset, 'file ends without an MCAP footer (truncated)')
+                    self._stop(offset, "file ends without an MCAP footer (truncated)")
                     return
-                opcode, length = struct.unpack('<BQ', head)
+                opcode, length = struct.unpack("<BQ", head)
                 if opcode not in _VALID_OPCODES:
-                    self._stop(offset, f'invalid record opcode 0x{opcode:02x}')
+                    self._stop(offset, f"invalid record opcode 0x{opcode:02x}")
                     return
                 if offset + 9 + length > size:
-                    self._stop(offset, f'record 0x{opcode:02x} of {length} bytes is cut off '
-                               '(truncated)')
+                    self._stop(offset, f"record 0x{opcode:02x} of {length} bytes is cut off "
+                               "(truncated)")
                     return
                 body = handle.read(length)
                 try:
@@ -167,7 +167,7 @@ class McapScanner:
                     self._stop(offset, str(err))
                     return
                 except Exception as err:  # noqa: BLE001 - any parse failure is damage
-                    self._stop(offset, f'corrupt record 0x{opcode:02x}: {err}')
+                    self._stop(offset, f"corrupt record 0x{opcode:02x}: {err}")
                     return
                 offset += 9 + length
                 self.valid_end = offset
@@ -176,7 +176,7 @@ class McapScanner:
                 if opcode == Opcode.FOOTER:
                     self.complete = handle.read(len(MCAP_MAGIC)) == MCAP_MAGIC
                     if not self.complete:
-                        self._stop(offset, 'footer without closing magic')
+                        self._stop(offset, "footer without closing magic")
                     return
 
     def _parse(self, opcode: int, body: bytes, length: int, in_summary: bool):
@@ -196,7 +196,7 @@ class McapScanner:
             try:
                 inner = breakup_chunk(chunk, validate_crc=True)
             except Exception as err:  # noqa: BLE001 - decompression or CRC failure
-                raise _CorruptChunkError(f'corrupt chunk ({type(err).__name__}: {err})') from err
+                raise _CorruptChunkError(f"corrupt chunk ({type(err).__name__}: {err})") from err
             yield from inner
         elif opcode == Opcode.FOOTER:
             Footer.read(stream)
@@ -212,14 +212,14 @@ class _CorruptChunkError(Exception):
 def _check_serialization_format(path: Path, topic: str, serialization_format: str) -> None:
     """Refuse a topic whose messages are not CDR (the only format decoded and replayed)."""
     if serialization_format != SERIALIZATION_FORMAT:
-        raise BagReadError(f'{path}: topic {topic} has serialization_format '
-                           f'{serialization_format!r}; only {SERIALIZATION_FORMAT!r} can be read')
+        raise BagReadError(f"{path}: topic {topic} has serialization_format "
+                           f"{serialization_format!r}; only {SERIALIZATION_FORMAT!r} can be read")
 
 
 def _is_intact_mcap(path: Path) -> bool:
     """Whether the file ends with a footer and its closing magic (a finished MCAP file)."""
     try:
-        with open(path, 'rb') as handle:
+        with open(path, "rb") as handle:
             size = os.fstat(handle.fileno()).st_size
             if size < 8 + 9 + 20 + 8 + 8:
                 return False
@@ -241,9 +241,9 @@ def storage_files(bag: os.PathLike | str) -> list[Path]:
     if path.is_file():
         return [path]
     if not path.is_dir():
-        raise BagReadError(f'{path}: no such bag (neither a directory nor a file)')
+        raise BagReadError(f"{path}: no such bag (neither a directory nor a file)")
     files = [p for p in path.iterdir()
-             if p.is_file() and storage_kind(p) and not p.name.startswith('.')]
+             if p.is_file() and storage_kind(p) and not p.name.startswith(".")]
 
     def order(file: Path) -> tuple[int, str]:
         match = _SPLIT_INDEX.search(file.name[: -len(storage_kind(file))])
@@ -254,7 +254,7 @@ def storage_files(bag: os.PathLike | str) -> list[Path]:
 
 def storage_kind(path: Path) -> str:
     """The storage suffix of a file ('.mcap', '.db3', '.mcap.zstd', '.db3.zstd'), or ''."""
-    return next((suffix for suffix in STORAGE_SUFFIXES if path.name.endswith(suffix)), '')
+    return next((suffix for suffix in STORAGE_SUFFIXES if path.name.endswith(suffix)), "")
 
 
 def decompress_message(data: bytes) -> bytes:
@@ -272,9 +272,9 @@ def decompress_message(data: bytes) -> bytes:
     try:
         message = decompressor.decompress(data)
     except zstandard.ZstdError as err:
-        raise BagReadError(f'a zstd-compressed message does not decompress: {err}') from err
+        raise BagReadError(f"a zstd-compressed message does not decompress: {err}") from err
     if not decompressor.eof:
-        raise BagReadError('a zstd-compressed message does not decompress: the frame is cut off')
+        raise BagReadError("a zstd-compressed message does not decompress: the frame is cut off")
     return message
 
 
@@ -286,11 +286,11 @@ def decompress_file(path: Path, directory: Path) -> Path:
     """
     target = Path(directory) / path.name.removesuffix(ZSTD_SUFFIX)
     try:
-        with open(path, 'rb') as source, open(target, 'wb') as copy:
+        with open(path, "rb") as source, open(target, "wb") as copy:
             reader = zstandard.ZstdDecompressor().stream_reader(source, read_across_frames=True)
             shutil.copyfileobj(reader, copy, length=1 << 20)
     except zstandard.ZstdError as err:
-        raise BagReadError(f'{path}: cannot decompress this zstd file: {err}') from err
+        raise BagReadError(f"{path}: cannot decompress this zstd file: {err}") from err
     return target
 
 
@@ -440,12 +440,12 @@ class BagReader:
         """
         store = self.typestore
         if msgtype not in store.fielddefs:
-            raise BagReadError(f'{self.path}: no definition of message type {msgtype!r} in '
-                               'the bag or the typestore')
+            raise BagReadError(f"{self.path}: no definition of message type {msgtype!r} in "
+                               "the bag or the typestore")
         try:
             return store.deserialize_cdr(data, msgtype)
         except Exception as err:
-            raise BagReadError(f'{self.path}: cannot deserialize a {msgtype}: {err}') from err
+            raise BagReadError(f"{self.path}: cannot deserialize a {msgtype}: {err}") from err
 
     def messages(
         self,
@@ -464,7 +464,7 @@ class BagReader:
             deserialize: also deserialize each message (else ``message`` is None).
         """
         if not self._is_open:
-            raise BagReadError(f'{self.path}: messages() before open()')
+            raise BagReadError(f"{self.path}: messages() before open()")
         wanted = None if topics is None else set(topics)
         types = {name: info.msgtype for name, info in self._topics.items()}
         streams = [self._source_messages(s, wanted, start_ns, stop_ns) for s in self._sources]
@@ -472,7 +472,7 @@ class BagReader:
             try:
                 data = decompress_message(data)
             except BagReadError as err:
-                raise BagReadError(f'{self.path}: {topic} at {log_time_ns} ns: {err}') from err
+                raise BagReadError(f"{self.path}: {topic} at {log_time_ns} ns: {err}") from err
             msgtype = types[topic]
             message = self.deserialize(data, msgtype) if deserialize else None
             yield BagMessage(topic, msgtype, log_time_ns, data, message)
@@ -482,10 +482,10 @@ class BagReader:
         storage_path = path
         if path.name.endswith(ZSTD_SUFFIX):
             if self._decompressed is None:
-                self._decompressed = tempfile.TemporaryDirectory(prefix='epc_ros_bag_')
+                self._decompressed = tempfile.TemporaryDirectory(prefix="epc_ros_bag_")
             storage_path = decompress_file(path, Path(self._decompressed.name))
         source = _Source(path, storage_path)
-        is_mcap = storage_path.suffix == '.mcap'
+        is_mcap = storage_path.suffix == ".mcap"
         if is_mcap and not _is_intact_mcap(storage_path):
             self._scan_damaged(source)
             return source
@@ -496,17 +496,17 @@ class BagReader:
             if is_mcap:
                 self._scan_damaged(source)
                 return source
-            raise BagReadError(f'{path}: cannot read this storage file: {err}') from err
+            raise BagReadError(f"{path}: cannot read this storage file: {err}") from err
         source.reader = reader
         for connection in reader.connections:
             _check_serialization_format(
-                path, connection.topic, getattr(connection.ext, 'serialization_format', 'cdr'))
+                path, connection.topic, getattr(connection.ext, "serialization_format", "cdr"))
             entry = source.topics.setdefault(
                 connection.topic, [connection.msgtype, 0, tuple(
-                    getattr(connection.ext, 'offered_qos_profiles', ()) or ())])
+                    getattr(connection.ext, "offered_qos_profiles", ()) or ())])
             entry[1] += connection.msgcount
             if connection.msgdef.format != MessageDefinitionFormat.NONE:
-                fmt = 'msg' if connection.msgdef.format == MessageDefinitionFormat.MSG else 'idl'
+                fmt = "msg" if connection.msgdef.format == MessageDefinitionFormat.MSG else "idl"
                 source.definitions.setdefault(connection.msgtype, (fmt, connection.msgdef.data))
         source.message_count = reader.message_count
         if reader.message_count:
@@ -526,21 +526,21 @@ class BagReader:
                 _check_serialization_format(source.path, record.topic, record.message_encoding)
                 channels[record.id] = record
                 schema = schemas.get(record.schema_id)
-                msgtype = schema.name if schema else ''
+                msgtype = schema.name if schema else ""
                 if record.topic not in source.topics:
-                    qos = parse_qos_profiles(record.metadata.get('offered_qos_profiles', ''))
+                    qos = parse_qos_profiles(record.metadata.get("offered_qos_profiles", ""))
                     source.topics[record.topic] = [msgtype, 0, tuple(qos)]
-                if schema and schema.encoding == 'ros2msg' and schema.data:
-                    source.definitions.setdefault(msgtype, ('msg', schema.data.decode()))
+                if schema and schema.encoding == "ros2msg" and schema.data:
+                    source.definitions.setdefault(msgtype, ("msg", schema.data.decode()))
             elif isinstance(record, Message):
                 channel = channels.get(record.channel_id)
                 if channel is None:
                     continue
                 messages.append((record.log_time, channel.topic, record.data))
                 source.topics[channel.topic][1] += 1
-        damage = scanner.damage or DamageReport(source.path, scanner.valid_end, 'damaged')
+        damage = scanner.damage or DamageReport(source.path, scanner.valid_end, "damaged")
         if self.strict:
-            raise BagReadError(f'{damage}; {len(messages)} messages before it are readable '
+            raise BagReadError(f"{damage}; {len(messages)} messages before it are readable "
                                f"(run 'epc-ros bag repair')")
         self.damage.append(damage)
         messages.sort(key=lambda item: item[0])
@@ -552,16 +552,16 @@ class BagReader:
     def _merge_topics(self, metadata: dict | None) -> dict[str, TopicInfo]:
         recorded_qos: dict[str, tuple[Qos, ...]] = {}
         if metadata:
-            for entry in metadata.get('topics_with_message_count') or ():
-                topic = entry.get('topic_metadata') or {}
+            for entry in metadata.get("topics_with_message_count") or ():
+                topic = entry.get("topic_metadata") or {}
                 try:
-                    qos = tuple(parse_qos_profiles(topic.get('offered_qos_profiles')))
+                    qos = tuple(parse_qos_profiles(topic.get("offered_qos_profiles")))
                 except Exception:  # noqa: BLE001 - stale metadata is advisory only
                     qos = ()
-                if topic.get('name'):
-                    recorded_qos[topic['name']] = qos
-                    _check_serialization_format(self.path / 'metadata.yaml', topic['name'],
-                                                topic.get('serialization_format', 'cdr'))
+                if topic.get("name"):
+                    recorded_qos[topic["name"]] = qos
+                    _check_serialization_format(self.path / "metadata.yaml", topic["name"],
+                                                topic.get("serialization_format", "cdr"))
         merged: dict[str, list[Any]] = {}
         for source in self._sources:
             for name, (msgtype, count, qos) in source.topics.items():
@@ -606,7 +606,7 @@ class BagReader:
                     connections, start=start_ns, stop=stop_ns):
                 yield log_time_ns, connection.topic, bytes(data)
         except (ReaderError, zlib.error, ValueError) as err:
-            raise BagReadError(f'{source.path}: {err}') from err
+            raise BagReadError(f"{source.path}: {err}") from err
 
 
 def read_messages(path: os.PathLike | str, topics: Iterable[str] | None = None, *,
@@ -652,7 +652,7 @@ class _TopicTally:
     msgtype: str
     count: int = 0
     qos: tuple[Qos, ...] = ()
-    type_hash: str = ''
+    type_hash: str = ""
 
 
 def repair(bag: os.PathLike | str, *, keep_original: bool = False) -> RepairReport:
@@ -672,9 +672,9 @@ def repair(bag: os.PathLike | str, *, keep_original: bool = False) -> RepairRepo
         BagReadError: no .mcap file, or a file with no readable MCAP header.
     """
     bag = Path(bag)
-    files = [f for f in storage_files(bag) if f.suffix == '.mcap']
+    files = [f for f in storage_files(bag) if f.suffix == ".mcap"]
     if not files:
-        raise BagReadError(f'{bag}: no .mcap storage file to repair')
+        raise BagReadError(f"{bag}: no .mcap storage file to repair")
     tallies: dict[str, _TopicTally] = {}
     summaries: list[FileSummary] = []
     repairs: list[FileRepair] = []
@@ -688,13 +688,13 @@ def repair(bag: os.PathLike | str, *, keep_original: bool = False) -> RepairRepo
                 for name, tally in tallies.items():
                     tally.count = tally_before.get(name, 0)
         if not intact:
-            tmp = file.with_name(f'.{file.name}.repair.tmp')
+            tmp = file.with_name(f".{file.name}.repair.tmp")
             summary, damage = _tally_file(file, tallies, rewrite_to=tmp)
             if damage is not None and damage.offset == 0:
                 tmp.unlink(missing_ok=True)
-                raise BagReadError(f'{damage}: nothing to recover')
+                raise BagReadError(f"{damage}: nothing to recover")
             if keep_original:
-                os.replace(file, file.with_name(file.name + '.orig'))
+                os.replace(file, file.with_name(file.name + ".orig"))
             os.replace(tmp, file)
         repairs.append(FileRepair(file, summary.message_count, not intact,
                                   None if intact else damage))
@@ -715,7 +715,7 @@ def _tally_file(path: Path, tallies: dict[str, _TopicTally], *, rewrite_to: Path
     writer: McapWriter | None = None
     stream = None
     if rewrite_to is not None:
-        stream = open(rewrite_to, 'wb')  # noqa: SIM115 - closed below
+        stream = open(rewrite_to, "wb")  # noqa: SIM115 - closed below
         writer = McapWriter(stream, compression=CompressionType.ZSTD, index_types=IndexType.ALL)
     schemas: dict[int, Schema] = {}
     schema_ids: dict[int, int] = {}
@@ -728,7 +728,7 @@ def _tally_file(path: Path, tallies: dict[str, _TopicTally], *, rewrite_to: Path
     try:
         for record in scanner.records():
             if writer is not None and not started:
-                writer.start(profile=scanner.profile or 'ros2', library='epc_ros.bag.repair')
+                writer.start(profile=scanner.profile or "ros2", library="epc_ros.bag.repair")
                 started = True
             if isinstance(record, Schema):
                 if writer is not None and record.id not in schema_ids:
@@ -740,12 +740,12 @@ def _tally_file(path: Path, tallies: dict[str, _TopicTally], *, rewrite_to: Path
                     continue
                 channel_topics[record.id] = record.topic
                 schema = schemas.get(record.schema_id)
-                msgtype = schema.name if schema else ''
+                msgtype = schema.name if schema else ""
                 tally = tallies.setdefault(record.topic, _TopicTally(msgtype))
-                qos = parse_qos_profiles(record.metadata.get('offered_qos_profiles', ''))
+                qos = parse_qos_profiles(record.metadata.get("offered_qos_profiles", ""))
                 if qos:
                     tally.qos = tuple(qos)
-                tally.type_hash = tally.type_hash or record.metadata.get('topic_type_hash', '')
+                tally.type_hash = tally.type_hash or record.metadata.get("topic_type_hash", "")
                 if not tally.type_hash and msgtype in store.fielddefs:
                     tally.type_hash = store.hash_rihs01(msgtype)
                 if writer is not None:
@@ -769,7 +769,7 @@ def _tally_file(path: Path, tallies: dict[str, _TopicTally], *, rewrite_to: Path
                     writer.add_metadata(record.name, dict(record.metadata))
         if writer is not None:
             if not started:
-                writer.start(profile='ros2', library='epc_ros.bag.repair')
+                writer.start(profile="ros2", library="epc_ros.bag.repair")
             file_summary = FileSummary(path.name, start_ns if count else NO_MESSAGES_START_NS,
                                        end_ns - start_ns if count else 0, count)
             file_topics = [TopicSummary(name, tallies[name].msgtype, file_counts.get(name, 0),

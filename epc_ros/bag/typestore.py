@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from functools import lru_cache
 from pathlib import Path
-from typing import Optional
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
@@ -16,17 +15,17 @@ from epc_ros.interfaces import (
     message_definitions,
 )
 
-__all__ = ['TF_MESSAGE', 'build_typestore', 'epc_ros_type_names', 'typestore']
+__all__ = ["TF_MESSAGE", "build_typestore", "epc_ros_type_names", "typestore"]
 
-TF_MESSAGE = f'{TF2_MSGS_PACKAGE}/msg/TFMessage'
+TF_MESSAGE = f"{TF2_MSGS_PACKAGE}/msg/TFMessage"
 
 
-def epc_ros_type_names(msg_defs_dir: Optional[Path] = None) -> list[str]:
+def epc_ros_type_names(msg_defs_dir: Path | None = None) -> list[str]:
     """Full type names of the msg_defs types, e.g. 'epc_ros_msgs/msg/UserIntent'."""
-    return [f'{MSGS_PACKAGE}/msg/{name}' for name in message_definitions(msg_defs_dir)]
+    return [f"{MSGS_PACKAGE}/msg/{name}" for name in message_definitions(msg_defs_dir)]
 
 
-def build_typestore(msg_defs_dir: Optional[Path] = None) -> Typestore:
+def build_typestore(msg_defs_dir: Path | None = None) -> Typestore:
     """A new Jazzy typestore with the msg_defs types and tf2_msgs/msg/TFMessage registered.
 
     Args:
@@ -35,7 +34,7 @@ def build_typestore(msg_defs_dir: Optional[Path] = None) -> Typestore:
     store = get_typestore(Stores.ROS2_JAZZY)
     types = {}
     for name, text in message_definitions(msg_defs_dir).items():
-        types.update(get_types_from_msg(text, f'{MSGS_PACKAGE}/msg/{name}'))
+        types.update(get_types_from_msg(text, f"{MSGS_PACKAGE}/msg/{name}"))
     types.update(get_types_from_msg(TF_MESSAGE_DEFINITION, TF_MESSAGE))
     store.register(types)
     return store

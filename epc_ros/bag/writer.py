@@ -54,20 +54,20 @@ from epc_ros.core.files.recording import RecorderParameters, parse_topic_list
 from epc_ros.interfaces import MSGS_PACKAGE, message_definitions
 
 __all__ = [
-    'BagWriteError',
-    'BagWriter',
-    'Compression',
-    'RecorderParameters',
-    'default_bag_name',
-    'default_bag_path',
-    'message_definition',
-    'parse_topic_list',
+    "BagWriteError",
+    "BagWriter",
+    "Compression",
+    "RecorderParameters",
+    "default_bag_name",
+    "default_bag_path",
+    "message_definition",
+    "parse_topic_list",
 ]
 
-PROFILE = 'ros2'
-LIBRARY = 'epc_ros.bag.writer'
-DEFINITION_SEPARATOR = '=' * 80 + '\n'
-HAS_CHUNK_FLUSH = callable(getattr(McapWriter, 'flush', None))
+PROFILE = "ros2"
+LIBRARY = "epc_ros.bag.writer"
+DEFINITION_SEPARATOR = "=" * 80 + "\n"
+HAS_CHUNK_FLUSH = callable(getattr(McapWriter, "flush", None))
 """Whether this mcap library can end a chunk on demand (mcap >= 1.6)."""
 
 
@@ -78,9 +78,9 @@ class BagWriteError(OSError):
 class Compression(enum.Enum):
     """Per-chunk compression of the MCAP files."""
 
-    NONE = 'none'
-    ZSTD = 'zstd'
-    LZ4 = 'lz4'
+    NONE = "none"
+    ZSTD = "zstd"
+    LZ4 = "lz4"
 
 
 _MCAP_COMPRESSION = {
@@ -92,16 +92,16 @@ _MCAP_COMPRESSION = {
 
 def default_bag_name(now: datetime | None = None) -> str:
     """epc_ros_bag_YYYY_MM_DD-HH_MM_SS, as rosbag2 names bags."""
-    return (now or datetime.now()).strftime('epc_ros_bag_%Y_%m_%d-%H_%M_%S')
+    return (now or datetime.now()).strftime("epc_ros_bag_%Y_%m_%d-%H_%M_%S")
 
 
-def default_bag_path(parent: os.PathLike | str = 'bags', now: datetime | None = None) -> Path:
+def default_bag_path(parent: os.PathLike | str = "bags", now: datetime | None = None) -> Path:
     """A bag directory under `parent` that does not exist yet (default name, then _1, _2...)."""
     base = Path(parent) / default_bag_name(now)
     candidate, suffix = base, 0
     while candidate.exists():
         suffix += 1
-        candidate = base.with_name(f'{base.name}_{suffix}')
+        candidate = base.with_name(f"{base.name}_{suffix}")
     return candidate
 
 
@@ -117,23 +117,23 @@ def message_definition(msgtype: str, store: Typestore | None = None) -> str:
     """
     store = project_typestore() if store is None else store
     if msgtype not in store.fielddefs:
-        raise KeyError(f'message type {msgtype!r} is not in the typestore')
+        raise KeyError(f"message type {msgtype!r} is not in the typestore")
     text, _digest = store.generate_msgdef(msgtype, ros_version=2)
     sections = text.split(DEFINITION_SEPARATOR)
     ours = _project_definitions()
-    top = ours.get(msgtype.replace('/msg/', '/'))
+    top = ours.get(msgtype.replace("/msg/", "/"))
     if top is not None:
         sections[0] = top
     for index in range(1, len(sections)):
-        header, _, _body = sections[index].partition('\n')
-        name = header.removeprefix('MSG: ').strip()
+        header, _, _body = sections[index].partition("\n")
+        name = header.removeprefix("MSG: ").strip()
         if name in ours:
-            sections[index] = f'{header}\n{ours[name]}'
+            sections[index] = f"{header}\n{ours[name]}"
     return DEFINITION_SEPARATOR.join(_ending_in_newline(s) for s in sections)
 
 
 def _ending_in_newline(text: str) -> str:
-    return text if text.endswith('\n') else text + '\n'
+    return text if text.endswith("\n") else text + "\n"
 
 
 _OUR_DEFINITIONS: dict[str, str] | None = None
@@ -143,7 +143,7 @@ def _project_definitions() -> dict[str, str]:
     global _OUR_DEFINITIONS
     if _OUR_DEFINITIONS is None:
         try:
-            _OUR_DEFINITIONS = {f'{MSGS_PACKAGE}/{name}': text
+            _OUR_DEFINITIONS = {f"{MSGS_PACKAGE}/{name}": text
                                 for name, text in message_definitions().items()}
         except FileNotFoundError:
             _OUR_DEFINITIONS = {}
@@ -210,9 +210,9 @@ class BagWriter:
             clock: monotonic clock (s) for the flush period (tests inject one).
         """
         if flush_period_s <= 0:
-            raise ValueError(f'flush_period_s must be > 0, got {flush_period_s!r}')
+            raise ValueError(f"flush_period_s must be > 0, got {flush_period_s!r}")
         if max_bag_size_bytes < 0 or max_bag_duration_s < 0:
-            raise ValueError('max_bag_size_bytes and max_bag_duration_s must be >= 0')
+            raise ValueError("max_bag_size_bytes and max_bag_duration_s must be >= 0")
         self.path = Path(bag_dir)
         self.name = self.path.name
         self.flush_period_s = float(flush_period_s)
@@ -238,14 +238,14 @@ class BagWriter:
     def open(self) -> BagWriter:
         """Create the bag directory and its first storage file."""
         if self._mcap is not None or self._closed:
-            raise RuntimeError(f'{self.path}: open() called twice')
+            raise RuntimeError(f"{self.path}: open() called twice")
         if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
-            raise FileExistsError(f'{self.path} exists already, not overwriting')
+            raise FileExistsError(f"{self.path} exists already, not overwriting")
         try:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as err:
-            raise BagWriteError(err.errno, f'{self.path}: cannot create the bag directory: '
-                                f'{err.strerror}') from err
+            raise BagWriteError(err.errno, f"{self.path}: cannot create the bag directory: "
+                                f"{err.strerror}") from err
         self._open_file()
         return self
 
@@ -268,7 +268,7 @@ class BagWriter:
             self._write_metadata()
         except OSError as err:
             self._abandon_file()
-            raise self._failure('closing the bag', err) from err
+            raise self._failure("closing the bag", err) from err
 
     def __enter__(self) -> BagWriter:
         return self.open()
@@ -301,20 +301,20 @@ class BagWriter:
         existing = self._topics.get(name)
         if existing is not None:
             if existing.msgtype != msgtype:
-                raise ValueError(f'topic {name} is recorded as {existing.msgtype}, '
-                                 f'not {msgtype}')
+                raise ValueError(f"topic {name} is recorded as {existing.msgtype}, "
+                                 f"not {msgtype}")
             return
         store = self._store or project_typestore()
         if definition is None:
             try:
                 definition = message_definition(msgtype, store)
             except KeyError:
-                definition = ''
+                definition = ""
         if type_hash is None:
             try:
-                type_hash = store.hash_rihs01(msgtype) if msgtype in store.fielddefs else ''
+                type_hash = store.hash_rihs01(msgtype) if msgtype in store.fielddefs else ""
             except Exception:  # noqa: BLE001 - a hash is optional metadata
-                type_hash = ''
+                type_hash = ""
         topic = _Topic(name, msgtype, definition, type_hash, tuple(offered_qos_profiles))
         self._topics[name] = topic
 
@@ -341,7 +341,7 @@ class BagWriter:
         if self._error is not None:
             raise self._error
         if self._mcap is None:
-            raise RuntimeError(f'{self.path}: write() before open() or after close()')
+            raise RuntimeError(f"{self.path}: write() before open() or after close()")
         record = self._topics[topic]
         current = self._files[-1]
         if self._is_split_due(current, log_time_ns):
@@ -355,7 +355,7 @@ class BagWriter:
                                    log_time_ns if publish_time_ns is None else publish_time_ns,
                                    sequence & 0xFFFF_FFFF)
         except OSError as err:
-            raise self._failure('writing a message', err) from err
+            raise self._failure("writing a message", err) from err
         record.pending_count += 1
         current.pending_count += 1
         if current.first_log_ns is None:
@@ -381,7 +381,7 @@ class BagWriter:
         try:
             self._flush_to_disk()
         except OSError as err:
-            raise self._failure('flushing to disk', err) from err
+            raise self._failure("flushing to disk", err) from err
         self._mark_kept()
         return self.kept_message_count
 
@@ -432,10 +432,10 @@ class BagWriter:
 
     # -- internals -------------------------------------------------------------------------
     def _open_file(self) -> None:
-        name = f'{self.name}_{len(self._files)}.mcap'
+        name = f"{self.name}_{len(self._files)}.mcap"
         path = self.path / name
         try:
-            self._stream = open(path, 'xb')  # noqa: SIM115 - lives as long as the file
+            self._stream = open(path, "xb")  # noqa: SIM115 - lives as long as the file
             if HAS_CHUNK_FLUSH:
                 writer = McapWriter(self._stream, chunk_size=self.chunk_size_bytes,
                                     compression=_MCAP_COMPRESSION[self.compression],
@@ -445,7 +445,7 @@ class BagWriter:
                                     compression=CompressionType.NONE)
             writer.start(profile=PROFILE, library=LIBRARY)
         except OSError as err:
-            raise self._failure(f'creating {name}', err) from err
+            raise self._failure(f"creating {name}", err) from err
         self._mcap = writer
         self._files.append(_File(name, {}))
         self._schemas = {}
@@ -455,7 +455,7 @@ class BagWriter:
         try:
             self._flush_to_disk()
         except OSError as err:
-            raise self._failure(f'creating {name}', err) from err
+            raise self._failure(f"creating {name}", err) from err
         self._flushed_size = self._stream.tell()
         self._pending_bytes = 0
         self._last_sync = self._clock()
@@ -466,15 +466,15 @@ class BagWriter:
         try:
             schema_id = self._schemas.get(topic.msgtype)
             if schema_id is None:
-                encoding = 'ros2msg' if topic.definition else ''
+                encoding = "ros2msg" if topic.definition else ""
                 schema_id = self._mcap.register_schema(
-                    topic.msgtype, encoding, topic.definition.encode('utf-8'))
+                    topic.msgtype, encoding, topic.definition.encode("utf-8"))
                 self._schemas[topic.msgtype] = schema_id
-            metadata = {'offered_qos_profiles': dump_qos_string(topic.offered_qos),
-                        'topic_type_hash': topic.type_hash}
-            channel_id = self._mcap.register_channel(topic.name, 'cdr', schema_id, metadata)
+            metadata = {"offered_qos_profiles": dump_qos_string(topic.offered_qos),
+                        "topic_type_hash": topic.type_hash}
+            channel_id = self._mcap.register_channel(topic.name, "cdr", schema_id, metadata)
         except OSError as err:
-            raise self._failure(f'registering {topic.name}', err) from err
+            raise self._failure(f"registering {topic.name}", err) from err
         self._files[-1].channels[topic.name] = channel_id
         topic.is_qos_fixed = True
         return channel_id
@@ -498,7 +498,7 @@ class BagWriter:
             self._finish_file()
             self._write_metadata()
         except OSError as err:
-            raise self._failure('splitting the bag', err) from err
+            raise self._failure("splitting the bag", err) from err
         self._open_file()
 
     def _flush_to_disk(self) -> None:
@@ -553,8 +553,8 @@ class BagWriter:
 
     def _failure(self, action: str, err: OSError) -> BagWriteError:
         file_name = self._files[-1].name if self._files else self.name
-        message = (f'{self.path / file_name}: {action} failed: {err.strerror or err}; '
-                   f'{self.kept_message_count} messages were fsynced and are kept '
+        message = (f"{self.path / file_name}: {action} failed: {err.strerror or err}; "
+                   f"{self.kept_message_count} messages were fsynced and are kept "
                    f"(run 'epc-ros bag repair {self.path}' to index them)")
         error = BagWriteError(err.errno, message) if err.errno else BagWriteError(message)
         self._error = error

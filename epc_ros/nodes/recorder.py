@@ -41,7 +41,7 @@ from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
 
-__all__ = ['RecorderNode', 'adapted_qos', 'bag_qos', 'main']
+__all__ = ["RecorderNode", "adapted_qos", "bag_qos", "main"]
 
 DRAIN_LIMIT = 500  # messages taken per topic and callback beyond the dispatched one
 COALESCE_S = 0.002  # wall s a callback waits for the rest of a burst before draining
@@ -85,26 +85,26 @@ def adapted_qos(offers: list[QoSProfile], depth: int) -> QoSProfile:
 
 
 def _message_class(msgtype: str) -> type:
-    package, _, name = msgtype.partition('/msg/')
-    return getattr(importlib.import_module(f'{package}.msg'), name)
+    package, _, name = msgtype.partition("/msg/")
+    return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
 def _sequence(info: dict) -> int:
     """The publisher's sequence number of a message (1, 2, ... per publisher; 0 unknown)."""
-    return info.get('publication_sequence_number') or 0
+    return info.get("publication_sequence_number") or 0
 
 
 def _is_hidden(topic: str) -> bool:
-    return any(part.startswith('_') for part in topic.split('/') if part)
+    return any(part.startswith("_") for part in topic.split("/") if part)
 
 
 class RecorderNode(Node):
     """Records the graph's topics into one bag (see the module docstring)."""
 
     def __init__(self) -> None:
-        super().__init__('recorder')
+        super().__init__("recorder")
         self.parameters: RecorderParameters = declare_node_parameters(
-            self, NODES['recorder'], on_change=self.on_parameters)['']
+            self, NODES["recorder"], on_change=self.on_parameters)[""]
         self.bag_path = Path(self.parameters.output_dir) if self.parameters.output_dir else (
             default_bag_path())
         self.writer = BagWriter(
@@ -114,8 +114,8 @@ class RecorderNode(Node):
         try:
             self.writer.open()
         except FileExistsError as err:
-            raise ValueError(f'recorder: invalid parameter: output_dir {str(self.bag_path)!r} '
-                             'exists already (a bag is never overwritten)') from err
+            raise ValueError(f"recorder: invalid parameter: output_dir {str(self.bag_path)!r} "
+                             "exists already (a bag is never overwritten)") from err
         self.is_recording = True
         self.write_error: BagWriteError | None = None
         self.recorded_subscriptions = {}
@@ -128,13 +128,13 @@ class RecorderNode(Node):
         self.create_timer(self.parameters.discovery_period_s, self.on_discovery, clock=steady)
         self.create_timer(min(0.25, self.parameters.flush_period_s / 2), self.on_flush_tick,
                           clock=steady)
-        self.get_logger().info(f'recording to {self.bag_path}')
+        self.get_logger().info(f"recording to {self.bag_path}")
         self.on_discovery()
 
     # -- callbacks -----------------------------------------------------------------------------
     def on_parameters(self, changes: dict) -> None:
         """topics / exclude_topics changed: the next discovery applies them to new topics."""
-        self.parameters = changes['']
+        self.parameters = changes[""]
 
     def on_discovery(self) -> None:
         """Subscribe new topics that have publishers; refresh offered QoS of known ones."""
@@ -167,16 +167,16 @@ class RecorderNode(Node):
     def _health(self) -> Health:
         """Counts per topic, kept (fsynced) count, the error if recording stopped."""
         counts = self.writer.message_counts()
-        values: dict[str, object] = {f'count {topic}': count for topic, count in counts.items()}
+        values: dict[str, object] = {f"count {topic}": count for topic, count in counts.items()}
         values.update(bag=str(self.bag_path), recorded=sum(counts.values()),
                       kept=self.writer.kept_message_count, topics=len(counts),
                       files=len(self.writer.file_paths))
         if self.write_error is not None:
-            return Health(Level.ERROR, f'recording stopped: {self.write_error}', values)
+            return Health(Level.ERROR, f"recording stopped: {self.write_error}", values)
         if self.skipped_topics:
-            return Health(Level.WARN, f'{len(self.skipped_topics)} topics cannot be recorded: '
-                          + ', '.join(sorted(self.skipped_topics)), values)
-        return Health(Level.OK, f'recording to {self.bag_path}', values)
+            return Health(Level.WARN, f"{len(self.skipped_topics)} topics cannot be recorded: "
+                          + ", ".join(sorted(self.skipped_topics)), values)
+        return Health(Level.OK, f"recording to {self.bag_path}", values)
 
     def on_write_error(self, err: BagWriteError) -> None:
         """Stop recording (the rest of the graph goes on) and say why, loudly."""
@@ -184,7 +184,7 @@ class RecorderNode(Node):
             return
         self.write_error = err
         self.is_recording = False
-        self.get_logger().error(f'recording stopped: {err}')
+        self.get_logger().error(f"recording stopped: {err}")
         for subscription in self.recorded_subscriptions.values():
             self.destroy_subscription(subscription)
         self.recorded_subscriptions.clear()
@@ -197,10 +197,10 @@ class RecorderNode(Node):
         try:
             self.writer.close()
         except BagWriteError as err:
-            self.get_logger().error(f'closing the bag failed: {err}')
+            self.get_logger().error(f"closing the bag failed: {err}")
         else:
             self.get_logger().info(
-                f'bag closed: {self.bag_path} ({self.writer.kept_message_count} messages)')
+                f"bag closed: {self.bag_path} ({self.writer.kept_message_count} messages)")
 
     def destroy_node(self) -> None:
         """Close the bag before the node goes (run_node calls this on SIGINT/SIGTERM)."""
@@ -213,23 +213,23 @@ class RecorderNode(Node):
             message_class = _message_class(msgtype)
         except (ImportError, AttributeError, ValueError) as err:
             self.skipped_topics[topic] = msgtype
-            self.get_logger().warning(f'not recording {topic}: type {msgtype} is not '
-                                      f'installed for Python ({err})')
+            self.get_logger().warning(f"not recording {topic}: type {msgtype} is not "
+                                      f"installed for Python ({err})")
             return
         try:
             self.writer.add_topic(topic, msgtype,
                                   offered_qos_profiles=[bag_qos(o) for o in offers])
         except ValueError as err:
             self.skipped_topics[topic] = msgtype
-            self.get_logger().warning(f'not recording {topic}: {err}')
+            self.get_logger().warning(f"not recording {topic}: {err}")
             return
         self._offers_open.add(topic)
         qos = adapted_qos(offers, self.parameters.queue_depth)
         self.recorded_subscriptions[topic] = self.create_subscription(
             message_class, topic, self._writer_callback(topic), qos, raw=True)
         self.get_logger().info(
-            f'recording {topic} ({msgtype}, {qos.reliability.name.lower()}, '
-            f'{qos.durability.name.lower()})')
+            f"recording {topic} ({msgtype}, {qos.reliability.name.lower()}, "
+            f"{qos.durability.name.lower()})")
 
     def _writer_callback(self, topic: str):
         """The raw callback of one topic: write the message, then everything else queued.
@@ -287,7 +287,7 @@ class RecorderNode(Node):
 
     def _receive_clock(self):
         """The receive-time source: the node clock with use_sim_time, else None (wall time)."""
-        if self.get_parameter('use_sim_time').value:
+        if self.get_parameter("use_sim_time").value:
             clock = self.get_clock()
             return lambda: clock.now().nanoseconds
         return None
@@ -300,16 +300,16 @@ class RecorderNode(Node):
         """
         if self._now_ns is not None:
             return self._now_ns()
-        return info.get('received_timestamp') or time.time_ns()
+        return info.get("received_timestamp") or time.time_ns()
 
     def _absolute(self, topic: str) -> str:
-        if topic.startswith('/'):
+        if topic.startswith("/"):
             return topic
         try:
-            return self.resolve_topic_name(topic.lstrip('/'))
+            return self.resolve_topic_name(topic.lstrip("/"))
         except Exception:  # noqa: BLE001 - older rclpy: resolve against the namespace
-            namespace = self.get_namespace().rstrip('/')
-            return f'{namespace}/{topic}'
+            namespace = self.get_namespace().rstrip("/")
+            return f"{namespace}/{topic}"
 
 
 def main(args=None) -> int:
@@ -319,5 +319,5 @@ def main(args=None) -> int:
     return run_node(RecorderNode, args)
 
 
-if __name__ == '__main__':
+if __name__ == "__main__":
     sys.exit(main())

@@ -37,7 +37,7 @@ import os
 import signal
 import sys
 import threading
-from typing import Callable, List, Optional
+from collections.abc import Callable
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
@@ -47,13 +47,13 @@ from rclpy.signals import SignalHandlerOptions
 
 from epc_ros.ros_io.parameters import remember_arguments
 
-__all__ = ['EXECUTOR_ENV', 'SPIN_TIMEOUT_S', 'DeadlineSchedule', 'StopRequest',
-           'create_executor', 'run_node']
+__all__ = ["EXECUTOR_ENV", "SPIN_TIMEOUT_S", "DeadlineSchedule", "StopRequest",
+           "create_executor", "run_node"]
 
 SPIN_TIMEOUT_S = 0.1  # s, longest a stop request waits for the executor to return
-EXECUTOR_ENV = 'EPC_ROS_EXECUTOR'
+EXECUTOR_ENV = "EPC_ROS_EXECUTOR"
 """Environment variable that overrides every node's executor: ``events`` or ``single``."""
-EXECUTOR_NAMES = ('events', 'single')
+EXECUTOR_NAMES = ("events", "single")
 
 
 class StopRequest:
@@ -61,7 +61,7 @@ class StopRequest:
 
     def __init__(self) -> None:
         self._event = threading.Event()
-        self.signal_number: Optional[int] = None
+        self.signal_number: int | None = None
 
     def handle(self, signal_number: int, _frame: object) -> None:
         """Signal handler: request a stop, or interrupt if one was already requested."""
@@ -92,17 +92,17 @@ class DeadlineSchedule:
 
     def __init__(self, period_ns: int, *, max_lag_ns: int = 100_000_000) -> None:
         if period_ns <= 0:
-            raise ValueError(f'period_ns must be > 0, got {period_ns!r}')
+            raise ValueError(f"period_ns must be > 0, got {period_ns!r}")
         self.period_ns = int(period_ns)
         self.max_lag_ns = int(max_lag_ns)
         self.restarts = 0
-        self._start_ns: Optional[int] = None
+        self._start_ns: int | None = None
         self._counted = 0
 
     def set_period(self, period_ns: int) -> None:
         """A new period; the schedule restarts at the next call."""
         if period_ns <= 0:
-            raise ValueError(f'period_ns must be > 0, got {period_ns!r}')
+            raise ValueError(f"period_ns must be > 0, got {period_ns!r}")
         self.period_ns = int(period_ns)
         self._start_ns = None
 
@@ -119,19 +119,19 @@ class DeadlineSchedule:
         return due
 
 
-def create_executor(name: str = 'single', **kwargs) -> Executor:
+def create_executor(name: str = "single", **kwargs) -> Executor:
     """$EPC_ROS_EXECUTOR's executor if set, else ``name``: ``single`` or ``events``.
 
     Raises:
         ValueError: for any other name.
     """
-    name = os.environ.get(EXECUTOR_ENV, '') or name
-    if name == 'events':
+    name = os.environ.get(EXECUTOR_ENV, "") or name
+    if name == "events":
         from rclpy.experimental import EventsExecutor
         return EventsExecutor(**kwargs)
-    if name == 'single':
+    if name == "single":
         return SingleThreadedExecutor(**kwargs)
-    raise ValueError(f'{EXECUTOR_ENV} must be one of {EXECUTOR_NAMES}, got {name!r}')
+    raise ValueError(f"{EXECUTOR_ENV} must be one of {EXECUTOR_NAMES}, got {name!r}")
 
 
 def install_stop_handlers(stop: StopRequest) -> None:
@@ -148,10 +148,10 @@ def spin_until_stopped(executor: Executor, stop: StopRequest) -> None:
 
 def run_node(
     node_factory: Callable[[], Node],
-    args: Optional[List[str]] = None,
+    args: list[str] | None = None,
     *,
-    stop: Optional[StopRequest] = None,
-    executor: str = 'single',
+    stop: StopRequest | None = None,
+    executor: str = "single",
 ) -> int:
     """Initialise rclpy, build the node, spin until a stop is requested, and tear down.
 
@@ -175,8 +175,8 @@ def run_node(
         # A malformed params file or --ros-args: rcl names the file and line; say it once.
         print(f'error: cannot start: {str(err).split(", at /")[0]}', file=sys.stderr)
         return 2
-    node: Optional[Node] = None
-    spinner: Optional[Executor] = None
+    node: Node | None = None
+    spinner: Executor | None = None
     try:
         try:
             spinner = create_executor(executor)
@@ -184,7 +184,7 @@ def run_node(
         except ValueError as err:
             # Bad configuration: one clear line naming the parameter, no traceback, and
             # nothing left half-started.
-            print(f'error: {err}', file=sys.stderr)
+            print(f"error: {err}", file=sys.stderr)
             return 2
         spinner.add_node(node)
         spin_until_stopped(spinner, stop)

@@ -16,7 +16,7 @@ import signal
 import subprocess
 import sys
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import yaml
@@ -446,7 +446,7 @@ def main(argv: list[str], prog: str = "epc-ros sim") -> int:
     parser.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
     options = parser.parse_args(argv)
     scenario_file = resolve_scenario(options.scenario)
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     run_dir = options.out or Path("runs") / f"{scenario_file.stem}-{stamp}"
     try:
         summary = run_scenario(scenario_file, run_dir.resolve(), realtime=options.realtime,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-pytest.importorskip('rosbags')
+pytest.importorskip("rosbags")
 
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
@@ -33,27 +33,27 @@ def _value(store, nodetype, detail, seed):
         (inner_type, inner_detail), length = detail
         count = length if nodetype == Nodetype.ARRAY else 2
         items = [_value(store, inner_type, inner_detail, seed + i) for i in range(count)]
-        if inner_type == Nodetype.BASE and inner_detail[0] not in ('string', 'bool'):
+        if inner_type == Nodetype.BASE and inner_detail[0] not in ("string", "bool"):
             return np.array(items)
         return items
     kind = detail[0]
-    if kind == 'string':
-        return f'sample-{seed}'
-    if kind == 'bool':
+    if kind == "string":
+        return f"sample-{seed}"
+    if kind == "bool":
         return seed % 2 == 1
-    if kind.startswith('float'):
+    if kind.startswith("float"):
         return seed * 0.5 + 0.25
     return seed % 100
 
 
 def test_every_msg_defs_file_is_registered():
     store = build_typestore()
-    assert set(message_definitions()) == {n.rsplit('/', 1)[1] for n in epc_ros_type_names()}
+    assert set(message_definitions()) == {n.rsplit("/", 1)[1] for n in epc_ros_type_names()}
     for name in TYPE_NAMES:
         assert name in store.types
 
 
-@pytest.mark.parametrize('typename', TYPE_NAMES)
+@pytest.mark.parametrize("typename", TYPE_NAMES)
 def test_cdr_round_trip(typename):
     store = build_typestore()
     message = sample(store, typename)
@@ -65,10 +65,10 @@ def test_cdr_round_trip(typename):
 
 def test_constants_are_registered():
     store = build_typestore()
-    elastic = store.types['epc_ros_msgs/msg/ElasticState']
+    elastic = store.types["epc_ros_msgs/msg/ElasticState"]
     assert (elastic.GUIDED, elastic.ELASTIC, elastic.STOPPED, elastic.FAULT, elastic.MANUAL) == (
         0, 1, 2, 3, 4)
-    assert store.types['epc_ros_msgs/msg/UserIntent'].FORCE_TORQUE == 1
+    assert store.types["epc_ros_msgs/msg/UserIntent"].FORCE_TORQUE == 1
 
 
 def test_tf_message_is_the_jazzy_definition():

@@ -216,7 +216,7 @@ INPUTS = {"wheelchair": (0.25, 0.4, 0.55, 0.75, 1.0), "scooter": (10.0, 16.0, 22
 DURATION = {"wheelchair": 22.0, "scooter": 24.0}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def steady_points(vehicle: str) -> tuple[float, ...]:
     return tuple(steady(RUNNERS[vehicle](value, duration_s=DURATION[vehicle]))
                  for value in INPUTS[vehicle])

@@ -14,8 +14,8 @@ class DemoNode(Node):
     """Declares `rate_hz` and keeps a timer busy for 30 ms of every 50 ms (a loaded node)."""
 
     def __init__(self) -> None:
-        super().__init__('epc_ros_demo')
-        self.declare_parameter('rate_hz', 10.0)
+        super().__init__("epc_ros_demo")
+        self.declare_parameter("rate_hz", 10.0)
         self.create_timer(0.05, self.on_tick)
 
     def on_tick(self) -> None:
@@ -30,5 +30,5 @@ def main(args=None) -> int:
     return run_node(DemoNode, args)
 
 
-if __name__ == '__main__':
+if __name__ == "__main__":
     sys.exit(main())

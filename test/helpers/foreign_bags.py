@@ -19,10 +19,10 @@ from epc_ros.bag.metadata import default_qos, parse_qos_profiles, read_metadata
 from epc_ros.bag.reader import BagReader, storage_files
 from epc_ros.bag.typestore import typestore
 
-__all__ = ['SERVICE_EVENT_TOPIC', 'SERVICE_EVENT_TYPE', 'channel_offers', 'copy_as_sqlite3',
-           'independent_counts', 'metadata_offers', 'rosbag2_records',
-           'rosbag2_service_event_definition', 'service_event_typestore', 'service_events',
-           'write_in_layout', 'write_service_event_bag', 'write_with_rosbags']
+__all__ = ["SERVICE_EVENT_TOPIC", "SERVICE_EVENT_TYPE", "channel_offers", "copy_as_sqlite3",
+           "independent_counts", "metadata_offers", "rosbag2_records",
+           "rosbag2_service_event_definition", "service_event_typestore", "service_events",
+           "write_in_layout", "write_service_event_bag", "write_with_rosbags"]
 
 
 def write_with_rosbags(bag: Path, store: Typestore, topic: str, msgtype: str,
@@ -39,7 +39,7 @@ def write_with_rosbags(bag: Path, store: Typestore, topic: str, msgtype: str,
     return bag
 
 
-_KEYS_SINCE_VERSION = {'files': 5, 'custom_data': 6, 'ros_distro': 8}
+_KEYS_SINCE_VERSION = {"files": 5, "custom_data": 6, "ros_distro": 8}
 
 
 def write_in_layout(bag: Path, texts: list[str], *, version: int,
@@ -60,10 +60,10 @@ def write_in_layout(bag: Path, texts: list[str], *, version: int,
     writer.set_compression(compression, CompressionFormat.ZSTD)
     with writer:
         connection = writer.add_connection(
-            '/chatter', 'std_msgs/msg/String', typestore=store,
+            "/chatter", "std_msgs/msg/String", typestore=store,
             offered_qos_profiles=[default_qos(durability=QosDurability.TRANSIENT_LOCAL)])
         records = [(start_ns + index * spacing_ns, index, connection, bytes(store.serialize_cdr(
-            store.types['std_msgs/msg/String'](data=text), 'std_msgs/msg/String')))
+            store.types["std_msgs/msg/String"](data=text), "std_msgs/msg/String")))
             for index, text in enumerate(texts)]
         for name, msgtype, timed in other_topics:
             other = writer.add_connection(name, msgtype, typestore=store)
@@ -72,16 +72,16 @@ def write_in_layout(bag: Path, texts: list[str], *, version: int,
         # In log-time order, as a recorder writes them (ties: /chatter first).
         for log_time_ns, _index, target, data in sorted(records, key=lambda r: (r[0], r[2].id)):
             writer.write(target, log_time_ns, data)
-    path = bag / 'metadata.yaml'
+    path = bag / "metadata.yaml"
     document = yaml.safe_load(path.read_text())
-    information = document['rosbag2_bagfile_information']
-    information['version'] = version
+    information = document["rosbag2_bagfile_information"]
+    information["version"] = version
     for key, since in _KEYS_SINCE_VERSION.items():
         if version < since:
             information.pop(key, None)
     if version < 7:
-        for entry in information['topics_with_message_count']:
-            entry['topic_metadata'].pop('type_description_hash', None)
+        for entry in information["topics_with_message_count"]:
+            entry["topic_metadata"].pop("type_description_hash", None)
     path.write_text(yaml.safe_dump(document, sort_keys=False))
     return bag
 
@@ -97,32 +97,32 @@ def copy_as_sqlite3(source: Path, destination: Path) -> Path:
                 connections[message.topic] = writer.add_connection(
                     message.topic, message.msgtype, typestore=store)
             writer.write(connections[message.topic], message.log_time_ns, bytes(message.data))
-    assert list(destination.glob('*.db3')), 'rosbags wrote no sqlite3 file'
+    assert list(destination.glob("*.db3")), "rosbags wrote no sqlite3 file"
     return destination
 
 
 def rosbag2_records(mcap_file: Path) -> list[dict]:
     """Each ``rosbag2`` Metadata record of a file, loaded as rosbag2's MCAP storage loads
     it: ``YAML::Load(metadata.at("serialized_metadata"))``."""
-    with open(mcap_file, 'rb') as stream:
+    with open(mcap_file, "rb") as stream:
         records = [record for record in make_reader(stream).iter_metadata()
-                   if record.name == 'rosbag2']
-    assert all(set(record.metadata) == {'serialized_metadata'} for record in records)
-    return [yaml.safe_load(record.metadata['serialized_metadata']) for record in records]
+                   if record.name == "rosbag2"]
+    assert all(set(record.metadata) == {"serialized_metadata"} for record in records)
+    return [yaml.safe_load(record.metadata["serialized_metadata"]) for record in records]
 
 
 def channel_offers(mcap_file: Path) -> dict[str, list]:
     """{topic: offered QoS list} of a file's channels (from its summary)."""
-    with open(mcap_file, 'rb') as stream:
+    with open(mcap_file, "rb") as stream:
         summary = make_reader(stream).get_summary()
-    return {channel.topic: parse_qos_profiles(channel.metadata['offered_qos_profiles'])
+    return {channel.topic: parse_qos_profiles(channel.metadata["offered_qos_profiles"])
             for channel in summary.channels.values()}
 
 
 def metadata_offers(bag: Path) -> dict[str, list]:
-    return {entry['topic_metadata']['name']: parse_qos_profiles(
-        entry['topic_metadata']['offered_qos_profiles'])
-        for entry in read_metadata(bag)['topics_with_message_count']}
+    return {entry["topic_metadata"]["name"]: parse_qos_profiles(
+        entry["topic_metadata"]["offered_qos_profiles"])
+        for entry in read_metadata(bag)["topics_with_message_count"]}
 
 
 def independent_counts(bag: Path) -> dict[str, int]:
@@ -136,15 +136,15 @@ def independent_counts(bag: Path) -> dict[str, int]:
             bare += sum(1 for _ in reader.messages())
     decoded = 0
     for file in storage_files(bag):
-        with open(file, 'rb') as stream:
+        with open(file, "rb") as stream:
             reader = make_reader(stream, decoder_factories=[DecoderFactory()])
             decoded += sum(1 for _ in reader.iter_decoded_messages())
-    return {'rosbags directory': directory, 'rosbags bare mcap': bare, 'mcap ros2': decoded}
+    return {"rosbags directory": directory, "rosbags bare mcap": bare, "mcap ros2": decoded}
 
 
-SERVICE_EVENT_TOPIC = '/talker/get_parameters/_service_event'
-SERVICE_EVENT_TYPE = 'rcl_interfaces/srv/GetParameters_Event'
-ROSBAGS_SERVICE_EVENT_TYPE = 'rcl_interfaces/srv/msg/GetParameters_Event'
+SERVICE_EVENT_TOPIC = "/talker/get_parameters/_service_event"
+SERVICE_EVENT_TYPE = "rcl_interfaces/srv/GetParameters_Event"
+ROSBAGS_SERVICE_EVENT_TYPE = "rcl_interfaces/srv/msg/GetParameters_Event"
 """The same message as rosbags' typestores name it (they put a service's messages under msg/)."""
 
 GET_PARAMETERS_SRV = """\
@@ -173,10 +173,10 @@ def rosbag2_service_event_definition() -> str:
     it; they need the installed definition.
     """
     from epc_ros.bag.writer import message_definition
-    delimiter = '=' * 80 + '\n'
-    return (f'{delimiter}SRV: rcl_interfaces/srv/GetParameters\n{GET_PARAMETERS_SRV}\n'
-            f'{delimiter}MSG: rcl_interfaces/ParameterValue\n'
-            + message_definition('rcl_interfaces/msg/ParameterValue', typestore()))
+    delimiter = "=" * 80 + "\n"
+    return (f"{delimiter}SRV: rcl_interfaces/srv/GetParameters\n{GET_PARAMETERS_SRV}\n"
+            f"{delimiter}MSG: rcl_interfaces/ParameterValue\n"
+            + message_definition("rcl_interfaces/msg/ParameterValue", typestore()))
 
 
 def service_event_typestore() -> Typestore:
@@ -188,14 +188,14 @@ def service_event_typestore() -> Typestore:
     from epc_ros.bag.typestore import build_typestore
     store = build_typestore()
     types = {}
-    types.update(get_types_from_msg('string[] names\n',
-                                    'rcl_interfaces/srv/GetParameters_Request'))
-    types.update(get_types_from_msg('rcl_interfaces/msg/ParameterValue[] values\n',
-                                    'rcl_interfaces/srv/GetParameters_Response'))
+    types.update(get_types_from_msg("string[] names\n",
+                                    "rcl_interfaces/srv/GetParameters_Request"))
+    types.update(get_types_from_msg("rcl_interfaces/msg/ParameterValue[] values\n",
+                                    "rcl_interfaces/srv/GetParameters_Response"))
     types.update(get_types_from_msg(
-        'service_msgs/msg/ServiceEventInfo info\n'
-        'rcl_interfaces/srv/GetParameters_Request[<=1] request\n'
-        'rcl_interfaces/srv/GetParameters_Response[<=1] response\n', SERVICE_EVENT_TYPE))
+        "service_msgs/msg/ServiceEventInfo info\n"
+        "rcl_interfaces/srv/GetParameters_Request[<=1] request\n"
+        "rcl_interfaces/srv/GetParameters_Response[<=1] response\n", SERVICE_EVENT_TYPE))
     store.register(types)
     return store
 
@@ -207,18 +207,18 @@ def service_events(names: list[str]) -> list[bytes]:
 
     store = service_event_typestore()
     types = store.types
-    request_type = types['rcl_interfaces/srv/msg/GetParameters_Request']
-    response_type = types['rcl_interfaces/srv/msg/GetParameters_Response']
+    request_type = types["rcl_interfaces/srv/msg/GetParameters_Request"]
+    response_type = types["rcl_interfaces/srv/msg/GetParameters_Response"]
     events = []
     for index, name in enumerate(names):
         for event_type in (1, 2):  # ServiceEventInfo REQUEST_RECEIVED, RESPONSE_SENT
-            info = types['service_msgs/msg/ServiceEventInfo'](
+            info = types["service_msgs/msg/ServiceEventInfo"](
                 event_type=event_type,
-                stamp=types['builtin_interfaces/msg/Time'](sec=index, nanosec=event_type),
+                stamp=types["builtin_interfaces/msg/Time"](sec=index, nanosec=event_type),
                 client_gid=np.arange(16, dtype=np.uint8), sequence_number=index + 1)
-            value = types['rcl_interfaces/msg/ParameterValue'](
+            value = types["rcl_interfaces/msg/ParameterValue"](
                 type=2, bool_value=False, integer_value=index, double_value=0.0,
-                string_value='', byte_array_value=np.array([], dtype=np.uint8),
+                string_value="", byte_array_value=np.array([], dtype=np.uint8),
                 bool_array_value=np.array([], dtype=bool),
                 integer_array_value=np.array([], dtype=np.int64),
                 double_array_value=np.array([], dtype=np.float64), string_array_value=[])

@@ -3,17 +3,17 @@
 from __future__ import annotations
 
 import time
-from typing import Any, List
+from typing import Any
 
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-__all__ = ['get_parameter_values', 'parameter_value', 'wait_for_node']
+__all__ = ["get_parameter_values", "parameter_value", "wait_for_node"]
 
 
-def wait_for_node(node: Node, name: str, *, namespace: str = '/', timeout_s: float = 20.0) -> bool:
+def wait_for_node(node: Node, name: str, *, namespace: str = "/", timeout_s: float = 20.0) -> bool:
     """Spin `node` until a node called `name` appears on the graph; False on timeout."""
     deadline = time.monotonic() + timeout_s
     executor = SingleThreadedExecutor(context=node.context)
@@ -29,12 +29,12 @@ def wait_for_node(node: Node, name: str, *, namespace: str = '/', timeout_s: flo
         executor.shutdown()
 
 
-def get_parameter_values(node: Node, target: str, names: List[str], *, timeout_s: float = 20.0):
+def get_parameter_values(node: Node, target: str, names: list[str], *, timeout_s: float = 20.0):
     """Ask node `target` (full name, e.g. '/controller') for parameters; their ParameterValues."""
-    client = node.create_client(GetParameters, f'{target}/get_parameters')
+    client = node.create_client(GetParameters, f"{target}/get_parameters")
     try:
         if not client.wait_for_service(timeout_sec=timeout_s):
-            raise TimeoutError(f'{target}/get_parameters did not appear within {timeout_s} s')
+            raise TimeoutError(f"{target}/get_parameters did not appear within {timeout_s} s")
         future = client.call_async(GetParameters.Request(names=names))
         executor = SingleThreadedExecutor(context=node.context)
         executor.add_node(node)
@@ -44,7 +44,7 @@ def get_parameter_values(node: Node, target: str, names: List[str], *, timeout_s
             executor.remove_node(node)
             executor.shutdown()
         if not future.done():
-            raise TimeoutError(f'{target}/get_parameters did not answer within {timeout_s} s')
+            raise TimeoutError(f"{target}/get_parameters did not answer within {timeout_s} s")
         return list(future.result().values)
     finally:
         node.destroy_client(client)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import ast
 from pathlib import Path
-from typing import Dict, List, NamedTuple
+from typing import NamedTuple
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-PACKAGE_NAME = 'epc_ros'
+PACKAGE_NAME = "epc_ros"
 
 
 class EntryPoint(NamedTuple):
@@ -20,15 +20,15 @@ class EntryPoint(NamedTuple):
     @classmethod
     def parse(cls, line: str) -> EntryPoint:
         """Parse 'name = module:function'."""
-        name, _, target = line.partition('=')
-        module, _, function = target.strip().partition(':')
+        name, _, target = line.partition("=")
+        module, _, function = target.strip().partition(":")
         return cls(name.strip(), module.strip(), function.strip())
 
 
-def setup_py_lists() -> Dict[str, List[str]]:
+def setup_py_lists() -> dict[str, list[str]]:
     """The module-level list literals of setup.py (NODE_EXECUTABLES, CONSOLE_COMMANDS)."""
-    tree = ast.parse((REPO_ROOT / 'setup.py').read_text(encoding='utf-8'))
-    lists: Dict[str, List[str]] = {}
+    tree = ast.parse((REPO_ROOT / "setup.py").read_text(encoding="utf-8"))
+    lists: dict[str, list[str]] = {}
     for statement in tree.body:
         if isinstance(statement, ast.Assign) and isinstance(statement.value, ast.List):
             for target in statement.targets:
@@ -37,11 +37,11 @@ def setup_py_lists() -> Dict[str, List[str]]:
     return lists
 
 
-def node_executables() -> List[EntryPoint]:
+def node_executables() -> list[EntryPoint]:
     """setup.py's node executables: one per node, `ros2 run epc_ros <name>`."""
-    return [EntryPoint.parse(line) for line in setup_py_lists()['NODE_EXECUTABLES']]
+    return [EntryPoint.parse(line) for line in setup_py_lists()["NODE_EXECUTABLES"]]
 
 
-def console_commands() -> List[EntryPoint]:
+def console_commands() -> list[EntryPoint]:
     """setup.py's project commands (epc-ros)."""
-    return [EntryPoint.parse(line) for line in setup_py_lists()['CONSOLE_COMMANDS']]
+    return [EntryPoint.parse(line) for line in setup_py_lists()["CONSOLE_COMMANDS"]]

@@ -14,28 +14,28 @@ import signal
 import subprocess
 import tempfile
 import time
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Dict, List, Mapping, Optional, Sequence
 
 from epc_ros.tools.child_processes import popen_tied
 
-__all__ = ['NodeProcess', 'StopResult', 'kill_all']
+__all__ = ["NodeProcess", "StopResult", "kill_all"]
 
-_live: Dict[int, NodeProcess] = {}
+_live: dict[int, NodeProcess] = {}
 
 
 class StopResult:
     """How a stop went: signal sent, seconds until exit, exit code, whether SIGKILL was needed."""
 
-    def __init__(self, sent: int, elapsed_s: float, returncode: Optional[int], killed: bool):
+    def __init__(self, sent: int, elapsed_s: float, returncode: int | None, killed: bool):
         self.sent = sent
         self.elapsed_s = elapsed_s
         self.returncode = returncode
         self.killed = killed
 
     def __repr__(self) -> str:
-        return (f'StopResult({signal.Signals(self.sent).name}, elapsed_s={self.elapsed_s:.3f}, '
-                f'returncode={self.returncode}, killed={self.killed})')
+        return (f"StopResult({signal.Signals(self.sent).name}, elapsed_s={self.elapsed_s:.3f}, "
+                f"returncode={self.returncode}, killed={self.killed})")
 
 
 class NodeProcess:
@@ -48,27 +48,27 @@ class NodeProcess:
         self,
         argv: Sequence[str],
         *,
-        env: Optional[Mapping[str, str]] = None,
-        cwd: Optional[os.PathLike] = None,
+        env: Mapping[str, str] | None = None,
+        cwd: os.PathLike | None = None,
         sigint_ignored: bool = False,
-        log_path: Optional[os.PathLike] = None,
+        log_path: os.PathLike | None = None,
     ) -> None:
         """Describe the process; `sigint_ignored` starts it as a background shell job would."""
-        self.argv: List[str] = [str(a) for a in argv]
+        self.argv: list[str] = [str(a) for a in argv]
         self.env = dict(os.environ if env is None else env)
         self.cwd = cwd
         self.sigint_ignored = sigint_ignored
         if log_path is None:
-            handle, name = tempfile.mkstemp(prefix='epc_ros_node_', suffix='.log')
+            handle, name = tempfile.mkstemp(prefix="epc_ros_node_", suffix=".log")
             os.close(handle)
             log_path = name
         self.log_path = Path(log_path)
-        self.process: Optional[subprocess.Popen] = None
+        self.process: subprocess.Popen | None = None
 
     # -- lifecycle -------------------------------------------------------------------------
     def start(self) -> NodeProcess:
         """Start the process in a new session (own process group)."""
-        log = open(self.log_path, 'wb')  # noqa: SIM115 - handed to the child, closed below
+        log = open(self.log_path, "wb")  # noqa: SIM115 - handed to the child, closed below
         try:
             # Tied to this test process: a killed pytest leaves no node running.
             self.process = popen_tied(
@@ -84,7 +84,7 @@ class NodeProcess:
     @property
     def pid(self) -> int:
         """The child's PID (also its process group id)."""
-        assert self.process is not None, 'not started'
+        assert self.process is not None, "not started"
         return self.process.pid
 
     def is_running(self) -> bool:
@@ -93,7 +93,7 @@ class NodeProcess:
 
     def stop(self, sig: int = signal.SIGINT, timeout_s: float = 2.0) -> StopResult:
         """Send `sig` to the child, wait up to `timeout_s`, then SIGKILL the group; reap by PID."""
-        assert self.process is not None, 'not started'
+        assert self.process is not None, "not started"
         start = time.monotonic()
         if self.process.poll() is None:
             try:
@@ -126,9 +126,9 @@ class NodeProcess:
     def output(self) -> str:
         """Everything the child printed so far."""
         try:
-            return self.log_path.read_text(errors='replace')
+            return self.log_path.read_text(errors="replace")
         except FileNotFoundError:
-            return ''
+            return ""
 
     def __enter__(self) -> NodeProcess:
         return self.start() if self.process is None else self

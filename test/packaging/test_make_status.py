@@ -22,41 +22,41 @@ part-red:
 
 @pytest.fixture()
 def stand_in_makefile(tmp_path):
-    path = tmp_path / 'parts.mk'
+    path = tmp_path / "parts.mk"
     path.write_text(STAND_IN_PARTS)
     return path
 
 
 def make_test_parts(stand_in_makefile, parts: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        ['make', '--no-print-directory', '-f', str(REPO / 'Makefile'),
-         '-f', str(stand_in_makefile), 'test-parts', f'TEST_PARTS={parts}'],
+        ["make", "--no-print-directory", "-f", str(REPO / "Makefile"),
+         "-f", str(stand_in_makefile), "test-parts", f"TEST_PARTS={parts}"],
         cwd=REPO, capture_output=True, text=True, timeout=60)
 
 
-@pytest.mark.skipif(shutil.which('make') is None, reason='make is not installed')
-@pytest.mark.parametrize('parts', [
-    'part-green part-red',   # the bug this guards: a red part after a green one passed
-    'part-red part-green',
-    'part-red part-red',
+@pytest.mark.skipif(shutil.which("make") is None, reason="make is not installed")
+@pytest.mark.parametrize("parts", [
+    "part-green part-red",   # the bug this guards: a red part after a green one passed
+    "part-red part-green",
+    "part-red part-red",
 ])
 def test_any_red_part_fails_make_test(stand_in_makefile, parts):
     result = make_test_parts(stand_in_makefile, parts)
     assert result.returncode != 0, result.stdout + result.stderr
     # Every part ran, the failing one named.
-    assert result.stdout.count('part ran') == len(parts.split()), result.stdout
-    assert 'FAILED part' in result.stderr and 'part-red' in result.stderr, result.stderr
+    assert result.stdout.count("part ran") == len(parts.split()), result.stdout
+    assert "FAILED part" in result.stderr and "part-red" in result.stderr, result.stderr
 
 
-@pytest.mark.skipif(shutil.which('make') is None, reason='make is not installed')
+@pytest.mark.skipif(shutil.which("make") is None, reason="make is not installed")
 def test_all_green_parts_pass(stand_in_makefile):
-    result = make_test_parts(stand_in_makefile, 'part-green part-green')
+    result = make_test_parts(stand_in_makefile, "part-green part-green")
     assert result.returncode == 0, result.stdout + result.stderr
-    assert result.stdout.count('green part ran') == 2
+    assert result.stdout.count("green part ran") == 2
 
 
 def test_make_test_runs_both_real_parts_through_test_parts():
-    makefile = (REPO / 'Makefile').read_text()
-    assert 'TEST_PARTS := test-main test-np126' in makefile
-    recipe = makefile.split('\ntest: setup\n', 1)[1].split('\n\n', 1)[0]
-    assert 'test-parts' in recipe
+    makefile = (REPO / "Makefile").read_text()
+    assert "TEST_PARTS := test-main test-np126" in makefile
+    recipe = makefile.split("\ntest: setup\n", 1)[1].split("\n\n", 1)[0]
+    assert "test-parts" in recipe

@@ -8,38 +8,38 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip('rclpy')
+pytest.importorskip("rclpy")
 
 from helpers.processes import NodeProcess  # noqa: E402
 
-DEMO = Path(__file__).resolve().parents[1] / 'helpers' / 'demo_node.py'
+DEMO = Path(__file__).resolve().parents[1] / "helpers" / "demo_node.py"
 STOP_WITHIN_S = 2.0
 
 
-@pytest.mark.parametrize('sigint_ignored', [False, True], ids=['sigint-default', 'sigint-ignored'])
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
+@pytest.mark.parametrize("sigint_ignored", [False, True], ids=["sigint-default", "sigint-ignored"])
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
 def test_demo_node_stops_promptly(sig, sigint_ignored, rclpy_context, tmp_path):
     from rclpy.node import Node
 
     from helpers.graph import get_parameter_values, parameter_value, wait_for_node
 
-    probe = Node('node_main_probe', context=rclpy_context)
-    argv = [sys.executable, str(DEMO), '--ros-args', '-p', 'rate_hz:=25.0']
+    probe = Node("node_main_probe", context=rclpy_context)
+    argv = [sys.executable, str(DEMO), "--ros-args", "-p", "rate_hz:=25.0"]
     try:
         with NodeProcess(argv, sigint_ignored=sigint_ignored,
-                         log_path=tmp_path / 'demo.log') as node:
-            assert wait_for_node(probe, 'epc_ros_demo', timeout_s=30.0), node.output()
-            values = get_parameter_values(probe, '/epc_ros_demo', ['rate_hz'])
+                         log_path=tmp_path / "demo.log") as node:
+            assert wait_for_node(probe, "epc_ros_demo", timeout_s=30.0), node.output()
+            values = get_parameter_values(probe, "/epc_ros_demo", ["rate_hz"])
             assert parameter_value(values[0]) == 25.0
             result = node.stop(sig, timeout_s=STOP_WITHIN_S)
-            assert not result.killed, f'{result}\n{node.output()}'
+            assert not result.killed, f"{result}\n{node.output()}"
             assert result.returncode == 0, node.output()
-            assert 'Traceback' not in node.output()
+            assert "Traceback" not in node.output()
     finally:
         probe.destroy_node()
 
 
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
 def test_events_executor_also_stops_promptly(sig, rclpy_context, tmp_path):
     """The EventsExecutor (the controller's) keeps the same prompt, clean stop."""
     import os
@@ -48,14 +48,14 @@ def test_events_executor_also_stops_promptly(sig, rclpy_context, tmp_path):
 
     from helpers.graph import wait_for_node
 
-    probe = Node('node_main_events_probe', context=rclpy_context)
-    env = dict(os.environ, EPC_ROS_EXECUTOR='events')
+    probe = Node("node_main_events_probe", context=rclpy_context)
+    env = dict(os.environ, EPC_ROS_EXECUTOR="events")
     try:
         with NodeProcess([sys.executable, str(DEMO)], sigint_ignored=True, env=env,
-                         log_path=tmp_path / 'demo.log') as node:
-            assert wait_for_node(probe, 'epc_ros_demo', timeout_s=30.0), node.output()
+                         log_path=tmp_path / "demo.log") as node:
+            assert wait_for_node(probe, "epc_ros_demo", timeout_s=30.0), node.output()
             result = node.stop(sig, timeout_s=STOP_WITHIN_S)
-            assert not result.killed, f'{result}\n{node.output()}'
+            assert not result.killed, f"{result}\n{node.output()}"
             assert result.returncode == 0, node.output()
     finally:
         probe.destroy_node()
@@ -65,13 +65,13 @@ def test_an_unknown_executor_is_a_configuration_error(tmp_path):
     import os
     import subprocess
 
-    env = dict(os.environ, EPC_ROS_EXECUTOR='multi')
+    env = dict(os.environ, EPC_ROS_EXECUTOR="multi")
     completed = subprocess.run([sys.executable, str(DEMO)], env=env, capture_output=True,
                                text=True, timeout=60, stdin=subprocess.DEVNULL)
     assert completed.returncode == 2
     assert "EPC_ROS_EXECUTOR must be one of ('events', 'single'), got 'multi'" in (
         completed.stderr)
-    assert 'Traceback' not in completed.stderr
+    assert "Traceback" not in completed.stderr
 
 
 def test_create_executor_by_name(rclpy_context):
@@ -79,10 +79,10 @@ def test_create_executor_by_name(rclpy_context):
 
     from epc_ros.ros_io.node_main import create_executor
 
-    single = create_executor('single', context=rclpy_context)
+    single = create_executor("single", context=rclpy_context)
     assert isinstance(single, SingleThreadedExecutor)
-    events = create_executor('events', context=rclpy_context)
-    assert type(events).__name__ == 'EventsExecutor'
+    events = create_executor("events", context=rclpy_context)
+    assert type(events).__name__ == "EventsExecutor"
     for executor in (single, events):
         executor.shutdown(timeout_sec=0.1)
 
@@ -135,7 +135,7 @@ def test_a_new_period_restarts_the_schedule():
     schedule.set_period(2 * PERIOD_NS)
     assert schedule.due(10_000_000) == 1
     assert schedule.due(16_000_000) == 3
-    with pytest.raises(ValueError, match='period_ns must be > 0, got 0'):
+    with pytest.raises(ValueError, match="period_ns must be > 0, got 0"):
         schedule.set_period(0)
-    with pytest.raises(ValueError, match='period_ns must be > 0, got -1'):
+    with pytest.raises(ValueError, match="period_ns must be > 0, got -1"):
         DeadlineSchedule(-1)

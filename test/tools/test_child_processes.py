@@ -22,7 +22,7 @@ from epc_ros.tools.child_processes import popen_tied
 
 REPO = Path(__file__).resolve().parents[2]
 
-PARENT = textwrap.dedent('''
+PARENT = textwrap.dedent("""
     import signal, sys, time
     sys.path.insert(0, sys.argv[1])
     from epc_ros.tools.child_processes import popen_tied
@@ -32,7 +32,7 @@ PARENT = textwrap.dedent('''
                 for sig in (signal.SIGKILL, signal.SIGTERM)]
     print(" ".join(str(child.pid) for child in children), flush=True)
     time.sleep(600)
-''')
+""")
 
 
 def _gone(pid: int) -> bool:

@@ -40,7 +40,7 @@ def backing_drive() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def quaternion(types, yaw: float):
-    return types['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=math.sin(yaw / 2),
+    return types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2),
                                                  w=math.cos(yaw / 2))
 
 
@@ -51,56 +51,56 @@ def write_drive(bag: Path, topic: str, msgtype: str, x, y, heading) -> Path:
     types = store.types
     with BagWriter(bag, store=store) as writer:
         writer.add_topic(topic, msgtype)
-        writer.add_topic('/chatter', 'std_msgs/msg/String')
+        writer.add_topic("/chatter", "std_msgs/msg/String")
         for index, (px, py, yaw) in enumerate(zip(x, y, heading)):
             ns = BAG_START_NS + index * STEP_NS
             seconds, nanoseconds = divmod(ns, 1_000_000_000)
-            header = types['std_msgs/msg/Header'](
-                stamp=types['builtin_interfaces/msg/Time'](sec=seconds, nanosec=nanoseconds),
-                frame_id='odom')
-            pose = types['geometry_msgs/msg/Pose'](
-                position=types['geometry_msgs/msg/Point'](x=float(px), y=float(py), z=0.0),
+            header = types["std_msgs/msg/Header"](
+                stamp=types["builtin_interfaces/msg/Time"](sec=seconds, nanosec=nanoseconds),
+                frame_id="odom")
+            pose = types["geometry_msgs/msg/Pose"](
+                position=types["geometry_msgs/msg/Point"](x=float(px), y=float(py), z=0.0),
                 orientation=quaternion(types, float(yaw)))
-            if msgtype == 'geometry_msgs/msg/PoseStamped':
+            if msgtype == "geometry_msgs/msg/PoseStamped":
                 message = types[msgtype](header=header, pose=pose)
             else:
-                vector = types['geometry_msgs/msg/Vector3']
+                vector = types["geometry_msgs/msg/Vector3"]
                 message = types[msgtype](
-                    header=header, child_frame_id='base_footprint',
-                    pose=types['geometry_msgs/msg/PoseWithCovariance'](
+                    header=header, child_frame_id="base_footprint",
+                    pose=types["geometry_msgs/msg/PoseWithCovariance"](
                         pose=pose, covariance=np.zeros(36)),
-                    twist=types['geometry_msgs/msg/TwistWithCovariance'](
-                        twist=types['geometry_msgs/msg/Twist'](
+                    twist=types["geometry_msgs/msg/TwistWithCovariance"](
+                        twist=types["geometry_msgs/msg/Twist"](
                             linear=vector(x=0.0, y=0.0, z=0.0),
                             angular=vector(x=0.0, y=0.0, z=0.0)),
                         covariance=np.zeros(36)))
             writer.write(topic, bytes(store.serialize_cdr(message, msgtype)), ns)
             if index % 50 == 0:
-                writer.write('/chatter', bytes(store.serialize_cdr(
-                    types['std_msgs/msg/String'](data='tick'), 'std_msgs/msg/String')), ns)
+                writer.write("/chatter", bytes(store.serialize_cdr(
+                    types["std_msgs/msg/String"](data="tick"), "std_msgs/msg/String")), ns)
     return bag
 
 
-@pytest.fixture(scope='module')
+@pytest.fixture(scope="module")
 def backing_bag(tmp_path_factory) -> Path:
     x, y, heading = backing_drive()
-    return write_drive(tmp_path_factory.mktemp('drives') / 'turtle', '/tb3/wheel_odom',
-                       'nav_msgs/msg/Odometry', x, y, heading)
+    return write_drive(tmp_path_factory.mktemp("drives") / "turtle", "/tb3/wheel_odom",
+                       "nav_msgs/msg/Odometry", x, y, heading)
 
 
 def test_a_drive_that_backs_up_learns_its_longest_forward_segment(backing_bag, tmp_path,
                                                                     capsys):
-    out = tmp_path / 'learned.yaml'
-    assert cli(['learn-path', str(backing_bag), '--topic', '/tb3/wheel_odom',
-                '--out', str(out)]) == 0
+    out = tmp_path / "learned.yaml"
+    assert cli(["learn-path", str(backing_bag), "--topic", "/tb3/wheel_odom",
+                "--out", str(out)]) == 0
     output = capsys.readouterr().out
-    lines = [line for line in output.splitlines() if line.startswith('the drive ')]
+    lines = [line for line in output.splitlines() if line.startswith("the drive ")]
     assert len(lines) == 1, output
     line = lines[0]
-    assert 'is driven backward in parts (3 segments, 2 forward)' in line
+    assert "is driven backward in parts (3 segments, 2 forward)" in line
     # The first forward leg: from the first sample (t = 0, at rest) to the turn at x = 10 m
     # (sample 550, logged 11 s after the bag's first message).
-    assert 'logged from 0.000 s to 11.000 s (--start 0.000 --end 11.001 picks it)' in line
+    assert "logged from 0.000 s to 11.000 s (--start 0.000 --end 11.001 picks it)" in line
     path = load_path_file(out)
     assert path.points_xy[0] == pytest.approx([0.0, 0.0], abs=1e-9)
     assert path.points_xy[-1] == pytest.approx([10.0, 0.0], abs=1e-9)
@@ -110,84 +110,84 @@ def test_a_drive_that_backs_up_learns_its_longest_forward_segment(backing_bag, t
     assert np.max(np.abs(offset)) < 0.01
 
     # The window the line names learns the same path, as one segment (no line then).
-    again = tmp_path / 'again.yaml'
-    start, end = re.search(r'--start (\S+) --end (\S+)', line).groups()
-    assert cli(['learn-path', str(backing_bag), '--topic', 'tb3/wheel_odom', '--start', start,
-                '--end', end, '--out', str(again)]) == 0
-    assert 'the drive ' not in capsys.readouterr().out
+    again = tmp_path / "again.yaml"
+    start, end = re.search(r"--start (\S+) --end (\S+)", line).groups()
+    assert cli(["learn-path", str(backing_bag), "--topic", "tb3/wheel_odom", "--start", start,
+                "--end", end, "--out", str(again)]) == 0
+    assert "the drive " not in capsys.readouterr().out
     assert load_path_file(again).spec() == path.spec()
 
 
 def test_a_window_picks_the_part_learned(backing_bag, tmp_path, capsys):
     """--start/--end in s of bag time: 2 s to 6 s is 4 m of the first leg."""
-    trajectory = read_trajectory(backing_bag, topic='/tb3/wheel_odom', start_s=2.0, end_s=6.0)
+    trajectory = read_trajectory(backing_bag, topic="/tb3/wheel_odom", start_s=2.0, end_s=6.0)
     assert (trajectory.log_time_ns[0] - BAG_START_NS, trajectory.log_time_ns[-1] - BAG_START_NS
             ) == (2_000 * MS, 6_000 * MS - STEP_NS)
     assert trajectory.heading_rad is not None
-    out = tmp_path / 'window.yaml'
-    assert cli(['learn-path', str(backing_bag), '--topic', '/tb3/wheel_odom', '--start', '2',
-                '--end', '6', '--out', str(out)]) == 0
-    assert 'the drive ' not in capsys.readouterr().out
+    out = tmp_path / "window.yaml"
+    assert cli(["learn-path", str(backing_bag), "--topic", "/tb3/wheel_odom", "--start", "2",
+                "--end", "6", "--out", str(out)]) == 0
+    assert "the drive " not in capsys.readouterr().out
     assert load_path_file(out).length_m == pytest.approx(4.0, abs=0.1)  # x 1 to 4.98 m
-    assert cli(['learn-path', str(backing_bag), '--topic', '/tb3/wheel_odom', '--start', '60',
-                '--out', str(tmp_path / 'none.yaml')]) == 1
-    assert 'no nav_msgs/msg/Odometry message on /tb3/wheel_odom between --start 60 s' in (
+    assert cli(["learn-path", str(backing_bag), "--topic", "/tb3/wheel_odom", "--start", "60",
+                "--out", str(tmp_path / "none.yaml")]) == 1
+    assert "no nav_msgs/msg/Odometry message on /tb3/wheel_odom between --start 60 s" in (
         capsys.readouterr().err)
-    assert cli(['learn-path', str(backing_bag), '--start', '6', '--end', '2',
-                '--out', str(tmp_path / 'none.yaml')]) == 1
-    assert '--end 2 s is not after --start 6 s' in capsys.readouterr().err
-    assert not (tmp_path / 'none.yaml').exists()
+    assert cli(["learn-path", str(backing_bag), "--start", "6", "--end", "2",
+                "--out", str(tmp_path / "none.yaml")]) == 1
+    assert "--end 2 s is not after --start 6 s" in capsys.readouterr().err
+    assert not (tmp_path / "none.yaml").exists()
 
 
 def test_a_pose_stamped_topic_is_read(tmp_path, capsys):
     x = np.concatenate([np.zeros(20), np.arange(0.0, 8.0, 0.02)])
     y, heading = centre_line(x)
-    bag = write_drive(tmp_path / 'poses', '/mocap/base_pose', 'geometry_msgs/msg/PoseStamped',
+    bag = write_drive(tmp_path / "poses", "/mocap/base_pose", "geometry_msgs/msg/PoseStamped",
                       x, y, heading)
-    out = tmp_path / 'poses.yaml'
-    assert cli(['learn-path', str(bag), '--topic', '/mocap/base_pose', '--out', str(out)]) == 0
-    assert '(/mocap/base_pose)' in capsys.readouterr().out
+    out = tmp_path / "poses.yaml"
+    assert cli(["learn-path", str(bag), "--topic", "/mocap/base_pose", "--out", str(out)]) == 0
+    assert "(/mocap/base_pose)" in capsys.readouterr().out
     assert load_path_file(out).length_m == pytest.approx(8.05, abs=0.1)  # x 0 to 7.98 m
 
 
 def test_no_default_topic_and_wrong_topics_name_the_usable_ones(backing_bag, tmp_path, capsys):
-    out = str(tmp_path / 'x.yaml')
-    assert cli(['learn-path', str(backing_bag), '--out', out]) == 1
+    out = str(tmp_path / "x.yaml")
+    assert cli(["learn-path", str(backing_bag), "--out", out]) == 1
     error = capsys.readouterr().err
-    assert 'no nav_msgs/msg/Odometry on /sim/ground_truth or /odom' in error
-    assert 'give --topic, one of: /tb3/wheel_odom' in error and error.count('\n') == 1
-    assert cli(['learn-path', str(backing_bag), '--topic', '/chatter', '--out', out]) == 1
+    assert "no nav_msgs/msg/Odometry on /sim/ground_truth or /odom" in error
+    assert "give --topic, one of: /tb3/wheel_odom" in error and error.count("\n") == 1
+    assert cli(["learn-path", str(backing_bag), "--topic", "/chatter", "--out", out]) == 1
     error = capsys.readouterr().err
-    assert '/chatter is std_msgs/msg/String, not nav_msgs/msg/Odometry or' in error
-    assert cli(['learn-path', str(backing_bag), '--topic', '/absent', '--out', out]) == 1
-    assert 'no topic /absent in the bag; give --topic, one of: /tb3/wheel_odom' in (
+    assert "/chatter is std_msgs/msg/String, not nav_msgs/msg/Odometry or" in error
+    assert cli(["learn-path", str(backing_bag), "--topic", "/absent", "--out", out]) == 1
+    assert "no topic /absent in the bag; give --topic, one of: /tb3/wheel_odom" in (
         capsys.readouterr().err)
 
 
 def test_spacing_and_smoothing_are_used_as_given(backing_bag, tmp_path, capsys):
-    out = tmp_path / 'given.yaml'
-    assert cli(['learn-path', str(backing_bag), '--topic', '/tb3/wheel_odom', '--end', '11.001',
-                '--spacing', '0.25', '--smoothing', '1.5', '--out', str(out)]) == 0
+    out = tmp_path / "given.yaml"
+    assert cli(["learn-path", str(backing_bag), "--topic", "/tb3/wheel_odom", "--end", "11.001",
+                "--spacing", "0.25", "--smoothing", "1.5", "--out", str(out)]) == 0
     output = capsys.readouterr().out
-    assert 'spacings grown' not in output
+    assert "spacings grown" not in output
     path = load_path_file(out)
     # ~10.09 m in equal parts: waypoints no farther apart than 0.25 m, knots no closer than 1.5
     spacing = np.diff(path.waypoint_arc_lengths_m)
     assert 0.24 < np.mean(spacing) <= 0.2501
     assert np.max(np.abs(spacing / np.mean(spacing) - 1.0)) < 0.02
-    assert re.search(r'waypoints every 0\.24\d* m, smoothing knots every 1\.6\d* m', output)
+    assert re.search(r"waypoints every 0\.24\d* m, smoothing knots every 1\.6\d* m", output)
 
 
 def test_spacings_that_cannot_be_honoured_are_refused_with_the_reason(backing_bag, tmp_path,
                                                                        capsys):
-    out = tmp_path / 'refused.yaml'
+    out = tmp_path / "refused.yaml"
     # knots 5 mm apart, samples 20 mm apart: no spline has data in every knot interval
-    assert cli(['learn-path', str(backing_bag), '--topic', '/tb3/wheel_odom', '--end', '11.001',
-                '--smoothing', '0.005', '--out', str(out)]) == 1
+    assert cli(["learn-path", str(backing_bag), "--topic", "/tb3/wheel_odom", "--end", "11.001",
+                "--smoothing", "0.005", "--out", str(out)]) == 1
     error = capsys.readouterr().err
-    assert 'cannot fit a smoothing spline with knots every 0.005 m' in error
-    assert error.count('\n') == 1
-    assert cli(['learn-path', str(backing_bag), '--topic', '/tb3/wheel_odom', '--end', '11.001',
-                '--spacing', '6', '--out', str(out)]) == 1
-    assert 'need at least two waypoint spacings (12 m)' in capsys.readouterr().err
+    assert "cannot fit a smoothing spline with knots every 0.005 m" in error
+    assert error.count("\n") == 1
+    assert cli(["learn-path", str(backing_bag), "--topic", "/tb3/wheel_odom", "--end", "11.001",
+                "--spacing", "6", "--out", str(out)]) == 1
+    assert "need at least two waypoint spacings (12 m)" in capsys.readouterr().err
     assert not out.exists()

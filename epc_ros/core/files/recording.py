@@ -12,35 +12,35 @@ class RecorderParameters:
     """The recorder node's parameters (the bag layer's, so offline tools share them)."""
 
     output_dir: str = parameter(
-        '', read_only=True,
-        description='bag directory to create (must not exist); empty: '
-        'bags/epc_ros_bag_<date-time> under the working directory',
+        "", read_only=True,
+        description="bag directory to create (must not exist); empty: "
+        "bags/epc_ros_bag_<date-time> under the working directory",
     )
     topics: str = parameter(
-        '', description='topics to record, comma-separated (empty: every topic)',
+        "", description="topics to record, comma-separated (empty: every topic)",
     )
     exclude_topics: str = parameter(
-        '', description='topics never to record, comma-separated',
+        "", description="topics never to record, comma-separated",
     )
     discovery_period_s: float = parameter(
-        0.5, unit='s', minimum=0.0, exclusive_minimum=True, maximum=60.0, read_only=True,
-        description='how often the graph is searched for new topics and publishers',
+        0.5, unit="s", minimum=0.0, exclusive_minimum=True, maximum=60.0, read_only=True,
+        description="how often the graph is searched for new topics and publishers",
     )
     flush_period_s: float = parameter(
-        1.0, unit='s', minimum=0.0, exclusive_minimum=True, maximum=1.0, read_only=True,
-        description='longest time between fsyncs; a message is kept once fsynced',
+        1.0, unit="s", minimum=0.0, exclusive_minimum=True, maximum=1.0, read_only=True,
+        description="longest time between fsyncs; a message is kept once fsynced",
     )
     max_bag_size_bytes: int = parameter(
-        0, unit='B', minimum=0, read_only=True,
-        description='start a new storage file after this size (0: never), like rosbag2',
+        0, unit="B", minimum=0, read_only=True,
+        description="start a new storage file after this size (0: never), like rosbag2",
     )
     max_bag_duration_s: float = parameter(
-        0.0, unit='s', minimum=0.0, read_only=True,
-        description='start a new storage file after this span of messages (0: never)',
+        0.0, unit="s", minimum=0.0, read_only=True,
+        description="start a new storage file after this span of messages (0: never)",
     )
     queue_depth: int = parameter(
         4000, minimum=1, maximum=100000, read_only=True,
-        description='subscription history per topic (200 ms of stall at 20 kHz)',
+        description="subscription history per topic (200 ms of stall at 20 kHz)",
     )
 
     @property
@@ -57,4 +57,4 @@ class RecorderParameters:
 def parse_topic_list(text: str) -> tuple[str, ...]:
     """'odom, /tf' -> ('odom', '/tf'): names split on commas or spaces (the node resolves
     relative names against its namespace)."""
-    return tuple(name for name in text.replace(',', ' ').split() if name)
+    return tuple(name for name in text.replace(",", " ").split() if name)

@@ -33,7 +33,7 @@ import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar, Union
+from typing import Any, ClassVar
 
 import numpy as np
 import numpy.typing as npt
@@ -61,7 +61,7 @@ __all__ = [
 ]
 
 FloatArray = npt.NDArray[np.float64]
-FloatOrArray = Union[float, FloatArray]
+FloatOrArray = float | FloatArray
 
 #: Consecutive waypoints closer than this (m) are rejected as duplicates.
 MIN_POINT_SPACING_M = 1e-6
