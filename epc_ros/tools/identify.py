@@ -38,7 +38,10 @@ from epc_ros.core.estimation.odometry_fusion import (
     OdometryParameters,
     WheelchairGeometry,
     WheelchairOdometry,
+    displacement_between,
+    wheel_speeds_from_twist,
 )
+from epc_ros.core.estimation.wheel_calibration import WheelGeometryFit, fit_wheel_geometry
 from epc_ros.core.input.input_shaping import JoystickShaper
 from epc_ros.core.kinematics.joints import WHEELCHAIR_JOINTS
 from epc_ros.core.sim.operator_model import operator_input
@@ -50,11 +53,19 @@ from epc_ros.core.sim.plant_models import (
 from epc_ros.core.sim.simulation import second_order_response
 from epc_ros.core.units import NS_PER_S
 from epc_ros.graph.names import ELASTIC_STATE, JOINT_STATES, WHEEL_COMMANDS, resolved
+from epc_ros.graph.nodes import params_file_key
 
 __all__ = [
     "DriveFit",
     "identify_drive",
     "fit_drive",
+    "fit_drive_recording",
+    "DriveRecording",
+    "drive_recording",
+    "read_drive_recording",
+    "MissingInputError",
+    "identify_wheel_geometry",
+    "drive_parameters_yaml",
     "acceleration_limit_text",
     "ResponseFit",
     "fit_lateral_response",
@@ -260,9 +271,10 @@ class DriveFit:
     steps: int
 
 
-def _wheel_response(commands: np.ndarray, spans_s: np.ndarray, gain: float, tau_s: float,
-                    limit: float) -> tuple[np.ndarray, float]:
-    """Angles travelled (cumulative, from 0 at rest) and the largest |acceleration|."""
+def _wheel_response(commands: np.ndarray, spans_s: np.ndarray, sample_segments: np.ndarray,
+                    gain: float, tau_s: float, limit: float) -> tuple[np.ndarray, float]:
+    """The angle travelled (rad, from 0 at rest) at each encoder sample, and the largest
+    |acceleration| (rad/s^2) the response needed."""
     angles = np.empty(commands.size + 1)
     angles[0] = 0.0
     speed = angle = needed = 0.0
@@ -273,65 +285,191 @@ def _wheel_response(commands: np.ndarray, spans_s: np.ndarray, gain: float, tau_
         speed = end
         angle += travelled
         angles[index + 1] = angle
-    return angles, needed
+    return angles[sample_segments], needed
 
 
-def identify_drive(bag: Path, *, namespace: str = "") -> dict[str, DriveFit]:
-    """Fit (gain, tau, A) per drive wheel to a lockstep run's commands and encoder angles.
+class MissingInputError(ValueError):
+    """The bag lacks a topic the drive fit needs; the message is one line naming each."""
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class DriveRecording:
+    """A run's wheel commands and encoder angles on one timeline (the recorder's log time).
+
+    The timeline is cut wherever a command arrives or an encoder sample is taken; segment k
+    lasts ``spans_s[k]`` (s) with ``commands[k]`` (left, right wheel speeds, rad/s) held.
+    ``sample_segments[j]`` is how many segments have passed at encoder sample j, whose
+    (left, right) angles are ``angles_rad[j]`` (rad, cumulative) and header stamp
+    ``stamps_ns[j]``. The first sample starts the timeline with the wheels taken at rest.
+    """
+
+    spans_s: np.ndarray
+    commands: np.ndarray
+    sample_segments: np.ndarray
+    angles_rad: np.ndarray
+    stamps_ns: np.ndarray
+
+
+def drive_recording(command_events: list[tuple[int, tuple[float, float]]],
+                    encoder_events: list[tuple[int, int, tuple[float, float]]]
+                    ) -> DriveRecording:
+    """Cut the timeline at each command and encoder sample (see :class:`DriveRecording`).
+
+    Args:
+        command_events: (log time ns, (left, right) rad/s) per command.
+        encoder_events: (log time ns, header stamp ns, (left, right) rad) per encoder sample.
+
+    A command logged at the same time as a sample acts after it: in lockstep the sample is
+    what the command was computed from, so it cannot yet show the command's effect.
+    """
+    events = sorted([(time_ns, 0, index) for index, (time_ns, *_) in enumerate(encoder_events)]
+                    + [(time_ns, 1, index) for index, (time_ns, _) in enumerate(command_events)])
+    current = (0.0, 0.0)  # before any command the drive is taken at rest, commanded to stay
+    timeline_ns: int | None = None
+    spans: list[float] = []
+    held: list[tuple[float, float]] = []
+    sample_segments: list[int] = []
+    angles: list[tuple[float, float]] = []
+    stamps: list[int] = []
+    for time_ns, kind, index in events:
+        if timeline_ns is not None:
+            spans.append((time_ns - timeline_ns) / NS_PER_S)
+            held.append(current)
+        if kind == 1:
+            current = command_events[index][1]
+            if timeline_ns is not None:
+                timeline_ns = time_ns
+            continue
+        timeline_ns = time_ns
+        _, stamp_ns, sample = encoder_events[index]
+        sample_segments.append(len(spans))
+        angles.append(sample)
+        stamps.append(stamp_ns)
+    return DriveRecording(spans_s=np.asarray(spans, dtype=float),
+                          commands=np.asarray(held, dtype=float).reshape(-1, 2),
+                          sample_segments=np.asarray(sample_segments, dtype=np.int64),
+                          angles_rad=np.asarray(angles, dtype=float).reshape(-1, 2),
+                          stamps_ns=np.asarray(stamps, dtype=np.int64))
+
+
+TWIST_TYPES = ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")
+
+
+def read_drive_recording(bag: Path, *, command_topic: str, joint_topic: str,
+                         cmd_vel_topic: str | None = None,
+                         geometry: WheelchairGeometry | None = None) -> DriveRecording:
+    """The wheel commands and wheel encoder angles (JointState) of a bag, on one timeline.
+
+    Args:
+        command_topic: wheel-velocity commands, Float64MultiArray (left, right rad/s).
+        joint_topic: the encoders (JointState, the wheel joints' positions in rad).
+        cmd_vel_topic: take the commands from this Twist or TwistStamped topic instead
+            (linear.x m/s, angular.z rad/s), converted to wheel speeds with `geometry`
+            (default: the default wheelchair's), as the driver converts them.
 
     Raises:
-        ValueError: too few commands or joint states, or the wheel joints are missing.
+        MissingInputError: a topic is absent or empty, or the joint states lack the wheels.
     """
     from epc_ros.bag.reader import BagReader
 
-    command_topic = resolved(WHEEL_COMMANDS, namespace)
-    joint_topic = resolved(JOINT_STATES, namespace)
-    commands: list[list[float]] = []
-    stamps: list[int] = []
-    angles: list[list[float]] = []
+    geometry = geometry or WheelchairGeometry()
+    source = cmd_vel_topic or command_topic
+    commands: list[tuple[int, tuple[float, float]]] = []
+    encoders: list[tuple[int, int, tuple[float, float]]] = []
     with BagReader(bag) as reader:
-        for record in reader.messages([command_topic, joint_topic]):
+        source_type = reader.topics[source].msgtype if source in reader.topics else None
+        if cmd_vel_topic is not None and source_type not in (None, *TWIST_TYPES):
+            raise MissingInputError(f"{bag}: {cmd_vel_topic} is {source_type}, not a "
+                                    f"Twist or TwistStamped")
+        for record in reader.messages([source, joint_topic]):
             message = record.message
-            if record.topic == command_topic:
-                commands.append([float(value) for value in message.data])
+            if record.topic == source and cmd_vel_topic is not None:
+                twist = message.twist if source_type == TWIST_TYPES[1] else message
+                commands.append((record.log_time_ns, wheel_speeds_from_twist(
+                    geometry, float(twist.linear.x), float(twist.angular.z))))
+                continue
+            if record.topic == source:
+                left, right = (float(value) for value in message.data[:2])
+                commands.append((record.log_time_ns, (left, right)))
                 continue
             names = list(message.name)
             if not all(name in names for name in WHEELCHAIR_JOINTS):
-                raise ValueError(f"{bag}: {joint_topic} lacks {WHEELCHAIR_JOINTS}")
-            stamps.append(message.header.stamp.sec * NS_PER_S + message.header.stamp.nanosec)
-            angles.append([float(message.position[names.index(name)])
-                           for name in WHEELCHAIR_JOINTS])
-    return fit_drive(np.asarray(commands, dtype=float).reshape(-1, 2),
-                     np.asarray(stamps, dtype=np.int64), np.asarray(angles, dtype=float))
+                raise MissingInputError(f"{bag}: {joint_topic} lacks the wheel joints "
+                                        f"{', '.join(WHEELCHAIR_JOINTS)}")
+            stamp = message.header.stamp
+            encoders.append((record.log_time_ns, stamp.sec * NS_PER_S + stamp.nanosec,
+                             tuple(float(message.position[names.index(name)])
+                                   for name in WHEELCHAIR_JOINTS)))
+    what = ("velocity commands, Twist or TwistStamped" if cmd_vel_topic is not None
+            else "wheel-velocity commands, Float64MultiArray; or give --cmd-vel-topic")
+    missing = [f"{topic} ({kind})" for topic, kind, found in (
+        (source, what, commands),
+        (joint_topic, "wheel encoder angles, JointState", encoders)) if not found]
+    if missing:
+        raise MissingInputError(f"{bag} lacks {'; '.join(missing)}")
+    return drive_recording(commands, encoders)
+
+
+def _geometry_text(fit: WheelGeometryFit) -> list[str]:
+    ratio = (f"{fit.radius_ratio:.4f} (radii {1000 * fit.left_radius_m:.1f} mm left, "
+             f"{1000 * fit.right_radius_m:.1f} mm right)" if fit.radius_ratio is not None
+             else f"not identifiable from this bag (it drove {fit.distance_m:.2f} m)")
+    track = (f"{1000 * fit.track_width_m:.1f} mm" if fit.track_width_m is not None
+             else f"not identifiable from this bag (it turned {fit.turned_rad:.2f} rad)")
+    return [f"  wheel radius ratio (right/left): {ratio}", f"  track width: {track}"]
+
+
+def identify_drive(bag: Path, *, command_topic: str = resolved(WHEEL_COMMANDS),
+                   joint_topic: str = resolved(JOINT_STATES), cmd_vel_topic: str | None = None,
+                   geometry: WheelchairGeometry | None = None) -> dict[str, DriveFit]:
+    """Fit (gain, tau, A) per drive wheel to a bag's commands and encoder angles (the
+    arguments as :func:`read_drive_recording` takes them).
+
+    Raises:
+        MissingInputError: the bag lacks commands or encoder angles (one line naming them).
+        ValueError: too few encoder samples while commanded.
+    """
+    return fit_drive_recording(read_drive_recording(
+        bag, command_topic=command_topic, joint_topic=joint_topic,
+        cmd_vel_topic=cmd_vel_topic, geometry=geometry))
 
 
 def fit_drive(commands: np.ndarray, stamps_ns: np.ndarray,
               angles_rad: np.ndarray) -> dict[str, DriveFit]:
-    """Fit (gain, tau, A) per wheel: lockstep, command k is held from stamp k to stamp k + 1.
+    """Fit (gain, tau, A) per wheel to a lockstep run: command k is held from stamp k to k + 1.
 
     Args:
         commands: (K, 2) commanded (left, right) wheel speeds (rad/s), one per step.
         stamps_ns: (M,) the encoder samples' stamps (ns), M >= K ... K + 1.
         angles_rad: (M, 2) recorded cumulative (left, right) wheel angles (rad).
+    """
+    encoders = [(int(stamp), int(stamp), (float(left), float(right)))
+                for stamp, (left, right) in zip(stamps_ns, angles_rad)]
+    timed = [(int(stamp), (float(left), float(right)))
+             for stamp, (left, right) in zip(stamps_ns, commands)]
+    return fit_drive_recording(drive_recording(timed, encoders))
+
+
+def fit_drive_recording(recording: DriveRecording) -> dict[str, DriveFit]:
+    """Fit (gain, tau, A) per wheel: the model replayed on the timeline matches the angles.
 
     Raises:
-        ValueError: fewer than 10 steps with both a command and the next encoder sample.
+        ValueError: fewer than 10 encoder samples after the first.
     """
     from scipy.optimize import least_squares
 
-    steps = min(len(commands), len(stamps_ns) - 1)
+    steps = recording.sample_segments.size - 1
     if steps < 10:
         raise ValueError(f"{steps} commanded steps with encoder angles, need >= 10")
-    spans_s = np.diff(np.asarray(stamps_ns[:steps + 1], dtype=np.int64)) / NS_PER_S
-    recorded = np.asarray(angles_rad[:steps + 1])
-    held = np.asarray(commands[:steps])
+    spans_s = recording.spans_s
+    samples = recording.sample_segments
     fits = {}
     for wheel, joint in enumerate(WHEELCHAIR_JOINTS):
-        target = recorded[:, wheel] - recorded[0, wheel]
-        command = held[:, wheel]
+        target = recording.angles_rad[:, wheel] - recording.angles_rad[0, wheel]
+        command = recording.commands[:, wheel]
 
         def misfit(x, command=command, target=target):
-            simulated, _ = _wheel_response(command, spans_s, x[0], x[1], x[2])
+            simulated, _ = _wheel_response(command, spans_s, samples, x[0], x[1], x[2])
             return simulated - target
 
         # A few starts: a low acceleration limit can mimic a long lag (a local minimum).
@@ -341,8 +479,8 @@ def fit_drive(commands: np.ndarray, stamps_ns: np.ndarray,
                       for tau_start in (0.05, 0.3) for limit_start in (3.0, 30.0)),
                      key=lambda candidate: candidate.cost)
         gain, tau, limit = (float(value) for value in result.x)
-        _, needed = _wheel_response(command, spans_s, gain, tau, limit)
-        _, free = _wheel_response(command, spans_s, gain, tau, 1e6)
+        _, needed = _wheel_response(command, spans_s, samples, gain, tau, limit)
+        _, free = _wheel_response(command, spans_s, samples, gain, tau, 1e6)
         reached = free > 1.02 * limit  # the unlimited lag would have needed more than A
         fits[joint] = DriveFit(
             gain=gain, time_constant_s=tau,
@@ -365,23 +503,95 @@ def _limit_names(bits: int) -> str:
     return ", ".join(str(name) for name in names) or "none"
 
 
-def main(argv: list[str], prog: str = "epc-ros identify") -> int:
-    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    parser.add_argument("bag", type=Path, help="a run's bag directory")
-    parser.add_argument("--k-p", type=float, default=None,
-                        help="designed k_p (default: the run's params.yaml, else 1.0)")
-    parser.add_argument("--k-v", type=float, default=None,
-                        help="designed k_v (default: the run's params.yaml, else 2.0)")
-    parser.add_argument("--drive", action="store_true",
-                        help="also fit each wheel's drive gain, time constant and acceleration "
-                        "limit to the recorded commands and encoder angles (lockstep runs)")
-    args = parser.parse_args(argv)
-    from epc_ros.tools.rerun import controller_parameters, run_parameters_file
+def identify_wheel_geometry(bag: Path, recording: DriveRecording, *,
+                            pose_topic: str) -> WheelGeometryFit:
+    """Fit the wheels' radii and the track width to a bag's encoder angles against its
+    independent pose (:mod:`epc_ros.core.estimation.wheel_calibration`).
 
-    gains = controller_parameters(run_parameters_file(args.bag), [])["wheelchair"]
-    k_p = gains.k_p if args.k_p is None else args.k_p
-    k_v = gains.k_v if args.k_v is None else args.k_v
-    series = state_series_from_bag(args.bag)
+    Args:
+        recording: the bag's encoder angles (header stamps, as :func:`read_drive_recording`
+            returns them).
+        pose_topic: nav_msgs/Odometry or geometry_msgs/PoseStamped of the base frame (the
+            axle midpoint), measured without the wheels (ground truth, a localization),
+            on the encoders' clock.
+
+    Raises:
+        MissingInputError: the topic is absent, not a pose, or carries no orientation.
+        ValueError: fewer than 4 pose intervals within the encoders' samples.
+    """
+    from epc_ros.bag.reader import BagReadError
+    from epc_ros.tools.learn_path import read_trajectory
+
+    try:
+        trajectory = read_trajectory(bag, topic=pose_topic)
+    except BagReadError as error:
+        raise MissingInputError(str(error)) from error
+    if trajectory.heading_rad is None:
+        raise MissingInputError(f"{bag}: {pose_topic} carries no orientation (every "
+                                f"quaternion zero): the yaw change cannot be measured")
+    stamps = recording.stamps_ns
+    within = (trajectory.stamp_ns >= stamps[0]) & (trajectory.stamp_ns <= stamps[-1])
+    times = trajectory.stamp_ns[within]
+    poses = np.column_stack([trajectory.x_m[within], trajectory.y_m[within],
+                             np.unwrap(trajectory.heading_rad[within])])
+    # Encoder angles at the pose's stamps: angles are smooth (integrals of speed), so
+    # interpolating them moves no information between intervals.
+    angles = np.column_stack([np.interp(times, stamps, recording.angles_rad[:, wheel])
+                              for wheel in range(2)])
+    moved = np.array([displacement_between(start, end)
+                      for start, end in zip(poses[:-1], poses[1:])]).reshape(-1, 3)
+    turned = np.diff(angles, axis=0)
+    return fit_wheel_geometry(turned[:, 0], turned[:, 1], moved[:, 0], moved[:, 2])
+
+
+def drive_parameters_yaml(fits: dict[str, DriveFit], bag: Path,
+                          geometry: WheelGeometryFit | None = None) -> str:
+    """A params file setting the controller's drive model to the fit (README config format).
+
+    The controller models both wheels with one lag and one limit: the time constant is the
+    wheels' mean, the acceleration limit the smaller wheel's (the lead must not ask more than
+    the weaker drive gives); a limit no wheel showed is left out, so the configured one
+    stands. The gains are not the controller's to compensate (a comment records them).
+    """
+    import yaml
+
+    taus = [fit.time_constant_s for fit in fits.values()]
+    limits = [fit.max_acceleration_rad_per_s2 for fit in fits.values()
+              if fit.max_acceleration_rad_per_s2 is not None]
+    drive: dict[str, float] = {"time_constant_s": round(float(np.mean(taus)), 4)}
+    if limits:
+        drive["max_wheel_acceleration_rad_per_s2"] = round(min(limits), 3)
+    notes = [f"# The drive model `epc-ros identify` fitted to {bag}.",
+             "# Gains (wheel speed reached per commanded rad/s, not a controller parameter): "
+             + ", ".join(f"{joint} {fit.gain:.4f}" for joint, fit in fits.items()) + "."]
+    if not limits:
+        notes.append("# drive.max_wheel_acceleration_rad_per_s2: not identifiable from this "
+                     "bag, left as configured.")
+    parameters: dict[str, Any] = {"drive": drive}
+    if geometry is not None:
+        fitted: dict[str, float] = {}
+        if geometry.radius_ratio is not None:
+            # One radius for both wheels: their mean gives the forward speed right.
+            fitted["wheel_radius_m"] = round(
+                0.5 * (geometry.left_radius_m + geometry.right_radius_m), 5)
+            notes.append(f"# Wheel radius ratio (right/left, no controller parameter): "
+                         f"{geometry.radius_ratio:.4f}.")
+        if geometry.track_width_m is not None:
+            fitted["track_width_m"] = round(geometry.track_width_m, 4)
+        if fitted:
+            parameters["wheelchair_geometry"] = fitted
+    document = {params_file_key("controller"): {"ros__parameters": parameters}}
+    return "\n".join(notes) + "\n" + yaml.safe_dump(document, sort_keys=False)
+
+
+def _print_response_fit(bag: Path, params_file: Path | None, k_p: float | None,
+                        k_v: float | None) -> None:
+    from epc_ros.tools.rerun import controller_parameters
+
+    gains = controller_parameters(params_file, [])["wheelchair"]
+    k_p = gains.k_p if k_p is None else k_p
+    k_v = gains.k_v if k_v is None else k_v
+    series = state_series_from_bag(bag)
     fit = fit_lateral_response(series["s"], series["y"], series["heading_error"],
                                series["curvature"], stiffness=k_p, damping=k_v,
                                alpha=series["alpha_translation"],
@@ -391,13 +601,89 @@ def main(argv: list[str], prog: str = "epc-ros identify") -> int:
           f"residual {100 * fit.residual:.1f} %, {fit.samples} ticks")
     print(f"  largest distance from the designed response: {1000 * fit.max_error_m:.1f} mm")
     print(f"  limits in the fitted window: {_limit_names(fit.limits)}")
-    if args.drive:
-        print("drive model per wheel (simulated on the recorded commands, matched to the "
-              "recorded encoder angles):")
-        for joint, drive in identify_drive(args.bag).items():
-            limit = acceleration_limit_text(drive)
-            print(f"  {joint}: gain {drive.gain:.4f}, time constant "
-                  f"{1000 * drive.time_constant_s:.1f} ms, acceleration limit {limit}; "
-                  f"RMS angle error {1000 * drive.rms_error_rad:.2f} mrad over "
-                  f"{drive.steps} steps")
+
+
+def _print_drive_fit(fits: dict[str, DriveFit]) -> None:
+    print("drive model per wheel (simulated on the recorded commands, matched to the "
+          "recorded encoder angles):")
+    for joint, drive in fits.items():
+        limit = acceleration_limit_text(drive)
+        print(f"  {joint}: gain {drive.gain:.4f}, time constant "
+              f"{1000 * drive.time_constant_s:.1f} ms, acceleration limit {limit}; "
+              f"RMS angle error {1000 * drive.rms_error_rad:.2f} mrad over "
+              f"{drive.steps} steps")
+
+
+def main(argv: list[str], prog: str = "epc-ros identify") -> int:
+    import sys
+
+    from epc_ros.bag.reader import BagReader, BagReadError
+    from epc_ros.tools.rerun import controller_parameters, run_parameters_file
+
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    parser.add_argument("bag", type=Path, help="a run's bag directory")
+    parser.add_argument("--params", type=Path, default=None,
+                        help="params file giving the controller's gains and the wheelchair's "
+                        "geometry (default: the run's params.yaml, else the defaults)")
+    parser.add_argument("--k-p", type=float, default=None,
+                        help="designed k_p (default: the params file's, else 1.0)")
+    parser.add_argument("--k-v", type=float, default=None,
+                        help="designed k_v (default: the params file's, else 2.0)")
+    parser.add_argument("--command-topic", default=resolved(WHEEL_COMMANDS),
+                        help="wheel-velocity commands, std_msgs/Float64MultiArray (left, right "
+                        "rad/s) as ros2_control's forward command controller takes them "
+                        "(default: %(default)s)")
+    parser.add_argument("--cmd-vel-topic", default=None,
+                        help="take the commands from this geometry_msgs/Twist or TwistStamped "
+                        "topic instead (e.g. /cmd_vel), converted to wheel speeds with the "
+                        "params file's wheelchair_geometry")
+    parser.add_argument("--joint-topic", default=resolved(JOINT_STATES),
+                        help="wheel encoder angles, sensor_msgs/JointState "
+                        "(default: %(default)s)")
+    parser.add_argument("--pose-topic", default=None,
+                        help="an independent pose of the base (nav_msgs/Odometry or "
+                        "geometry_msgs/PoseStamped: ground truth or a localization, not the "
+                        "wheel odometry) to fit the wheel radius ratio and the track width")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="write the fitted drive model as a params file the controller "
+                        "loads (after the vehicle's config: --params-file config/wheelchair.yaml "
+                        "--params-file OUT)")
+    args = parser.parse_args(argv)
+    params_file = args.params or run_parameters_file(args.bag)
+    try:
+        with BagReader(args.bag) as reader:
+            topics = set(reader.topics)
+        has_state = resolved(ELASTIC_STATE) in topics
+        if has_state:
+            _print_response_fit(args.bag, params_file, args.k_p, args.k_v)
+        geometry_config = controller_parameters(params_file, [])["wheelchair_geometry"]
+        try:
+            recording = read_drive_recording(
+                args.bag, command_topic=resolved(args.command_topic),
+                joint_topic=resolved(args.joint_topic),
+                cmd_vel_topic=args.cmd_vel_topic and resolved(args.cmd_vel_topic),
+                geometry=geometry_config)
+        except MissingInputError as missing:
+            if not has_state:
+                raise
+            # A run of the controller alone: its closed loop was what was asked for.
+            print(f"drive model: not fitted ({missing})")
+            return 0
+        fits = fit_drive_recording(recording)
+        _print_drive_fit(fits)
+        geometry = None
+        print("wheel geometry (encoder angles against an independent pose):")
+        if args.pose_topic is None:
+            print("  wheel radius ratio and track width: not fitted (give --pose-topic: "
+                  "commands against encoders cannot see them)")
+        else:
+            geometry = identify_wheel_geometry(args.bag, recording,
+                                               pose_topic=resolved(args.pose_topic))
+            print("\n".join(_geometry_text(geometry)))
+        if args.out is not None:
+            args.out.write_text(drive_parameters_yaml(fits, args.bag, geometry))
+            print(f"wrote {args.out}")
+    except (MissingInputError, BagReadError, ValueError) as error:
+        print(f"{prog}: {error}", file=sys.stderr)
+        return 1
     return 0
