@@ -332,7 +332,7 @@ def drive_recording(command_events: list[tuple[int, tuple[float, float]]],
     angles: list[tuple[float, float]] = []
     stamps: list[int] = []
     for time_ns, kind, index in events:
-        if timeline_ns is not None:
+        if timeline_ns is not None and time_ns > timeline_ns:  # ties cut nothing
             spans.append((time_ns - timeline_ns) / NS_PER_S)
             held.append(current)
         if kind == 1:
@@ -472,12 +472,17 @@ def fit_drive_recording(recording: DriveRecording) -> dict[str, DriveFit]:
             simulated, _ = _wheel_response(command, spans_s, samples, x[0], x[1], x[2])
             return simulated - target
 
-        # A few starts: a low acceleration limit can mimic a long lag (a local minimum).
-        result = min((least_squares(misfit, x0=[1.0, tau_start, limit_start],
-                                    bounds=([0.2, 1e-3, 0.1], [5.0, 2.0, 1e3]),
-                                    x_scale=[0.1, 0.05, 1.0], diff_step=1e-4)
-                      for tau_start in (0.05, 0.3) for limit_start in (3.0, 30.0)),
-                     key=lambda candidate: candidate.cost)
+        def solve(start, max_nfev=None, misfit=misfit):
+            return least_squares(misfit, x0=start, bounds=([0.2, 1e-3, 0.1], [5.0, 2.0, 1e3]),
+                                 x_scale=[0.1, 0.05, 1.0], diff_step=1e-4, max_nfev=max_nfev)
+
+        # A few starts: a low acceleration limit can mimic a long lag (a local minimum). Each
+        # is taken a few steps (the right basin gets close in a few, a wrong one crawls
+        # for hundreds), then the best is solved to convergence.
+        best = min((solve([1.0, tau_start, limit_start], max_nfev=8)
+                    for tau_start in (0.05, 0.3) for limit_start in (3.0, 30.0)),
+                   key=lambda candidate: candidate.cost)
+        result = solve(best.x)
         gain, tau, limit = (float(value) for value in result.x)
         _, needed = _wheel_response(command, spans_s, samples, gain, tau, limit)
         _, free = _wheel_response(command, spans_s, samples, gain, tau, 1e6)

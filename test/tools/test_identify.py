@@ -158,12 +158,12 @@ def wheel_demand(t_s: float, *, exciting: bool) -> tuple[float, float]:
     left = 2.0 * np.sin(0.8 * t_s)
     right = 1.5 * (1.0 - np.cos(1.1 * t_s))
     if exciting:  # steps of 2.5 rad/s ask 2.5 / tau rad/s^2 > 6 rad/s^2 of a 0.25 s lag
-        left += 2.5 * ((t_s > 0.6) - (t_s > 2.2))
-        right += 2.5 * (t_s > 1.4)
+        left += 2.5 * ((t_s > 0.4) - (t_s > 1.4))
+        right += 2.5 * (t_s > 0.9)
     return float(left), float(right)
 
 
-def simulated_drive(*, gain, tau, limit, exciting, duration_s=3.0, wheel_demand=wheel_demand,
+def simulated_drive(*, gain, tau, limit, exciting, duration_s=2.0, wheel_demand=wheel_demand,
                     truth=None):
     """The simulated plant (4096-count encoders) driven by `wheel_demand` scaled by `gain`:
     [(log time ns, 'joint', (left, right) angle rad) | (log time ns, 'command', (l, r))].
@@ -297,39 +297,61 @@ def pose_row(types, topic, msgtype, ns, values):
                                                              covariance=np.zeros(36)))
 
 
+def printed_fits(output: str) -> dict[str, tuple[float, float, float | None]]:
+    """{joint: (gain, time constant s, acceleration limit rad/s^2 or None)} as printed."""
+    fits = {}
+    for line in output.splitlines():
+        if "_wheel_joint: gain " not in line:
+            continue
+        joint, rest = line.strip().split(": gain ")
+        gain = float(rest.split(",")[0])
+        tau = float(rest.split("time constant ")[1].split(" ms")[0]) / 1000
+        limit_text = rest.split("acceleration limit ")[1]
+        limit = None if limit_text.startswith("not identifiable") else float(
+            limit_text.split(" rad/s^2")[0])
+        fits[joint] = (gain, tau, limit)
+    assert len(fits) == 2, output
+    return fits
+
+
 @pytest.mark.parametrize("gain, tau, limit", [(0.92, 0.25, 4.0), (1.05, 0.12, 8.0)])
 def test_identify_recovers_a_simulated_drive_from_its_bag(tmp_path, capsys, gain, tau, limit):
-    from epc_ros.tools.identify import identify_drive, main
+    from epc_ros.tools.identify import main
 
     bag = write_drive_bag(tmp_path / "drive", simulated_drive(
         gain=gain, tau=tau, limit=limit, exciting=True))
-    fits = identify_drive(bag)
-    for fit in fits.values():
-        assert fit.gain == pytest.approx(gain, rel=0.05)
-        assert fit.time_constant_s == pytest.approx(tau, rel=0.05)
-        assert fit.max_acceleration_rad_per_s2 == pytest.approx(limit, rel=0.05)
     assert main([str(bag)]) == 0
     output = capsys.readouterr().out
+    for fitted in printed_fits(output).values():
+        assert fitted == pytest.approx((gain, tau, limit), rel=0.05)
     assert "closed loop" not in output  # no /epc/state: only the drive is fitted
-    right = fits["right_wheel_joint"]
-    assert (f"right_wheel_joint: gain {right.gain:.4f}, time constant "
-            f"{1000 * right.time_constant_s:.1f} ms, acceleration limit "
-            f"{right.max_acceleration_rad_per_s2:.2f} rad/s^2") in output
+    # Without an independent pose the geometry is not fitted, and the output says so.
+    assert ("wheel radius ratio and track width: not fitted (give --pose-topic: commands "
+            "against encoders cannot see them)") in output
 
 
 def test_a_gentle_bag_leaves_the_acceleration_limit_unidentified(tmp_path, capsys):
-    from epc_ros.tools.identify import identify_drive, main
+    import yaml
+
+    from epc_ros.tools.identify import main
 
     bag = write_drive_bag(tmp_path / "gentle", simulated_drive(
         gain=1.0, tau=0.15, limit=6.0, exciting=False))
-    for fit in identify_drive(bag).values():
-        assert fit.gain == pytest.approx(1.0, rel=0.05)
-        assert fit.time_constant_s == pytest.approx(0.15, rel=0.05)
-        assert fit.max_acceleration_rad_per_s2 is None
-        assert fit.needed_acceleration_rad_per_s2 < 6.0
-    assert main([str(bag)]) == 0
+    out = tmp_path / "fitted.yaml"
+    assert main([str(bag), "--out", str(out)]) == 0
     output = capsys.readouterr().out
-    assert output.count("acceleration limit not identifiable from this bag") == 2
+    for gain, tau, limit in printed_fits(output).values():
+        assert gain == pytest.approx(1.0, rel=0.05)
+        assert tau == pytest.approx(0.15, rel=0.05)
+        assert limit is None
+    needed = [float(text.split(" rad/s^2")[0])
+              for text in output.split("acceleration limit not identifiable from this bag "
+                                       "(the run never reached it: it needed at most ")[1:]]
+    assert len(needed) == 2 and max(needed) < 6.0
+    # Never guessed into the params file either: the configured limit stands, and it says why.
+    drive = yaml.safe_load(out.read_text())["/**/controller"]["ros__parameters"]["drive"]
+    assert drive == {"time_constant_s": pytest.approx(0.15, rel=0.05)}
+    assert "max_wheel_acceleration_rad_per_s2: not identifiable from this bag" in out.read_text()
 
 
 def one_line_error(capsys) -> str:
@@ -360,7 +382,7 @@ def test_commands_from_cmd_vel_are_converted_with_the_configured_geometry(tmp_pa
     import yaml
 
     from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
-    from epc_ros.tools.identify import identify_drive, main
+    from epc_ros.tools.identify import main
 
     # Not the default wheelchair: a conversion with the default geometry would misfit the gain.
     geometry = WheelchairGeometry(wheel_radius_m=0.15, track_width_m=0.62)
@@ -371,18 +393,16 @@ def test_commands_from_cmd_vel_are_converted_with_the_configured_geometry(tmp_pa
     bag = write_drive_bag(tmp_path / "twists", simulated_drive(
         gain=0.95, tau=0.2, limit=5.0, exciting=True), geometry=geometry,
         commands="twist_stamped" if stamped else "twist", command_topic="/chair/cmd_vel")
-    for fit in identify_drive(bag, cmd_vel_topic="/chair/cmd_vel", geometry=geometry).values():
-        assert fit.gain == pytest.approx(0.95, rel=0.05)
-        assert fit.time_constant_s == pytest.approx(0.2, rel=0.05)
-        assert fit.max_acceleration_rad_per_s2 == pytest.approx(5.0, rel=0.05)
     assert main([str(bag), "--cmd-vel-topic", "/chair/cmd_vel", "--params", str(params)]) == 0
-    gains = [float(text.split(",")[0]) for text in capsys.readouterr().out.split("gain ")[1:]]
-    assert gains == pytest.approx([0.95, 0.95], rel=0.05)
+    for fitted in printed_fits(capsys.readouterr().out).values():
+        assert fitted == pytest.approx((0.95, 0.2, 5.0), rel=0.05)
+    if stamped:
+        return  # the rest is the message type's business no more
     # Converted on the default wheelchair (0.17 m wheels, 0.56 m track) the same twists ask
     # other wheel speeds: the fit is off, which is why the geometry is the configured one.
     assert main([str(bag), "--cmd-vel-topic", "chair/cmd_vel"]) == 0
-    gains = [float(text.split(",")[0]) for text in capsys.readouterr().out.split("gain ")[1:]]
-    assert all(abs(gain - 0.95) > 0.05 for gain in gains)
+    fits = printed_fits(capsys.readouterr().out)
+    assert all(abs(gain - 0.95) > 0.05 for gain, _, _ in fits.values())
     # The wheel-velocity topic is not in this bag: one line names it and the option.
     assert main([str(bag)]) != 0
     assert "or give --cmd-vel-topic" in one_line_error(capsys)
@@ -408,15 +428,13 @@ def _controller_values(context_args, ros_domain_id):
         context.try_shutdown()
 
 
-@pytest.mark.parametrize("exciting", [True, False])
-def test_out_writes_a_params_file_the_controller_loads(tmp_path, capsys, ros_domain_id,
-                                                       exciting):
+def test_out_writes_a_params_file_the_controller_loads(tmp_path, capsys, ros_domain_id):
     import yaml
 
     from epc_ros.tools.identify import main
 
     bag = write_drive_bag(tmp_path / "drive", simulated_drive(
-        gain=1.0, tau=0.22, limit=4.5, exciting=exciting, duration_s=3.0))
+        gain=1.0, tau=0.22, limit=4.5, exciting=True))
     out = tmp_path / "fitted.yaml"
     assert main([str(bag), "--out", str(out)]) == 0
     assert f"wrote {out}" in capsys.readouterr().out
@@ -424,27 +442,21 @@ def test_out_writes_a_params_file_the_controller_loads(tmp_path, capsys, ros_dom
     assert list(document) == ["/**/controller"]
     drive = document["/**/controller"]["ros__parameters"]["drive"]
     assert drive["time_constant_s"] == pytest.approx(0.22, rel=0.05)
-    if exciting:
-        assert drive["max_wheel_acceleration_rad_per_s2"] == pytest.approx(4.5, rel=0.05)
-    else:  # never guessed: the configured limit stands, and the file says why
-        assert "max_wheel_acceleration_rad_per_s2" not in drive
-        assert "not identifiable from this bag" in out.read_text()
+    assert drive["max_wheel_acceleration_rad_per_s2"] == pytest.approx(4.5, rel=0.05)
     # The controller node declares it after the vehicle's config, as a robot would start it
     # (a name it does not declare or a value out of its schema would stop it here).
     values = _controller_values(
         ["--ros-args", "--params-file", str(REPOSITORY / "config" / "wheelchair.yaml"),
          "--params-file", str(out)], ros_domain_id)
     assert values["drive"].time_constant_s == drive["time_constant_s"]
-    assert values["drive"].max_wheel_acceleration_rad_per_s2 == drive.get(
-        "max_wheel_acceleration_rad_per_s2", 6.0)  # config/wheelchair.yaml's otherwise
+    assert (values["drive"].max_wheel_acceleration_rad_per_s2
+            == drive["max_wheel_acceleration_rad_per_s2"])
     assert values["wheelchair"].k_p == K  # the vehicle's config is kept
     # And the offline tools read it the same way (rerun's loading of a run's params).
     assert controller_parameters(out, [])["drive"].time_constant_s == drive["time_constant_s"]
 
 
-@pytest.mark.parametrize("pose_type", ["nav_msgs/msg/Odometry", "geometry_msgs/msg/PoseStamped"])
-def test_an_independent_pose_fits_the_radius_ratio_and_track_width(tmp_path, capsys,
-                                                                    pose_type):
+def test_an_independent_pose_fits_the_radius_ratio_and_track_width(tmp_path, capsys):
     import yaml
 
     from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
@@ -453,10 +465,11 @@ def test_an_independent_pose_fits_the_radius_ratio_and_track_width(tmp_path, cap
     # The right wheel 2 % larger than the left, on a track wider than configured.
     truth = WheelchairGeometry(wheel_radius_m=0.17, track_width_m=0.60)
     ratio = 1.02
+    # 3 s: enough driving (1.3 m) and turning (1.7 rad) to count as excited.
     recorded = simulated_drive(gain=1.0, tau=0.15, limit=6.0, exciting=True, duration_s=3.0,
                                truth=(truth, ratio))
     bag = write_drive_bag(tmp_path / "posed", recorded, pose_topic="/localization/pose",
-                          pose_type=pose_type)
+                          pose_type="nav_msgs/msg/Odometry")  # the straight drive's: PoseStamped
     out = tmp_path / "fitted.yaml"
     assert main([str(bag), "--pose-topic", "localization/pose", "--out", str(out)]) == 0
     output = capsys.readouterr().out
@@ -471,14 +484,11 @@ def test_an_independent_pose_fits_the_radius_ratio_and_track_width(tmp_path, cap
     assert geometry["wheel_radius_m"] == pytest.approx(0.17 * (1 + ratio) / 2, rel=0.01)
     assert controller_parameters(out, [])["wheelchair_geometry"].track_width_m == \
         geometry["track_width_m"]
-    # Without the pose they are not fitted, and the output says so.
-    assert main([str(bag)]) == 0
-    assert ("wheel radius ratio and track width: not fitted (give --pose-topic"
-            in capsys.readouterr().out)
 
 
 def test_a_straight_drive_leaves_the_geometry_unidentified(tmp_path, capsys):
     from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
+    from epc_ros.core.estimation.wheel_calibration import MIN_DISTANCE_M
     from epc_ros.tools.identify import main
 
     def straight(t_s, *, exciting):
@@ -491,6 +501,9 @@ def test_a_straight_drive_leaves_the_geometry_unidentified(tmp_path, capsys):
                           pose_type="geometry_msgs/msg/PoseStamped")
     assert main([str(bag), "--pose-topic", "/ground_truth"]) == 0
     output = capsys.readouterr().out
-    # Both wheels turned alike: the drift tells (r_r - r_l) / b, not each apart.
-    assert "wheel radius ratio (right/left): not identifiable from this bag" in output
+    # Both wheels turned alike: the drift tells (r_r - r_l) / b, not each apart. It drove
+    # far enough: the ratio is refused for its standard error, not for the distance.
+    ratio_text = "wheel radius ratio (right/left): not identifiable from this bag (it drove "
+    assert ratio_text in output
+    assert float(output.split(ratio_text)[1].split(" m)")[0]) > MIN_DISTANCE_M
     assert "track width: not identifiable from this bag" in output
