@@ -53,7 +53,7 @@ from epc_ros.core.sim.plant_models import (
 from epc_ros.core.sim.simulation import second_order_response
 from epc_ros.core.units import NS_PER_S
 from epc_ros.graph.names import ELASTIC_STATE, JOINT_STATES, WHEEL_COMMANDS, resolved
-from epc_ros.graph.nodes import params_file_key
+from epc_ros.graph.nodes import node_block, params_file_key
 
 __all__ = [
     "DriveFit",
@@ -357,7 +357,8 @@ TWIST_TYPES = ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")
 
 def read_drive_recording(bag: Path, *, command_topic: str, joint_topic: str,
                          cmd_vel_topic: str | None = None,
-                         geometry: WheelchairGeometry | None = None) -> DriveRecording:
+                         geometry: WheelchairGeometry | None = None,
+                         lockstep: bool = False) -> DriveRecording:
     """The wheel commands and wheel encoder angles (JointState) of a bag, on one timeline.
 
     Args:
@@ -366,6 +367,11 @@ def read_drive_recording(bag: Path, *, command_topic: str, joint_topic: str,
         cmd_vel_topic: take the commands from this Twist or TwistStamped topic instead
             (linear.x m/s, angular.z rad/s), converted to wheel speeds with `geometry`
             (default: the default wheelchair's), as the driver converts them.
+        lockstep: the run was stepped (``driver.lockstep``): command k answers encoder
+            sample k and is held until sample k + 1, on the samples' header stamps. A
+            lockstep recorder logs on the sim clock as it takes messages, which can lag a
+            step or two behind, so log times would misplace the commands. Otherwise every
+            message counts from its log time (one clock, the recorder's).
 
     Raises:
         MissingInputError: a topic is absent or empty, or the joint states lack the wheels.
@@ -407,6 +413,10 @@ def read_drive_recording(bag: Path, *, command_topic: str, joint_topic: str,
         (joint_topic, "wheel encoder angles, JointState", encoders)) if not found]
     if missing:
         raise MissingInputError(f"{bag} lacks {'; '.join(missing)}")
+    if lockstep:
+        encoders = [(stamp_ns, stamp_ns, sample) for _, stamp_ns, sample in encoders]
+        commands = [(stamp_ns, command)
+                    for (stamp_ns, _, _), (_, command) in zip(encoders, commands)]
     return drive_recording(commands, encoders)
 
 
@@ -421,7 +431,8 @@ def _geometry_text(fit: WheelGeometryFit) -> list[str]:
 
 def identify_drive(bag: Path, *, command_topic: str = resolved(WHEEL_COMMANDS),
                    joint_topic: str = resolved(JOINT_STATES), cmd_vel_topic: str | None = None,
-                   geometry: WheelchairGeometry | None = None) -> dict[str, DriveFit]:
+                   geometry: WheelchairGeometry | None = None,
+                   lockstep: bool = False) -> dict[str, DriveFit]:
     """Fit (gain, tau, A) per drive wheel to a bag's commands and encoder angles (the
     arguments as :func:`read_drive_recording` takes them).
 
@@ -431,7 +442,7 @@ def identify_drive(bag: Path, *, command_topic: str = resolved(WHEEL_COMMANDS),
     """
     return fit_drive_recording(read_drive_recording(
         bag, command_topic=command_topic, joint_topic=joint_topic,
-        cmd_vel_topic=cmd_vel_topic, geometry=geometry))
+        cmd_vel_topic=cmd_vel_topic, geometry=geometry, lockstep=lockstep))
 
 
 def fit_drive(commands: np.ndarray, stamps_ns: np.ndarray,
@@ -619,6 +630,16 @@ def _print_drive_fit(fits: dict[str, DriveFit]) -> None:
               f"{drive.steps} steps")
 
 
+def _is_lockstep(params_file: Path | None) -> bool:
+    """Whether the params file's driver ran stepped (``lockstep``), as `epc-ros sim` runs."""
+    import yaml
+
+    if params_file is None:
+        return False
+    document = yaml.safe_load(Path(params_file).read_text())
+    return bool(node_block(document, "driver").get("lockstep", False))
+
+
 def main(argv: list[str], prog: str = "epc-ros identify") -> int:
     import sys
 
@@ -645,6 +666,9 @@ def main(argv: list[str], prog: str = "epc-ros identify") -> int:
     parser.add_argument("--joint-topic", default=resolved(JOINT_STATES),
                         help="wheel encoder angles, sensor_msgs/JointState "
                         "(default: %(default)s)")
+    parser.add_argument("--lockstep", action=argparse.BooleanOptionalAction, default=None,
+                        help="the run was stepped: command k answers encoder sample k (default: "
+                        "the params file's driver.lockstep, else not)")
     parser.add_argument("--pose-topic", default=None,
                         help="an independent pose of the base (nav_msgs/Odometry or "
                         "geometry_msgs/PoseStamped: ground truth or a localization, not the "
@@ -667,7 +691,8 @@ def main(argv: list[str], prog: str = "epc-ros identify") -> int:
                 args.bag, command_topic=resolved(args.command_topic),
                 joint_topic=resolved(args.joint_topic),
                 cmd_vel_topic=args.cmd_vel_topic and resolved(args.cmd_vel_topic),
-                geometry=geometry_config)
+                geometry=geometry_config,
+                lockstep=_is_lockstep(params_file) if args.lockstep is None else args.lockstep)
         except MissingInputError as missing:
             if not has_state:
                 raise

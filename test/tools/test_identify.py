@@ -507,3 +507,19 @@ def test_a_straight_drive_leaves_the_geometry_unidentified(tmp_path, capsys):
     assert ratio_text in output
     assert float(output.split(ratio_text)[1].split(" m)")[0]) > MIN_DISTANCE_M
     assert "track width: not identifiable from this bag" in output
+
+
+def test_a_lockstep_graphs_own_bag_gives_back_its_simulated_drive(capsys):
+    from epc_ros.tools.identify import main
+
+    # Recorded by the lockstep graph (pre-contract fixture: ideal encoders, the default drive
+    # of 0.15 s and 6 rad/s^2). Its recorder logs on the sim clock as it takes messages, a
+    # step or two late at times, so the run's params.yaml (driver.lockstep) has the commands
+    # paired with the encoder samples they answer instead.
+    bag = REPOSITORY / "test" / "fixtures" / "pre_contract_bags" / "wheelchair_short_elastic"
+    assert main([str(bag / "bag")]) == 0
+    output = capsys.readouterr().out
+    assert "closed loop in path length" in output
+    for fitted in printed_fits(output).values():
+        assert fitted == pytest.approx((1.0, 0.15, 6.0), rel=0.01)
+    assert "RMS angle error 0.00 mrad" in output
