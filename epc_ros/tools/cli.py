@@ -51,8 +51,9 @@ SUBCOMMANDS: Dict[str, Subcommand] = {
     'learn-path': Subcommand('epc_ros.tools.learn_path:main',
                              'turn the trajectory driven in a bag into a guiding path YAML'),
     'identify': Subcommand('epc_ros.tools.identify:main',
-                           "fit a wheelchair run's closed loop y'' = -a y - b y' and compare "
-                           'it with the designed response'),
+                           "fit a wheelchair run's closed loop y'' = -a y - b y' against "
+                           'the design, its drive (gain, lag, acceleration limit) and, with '
+                           '--pose-topic, its wheel radius ratio and track width'),
 }
 
 

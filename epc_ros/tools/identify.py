@@ -1,11 +1,19 @@
 """`epc-ros identify`: how a run's closed loop responded, and the drive model that fits it.
 
-The drive fit (:func:`identify_drive`): for each wheel, the recorded commands (one per
-lockstep step, ``wheel_controller/commands``) are replayed through the plant's drive model,
-a gain g on the command, a first-order lag tau and an acceleration limit A, and (g, tau, A)
-are chosen by least squares so the simulated wheel angle matches the recorded encoder angle
-(``joint_states``) at every step. A limit the run never reached cannot be identified: the
-fit then says so and reports the largest acceleration the run needed instead.
+The drive fit (:func:`identify_drive`): for each wheel, the recorded commands (the
+wheel-velocity Float64MultiArray ``wheel_controller/commands``, or a cmd_vel Twist or
+TwistStamped turned into wheel speeds with the configured geometry) are replayed through the
+plant's drive model, a gain g on the command, a first-order lag tau and an acceleration limit
+A, each command held from when it was logged (a lockstep run: from its encoder sample's
+stamp) to the next, and (g, tau, A) are chosen by least squares so the simulated wheel angle
+matches the recorded encoder angle (``joint_states``) at every sample. A limit the run never
+reached cannot be identified: the fit then says so and reports the largest acceleration the
+run needed instead.
+
+The geometry fit (:func:`identify_wheel_geometry`, with ``--pose-topic``): the wheel radius
+ratio and the track width from the encoders' angle increments against an independent pose's
+displacement and yaw change (:mod:`epc_ros.core.estimation.wheel_calibration`); commands
+against encoders cannot see them, so without a pose they are not fitted.
 
 The response fit: take the ticks of ``/epc/state`` with alpha_translation = 0, y against s,
 resample uniformly in s (as many points as ticks), form y' and y'' by central differences,
