@@ -38,23 +38,23 @@ SUBCOMMANDS: dict[str, Subcommand] = {
                          "live graph)"),
     "rerun": Subcommand("epc_ros.tools.rerun:main",
                         "re-run the controller offline on a bag's inputs (changed parameters: "
-                        '--set), write a new bag'),
-    'compare': Subcommand('epc_ros.tools.compare:main',
-                          'side-by-side metrics of several runs (Markdown) and an overlay plot'),
-    'report': Subcommand('epc_ros.tools.report:main',
-                         'thesis ch. 6 analyses of a bag or a set of trials: tables and plots'),
-    'study': Subcommand('epc_ros.tools.study:main',
-                        'simulate a group of subjects doing the thesis ch. 6 experiments '
-                        '(in process); their figures, tests and the power table'),
-    'faults': Subcommand('epc_ros.tools.faults:main',
-                         'inject faults into the running graph; stop times and recorder losses '
-                         '(README Safety figures)'),
-    'learn-path': Subcommand('epc_ros.tools.learn_path:main',
-                             'turn the trajectory driven in a bag into a guiding path YAML'),
-    'identify': Subcommand('epc_ros.tools.identify:main',
+                        "--set), write a new bag"),
+    "compare": Subcommand("epc_ros.tools.compare:main",
+                          "side-by-side metrics of several runs (Markdown) and an overlay plot"),
+    "report": Subcommand("epc_ros.tools.report:main",
+                         "thesis ch. 6 analyses of a bag or a set of trials: tables and plots"),
+    "study": Subcommand("epc_ros.tools.study:main",
+                        "simulate a group of subjects doing the thesis ch. 6 experiments "
+                        "(in process); their figures, tests and the power table"),
+    "faults": Subcommand("epc_ros.tools.faults:main",
+                         "inject faults into the running graph; stop times and recorder losses "
+                         "(README Safety figures)"),
+    "learn-path": Subcommand("epc_ros.tools.learn_path:main",
+                             "turn the trajectory driven in a bag into a guiding path YAML"),
+    "identify": Subcommand("epc_ros.tools.identify:main",
                            "fit a wheelchair run's closed loop y'' = -a y - b y' against "
-                           'the design, its drive (gain, lag, acceleration limit) and, with '
-                           '--pose-topic, its wheel radius ratio and track width'),
+                           "the design, its drive (gain, lag, acceleration limit) and, with "
+                           "--pose-topic, its wheel radius ratio and track width"),
 }
 
 
