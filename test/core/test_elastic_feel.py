@@ -39,6 +39,7 @@ from epc_ros.core.control.elastic import (
     hold_input,
     steady_deviation,
 )
+from epc_ros.core.control.scooter_control import steering_nearest
 from epc_ros.core.estimation.odometry_fusion import OdometryParameters, ScooterOdometry
 from epc_ros.core.geometry.path_geometry import StraightLine
 from epc_ros.core.input.input_shaping import (
@@ -228,12 +229,13 @@ VEHICLES = ("wheelchair", "scooter")
 # R1 -----------------------------------------------------------------------------------------
 
 
-R1_CASES = [("wheelchair", 0.5, math.pi / 4), ("wheelchair", 0.5, -math.pi / 4),
-            ("wheelchair", -0.5, math.pi / 4), ("scooter", 0.5, math.pi / 4),
-            ("scooter", 0.5, 0.0), ("scooter", -0.5, 0.0)]
-# (The Scooter chain from 0.5 m with the body at -45 deg reverses: the front wheel meets its
-# angle limit and M's speed is negative from the first push (README "Elastic feel"); its
-# law from +-45 deg is proved in test_closed_loop_proofs.)
+R1_CASES = [(vehicle, offset, theta0) for vehicle in VEHICLES
+            for offset, theta0 in ((0.5, math.pi / 4), (0.5, -math.pi / 4),
+                                   (-0.5, math.pi / 4), (-0.5, -math.pi / 4))]
+R1_CASES += [("scooter", 0.5, 0.0), ("scooter", -0.5, 0.0)]
+# (From the splay pose with the body at -45 deg the steering motors take the axle the law
+# commands by its other representative, phi - pi: the controller reads the motion nearest
+# its own command, ``scooter_control.steering_nearest``, so M keeps rolling forward.)
 
 
 @pytest.mark.parametrize(("vehicle", "offset", "theta0"), R1_CASES)
@@ -250,6 +252,19 @@ def test_r1_guided_mode_tracks_the_path(vehicle, offset, theta0):
     assert np.abs(run["lateral"][settled]).max() < 0.02
     assert abs(run["lateral"][-1]) < 0.005
     assert abs(math.remainder(run["yaw"][-1], 2 * math.pi)) < math.radians(1.0)
+
+
+def test_a_steering_reading_is_one_motion_in_either_representative():
+    # (phi, sigma, v) and (phi - pi, -sigma, -v): the same velocity of M and body turn rate.
+    phi, sigma, v = -2.27, -0.05, -0.24
+    angle, curvature, speed = steering_nearest(phi, sigma, v, reference_angle_rad=0.79)
+    assert angle == pytest.approx(phi + math.pi)
+    assert speed * math.cos(angle) == pytest.approx(v * math.cos(phi))
+    assert speed * math.sin(angle) == pytest.approx(v * math.sin(phi))
+    assert speed * curvature == pytest.approx(v * sigma)
+    assert steering_nearest(phi, sigma, v, reference_angle_rad=-2.0) == (phi, sigma, v)
+    assert steering_nearest(0.1, sigma, v, reference_angle_rad=0.1 + 2 * math.pi)[1:] == (
+        sigma, v)
 
 
 # R2 and steady_deviation --------------------------------------------------------------------
@@ -513,11 +528,45 @@ def shaped_wrenches(forces):
                      .wrench_in_base for k, sample in enumerate(samples)])[100:]
 
 
+def crossing(applied, shaped, level):
+    """The applied force where the shaped one first exceeds ``level`` (linear between
+    samples: the 100 Hz samples of a 10 N/s ramp are 0.1 N apart)."""
+    above = int(np.flatnonzero(shaped > level)[0])
+    fraction = (level - shaped[above - 1]) / (shaped[above] - shaped[above - 1])
+    return float(applied[above - 1] + fraction * (applied[above] - applied[above - 1]))
+
+
+@pytest.mark.parametrize("rate_n_per_s", [2.0, 10.0])
+def test_a_slow_push_from_hands_off_is_not_tared_away(rate_n_per_s):
+    # Hands off, then a lateral ramp: below 4 N it still counts as hands off, and a tare
+    # that took the window mean followed it for ever (any ramp under 16 N/s).
+    surface = controller_values("scooter")["elastic_translation"]
+    applied = np.arange(0.0, 10.0, rate_n_per_s * STEP_NS / NS_PER_S)
+    shaped = shaped_wrenches([(0.0, f, 0.0) for f in applied])[:, 1]
+    onset = crossing(applied, shaped, surface.threshold)
+    assert onset == pytest.approx(5.0, abs=0.5)
+    assert elastic_factor(float(shaped[-1]), 0.0, surface) > 0.0
+
+
+def test_sensor_drift_with_the_hands_off_is_still_tared_away():
+    shaper = WrenchShaper(WrenchShaperParameters(sensor_position_m=(0.0, 0.0),
+                                                 handle_position_m=(0.0, 0.0)))
+    rng = np.random.default_rng(14)
+    drift = np.array([0.5, -0.5, 0.05])                 # N, N, N*m over 10 s
+    samples = ([np.zeros(3)] * 100 + [drift * k / 1000 for k in range(1000)]
+               + [drift] * 100)
+    for k, sample in enumerate(samples):
+        noisy = sample + rng.normal(0.0, [0.05, 0.05, 0.005])
+        shaped = shaper.update(noisy, stamp_ns=k * STEP_NS, now_ns=k * STEP_NS)
+        assert shaped.is_hands_off and np.all(shaped.wrench_in_base == 0.0)
+    assert shaped.bias_in_sensor == pytest.approx(drift, abs=0.02)
+
+
 def test_the_force_threshold_acts_on_the_applied_force():
     surface = controller_values("scooter")["elastic_translation"]
     applied = np.linspace(0.0, 10.0, 2001)            # 0.5 N/s: a slow ramp
-    # The hands are on the handle (the 9 N walking push): a slow ramp from hands off would
-    # be tared away (the tare follows any hands-off drift below 4 N).
+    # The hands are on the handle (the 9 N walking push); from hands off, see
+    # test_a_slow_push_from_hands_off_is_not_tared_away.
     shaped = shaped_wrenches([(SCOOTER_FORWARD_N, f, 0.0) for f in applied])
     alpha = np.array([elastic_factor(f, 0.0, surface) for f in shaped[:, 1]])
     onset = applied[np.flatnonzero(alpha > 0.0)[0]]

@@ -48,6 +48,7 @@ from epc_ros.core.control.scooter_control import (
     ScooterControlParameters,
     integrate_steering,
     scooter_law,
+    steering_nearest,
 )
 from epc_ros.core.control.wheelchair_control import (
     DriveParameters,
@@ -733,9 +734,16 @@ class ElasticPathController:
             # present (phi, sigma) to integrate from; start from M rolling along the path
             # tangent (psi = 0) with the orientation error held (theta~' = 0).
             measured_angle, measured_curvature = self._aligned_steering(state)
+        speed = pose.speed_mps
+        if self._last_steering is not None:
+            # The motors may realise the commanded axle by its other representative (from
+            # the splay pose they take the one nearest the splay): read the motion in the
+            # rolling direction the law commanded.
+            measured_angle, measured_curvature, speed = steering_nearest(
+                measured_angle, measured_curvature, speed, self._last_steering[0])
         command = scooter_law(
             state, front_wheel_angle_rad=measured_angle,
-            curvature_per_m=measured_curvature, speed_mps=pose.speed_mps,
+            curvature_per_m=measured_curvature, speed_mps=speed,
             normal_input=f_perp, torque_input=intent.torque_z, alpha_translation=alpha_1,
             alpha_rotation=alpha_2, orientation=self.orientation, params=self.scooter)
         angle, curvature, limits = integrate_steering(
@@ -757,7 +765,7 @@ class ElasticPathController:
             s_m=float(state.s_m), lateral_m=float(state.lateral_m),
             heading_error_rad=float(state.heading_error_rad),
             orientation_error_rad=float(command.orientation_error_rad),
-            curvature_per_m=float(state.curvature_per_m), speed_mps=pose.speed_mps,
+            curvature_per_m=float(state.curvature_per_m), speed_mps=speed,
             alpha_translation=alpha_1, alpha_rotation=alpha_2, normal_input=f_perp,
             torque_input=intent.torque_z, u_y=float(command.u_y),
             u_theta=float(command.u_theta), front_wheel_angle_rad=float(angle),

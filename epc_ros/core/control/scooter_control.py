@@ -54,6 +54,7 @@ __all__ = [
     "ScooterCommand",
     "scooter_law",
     "integrate_steering",
+    "steering_nearest",
 ]
 
 
@@ -452,3 +453,29 @@ def integrate_steering(
     limits = np.asarray(command.limits) | np.where(clipped, int(LimitFlag.STEERING_ANGLE), 0)
     return (scalar_or_array(limited_angle), scalar_or_array(limited_curvature),
             scalar_or_array(limits, int))
+
+
+def steering_nearest(front_wheel_angle_rad: float, curvature_per_m: float, speed_mps: float,
+                     reference_angle_rad: float) -> tuple[float, float, float]:
+    """The one motion (phi, sigma, v) written with the front-wheel angle nearest a reference.
+
+    A steered wheel's axle fixes phi only modulo pi: (phi + pi, -sigma, -v) is the same
+    motion, the rolling direction and the speed's sign swapped (the body still turns at
+    v * sigma). The measured joints give one of them, but the law reads M's travel from the
+    pair: in the other one a forward push is a negative v, and its angle can sit past
+    ``max_front_wheel_angle_rad`` where integrating phi-dot clips at the limit. Written
+    nearest the angle the law last commanded, the state continues the law's own rolling
+    direction whichever representative the steering motors took.
+
+    Args:
+        front_wheel_angle_rad: measured phi (rad, body frame). curvature_per_m: sigma (1/m).
+        speed_mps: v of M along phi's rolling direction (m/s, signed).
+        reference_angle_rad: the front-wheel angle last commanded (rad).
+
+    Returns:
+        (phi, sigma, v) with |phi - reference| <= pi/2.
+    """
+    half_turns = round((reference_angle_rad - front_wheel_angle_rad) / math.pi)
+    if half_turns % 2 == 0:
+        return front_wheel_angle_rad + half_turns * math.pi, curvature_per_m, speed_mps
+    return front_wheel_angle_rad + half_turns * math.pi, -curvature_per_m, -speed_mps

@@ -515,8 +515,18 @@ class WrenchShaperParameters:
     )
     hands_off_hold_s: float = parameter(
         0.5, unit="s", minimum=0.0, exclusive_minimum=True,
-        description="Hands-off time before taring (the tare is the mean over this window) "
-        "and before the input counts as neutral.",
+        description="Hands-off time before taring (the tare moves toward the mean over this "
+        "window) and before the input counts as neutral.",
+    )
+    max_tare_drift_force_n_per_s: float = parameter(
+        0.05, unit="N/s", minimum=0.0, exclusive_minimum=True,
+        description="Fastest sensor force drift a re-tare follows: after the first tare the "
+        "bias moves by at most this times the time since the last tare, per axis (a hand "
+        "creeping onto the handle below the hands-off threshold is not tared away).",
+    )
+    max_tare_drift_torque_nm_per_s: float = parameter(
+        0.005, unit="N*m/s", minimum=0.0, exclusive_minimum=True,
+        description="Fastest sensor torque drift a re-tare follows (as the force's).",
     )
     filter_kind: FilterKind = parameter(
         FilterKind.BUTTERWORTH_2,
@@ -614,11 +624,25 @@ class WrenchShaper:
     equals filtering after it and a new tare causes no transient), hands-off test, tare
     update, deadband in the sensor frame (so a dead force adds no r x F torque), transform.
 
-    Tare rule: while hands-off has held for ``hands_off_hold_s``, the bias is the mean raw
-    reading over the last ``hands_off_hold_s``; the window is discarded as soon as the
-    wrench exceeds a threshold or a sample saturates, so the bias is never taken under load.
-    Samples just before a push is detected are below the thresholds by definition, which
-    bounds what they can add to the tare. Before the first tare the bias is zero.
+    Tare rule: while hands-off has held for ``hands_off_hold_s``, the bias moves toward the
+    mean raw reading over the last ``hands_off_hold_s``; the window is discarded as soon as
+    the wrench exceeds a threshold or a sample saturates, so the bias is never taken under
+    load. The first tare takes the mean as it is (the bias starts at zero). Every later one
+    moves the bias, per axis, by at most ``max_tare_drift_force_n_per_s`` (N/s; the torque's
+    ``max_tare_drift_torque_nm_per_s``) times the time since the previous tare.
+
+    Why a rate bound: hands-off is only "below 4 N", so a hand that leans in slowly stays
+    hands-off until it pushes 4 N, and a tare that took the window mean unbounded followed
+    it (the mean lags a ramp of r N/s by r/4 N over the 0.5 s window: any push slower than
+    16 N/s was absorbed and elasticity never started). Nothing in the reading alone tells
+    such a hand from sensor drift (thermal, creep), but their rates are far apart: drift
+    builds over minutes, a person leaning in adds a newton or more per second. Bounded at
+    0.05 N/s (3 N a minute), a ramp of r N/s from hands-off is absorbed by at most
+    0.05 * 4 / (r - 0.05) N before it leaves hands-off (0.1 N at 2 N/s, 0.2 N at 1 N/s),
+    while drift up to 0.05 N/s is still followed. A steadiness test on the window instead
+    would still take a hand that rests still below 4 N at once (this bound takes it no
+    faster than drift); a freeze while the vehicle moves would need the controller's state
+    here and would not cover a push from standstill.
     """
 
     def __init__(self, params: WrenchShaperParameters | None = None):
@@ -630,6 +654,7 @@ class WrenchShaper:
         self._window: collections.deque[tuple[int, FloatArray]] = collections.deque()
         self._bias = np.zeros(3)
         self._is_tared = False
+        self._tared_ns = 0
         self._last_ns: int | None = None
 
     @property
@@ -655,6 +680,18 @@ class WrenchShaper:
             is_saturated=False,
             bias_in_sensor=self._bias.copy(),
         )
+
+    def _retare(self, window_mean: FloatArray, stamp_ns: int) -> None:
+        """Move the bias toward the hands-off window's mean, at the drift-rate bound."""
+        if self._is_tared:
+            params = self._params
+            elapsed_s = max(stamp_ns - self._tared_ns, 0) / NS_PER_S
+            reach = elapsed_s * np.array([params.max_tare_drift_force_n_per_s] * 2
+                                         + [params.max_tare_drift_torque_nm_per_s])
+            window_mean = self._bias + np.clip(window_mean - self._bias, -reach, reach)
+        self._bias = window_mean
+        self._is_tared = True
+        self._tared_ns = stamp_ns
 
     def _deadband(self, wrench: FloatArray) -> FloatArray:
         params = self._params
@@ -735,8 +772,7 @@ class WrenchShaper:
             while self._window and self._window[0][0] < oldest:
                 self._window.popleft()
             if is_held:
-                self._bias = np.mean([sample for _, sample in self._window], axis=0)
-                self._is_tared = True
+                self._retare(np.mean([sample for _, sample in self._window], axis=0), stamp)
         else:
             self._window.clear()
         is_neutral = is_held and self._is_tared
