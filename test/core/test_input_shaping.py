@@ -309,8 +309,11 @@ def test_tare_is_never_updated_under_load():
     assert_allclose(shaper.bias_in_sensor, tare)
     assert_allclose(results[-1].wrench_in_base[:2], [20.0, 0.0], atol=1e-12)
     assert not results[-1].is_hands_off and not results[-1].is_neutral
-    # Released: a new hands-off window tares the drifted bias.
+    # Released: new hands-off windows tare the drifted bias, moving it no faster than the
+    # drift bound (0.05 N/s) since the last tare at 0.59 s.
     _feed_wrench(shaper, [[1.5, 1.0, 0.1]] * 60, start_ns=6000 * MS)
+    assert_allclose(shaper.bias_in_sensor, [1.0 + 0.05 * (6.59 - 0.59), 1.0, 0.1], atol=1e-12)
+    _feed_wrench(shaper, [[1.5, 1.0, 0.1]] * 400, start_ns=6600 * MS)
     assert_allclose(shaper.bias_in_sensor, [1.5, 1.0, 0.1], atol=1e-12)
 
 
