@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def node_names() -> list[str]:
     """Node executables, read from setup.py's NODE_EXECUTABLES (the one list)."""
     source = (ROOT / "setup.py").read_text()
-    return re.findall(r"'(\w+) = epc_ros\.nodes\.\w+:main'", source)
+    return re.findall(r"[\"'](\w+) = epc_ros\.nodes\.\w+:main[\"']", source)
 
 
 def _format(value) -> str:
