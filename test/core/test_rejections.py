@@ -75,3 +75,16 @@ def test_odometry_refusals_have_kinds_and_the_baseline_has_none():
         assert not refused.ok and refused.rejection is kind, refused.reason
     fused = odometry.update(3 * NS, (0.1, 0.1))
     assert fused.ok and fused.rejection is None
+
+
+def test_what_the_values_say_comes_before_a_late_stamp():
+    """A broken device's sample that also came late (a loaded machine) is counted as what
+    is wrong with it, not as stale: the kind the fault campaign looks for."""
+    joystick = JoystickShaper(JoystickShaperParameters()).update(
+        1e6, 1e6, stamp_ns=NS, now_ns=5 * NS)
+    assert joystick.rejection is RejectionKind.IMPLAUSIBLE
+    wrench = WrenchShaper(WrenchShaperParameters()).update(
+        (math.nan, 0.0, 0.0), stamp_ns=NS, now_ns=5 * NS)
+    assert wrench.rejection is RejectionKind.NON_FINITE
+    late = JoystickShaper(JoystickShaperParameters()).update(0.0, 0.0, stamp_ns=NS, now_ns=5 * NS)
+    assert late.rejection is RejectionKind.STALE

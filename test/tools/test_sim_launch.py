@@ -15,6 +15,8 @@ import pytest
 from epc_ros.graph.nodes import NODES
 from epc_ros.tools.sim_graph import SIM_NODES
 
+from helpers.package_layout import setup_py_lists
+
 LAUNCH_FILE = Path(__file__).resolve().parents[2] / "launch" / "sim.launch.py"
 
 
@@ -66,7 +68,7 @@ def test_the_launch_file_spells_no_node_list_of_its_own():
 
 
 def test_every_sim_node_has_an_executable_entry_point():
-    setup_source = (LAUNCH_FILE.parents[1] / "setup.py").read_text()
+    declared = set(setup_py_lists()["NODE_EXECUTABLES"])   # read as Python, not as text
     for name in SIM_NODES:
         executable = NODES[name].executable
-        assert f"'{executable} = epc_ros.nodes.{name}:main'" in setup_source, name
+        assert f"{executable} = epc_ros.nodes.{name}:main" in declared, name

@@ -419,26 +419,30 @@ class JoystickShaper:
             enable_pressed: the enable button's state, if the device has one.
         """
         params = self._params
-        problem = _stamp_problem(
+        # What the values say comes first: a broken device is the finding whether or not its
+        # sample also came late (on a loaded machine a fault's samples arrive stale).
+        forward_raw, lateral_raw = 0.0, 0.0
+        problem: Rejection | None
+        try:
+            forward_raw, lateral_raw = float(forward_axis), float(lateral_axis)
+        except (TypeError, ValueError):
+            problem = Rejection(RejectionKind.MALFORMED, "axes must be numbers, got "
+                                f"{(forward_axis, lateral_axis)!r}")
+        else:
+            problem = None
+            if not (math.isfinite(forward_raw) and math.isfinite(lateral_raw)):
+                problem = Rejection(RejectionKind.NON_FINITE, "non-finite axis in "
+                                    f"{(forward_raw, lateral_raw)!r}")
+            elif max(abs(forward_raw), abs(lateral_raw)) > JOY_AXIS_PLAUSIBLE_LIMIT:
+                # sensor_msgs/Joy axes are in [-1, 1]: far beyond, the device is broken,
+                # not pushed hard, and clipping would turn it into full deflection.
+                problem = Rejection(
+                    RejectionKind.IMPLAUSIBLE,
+                    f"implausible axis in {(forward_raw, lateral_raw)!r}: beyond "
+                    f"+-{JOY_AXIS_PLAUSIBLE_LIMIT:g}")
+        problem = problem or _stamp_problem(
             stamp_ns, now_ns, self._last_ns, params.max_age_s, params.future_tolerance_s
         )
-        if problem is None:
-            try:
-                forward_raw, lateral_raw = float(forward_axis), float(lateral_axis)
-            except (TypeError, ValueError):
-                problem = Rejection(RejectionKind.MALFORMED, "axes must be numbers, got "
-                                    f"{(forward_axis, lateral_axis)!r}")
-            else:
-                if not (math.isfinite(forward_raw) and math.isfinite(lateral_raw)):
-                    problem = Rejection(RejectionKind.NON_FINITE, "non-finite axis in "
-                                        f"{(forward_raw, lateral_raw)!r}")
-                elif max(abs(forward_raw), abs(lateral_raw)) > JOY_AXIS_PLAUSIBLE_LIMIT:
-                    # sensor_msgs/Joy axes are in [-1, 1]: far beyond, the device is broken,
-                    # not pushed hard, and clipping would turn it into full deflection.
-                    problem = Rejection(
-                        RejectionKind.IMPLAUSIBLE,
-                        f"implausible axis in {(forward_raw, lateral_raw)!r}: beyond "
-                        f"+-{JOY_AXIS_PLAUSIBLE_LIMIT:g}")
         stamp = int(stamp_ns) if isinstance(stamp_ns, numbers.Integral) else -1
         if problem is not None:
             self._neutral.reset()
@@ -732,21 +736,22 @@ class WrenchShaper:
             now_ns: the present time (integer ns) for the staleness checks.
         """
         params = self._params
-        problem = _stamp_problem(
+        # What the values say comes first (as for the joystick).
+        raw = np.zeros(3)
+        problem: Rejection | None = None
+        try:
+            raw = np.asarray(wrench_in_sensor, dtype=float).reshape(3)
+        except (TypeError, ValueError):
+            problem = Rejection(RejectionKind.MALFORMED,
+                                f"wrench must be three numbers, got {wrench_in_sensor!r}")
+        else:
+            if not np.all(np.isfinite(raw)):
+                problem = Rejection(RejectionKind.NON_FINITE,
+                                    f"non-finite wrench {raw.tolist()!r}")
+        problem = problem or _stamp_problem(
             stamp_ns, now_ns, self._last_ns, params.max_age_s, params.future_tolerance_s
         )
         stamp = int(stamp_ns) if isinstance(stamp_ns, numbers.Integral) else -1
-        raw = np.zeros(3)
-        if problem is None:
-            try:
-                raw = np.asarray(wrench_in_sensor, dtype=float).reshape(3)
-            except (TypeError, ValueError):
-                problem = Rejection(RejectionKind.MALFORMED,
-                                    f"wrench must be three numbers, got {wrench_in_sensor!r}")
-            else:
-                if not np.all(np.isfinite(raw)):
-                    problem = Rejection(RejectionKind.NON_FINITE,
-                                        f"non-finite wrench {raw.tolist()!r}")
         if problem is not None:
             return self._rejected(problem, stamp)
         self._last_ns = stamp
