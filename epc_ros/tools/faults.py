@@ -49,6 +49,7 @@ from epc_ros.core.sim.fault_injection import (
     load_fault_schedule,
 )
 from epc_ros.core.sim.plant_models import WheelchairPlantParameters
+from epc_ros.core.units import NS_PER_S, s_from_stamp
 from epc_ros.graph import names
 
 __all__ = ["CAMPAIGN", "FaultRun", "run_campaign_run", "analyse_run", "main",
@@ -56,7 +57,6 @@ __all__ = ["CAMPAIGN", "FaultRun", "run_campaign_run", "analyse_run", "main",
 
 BEGIN = "<!-- BEGIN GENERATED: faults (make faults) -->"
 END = "<!-- END GENERATED: faults -->"
-NS_PER_S = 1_000_000_000
 INPUT_PREFIX = names.RAW_INPUT_PREFIX
 
 HAND_TOPICS = {"wheelchair": names.JOY, "scooter": names.HANDLE_WRENCH}
@@ -476,7 +476,7 @@ def run_campaign_run(run: FaultRun, run_dir: Path) -> dict:
 
 # --- reading the bag ---------------------------------------------------------------------------
 def _stamp_s(message) -> float:
-    return message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+    return s_from_stamp(message.header.stamp)
 
 
 @dataclasses.dataclass

@@ -28,11 +28,11 @@ import numpy as np
 from epc_ros.bag.reader import BagReader, BagReadError
 from epc_ros.core.files.path_files import load_path_file, path_to_yaml
 from epc_ros.core.geometry.path_learning import LearnedPath, PathLearningParameters, learn_path
+from epc_ros.core.units import NS_PER_S
 from epc_ros.graph import names
 
 __all__ = ["POSE_TYPES", "Trajectory", "read_trajectory", "main"]
 
-NS_PER_S = 1_000_000_000
 TRAJECTORY_TOPICS = (names.GROUND_TRUTH, names.ODOM)
 """Looked for, in this order, when no --topic is given (relative names; any namespace)."""
 

@@ -42,6 +42,8 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import numpy.typing as npt
 
+from epc_ros.core.units import NS_PER_S
+
 __all__ = [
     "HighFrequencyMeasure",
     "SpectrumMethod",
@@ -76,7 +78,6 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 
-_NS_PER_S = 1_000_000_000
 THESIS_RATE_HZ = 100.0
 """The rate the thesis's spectrum was taken at (its band ends at 50 Hz, the Nyquist)."""
 
@@ -376,7 +377,7 @@ def high_frequency_content(time_ns: npt.ArrayLike, normal_force: npt.ArrayLike, 
     force = _array(normal_force, "normal_force")
     _same_length(time_ns=t_ns.astype(float), normal_force=force)
     keep = np.concatenate([[True], np.diff(t_ns) > 0]) if len(t_ns) else np.zeros(0, bool)
-    t_s = (t_ns[keep] - (t_ns[0] if len(t_ns) else 0)) / _NS_PER_S
+    t_s = (t_ns[keep] - (t_ns[0] if len(t_ns) else 0)) / NS_PER_S
     _, grid_values, sensor_rate = resample_uniform(t_s, force[keep])
     amplitude = measure is HighFrequencyMeasure.FOURIER_AMPLITUDE
     rate = float(rate_hz) if rate_hz is not None else (
