@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -61,6 +62,9 @@ MAX_HANDLE_WRENCH = 1e4
 """The plant's bound on a plausible handle wrench (ros_io.plant_io.MAX_HANDLE_WRENCH, which
 imports ROS messages): beyond it the operator counts as letting go."""
 MAX_POSE_COORDINATE_M = 1e6
+
+WrenchFault = Callable[[int, tuple[float, float, float]], tuple[float, float, float]]
+"""(stamp ns, F/T reading (N, N, N m)) -> the reading the input node gets."""
 
 
 @dataclasses.dataclass
@@ -178,13 +182,17 @@ def _operator_position(truth_pose, tracker: ArcLengthTracker) -> float | None:
 
 
 def run_in_process(scenario_file: Path, *, scenario: Scenario | None = None,
-                   run_dir: Path | None = None) -> InProcessRun:
+                   run_dir: Path | None = None,
+                   wrench_fault: WrenchFault | None = None) -> InProcessRun:
     """Run a scenario in lockstep in this process (see the module docstring).
 
     Args:
         scenario_file: the scenario YAML (also what the graph's plant and operator read).
         scenario: the loaded scenario (default: loaded from ``scenario_file``).
         run_dir: where the graph's params would point (only names in the document).
+        wrench_fault: for the Scooter, what the fault injector would do to the F/T sensor's
+            readings: called with each reading's stamp (ns) and (f_x, f_y, torque_z), it
+            returns the reading the input node gets (the campaign's faults, no DDS).
     """
     from epc_ros.tools.sim import node_parameters
 
@@ -196,7 +204,7 @@ def run_in_process(scenario_file: Path, *, scenario: Scenario | None = None,
     values = {name: node_values(name, vehicle, sections.get(name, {}))
               for name in ("plant", "input", "odometry", "controller", "driver")}
     if vehicle is VehicleKind.SCOOTER:
-        recorder = _run_scooter(scenario, values)
+        recorder = _run_scooter(scenario, values, wrench_fault)
     else:
         recorder = _run_wheelchair(scenario, values)
     state = np.array(recorder.state, dtype=float).reshape(-1, 10)
@@ -293,7 +301,8 @@ def _run_wheelchair(scenario: Scenario, values: dict[str, Any]) -> _Recorder:
     return recorder
 
 
-def _run_scooter(scenario: Scenario, values: dict[str, Any]) -> _Recorder:
+def _run_scooter(scenario: Scenario, values: dict[str, Any],
+                 wrench_fault: WrenchFault | None = None) -> _Recorder:
     plant_values, input_values = values["plant"], values["input"]
     odometry_values, driver_values = values["odometry"], values["driver"]
     plant = ScooterPlant(plant_values["scooter_geometry"], plant_values["scooter_plant"],
@@ -334,6 +343,8 @@ def _run_scooter(scenario: Scenario, values: dict[str, Any]) -> _Recorder:
             wrench = (0.0, 0.0, 0.0)
         plant.set_handle_wrench(*wrench)
         measured = plant.measure_handle_wrench()
+        if wrench_fault is not None:
+            measured = wrench_fault(stamp_ns, tuple(float(value) for value in measured))
         glide = np.asarray(plant.measure_glide_wheel_positions(), dtype=float)
         steering_angles = np.asarray(plant.steering_angles, dtype=float)
         recorder.wrench.append((stamp_ns, float(measured[0]), float(measured[1])))

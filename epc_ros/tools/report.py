@@ -728,8 +728,7 @@ def _analysis_lines(analyses: dict) -> list[str]:
             lines.append(f"- first vs last: {comparison['note']}")
     hidden = analyses.get("hidden_paths")
     if hidden:
-        lines += ["", "## Hidden paths", "", "Tests over this subject's trials (within one "
-                  "subject).", ""]
+        lines += ["", "## Hidden paths", "", "Over this subject's trials.", ""]
         if "note" in hidden:
             lines.append(f"- not analysed: {hidden['note']}")
         else:
@@ -738,12 +737,19 @@ def _analysis_lines(analyses: dict) -> list[str]:
                 f"onset, x = {hidden['divergence_x_m']:.3g} m (radius "
                 f"{hidden['radius_m']:.3g} m, final rise from t = "
                 f"{hidden['final_rise_time_s']:.3g} s)",
-                f"- mean force-dropping x: {hidden['mean_drop_x_m']:.3g} m",
-                f"- divergence x - drop x > 0: t = {_format(hidden['differences_t_statistic'])}"
-                f", p = {_format(hidden['differences_p_value_greater_than_0'])} (one-sided)",
-                f"- ANOVA across directions: F = {_format(hidden['anova_f'])}, p = "
-                f"{_format(hidden['anova_p_value'])}", "",
-                "| direction | trials | mean difference [m] | std [m] |", "|---|---|---|---|"]
+                f"- mean force-dropping x: {hidden['mean_drop_x_m']:.3g} m"]
+            if "differences_t_statistic" in hidden:
+                lines += [
+                    f"- within-subject test, divergence x - drop x > 0: t = "
+                    f"{_format(hidden['differences_t_statistic'])}, p = "
+                    f"{_format(hidden['differences_p_value_greater_than_0'])} (one-sided)",
+                    f"- ANOVA across directions: F = {_format(hidden['anova_f'])}, p = "
+                    f"{_format(hidden['anova_p_value'])}"]
+            else:
+                # _within_only dropped them: the across-subject tests are the ones asked for.
+                lines.append("- within-subject tests not run (see the across-subject tests)")
+            lines += ["", "| direction | trials | mean difference [m] | std [m] |",
+                      "|---|---|---|---|"]
             for entry in hidden["by_direction"]:
                 lines.append(f"| {entry['direction']} | {len(entry['differences_m'])} | "
                              f"{_format(entry['mean_m'])} | {_format(entry['std_m'])} |")

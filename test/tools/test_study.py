@@ -110,3 +110,25 @@ def test_bundled_protocol_plans_seven_subjects_and_both_experiments():
     assert subjects == {f"S{i}" for i in range(1, 8)}
     hidden = [t for t in planned if t["subject"] == "S1" and "trial" in t["trial"]]
     assert len(hidden) == 12 and len({t["trial"].rsplit("_", 1)[0] for t in hidden}) == 4
+
+
+def test_a_subjects_hidden_path_section_without_its_within_subject_tests_is_written():
+    # The study asks for the across-subject tests only: the per-subject hidden-path summary
+    # loses its t-test and ANOVA (report._within_only), and its page must still be written
+    # (make study died here with a KeyError after simulating every trial).
+    from epc_ros.tools import report
+
+    hidden = {"trials": 12, "divergence_time_s": 4.0, "divergence_x_m": 2.5, "radius_m": 0.3,
+              "final_rise_time_s": 3.5, "mean_drop_x_m": 1.2,
+              "differences_t_statistic": 3.0, "differences_p_value_greater_than_0": 0.01,
+              "anova_f": 0.5, "anova_p_value": 0.7,
+              "by_direction": [{"direction": "left_45", "differences_m": [1.0, 1.2, 1.4],
+                                "mean_m": 1.2, "std_m": 0.2}]}
+    across_only = report._within_only({"hidden_paths": hidden}, "across")
+    lines = report._analysis_lines(across_only)
+    assert "- within-subject tests not run (see the across-subject tests)" in lines
+    assert not any("ANOVA" in line for line in lines)
+    assert "| left_45 | 3 | 1.2 | 0.2 |" in lines
+    both = report._analysis_lines(report._within_only({"hidden_paths": hidden}, "both"))
+    assert any(line.startswith("- within-subject test, divergence x - drop x > 0: t = 3")
+               for line in both)
