@@ -14,9 +14,11 @@ Scooter: ``steering_command`` (epc_ros_msgs/SteeringCommand) + ``joint_states``
 Float64MultiArray of the three steering angles (rad): axles meeting at the ICR of the
 commanded (phi, sigma), each angle the representative modulo pi nearest its measured angle,
 within ``scooter_geometry.max_steering_angle_rad`` and its rate limit; ``immobilize=true``
-gives the splay pose (no rigid motion fits, so the passive vehicle cannot roll). A
-non-finite command is answered by repeating the previous angles. No timeout: the steering
-motors hold their last setpoint, which is the Scooter's stated safe state.
+gives the splay pose (no rigid motion fits, so the passive vehicle cannot roll), and
+``splay_fraction`` in (0, 1) each wheel that fraction of the way there (a graded brake). A
+non-finite command or a fraction outside [0, 1] is answered by repeating the previous angles.
+No timeout: the steering motors hold their last setpoint, which is the Scooter's stated safe
+state.
 
 Real hardware with ros2_control: a ``diff_drive_controller`` takes ``cmd_vel``
 (TwistStamped) directly and applies its own limits and ``cmd_vel_timeout``, so the controller
@@ -193,7 +195,8 @@ class DriverNode(Node):
             try:
                 output = self._steering.command(
                     float(message.front_wheel_angle), float(message.curvature),
-                    immobilize=bool(message.immobilize), time_ns=time_ns)
+                    immobilize=bool(message.immobilize), time_ns=time_ns,
+                    splay_fraction=float(message.splay_fraction))
             except ValueError as err:
                 self._reject(str(err))
                 output = self._steering.hold(time_ns=time_ns)

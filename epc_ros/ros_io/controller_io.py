@@ -155,6 +155,7 @@ def steering_command_message(output: ControllerOutput, *, frame_id: str,
     message.front_wheel_angle = output.front_wheel_angle_rad
     message.curvature = output.curvature_command_per_m
     message.immobilize = bool(output.immobilize)
+    message.splay_fraction = float(output.splay_fraction)
     return message
 
 

@@ -75,6 +75,11 @@ sight."""
 STOP_MARGIN_S = 0.15
 """Slack on every stop-time bound: the braking ramp's ticks, the machine's stalls."""
 
+SPLAY_LAG_S = 0.3
+"""How long the Scooter's graded splay may trail its braking profile: the wheels turn and the
+drag builds before M follows it (0.16-0.22 s in test/core/test_scooter_stops.py, with ticks
+dropped and poses two ticks old too)."""
+
 STOPPED_SPEED_MPS = 0.02
 """A true speed below this counts as stopped."""
 
@@ -598,16 +603,16 @@ def _sample_fault_result(fault: Fault, series: RunSeries, next_onset_s: float, *
         result["vehicle_stop_bound_s"] = (detection_limit_s + speed_at_onset / base_deceleration
                                           + 3.0 * plant.motor_time_constant_s + STOP_MARGIN_S)
     else:
-        # The passive Scooter stops on its braking profile (the wheels splay while it is
-        # faster than the profile, at a fraction of a_max), or by the splay itself: at most a
-        # quarter turn of each steering wheel at the steering rate limit, then the skid.
+        # The passive Scooter stops on its braking profile (the wheels splayed as far as
+        # keeps it there, at a fraction of a_max) with the splay's lag, or by the splay
+        # itself: at most a quarter turn of each steering wheel at the steering rate limit.
         stopped = true_stop
         profile_deceleration = (controller.max_deceleration_mps2
                                 * ScooterControlParameters().brake_deceleration_fraction)
         result["stop_bound_s"] = result["vehicle_stop_bound_s"] = (
             detection_limit_s + max(
                 (math.pi / 2.0) / ScooterGeometry().steering_rate_limit_rad_per_s,
-                speed_at_onset / profile_deceleration)
+                speed_at_onset / profile_deceleration + SPLAY_LAG_S)
             + STOP_MARGIN_S)
     result["stopped_after_s"] = None if stopped is None else stopped - onset
     result["vehicle_stopped_after_s"] = None if true_stop is None else true_stop - onset

@@ -390,7 +390,8 @@ def _run_scooter(scenario: Scenario, values: dict[str, Any],
         try:
             steering = steering_driver.command(
                 float(output.front_wheel_angle_rad), float(output.curvature_command_per_m),
-                immobilize=bool(output.immobilize), time_ns=time_ns)
+                immobilize=bool(output.immobilize), time_ns=time_ns,
+                splay_fraction=float(output.splay_fraction))
         except ValueError:
             steering = steering_driver.hold(time_ns=time_ns)
         if index == scenario.step_count:

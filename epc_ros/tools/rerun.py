@@ -221,7 +221,8 @@ def _command_message(output: ControllerOutput, *, scooter: bool, stamped: bool, 
             header=header(output.stamp_ns, base),
             front_wheel_angle=float(output.front_wheel_angle_rad),
             curvature=float(output.curvature_command_per_m),
-            immobilize=bool(output.immobilize))
+            immobilize=bool(output.immobilize),
+            splay_fraction=float(output.splay_fraction))
     vector = types["geometry_msgs/msg/Vector3"]
     twist = types["geometry_msgs/msg/Twist"](
         linear=vector(x=float(output.speed_mps), y=0.0, z=0.0),
@@ -234,7 +235,9 @@ def _command_message(output: ControllerOutput, *, scooter: bool, stamped: bool, 
 
 def _command_values(message, scooter: bool) -> tuple[float, ...]:
     if scooter:
-        return (message.front_wheel_angle, message.curvature, float(message.immobilize))
+        # Bags recorded before the graded splay carry no splay_fraction: it was 0 then.
+        return (message.front_wheel_angle, message.curvature, float(message.immobilize),
+                float(getattr(message, "splay_fraction", 0.0)))
     twist = getattr(message, "twist", message)
     return (twist.linear.x, twist.angular.z)
 
@@ -242,7 +245,7 @@ def _command_values(message, scooter: bool) -> tuple[float, ...]:
 def _output_command_values(output: ControllerOutput, scooter: bool) -> tuple[float, ...]:
     if scooter:
         return (output.front_wheel_angle_rad, output.curvature_command_per_m,
-                float(output.immobilize))
+                float(output.immobilize), float(output.splay_fraction))
     return (output.speed_mps, output.turn_rate_rad_s)
 
 

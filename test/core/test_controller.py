@@ -163,10 +163,16 @@ def test_scooter_holds_steering_on_fault_and_splays_when_stopped():
     controller = ElasticPathController(ControllerParameters(vehicle="scooter"),
                                        path=StraightLine(length_m=10.0))
     steering = SteeringSample(stamp_ns=0, front_wheel_angle_rad=0.3, curvature_per_m=0.1)
-    waiting = controller.step(0, pose(0), intent(0, forward=20.0), steering)
-    assert waiting.mode is Mode.STOPPED and waiting.immobilize
+    first_fault = controller.step(0, None, intent(0), steering)
+    assert first_fault.mode is Mode.FAULT and not first_fault.immobilize  # nothing to brake
+    assert first_fault.splay_fraction == 0.0
+    assert first_fault.front_wheel_angle_rad == 0.3
+    assert first_fault.curvature_command_per_m == 0.1
+    waiting = controller.step(10 * MS, pose(10 * MS), intent(10 * MS, forward=20.0), steering)
+    assert waiting.mode is Mode.STOPPED and waiting.immobilize  # at rest: the full splay
     fault = controller.step(1_000 * MS, pose(0), intent(1_000 * MS), steering)
-    assert fault.mode is Mode.FAULT and not fault.immobilize
+    # A stop under way keeps the splay it has on a FAULT: no more, no less.
+    assert fault.mode is Mode.FAULT and fault.immobilize and fault.splay_fraction == 1.0
     assert fault.front_wheel_angle_rad == 0.3 and fault.curvature_command_per_m == 0.1
     missing = controller.step(1_000 * MS, pose(1_000 * MS), intent(1_000 * MS), None)
     assert missing.mode is Mode.FAULT and "steering" in missing.fault_reason

@@ -175,7 +175,8 @@ def run_scooter(person, *, path=LINE, start=(0.0, 0.0, 0.0), duration_s=20.0,
         s_now = out.s_m
         driver.set_measured(angles)
         command = driver.command(out.front_wheel_angle_rad, out.curvature_command_per_m,
-                                 immobilize=out.immobilize, time_ns=now)
+                                 immobilize=out.immobilize, time_ns=now,
+                                 splay_fraction=out.splay_fraction)
         plant.set_steering_command(command.angles_rad)
         true_lateral = float(path.project(x, y, s_hint_m=max(s_now, 0.0)).lateral_m)
         rows.append((now / NS_PER_S, x, y, yaw, out.s_m, true_lateral, out.alpha_translation,

@@ -104,7 +104,8 @@ def run_chain(scenario, *, lock_at_s=None, plant_params=None):
         output = controller.step(now, pose, intent, steering)
         driver.set_measured(angles)
         command = driver.command(output.front_wheel_angle_rad, output.curvature_command_per_m,
-                                 immobilize=output.immobilize, time_ns=now)
+                                 immobilize=output.immobilize, time_ns=now,
+                                 splay_fraction=output.splay_fraction)
         plant.set_steering_command(command.angles_rad)
         rows.append((now / 1e9, x, y, yaw, math.hypot(*truth[:2]), *update.pose, output.s_m,
                      output.lateral_m, int(output.mode), output.alpha_translation,

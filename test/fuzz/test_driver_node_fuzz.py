@@ -102,8 +102,9 @@ def steering(node_under_fuzz):
 def steering_inputs(draw):
     """A SteeringCommand's fields, or a joint_states with (some of) the steering joints."""
     if draw(st.booleans()):
+        fraction = draw(st.one_of(st.just(0.0), st.floats(0.0, 1.0), numbers))
         return ("command", draw(numbers), draw(numbers), draw(st.booleans()),
-                draw(stamp_offsets))
+                draw(stamp_offsets), fraction)
     names = draw(st.one_of(st.just(list(STEERING_JOINTS)),
                            st.permutations([*STEERING_JOINTS, "glide_wheel_0"]),
                            st.lists(st.sampled_from([*STEERING_JOINTS, "x"]), max_size=4)))
@@ -131,11 +132,12 @@ def test_steering_is_limited_and_a_bad_command_holds(steering, inputs):
             steering.node.on_joint_states(JointState(name=names, position=positions))
             assert steering.take("steering_controller/commands") == []
         else:
-            _, angle, curvature, immobilize, offset = fields
+            _, angle, curvature, immobilize, offset, fraction = fields
             message = stamped(SteeringCommand(), now_ns, offset)
             message.front_wheel_angle, message.curvature = angle, curvature
-            message.immobilize = immobilize
-            is_bad = not immobilize and not (math.isfinite(angle) and math.isfinite(curvature))
+            message.immobilize, message.splay_fraction = immobilize, fraction
+            is_bad = not immobilize and not (math.isfinite(angle) and math.isfinite(curvature)
+                                             and 0.0 <= fraction <= 1.0)
 
             steering.node.on_steering_command(message)
 

@@ -311,6 +311,7 @@ class ControllerOutput:
     front_wheel_angle_rad: float = 0.0
     curvature_command_per_m: float = 0.0
     immobilize: bool = False
+    splay_fraction: float = 0.0
     limits: int = 0
     end_of_path: bool = False
 
@@ -400,6 +401,9 @@ class ElasticPathController:
         self._last_tick_ns: int | None = None
         self._brake_period_s = 0.0
         self._brake_onset: tuple[int, float] | None = None
+        self._splay_fraction = 0.0
+        self._splay_integral = 0.0
+        self._splay_is_approach = False  # the splay is the end-of-path approach's, not a stop's
         self._brake_speeds: collections.deque[tuple[int, float]] = collections.deque()
         self._drive_speed_mps = 0.0
 
@@ -468,7 +472,10 @@ class ElasticPathController:
                         else self._fault_reason(now_ns, pose, intent, steering))
         if code is not ReasonCode.NONE:
             self._armed = False
-            self._brake_onset = None  # the Scooter's wheels are held: it rolls, no brake
+            # The Scooter's wheels are held where they are: no more splay on a state it
+            # cannot see, and no less (a stop under way keeps its drag); the profile
+            # restarts from the speed of the next good tick.
+            self._brake_onset = None
             return self._safe_output(now_ns, input_stamp, Mode.FAULT, code, reason, period_s,
                                      steering, immobilize=False)
         assert pose is not None and intent is not None
@@ -552,8 +559,9 @@ class ElasticPathController:
             speed = self._speed.brake(self._brake_period_s)
             return ControllerOutput(stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=mode,
                                     fault_reason=reason, reason_code=code, speed_mps=speed)
+        fraction = self._splay_fraction
         if immobilize and speed_mps is not None:
-            immobilize = self._scooter_splays(now_ns, speed_mps)
+            fraction = self._scooter_stop_splay(now_ns, speed_mps)
         held = self._last_steering
         if steering is not None and _finite(steering.front_wheel_angle_rad,
                                             steering.curvature_per_m):
@@ -562,29 +570,57 @@ class ElasticPathController:
         return ControllerOutput(stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=mode,
                                 fault_reason=reason, reason_code=code,
                                 front_wheel_angle_rad=angle,
-                                curvature_command_per_m=curvature, immobilize=immobilize)
+                                curvature_command_per_m=curvature,
+                                immobilize=fraction >= 1.0, splay_fraction=fraction)
 
     def _brake_deceleration_mps2(self) -> float:
         """The Scooter's stop profile deceleration: a fraction of a_max, as headroom."""
         return self.params.max_deceleration_mps2 * self.scooter.brake_deceleration_fraction
 
-    def _scooter_splays(self, now_ns: int, speed_mps: float) -> bool:
-        """Whether a Scooter stop splays its wheels this tick.
+    def _scooter_stop_splay(self, now_ns: int, speed_mps: float) -> float:
+        """The splay fraction of a Scooter stop this tick.
 
         The splay's tyre drag is the only brake a passive vehicle has, and all at once it
         stops M within centimetres (about 4 g/10 of deceleration from walking pace). So the
         stop follows a profile braking from the speed at its onset at
-        ``_brake_deceleration_mps2``: the wheels move toward the splay (at the steering rate
-        limit) while M is faster than the profile and back toward rolling while slower, a
-        drag that rises only as far as the push behind it needs. Once the profile is at 0
-        the splay holds the vehicle.
+        ``_brake_deceleration_mps2``, with the splay graded to keep M on it
+        (``_splay_toward``). Once the profile is at 0 the full splay holds the vehicle.
         """
         speed = abs(speed_mps)
         if self._brake_onset is None:
             self._brake_onset = (now_ns, speed)
+        self._splay_is_approach = False
         onset_ns, onset_speed = self._brake_onset
         profile = onset_speed - self._brake_deceleration_mps2() * (now_ns - onset_ns) / NS_PER_S
-        return profile <= 0.0 or self._predicted_speed(now_ns, speed) > profile
+        return self._splay_toward(now_ns, speed, profile)
+
+    def _splay_toward(self, now_ns: int, speed: float, allowed_speed: float) -> float:
+        """The splay fraction that brakes M (|v| = ``speed``, m/s) to ``allowed_speed``.
+
+        A PI law on the excess e = (predicted |v|) - allowed speed: the fraction is
+        ``splay_proportional_gain_s_per_m * e`` plus an integral that grows by
+        ``splay_integral_gain_per_m`` per metre M runs ahead (e times the tick) and shrinks
+        as it falls behind, both within [0, 1]. The drag a splay gives is not known in
+        advance (it grows with the square of the wheels' misalignment and with speed, and the
+        person may push on), so the integral settles wherever the drag matches the push.
+        Switched fully on and off per tick instead, the drag rippled: with ticks dropped or
+        poses two ticks old (a loaded machine), the 50 ms peak reached 2.4 m/s^2 against a
+        1.2 limit. ``allowed_speed <= 0`` asks for the full splay.
+        """
+        if allowed_speed <= 0.0:
+            self._splay_integral = fraction = 1.0
+        else:
+            excess = self._predicted_speed(now_ns, speed) - allowed_speed
+            integral = (self._splay_integral
+                        + self.scooter.splay_integral_gain_per_m * excess * self._brake_period_s)
+            self._splay_integral = min(max(integral, 0.0), 1.0)
+            fraction = self._splay_integral + self.scooter.splay_proportional_gain_s_per_m * excess
+        self._splay_fraction = min(max(fraction, 0.0), 1.0)
+        return self._splay_fraction
+
+    def _release_splay(self) -> None:
+        """Rolling again: the next stop's splay starts from none."""
+        self._splay_fraction = self._splay_integral = 0.0
 
     def _predicted_speed(self, now_ns: int, speed: float) -> float:
         """|v| SPLAY_LEAD_S ahead at the present deceleration: the splay acts a tick or two
@@ -603,6 +639,7 @@ class ElasticPathController:
 
     def _manual_output(self, now_ns, input_stamp, pose, intent, steering, period_s):
         self._brake_onset = None
+        self._release_splay()
         if self.vehicle is VehicleKind.WHEELCHAIR:
             target = self._demanded_speed(intent)
             speed, _ = self._speed.track(target, period_s)
@@ -752,15 +789,21 @@ class ElasticPathController:
             measured_angle, measured_curvature, command, period_s, self.scooter)
         self._last_steering = (float(angle), float(curvature))
         self._brake_onset = None
-        immobilize = False
+        if not self._splay_is_approach:
+            self._release_splay()  # rolling again after a stop (or a fault within one)
+            self._splay_is_approach = True
+        fraction = 0.0
         if not self.path.is_closed:
-            # Over the last stretch: splay while M is faster than the speed from which the
+            # Over the last stretch: splay as far as keeps M at the speed from which the
             # brake profile stops it at the end (the wheelchair slows on the same profile).
             remaining = (self.path.length_m - self.params.end_of_path_margin_m
                          - float(state.s_m))
             stop_speed = math.sqrt(2.0 * self._brake_deceleration_mps2() * max(remaining, 0.0))
-            if self._predicted_speed(now_ns, abs(pose.speed_mps)) > stop_speed:
-                immobilize, limits = True, int(limits) | int(LimitFlag.SPEED)
+            fraction = self._splay_toward(now_ns, abs(pose.speed_mps), stop_speed)
+            if fraction > 0.0:
+                limits = int(limits) | int(LimitFlag.SPEED)
+        else:
+            self._release_splay()
         mode = Mode.ELASTIC if (alpha_1 > 0.0 or alpha_2 > 0.0) else Mode.GUIDED
         return ControllerOutput(
             stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=mode, fault_reason="",
@@ -771,7 +814,8 @@ class ElasticPathController:
             alpha_translation=alpha_1, alpha_rotation=alpha_2, normal_input=f_perp,
             torque_input=intent.torque_z, u_y=float(command.u_y),
             u_theta=float(command.u_theta), front_wheel_angle_rad=float(angle),
-            curvature_command_per_m=float(curvature), immobilize=immobilize,
+            curvature_command_per_m=float(curvature), immobilize=fraction >= 1.0,
+            splay_fraction=fraction,
             limits=int(limits), end_of_path=False)
 
     def _aligned_steering(self, state: FrenetState) -> tuple[float, float]:

@@ -652,22 +652,30 @@ class SteeringDriver:
         *,
         immobilize: bool,
         time_ns: int,
+        splay_fraction: float = 0.0,
     ) -> SteeringOutput:
         """Limit one steering command.
 
         Args:
             front_wheel_angle_rad: phi (rad, relative to body x).
             curvature_per_m: sigma (1/m).
-            immobilize: true asks for the splay pose.
+            immobilize: true asks for the splay pose (as ``splay_fraction = 1``).
             time_ns: the command's stamp (ns) for the rate step.
+            splay_fraction: in [0, 1]: each wheel's target is this fraction of the way from
+                the rolling pose of (phi, sigma) to the splay pose nearest it (a graded brake:
+                the misaligned wheels scrub; 0 rolls, 1 admits no rigid motion).
 
         Raises:
-            ValueError: for a non-finite phi or sigma (when not immobilising).
+            ValueError: for a non-finite phi or sigma (when not immobilising) or a splay
+                fraction outside [0, 1].
         """
         limit = self.geometry.max_steering_angle_rad
         base = self._base()
         reference = self._measured if self._measured is not None else base
-        if immobilize:
+        fraction = 1.0 if immobilize else float(splay_fraction)
+        if not 0.0 <= fraction <= 1.0:  # NaN fails too
+            raise ValueError(f"splay fraction must be in [0, 1], got {splay_fraction!r}")
+        if fraction >= 1.0:
             target = splay_angles(self._positions, reference, angle_limit_rad=limit)
             motion = None
         else:
@@ -680,7 +688,13 @@ class SteeringDriver:
                 front_wheel_angle_rad, curvature_per_m, self._positions, reference,
                 angle_limit_rad=limit,
             )
-            motion = (front_wheel_angle_rad, curvature_per_m)
+            motion: tuple[float, float] | None = (front_wheel_angle_rad, curvature_per_m)
+            if fraction > 0.0:
+                # No rigid motion between rolling and splay: every wheel moves by the same
+                # fraction of its change (rate_limited_steering without a target motion).
+                splay = splay_angles(self._positions, target, angle_limit_rad=limit)
+                target = target + fraction * (splay - target)
+                motion = None
         target = np.clip(target, -limit, limit)
         step = self._step_rad(time_ns)
         if math.isinf(step):
@@ -696,7 +710,7 @@ class SteeringDriver:
             self._command_ns = int(time_ns)
         return SteeringOutput(
             angles_rad=angles.copy(), target_rad=target, is_rate_limited=is_limited,
-            is_splay=immobilize,
+            is_splay=fraction >= 1.0,
         )
 
     def hold(self, *, time_ns: int) -> SteeringOutput:

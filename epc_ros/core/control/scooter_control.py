@@ -180,8 +180,19 @@ class ScooterControlParameters:
     brake_deceleration_fraction: float = parameter(
         0.5, minimum=0.0, maximum=1.0, exclusive_minimum=True,
         description="a Scooter stop follows a speed profile braking at this fraction of the "
-        "controller's max_deceleration_mps2, splaying the wheels while M is faster than the "
-        "profile (the splay's drag on/off around it: the headroom absorbs that ripple)",
+        "controller's max_deceleration_mps2, the wheels splayed by as much as keeps M on it "
+        "(the headroom absorbs the tracking error)",
+    )
+    splay_integral_gain_per_m: float = parameter(
+        4.0, unit="1/m", minimum=0.0, maximum=1000.0,
+        description="a Scooter stop's splay fraction integrates the excess of M's speed over "
+        "the stop profile: this much per metre M runs ahead of it (and back as it falls "
+        "behind), so the drag settles wherever the push behind it needs",
+    )
+    splay_proportional_gain_s_per_m: float = parameter(
+        1.0, unit="s/m", minimum=0.0, maximum=1000.0,
+        description="and adds this much splay fraction per m/s of that excess (the quick "
+        "part of the brake)",
     )
 
     def __post_init__(self) -> None:

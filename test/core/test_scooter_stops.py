@@ -1,0 +1,114 @@
+"""The Scooter's safe stop after a refused handle sample: a graded splay within a_max.
+
+The fault campaign's Scooter run (config/scenarios/scooter_faults.yaml: 50 Hz, a person who
+keeps pushing to walk at 0.65 m/s) in the in-process runner, with the F/T readings saturated
+for 3 s once at walking pace. On a loaded machine the realtime graph's controller sees poses
+a tick or two old and misses ticks; both are reproduced here deterministically (a seeded
+share of ticks repeats the previous command, poses reach the controller late), where the
+splay switched fully on and off per tick reached 2.4 m/s^2 on the 50 ms average.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from epc_ros.core.analysis.run_metrics import check_deceleration
+from epc_ros.core.control import controller as controller_module
+from epc_ros.core.control.controller import Mode
+from epc_ros.core.sim.scenario import load_scenario
+from epc_ros.tools.in_process import run_in_process
+
+SCENARIO = Path(__file__).resolve().parents[2] / "config" / "scenarios" / "scooter_faults.yaml"
+ONSET_S = 10.0
+FAULT_S = 3.0
+A_MAX = 1.2  # the controller's max_deceleration_mps2 (the scenario keeps the default)
+BRAKE = 0.5 * A_MAX  # scooter.brake_deceleration_fraction's default
+SATURATED_N = 1e3  # beyond the sensor's 150 N range
+
+
+def _saturated_during_the_fault(stamp_ns, wrench):
+    if ONSET_S <= stamp_ns / 1e9 < ONSET_S + FAULT_S:
+        return (SATURATED_N, wrench[1], wrench[2])
+    return wrench
+
+
+@pytest.fixture
+def loaded_machine(monkeypatch):
+    """Make the controller see what a starved realtime graph shows it."""
+    def install(*, dropped_share: float, pose_delay_ticks: int, seed: int) -> None:
+        step = controller_module.ElasticPathController.step
+        rng = random.Random(seed)
+        poses: list = []
+        last: dict = {}
+
+        def starved_step(self, now_ns, pose, intent, steering=None, **kwargs):
+            if pose is not None and pose_delay_ticks:
+                poses.append(pose)
+                pose = poses[max(0, len(poses) - 1 - pose_delay_ticks)]
+            if "output" in last and rng.random() < dropped_share:
+                # a late tick: the driver repeats what it was last told
+                return dataclasses.replace(last["output"], stamp_ns=now_ns)
+            last["output"] = step(self, now_ns, pose, intent, steering, **kwargs)
+            return last["output"]
+
+        monkeypatch.setattr(controller_module.ElasticPathController, "step", starved_step)
+    return install
+
+
+def _stop(run):
+    series = run.series
+    t, x, y = series["truth_time_s"], series["x_m"], series["y_m"]
+    speed = np.hypot(np.diff(x), np.diff(y)) / np.diff(t)
+    onset_speed = float(speed[np.searchsorted(t[1:], ONSET_S)])
+    stopped = np.flatnonzero((t[1:] > ONSET_S) & (speed < 0.02))
+    stop_s = float(t[1:][stopped[0]] - ONSET_S) if len(stopped) else float("inf")
+    during = (t >= ONSET_S - 0.5) & (t <= ONSET_S + FAULT_S)
+    check = check_deceleration(t[during], x[during], y[during], A_MAX)
+    return onset_speed, stop_s, check
+
+
+@pytest.mark.parametrize(("dropped_share", "pose_delay_ticks", "seed"), [
+    (0.0, 0, 0),     # lockstep, as make scenarios runs it
+    (0.4, 2, 6),     # 40 % of ticks late, poses two ticks old
+])
+def test_the_scooters_splay_stop_keeps_within_a_max_and_stops_on_its_profile(
+        loaded_machine, dropped_share, pose_delay_ticks, seed):
+    loaded_machine(dropped_share=dropped_share, pose_delay_ticks=pose_delay_ticks, seed=seed)
+    scenario = dataclasses.replace(load_scenario(SCENARIO), duration_s=ONSET_S + FAULT_S + 1.0)
+    run = run_in_process(SCENARIO, scenario=scenario, wrench_fault=_saturated_during_the_fault)
+    onset_speed, stop_s, check = _stop(run)
+    assert onset_speed > 0.6  # the person had reached walking pace
+    assert check.peak_mps2 <= 1.1 * A_MAX, check
+    # The profile stops M in v / BRAKE; the splay lags it by the time the wheels take to
+    # turn and the drag to build (0.16-0.22 s seen), well inside the campaign's bound.
+    assert stop_s <= onset_speed / BRAKE + 0.3, stop_s
+    state_t, mode = run.series["state_time_s"], run.series["mode"]
+    during = (state_t > ONSET_S + 0.1) & (state_t < ONSET_S + FAULT_S)
+    assert np.all(mode[during] == Mode.STOPPED)
+
+
+def test_the_splay_is_graded_then_full_at_a_standstill():
+    scenario = dataclasses.replace(load_scenario(SCENARIO), duration_s=ONSET_S + FAULT_S)
+    fractions = []
+    step = controller_module.ElasticPathController.step
+
+    def recording_step(self, *args, **kwargs):
+        output = step(self, *args, **kwargs)
+        fractions.append((output.stamp_ns / 1e9, output.splay_fraction, output.immobilize))
+        return output
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(controller_module.ElasticPathController, "step", recording_step)
+        run_in_process(SCENARIO, scenario=scenario, wrench_fault=_saturated_during_the_fault)
+    times, fraction, immobilize = (np.array(column) for column in zip(*fractions))
+    braking = (times > ONSET_S) & (times < ONSET_S + 1.0)
+    graded = fraction[braking][(fraction[braking] > 0.0) & (fraction[braking] < 1.0)]
+    assert len(graded) >= 20  # partial splays while M follows the profile
+    assert np.all(fraction[(times > 5.0) & (times < ONSET_S - 1.0)] == 0.0)  # rolling
+    end = (times > ONSET_S + 2.0) & (times < ONSET_S + FAULT_S)
+    assert np.all(fraction[end] == 1.0) and np.all(immobilize[end])
