@@ -235,17 +235,23 @@ def _command_message(output: ControllerOutput, *, scooter: bool, stamped: bool, 
 
 def _command_values(message, scooter: bool) -> tuple[float, ...]:
     if scooter:
-        # Bags recorded before the graded splay carry no splay_fraction: it was 0 then.
-        return (message.front_wheel_angle, message.curvature, float(message.immobilize),
-                float(getattr(message, "splay_fraction", 0.0)))
+        # Compared as the splay each wheel is asked for (immobilize is the full one): bags
+        # recorded before the graded splay carry no splay_fraction.
+        return (message.front_wheel_angle, message.curvature,
+                _splay_asked(message.immobilize, getattr(message, "splay_fraction", 0.0)))
     twist = getattr(message, "twist", message)
     return (twist.linear.x, twist.angular.z)
+
+
+def _splay_asked(immobilize: bool, splay_fraction: float) -> float:
+    """The share of the way to the splay pose a SteeringCommand asks for (the driver's rule)."""
+    return 1.0 if immobilize else float(splay_fraction)
 
 
 def _output_command_values(output: ControllerOutput, scooter: bool) -> tuple[float, ...]:
     if scooter:
         return (output.front_wheel_angle_rad, output.curvature_command_per_m,
-                float(output.immobilize), float(output.splay_fraction))
+                _splay_asked(output.immobilize, output.splay_fraction))
     return (output.speed_mps, output.turn_rate_rad_s)
 
 
