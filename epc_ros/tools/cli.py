@@ -49,6 +49,9 @@ SUBCOMMANDS: dict[str, Subcommand] = {
     "faults": Subcommand("epc_ros.tools.faults:main",
                          "inject faults into the running graph; stop times and recorder losses "
                          "(README Safety figures)"),
+    "scenarios": Subcommand("epc_ros.tools.scenarios:main",
+                            "run every bundled scenario once (lockstep): verdicts and peak "
+                            "decelerations into scenarios/results.{md,json}"),
     "learn-path": Subcommand("epc_ros.tools.learn_path:main",
                              "turn the trajectory driven in a bag into a guiding path YAML"),
     "identify": Subcommand("epc_ros.tools.identify:main",

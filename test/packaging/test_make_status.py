@@ -60,3 +60,15 @@ def test_make_test_runs_both_real_parts_through_test_parts():
     assert "TEST_PARTS := test-main test-np126" in makefile
     recipe = makefile.split("\ntest: setup\n", 1)[1].split("\n\n", 1)[0]
     assert "test-parts" in recipe
+
+
+def test_every_epc_ros_command_a_make_target_runs_exists():
+    # `make scenarios` once called a subcommand a merge had dropped from the CLI.
+    import re
+
+    from epc_ros.tools.cli import SUBCOMMANDS
+
+    makefile = (Path(__file__).resolve().parents[2] / "Makefile").read_text()
+    called = set(re.findall(r"/bin/epc-ros ([a-z][a-z-]*)", makefile))
+    assert {"sim", "study", "faults", "scenarios"} <= called
+    assert called <= set(SUBCOMMANDS), called - set(SUBCOMMANDS)
