@@ -589,18 +589,25 @@ def _sample_fault_result(fault: Fault, series: RunSeries, next_onset_s: float, *
         "reason": None if index is None else series.reasons[index],
     }
     result["detection_limit_s"] = detection_limit_s
+    # The stop brakes from the speed at its detection: a late detection while the vehicle
+    # was still speeding up (the wheelchair from 0.08 m/s, seen once) has more to brake.
+    speed_column = state if vehicle == "wheelchair" else truth
+    speed_at_detection = (math.nan if detected is None
+                          else _value_before(speed_column, 1, detected))
+    result["speed_at_detection_mps"] = speed_at_detection
+    braking_speed = float(np.nanmax([speed_at_onset, speed_at_detection]))
     true_stop = _first_at_or_after(truth[:, 0], truth[:, 1] < STOPPED_SPEED_MPS, onset)
     if vehicle == "wheelchair":
         # The commanded speed: braking at a_max from the detection.
         stopped = _first_at_or_after(state[:, 0], state[:, 1] == 0.0, onset)
         a_max = controller.max_deceleration_mps2
-        result["stop_bound_s"] = (detection_limit_s + speed_at_onset / a_max + STOP_MARGIN_S)
+        result["stop_bound_s"] = (detection_limit_s + braking_speed / a_max + STOP_MARGIN_S)
         # The base follows with its motor lag, at no more than its own deceleration limit.
         plant = WheelchairPlantParameters()
         base_deceleration = min(a_max, plant.max_wheel_acceleration_rad_per_s2
                                 * WheelchairGeometry().wheel_radius_m)
         # (3 tau: a first-order lag is within 5 % after three time constants.)
-        result["vehicle_stop_bound_s"] = (detection_limit_s + speed_at_onset / base_deceleration
+        result["vehicle_stop_bound_s"] = (detection_limit_s + braking_speed / base_deceleration
                                           + 3.0 * plant.motor_time_constant_s + STOP_MARGIN_S)
     else:
         # The passive Scooter stops on its braking profile (the wheels splayed as far as
@@ -612,7 +619,7 @@ def _sample_fault_result(fault: Fault, series: RunSeries, next_onset_s: float, *
         result["stop_bound_s"] = result["vehicle_stop_bound_s"] = (
             detection_limit_s + max(
                 (math.pi / 2.0) / ScooterGeometry().steering_rate_limit_rad_per_s,
-                speed_at_onset / profile_deceleration + SPLAY_LAG_S)
+                braking_speed / profile_deceleration + SPLAY_LAG_S)
             + STOP_MARGIN_S)
     result["stopped_after_s"] = None if stopped is None else stopped - onset
     result["vehicle_stopped_after_s"] = None if true_stop is None else true_stop - onset

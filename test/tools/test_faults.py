@@ -96,6 +96,30 @@ def test_a_prompt_stop_within_the_bound_with_recovery_is_survived():
     assert survived(result)
 
 
+def test_the_stop_bound_counts_from_the_speed_at_the_detection():
+    # Speeding up from 0.08 m/s when the fault began, detected 0.42 s later at 0.5 m/s: the
+    # stop has 0.5 m/s to brake, not 0.08 (the bound from the onset speed failed a good stop).
+    speeds, modes = [], []
+    for stamp in np.arange(0.0, 8.0, 0.02):
+        if stamp < 2.0:
+            speed = 0.08
+        elif stamp < 2.42:
+            speed = min(speed + 1.0 * 0.02, 0.8)
+        else:
+            speed = max(speed - 1.2 * 0.02, 0.0)
+        speeds.append(speed)
+        modes.append(int(Mode.GUIDED if stamp < 2.42 else Mode.FAULT))
+    result = _judge(_series(np.array(speeds), np.array(modes)))
+    a_max = ControllerParameters().max_deceleration_mps2
+    assert result["speed_at_onset_mps"] == pytest.approx(0.08)
+    assert result["speed_at_detection_mps"] == pytest.approx(0.5, abs=0.03)
+    assert result["stop_bound_s"] == pytest.approx(
+        result["detection_limit_s"] + result["speed_at_detection_mps"] / a_max
+        + campaign_tool.STOP_MARGIN_S)
+    assert result["stopped_after_s"] <= result["stop_bound_s"] + (
+        result["detected_after_s"] - result["detection_limit_s"])
+
+
 def test_a_stop_braking_harder_than_1_1_a_max_is_not_survived():
     # Prompt, within every time bound, recovered: only the deceleration is too hard.
     result = _judge(_braking_run(2.0, detect_after_s=0.02, deceleration=1.5))
