@@ -326,6 +326,47 @@ def run_scenario(scenario_file: Path, run_dir: Path, **options) -> dict:
     return summary
 
 
+def prepare_run(scenario, scenario_file: Path, run_dir: Path, *, realtime: bool) -> Path:
+    """Write a run directory's path.yaml and params.yaml (the whole graph's parameters, as
+    :func:`node_parameters` makes them); returns the params file. ``ros2 launch epc_ros
+    sim.launch.py`` starts the graph on it as ``epc-ros sim`` does."""
+    from epc_ros.core.files.path_files import path_to_yaml
+
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "path.yaml").write_text(path_to_yaml(scenario.path))
+    document = node_parameters(scenario, scenario_file, run_dir, realtime)
+    params_file = run_dir / "params.yaml"
+    params_file.write_text(yaml.safe_dump(
+        {params_file_key(name): {"ros__parameters": _nest(section["ros__parameters"])}
+         for name, section in document.items()}, sort_keys=False))
+    return params_file
+
+
+def default_run_dir(scenario_file: Path) -> Path:
+    """``runs/<scenario>-<UTC time>``, relative to the working directory."""
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+    return Path("runs") / f"{Path(scenario_file).stem}-{stamp}"
+
+
+def fresh_run(scenario: str | None, out: str | Path | None, *,
+              realtime: bool = False) -> tuple[Path, Path]:
+    """A new run directory for a scenario (name or file), prepared as ``epc-ros sim``
+    prepares one (:func:`prepare_run`); for sim.launch.py. Returns (run dir, params file).
+
+    Raises:
+        ValueError: the run directory already holds a bag (the recorder would refuse it).
+    """
+    from epc_ros.core.sim.scenario import load_scenario
+
+    scenario_file = resolve_scenario(scenario)
+    run_dir = Path(out or default_run_dir(scenario_file)).resolve()
+    if (run_dir / "bag").exists():
+        raise ValueError(f"{run_dir} already holds a run's bag: give a new out:= directory")
+    loaded = load_scenario(scenario_file)
+    return run_dir, prepare_run(loaded, scenario_file, run_dir,
+                                realtime=realtime or loaded.realtime)
+
+
 def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
                       plot: bool = True, timeout_s: float | None = None,
                       on_started=None, analyse: bool = True, ros_args=None,
@@ -343,19 +384,12 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
     injector, a second recorder); each must be a node of that name on the graph
     (``-r __node:=<name>`` in ``ros_args`` renames one).
     """
-    from epc_ros.core.files.path_files import path_to_yaml
     from epc_ros.core.sim.scenario import load_scenario
     from epc_ros.tools.run_report import summarize_run
 
     scenario = load_scenario(scenario_file)
     realtime = (realtime or scenario.realtime) and not force_lockstep
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "path.yaml").write_text(path_to_yaml(scenario.path))
-    document = node_parameters(scenario, scenario_file, run_dir, realtime)
-    params_file = run_dir / "params.yaml"
-    params_file.write_text(yaml.safe_dump(
-        {params_file_key(name): {"ros__parameters": _nest(section["ros__parameters"])}
-         for name, section in document.items()}, sort_keys=False))
+    params_file = prepare_run(scenario, scenario_file, run_dir, realtime=realtime)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if not os.environ.get("ROS_DOMAIN_ID"):
         # A domain of its own: two simulations on one machine must never cross-talk.
@@ -446,8 +480,7 @@ def main(argv: list[str], prog: str = "epc-ros sim") -> int:
     parser.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
     options = parser.parse_args(argv)
     scenario_file = resolve_scenario(options.scenario)
-    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
-    run_dir = options.out or Path("runs") / f"{scenario_file.stem}-{stamp}"
+    run_dir = options.out or default_run_dir(scenario_file)
     try:
         summary = run_scenario(scenario_file, run_dir.resolve(), realtime=options.realtime,
                                plot=not options.no_plot)

@@ -1,0 +1,13 @@
+"""Bring up the scooter's epc_ros nodes on a robot: controller, input, odometry, driver.
+
+    ros2 launch epc_ros scooter.launch.py namespace:=NS params_file:=FILE use_sim_time:=false
+
+Arguments and remaps: epc_ros.graph.launch_plans.bringup_arguments("scooter"); any
+node's exit ends the launch (see that module).
+"""
+
+from epc_ros.ros_io.launch_actions import bringup_launch_description
+
+
+def generate_launch_description():
+    return bringup_launch_description("scooter")
