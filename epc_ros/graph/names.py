@@ -36,6 +36,7 @@ __all__ = [
     "PARAMETER_EVENTS",
     "PATH_DEFINITION",
     "PATH_REQUEST",
+    "PLANNED_PATH",
     "RAW_INPUT_PREFIX",
     "ROSOUT",
     "STEERING_COMMAND",
@@ -78,6 +79,9 @@ PATH_DEFINITION = "epc/path_definition"
 """std_msgs/String: the guiding path's spec as YAML (latched, so bags are self-contained)."""
 PATH_REQUEST = "epc/path_request"
 """std_msgs/String: a new guiding path's spec as YAML."""
+PLANNED_PATH = "epc/path"
+"""nav_msgs/Path: a new guiding path as poses (a planner's, a teach-and-repeat tool's),
+smoothed into a waypoint path within 2 cm of them (then on epc/path_definition as a spec)."""
 MARKERS = "epc/markers"
 """visualization_msgs/MarkerArray: the controller's RViz markers."""
 LOCK = "epc/lock"

@@ -83,6 +83,10 @@ class QosRole(enum.Enum):
     """Subscribing where only the newest sample is used (the realtime controller's inputs)."""
     LOCKSTEP_CHAIN = "lockstep_chain"
     """Simulated lockstep's step chain, on both ends: reliable, transient local, deep."""
+    ANY_DURABILITY = "any_durability"
+    """Subscribing to requests latched and volatile publishers both send (a planner's
+    nav_msgs/Path, ``ros2 topic pub``'s default): two subscriptions, transient local and
+    volatile, one callback; the node drops the copy a latched publisher sends to both."""
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -185,7 +189,8 @@ def _controller_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> En
             Endpoint(names.ODOM, _ODOMETRY, QosRole.NEWEST_ONLY, on_chain=True),
             Endpoint(names.USER_INTENT, _USER_INTENT, QosRole.NEWEST_ONLY, on_chain=True),
             *steering,
-            Endpoint(names.PATH_REQUEST, _STRING, QosRole.LATCHED),
+            Endpoint(names.PATH_REQUEST, _STRING, QosRole.ANY_DURABILITY),
+            Endpoint(names.PLANNED_PATH, _PATH, QosRole.ANY_DURABILITY),
             Endpoint(names.LOCK, _BOOL, QosRole.COMMAND),
             Endpoint(names.MANUAL, _BOOL, QosRole.COMMAND)),
         lockstep=node.lockstep)

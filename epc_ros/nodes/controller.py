@@ -8,7 +8,7 @@ import threading
 import yaml
 from epc_ros_msgs.msg import ElasticState, SteeringCommand, UserIntent
 from geometry_msgs.msg import Twist, TwistStamped
-from nav_msgs.msg import Odometry
+from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, String
@@ -23,6 +23,7 @@ from epc_ros.core.control.controller import (
     steering_sample_from_joints,
 )
 from epc_ros.core.files.path_files import load_path_file, load_path_yaml, path_to_yaml
+from epc_ros.core.geometry.path_from_poses import PosesRefusedError, guiding_path_from_poses
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
@@ -92,7 +93,8 @@ class ControllerNode(Node):
         self.steering_message = SteeringCommand()
 
         subscriptions = {names.ODOM: self.on_odometry, names.USER_INTENT: self.on_intent,
-                         names.PATH_REQUEST: self.on_path_request, names.LOCK: self.on_lock,
+                         names.PATH_REQUEST: self.on_path_request,
+                         names.PLANNED_PATH: self.on_planned_path, names.LOCK: self.on_lock,
                          names.MANUAL: self.on_manual}
         if self.is_scooter:
             subscriptions[names.JOINT_STATES] = self.on_joint_states
@@ -171,6 +173,49 @@ class ControllerNode(Node):
         except (ValueError, yaml.YAMLError) as err:
             self.reject(f"new path: {err}")
             return
+        self._switch_to(path)
+
+    def on_planned_path(self, message: Path) -> None:
+        """A nav_msgs/Path in the path frame: smoothed into a waypoint path within 2 cm of
+        its poses (``path_from_poses``), then switched to as a path request is."""
+        if message.header.frame_id != self.settings.path_frame_id:
+            self.reject(f"planned path in frame '{message.header.frame_id}', expected "
+                        f"'{self.settings.path_frame_id}' (node.path_frame_id)")
+            return
+        points = ([pose.pose.position.x for pose in message.poses],
+                  [pose.pose.position.y for pose in message.poses])
+        if self.settings.lockstep:
+            path = self._smoothed(points)
+            if path is not None:
+                self._switch_to(path)
+            return
+        # Realtime: smoothing (seconds on a loaded machine) runs beside the control loop.
+        threading.Thread(target=self._prepare_planned_path, args=(points,), daemon=True,
+                         name="planned path").start()
+
+    def _smoothed(self, points):
+        """The guiding path through a planned path's (x, y) poses, or None (refused)."""
+        try:
+            given = guiding_path_from_poses(*points)
+        except PosesRefusedError as err:
+            with self._pending_path_lock:
+                self.reject(f"planned path: {err}")
+            return None
+        self.get_logger().info(
+            f"planned path of {len(points[0])} poses: a {given.path.length_m:.3g} m "
+            f"guiding path within {given.max_deviation_m * 100:.2g} cm of them")
+        return given.path
+
+    def _prepare_planned_path(self, points) -> None:
+        try:
+            path = self._smoothed(points)
+        except Exception as err:  # noqa: BLE001 - a worker thread must not die silently
+            self.get_logger().error(f"planned path: smoothing failed: {err!r}")
+            return
+        if path is not None:
+            self._prepare_path(path)
+
+    def _switch_to(self, path) -> None:
         if self.settings.lockstep:
             # Lockstep: the switch happens at this message, whatever the set-up costs, so
             # that a run is the same at any machine load (a re-run switches at the same tick).

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import collections
 import importlib
 from collections.abc import Callable, Mapping
 from typing import Any, NamedTuple
@@ -17,6 +18,7 @@ from epc_ros.ros_io.qos import (
     LATCHED,
     LOCKSTEP_CHAIN,
     NEWEST_ONLY,
+    REQUEST_VOLATILE,
     SENSOR_SUBSCRIPTION,
     STREAM,
 )
@@ -31,6 +33,7 @@ PROFILES: Mapping[QosRole, QoSProfile] = {
     QosRole.SENSOR: SENSOR_SUBSCRIPTION,
     QosRole.NEWEST_ONLY: NEWEST_ONLY,
     QosRole.LOCKSTEP_CHAIN: LOCKSTEP_CHAIN,
+    QosRole.ANY_DURABILITY: LATCHED,  # and its volatile twin, REQUEST_VOLATILE
 }
 """The QoS profile of each graph role."""
 
@@ -39,6 +42,9 @@ def qos_profile(role: QosRole) -> QoSProfile:
     """The profile of QoS ``role``."""
     return PROFILES[role]
 
+
+VOLATILE_TWIN_SUFFIX = " (volatile)"
+"""The key of an ANY_DURABILITY subscription's volatile twin in CreatedEndpoints."""
 
 SERVICE_EVENT_SUFFIX = "_Event"
 """rosbag2 (Jazzy) records a service's introspection events on ``<service>/_service_event`` as
@@ -100,12 +106,36 @@ def create_endpoints(node: Node, endpoints: Endpoints,
                          f"subscribes {sorted(topics)}")
     publishers = {endpoint.topic: _publisher(node, endpoints, endpoint)
                   for endpoint in endpoints.publications if endpoint != DIAGNOSTICS_ENDPOINT}
-    subscriptions = {
-        endpoint.topic: node.create_subscription(
-            message_class(endpoint.msgtype), endpoint.topic, callbacks[endpoint.topic],
+    subscriptions = {}
+    for endpoint in endpoints.subscriptions:
+        callback = callbacks[endpoint.topic]
+        twinned = endpoints.role(endpoint) is QosRole.ANY_DURABILITY
+        if twinned:
+            callback = _once_per_sample(callback)
+        subscriptions[endpoint.topic] = node.create_subscription(
+            message_class(endpoint.msgtype), endpoint.topic, callback,
             qos_profile(endpoints.role(endpoint)))
-        for endpoint in endpoints.subscriptions}
+        if twinned:
+            subscriptions[endpoint.topic + VOLATILE_TWIN_SUFFIX] = node.create_subscription(
+                message_class(endpoint.msgtype), endpoint.topic, callback, REQUEST_VOLATILE)
     return CreatedEndpoints(publishers, subscriptions)
+
+
+def _once_per_sample(callback: Callable[[Any], None]) -> Callable[[Any, Any], None]:
+    """``callback`` for two subscriptions of one topic, called once per published sample: a
+    latched writer matches both readers and delivers each sample to each, with the same
+    source timestamp and publication sequence number (rmw's message info)."""
+    seen: collections.deque = collections.deque(maxlen=16)
+
+    def deliver(message, info) -> None:
+        key = (info.get("source_timestamp"), info.get("publication_sequence_number"))
+        if None not in key:
+            if key in seen:
+                return
+            seen.append(key)
+        callback(message)
+
+    return deliver
 
 
 def create_publisher(node: Node, endpoint: Endpoint, *, lockstep: bool = False) -> Publisher:

@@ -65,6 +65,13 @@ would stall the run. Transient local delivers it when the match completes. Never
 a transient-local reader does not match a volatile driver's publisher."""
 
 
+REQUEST_VOLATILE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+"""The volatile twin of a LATCHED request subscription (QosRole.ANY_DURABILITY): a
+transient-local reader does not match a volatile writer such as ``ros2 topic pub``'s."""
+
+
 def chain_qos(lockstep: bool, otherwise: QoSProfile) -> QoSProfile:
     """The QoS of a step-chain endpoint: LOCKSTEP_CHAIN in lockstep, else ``otherwise``."""
     return LOCKSTEP_CHAIN if lockstep else otherwise

@@ -231,3 +231,70 @@ def test_a_malformed_params_file_stops_with_one_line_naming_file_and_line(tmp_pa
     assert "Traceback" not in result.stderr
     (line,) = [text for text in result.stderr.splitlines() if text.startswith("error:")]
     assert str(params) in line and "line 4" in line
+
+
+def _planned_path(frame="odom", stamp_ns=1, poses=((0.0, 0.0), (1.0, 0.0), (2.0, 0.1),
+                                                     (3.0, 0.3))):
+    from geometry_msgs.msg import PoseStamped
+
+    message = PathMessage()
+    message.header.frame_id = frame
+    message.header.stamp = ns_to_stamp(stamp_ns)
+    for x, y in poses:
+        pose = PoseStamped()
+        pose.header = message.header
+        pose.pose.position.x, pose.pose.position.y = x, y
+        pose.pose.orientation.w = 1.0
+        message.poses.append(pose)
+    return message
+
+
+def test_a_planned_path_reaches_the_controller_from_latched_and_volatile_publishers(
+        controller_harness):
+    import yaml
+    from rclpy.qos import QoSProfile
+    from std_msgs.msg import String
+
+    harness = controller_harness
+    definitions = []
+    harness.probe.create_subscription(String, "epc/path_definition", definitions.append,
+                                      LATCHED)
+    assert spin_until(harness, lambda: definitions)  # the path file's
+    latched = harness.probe.create_publisher(PathMessage, "epc/path", LATCHED)
+    volatile = harness.probe.create_publisher(PathMessage, "epc/path", QoSProfile(depth=10))
+    # A latched writer matches both of the controller's readers; a volatile one (ros2 topic
+    # pub's default) only the volatile reader.
+    assert spin_until(harness, lambda: latched.get_subscription_count() == 2
+                      and volatile.get_subscription_count() == 1)
+    latched.publish(_planned_path(stamp_ns=1))
+    assert spin_until(harness, lambda: len(definitions) == 2)
+    spin_until(harness, lambda: False, timeout_s=0.5)
+    assert len(definitions) == 2  # one switch: the second reader's copy was dropped
+    spec = yaml.safe_load(definitions[-1].data)
+    assert spec["kind"] == "waypoints"
+    volatile.publish(_planned_path(stamp_ns=2, poses=((0.0, 0.0), (2.0, 0.0), (4.0, 0.0))))
+    assert spin_until(harness, lambda: len(definitions) == 3)
+    assert yaml.safe_load(definitions[-1].data)["points"][-1][0] == pytest.approx(4.0, abs=0.02)
+    # Refused, with the reason counted: another frame, a cusp.
+    before = harness.controller.rejected
+    volatile.publish(_planned_path(frame="map", stamp_ns=3))
+    volatile.publish(_planned_path(stamp_ns=4, poses=((0.0, 0.0), (1.0, 0.0), (0.0, 0.1))))
+    assert spin_until(harness, lambda: harness.controller.rejected == before + 2)
+    spin_until(harness, lambda: False, timeout_s=0.3)
+    assert len(definitions) == 3
+
+
+def test_a_path_request_from_ros2_topic_pub_defaults_arrives(controller_harness):
+    from rclpy.qos import QoSProfile
+    from std_msgs.msg import String
+
+    harness = controller_harness
+    definitions = []
+    harness.probe.create_subscription(String, "epc/path_definition", definitions.append,
+                                      LATCHED)
+    assert spin_until(harness, lambda: definitions)
+    request = harness.probe.create_publisher(String, "epc/path_request", QoSProfile(depth=10))
+    assert spin_until(harness, lambda: request.get_subscription_count() == 1)
+    request.publish(String(data="kind: circle\nradius_m: 3.0\n"))
+    assert spin_until(harness, lambda: len(definitions) == 2)
+    assert "circle" in definitions[-1].data

@@ -37,6 +37,11 @@ ROLE_QOS = {
     QosRole.SENSOR: (ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE, 500),
     QosRole.LOCKSTEP_CHAIN: (ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL, 500),
 }
+TWINNED_QOS = {
+    QosRole.ANY_DURABILITY: ((ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL, 1),
+                             (ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE, 10)),
+}
+"""Roles that subscribe twice, once per durability."""
 """(reliability, durability, depth) each role must have: STYLE's "QoS by role"."""
 
 RCLPY_PUBLICATIONS = {names.ROSOUT, names.PARAMETER_EVENTS}
@@ -161,9 +166,12 @@ def test_a_nodes_real_endpoints_are_its_spec(rclpy_context, tmp_path, case):
         objects = {
             True: {(p.topic_name, _msgtype(p.msg_type)):
                    p.qos_profile for p in node.publishers},
-            False: {(s.topic_name, _msgtype(s.msg_type)): s.qos_profile
-                    for s in node.subscriptions},
+            False: {},
         }
+        for subscription in node.subscriptions:
+            objects[False].setdefault((subscription.topic_name,
+                                       _msgtype(subscription.msg_type)), []).append(
+                subscription.qos_profile)
         for is_publication, endpoints, found in ((True, expected.publications, publications),
                                                  (False, expected.subscriptions, subscriptions)):
             kind = "publication" if is_publication else "subscription"
@@ -171,13 +179,15 @@ def test_a_nodes_real_endpoints_are_its_spec(rclpy_context, tmp_path, case):
                 topic = names.resolved(endpoint.topic, namespace)
                 assert topic in found, f"{name}: no {kind} {topic} ({sorted(found)})"
                 assert found[topic] == [endpoint.msgtype], (name, topic, found[topic])
-                reliability, durability, depth = ROLE_QOS[expected.role(endpoint)]
+                role = expected.role(endpoint)
+                wanted = TWINNED_QOS.get(role, (ROLE_QOS.get(role),))
                 offers = _offered(node, topic, namespace, publisher=is_publication)
-                assert len(offers) == 1, f"{name}: {len(offers)} {kind}s of {topic}"
-                assert (offers[0].reliability, offers[0].durability) == (
-                    reliability, durability), (name, kind, topic, expected.role(endpoint))
-                profile = objects[is_publication][(topic, endpoint.msgtype)]
-                assert profile.depth == depth, (name, kind, topic, profile.depth)
+                assert sorted((o.reliability, o.durability) for o in offers) == sorted(
+                    (r, d) for r, d, _ in wanted), (name, kind, topic, role, offers)
+                profiles = objects[is_publication][(topic, endpoint.msgtype)]
+                profiles = profiles if isinstance(profiles, list) else [profiles]
+                assert sorted((p.durability, p.depth) for p in profiles) == sorted(
+                    (d, depth) for _, d, depth in wanted), (name, kind, topic, profiles)
             dynamic = (expected.dynamic_publications if is_publication
                        else expected.dynamic_subscriptions)
             if not dynamic:
