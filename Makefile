@@ -16,10 +16,13 @@ sim: setup
 
 # Everything (lint is a test: test/packaging/test_lint.py) in the main venv, then test/core
 # again under numpy 1.26 (what Ubuntu 24.04 ships). All parts run even if one fails.
-# Pure-CPU directories (no DDS between processes) run on two pytest-xdist workers; the rest,
-# which start node processes and time them, run serially.
-PARALLEL_TESTS := test/core test/bag test/fuzz
-SERIAL_TESTS := $(foreach d,$(PARALLEL_TESTS),--ignore=$(d)) test
+# Every test not marked realtime (pure CPU, lockstep graph runs, in-process DDS: their results do
+# not depend on load) runs on two pytest-xdist workers, a module outside test/core, test/bag
+# and test/fuzz whole on one worker (test/conftest.py: its module fixture runs once); then the
+# realtime tests (wall-clock rates and stop bounds, recorded timing, the fault campaign) alone.
+XDIST := -n 2 --dist loadgroup
+PARALLEL_TESTS := -m "not realtime" test
+SERIAL_TESTS := -m realtime test
 TEST_PARTS := test-main test-np126
 test: setup
 	@$(MAKE) --no-print-directory test-parts
@@ -31,7 +34,7 @@ test-parts:
 
 test-main: setup
 	@status=0; \
-	$(WITH_ENV) $(VENV)/bin/python -m pytest -n 2 $(PYTEST_ARGS) $(PARALLEL_TESTS) || status=$$?; \
+	$(WITH_ENV) $(VENV)/bin/python -m pytest $(XDIST) $(PYTEST_ARGS) $(PARALLEL_TESTS) || status=$$?; \
 	[ $$status -ne 5 ] || echo "make test: FAILED: pytest ran no test (exit 5)." >&2; \
 	$(WITH_ENV) $(VENV)/bin/python -m pytest $(PYTEST_ARGS) $(SERIAL_TESTS) || { s=$$?; \
 	  [ $$s -ne 5 ] || echo "make test: FAILED: pytest ran no test (exit 5)." >&2; status=$$s; }; \

@@ -7,6 +7,7 @@ here imports rclpy at module level.
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import pytest
 
@@ -25,6 +26,37 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 _DOMAIN_KEY = pytest.StashKey[int]()
+
+TEST_DIR = Path(__file__).resolve().parent
+SPREAD_DIRECTORIES = ("core", "bag", "fuzz")
+"""Directories of many short pure-CPU tests, handed to the xdist workers one test at a time."""
+SHARED_RUN = "default_scenario_run"
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Under `pytest -n N --dist loadgroup`, keep each expensive fixture on one worker.
+
+    A module elsewhere than SPREAD_DIRECTORIES (graph runs, in-process chains, node tests with
+    module fixtures) stays whole on one worker, so its module fixture runs once; every module
+    using the session's shared graph run goes to one worker together, so that run is made
+    once. Without --dist loadgroup the marks change nothing.
+    """
+    modules: dict[Path, list[pytest.Item]] = {}
+    for item in items:
+        modules.setdefault(Path(item.path), []).append(item)
+    for path, module_items in modules.items():
+        try:
+            directory = path.relative_to(TEST_DIR).parts[0]
+        except ValueError:
+            continue
+        if directory in SPREAD_DIRECTORIES:
+            continue
+        uses_shared_run = any(SHARED_RUN in getattr(item, "fixturenames", ())
+                              for item in module_items)
+        group = SHARED_RUN if uses_shared_run else path.relative_to(TEST_DIR).as_posix()
+        for item in module_items:
+            if item.get_closest_marker("xdist_group") is None:
+                item.add_marker(pytest.mark.xdist_group(group))
 
 
 def pytest_report_header(config: pytest.Config) -> str:

@@ -21,7 +21,7 @@ from epc_ros.tools.faults import (
     run_campaign_run,
 )
 
-pytestmark = pytest.mark.timeout(400)
+pytestmark = [pytest.mark.timeout(400), pytest.mark.realtime]
 
 RUNS = {run.name: run for run in CAMPAIGN}
 

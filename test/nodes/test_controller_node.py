@@ -141,6 +141,7 @@ def test_one_tick_per_step_and_the_latched_path(controller_harness):
     assert len(harness.markers) == 5
 
 
+@pytest.mark.realtime
 def test_realtime_ticks_keep_the_rate_and_a_late_timer_call_catches_up(realtime_harness):
     import time
 
@@ -168,6 +169,7 @@ def test_realtime_ticks_keep_the_rate_and_a_late_timer_call_catches_up(realtime_
     assert ticks == sorted(set(ticks))
 
 
+@pytest.mark.realtime
 def test_a_new_control_rate_applies_to_the_timer(realtime_harness):
     harness = realtime_harness
     controller = harness.controller

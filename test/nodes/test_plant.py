@@ -126,6 +126,7 @@ def test_bad_commands_are_counted_and_still_answer_their_step(rclpy_context, tmp
         plant.destroy_node()
 
 
+@pytest.mark.realtime
 def test_watchdog_ends_a_stalled_run_with_an_error(rclpy_context, tmp_path):
     file = scenario_file(tmp_path, 5.0)
     argv = [sys.executable, "-c", "import sys; from epc_ros.nodes.plant import main; "
@@ -150,6 +151,7 @@ def test_watchdog_ends_a_stalled_run_with_an_error(rclpy_context, tmp_path):
         probe.close()
 
 
+@pytest.mark.realtime
 def test_realtime_base_stops_by_its_own_timeout(rclpy_context, tmp_path):
     plant = make_plant(rclpy_context, scenario_file(tmp_path, 30.0), lockstep=False)
     probe = Probe(rclpy_context, plant)

@@ -38,6 +38,9 @@ from helpers.foreign_bags import (  # noqa: E402
 )
 from helpers.processes import NodeProcess  # noqa: E402
 
+# Publishers pace themselves with sleeps and the flush period is wall time.
+pytestmark = pytest.mark.realtime
+
 REPO = Path(__file__).resolve().parents[2]
 COUNT = 300
 RELIABLE = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE)

@@ -25,6 +25,9 @@ from epc_ros.bag.writer import BagWriter  # noqa: E402
 
 from helpers.processes import NodeProcess  # noqa: E402
 
+# The replay plays at the recorded pace and the nodes run on wall-clock timers.
+pytestmark = pytest.mark.realtime
+
 REPO = Path(__file__).resolve().parents[2]
 MS = 1_000_000
 STEP_MS = 10

@@ -16,6 +16,9 @@ from helpers.processes import NodeProcess
 
 ament_packages = pytest.importorskip("ament_index_python.packages")
 
+# Each node must stop within STOP_WITHIN_S of wall time.
+pytestmark = pytest.mark.realtime
+
 STOP_WITHIN_S = 2.0
 START_TIMEOUT_S = 30.0
 

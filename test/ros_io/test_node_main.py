@@ -12,6 +12,9 @@ pytest.importorskip("rclpy")
 
 from helpers.processes import NodeProcess  # noqa: E402
 
+# Each node must stop within STOP_WITHIN_S of wall time.
+pytestmark = pytest.mark.realtime
+
 DEMO = Path(__file__).resolve().parents[1] / "helpers" / "demo_node.py"
 STOP_WITHIN_S = 2.0
 

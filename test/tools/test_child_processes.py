@@ -20,6 +20,9 @@ import pytest
 
 from epc_ros.tools.child_processes import popen_tied
 
+# Parents killed while their children sleep; each death is awaited in wall time.
+pytestmark = pytest.mark.realtime
+
 REPO = Path(__file__).resolve().parents[2]
 
 PARENT = textwrap.dedent("""

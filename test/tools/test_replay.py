@@ -38,6 +38,9 @@ from epc_ros.tools.replay import build_parser, ros_arguments  # noqa: E402
 from helpers.foreign_bags import write_in_layout  # noqa: E402
 from helpers.processes import NodeProcess  # noqa: E402
 
+# Recorded timing is asserted on receive wall times.
+pytestmark = pytest.mark.realtime
+
 REPO = Path(__file__).resolve().parents[2]
 MS = 1_000_000
 COUNT = 40
