@@ -6,7 +6,7 @@ NP_VENV := $(ROOT)/.venv-np126
 WITH_ENV := $(ROOT)/tools/with_env.sh
 PYTEST_ARGS ?=
 
-.PHONY: setup sim test test-parts test-main test-np126 bench soak faults study scenarios msgs-package clean
+.PHONY: setup sim test test-parts test-main test-np126 bench soak soak-start faults study scenarios msgs-package clean
 
 setup:
 	@bash $(ROOT)/tools/setup_env.sh
@@ -53,6 +53,11 @@ bench: setup
 # Resident memory of every node over a 10-minute realtime run (not part of make bench).
 soak: setup
 	$(WITH_ENV) $(VENV)/bin/python $(ROOT)/bench/soak.py $(SOAK_ARGS)
+
+# Lockstep start-ups in a row with no start retry (~15 s each; 200 by default, SOAK_START_ARGS=
+# "--starts 20"): stalls counted in bench/results/soak_start.json (not part of make bench).
+soak-start: setup
+	$(WITH_ENV) $(VENV)/bin/python $(ROOT)/bench/soak_start.py $(SOAK_START_ARGS)
 
 # Fault campaign (realtime graph runs, each fault repeated; ~6 min): faults/results.{md,json}
 # and README's Safety figures. FAULTS_ARGS="--repeat 5" or "--only wheelchair".
