@@ -431,3 +431,49 @@ def test_wheelchair_odometry_tracks_counts_only_when_told_its_resolution():
     assert tracked.pose[2] == pytest.approx(0.0, abs=1e-12)
     tracked.reset()
     assert tracked.update(20_000_000, [float("nan"), 0.0]).ok is False
+
+
+def _lstsq_and_pinv(rows, measured, variances):
+    """The weighted solve as lstsq + pinv spell it (what _weighted_solve replaced)."""
+    weights = 1.0 / np.sqrt(variances)
+    weighted = rows * weights[:, None]
+    displacement, *_ = np.linalg.lstsq(weighted, measured * weights, rcond=None)
+    return displacement, np.linalg.pinv(weighted.T @ weighted)
+
+
+@pytest.mark.parametrize("shape", [(6, 3), (5, 3), (3, 3), (2, 3), (4, 2)])
+def test_the_one_svd_weighted_solve_equals_lstsq_and_pinv_to_1e_12(shape):
+    """Full rank, square, and fewer rows than unknowns (a wheel left out: minimum norm)."""
+    generator = np.random.default_rng(sum(shape))
+    for _ in range(50):
+        rows = generator.normal(size=shape)
+        measured = generator.normal(size=shape[0]) * 1e-3
+        variances = generator.uniform(1e-8, 1e-6, size=shape[0])
+        solution = odometry_fusion._weighted_solve(rows, measured, variances)
+        displacement, covariance = _lstsq_and_pinv(rows, measured, variances)
+        assert_allclose(solution.displacement, displacement,
+                        rtol=1e-12, atol=1e-12 * np.abs(displacement).max())
+        expected = 0.5 * (covariance + covariance.T)
+        assert_allclose(solution.covariance, expected, rtol=1e-12,
+                        atol=1e-12 * np.abs(expected).max())
+
+
+def test_the_one_svd_weighted_solve_drops_a_dependent_row_as_lstsq_and_pinv_do():
+    """A repeated row (rank 2 of 3): the same minimum-norm displacement and covariance."""
+    rows = np.array([[1.0, 0.0, 0.2], [1.0, 0.0, 0.2], [0.0, 1.0, -0.3]])
+    measured = np.array([1e-3, 2e-3, -1e-3])
+    variances = np.full(3, 1e-6)
+    solution = odometry_fusion._weighted_solve(rows, measured, variances)
+    displacement, covariance = _lstsq_and_pinv(rows, measured, variances)
+    assert_allclose(solution.displacement, displacement, rtol=1e-12, atol=1e-15)
+    assert_allclose(solution.covariance, 0.5 * (covariance + covariance.T), rtol=1e-9,
+                    atol=1e-9 * np.abs(covariance).max())
+
+
+def test_the_scooters_glide_solver_is_lstsq_on_the_glide_rows():
+    odometry = ScooterOdometry(ScooterGeometry())
+    generator = np.random.default_rng(3)
+    for _ in range(20):
+        measured = generator.normal(size=len(odometry._glide_rows)) * 1e-3
+        expected, *_ = np.linalg.lstsq(odometry._glide_rows, measured, rcond=None)
+        assert_allclose(odometry._glide_solver @ measured, expected, rtol=1e-12, atol=1e-18)

@@ -410,11 +410,28 @@ class _Solution:
     chi_square: float
 
 
+_PINV_RCOND = 1e-15
+"""numpy's default relative cutoff of ``pinv`` (1.26 and 2.x alike)."""
+
+
 def _weighted_solve(rows: FloatArray, measured: FloatArray, variances: FloatArray) -> _Solution:
+    """Weighted least squares: what ``lstsq(A, b)`` and ``pinv(A.T @ A)`` give (A the rows
+    scaled by 1/sigma), from one thin SVD of A instead of two decompositions. A's singular
+    values s decide both: the displacement keeps s > eps * max(M, N) * s_max (lstsq's
+    rcond=None), the covariance keeps s^2 > 1e-15 * s_max^2 (pinv's cutoff on the
+    singular values of A.T @ A, which are s^2), so a rank-deficient set (a named wheel
+    left out) gets the same minimum-norm answer as before."""
     weights = 1.0 / np.sqrt(variances)
     weighted_rows = rows * weights[:, None]
-    displacement, *_ = np.linalg.lstsq(weighted_rows, measured * weights, rcond=None)
-    covariance = np.linalg.pinv(weighted_rows.T @ weighted_rows)
+    u, singular, vt = np.linalg.svd(weighted_rows, full_matrices=False)
+    largest = singular[0] if singular.size else 0.0
+    solved = singular > np.finfo(float).eps * max(weighted_rows.shape) * largest
+    inverse = np.divide(1.0, singular, out=np.zeros_like(singular), where=solved)
+    displacement = vt.T @ (inverse * (u.T @ (measured * weights)))
+    squared = singular * singular
+    kept = squared > _PINV_RCOND * (largest * largest)
+    inverse_squared = np.divide(1.0, squared, out=np.zeros_like(squared), where=kept)
+    covariance = (vt.T * inverse_squared) @ vt
     normalised = (measured - rows @ displacement) * weights
     return _Solution(
         displacement=displacement,
@@ -818,6 +835,9 @@ class ScooterOdometry(_ConstraintOdometry):
         self._glide_rows = glide_wheel_rows(
             geometry.glide_wheel_positions(), geometry.glide_wheel_angles()
         )
+        # The glide rows are fixed: lstsq(rows, b) is this matrix times b (lstsq's cutoff).
+        self._glide_solver = np.linalg.pinv(
+            self._glide_rows, rcond=np.finfo(float).eps * max(self._glide_rows.shape))
         self._steering_positions = geometry.steering_wheel_positions()
 
     @property
@@ -882,7 +902,7 @@ class ScooterOdometry(_ConstraintOdometry):
             return self._glide_rows, measured, variances, self._rolling_labels
         # The angle noise moves a lateral row by |wheel displacement| * angle error, so its
         # variance needs the displacement, taken from the glide wheels alone.
-        glide_only, *_ = np.linalg.lstsq(self._glide_rows, measured, rcond=None)
+        glide_only = self._glide_solver @ measured
         positions = self._steering_positions
         travel = np.hypot(
             glide_only[0] - glide_only[2] * positions[:, 1],
