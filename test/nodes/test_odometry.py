@@ -161,6 +161,9 @@ SCOOTER_NAMES = ("glide_wheel_0", "glide_wheel_1", "glide_wheel_2",
                  "steering_0", "steering_1", "steering_2")
 
 
+# The report's message ages on the node's wall clock: a 2 s stall of a loaded machine turns
+# it into 'no joint_states' (seen with two workers at load 40).
+@pytest.mark.realtime
 def test_scooter_motion_and_a_stuck_glide_wheel_is_flagged(rclpy_context):
     harness = Harness(rclpy_context, [Parameter("vehicle", value="scooter")])
     try:
