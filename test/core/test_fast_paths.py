@@ -8,6 +8,7 @@ open and closed, the figure-eight's crossing, and beyond the ends of open paths.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import zlib
 
@@ -21,6 +22,7 @@ from epc_ros.core.control.elastic import (
     elastic_factor,
     normal_input,
 )
+from epc_ros.core.control.lyapunov_control import lyapunov_law
 from epc_ros.core.control.path_following import FrenetState
 from epc_ros.core.control.scooter_control import (
     OrientationProfile,
@@ -194,6 +196,24 @@ def test_wheelchair_law_on_floats_agrees_with_the_vectorized_law():
         assert_commands_agree(scalar, vector, ("turn_rate_rad_s", "u", "lateral_slope"))
         seen_limits |= scalar.limits
     assert seen_limits == 1 | 2 | 32 | 64 | 128  # every guard of this law was exercised
+
+
+@pytest.mark.parametrize("damping", ["unscaled", "one_minus_alpha", "sqrt_one_minus_alpha"])
+def test_lyapunov_law_on_floats_agrees_with_the_vectorized_law(damping):
+    params = WheelchairControlParameters(k_p=4.0, k_v=4.0, max_restoring_deviation_m=1.0,
+                                         elastic_damping=damping)
+    seen_limits = 0
+    for state, speed, rng in random_states(3, 200):
+        f_perp = float(rng.normal(0.0, 1.0))
+        alpha = float(rng.uniform(0.0, 0.9)) if rng.random() < 0.5 else 0.0
+        if rng.random() < 0.1:  # sin(theta)/theta's series branch
+            state = dataclasses.replace(state, heading_error_rad=float(rng.normal(0.0, 1e-5)))
+        scalar = lyapunov_law(state, speed, f_perp, alpha, params)
+        vector = lyapunov_law(as_arrays(state), np.array([speed]), np.array([f_perp]),
+                              np.array([alpha]), params)
+        assert_commands_agree(scalar, vector, ("turn_rate_rad_s", "u", "lateral_slope"))
+        seen_limits |= scalar.limits
+    assert seen_limits == 1 | 2 | 32 | 128  # every guard of this law (no reaching law)
 
 
 def test_scooter_law_and_steering_on_floats_agree_with_the_vectorized_ones():

@@ -36,9 +36,11 @@ from epc_ros.core.control.elastic import (
     elastic_factor,
     normal_input,
 )
+from epc_ros.core.control.lyapunov_control import lyapunov_law, lyapunov_turn_acceleration
 from epc_ros.core.control.path_following import (
     FrenetState,
     LimitFlag,
+    PathLaw,
     frenet_state,
     safe_distance_factor,
     wrap_angle,
@@ -102,6 +104,11 @@ the splay overshot at the end of scooter_hidden_paths/left_45_trial3 (the hardes
 SPLAY_RATE_WINDOW_S = 0.04
 """Its deceleration is the speed lost over this long (s): one tick's difference of an
 odometry speed in encoder counts (9 mm/s per 10 ms with 2048 counts) is 0.9 m/s^2 of noise."""
+
+
+_LEAD_BLOCKERS = int(LimitFlag.NO_AUTHORITY | LimitFlag.TURN_RATE
+                     | LimitFlag.LATERAL_ACCELERATION | LimitFlag.CURVATURE_SINGULARITY)
+"""Guards under which the turn-rate lead is left out (``compensate_drive_lag``'s rule)."""
 
 
 class Mode(enum.IntEnum):
@@ -179,6 +186,19 @@ class ControllerParameters:
         0.05, unit="m", minimum=0.0, maximum=5.0,
         description="an open path counts as ended this far before its last point",
     )
+    law: PathLaw = parameter(
+        PathLaw.LINEARIZING,
+        description="wheelchair path law: linearizing (y'' = u exactly) or lyapunov "
+        "(Samson's, V-dot <= 0 on any path; the same loop to first order); the Scooter has "
+        "only linearizing. Changing it while moving stops until the input is neutral",
+    )
+
+    def __post_init__(self) -> None:
+        if self.vehicle is VehicleKind.SCOOTER and self.law is not PathLaw.LINEARIZING:
+            raise ValueError(
+                f"ControllerParameters.law {self.law.value!r} is a unicycle law: the Scooter "
+                f"steers two outputs (y and the orientation) and has only "
+                f"{PathLaw.LINEARIZING.value!r}")
 
 
 @parameter_schema
@@ -422,6 +442,8 @@ class ElasticPathController:
             if name == "params":
                 if value.vehicle != self.params.vehicle:
                     raise ValueError("ControllerParameters.vehicle is read-only")
+                if value.law is not self.params.law:
+                    self._armed = False  # a new law must not yank: neutral input first
                 self.params = value
                 self._speed._params = value
             elif name in ("wheelchair", "scooter", "elastic_translation", "elastic_rotation",
@@ -663,17 +685,25 @@ class ElasticPathController:
             # The law at the speed the drive really has (its lag model), not the one
             # commanded; the turn rate then leads by tau (wheelchair_control docstring).
             base_speed = self._drive_speed_mps
-            command = wheelchair_law(state, base_speed, f_perp, alpha_1, self.wheelchair)
+            command = self._wheelchair_law(state, base_speed, f_perp, alpha_1)
+            acceleration = (speed - base_speed) / tau
+            turn_acceleration = None
+            if self.params.law is PathLaw.LYAPUNOV and not int(command.limits) & _LEAD_BLOCKERS:
+                turn_acceleration = lyapunov_turn_acceleration(
+                    state, speed_mps=base_speed, acceleration_mps2=acceleration,
+                    turn_rate_rad_s=float(command.turn_rate_rad_s), normal_input=f_perp,
+                    alpha=alpha_1, params=self.wheelchair)
             lead = compensate_drive_lag(
                 state, command, speed_mps=base_speed,
-                acceleration_mps2=(speed - base_speed) / tau, alpha=alpha_1,
+                acceleration_mps2=acceleration, alpha=alpha_1,
                 curvature_acceleration_per_m3=self._curvature_acceleration(float(state.s_m)),
                 params=self.wheelchair, drive=self.drive, geometry=self.wheelchair_geometry,
-                hold_delay_s=0.5 * period_s if self.drive.compensate_command_hold else 0.0)
+                hold_delay_s=0.5 * period_s if self.drive.compensate_command_hold else 0.0,
+                turn_acceleration_rad_s2=turn_acceleration)
             turn_command = lead.turn_rate_rad_s
             limits |= int(command.limits) | lead.limits
         else:
-            command = wheelchair_law(state, speed, f_perp, alpha_1, self.wheelchair)
+            command = self._wheelchair_law(state, speed, f_perp, alpha_1)
             turn_command = float(command.turn_rate_rad_s)
             limits |= int(command.limits)
         mode = Mode.ELASTIC if alpha_1 > 0.0 else Mode.GUIDED
@@ -689,6 +719,12 @@ class ElasticPathController:
             alpha_translation=alpha_1, normal_input=f_perp, u_y=float(command.u),
             turn_rate_rad_s=turn_command, limits=int(limits),
             end_of_path=bool(end_of_path))
+
+    def _wheelchair_law(self, state: FrenetState, speed_mps: float, f_perp: float,
+                        alpha: float):
+        if self.params.law is PathLaw.LYAPUNOV:
+            return lyapunov_law(state, speed_mps, f_perp, alpha, self.wheelchair)
+        return wheelchair_law(state, speed_mps, f_perp, alpha, self.wheelchair)
 
     def _advance_drive_model(self, elapsed_s: float) -> None:
         """Move the drive model's speed on by ``elapsed_s`` under the speed last commanded

@@ -12,10 +12,12 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+from typing import Any
 
 import numpy as np
 
 __all__ = [
+    "PathLaw",
     "LimitFlag",
     "check_approach_angle",
     "FrenetState",
@@ -29,6 +31,16 @@ __all__ = [
     "scalar_or_array",
     "approach_direction",
 ]
+
+
+class PathLaw(str, enum.Enum):
+    """Which law turns the wheelchair toward its path (the Scooter has only the first)."""
+
+    LINEARIZING = "linearizing"
+    """Input-output linearization: y'' = u exactly (``wheelchair_control``, eq. 2.4.3)."""
+    LYAPUNOV = "lyapunov"
+    """Samson's Lyapunov-based follower: V-dot = -k_v |v| theta^2 on any path, and the
+    linearizing law's closed loop to first order (``lyapunov_control``)."""
 
 
 class LimitFlag(enum.IntFlag):
@@ -195,7 +207,7 @@ def elastic_auxiliary_input(error, error_slope, user_input, alpha, *, stiffness,
     return wanted, saturated
 
 
-def scalar_or_array(value, kind=float):
+def scalar_or_array(value: Any, kind: type = float) -> Any:
     """A 0-d result as a Python scalar of ``kind``; arrays unchanged."""
     array = np.asarray(value)
     return kind(array) if array.ndim == 0 else array

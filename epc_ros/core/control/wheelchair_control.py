@@ -75,6 +75,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
@@ -102,6 +103,7 @@ __all__ = [
     "DriveParameters",
     "DriveCommand",
     "compensate_drive_lag",
+    "limit_turn_rate",
 ]
 
 
@@ -239,7 +241,7 @@ def wheelchair_law(
         turn_rate = np.where(no_authority, reach, turn_rate)
         limits = limits | np.where(no_authority, int(LimitFlag.NO_AUTHORITY), 0)
 
-    turn_rate, limits = _limit_turn_rate(turn_rate, v, limits, params)
+    turn_rate, limits = limit_turn_rate(turn_rate, v, limits, params)
     return WheelchairCommand(
         turn_rate_rad_s=scalar_or_array(turn_rate),
         u=scalar_or_array(u),
@@ -324,7 +326,10 @@ def _reaching_turn_rate(v, y, theta, c, d, sign, params):
     return path_rate + params.reaching_gain_per_m * np.abs(v) * wrap_angle(target - theta)
 
 
-def _limit_turn_rate(turn_rate, v, limits, params):
+def limit_turn_rate(turn_rate: Any, v: Any, limits: Any,
+                    params: WheelchairControlParameters) -> tuple[Any, Any]:
+    """Clip w at max_turn_rate_rad_s, then at max_lateral_acceleration_mps2 / |v| (arrays);
+    returns (w, limits with TURN_RATE / LATERAL_ACCELERATION set where each acted)."""
     max_rate = params.max_turn_rate_rad_s
     limited = np.clip(turn_rate, -max_rate, max_rate)
     limits = limits | np.where(limited != turn_rate, int(LimitFlag.TURN_RATE), 0)
@@ -391,6 +396,7 @@ def compensate_drive_lag(
     drive: DriveParameters,
     geometry: WheelchairGeometry,
     hold_delay_s: float = 0.0,
+    turn_acceleration_rad_s2: float | None = None,
 ) -> DriveCommand:
     """The turn rate that makes a lagging drive turn as the law designed (module docstring).
 
@@ -405,6 +411,8 @@ def compensate_drive_lag(
         geometry: wheel radius r and track width b (m).
         hold_delay_s: the command hold's mean delay, T/2 for a command held one control
             period T (s); the lead is (tau + hold_delay_s) w_d-dot (module docstring).
+        turn_acceleration_rad_s2: w_d-dot of another law that made ``command``
+            (``lyapunov_control.lyapunov_turn_acceleration``); None: the linearizing law's.
 
     Returns:
         The turn-rate command with its lead, and the saturation bit.
@@ -414,10 +422,14 @@ def compensate_drive_lag(
     turn_rate = float(command.turn_rate_rad_s)
     if int(command.limits) & _TURN_LEAD_BLOCKERS:
         return DriveCommand(turn_rate_rad_s=turn_rate, turn_acceleration_rad_s2=0.0, limits=0)
-    turn_acceleration = _turn_acceleration(
-        float(state.lateral_m), float(state.heading_error_rad), float(state.curvature_per_m),
-        float(state.curvature_rate_per_m2), float(curvature_acceleration_per_m3), v, a,
-        turn_rate, float(command.u), float(alpha), params)
+    if turn_acceleration_rad_s2 is not None:
+        turn_acceleration = float(turn_acceleration_rad_s2)
+    else:
+        turn_acceleration = _turn_acceleration(
+            float(state.lateral_m), float(state.heading_error_rad),
+            float(state.curvature_per_m), float(state.curvature_rate_per_m2),
+            float(curvature_acceleration_per_m3), v, a, turn_rate, float(command.u),
+            float(alpha), params)
     # Wheel accelerations (a -+ w-dot b/2)/r within +-A: |w-dot| <= 2 (A r - |a|)/b.
     radius, track = geometry.wheel_radius_m, geometry.track_width_m
     reachable = max(2.0 * (drive.max_wheel_acceleration_rad_per_s2 * radius - abs(a)) / track,
