@@ -142,7 +142,8 @@ class _Recorder:
         self.state.append((output.stamp_ns, output.s_m, output.lateral_m,
                            output.heading_error_rad, output.alpha_translation,
                            output.alpha_rotation, output.normal_input, output.speed_mps,
-                           int(output.mode), int(output.limits)))
+                           int(output.mode), int(output.limits), output.orientation_error_rad,
+                           output.torque_input))
 
     def ground_truth(self, time_ns: int, pose) -> None:
         self.truth.append((time_ns, float(pose[0]), float(pose[1]), float(pose[2])))
@@ -207,7 +208,7 @@ def run_in_process(scenario_file: Path, *, scenario: Scenario | None = None,
         recorder = _run_scooter(scenario, values, wrench_fault)
     else:
         recorder = _run_wheelchair(scenario, values)
-    state = np.array(recorder.state, dtype=float).reshape(-1, 10)
+    state = np.array(recorder.state, dtype=float).reshape(-1, 12)
     truth = np.array(recorder.truth, dtype=float).reshape(-1, 4)
     wrench = np.array(recorder.wrench, dtype=float).reshape(-1, 3)
     state_ns = np.array([row[0] for row in recorder.state], dtype=np.int64)
@@ -217,7 +218,8 @@ def run_in_process(scenario_file: Path, *, scenario: Scenario | None = None,
         "s_m": state[:, 1], "lateral_m": state[:, 2], "heading_error_rad": state[:, 3],
         "alpha_translation": state[:, 4], "alpha_rotation": state[:, 5],
         "normal_input": state[:, 6], "speed_mps": state[:, 7], "mode": state[:, 8],
-        "limits": state[:, 9],
+        "limits": state[:, 9], "orientation_error_rad": state[:, 10],
+        "torque_input": state[:, 11],
         "truth_time_s": truth_ns / NS_PER_S,
         "x_m": truth[:, 1], "y_m": truth[:, 2], "yaw_rad": truth[:, 3],
     }

@@ -47,12 +47,13 @@ def load_run_series(bag_path: Path) -> dict[str, np.ndarray]:
                 state_rows.append((
                     ns_from_header(message.header), message.s, message.y, message.heading_error,
                     message.alpha_translation, message.alpha_rotation, message.normal_input,
-                    message.speed, message.mode, message.limits_engaged))
+                    message.speed, message.mode, message.limits_engaged,
+                    message.orientation_error, message.torque_input))
             else:
                 pose = message.pose.pose
                 truth_rows.append((ns_from_header(message.header), pose.position.x,
                                    pose.position.y, yaw_of(pose.orientation)))
-    state = np.array(sorted(state_rows), dtype=float).reshape(-1, 10)
+    state = np.array(sorted(state_rows), dtype=float).reshape(-1, 12)
     truth = np.array(sorted(truth_rows), dtype=float).reshape(-1, 4)
     return {
         # Times are the stamps themselves: sim time starts at 0 with the plant.
@@ -60,7 +61,8 @@ def load_run_series(bag_path: Path) -> dict[str, np.ndarray]:
         "s_m": state[:, 1], "lateral_m": state[:, 2], "heading_error_rad": state[:, 3],
         "alpha_translation": state[:, 4], "alpha_rotation": state[:, 5],
         "normal_input": state[:, 6], "speed_mps": state[:, 7], "mode": state[:, 8],
-        "limits": state[:, 9],
+        "limits": state[:, 9], "orientation_error_rad": state[:, 10],
+        "torque_input": state[:, 11],
         "truth_time_s": truth[:, 0] / 1e9,
         "x_m": truth[:, 1], "y_m": truth[:, 2], "yaw_rad": truth[:, 3],
     }
