@@ -25,6 +25,8 @@ parameters:
   controller:
     wheelchair.k_p: 9.0
     wheelchair.k_v: 6.0
+    # The joystick feels the path (README "Feeling the path"): published, not fed back.
+    feedback.enabled: true
 expect:
   min_footprint_clearance_m: 0.0
   max_abs_lateral_after_release_m: 0.05

@@ -84,6 +84,9 @@ LOCK = "epc/lock"
 """std_msgs/Bool: hold the vehicle (true) or release it."""
 MANUAL = "epc/manual"
 """std_msgs/Bool: manual (free) mode on or off."""
+JOY_FEEDBACK = "joy/set_feedback"
+"""sensor_msgs/JoyFeedbackArray: how hard the path pulls, for a rumble or force-feedback
+joystick (controller -> joy_linux_node; ``feedback.enabled``)."""
 
 # --- simulation only ------------------------------------------------------------------------
 HANDLE_WRENCH = "operator/handle_wrench"

@@ -138,6 +138,7 @@ _FLOAT64_ARRAY = "std_msgs/msg/Float64MultiArray"
 _JOINT_STATE = "sensor_msgs/msg/JointState"
 _JOY = "sensor_msgs/msg/Joy"
 _MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+_JOY_FEEDBACK_ARRAY = "sensor_msgs/msg/JoyFeedbackArray"
 _ODOMETRY = "nav_msgs/msg/Odometry"
 _PATH = "nav_msgs/msg/Path"
 _STEERING_COMMAND = "epc_ros_msgs/msg/SteeringCommand"
@@ -172,6 +173,9 @@ def _controller_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> En
         command = Endpoint(names.CMD_VEL, _twist_type(node.publish_stamped_twist),
                            QosRole.COMMAND, on_chain=True)
         steering = ()
+    # Reliable, as joy_linux_node subscribes; only when enabled (read-only, so it stays so).
+    feedback = ((Endpoint(names.JOY_FEEDBACK, _JOY_FEEDBACK_ARRAY, QosRole.COMMAND),)
+                if values["feedback"].enabled else ())
     return Endpoints(
         publications=(
             command,
@@ -179,6 +183,7 @@ def _controller_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> En
             Endpoint(names.GUIDE_PATH, _PATH, QosRole.LATCHED),
             Endpoint(names.PATH_DEFINITION, _STRING, QosRole.LATCHED),
             Endpoint(names.MARKERS, _MARKER_ARRAY, QosRole.STREAM),
+            *feedback,
             DIAGNOSTICS_ENDPOINT),
         subscriptions=(
             # Lockstep needs every step's sample; a realtime tick uses only the newest.

@@ -22,6 +22,7 @@ from epc_ros.core.control.controller import (
     VehicleKind,
     steering_sample_from_joints,
 )
+from epc_ros.core.control.path_feedback import PathFeedback
 from epc_ros.core.files.path_files import load_path_file, load_path_yaml, path_to_yaml
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.graph import names
@@ -30,6 +31,7 @@ from epc_ros.ros_io.controller_io import (
     elastic_state_message,
     intent_from_message,
     intent_problem,
+    joy_feedback_message,
     odometry_problem,
     path_message,
     pose_from_odometry,
@@ -74,6 +76,7 @@ class ControllerNode(Node):
             elastic_rotation=values["elastic_rotation"], orientation=values["orientation"],
         drive=values["drive"], wheelchair_geometry=values["wheelchair_geometry"])
         self.geometry: ScooterGeometry = values["scooter_geometry"]
+        self.feedback = PathFeedback(values["feedback"])
         self.is_scooter = self.core.vehicle is VehicleKind.SCOOTER
         self.latest_odometry: Odometry | None = None
         self.odometry_fault = ""  # why latest_odometry is unusable ('' when it is usable)
@@ -106,6 +109,7 @@ class ControllerNode(Node):
         self.path_publisher = publishers[names.GUIDE_PATH]
         self.definition_publisher = publishers[names.PATH_DEFINITION]
         self.marker_publisher = publishers[names.MARKERS]
+        self.feedback_publisher = publishers.get(names.JOY_FEEDBACK)
         self.diagnostics = DiagnosticsPublisher(self)
 
         if not self.settings.lockstep:
@@ -125,6 +129,8 @@ class ControllerNode(Node):
                 self.settings = value
             elif prefix == "scooter_geometry":
                 self.geometry = value
+            elif prefix == "feedback":
+                self.feedback.params = value
             else:
                 schemas["params" if prefix == "" else prefix] = value
         self.core.update_parameters(**schemas)
@@ -266,6 +272,12 @@ class ControllerNode(Node):
         self.state_publisher.publish(elastic_state_message(
             output, frame_id=self.settings.path_frame_id,
             method=self.core.params.normal_input_method, into=self.state_message))
+        if self.feedback_publisher is not None:
+            law = self.core.scooter if self.is_scooter else self.core.wheelchair
+            self.feedback_publisher.publish(joy_feedback_message(self.feedback.update_from_tick(
+                output.stamp_ns, is_moving=output.mode not in (Mode.FAULT, Mode.STOPPED),
+                lateral_m=output.lateral_m, alpha=output.alpha_translation,
+                saturation_m=law.max_restoring_deviation_m)))
         if (self.last_marker_stamp_ns is None or output.stamp_ns < self.last_marker_stamp_ns
                 or output.stamp_ns - self.last_marker_stamp_ns >= MARKER_PERIOD_NS):
             self.last_marker_stamp_ns = output.stamp_ns

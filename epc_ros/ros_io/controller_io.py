@@ -13,6 +13,7 @@ import numpy as np
 from epc_ros_msgs.msg import ElasticState, SteeringCommand
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
+from sensor_msgs.msg import JoyFeedback, JoyFeedbackArray
 from std_msgs.msg import Header
 
 from epc_ros.core.control.controller import (
@@ -156,6 +157,12 @@ def steering_command_message(output: ControllerOutput, *, frame_id: str,
     message.curvature = output.curvature_command_per_m
     message.immobilize = bool(output.immobilize)
     return message
+
+
+def joy_feedback_message(intensity: float) -> JoyFeedbackArray:
+    """One rumble entry (id 0) carrying the path feedback intensity in [0, 1]."""
+    entry = JoyFeedback(type=JoyFeedback.TYPE_RUMBLE, id=0, intensity=float(intensity))
+    return JoyFeedbackArray(array=[entry])
 
 
 def path_message(path, *, frame_id: str, stamp_ns: int, spacing_m: float) -> Path:

@@ -291,9 +291,9 @@ def test_an_unknown_name_in_a_params_file_names_file_node_parameter_and_closest(
 
 
 def test_an_unknown_override_is_an_error_and_rclpy_parameters_are_not(rclpy_context):
-    with pytest.raises(ValueError, match=r"no parameter 'law'"):
+    with pytest.raises(ValueError, match=r"no parameter 'path_law'"):
         _declare(rclpy_context, "controller", VehicleKind.WHEELCHAIR,
-                 overrides=[Parameter("law", value="lyapunov")])
+                 overrides=[Parameter("path_law", value="lyapunov")])
     node, _ = _declare(rclpy_context, "controller", VehicleKind.WHEELCHAIR, overrides=[
         Parameter("use_sim_time", value=False),
         Parameter("start_type_description_service", value=True)])
@@ -306,12 +306,12 @@ def test_a_scenario_override_naming_an_unknown_parameter_stops_the_run(tmp_path)
 
     source = ROOT / "config" / "scenarios" / "wheelchair_short_elastic.yaml"
     document = yaml.safe_load(source.read_text())
-    document["parameters"] = {"controller": {"law": "lyapunov"}}
+    document["parameters"] = {"controller": {"path_law": "lyapunov"}}
     scenario_file = tmp_path / "typo_scenario.yaml"
     scenario_file.write_text(yaml.safe_dump(document))
     with pytest.raises(ScenarioError) as caught:
         check_scenario_parameters(load_scenario(scenario_file), scenario_file)
     message = str(caught.value)
-    assert str(scenario_file) in message and "controller" in message and "'law'" in message
+    assert str(scenario_file) in message and "controller" in message and "'path_law'" in message
     for shipped in sorted((ROOT / "config" / "scenarios").rglob("*.yaml")):
         check_scenario_parameters(load_scenario(shipped), shipped)

@@ -9,11 +9,12 @@ description: >-
   Scooter pushed along a line at 1 m/s, the handle pushed left by 18 N and twisted by
   8 N*m for 21 m, then released; tyres without slip.
 vehicle: scooter
-path: {kind: line, start_xy: [0.0, 0.0], heading_rad: 0.0, length_m: 34.0}
+path: {kind: line, start_xy: [0.0, 0.0], heading_rad: 0.0, length_m: 40.0}
 start: {s_m: 0.0, lateral_m: 0.0, heading_error_rad: 0.0}
 operator:
   forward_input: 9.0          # N: about the rolling resistance; the pace regulator adds the rest
   start_delay_s: 1.0
+  stop_time_s: 42.0          # hands off at s ~ 31 m: it rolls to a stop before the end
   pushes:
     - {start_s_m: 1.5, end_s_m: 24.0, magnitude: 18.0, ramp_m: 1.5, torque: 8.0}
   pace: {speed_mps: 1.0, gain_n_per_mps: 40.0, max_force_n: 40.0}

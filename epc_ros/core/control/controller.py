@@ -37,6 +37,7 @@ from epc_ros.core.control.elastic import (
     normal_input,
 )
 from epc_ros.core.control.lyapunov_control import lyapunov_law, lyapunov_turn_acceleration
+from epc_ros.core.control.path_feedback import PathFeedbackParameters
 from epc_ros.core.control.path_following import (
     FrenetState,
     LimitFlag,
@@ -48,6 +49,7 @@ from epc_ros.core.control.path_following import (
 from epc_ros.core.control.scooter_control import (
     OrientationProfile,
     ScooterControlParameters,
+    UserControls,
     integrate_steering,
     scooter_law,
     steering_nearest,
@@ -448,6 +450,11 @@ class ElasticPathController:
                 self._speed._params = value
             elif name in ("wheelchair", "scooter", "elastic_translation", "elastic_rotation",
                           "orientation", "drive", "wheelchair_geometry"):
+                if name == "scooter" and value.user_controls is not self.scooter.user_controls:
+                    self._armed = False  # a new option must not yank: neutral input first
+                if name == "orientation" and (value.mode is not self.orientation.mode or (
+                        value.world_heading_rad != self.orientation.world_heading_rad)):
+                    self._armed = False
                 setattr(self, name, value)
             else:
                 raise ValueError(f"unknown parameter schema {name!r}")
@@ -658,6 +665,12 @@ class ElasticPathController:
         alpha_2 = 0.0
         if self.vehicle is VehicleKind.SCOOTER:
             alpha_2 = float(elastic_factor(intent.torque_z, distance, self.elastic_rotation))
+            # The input a channel ignores leaves it rigid (alpha = 0: the input term vanishes).
+            controls = self.scooter.user_controls
+            if controls is UserControls.CURVATURE:
+                alpha_1 = 0.0
+            elif controls is UserControls.FRONT_WHEEL:
+                alpha_2 = 0.0
         return f_perp, alpha_1, alpha_2
 
     def _wheelchair_output(self, now_ns, input_stamp, state, pose, intent, period_s,
@@ -812,7 +825,7 @@ class ElasticPathController:
 
     def _aligned_steering(self, state: FrenetState) -> tuple[float, float]:
         """(phi, sigma) moving M along the path tangent without changing theta~."""
-        _, c_d, _ = self.orientation.evaluate(state.s_m)
+        _, c_d, _ = self.orientation.evaluate_on_path(state)
         d, _ = safe_distance_factor(state.curvature_per_m, state.lateral_m,
                                     self.scooter.min_distance_factor)
         sigma = (float(state.curvature_per_m) + float(c_d)) / float(d)
@@ -832,6 +845,7 @@ CONTROLLER_SCHEMAS = {
     "orientation": OrientationProfile,
     "drive": DriveParameters,
     "wheelchair_geometry": WheelchairGeometry,
+    "feedback": PathFeedbackParameters,
 }
 """Every parameter of the controller node, by ROS prefix (the node declares these, the
 offline re-run reads them, README's table is generated from them)."""

@@ -28,6 +28,7 @@ bounded approach angle (a reaching law) and sigma is held.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 
 import numpy as np
@@ -49,6 +50,8 @@ from epc_ros.core.control.path_following import (
 from epc_ros.core.parameters import parameter, parameter_schema
 
 __all__ = [
+    "OrientationMode",
+    "UserControls",
     "OrientationProfile",
     "ScooterControlParameters",
     "ScooterCommand",
@@ -58,13 +61,53 @@ __all__ = [
 ]
 
 
+class OrientationMode(str, enum.Enum):
+    """Where the desired body orientation theta_d(s) comes from (relative to the path)."""
+
+    PATH_RELATIVE = "path_relative"
+    """offset + amplitude sin(...) relative to the path tangent (``OrientationProfile``)."""
+    WORLD_FIXED = "world_fixed"
+    """A fixed heading in the path frame (a car door carried at one heading):
+    theta_d(s) = world_heading - theta_c(s), so c_d = -c_c and g_d = -g_c."""
+    FREE = "free"
+    """No orientation spring: u_theta = -k_v,theta theta~' + k_tau tau about the
+    path-relative reference, so without torque the body stops turning relative to it and a
+    torque turns it (alpha_2 = 1 would also remove the damping)."""
+
+
+class UserControls(str, enum.Enum):
+    """What the person's handle wrench may deform (the thesis simulator's options, 5.1)."""
+
+    BOTH = "both"
+    """The push moves the front wheel's path (alpha_1) and the twist the body (alpha_2)."""
+    FRONT_WHEEL = "front_wheel"
+    """"Control front wheel": only the push deforms (y elastic); the twist is ignored and
+    the orientation loop holds theta~ on theta_d(s) rigidly."""
+    CURVATURE = "curvature"
+    """"Control curvature": only the twist deforms (theta~ elastic); the push is ignored and
+    the front wheel holds y on the path rigidly."""
+
+
 @parameter_schema
 class OrientationProfile:
     """The desired body orientation relative to the path, theta_d(s) (rad).
 
     theta_d(s) = offset + amplitude * sin(2 pi s / wavelength + phase): constant when the
-    amplitude is 0 (the usual case: body aligned with the path plus an offset).
+    amplitude is 0 (the usual case: body aligned with the path plus an offset). ``mode``
+    (OrientationMode) replaces it by a world-fixed heading, or frees the orientation.
     """
+
+    mode: OrientationMode = parameter(
+        OrientationMode.PATH_RELATIVE,
+        description="path_relative (offset + sinusoid), world_fixed (world_heading_rad in "
+        "the path frame) or free (no orientation spring: a torque turns the body, which "
+        "then keeps its angle to the path); changing it while moving stops until the input "
+        "is neutral",
+    )
+    world_heading_rad: float = parameter(
+        0.0, unit="rad", minimum=-math.pi, maximum=math.pi,
+        description="world_fixed: the body heading wanted, in the path's frame",
+    )
 
     offset_rad: float = parameter(
         0.0, unit="rad", minimum=-math.pi, maximum=math.pi,
@@ -83,8 +126,16 @@ class OrientationProfile:
         description="phase of the sinusoidal desired orientation at s = 0",
     )
 
+    def evaluate_on_path(self, state: FrenetState):
+        """(theta_d, c_d, g_d) at a Frenet state, in every mode (floats or arrays)."""
+        if self.mode is OrientationMode.WORLD_FIXED:
+            return (wrap_angle(self.world_heading_rad - state.tangent_rad),
+                    -state.curvature_per_m, -state.curvature_rate_per_m2)
+        return self.evaluate(state.s_m)
+
     def evaluate(self, s_m):
-        """(theta_d in rad, c_d = d theta_d/ds in rad/m, g_d = d^2 theta_d/ds^2 in rad/m^2)."""
+        """(theta_d in rad, c_d = d theta_d/ds in rad/m, g_d = d^2 theta_d/ds^2 in rad/m^2)
+        of the path-relative profile (the reference of the path_relative and free modes)."""
         k = 2.0 * math.pi / self.wavelength_m
         if isinstance(s_m, float):
             phase = k * s_m + self.phase_rad
@@ -177,6 +228,13 @@ class ScooterControlParameters:
         "rolling along the path tangent instead",
     )
 
+    user_controls: UserControls = parameter(
+        UserControls.BOTH,
+        description="what the handle may deform: both, front_wheel (the push moves y; the "
+        "twist is ignored, theta~ held) or curvature (the twist turns the body; the push is "
+        "ignored, y held); changing it while moving stops until the input is neutral",
+    )
+
     brake_deceleration_fraction: float = parameter(
         0.5, minimum=0.0, maximum=1.0, exclusive_minimum=True,
         description="a Scooter stop follows a speed profile braking at this fraction of the "
@@ -243,14 +301,14 @@ def scooter_law(
     if all(isinstance(value, (float, int)) and not isinstance(value, bool)
            for value in scalar_inputs):
         return _scooter_law_scalar(*(float(value) for value in scalar_inputs),
-                                   orientation, params)
+                                   orientation, params, float(state.tangent_rad))
     y = np.asarray(state.lateral_m, dtype=float)
     c = np.asarray(state.curvature_per_m, dtype=float)
     g = np.asarray(state.curvature_rate_per_m2, dtype=float)
     phi = np.asarray(front_wheel_angle_rad, dtype=float)
     sigma = np.asarray(curvature_per_m, dtype=float)
     v = np.asarray(speed_mps, dtype=float)
-    theta_d, c_d, g_d = orientation.evaluate(state.s_m)
+    theta_d, c_d, g_d = orientation.evaluate_on_path(state)
     orientation_error = wrap_angle(np.asarray(state.heading_error_rad) - theta_d)
 
     psi = np.asarray(state.heading_error_rad, dtype=float) + phi
@@ -295,13 +353,18 @@ def scooter_law(
     applied_curvature = np.where(
         moving, sigma + limited_front_rate / np.where(moving, v, 1.0), wanted_curvature)
     orientation_slope = sign * (sigma * d / safe_cos - (c + c_d))
-    u_theta, _ = elastic_auxiliary_input(
-        orientation_error, orientation_slope, torque_input, alpha_rotation,
-        stiffness=params.k_p_orientation, damping=params.k_v_orientation if thesis else 0.0,
-        input_gain=params.k_tau)
-    if not thesis:
-        u_theta = u_theta - (damping_factor(np.asarray(alpha_rotation, dtype=float), scaling)
-                             * params.k_v_orientation * orientation_slope)
+    if orientation.mode is OrientationMode.FREE:
+        u_theta = (-params.k_v_orientation * orientation_slope
+                   + params.k_tau * np.asarray(torque_input, dtype=float))
+    else:
+        u_theta, _ = elastic_auxiliary_input(
+            orientation_error, orientation_slope, torque_input, alpha_rotation,
+            stiffness=params.k_p_orientation,
+            damping=params.k_v_orientation if thesis else 0.0, input_gain=params.k_tau)
+        if not thesis:
+            u_theta = u_theta - (damping_factor(np.asarray(alpha_rotation, dtype=float),
+                                                scaling)
+                                 * params.k_v_orientation * orientation_slope)
     coupling = (-g * y / safe_cos - 2.0 * c * d * sin_psi / safe_cos**2
                 + applied_curvature * d**2 * sin_psi / safe_cos**3)
     curvature_rate = v * cos_psi**2 / d**2 * (u_theta + g + g_d - sigma * coupling)
@@ -341,15 +404,19 @@ def _clip(value: float, limit: float) -> float:
 def _scooter_law_scalar(s: float, y: float, theta: float, c: float, g: float, phi: float,
                         sigma: float, v: float, f_perp: float, torque: float, alpha_1: float,
                         alpha_2: float, orientation: OrientationProfile,
-                        params: ScooterControlParameters) -> ScooterCommand:
+                        params: ScooterControlParameters,
+                        tangent: float = 0.0) -> ScooterCommand:
     """``scooter_law`` for one vehicle in float arithmetic: the same steps and guards
     (numpy's overhead per call would cost more than the arithmetic; tests compare both)."""
-    k = 2.0 * math.pi / orientation.wavelength_m
-    phase = k * s + orientation.phase_rad
-    sin_phase = math.sin(phase)
-    theta_d = orientation.offset_rad + orientation.amplitude_rad * sin_phase
-    c_d = orientation.amplitude_rad * k * math.cos(phase)
-    g_d = -orientation.amplitude_rad * k * k * sin_phase
+    if orientation.mode is OrientationMode.WORLD_FIXED:
+        theta_d, c_d, g_d = _wrap(orientation.world_heading_rad - tangent), -c, -g
+    else:
+        k = 2.0 * math.pi / orientation.wavelength_m
+        phase = k * s + orientation.phase_rad
+        sin_phase = math.sin(phase)
+        theta_d = orientation.offset_rad + orientation.amplitude_rad * sin_phase
+        c_d = orientation.amplitude_rad * k * math.cos(phase)
+        g_d = -orientation.amplitude_rad * k * k * sin_phase
     orientation_error = _wrap(theta - theta_d)
 
     psi = theta + phi
@@ -396,7 +463,9 @@ def _scooter_law_scalar(s: float, y: float, theta: float, c: float, g: float, ph
     applied_curvature = (sigma + limited_front_rate / v if abs(v) > 1e-9
                          else wanted_curvature)
     orientation_slope = sign * (sigma * d / safe_cos - (c + c_d))
-    if thesis:
+    if orientation.mode is OrientationMode.FREE:
+        u_theta = -params.k_v_orientation * orientation_slope + params.k_tau * torque
+    elif thesis:
         u_theta = (-(1.0 - alpha_2) * (params.k_p_orientation * orientation_error
                                        + params.k_v_orientation * orientation_slope)
                    + alpha_2 * params.k_tau * torque)
