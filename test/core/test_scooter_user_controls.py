@@ -92,7 +92,8 @@ def test_curvature_only_a_twist_turns_the_body_to_its_formula_and_the_push_is_ig
         curvature):
     series = curvature
     mask = _last_metre(series)
-    assert np.max(np.abs(series["normal_input"][mask])) > 15.0  # the push was there
+    # the push was there (F_perp = 18 N cos(theta~), the body turned by the twist)
+    assert np.max(np.abs(series["normal_input"][mask])) > 10.0
     assert np.max(series["alpha_translation"]) == 0.0
     torque = float(np.mean(series["torque_input"][mask]))
     expected = steady_orientation_error(torque, float(np.mean(np.abs(
