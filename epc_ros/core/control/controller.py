@@ -36,9 +36,12 @@ from epc_ros.core.control.elastic import (
     elastic_factor,
     normal_input,
 )
+from epc_ros.core.control.lyapunov_control import lyapunov_law, lyapunov_turn_acceleration
+from epc_ros.core.control.path_feedback import PathFeedbackParameters
 from epc_ros.core.control.path_following import (
     FrenetState,
     LimitFlag,
+    PathLaw,
     frenet_state,
     safe_distance_factor,
     wrap_angle,
@@ -46,6 +49,7 @@ from epc_ros.core.control.path_following import (
 from epc_ros.core.control.scooter_control import (
     OrientationProfile,
     ScooterControlParameters,
+    UserControls,
     integrate_steering,
     scooter_law,
     steering_nearest,
@@ -102,6 +106,11 @@ the splay overshot at the end of scooter_hidden_paths/left_45_trial3 (the hardes
 SPLAY_RATE_WINDOW_S = 0.04
 """Its deceleration is the speed lost over this long (s): one tick's difference of an
 odometry speed in encoder counts (9 mm/s per 10 ms with 2048 counts) is 0.9 m/s^2 of noise."""
+
+
+_LEAD_BLOCKERS = int(LimitFlag.NO_AUTHORITY | LimitFlag.TURN_RATE
+                     | LimitFlag.LATERAL_ACCELERATION | LimitFlag.CURVATURE_SINGULARITY)
+"""Guards under which the turn-rate lead is left out (``compensate_drive_lag``'s rule)."""
 
 
 class Mode(enum.IntEnum):
@@ -179,6 +188,19 @@ class ControllerParameters:
         0.05, unit="m", minimum=0.0, maximum=5.0,
         description="an open path counts as ended this far before its last point",
     )
+    law: PathLaw = parameter(
+        PathLaw.LINEARIZING,
+        description="wheelchair path law: linearizing (y'' = u exactly) or lyapunov "
+        "(Samson's, V-dot <= 0 on any path; the same loop to first order); the Scooter has "
+        "only linearizing. Changing it while moving stops until the input is neutral",
+    )
+
+    def __post_init__(self) -> None:
+        if self.vehicle is VehicleKind.SCOOTER and self.law is not PathLaw.LINEARIZING:
+            raise ValueError(
+                f"ControllerParameters.law {self.law.value!r} is a unicycle law: the Scooter "
+                f"steers two outputs (y and the orientation) and has only "
+                f"{PathLaw.LINEARIZING.value!r}")
 
 
 @parameter_schema
@@ -426,10 +448,17 @@ class ElasticPathController:
             if name == "params":
                 if value.vehicle != self.params.vehicle:
                     raise ValueError("ControllerParameters.vehicle is read-only")
+                if value.law is not self.params.law:
+                    self._armed = False  # a new law must not yank: neutral input first
                 self.params = value
                 self._speed._params = value
             elif name in ("wheelchair", "scooter", "elastic_translation", "elastic_rotation",
                           "orientation", "drive", "wheelchair_geometry"):
+                if name == "scooter" and value.user_controls is not self.scooter.user_controls:
+                    self._armed = False  # a new option must not yank: neutral input first
+                if name == "orientation" and (value.mode is not self.orientation.mode or (
+                        value.world_heading_rad != self.orientation.world_heading_rad)):
+                    self._armed = False
                 setattr(self, name, value)
             else:
                 raise ValueError(f"unknown parameter schema {name!r}")
@@ -673,6 +702,12 @@ class ElasticPathController:
         alpha_2 = 0.0
         if self.vehicle is VehicleKind.SCOOTER:
             alpha_2 = float(elastic_factor(intent.torque_z, distance, self.elastic_rotation))
+            # The input a channel ignores leaves it rigid (alpha = 0: the input term vanishes).
+            controls = self.scooter.user_controls
+            if controls is UserControls.CURVATURE:
+                alpha_1 = 0.0
+            elif controls is UserControls.FRONT_WHEEL:
+                alpha_2 = 0.0
         return f_perp, alpha_1, alpha_2
 
     def _wheelchair_output(self, now_ns, input_stamp, state, pose, intent, period_s,
@@ -700,17 +735,25 @@ class ElasticPathController:
             # The law at the speed the drive really has (its lag model), not the one
             # commanded; the turn rate then leads by tau (wheelchair_control docstring).
             base_speed = self._drive_speed_mps
-            command = wheelchair_law(state, base_speed, f_perp, alpha_1, self.wheelchair)
+            command = self._wheelchair_law(state, base_speed, f_perp, alpha_1)
+            acceleration = (speed - base_speed) / tau
+            turn_acceleration = None
+            if self.params.law is PathLaw.LYAPUNOV and not int(command.limits) & _LEAD_BLOCKERS:
+                turn_acceleration = lyapunov_turn_acceleration(
+                    state, speed_mps=base_speed, acceleration_mps2=acceleration,
+                    turn_rate_rad_s=float(command.turn_rate_rad_s), normal_input=f_perp,
+                    alpha=alpha_1, params=self.wheelchair)
             lead = compensate_drive_lag(
                 state, command, speed_mps=base_speed,
-                acceleration_mps2=(speed - base_speed) / tau, alpha=alpha_1,
+                acceleration_mps2=acceleration, alpha=alpha_1,
                 curvature_acceleration_per_m3=self._curvature_acceleration(float(state.s_m)),
                 params=self.wheelchair, drive=self.drive, geometry=self.wheelchair_geometry,
-                hold_delay_s=0.5 * period_s if self.drive.compensate_command_hold else 0.0)
+                hold_delay_s=0.5 * period_s if self.drive.compensate_command_hold else 0.0,
+                turn_acceleration_rad_s2=turn_acceleration)
             turn_command = lead.turn_rate_rad_s
             limits |= int(command.limits) | lead.limits
         else:
-            command = wheelchair_law(state, speed, f_perp, alpha_1, self.wheelchair)
+            command = self._wheelchair_law(state, speed, f_perp, alpha_1)
             turn_command = float(command.turn_rate_rad_s)
             limits |= int(command.limits)
         mode = Mode.ELASTIC if alpha_1 > 0.0 else Mode.GUIDED
@@ -726,6 +769,12 @@ class ElasticPathController:
             alpha_translation=alpha_1, normal_input=f_perp, u_y=float(command.u),
             turn_rate_rad_s=turn_command, limits=int(limits),
             end_of_path=bool(end_of_path))
+
+    def _wheelchair_law(self, state: FrenetState, speed_mps: float, f_perp: float,
+                        alpha: float):
+        if self.params.law is PathLaw.LYAPUNOV:
+            return lyapunov_law(state, speed_mps, f_perp, alpha, self.wheelchair)
+        return wheelchair_law(state, speed_mps, f_perp, alpha, self.wheelchair)
 
     def _advance_drive_model(self, elapsed_s: float) -> None:
         """Move the drive model's speed on by ``elapsed_s`` under the speed last commanded
@@ -820,7 +869,7 @@ class ElasticPathController:
 
     def _aligned_steering(self, state: FrenetState) -> tuple[float, float]:
         """(phi, sigma) moving M along the path tangent without changing theta~."""
-        _, c_d, _ = self.orientation.evaluate(state.s_m)
+        _, c_d, _ = self.orientation.evaluate_on_path(state)
         d, _ = safe_distance_factor(state.curvature_per_m, state.lateral_m,
                                     self.scooter.min_distance_factor)
         sigma = (float(state.curvature_per_m) + float(c_d)) / float(d)
@@ -840,6 +889,7 @@ CONTROLLER_SCHEMAS = {
     "orientation": OrientationProfile,
     "drive": DriveParameters,
     "wheelchair_geometry": WheelchairGeometry,
+    "feedback": PathFeedbackParameters,
 }
 """Every parameter of the controller node, by ROS prefix (the node declares these, the
 offline re-run reads them, README's table is generated from them)."""
