@@ -19,6 +19,7 @@ NODE_EXECUTABLES = [
     "driver = epc_ros.nodes.driver:main",
     "replay = epc_ros.nodes.replay:main",
     "fault_injector = epc_ros.nodes.fault_injector:main",
+    "studio = epc_ros.nodes.studio:main",
 ]
 
 # The project's own command-line tools (see epc_ros/tools/cli.py for the subcommands).
@@ -51,6 +52,7 @@ setup(
         *tree_data_files("config"),
         *tree_data_files("msg_defs"),
         *tree_data_files("launch"),
+        *tree_data_files("studio_web"),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -19,3 +19,8 @@ python3-mcap-pip:
 python3-zstandard:
   debian: [python3-zstandard]
   ubuntu: [python3-zstandard]
+# The studio's browser tests (selenium; the browser itself, Debian's chromium and
+# chromium-driver, is installed by make setup, which needs it before rosdep could run).
+python3-selenium:
+  debian: [python3-selenium]
+  ubuntu: [python3-selenium]

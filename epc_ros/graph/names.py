@@ -37,6 +37,7 @@ __all__ = [
     "PATH_DEFINITION",
     "PATH_REQUEST",
     "RAW_INPUT_PREFIX",
+    "RESET_POSE",
     "ROSOUT",
     "STEERING_COMMAND",
     "STEERING_COMMANDS",
@@ -92,6 +93,8 @@ GROUND_TRUTH = "sim/ground_truth"
 """nav_msgs/Odometry: the simulated vehicle's true pose."""
 OBSTACLES = "sim/obstacles"
 """visualization_msgs/MarkerArray: the scenario's obstacles (latched)."""
+RESET_POSE = "sim/reset_pose"
+"""geometry_msgs/PoseStamped: put the simulated vehicle at rest there (open-ended plant only)."""
 FAULT_REQUESTS = "sim/fault_requests"
 """std_msgs/String: fault schedules for the fault injector, as YAML."""
 FAULT_EVENTS = "sim/fault_events"

@@ -27,6 +27,7 @@ from epc_ros.core.control.driver_logic import (
 )
 from epc_ros.core.estimation.odometry_fusion import OdometryParameters, WheelchairGeometry
 from epc_ros.core.files.recording import RecorderParameters
+from epc_ros.core.input.browser_input import StudioParameters
 from epc_ros.core.input.input_shaping import JoystickShaperParameters, WrenchShaperParameters
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.core.parameters import parameter_specs
@@ -47,6 +48,7 @@ __all__ = [
     "NODES",
     "SIM_NODES",
     "SIM_START_LAST",
+    "STUDIO_NODES",
     "DIAGNOSTICS_ENDPOINT",
     "RELAYED_TYPES",
     "relay_endpoints",
@@ -140,6 +142,7 @@ _JOY = "sensor_msgs/msg/Joy"
 _MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 _ODOMETRY = "nav_msgs/msg/Odometry"
 _PATH = "nav_msgs/msg/Path"
+_POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 _STEERING_COMMAND = "epc_ros_msgs/msg/SteeringCommand"
 _STRING = "std_msgs/msg/String"
 _TF_MESSAGE = "tf2_msgs/msg/TFMessage"
@@ -246,6 +249,8 @@ def _plant_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoin
         sensors = ()
         inputs = (Endpoint(names.WHEEL_COMMANDS, _FLOAT64_ARRAY, QosRole.COMMAND,
                            on_chain=True),)
+    if values[""].open_ended:
+        inputs = (*inputs, Endpoint(names.RESET_POSE, _POSE_STAMPED, QosRole.COMMAND))
     return Endpoints(
         (Endpoint(names.CLOCK, _CLOCK, QosRole.STREAM),
          Endpoint(names.GROUND_TRUTH, _ODOMETRY, QosRole.STREAM, on_chain=True),
@@ -253,6 +258,20 @@ def _plant_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoin
          Endpoint(names.OBSTACLES, _MARKER_ARRAY, QosRole.LATCHED),
          *sensors, DIAGNOSTICS_ENDPOINT),
         inputs, lockstep=values[""].lockstep)
+
+
+def _studio_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoints:
+    # The page is the person: the device input the operator node would publish, plus the
+    # Start/Abort (lock) and Reset controls; it watches what the page draws.
+    hand = (Endpoint(names.HANDLE_WRENCH, _WRENCH_STAMPED, QosRole.STREAM)
+            if vehicle is VehicleKind.SCOOTER else Endpoint(names.JOY, _JOY, QosRole.STREAM))
+    return Endpoints(
+        (hand, Endpoint(names.LOCK, _BOOL, QosRole.COMMAND),
+         Endpoint(names.RESET_POSE, _POSE_STAMPED, QosRole.COMMAND), DIAGNOSTICS_ENDPOINT),
+        (Endpoint(names.GROUND_TRUTH, _ODOMETRY, QosRole.STREAM),
+         Endpoint(names.ELASTIC_STATE, _ELASTIC_STATE, QosRole.STREAM),
+         Endpoint(names.PATH_DEFINITION, _STRING, QosRole.LATCHED),
+         Endpoint(names.OBSTACLES, _MARKER_ARRAY, QosRole.LATCHED)))
 
 
 def _recorder_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoints:
@@ -416,6 +435,9 @@ _SPECS = (
     NodeSpec("replay", "replay", _same_for_every_vehicle((
         SchemaSlot("", ReplayParameters), SchemaSlot("wait", SubscriberWaitParameters))),
         endpoints=_replay_endpoints),
+    NodeSpec("studio", "studio",
+             _same_for_every_vehicle((SchemaSlot("", StudioParameters),)),
+             vehicle_parameter="vehicle", endpoints=_studio_endpoints),
     NodeSpec("fault_injector", "fault_injector",
              _same_for_every_vehicle((SchemaSlot("", FaultInjectorParameters),)),
              endpoints=_fault_injector_endpoints),
@@ -427,6 +449,10 @@ NODES: Mapping[str, NodeSpec] = {spec.name: spec for spec in _SPECS}
 SIM_NODES = ("recorder", "controller", "driver", "input", "odometry", "operator", "plant")
 """The simulated graph (``epc-ros sim``, launch/sim.launch.py) in start order: the recorder
 first (it must see every message), the plant (the clock) last."""
+
+STUDIO_NODES = ("recorder", "controller", "driver", "input", "odometry", "studio", "plant")
+"""The studio's graph (``epc-ros studio``): the simulated graph with the ``studio`` node (the
+browser page) in place of the scripted ``operator``, the plant open-ended."""
 
 SIM_START_LAST = "plant"
 """The simulated node started once every other one is up."""

@@ -112,9 +112,15 @@ class OdometryNode(Node):
 
     def on_parameters_changed(self, values: dict) -> None:
         """Frame ids, tf and steering use may change at run time; a new geometry or noise
-        model makes a new fusion."""
+        model makes a new fusion; a new initial pose restarts the pose there."""
         if "" in values:
-            self._settings = values[""]
+            before, self._settings = self._settings, values[""]
+            pose = (self._settings.initial_x_m, self._settings.initial_y_m,
+                    self._settings.initial_yaw_rad)
+            if pose != (before.initial_x_m, before.initial_y_m, before.initial_yaw_rad):
+                # A new start pose is a reset: the next sample re-baselines the encoders.
+                self._fusion.reset(pose)
+                self.get_logger().info(f"pose reset to {pose}")
         if self._geometry_prefix in values or "odometry" in values:
             self.on_fusion_changed(values)
 

@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -107,6 +107,8 @@ class PlantNode(Node):
                          names.HANDLE_WRENCH: self.on_handle_wrench}
         else:
             callbacks = {names.WHEEL_COMMANDS: self.on_command}
+        if self._params.open_ended:
+            callbacks[names.RESET_POSE] = self.on_reset_pose
         endpoints = create_endpoints(
             self, NODES["plant"].endpoints_for(self._vehicle, models), callbacks)
         publishers = endpoints.publishers
@@ -118,7 +120,9 @@ class PlantNode(Node):
         if self._vehicle is VehicleKind.SCOOTER:
             self._wrench_publisher = publishers[names.FT_WRENCH]
             self._outputs.append(self._wrench_publisher)
-        self._inputs = list(endpoints.subscriptions.values())
+        # A reset has no publisher until the studio sends one: it is no input to wait for.
+        self._inputs = [subscription for topic, subscription in endpoints.subscriptions.items()
+                        if topic != names.RESET_POSE]
 
         self._obstacle_publisher.publish(plant_io.obstacle_markers(
             self._scenario.obstacles, frame_id=self._params.odom_frame_id))
@@ -128,7 +132,8 @@ class PlantNode(Node):
         self._step_timer = None
         self.get_logger().info(
             f"scenario {self._scenario.name!r} ({scenario_file}): {self._vehicle.value}, "
-            f"{self._scenario.step_count} steps of {self._scenario.step_s:g} s, "
+            f"{'open-ended' if self._params.open_ended else self._scenario.step_count} steps "
+            f"of {self._scenario.step_s:g} s, "
             f"{'lockstep' if self._params.lockstep else 'realtime'}")
         if not self._params.wait_for_graph:
             self._begin_run()
@@ -202,6 +207,21 @@ class PlantNode(Node):
         self._set_phase(Phase.AWAITING_COMMAND)
         self._advance()
 
+    def on_reset_pose(self, message: PoseStamped) -> None:
+        """Simulation only (open-ended runs): put the vehicle at rest at the given pose."""
+        pose = plant_io.planar_pose(message)
+        if pose is None or message.header.frame_id not in ("", self._params.odom_frame_id):
+            self._counts["rejected_resets"] += 1
+            self.get_logger().warn(
+                f"rejected reset pose (frame {message.header.frame_id!r}, not finite or "
+                f"beyond {plant_io.MAX_RESET_COORDINATE_M:g} m): the vehicle stays",
+                throttle_duration_sec=LOG_THROTTLE_S)
+            return
+        self._plant.reset_pose(pose)
+        self._counts["resets"] += 1
+        self.get_logger().info(f"reset to x {pose[0]:.3f} m, y {pose[1]:.3f} m, yaw "
+                               f"{pose[2]:.3f} rad at {self._plant.time_ns / 1e9:.3f} s")
+
     def on_supervisor_tick(self) -> None:
         """Wall-clock checks: graph readiness before the run, the lockstep watchdog, exit."""
         now = time.monotonic()
@@ -264,7 +284,8 @@ class PlantNode(Node):
         if self._step_index == 1:
             self._step_1_at = time.monotonic()
         self._publish_step()
-        if not self._params.lockstep and self._step_index >= self._scenario.step_count:
+        if (not self._params.lockstep and not self._params.open_ended
+                and self._step_index >= self._scenario.step_count):
             self._finish()
 
     def _publish_step(self) -> None:
@@ -439,6 +460,8 @@ class PlantNode(Node):
             "stale_wrenches": self._counts["stale_wrenches"],
             "unexpected_commands": self._counts["unexpected_commands"],
             "unexpected_wrenches": self._counts["unexpected_wrenches"],
+            "resets": self._counts["resets"],
+            "rejected_resets": self._counts["rejected_resets"],
             "finished": self._phase is Phase.FINISHED,
         }
         if self._vehicle is VehicleKind.WHEELCHAIR:

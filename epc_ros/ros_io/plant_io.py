@@ -2,18 +2,19 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
 from epc_ros.core.sim.scenario import Obstacle
-from epc_ros.ros_io.conversions import ns_to_stamp, quaternion_from_yaw
+from epc_ros.ros_io.conversions import ns_to_stamp, quaternion_from_yaw, yaw_from_quaternion
 
 __all__ = [
     "scooter_joint_names",
@@ -25,6 +26,9 @@ __all__ = [
     "command_values",
     "wrench_values",
     "scenario_search_dirs",
+    "planar_pose",
+    "pose_message",
+    "MAX_RESET_COORDINATE_M",
 ]
 
 OBSTACLE_HEIGHT_M = 0.5
@@ -121,6 +125,35 @@ def wrench_values(message: WrenchStamped) -> tuple[float, float, float] | None:
     beyond :data:`MAX_HANDLE_WRENCH`."""
     values = (message.wrench.force.x, message.wrench.force.y, message.wrench.torque.z)
     return values if all(abs(v) <= MAX_HANDLE_WRENCH for v in values) else None
+
+
+MAX_RESET_COORDINATE_M = 1e4
+"""Largest |x|, |y| (m) a reset may put the simulated vehicle at."""
+
+
+def planar_pose(message: PoseStamped) -> tuple[float, float, float] | None:
+    """``(x_m, y_m, yaw_rad)`` of a PoseStamped (yaw from its quaternion), or None if not
+    finite, beyond :data:`MAX_RESET_COORDINATE_M`, or its quaternion is not a rotation."""
+    position, orientation = message.pose.position, message.pose.orientation
+    quaternion = (orientation.x, orientation.y, orientation.z, orientation.w)
+    norm = math.sqrt(sum(q * q for q in quaternion))
+    values = (position.x, position.y, *quaternion)
+    if not all(math.isfinite(v) for v in values) or abs(norm - 1.0) > 1e-3:
+        return None
+    if max(abs(position.x), abs(position.y)) > MAX_RESET_COORDINATE_M:
+        return None
+    return (position.x, position.y, yaw_from_quaternion(*quaternion))
+
+
+def pose_message(time_ns: int, pose: Sequence[float], *, frame_id: str) -> PoseStamped:
+    """A PoseStamped of ``(x_m, y_m, yaw_rad)`` in ``frame_id``."""
+    message = PoseStamped()
+    message.header.stamp = ns_to_stamp(time_ns)
+    message.header.frame_id = frame_id
+    message.pose.position.x, message.pose.position.y = float(pose[0]), float(pose[1])
+    (message.pose.orientation.x, message.pose.orientation.y, message.pose.orientation.z,
+     message.pose.orientation.w) = quaternion_from_yaw(float(pose[2]))
+    return message
 
 
 def scenario_search_dirs() -> list[Path]:

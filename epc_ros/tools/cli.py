@@ -32,6 +32,10 @@ SUBCOMMANDS: dict[str, Subcommand] = {
         "epc_ros.tools.sim:main",
         "run a scenario as a graph of node processes, record it, summarize and plot it",
     ),
+    "studio": Subcommand(
+        "epc_ros.tools.studio:main",
+        "drive the realtime simulated graph live from a browser page (localhost)",
+    ),
     "bag": Subcommand("epc_ros.tools.bag_tools:main", "bag info / bag repair (after a crash)"),
     "replay": Subcommand("epc_ros.tools.replay:main",
                          "play a bag like `ros2 bag play` (or only its device topics, into a "

@@ -216,7 +216,7 @@ def _set_parameter(harness, parameter):
     (Parameter("wheelchair_geometry.track_width_m", value=-0.5),
      "wheelchair_geometry.track_width_m"),
     (Parameter("odometry.fault_persistence_samples", value=0), "odometry.fault_persistence"),
-    (Parameter("initial_x_m", value=3.0), "read-only"),
+    (Parameter("vehicle", value="scooter"), "read-only"),
 ])
 def test_bad_runtime_parameter_is_refused_with_the_reason(rclpy_context, parameter, words):
     harness = Harness(rclpy_context)
@@ -234,3 +234,32 @@ def test_bad_startup_parameter_exits_non_zero_naming_it():
         cwd=REPO, capture_output=True, text=True, timeout=30)
     assert result.returncode != 0
     assert "odometry.encoder_increment_std_rad" in result.stdout + result.stderr
+
+
+def test_a_new_initial_pose_at_run_time_restarts_the_pose_there(rclpy_context):
+    """The studio's Reset: set initial_x_m, initial_y_m, initial_yaw_rad in one call; the
+    next sample re-baselines the encoders at the new pose, later motion adds to it."""
+    harness = Harness(rclpy_context)
+    try:
+        names = ("left_wheel_joint", "right_wheel_joint")
+        harness.send(0, names, (0.0, 0.0))
+        moved = harness.send(STEP_NS, names, (0.1, 0.1))
+        assert _pose(moved)[0] > 0.01
+        client = harness.probe.create_client(SetParameters, "/odometry/set_parameters")
+        assert client.wait_for_service(timeout_sec=5.0)
+        reset = (-2.0, 1.5, 0.75)
+        future = client.call_async(SetParameters.Request(parameters=[
+            Parameter(name, value=value).to_parameter_msg() for name, value in zip(
+                ("initial_x_m", "initial_y_m", "initial_yaw_rad"), reset)]))
+        harness.wait_for(future.done)
+        assert all(result.successful for result in future.result().results)
+        # Encoders carry on from where they were: the first sample after the reset is the
+        # new baseline (the reset pose), the next one's increment moves on from it.
+        np.testing.assert_allclose(_pose(harness.send(2 * STEP_NS, names, (0.1, 0.1))), reset,
+                                   atol=1e-12)
+        after = _pose(harness.send(3 * STEP_NS, names, (0.15, 0.15)))
+        radius = WheelchairGeometry().wheel_radius_m
+        expected = pose_after_displacement(reset, (0.05 * radius, 0.0, 0.0))
+        np.testing.assert_allclose(after, expected, atol=1e-9)
+    finally:
+        harness.close()

@@ -180,13 +180,15 @@ class OdometryNodeParameters:
         description="Vehicle whose wheel encoders are fused.",
     )
     initial_x_m: float = parameter(
-        0.0, unit="m", read_only=True, description="Start pose x of base_link in odom."
+        0.0, unit="m",
+        description="Start pose x of base_link in odom; set at run time (with y and yaw in "
+        "one call), the pose restarts there (a reset, as the studio does).",
     )
     initial_y_m: float = parameter(
-        0.0, unit="m", read_only=True, description="Start pose y of base_link in odom."
+        0.0, unit="m", description="Start pose y of base_link in odom (a change resets)."
     )
     initial_yaw_rad: float = parameter(
-        0.0, unit="rad", read_only=True, description="Start yaw of base_link in odom."
+        0.0, unit="rad", description="Start yaw of base_link in odom (a change resets)."
     )
     odom_frame_id: str = parameter("odom", description="frame_id of the published odometry.")
     base_frame_id: str = parameter(

@@ -199,6 +199,24 @@ class WheelchairPlant:
         """True when the last command is older than ``command_timeout_s`` (or none came)."""
         return self._deadline_ns is None or self._time_ns >= self._deadline_ns
 
+    def reset_pose(self, pose: npt.ArrayLike) -> None:
+        """Simulation only: put the base at rest at ``pose`` ``(x_m, y_m, yaw_rad)`` (world).
+
+        The wheels stop and the last command is dropped (the base stays still until a new
+        one); the clock and the wheel angles carry on, so the encoders never jump and
+        odometry keeps its baseline.
+
+        Raises:
+            ValueError: for a pose that is not three finite numbers.
+        """
+        new_pose = np.asarray(pose, dtype=float).reshape(-1)
+        if new_pose.size != 3 or not np.all(np.isfinite(new_pose)):
+            raise ValueError(f"pose must be three finite numbers, got {pose!r}")
+        self._pose = new_pose.copy()
+        self._speeds = np.zeros(2)
+        self._command = np.zeros(2)
+        self._deadline_ns = None
+
     def set_command(self, stamp_ns: int, left_rad_per_s: float, right_rad_per_s: float) -> bool:
         """Command both wheel speeds; the timeout runs from ``stamp_ns``.
 
@@ -479,6 +497,24 @@ class ScooterPlant:
         if not np.all(np.isfinite(wrench)):
             raise ValueError(f"handle wrench must be finite, got {wrench.tolist()!r}")
         self._wrench = wrench
+
+    def reset_pose(self, pose: npt.ArrayLike) -> None:
+        """Simulation only: put M at rest at ``pose`` ``(x_m, y_m, yaw_rad)`` (world).
+
+        The vehicle stops and the hand lets go; the clock, the steering angles and the glide
+        wheels' angles carry on, so no encoder jumps.
+
+        Raises:
+            ValueError: for a pose that is not three finite numbers.
+        """
+        new_pose = np.asarray(pose, dtype=float).reshape(-1)
+        if new_pose.size != 3 or not np.all(np.isfinite(new_pose)):
+            raise ValueError(f"pose must be three finite numbers, got {pose!r}")
+        self._yaw = float(new_pose[2])
+        self._com = new_pose[:2] + _rotation(self._yaw) @ self._center
+        self._velocity = np.zeros(3)
+        self._wrench = np.zeros(3)
+        self._lateral_slip = np.zeros(len(self._wheels))
 
     def set_steering_command(self, angles_rad: npt.ArrayLike) -> bool:
         """Command the steering motors; angles beyond the limit are clipped.

@@ -573,6 +573,11 @@ class PlantNodeParameters:
         description="lockstep: wall time without the awaited message after which the run "
         "ends as a fault (diagnostic ERROR, non-zero exit)",
     )
+    open_ended: bool = parameter(
+        False, read_only=True,
+        description="simulation only (the studio): run in real time until stopped, ignoring "
+        "the scenario's duration, and accept resets to a pose on sim/reset_pose",
+    )
     exit_when_done: bool = parameter(
         True, description="exit (status 0) once the scenario's duration has been simulated",
     )
@@ -609,6 +614,11 @@ class PlantNodeParameters:
                                    description="frame of the ground truth and obstacles")
     base_frame_id: str = parameter("base_link", read_only=True,
                                    description="the vehicle's base frame")
+
+    def __post_init__(self) -> None:
+        if self.open_ended and self.lockstep:
+            raise ValueError("PlantNodeParameters.open_ended needs lockstep false (an "
+                             "open-ended run is paced by the wall clock), got lockstep True")
 
     def chain_topics(self, vehicle: VehicleKind) -> tuple[str, ...]:
         """The topics of ``graph_topics`` (the vehicle's default chain for 'auto')."""

@@ -1,0 +1,635 @@
+"""The studio node: serves the browser page and bridges it to the simulated graph.
+
+The page is the person at the vehicle. For the wheelchair it publishes ``joy`` as a joystick
+driver would (axes[0] lateral, + = left; axes[1] forward; buttons[0] the deadman, held while
+the on-screen stick or the pad's button is held); for the Scooter ``operator/handle_wrench``
+(the hand's push, base frame; the plant's sensor model makes ``ft_sensor/wrench`` from it).
+Start and Abort release and hold the controller (``epc/lock``); Reset holds it, puts the
+simulated vehicle at rest at a pose (``sim/reset_pose``) and restarts odometry there (its
+``initial_*`` parameters); settings go through the nodes' parameter services, so a refused
+value comes back with ROS's reason.
+
+Safety (see ``epc_ros.core.input.browser_input``): one device message per browser message,
+never a repeat; on release, WebSocket close or ``silence_timeout_s`` without a message one
+centred, disabled sample, then nothing, so the graph's input timeout and start-up interlock
+act as for an unplugged joystick. The server listens on ``host`` (loopback by default) and
+accepts a WebSocket only from the page's own origin with the session token printed with the
+URL; malformed, oversized (> 4 kB) and too frequent (> 200 Hz) messages are refused and
+counted (/diagnostics and the page show the counts). With ``require_sim_plant`` the node ends
+(exit 2) unless the graph's plant is an open-ended simulated one: it never drives a graph the
+studio did not start.
+
+Threads: rclpy spins in the main thread (``run_node``); the aiohttp server runs its asyncio
+loop in a second thread. Subscription callbacks keep the newest values under a lock; the
+loop reads them to send the page's state at ``state_rate_hz``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import enum
+import hmac
+import json
+import math
+import secrets
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from aiohttp import WSMsgType, web
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.node import Node
+from sensor_msgs.msg import Joy
+from std_msgs.msg import Bool, String
+from visualization_msgs.msg import Marker, MarkerArray
+
+from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
+from epc_ros.core.files.path_files import load_path_yaml
+from epc_ros.core.input.browser_input import (
+    MAX_MESSAGE_BYTES,
+    NEUTRAL_JOY,
+    NEUTRAL_WRENCH,
+    ControlRequest,
+    InputWatchdog,
+    JoyInput,
+    MessageKind,
+    ParameterRequest,
+    RateLimiter,
+    Refusal,
+    RefusalKind,
+    ResetRequest,
+    StudioParameters,
+    WrenchInput,
+    parse_message,
+)
+from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
+from epc_ros.core.parameters import parameter_specs
+from epc_ros.core.units import NS_PER_S
+from epc_ros.core.vehicle import VehicleKind
+from epc_ros.graph import names
+from epc_ros.graph.nodes import NODES
+from epc_ros.ros_io import plant_io
+from epc_ros.ros_io.conversions import ns_to_stamp, yaw_from_quaternion
+from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
+from epc_ros.ros_io.endpoints import create_endpoints
+from epc_ros.ros_io.node_main import StopRequest, run_node
+from epc_ros.ros_io.parameters import declare_node_parameters
+
+__all__ = ["StudioNode", "main", "SETTINGS", "web_directory"]
+
+STAMP_STEP_NS = 1000  # a sample within the previous one's sim step: 1 us after it
+TICK_S = 0.02  # wall s between checks of the silence timeout
+SERVICE_TIMEOUT_S = 5.0
+PLANT_CHECK_TIMEOUT_S = 30.0
+PATH_POINTS = 400
+TRAIL_SPACING_M = 0.02
+# The page's own WebSocket messages are small; anything up to this is read and refused by
+# size as "oversized" (counted); beyond it aiohttp closes the socket (also counted).
+SOCKET_READ_LIMIT_BYTES = 64 * 1024
+
+SETTINGS: dict[VehicleKind, tuple[tuple[str, str], ...]] = {
+    VehicleKind.WHEELCHAIR: (
+        ("controller", "normal_input_method"),
+        ("controller", "elastic_translation.threshold"),
+        ("controller", "elastic_translation.ramp"),
+        ("controller", "elastic_translation.alpha_min"),
+        ("controller", "elastic_translation.alpha_max"),
+        ("controller", "wheelchair.k_p"),
+        ("controller", "wheelchair.k_v"),
+        ("controller", "wheelchair.k_f"),
+        ("controller", "max_speed_mps"),
+    ),
+    VehicleKind.SCOOTER: (
+        ("controller", "normal_input_method"),
+        ("controller", "elastic_translation.threshold"),
+        ("controller", "elastic_translation.alpha_min"),
+        ("controller", "elastic_translation.alpha_max"),
+        ("controller", "elastic_rotation.threshold"),
+        ("controller", "elastic_rotation.alpha_min"),
+        ("controller", "elastic_rotation.alpha_max"),
+        ("controller", "scooter.k_p_lateral"),
+        ("controller", "scooter.k_v_lateral"),
+        ("controller", "scooter.k_p_orientation"),
+        ("controller", "scooter.k_f"),
+        ("controller", "scooter.k_tau"),
+    ),
+}
+"""The settings the page offers, (node, ROS parameter), per vehicle; only these may be set."""
+
+MODE_NAMES = {0: "GUIDED", 1: "ELASTIC", 2: "STOPPED", 3: "FAULT", 4: "MANUAL"}
+
+
+def web_directory() -> Path:
+    """studio_web/ in the source tree or, installed, share/epc_ros/studio_web."""
+    source = Path(__file__).resolve().parents[2] / "studio_web"
+    if (source / "index.html").is_file():
+        return source
+    from ament_index_python.packages import get_package_share_directory
+    return Path(get_package_share_directory("epc_ros")) / "studio_web"
+
+
+def _setting_descriptor(node_name: str, name: str, vehicle: VehicleKind) -> dict[str, Any]:
+    """What the page shows of one setting: from the node's schema (bounds, choices)."""
+    for slot in NODES[node_name].slots(vehicle):
+        for spec in parameter_specs(slot.schema):
+            if slot.ros_name(spec.name) == name:
+                choices = None
+                if spec.options is not None:
+                    choices = [[member.value, member.name.lower()] for member in spec.options]
+                elif spec.choices is not None:
+                    choices = [[value, str(value)] for value in spec.choices]
+                return {"node": node_name, "name": name, "unit": spec.unit,
+                        "description": spec.description, "minimum": spec.minimum,
+                        "maximum": spec.maximum, "choices": choices,
+                        "type": spec.ros_type.__name__, "value": spec.ros_default}
+    raise KeyError(f"{node_name} declares no parameter {name!r} for the {vehicle.value}")
+
+
+def _parameter_value(value: bool | int | float | str) -> ParameterValue:
+    if isinstance(value, bool):
+        return ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
+    if isinstance(value, int):
+        return ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
+    if isinstance(value, float):
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    return ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+
+
+def _python_value(value: ParameterValue) -> Any:
+    return {ParameterType.PARAMETER_BOOL: value.bool_value,
+            ParameterType.PARAMETER_INTEGER: value.integer_value,
+            ParameterType.PARAMETER_DOUBLE: value.double_value,
+            ParameterType.PARAMETER_STRING: value.string_value}.get(value.type)
+
+
+class Connection(enum.Enum):
+    """A page's role: the first open page drives, later ones only watch."""
+
+    DRIVER = "driver"
+    VIEWER = "viewer"
+
+
+class StudioNode(Node):
+    """Serves the page on ``host:port`` and bridges it to the graph."""
+
+    def __init__(self, *, stop: StopRequest | None = None, token: str | None = None,
+                 **node_options) -> None:
+        """Args: stop: requested when the node must end (a graph it did not start);
+        token: the session token (default: a fresh random one); node_options: rclpy's."""
+        super().__init__("studio", **node_options)
+        self._stop = stop
+        self.exit_code = 0
+        values = declare_node_parameters(self, NODES["studio"])
+        self._params: StudioParameters = values[""]
+        self._vehicle = VehicleKind(self._params.vehicle.value)
+        self.token = token or secrets.token_urlsafe(24)
+        self.url = ""
+        self._lock = threading.Lock()
+        self._counts: collections.Counter = collections.Counter()
+        self._truth: Odometry | None = None
+        self._state: Any = None
+        self._distance_m = 0.0
+        self._last_xy: tuple[float, float] | None = None
+        self._path = None
+        self._path_points: list[list[float]] = []
+        self._obstacles: list[list[float]] = []
+        self._locked = True
+        self._lock_sent = False
+        self._last_stamp_ns = 0
+        self._settings = [_setting_descriptor(node, name, self._vehicle)
+                          for node, name in SETTINGS[self._vehicle]]
+        neutral = NEUTRAL_WRENCH if self._vehicle is VehicleKind.SCOOTER else NEUTRAL_JOY
+        self._watchdog = InputWatchdog(neutral, silence_timeout_s=self._params.silence_timeout_s)
+
+        endpoints = create_endpoints(self, NODES["studio"].endpoints_for(self._vehicle, values), {
+            names.GROUND_TRUTH: self.on_ground_truth, names.ELASTIC_STATE: self.on_state,
+            names.PATH_DEFINITION: self.on_path_definition, names.OBSTACLES: self.on_obstacles})
+        publishers = endpoints.publishers
+        self._hand_publisher = publishers[
+            names.HANDLE_WRENCH if self._vehicle is VehicleKind.SCOOTER else names.JOY]
+        self._lock_publisher = publishers[names.LOCK]
+        self._reset_publisher = publishers[names.RESET_POSE]
+        self._set_clients = {node: self.create_client(SetParameters, f"{node}/set_parameters")
+                             for node in ("controller", "odometry")}
+        self._get_clients = {node: self.create_client(GetParameters, f"{node}/get_parameters")
+                             for node in ("controller", "plant")}
+        self.diagnostics = DiagnosticsPublisher(self, sample=self._health)
+        self.create_timer(0.1, self.on_lock_tick)
+
+        self._loop = asyncio.new_event_loop()
+        self._ready = threading.Event()
+        self._sockets: dict[web.WebSocketResponse, Connection] = {}
+        self._server_error: BaseException | None = None
+        self._thread = threading.Thread(target=self._serve, name="studio-web", daemon=True)
+        self._thread.start()
+        if not self._ready.wait(timeout=10.0) or self._server_error is not None:
+            raise RuntimeError(f"the studio's web server did not start: {self._server_error}")
+        self.get_logger().info(f"serving {self.url}")
+
+    # --- ROS callbacks (rclpy thread) ---------------------------------------------------------
+    def on_ground_truth(self, message: Odometry) -> None:
+        """Keep the newest true pose; add its step to the distance travelled."""
+        position = message.pose.pose.position
+        with self._lock:
+            self._truth = message
+            if self._last_xy is not None:
+                step = math.hypot(position.x - self._last_xy[0], position.y - self._last_xy[1])
+                if step < 1.0:  # a reset is no travel
+                    self._distance_m += step
+            self._last_xy = (position.x, position.y)
+
+    def on_state(self, message) -> None:
+        """Keep the controller's newest ElasticState."""
+        with self._lock:
+            self._state = message
+
+    def on_path_definition(self, message: String) -> None:
+        """The guiding path (latched YAML): kept for the projection point, sampled for the
+        page's top view."""
+        try:
+            path = load_path_yaml(message.data, filename=names.PATH_DEFINITION)
+        except (ValueError, OSError) as err:
+            self.get_logger().warn(f"cannot read the path definition: {err}")
+            return
+        length = path.length_m
+        points = []
+        for index in range(PATH_POINTS + 1):
+            sample = path.sample(length * index / PATH_POINTS)
+            points.append([float(sample.x_m), float(sample.y_m)])
+        with self._lock:
+            self._path, self._path_points = path, points
+        self._broadcast_threadsafe({"type": "scene", **self._scene()})
+
+    def on_obstacles(self, message: MarkerArray) -> None:
+        """The scenario's round obstacles (latched markers): centre and radius (m)."""
+        obstacles = [[m.pose.position.x, m.pose.position.y, 0.5 * m.scale.x]
+                     for m in message.markers if m.action == Marker.ADD]
+        with self._lock:
+            self._obstacles = obstacles
+        self._broadcast_threadsafe({"type": "scene", **self._scene()})
+
+    def on_lock_tick(self) -> None:
+        """Hold the controller (locked) from the start: sent once the controller listens."""
+        if not self._lock_sent and self._lock_publisher.get_subscription_count() > 0:
+            self._lock_sent = True
+            self._publish_lock(self._locked)
+
+    # --- publishing (either thread: rclpy publishers are thread-safe) ----------------------------
+    def _publish_lock(self, locked: bool) -> None:
+        self._locked = locked
+        self._lock_publisher.publish(Bool(data=locked))
+
+    def _publish_input(self, sample: JoyInput | WrenchInput) -> None:
+        # Strictly increasing stamps, as a device driver's: the sim clock moves in plant steps
+        # (20 ms), the page sends faster, and an input refuses a repeated stamp as out of order.
+        now_ns = max(self.get_clock().now().nanoseconds, self._last_stamp_ns + STAMP_STEP_NS)
+        self._last_stamp_ns = now_ns
+        stamp = ns_to_stamp(now_ns)
+        if isinstance(sample, WrenchInput):
+            message = WrenchStamped()
+            message.header.stamp = stamp
+            message.header.frame_id = "base_link"
+            message.wrench.force.x = sample.force_x_n
+            message.wrench.force.y = sample.force_y_n
+            message.wrench.torque.z = sample.torque_z_nm
+            self._hand_publisher.publish(message)
+        else:
+            joy = Joy(axes=[sample.lateral, sample.forward], buttons=[int(sample.enabled)])
+            joy.header.stamp = stamp
+            self._hand_publisher.publish(joy)
+        self._counts["published_neutral" if sample in (NEUTRAL_JOY, NEUTRAL_WRENCH)
+                     else "published"] += 1
+
+    # --- the page's state --------------------------------------------------------------------
+    def _scene(self) -> dict[str, Any]:
+        with self._lock:
+            return {"vehicle": self._vehicle.value, "path": self._path_points,
+                    "obstacles": self._obstacles, "footprint": self._footprint(),
+                    "settings": self._settings}
+
+    def _footprint(self) -> list[list[float]]:
+        """The vehicle's outline in its base frame (m)."""
+        if self._vehicle is VehicleKind.SCOOTER:
+            return ScooterGeometry().footprint_vertices().tolist()
+        geometry = WheelchairGeometry()
+        rear = -geometry.reference_point_from_rear_m
+        front = rear + geometry.footprint_length_m
+        half = 0.5 * geometry.footprint_width_m
+        return [[rear, -half], [front, -half], [front, half], [rear, half]]
+
+    def _live(self) -> dict[str, Any]:
+        with self._lock:
+            truth, state, path = self._truth, self._state, self._path
+            live: dict[str, Any] = {"type": "state", "locked": self._locked,
+                                    "held": self._watchdog.is_held,
+                                    "distance_m": self._distance_m,
+                                    "counts": dict(self._counts)}
+        if truth is not None:
+            pose = truth.pose.pose
+            q = pose.orientation
+            stamp = truth.header.stamp
+            live.update(time_s=stamp.sec + stamp.nanosec / NS_PER_S,
+                        pose=[pose.position.x, pose.position.y,
+                              yaw_from_quaternion(q.x, q.y, q.z, q.w)],
+                        speed_mps=math.hypot(truth.twist.twist.linear.x,
+                                             truth.twist.twist.linear.y))
+        if state is not None:
+            live.update(s_m=state.s, y_m=state.y, heading_error_rad=state.heading_error,
+                        alpha=state.alpha_translation, alpha_rotation=state.alpha_rotation,
+                        normal_input=state.normal_input, mode=MODE_NAMES.get(state.mode, "?"),
+                        reason=state.fault_reason, method=state.normal_input_method)
+            if path is not None and math.isfinite(state.s):
+                sample = path.sample(state.s)
+                live["projection"] = [float(sample.x_m), float(sample.y_m)]
+        return live
+
+    def _health(self) -> Health:
+        counts = dict(self._counts)
+        refused = sum(counts.get(kind.value, 0) for kind in RefusalKind) + counts.get(
+            "refused_sockets", 0)
+        return Health(Level.WARN if refused else Level.OK, f"serving {self.url}", {
+            "vehicle": self._vehicle.value, "pages": len(self._sockets),
+            **{key: counts.get(key, 0) for key in (
+                "published", "published_neutral", "oversized", "malformed", "too_frequent",
+                "refused_sockets", "viewer_controls")}})
+
+    # --- the web server (its own thread and asyncio loop) --------------------------------------
+    def _serve(self) -> None:
+        asyncio.set_event_loop(self._loop)
+        try:
+            self._loop.run_until_complete(self._start_server())
+        except BaseException as err:  # reported by __init__
+            self._server_error = err
+            self._ready.set()
+            return
+        self._ready.set()
+        try:
+            self._loop.run_forever()
+        finally:
+            self._loop.run_until_complete(self._runner.cleanup())
+            self._loop.close()
+
+    async def _start_server(self) -> None:
+        app = web.Application()
+        app.router.add_get("/", self._on_index)
+        app.router.add_get("/ws", self._on_socket)
+        app.router.add_static("/static/", web_directory(), show_index=False)
+        self._runner = web.AppRunner(app, access_log=None)
+        await self._runner.setup()
+        site = web.TCPSite(self._runner, self._params.host, self._params.port)
+        await site.start()
+        port = self._runner.addresses[0][1]
+        host = self._params.host
+        self._origins = {f"http://{host}:{port}"}
+        if host in ("127.0.0.1", "::1", "localhost"):
+            self._origins |= {f"http://127.0.0.1:{port}", f"http://localhost:{port}"}
+        self.url = f"http://{host}:{port}/?token={self.token}"
+        if self._params.url_file:
+            target = Path(self._params.url_file)
+            partial = target.with_name(target.name + ".partial")
+            partial.write_text(self.url + "\n")
+            partial.replace(target)
+        self._loop.create_task(self._tick())
+        self._loop.create_task(self._send_state())
+        if self._params.require_sim_plant:
+            self._loop.create_task(self._check_plant())
+
+    async def _on_index(self, request: web.Request) -> web.StreamResponse:
+        return web.FileResponse(web_directory() / "index.html", headers={
+            "Cache-Control": "no-store",
+            "Content-Security-Policy": "default-src 'self'; connect-src 'self' ws: ; "
+                                       "img-src 'self' data:"})
+
+    async def _on_socket(self, request: web.Request) -> web.StreamResponse:
+        origin = request.headers.get("Origin", "")
+        token = request.query.get("token", "")
+        if origin not in self._origins or not hmac.compare_digest(
+                token.encode(), self.token.encode()):
+            self._counts["refused_sockets"] += 1
+            reason = "origin" if origin not in self._origins else "token"
+            self.get_logger().warn(f"refused a WebSocket: wrong {reason} ({origin!r})",
+                                   throttle_duration_sec=1.0)
+            raise web.HTTPForbidden(text=f"refused: wrong {reason}")
+        socket = web.WebSocketResponse(max_msg_size=SOCKET_READ_LIMIT_BYTES, heartbeat=None)
+        await socket.prepare(request)
+        role = Connection.VIEWER if Connection.DRIVER in self._sockets.values() \
+            else Connection.DRIVER
+        self._sockets[socket] = role
+        limiter = RateLimiter()
+        await socket.send_json({"type": "hello", "role": role.value, **self._scene()})
+        await self._refresh_settings(socket)
+        try:
+            async for message in socket:
+                if message.type is WSMsgType.TEXT:
+                    await self._on_text(socket, role, limiter, message.data)
+                elif message.type is WSMsgType.BINARY:
+                    self._refuse(socket, Refusal(RefusalKind.MALFORMED, "binary message"))
+                elif message.type is WSMsgType.ERROR:
+                    self._counts[RefusalKind.OVERSIZED.value] += 1
+        finally:
+            if socket.exception() is not None:
+                self._counts[RefusalKind.OVERSIZED.value] += 1
+            del self._sockets[socket]
+            if role is Connection.DRIVER:
+                self._release()
+        return socket
+
+    def _refuse(self, socket: web.WebSocketResponse, refusal: Refusal) -> None:
+        self._counts[refusal.kind.value] += 1
+        self.get_logger().warn(f"refused a browser message ({refusal.kind.value}): "
+                               f"{refusal.reason}", throttle_duration_sec=1.0)
+        self._loop.create_task(self._send(socket, {
+            "type": "refused", "kind": refusal.kind.value, "reason": refusal.reason}))
+
+    async def _on_text(self, socket, role: Connection, limiter: RateLimiter, text: str) -> None:
+        now_ns = time.monotonic_ns()
+        if len(text) > MAX_MESSAGE_BYTES:  # before the rate: never parse a flood's bulk
+            self._refuse(socket, Refusal(RefusalKind.OVERSIZED,
+                                         f"more than {MAX_MESSAGE_BYTES} bytes"))
+            return
+        if not limiter.allow(now_ns):
+            self._refuse(socket, Refusal(RefusalKind.TOO_FREQUENT, "more than 200 Hz"))
+            return
+        parsed = parse_message(text, max_force_n=self._params.max_force_n,
+                               max_torque_nm=self._params.max_torque_nm)
+        if isinstance(parsed, Refusal):
+            self._refuse(socket, parsed)
+            return
+        if role is Connection.VIEWER:
+            self._counts["viewer_controls"] += 1
+            await self._send(socket, {"type": "refused", "kind": "viewer",
+                                      "reason": "another page holds the controls"})
+            return
+        if isinstance(parsed, (JoyInput, WrenchInput)):
+            expected = WrenchInput if self._vehicle is VehicleKind.SCOOTER else JoyInput
+            if not isinstance(parsed, expected):
+                self._refuse(socket, Refusal(RefusalKind.MALFORMED,
+                                             f"the {self._vehicle.value} takes no such input"))
+                return
+            self._publish_input(self._watchdog.on_sample(parsed, now_ns))
+            return
+        self._watchdog.on_message(now_ns)
+        if isinstance(parsed, ParameterRequest):
+            await socket.send_json(await self._set_parameter(parsed))
+            await self._refresh_settings(socket)
+        elif isinstance(parsed, ResetRequest):
+            await socket.send_json(await self._reset(parsed))
+        elif isinstance(parsed, ControlRequest):
+            if parsed.kind is MessageKind.RELEASE:
+                self._release()
+            elif parsed.kind is MessageKind.START:
+                self._publish_lock(False)
+            elif parsed.kind is MessageKind.ABORT:
+                self._release()
+                self._publish_lock(True)
+
+    def _release(self) -> None:
+        neutral = self._watchdog.on_release()
+        if neutral is not None:
+            self._publish_input(neutral)
+
+    async def _tick(self) -> None:
+        while True:
+            neutral = self._watchdog.on_tick(time.monotonic_ns())
+            if neutral is not None:
+                self._counts["silences"] += 1
+                self._publish_input(neutral)
+            await asyncio.sleep(TICK_S)
+
+    async def _send_state(self) -> None:
+        period = 1.0 / self._params.state_rate_hz
+        while True:
+            await asyncio.sleep(period)
+            if self._sockets:
+                live = self._live()
+                for socket in list(self._sockets):
+                    await self._send(socket, live)
+
+    async def _send(self, socket: web.WebSocketResponse, document: dict) -> None:
+        if not socket.closed:
+            try:
+                await socket.send_str(json.dumps(document))
+            except (ConnectionError, RuntimeError):
+                pass
+
+    def _broadcast_threadsafe(self, document: dict) -> None:
+        if self._loop.is_running():
+            for socket in list(self._sockets):
+                asyncio.run_coroutine_threadsafe(self._send(socket, document), self._loop)
+
+    async def _call(self, client, request) -> Any:
+        """A service call from the loop; the rclpy thread completes it (None: no answer)."""
+        if not client.service_is_ready():
+            deadline = time.monotonic() + SERVICE_TIMEOUT_S
+            while not client.service_is_ready() and time.monotonic() < deadline:
+                await asyncio.sleep(0.05)
+            if not client.service_is_ready():
+                return None
+        future = client.call_async(request)
+        deadline = time.monotonic() + SERVICE_TIMEOUT_S
+        while not future.done() and time.monotonic() < deadline:
+            await asyncio.sleep(0.01)
+        return future.result() if future.done() else None
+
+    async def _set_parameter(self, request: ParameterRequest) -> dict[str, Any]:
+        answer = {"type": "parameter_result", "node": request.node, "name": request.name,
+                  "value": request.value}
+        if (request.node, request.name) not in SETTINGS[self._vehicle]:
+            return {**answer, "successful": False,
+                    "reason": f"the studio does not set {request.node}.{request.name}"}
+        value = request.value
+        descriptor = next(s for s in self._settings if s["name"] == request.name)
+        if descriptor["type"] == "float" and isinstance(value, int) and not isinstance(
+                value, bool):
+            value = float(value)  # JSON has one number type; the node is strict about it
+        response = await self._call(self._set_clients[request.node], SetParameters.Request(
+            parameters=[ParameterMsg(name=request.name, value=_parameter_value(value))]))
+        if response is None:
+            return {**answer, "successful": False,
+                    "reason": f"{request.node} did not answer within {SERVICE_TIMEOUT_S:g} s"}
+        result = response.results[0]
+        return {**answer, "successful": bool(result.successful), "reason": result.reason}
+
+    async def _refresh_settings(self, socket: web.WebSocketResponse) -> None:
+        response = await self._call(self._get_clients["controller"], GetParameters.Request(
+            names=[s["name"] for s in self._settings]))
+        if response is None:
+            return
+        for setting, value in zip(self._settings, response.values):
+            setting["value"] = _python_value(value)
+        await self._send(socket, {"type": "settings", "settings": self._settings})
+
+    async def _reset(self, request: ResetRequest) -> dict[str, Any]:
+        """Hold the controller, put the vehicle at rest at the pose, restart odometry there."""
+        self._release()
+        self._publish_lock(True)
+        pose = (request.x_m, request.y_m, request.yaw_rad)
+        self._reset_publisher.publish(plant_io.pose_message(
+            self.get_clock().now().nanoseconds, pose, frame_id="odom"))
+        response = await self._call(self._set_clients["odometry"], SetParameters.Request(
+            parameters=[ParameterMsg(name=name, value=_parameter_value(float(value)))
+                        for name, value in zip(("initial_x_m", "initial_y_m",
+                                                "initial_yaw_rad"), pose)]))
+        if response is None or not all(result.successful for result in response.results):
+            reason = ("odometry did not answer" if response is None else
+                      "; ".join(r.reason for r in response.results if not r.successful))
+            return {"type": "reset_result", "successful": False, "reason": reason}
+        with self._lock:
+            self._last_xy = None
+        return {"type": "reset_result", "successful": True, "reason": "", "pose": list(pose)}
+
+    async def _check_plant(self) -> None:
+        """End the node unless the graph's plant is the studio's open-ended simulated one."""
+        client = self._get_clients["plant"]
+        deadline = time.monotonic() + PLANT_CHECK_TIMEOUT_S
+        while not client.service_is_ready() and time.monotonic() < deadline:
+            await asyncio.sleep(0.1)
+        response = await self._call(client, GetParameters.Request(names=["open_ended"]))
+        if response is not None and _python_value(response.values[0]) is True:
+            return
+        why = ("no plant answered" if response is None
+               else "the plant is not an open-ended simulated one")
+        self.get_logger().error(f"refusing to run: {why} (the studio drives only the "
+                                "graph `epc-ros studio` started)")
+        self.exit_code = 2
+        if self._stop is not None:
+            self._stop.request()
+
+    def destroy_node(self) -> None:
+        """Stop the web server (closing pages: a released input) before the node goes."""
+        if self._loop.is_running():
+            async def close_all() -> None:
+                for socket in list(self._sockets):
+                    await socket.close()
+            try:
+                asyncio.run_coroutine_threadsafe(close_all(), self._loop).result(timeout=2.0)
+            except Exception:  # noqa: BLE001 - shutting down regardless
+                pass
+            self._loop.call_soon_threadsafe(self._loop.stop)
+            self._thread.join(timeout=5.0)
+        super().destroy_node()
+
+
+def main(args=None) -> int:
+    """Run the studio; exit 2 for a bad configuration or a graph it did not start."""
+    stop = StopRequest()
+    holder: list[StudioNode] = []
+
+    def build() -> StudioNode:
+        holder.append(StudioNode(stop=stop))
+        return holder[0]
+
+    status = run_node(build, args, stop=stop)
+    return holder[0].exit_code if holder and holder[0].exit_code else status
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
+
+

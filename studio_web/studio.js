@@ -1,0 +1,436 @@
+// epc_ros studio page: the person at the simulated vehicle (served by epc_ros/nodes/studio.py).
+// Sends one input message per tick (SEND_PERIOD_MS) while a control is held and a release
+// when it is let go; the studio publishes each once and a neutral sample on release, close or
+// silence. Everything it draws comes from the graph (ground truth, epc/state, the path).
+"use strict";
+
+const SEND_PERIOD_MS = 33;          // ~30 Hz while a control is held (>= 20 Hz required)
+const STICK_RADIUS_PX = 90;
+const HANDLE_FORCE_N_PER_PX = 0.4;  // Scooter: drag distance to force
+const TORQUE_STEP_NM = 1.0;         // Scooter: one wheel notch of torque
+const PAD_DEADZONE = 0.05;
+
+const studio = {
+  socket: null, role: null, scene: null, live: null, settings: [], trail: [],
+  held: null,          // "stick" | "keys" | "pad" | null: which control is held
+  stick: [0, 0],       // lateral (+ left), forward (+ forward), in [-1, 1]
+  wrench: [0, 0, 0],   // Scooter handle: f_x, f_y (N), t_z (N*m), base frame
+  sent: 0, refused: [], results: [],
+  view: { scale: 60, cx: 0, cy: 0, follow: true },
+};
+window.studio = studio;
+
+const $ = (id) => document.getElementById(id);
+const token = new URLSearchParams(location.search).get("token") || "";
+
+function connect() {
+  const socket = new WebSocket(`ws://${location.host}/ws?token=${encodeURIComponent(token)}`);
+  studio.socket = socket;
+  socket.onopen = () => { setBadge("connected", "ok"); };
+  socket.onclose = () => { setBadge("disconnected", "bad"); studio.held = null; };
+  socket.onmessage = (event) => onMessage(JSON.parse(event.data));
+}
+
+function setBadge(text, kind) {
+  const badge = $("connection");
+  badge.textContent = studio.role ? `${text} (${studio.role})` : text;
+  badge.className = `badge ${kind}`;
+}
+
+function send(document) {
+  if (studio.socket && studio.socket.readyState === WebSocket.OPEN) {
+    studio.socket.send(JSON.stringify(document));
+    studio.sent += 1;
+  }
+}
+
+function onMessage(message) {
+  if (message.type === "hello") {
+    studio.role = message.role;
+    setBadge("connected", "ok");
+    onScene(message);
+  } else if (message.type === "scene") {
+    onScene(message);
+  } else if (message.type === "state") {
+    studio.live = message;
+    if (message.pose) {
+      const last = studio.trail[studio.trail.length - 1];
+      if (!last || Math.hypot(last[0] - message.pose[0], last[1] - message.pose[1]) > 0.02) {
+        studio.trail.push([message.pose[0], message.pose[1], message.alpha || 0]);
+        if (studio.trail.length > 20000) studio.trail.shift();
+      }
+    }
+    showNumbers(message);
+    markDirty();
+  } else if (message.type === "settings") {
+    studio.settings = message.settings;
+    showSettings();
+  } else if (message.type === "parameter_result") {
+    studio.results.push(message);
+    const line = $("setting-result");
+    line.textContent = message.successful
+      ? `${message.node}: ${message.name} = ${message.value}`
+      : `${message.node} refused ${message.name} = ${message.value}: ${message.reason}`;
+    line.className = message.successful ? "accepted" : "refused";
+  } else if (message.type === "reset_result") {
+    studio.results.push(message);
+    studio.trail = [];
+    const line = $("control-result");
+    line.textContent = message.successful ? "reset" : `reset refused: ${message.reason}`;
+    line.className = message.successful ? "" : "refused";
+  } else if (message.type === "refused") {
+    studio.refused.push(message);
+  }
+}
+
+function onScene(scene) {
+  studio.scene = { ...(studio.scene || {}), ...scene };
+  markDirty();
+  $("vehicle").textContent = `· ${studio.scene.vehicle}`;
+  $("input-hint").textContent = studio.scene.vehicle === "scooter"
+    ? "drag the handle: push (up = forward, sideways = lateral); wheel or shift+drag: torque"
+    : "hold and drag the stick (or arrow keys): the deadman is the hold";
+  if (scene.settings) { studio.settings = scene.settings; showSettings(); }
+}
+
+// --- numbers ------------------------------------------------------------------------------
+const fixed = (value, digits) => (value === undefined || value === null) ? "-" : value.toFixed(digits);
+function showNumbers(live) {
+  $("num-time").textContent = `${fixed(live.time_s, 2)} s`;
+  $("num-mode").textContent = (live.mode || "-") + (live.locked ? " (held)" : "");
+  $("num-s").textContent = `${fixed(live.s_m, 3)} m`;
+  $("num-y").textContent = `${fixed(live.y_m, 3)} m`;
+  $("num-theta").textContent = `${fixed(live.heading_error_rad, 3)} rad`;
+  $("num-speed").textContent = `${fixed(live.speed_mps, 3)} m/s`;
+  $("num-alpha").textContent = fixed(live.alpha, 3);
+  $("num-normal").textContent = fixed(live.normal_input, 3);
+  $("num-distance").textContent = `${fixed(live.distance_m, 2)} m`;
+  $("num-held").textContent = live.held ? "yes" : "no";
+  $("num-reason").textContent = live.reason || "-";
+  const counts = live.counts || {};
+  $("num-refused").textContent = ["oversized", "malformed", "too_frequent", "refused_sockets"]
+    .map((key) => `${key} ${counts[key] || 0}`).join(" · ");
+}
+
+// --- settings -----------------------------------------------------------------------------
+function showSettings() {
+  const form = $("settings");
+  const focused = document.activeElement && document.activeElement.dataset
+    ? document.activeElement.dataset.name : null;
+  if (focused) return;  // never rewrite a field being edited
+  form.textContent = "";
+  for (const setting of studio.settings) {
+    const label = document.createElement("label");
+    label.textContent = setting.name + (setting.unit ? ` (${setting.unit})` : "");
+    label.title = setting.description;
+    let field;
+    if (setting.choices) {
+      field = document.createElement("select");
+      for (const [value, name] of setting.choices) {
+        const option = document.createElement("option");
+        option.value = String(value);
+        option.textContent = `${value}: ${name}`;
+        field.appendChild(option);
+      }
+      field.value = String(setting.value);
+    } else if (setting.type === "bool") {
+      field = document.createElement("input");
+      field.type = "checkbox";
+      field.checked = Boolean(setting.value);
+    } else {
+      field = document.createElement("input");
+      field.type = setting.type === "str" ? "text" : "number";
+      field.step = "any";
+      field.value = String(setting.value);
+    }
+    field.id = `setting-${setting.name}`;
+    field.dataset.name = setting.name;
+    const button = document.createElement("button");
+    button.type = "button";
+    button.textContent = "Set";
+    button.id = `set-${setting.name}`;
+    button.onclick = () => setSetting(setting, field);
+    form.append(label, field, button);
+  }
+}
+
+function setSetting(setting, field) {
+  let value;
+  if (setting.type === "bool") value = field.checked;
+  else if (setting.type === "str") value = field.value;
+  else {
+    value = Number(field.value);
+    if (!Number.isFinite(value)) {
+      $("setting-result").textContent = `${setting.name}: not a number`;
+      $("setting-result").className = "refused";
+      return;
+    }
+    if (setting.type === "int" && !Number.isInteger(value)) value = field.value;  // the node says why
+  }
+  field.blur();
+  send({ type: "set_parameter", node: setting.node, name: setting.name, value });
+}
+
+// --- controls -----------------------------------------------------------------------------
+$("start").onclick = () => send({ type: "start" });
+$("abort").onclick = () => { studio.held = null; send({ type: "abort" }); };
+$("reset").onclick = () => {
+  studio.held = null;
+  send({ type: "reset", x_m: Number($("reset-x").value), y_m: Number($("reset-y").value),
+         yaw_rad: Number($("reset-yaw").value) });
+};
+$("follow").onchange = (event) => { studio.view.follow = event.target.checked; };
+
+function sendInput() {
+  if (!studio.held) return;
+  if (studio.scene && studio.scene.vehicle === "scooter") {
+    const [fx, fy, tz] = studio.wrench;
+    send({ type: "wrench", force_x_n: fx, force_y_n: fy, torque_z_nm: tz });
+  } else {
+    send({ type: "joy", lateral: studio.stick[0], forward: studio.stick[1], enabled: true });
+  }
+}
+setInterval(sendInput, SEND_PERIOD_MS);
+
+function hold(control) { const first = !studio.held; studio.held = control; markDirty(); if (first) sendInput(); }
+function release(control) {
+  if (studio.held !== control) return;
+  studio.held = null;
+  studio.stick = [0, 0];
+  studio.wrench = [0, 0, 0];
+  send({ type: "release" });
+}
+
+// The on-screen stick (wheelchair) or handle (Scooter), by pointer: mouse, pen and touch.
+const stick = $("stick");
+function stickFromEvent(event) {
+  const box = stick.getBoundingClientRect();
+  const dx = event.clientX - box.left - box.width / 2;
+  const dy = event.clientY - box.top - box.height / 2;
+  if (studio.scene && studio.scene.vehicle === "scooter") {
+    const limit = 80;
+    const clamp = (v) => Math.max(-limit, Math.min(limit, v));
+    studio.wrench[0] = clamp(-dy * HANDLE_FORCE_N_PER_PX);
+    studio.wrench[1] = event.shiftKey ? 0 : clamp(-dx * HANDLE_FORCE_N_PER_PX);
+    if (event.shiftKey) studio.wrench[2] = Math.max(-20, Math.min(20, -dx * 0.1));
+  } else {
+    const norm = Math.hypot(dx, dy) / STICK_RADIUS_PX;
+    const scale = norm > 1 ? 1 / norm : 1;
+    // In steps of 0.01, as a joystick driver's counts: a press on the centre is exactly 0.
+    const axis = (v) => Math.round(100 * Math.max(-1, Math.min(1, v / STICK_RADIUS_PX * scale))) / 100 || 0;
+    studio.stick = [axis(-dx), axis(-dy)];
+  }
+}
+// Held from the press on the stick until that pointer is lifted anywhere on the page (moves
+// and lifts are followed on the document, so a drag beyond the stick keeps driving).
+let stickPointer = null;
+stick.addEventListener("pointerdown", (event) => {
+  stickPointer = event.pointerId;
+  stickFromEvent(event);
+  hold("stick");
+});
+document.addEventListener("pointermove", (event) => {
+  if (studio.held === "stick" && event.pointerId === stickPointer) stickFromEvent(event);
+});
+for (const name of ["pointerup", "pointercancel"]) {
+  document.addEventListener(name, (event) => {
+    if (event.pointerId === stickPointer) { stickPointer = null; release("stick"); }
+  });
+}
+stick.addEventListener("wheel", (event) => {
+  if (!studio.scene || studio.scene.vehicle !== "scooter") return;
+  event.preventDefault();
+  studio.wrench[2] = Math.max(-20, Math.min(20, studio.wrench[2] - Math.sign(event.deltaY) * TORQUE_STEP_NM));
+}, { passive: false });
+
+// Arrow keys: held keys deflect the stick fully (the hold is the deadman).
+const keys = new Set();
+function stickFromKeys() {
+  const lateral = (keys.has("ArrowLeft") ? 1 : 0) - (keys.has("ArrowRight") ? 1 : 0);
+  const forward = (keys.has("ArrowUp") ? 1 : 0) - (keys.has("ArrowDown") ? 1 : 0);
+  if (studio.scene && studio.scene.vehicle === "scooter") studio.wrench = [30 * forward, 30 * lateral, 0];
+  else studio.stick = [lateral, forward];
+}
+document.addEventListener("keydown", (event) => {
+  if (!event.key.startsWith("Arrow") || event.target.tagName === "INPUT") return;
+  event.preventDefault();
+  keys.add(event.key);
+  stickFromKeys();
+  hold("keys");
+});
+document.addEventListener("keyup", (event) => {
+  if (!keys.delete(event.key)) return;
+  if (keys.size) stickFromKeys(); else release("keys");
+});
+window.addEventListener("blur", () => { keys.clear(); release("keys"); release("stick"); release("pad"); });
+
+// Gamepad API: left stick (Gamepad axes: + = right, + = down), button 0 held = deadman.
+let padIndex = null;
+window.addEventListener("gamepadconnected", (event) => {
+  padIndex = event.gamepad.index;
+  $("gamepad").textContent = `gamepad: ${event.gamepad.id} (hold button 0 to drive)`;
+});
+window.addEventListener("gamepaddisconnected", () => { padIndex = null; release("pad"); $("gamepad").textContent = "no gamepad"; });
+function pollPad() {
+  if (padIndex === null || !navigator.getGamepads) return;
+  const pad = navigator.getGamepads()[padIndex];
+  if (!pad) return;
+  const dead = (v) => (Math.abs(v) < PAD_DEADZONE ? 0 : Math.max(-1, Math.min(1, v)));
+  const pressed = pad.buttons.length > 0 && pad.buttons[0].pressed;
+  if (pressed && studio.held !== "stick" && studio.held !== "keys") {
+    if (studio.scene && studio.scene.vehicle === "scooter") {
+      studio.wrench = [-dead(pad.axes[1]) * 40, -dead(pad.axes[0]) * 40,
+                       pad.axes.length > 2 ? -dead(pad.axes[2]) * 10 : 0];
+    } else {
+      studio.stick = [-dead(pad.axes[0]), -dead(pad.axes[1])];
+    }
+    hold("pad");
+  } else if (!pressed) {
+    release("pad");
+  }
+}
+setInterval(pollPad, SEND_PERIOD_MS);
+
+// --- drawing ------------------------------------------------------------------------------
+const view = $("view");
+let drag = null;
+view.addEventListener("pointerdown", (event) => { drag = [event.clientX, event.clientY]; view.setPointerCapture(event.pointerId); });
+view.addEventListener("pointermove", (event) => {
+  if (!drag) return;
+  studio.view.follow = false;
+  $("follow").checked = false;
+  studio.view.cx -= (event.clientX - drag[0]) / studio.view.scale;
+  studio.view.cy += (event.clientY - drag[1]) / studio.view.scale;
+  drag = [event.clientX, event.clientY];
+});
+view.addEventListener("pointerup", () => { drag = null; });
+view.addEventListener("wheel", (event) => {
+  event.preventDefault();
+  studio.view.scale = Math.max(5, Math.min(600, studio.view.scale * (event.deltaY < 0 ? 1.15 : 1 / 1.15)));
+}, { passive: false });
+
+function alphaColour(alpha) {  // 0 (guided, blue) .. 0.9 (most elastic, red)
+  const t = Math.max(0, Math.min(1, (alpha || 0) / 0.9));
+  return `rgb(${Math.round(40 + 200 * t)}, ${Math.round(90 + 40 * (1 - t))}, ${Math.round(220 - 190 * t)})`;
+}
+
+function drawView() {
+  const context = view.getContext("2d");
+  const { width, height } = view;
+  const v = studio.view;
+  const live = studio.live || {};
+  if (v.follow && live.pose) { v.cx = live.pose[0]; v.cy = live.pose[1]; }
+  const px = (x, y) => [width / 2 + (x - v.cx) * v.scale, height / 2 - (y - v.cy) * v.scale];
+  context.clearRect(0, 0, width, height);
+  // grid, 1 m
+  context.strokeStyle = "#eee";
+  context.lineWidth = 1;
+  const left = v.cx - width / 2 / v.scale, right = v.cx + width / 2 / v.scale;
+  const bottom = v.cy - height / 2 / v.scale, top = v.cy + height / 2 / v.scale;
+  if (v.scale > 8) {
+    for (let x = Math.floor(left); x <= right; x += 1) { const [a] = px(x, 0); context.beginPath(); context.moveTo(a, 0); context.lineTo(a, height); context.stroke(); }
+    for (let y = Math.floor(bottom); y <= top; y += 1) { const [, b] = px(0, y); context.beginPath(); context.moveTo(0, b); context.lineTo(width, b); context.stroke(); }
+  }
+  const scene = studio.scene || {};
+  if (scene.path && scene.path.length) {
+    context.strokeStyle = "#999";
+    context.lineWidth = 3;
+    context.setLineDash([8, 6]);
+    context.beginPath();
+    scene.path.forEach(([x, y], i) => { const [a, b] = px(x, y); if (i) context.lineTo(a, b); else context.moveTo(a, b); });
+    context.stroke();
+    context.setLineDash([]);
+  }
+  for (const [x, y, r] of scene.obstacles || []) {
+    const [a, b] = px(x, y);
+    context.fillStyle = "#555";
+    context.beginPath(); context.arc(a, b, r * v.scale, 0, 2 * Math.PI); context.fill();
+  }
+  context.lineWidth = 2;
+  for (let i = 1; i < studio.trail.length; i += 1) {
+    const [x0, y0] = studio.trail[i - 1], [x1, y1, alpha] = studio.trail[i];
+    context.strokeStyle = alphaColour(alpha);
+    const [a0, b0] = px(x0, y0), [a1, b1] = px(x1, y1);
+    context.beginPath(); context.moveTo(a0, b0); context.lineTo(a1, b1); context.stroke();
+  }
+  if (live.projection) {
+    const [a, b] = px(live.projection[0], live.projection[1]);
+    context.fillStyle = "#1a7f37";
+    context.beginPath(); context.arc(a, b, 5, 0, 2 * Math.PI); context.fill();
+  }
+  if (live.pose && scene.footprint) {
+    const [x, y, yaw] = live.pose;
+    const c = Math.cos(yaw), s = Math.sin(yaw);
+    context.fillStyle = alphaColour(live.alpha);
+    context.globalAlpha = 0.55;
+    context.beginPath();
+    scene.footprint.forEach(([fx, fy], i) => {
+      const [a, b] = px(x + c * fx - s * fy, y + s * fx + c * fy);
+      if (i) context.lineTo(a, b); else context.moveTo(a, b);
+    });
+    context.closePath(); context.fill();
+    context.globalAlpha = 1;
+    context.strokeStyle = "#222";
+    context.stroke();
+    const [a0, b0] = px(x, y), [a1, b1] = px(x + 0.6 * c, y + 0.6 * s);
+    context.lineWidth = 3;
+    context.beginPath(); context.moveTo(a0, b0); context.lineTo(a1, b1); context.stroke();
+  }
+  context.fillStyle = "#333";
+  context.fillText(`1 m = ${v.scale.toFixed(0)} px · colour: α (blue 0 → red 0.9)`, 8, height - 8);
+}
+
+function threshold() {
+  const setting = studio.settings.find((s) => s.name === "elastic_translation.threshold");
+  return setting ? Number(setting.value) : 0.15;
+}
+
+function drawStick() {
+  const context = stick.getContext("2d");
+  const { width, height } = stick;
+  const cx = width / 2, cy = height / 2, r = STICK_RADIUS_PX;
+  context.clearRect(0, 0, width, height);
+  if (studio.scene && studio.scene.vehicle === "scooter") {
+    context.strokeStyle = "#777";
+    context.strokeRect(cx - r, cy - r, 2 * r, 2 * r);
+    context.fillStyle = "#555";
+    context.fillText("handle", cx - 16, cy + 4);
+    const [fx, fy, tz] = studio.wrench;
+    context.strokeStyle = "#c23b32"; context.lineWidth = 3;
+    context.beginPath(); context.moveTo(cx, cy);
+    context.lineTo(cx - fy / HANDLE_FORCE_N_PER_PX, cy - fx / HANDLE_FORCE_N_PER_PX); context.stroke();
+    context.fillText(`f ${fx.toFixed(1)}, ${fy.toFixed(1)} N  τ ${tz.toFixed(1)} N·m`, 8, height - 8);
+    return;
+  }
+  // Table 5.1's regions: forward (y > 0) / backward (y < 0) / stop (y = 0); elastic where
+  // the lateral deflection exceeds the threshold, guided inside it.
+  const t = threshold() * r;
+  context.fillStyle = "#e8f1fb"; context.fillRect(cx - r, cy - r, 2 * r, r);         // forward
+  context.fillStyle = "#fbeee8"; context.fillRect(cx - r, cy, 2 * r, r);             // backward
+  context.fillStyle = "rgba(250, 200, 60, 0.25)";
+  context.fillRect(cx - r, cy - r, r - t, 2 * r); context.fillRect(cx + t, cy - r, r - t, 2 * r);  // elastic
+  context.strokeStyle = "#888";
+  context.beginPath(); context.arc(cx, cy, r, 0, 2 * Math.PI); context.stroke();
+  context.beginPath(); context.moveTo(cx - r, cy); context.lineTo(cx + r, cy); context.stroke();
+  context.fillStyle = "#555";
+  context.fillText("forward", cx - 20, cy - r + 14); context.fillText("backward", cx - 24, cy + r - 6);
+  context.fillText("elastic", cx - r + 2, cy - 4); context.fillText("elastic", cx + r - 36, cy - 4);
+  context.fillText("guided", cx - 16, cy + 14);
+  const [lateral, forward] = studio.stick;
+  context.fillStyle = studio.held ? "#2d6cdf" : "#999";
+  context.beginPath(); context.arc(cx - lateral * r, cy - forward * r, 16, 0, 2 * Math.PI); context.fill();
+}
+
+// Redraw only when something changed (a state message, a control, the view): software
+// rendering of a full canvas at 60 Hz would starve the input timers on a busy machine.
+let dirty = true;
+function markDirty() { dirty = true; }
+for (const name of ["pointermove", "pointerdown", "pointerup", "wheel", "keydown", "keyup"]) {
+  document.addEventListener(name, markDirty, { passive: true });
+}
+function frame() {
+  if (dirty) { dirty = false; drawView(); drawStick(); }
+  requestAnimationFrame(frame);
+}
+requestAnimationFrame(frame);
+connect();

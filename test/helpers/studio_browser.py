@@ -1,0 +1,250 @@
+"""The studio's browser tests: one `epc-ros studio` graph per vehicle (module scope), watched
+from a test node in its ROS domain, and Debian's headless chromium driven by selenium.
+
+Without /usr/bin/chromium, /usr/bin/chromedriver or selenium the tests skip saying why; with
+CI=true that is a failure (CI installs them: make setup runs apt-get as root).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMEDRIVER = Path("/usr/bin/chromedriver")
+REPO = Path(__file__).resolve().parents[2]
+URL_PATTERN = re.compile(r"open (http://\S+)")
+START_TIMEOUT_S = 90.0
+
+
+def browser_missing() -> str | None:
+    """Why no browser test can run here (None: they can)."""
+    missing = [str(p) for p in (CHROMIUM, CHROMEDRIVER) if not os.access(p, os.X_OK)]
+    try:
+        import selenium  # noqa: F401
+    except ImportError:
+        missing.append("the selenium package")
+    if missing:
+        return (f"no browser for the studio tests: {', '.join(missing)} missing (make setup "
+                "installs chromium and chromium-driver with apt-get when run as root)")
+    return None
+
+
+def require_browser() -> None:
+    """Skip (or, under CI=true, fail) when the browser is missing."""
+    reason = browser_missing()
+    if reason is None:
+        return
+    if os.environ.get("CI", "").lower() == "true":
+        pytest.fail(f"CI=true: {reason}", pytrace=False)
+    print(reason)
+    pytest.skip(reason)
+
+
+class StudioRun:
+    """A running `epc-ros studio`: its URL and ROS domain, and a test node watching it."""
+
+    def __init__(self, vehicle: str, run_dir: Path) -> None:
+        from epc_ros.tools.child_processes import popen_tied
+        from epc_ros.tools.ros_domain import claim_domain_id
+
+        self.vehicle = vehicle
+        self.run_dir = run_dir
+        # A domain of its own: the studio refuses one where nodes (ours) already run.
+        self.domain_id = claim_domain_id(os.getpid() + (7 if vehicle == "scooter" else 3))
+        environment = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id))
+        self.log = open(run_dir / "studio-tool.log", "w+b")
+        self.process = popen_tied(
+            [str(REPO / "tools" / "with_env.sh"), str(REPO / ".venv" / "bin" / "epc-ros"),
+             "studio", "--vehicle", vehicle, "--port", "0", "--out", str(run_dir / "run")],
+            stdout=self.log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            env=environment, cwd=run_dir)
+        self.url = self._wait_for_url()
+        self.watch = GraphWatch(self.domain_id)
+
+    def _wait_for_url(self) -> str:
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while time.monotonic() < deadline:
+            text = (self.run_dir / "studio-tool.log").read_text(errors="replace")
+            found = URL_PATTERN.search(text)
+            if found:
+                return found.group(1)
+            if self.process.poll() is not None:
+                break
+            time.sleep(0.1)
+        raise RuntimeError(f"epc-ros studio did not start: {self.output()}")
+
+    def output(self) -> str:
+        return (self.run_dir / "studio-tool.log").read_text(errors="replace")
+
+    def close(self) -> None:
+        self.watch.close()
+        if self.process.poll() is None:
+            os.killpg(self.process.pid, signal.SIGTERM)
+            try:
+                self.process.wait(timeout=30.0)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.process.pid, signal.SIGKILL)
+                self.process.wait(timeout=5.0)
+        self.log.close()
+
+
+class GraphWatch:
+    """A test node on sim time in the studio's domain, spun in a thread; keeps every message
+    of the topics the tests judge, each with the sim time it arrived at."""
+
+    def __init__(self, domain_id: int) -> None:
+        import rclpy
+        from epc_ros_msgs.msg import ElasticState
+        from geometry_msgs.msg import TwistStamped, WrenchStamped
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.parameter import Parameter
+        from sensor_msgs.msg import Joy
+
+        from epc_ros.ros_io.qos import COMMAND, STREAM
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = Node("studio_test_watch", context=self.context,
+                         parameter_overrides=[Parameter("use_sim_time", value=True)])
+        self.lock = threading.Lock()
+        self.messages: dict[str, list] = {}
+        for topic, kind, qos in (("sim/ground_truth", Odometry, STREAM),
+                                 ("epc/state", ElasticState, STREAM),
+                                 ("odom", Odometry, STREAM), ("joy", Joy, STREAM),
+                                 ("operator/handle_wrench", WrenchStamped, STREAM),
+                                 ("cmd_vel", TwistStamped, COMMAND)):
+            self.messages[topic] = []
+            self.node.create_subscription(kind, topic, self._keeper(topic), qos)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stopping = False
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _keeper(self, topic: str):
+        def keep(message) -> None:
+            with self.lock:
+                self.messages[topic].append((self.now_ns(), message))
+        return keep
+
+    def _spin(self) -> None:
+        while not self._stopping:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def now_ns(self) -> int:
+        """The sim time (ns) as the test node's clock has it."""
+        return self.node.get_clock().now().nanoseconds
+
+    def since(self, topic: str, start_ns: int = 0) -> list:
+        """(arrival sim ns, message) of ``topic`` that arrived at or after ``start_ns``."""
+        with self.lock:
+            return [(t, m) for t, m in self.messages[topic] if t >= start_ns]
+
+    def latest(self, topic: str):
+        with self.lock:
+            return self.messages[topic][-1][1] if self.messages[topic] else None
+
+    def wait_for(self, condition, *, timeout_s: float = 15.0, what: str = "") -> None:
+        """Poll ``condition()`` until true; fail naming ``what`` after ``timeout_s`` (wall)."""
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            if time.monotonic() > deadline:
+                pytest.fail(f"timed out after {timeout_s:g} s waiting for {what}")
+            time.sleep(0.02)
+
+    def wait_sim(self, duration_s: float, *, timeout_s: float = 20.0) -> None:
+        """Wait until ``duration_s`` of sim time has passed (the plant's clock, not ours)."""
+        end = self.now_ns() + int(duration_s * 1e9)
+        self.wait_for(lambda: self.now_ns() >= end, timeout_s=timeout_s,
+                      what=f"{duration_s} s of sim time")
+
+    def parameter(self, node: str, name: str):
+        from helpers.graph import get_parameter_values, parameter_value
+        return parameter_value(get_parameter_values(self._client_node(), f"/{node}",
+                                                    [name])[0])
+
+    def _client_node(self):
+        from rclpy.node import Node
+        if not hasattr(self, "_clients_node"):
+            self._clients_node = Node("studio_test_client", context=self.context)
+        return self._clients_node
+
+    def set_parameter(self, node: str, name: str, value):
+        """Ask ``node`` to set one parameter; its SetParametersResult."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.parameter import Parameter
+
+        client_node = self._client_node()
+        client = client_node.create_client(SetParameters, f"/{node}/set_parameters")
+        try:
+            assert client.wait_for_service(timeout_sec=10.0)
+            future = client.call_async(SetParameters.Request(
+                parameters=[Parameter(name, value=value).to_parameter_msg()]))
+            executor = SingleThreadedExecutor(context=self.context)
+            executor.add_node(client_node)
+            executor.spin_until_future_complete(future, timeout_sec=10.0)
+            executor.remove_node(client_node)
+            executor.shutdown()
+            return future.result().results[0]
+        finally:
+            client_node.destroy_client(client)
+
+    def close(self) -> None:
+        self._stopping = True
+        self.thread.join(timeout=2.0)
+        self.executor.shutdown()
+        self.context.try_shutdown()
+
+
+def start_browser(*, init_script: str | None = None):
+    """Headless Debian chromium through its chromedriver (selenium), optionally with a script
+    evaluated in every new document before the page's own."""
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = str(CHROMIUM)
+    for argument in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage",
+                     "--disable-gpu", "--window-size=1280,800", "--disable-extensions",
+                     "--no-first-run", "--disable-background-networking",
+                     # Timers at full rate in a headless, never-focused window.
+                     "--disable-background-timer-throttling",
+                     "--disable-renderer-backgrounding",
+                     "--disable-backgrounding-occluded-windows"):
+        options.add_argument(argument)
+    driver = webdriver.Chrome(service=Service(executable_path=str(CHROMEDRIVER)),
+                              options=options)
+    driver.set_script_timeout(10)
+    if init_script:
+        driver.execute_cdp_cmd("Page.addScriptToEvaluateOnNewDocument", {"source": init_script})
+    return driver
+
+
+def open_page(driver, url: str, *, role: str = "driver") -> None:
+    """Load the studio page and wait until its socket is open in ``role``."""
+    driver.get(url)
+    deadline = time.monotonic() + 15.0
+    while driver.execute_script("return window.studio && window.studio.role") != role:
+        if time.monotonic() > deadline:
+            pytest.fail(f"the page did not connect as {role}")
+        time.sleep(0.05)
+
+
+def studio_run(vehicle: str, tmp_path_factory):
+    """A StudioRun for a module fixture, closed afterwards."""
+    run = StudioRun(vehicle, tmp_path_factory.mktemp(f"studio_{vehicle}"))
+    try:
+        yield run
+    finally:
+        run.close()

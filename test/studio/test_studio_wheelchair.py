@@ -1,0 +1,360 @@
+"""The studio in a real headless browser, wheelchair: drive, elastic push, settings, Abort and
+Reset, a closed page, refused sockets and messages, the Gamepad API (issue 19 (1)-(7)).
+
+One studio graph for the module (its fixture); each test starts from a Reset to the start
+pose and Start. Judged on the graph's own messages: ground truth, epc/state, odom, joy and
+cmd_vel, with the sim time each arrived at; never on wall-clock sleeps.
+"""
+
+from __future__ import annotations
+
+import http.server
+import math
+import threading
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from helpers.studio_browser import open_page, start_browser  # noqa: E402
+
+pytestmark = pytest.mark.timeout(240)
+
+GUIDED, ELASTIC, STOPPED = 0, 1, 2
+REASON_LOCKED = 21
+
+
+@pytest.fixture
+def driver(wheelchair_studio):
+    browser = start_browser()
+    try:
+        yield browser
+    finally:
+        browser.quit()
+
+
+def _pose(odometry) -> tuple[float, float, float]:
+    p, q = odometry.pose.pose.position, odometry.pose.pose.orientation
+    return (p.x, p.y, math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y ** 2 + q.z ** 2)))
+
+
+def _speed(odometry) -> float:
+    return math.hypot(odometry.twist.twist.linear.x, odometry.twist.twist.linear.y)
+
+
+def _reset_and_start(run, driver, pose=(0.0, 0.0, 0.0)) -> None:
+    """Reset to ``pose`` on the page, see the plant there at rest, then Start."""
+    watch = run.watch
+    for field, value in zip(("reset-x", "reset-y", "reset-yaw"), pose):
+        element = driver.find_element("id", field)
+        element.clear()
+        element.send_keys(repr(float(value)))
+    since = watch.now_ns()
+    driver.find_element("id", "reset").click()
+    watch.wait_for(lambda: any(
+        max(abs(a - b) for a, b in zip(_pose(m), pose)) < 1e-9 and _speed(m) < 1e-9
+        for _, m in watch.since("sim/ground_truth", since)), what=f"the plant reset to {pose}")
+    watch.wait_for(lambda: any(
+        max(abs(a - b) for a, b in zip(_pose(m), pose)) < 1e-6
+        for _, m in watch.since("odom", since)), what=f"odometry reset to {pose}")
+    driver.find_element("id", "start").click()
+    watch.wait_for(lambda: watch.latest("epc/state") is not None
+                   and watch.latest("epc/state").reason_code != REASON_LOCKED,
+                   what="the controller released (Start)")
+
+
+def _stick(driver):
+    return driver.find_element("id", "stick")
+
+
+def _hold_stick(run, driver) -> None:
+    """Press the on-screen stick at its centre and hold it until the controller is GUIDED
+    (the start-up interlock wants a held, centred stick first)."""
+    from selenium.webdriver import ActionChains
+
+    ActionChains(driver).move_to_element(_stick(driver)).click_and_hold().perform()
+    run.watch.wait_for(lambda: run.watch.latest("epc/state").mode == GUIDED,
+                       what="GUIDED with the stick held at centre")
+
+
+def _move_stick(driver, dx_px: int, dy_px: int) -> None:
+    from selenium.webdriver import ActionChains
+
+    ActionChains(driver).move_to_element_with_offset(_stick(driver), dx_px, dy_px).perform()
+
+
+def _release_stick(driver) -> None:
+    from selenium.webdriver import ActionChains
+
+    ActionChains(driver).release().perform()
+
+
+def _joy_tuple(joy) -> tuple:
+    return (tuple(round(a, 6) for a in joy.axes), tuple(joy.buttons))
+
+
+def test_start_then_drive_forward_on_the_stick_moves_the_vehicle(wheelchair_studio, driver):
+    run, watch = wheelchair_studio, wheelchair_studio.watch
+    open_page(driver, run.url)
+    _reset_and_start(run, driver)
+    since = watch.now_ns()
+    _hold_stick(run, driver)
+    _move_stick(driver, 0, -85)  # up: forward 85/90
+    watch.wait_for(lambda: _pose(watch.latest("sim/ground_truth"))[0] > 0.5,
+                   what="the vehicle 0.5 m forward on /sim/ground_truth")
+    _release_stick(driver)
+    watch.wait_for(lambda: _joy_tuple(watch.since("joy", since)[-1][1]) == ((0.0, 0.0), (0,)),
+                   what="the released stick's neutral, disabled joy")
+    joys = [m for _, m in watch.since("joy", since)]
+    driving = [j for j in joys if j.axes[1] > 0.9]
+    assert driving and all(tuple(j.buttons) == (1,) for j in driving)  # deadman held
+    assert max(j.axes[1] for j in joys) == pytest.approx(85 / 90, abs=0.02)
+    x, y, _ = _pose(watch.latest("sim/ground_truth"))
+    assert abs(y) < 0.05  # guided along the line
+
+
+def test_pushing_left_makes_the_path_elastic(wheelchair_studio, driver):
+    run, watch = wheelchair_studio, wheelchair_studio.watch
+    open_page(driver, run.url)
+    _reset_and_start(run, driver)
+    since = watch.now_ns()
+    _hold_stick(run, driver)
+    _move_stick(driver, -60, -60)  # up and left: lateral +0.67 (left), forward 0.67
+    watch.wait_for(lambda: any(m.alpha_translation > 0.0 and m.mode == ELASTIC and m.y > 0.05
+                               for _, m in watch.since("epc/state", since)),
+                   what="alpha > 0 (ELASTIC) and the vehicle left of the path on /epc/state")
+    _release_stick(driver)
+    text = driver.find_element("id", "num-alpha").text
+    assert text != "-"
+
+
+def _set_on_page(driver, name: str, value: str) -> dict:
+    from selenium.webdriver.support.ui import Select
+
+    field = driver.find_element("id", f"setting-{name}")
+    if field.tag_name == "select":
+        Select(field).select_by_value(value)
+    else:
+        field.clear()
+        field.send_keys(value)
+    count = driver.execute_script("return window.studio.results.length")
+    driver.find_element("id", f"set-{name}").click()
+    for _ in range(300):
+        results = driver.execute_script("return window.studio.results")
+        if len(results) > count:
+            return results[-1]
+        driver.implicitly_wait(0)
+        threading.Event().wait(0.02)
+    pytest.fail(f"no answer on the page for {name}")
+
+
+def test_settings_change_live_and_a_refused_value_shows_ros_reason(wheelchair_studio, driver):
+    run, watch = wheelchair_studio, wheelchair_studio.watch
+    open_page(driver, run.url)
+    driver.find_element("id", "setting-elastic_translation.threshold")
+    method = _set_on_page(driver, "normal_input_method", "1")
+    assert method["successful"], method
+    assert watch.parameter("controller", "normal_input_method") == 1
+    threshold = _set_on_page(driver, "elastic_translation.threshold", "0.2")
+    assert threshold["successful"], threshold
+    assert watch.parameter("controller", "elastic_translation.threshold") == pytest.approx(0.2)
+    refused = _set_on_page(driver, "elastic_translation.alpha_max", "5")
+    assert not refused["successful"]
+    # ROS's own reason for the same value, shown on the page word for word.
+    ros = watch.set_parameter("controller", "elastic_translation.alpha_max", 5.0)
+    assert not ros.successful and ros.reason and refused["reason"] == ros.reason
+    assert ros.reason in driver.find_element("id", "setting-result").text
+    assert watch.parameter("controller", "elastic_translation.alpha_max") != 5.0
+    for name, value in (("normal_input_method", "3"), ("elastic_translation.threshold", "0.15")):
+        assert _set_on_page(driver, name, value)["successful"]
+
+
+def test_abort_holds_the_vehicle_and_reset_puts_it_at_the_given_pose(wheelchair_studio, driver):
+    run, watch = wheelchair_studio, wheelchair_studio.watch
+    open_page(driver, run.url)
+    _reset_and_start(run, driver)
+    _hold_stick(run, driver)
+    _move_stick(driver, 0, -85)
+    watch.wait_for(lambda: _speed(watch.latest("sim/ground_truth")) > 0.3, what="moving")
+    _release_stick(driver)
+    driver.find_element("id", "abort").click()
+    aborted = watch.now_ns()
+    watch.wait_for(lambda: any(m.reason_code == REASON_LOCKED and m.mode == STOPPED
+                               for _, m in watch.since("epc/state", aborted)),
+                   what="STOPPED, locked, after Abort")
+    watch.wait_for(lambda: _speed(watch.latest("sim/ground_truth")) < 1e-3, what="at rest")
+    # Held: driving the stick again moves nothing.
+    _move_stick(driver, 0, 0)
+    from selenium.webdriver import ActionChains
+    ActionChains(driver).click_and_hold().move_by_offset(0, -85).perform()
+    watch.wait_sim(1.0)
+    assert _speed(watch.latest("sim/ground_truth")) < 1e-3
+    _release_stick(driver)
+    pose = (3.0, 0.4, 0.2)
+    _reset_and_start(run, driver, pose)  # asserts the plant and odometry at the pose
+    watch.wait_for(lambda: abs(watch.latest("epc/state").y - 0.4) < 1e-3,
+                   what="the controller's y from the reset odometry")
+
+
+def test_closing_the_page_commands_zero_within_the_bound(wheelchair_studio, driver):
+    run, watch = wheelchair_studio, wheelchair_studio.watch
+    open_page(driver, run.url)
+    _reset_and_start(run, driver)
+    _hold_stick(run, driver)
+    _move_stick(driver, 0, -85)
+    watch.wait_for(lambda: _speed(watch.latest("sim/ground_truth")) > 0.4, what="moving")
+    speed = _speed(watch.latest("sim/ground_truth"))
+    closed = watch.now_ns()
+    driver.quit()  # the page (and its socket) gone while the stick is held
+    watch.wait_for(lambda: any(abs(m.twist.linear.x) < 1e-3
+                               for _, m in watch.since("cmd_vel", closed)),
+                   what="cmd_vel commanded to zero")
+    zero_at = next(t for t, m in watch.since("cmd_vel", closed) if abs(m.twist.linear.x) < 1e-3)
+    intent_timeout = watch.parameter("controller", "intent_timeout_s")
+    deceleration = watch.parameter("controller", "max_deceleration_mps2")
+    bound_s = intent_timeout + speed / deceleration + 0.1
+    assert (zero_at - closed) / 1e9 <= bound_s
+    # One centred, disabled joy after the close, then nothing (the graph's timeout acts).
+    watch.wait_sim(1.0)
+    after = [m for _, m in watch.since("joy", closed)]
+    neutral = [i for i, m in enumerate(after) if _joy_tuple(m) == ((0.0, 0.0), (0,))]
+    assert len(neutral) == 1 and neutral[0] == len(after) - 1
+
+
+def _other_origin_server():
+    class Blank(http.server.BaseHTTPRequestHandler):
+        def do_GET(self):
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html")
+            self.end_headers()
+            self.wfile.write(b"<html><body>elsewhere</body></html>")
+
+        def log_message(self, *args):
+            pass
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Blank)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    return server
+
+
+SOCKET_PROBE = """
+const [url, done] = arguments;
+const socket = new WebSocket(url);
+let opened = false;
+socket.onopen = () => { opened = true; socket.close(); };
+socket.onclose = () => done(opened ? "opened" : "refused");
+"""
+
+
+def test_a_cross_origin_socket_and_a_wrong_token_are_refused(wheelchair_studio, driver):
+    run = wheelchair_studio
+    socket_url = run.url.replace("http://", "ws://").replace("/?token=", "/ws?token=")
+    token = run.url.split("token=")[1]
+    elsewhere = _other_origin_server()
+    try:
+        driver.get(f"http://127.0.0.1:{elsewhere.server_address[1]}/")
+        assert driver.execute_async_script(SOCKET_PROBE, socket_url) == "refused"
+    finally:
+        elsewhere.shutdown()
+    open_page(driver, run.url)
+    wrong = socket_url.replace(token, "x" + token[1:])
+    assert driver.execute_async_script(SOCKET_PROBE, wrong) == "refused"
+    # Same origin, right token: accepted (as a viewer: this page already drives).
+    assert driver.execute_async_script(SOCKET_PROBE, socket_url) == "opened"
+    counts = _page_counts(driver, lambda c: c.get("refused_sockets", 0) >= 2)
+    assert counts["refused_sockets"] >= 2
+
+
+def _page_counts(driver, condition) -> dict:
+    for _ in range(500):
+        live = driver.execute_script("return window.studio.live")
+        if live and condition(live["counts"]):
+            return live["counts"]
+        threading.Event().wait(0.02)
+    pytest.fail("the page's counts never met the condition")
+
+
+FLOOD = """
+const socket = window.studio.socket;
+socket.send("x".repeat(5000));
+socket.send("{not json");
+socket.send(JSON.stringify({type: "joy", lateral: 2.0, forward: 0, enabled: true}));
+for (let i = 0; i < 400; i += 1) {
+  socket.send(JSON.stringify({type: "joy", lateral: 0, forward: 0, enabled: false}));
+}
+socket.send(JSON.stringify({type: "release"}));
+"""
+
+
+def test_oversized_malformed_and_flooding_messages_are_refused_and_counted(
+        wheelchair_studio, driver):
+    run, watch = wheelchair_studio, wheelchair_studio.watch
+    open_page(driver, run.url)
+    before = _page_counts(driver, lambda c: True)
+    since = watch.now_ns()
+    driver.execute_script(FLOOD)
+    counts = _page_counts(driver, lambda c: c.get("too_frequent", 0) > before.get(
+        "too_frequent", 0) and c.get("published", 0) + c.get("published_neutral", 0) > 0)
+    assert counts.get("oversized", 0) - before.get("oversized", 0) == 1
+    assert counts.get("malformed", 0) - before.get("malformed", 0) == 2
+    refused = counts["too_frequent"] - before.get("too_frequent", 0)
+    accepted = 400 + 1 - refused  # the out-of-range joy was malformed, not rate-counted
+    assert 100 < refused < 400
+    # One joy per accepted message, never a repeat; the release adds its neutral once.
+    published = lambda c: c.get("published", 0) + c.get("published_neutral", 0)  # noqa: E731
+    counts = _page_counts(driver, lambda c: published(c) - published(before) >= accepted)
+    watch.wait_for(lambda: len(watch.since("joy", since)) >= published(counts) - published(
+        before), what="every published joy")
+    assert published(counts) - published(before) == accepted
+
+
+PAD = """
+window.__pad = {id: "scripted pad", index: 0, connected: true, mapping: "standard",
+  timestamp: 0, axes: [0, 0, 0, 0],
+  buttons: Array.from({length: 16}, () => ({pressed: false, touched: false, value: 0}))};
+navigator.getGamepads = () => [window.__pad, null, null, null];
+"""
+CONNECT_PAD = """
+const event = new Event("gamepadconnected");
+event.gamepad = window.__pad;
+window.dispatchEvent(event);
+"""
+
+
+def test_a_stubbed_gamepad_drives_as_the_on_screen_stick(wheelchair_studio):
+    run, watch = wheelchair_studio, wheelchair_studio.watch
+    driver = start_browser(init_script=PAD)
+    try:
+        open_page(driver, run.url)
+        # The on-screen stick, fully forward, for comparison.
+        _reset_and_start(run, driver)
+        since = watch.now_ns()
+        _hold_stick(run, driver)
+        _move_stick(driver, 0, -90)
+        watch.wait_for(lambda: _pose(watch.latest("sim/ground_truth"))[0] > 0.3,
+                       what="moving on the stick")
+        _release_stick(driver)
+        stick = {_joy_tuple(m) for _, m in watch.since("joy", since)}
+        stick_x = _pose(watch.latest("sim/ground_truth"))[0]
+        # The pad: connect event, hold button 0 centred, then the left stick fully up.
+        _reset_and_start(run, driver)
+        driver.execute_script(CONNECT_PAD)
+        assert "scripted pad" in driver.find_element("id", "gamepad").text
+        since = watch.now_ns()
+        driver.execute_script("window.__pad.buttons[0] = {pressed: true, touched: true, value: 1};")
+        watch.wait_for(lambda: watch.latest("epc/state").mode == GUIDED, what="GUIDED (pad)")
+        driver.execute_script("window.__pad.axes[1] = -1.0;")  # Gamepad API: up is -1
+        watch.wait_for(lambda: _pose(watch.latest("sim/ground_truth"))[0] > 0.3,
+                       what="moving on the pad")
+        driver.execute_script("window.__pad.buttons[0] = {pressed: false, touched: false, "
+                              "value: 0};")
+        watch.wait_for(lambda: _joy_tuple(watch.since("joy", since)[-1][1]) == ((0.0, 0.0), (0,)),
+                       what="the released pad's neutral joy")
+        pad = {_joy_tuple(m) for _, m in watch.since("joy", since)}
+        # The same samples as the stick: centred held, fully forward held, released.
+        for sample in (((0.0, 0.0), (1,)), ((0.0, 1.0), (1,)), ((0.0, 0.0), (0,))):
+            assert sample in stick and sample in pad
+        assert pad <= stick | {((0.0, 0.0), (1,))}
+        assert stick_x > 0.3
+    finally:
+        driver.quit()
