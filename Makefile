@@ -6,13 +6,21 @@ NP_VENV := $(ROOT)/.venv-np126
 WITH_ENV := $(ROOT)/tools/with_env.sh
 PYTEST_ARGS ?=
 
-.PHONY: setup sim test test-parts test-main test-np126 bench soak faults study scenarios msgs-package clean
+.PHONY: setup sim studio screenshots test test-parts test-main test-np126 bench soak faults study scenarios msgs-package clean
 
 setup:
 	@bash $(ROOT)/tools/setup_env.sh
 
 sim: setup
 	$(WITH_ENV) $(VENV)/bin/epc-ros sim $(SIM_ARGS)
+
+# The browser studio (README: The studio): prints the page's URL; Ctrl-C stops.
+studio: setup
+	$(WITH_ENV) $(VENV)/bin/epc-ros studio $(STUDIO_ARGS)
+
+# README's studio screenshot(s), from a real studio graph and headless chromium (docs/).
+screenshots: setup
+	cd $(ROOT) && $(WITH_ENV) $(VENV)/bin/python $(ROOT)/tools/studio_screenshots.py $(SCREENSHOT_ARGS)
 
 # Everything (lint is a test: test/packaging/test_lint.py) in the main venv, then test/core
 # again under numpy 1.26 (what Ubuntu 24.04 ships). All parts run even if one fails.

@@ -57,6 +57,8 @@ from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
 
+RESET_PARAMETERS = frozenset({"initial_x_m", "initial_y_m", "initial_yaw_rad"})
+
 __all__ = ["OdometryNode", "main"]
 
 INPUT_LOST_AFTER_S = 1.0
@@ -102,6 +104,8 @@ class OdometryNode(Node):
 
         self.diagnostics = DiagnosticsPublisher(
             self, sample=self._health, hardware_id=self._subscription.topic_name)
+        # After the schema's own post-set callback (registered first): settings are current.
+        self.add_post_set_parameters_callback(self.on_parameters_set)
 
     # -- parameters -----------------------------------------------------------------------
 
@@ -114,15 +118,22 @@ class OdometryNode(Node):
         """Frame ids, tf and steering use may change at run time; a new geometry or noise
         model makes a new fusion; a new initial pose restarts the pose there."""
         if "" in values:
-            before, self._settings = self._settings, values[""]
-            pose = (self._settings.initial_x_m, self._settings.initial_y_m,
-                    self._settings.initial_yaw_rad)
-            if pose != (before.initial_x_m, before.initial_y_m, before.initial_yaw_rad):
-                # A new start pose is a reset: the next sample re-baselines the encoders.
-                self._fusion.reset(pose)
-                self.get_logger().info(f"pose reset to {pose}")
+            self._settings = values[""]
         if self._geometry_prefix in values or "odometry" in values:
             self.on_fusion_changed(values)
+
+    def on_parameters_set(self, parameters) -> None:
+        """Setting any of ``initial_*`` (even to the values it has) is a reset: the pose
+        restarts there and the next sample re-baselines the encoders (the studio's Reset)."""
+        given = {p.name: float(p.value) for p in parameters if p.name in RESET_PARAMETERS}
+        if given:
+            # From the set itself: this callback may run before the schema's has applied it.
+            current = {"initial_x_m": self._settings.initial_x_m,
+                       "initial_y_m": self._settings.initial_y_m,
+                       "initial_yaw_rad": self._settings.initial_yaw_rad, **given}
+            pose = (current["initial_x_m"], current["initial_y_m"], current["initial_yaw_rad"])
+            self._fusion.reset(pose)
+            self.get_logger().info(f"pose reset to {pose}")
 
     def on_fusion_changed(self, values: dict) -> None:
         """New geometry or noise model: a new fusion continuing from the present pose."""

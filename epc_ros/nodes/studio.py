@@ -43,7 +43,7 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import GetParameters, SetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 from rclpy.node import Node
 from sensor_msgs.msg import Joy
 from std_msgs.msg import Bool, String
@@ -202,6 +202,8 @@ class StudioNode(Node):
         self._locked = True
         self._lock_sent = False
         self._last_stamp_ns = 0
+        self._reset_pose: tuple[float, float, float] | None = None
+        self._reset_seen = False
         self._settings = [_setting_descriptor(node, name, self._vehicle)
                           for node, name in SETTINGS[self._vehicle]]
         neutral = NEUTRAL_WRENCH if self._vehicle is VehicleKind.SCOOTER else NEUTRAL_JOY
@@ -216,7 +218,9 @@ class StudioNode(Node):
         self._lock_publisher = publishers[names.LOCK]
         self._reset_publisher = publishers[names.RESET_POSE]
         self._set_clients = {node: self.create_client(SetParameters, f"{node}/set_parameters")
-                             for node in ("controller", "odometry")}
+                             for node in ("controller",)}
+        self._reset_client = self.create_client(SetParametersAtomically,
+                                                "odometry/set_parameters_atomically")
         self._get_clients = {node: self.create_client(GetParameters, f"{node}/get_parameters")
                              for node in ("controller", "plant")}
         self.diagnostics = DiagnosticsPublisher(self, sample=self._health)
@@ -238,6 +242,16 @@ class StudioNode(Node):
         position = message.pose.pose.position
         with self._lock:
             self._truth = message
+            if self._reset_pose is not None:
+                q = message.pose.pose.orientation
+                yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
+                twist = message.twist.twist
+                if (max(abs(position.x - self._reset_pose[0]),
+                        abs(position.y - self._reset_pose[1]),
+                        abs(math.remainder(yaw - self._reset_pose[2], math.tau))) < 1e-9
+                        and max(abs(twist.linear.x), abs(twist.linear.y),
+                                abs(twist.angular.z)) < 1e-9):
+                    self._reset_seen, self._reset_pose = True, None
             if self._last_xy is not None:
                 step = math.hypot(position.x - self._last_xy[0], position.y - self._last_xy[1])
                 if step < 1.0:  # a reset is no travel
@@ -294,7 +308,7 @@ class StudioNode(Node):
         if isinstance(sample, WrenchInput):
             message = WrenchStamped()
             message.header.stamp = stamp
-            message.header.frame_id = "base_link"
+            message.header.frame_id = names.BASE_FRAME
             message.wrench.force.x = sample.force_x_n
             message.wrench.force.y = sample.force_y_n
             message.wrench.torque.z = sample.torque_z_nm
@@ -570,15 +584,27 @@ class StudioNode(Node):
         self._release()
         self._publish_lock(True)
         pose = (request.x_m, request.y_m, request.yaw_rad)
+        with self._lock:
+            self._reset_seen = False
+            self._reset_pose = pose
         self._reset_publisher.publish(plant_io.pose_message(
-            self.get_clock().now().nanoseconds, pose, frame_id="odom"))
-        response = await self._call(self._set_clients["odometry"], SetParameters.Request(
+            self.get_clock().now().nanoseconds, pose, frame_id=names.ODOM_FRAME))
+        # Odometry restarts only once the plant is at rest there: a vehicle still rolling
+        # between the two would leave odometry off by that roll.
+        deadline = time.monotonic() + SERVICE_TIMEOUT_S
+        while not self._reset_seen and time.monotonic() < deadline:
+            await asyncio.sleep(0.01)
+        if not self._reset_seen:
+            return {"type": "reset_result", "successful": False,
+                    "reason": "the plant did not report the reset pose"}
+        # One atomic set: odometry restarts once, at the whole pose.
+        response = await self._call(self._reset_client, SetParametersAtomically.Request(
             parameters=[ParameterMsg(name=name, value=_parameter_value(float(value)))
                         for name, value in zip(("initial_x_m", "initial_y_m",
                                                 "initial_yaw_rad"), pose)]))
-        if response is None or not all(result.successful for result in response.results):
-            reason = ("odometry did not answer" if response is None else
-                      "; ".join(r.reason for r in response.results if not r.successful))
+        if response is None or not response.result.successful:
+            reason = ("odometry did not answer" if response is None
+                      else response.result.reason)
             return {"type": "reset_result", "successful": False, "reason": reason}
         with self._lock:
             self._last_xy = None

@@ -159,8 +159,25 @@ class GraphWatch:
         deadline = time.monotonic() + timeout_s
         while not condition():
             if time.monotonic() > deadline:
-                pytest.fail(f"timed out after {timeout_s:g} s waiting for {what}")
+                pytest.fail(f"timed out after {timeout_s:g} s waiting for {what}; "
+                            f"{self.describe()}")
             time.sleep(0.02)
+
+    def describe(self) -> str:
+        """The newest controller state and true pose, for a failure message."""
+        state, truth = self.latest("epc/state"), self.latest("sim/ground_truth")
+        parts = []
+        if state is not None:
+            parts.append(f"epc/state mode {state.mode} reason {state.reason_code} "
+                         f"{state.fault_reason!r} s {state.s:.3f} y {state.y:.3f} "
+                         f"alpha {state.alpha_translation:.3f} speed {state.speed:.3f}")
+        if truth is not None:
+            p = truth.pose.pose.position
+            parts.append(f"truth x {p.x:.4f} y {p.y:.4f} vx {truth.twist.twist.linear.x:.3f}")
+        joy = self.latest("joy")
+        if joy is not None:
+            parts.append(f"joy {list(joy.axes)} {list(joy.buttons)}")
+        return "; ".join(parts)
 
     def wait_sim(self, duration_s: float, *, timeout_s: float = 20.0) -> None:
         """Wait until ``duration_s`` of sim time has passed (the plant's clock, not ours)."""
@@ -231,14 +248,23 @@ def start_browser(*, init_script: str | None = None):
     return driver
 
 
-def open_page(driver, url: str, *, role: str = "driver") -> None:
-    """Load the studio page and wait until its socket is open in ``role``."""
-    driver.get(url)
-    deadline = time.monotonic() + 15.0
-    while driver.execute_script("return window.studio && window.studio.role") != role:
+def open_page(driver, url: str) -> None:
+    """Load the studio page (leaving any previous one: its socket closes) and wait until it
+    holds the controls (the previous page's close may reach the studio a moment later: the
+    new one is then a viewer, and is loaded again)."""
+    deadline = time.monotonic() + 20.0
+    while True:
+        driver.get("about:blank")
+        driver.get(url)
+        role = None
+        while role is None and time.monotonic() < deadline:
+            role = driver.execute_script("return window.studio && window.studio.role")
+            time.sleep(0.05)
+        if role == "driver":
+            return
         if time.monotonic() > deadline:
-            pytest.fail(f"the page did not connect as {role}")
-        time.sleep(0.05)
+            pytest.fail(f"the page did not get the controls (role {role!r})")
+        time.sleep(0.3)
 
 
 def studio_run(vehicle: str, tmp_path_factory):

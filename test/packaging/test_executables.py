@@ -23,6 +23,8 @@ START_TIMEOUT_S = 30.0
 # use_sim_time, so a node needs an entry here only to check one of its own parameters.
 NODE_PARAMETER_CHECKS = {
     # 'controller': ('control_rate_hz', '25.0', 25.0),
+    # Any free port: a studio someone runs on the default one must not stop this test.
+    "studio": ("port", "0", 0),
 }
 DEFAULT_PARAMETER_CHECK = ("use_sim_time", "true", True)
 

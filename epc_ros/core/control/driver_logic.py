@@ -181,14 +181,15 @@ class OdometryNodeParameters:
     )
     initial_x_m: float = parameter(
         0.0, unit="m",
-        description="Start pose x of base_link in odom; set at run time (with y and yaw in "
-        "one call), the pose restarts there (a reset, as the studio does).",
+        description="Start pose x of base_link in odom; setting any initial_* at run time "
+        "(even to its value) restarts the pose there: a reset (the studio's, in one atomic "
+        "set of all three).",
     )
     initial_y_m: float = parameter(
-        0.0, unit="m", description="Start pose y of base_link in odom (a change resets)."
+        0.0, unit="m", description="Start pose y of base_link in odom (setting it resets)."
     )
     initial_yaw_rad: float = parameter(
-        0.0, unit="rad", description="Start yaw of base_link in odom (a change resets)."
+        0.0, unit="rad", description="Start yaw of base_link in odom (setting it resets)."
     )
     odom_frame_id: str = parameter("odom", description="frame_id of the published odometry.")
     base_frame_id: str = parameter(
