@@ -180,13 +180,16 @@ class OdometryNodeParameters:
         description="Vehicle whose wheel encoders are fused.",
     )
     initial_x_m: float = parameter(
-        0.0, unit="m", read_only=True, description="Start pose x of base_link in odom."
+        0.0, unit="m",
+        description="Start pose x of base_link in odom; setting any initial_* at run time "
+        "(even to its value) restarts the pose there: a reset (the studio's, in one atomic "
+        "set of all three).",
     )
     initial_y_m: float = parameter(
-        0.0, unit="m", read_only=True, description="Start pose y of base_link in odom."
+        0.0, unit="m", description="Start pose y of base_link in odom (setting it resets)."
     )
     initial_yaw_rad: float = parameter(
-        0.0, unit="rad", read_only=True, description="Start yaw of base_link in odom."
+        0.0, unit="rad", description="Start yaw of base_link in odom (setting it resets)."
     )
     odom_frame_id: str = parameter("odom", description="frame_id of the published odometry.")
     base_frame_id: str = parameter(
