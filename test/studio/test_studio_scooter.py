@@ -16,7 +16,8 @@ pytest.importorskip("rclpy")
 
 from helpers.studio_browser import open_page, start_browser  # noqa: E402
 
-pytestmark = pytest.mark.timeout(240)
+# A realtime graph and a browser: run alone, after the rest (make test).
+pytestmark = [pytest.mark.timeout(240), pytest.mark.realtime]
 
 GUIDED, ELASTIC = 0, 1
 REASON_LOCKED, WAITING_FOR_NEUTRAL, INPUT_DISABLED = 21, 20, 22

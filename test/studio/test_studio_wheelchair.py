@@ -18,7 +18,8 @@ pytest.importorskip("rclpy")
 
 from helpers.studio_browser import open_page, start_browser  # noqa: E402
 
-pytestmark = pytest.mark.timeout(240)
+# A realtime graph and a browser: run alone, after the rest (make test).
+pytestmark = [pytest.mark.timeout(240), pytest.mark.realtime]
 
 GUIDED, ELASTIC, STOPPED = 0, 1, 2
 REASON_LOCKED = 21
