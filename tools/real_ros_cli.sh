@@ -107,7 +107,11 @@ build() {
 cli_exports() {  # what a sourced install of epc_ros plus the ROS 2 CLI would set
   export VIRTUAL_ENV="$CLI/venv"
   export AMENT_PREFIX_PATH="$CLI/venv:$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
-  export LD_LIBRARY_PATH="$CLI/venv/lib:$VENV/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+  # The wheels' vendored libraries: ros_wheels_bootstrapper.pth would add them for a Python whose
+  # sys.prefix is .venv; this venv's prefix is not, so name them here.
+  local libs
+  libs="$(printf '%s:' "$("$PYTHON" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"/ros_*.libs)"
+  export LD_LIBRARY_PATH="$CLI/venv/lib:$VENV/lib:${libs%:}${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
   export PATH="$CLI/venv/bin:$VENV/bin:$VENV/lib/epc_ros:$PATH"
   export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
   export PYTHONUNBUFFERED=1
