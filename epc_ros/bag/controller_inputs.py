@@ -41,6 +41,7 @@ __all__ = [
     "read_controller_inputs",
     "samples_for_ticks",
     "topic_names",
+    "without_unread_tail",
 ]
 
 
@@ -223,6 +224,34 @@ def samples_for_ticks(inputs: ControllerInputs) -> list[TickSamples]:
             chosen.append(None if found is None else order[found])
         result.append(TickSamples(tick, *chosen))
     return result
+
+
+def without_unread_tail(inputs: ControllerInputs,
+                        pairs: list[TickSamples]) -> list[TickSamples]:
+    """A damaged bag's ticks without the last ones whose inputs were lost with the damage.
+
+    The recorder logs in arrival order, not causal order: the part of a truncated bag that is
+    readable can hold a lockstep tick's state and command but not its intent or odometry
+    (logged later, in the lost chunk), and that tick re-run on the previous sample would not be
+    the tick recorded. A lockstep tick (input stamp = tick stamp) is complete when every
+    recorded stream's sample it used carries its input stamp; realtime ticks are kept.
+    """
+    stamps = ([o.stamp_ns for o in inputs.odometry], [i.stamp_ns for _, i in inputs.intents],
+              [j.stamp_ns for j in inputs.joints])
+
+    def complete(pair: TickSamples) -> bool:
+        tick = pair.tick
+        if tick.input_stamp_ns != tick.stamp_ns:
+            return True
+        for index, stream in zip((pair.odometry, pair.intent, pair.joints), stamps):
+            if stream and (index is None or stream[index] != tick.input_stamp_ns):
+                return False
+        return True
+
+    end = len(pairs)
+    while end and not complete(pairs[end - 1]):
+        end -= 1
+    return pairs[:end]
 
 
 def pose_sample(odometry: OdometrySample, *, front_wheel_angle_rad: float | None = None

@@ -24,6 +24,7 @@ import dataclasses
 import re
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
@@ -75,7 +76,7 @@ class NodePlan:
 
     name: str
     executable: str
-    parameters: tuple[str | dict, ...]
+    parameters: tuple[str | dict[str, Any], ...]
     remappings: tuple[tuple[str, str], ...] = ()
     namespace: str = ""
     ends_launch: bool = False
@@ -162,9 +163,10 @@ def bringup_plan(vehicle: VehicleKind | str, *, params_file: str | Path,
     use_sim_time = _as_bool("use_sim_time", use_sim_time)
     plans = []
     for name in BRINGUP_NODES:
-        values: dict[str, str | bool] = {"use_sim_time": use_sim_time}
-        if NODES[name].vehicle_parameter:
-            values[NODES[name].vehicle_parameter] = vehicle.value
+        values: dict[str, Any] = {"use_sim_time": use_sim_time}
+        vehicle_parameter = NODES[name].vehicle_parameter
+        if vehicle_parameter:
+            values[vehicle_parameter] = vehicle.value
         endpoints = NODES[name].endpoints_for(vehicle)
         used = {endpoint.topic for endpoint in (*endpoints.publications,
                                                 *endpoints.subscriptions)}

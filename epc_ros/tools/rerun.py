@@ -33,6 +33,7 @@ from epc_ros.bag.controller_inputs import (
     read_controller_inputs,
     samples_for_ticks,
     topic_names,
+    without_unread_tail,
 )
 from epc_ros.bag.reader import BagReader, BagReadError
 from epc_ros.bag.typestore import typestore
@@ -338,6 +339,8 @@ def rerun(bag: Path, *, out: Path | None = None, sets: list[str] | None = None,
     next_switch = 0
     started = time.perf_counter()
     pairs = samples_for_ticks(inputs)
+    if inputs.damage:
+        pairs = without_unread_tail(inputs, pairs)
     outputs = []
     for pair in pairs:
         tick = pair.tick

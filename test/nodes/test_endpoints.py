@@ -67,6 +67,8 @@ CASES = [
     ("recorder", W, {"output_dir": "{tmp}/bag"}),
     ("replay", W, {}),
     ("fault_injector", W, {}),
+    ("studio", W, {"vehicle": "wheelchair", "port": 0}),
+    ("studio", S, {"vehicle": "scooter", "port": 0}),
     ("fault_injector", W, {"topics": "joy,odom,joint_states"}),
 ]
 

@@ -18,6 +18,8 @@ PACKAGE = Path(__file__).resolve().parents[2] / "epc_ros"
 FRAMES = {"ODOM_FRAME", "BASE_FRAME", "FT_FRAME"}
 
 CORE_SPELLINGS = {
+    # the studio page's message kinds (a "joy" message from the browser), not a topic
+    ("core/input/browser_input.py", "joy"): 1,
     # lockstep_chain_topics(): the plant's default graph_topics
     ("core/sim/scenario.py", "joy"): 1, ("core/sim/scenario.py", "user_intent"): 2,
     ("core/sim/scenario.py", "odom"): 3, ("core/sim/scenario.py", "cmd_vel"): 1,

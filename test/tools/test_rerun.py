@@ -161,3 +161,26 @@ def test_rerun_reads_the_same_schemas_the_node_declares():
 
     for slots in NODES["controller"].parameters.values():
         assert {slot.prefix: slot.schema for slot in slots} == rerun_tool.CONTROLLER_SCHEMAS
+
+
+def test_a_damaged_bags_last_ticks_whose_inputs_were_lost_are_not_re_run():
+    # The recorder logs in arrival order: the readable part of a truncated bag can hold a
+    # lockstep tick's state but not its intent (in the lost chunk); re-run on the previous
+    # intent, that tick would not be the one recorded (seen once: 8.55e-5 off).
+    from types import SimpleNamespace
+
+    from epc_ros.bag.controller_inputs import TickSamples, without_unread_tail
+
+    def tick(stamp):
+        return SimpleNamespace(stamp_ns=stamp, input_stamp_ns=stamp, log_time_ns=stamp + 1)
+
+    inputs = SimpleNamespace(
+        odometry=[SimpleNamespace(stamp_ns=s) for s in (10, 20, 30)],
+        intents=[(11, SimpleNamespace(stamp_ns=10)), (21, SimpleNamespace(stamp_ns=20))],
+        joints=[])
+    pairs = [TickSamples(tick(10), 0, 0, None), TickSamples(tick(20), 1, 1, None),
+             TickSamples(tick(30), 2, 1, None)]  # tick 30 found only intent 20
+    assert [pair.tick.stamp_ns for pair in without_unread_tail(inputs, pairs)] == [10, 20]
+    realtime = TickSamples(SimpleNamespace(stamp_ns=35, input_stamp_ns=30, log_time_ns=36),
+                           2, 1, None)
+    assert without_unread_tail(inputs, [*pairs[:2], realtime])[-1] is realtime

@@ -676,11 +676,11 @@ class SteeringDriver:
         base = self._base()
         reference = self._measured if self._measured is not None else base
         fraction = 1.0 if immobilize else float(splay_fraction)
+        motion: tuple[float, float] | None = None
         if not 0.0 <= fraction <= 1.0:  # NaN fails too
             raise ValueError(f"splay fraction must be in [0, 1], got {splay_fraction!r}")
         if fraction >= 1.0:
             target = splay_angles(self._positions, reference, angle_limit_rad=limit)
-            motion = None
         else:
             if not (math.isfinite(front_wheel_angle_rad) and math.isfinite(curvature_per_m)):
                 raise ValueError(
@@ -691,7 +691,7 @@ class SteeringDriver:
                 front_wheel_angle_rad, curvature_per_m, self._positions, reference,
                 angle_limit_rad=limit,
             )
-            motion: tuple[float, float] | None = (front_wheel_angle_rad, curvature_per_m)
+            motion = (front_wheel_angle_rad, curvature_per_m)
             if fraction > 0.0:
                 # No rigid motion between rolling and splay: every wheel moves by the same
                 # fraction of its change (rate_limited_steering without a target motion).

@@ -92,10 +92,11 @@ def guiding_path_from_poses(x_m: npt.ArrayLike, y_m: npt.ArrayLike, *,
     knots = knot_spacing_m
     last = ""
     while knots >= min_knot_spacing_m - 1e-12:
-        parameters = PathLearningParameters(
-            knot_spacing_m=knots, waypoint_spacing_m=max(knots * 2.0 / 3.0, 1e-3),
-            min_step_m=min(0.01, sample_spacing_m / 2.0), max_attempts=1,
-            max_curvature_per_m=50.0)
+        # (built from a dict: the parameter schema decorator hides the fields from mypy)
+        parameters = PathLearningParameters(**{
+            "knot_spacing_m": knots, "waypoint_spacing_m": max(knots * 2.0 / 3.0, 1e-3),
+            "min_step_m": min(0.01, sample_spacing_m / 2.0), "max_attempts": 1,
+            "max_curvature_per_m": 50.0})
         try:
             learned = learn_path(samples[:, 0], samples[:, 1], parameters=parameters)
         except PathLearningError as err:
