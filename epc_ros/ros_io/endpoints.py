@@ -109,33 +109,43 @@ def create_endpoints(node: Node, endpoints: Endpoints,
     subscriptions = {}
     for endpoint in endpoints.subscriptions:
         callback = callbacks[endpoint.topic]
-        twinned = endpoints.role(endpoint) is QosRole.ANY_DURABILITY
-        if twinned:
-            callback = _once_per_sample(callback)
+        if endpoints.role(endpoint) is QosRole.ANY_DURABILITY:
+            latched, volatile = _once_per_sample(callback)
+            subscriptions[endpoint.topic] = node.create_subscription(
+                message_class(endpoint.msgtype), endpoint.topic, latched,
+                qos_profile(endpoints.role(endpoint)))
+            subscriptions[endpoint.topic + VOLATILE_TWIN_SUFFIX] = node.create_subscription(
+                message_class(endpoint.msgtype), endpoint.topic, volatile, REQUEST_VOLATILE)
+            continue
         subscriptions[endpoint.topic] = node.create_subscription(
             message_class(endpoint.msgtype), endpoint.topic, callback,
             qos_profile(endpoints.role(endpoint)))
-        if twinned:
-            subscriptions[endpoint.topic + VOLATILE_TWIN_SUFFIX] = node.create_subscription(
-                message_class(endpoint.msgtype), endpoint.topic, callback, REQUEST_VOLATILE)
     return CreatedEndpoints(publishers, subscriptions)
 
 
-def _once_per_sample(callback: Callable[[Any], None]) -> Callable[[Any, Any], None]:
-    """``callback`` for two subscriptions of one topic, called once per published sample: a
-    latched writer matches both readers and delivers each sample to each, with the same
-    source timestamp and publication sequence number (rmw's message info)."""
-    seen: collections.deque = collections.deque(maxlen=16)
+def _once_per_sample(callback: Callable[[Any], None]
+                     ) -> tuple[Callable[[Any], None], Callable[[Any], None]]:
+    """Two callbacks, for the two subscriptions of one topic, that call ``callback`` once per
+    published sample: a latched writer matches both readers and delivers each sample to both.
+    A message is taken unless it equals one the other reader took and this one has not seen
+    yet (then it is that sample's second copy). (By content: this rclpy's EventsExecutor
+    cannot call a callback that takes the message info, whose sequence number would say it.)
+    """
+    pending: tuple[collections.deque, collections.deque] = (
+        collections.deque(maxlen=16), collections.deque(maxlen=16))
 
-    def deliver(message, info) -> None:
-        key = (info.get("source_timestamp"), info.get("publication_sequence_number"))
-        if None not in key:
-            if key in seen:
-                return
-            seen.append(key)
-        callback(message)
+    def reader(mine: int) -> Callable[[Any], None]:
+        def deliver(message) -> None:
+            others = pending[1 - mine]
+            for index, seen in enumerate(others):
+                if seen == message:
+                    del others[index]
+                    return
+            pending[mine].append(message)
+            callback(message)
+        return deliver
 
-    return deliver
+    return reader(0), reader(1)
 
 
 def create_publisher(node: Node, endpoint: Endpoint, *, lockstep: bool = False) -> Publisher:
