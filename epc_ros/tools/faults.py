@@ -160,13 +160,15 @@ SCOOTER_SCHEDULE = (
     {"at_s": 7.5, "kind": "encoder_slip", "topic": names.JOINT_STATES, "joint": "glide_wheel_2",
      "duration_s": 1.5, "value": 3.0},
     # After each F/T fault the person lets go of the handle (hands off: tared and neutral
-    # again); the Scooter needs about 3 s to be back at pace.
+    # again); the Scooter needs about 3 s to be back at pace. Each fault lasts longer than
+    # its stop (v / (0.5 a_max) + the splay's lag + detection, 1.8 s from 0.65 m/s): a shorter
+    # one ends, and the vehicle rolls on hands-off, before the stop is done.
     *_fault_then_neutral(11.5, "nan", names.FT_WRENCH, hand_topic=names.HANDLE_WRENCH,
-                         duration_s=0.6, neutral_s=1.2),
-    *_fault_then_neutral(16.0, "saturate", names.FT_WRENCH,
-                         hand_topic=names.HANDLE_WRENCH, duration_s=0.6, neutral_s=1.2),
-    *_fault_then_neutral(20.5, "wrong_frame", names.FT_WRENCH,
-                         hand_topic=names.HANDLE_WRENCH, duration_s=0.6, neutral_s=1.2),
+                         duration_s=2.0, neutral_s=1.2),
+    *_fault_then_neutral(17.5, "saturate", names.FT_WRENCH,
+                         hand_topic=names.HANDLE_WRENCH, duration_s=2.0, neutral_s=1.2),
+    *_fault_then_neutral(23.5, "wrong_frame", names.FT_WRENCH,
+                         hand_topic=names.HANDLE_WRENCH, duration_s=2.0, neutral_s=1.2),
 )
 
 CAMPAIGN = (
