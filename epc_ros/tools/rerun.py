@@ -46,6 +46,7 @@ from epc_ros.core.control.controller import (
     SteeringSample,
     steering_sample_from_joints,
 )
+from epc_ros.core.control.driver_logic import asked_splay_fraction
 from epc_ros.core.files.path_files import load_path_file, load_path_yaml
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.core.parameters import parameter_specs
@@ -239,20 +240,15 @@ def _command_values(message, scooter: bool) -> tuple[float, ...]:
         # Compared as the splay each wheel is asked for (immobilize is the full one): bags
         # recorded before the graded splay carry no splay_fraction.
         return (message.front_wheel_angle, message.curvature,
-                _splay_asked(message.immobilize, getattr(message, "splay_fraction", 0.0)))
+                asked_splay_fraction(message.immobilize, getattr(message, "splay_fraction", 0.0)))
     twist = getattr(message, "twist", message)
     return (twist.linear.x, twist.angular.z)
-
-
-def _splay_asked(immobilize: bool, splay_fraction: float) -> float:
-    """The share of the way to the splay pose a SteeringCommand asks for (the driver's rule)."""
-    return 1.0 if immobilize else float(splay_fraction)
 
 
 def _output_command_values(output: ControllerOutput, scooter: bool) -> tuple[float, ...]:
     if scooter:
         return (output.front_wheel_angle_rad, output.curvature_command_per_m,
-                _splay_asked(output.immobilize, output.splay_fraction))
+                asked_splay_fraction(output.immobilize, output.splay_fraction))
     return (output.speed_mps, output.turn_rate_rad_s)
 
 

@@ -43,6 +43,7 @@ from epc_ros.core.vehicle import VehicleKind
 
 __all__ = [
     "DriverParameters",
+    "asked_splay_fraction",
     "InputParameters",
     "JoystickMappingParameters",
     "check_enable_button",
@@ -585,6 +586,12 @@ def rate_limited_steering(
     return best, True
 
 
+def asked_splay_fraction(immobilize: bool, splay_fraction: float) -> float:
+    """The share of the way to the splay pose a SteeringCommand asks for: ``immobilize`` is
+    the full splay, whatever ``splay_fraction`` says."""
+    return 1.0 if immobilize else float(splay_fraction)
+
+
 class SteeringDriver:
     """SteeringCommand to limited steering angles for the Scooter's steering wheels.
 
@@ -675,7 +682,7 @@ class SteeringDriver:
         limit = self.geometry.max_steering_angle_rad
         base = self._base()
         reference = self._measured if self._measured is not None else base
-        fraction = 1.0 if immobilize else float(splay_fraction)
+        fraction = asked_splay_fraction(immobilize, splay_fraction)
         motion: tuple[float, float] | None = None
         if not 0.0 <= fraction <= 1.0:  # NaN fails too
             raise ValueError(f"splay fraction must be in [0, 1], got {splay_fraction!r}")
