@@ -391,6 +391,10 @@ def test_a_stubbed_gamepad_drives_as_the_on_screen_stick(wheelchair_studio, driv
     _drive(run, driver, 0, -90, lambda: _pose(watch.latest("sim/ground_truth"))[0] > 0.3,
            what="moving on the stick")
     _release_stick(driver)
+    # Collected once the released stick's neutral sample is seen (the page sends it a tick
+    # or so after the release; reading at once raced it on CI).
+    watch.wait_for(lambda: _joy_tuple(watch.since("joy", since)[-1][1]) == ((0.0, 0.0), (0,)),
+                   what="the released stick's neutral joy")
     stick = {_joy_tuple(m) for _, m in watch.since("joy", since)}
     # The pad: connect event, hold button 0 centred, then the left stick fully up.
     _reset_and_start(run, driver)
