@@ -29,6 +29,8 @@ screenshots: setup
 # and test/fuzz whole on one worker (test/conftest.py: its module fixture runs once); then the
 # realtime tests (wall-clock rates and stop bounds, recorded timing, the fault campaign) alone.
 XDIST := -n 2 --dist loadgroup
+# The slowest tests of each part, printed at its end (where the suite's time goes: issue 21).
+DURATIONS := --durations=15
 PARALLEL_TESTS := -m "not realtime" test
 SERIAL_TESTS := -m realtime test
 TEST_PARTS := test-main test-np126
@@ -42,9 +44,9 @@ test-parts:
 
 test-main: setup
 	@status=0; \
-	$(WITH_ENV) $(VENV)/bin/python -m pytest $(XDIST) $(PYTEST_ARGS) $(PARALLEL_TESTS) || status=$$?; \
+	$(WITH_ENV) $(VENV)/bin/python -m pytest $(XDIST) $(DURATIONS) $(PYTEST_ARGS) $(PARALLEL_TESTS) || status=$$?; \
 	[ $$status -ne 5 ] || echo "make test: FAILED: pytest ran no test (exit 5)." >&2; \
-	$(WITH_ENV) $(VENV)/bin/python -m pytest $(PYTEST_ARGS) $(SERIAL_TESTS) || { s=$$?; \
+	$(WITH_ENV) $(VENV)/bin/python -m pytest $(DURATIONS) $(PYTEST_ARGS) $(SERIAL_TESTS) || { s=$$?; \
 	  [ $$s -ne 5 ] || echo "make test: FAILED: pytest ran no test (exit 5)." >&2; status=$$s; }; \
 	[ $$status -eq 0 ] || status=1; exit $$status
 

@@ -7,7 +7,8 @@ Each repetition measures, in alternating order (the harness), three things on th
   QoS (``STREAM``: reliable, keep-last 500), a ping-pong of std_msgs/Float64MultiArray (the
   driver's command type), one hop = half a round trip;
 - the lockstep graph at 100 Hz and at 1 kHz control (the default scenario, shortened), every
-  node its own process exactly as `epc-ros sim` starts it, wall time per step from step 1 to
+  node its own process exactly as `epc-ros sim` starts it (and at 100 Hz composed into one
+  process, `epc-ros sim --composed`), wall time per step from step 1 to
   the last step (the plant's log); start-up, step 0 (reported on its own: the first round
   through the chain waits on DDS completing its connections) and shutdown excluded.
 
@@ -46,9 +47,10 @@ BAR_FACTOR = 1.5
 REPETITIONS = 5
 ROUND_TRIPS = 300  # per repetition of the floor
 FLOOR_TOPICS = ("bench_ping", "bench_pong")
-RATES = {  # name: (step_s, simulated duration_s) of the lockstep runs
-    "100 Hz": (0.01, 1.0),
-    "1 kHz": (0.001, 0.15),
+RATES = {  # name: (step_s, simulated duration_s, composed) of the lockstep runs
+    "100 Hz": (0.01, 1.0, False),
+    "1 kHz": (0.001, 0.15, False),
+    "100 Hz composed": (0.01, 1.0, True),
 }
 OPERATOR_START_S = 0.05  # hands off first (the input's start-up interlock), then drive
 NEUTRAL_HOLD_S = 0.02
@@ -177,8 +179,10 @@ class OneHopFloor:
 class LockstepRuns:
     """Runs the graph in lockstep on one scenario; one wall-ms-per-step sample per run."""
 
-    def __init__(self, scenario_file: Path, work_dir: Path, name: str) -> None:
+    def __init__(self, scenario_file: Path, work_dir: Path, name: str,
+                 composed: bool = False) -> None:
         self.scenario_file = scenario_file
+        self.composed = composed
         self.work_dir = work_dir
         self.name = name
         self.runs = 0
@@ -193,7 +197,8 @@ class LockstepRuns:
         self.runs += 1
         run_dir = self.work_dir / f"{self.name.replace(' ', '')}-{self.runs}"
         try:
-            summary = run_scenario(self.scenario_file, run_dir, plot=False, analyse=False)
+            summary = run_scenario(self.scenario_file, run_dir, plot=False, analyse=False,
+                                   composed=self.composed)
         except RuntimeError as err:
             self.failures.append(f"run {self.runs}: {err}")
             return float("nan")
@@ -236,8 +241,9 @@ def main(argv: list[str]) -> int:
     report = Report("lockstep", "Lockstep graph: wall time per step against hops x one-hop floor")
     with tempfile.TemporaryDirectory(prefix="epc_bench_lockstep_") as temporary:
         work_dir = Path(temporary)
-        runs = {name: LockstepRuns(bench_scenario(work_dir, step_s, duration_s), work_dir, name)
-                for name, (step_s, duration_s) in RATES.items()}
+        runs = {name: LockstepRuns(bench_scenario(work_dir, step_s, duration_s), work_dir, name,
+                                   composed)
+                for name, (step_s, duration_s, composed) in RATES.items()}
         floor = OneHopFloor(floor_domain)
         try:
             floor.wait_until_matched()
@@ -250,7 +256,7 @@ def main(argv: list[str]) -> int:
                note=f"{ROUND_TRIPS} round trips x {options.repetitions}, STREAM QoS, "
                "run_node's executor loop")
     reference_ms = SERIAL_HOPS * hop.median / 1e3
-    for name, (step_s, _duration_s) in RATES.items():
+    for name, (step_s, _duration_s, _composed) in RATES.items():
         finite = [s for s in samples[name] if s == s]
         failures = runs[name].failures
         note = f"{len(finite)} of {runs[name].runs} runs" + (

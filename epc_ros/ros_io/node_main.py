@@ -23,7 +23,9 @@ Why it is written this way:
   same stall then also showed with the SingleThreadedExecutor under pytest on the loaded
   machine, so the executor is suspected, not convicted; and a subscription callback taking
   ``(message, message_info)`` fails on it with "SystemError: null argument to internal
-  routine". ``EPC_ROS_EXECUTOR=events|single`` overrides the choice for every node.
+  routine". ``EPC_ROS_EXECUTOR=events|single`` overrides the choice for every node. A
+  composed process (``epc_ros.nodes.composed``, :func:`run_nodes`) puts every node but the
+  recorder on it, and there the lockstep graph runs (the graph tests run it so).
 - :class:`DeadlineSchedule` is for a node whose timer must keep a rate the way a plain loop
   sleeping to absolute deadlines does: an rcl timer that wakes late skips every period it
   missed (on a loaded 2-core machine 10-30 % of the ticks at 1 kHz); the schedule tells the
@@ -37,7 +39,7 @@ import os
 import signal
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
@@ -48,7 +50,7 @@ from rclpy.signals import SignalHandlerOptions
 from epc_ros.ros_io.parameters import remember_arguments
 
 __all__ = ["EXECUTOR_ENV", "SPIN_TIMEOUT_S", "DeadlineSchedule", "StopRequest",
-           "create_executor", "run_node"]
+           "create_executor", "run_node", "run_nodes"]
 
 SPIN_TIMEOUT_S = 0.1  # s, longest a stop request waits for the executor to return
 EXECUTOR_ENV = "EPC_ROS_EXECUTOR"
@@ -73,6 +75,10 @@ class StopRequest:
     def request(self) -> None:
         """Request a stop from code (tests, a node that decides to end)."""
         self._event.set()
+
+    def wait(self, timeout_s: float) -> bool:
+        """Wait up to ``timeout_s`` for a stop request; whether one was made."""
+        return self._event.wait(timeout_s)
 
     @property
     def is_requested(self) -> bool:
@@ -166,6 +172,29 @@ def run_node(
         The process exit status: 0 for a requested stop or an external shutdown, 2 for a bad
         configuration (a parameter or $EPC_ROS_EXECUTOR).
     """
+    return run_nodes([node_factory], args, stop=stop, executor=executor)
+
+
+def run_nodes(
+    node_factories: Sequence[Callable[[], Node]],
+    args: list[str] | None = None,
+    *,
+    stop: StopRequest | None = None,
+    executor: str | Sequence[str] = "single",
+) -> int:
+    """:func:`run_node` for several nodes in one process, as ROS composition's isolated
+    container (``component_container_isolated``) runs them: each node on an executor of its
+    own, spun in a thread of its own (``epc_ros.nodes.composed``). One executor for all
+    would rebuild a wait set of every node's entities in Python for each delivery of a
+    lockstep chain (~60-90 ms per step of seven nodes instead of ~11 ms in separate
+    processes); rclpy's waits release the GIL, so the threads cost little. Built in the given
+    order, destroyed in the reverse order (a node built first, e.g. the recorder, goes after
+    every node it hears).
+
+    Every node reads its own parameters from the params files in ``args`` (a file's blocks
+    are keyed by node name); a bad configuration of any node stops all of them (exit 2), and
+    the nodes already built are destroyed.
+    """
     stop = StopRequest() if stop is None else stop
     install_stop_handlers(stop)
     remember_arguments(args)
@@ -175,28 +204,61 @@ def run_node(
         # A malformed params file or --ros-args: rcl names the file and line; say it once.
         print(f'error: cannot start: {str(err).split(", at /")[0]}', file=sys.stderr)
         return 2
-    node: Node | None = None
-    spinner: Executor | None = None
+    nodes: list[Node] = []
+    spinners: list[Executor] = []
+    threads: list[threading.Thread] = []
+    failed: list[BaseException] = []
     try:
         try:
-            spinner = create_executor(executor)
-            node = node_factory()
+            names = [executor] * len(node_factories) if isinstance(executor, str) else executor
+            for factory, name in zip(node_factories, names, strict=True):
+                spinners.append(create_executor(name))
+                nodes.append(factory())
         except ValueError as err:
             # Bad configuration: one clear line naming the parameter, no traceback, and
             # nothing left half-started.
             print(f"error: {err}", file=sys.stderr)
             return 2
-        spinner.add_node(node)
-        spin_until_stopped(spinner, stop)
+        for node, spinner in zip(nodes, spinners):
+            spinner.add_node(node)
+        if len(nodes) == 1:
+            spin_until_stopped(spinners[0], stop)
+        else:
+            threads = [threading.Thread(target=_spin_in_thread, args=(spinner, stop, failed),
+                                        name=f"spin-{node.get_name()}", daemon=True)
+                       for node, spinner in zip(nodes, spinners)]
+            for thread in threads:
+                thread.start()
+            # The main thread only waits (signal handlers run here); a node's callback that
+            # raised ends its thread, which stops the others too.
+            while not stop.is_requested and rclpy.ok() and all(t.is_alive() for t in threads):
+                stop.wait(SPIN_TIMEOUT_S)
+            stop.request()
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        stop.request()
     finally:
         try:
-            if spinner is not None:
+            for thread in threads:
+                thread.join()
+            for spinner in spinners:
                 spinner.shutdown(timeout_sec=SPIN_TIMEOUT_S)
-            if node is not None:
+            for node in reversed(nodes):
                 node.destroy_node()
         except KeyboardInterrupt:
             pass
         rclpy.try_shutdown()
-    return 0
+    return 1 if failed else 0
+
+
+def _spin_in_thread(spinner: Executor, stop: StopRequest, failed: list) -> None:
+    """A composed node's spin: a callback that raises is reported (traceback on stderr) and
+    stops every node, and the process then exits 1, as a lone node's would."""
+    try:
+        spin_until_stopped(spinner, stop)
+    except ExternalShutdownException:
+        pass
+    except BaseException as err:  # noqa: BLE001 - reported, then the whole process stops
+        import traceback
+        traceback.print_exc()
+        failed.append(err)
+        stop.request()

@@ -16,6 +16,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -35,6 +36,8 @@ from epc_ros.tools.sim_graph import SIM_NODES, START_LAST
 __all__ = ["main", "run_scenario", "resolve_scenario"]
 
 STOP_GRACE_S = 5.0
+COMPOSED = "composed"
+"""The process name (and log name) of a composed graph run."""
 LOCKSTEP_WATCHDOG_S = 6.0
 """The plant's watchdog in the simulated graph (a scenario may set its own): longer than Fast
 DDS's reliable repair of a message the transport dropped, which waits for the writer's next
@@ -187,6 +190,23 @@ class GraphProcesses:
             argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             env=self.environment,
             death_signal=signal.SIGTERM if is_recorder else signal.SIGKILL)
+        log.close()
+
+    def start_composed(self, names: Sequence[str]) -> None:
+        """Start ``names`` as nodes of one process (``epc_ros.nodes.composed``), kept under
+        :data:`COMPOSED`: the plant and the recorder first, so that the recorder is destroyed
+        after every node it hears and the plant last."""
+        first = [n for n in (START_LAST, "recorder") if n in names]
+        order = first + [n for n in names if n not in first]
+        log = open(self.run_dir / "logs" / f"{COMPOSED}.log", "ab")
+        # -P: the installed epc_ros, as the other executables import it, never a source tree
+        # that happens to be the working directory (Python >= 3.11).
+        argv = [sys.executable, "-P", "-m", "epc_ros.nodes.composed", *order, "--ros-args",
+                "--params-file", str(self.params_file)]
+        # SIGTERM when this tool dies: the process then closes the bag, as a lone recorder.
+        self.processes[COMPOSED] = popen_tied(
+            argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            env=self.environment, death_signal=signal.SIGTERM)
         log.close()
 
     def wait_for(self, name: str, timeout_s: float) -> int | None:
@@ -370,7 +390,8 @@ def fresh_run(scenario: str | None, out: str | Path | None, *,
 def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
                       plot: bool = True, timeout_s: float | None = None,
                       on_started=None, analyse: bool = True, ros_args=None,
-                      extra_nodes=None, force_lockstep: bool = False) -> dict:
+                      extra_nodes=None, force_lockstep: bool = False,
+                      composed: bool = False) -> dict:
     """Run one scenario; returns the summary (also written to run_dir/summary.json).
 
     It runs in real time when ``realtime`` or the scenario asks for it, unless
@@ -383,6 +404,8 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
     ``extra_nodes``: {process name: executable} started and stopped with the graph (a fault
     injector, a second recorder); each must be a node of that name on the graph
     (``-r __node:=<name>`` in ``ros_args`` renames one).
+    ``composed``: every node in one process (``epc_ros.nodes.composed``), lockstep only, with
+    none of the per-process options above; the same figures as separate processes, faster.
     """
     from epc_ros.core.sim.scenario import load_scenario
     from epc_ros.tools.run_report import summarize_run
@@ -396,6 +419,9 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
         from epc_ros.tools.ros_domain import claim_domain_id
         os.environ["ROS_DOMAIN_ID"] = str(claim_domain_id())
 
+    if composed and (realtime or on_started or ros_args or extra_nodes):
+        raise ValueError("a composed run is lockstep, with no per-process options (fault "
+                         "injection, ros_args, extra nodes)")
     graph = GraphProcesses(run_dir, params_file, graph_environment(run_dir))
     graph.ros_args.update({name: list(args) for name, args in (ros_args or {}).items()})
     graph.executables.update(extra_nodes or {})
@@ -406,25 +432,29 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
         # All at once, as launch/sim.launch.py does (waiting for the others before starting
         # the plant cost seconds per run): the plant (the clock) holds step 0 until every
         # chain topic is connected and the recorder subscribes to every topic.
-        for name in every:
-            graph.start(name)
+        if composed:
+            graph.start_composed(every)
+        else:
+            for name in every:
+                graph.start(name)
+        plant_process = COMPOSED if composed else START_LAST
         # The plant may be done already (a short scenario), so it is judged by its exit code.
         missing = wait_for_graph([n for n in every if n != START_LAST], timeout_s=30.0)
-        dead = [n for n in graph.dead() if n != START_LAST]
+        dead = [n for n in graph.dead() if n != plant_process]
         if missing or dead:
             raise RuntimeError(f"nodes did not come up: {sorted(set(missing) | set(dead))}"
                                f" (see {run_dir / 'logs'})")
         if on_started is not None:
             on_started(graph)
         limit = timeout_s or max(60.0, 20.0 * scenario.duration_s)
-        plant_code = graph.wait_for(START_LAST, limit)
+        plant_code = graph.wait_for(plant_process, limit)
         if plant_code is None:
             raise RuntimeError(f"the plant did not finish within {limit:.0f} s")
     finally:
         started_nodes = set(graph.processes)
-        others = [n for n in graph.processes if n not in ("recorder", START_LAST)]
+        others = [n for n in graph.processes if n not in ("recorder", START_LAST, COMPOSED)]
         codes = graph.stop(others)
-        for name in ("recorder", START_LAST):
+        for name in ("recorder", START_LAST, COMPOSED):
             if name in started_nodes:
                 codes.update(graph.stop([name]))
     wall_s = time.monotonic() - started
@@ -478,12 +508,15 @@ def main(argv: list[str], prog: str = "epc-ros sim") -> int:
     parser.add_argument("--realtime", action="store_true",
                         help="pace to the wall clock with timers instead of lockstep")
     parser.add_argument("--no-plot", action="store_true", help="skip the PNG plot")
+    parser.add_argument("--composed", action="store_true",
+                        help="every node in one process (lockstep only): the same figures, "
+                        "faster")
     options = parser.parse_args(argv)
     scenario_file = resolve_scenario(options.scenario)
     run_dir = options.out or default_run_dir(scenario_file)
     try:
         summary = run_scenario(scenario_file, run_dir.resolve(), realtime=options.realtime,
-                               plot=not options.no_plot)
+                               plot=not options.no_plot, composed=options.composed)
     except (RuntimeError, ValueError) as err:
         print(f"{prog}: {err}", file=sys.stderr)
         return 1

@@ -1,8 +1,8 @@
 """The elastic feel as the graph runs it: two steady points per vehicle on the core curve.
 
-One lockstep `epc-ros sim` run per vehicle (deployed config): a line, two held lateral inputs
-one after the other; the ground-truth deviation over each plateau's last metres must be
-``steady_deviation`` of the deployed surface within 2 % (test/core/test_elastic_feel.py
+One lockstep `epc-ros sim --composed` run per vehicle (deployed config): a line, two held
+lateral inputs one after the other; the ground-truth deviation over each plateau's last metres
+must be ``steady_deviation`` of the deployed surface within 2 % (test/core/test_elastic_feel.py
 checks the same curve in process).
 """
 
@@ -47,7 +47,7 @@ def test_two_steady_points_of_the_graph_lie_on_the_core_curve(vehicle, tmp_path)
     first, second, extras, k_p_name = CASES[vehicle]
     scenario_file = tmp_path / "scenario.yaml"
     scenario_file.write_text(yaml.safe_dump(_scenario(vehicle, first, second, extras)))
-    summary = run_scenario(scenario_file, tmp_path / "run", plot=False)
+    summary = run_scenario(scenario_file, tmp_path / "run", plot=False, composed=True)
     assert summary["plant_exit_code"] == 0, summary
     series = load_run_series(tmp_path / "run" / "bag")
     block = node_block(yaml.safe_load((CONFIG / f"{vehicle}.yaml").read_text()), "controller")

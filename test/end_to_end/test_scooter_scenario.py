@@ -1,4 +1,4 @@
-"""The Scooter scenario as `epc-ros sim` runs it: the whole graph as separate processes."""
+"""The Scooter scenario as `epc-ros sim --composed` runs it: the whole graph in one process."""
 
 import pytest
 
@@ -12,7 +12,7 @@ pytestmark = pytest.mark.timeout(600)
 
 def test_scooter_passes_the_obstacle_and_returns_to_the_path(tmp_path):
     scenario_file = resolve_scenario("scooter_line_obstacle")
-    summary = run_scenario(scenario_file, tmp_path, plot=False)
+    summary = run_scenario(scenario_file, tmp_path, plot=False, composed=True)
     assert summary["plant_exit_code"] == 0, summary
     # The end-of-path stop (and every other) within 1.1 x a_max on the ground truth: was
     # 4.6 m/s^2 with the splay all at once while the person walked on behind.

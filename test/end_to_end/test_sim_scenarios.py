@@ -1,5 +1,7 @@
-"""The whole graph as separate processes, as `epc-ros sim` starts it; outcomes read from bags."""
+"""The whole graph as `epc-ros sim` starts it (separate processes; composed into one process
+where only the outcome matters: the same figures, faster); outcomes read from bags."""
 
+import numpy as np
 import pytest
 
 from epc_ros.core.sim.scenario import load_scenario
@@ -13,9 +15,11 @@ pytestmark = pytest.mark.timeout(600)
 
 @pytest.fixture(scope="module")
 def default_runs(default_scenario_run, tmp_path_factory):
-    """The default scenario (wheelchair, sine path, obstacle, elastic) twice in lockstep."""
-    run_dir = tmp_path_factory.mktemp("default_again")
-    return [default_scenario_run, (run_dir, run_scenario(resolve_scenario("default"), run_dir))]
+    """The default scenario (wheelchair, sine path, obstacle, elastic) twice in lockstep: as
+    separate processes (the session's run) and composed into one process."""
+    run_dir = tmp_path_factory.mktemp("default_composed")
+    return [default_scenario_run,
+            (run_dir, run_scenario(resolve_scenario("default"), run_dir, composed=True))]
 
 
 def test_default_scenario_passes_the_obstacle_and_returns(default_runs):
@@ -30,16 +34,26 @@ def test_default_scenario_passes_the_obstacle_and_returns(default_runs):
     assert (run_dir / "bag" / "metadata.yaml").is_file()
 
 
-def test_the_same_lockstep_scenario_twice_gives_the_same_figures(default_runs):
-    (_, first), (_, second) = default_runs
-    for key, value in first.items():
-        if isinstance(value, float) and not key.startswith("wall_time"):  # wall clock
-            assert second[key] == pytest.approx(value, abs=1e-6), key
+def test_separate_and_composed_runs_give_the_same_figures_and_ticks(default_runs):
+    """Lockstep is deterministic, and composition changes nothing but the speed: every figure
+    of the summary and every recorded controller tick agree to 1e-9."""
+    (first_dir, first), (second_dir, second) = default_runs
+    assert second["plant_exit_code"] == 0 and set(second["exit_codes"]) == {"composed"}
+    figures = [k for k, v in first.items() if isinstance(v, float)
+               and not k.startswith("wall_time")]  # wall clock
+    assert len(figures) >= 10
+    for key in figures:
+        assert second[key] == pytest.approx(first[key], abs=1e-9), key
+    ticks = [state_series_from_bag(d / "bag") for d in (first_dir, second_dir)]
+    for name in ("s", "y", "heading_error", "alpha_translation"):
+        assert len(ticks[0][name]) == len(ticks[1][name]) > 1000, name
+        np.testing.assert_allclose(ticks[1][name], ticks[0][name], rtol=0, atol=1e-9,
+                                   err_msg=name)
 
 
 @pytest.mark.parametrize("name", ["wheelchair_line_guided", "wheelchair_sine_guided"])
 def test_guided_runs_converge(tmp_path, name):
-    summary = run_scenario(resolve_scenario(name), tmp_path, plot=False)
+    summary = run_scenario(resolve_scenario(name), tmp_path, plot=False, composed=True)
     assert summary["plant_exit_code"] == 0, summary
     assert_stops_within_deceleration(summary, load_scenario(resolve_scenario(name)))
     # |y| < 1 cm and |theta| < 1 deg from a stated path length on: 8 m of travel.

@@ -60,7 +60,7 @@ def test_the_learned_path_clears_the_obstacle_with_no_input(default_run, learned
     assert path.spec()["kind"] == "waypoints"
     scenario_file = guided_scenario(learned, tmp_path)
     run_dir = tmp_path / "guided"
-    summary = run_scenario(scenario_file, run_dir, plot=False)
+    summary = run_scenario(scenario_file, run_dir, plot=False, composed=True)
     assert summary["plant_exit_code"] == 0, summary
     assert summary["elastic_ticks"] == 0          # guided all the way: no lateral input
     assert summary["min_footprint_clearance_m"] > 0.0, summary

@@ -26,7 +26,7 @@ def sim_run(tmp_path_factory) -> Path:
 
     directory = tmp_path_factory.mktemp("rerun")
     summary = run_scenario(resolve_scenario("wheelchair_short_elastic"), directory / "run",
-                           plot=False)
+                           plot=False, composed=True)
     assert summary["plant_exit_code"] == 0, summary
     assert summary["elastic_ticks"] > 0, summary
     return directory / "run"

@@ -86,7 +86,9 @@ def _inside(points: np.ndarray, point: np.ndarray) -> bool:
 
 def footprint_clearance(x_m, y_m, yaw_rad, footprint_m: np.ndarray,
                         obstacles: list[Obstacle]) -> float:
-    """Smallest clearance (m) between the moving footprint and any obstacle over a run.
+    """Smallest clearance (m) between the moving footprint and any obstacle over a run:
+    :func:`polygon_circle_clearance` at every pose, for all poses at once (a Python loop over
+    a run's thousands of poses was the slowest part of a report).
 
     Args:
         x_m, y_m, yaw_rad: base-frame poses over time (arrays of equal length).
@@ -94,23 +96,32 @@ def footprint_clearance(x_m, y_m, yaw_rad, footprint_m: np.ndarray,
         obstacles: discs in the path frame.
 
     Returns:
-        The minimum signed clearance; +inf without obstacles.
+        The minimum signed clearance; +inf without obstacles or poses.
     """
-    if not obstacles:
+    x, y, yaw = (np.asarray(v, dtype=float).ravel() for v in (x_m, y_m, yaw_rad))
+    if not obstacles or x.size == 0:
         return math.inf
     footprint = np.asarray(footprint_m, dtype=float)
+    cos, sin = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    # World vertices per pose, (n, k): the footprint rotated by yaw, then moved to (x, y).
+    world_x = x[:, None] + cos * footprint[:, 0] - sin * footprint[:, 1]
+    world_y = y[:, None] + sin * footprint[:, 0] + cos * footprint[:, 1]
+    next_x, next_y = np.roll(world_x, -1, axis=1), np.roll(world_y, -1, axis=1)
+    edge_x, edge_y = next_x - world_x, next_y - world_y
+    length_sq = np.maximum(edge_x**2 + edge_y**2, 1e-18)
     best = math.inf
-    for x, y, yaw in zip(np.asarray(x_m), np.asarray(y_m), np.asarray(yaw_rad)):
-        rotation = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
-        world = footprint @ rotation.T + np.array([x, y])
-        for obstacle in obstacles:
-            # Cheap reject: farther than the footprint's radius plus the obstacle's.
-            reach = float(np.max(np.linalg.norm(footprint, axis=1)))
-            gap = math.hypot(obstacle.x_m - x, obstacle.y_m - y) - reach - obstacle.radius_m
-            if gap > best:
-                continue
-            best = min(best, polygon_circle_clearance(world, (obstacle.x_m, obstacle.y_m),
-                                                      obstacle.radius_m))
+    for obstacle in obstacles:
+        to_x, to_y = obstacle.x_m - world_x, obstacle.y_m - world_y
+        t = np.clip((to_x * edge_x + to_y * edge_y) / length_sq, 0.0, 1.0)
+        distance = np.min(np.hypot(to_x - t * edge_x, to_y - t * edge_y), axis=1)
+        # Crossing number of a ray from the centre towards +x (as _inside).
+        straddles = (world_y > obstacle.y_m) != (next_y > obstacle.y_m)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            crossing = world_x + (obstacle.y_m - world_y) * edge_x / edge_y
+        inside = np.count_nonzero(straddles & (obstacle.x_m < crossing), axis=1) % 2 == 1
+        clearance = np.where(inside, -(distance + obstacle.radius_m),
+                             distance - obstacle.radius_m)
+        best = min(best, float(np.min(clearance)))
     return best
 
 

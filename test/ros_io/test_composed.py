@@ -1,0 +1,110 @@
+"""Nodes composed into one process (epc_ros.nodes.composed, node_main.run_nodes): each node
+keeps its own name and parameters, a bad value in one stops all with exit 2, a stop closes
+the recorder's bag, and a callback that raises ends the process with exit 1.
+
+The composed graph's figures against separate processes: test/end_to_end/test_sim_scenarios.py.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import textwrap
+
+import pytest
+import yaml
+
+pytest.importorskip("rclpy")
+
+from helpers.processes import NodeProcess  # noqa: E402
+
+COMPOSED = [sys.executable, "-m", "epc_ros.nodes.composed"]
+
+
+def _run(argv, timeout_s=120.0) -> subprocess.CompletedProcess:
+    return subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s,
+                          stdin=subprocess.DEVNULL)
+
+
+@pytest.mark.parametrize("names", [[], ["controller", "planner"], ["driver", "driver"]],
+                         ids=["none", "unknown", "twice"])
+def test_unknown_missing_or_repeated_node_names_exit_2(names):
+    result = _run([*COMPOSED, *names, "--ros-args"])
+    assert result.returncode == 2, result
+    assert "error: name each of plant, recorder, controller" in result.stderr
+    if "planner" in names:
+        assert "unknown: planner" in result.stderr
+
+
+def test_a_bad_value_for_one_node_stops_all_naming_it(tmp_path):
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump({
+        "odometry": {"ros__parameters": {}},
+        "controller": {"ros__parameters": {"wheelchair": {"k_p": -1.0}}}}))
+    result = _run([*COMPOSED, "odometry", "controller", "--ros-args", "--params-file",
+                   str(params)])
+    assert result.returncode == 2, result
+    assert "k_p" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_each_node_has_its_parameters_and_a_stop_closes_the_bag(rclpy_context, tmp_path):
+    from rclpy.node import Node
+
+    from helpers.graph import get_parameter_values, parameter_value, wait_for_node
+
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump({
+        "recorder": {"ros__parameters": {"output_dir": str(tmp_path / "bag")}},
+        "driver": {"ros__parameters": {"vehicle": "wheelchair",
+                                       "max_wheel_speed_rad_per_s": 7.5}}}))
+    probe = Node("composed_probe", context=rclpy_context)
+    try:
+        with NodeProcess([*COMPOSED, "recorder", "driver", "--ros-args", "--params-file",
+                          str(params)], sigint_ignored=True,
+                         log_path=tmp_path / "composed.log") as process:
+            for name in ("recorder", "driver"):
+                assert wait_for_node(probe, name, timeout_s=60.0), process.output()
+            (value,) = get_parameter_values(probe, "/driver", ["max_wheel_speed_rad_per_s"])
+            assert parameter_value(value) == 7.5
+            result = process.stop(signal.SIGINT, timeout_s=20.0)
+            assert not result.killed and result.returncode == 0, process.output()
+            assert "Traceback" not in process.output()
+    finally:
+        probe.destroy_node()
+    assert (tmp_path / "bag" / "metadata.yaml").is_file()  # closed, not cut off
+
+
+RAISING = textwrap.dedent("""
+    import sys
+    from rclpy.node import Node
+    from epc_ros.ros_io.node_main import run_nodes
+
+    destroyed = []
+
+    class Quiet(Node):
+        def __init__(self):
+            super().__init__("quiet")
+        def destroy_node(self):
+            destroyed.append(self.get_name())
+            super().destroy_node()
+
+    class Raising(Quiet):
+        def __init__(self):
+            Node.__init__(self, "raising")
+            self.create_timer(0.01, self.boom)
+        def boom(self):
+            raise RuntimeError("a callback failed")
+
+    status = run_nodes([Quiet, Raising], ["composed"])
+    print("destroyed", ",".join(destroyed))
+    sys.exit(status)
+""")
+
+
+def test_a_raising_callback_stops_every_node_and_exits_1():
+    result = _run([sys.executable, "-c", RAISING])
+    assert result.returncode == 1, result
+    assert "RuntimeError: a callback failed" in result.stderr
+    # Destroyed in the reverse order of building: the raising node first, then the other.
+    assert "destroyed raising,quiet" in result.stdout
