@@ -412,6 +412,9 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
 
     scenario = load_scenario(scenario_file)
     realtime = (realtime or scenario.realtime) and not force_lockstep
+    if composed and (realtime or on_started or ros_args or extra_nodes):
+        raise ValueError("a composed run is lockstep, with no per-process options (fault "
+                         "injection, ros_args, extra nodes)")
     params_file = prepare_run(scenario, scenario_file, run_dir, realtime=realtime)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if not os.environ.get("ROS_DOMAIN_ID"):
@@ -419,9 +422,6 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
         from epc_ros.tools.ros_domain import claim_domain_id
         os.environ["ROS_DOMAIN_ID"] = str(claim_domain_id())
 
-    if composed and (realtime or on_started or ros_args or extra_nodes):
-        raise ValueError("a composed run is lockstep, with no per-process options (fault "
-                         "injection, ros_args, extra nodes)")
     graph = GraphProcesses(run_dir, params_file, graph_environment(run_dir))
     graph.ros_args.update({name: list(args) for name, args in (ros_args or {}).items()})
     graph.executables.update(extra_nodes or {})

@@ -3,6 +3,8 @@ environment, the start-up retry."""
 
 import math
 
+import pytest
+
 from epc_ros.core.sim.scenario import PlantOutcome, RunOutcome
 from epc_ros.tools import sim
 
@@ -122,3 +124,28 @@ def test_an_incomplete_graph_is_not_retried(tmp_path, monkeypatch):
     calls = _fake_runs(monkeypatch, [incomplete, FINISHED])
     summary = sim.run_scenario(tmp_path / "s.yaml", tmp_path / "run")
     assert summary["start_retries"] == 0 and len(calls) == 1
+
+
+def test_a_composed_run_takes_no_per_process_option(tmp_path):
+    """Fault injection, remaps and extra nodes act on one node's process: a composed run
+    refuses them before anything starts, and realtime (each node on its own timers)."""
+    scenario = sim.resolve_scenario("wheelchair_short_elastic")
+    for options in ({"realtime": True}, {"ros_args": {"controller": ["-r", "a:=b"]}},
+                    {"extra_nodes": {"fault_injector": "fault_injector"}},
+                    {"on_started": lambda graph: None}):
+        run_dir = tmp_path / str(len(list(tmp_path.iterdir())))
+        with pytest.raises(ValueError, match="a composed run is lockstep"):
+            sim.run_scenario_once(scenario, run_dir, composed=True, **options)
+        assert not run_dir.exists()  # refused before anything is written or started
+
+
+def test_start_composed_puts_the_plant_and_the_recorder_first(tmp_path, monkeypatch):
+    started = []
+    monkeypatch.setattr(sim, "popen_tied", lambda argv, **kwargs: started.append(argv))
+    graph = sim.GraphProcesses(tmp_path, tmp_path / "params.yaml")
+    graph.start_composed(list(sim.SIM_NODES))
+    (argv,) = started
+    names = argv[argv.index("epc_ros.nodes.composed") + 1:argv.index("--ros-args")]
+    assert names[:2] == ["plant", "recorder"] and sorted(names) == sorted(sim.SIM_NODES)
+    assert argv[1] == "-P"  # never a source tree in the working directory
+    assert argv[-2:] == ["--params-file", str(tmp_path / "params.yaml")]
