@@ -1003,6 +1003,9 @@ def build_parser(prog: str) -> argparse.ArgumentParser:
                         help="regex with a 'direction' group matched against trial names")
     parser.add_argument("--grid-step-s", type=float, default=0.05,
                         help="time grid of the across-trial deviation (default 0.05 s)")
+    parser.add_argument("--no-figures", dest="figures", action="store_false",
+                        help="tables, report.json and the page only: no PNG figures (the "
+                        "figures take most of a report's time)")
     return parser
 
 
@@ -1040,7 +1043,9 @@ def _within_only(analyses: dict, tests: str) -> dict:
 
 def _write_subject_figures(trials: list[TrialData], rows: list[dict], analyses: dict,
                            options, out: Path) -> list[Path]:
-    plots = []
+    plots: list[Path] = []
+    if not options.figures:
+        return plots
     if len(trials) == 1 and trials[0].scenario.path is not None and len(
             trials[0].series["x_m"]):
         plot_run(trials[0].series, trials[0].scenario, out / "run.png")
@@ -1162,10 +1167,11 @@ def report_subjects(trials_by_subject: dict[str, list[TrialData]], skipped: list
         "notes": []}
     across["notes"] = skipped + _row_notes(all_rows) + across["notes"]
     sweep = across.get("cutoff_sweep") or []
-    sweep_plot = plot_cutoff_sweep(sweep, options.out)
-    plots += [sweep_plot] if sweep_plot else []
-    bars = plot_across_subjects(across, options.out)
-    plots += [bars] if bars else []
+    if options.figures:
+        sweep_plot = plot_cutoff_sweep(sweep, options.out)
+        plots += [sweep_plot] if sweep_plot else []
+        bars = plot_across_subjects(across, options.out)
+        plots += [bars] if bars else []
     columns = ["subject"] + [c for c in COLUMNS if any(row.get(c) not in (None, "")
                                                       for row in all_rows)]
     with open(options.out / "trials.csv", "w", newline="") as stream:
@@ -1319,7 +1325,7 @@ def _main_one_subject(trials: list[TrialData], skipped: list[str], tests: str, o
     with open(options.out / "trials.md", "a") as stream:
         stream.write("\n".join(_note_lines(notes)) + ("\n" if notes else ""))
     plots = _write_subject_figures(trials, rows, analyses, options, options.out)
-    sweep_plot = plot_cutoff_sweep(sweep, options.out)
+    sweep_plot = plot_cutoff_sweep(sweep, options.out) if options.figures else None
     plots += [sweep_plot] if sweep_plot else []
     # The page: trials.md's tables (the JSON's numbers) with the figures.
     (options.out / PAGE_NAME).write_text(

@@ -143,8 +143,13 @@ def test_two_subjects_from_bags_give_the_across_subject_report(tmp_path, capsys)
         assert (tmp_path / "out" / subject / "high_frequency.png").stat().st_size > 10_000
     markdown = (tmp_path / "out" / "trials.md").read_text()
     assert "2 subjects, 20 trials" in markdown and "## Left out" in markdown
-    within = report(root, tmp_path / "within", "--tests", "both")
+    # The same tests within each subject too; --no-figures: the numbers alone (the figures
+    # were half of this test's time).
+    within = report(root, tmp_path / "within", "--tests", "both", "--no-figures")
     assert within["subjects"]["S1"]["first_vs_last"]["scope"].startswith("within")
+    assert within["across_subjects"] == result["across_subjects"]   # as without it
+    assert not list((tmp_path / "within").rglob("*.png"))
+    assert "2 subjects, 20 trials" in (tmp_path / "within" / "trials.md").read_text()
 
 
 def test_the_cutoff_sweep_figure_for_one_subject(tmp_path):
