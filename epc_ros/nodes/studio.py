@@ -299,7 +299,10 @@ class StudioNode(Node):
         self._locked = locked
         self._lock_publisher.publish(Bool(data=locked))
 
-    def _publish_input(self, sample: JoyInput | WrenchInput) -> None:
+    def _publish_input(self, sample: JoyInput | WrenchInput, *, released: bool = False) -> None:
+        """Publish one device sample: a browser control message's (counted ``published``) or,
+        ``released``, the studio's own neutral one on release, close or silence
+        (``published_neutral``), so the counts say one sample per accepted message."""
         # Strictly increasing stamps, as a device driver's: the sim clock moves in plant steps
         # (20 ms), the page sends faster, and an input refuses a repeated stamp as out of order.
         now_ns = max(self.get_clock().now().nanoseconds, self._last_stamp_ns + STAMP_STEP_NS)
@@ -317,8 +320,7 @@ class StudioNode(Node):
             joy = Joy(axes=[sample.lateral, sample.forward], buttons=[int(sample.enabled)])
             joy.header.stamp = stamp
             self._hand_publisher.publish(joy)
-        self._counts["published_neutral" if sample in (NEUTRAL_JOY, NEUTRAL_WRENCH)
-                     else "published"] += 1
+        self._counts["published_neutral" if released else "published"] += 1
 
     # --- the page's state --------------------------------------------------------------------
     def _scene(self) -> dict[str, Any]:
@@ -370,8 +372,8 @@ class StudioNode(Node):
         return Health(Level.WARN if refused else Level.OK, f"serving {self.url}", {
             "vehicle": self._vehicle.value, "pages": len(self._sockets),
             **{key: counts.get(key, 0) for key in (
-                "published", "published_neutral", "oversized", "malformed", "too_frequent",
-                "refused_sockets", "viewer_controls")}})
+                "received", "published", "published_neutral", "silences", "oversized",
+                "malformed", "too_frequent", "refused_sockets", "viewer_controls")}})
 
     # --- the web server (its own thread and asyncio loop) --------------------------------------
     def _serve(self) -> None:
@@ -440,6 +442,8 @@ class StudioNode(Node):
         await self._refresh_settings(socket)
         try:
             async for message in socket:
+                if message.type in (WSMsgType.TEXT, WSMsgType.BINARY):
+                    self._counts["received"] += 1
                 if message.type is WSMsgType.TEXT:
                     await self._on_text(socket, role, limiter, message.data)
                 elif message.type is WSMsgType.BINARY:
@@ -506,14 +510,14 @@ class StudioNode(Node):
     def _release(self) -> None:
         neutral = self._watchdog.on_release()
         if neutral is not None:
-            self._publish_input(neutral)
+            self._publish_input(neutral, released=True)
 
     async def _tick(self) -> None:
         while True:
             neutral = self._watchdog.on_tick(time.monotonic_ns())
             if neutral is not None:
                 self._counts["silences"] += 1
-                self._publish_input(neutral)
+                self._publish_input(neutral, released=True)
             await asyncio.sleep(TICK_S)
 
     async def _send_state(self) -> None:

@@ -249,14 +249,17 @@ def test_abort_holds_the_vehicle_and_reset_puts_it_at_the_given_pose(wheelchair_
     "found in the window after the tab closed"))
 def test_closing_the_page_commands_zero_within_the_bound(wheelchair_studio, driver):
     run, watch = wheelchair_studio, wheelchair_studio.watch
-    open_page(driver, run.url)
-    _reset_and_start(run, driver)
-    _drive(run, driver, 0, -85, lambda: _speed(watch.latest("sim/ground_truth")) > 0.4,
-           what="moving")
+    # The tab the session goes on in, opened before driving: opening it later takes the
+    # focus from the page, whose blur releases the stick (so the close found nothing held).
     page = driver.current_window_handle
     driver.switch_to.new_window("tab")
     spare = driver.current_window_handle
     driver.switch_to.window(page)
+    open_page(driver, run.url)
+    _reset_and_start(run, driver)
+    _drive(run, driver, 0, -85, lambda: _speed(watch.latest("sim/ground_truth")) > 0.4,
+           what="moving")
+    assert driver.execute_script("return window.studio.held") == "stick"
     speed = _speed(watch.latest("sim/ground_truth"))
     closed = watch.now_ns()
     driver.close()  # the page (and its socket) gone while the stick is held
@@ -268,12 +271,14 @@ def test_closing_the_page_commands_zero_within_the_bound(wheelchair_studio, driv
     intent_timeout = watch.parameter("controller", "intent_timeout_s")
     deceleration = watch.parameter("controller", "max_deceleration_mps2")
     bound_s = intent_timeout + speed / deceleration + 0.1
-    assert (zero_at - closed) / 1e9 <= bound_s
+    assert (zero_at - closed) / 1e9 <= bound_s, (
+        f"zero commanded {(zero_at - closed) / 1e9:.3f} s (sim) after the close, bound "
+        f"{bound_s:.3f} s (at {speed:.3f} m/s)")
     # One centred, disabled joy after the close, then nothing (the graph's timeout acts).
     watch.wait_sim(1.0)
     after = [m for _, m in watch.since("joy", closed)]
     neutral = [i for i, m in enumerate(after) if _joy_tuple(m) == ((0.0, 0.0), (0,))]
-    assert len(neutral) == 1 and neutral[0] == len(after) - 1
+    assert len(neutral) == 1 and neutral[0] == len(after) - 1, [_joy_tuple(m) for m in after]
 
 
 def _other_origin_server():
@@ -320,13 +325,17 @@ def test_a_cross_origin_socket_and_a_wrong_token_are_refused(wheelchair_studio, 
     assert counts["refused_sockets"] >= 2
 
 
-def _page_counts(driver, condition) -> dict:
-    for _ in range(500):
+def _page_counts(driver, condition, *, held: bool | None = None) -> dict:
+    """The studio's counts as the page last got them, once ``condition(counts)`` holds (and,
+    ``held`` given, the studio's input is held or released)."""
+    live = None
+    for _ in range(1000):
         live = driver.execute_script("return window.studio.live")
-        if live and condition(live["counts"]):
+        if live and condition(live["counts"]) and (held is None or live["held"] == held):
             return live["counts"]
         threading.Event().wait(0.02)
-    pytest.fail("the page's counts never met the condition")
+    pytest.fail(f"the page's counts never met the condition: {live and live['counts']}, "
+                f"held {live and live['held']}")
 
 
 FLOOD = """
@@ -339,11 +348,9 @@ for (let i = 0; i < 2000; i += 1) {
 }
 socket.send(JSON.stringify({type: "release"}));
 """
+FLOOD_MESSAGES = 2004
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "issue 19, open: failed on the first idle CI run of the studio: the page's refusal "
-    "counters never reached the expected values"))
 def test_oversized_malformed_and_flooding_messages_are_refused_and_counted(
         wheelchair_studio, driver):
     run, watch = wheelchair_studio, wheelchair_studio.watch
@@ -351,19 +358,33 @@ def test_oversized_malformed_and_flooding_messages_are_refused_and_counted(
     before = _page_counts(driver, lambda c: True)
     since = watch.now_ns()
     driver.execute_script(FLOOD)
-    counts = _page_counts(driver, lambda c: c.get("too_frequent", 0) > before.get(
-        "too_frequent", 0) and c.get("published", 0) + c.get("published_neutral", 0) > 0)
-    assert counts.get("oversized", 0) - before.get("oversized", 0) == 1
-    assert counts.get("malformed", 0) - before.get("malformed", 0) == 2
-    refused = counts["too_frequent"] - before.get("too_frequent", 0)
-    accepted = 2000 + 1 - refused  # (the out-of-range joy was malformed, not rate-counted)
+    # Judged once the studio has read the whole flood (its own count of messages received)
+    # and the input is released again (the release, or the silence after a refused one):
+    # counts read earlier are those of a flood still being read.
+    delta = lambda c, key: c.get(key, 0) - before.get(key, 0)  # noqa: E731
+    counts = _page_counts(driver, lambda c: delta(c, "received") >= FLOOD_MESSAGES,
+                          held=False)
+    assert delta(counts, "received") == FLOOD_MESSAGES
+    assert delta(counts, "oversized") == 1  # refused by size before the rate is counted
+    # The bucket of this fresh socket is full: the two malformed ones pass the rate.
+    assert delta(counts, "malformed") == 2
+    refused = delta(counts, "too_frequent")
     assert 0 < refused < 2000
-    # One joy per accepted message, never a repeat; the release adds its neutral once.
-    published = lambda c: c.get("published", 0) + c.get("published_neutral", 0)  # noqa: E731
-    counts = _page_counts(driver, lambda c: published(c) - published(before) >= accepted)
-    watch.wait_for(lambda: len(watch.since("joy", since)) >= published(counts) - published(
-        before), what="every published joy")
-    assert published(counts) - published(before) == accepted
+    # Every rate-checked control message (2000 joys and the release) was refused or, a joy,
+    # published exactly once; only whether the flood's last message, the release, was
+    # refused is the machine's.
+    assert delta(counts, "published") + refused in (2000, 2001), counts
+    # The studio's own neutral joys: the release's or the silence's (an earlier one too if
+    # the flood was read with a pause of 0.1 s), never more than the silences and one.
+    neutral = delta(counts, "published_neutral")
+    assert 1 <= neutral <= delta(counts, "silences") + 1
+    # On the graph: each published joy once (no repeat), the neutral one last.
+    published = delta(counts, "published") + neutral
+    watch.wait_for(lambda: len(watch.since("joy", since)) >= published,
+                   what="every published joy")
+    joys = watch.since("joy", since)
+    assert len(joys) == published
+    assert _joy_tuple(joys[-1][1]) == ((0.0, 0.0), (0,))
 
 
 PAD = """
