@@ -113,11 +113,27 @@ function showNumbers(live) {
 }
 
 // --- settings -----------------------------------------------------------------------------
+function showFieldValue(setting, field) {
+  if (setting.type === "bool") field.checked = Boolean(setting.value);
+  else field.value = String(setting.value);
+}
+
 function showSettings() {
   const form = $("settings");
   const focused = document.activeElement && document.activeElement.dataset
     ? document.activeElement.dataset.name : null;
-  if (focused) return;  // never rewrite a field being edited
+  // The same settings as shown: their values updated in place (fields and buttons stay the
+  // same elements, so a person, or a test, holding one is not left with a stale one), never
+  // the field being edited.
+  const fields = studio.settings.map((setting) => document.getElementById(`setting-${setting.name}`));
+  if (fields.length && fields.every((field) => field && form.contains(field))
+      && form.querySelectorAll("[data-name]").length === fields.length) {
+    studio.settings.forEach((setting, i) => {
+      if (setting.name !== focused) showFieldValue(setting, fields[i]);
+    });
+    return;
+  }
+  if (focused) return;  // never rebuild under a field being edited
   form.textContent = "";
   for (const setting of studio.settings) {
     const label = document.createElement("label");
@@ -132,24 +148,22 @@ function showSettings() {
         option.textContent = `${value}: ${name}`;
         field.appendChild(option);
       }
-      field.value = String(setting.value);
     } else if (setting.type === "bool") {
       field = document.createElement("input");
       field.type = "checkbox";
-      field.checked = Boolean(setting.value);
     } else {
       field = document.createElement("input");
       field.type = setting.type === "str" ? "text" : "number";
       field.step = "any";
-      field.value = String(setting.value);
     }
+    showFieldValue(setting, field);
     field.id = `setting-${setting.name}`;
     field.dataset.name = setting.name;
     const button = document.createElement("button");
     button.type = "button";
     button.textContent = "Set";
     button.id = `set-${setting.name}`;
-    button.onclick = () => setSetting(setting, field);
+    button.onclick = () => setSetting(studio.settings.find((s) => s.name === setting.name) || setting, field);
     form.append(label, field, button);
   }
 }

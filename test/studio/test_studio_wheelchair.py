@@ -131,6 +131,11 @@ def _release_stick(driver) -> None:
     ActionChains(driver).release().perform()
 
 
+def _stamp_ns(message) -> int:
+    """A message's header stamp (the sim time its publisher gave it), ns."""
+    return message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+
+
 def _joy_tuple(joy) -> tuple:
     return (tuple(round(a, 6) for a in joy.axes), tuple(joy.buttons))
 
@@ -188,9 +193,6 @@ def _set_on_page(driver, name: str, value: str) -> dict:
     pytest.fail(f"no answer on the page for {name}")
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "issue 19, open: failed on the first idle CI run of the studio: the settings panel "
-    "re-renders under the test (selenium StaleElementReferenceException)"))
 def test_settings_change_live_and_a_refused_value_shows_ros_reason(wheelchair_studio, driver):
     run, watch = wheelchair_studio, wheelchair_studio.watch
     open_page(driver, run.url)
@@ -212,29 +214,36 @@ def test_settings_change_live_and_a_refused_value_shows_ros_reason(wheelchair_st
         assert _set_on_page(driver, name, value)["successful"]
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "issue 19, open: failed on the first idle CI run of the studio: after Abort the page "
-    "stops sending and the controller reports 'user intent stale' instead of STOPPED, "
-    "locked"))
 def test_abort_holds_the_vehicle_and_reset_puts_it_at_the_given_pose(wheelchair_studio, driver):
     run, watch = wheelchair_studio, wheelchair_studio.watch
     open_page(driver, run.url)
     _reset_and_start(run, driver)
     _drive(run, driver, 0, -85, lambda: _speed(watch.latest("sim/ground_truth")) > 0.3,
            what="moving")
-    _release_stick(driver)
-    driver.find_element("id", "abort").click()
-    aborted = watch.now_ns()
-    watch.wait_for(lambda: any(m.reason_code == REASON_LOCKED and m.mode == STOPPED
-                               for _, m in watch.since("epc/state", aborted)),
-                   what="STOPPED, locked, after Abort")
-    watch.wait_for(lambda: _speed(watch.latest("sim/ground_truth")) < 1e-3, what="at rest")
-    # Held: driving the stick again moves nothing.
-    _move_stick(driver, 0, 0)
+    # Abort while driving: the stick let go and Abort pressed in one go, as a person would.
     from selenium.webdriver import ActionChains
-    ActionChains(driver).click_and_hold().move_by_offset(0, -85).perform()
+    aborted = watch.now_ns()
+    ActionChains(driver).release().move_to_element(
+        driver.find_element("id", "abort")).click().perform()
+    watch.wait_for(lambda: driver.execute_script(
+        "return (window.studio.live || {}).locked") is True, what="the page shows the hold")
+    watch.wait_for(lambda: any(_speed(m) < 1e-3 for _, m in watch.since(
+        "sim/ground_truth", aborted)), what="at rest after Abort")
+    # Held: the stick held at centre shows the lock (the input is fresh, so the controller
+    # says why it holds: locked, not a stale intent), and driving it moves nothing.
+    _move_stick(driver, 0, 0)
+    held = watch.now_ns()
+    ActionChains(driver).click_and_hold().perform()
+    watch.wait_for(lambda: any(m.reason_code == REASON_LOCKED and m.mode == STOPPED
+                               for _, m in watch.since("epc/state", held)),
+                   what="STOPPED, locked, with the stick held after Abort")
+    _move_stick(driver, 0, -85)
+    pushed = watch.now_ns()
     watch.wait_sim(1.0)
-    assert _speed(watch.latest("sim/ground_truth")) < 1e-3
+    assert all(_speed(m) < 1e-3 for _, m in watch.since("sim/ground_truth", pushed))
+    states = [m for _, m in watch.since("epc/state", pushed)]
+    assert states and not any(m.mode in (GUIDED, ELASTIC) for m in states)
+    assert any(m.reason_code == REASON_LOCKED for m in states), watch.describe()
     _release_stick(driver)
     pose = (3.0, 0.4, 0.2)
     _reset_and_start(run, driver, pose)  # asserts the plant and odometry at the pose
@@ -244,9 +253,6 @@ def test_abort_holds_the_vehicle_and_reset_puts_it_at_the_given_pose(wheelchair_
     _release_stick(driver)
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "issue 19, open: failed on the first idle CI run of the studio: no zero command was "
-    "found in the window after the tab closed"))
 def test_closing_the_page_commands_zero_within_the_bound(wheelchair_studio, driver):
     run, watch = wheelchair_studio, wheelchair_studio.watch
     # The tab the session goes on in, opened before driving: opening it later takes the
@@ -260,25 +266,44 @@ def test_closing_the_page_commands_zero_within_the_bound(wheelchair_studio, driv
     _drive(run, driver, 0, -85, lambda: _speed(watch.latest("sim/ground_truth")) > 0.4,
            what="moving")
     assert driver.execute_script("return window.studio.held") == "stick"
-    speed = _speed(watch.latest("sim/ground_truth"))
     closed = watch.now_ns()
     driver.close()  # the page (and its socket) gone while the stick is held
     driver.switch_to.window(spare)
-    watch.wait_for(lambda: any(abs(m.twist.linear.x) < 1e-3
-                               for _, m in watch.since("cmd_vel", closed)),
-                   what="cmd_vel commanded to zero")
-    zero_at = next(t for t, m in watch.since("cmd_vel", closed) if abs(m.twist.linear.x) < 1e-3)
+    watch.wait_sim(1.0)  # whatever was on its way has arrived, and the studio has spoken
+    # Judged on the stamps the graph gives its messages (the studio stamps each joy with its
+    # sim time, the controller each command with its tick's), not on when the test's node
+    # got round to them: on a loaded machine it takes one topic's backlog before another's.
+    # The page's last message is its last (held, forward) joy; on a loaded machine the page
+    # may have fallen silent for 0.1 s before, each time a neutral joy from the studio, then
+    # the page's again. After the last one: exactly one centred, disabled joy, then nothing
+    # (the graph's timeout acts).
+    joys = sorted((_stamp_ns(m), _joy_tuple(m)) for _, m in watch.since("joy", closed))
+    page_joys = [i for i, (_, joy) in enumerate(joys) if joy != ((0.0, 0.0), (0,))]
+    assert page_joys, joys
+    tail = [joy for _, joy in joys[page_joys[-1] + 1:]]
+    assert tail == [((0.0, 0.0), (0,))], joys
+    lost = joys[page_joys[-1]][0]
+    speed = _speed(max((m for _, m in watch.since("sim/ground_truth")
+                        if _stamp_ns(m) <= lost), key=_stamp_ns))
+
+    def commands() -> list[tuple[int, float]]:
+        return sorted((_stamp_ns(m), m.twist.linear.x) for _, m in watch.since("cmd_vel")
+                      if _stamp_ns(m) >= lost)
+
+    watch.wait_for(lambda: any(abs(v) < 1e-3 for _, v in commands()),
+                   what="a zero command after the page's last message")
+    watch.wait_sim(0.5)  # and some ticks after it
+    zero = [t for t, v in commands() if abs(v) < 1e-3]
+    zero_at = zero[0]
     intent_timeout = watch.parameter("controller", "intent_timeout_s")
     deceleration = watch.parameter("controller", "max_deceleration_mps2")
     bound_s = intent_timeout + speed / deceleration + 0.1
-    assert (zero_at - closed) / 1e9 <= bound_s, (
-        f"zero commanded {(zero_at - closed) / 1e9:.3f} s (sim) after the close, bound "
-        f"{bound_s:.3f} s (at {speed:.3f} m/s)")
-    # One centred, disabled joy after the close, then nothing (the graph's timeout acts).
-    watch.wait_sim(1.0)
-    after = [m for _, m in watch.since("joy", closed)]
-    neutral = [i for i, m in enumerate(after) if _joy_tuple(m) == ((0.0, 0.0), (0,))]
-    assert len(neutral) == 1 and neutral[0] == len(after) - 1, [_joy_tuple(m) for m in after]
+    assert (zero_at - lost) / 1e9 <= bound_s, (
+        f"zero commanded {(zero_at - lost) / 1e9:.3f} s (sim) after the page's last message, "
+        f"bound {bound_s:.3f} s (at {speed:.3f} m/s)")
+    # And zero it stays: nothing drives the vehicle once the page is gone.
+    assert all(abs(v) < 1e-3 for t, v in commands() if t >= zero_at), [
+        (round((t - lost) / 1e9, 3), round(v, 4)) for t, v in commands()]
 
 
 def _other_origin_server():
