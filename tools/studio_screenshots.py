@@ -33,7 +33,9 @@ def main(argv: list[str] | None = None) -> int:
         chrome.binary_location = "/usr/bin/chromium"
         for argument in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage",
                          "--window-size=1240,640", "--hide-scrollbars",
-                         "--disable-background-timer-throttling"):
+                         "--disable-background-timer-throttling",
+                         "--disable-renderer-backgrounding",
+                         "--disable-backgrounding-occluded-windows"):
             chrome.add_argument(argument)
         driver = None
         try:
@@ -43,12 +45,7 @@ def main(argv: list[str] | None = None) -> int:
             _wait(lambda: driver.execute_script("return window.studio.role") == "driver", 20)
             driver.find_element("id", "start").click()
             stick = driver.find_element("id", "stick")
-            ActionChains(driver).move_to_element(stick).click_and_hold().perform()
-            _wait(lambda: driver.execute_script(
-                "return (window.studio.live || {}).mode") == "GUIDED", 20)
-            ActionChains(driver).move_to_element_with_offset(stick, -55, -70).perform()
-            _wait(lambda: (driver.execute_script(
-                "return (window.studio.live || {}).distance_m") or 0) > 2.5, 60)
+            _drive_left(driver, stick, ActionChains)
             options.out.parent.mkdir(parents=True, exist_ok=True)
             driver.save_screenshot(str(options.out))
             ActionChains(driver).release().perform()
@@ -60,11 +57,44 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _wait(condition, timeout_s: float) -> None:
+def _live(driver, key: str):
+    return driver.execute_script(f"return (window.studio.live || {{}}).{key}")
+
+
+def _drive_left(driver, stick, action_chains, *, travel_m: float = 2.5,
+                timeout_s: float = 120.0) -> None:
+    """Hold the stick forward and left until the page shows ``travel_m`` travelled. When the
+    start-up interlock wants a neutral stick again (the page fell silent on a loaded machine
+    for longer than the input timeout), back to centre until GUIDED, then out again, as a
+    person would."""
+    deadline = time.monotonic() + timeout_s
+    action_chains(driver).move_to_element(stick).click_and_hold().perform()
+    while True:
+        _wait(lambda: _live(driver, "mode") == "GUIDED", deadline - time.monotonic(),
+              "GUIDED with the stick held at centre")
+        action_chains(driver).move_to_element_with_offset(stick, -55, -70).perform()
+        blocked_since = None
+        while (_live(driver, "distance_m") or 0) <= travel_m:
+            if time.monotonic() > deadline:
+                raise SystemExit(f"make screenshots: the page did not show {travel_m} m "
+                                 f"travelled within {timeout_s:g} s")
+            if _live(driver, "mode") in ("STOPPED", "FAULT"):
+                blocked_since = blocked_since or time.monotonic()
+            else:
+                blocked_since = None
+            if blocked_since is not None and time.monotonic() - blocked_since > 0.5:
+                break
+            time.sleep(0.05)
+        else:
+            return
+        action_chains(driver).move_to_element(stick).perform()
+
+
+def _wait(condition, timeout_s: float, what: str = "the page") -> None:
     deadline = time.monotonic() + timeout_s
     while not condition():
         if time.monotonic() > deadline:
-            raise SystemExit("make screenshots: the studio page did not get there in time")
+            raise SystemExit(f"make screenshots: timed out waiting for {what}")
         time.sleep(0.05)
 
 

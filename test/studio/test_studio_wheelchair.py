@@ -369,7 +369,7 @@ socket.send("x".repeat(5000));
 socket.send("{not json");
 socket.send(JSON.stringify({type: "joy", lateral: 2.0, forward: 0, enabled: true}));
 for (let i = 0; i < 2000; i += 1) {
-  socket.send(JSON.stringify({type: "joy", lateral: 0, forward: 0, enabled: false}));
+  socket.send(JSON.stringify({type: "joy", lateral: 0, forward: 0, enabled: true}));
 }
 socket.send(JSON.stringify({type: "release"}));
 """
@@ -403,13 +403,18 @@ def test_oversized_malformed_and_flooding_messages_are_refused_and_counted(
     # the flood was read with a pause of 0.1 s), never more than the silences and one.
     neutral = delta(counts, "published_neutral")
     assert 1 <= neutral <= delta(counts, "silences") + 1
-    # On the graph: each published joy once (no repeat), the neutral one last.
+    # On the graph: never more joys than the studio published (no repeat), the studio's
+    # neutral one last (by the stamps the studio gives them). A burst of a thousand joys may
+    # lose some on the way to the test's node on a loaded machine (keep-last queues): the
+    # exact count is the studio's own, above.
     published = delta(counts, "published") + neutral
-    watch.wait_for(lambda: len(watch.since("joy", since)) >= published,
-                   what="every published joy")
-    joys = watch.since("joy", since)
-    assert len(joys) == published
-    assert _joy_tuple(joys[-1][1]) == ((0.0, 0.0), (0,))
+
+    def last_joy() -> tuple:
+        joys = [m for _, m in watch.since("joy", since)]
+        return _joy_tuple(max(joys, key=_stamp_ns)) if joys else ()
+
+    watch.wait_for(lambda: last_joy() == ((0.0, 0.0), (0,)), what="the studio's neutral joy last")
+    assert len(watch.since("joy", since)) <= published
 
 
 PAD = """
