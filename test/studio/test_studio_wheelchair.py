@@ -8,6 +8,7 @@ cmd_vel, with the sim time each arrived at; never on wall-clock sleeps.
 
 from __future__ import annotations
 
+import collections
 import http.server
 import math
 import threading
@@ -86,10 +87,26 @@ def _drive(run, driver, dx_px: int, dy_px: int, condition, *, what: str) -> None
     """Hold the on-screen stick deflected by (dx, dy) px until ``condition()``."""
     _hold_stick(run, driver)
     _drive_with(run, lambda: _move_stick(driver, dx_px, dy_px),
-                lambda: _move_stick(driver, 0, 0), condition, what=what)
+                lambda: _move_stick(driver, 0, 0), condition, what=what, driver=driver)
 
 
-def _drive_with(run, deflect, centre, condition, *, what: str, timeout_s: float = 40.0):
+PAGE_STATE = """const s = window.studio;
+const box = document.getElementById("stick").getBoundingClientRect();
+return {held: s.held, stick: s.stick, sent: s.sent, refused: s.refused.length,
+        box: [box.left, box.top], scroll: [window.scrollX, window.scrollY],
+        focus: document.hasFocus()};"""
+
+
+def _page_and_joys(run, driver) -> str:
+    """What the page and the joy topic say, for a failure message."""
+    page = driver.execute_script(PAGE_STATE) if driver is not None else None
+    joys = run.watch.since("joy", run.watch.now_ns() - 3_000_000_000)
+    recent = collections.Counter(_joy_tuple(m) for _, m in joys)
+    return f"page {page}; joys of the last 3 s (sim) {dict(recent)}"
+
+
+def _drive_with(run, deflect, centre, condition, *, what: str, timeout_s: float = 40.0,
+                driver=None):
     """Deflect the held control until ``condition()``, as a person would: when the interlock
     wants neutral again (the page fell silent for 0.1 s on a loaded machine, so the studio
     released the input), back to centre until GUIDED, then out again."""
@@ -108,7 +125,7 @@ def _drive_with(run, deflect, centre, condition, *, what: str, timeout_s: float 
                 blocked_since = None
             if time.monotonic() > deadline:
                 pytest.fail(f"timed out after {timeout_s:g} s waiting for {what}; "
-                            f"{watch.describe()}")
+                            f"{watch.describe()}; {_page_and_joys(run, driver)}")
             if blocked_since is not None and time.monotonic() - blocked_since > 0.3:
                 break
             time.sleep(0.02)
@@ -457,7 +474,7 @@ def test_a_stubbed_gamepad_drives_as_the_on_screen_stick(wheelchair_studio, driv
     _drive_with(run, lambda: driver.execute_script("window.__pad.axes[1] = -1.0;"),  # up
                 lambda: driver.execute_script("window.__pad.axes[1] = 0.0;"),
                 lambda: _pose(watch.latest("sim/ground_truth"))[0] > 0.3,
-                what="moving on the pad")
+                what="moving on the pad", driver=driver)
     driver.execute_script("window.__pad.buttons[0] = {pressed: false, value: 0};")
     watch.wait_for(lambda: _joy_tuple(watch.since("joy", since)[-1][1]) == ((0.0, 0.0), (0,)),
                    what="the released pad's neutral joy")
