@@ -8,6 +8,7 @@ cmd_vel, with the sim time each arrived at; never on wall-clock sleeps.
 
 from __future__ import annotations
 
+import collections
 import http.server
 import math
 import threading
@@ -86,10 +87,26 @@ def _drive(run, driver, dx_px: int, dy_px: int, condition, *, what: str) -> None
     """Hold the on-screen stick deflected by (dx, dy) px until ``condition()``."""
     _hold_stick(run, driver)
     _drive_with(run, lambda: _move_stick(driver, dx_px, dy_px),
-                lambda: _move_stick(driver, 0, 0), condition, what=what)
+                lambda: _move_stick(driver, 0, 0), condition, what=what, driver=driver)
 
 
-def _drive_with(run, deflect, centre, condition, *, what: str, timeout_s: float = 40.0):
+PAGE_STATE = """const s = window.studio;
+const box = document.getElementById("stick").getBoundingClientRect();
+return {held: s.held, stick: s.stick, sent: s.sent, refused: s.refused.length,
+        box: [box.left, box.top], scroll: [window.scrollX, window.scrollY],
+        focus: document.hasFocus()};"""
+
+
+def _page_and_joys(run, driver) -> str:
+    """What the page and the joy topic say, for a failure message."""
+    page = driver.execute_script(PAGE_STATE) if driver is not None else None
+    joys = run.watch.since("joy", run.watch.now_ns() - 3_000_000_000)
+    recent = collections.Counter(_joy_tuple(m) for _, m in joys)
+    return f"page {page}; joys of the last 3 s (sim) {dict(recent)}"
+
+
+def _drive_with(run, deflect, centre, condition, *, what: str, timeout_s: float = 40.0,
+                driver=None):
     """Deflect the held control until ``condition()``, as a person would: when the interlock
     wants neutral again (the page fell silent for 0.1 s on a loaded machine, so the studio
     released the input), back to centre until GUIDED, then out again."""
@@ -108,7 +125,7 @@ def _drive_with(run, deflect, centre, condition, *, what: str, timeout_s: float 
                 blocked_since = None
             if time.monotonic() > deadline:
                 pytest.fail(f"timed out after {timeout_s:g} s waiting for {what}; "
-                            f"{watch.describe()}")
+                            f"{watch.describe()}; {_page_and_joys(run, driver)}")
             if blocked_since is not None and time.monotonic() - blocked_since > 0.3:
                 break
             time.sleep(0.02)
@@ -129,6 +146,11 @@ def _release_stick(driver) -> None:
     from selenium.webdriver import ActionChains
 
     ActionChains(driver).release().perform()
+
+
+def _stamp_ns(message) -> int:
+    """A message's header stamp (the sim time its publisher gave it), ns."""
+    return message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
 
 
 def _joy_tuple(joy) -> tuple:
@@ -188,9 +210,6 @@ def _set_on_page(driver, name: str, value: str) -> dict:
     pytest.fail(f"no answer on the page for {name}")
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "issue 19, open: failed on the first idle CI run of the studio: the settings panel "
-    "re-renders under the test (selenium StaleElementReferenceException)"))
 def test_settings_change_live_and_a_refused_value_shows_ros_reason(wheelchair_studio, driver):
     run, watch = wheelchair_studio, wheelchair_studio.watch
     open_page(driver, run.url)
@@ -212,29 +231,36 @@ def test_settings_change_live_and_a_refused_value_shows_ros_reason(wheelchair_st
         assert _set_on_page(driver, name, value)["successful"]
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "issue 19, open: failed on the first idle CI run of the studio: after Abort the page "
-    "stops sending and the controller reports 'user intent stale' instead of STOPPED, "
-    "locked"))
 def test_abort_holds_the_vehicle_and_reset_puts_it_at_the_given_pose(wheelchair_studio, driver):
     run, watch = wheelchair_studio, wheelchair_studio.watch
     open_page(driver, run.url)
     _reset_and_start(run, driver)
     _drive(run, driver, 0, -85, lambda: _speed(watch.latest("sim/ground_truth")) > 0.3,
            what="moving")
-    _release_stick(driver)
-    driver.find_element("id", "abort").click()
-    aborted = watch.now_ns()
-    watch.wait_for(lambda: any(m.reason_code == REASON_LOCKED and m.mode == STOPPED
-                               for _, m in watch.since("epc/state", aborted)),
-                   what="STOPPED, locked, after Abort")
-    watch.wait_for(lambda: _speed(watch.latest("sim/ground_truth")) < 1e-3, what="at rest")
-    # Held: driving the stick again moves nothing.
-    _move_stick(driver, 0, 0)
+    # Abort while driving: the stick let go and Abort pressed in one go, as a person would.
     from selenium.webdriver import ActionChains
-    ActionChains(driver).click_and_hold().move_by_offset(0, -85).perform()
+    aborted = watch.now_ns()
+    ActionChains(driver).release().move_to_element(
+        driver.find_element("id", "abort")).click().perform()
+    watch.wait_for(lambda: driver.execute_script(
+        "return (window.studio.live || {}).locked") is True, what="the page shows the hold")
+    watch.wait_for(lambda: any(_speed(m) < 1e-3 for _, m in watch.since(
+        "sim/ground_truth", aborted)), what="at rest after Abort")
+    # Held: the stick held at centre shows the lock (the input is fresh, so the controller
+    # says why it holds: locked, not a stale intent), and driving it moves nothing.
+    _move_stick(driver, 0, 0)
+    held = watch.now_ns()
+    ActionChains(driver).click_and_hold().perform()
+    watch.wait_for(lambda: any(m.reason_code == REASON_LOCKED and m.mode == STOPPED
+                               for _, m in watch.since("epc/state", held)),
+                   what="STOPPED, locked, with the stick held after Abort")
+    _move_stick(driver, 0, -85)
+    pushed = watch.now_ns()
     watch.wait_sim(1.0)
-    assert _speed(watch.latest("sim/ground_truth")) < 1e-3
+    assert all(_speed(m) < 1e-3 for _, m in watch.since("sim/ground_truth", pushed))
+    states = [m for _, m in watch.since("epc/state", pushed)]
+    assert states and not any(m.mode in (GUIDED, ELASTIC) for m in states)
+    assert any(m.reason_code == REASON_LOCKED for m in states), watch.describe()
     _release_stick(driver)
     pose = (3.0, 0.4, 0.2)
     _reset_and_start(run, driver, pose)  # asserts the plant and odometry at the pose
@@ -244,36 +270,57 @@ def test_abort_holds_the_vehicle_and_reset_puts_it_at_the_given_pose(wheelchair_
     _release_stick(driver)
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "issue 19, open: failed on the first idle CI run of the studio: no zero command was "
-    "found in the window after the tab closed"))
 def test_closing_the_page_commands_zero_within_the_bound(wheelchair_studio, driver):
     run, watch = wheelchair_studio, wheelchair_studio.watch
-    open_page(driver, run.url)
-    _reset_and_start(run, driver)
-    _drive(run, driver, 0, -85, lambda: _speed(watch.latest("sim/ground_truth")) > 0.4,
-           what="moving")
+    # The tab the session goes on in, opened before driving: opening it later takes the
+    # focus from the page, whose blur releases the stick (so the close found nothing held).
     page = driver.current_window_handle
     driver.switch_to.new_window("tab")
     spare = driver.current_window_handle
     driver.switch_to.window(page)
-    speed = _speed(watch.latest("sim/ground_truth"))
+    open_page(driver, run.url)
+    _reset_and_start(run, driver)
+    _drive(run, driver, 0, -85, lambda: _speed(watch.latest("sim/ground_truth")) > 0.4,
+           what="moving")
+    assert driver.execute_script("return window.studio.held") == "stick"
     closed = watch.now_ns()
     driver.close()  # the page (and its socket) gone while the stick is held
     driver.switch_to.window(spare)
-    watch.wait_for(lambda: any(abs(m.twist.linear.x) < 1e-3
-                               for _, m in watch.since("cmd_vel", closed)),
-                   what="cmd_vel commanded to zero")
-    zero_at = next(t for t, m in watch.since("cmd_vel", closed) if abs(m.twist.linear.x) < 1e-3)
+    watch.wait_sim(1.0)  # whatever was on its way has arrived, and the studio has spoken
+    # Judged on the stamps the graph gives its messages (the studio stamps each joy with its
+    # sim time, the controller each command with its tick's), not on when the test's node
+    # got round to them: on a loaded machine it takes one topic's backlog before another's.
+    # The page's last message is its last (held, forward) joy; on a loaded machine the page
+    # may have fallen silent for 0.1 s before, each time a neutral joy from the studio, then
+    # the page's again. After the last one: exactly one centred, disabled joy, then nothing
+    # (the graph's timeout acts).
+    joys = sorted((_stamp_ns(m), _joy_tuple(m)) for _, m in watch.since("joy", closed))
+    page_joys = [i for i, (_, joy) in enumerate(joys) if joy != ((0.0, 0.0), (0,))]
+    assert page_joys, joys
+    tail = [joy for _, joy in joys[page_joys[-1] + 1:]]
+    assert tail == [((0.0, 0.0), (0,))], joys
+    lost = joys[page_joys[-1]][0]
+    speed = _speed(max((m for _, m in watch.since("sim/ground_truth")
+                        if _stamp_ns(m) <= lost), key=_stamp_ns))
+
+    def commands() -> list[tuple[int, float]]:
+        return sorted((_stamp_ns(m), m.twist.linear.x) for _, m in watch.since("cmd_vel")
+                      if _stamp_ns(m) >= lost)
+
+    watch.wait_for(lambda: any(abs(v) < 1e-3 for _, v in commands()),
+                   what="a zero command after the page's last message")
+    watch.wait_sim(0.5)  # and some ticks after it
+    zero = [t for t, v in commands() if abs(v) < 1e-3]
+    zero_at = zero[0]
     intent_timeout = watch.parameter("controller", "intent_timeout_s")
     deceleration = watch.parameter("controller", "max_deceleration_mps2")
     bound_s = intent_timeout + speed / deceleration + 0.1
-    assert (zero_at - closed) / 1e9 <= bound_s
-    # One centred, disabled joy after the close, then nothing (the graph's timeout acts).
-    watch.wait_sim(1.0)
-    after = [m for _, m in watch.since("joy", closed)]
-    neutral = [i for i, m in enumerate(after) if _joy_tuple(m) == ((0.0, 0.0), (0,))]
-    assert len(neutral) == 1 and neutral[0] == len(after) - 1
+    assert (zero_at - lost) / 1e9 <= bound_s, (
+        f"zero commanded {(zero_at - lost) / 1e9:.3f} s (sim) after the page's last message, "
+        f"bound {bound_s:.3f} s (at {speed:.3f} m/s)")
+    # And zero it stays: nothing drives the vehicle once the page is gone.
+    assert all(abs(v) < 1e-3 for t, v in commands() if t >= zero_at), [
+        (round((t - lost) / 1e9, 3), round(v, 4)) for t, v in commands()]
 
 
 def _other_origin_server():
@@ -320,13 +367,17 @@ def test_a_cross_origin_socket_and_a_wrong_token_are_refused(wheelchair_studio, 
     assert counts["refused_sockets"] >= 2
 
 
-def _page_counts(driver, condition) -> dict:
-    for _ in range(500):
+def _page_counts(driver, condition, *, held: bool | None = None) -> dict:
+    """The studio's counts as the page last got them, once ``condition(counts)`` holds (and,
+    ``held`` given, the studio's input is held or released)."""
+    live = None
+    for _ in range(1000):
         live = driver.execute_script("return window.studio.live")
-        if live and condition(live["counts"]):
+        if live and condition(live["counts"]) and (held is None or live["held"] == held):
             return live["counts"]
         threading.Event().wait(0.02)
-    pytest.fail("the page's counts never met the condition")
+    pytest.fail(f"the page's counts never met the condition: {live and live['counts']}, "
+                f"held {live and live['held']}")
 
 
 FLOOD = """
@@ -335,15 +386,13 @@ socket.send("x".repeat(5000));
 socket.send("{not json");
 socket.send(JSON.stringify({type: "joy", lateral: 2.0, forward: 0, enabled: true}));
 for (let i = 0; i < 2000; i += 1) {
-  socket.send(JSON.stringify({type: "joy", lateral: 0, forward: 0, enabled: false}));
+  socket.send(JSON.stringify({type: "joy", lateral: 0, forward: 0, enabled: true}));
 }
 socket.send(JSON.stringify({type: "release"}));
 """
+FLOOD_MESSAGES = 2004
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "issue 19, open: failed on the first idle CI run of the studio: the page's refusal "
-    "counters never reached the expected values"))
 def test_oversized_malformed_and_flooding_messages_are_refused_and_counted(
         wheelchair_studio, driver):
     run, watch = wheelchair_studio, wheelchair_studio.watch
@@ -351,19 +400,38 @@ def test_oversized_malformed_and_flooding_messages_are_refused_and_counted(
     before = _page_counts(driver, lambda c: True)
     since = watch.now_ns()
     driver.execute_script(FLOOD)
-    counts = _page_counts(driver, lambda c: c.get("too_frequent", 0) > before.get(
-        "too_frequent", 0) and c.get("published", 0) + c.get("published_neutral", 0) > 0)
-    assert counts.get("oversized", 0) - before.get("oversized", 0) == 1
-    assert counts.get("malformed", 0) - before.get("malformed", 0) == 2
-    refused = counts["too_frequent"] - before.get("too_frequent", 0)
-    accepted = 2000 + 1 - refused  # (the out-of-range joy was malformed, not rate-counted)
+    # Judged once the studio has read the whole flood (its own count of messages received)
+    # and the input is released again (the release, or the silence after a refused one):
+    # counts read earlier are those of a flood still being read.
+    delta = lambda c, key: c.get(key, 0) - before.get(key, 0)  # noqa: E731
+    counts = _page_counts(driver, lambda c: delta(c, "received") >= FLOOD_MESSAGES,
+                          held=False)
+    assert delta(counts, "received") == FLOOD_MESSAGES
+    assert delta(counts, "oversized") == 1  # refused by size before the rate is counted
+    # The bucket of this fresh socket is full: the two malformed ones pass the rate.
+    assert delta(counts, "malformed") == 2
+    refused = delta(counts, "too_frequent")
     assert 0 < refused < 2000
-    # One joy per accepted message, never a repeat; the release adds its neutral once.
-    published = lambda c: c.get("published", 0) + c.get("published_neutral", 0)  # noqa: E731
-    counts = _page_counts(driver, lambda c: published(c) - published(before) >= accepted)
-    watch.wait_for(lambda: len(watch.since("joy", since)) >= published(counts) - published(
-        before), what="every published joy")
-    assert published(counts) - published(before) == accepted
+    # Every rate-checked control message (2000 joys and the release) was refused or, a joy,
+    # published exactly once; only whether the flood's last message, the release, was
+    # refused is the machine's.
+    assert delta(counts, "published") + refused in (2000, 2001), counts
+    # The studio's own neutral joys: the release's or the silence's (an earlier one too if
+    # the flood was read with a pause of 0.1 s), never more than the silences and one.
+    neutral = delta(counts, "published_neutral")
+    assert 1 <= neutral <= delta(counts, "silences") + 1
+    # On the graph: never more joys than the studio published (no repeat), the studio's
+    # neutral one last (by the stamps the studio gives them). A burst of a thousand joys may
+    # lose some on the way to the test's node on a loaded machine (keep-last queues): the
+    # exact count is the studio's own, above.
+    published = delta(counts, "published") + neutral
+
+    def last_joy() -> tuple:
+        joys = [m for _, m in watch.since("joy", since)]
+        return _joy_tuple(max(joys, key=_stamp_ns)) if joys else ()
+
+    watch.wait_for(lambda: last_joy() == ((0.0, 0.0), (0,)), what="the studio's neutral joy last")
+    assert len(watch.since("joy", since)) <= published
 
 
 PAD = """
@@ -406,7 +474,7 @@ def test_a_stubbed_gamepad_drives_as_the_on_screen_stick(wheelchair_studio, driv
     _drive_with(run, lambda: driver.execute_script("window.__pad.axes[1] = -1.0;"),  # up
                 lambda: driver.execute_script("window.__pad.axes[1] = 0.0;"),
                 lambda: _pose(watch.latest("sim/ground_truth"))[0] > 0.3,
-                what="moving on the pad")
+                what="moving on the pad", driver=driver)
     driver.execute_script("window.__pad.buttons[0] = {pressed: false, value: 0};")
     watch.wait_for(lambda: _joy_tuple(watch.since("joy", since)[-1][1]) == ((0.0, 0.0), (0,)),
                    what="the released pad's neutral joy")
