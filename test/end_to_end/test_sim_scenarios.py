@@ -69,6 +69,24 @@ def test_guided_runs_converge(tmp_path, name):
     assert fit.residual <= 0.02 and fit.max_error_m <= 0.005 and fit.limits == 0, fit
 
 
+def test_the_lyapunov_law_converges_with_its_lyapunov_function_falling(tmp_path):
+    """controller.law: lyapunov in the graph, from 45 deg off the sine: converged within 8 m,
+    and V = k_2 y^2 / 2 + theta^2 / 2 (k_2 = k_p = 4) falls on the recorded ticks while the
+    wheelchair moves (the lagging drive lets it rise by a few 1e-6 of V0 between two ticks;
+    the core proves the law's V-dot = -k_3 |v| theta^2 to 1e-9 on the ideal plant)."""
+    name = "wheelchair_sine_guided_lyapunov"
+    summary = run_scenario(resolve_scenario(name), tmp_path, plot=False, composed=True)
+    assert summary["verdict"] == "pass", summary
+    assert summary["settling_distance_m"] < 8.0, summary
+    ticks = state_series_from_bag(tmp_path / "bag")
+    moving = ticks["speed"] > 0.05
+    lyapunov = 0.5 * 4.0 * ticks["y"][moving] ** 2 + 0.5 * ticks["heading_error"][moving] ** 2
+    assert lyapunov[0] > 0.3  # theta0 = 45 deg: V0 = 0.31
+    assert np.max(np.diff(lyapunov)) <= 1e-5 * lyapunov[0]
+    assert lyapunov[-1] < 1e-6
+    assert max(abs(ticks["y"])) < 0.16  # the linearizing law's peak here: 0.18 m (README)
+
+
 # A lost joystick stream in realtime (the operator gone) is the fault campaign's "joystick
 # lost" (test_faults.py): there at the campaign's 50 Hz, which a loaded two-core machine
 # keeps up with; a 100 Hz realtime graph here fell 5 s behind the clock under load.
