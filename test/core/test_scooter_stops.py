@@ -5,7 +5,8 @@ keeps pushing to walk at 0.65 m/s) in the in-process runner, with the F/T readin
 for 3 s once at walking pace. On a loaded machine the realtime graph's controller sees poses
 a tick or two old and misses ticks; both are reproduced here deterministically (a seeded
 share of ticks repeats the previous command, poses reach the controller late), where the
-splay switched fully on and off per tick reached 2.4 m/s^2 on the 50 ms average.
+splay switched fully on and off per tick reached 2.4 m/s^2 on the 50 ms average. Poses 0.2-0.4 s
+old (the odometry node starved) are reproduced the same way.
 """
 
 from __future__ import annotations
@@ -75,6 +76,12 @@ def _stop(run):
 @pytest.mark.parametrize(("dropped_share", "pose_delay_ticks", "seed"), [
     (0.0, 0, 0),     # lockstep, as make scenarios runs it
     (0.4, 2, 6),     # 40 % of ticks late, poses two ticks old
+    # The odometry node starved (a realtime campaign run: its poses 0.3-0.8 s behind): with
+    # the law on the tick's clock and its gains for fresh poses, 2.06 and 2.55 m/s^2 (0.2 s
+    # late) and 2.26 (0.4 s late).
+    (0.0, 10, 0),
+    (0.4, 10, 6),
+    (0.0, 20, 0),
 ])
 def test_the_scooters_splay_stop_keeps_within_a_max_and_stops_on_its_profile(
         loaded_machine, dropped_share, pose_delay_ticks, seed):

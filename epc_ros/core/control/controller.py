@@ -103,6 +103,11 @@ SPLAY_LEAD_S = 0.05
 """How far ahead (s) a Scooter stop predicts M's speed when it decides to splay. With 0.03 s
 the splay overshot at the end of scooter_hidden_paths/left_45_trial3 (the hardest push):
 1.35 m/s^2 on the 50 ms average, over 1.1 a_max; 0.05 s: 1.05 m/s^2 (`make scenarios`)."""
+SPLAY_LOOP_DELAY_S = 0.2
+"""The delay (s) of a Scooter stop's splay loop on fresh poses: the command's tick, the wheels
+turning and the drag building before M's speed shows it (0.16-0.22 s in
+test/core/test_scooter_stops.py). The splay gains are for this delay; a pose this much older
+halves them (``ElasticPathController._splay_toward``)."""
 SPLAY_RATE_WINDOW_S = 0.04
 """Its deceleration is the speed lost over this long (s): one tick's difference of an
 odometry speed in encoder counts (9 mm/s per 10 ms with 2048 counts) is 0.9 m/s^2 of noise."""
@@ -425,6 +430,7 @@ class ElasticPathController:
         self._brake_onset: tuple[int, float] | None = None
         self._splay_fraction = 0.0
         self._splay_integral = 0.0
+        self._splay_measured_ns: int | None = None  # the stamp of the pose it last acted on
         self._splay_is_approach = False  # the splay is the end-of-path approach's, not a stop's
         self._brake_speeds: collections.deque[tuple[int, float]] = collections.deque()
         self._drive_speed_mps = 0.0
@@ -526,7 +532,7 @@ class ElasticPathController:
         if stop is not ReasonCode.NONE:
             stopped = self._safe_output(now_ns, input_stamp, Mode.STOPPED, stop,
                                         STOP_TEXT[stop], period_s, steering, immobilize=True,
-                                        speed_mps=pose.speed_mps)
+                                        pose=pose)
             return dataclasses.replace(
                 stopped, s_m=float(state.s_m), lateral_m=float(state.lateral_m),
                 heading_error_rad=float(state.heading_error_rad),
@@ -583,14 +589,14 @@ class ElasticPathController:
                 and abs(intent.force_y) <= self.params.neutral_lateral_input)
 
     def _safe_output(self, now_ns, input_stamp, mode, code, reason, period_s, steering, *,
-                     immobilize, speed_mps: float | None = None) -> ControllerOutput:
+                     immobilize, pose: PoseSample | None = None) -> ControllerOutput:
         if self.vehicle is VehicleKind.WHEELCHAIR:
             speed = self._speed.brake(self._brake_period_s)
             return ControllerOutput(stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=mode,
                                     fault_reason=reason, reason_code=code, speed_mps=speed)
         fraction = self._splay_fraction
-        if immobilize and speed_mps is not None:
-            fraction = self._scooter_stop_splay(now_ns, speed_mps)
+        if immobilize and pose is not None:
+            fraction = self._scooter_stop_splay(pose)
         held = self._last_steering
         if steering is not None and _finite(steering.front_wheel_angle_rad,
                                             steering.curvature_per_m):
@@ -606,64 +612,102 @@ class ElasticPathController:
         """The Scooter's stop profile deceleration: a fraction of a_max, as headroom."""
         return self.params.max_deceleration_mps2 * self.scooter.brake_deceleration_fraction
 
-    def _scooter_stop_splay(self, now_ns: int, speed_mps: float) -> float:
+    def _scooter_stop_splay(self, pose: PoseSample) -> float:
         """The splay fraction of a Scooter stop this tick.
 
         The splay's tyre drag is the only brake a passive vehicle has, and all at once it
         stops M within centimetres (about 4 g/10 of deceleration from walking pace). So the
         stop follows a profile braking from the speed at its onset at
         ``_brake_deceleration_mps2``, with the splay graded to keep M on it
-        (``_splay_toward``). Once the profile is at 0 the full splay holds the vehicle.
+        (``_splay_toward``). Once the profile is at 0 the full splay holds the vehicle. The
+        profile runs on the poses' stamps, not on the ticks: see ``_splay_toward``.
         """
-        speed = abs(speed_mps)
+        speed = abs(pose.speed_mps)
         if self._brake_onset is None:
-            self._brake_onset = (now_ns, speed)
+            self._brake_onset = (pose.stamp_ns, speed)
         self._splay_is_approach = False
         onset_ns, onset_speed = self._brake_onset
-        profile = onset_speed - self._brake_deceleration_mps2() * (now_ns - onset_ns) / NS_PER_S
-        return self._splay_toward(now_ns, speed, profile)
+        profile = (onset_speed
+                   - self._brake_deceleration_mps2() * (pose.stamp_ns - onset_ns) / NS_PER_S)
+        return self._splay_toward(pose.stamp_ns, speed, profile)
 
-    def _splay_toward(self, now_ns: int, speed: float, allowed_speed: float) -> float:
-        """The splay fraction that brakes M (|v| = ``speed``, m/s) to ``allowed_speed``.
+    def _splay_toward(self, measured_ns: int, speed: float, allowed_speed: float) -> float:
+        """The splay fraction that brakes M (|v| = ``speed``, m/s, measured at
+        ``measured_ns``) to ``allowed_speed`` (what M may run at that same instant).
 
         A PI law on the excess e = (predicted |v|) - allowed speed: the fraction is
         ``splay_proportional_gain_s_per_m * e`` plus an integral that grows by
-        ``splay_integral_gain_per_m`` per metre M runs ahead (e times the tick) and shrinks
-        as it falls behind, both within [0, 1]. The drag a splay gives is not known in
-        advance (it grows with the square of the wheels' misalignment and with speed, and the
-        person may push on), so the integral settles wherever the drag matches the push.
-        Switched fully on and off per tick instead, the drag rippled: with ticks dropped or
-        poses two ticks old (a loaded machine), the 50 ms peak reached 2.4 m/s^2 against a
-        1.2 limit. ``allowed_speed <= 0`` asks for the full splay.
+        ``splay_integral_gain_per_m`` per metre M runs ahead (e times the time between
+        measurements) and shrinks as it falls behind, both within [0, 1]. The drag a splay
+        gives is not known in advance (it grows with the square of the wheels' misalignment
+        and with speed, and the person may push on), so the integral settles wherever the
+        drag matches the push. Switched fully on and off per tick instead, the drag rippled:
+        with ticks dropped or poses two ticks old (a loaded machine), the 50 ms peak reached
+        2.4 m/s^2 against a 1.2 limit. ``allowed_speed <= 0`` asks for the full splay.
+
+        The law runs on the measurement's clock, not the tick's: a pose that is not new
+        changes nothing (the fraction is held, as a FAULT holds it), and the excess of a late
+        pose is taken against what M was allowed at its stamp. On the tick's clock, a late
+        pose (the odometry node starved: 0.3-0.8 s behind in a realtime campaign run) showed
+        the speed from before the splay bit against a profile that had fallen since, so the
+        excess grew with the pose's age and the integral wound up on data it had already
+        acted on: the splay reached 0.6 while M was stopping at 2.5 m/s^2 (in process, poses
+        0.2 s late: 2.1 m/s^2).
+
+        And a late pose lengthens the loop: M's speed shows a splay after
+        ``SPLAY_LOOP_DELAY_S`` plus the pose's age, and for all that time the law acts blind
+        (the drag grows with the square of the fraction, so the fraction has little room:
+        the one that brakes at 1.1 a_max is only 1.3-1.5 times the one that holds the
+        profile, for a push of 34-0 N). A loop keeps its phase margin when its crossover
+        falls as its delay grows, so the proportional gain is scaled by ``d / (d + age)``
+        (d = ``SPLAY_LOOP_DELAY_S``) and the integral gain, whose corner sits below the
+        crossover, by its square. Fresh poses keep the gains as they are. In process, poses
+        0.1-0.5 s late then peak at 0.80-1.24 m/s^2, 1.16 with 40 % of the ticks dropped too
+        (the law on the tick's clock with its gains unscaled: 1.14-2.55).
         """
+        if measured_ns == self._splay_measured_ns:
+            return self._splay_fraction  # nothing new to act on
+        elapsed_s = self._brake_period_s
+        if self._splay_measured_ns is not None and measured_ns > self._splay_measured_ns:
+            elapsed_s = min((measured_ns - self._splay_measured_ns) / NS_PER_S,
+                            MAX_BRAKE_PERIOD_S)
+        self._splay_measured_ns = measured_ns
         if allowed_speed <= 0.0:
             self._splay_integral = fraction = 1.0
         else:
-            excess = self._predicted_speed(now_ns, speed) - allowed_speed
-            integral = (self._splay_integral
-                        + self.scooter.splay_integral_gain_per_m * excess * self._brake_period_s)
+            excess = self._predicted_speed(measured_ns, speed) - allowed_speed
+            # The tick's own time is _last_tick_ns (step sets it first).
+            tick_ns = measured_ns if self._last_tick_ns is None else self._last_tick_ns
+            age_s = max(tick_ns - measured_ns, 0) / NS_PER_S
+            scale = SPLAY_LOOP_DELAY_S / (SPLAY_LOOP_DELAY_S + age_s)
+            integral = (self._splay_integral + scale * scale
+                        * self.scooter.splay_integral_gain_per_m * excess * elapsed_s)
             self._splay_integral = min(max(integral, 0.0), 1.0)
-            fraction = self._splay_integral + self.scooter.splay_proportional_gain_s_per_m * excess
+            fraction = (self._splay_integral
+                        + scale * self.scooter.splay_proportional_gain_s_per_m * excess)
         self._splay_fraction = min(max(fraction, 0.0), 1.0)
         return self._splay_fraction
 
     def _release_splay(self) -> None:
         """Rolling again: the next stop's splay starts from none."""
         self._splay_fraction = self._splay_integral = 0.0
+        self._splay_measured_ns = None
 
-    def _predicted_speed(self, now_ns: int, speed: float) -> float:
-        """|v| SPLAY_LEAD_S ahead at the present deceleration: the splay acts a tick or two
-        after it is commanded, so switching on the present speed alone overshoots."""
+    def _predicted_speed(self, measured_ns: int, speed: float) -> float:
+        """|v| SPLAY_LEAD_S after ``measured_ns`` at the deceleration measured then: the splay
+        acts a tick or two after it is commanded, so switching on the present speed alone
+        overshoots."""
         history = self._brake_speeds
-        if history and now_ns <= history[-1][0]:
+        if history and measured_ns <= history[-1][0]:
             history.clear()  # time went back (a new run): no rate to take
-        history.append((now_ns, speed))
-        while len(history) > 2 and now_ns - history[1][0] >= SPLAY_RATE_WINDOW_S * NS_PER_S:
+        history.append((measured_ns, speed))
+        while (len(history) > 2
+               and measured_ns - history[1][0] >= SPLAY_RATE_WINDOW_S * NS_PER_S):
             history.popleft()
         first_ns, first_speed = history[0]
-        if now_ns <= first_ns:
+        if measured_ns <= first_ns:
             return speed
-        deceleration = (first_speed - speed) / ((now_ns - first_ns) / NS_PER_S)
+        deceleration = (first_speed - speed) / ((measured_ns - first_ns) / NS_PER_S)
         return speed - max(deceleration, 0.0) * SPLAY_LEAD_S
 
     def _manual_output(self, now_ns, input_stamp, pose, intent, steering, period_s):
@@ -809,8 +853,7 @@ class ElasticPathController:
             stopped = self._safe_output(now_ns, input_stamp, Mode.STOPPED,
                                         ReasonCode.END_OF_PATH,
                                         STOP_TEXT[ReasonCode.END_OF_PATH], period_s, steering,
-                                        immobilize=True,
-                                        speed_mps=pose.speed_mps)
+                                        immobilize=True, pose=pose)
             return dataclasses.replace(
                 stopped, s_m=float(state.s_m), lateral_m=float(state.lateral_m),
                 heading_error_rad=float(state.heading_error_rad),
@@ -848,7 +891,7 @@ class ElasticPathController:
             remaining = (self.path.length_m - self.params.end_of_path_margin_m
                          - float(state.s_m))
             stop_speed = math.sqrt(2.0 * self._brake_deceleration_mps2() * max(remaining, 0.0))
-            fraction = self._splay_toward(now_ns, abs(pose.speed_mps), stop_speed)
+            fraction = self._splay_toward(pose.stamp_ns, abs(pose.speed_mps), stop_speed)
             if fraction > 0.0:
                 limits = int(limits) | int(LimitFlag.SPEED)
         else:
