@@ -119,3 +119,30 @@ def test_the_splay_is_graded_then_full_at_a_standstill():
     assert np.all(fraction[(times > 5.0) & (times < ONSET_S - 1.0)] == 0.0)  # rolling
     end = (times > ONSET_S + 2.0) & (times < ONSET_S + FAULT_S)
     assert np.all(fraction[end] == 1.0) and np.all(immobilize[end])
+
+
+def test_a_pose_that_is_not_new_holds_the_splay():
+    """The odometry stalls for 0.2 s mid-stop (the controller ticks on with the last pose,
+    within its timeout): the law has nothing new to act on, so the fraction is held (it
+    wound up on the repeated excess before)."""
+    scenario = dataclasses.replace(load_scenario(SCENARIO), duration_s=ONSET_S + 1.5)
+    step = controller_module.ElasticPathController.step
+    frozen_from, frozen_to = ONSET_S + 0.2, ONSET_S + 0.4
+    held: dict = {}
+    fractions = []
+
+    def stalled_step(self, now_ns, pose, intent, steering=None, **kwargs):
+        if frozen_from <= now_ns / 1e9 < frozen_to:
+            pose = held.setdefault("pose", pose)
+        output = step(self, now_ns, pose, intent, steering, **kwargs)
+        fractions.append((now_ns / 1e9, output.splay_fraction, output.mode))
+        return output
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(controller_module.ElasticPathController, "step", stalled_step)
+        run_in_process(SCENARIO, scenario=scenario, wrench_fault=_saturated_during_the_fault)
+    times, fraction, mode = (np.array(column) for column in zip(*fractions))
+    frozen = (times >= frozen_from) & (times < frozen_to)
+    assert np.all(mode[frozen] == Mode.STOPPED)
+    assert 0.0 < fraction[frozen][0] < 1.0  # a graded splay under way
+    assert np.all(fraction[frozen] == fraction[frozen][0])
