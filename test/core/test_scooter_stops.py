@@ -146,3 +146,63 @@ def test_a_pose_that_is_not_new_holds_the_splay():
     assert np.all(mode[frozen] == Mode.STOPPED)
     assert 0.0 < fraction[frozen][0] < 1.0  # a graded splay under way
     assert np.all(fraction[frozen] == fraction[frozen][0])
+
+
+def test_a_stop_whose_poses_go_stale_still_ends_on_its_profile():
+    """The odometry stops mid-stop (the poses go stale: FAULT) while the person pushes on.
+    The stop keeps its clock: the splay rises to full by the profile's end plus the splay's
+    lag, and M stands within that, braking within the bar. (Held where it was for the fault, the
+    splay let M roll on at the push: a realtime campaign stop took 7.6 s against 1.8 s.)"""
+    scenario = dataclasses.replace(load_scenario(SCENARIO), duration_s=ONSET_S + FAULT_S)
+    step = controller_module.ElasticPathController.step
+    blind_from = ONSET_S + 0.3
+    held: dict = {}
+    ticks = []
+
+    def blind_step(self, now_ns, pose, intent, steering=None, **kwargs):
+        if now_ns / 1e9 >= blind_from:
+            pose = held.setdefault("pose", pose)  # no new pose: stale after pose_timeout_s
+        output = step(self, now_ns, pose, intent, steering, **kwargs)
+        ticks.append((now_ns / 1e9, output.splay_fraction, output.mode))
+        return output
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(controller_module.ElasticPathController, "step", blind_step)
+        run = run_in_process(SCENARIO, scenario=scenario,
+                             wrench_fault=_saturated_during_the_fault)
+    times, fraction, mode = (np.array(column) for column in zip(*ticks))
+    blind = times > blind_from + 0.5  # pose_timeout_s (0.25 s) and a tick or two on
+    assert np.all(mode[blind] == Mode.FAULT)  # it never saw M again
+    rising = fraction[blind]
+    assert np.all(np.diff(rising) >= 0.0) and rising[0] < 1.0
+    onset_speed, stop_s, check = _stop(run)
+    assert onset_speed > 0.6
+    end_s = onset_speed / BRAKE
+    assert np.all(fraction[times > ONSET_S + end_s + 0.35] == 1.0)  # + BLIND_SPLAY_LAG_S
+    assert stop_s <= end_s + 0.3, stop_s
+    assert check.peak_mps2 <= 1.1 * A_MAX, check
+
+
+def test_poses_lost_while_rolling_start_a_blind_stop_that_ends_in_its_time():
+    """No stop under way: the odometry dies at walking pace while the person pushes on. The
+    stop starts from the last speed seen and ends in its profile's time plus the splay's lag
+    (counted from the last pose); nothing seen can grade it, so it brakes harder than a
+    seen stop (1.9-2.1 m/s^2 measured), but M does not roll on blind."""
+    scenario = dataclasses.replace(load_scenario(SCENARIO), duration_s=ONSET_S + FAULT_S)
+    step = controller_module.ElasticPathController.step
+    held: dict = {}
+
+    def blind_step(self, now_ns, pose, intent, steering=None, **kwargs):
+        if now_ns / 1e9 >= ONSET_S:
+            pose = held.setdefault("pose", pose)
+        return step(self, now_ns, pose, intent, steering, **kwargs)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(controller_module.ElasticPathController, "step", blind_step)
+        run = run_in_process(SCENARIO, scenario=scenario)  # no F/T fault: rolling
+    onset_speed, stop_s, check = _stop(run)
+    assert onset_speed > 0.6
+    assert stop_s <= onset_speed / BRAKE + 0.3 + 0.05, stop_s
+    assert check.peak_mps2 <= 2.0 * A_MAX, check
+    mode = run.series["mode"][run.series["state_time_s"] > ONSET_S + 0.5]
+    assert np.all(mode == Mode.FAULT)

@@ -108,6 +108,10 @@ SPLAY_LOOP_DELAY_S = 0.2
 turning and the drag building before M's speed shows it (0.16-0.22 s in
 test/core/test_scooter_stops.py). The splay gains are for this delay; a pose this much older
 halves them (``ElasticPathController._splay_toward``)."""
+BLIND_SPLAY_LAG_S = 0.3
+"""How long after its profile's end a blind Scooter stop (``_blind_stop_splay``) reaches the
+full splay: the time the wheels take to turn and the drag to build (0.16-0.22 s seen), which
+the fault campaign's stop bound allows (tools/faults.py SPLAY_LAG_S)."""
 SPLAY_RATE_WINDOW_S = 0.04
 """Its deceleration is the speed lost over this long (s): one tick's difference of an
 odometry speed in encoder counts (9 mm/s per 10 ms with 2048 counts) is 0.9 m/s^2 of noise."""
@@ -428,6 +432,10 @@ class ElasticPathController:
         self._last_tick_ns: int | None = None
         self._brake_period_s = 0.0
         self._brake_onset: tuple[int, float] | None = None
+        # (stamp ns, |v| m/s) of the last pose a tick used; (tick ns, fraction) at a
+        # fault's first tick: what a Scooter's blind stop starts from.
+        self._last_seen: tuple[int, float] | None = None
+        self._blind_from: tuple[int, float] | None = None
         self._splay_fraction = 0.0
         self._splay_integral = 0.0
         self._splay_measured_ns: int | None = None  # the stamp of the pose it last acted on
@@ -507,13 +515,12 @@ class ElasticPathController:
                         else self._fault_reason(now_ns, pose, intent, steering))
         if code is not ReasonCode.NONE:
             self._armed = False
-            # The Scooter's wheels are held where they are: no more splay on a state it
-            # cannot see, and no less (a stop under way keeps its drag); the profile
-            # restarts from the speed of the next good tick.
-            self._brake_onset = None
+            # The Scooter stops blind (_blind_stop_splay).
             return self._safe_output(now_ns, input_stamp, Mode.FAULT, code, reason, period_s,
                                      steering, immobilize=False)
         assert pose is not None and intent is not None
+        self._last_seen = (pose.stamp_ns, abs(pose.speed_mps))
+        self._blind_from = None
         # The pose is fresh and finite here: project it even when stopped, so that the
         # state reports where the vehicle stands.
         state = frenet_state(self.path, pose.x_m, pose.y_m, pose.yaw_rad,
@@ -597,6 +604,8 @@ class ElasticPathController:
         fraction = self._splay_fraction
         if immobilize and pose is not None:
             fraction = self._scooter_stop_splay(pose)
+        elif mode is Mode.FAULT:
+            fraction = self._blind_stop_splay(now_ns)
         held = self._last_steering
         if steering is not None and _finite(steering.front_wheel_angle_rad,
                                             steering.curvature_per_m):
@@ -630,6 +639,47 @@ class ElasticPathController:
         profile = (onset_speed
                    - self._brake_deceleration_mps2() * (pose.stamp_ns - onset_ns) / NS_PER_S)
         return self._splay_toward(pose.stamp_ns, speed, profile)
+
+    def _blind_stop_splay(self, now_ns: int) -> float:
+        """The splay fraction of a FAULT tick on the Scooter: M's state cannot be seen (or
+        cannot be trusted), so the PI law has nothing to act on, yet the stop must end.
+
+        The stop keeps its clock: one under way keeps its profile, and without one a stop
+        starts from the last speed seen, at that pose's stamp. From the fault's first tick
+        the fraction f rises in time from where it was, f0, to the full splay at the
+        profile's end (``onset speed / brake deceleration`` after its onset) plus
+        ``BLIND_SPLAY_LAG_S``: f = f0 + (1 - f0)·share², share the time gone over the time
+        to that end. Then M stands if the splay kept it on the profile and is slow where it
+        did not (the person pushing on), and the full splay holds it, seen or not. The
+        square starts gently where a little more drag than the push's already brakes (the
+        fraction that brakes at 1.1 a_max is only 1.3-1.5 times the one that holds the
+        profile). Held at f0 for the whole fault instead, a stop cut short by a stale pose
+        rolled on at a 0.1-0.2 splay while the person pushed (7.6 s against a 1.8 s bound in
+        a realtime campaign run). In process (test_scooter_stops), poses lost 0.3 s into a
+        stop from walking pace: stopped in 1.32 s at 1.12 m/s^2 peak; a linear rise, or one
+        ending at the profile's end: 1.39-2.19 m/s^2. Blind from the first tick of a stop
+        (f0 = 0), nothing seen can grade it: 1.9-2.1 m/s^2 (still within its time). Nothing
+        seen yet (start-up) holds the splay: there is no speed to stop from.
+        """
+        if self._brake_onset is None:
+            if self._last_seen is None:
+                return self._splay_fraction
+            self._brake_onset = self._last_seen
+            self._splay_is_approach = False
+        onset_ns, onset_speed = self._brake_onset
+        end_ns = onset_ns + int((onset_speed / self._brake_deceleration_mps2()
+                                 + BLIND_SPLAY_LAG_S) * NS_PER_S)
+        if self._blind_from is None:
+            self._blind_from = (now_ns, self._splay_fraction)
+        from_ns, from_fraction = self._blind_from
+        if now_ns >= end_ns or end_ns <= from_ns:
+            fraction = 1.0
+        else:
+            share = (now_ns - from_ns) / (end_ns - from_ns)
+            fraction = from_fraction + (1.0 - from_fraction) * share * share
+        # The integral carries on from here once M is seen again.
+        self._splay_fraction = self._splay_integral = min(max(fraction, 0.0), 1.0)
+        return self._splay_fraction
 
     def _splay_toward(self, measured_ns: int, speed: float, allowed_speed: float) -> float:
         """The splay fraction that brakes M (|v| = ``speed``, m/s, measured at
