@@ -51,6 +51,7 @@ from epc_ros.bag.metadata import (
 )
 from epc_ros.bag.typestore import typestore as project_typestore
 from epc_ros.core.files.recording import RecorderParameters, parse_topic_list
+from epc_ros.core.units import NS_PER_S
 from epc_ros.interfaces import MSGS_PACKAGE, message_definitions
 
 __all__ = [
@@ -217,7 +218,7 @@ class BagWriter:
         self.name = self.path.name
         self.flush_period_s = float(flush_period_s)
         self.max_bag_size_bytes = int(max_bag_size_bytes)
-        self.max_bag_duration_ns = int(max_bag_duration_s * 1e9)
+        self.max_bag_duration_ns = int(max_bag_duration_s * NS_PER_S)
         self.compression = compression
         self.chunk_size_bytes = int(chunk_size_bytes)
         self._store = store

@@ -26,6 +26,7 @@ from epc_ros.core.control.path_feedback import PathFeedback
 from epc_ros.core.files.path_files import load_path_file, load_path_yaml, path_to_yaml
 from epc_ros.core.geometry.path_from_poses import PosesRefusedError, guiding_path_from_poses
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
+from epc_ros.core.units import NS_PER_S
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.controller_io import (
@@ -117,7 +118,7 @@ class ControllerNode(Node):
         if not self.settings.lockstep:
             period_s = 1.0 / self.core.params.control_rate_hz
             if not self.get_parameter("use_sim_time").value:
-                self.schedule = DeadlineSchedule(int(round(period_s * 1e9)))
+                self.schedule = DeadlineSchedule(int(round(period_s * NS_PER_S)))
             self.control_timer = self.create_timer(period_s, self.on_control_tick)
 
         if self.settings.path_file:
@@ -141,7 +142,7 @@ class ControllerNode(Node):
 
     def set_control_period(self, period_s: float) -> None:
         """A new control_rate_hz applies from the next tick."""
-        period_ns = int(round(period_s * 1e9))
+        period_ns = int(round(period_s * NS_PER_S))
         if self.control_timer is not None and self.control_timer.timer_period_ns != period_ns:
             self.control_timer.timer_period_ns = period_ns
             if self.schedule is not None:

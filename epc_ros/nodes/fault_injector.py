@@ -37,6 +37,7 @@ from epc_ros.core.sim.fault_injection import (
     load_fault_schedule,
     load_fault_schedule_yaml,
 )
+from epc_ros.core.units import NS_PER_S
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
@@ -159,7 +160,7 @@ class FaultInjectorNode(Node):
             "topic": fault.topic, "joint": fault.joint, "at_s": fault.at_s,
             "duration_s": fault.duration_s, "sample_stamp_ns": stamp_ns})))
         self.get_logger().info(f"fault {fault.name} {event}s at sample stamp "
-                               f"{stamp_ns / 1e9:.3f} s")
+                               f"{stamp_ns / NS_PER_S:.3f} s")
         active = sorted({f.name for f, e in self._reported
                          if e == "start" and (f, "end") not in self._reported})
         self.diagnostics.report(Level.WARN if active else Level.OK,

@@ -43,6 +43,7 @@ from epc_ros.core.estimation.odometry_fusion import (
 )
 from epc_ros.core.kinematics.joints import GLIDE_WHEEL_JOINTS, STEERING_JOINTS, WHEELCHAIR_JOINTS
 from epc_ros.core.rejection import RejectionKind
+from epc_ros.core.units import NS_PER_S
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
@@ -174,7 +175,7 @@ class OdometryNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         if now_ns != 0 and stamp_ns - now_ns > FUTURE_TOLERANCE_NS:
             self._reject(RejectionKind.FUTURE, f"from the future: stamp is "
-                         f"{(stamp_ns - now_ns) / 1e9:.6g} s ahead of now")
+                         f"{(stamp_ns - now_ns) / NS_PER_S:.6g} s ahead of now")
             return None
         if is_scooter:
             update = self._fusion.update(stamp_ns, positions, steering)

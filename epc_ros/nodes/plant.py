@@ -35,6 +35,7 @@ from epc_ros.core.sim.scenario import (
     load_scenario,
     resolve_scenario_file,
 )
+from epc_ros.core.units import NS_PER_S
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
@@ -220,7 +221,7 @@ class PlantNode(Node):
         self._plant.reset_pose(pose)
         self._counts["resets"] += 1
         self.get_logger().info(f"reset to x {pose[0]:.3f} m, y {pose[1]:.3f} m, yaw "
-                               f"{pose[2]:.3f} rad at {self._plant.time_ns / 1e9:.3f} s")
+                               f"{pose[2]:.3f} rad at {self._plant.time_ns / NS_PER_S:.3f} s")
 
     def on_supervisor_tick(self) -> None:
         """Wall-clock checks: graph readiness before the run, the lockstep watchdog, exit."""
@@ -343,7 +344,7 @@ class PlantNode(Node):
         stepping_s = now - self._stepping_since
         first_step_s = (self._step_1_at or now) - self._stepping_since
         self.get_logger().info(
-            f"finished: {self._step_index} steps, {self._plant.time_ns / 1e9:g} s simulated "
+            f"finished: {self._step_index} steps, {self._plant.time_ns / NS_PER_S:g} s simulated "
             f"in {stepping_s:.3f} s wall ({1e3 * stepping_s / max(1, self._step_index):.3f} "
             f"ms per step; step 0 took {first_step_s:.3f} s)")
         self.diagnostics.publish()
@@ -453,7 +454,7 @@ class PlantNode(Node):
             "mode": "lockstep" if self._params.lockstep else "realtime",
             "step": self._step_index,
             "steps": self._scenario.step_count,
-            "sim_time_s": f"{self._plant.time_ns / 1e9:.3f}",
+            "sim_time_s": f"{self._plant.time_ns / NS_PER_S:.3f}",
             "queued_commands": len(self._commands),
             "rejected_commands": self._counts["rejected_commands"],
             "rejected_wrenches": self._counts["rejected_wrenches"],

@@ -19,6 +19,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from epc_ros.core.units import NS_PER_S
 from epc_ros.graph.nodes import DIAGNOSTICS_ENDPOINT
 from epc_ros.ros_io.endpoints import create_publisher
 
@@ -103,7 +104,7 @@ class DiagnosticsPublisher:
                         for key, value in self._values.items()])
             array = DiagnosticArray(status=[status])
             stamp_ns = max(int(self._stamp_ns()), 0)
-            array.header.stamp.sec, array.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+            array.header.stamp.sec, array.header.stamp.nanosec = divmod(stamp_ns, NS_PER_S)
             self._publisher.publish(array)
             self._worst = self._current
         except Exception as err:  # noqa: BLE001

@@ -25,7 +25,7 @@ import numpy as np
 from epc_ros.bag.controller_inputs import topic_names
 from epc_ros.bag.reader import BagReader, BagReadError
 from epc_ros.core.files.path_files import load_path_yaml
-from epc_ros.core.units import ns_from_header, yaw_of
+from epc_ros.core.units import NS_PER_S, ns_from_header, yaw_of
 from epc_ros.graph import names
 from epc_ros.tools.rerun import run_parameters_file
 from epc_ros.tools.run_report import STATE_TOPIC, TRUTH_TOPIC, summarize_series
@@ -103,11 +103,12 @@ def load_series(bag: Path) -> RunSeries:
     poses = np.array(sorted(pose_rows), dtype=float).reshape(-1, 4)
     t0 = state[0, 0] if len(state) else 0.0
     series = {
-        "state_time_s": (state[:, 0] - t0) / 1e9, "s_m": state[:, 1], "lateral_m": state[:, 2],
+        "state_time_s": (state[:, 0] - t0) / NS_PER_S, "s_m": state[:, 1],
+        "lateral_m": state[:, 2],
         "heading_error_rad": state[:, 3], "alpha_translation": state[:, 4],
         "alpha_rotation": state[:, 5], "normal_input": state[:, 6], "speed_mps": state[:, 7],
         "mode": state[:, 8], "limits": state[:, 9],
-        "truth_time_s": (poses[:, 0] - (poses[0, 0] if len(poses) else 0.0)) / 1e9,
+        "truth_time_s": (poses[:, 0] - (poses[0, 0] if len(poses) else 0.0)) / NS_PER_S,
         "x_m": poses[:, 1], "y_m": poses[:, 2], "yaw_rad": poses[:, 3],
     }
     path = load_path_yaml(definition, filename=f"{bag}:/epc/path_definition") if definition \

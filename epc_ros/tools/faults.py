@@ -220,7 +220,7 @@ class SimClock:
         self._executor.add_node(self._node)
 
     def _on_clock(self, message) -> None:
-        self.now_s = message.clock.sec + message.clock.nanosec * 1e-9
+        self.now_s = s_from_stamp(message.clock)
 
     def wait_until(self, at_s: float, *, timeout_s: float,
                    is_alive: Callable[[], bool] = lambda: True) -> float:

@@ -48,13 +48,13 @@ from epc_ros.core.sim.operator_behaviour import (
 from epc_ros.core.sim.operator_model import operator_input
 from epc_ros.core.sim.plant_models import ScooterPlant, WheelchairPlant
 from epc_ros.core.sim.scenario import Scenario, load_scenario
+from epc_ros.core.units import NS_PER_S
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
 from epc_ros.graph.nodes import NODES
 
 __all__ = ["CLOCK_PERIOD_NS", "InProcessRun", "node_values", "run_in_process"]
 
-NS_PER_S = 1_000_000_000
 CLOCK_PERIOD_NS = 10_000_000
 """The plant's /clock period on sim time (nodes/plant.py): the clocks the input node and the
 driver read lag a step shorter than this."""

@@ -28,7 +28,7 @@ import numpy as np
 from epc_ros.bag.reader import BagReader, BagReadError
 from epc_ros.core.files.path_files import load_path_file, path_to_yaml
 from epc_ros.core.geometry.path_learning import LearnedPath, PathLearningParameters, learn_path
-from epc_ros.core.units import NS_PER_S
+from epc_ros.core.units import NS_PER_S, ns_from_stamp
 from epc_ros.graph import names
 
 __all__ = ["POSE_TYPES", "Trajectory", "read_trajectory", "main"]
@@ -125,7 +125,7 @@ def read_trajectory(bag: Path, *, topic: str | None = None, start_s: float | Non
                 stamp = record.message.header.stamp
                 pose = _pose(record.message, msgtype)
                 q = pose.orientation
-                rows.append((int(stamp.sec) * NS_PER_S + int(stamp.nanosec), record.log_time_ns,
+                rows.append((ns_from_stamp(stamp), record.log_time_ns,
                              float(pose.position.x), float(pose.position.y),
                              float(q.x), float(q.y), float(q.z), float(q.w)))
         except BagReadError as err:

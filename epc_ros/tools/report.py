@@ -51,6 +51,7 @@ from epc_ros.core.analysis.run_metrics import (
     travelled_distance,
 )
 from epc_ros.core.control.controller import Mode
+from epc_ros.core.units import NS_PER_S, ns_from_header
 from epc_ros.graph import names
 from epc_ros.graph.nodes import node_block
 from epc_ros.tools.run_report import plot_run, summarize_series
@@ -64,7 +65,6 @@ WRENCH = names.FT_WRENCH
 PATH_DEFINITION = names.PATH_DEFINITION
 OBSTACLES = names.OBSTACLES
 DIRECTION_PATTERN = r"^(?P<direction>.+?)[_-]?trial[_-]?\d+$"
-NS_PER_S = 1e9
 
 
 @dataclasses.dataclass
@@ -127,7 +127,7 @@ def _topic(topics: dict, suffix: str) -> str | None:
 
 
 def _stamp_ns(header) -> int:
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+    return ns_from_header(header)
 
 
 def _yaw(q) -> float:

@@ -50,6 +50,7 @@ from epc_ros.core.control.driver_logic import asked_splay_fraction
 from epc_ros.core.files.path_files import load_path_file, load_path_yaml
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.core.parameters import parameter_specs
+from epc_ros.core.units import NS_PER_S
 from epc_ros.graph import names
 from epc_ros.graph.nodes import params_file_key
 
@@ -194,7 +195,7 @@ def _message_builders():
     header_type = types["std_msgs/msg/Header"]
 
     def stamp(ns: int):
-        seconds, nanoseconds = divmod(int(ns), 1_000_000_000)
+        seconds, nanoseconds = divmod(int(ns), NS_PER_S)
         return time_type(sec=seconds, nanosec=nanoseconds)
 
     def header(ns: int, frame_id: str):

@@ -17,7 +17,7 @@ from epc_ros.core.analysis.run_metrics import (
     travelled_distance,
 )
 from epc_ros.core.control.controller import Mode
-from epc_ros.core.units import ns_from_header, yaw_of
+from epc_ros.core.units import NS_PER_S, ns_from_header, yaw_of
 from epc_ros.graph import names
 
 __all__ = ["load_run_series", "summarize_series", "summarize_run", "plot_run"]
@@ -57,13 +57,13 @@ def load_run_series(bag_path: Path) -> dict[str, np.ndarray]:
     truth = np.array(sorted(truth_rows), dtype=float).reshape(-1, 4)
     return {
         # Times are the stamps themselves: sim time starts at 0 with the plant.
-        "state_time_s": state[:, 0] / 1e9,
+        "state_time_s": state[:, 0] / NS_PER_S,
         "s_m": state[:, 1], "lateral_m": state[:, 2], "heading_error_rad": state[:, 3],
         "alpha_translation": state[:, 4], "alpha_rotation": state[:, 5],
         "normal_input": state[:, 6], "speed_mps": state[:, 7], "mode": state[:, 8],
         "limits": state[:, 9], "orientation_error_rad": state[:, 10],
         "torque_input": state[:, 11],
-        "truth_time_s": truth[:, 0] / 1e9,
+        "truth_time_s": truth[:, 0] / NS_PER_S,
         "x_m": truth[:, 1], "y_m": truth[:, 2], "yaw_rad": truth[:, 3],
     }
 

@@ -43,6 +43,7 @@ import numpy as np
 import yaml
 
 from epc_ros.core.analysis import study_power
+from epc_ros.core.units import NS_PER_S
 
 __all__ = ["EXPERIMENTS", "SubjectParameters", "load_protocol", "main", "plan_trials",
            "run_study"]
@@ -260,7 +261,7 @@ def _write_trial(run_dir: Path, result: dict[str, Any], scenario_file: Path) -> 
                header=",".join(TRUTH_COLUMNS), comments="", fmt="%.17g")
     if len(result["wrench_time_ns"]):
         np.savetxt(run_dir / WRENCH_FILE, np.column_stack(
-            [result["wrench_time_ns"] / 1e9, result["wrench_force_n"]]), delimiter=",",
+            [result["wrench_time_ns"] / NS_PER_S, result["wrench_force_n"]]), delimiter=",",
             header="time_s,force_x_n,force_y_n", comments="", fmt="%.17g")
 
 
@@ -297,9 +298,10 @@ def load_study_trial(run_dir: Path):
                            path=scenario.path, obstacles=list(scenario.obstacles))
     yaw = report._sensor_yaw_from_params(run_dir) or 0.0
     return report.TrialData(
-        run_dir.name, run_dir, series, np.round(series["state_time_s"] * 1e9).astype(np.int64),
-        np.round(series["truth_time_s"] * 1e9).astype(np.int64),
-        np.round(wrench[:, 0] * 1e9).astype(np.int64), wrench[:, 1:3], view, yaw,
+        run_dir.name, run_dir, series,
+        np.round(series["state_time_s"] * NS_PER_S).astype(np.int64),
+        np.round(series["truth_time_s"] * NS_PER_S).astype(np.int64),
+        np.round(wrench[:, 0] * NS_PER_S).astype(np.int64), wrench[:, 1:3], view, yaw,
         "ground_truth.csv", [])
 
 
