@@ -20,6 +20,14 @@ from epc_ros.tools.sim import run_scenario
 pytestmark = pytest.mark.timeout(900)
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
+# The plateaus (path length, m): each window starts where the deviation has settled to within
+# 1 % of its steady value (measured: 7 m after the first push on the Scooter, 5 m on the
+# wheelchair; 3 m after the second, from the first plateau) and ends before the push ramps
+# down (its last ramp_m), on a 24 m line run for 36 s (a 40 m line and 52 s before: the
+# suite's two longest graph runs).
+SECOND_PUSH_S_M = 11.0
+FIRST_WINDOW_M = (8.0, 10.0)
+SECOND_WINDOW_M = (15.5, 18.5)
 
 # vehicle: (first input, second input, operator block extras, k_p's name)
 CASES = {
@@ -32,14 +40,14 @@ CASES = {
 
 def _scenario(vehicle, first, second, extras):
     operator = {"start_delay_s": 1.0, **extras, "pushes": [
-        {"start_s_m": 1.0, "end_s_m": 13.0, "magnitude": first, "ramp_m": 1.0},
-        {"start_s_m": 13.0, "end_s_m": 100.0, "magnitude": second, "ramp_m": 1.0}]}
+        {"start_s_m": 1.0, "end_s_m": SECOND_PUSH_S_M, "magnitude": first, "ramp_m": 1.0},
+        {"start_s_m": SECOND_PUSH_S_M, "end_s_m": 100.0, "magnitude": second, "ramp_m": 1.0}]}
     return {"name": f"{vehicle}_elastic_feel", "description": "two held lateral inputs",
             "vehicle": vehicle,
             "path": {"kind": "line", "start_xy": [0.0, 0.0], "heading_rad": 0.0,
-                     "length_m": 40.0},
+                     "length_m": 24.0},
             "start": {"s_m": 0.0, "lateral_m": 0.0, "heading_error_rad": 0.0},
-            "operator": operator, "duration_s": 52.0, "step_s": 0.01}
+            "operator": operator, "duration_s": 36.0, "step_s": 0.01}
 
 
 @pytest.mark.parametrize("vehicle", sorted(CASES))
@@ -54,7 +62,7 @@ def test_two_steady_points_of_the_graph_lie_on_the_core_curve(vehicle, tmp_path)
     surface = ElasticParameters(**block["elastic_translation"])
     law = block[vehicle]
     s, lateral = series["s_m"], series["lateral_m"]
-    for value, (low, high) in ((first, (9.0, 12.0)), (second, (25.0, 30.0))):
+    for value, (low, high) in ((first, FIRST_WINDOW_M), (second, SECOND_WINDOW_M)):
         window = (s >= low) & (s < high)
         assert np.count_nonzero(window) > 50, (value, s.max())
         measured = float(np.mean(lateral[window]))
