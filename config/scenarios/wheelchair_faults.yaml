@@ -7,12 +7,14 @@ name: wheelchair_faults
 description: >-
   Wheelchair driven straight ahead in real time, the base of the fault-injection campaign.
 vehicle: wheelchair
-path: {kind: line, start_xy: [0.0, 0.0], heading_rad: 0.0, length_m: 60.0}
+path: {kind: line, start_xy: [0.0, 0.0], heading_rad: 0.0, length_m: 90.0}
 start: {s_m: 0.0, lateral_m: 0.0, heading_error_rad: 0.0}
 operator:
   forward_input: 1.0
   start_delay_s: 4.0
-duration_s: 70.0
+# 100 s: room for the process faults' recovery on a loaded machine (a fresh-clone run reached
+# the 70 s it had before while a restarted controller was still being rejoined).
+duration_s: 100.0
 step_s: 0.02
 realtime: true
 # 50 Hz and timeouts of 0.5 s (defaults: 100 Hz, 0.25 s): the campaign runs beside other work

@@ -13,10 +13,12 @@ from helpers.stops import assert_stops_within_deceleration
 pytestmark = pytest.mark.timeout(600)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def default_runs(default_scenario_run, tmp_path_factory):
     """The default scenario (wheelchair, sine path, obstacle, elastic) twice in lockstep: as
-    separate processes (the session's run) and composed into one process."""
+    separate processes (the session's run) and composed into one process. Session-scoped:
+    xdist's loadgroup may run another module of the shared run's group between this module's
+    tests, and a module fixture was then made twice (the composed run: 53 s more on CI)."""
     run_dir = tmp_path_factory.mktemp("default_composed")
     return [default_scenario_run,
             (run_dir, run_scenario(resolve_scenario("default"), run_dir, composed=True))]

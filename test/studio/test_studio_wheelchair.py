@@ -283,7 +283,12 @@ def test_closing_the_page_commands_zero_within_the_bound(wheelchair_studio, driv
     _drive(run, driver, 0, -85, lambda: _speed(watch.latest("sim/ground_truth")) > 0.4,
            what="moving")
     assert driver.execute_script("return window.studio.held") == "stick"
+    # The page sends at its own rate: a held joy seen from here on, so that the page's last
+    # one is among those read below (closing at once raced it: only the studio's neutral).
     closed = watch.now_ns()
+    watch.wait_for(lambda: any(_joy_tuple(m) != ((0.0, 0.0), (0,))
+                               for _, m in watch.since("joy", closed)),
+                   what="a held joy from the page before the close")
     driver.close()  # the page (and its socket) gone while the stick is held
     driver.switch_to.window(spare)
     watch.wait_sim(1.0)  # whatever was on its way has arrived, and the studio has spoken
