@@ -1,5 +1,6 @@
-"""Several epc_ros nodes in one process, as ROS composition runs them: one rclpy context, one
-executor, every node still a separate node talking over topics.
+"""Several epc_ros nodes in one process, as ROS composition runs them: one rclpy context, an
+executor and a thread per node (``run_nodes``), every node still a separate node talking over
+topics.
 
 ``python -m epc_ros.nodes.composed plant recorder controller ... --ros-args --params-file F``
 
@@ -25,13 +26,13 @@ from collections.abc import Callable
 
 from rclpy.node import Node
 
+from epc_ros.graph.nodes import SIM_NODES
 from epc_ros.ros_io.node_main import StopRequest, run_nodes
 
 __all__ = ["COMPOSABLE_NODES", "main"]
 
-COMPOSABLE_NODES = ("plant", "recorder", "controller", "driver", "input", "odometry",
-                    "operator")
-"""The nodes this process can hold: the simulated graph's (epc_ros.graph.nodes.SIM_NODES)."""
+COMPOSABLE_NODES = SIM_NODES
+"""The nodes this process can hold: the simulated graph's."""
 
 EXECUTORS = {"controller": "events", "driver": "events", "input": "events",
              "odometry": "events", "operator": "events", "plant": "events"}

@@ -32,7 +32,7 @@ def _run(argv, timeout_s=120.0) -> subprocess.CompletedProcess:
 def test_unknown_missing_or_repeated_node_names_exit_2(names):
     result = _run([*COMPOSED, *names, "--ros-args"])
     assert result.returncode == 2, result
-    assert "error: name each of plant, recorder, controller" in result.stderr
+    assert "error: name each of recorder, controller, driver" in result.stderr
     if "planner" in names:
         assert "unknown: planner" in result.stderr
 
