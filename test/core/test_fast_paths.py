@@ -2,8 +2,10 @@
 
 A hinted projection of one point, a path sample at one s, both laws, the normal input, the
 elastic factor and the N = 1 simulator run in plain float arithmetic; arrays of one element
-still go through numpy. Both must give the same numbers (to 1e-9) on random poses and paths:
-open and closed, the figure-eight's crossing, and beyond the ends of open paths.
+still go through numpy. Both must give the same numbers on random poses and paths: open and
+closed, the figure-eight's crossing, and beyond the ends of open paths. The closed-form laws
+and samples agree to 1e-12 relative (each law on 10,000 random states reaching every guard),
+the iterative projections to their Newton tolerance (1e-10), the simulators to 1e-9.
 """
 
 from __future__ import annotations
@@ -43,6 +45,8 @@ from epc_ros.core.geometry.path_geometry import (
 from epc_ros.core.sim.simulation import ControlTiming, constant_speed, simulate_wheelchair
 
 TOLERANCE = 1e-9
+LAW_RTOL = LAW_ATOL = 1e-12
+"""Float and vectorized paths of one equation: the same to rounding (relative 1e-12)."""
 
 
 def random_waypoint_path(seed: int, *, closed: bool) -> WaypointPath:
@@ -94,6 +98,17 @@ def assert_projections_agree(scalar, vector) -> None:
                         rtol=0.0, atol=TOLERANCE, err_msg=field)
 
 
+POINT_COUNT = 2_000
+"""Random arc lengths per curve: one vectorized call against one float call each (fewer than
+the laws' 10,000: a waypoint path's float sample inverts its arc length, ~0.3-1 ms each)."""
+PROJECTION_COUNT = 400
+"""Random points per curve for the projection (a point the float search refuses costs a
+one-point vectorized search, ~1 ms)."""
+PROJECTION_ATOL = 1e-10
+"""The projections are iterative: both stop within the Newton step's tolerance, not at the
+same rounding, so they agree to that (measured 6e-12 at worst on the sine), not to 1e-12."""
+
+
 @pytest.mark.parametrize("name", PATHS)
 def test_hinted_projection_of_one_point_agrees_with_the_vectorized_search(name):
     path = PATHS[name]
@@ -102,24 +117,33 @@ def test_hinted_projection_of_one_point_agrees_with_the_vectorized_search(name):
     # Open paths: well beyond both ends too; closed paths: several laps either way.
     low, high = (-2.0 * length, 3.0 * length) if path.is_closed else (-0.3 * length,
                                                                      1.3 * length)
-    accepted = 0
-    trials = 60
-    for _ in range(trials):
-        s_true = float(rng.uniform(low, high))
-        on_path = path.sample(np.array([s_true]))
-        normal = float(on_path.tangent_rad[0]) + 0.5 * math.pi
-        offset = float(rng.normal(0.0, 0.3))
-        x = float(on_path.x_m[0]) + offset * math.cos(normal) + float(rng.normal(0.0, 0.02))
-        y = float(on_path.y_m[0]) + offset * math.sin(normal) + float(rng.normal(0.0, 0.02))
-        hint = s_true + float(rng.normal(0.0, 0.05))
-        accepted += path._project_scalar(x, y, hint) is not None
-        vector = vectorized_projection(path, x, y, hint)
-        assert_projections_agree(path.project(x, y, s_hint_m=hint), vector)
-        assert_allclose(path.frenet_point(x, y, hint),
-                        [vector.s_m[0], vector.lateral_m[0], vector.sample.tangent_rad[0],
-                         vector.sample.curvature_per_m[0]], rtol=0.0, atol=TOLERANCE)
+    s_true = rng.uniform(low, high, PROJECTION_COUNT)
+    on_path = path.sample(s_true)
+    normal = on_path.tangent_rad + 0.5 * math.pi
+    offset = rng.normal(0.0, 0.3, PROJECTION_COUNT)
+    xs = on_path.x_m + offset * np.cos(normal) + rng.normal(0.0, 0.02, PROJECTION_COUNT)
+    ys = on_path.y_m + offset * np.sin(normal) + rng.normal(0.0, 0.02, PROJECTION_COUNT)
+    hints = s_true + rng.normal(0.0, 0.05, PROJECTION_COUNT)
+    vector = path.project(xs, ys, s_hint_m=hints)
+    scalars = [path.project(float(x), float(y), s_hint_m=float(hint))
+               for x, y, hint in zip(xs, ys, hints)]
+    assert all(isinstance(p.s_m, float) and isinstance(p.lateral_m, float) for p in scalars)
+    for field in ("s_m", "lateral_m"):
+        assert_allclose([getattr(p, field) for p in scalars], getattr(vector, field),
+                        rtol=0.0, atol=PROJECTION_ATOL, err_msg=field)
+    for field in FIELDS:
+        assert_allclose([getattr(p.sample, field) for p in scalars],
+                        getattr(vector.sample, field), rtol=0.0, atol=PROJECTION_ATOL,
+                        err_msg=field)
+    frenet = np.array([path.frenet_point(float(x), float(y), float(hint))
+                       for x, y, hint in zip(xs, ys, hints)])
+    assert_allclose(frenet, np.stack([vector.s_m, vector.lateral_m, vector.sample.tangent_rad,
+                                      vector.sample.curvature_per_m], axis=1),
+                    rtol=0.0, atol=PROJECTION_ATOL)
     # The comparison must exercise the fast path, not only its vectorized fallback.
-    assert accepted >= 0.9 * trials
+    accepted = sum(path._project_scalar(float(x), float(y), float(hint)) is not None
+                   for x, y, hint in zip(xs, ys, hints))
+    assert accepted >= 0.9 * PROJECTION_COUNT
 
 
 def test_figure_eight_crossing_keeps_the_hinted_branch_in_both_paths():
@@ -139,13 +163,14 @@ def test_figure_eight_crossing_keeps_the_hinted_branch_in_both_paths():
 def test_sample_at_one_s_agrees_with_the_vectorized_sample(name):
     path = PATHS[name]
     rng = np.random.default_rng(3)
-    for s in rng.uniform(-0.5 * path.length_m, 1.5 * path.length_m, 40):
-        scalar = path.sample(float(s))
-        vector = path.sample(np.array([s]))
-        for field in FIELDS:
-            assert isinstance(getattr(scalar, field), float)
-            assert_allclose(getattr(scalar, field), getattr(vector, field)[0], rtol=0.0,
-                            atol=TOLERANCE, err_msg=field)
+    arc_lengths = rng.uniform(-0.5 * path.length_m, 1.5 * path.length_m, POINT_COUNT)
+    vector = path.sample(arc_lengths)
+    scalars = [path.sample(float(s)) for s in arc_lengths]
+    for field in FIELDS:
+        values = [getattr(scalar, field) for scalar in scalars]
+        assert all(isinstance(value, float) for value in values)
+        assert_allclose(values, getattr(vector, field), rtol=LAW_RTOL, atol=LAW_ATOL,
+                        err_msg=field)
 
 
 def random_states(seed: int, count: int):
@@ -168,33 +193,50 @@ def random_states(seed: int, count: int):
         yield state, speed, rng
 
 
-def as_arrays(state: FrenetState) -> FrenetState:
-    return FrenetState(*(np.array([getattr(state, field)]) for field in (
-        "s_m", "lateral_m", "heading_error_rad", "curvature_per_m", "curvature_rate_per_m2",
-        "tangent_rad")))
+FRENET_FIELDS = ("s_m", "lateral_m", "heading_error_rad", "curvature_per_m",
+                 "curvature_rate_per_m2", "tangent_rad")
+STATE_COUNT = 10_000
+"""Random states per law: one vectorized call on all of them against one float call each."""
 
 
-def assert_commands_agree(scalar, vector, fields) -> None:
+def stacked(states: list[FrenetState]) -> FrenetState:
+    return FrenetState(*(np.array([getattr(state, field) for state in states])
+                         for field in FRENET_FIELDS))
+
+
+def assert_commands_agree(scalars, vector, fields) -> None:
+    """Every float command equals its element of the one vectorized call (1e-12)."""
     for field in fields:
-        value = getattr(scalar, field)
-        assert isinstance(value, float), field
-        assert_allclose(value, np.asarray(getattr(vector, field)).reshape(-1)[0], rtol=1e-12,
-                        atol=TOLERANCE, err_msg=field)
-    assert isinstance(scalar.limits, int)
-    assert scalar.limits == int(np.asarray(vector.limits).reshape(-1)[0])
+        values = [getattr(scalar, field) for scalar in scalars]
+        assert all(isinstance(value, float) for value in values), field
+        assert_allclose(values, np.broadcast_to(getattr(vector, field), len(values)),
+                        rtol=LAW_RTOL, atol=LAW_ATOL, err_msg=field)
+    limits = [scalar.limits for scalar in scalars]
+    assert all(isinstance(value, int) for value in limits)
+    assert limits == np.broadcast_to(vector.limits, len(limits)).astype(int).tolist()
+
+
+def _law_inputs(seed: int, *, series_branch: bool = False):
+    states, speeds, f_perps, alphas = [], [], [], []
+    for state, speed, rng in random_states(seed, STATE_COUNT):
+        f_perps.append(float(rng.normal(0.0, 1.0)))
+        alphas.append(float(rng.uniform(0.0, 0.9)) if rng.random() < 0.5 else 0.0)
+        if series_branch and rng.random() < 0.1:  # sin(theta)/theta's series branch
+            state = dataclasses.replace(state, heading_error_rad=float(rng.normal(0.0, 1e-5)))
+        states.append(state)
+        speeds.append(speed)
+    return states, speeds, f_perps, alphas
 
 
 def test_wheelchair_law_on_floats_agrees_with_the_vectorized_law():
     params = WheelchairControlParameters(k_p=4.0, k_v=4.0, max_restoring_deviation_m=1.0)
-    seen_limits = 0
-    for state, speed, rng in random_states(1, 200):
-        f_perp = float(rng.normal(0.0, 1.0))
-        alpha = float(rng.uniform(0.0, 0.9)) if rng.random() < 0.5 else 0.0
-        scalar = wheelchair_law(state, speed, f_perp, alpha, params)
-        vector = wheelchair_law(as_arrays(state), np.array([speed]), np.array([f_perp]),
-                                np.array([alpha]), params)
-        assert_commands_agree(scalar, vector, ("turn_rate_rad_s", "u", "lateral_slope"))
-        seen_limits |= scalar.limits
+    states, speeds, f_perps, alphas = _law_inputs(1)
+    scalars = [wheelchair_law(*inputs, params) for inputs in zip(states, speeds, f_perps,
+                                                                  alphas)]
+    vector = wheelchair_law(stacked(states), np.array(speeds), np.array(f_perps),
+                            np.array(alphas), params)
+    assert_commands_agree(scalars, vector, ("turn_rate_rad_s", "u", "lateral_slope"))
+    seen_limits = np.bitwise_or.reduce([scalar.limits for scalar in scalars])
     assert seen_limits == 1 | 2 | 32 | 64 | 128  # every guard of this law was exercised
 
 
@@ -202,46 +244,55 @@ def test_wheelchair_law_on_floats_agrees_with_the_vectorized_law():
 def test_lyapunov_law_on_floats_agrees_with_the_vectorized_law(damping):
     params = WheelchairControlParameters(k_p=4.0, k_v=4.0, max_restoring_deviation_m=1.0,
                                          elastic_damping=damping)
-    seen_limits = 0
-    for state, speed, rng in random_states(3, 200):
-        f_perp = float(rng.normal(0.0, 1.0))
-        alpha = float(rng.uniform(0.0, 0.9)) if rng.random() < 0.5 else 0.0
-        if rng.random() < 0.1:  # sin(theta)/theta's series branch
-            state = dataclasses.replace(state, heading_error_rad=float(rng.normal(0.0, 1e-5)))
-        scalar = lyapunov_law(state, speed, f_perp, alpha, params)
-        vector = lyapunov_law(as_arrays(state), np.array([speed]), np.array([f_perp]),
-                              np.array([alpha]), params)
-        assert_commands_agree(scalar, vector, ("turn_rate_rad_s", "u", "lateral_slope"))
-        seen_limits |= scalar.limits
+    states, speeds, f_perps, alphas = _law_inputs(3, series_branch=True)
+    scalars = [lyapunov_law(*inputs, params) for inputs in zip(states, speeds, f_perps,
+                                                                alphas)]
+    vector = lyapunov_law(stacked(states), np.array(speeds), np.array(f_perps),
+                          np.array(alphas), params)
+    assert_commands_agree(scalars, vector, ("turn_rate_rad_s", "u", "lateral_slope"))
+    seen_limits = np.bitwise_or.reduce([scalar.limits for scalar in scalars])
     assert seen_limits == 1 | 2 | 32 | 128  # every guard of this law (no reaching law)
 
 
 def test_scooter_law_and_steering_on_floats_agree_with_the_vectorized_ones():
     params = ScooterControlParameters()
     orientation = OrientationProfile(offset_rad=0.1, amplitude_rad=0.2, wavelength_m=6.0)
+    states, rows = [], []
+    for state, speed, rng in random_states(2, STATE_COUNT):
+        states.append(state)
+        rows.append(dict(front_wheel_angle_rad=float(rng.normal(0.0, 0.5)),
+                         curvature_per_m=float(rng.normal(0.0, 0.5)), speed_mps=speed,
+                         normal_input=float(rng.normal(0.0, 20.0)),
+                         torque_input=float(rng.normal(0.0, 8.0)),
+                         alpha_translation=float(rng.uniform(0.0, 0.9)),
+                         alpha_rotation=float(rng.uniform(0.0, 0.9)),
+                         period=float(rng.uniform(0.002, 0.5))))
+    columns = {key: np.array([row[key] for row in rows]) for key in rows[0]}
+    periods = columns.pop("period")
+    scalars = [scooter_law(state, **{k: v for k, v in row.items() if k != "period"},
+                           orientation=orientation, params=params)
+               for state, row in zip(states, rows)]
+    vector = scooter_law(stacked(states), **columns, orientation=orientation, params=params)
+    assert_commands_agree(scalars, vector, (
+        "front_wheel_rate_rad_s", "curvature_rate_per_m_s", "u_y", "u_theta",
+        "lateral_slope", "orientation_error_rad", "orientation_slope"))
+    # Steering integration: one period per state, so one vectorized call per period value.
+    steered = [integrate_steering(row["front_wheel_angle_rad"], row["curvature_per_m"],
+                                  scalar, row["period"], params)
+               for scalar, row in zip(scalars, rows)]
     seen_limits = 0
-    for state, speed, rng in random_states(2, 200):
-        inputs = dict(front_wheel_angle_rad=float(rng.normal(0.0, 0.5)),
-                      curvature_per_m=float(rng.normal(0.0, 0.5)), speed_mps=speed,
-                      normal_input=float(rng.normal(0.0, 20.0)),
-                      torque_input=float(rng.normal(0.0, 8.0)),
-                      alpha_translation=float(rng.uniform(0.0, 0.9)),
-                      alpha_rotation=float(rng.uniform(0.0, 0.9)))
-        scalar = scooter_law(state, **inputs, orientation=orientation, params=params)
-        vector = scooter_law(as_arrays(state), **{k: np.array([v]) for k, v in inputs.items()},
-                             orientation=orientation, params=params)
-        assert_commands_agree(scalar, vector, (
-            "front_wheel_rate_rad_s", "curvature_rate_per_m_s", "u_y", "u_theta",
-            "lateral_slope", "orientation_error_rad", "orientation_slope"))
-        period = float(rng.uniform(0.002, 0.5))
-        angle, curvature = inputs["front_wheel_angle_rad"], inputs["curvature_per_m"]
-        steered = integrate_steering(angle, curvature, scalar, period, params)
-        expected = integrate_steering(np.array([angle]), np.array([curvature]), vector,
-                                      period, params)
-        assert_allclose(steered[:2], [float(np.asarray(v).reshape(-1)[0])
-                                      for v in expected[:2]], rtol=0.0, atol=TOLERANCE)
-        assert steered[2] == int(np.asarray(expected[2]).reshape(-1)[0])
-        seen_limits |= steered[2]
+    for index in range(0, STATE_COUNT, 97):  # every 97th state through the array path
+        one = FrenetState(*(np.array([getattr(states[index], f)]) for f in FRENET_FIELDS))
+        law = scooter_law(one, **{k: np.array([v]) for k, v in rows[index].items()
+                                  if k != "period"}, orientation=orientation, params=params)
+        expected = integrate_steering(np.array([rows[index]["front_wheel_angle_rad"]]),
+                                      np.array([rows[index]["curvature_per_m"]]), law,
+                                      float(periods[index]), params)
+        assert_allclose(steered[index][:2], [float(np.asarray(v).reshape(-1)[0])
+                                             for v in expected[:2]],
+                        rtol=LAW_RTOL, atol=LAW_ATOL)
+        assert steered[index][2] == int(np.asarray(expected[2]).reshape(-1)[0])
+    seen_limits = np.bitwise_or.reduce([row[2] for row in steered])
     assert seen_limits == 4 | 8 | 32 | 64 | 128
 
 
