@@ -1,6 +1,6 @@
 """`epc-ros compare <bag> <bag> ... [--out DIR]`: runs side by side, a Markdown table and a plot.
 
-Each bag is read damage-tolerantly (``BagReader``) into the series of
+Each bag is read damage-tolerantly (``bag.run_series``) into the series of
 ``epc_ros.tools.run_report`` and summarized by its ``summarize_series``: max |y|, time, path
 length, footprint clearance (when obstacles are known: ``--scenario``, or the scenario named in
 the run's summary.json), release and return figures; plus command figures (max and RMS turn
@@ -23,16 +23,15 @@ from typing import Any
 import numpy as np
 
 from epc_ros.bag.controller_inputs import topic_names
-from epc_ros.bag.reader import BagReader, BagReadError
+from epc_ros.bag.reader import BagReadError
+from epc_ros.bag.run_series import read_run, state_series
 from epc_ros.core.files.path_files import load_path_yaml
-from epc_ros.core.units import NS_PER_S, ns_from_header, yaw_of
 from epc_ros.graph import names
 from epc_ros.tools.rerun import run_parameters_file
-from epc_ros.tools.run_report import STATE_TOPIC, TRUTH_TOPIC, summarize_series
+from epc_ros.tools.run_report import STATE_TOPIC, summarize_series
 
 __all__ = ["RunSeries", "load_series", "compare_runs", "markdown_table", "plot_overlay", "main"]
 
-ODOM_TOPIC = names.resolved(names.ODOM)
 TABLE_ROWS = (
     ("ticks", "ticks", "{:d}"),
     ("time [s]", "sim_time_s", "{:.2f}"),
@@ -70,54 +69,29 @@ class RunSeries:
 
 
 def load_series(bag: Path) -> RunSeries:
-    """The run_report series of a bag, read with BagReader (a damaged bag: its good part).
+    """The run_report series of a bag (``bag.run_series``; a damaged bag: its good part),
+    times from the first stamp so runs of any start align.
 
     Raises:
         BagReadError: unreadable, or no /epc/state.
     """
-    resolved_topics = topic_names("/")
-    with BagReader(bag) as reader:
-        topics = reader.topics
-        if STATE_TOPIC not in topics:
-            raise BagReadError(f"{bag}: no {STATE_TOPIC} in the bag: not a controller run")
-        trajectory = TRUTH_TOPIC if TRUTH_TOPIC in topics else ODOM_TOPIC
-        scooter = resolved_topics[names.STEERING_COMMAND] in topics
-        state_rows, pose_rows, definition = [], [], None
-        wanted = [STATE_TOPIC, trajectory, resolved_topics[names.PATH_DEFINITION]]
-        for record in reader.messages([t for t in wanted if t in topics]):
-            message = record.message
-            if record.topic == STATE_TOPIC:
-                command = message.front_wheel_angle if scooter else message.turn_rate
-                state_rows.append((ns_from_header(message.header), message.s, message.y,
-                                   message.heading_error, message.alpha_translation,
-                                   message.alpha_rotation, message.normal_input, message.speed,
-                                   message.mode, message.limits_engaged, command))
-            elif record.topic == trajectory:
-                pose = message.pose.pose
-                pose_rows.append((ns_from_header(message.header), pose.position.x, pose.position.y,
-                                  yaw_of(pose.orientation)))
-            elif definition is None:
-                definition = message.data
-        damage = [str(d) for d in reader.damage]
-    state = np.array(sorted(state_rows), dtype=float).reshape(-1, 11)
-    poses = np.array(sorted(pose_rows), dtype=float).reshape(-1, 4)
-    t0 = state[0, 0] if len(state) else 0.0
-    series = {
-        "state_time_s": (state[:, 0] - t0) / NS_PER_S, "s_m": state[:, 1],
-        "lateral_m": state[:, 2],
-        "heading_error_rad": state[:, 3], "alpha_translation": state[:, 4],
-        "alpha_rotation": state[:, 5], "normal_input": state[:, 6], "speed_mps": state[:, 7],
-        "mode": state[:, 8], "limits": state[:, 9],
-        "truth_time_s": (poses[:, 0] - (poses[0, 0] if len(poses) else 0.0)) / NS_PER_S,
-        "x_m": poses[:, 1], "y_m": poses[:, 2], "yaw_rad": poses[:, 3],
-    }
+    recording = read_run(bag, pose_topics=(names.GROUND_TRUTH, names.ODOM),
+                         path_definition=True)
+    if STATE_TOPIC not in recording.topics:
+        raise BagReadError(f"{bag}: no {STATE_TOPIC} in the bag: not a controller run")
+    truth = recording.pose(names.GROUND_TRUTH)
+    trajectory = truth if truth is not None else recording.pose(names.ODOM)
+    scooter = topic_names("/")[names.STEERING_COMMAND] in recording.topics
+    series = state_series(recording, trajectory, from_first_stamp=True)
+    definition = recording.path_definition
     path = load_path_yaml(definition, filename=f"{bag}:/epc/path_definition") if definition \
         else None
-    return RunSeries(Path(bag), series, state[:, 0].astype(np.int64), state[:, 10],
+    command = recording.state["front_wheel_angle_rad" if scooter else "turn_rate_rad_s"]
+    return RunSeries(Path(bag), series, recording.state_stamps_ns, command,
                      "front wheel angle [rad]" if scooter else "turn rate [rad/s]", path,
                      "scooter" if scooter else "wheelchair",
-                     "ground truth" if trajectory == TRUTH_TOPIC else "odometry (recorded)",
-                     damage)
+                     "ground truth" if trajectory is truth else "odometry (recorded)",
+                     recording.damage)
 
 
 def _scenario_for(run: RunSeries, scenario_file: Path | None):

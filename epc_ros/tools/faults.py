@@ -500,43 +500,39 @@ class RunSeries:
 
 
 def load_series(bag: Path) -> RunSeries:
-    """Read the topics the analysis uses from a run's bag."""
-    from epc_ros.bag.reader import BagReader
+    """Read the topics the analysis uses from a run's bag (``bag.run_series``)."""
+    from epc_ros.bag.run_series import read_run
 
-    state, truth, cmd_vel, wheels, diagnostics, events = [], [], [], [], [], []
-    topics = [names.resolved(name) for name in (
-        names.ELASTIC_STATE, names.GROUND_TRUTH, names.CMD_VEL, names.WHEEL_COMMANDS,
-        names.STEERING_COMMANDS, names.DIAGNOSTICS, names.FAULT_EVENTS)]
-    with BagReader(bag) as reader:
-        present = [t for t in topics if t in reader.topics]
-        for item in reader.messages(present):
-            message = item.message
-            if item.topic == names.resolved(names.ELASTIC_STATE):
-                state.append((_stamp_s(message), message.speed, message.mode,
-                              message.fault_reason))
-            elif item.topic == names.resolved(names.GROUND_TRUTH):
-                linear = message.twist.twist.linear
-                position = message.pose.pose.position
-                truth.append((_stamp_s(message), math.hypot(linear.x, linear.y),
-                              position.x, position.y))
-            elif item.topic == names.resolved(names.CMD_VEL):
-                cmd_vel.append((_stamp_s(message),))
-            elif item.topic.endswith("controller/commands"):
-                wheels.append((item.log_time_ns / NS_PER_S,))
-            elif item.topic == names.DIAGNOSTICS:
-                for status in message.status:
-                    level = status.level if isinstance(status.level, int) else int.from_bytes(
-                        bytes(status.level), "little")
-                    diagnostics.append((_stamp_s(message), status.name, int(level),
-                                        status.message,
-                                        {kv.key: kv.value for kv in status.values}))
-            elif item.topic == names.resolved(names.FAULT_EVENTS):
-                events.append(json.loads(message.data))
-    state.sort(key=lambda row: row[0])
+    cmd_vel, wheels, diagnostics, events = [], [], [], []
+
+    def on_diagnostics(record) -> None:
+        for status in record.message.status:
+            level = status.level if isinstance(status.level, int) else int.from_bytes(
+                bytes(status.level), "little")
+            diagnostics.append((_stamp_s(record.message), status.name, int(level),
+                                status.message, {kv.key: kv.value for kv in status.values}))
+
+    handlers = {
+        names.resolved(names.CMD_VEL): lambda record: cmd_vel.append(
+            (_stamp_s(record.message),)),
+        names.resolved(names.WHEEL_COMMANDS): lambda record: wheels.append(
+            (record.log_time_ns / NS_PER_S,)),
+        names.resolved(names.STEERING_COMMANDS): lambda record: wheels.append(
+            (record.log_time_ns / NS_PER_S,)),
+        names.DIAGNOSTICS: on_diagnostics,
+        names.resolved(names.FAULT_EVENTS): lambda record: events.append(
+            json.loads(record.message.data)),
+    }
+    recording = read_run(bag, handlers=handlers)
+    truth = recording.pose(names.GROUND_TRUTH)
+    state_s = recording.state_stamps_ns / NS_PER_S
+    truth_rows = (np.zeros((0, 4)) if truth is None else np.column_stack(
+        [truth.stamps_ns / NS_PER_S, truth.speed_mps, truth.x_m, truth.y_m]))
     return RunSeries(
-        state=np.array([row[:3] for row in state], dtype=float).reshape(-1, 3),
-        reasons=[row[3] for row in state],
-        truth=np.array(sorted(truth), dtype=float).reshape(-1, 4),
+        state=np.column_stack([state_s, recording.state["speed_mps"],
+                               recording.state["mode"]]).reshape(-1, 3),
+        reasons=list(recording.fault_reasons),
+        truth=truth_rows,
         cmd_vel=np.array(sorted(cmd_vel), dtype=float).reshape(-1, 1),
         wheel_commands=np.array(sorted(wheels), dtype=float).reshape(-1, 1),
         diagnostics=sorted(diagnostics, key=lambda row: row[0]), events=events)

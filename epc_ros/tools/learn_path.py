@@ -25,20 +25,17 @@ from pathlib import Path
 
 import numpy as np
 
-from epc_ros.bag.reader import BagReader, BagReadError
+from epc_ros.bag.reader import BagReadError
+from epc_ros.bag.run_series import POSE_TYPES, find_topic, read_run
 from epc_ros.core.files.path_files import load_path_file, path_to_yaml
 from epc_ros.core.geometry.path_learning import LearnedPath, PathLearningParameters, learn_path
-from epc_ros.core.units import NS_PER_S, ns_from_stamp
+from epc_ros.core.units import NS_PER_S
 from epc_ros.graph import names
 
 __all__ = ["POSE_TYPES", "Trajectory", "read_trajectory", "main"]
 
 TRAJECTORY_TOPICS = (names.GROUND_TRUTH, names.ODOM)
 """Looked for, in this order, when no --topic is given (relative names; any namespace)."""
-
-POSE_TYPES = ("nav_msgs/msg/Odometry", "geometry_msgs/msg/PoseStamped",
-              "geometry_msgs/msg/PoseWithCovarianceStamped")
-"""Message types a trajectory is read from (each has a header and a pose of the base)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,16 +63,6 @@ class Trajectory:
     damage: list[str]
 
 
-def _topic(topics, suffix: str) -> str | None:
-    matches = [name for name in topics if name == "/" + suffix or name.endswith("/" + suffix)]
-    return min(matches, key=len) if matches else None
-
-
-def _pose(message, msgtype: str):
-    """The pose of a POSE_TYPES message."""
-    return message.pose if msgtype == "geometry_msgs/msg/PoseStamped" else message.pose.pose
-
-
 def _choose_topic(source: Path, topics, topic: str | None) -> str:
     usable = sorted(name for name, info in topics.items() if info.msgtype in POSE_TYPES)
     hint = (f"give --topic, one of: {', '.join(usable)}" if usable
@@ -89,7 +76,7 @@ def _choose_topic(source: Path, topics, topic: str | None) -> str:
                                f"{' or '.join(POSE_TYPES)}; {hint}")
         return name
     for suffix in TRAJECTORY_TOPICS:
-        found = _topic(topics, suffix)
+        found = find_topic(topics, suffix)
         if found is not None and topics[found].msgtype == "nav_msgs/msg/Odometry":
             return found
     raise BagReadError(f"{source}: no nav_msgs/msg/Odometry on "
@@ -111,43 +98,24 @@ def read_trajectory(bag: Path, *, topic: str | None = None, start_s: float | Non
             the window.
     """
     source = bag / "bag" if (bag / "bag").is_dir() and (bag / "summary.json").is_file() else bag
-    with BagReader(source) as reader:
-        topics = reader.topics
-        name = _choose_topic(source, topics, topic)
-        msgtype = topics[name].msgtype
-        bag_start_ns = reader.start_ns if reader.message_count else 0
-        start_ns = None if start_s is None else bag_start_ns + round(start_s * NS_PER_S)
-        stop_ns = None if end_s is None else bag_start_ns + round(end_s * NS_PER_S)
-        rows = []
-        damage: list[str] = []
-        try:
-            for record in reader.messages([name], start_ns=start_ns, stop_ns=stop_ns):
-                stamp = record.message.header.stamp
-                pose = _pose(record.message, msgtype)
-                q = pose.orientation
-                rows.append((ns_from_stamp(stamp), record.log_time_ns,
-                             float(pose.position.x), float(pose.position.y),
-                             float(q.x), float(q.y), float(q.z), float(q.w)))
-        except BagReadError as err:
-            if not rows:
-                raise
-            damage = [str(err)]
-        damage = [str(d) for d in reader.damage] + damage
-    if not rows:
+    # One pass over the asked-for topic, or the candidates: the choice needs the topic list.
+    candidates = (topic if topic.startswith("/") else "/" + topic,) if topic is not None \
+        else TRAJECTORY_TOPICS
+    recording = read_run(source, pose_topics=candidates, state=False, window_s=(start_s, end_s))
+    name = _choose_topic(source, recording.topics, topic)
+    msgtype = recording.topics[name].msgtype
+    poses = recording.poses.get(name)
+    if poses is None or not len(poses.stamps_ns):
+        if recording.damage:
+            raise BagReadError("; ".join(recording.damage))
         window = ("" if start_s is None and end_s is None else
                   f" between --start {start_s if start_s is not None else 0:g} s and --end "
                   f"{'the end' if end_s is None else f'{end_s:g} s'}")
         raise BagReadError(f"{source}: no {msgtype} message on {name}{window}")
-    times = np.array([row[:2] for row in rows], dtype=np.int64)
-    values = np.array([row[2:] for row in rows], dtype=float)
-    # Stamp order; samples of one stamp (a source that stamps nothing) keep their log order.
-    order = np.argsort(times[:, 0], kind="stable")
-    times, values = times[order], values[order]
-    qx, qy, qz, qw = values[:, 2:6].T
-    heading = (np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-               if np.all(np.linalg.norm(values[:, 2:6], axis=1) > 0.0) else None)
-    return Trajectory(name, msgtype, times[:, 0], times[:, 1], values[:, 0], values[:, 1],
-                      heading, bag_start_ns, damage)
+    has_heading = bool(np.all(np.linalg.norm(poses.quaternion, axis=1) > 0.0))
+    return Trajectory(name, msgtype, poses.stamps_ns, poses.log_ns, poses.x_m, poses.y_m,
+                      poses.yaw_rad if has_heading else None, recording.start_ns,
+                      recording.damage)
 
 
 def _header(bag: Path, trajectory: Trajectory, learned: LearnedPath) -> str:

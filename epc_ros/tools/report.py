@@ -39,7 +39,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from epc_ros.bag.reader import BagReader, BagReadError, storage_kind
+from epc_ros.bag.reader import BagReadError, storage_kind
+from epc_ros.bag.run_series import find_topic, read_run, state_series
 from epc_ros.core.analysis import subject_statistics as ss
 from epc_ros.core.analysis import trial_analysis as ta
 from epc_ros.core.analysis.run_metrics import (
@@ -51,7 +52,7 @@ from epc_ros.core.analysis.run_metrics import (
     travelled_distance,
 )
 from epc_ros.core.control.controller import Mode
-from epc_ros.core.units import NS_PER_S, ns_from_header
+from epc_ros.core.units import NS_PER_S
 from epc_ros.graph import names
 from epc_ros.graph.nodes import node_block
 from epc_ros.tools.run_report import plot_run, summarize_series
@@ -120,20 +121,6 @@ def find_trials(root: Path) -> list[Path]:
     return sorted(found, key=_natural_key)
 
 
-def _topic(topics: dict, suffix: str) -> str | None:
-    """The recorded topic named ``suffix`` (absolute, or under a namespace)."""
-    names = [name for name in topics if name == "/" + suffix or name.endswith("/" + suffix)]
-    return min(names, key=len) if names else None
-
-
-def _stamp_ns(header) -> int:
-    return ns_from_header(header)
-
-
-def _yaw(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
 def _sensor_yaw_from_params(run_dir: Path) -> float | None:
     params = run_dir / "params.yaml"
     if not params.is_file():
@@ -165,73 +152,42 @@ def load_trial(source: Path, *, sensor_yaw_rad: float | None = None) -> TrialDat
     """
     run_dir = source if _is_run_dir(source) else None
     bag = source / "bag" if run_dir else source
-    state_rows, truth_rows, odom_rows, wrench_rows = [], [], [], []
-    path_text, obstacles = None, None
-    with BagReader(bag) as reader:
-        topics = reader.topics
-        wanted = {key: _topic(topics, key) for key in
-                  (STATE, TRUTH, ODOM, WRENCH, PATH_DEFINITION, OBSTACLES)}
-        names = {name: key for key, name in wanted.items() if name}
-        try:
-            for record in reader.messages(list(names)):
-                key, message = names[record.topic], record.message
-                if key == STATE:
-                    state_rows.append((
-                        _stamp_ns(message.header), message.s, message.y, message.heading_error,
-                        message.alpha_translation, message.alpha_rotation,
-                        message.normal_input, message.speed, message.mode,
-                        message.limits_engaged))
-                elif key in (TRUTH, ODOM):
-                    pose = message.pose.pose
-                    (truth_rows if key == TRUTH else odom_rows).append((
-                        _stamp_ns(message.header), pose.position.x, pose.position.y,
-                        _yaw(pose.orientation)))
-                elif key == WRENCH:
-                    wrench_rows.append((_stamp_ns(message.header), message.wrench.force.x,
-                                        message.wrench.force.y))
-                elif key == PATH_DEFINITION:
-                    path_text = message.data
-                elif key == OBSTACLES:
-                    obstacles = [SimpleNamespace(x_m=m.pose.position.x, y_m=m.pose.position.y,
-                                                 radius_m=0.5 * m.scale.x)
-                                 for m in message.markers if m.action == 0]
-        except BagReadError as err:  # a message that does not deserialize: keep the rest
-            damage_from_messages = [str(err)]
-        else:
-            damage_from_messages = []
-        damage = [str(d) for d in reader.damage] + damage_from_messages
-    if not state_rows:
+    obstacles = None
+
+    def on_obstacles(record) -> None:
+        nonlocal obstacles
+        obstacles = [SimpleNamespace(x_m=m.pose.position.x, y_m=m.pose.position.y,
+                                     radius_m=0.5 * m.scale.x)
+                     for m in record.message.markers if m.action == 0]
+
+    recording = read_run(bag, pose_topics=(TRUTH, ODOM), wrench=True, path_definition=True,
+                         handlers={OBSTACLES: on_obstacles})
+    topics, damage = recording.topics, list(recording.damage)
+    if not len(recording.state_stamps_ns):
         raise BagReadError(f"{bag}: no readable {STATE} messages (topics: "
                            f"{', '.join(sorted(topics)) or 'none'})")
-    trajectory_rows, trajectory_topic = (truth_rows, wanted[TRUTH]) if truth_rows else (
-        odom_rows, wanted[ODOM])
-    state = np.array(sorted(state_rows), dtype=float).reshape(-1, 10)
-    truth = np.array(sorted(trajectory_rows), dtype=float).reshape(-1, 4)
-    wrench = np.array(sorted(wrench_rows), dtype=float).reshape(-1, 3)
-    state_ns = np.array(sorted(r[0] for r in state_rows), dtype=np.int64)
-    truth_ns = np.array(sorted(r[0] for r in trajectory_rows), dtype=np.int64)
-    wrench_ns = np.array(sorted(r[0] for r in wrench_rows), dtype=np.int64)
-    series = {  # the layout of run_report.load_run_series, so its summary and plot apply
-        "state_time_s": (state_ns - (state_ns[0] if len(state_ns) else 0)) / NS_PER_S,
-        "s_m": state[:, 1], "lateral_m": state[:, 2], "heading_error_rad": state[:, 3],
-        "alpha_translation": state[:, 4], "alpha_rotation": state[:, 5],
-        "normal_input": state[:, 6], "speed_mps": state[:, 7], "mode": state[:, 8],
-        "limits": state[:, 9],
-        "truth_time_s": (truth_ns - (truth_ns[0] if len(truth_ns) else 0)) / NS_PER_S,
-        "x_m": truth[:, 1], "y_m": truth[:, 2], "yaw_rad": truth[:, 3],
-    }
+    truth = recording.pose(TRUTH)
+    trajectory = truth if truth is not None and len(truth.stamps_ns) else recording.pose(ODOM)
+    trajectory_topic = trajectory.topic if trajectory is not None else None
+    series = state_series(recording, trajectory, from_first_stamp=True)
+    state_ns = recording.state_stamps_ns
+    truth_ns = trajectory.stamps_ns if trajectory is not None else np.zeros(0, dtype=np.int64)
+    wrench_ns = recording.wrench_stamps_ns
+    wrench_rows = recording.wrench_n
+    path_text = recording.path_definition
     scenario = _scenario_from_run_dir(run_dir) if run_dir else None
     path = scenario.path if scenario is not None else None
     if path_text:
         from epc_ros.core.files.path_files import load_path_yaml
         try:
-            path = load_path_yaml(path_text, filename=f"{bag}:{wanted[PATH_DEFINITION]}")
+            where = find_topic(topics, PATH_DEFINITION)
+            path = load_path_yaml(path_text, filename=f"{bag}:{where}")
         except ValueError as err:
             damage.append(f"recorded path definition unreadable: {err}")
     if obstacles is None:
         obstacles = list(scenario.obstacles) if scenario is not None else []
     vehicle = (getattr(scenario.vehicle, "value", scenario.vehicle) if scenario is not None
-               else ("scooter" if wrench_rows else "wheelchair"))
+               else ("scooter" if len(wrench_rows) else "wheelchair"))
     name = source.stem if source.is_file() else source.name
     if name == "bag" and source.parent.name:
         name = source.parent.name
@@ -239,7 +195,7 @@ def load_trial(source: Path, *, sensor_yaw_rad: float | None = None) -> TrialDat
     if yaw is None:
         yaw = (_sensor_yaw_from_params(run_dir) if run_dir else None) or 0.0
     view = SimpleNamespace(name=name, vehicle=vehicle, path=path, obstacles=obstacles)
-    return TrialData(name, source, series, state_ns, truth_ns, wrench_ns, wrench[:, 1:3],
+    return TrialData(name, source, series, state_ns, truth_ns, wrench_ns, wrench_rows[:, :2],
                      view, yaw, trajectory_topic or "", damage)
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from epc_ros.bag.run_series import read_run, state_series
 from epc_ros.core.analysis.run_metrics import (
     Obstacle,
     footprint_clearance,
@@ -17,7 +18,6 @@ from epc_ros.core.analysis.run_metrics import (
     travelled_distance,
 )
 from epc_ros.core.control.controller import Mode
-from epc_ros.core.units import NS_PER_S, ns_from_header, yaw_of
 from epc_ros.graph import names
 
 __all__ = ["load_run_series", "summarize_series", "summarize_run", "plot_run"]
@@ -30,42 +30,10 @@ SETTLED_AFTER_RELEASE_M = 3.0
 
 
 def load_run_series(bag_path: Path) -> dict[str, np.ndarray]:
-    """Arrays (by header stamp) of the controller state and the ground truth in a bag."""
-    from rosbags.highlevel import AnyReader
-
-    from epc_ros.bag.typestore import typestore
-
-    state_rows, truth_rows = [], []
-    paths = [bag_path]
-    with AnyReader(paths, default_typestore=typestore()) as reader:
-        connections = [c for c in reader.connections if c.topic in (STATE_TOPIC, TRUTH_TOPIC)]
-        # (an empty list would mean "every connection" to rosbags)
-        for connection, _, raw in (reader.messages(connections=connections)
-                                   if connections else ()):
-            message = reader.deserialize(raw, connection.msgtype)
-            if connection.topic == STATE_TOPIC:
-                state_rows.append((
-                    ns_from_header(message.header), message.s, message.y, message.heading_error,
-                    message.alpha_translation, message.alpha_rotation, message.normal_input,
-                    message.speed, message.mode, message.limits_engaged,
-                    message.orientation_error, message.torque_input))
-            else:
-                pose = message.pose.pose
-                truth_rows.append((ns_from_header(message.header), pose.position.x,
-                                   pose.position.y, yaw_of(pose.orientation)))
-    state = np.array(sorted(state_rows), dtype=float).reshape(-1, 12)
-    truth = np.array(sorted(truth_rows), dtype=float).reshape(-1, 4)
-    return {
-        # Times are the stamps themselves: sim time starts at 0 with the plant.
-        "state_time_s": state[:, 0] / NS_PER_S,
-        "s_m": state[:, 1], "lateral_m": state[:, 2], "heading_error_rad": state[:, 3],
-        "alpha_translation": state[:, 4], "alpha_rotation": state[:, 5],
-        "normal_input": state[:, 6], "speed_mps": state[:, 7], "mode": state[:, 8],
-        "limits": state[:, 9], "orientation_error_rad": state[:, 10],
-        "torque_input": state[:, 11],
-        "truth_time_s": truth[:, 0] / NS_PER_S,
-        "x_m": truth[:, 1], "y_m": truth[:, 2], "yaw_rad": truth[:, 3],
-    }
+    """Arrays (by header stamp, times from 0 of sim time) of the controller state and the
+    ground truth in a bag (``bag.run_series``)."""
+    recording = read_run(bag_path)
+    return state_series(recording, recording.pose(names.GROUND_TRUTH))
 
 
 def _vehicle(scenario) -> str:
