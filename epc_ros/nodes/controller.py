@@ -67,8 +67,9 @@ class ControllerNode(Node):
     Commands, state and diagnostics go out every tick, markers at 10 Hz.
     """
 
-    def __init__(self) -> None:
-        super().__init__("controller")
+    def __init__(self, **node_options) -> None:
+        """Args: node_options: passed to rclpy's Node (context, parameter_overrides)."""
+        super().__init__("controller", **node_options)
         values = declare_node_parameters(self, NODES["controller"],
                                          on_change=self.on_parameters_changed)
         self.settings: ControllerNodeParameters = values["node"]

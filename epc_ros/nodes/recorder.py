@@ -24,64 +24,19 @@ from pathlib import Path
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosbags.interfaces import (
-    Qos,
-    QosDurability,
-    QosHistory,
-    QosLiveliness,
-    QosReliability,
-    QosTime,
-)
+from rclpy.qos import QoSProfile
 
 from epc_ros.bag.writer import BagWriteError, BagWriter, RecorderParameters, default_bag_path
-from epc_ros.core.units import NS_PER_S
 from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
+from epc_ros.ros_io.qos import adapted_qos, bag_qos
 
-__all__ = ["RecorderNode", "adapted_qos", "bag_qos", "main"]
+__all__ = ["RecorderNode", "main"]
 
 DRAIN_LIMIT = 500  # messages taken per topic and callback beyond the dispatched one
 COALESCE_S = 0.002  # wall s a callback waits for the rest of a burst before draining
-
-
-def bag_qos(profile: QoSProfile) -> Qos:
-    """An rclpy QoS profile (a publisher's offer) as the bag layer's rosbags Qos."""
-    def enum(kind, value, fallback):
-        try:
-            return kind(int(value))
-        except ValueError:
-            return fallback
-
-    def duration(value) -> QosTime:
-        seconds, nanoseconds = divmod(int(value.nanoseconds), NS_PER_S)
-        return QosTime(seconds, nanoseconds)
-
-    return Qos(
-        enum(QosHistory, profile.history, QosHistory.UNKNOWN),
-        int(profile.depth),
-        enum(QosReliability, profile.reliability, QosReliability.UNKNOWN),
-        enum(QosDurability, profile.durability, QosDurability.UNKNOWN),
-        duration(profile.deadline),
-        duration(profile.lifespan),
-        enum(QosLiveliness, profile.liveliness, QosLiveliness.UNKNOWN),
-        duration(profile.liveliness_lease_duration),
-        bool(profile.avoid_ros_namespace_conventions),
-    )
-
-
-def adapted_qos(offers: list[QoSProfile], depth: int) -> QoSProfile:
-    """The subscription QoS that matches every offer (rosbag2's adapt_request_to_offers)."""
-    all_reliable = bool(offers) and all(
-        o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
-    all_latched = bool(offers) and all(
-        o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if all_reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if all_latched else DurabilityPolicy.VOLATILE)
 
 
 def _message_class(msgtype: str) -> type:
@@ -101,8 +56,9 @@ def _is_hidden(topic: str) -> bool:
 class RecorderNode(Node):
     """Records the graph's topics into one bag (see the module docstring)."""
 
-    def __init__(self) -> None:
-        super().__init__("recorder")
+    def __init__(self, **node_options) -> None:
+        """Args: node_options: passed to rclpy's Node (context, parameter_overrides)."""
+        super().__init__("recorder", **node_options)
         self.parameters: RecorderParameters = declare_node_parameters(
             self, NODES["recorder"], on_change=self.on_parameters)[""]
         self.bag_path = Path(self.parameters.output_dir) if self.parameters.output_dir else (

@@ -33,12 +33,11 @@ from collections.abc import Callable
 
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosbags.interfaces import QosDurability, QosReliability
+from rclpy.qos import ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from epc_ros.bag.conversion import ConversionError, MessageConverter
-from epc_ros.bag.reader import BagReader, BagReadError, TopicInfo
+from epc_ros.bag.reader import BagReader, BagReadError
 from epc_ros.core.playback.replay_schedule import (
     CLOCK_TOPIC,
     DEVICE_TYPES,
@@ -60,16 +59,13 @@ from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Level
 from epc_ros.ros_io.endpoints import message_class
 from epc_ros.ros_io.node_main import StopRequest, run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
-from epc_ros.ros_io.qos import STREAM, STREAM_DEPTH
+from epc_ros.ros_io.qos import STREAM, replay_qos
 
-__all__ = ["ReplayExit", "ReplayNode", "main", "message_class", "replay_qos"]
+__all__ = ["ReplayExit", "ReplayNode", "main", "message_class"]
 
 LONGEST_WAIT_S = 0.1  # a stop request is noticed within this while waiting for a due time
 MATCH_POLL_S = 0.05  # how often subscriber matching is checked while waiting for it
 MATCH_SETTLE_S = 0.3  # s after the publishers matched, for the subscribers' side of the match
-LATCHED_DEPTH_LIMIT = 100
-"""Most messages a transient-local topic keeps for late joiners (its depth: the bag's count)."""
-
 
 class ReplayExit(enum.IntEnum):
     """The replay process's exit status: whether anything played."""
@@ -86,30 +82,14 @@ class ReplayExit(enum.IntEnum):
     """Some messages were published, then a read error ended playback."""
 
 
-def replay_qos(info: TopicInfo) -> QoSProfile:
-    """The publisher QoS for a recorded topic, from the offers recorded with it.
-
-    A transient-local topic keeps the bag's count of its messages (at most
-    LATCHED_DEPTH_LIMIT), so a late subscriber gets every one, as it would have live.
-    """
-    offers = info.offered_qos_profiles
-    reliable = not offers or any(q.reliability == QosReliability.RELIABLE for q in offers) or all(
-        q.reliability not in (QosReliability.RELIABLE, QosReliability.BEST_EFFORT) for q in offers)
-    latched = bool(offers) and all(q.durability == QosDurability.TRANSIENT_LOCAL for q in offers)
-    recorded_depth = max((int(q.depth) for q in offers), default=0)
-    depth = (min(max(info.message_count, 1), LATCHED_DEPTH_LIMIT) if latched
-             else max(recorded_depth, STREAM_DEPTH))
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-
-
 class ReplayNode(Node):
     """Plays one bag (see the module docstring); calls ``on_finished`` when it has played."""
 
-    def __init__(self, *, on_finished: Callable[[], None] | None = None) -> None:
-        super().__init__("replay")
+    def __init__(self, *, on_finished: Callable[[], None] | None = None,
+                 **node_options) -> None:
+        """Args: on_finished: called once the bag has played; node_options: passed to
+        rclpy's Node (context, parameter_overrides)."""
+        super().__init__("replay", **node_options)
         values = declare_node_parameters(self, NODES["replay"])
         self.parameters: ReplayParameters = values[""]
         self.wait_parameters: SubscriberWaitParameters = values["wait"]

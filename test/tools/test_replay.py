@@ -32,7 +32,8 @@ from epc_ros.bag.reader import TopicInfo  # noqa: E402
 from epc_ros.bag.typestore import typestore  # noqa: E402
 from epc_ros.bag.writer import BagWriter  # noqa: E402
 from epc_ros.core.playback.replay_schedule import parse_wait_for  # noqa: E402
-from epc_ros.nodes.replay import ReplayExit, replay_qos  # noqa: E402
+from epc_ros.nodes.replay import ReplayExit  # noqa: E402
+from epc_ros.ros_io.qos import replay_qos  # noqa: E402
 from epc_ros.tools.replay import build_parser, ros_arguments  # noqa: E402
 
 from helpers.foreign_bags import write_in_layout  # noqa: E402
