@@ -107,7 +107,6 @@ def node_under_fuzz(rclpy_context, monkeypatch):
     Every node is built with use_sim_time (the test sets the clock) and ``parameters`` as
     overrides; rclpy's Publisher.publish is replaced by a recorder for the test's duration.
     """
-    from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rclpy.publisher import Publisher
 
@@ -115,23 +114,11 @@ def node_under_fuzz(rclpy_context, monkeypatch):
     monkeypatch.setattr(Publisher, "publish",
                         lambda self, message: published.append((self.topic_name, message)))
     nodes = []
-    original_init = Node.__init__
 
     def make(node_class, **parameters):
         overrides = [Parameter("use_sim_time", value=True)] + [
             Parameter(name, value=value) for name, value in parameters.items()]
-
-        # Not every node takes node options (controller, recorder): bind them here.
-        def bound_init(self, name, **kwargs):
-            kwargs.setdefault("context", rclpy_context)
-            kwargs.setdefault("parameter_overrides", overrides)
-            original_init(self, name, **kwargs)
-
-        monkeypatch.setattr(Node, "__init__", bound_init)
-        try:
-            node = node_class()
-        finally:
-            monkeypatch.setattr(Node, "__init__", original_init)
+        node = node_class(context=rclpy_context, parameter_overrides=overrides)
         nodes.append(node)
         fuzzed = NodeUnderFuzz(node, published)
         fuzzed.set_time(1_000_000_000)

@@ -9,12 +9,12 @@ from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMessage
 from rcl_interfaces.srv import SetParameters
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from epc_ros.ros_io.conversions import ns_to_stamp
 from epc_ros.ros_io.qos import LATCHED, LOCKSTEP_CHAIN, STREAM
+
+from helpers.node_harness import NodeHarness
 
 ROOT = Path(__file__).resolve().parents[2]
 LINE = "kind: line\nstart_xy: [0.0, 0.0]\nheading_rad: 0.0\nlength_m: 50.0\n"
@@ -32,29 +32,9 @@ def build_harness(rclpy_context, tmp_path, extra_overrides=()):
                  Parameter("elastic_translation.threshold", value=0.15),
                  Parameter("elastic_translation.max_input", value=1.0), *extra_overrides]
 
-    class Harness:
-        pass
-
-    harness = Harness()
-    # rclpy nodes use the global default context unless told; bind ours.
-    import rclpy.node as rclpy_node
-    original = rclpy_node.Node.__init__
-
-    def bound_init(self, name, **kwargs):
-        kwargs.setdefault("context", rclpy_context)
-        if name == "controller":
-            kwargs.setdefault("parameter_overrides", overrides)
-        original(self, name, **kwargs)
-
-    rclpy_node.Node.__init__ = bound_init
-    try:
-        harness.controller = ControllerNode()
-    finally:
-        rclpy_node.Node.__init__ = original
-    harness.probe = Node("probe", context=rclpy_context)
-    harness.executor = SingleThreadedExecutor(context=rclpy_context)
-    harness.executor.add_node(harness.controller)
-    harness.executor.add_node(harness.probe)
+    harness = NodeHarness(rclpy_context, ControllerNode(context=rclpy_context,
+                                                        parameter_overrides=overrides), "probe")
+    harness.controller = harness.node
     harness.commands, harness.states, harness.paths = [], [], []
     harness.markers = []
     harness.probe.create_subscription(TwistStamped, "cmd_vel", harness.commands.append, STREAM)
@@ -70,9 +50,7 @@ def build_harness(rclpy_context, tmp_path, extra_overrides=()):
 
 
 def close_harness(harness):
-    harness.executor.shutdown()
-    harness.controller.destroy_node()
-    harness.probe.destroy_node()
+    harness.close()
 
 
 @pytest.fixture
@@ -92,11 +70,7 @@ def realtime_harness(rclpy_context, tmp_path):
 
 
 def spin_until(harness, condition, timeout_s=10.0):
-    import time
-    deadline = time.monotonic() + timeout_s
-    while not condition() and time.monotonic() < deadline:
-        harness.executor.spin_once(timeout_sec=0.05)
-    return condition()
+    return harness.spin_until(condition, timeout_s, period_s=0.05)
 
 
 def publish_step(harness, stamp_ns, *, y=0.0, forward=0.0, lateral=0.0, frame="odom"):

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -17,8 +16,6 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from epc_ros_msgs.msg import SteeringCommand  # noqa: E402
 from geometry_msgs.msg import Twist, TwistStamped  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -35,20 +32,18 @@ from epc_ros.nodes.driver import DriverNode  # noqa: E402
 from epc_ros.ros_io.conversions import ns_to_stamp  # noqa: E402
 from epc_ros.ros_io.qos import COMMAND, LOCKSTEP_CHAIN, STREAM  # noqa: E402
 
+from helpers.node_harness import NodeHarness  # noqa: E402
+
 REPO = Path(__file__).resolve().parents[2]
 NS = 1_000_000_000
 STEP_NS = NS // 50
 PARAMS = DriverParameters()
 
 
-class Harness:
+class Harness(NodeHarness):
     def __init__(self, context, overrides=()):
-        self.node = DriverNode(context=context, parameter_overrides=[
-            Parameter("use_sim_time", value=True), *overrides])
-        self.probe = Node("driver_probe", context=context)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-        self.executor.add_node(self.probe)
+        super().__init__(context, DriverNode(context=context, parameter_overrides=[
+            Parameter("use_sim_time", value=True), *overrides]), "driver_probe")
         self.clock = self.probe.create_publisher(Clock, "/clock", 10)
         self.commands: list[list[float]] = []
         self.diagnostics: list[DiagnosticArray] = []
@@ -62,12 +57,6 @@ class Harness:
         self.wait_for(lambda: self.probe.count_subscribers("cmd_vel")
                       + self.probe.count_subscribers("steering_command") > 0
                       and self.probe.count_publishers(topic) > 0)
-
-    def wait_for(self, predicate, timeout_s=5.0):
-        deadline = time.monotonic() + timeout_s
-        while not predicate():
-            assert time.monotonic() < deadline, "timed out"
-            self.executor.spin_once(timeout_sec=0.01)
 
     def set_time(self, time_ns):
         self.time_ns = time_ns
@@ -93,11 +82,6 @@ class Harness:
         self.wait_for(lambda: len(self.diagnostics) > count, timeout_s=3.0)
         status = self.diagnostics[-1].status[0]
         return status, {value.key: value.value for value in status.values}
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.probe.destroy_node()
 
 
 def _twist(speed, yaw_rate, stamp_ns):

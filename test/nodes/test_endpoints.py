@@ -98,23 +98,10 @@ def expected_values(spec: NodeSpec, vehicle: VehicleKind, overrides: dict) -> di
 
 def start_node(rclpy_context, name: str, namespace: str, overrides: dict):
     """The node ``name`` built in ``rclpy_context`` under ``namespace`` with ``overrides``."""
-    import rclpy.node as rclpy_node
     module = importlib.import_module(f"epc_ros.nodes.{name}")
     node_class = getattr(module, "".join(part.title() for part in name.split("_")) + "Node")
-    original = rclpy_node.Node.__init__
-
-    def bound_init(self, node_name, **kwargs):
-        kwargs.setdefault("context", rclpy_context)
-        if node_name == name:
-            kwargs["namespace"] = namespace
-            kwargs["parameter_overrides"] = [Parameter(k, value=v) for k, v in overrides.items()]
-        original(self, node_name, **kwargs)
-
-    rclpy_node.Node.__init__ = bound_init
-    try:
-        return node_class()
-    finally:
-        rclpy_node.Node.__init__ = original
+    return node_class(context=rclpy_context, namespace=namespace, parameter_overrides=[
+        Parameter(key, value=value) for key, value in overrides.items()])
 
 
 def graph_endpoints(node, namespace: str, expected: Endpoints, timeout_s: float = 10.0):

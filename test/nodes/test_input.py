@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -18,8 +17,6 @@ from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
 from rcl_interfaces.msg import ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Joy  # noqa: E402
@@ -28,21 +25,19 @@ from epc_ros.nodes.input import InputNode  # noqa: E402
 from epc_ros.ros_io.conversions import ns_from_stamp, ns_to_stamp  # noqa: E402
 from epc_ros.ros_io.qos import STREAM  # noqa: E402
 
+from helpers.node_harness import NodeHarness  # noqa: E402
+
 REPO = Path(__file__).resolve().parents[2]
 NS = 1_000_000_000
 STEP_NS = NS // 20  # 20 Hz samples, 0.05 s apart
 
 
-class Harness:
+class Harness(NodeHarness):
     """The node under test plus a probe node that drives /clock and the input topic."""
 
     def __init__(self, context, overrides):
-        self.node = InputNode(context=context, parameter_overrides=[
-            Parameter("use_sim_time", value=True), *overrides])
-        self.probe = Node("input_probe", context=context)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-        self.executor.add_node(self.probe)
+        super().__init__(context, InputNode(context=context, parameter_overrides=[
+            Parameter("use_sim_time", value=True), *overrides]), "input_probe")
         self.clock = self.probe.create_publisher(Clock, "/clock", 10)
         self.joy = self.probe.create_publisher(Joy, "joy", STREAM)
         self.wrench = self.probe.create_publisher(WrenchStamped, "ft_sensor/wrench", STREAM)
@@ -55,12 +50,6 @@ class Harness:
         self.wait_for(lambda: self.joy.get_subscription_count() > 0
                       or self.wrench.get_subscription_count() > 0)
         self.wait_for(lambda: self.probe.count_publishers("user_intent") > 0)
-
-    def wait_for(self, predicate, timeout_s=5.0):
-        deadline = time.monotonic() + timeout_s
-        while not predicate():
-            assert time.monotonic() < deadline, "timed out"
-            self.executor.spin_once(timeout_sec=0.01)
 
     def set_time(self, time_ns):
         self.time_ns = time_ns
@@ -101,11 +90,6 @@ class Harness:
         self.wait_for(lambda: len(self.diagnostics) > count, timeout_s=3.0)
         status = self.diagnostics[-1].status[0]
         return status, {value.key: value.value for value in status.values}
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.probe.destroy_node()
 
 
 @pytest.fixture

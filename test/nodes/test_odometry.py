@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -16,8 +15,6 @@ pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from tf2_msgs.msg import TFMessage  # noqa: E402
@@ -38,18 +35,18 @@ from epc_ros.nodes.odometry import OdometryNode  # noqa: E402
 from epc_ros.ros_io.conversions import ns_from_stamp, ns_to_stamp, yaw_from_quaternion  # noqa: E402
 from epc_ros.ros_io.qos import STREAM  # noqa: E402
 
+from helpers.node_harness import NodeHarness  # noqa: E402
+
 REPO = Path(__file__).resolve().parents[2]
 NS = 1_000_000_000
 STEP_NS = NS // 50
 
 
-class Harness:
+class Harness(NodeHarness):
     def __init__(self, context, overrides=()):
-        self.node = OdometryNode(context=context, parameter_overrides=list(overrides))
-        self.probe = Node("odometry_probe", context=context)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-        self.executor.add_node(self.probe)
+        super().__init__(context, OdometryNode(context=context,
+                                               parameter_overrides=list(overrides)),
+                         "odometry_probe")
         self.joints = self.probe.create_publisher(JointState, "joint_states", STREAM)
         self.odom: list[Odometry] = []
         self.tf: list[TFMessage] = []
@@ -60,12 +57,6 @@ class Harness:
                                        self.diagnostics.append, 10)
         self.wait_for(lambda: self.joints.get_subscription_count() > 0
                       and self.probe.count_publishers("odom") > 0)
-
-    def wait_for(self, predicate, timeout_s=5.0):
-        deadline = time.monotonic() + timeout_s
-        while not predicate():
-            assert time.monotonic() < deadline, "timed out"
-            self.executor.spin_once(timeout_sec=0.01)
 
     def send(self, stamp_ns, names, positions):
         message = JointState(name=list(names), position=[float(p) for p in positions])
@@ -84,11 +75,6 @@ class Harness:
         self.wait_for(lambda: len(self.diagnostics) > count, timeout_s=3.0)
         status = self.diagnostics[-1].status[0]
         return status, {value.key: value.value for value in status.values}
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.probe.destroy_node()
 
 
 def _pose(odom):

@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-import time
-
 import pytest
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Joy
 
 from epc_ros.ros_io.conversions import ns_from_stamp, ns_to_stamp
 from epc_ros.ros_io.qos import STREAM
+
+from helpers.node_harness import NodeHarness
 
 SCENARIO = """\
 name: operator_test
@@ -45,22 +43,11 @@ def harness(rclpy_context, tmp_path, request):
     file.write_text(text)
     operator = OperatorNode(context=rclpy_context,
                             parameter_overrides=[Parameter("scenario_file", value=str(file))])
-    probe = Node("operator_probe", context=rclpy_context)
-    executor = SingleThreadedExecutor(context=rclpy_context)
-    executor.add_node(operator)
-    executor.add_node(probe)
-    outputs = []
-    if vehicle == "scooter":
-        probe.create_subscription(WrenchStamped, "operator/handle_wrench", outputs.append, STREAM)
-    else:
-        probe.create_subscription(Joy, "joy", outputs.append, STREAM)
-    truth = probe.create_publisher(Odometry, "sim/ground_truth", STREAM)
-
-    def spin_until(condition, timeout_s=10.0):
-        deadline = time.monotonic() + timeout_s
-        while not condition() and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.02)
-        return condition()
+    harness = NodeHarness(rclpy_context, operator, "operator_probe")
+    outputs = (harness.collect(WrenchStamped, "operator/handle_wrench", STREAM)
+               if vehicle == "scooter" else harness.collect(Joy, "joy", STREAM))
+    truth = harness.probe.create_publisher(Odometry, "sim/ground_truth", STREAM)
+    spin_until = harness.spin_until
 
     assert spin_until(lambda: truth.get_subscription_count() > 0
                       and operator.count_subscribers(
@@ -79,9 +66,7 @@ def harness(rclpy_context, tmp_path, request):
         return outputs[-1]
 
     yield answer
-    executor.shutdown()
-    operator.destroy_node()
-    probe.destroy_node()
+    harness.close()
 
 
 @pytest.mark.parametrize("harness", ["wheelchair"], indirect=True)

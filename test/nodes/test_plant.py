@@ -10,8 +10,6 @@ from pathlib import Path
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -19,6 +17,7 @@ from std_msgs.msg import Float64MultiArray
 from epc_ros.ros_io.conversions import ns_from_stamp
 from epc_ros.ros_io.qos import LOCKSTEP_CHAIN, STREAM
 
+from helpers.node_harness import NodeHarness
 from helpers.processes import NodeProcess
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -39,38 +38,27 @@ def scenario_file(tmp_path, duration_s):
     return file
 
 
-class Probe:
+class Probe(NodeHarness):
     """The rest of the graph, played by the test: records outputs, publishes commands."""
 
     def __init__(self, context, plant=None):
-        self.node = Node("plant_probe", context=context)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-        if plant is not None:
-            self.executor.add_node(plant)
-        self.truth, self.joints, self.diagnostics = [], [], []
-        self.node.create_subscription(Odometry, "sim/ground_truth", self.truth.append, STREAM)
-        self.node.create_subscription(JointState, "joint_states", self.joints.append, STREAM)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics,
-                                      STREAM)
-        self.commands = self.node.create_publisher(
+        super().__init__(context, plant, "plant_probe")
+        self.diagnostics = []
+        self.truth = self.collect(Odometry, "sim/ground_truth", STREAM)
+        self.joints = self.collect(JointState, "joint_states", STREAM)
+        self.collect(DiagnosticArray, "/diagnostics", STREAM, into=self.on_diagnostics)
+        self.commands = self.probe.create_publisher(
             Float64MultiArray, "wheel_controller/commands", LOCKSTEP_CHAIN)  # lockstep plant
 
     def on_diagnostics(self, message):
         self.diagnostics.extend(s for s in message.status if s.name == "epc_ros/plant")
 
-    def spin_until(self, condition, timeout_s=10.0):
-        deadline = time.monotonic() + timeout_s
-        while not condition() and time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.02)
-        return condition()
-
     def command(self, left, right):
         self.commands.publish(Float64MultiArray(data=[float(left), float(right)]))
 
-    def close(self):
+    def close(self):  # the plant is the test's to destroy
         self.executor.shutdown()
-        self.node.destroy_node()
+        self.probe.destroy_node()
 
 
 def make_plant(context, file, **parameters):

@@ -130,23 +130,10 @@ def test_every_violation_is_refused_over_the_service_and_changes_nothing(
 
 def test_the_controller_node_refuses_the_measured_bugs_and_keeps_running(rclpy_context,
                                                                           tmp_path):
-    import rclpy.node as rclpy_node
-
     from epc_ros.core.control.elastic import NormalInputMethod
     from epc_ros.nodes.controller import ControllerNode
 
-    original = rclpy_node.Node.__init__
-
-    def bound_init(self, node_name, **kwargs):
-        kwargs.setdefault("context", rclpy_context)
-        kwargs.setdefault("namespace", NAMESPACE)
-        original(self, node_name, **kwargs)
-
-    rclpy_node.Node.__init__ = bound_init
-    try:
-        controller = ControllerNode()
-    finally:
-        rclpy_node.Node.__init__ = original
+    controller = ControllerNode(context=rclpy_context, namespace=NAMESPACE)
     probe = Node("contract_probe", context=rclpy_context)
     try:
         params = controller.core.params
