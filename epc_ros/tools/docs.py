@@ -1,10 +1,11 @@
-"""`epc-ros docs [--check]`: README's node parameter tables, generated from the graph spec.
+"""`epc-ros docs [--check]`: README's node topic and parameter tables, from the graph spec.
 
-Every node of ``epc_ros.graph.nodes.NODES`` gets a table (one per vehicle when the vehicle
-changes what it declares); every field of its schemas becomes a row (ROS name, unit,
-default, valid values, meaning), so the README cannot drift from the code. ``--check`` (run
-by the tests) fails when README.md is not what this would write, and when a node that
-declares parameters would get an empty table (it has no spec, or its spec lists nothing).
+Every node of ``epc_ros.graph.nodes.NODES`` gets a row in the topic table (its publications
+and subscriptions per vehicle with default parameters: name, type, QoS role) and a parameter
+table (one per vehicle when the vehicle changes what it declares; every field of its schemas
+a row: ROS name, unit, default, valid values, meaning), so the README cannot drift from the
+code. ``--check`` (run by the tests) fails when README.md is not what this would write, and
+when a node that declares parameters would get an empty table (no spec, or nothing listed).
 """
 
 from __future__ import annotations
@@ -16,12 +17,15 @@ import sys
 from pathlib import Path
 
 from epc_ros.core.parameters import parameter_specs
-from epc_ros.graph.nodes import NODES, NodeSpec, SchemaSlot
+from epc_ros.core.vehicle import VehicleKind
+from epc_ros.graph.nodes import NODES, Endpoint, NodeSpec, SchemaSlot
 
-__all__ = ["parameter_tables", "table_problems", "update_readme", "main"]
+__all__ = ["parameter_tables", "topic_table", "table_problems", "update_readme", "main"]
 
 BEGIN = "<!-- BEGIN GENERATED: node parameters (epc-ros docs) -->"
 END = "<!-- END GENERATED: node parameters -->"
+TOPICS_BEGIN = "<!-- BEGIN GENERATED: node topics (epc-ros docs) -->"
+TOPICS_END = "<!-- END GENERATED: node topics -->"
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -98,18 +102,49 @@ def parameter_tables() -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
-def update_readme(text: str) -> str:
-    """README text with the generated block replaced (or appended under ## Nodes)."""
-    block = f"{BEGIN}\n{parameter_tables()}{END}"
-    if BEGIN in text and END in text:
-        start = text.index(BEGIN)
-        end = text.index(END) + len(END)
-        return text[:start] + block + text[end:]
-    marker = "## Nodes\n"
+def _endpoint_cell(endpoints: tuple[Endpoint, ...], dynamic: str) -> str:
+    cells = [f"`{e.topic}` {e.msgtype.rsplit('/', 1)[-1]} ({e.role.value.replace('_', ' ')})"
+             for e in endpoints]
+    return " · ".join(cells + ([dynamic] if dynamic else [])) or "–"
+
+
+def topic_table() -> str:
+    """Markdown: each node's publications and subscriptions, per vehicle where they differ
+    (default parameters, outside lockstep; rclpy's own endpoints left out)."""
+    lines = ["| node | vehicle | subscribes | publishes |", "|---|---|---|---|"]
+    for name in node_names():
+        spec = NODES.get(name)
+        if spec is None:
+            continue
+        by_vehicle = {vehicle: spec.endpoints_for(vehicle) for vehicle in VehicleKind}
+        rows = ([("both", by_vehicle[VehicleKind.WHEELCHAIR])]
+                if len(set(by_vehicle.values())) == 1
+                else [(vehicle.value, endpoints) for vehicle, endpoints in by_vehicle.items()])
+        for vehicle, endpoints in rows:
+            subscribes = _endpoint_cell(
+                endpoints.subscriptions,
+                "every discovered topic" if endpoints.dynamic_subscriptions else "")
+            publishes = _endpoint_cell(
+                endpoints.publications,
+                "the bag's topics" if endpoints.dynamic_publications else "")
+            lines.append(f"| `{name}` | {vehicle} | {subscribes} | {publishes} |")
+    return "\n".join(lines) + "\n"
+
+
+def _replace_block(text: str, begin: str, end: str, content: str, marker: str) -> str:
+    block = f"{begin}\n{content}{end}"
+    if begin in text and end in text:
+        return text[:text.index(begin)] + block + text[text.index(end) + len(end):]
     if marker in text:
         index = text.index(marker) + len(marker)
         return text[:index] + "\n" + block + "\n" + text[index:]
-    return text.rstrip() + "\n\n## Nodes\n\n" + block + "\n"
+    return text.rstrip() + "\n\n" + marker + "\n" + block + "\n"
+
+
+def update_readme(text: str) -> str:
+    """README text with the generated blocks replaced (or added under ## Nodes)."""
+    text = _replace_block(text, BEGIN, END, parameter_tables(), "## Nodes\n")
+    return _replace_block(text, TOPICS_BEGIN, TOPICS_END, topic_table(), "## Nodes\n")
 
 
 def main(argv: list[str], prog: str = "epc-ros docs") -> int:
