@@ -9,20 +9,13 @@ the body stops turning relative to the path without torque and a torque turns it
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from epc_ros.core.control.controller import (
-    ControllerParameters,
-    ElasticPathController,
-    IntentSample,
     Mode,
-    PoseSample,
-    ReasonCode,
-    SteeringSample,
 )
 from epc_ros.core.control.path_following import FrenetState, wrap_angle
 from epc_ros.core.control.scooter_control import (
@@ -33,6 +26,8 @@ from epc_ros.core.control.scooter_control import (
 )
 from epc_ros.core.geometry.path_geometry import Circle, StraightLine
 from epc_ros.core.sim.simulation import constant_speed, second_order_response, simulate_scooter
+
+from helpers.switching import assert_a_switch_while_moving_waits_for_neutral
 
 CIRCLE = Circle(center_xy=(0.0, 3.0), radius_m=3.0, start_angle_rad=-math.pi / 2)
 
@@ -125,25 +120,9 @@ def test_an_unknown_mode_is_refused_and_a_switch_while_moving_waits_for_neutral(
     with pytest.raises(ValueError, match="path_relative.*world_fixed.*free"):
         OrientationProfile(mode="waypoint")
     assert OrientationProfile().mode is OrientationMode.PATH_RELATIVE
-    controller = ElasticPathController(ControllerParameters(vehicle="scooter"),
-                                       path=StraightLine(length_m=50.0))
-    neutral = IntentSample(0, 0.0, 0.0, 0.0, 0.0, True)
-    pushing = IntentSample(0, 20.0, 20.0, 0.0, 0.0, True)
-
-    def tick(k, intent):
-        now = k * 10_000_000
-        return controller.step(now, PoseSample(now, 0.01 * k, 0.0, 0.0, 0.5),
-                               dataclasses.replace(intent, stamp_ns=now),
-                               SteeringSample(now, 0.0, 0.0))
-
-    tick(0, neutral)
-    assert tick(1, pushing).mode is Mode.GUIDED
-    controller.update_parameters(orientation=OrientationProfile(mode="world_fixed"))
-    stopped = tick(2, pushing)
-    assert stopped.mode is Mode.STOPPED
-    assert stopped.reason_code is ReasonCode.WAITING_FOR_NEUTRAL
-    tick(3, neutral)
-    assert tick(4, pushing).mode is Mode.GUIDED
+    controller, tick, pushing = assert_a_switch_while_moving_waits_for_neutral(
+        lambda controller: controller.update_parameters(
+            orientation=OrientationProfile(mode="world_fixed")))
     # The same mode again is no switch.
     controller.update_parameters(orientation=OrientationProfile(mode="world_fixed"))
     assert tick(5, pushing).mode is Mode.GUIDED

@@ -17,22 +17,14 @@ import numpy as np
 import pytest
 import yaml
 
-from epc_ros.core.control.controller import (
-    ControllerParameters,
-    ElasticPathController,
-    IntentSample,
-    Mode,
-    PoseSample,
-    ReasonCode,
-    SteeringSample,
-)
 from epc_ros.core.control.elastic import ElasticParameters, elastic_factor, steady_deviation
 from epc_ros.core.control.scooter_control import ScooterControlParameters, UserControls
-from epc_ros.core.geometry.path_geometry import StraightLine
 from epc_ros.core.sim.scenario import load_scenario
 from epc_ros.graph.nodes import node_block
 from epc_ros.tools.in_process import run_in_process
 from epc_ros.tools.sim import resolve_scenario
+
+from helpers.switching import assert_a_switch_while_moving_waits_for_neutral
 
 # In-process lockstep runs of 38-48 s of sim time each (about a minute on an idle core).
 pytestmark = pytest.mark.timeout(900)
@@ -106,22 +98,5 @@ def test_an_unknown_option_is_refused_and_a_switch_while_moving_waits_for_neutra
     with pytest.raises(ValueError, match="both.*front_wheel.*curvature"):
         ScooterControlParameters(user_controls="steer")
     assert ScooterControlParameters().user_controls is UserControls.BOTH
-    controller = ElasticPathController(ControllerParameters(vehicle="scooter"),
-                                       path=StraightLine(length_m=50.0))
-    neutral = IntentSample(0, 0.0, 0.0, 0.0, 0.0, True)
-    pushing = IntentSample(0, 20.0, 20.0, 0.0, 0.0, True)
-
-    def tick(k, intent):
-        now = k * 10_000_000
-        return controller.step(now, PoseSample(now, 0.01 * k, 0.0, 0.0, 0.5),
-                               dataclasses.replace(intent, stamp_ns=now),
-                               SteeringSample(now, 0.0, 0.0))
-
-    tick(0, neutral)
-    assert tick(1, pushing).mode is Mode.GUIDED
-    controller.update_parameters(scooter=ScooterControlParameters(user_controls="curvature"))
-    stopped = tick(2, pushing)
-    assert stopped.mode is Mode.STOPPED
-    assert stopped.reason_code is ReasonCode.WAITING_FOR_NEUTRAL
-    tick(3, neutral)
-    assert tick(4, pushing).mode is Mode.GUIDED
+    assert_a_switch_while_moving_waits_for_neutral(lambda controller: controller.update_parameters(
+        scooter=ScooterControlParameters(user_controls="curvature")))
