@@ -65,6 +65,9 @@ MAX_POSE_COORDINATE_M = 1e6
 
 WrenchFault = Callable[[int, tuple[float, float, float]], tuple[float, float, float]]
 """(stamp ns, F/T reading (N, N, N m)) -> the reading the input node gets."""
+EncoderFault = Callable[[int, np.ndarray], np.ndarray]
+"""(stamp ns, glide-wheel positions (rad, cumulative)) -> the positions the odometry and the
+controller get (the campaign's stuck or slipping encoder, no DDS)."""
 
 
 @dataclasses.dataclass
@@ -184,7 +187,8 @@ def _operator_position(truth_pose, tracker: ArcLengthTracker) -> float | None:
 
 def run_in_process(scenario_file: Path, *, scenario: Scenario | None = None,
                    run_dir: Path | None = None,
-                   wrench_fault: WrenchFault | None = None) -> InProcessRun:
+                   wrench_fault: WrenchFault | None = None,
+                   encoder_fault: EncoderFault | None = None) -> InProcessRun:
     """Run a scenario in lockstep in this process (see the module docstring).
 
     Args:
@@ -194,6 +198,8 @@ def run_in_process(scenario_file: Path, *, scenario: Scenario | None = None,
         wrench_fault: for the Scooter, what the fault injector would do to the F/T sensor's
             readings: called with each reading's stamp (ns) and (f_x, f_y, torque_z), it
             returns the reading the input node gets (the campaign's faults, no DDS).
+        encoder_fault: for the Scooter, what the fault injector would do to the glide-wheel
+            encoders' joint_states: called with each sample's stamp (ns) and positions.
     """
     from epc_ros.tools.sim import node_parameters
 
@@ -205,7 +211,7 @@ def run_in_process(scenario_file: Path, *, scenario: Scenario | None = None,
     values = {name: node_values(name, vehicle, sections.get(name, {}))
               for name in ("plant", "input", "odometry", "controller", "driver")}
     if vehicle is VehicleKind.SCOOTER:
-        recorder = _run_scooter(scenario, values, wrench_fault)
+        recorder = _run_scooter(scenario, values, wrench_fault, encoder_fault)
     else:
         recorder = _run_wheelchair(scenario, values)
     state = np.array(recorder.state, dtype=float).reshape(-1, 12)
@@ -304,7 +310,8 @@ def _run_wheelchair(scenario: Scenario, values: dict[str, Any]) -> _Recorder:
 
 
 def _run_scooter(scenario: Scenario, values: dict[str, Any],
-                 wrench_fault: WrenchFault | None = None) -> _Recorder:
+                 wrench_fault: WrenchFault | None = None,
+                 encoder_fault: EncoderFault | None = None) -> _Recorder:
     plant_values, input_values = values["plant"], values["input"]
     odometry_values, driver_values = values["odometry"], values["driver"]
     plant = ScooterPlant(plant_values["scooter_geometry"], plant_values["scooter_plant"],
@@ -348,6 +355,8 @@ def _run_scooter(scenario: Scenario, values: dict[str, Any],
         if wrench_fault is not None:
             measured = wrench_fault(stamp_ns, tuple(float(value) for value in measured))
         glide = np.asarray(plant.measure_glide_wheel_positions(), dtype=float)
+        if encoder_fault is not None:
+            glide = np.asarray(encoder_fault(stamp_ns, glide.copy()), dtype=float)
         steering_angles = np.asarray(plant.steering_angles, dtype=float)
         recorder.wrench.append((stamp_ns, float(measured[0]), float(measured[1])))
         # input node (the plant's F/T frame is the one the input expects by default)
