@@ -19,6 +19,7 @@ from sensor_msgs.msg import Joy
 from epc_ros.core.control.controller import MAX_POSE_COORDINATE_M
 from epc_ros.core.sim.operator_behaviour import (
     ArcLengthTracker,
+    StopWatcher,
     forward_push_force_n,
     joystick_axes,
 )
@@ -61,6 +62,8 @@ class OperatorNode(Node):
         self._counts = collections.Counter()
         self._last = (0.0, 0.0, 0.0)
         self._last_stamp_ns = 0
+        reaction = self._scenario.operator.stop_reaction
+        self._stop_watcher = StopWatcher(reaction) if reaction is not None else None
 
         publishers = create_endpoints(
             self, NODES["operator"].endpoints_for(self._scenario.vehicle, values),
@@ -95,9 +98,13 @@ class OperatorNode(Node):
         else:
             scripted = operator_input(self._scenario.operator, stamp_ns / NS_PER_S, s_m)
             forward, lateral, torque = scripted.forward, scripted.lateral, scripted.torque
+        if self._scenario.vehicle is VehicleKind.SCOOTER and s_m is not None \
+                and self._scenario.pace is not None:
+            forward = forward_push_force_n(self._scenario.pace, forward, speed_mps)
+        if self._stop_watcher is not None and self._stop_watcher.update(
+                stamp_ns / NS_PER_S, speed_mps, pushing=bool(forward or lateral or torque)):
+            forward = lateral = torque = 0.0  # the vehicle stopped under them: hands off
         if self._scenario.vehicle is VehicleKind.SCOOTER:
-            if s_m is not None and self._scenario.pace is not None:
-                forward = forward_push_force_n(self._scenario.pace, forward, speed_mps)
             self._last = (forward, lateral, torque)
             self._wrench_publisher.publish(plant_io.wrench_message(
                 stamp_ns, self._last, frame_id=self._params.base_frame_id))
@@ -115,6 +122,8 @@ class OperatorNode(Node):
         forward, lateral, torque = self._last
         return Health(level, f"following {self._scenario.name}", {
             "answered": self._counts["answered"],
+            "releases_after_a_stop": (self._stop_watcher.releases
+                                      if self._stop_watcher is not None else 0),
             "rejected_ground_truth": self._counts["rejected_ground_truth"],
             "s_m": "" if self._tracker.s_m is None else f"{self._tracker.s_m:.3f}",
             "forward": f"{forward:.3f}", "lateral": f"{lateral:.3f}",

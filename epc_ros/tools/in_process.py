@@ -42,6 +42,7 @@ from epc_ros.core.kinematics.joints import STEERING_JOINTS
 from epc_ros.core.parameters import parameter_specs
 from epc_ros.core.sim.operator_behaviour import (
     ArcLengthTracker,
+    StopWatcher,
     forward_push_force_n,
     joystick_axes,
 )
@@ -247,6 +248,12 @@ def _controller(values: dict[str, Any], scenario: Scenario) -> ElasticPathContro
     return core
 
 
+def _stop_watcher(scenario: Scenario) -> StopWatcher | None:
+    """The operator node's watcher of unexpected stops (nodes/operator.py)."""
+    reaction = scenario.operator.stop_reaction
+    return StopWatcher(reaction) if reaction is not None else None
+
+
 def _run_wheelchair(scenario: Scenario, values: dict[str, Any]) -> _Recorder:
     plant_values, input_values = values["plant"], values["input"]
     odometry_values, driver_values = values["odometry"], values["driver"]
@@ -264,6 +271,7 @@ def _run_wheelchair(scenario: Scenario, values: dict[str, Any]) -> _Recorder:
     core = _controller(values, scenario)
     clock = _Clock()
     wheels = WheelDriver(driver_values["wheelchair_geometry"], driver_values[""], start_ns=0)
+    watcher = _stop_watcher(scenario)
     recorder = _Recorder()
     step_s = scenario.step_s
     for index in range(scenario.step_count + 1):
@@ -277,6 +285,10 @@ def _run_wheelchair(scenario: Scenario, values: dict[str, Any]) -> _Recorder:
         if s_m is not None:
             scripted = operator_input(scenario.operator, stamp_ns / NS_PER_S, s_m)
             forward, lateral = scripted.forward, scripted.lateral
+        if watcher is not None and watcher.update(
+                stamp_ns / NS_PER_S, math.hypot(float(twist[0]), float(twist[1])),
+                pushing=bool(forward or lateral)):
+            forward = lateral = 0.0
         lateral_axis, forward_axis = joystick_axes(forward, lateral)
         axes = [float(np.float32(lateral_axis)), float(np.float32(forward_axis))]
         positions = plant.encoder_positions
@@ -329,6 +341,7 @@ def _run_scooter(scenario: Scenario, values: dict[str, Any],
     steering_driver = SteeringDriver(driver_values["scooter_geometry"], driver_values[""])
     glide_count = len(plant_values["scooter_geometry"].glide_wheel_positions())
     clock = _Clock()
+    watcher = _stop_watcher(scenario)
     recorder = _Recorder()
     latest_steering = None
     step_s = scenario.step_s
@@ -347,6 +360,9 @@ def _run_scooter(scenario: Scenario, values: dict[str, Any],
             if scenario.pace is not None:
                 forward = forward_push_force_n(scenario.pace, forward, speed_mps)
             wrench = (float(forward), float(scripted.lateral), float(scripted.torque))
+        if watcher is not None and watcher.update(stamp_ns / NS_PER_S, speed_mps,
+                                                  pushing=any(wrench)):
+            wrench = (0.0, 0.0, 0.0)
         # plant: the push, then the F/T reading and the joint states of this step
         if not all(abs(value) <= MAX_HANDLE_WRENCH for value in wrench):
             wrench = (0.0, 0.0, 0.0)

@@ -1,4 +1,5 @@
-"""How the simulated person pushes the Scooter and holds the joystick; where along the path.
+"""How the simulated person pushes the Scooter and holds the joystick; where along the path;
+what they do when the vehicle stops under them.
 
 The passive Scooter has no speed controller: a constant push larger than its rolling
 resistance would accelerate it without bound. A walking person regulates their pace, so
@@ -12,7 +13,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
-__all__ = ["WalkingPace", "forward_push_force_n", "joystick_axes", "ArcLengthTracker"]
+__all__ = ["WalkingPace", "forward_push_force_n", "joystick_axes", "ArcLengthTracker",
+           "StopReaction", "StopWatcher"]
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -105,3 +107,65 @@ class ArcLengthTracker:
         projection = self._path.project(x_m, y_m, s_hint_m=self._s_m)
         self._s_m = float(projection.s_m)
         return self._s_m
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class StopReaction:
+    """What a person does when the vehicle stops although they push on: they notice, let go,
+    and try again. The controller resumes after a safe stop only once the input has been
+    neutral (as at start-up), so a script that never lets go leaves the vehicle stopped for
+    good after any fault; a person does not.
+
+    Attributes:
+        notice_s: the vehicle has stood (true speed below ``stopped_speed_mps``) for this long
+            while the script pushes: the person lets go (s, > 0).
+        hold_s: hands off for this long, then the script's input again (s, > 0; longer than
+            the input's neutral test takes: the Scooter's F/T input counts hands off as
+            neutral after 0.5 s of filtered readings below its threshold).
+        stopped_speed_mps: the speed below which the vehicle counts as standing (m/s, > 0).
+    """
+
+    notice_s: float = 0.5
+    hold_s: float = 1.0
+    stopped_speed_mps: float = 0.02
+
+    def __post_init__(self) -> None:
+        for name in ("notice_s", "hold_s", "stopped_speed_mps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"StopReaction.{name} must be a number, got {value!r}")
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"StopReaction.{name} must be finite and > 0, got {value!r}")
+
+
+class StopWatcher:
+    """The person's side of :class:`StopReaction`, one ground-truth sample at a time.
+
+    ``update`` returns whether the person's hands are off now. Times are the samples' stamps
+    (s, sim time), so the graph's operator node and the in-process runner agree exactly.
+    """
+
+    def __init__(self, reaction: StopReaction) -> None:
+        self.reaction = reaction
+        self._standing_since_s: float | None = None
+        self._hands_off_until_s: float | None = None
+        self.releases = 0
+
+    def update(self, time_s: float, speed_mps: float, *, pushing: bool) -> bool:
+        """Args: time_s: the sample's stamp (s); speed_mps: the vehicle's true speed (m/s);
+        pushing: the script asks for motion now (a non-zero input)."""
+        if self._hands_off_until_s is not None:
+            if time_s < self._hands_off_until_s:
+                return True
+            self._hands_off_until_s = None
+        if not pushing or not speed_mps < self.reaction.stopped_speed_mps:
+            self._standing_since_s = None
+            return False
+        if self._standing_since_s is None:
+            self._standing_since_s = time_s
+        if time_s - self._standing_since_s >= self.reaction.notice_s:
+            self._standing_since_s = None
+            self._hands_off_until_s = time_s + self.reaction.hold_s
+            self.releases += 1
+            return True
+        return False

@@ -14,6 +14,8 @@ import math
 
 import numpy as np
 
+from epc_ros.core.sim.operator_behaviour import StopReaction
+
 __all__ = ["LateralPush", "OperatorScript", "OperatorInput", "operator_input"]
 
 
@@ -67,6 +69,8 @@ class OperatorScript:
         tremor_amplitude: amplitude of the tremor on both axes (input units).
         tremor_frequency_hz: centre frequency of the tremor.
         seed: seeds the tremor's phases.
+        stop_reaction: what the person does when the vehicle stops under them
+            (``operator_behaviour.StopReaction``; None: they hold on, as a script does).
     """
 
     forward_input: float = 1.0
@@ -76,6 +80,7 @@ class OperatorScript:
     tremor_amplitude: float = 0.0
     tremor_frequency_hz: float = 10.0
     seed: int = 0
+    stop_reaction: StopReaction | None = None
 
     def __post_init__(self) -> None:
         for name in ("forward_input", "start_delay_s", "tremor_amplitude", "tremor_frequency_hz"):

@@ -46,7 +46,7 @@ from epc_ros.core.files.path_files import PathFileError, load_path_file
 from epc_ros.core.files.yaml_source import LineMap, SourceError, line_of, parse_yaml
 from epc_ros.core.geometry.path_geometry import GuidePath, PathSpecError, path_from_spec
 from epc_ros.core.parameters import parameter, parameter_schema
-from epc_ros.core.sim.operator_behaviour import WalkingPace
+from epc_ros.core.sim.operator_behaviour import StopReaction, WalkingPace
 from epc_ros.core.sim.operator_model import LateralPush, OperatorScript
 from epc_ros.core.units import NS_PER_S
 from epc_ros.core.vehicle import VehicleKind
@@ -84,9 +84,10 @@ EXPECTATION_KEYS = {
 _TOP_KEYS = {"name", "description", "vehicle", "path", "path_file", "start", "obstacles",
              "operator", "duration_s", "step_s", "realtime", "parameters", "expect"}
 _OPERATOR_KEYS = {"forward_input", "start_delay_s", "stop_time_s", "pushes", "tremor_amplitude",
-                  "tremor_frequency_hz", "seed", "pace"}
+                  "tremor_frequency_hz", "seed", "pace", "release_after_stop"}
 _PUSH_KEYS = {"start_s_m", "end_s_m", "magnitude", "ramp_m", "torque"}
 _PACE_KEYS = {"speed_mps", "gain_n_per_mps", "max_force_n"}
+_STOP_REACTION_KEYS = {"notice_s", "hold_s", "stopped_speed_mps"}
 _WORLD_POSE_KEYS = ("x_m", "y_m", "yaw_rad")
 _PATH_POSE_KEYS = ("s_m", "lateral_m", "heading_error_rad")
 _MAX_STEP_S = 1.0
@@ -376,6 +377,17 @@ def _load_operator(reader: _Reader, value: Any, vehicle: VehicleKind
                 raise reader.fail(field + ("pushes", index, "magnitude"),
                                   f"operator.pushes[{index}].magnitude is a joystick axis in "
                                   f"[-1, 1], got {push.magnitude!r}")
+    if "release_after_stop" in entry:  # {} or true: the defaults; false/absent: hold on
+        reaction = entry["release_after_stop"]
+        if reaction is True:
+            reaction = {}
+        if reaction is not False:
+            reaction_entry = reader.mapping(reaction, field + ("release_after_stop",),
+                                            _STOP_REACTION_KEYS)
+            arguments["stop_reaction"] = StopReaction(**{
+                key: reader.number(reaction_entry[key], field + ("release_after_stop", key),
+                                   minimum=0.0, exclusive=True)
+                for key in reaction_entry})
     pace = None
     if "pace" in entry:
         if vehicle is not VehicleKind.SCOOTER:
