@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 
-from epc_ros.bag.run_series import read_run, state_series
 from epc_ros.core.analysis.run_metrics import (
     Obstacle,
     footprint_clearance,
@@ -32,6 +31,10 @@ SETTLED_AFTER_RELEASE_M = 3.0
 def load_run_series(bag_path: Path) -> dict[str, np.ndarray]:
     """Arrays (by header stamp, times from 0 of sim time) of the controller state and the
     ground truth in a bag (``bag.run_series``)."""
+    # Imported here: the bag layer needs rosbags, mcap and zstandard, which the summary and
+    # plot functions (used on in-process runs, also under the core-only numpy 1.26 venv) don't.
+    from epc_ros.bag.run_series import read_run, state_series
+
     recording = read_run(bag_path)
     return state_series(recording, recording.pose(names.GROUND_TRUTH))
 
