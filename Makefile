@@ -6,7 +6,7 @@ NP_VENV := $(ROOT)/.venv-np126
 WITH_ENV := $(ROOT)/tools/with_env.sh
 PYTEST_ARGS ?=
 
-.PHONY: setup sim studio screenshots test test-parts test-main test-np126 bench soak soak-start faults study scenarios msgs-package clean
+.PHONY: setup sim studio screenshots test test-parts test-main test-np126 bench soak churn soak-start faults study scenarios msgs-package clean
 
 setup:
 	@bash $(ROOT)/tools/setup_env.sh
@@ -66,6 +66,11 @@ soak: setup
 
 # Lockstep start-ups in a row with no start retry (~15 s each; 200 by default, SOAK_START_ARGS=
 # "--starts 20"): stalls counted in bench/results/soak_start.json (not part of make bench).
+# Ordinary ROS tools joining a realtime graph (issue 18): stale faults and input ages over two
+# 120 s runs (CHURN_ARGS="--duration 30 --joins 6" to try it short); bench/results/graph_churn.json.
+churn: setup
+	$(WITH_ENV) $(VENV)/bin/python $(ROOT)/bench/graph_churn.py $(CHURN_ARGS)
+
 soak-start: setup
 	$(WITH_ENV) $(VENV)/bin/python $(ROOT)/bench/soak_start.py $(SOAK_START_ARGS)
 
