@@ -29,6 +29,11 @@
       ramp: 1.0
       max_input: 15.0
       max_distance_m: 3.0
+    # MANUAL (free) mode as a virtual caster (README "Free mode"). Spelled out although it
+    # is the default: a run's params.yaml then records it (`rerun` of one without it:
+    # translation, the free mode before the caster).
+    free_mode:
+      law: caster
 /**/input:
   ros__parameters:
     vehicle: scooter

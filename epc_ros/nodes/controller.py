@@ -76,7 +76,8 @@ class ControllerNode(Node):
             values[""], wheelchair=values["wheelchair"], scooter=values["scooter"],
             elastic_translation=values["elastic_translation"],
             elastic_rotation=values["elastic_rotation"], orientation=values["orientation"],
-        drive=values["drive"], wheelchair_geometry=values["wheelchair_geometry"])
+            drive=values["drive"], wheelchair_geometry=values["wheelchair_geometry"],
+            free_mode=values["free_mode"])
         self.geometry: ScooterGeometry = values["scooter_geometry"]
         self.feedback = PathFeedback(values["feedback"])
         self.is_scooter = self.core.vehicle is VehicleKind.SCOOTER

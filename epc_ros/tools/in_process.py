@@ -76,6 +76,17 @@ class InProcessRun:
     wrench_time_ns, wrench_force_n: the F/T sensor's samples (Scooter; empty otherwise):
         stamps and raw (f_x, f_y) in the sensor frame (N).
     document: the params file the graph would have run with ({node: {ros__parameters}}).
+    truth_twist: the ground-truth twist at M at each of its stamps, ``(N, 3)`` (m/s, m/s,
+        rad/s, base frame: the ground-truth Odometry's twist).
+    steering_rad: the Scooter's steering angles at each ground-truth stamp, ``(N, wheels)``
+        (rad, the joint_states the step published; empty for the wheelchair).
+    intent: the user intent of each tick, ``(ticks, 3)``: (force_x, force_y, torque_z) as
+        the controller read it (N, N, N*m, base frame; joystick units for the wheelchair).
+    steering_command: the Scooter's (front_wheel_angle_rad, curvature_command_per_m) of
+        each tick, ``(ticks, 2)`` (empty for the wheelchair).
+    wheel_command_rad: the angles the Scooter's driver sent the steering motors after each
+        tick, ``(ticks, wheels)`` (rad; the last tick's is never sent; empty for the
+        wheelchair).
     """
 
     scenario: Scenario
@@ -85,6 +96,13 @@ class InProcessRun:
     wrench_time_ns: np.ndarray
     wrench_force_n: np.ndarray
     document: dict[str, Any]
+    truth_twist: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)))
+    steering_rad: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)))
+    intent: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)))
+    steering_command: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.zeros((0, 2)))
+    wheel_command_rad: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.zeros((0, 3)))
 
 
 def node_values(node_name: str, vehicle: VehicleKind, section: dict[str, Any]) -> dict[str, Any]:
@@ -136,17 +154,25 @@ class _Recorder:
     def __init__(self) -> None:
         self.state: list[tuple] = []
         self.truth: list[tuple] = []
+        self.truth_twist: list[tuple[float, float, float]] = []
         self.wrench: list[tuple] = []
+        self.steering: list[tuple[float, ...]] = []
+        self.intent: list[tuple[float, float, float]] = []
+        self.command: list[tuple[float, float]] = []
+        self.wheel_command: list[tuple[float, ...]] = []
 
-    def tick(self, output) -> None:
+    def tick(self, output, intent: IntentSample) -> None:
+        self.intent.append((intent.force_x, intent.force_y, intent.torque_z))
+        self.command.append((output.front_wheel_angle_rad, output.curvature_command_per_m))
         self.state.append((output.stamp_ns, output.s_m, output.lateral_m,
                            output.heading_error_rad, output.alpha_translation,
                            output.alpha_rotation, output.normal_input, output.speed_mps,
                            int(output.mode), int(output.limits), output.orientation_error_rad,
                            output.torque_input))
 
-    def ground_truth(self, time_ns: int, pose) -> None:
+    def ground_truth(self, time_ns: int, pose, twist) -> None:
         self.truth.append((time_ns, float(pose[0]), float(pose[1]), float(pose[2])))
+        self.truth_twist.append((float(twist[0]), float(twist[1]), float(twist[2])))
 
 
 def _interlocked_intent(interlock: StartupInterlock, stamp_ns: int, *, is_rejected: bool,
@@ -223,9 +249,18 @@ def run_in_process(scenario_file: Path, *, scenario: Scenario | None = None,
         "truth_time_s": truth_ns / NS_PER_S,
         "x_m": truth[:, 1], "y_m": truth[:, 2], "yaw_rad": truth[:, 3],
     }
+    scooter = vehicle is VehicleKind.SCOOTER
     return InProcessRun(scenario, series, state_ns, truth_ns,
                         np.array([row[0] for row in recorder.wrench], dtype=np.int64),
-                        wrench[:, 1:3], document)
+                        wrench[:, 1:3], document,
+                        truth_twist=np.array(recorder.truth_twist, dtype=float).reshape(-1, 3),
+                        steering_rad=(np.array(recorder.steering, dtype=float)
+                                      if scooter else np.zeros((0, 3))),
+                        intent=np.array(recorder.intent, dtype=float).reshape(-1, 3),
+                        steering_command=(np.array(recorder.command, dtype=float).reshape(
+                            -1, 2) if scooter else np.zeros((0, 2))),
+                        wheel_command_rad=(np.array(recorder.wheel_command, dtype=float)
+                                           if scooter else np.zeros((0, 3))))
 
 
 def _controller(values: dict[str, Any], scenario: Scenario) -> ElasticPathController:
@@ -235,7 +270,8 @@ def _controller(values: dict[str, Any], scenario: Scenario) -> ElasticPathContro
         settings[""], wheelchair=settings["wheelchair"], scooter=settings["scooter"],
         elastic_translation=settings["elastic_translation"],
         elastic_rotation=settings["elastic_rotation"], orientation=settings["orientation"],
-        drive=settings["drive"], wheelchair_geometry=settings["wheelchair_geometry"])
+        drive=settings["drive"], wheelchair_geometry=settings["wheelchair_geometry"],
+        free_mode=settings["free_mode"])
     # Through the path file's text, as `epc-ros sim` hands the path to the controller.
     core.set_path(load_path_yaml(path_to_yaml(scenario.path), filename="path.yaml"))
     return core
@@ -263,7 +299,7 @@ def _run_wheelchair(scenario: Scenario, values: dict[str, Any]) -> _Recorder:
     for index in range(scenario.step_count + 1):
         stamp_ns = plant.time_ns
         pose, twist = plant.pose, plant.twist
-        recorder.ground_truth(stamp_ns, pose)
+        recorder.ground_truth(stamp_ns, pose, twist)
         # operator: joystick axes for this ground truth (Joy axes are float32)
         s_m = _operator_position(pose, tracker) if math.isfinite(
             math.hypot(float(twist[0]), float(twist[1]))) else None
@@ -287,7 +323,7 @@ def _run_wheelchair(scenario: Scenario, values: dict[str, Any]) -> _Recorder:
         sample = PoseSample(stamp_ns, x, y, yaw, float(update.twist[0]))
         # controller node
         output = core.step(stamp_ns, sample, intent)
-        recorder.tick(output)
+        recorder.tick(output, intent)
         # driver node: a command stamped 0 (step 0) is timed by its clock
         time_ns = output.stamp_ns or clock.now_ns
         try:
@@ -328,7 +364,7 @@ def _run_scooter(scenario: Scenario, values: dict[str, Any],
     for index in range(scenario.step_count + 1):
         stamp_ns = plant.time_ns
         pose, twist = plant.pose, plant.twist
-        recorder.ground_truth(stamp_ns, pose)
+        recorder.ground_truth(stamp_ns, pose, twist)
         clock.publish(stamp_ns)
         # operator: the true handle wrench, the forward push regulated to a walking pace
         speed_mps = math.hypot(float(twist[0]), float(twist[1]))
@@ -349,6 +385,7 @@ def _run_scooter(scenario: Scenario, values: dict[str, Any],
             measured = wrench_fault(stamp_ns, tuple(float(value) for value in measured))
         glide = np.asarray(plant.measure_glide_wheel_positions(), dtype=float)
         steering_angles = np.asarray(plant.steering_angles, dtype=float)
+        recorder.steering.append(tuple(float(angle) for angle in steering_angles))
         recorder.wrench.append((stamp_ns, float(measured[0]), float(measured[1])))
         # input node (the plant's F/T frame is the one the input expects by default)
         frame_ok = input_settings.expected_frame_id == names.FT_FRAME
@@ -387,7 +424,7 @@ def _run_scooter(scenario: Scenario, values: dict[str, Any],
         pose_sample = PoseSample(stamp_ns, x, y, yaw,
                                  float(vx * math.cos(angle) + vy * math.sin(angle)))
         output = core.step(stamp_ns, pose_sample, intent, latest_steering)
-        recorder.tick(output)
+        recorder.tick(output, intent)
         time_ns = output.stamp_ns or clock.now_ns
         try:
             steering = steering_driver.command(
@@ -396,6 +433,7 @@ def _run_scooter(scenario: Scenario, values: dict[str, Any],
                 splay_fraction=float(output.splay_fraction))
         except ValueError:
             steering = steering_driver.hold(time_ns=time_ns)
+        recorder.wheel_command.append(tuple(float(angle) for angle in steering.angles_rad))
         if index == scenario.step_count:
             break
         plant.set_steering_command(steering.angles_rad)

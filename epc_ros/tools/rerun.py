@@ -137,6 +137,9 @@ def controller_parameters(params_file: Path | None, sets: list[str], *,
             if "elastic_damping" not in changes[law]:
                 # Runs from before the damping option scaled k_v by (1 - alpha).
                 changes[law]["elastic_damping"] = "one_minus_alpha"
+        if "law" not in changes["free_mode"]:
+            # Runs from before the virtual caster: the Scooter's MANUAL mode translated.
+            changes["free_mode"]["law"] = "translation"
     for entry in sets:
         name, separator, text = entry.partition("=")
         if not separator or not name:
@@ -299,7 +302,8 @@ def rerun(bag: Path, *, out: Path | None = None, sets: list[str] | None = None,
         values[""], wheelchair=values["wheelchair"], scooter=values["scooter"],
         elastic_translation=values["elastic_translation"],
         elastic_rotation=values["elastic_rotation"], orientation=values["orientation"],
-        drive=values["drive"], wheelchair_geometry=values["wheelchair_geometry"])
+        drive=values["drive"], wheelchair_geometry=values["wheelchair_geometry"],
+        free_mode=values["free_mode"])
     scooter = core.vehicle.value == "scooter"
     lacking = missing_inputs(inputs, namespace, scooter=scooter or inputs.is_scooter,
                              path_file_given=path_file is not None)

@@ -68,6 +68,17 @@ def test_a_run_led_by_tau_alone_reruns_without_the_command_hold(tmp_path):
     assert rerun_tool.controller_parameters(None, [])["drive"].compensate_command_hold
 
 
+def test_a_run_from_before_the_virtual_caster_reruns_its_free_mode_as_a_translation(tmp_path):
+    # The Scooter's MANUAL mode translated before free_mode.law: a params.yaml naming none.
+    old = FIXTURES / "scooter_line_obstacle_5s" / "params.yaml"
+    assert "free_mode" not in old.read_text()
+    assert rerun_tool.controller_parameters(old, [])["free_mode"].law.value == "translation"
+    new = tmp_path / "params.yaml"
+    new.write_text("controller:\n  ros__parameters:\n    free_mode:\n      law: caster\n")
+    assert rerun_tool.controller_parameters(new, [])["free_mode"].law.value == "caster"
+    assert rerun_tool.controller_parameters(None, [])["free_mode"].law.value == "caster"
+
+
 @pytest.mark.parametrize("run", sorted(RECORDED_TICKS))
 def test_pre_contract_bag_still_reports(run, tmp_path, capsys):
     """Recorded before ElasticState gained reason_code: the run summary and `epc-ros report`

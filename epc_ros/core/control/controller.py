@@ -16,8 +16,13 @@ Modes and their rules (README "Safety" states them for users):
   been seen), locked, or past the end of an open path. Wheelchair: the same braking ramp.
   Scooter: the wheels are splayed (no rigid motion is possible: a brake for a passive
   vehicle), since here the person means to stop.
-* MANUAL: wheelchair: the joystick drives speed and turn rate directly; Scooter: the front
-  wheel turns toward the push, the body does not rotate (a caster-like free mode).
+* MANUAL: wheelchair: the joystick drives speed and turn rate directly. Scooter, the free
+  mode (``free_mode.law``): by default a virtual caster, the wheels steered within the rate
+  limits so that the one motion they allow is the one a free body damped at the handle
+  takes under the handle wrench (a twist turns it about the handle, a push translates it);
+  or ``translation``, the front wheel toward the push with the body not rotating. Hands
+  off, the wheels hold the motion they allow. ``epc/manual`` switches MANUAL on and off
+  (``start_in_manual``: on from start-up).
 * GUIDED / ELASTIC: the path controller, ELASTIC when alpha_1 or alpha_2 > 0.
 """
 
@@ -36,6 +41,12 @@ from epc_ros.core.control.elastic import (
     elastic_factor,
     normal_input,
 )
+from epc_ros.core.control.free_mode import (
+    FreeModeLaw,
+    FreeModeParameters,
+    caster_steering_target,
+    free_body_twist,
+)
 from epc_ros.core.control.lyapunov_control import lyapunov_law, lyapunov_turn_acceleration
 from epc_ros.core.control.path_feedback import PathFeedbackParameters
 from epc_ros.core.control.path_following import (
@@ -52,6 +63,7 @@ from epc_ros.core.control.scooter_control import (
     UserControls,
     integrate_steering,
     scooter_law,
+    steer_toward,
     steering_nearest,
 )
 from epc_ros.core.control.wheelchair_control import (
@@ -202,6 +214,11 @@ class ControllerParameters:
         description="wheelchair path law: linearizing (y'' = u exactly) or lyapunov "
         "(Samson's, V-dot <= 0 on any path; the same loop to first order); the Scooter has "
         "only linearizing. Changing it while moving stops until the input is neutral",
+    )
+    start_in_manual: bool = parameter(
+        False, read_only=True,
+        description="start in MANUAL (free) mode, as if epc/manual had said true (which "
+        "switches it at any time): a free-mode run from its first tick",
     )
 
     def __post_init__(self) -> None:
@@ -406,6 +423,7 @@ class ElasticPathController:
         orientation: OrientationProfile | None = None,
         drive: DriveParameters | None = None,
         wheelchair_geometry: WheelchairGeometry | None = None,
+        free_mode: FreeModeParameters | None = None,
         path=None,
     ) -> None:
         self.params = params
@@ -417,6 +435,7 @@ class ElasticPathController:
         self.orientation = orientation or OrientationProfile()
         self.drive = drive or DriveParameters()
         self.wheelchair_geometry = wheelchair_geometry or WheelchairGeometry()
+        self.free_mode = free_mode or FreeModeParameters()
         self.path = path
         if path is not None:
             path.prepare_search()
@@ -424,7 +443,7 @@ class ElasticPathController:
         if path is not None and self.vehicle is VehicleKind.WHEELCHAIR:
             self._curvature_acceleration(0.0)  # its table, now rather than on a tick
         self.locked = False
-        self.manual = False
+        self.manual = bool(params.start_in_manual)
         self._armed = False
         self._s_hint: float | None = None
         self._speed = SpeedShaper(params)
@@ -467,12 +486,14 @@ class ElasticPathController:
                 self.params = value
                 self._speed._params = value
             elif name in ("wheelchair", "scooter", "elastic_translation", "elastic_rotation",
-                          "orientation", "drive", "wheelchair_geometry"):
+                          "orientation", "drive", "wheelchair_geometry", "free_mode"):
                 if name == "scooter" and value.user_controls is not self.scooter.user_controls:
                     self._armed = False  # a new option must not yank: neutral input first
                 if name == "orientation" and (value.mode is not self.orientation.mode or (
                         value.world_heading_rad != self.orientation.world_heading_rad)):
                     self._armed = False
+                if name == "free_mode" and value.law is not self.free_mode.law:
+                    self._armed = False  # a new free-mode law must not yank either
                 setattr(self, name, value)
             else:
                 raise ValueError(f"unknown parameter schema {name!r}")
@@ -591,9 +612,18 @@ class ElasticPathController:
         return ReasonCode.NONE, ""
 
     def _is_neutral(self, intent: IntentSample) -> bool:
-        return (intent.enabled
-                and abs(intent.speed_demand) <= self.params.neutral_speed_demand
-                and abs(intent.force_y) <= self.params.neutral_lateral_input)
+        neutral = (intent.enabled
+                   and abs(intent.speed_demand) <= self.params.neutral_speed_demand
+                   and abs(intent.force_y) <= self.params.neutral_lateral_input)
+        if neutral and self._is_caster():
+            # A twist moves the virtual caster too.
+            return abs(intent.torque_z) <= self.free_mode.torque_threshold_nm
+        return neutral
+
+    def _is_caster(self) -> bool:
+        """The Scooter in MANUAL mode under the caster law."""
+        return (self.manual and self.vehicle is VehicleKind.SCOOTER
+                and self.free_mode.law is FreeModeLaw.CASTER)
 
     def _safe_output(self, now_ns, input_stamp, mode, code, reason, period_s, steering, *,
                      immobilize, pose: PoseSample | None = None) -> ControllerOutput:
@@ -771,6 +801,8 @@ class ElasticPathController:
             return ControllerOutput(stamp_ns=now_ns, input_stamp_ns=input_stamp,
                                     mode=Mode.MANUAL, fault_reason="", speed_mps=speed,
                                     turn_rate_rad_s=turn)
+        if self.free_mode.law is FreeModeLaw.CASTER:
+            return self._caster_output(now_ns, input_stamp, pose, intent, steering, period_s)
         angle = steering.front_wheel_angle_rad
         if math.hypot(intent.force_x, intent.force_y) > self.params.neutral_lateral_input:
             angle = math.atan2(intent.force_y, intent.force_x)
@@ -778,6 +810,43 @@ class ElasticPathController:
         return ControllerOutput(stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=Mode.MANUAL,
                                 fault_reason="", front_wheel_angle_rad=angle,
                                 curvature_command_per_m=0.0, speed_mps=pose.speed_mps)
+
+    def _caster_output(self, now_ns, input_stamp, pose, intent, steering,
+                       period_s) -> ControllerOutput:
+        """The Scooter's free mode as a virtual caster (``free_mode`` module docstring):
+        (phi, sigma) step straight toward the free body's motion (``steer_toward``)."""
+        angle, curvature = steering.front_wheel_angle_rad, steering.curvature_per_m
+        speed = pose.speed_mps
+        is_rigid = steering.inconsistency <= self.scooter.max_steering_inconsistency
+        if is_rigid and self._last_steering is not None:
+            angle, curvature, speed = steering_nearest(angle, curvature, speed,
+                                                       self._last_steering[0])
+        target = caster_steering_target(
+            free_body_twist(intent.force_x, intent.force_y, intent.torque_z, self.free_mode),
+            reference_angle_rad=angle,
+            max_front_wheel_angle_rad=self.scooter.max_front_wheel_angle_rad,
+            max_curvature_per_m=self.scooter.max_curvature_per_m)
+        limits = 0
+        if target is None:
+            # Hands off: the wheels hold the motion they allow; out of a splay (no motion
+            # to hold) they come to rest parallel, straight ahead.
+            if not is_rigid:
+                angle = curvature = 0.0
+        elif not is_rigid:
+            # No rigid motion to step from (a splay): the motors take every wheel there
+            # together (driver_logic.rate_limited_steering without a present motion).
+            angle, curvature, clipped = target
+            limits = int(LimitFlag.STEERING_ANGLE) if clipped else 0
+        else:
+            angle, curvature, limits = steer_toward(angle, curvature, target[0], target[1],
+                                                    period_s, self.scooter)
+            if target[2]:
+                limits |= int(LimitFlag.STEERING_ANGLE)
+        self._last_steering = (angle, curvature)
+        return ControllerOutput(stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=Mode.MANUAL,
+                                fault_reason="", front_wheel_angle_rad=angle,
+                                curvature_command_per_m=curvature, speed_mps=speed,
+                                torque_input=intent.torque_z, limits=limits)
 
     def _demanded_speed(self, intent: IntentSample) -> float:
         demand = min(max(float(intent.speed_demand), -1.0), 1.0)
@@ -983,6 +1052,7 @@ CONTROLLER_SCHEMAS = {
     "drive": DriveParameters,
     "wheelchair_geometry": WheelchairGeometry,
     "feedback": PathFeedbackParameters,
+    "free_mode": FreeModeParameters,
 }
 """Every parameter of the controller node, by ROS prefix (the node declares these, the
 offline re-run reads them, README's table is generated from them)."""

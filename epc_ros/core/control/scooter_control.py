@@ -57,6 +57,7 @@ __all__ = [
     "ScooterCommand",
     "scooter_law",
     "integrate_steering",
+    "steer_toward",
     "steering_nearest",
 ]
 
@@ -533,6 +534,53 @@ def integrate_steering(
     limits = np.asarray(command.limits) | np.where(clipped, int(LimitFlag.STEERING_ANGLE), 0)
     return (scalar_or_array(limited_angle), scalar_or_array(limited_curvature),
             scalar_or_array(limits, int))
+
+
+def steer_toward(
+    measured_front_wheel_angle_rad: float,
+    measured_curvature_per_m: float,
+    target_front_wheel_angle_rad: float,
+    target_curvature_per_m: float,
+    period_s: float,
+    params: ScooterControlParameters,
+) -> tuple[float, float, int]:
+    """One period's step of (phi, sigma) straight toward a target, within the rate limits.
+
+    Both move by the same fraction of the way, the largest that keeps phi-dot within
+    ``max_front_wheel_rate_rad_s`` and sigma-dot within ``max_curvature_rate_per_m_s``, so
+    they arrive together; integrated from the MEASURED values by ``integrate_steering``.
+    Every (phi, sigma) is one rigid motion, so each command puts all axles through one ICR
+    (the driver's rate limit per wheel keeps them so in between:
+    ``driver_logic.rate_limited_steering``). Each rate clipped alone instead, sigma (the
+    faster) arrives first and the ICR then swings around M at 1/sigma, across a rear wheel
+    if one lies near that circle, which must then turn by about half a turn.
+
+    Args:
+        measured_front_wheel_angle_rad, measured_curvature_per_m: (phi, sigma) now (rad,
+            1/m), written nearest the last command (``steering_nearest``).
+        target_front_wheel_angle_rad, target_curvature_per_m: where to go (rad, 1/m).
+        period_s: the control period (s, > 0).
+        params: the rate and angle limits.
+
+    Returns:
+        ``(front_wheel_angle_rad, curvature_per_m, limits)``: LimitFlag bits STEERING_RATE
+        where a rate limit shortened the step, STEERING_ANGLE where an angle limit clipped it.
+    """
+    front_change = target_front_wheel_angle_rad - measured_front_wheel_angle_rad
+    curvature_change = target_curvature_per_m - measured_curvature_per_m
+    fraction = 1.0
+    for change, rate in ((front_change, params.max_front_wheel_rate_rad_s),
+                         (curvature_change, params.max_curvature_rate_per_m_s)):
+        if abs(change) > rate * period_s:
+            fraction = min(fraction, rate * period_s / abs(change))
+    command = ScooterCommand(
+        front_wheel_rate_rad_s=fraction * front_change / period_s,
+        curvature_rate_per_m_s=fraction * curvature_change / period_s, u_y=0.0, u_theta=0.0,
+        lateral_slope=0.0, orientation_error_rad=0.0, orientation_slope=0.0,
+        limits=_STEERING_RATE if fraction < 1.0 else 0)
+    angle, curvature, limits = integrate_steering(
+        measured_front_wheel_angle_rad, measured_curvature_per_m, command, period_s, params)
+    return float(angle), float(curvature), int(limits)
 
 
 def steering_nearest(front_wheel_angle_rad: float, curvature_per_m: float, speed_mps: float,

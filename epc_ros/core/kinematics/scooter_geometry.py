@@ -39,6 +39,8 @@ __all__ = [
     "rigid_motion_inconsistency",
     "icr_from_steering",
     "motion_from_steering",
+    "motion_from_twist",
+    "icr_from_twist",
     "splay_angles",
     "is_immobilising",
     "glide_wheel_rows",
@@ -504,22 +506,63 @@ def motion_from_steering(
     singular, vt, scale = _scaled_svd(angles, points)
     twist = np.array([vt[2, 0], vt[2, 1], vt[2, 2] / scale])
     reference = float(angles[0]) if reference_angle_rad is None else float(reference_angle_rad)
-    if twist[0] * math.cos(reference) + twist[1] * math.sin(reference) < 0.0:
-        twist = -twist
-    speed = math.hypot(twist[0], twist[1])
-    if speed <= 1e-12 * abs(twist[2]) * scale:
-        phi = reference
-        sigma = math.copysign(math.inf, twist[2])
-    else:
-        heading = math.atan2(twist[1], twist[0])
-        phi = heading + 2.0 * math.pi * round((reference - heading) / (2.0 * math.pi))
-        sigma = twist[2] / speed
+    phi, sigma, twist = motion_from_twist(twist, reference_angle_rad=reference,
+                                          length_scale_m=scale)
     return MotionEstimate(
-        front_wheel_angle_rad=float(phi),
-        curvature_per_m=float(sigma),
+        front_wheel_angle_rad=phi,
+        curvature_per_m=sigma,
         inconsistency=max(0.0, float(singular[2])),
         unit_twist=twist,
     )
+
+
+def motion_from_twist(
+    twist: npt.ArrayLike, *, reference_angle_rad: float, length_scale_m: float = 1.0
+) -> tuple[float, float, FloatArray]:
+    """The control layer's (phi, sigma) of a twist at M: the inverse of twist_from_motion.
+
+    A twist and its negative set the same axles (the motion travelled the other way), so
+    the one whose phi lies within pi/2 of ``reference_angle_rad`` is taken, and phi is
+    written within pi of the reference (no 2 pi jumps).
+
+    Args:
+        twist: ``(v_x, v_y, omega)`` at M (m/s, m/s, rad/s, base frame), not zero.
+        reference_angle_rad: the front-wheel angle to stay near (rad, body frame).
+        length_scale_m: a rotation about M itself (sigma infinite) is one whose speed of M
+            is below 1e-12 of ``|omega| * length_scale_m`` (m).
+
+    Returns:
+        ``(phi_rad, sigma_per_m, oriented_twist)``: sigma = omega / |v_M| of the twist
+        oriented along phi (+-inf for a rotation about M, phi then the reference).
+    """
+    oriented = np.asarray(twist, dtype=float).reshape(3)
+    reference = float(reference_angle_rad)
+    if oriented[0] * math.cos(reference) + oriented[1] * math.sin(reference) < 0.0:
+        oriented = -oriented
+    speed = math.hypot(oriented[0], oriented[1])
+    if speed <= 1e-12 * abs(oriented[2]) * length_scale_m:
+        phi = reference
+        sigma = math.copysign(math.inf, oriented[2])
+    else:
+        heading = math.atan2(oriented[1], oriented[0])
+        phi = heading + 2.0 * math.pi * round((reference - heading) / (2.0 * math.pi))
+        sigma = oriented[2] / speed
+    return float(phi), float(sigma), oriented
+
+
+def icr_from_twist(twist: npt.ArrayLike) -> FloatArray | None:
+    """Where a twist's velocity field vanishes, ``(-v_y, v_x) / omega`` (m, base frame).
+
+    Args:
+        twist: ``(v_x, v_y, omega)`` at M (m/s, m/s, rad/s, base frame).
+
+    Returns:
+        The ICR, or None for a translation (omega = 0: the ICR at infinity).
+    """
+    vx, vy, omega = (float(value) for value in np.asarray(twist, dtype=float).reshape(3))
+    if omega == 0.0:
+        return None
+    return np.array([-vy / omega, vx / omega])
 
 
 def splay_angles(
