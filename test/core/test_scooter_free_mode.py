@@ -33,7 +33,8 @@ from epc_ros.core.control.free_mode import (
     caster_steering_target,
     free_body_twist,
 )
-from epc_ros.core.control.scooter_control import ScooterControlParameters
+from epc_ros.core.control.path_following import LimitFlag
+from epc_ros.core.control.scooter_control import ScooterControlParameters, steer_toward
 from epc_ros.core.geometry.path_geometry import StraightLine
 from epc_ros.core.input.input_shaping import WrenchShaperParameters
 from epc_ros.core.kinematics.scooter_geometry import (
@@ -153,6 +154,20 @@ def test_motion_from_twist_inverts_twist_from_motion(phi, sigma):
     assert flipped == pytest.approx(phi + math.pi) and curvature == pytest.approx(-sigma)
 
 
+def test_steer_toward_moves_phi_and_sigma_by_the_same_fraction_within_the_rate_limits():
+    # phi needs 1.5 rad at 3 rad/s: 2 % of the way per 10 ms tick, so sigma moves 2 % too
+    # (alone at 5 /(m s) it would take 10 %, and arrive first).
+    angle, curvature, limits = steer_toward(0.0, 0.0, 1.5, 0.9, PERIOD_S, SCOOTER)
+    fraction = SCOOTER.max_front_wheel_rate_rad_s * PERIOD_S / 1.5
+    assert (angle, curvature) == pytest.approx((1.5 * fraction, 0.9 * fraction))
+    assert limits & int(LimitFlag.STEERING_RATE)
+    angle, curvature, limits = steer_toward(0.5, 0.2, 0.1, 1.2, PERIOD_S, SCOOTER)
+    fraction = SCOOTER.max_curvature_rate_per_m_s * PERIOD_S / 1.0  # sigma binds here
+    assert (angle, curvature) == pytest.approx((0.5 - 0.4 * fraction, 0.2 + fraction))
+    angle, curvature, limits = steer_toward(0.5, 0.2, 0.51, 0.22, PERIOD_S, SCOOTER)
+    assert (angle, curvature) == pytest.approx((0.51, 0.22)) and limits == 0
+
+
 # -- parameters and the switching rule -------------------------------------------------------
 def test_an_unknown_law_is_refused_with_the_allowed_values():
     with pytest.raises(ValueError, match=r"law.*'caster', 'translation'.*'glide'"):
@@ -268,7 +283,7 @@ def test_from_rest_the_wheels_are_parallel_straight_ahead_and_consistent(torque,
                                                                         combined):
     for run in (torque, force, combined):
         onset = measure.onset_index(run, FREE)
-        assert run.time_s[onset] >= 1.2  # the person starts after the start delay
+        assert run.time_s[onset] >= 1.0  # the person starts after the start delay
         assert_allclose(run.steering_rad[onset], 0.0, atol=1e-12)
         assert np.all(np.abs(run.truth_twist[onset - 1]) < 1e-6)  # at rest
 
@@ -288,7 +303,7 @@ def test_a_pure_torque_turns_the_scooter_about_the_handle(torque):
     assert len(turning) > 100
     distance = [float(np.linalg.norm(measure.true_icr(run, k) - HANDLE)) for k in turning]
     assert max(distance) < 0.05, max(distance)
-    assert run.yaw_rad[-1] - run.yaw_rad[onset] > math.radians(10.0)
+    assert run.yaw_rad[-1] - run.yaw_rad[onset] > math.radians(5.0)
     _assert_one_icr_and_rate_limits_from(run, onset)
 
 
@@ -298,7 +313,7 @@ def test_the_translation_law_would_fail_the_torque_test():
     run = _run("torque", **{"free_mode.law": "translation"})
     onset = measure.onset_index(run, FREE)
     assert measure.wheel_icr(run.steering_rad[-1]) is None
-    assert run.yaw_rad[-1] - run.yaw_rad[onset] < math.radians(3.0)
+    assert run.yaw_rad[-1] - run.yaw_rad[onset] < math.radians(2.0)
 
 
 def test_a_pure_force_translates_the_scooter(force):

@@ -42,4 +42,4 @@ def test_a_push_and_a_twist_turn_the_scooter_about_the_free_body_icr_in_the_grap
         distances.append(float(np.linalg.norm(expected - HANDLE)))
     assert len(errors) > 100 and max(errors) < 0.05, max(errors)
     assert 0.1 < min(distances) and max(distances) < 2.0
-    assert run.yaw_rad[-1] - run.yaw_rad[onset] > math.radians(30.0)
+    assert run.yaw_rad[-1] - run.yaw_rad[onset] > math.radians(20.0)

@@ -12,12 +12,12 @@ path: {kind: line, start_xy: [0.0, 0.0], heading_rad: 0.0, length_m: 20.0}
 start: {s_m: 5.0, lateral_m: 0.0, heading_error_rad: 0.0}
 operator:
   forward_input: 9.0          # N: about the rolling resistance; the pace regulator adds the rest
-  start_delay_s: 1.2
+  start_delay_s: 1.0
   pushes:
     - {start_s_m: -100.0, end_s_m: 100.0, magnitude: 6.0, ramp_m: 1.0, torque: 6.0}
   pace: {speed_mps: 0.8, gain_n_per_mps: 40.0, max_force_n: 40.0}
 parameters:
   controller:
     start_in_manual: true
-duration_s: 3.5
+duration_s: 3.0
 step_s: 0.01

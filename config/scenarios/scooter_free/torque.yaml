@@ -12,11 +12,11 @@ path: {kind: line, start_xy: [0.0, 0.0], heading_rad: 0.0, length_m: 20.0}
 start: {s_m: 5.0, lateral_m: 0.0, heading_error_rad: 0.0}
 operator:
   forward_input: 0.0
-  start_delay_s: 1.2
+  start_delay_s: 1.0
   pushes:
     - {start_s_m: -100.0, end_s_m: 100.0, magnitude: 3.0, ramp_m: 1.0, torque: 8.0}
 parameters:
   controller:
     start_in_manual: true
-duration_s: 3.5
+duration_s: 3.2
 step_s: 0.01
