@@ -3,7 +3,8 @@
 The core test (test/core/test_scooter_free_mode.py) runs the pure twist, the pure push and
 both in process; this is the one graph run, of both at once: the person walks the Scooter
 forward, pushes left and twists, and it turns about the free body's ICR, on the line
-through the handle normal to the push.
+through the handle normal to the push. `epc-ros rerun` of the bag gives the recorded
+commands (the free mode reads nothing the offline re-run lacks).
 """
 
 import math
@@ -13,6 +14,7 @@ import pytest
 
 from epc_ros.core.control.free_mode import FreeModeParameters
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
+from epc_ros.tools import rerun as rerun_tool
 from epc_ros.tools.sim import resolve_scenario, run_scenario
 
 from helpers import free_mode as measure
@@ -43,3 +45,6 @@ def test_a_push_and_a_twist_turn_the_scooter_about_the_free_body_icr_in_the_grap
     assert len(errors) > 100 and max(errors) < 0.05, max(errors)
     assert 0.1 < min(distances) and max(distances) < 2.0
     assert run.yaw_rad[-1] - run.yaw_rad[onset] > math.radians(20.0)
+    rerun = rerun_tool.rerun(tmp_path / "bag")
+    assert rerun.ticks >= len(run.time_s) and rerun.mode_mismatches == 0
+    assert rerun.max_command_difference <= 1e-9, rerun.max_command_difference
