@@ -41,6 +41,7 @@ from epc_ros.core.control.scooter_control import (
     scooter_law,
 )
 from epc_ros.core.control.wheelchair_control import WheelchairControlParameters, wheelchair_law
+from epc_ros.core.geometry.path_table import PathTable, path_table
 
 __all__ = [
     "ControlTiming",
@@ -201,6 +202,13 @@ def simulate_wheelchair(
             user_input=user_input, control=control, elastic=elastic, method=method)
     state = np.stack([_as_column(value, count) for value in initial_pose] + [np.zeros(count)],
                      axis=1)
+    if timing is ControlTiming.SAMPLED:
+        table = path_table(path)
+        if table is not None:
+            return _simulate_wheelchairs_tabulated(
+                path, table, state, steps=steps, substeps=substeps, step_s=step_s,
+                speed=speed, user_input=user_input, control=control, elastic=elastic,
+                method=method)
     s_hint = np.asarray(path.project(state[:, 0], state[:, 1]).s_m, dtype=float)
 
     def stage_rates(t, pose):
@@ -268,6 +276,293 @@ def simulate_wheelchair(
             break
         s_hint = np.asarray(frenet.s_m, dtype=float)
         state = _rk4_step(stage_rates, t, state, step_s, first=rates)
+
+    series["limits"] = series["limits"].astype(np.int64)
+    return WheelchairRun(time_s=times, **series)
+
+
+_POLYNOMIAL_ERROR = 1e-17
+"""Truncation error allowed in the Taylor polynomials of cos and sin (a tenth of an ulp of
+1): ``_small_angle_cos_sin`` takes as many terms as the largest angle needs."""
+_MAX_POLYNOMIAL_ANGLE_RAD = 0.25
+"""Largest |angle| (rad) turned by those polynomials; larger turns use np.cos and np.sin."""
+_PROJECTION_STEP_LIMIT_M = 1e-9
+"""A tabulated projection's Newton step (m) beyond which it iterates again; below it the
+first-order correction of the geometry leaves errors of at most |step| |dg/ds| (in g)."""
+_PROJECTION_ITERATIONS = 6
+_RESYNC_STEPS = 32
+"""Steps after which the propagated (cos, sin) of the heading are recomputed from it."""
+_X, _Y, _TANGENT_X, _TANGENT_Y, _CURVATURE, _CURVATURE_RATE = range(6)
+
+
+def _turned(cos_a: np.ndarray, sin_a: np.ndarray, cos_b: np.ndarray, sin_b: np.ndarray):
+    """(cos, sin) of a + b from those of a and b."""
+    return cos_a * cos_b - sin_a * sin_b, sin_a * cos_b + cos_a * sin_b
+
+
+def _small_angle_cos_sin(angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of small angles (|angle| <= _MAX_POLYNOMIAL_ANGLE_RAD) by their Taylor
+    polynomials, to _POLYNOMIAL_ERROR: truncated where the first term left out (the series
+    alternate, so it bounds the error) is below it for the largest |angle| given."""
+    largest = float(np.max(np.abs(angle))) if len(angle) else 0.0
+    terms = 1
+    while largest ** (2 * terms) / math.factorial(2 * terms) > _POLYNOMIAL_ERROR:
+        terms += 1  # cos through angle^(2 terms - 2); sin through angle^(2 terms - 1)
+    square = angle * angle
+    cos = np.full_like(angle, (-1.0) ** (terms - 1) / math.factorial(2 * terms - 2))
+    sin = np.full_like(angle, (-1.0) ** (terms - 1) / math.factorial(2 * terms - 1))
+    for power in range(terms - 2, -1, -1):
+        cos *= square
+        cos += (-1.0) ** power / math.factorial(2 * power)
+        sin *= square
+        sin += (-1.0) ** power / math.factorial(2 * power + 1)
+    sin *= angle
+    return cos, sin
+
+
+def _turned_by(cos_a: np.ndarray, sin_a: np.ndarray, angle: np.ndarray):
+    """(cos, sin) of a + angle for small angles (np.cos and np.sin beyond the polynomials'
+    range)."""
+    if len(angle) and float(np.max(np.abs(angle))) > _MAX_POLYNOMIAL_ANGLE_RAD:
+        return _turned(cos_a, sin_a, np.cos(angle), np.sin(angle))
+    return _turned(cos_a, sin_a, *_small_angle_cos_sin(angle))
+
+
+def _tabulated_frenet(path, table: PathTable, x: np.ndarray, y: np.ndarray,
+                      cos_yaw: np.ndarray, sin_yaw: np.ndarray, s_hint: np.ndarray,
+                      yaw: np.ndarray) -> tuple[FrenetState, np.ndarray, np.ndarray]:
+    """The Frenet states of N poses by Newton's method on the tabulated path from s_hint
+    (within ~1e-10 m of the projection: the s the RK step integrated), as ``frenet_state``
+    gives them to the table's tolerance; and cos(theta), sin(theta).
+
+    One Newton step s += (p - r).t / (1 - c y) from the hint; the geometry is then moved to
+    the new s to first order (t += ds c n, c += ds g; y and r change by O(ds^2)), and g is
+    left (an error of at most |ds| |dg/ds|). Entries whose step exceeds
+    _PROJECTION_STEP_LIMIT_M iterate again; entries outside the table, where the distance has
+    no minimum (1 - c y <= 0), or still moving, are projected by the path itself.
+    """
+    s = s_hint.copy()
+    pending = np.arange(len(s))
+    refused = []
+    lateral = tangent_x = tangent_y = curvature = rate = np.empty(0)
+    for iteration in range(_PROJECTION_ITERATIONS):
+        cell, t, outside = table.cells_of(s if iteration == 0 else s[pending])
+        tx = table.value(_TANGENT_X, cell, t)
+        ty = table.value(_TANGENT_Y, cell, t)
+        c = table.value(_CURVATURE, cell, t)
+        g = table.value(_CURVATURE_RATE, cell, t)
+        offset_x = (x if iteration == 0 else x[pending]) - table.value(_X, cell, t)
+        offset_y = (y if iteration == 0 else y[pending]) - table.value(_Y, cell, t)
+        along = offset_x * tx
+        along += offset_y * ty
+        normal = offset_y * tx
+        normal -= offset_x * ty
+        distance_factor = c * normal
+        np.subtract(1.0, distance_factor, out=distance_factor)
+        step = along
+        step /= distance_factor
+        settled = np.abs(step) <= _PROJECTION_STEP_LIMIT_M
+        bad = distance_factor <= 0.0
+        if outside is not None:
+            bad |= outside
+        turn = step * c
+        c += step * g
+        corrected_x = tx - turn * ty
+        ty += turn * tx
+        if iteration == 0 and bool(settled.all()) and not bool(bad.any()):
+            s += step
+            return _frenet_from(s, normal, corrected_x, ty, c, g, cos_yaw, sin_yaw, yaw)
+        if iteration == 0:
+            lateral, tangent_x, tangent_y = normal.copy(), corrected_x.copy(), ty.copy()
+            curvature, rate = c.copy(), g.copy()
+        accept = settled & ~bad
+        index = pending[accept]
+        s[index] += step[accept]
+        tangent_x[index] = corrected_x[accept]
+        tangent_y[index] = ty[accept]
+        curvature[index] = c[accept]
+        rate[index] = g[accept]
+        lateral[index] = normal[accept]
+        refused.append(pending[bad])
+        moving = ~settled & ~bad
+        s[pending[moving]] += step[moving]
+        pending = pending[moving]
+        if len(pending) == 0:
+            break
+    refused.append(pending)
+    fallback = np.concatenate(refused)
+    if len(fallback):
+        projection = path.project(x[fallback], y[fallback], s_hint_m=s_hint[fallback])
+        sample = projection.sample
+        s[fallback] = projection.s_m
+        lateral[fallback] = projection.lateral_m
+        tangent = np.asarray(sample.tangent_rad)
+        tangent_x[fallback] = np.cos(tangent)
+        tangent_y[fallback] = np.sin(tangent)
+        curvature[fallback] = sample.curvature_per_m
+        rate[fallback] = sample.curvature_rate_per_m2
+    return _frenet_from(s, lateral, tangent_x, tangent_y, curvature, rate, cos_yaw, sin_yaw,
+                        yaw)
+
+
+_START_CANDIDATES = 4
+
+
+def _tabulated_global_s(path, table: PathTable, x: np.ndarray, y: np.ndarray,
+                        cos_yaw: np.ndarray, sin_yaw: np.ndarray,
+                        yaw: np.ndarray) -> np.ndarray:
+    """The s of N poses' closest points, without a hint: as the path's global search does
+    (the nearest dense samples, each refined, the closest kept), from the table's nodes
+    nearest each point, each refined by ``_tabulated_frenet``."""
+    candidates = table.nearest_nodes(x, y, _START_CANDIDATES)
+    best_s = np.empty(len(x))
+    best_distance = np.full(len(x), np.inf)
+    for column in range(candidates.shape[1]):
+        frenet = _tabulated_frenet(path, table, x, y, cos_yaw, sin_yaw,
+                                   candidates[:, column].copy(), yaw)[0]
+        distance = np.abs(frenet.lateral_m)
+        closer = distance < best_distance
+        best_s[closer] = frenet.s_m[closer]
+        best_distance[closer] = distance[closer]
+    return best_s
+
+
+def _frenet_from(s, lateral, tx, ty, c, g, cos_yaw, sin_yaw, yaw):
+    cos_theta = cos_yaw * tx
+    cos_theta += sin_yaw * ty
+    sin_theta = sin_yaw * tx
+    sin_theta -= cos_yaw * ty
+    theta = np.arctan2(sin_theta, cos_theta)
+    return FrenetState(s_m=s, lateral_m=lateral, heading_error_rad=theta, curvature_per_m=c,
+                       curvature_rate_per_m2=g, tangent_rad=yaw - theta), cos_theta, sin_theta
+
+
+def _tabulated_curvature(path, table: PathTable, s: np.ndarray) -> np.ndarray:
+    """c(s) from the table (from the path where s is outside it)."""
+    cell, t, outside = table.cells_of(s)
+    curvature = table.value(_CURVATURE, cell, t)
+    if outside is not None:
+        curvature[outside] = path.sample(s[outside]).curvature_per_m
+    return curvature
+
+
+def _simulate_wheelchairs_tabulated(
+        path, table: PathTable, state: np.ndarray, *, steps: int,
+        substeps: int, step_s: float, speed: SpeedProfile, user_input: InputProfile | None,
+        control: WheelchairControlParameters, elastic: ElasticParameters,
+        method: NormalInputMethod) -> WheelchairRun:
+    """``simulate_wheelchair`` in SAMPLED timing for N > 1 vehicles on a tabulated path.
+
+    The same pose, law and recording as the projecting loop, and RK4 of the same
+    kinematics, computed without a transcendental function per vehicle and RK stage:
+
+    * The law's Frenet state comes from one projection per step, Newton's method on the
+      tabulated path (``_tabulated_frenet``) from the s integrated over the step before.
+    * The RK stages need s only for v(t, s) and eta-dot = |s-dot|: the Frenet state
+      (s, y, theta) is integrated with the pose by its own kinematics (eq. 2.3.6:
+      s-dot = v cos(theta)/d, y-dot = v sin(theta), theta-dot = w - c s-dot), so a stage
+      needs only c(s) from the table, and cos(theta), sin(theta) of the stage turned from
+      the step's by a small angle (``_small_angle_cos_sin``).
+    * The turn rate w is held over the step, so the stage headings are yaw + w h/2 and
+      yaw + w h: their cos and sin are turned likewise, and those at the step's end carry
+      over to the next step (recomputed every _RESYNC_STEPS steps, so rounding cannot
+      accumulate).
+
+    The law is ``wheelchair_law`` on arrays, as in the projecting loop.
+    """
+    count = len(state)
+    h = step_s
+    half = 0.5 * h
+    sixth = h / 6.0
+    min_distance_factor = control.min_distance_factor
+    x, y, yaw, eta = (state[:, index].copy() for index in range(4))
+    cos_yaw = np.cos(yaw)
+    sin_yaw = np.sin(yaw)
+    s = _tabulated_global_s(path, table, x, y, cos_yaw, sin_yaw, yaw)
+    held_turn_rate = np.zeros(count)
+    names = ("x_m", "y_m", "yaw_rad", "s_m", "lateral_m", "heading_error_rad",
+             "curvature_per_m", "eta_m", "speed_mps", "turn_rate_rad_s", "alpha",
+             "normal_input", "u", "limits")
+    series = {name: np.empty((steps + 1, count)) for name in names}
+    times = np.arange(steps + 1) * step_s
+    zeros = np.zeros(count)
+
+    def speed_at(t, s_m):
+        return np.broadcast_to(np.asarray(speed(t, s_m), dtype=float), (count,))
+
+    def stage(t, fraction, s_rate, lateral_rate, heading_rate):
+        """One RK stage of the Frenet state, ``fraction`` of the step from its start:
+        (s-dot, y-dot, theta-dot, v) there."""
+        s_stage = s + fraction * s_rate
+        v_stage = speed_at(t, s_stage)
+        cos_stage, sin_stage = _turned_by(cos_theta, sin_theta, fraction * heading_rate)
+        curvature = _tabulated_curvature(path, table, s_stage)
+        distance_factor = lateral + fraction * lateral_rate
+        distance_factor *= curvature
+        np.subtract(1.0, distance_factor, out=distance_factor)
+        np.maximum(distance_factor, min_distance_factor, out=distance_factor)
+        cos_stage *= v_stage
+        cos_stage /= distance_factor
+        sin_stage *= v_stage
+        curvature *= cos_stage
+        np.subtract(w, curvature, out=curvature)
+        return cos_stage, sin_stage, curvature, v_stage
+
+    for index in range(steps + 1):
+        t = float(times[index])
+        frenet, cos_theta, sin_theta = _tabulated_frenet(path, table, x, y, cos_yaw, sin_yaw,
+                                                         s, yaw)
+        s = frenet.s_m
+        lateral = frenet.lateral_m
+        v = speed_at(t, s)
+        if user_input is None:
+            f_perp = alpha = zeros
+        else:
+            forward, lateral_input = user_input(t, s)[:2]
+            f_perp = np.broadcast_to(
+                normal_input(forward, lateral_input, frenet.heading_error_rad, method),
+                (count,))
+            alpha = np.broadcast_to(elastic_factor(f_perp, np.abs(lateral), elastic),
+                                    (count,))
+        command = wheelchair_law(frenet, v, f_perp, alpha, control)
+        if index % substeps == 0:
+            held_turn_rate = np.broadcast_to(
+                np.asarray(command.turn_rate_rad_s, dtype=float), (count,)).copy()
+        row = {
+            "x_m": x, "y_m": y, "yaw_rad": yaw, "s_m": s, "lateral_m": lateral,
+            "heading_error_rad": frenet.heading_error_rad,
+            "curvature_per_m": frenet.curvature_per_m, "eta_m": eta, "speed_mps": v,
+            "turn_rate_rad_s": held_turn_rate, "alpha": alpha, "normal_input": f_perp,
+            "u": command.u, "limits": command.limits,
+        }
+        for name, value in row.items():
+            series[name][index] = value
+        if index == steps:
+            break
+        # RK4 of the pose (x, y, yaw), eta and the Frenet state under the held turn rate w.
+        w = held_turn_rate
+        d1 = np.maximum(1.0 - frenet.curvature_per_m * lateral, min_distance_factor)
+        s_rate_1 = v * cos_theta / d1
+        lateral_rate_1 = v * sin_theta
+        heading_rate_1 = w - frenet.curvature_per_m * s_rate_1
+        s_rate_2, lateral_rate_2, heading_rate_2, v2 = stage(
+            t + half, half, s_rate_1, lateral_rate_1, heading_rate_1)
+        s_rate_3, lateral_rate_3, heading_rate_3, v3 = stage(
+            t + half, half, s_rate_2, lateral_rate_2, heading_rate_2)
+        s_rate_4, _, _, v4 = stage(t + h, h, s_rate_3, lateral_rate_3, heading_rate_3)
+        cos_mid, sin_mid = _turned_by(cos_yaw, sin_yaw, half * w)
+        cos_end, sin_end = _turned_by(cos_mid, sin_mid, half * w)
+        v23 = v2 + v3
+        x = x + sixth * (v * cos_yaw + 2.0 * (v23 * cos_mid) + v4 * cos_end)
+        y = y + sixth * (v * sin_yaw + 2.0 * (v23 * sin_mid) + v4 * sin_end)
+        yaw = yaw + sixth * (w + 2.0 * w + 2.0 * w + w)
+        eta = eta + sixth * (np.abs(s_rate_1) + 2.0 * (np.abs(s_rate_2) + np.abs(s_rate_3))
+                             + np.abs(s_rate_4))
+        s = s + sixth * (s_rate_1 + 2.0 * (s_rate_2 + s_rate_3) + s_rate_4)
+        if (index + 1) % _RESYNC_STEPS == 0:
+            cos_yaw, sin_yaw = np.cos(yaw), np.sin(yaw)
+        else:
+            cos_yaw, sin_yaw = cos_end, sin_end
 
     series["limits"] = series["limits"].astype(np.int64)
     return WheelchairRun(time_s=times, **series)
