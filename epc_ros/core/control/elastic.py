@@ -59,6 +59,8 @@ def normal_input(
     lateral_input: np.ndarray | float,
     heading_error_rad: np.ndarray | float,
     method: NormalInputMethod,
+    *,
+    heading_cos_sin: tuple | None = None,
 ) -> np.ndarray | float:
     """The input normal to the path, F_perp, positive toward +y (left of the path).
 
@@ -68,6 +70,8 @@ def normal_input(
         heading_error_rad: vehicle heading minus path tangent angle (rad). The path's left
             normal, seen in the base frame, is (sin(theta), cos(theta)).
         method: which of the three constructions to use.
+        heading_cos_sin: (cos, sin) of the heading error where the caller has them (arrays,
+            as ``wheelchair_law`` takes them); None: computed here. Floats ignore it.
 
     Returns:
         F_perp in the input's units (same shape as the inputs).
@@ -83,12 +87,14 @@ def normal_input(
         if method is NormalInputMethod.PROJECTED:
             return lateral_input * math.cos(theta)
         raise ValueError(f"unknown normal input method {method!r}")
-    if method is NormalInputMethod.PATH_NORMAL:
-        return forward_input * np.sin(theta) + lateral_input * np.cos(theta)
     if method is NormalInputMethod.VEHICLE_NORMAL:
         return lateral_input + 0.0 * theta
     if method is NormalInputMethod.PROJECTED:
-        return lateral_input * np.cos(theta)
+        return lateral_input * (np.cos(theta) if heading_cos_sin is None else heading_cos_sin[0])
+    if method is NormalInputMethod.PATH_NORMAL:
+        cos_theta, sin_theta = ((np.cos(theta), np.sin(theta)) if heading_cos_sin is None
+                                else heading_cos_sin)
+        return forward_input * sin_theta + lateral_input * cos_theta
     raise ValueError(f"unknown normal input method {method!r}")
 
 

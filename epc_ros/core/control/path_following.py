@@ -157,7 +157,7 @@ def distance_factor_and_sign_scalar(curvature_per_m: float, lateral_m: float,
 
 
 def linearizing_curvature(lateral_m, direction_rad, curvature_per_m, curvature_rate_per_m2,
-                          distance_factor, u):
+                          distance_factor, u, *, direction_cos_sin=None):
     """Curvature the tracked point's own path must have so that y'' = u in path length.
 
     With psi the angle between the point's velocity and the path tangent (the wheelchair's
@@ -171,12 +171,17 @@ def linearizing_curvature(lateral_m, direction_rad, curvature_per_m, curvature_r
         lateral_m: y (m). direction_rad: psi (rad). curvature_per_m: c (1/m).
         curvature_rate_per_m2: g (1/m^2). distance_factor: d = 1 - c*y (> 0).
         u: the wanted y'' (1/m).
+        direction_cos_sin: (cos(psi), sin(psi)) when the caller has them already (the same
+            numbers, not computed twice); None: computed here.
 
     Returns:
         kappa (1/m); the wheelchair's turn rate is v * kappa (eq. 2.4.3).
     """
-    cos_psi = np.cos(direction_rad)
-    sin_psi = np.sin(direction_rad)
+    if direction_cos_sin is None:
+        cos_psi = np.cos(direction_rad)
+        sin_psi = np.sin(direction_rad)
+    else:
+        cos_psi, sin_psi = direction_cos_sin
     d = distance_factor
     return (u * cos_psi**3 / d**2
             + curvature_per_m * cos_psi * (1.0 + sin_psi**2) / d

@@ -190,6 +190,8 @@ def wheelchair_law(
     normal_input,
     alpha,
     params: WheelchairControlParameters,
+    *,
+    heading_cos_sin=None,
 ) -> WheelchairCommand:
     """The elastic path controller's turn rate for a unicycle.
 
@@ -199,6 +201,9 @@ def wheelchair_law(
         normal_input: F_perp (input units, + toward +y), from ``elastic.normal_input``.
         alpha: the elastic factor alpha_1 (0 = guided).
         params: gains and guards.
+        heading_cos_sin: (cos, sin) of ``state.heading_error_rad`` where the caller has them
+            (arrays: the batch simulator turns them without transcendentals, to an ulp);
+            None: computed here. Floats ignore it (the float fast path computes its own).
 
     Returns:
         The command and the guards that acted. Vectorized: every argument may be an array
@@ -216,14 +221,17 @@ def wheelchair_law(
     g = np.asarray(state.curvature_rate_per_m2, dtype=float)
     v = np.asarray(speed_mps, dtype=float)
     alpha = np.asarray(alpha, dtype=float)
-    cos_theta = np.cos(theta)
+    if heading_cos_sin is None:
+        cos_theta, sin_theta = np.cos(theta), np.sin(theta)
+    else:
+        cos_theta, sin_theta = (np.asarray(value, dtype=float) for value in heading_cos_sin)
     d, clamped = safe_distance_factor(c, y, params.min_distance_factor)
     sign = travel_sign(v, cos_theta)
     limits = np.where(clamped, int(LimitFlag.CURVATURE_SINGULARITY), 0)
 
     # y' = tan(theta) d s'; bounded where cos(theta) = 0 (the reaching law takes over there).
     safe_cos = np.where(np.abs(cos_theta) < 1e-6, np.copysign(1e-6, cos_theta), cos_theta)
-    slope = np.clip(np.sin(theta) / safe_cos * d * sign, -1e6, 1e6)
+    slope = np.clip(sin_theta / safe_cos * d * sign, -1e6, 1e6)
     scaling = DampingScaling(params.elastic_damping)
     u, saturated = elastic_auxiliary_input(
         y, slope, normal_input, alpha, stiffness=params.k_p,
@@ -232,7 +240,8 @@ def wheelchair_law(
     if scaling is not DampingScaling.ONE_MINUS_ALPHA:
         u = u - damping_factor(alpha, scaling) * params.k_v * slope
     limits = limits | np.where(saturated, int(LimitFlag.DEVIATION), 0)
-    turn_rate = v * linearizing_curvature(y, theta, c, g, d, u)
+    turn_rate = v * linearizing_curvature(y, theta, c, g, d, u,
+                                          direction_cos_sin=(cos_theta, sin_theta))
 
     # Reaching law where the linearizing law has no authority.
     no_authority = np.abs(cos_theta) < params.min_authority_cos

@@ -300,11 +300,10 @@ def _turned(cos_a: np.ndarray, sin_a: np.ndarray, cos_b: np.ndarray, sin_b: np.n
     return cos_a * cos_b - sin_a * sin_b, sin_a * cos_b + cos_a * sin_b
 
 
-def _small_angle_cos_sin(angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """cos and sin of small angles (|angle| <= _MAX_POLYNOMIAL_ANGLE_RAD) by their Taylor
-    polynomials, to _POLYNOMIAL_ERROR: truncated where the first term left out (the series
-    alternate, so it bounds the error) is below it for the largest |angle| given."""
-    largest = float(np.max(np.abs(angle))) if len(angle) else 0.0
+def _small_angle_cos_sin(angle: np.ndarray, largest: float) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of small angles (|angle| <= largest <= _MAX_POLYNOMIAL_ANGLE_RAD) by their
+    Taylor polynomials, to _POLYNOMIAL_ERROR: truncated where the first term left out (the
+    series alternate, so it bounds the error) is below it at ``largest``."""
     terms = 1
     while largest ** (2 * terms) / math.factorial(2 * terms) > _POLYNOMIAL_ERROR:
         terms += 1  # cos through angle^(2 terms - 2); sin through angle^(2 terms - 1)
@@ -320,12 +319,18 @@ def _small_angle_cos_sin(angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cos, sin
 
 
+def _cos_sin_of_small(angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of small angles: ``_small_angle_cos_sin``, np.cos and np.sin where the
+    largest is beyond _MAX_POLYNOMIAL_ANGLE_RAD."""
+    largest = float(np.max(np.abs(angle))) if len(angle) else 0.0
+    if largest > _MAX_POLYNOMIAL_ANGLE_RAD:
+        return np.cos(angle), np.sin(angle)
+    return _small_angle_cos_sin(angle, largest)
+
+
 def _turned_by(cos_a: np.ndarray, sin_a: np.ndarray, angle: np.ndarray):
-    """(cos, sin) of a + angle for small angles (np.cos and np.sin beyond the polynomials'
-    range)."""
-    if len(angle) and float(np.max(np.abs(angle))) > _MAX_POLYNOMIAL_ANGLE_RAD:
-        return _turned(cos_a, sin_a, np.cos(angle), np.sin(angle))
-    return _turned(cos_a, sin_a, *_small_angle_cos_sin(angle))
+    """(cos, sin) of a + angle for small angles."""
+    return _turned(cos_a, sin_a, *_cos_sin_of_small(angle))
 
 
 def _tabulated_frenet(path, table: PathTable, x: np.ndarray, y: np.ndarray,
@@ -483,7 +488,10 @@ def _simulate_wheelchairs_tabulated(
     names = ("x_m", "y_m", "yaw_rad", "s_m", "lateral_m", "heading_error_rad",
              "curvature_per_m", "eta_m", "speed_mps", "turn_rate_rad_s", "alpha",
              "normal_input", "u", "limits")
-    series = {name: np.empty((steps + 1, count)) for name in names}
+    # One block for every series: numpy asks the kernel for huge pages for large blocks, so
+    # first writes to it fault 512x less often than to separate arrays (here 10 % of a step).
+    block = np.empty((len(names), steps + 1, count))
+    series = dict(zip(names, block))
     times = np.arange(steps + 1) * step_s
     zeros = np.zeros(count)
 
@@ -520,11 +528,12 @@ def _simulate_wheelchairs_tabulated(
         else:
             forward, lateral_input = user_input(t, s)[:2]
             f_perp = np.broadcast_to(
-                normal_input(forward, lateral_input, frenet.heading_error_rad, method),
-                (count,))
+                normal_input(forward, lateral_input, frenet.heading_error_rad, method,
+                             heading_cos_sin=(cos_theta, sin_theta)), (count,))
             alpha = np.broadcast_to(elastic_factor(f_perp, np.abs(lateral), elastic),
                                     (count,))
-        command = wheelchair_law(frenet, v, f_perp, alpha, control)
+        command = wheelchair_law(frenet, v, f_perp, alpha, control,
+                                 heading_cos_sin=(cos_theta, sin_theta))
         if index % substeps == 0:
             held_turn_rate = np.broadcast_to(
                 np.asarray(command.turn_rate_rad_s, dtype=float), (count,)).copy()
@@ -550,8 +559,9 @@ def _simulate_wheelchairs_tabulated(
         s_rate_3, lateral_rate_3, heading_rate_3, v3 = stage(
             t + half, half, s_rate_2, lateral_rate_2, heading_rate_2)
         s_rate_4, _, _, v4 = stage(t + h, h, s_rate_3, lateral_rate_3, heading_rate_3)
-        cos_mid, sin_mid = _turned_by(cos_yaw, sin_yaw, half * w)
-        cos_end, sin_end = _turned_by(cos_mid, sin_mid, half * w)
+        cos_turn, sin_turn = _cos_sin_of_small(half * w)
+        cos_mid, sin_mid = _turned(cos_yaw, sin_yaw, cos_turn, sin_turn)
+        cos_end, sin_end = _turned(cos_mid, sin_mid, cos_turn, sin_turn)
         v23 = v2 + v3
         x = x + sixth * (v * cos_yaw + 2.0 * (v23 * cos_mid) + v4 * cos_end)
         y = y + sixth * (v * sin_yaw + 2.0 * (v23 * sin_mid) + v4 * sin_end)
