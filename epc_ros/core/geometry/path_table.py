@@ -17,9 +17,10 @@ every quantity is within its tolerance (``POSITION_TOLERANCE_M`` ...). Hermite's
 waypoint spline's knots) may need more than ``MAX_CELLS`` cells, and then has no table
 (``path_table`` returns None and the caller evaluates the path itself).
 
-Open paths are tabulated ``MARGIN_M`` beyond both ends, along their straight extensions
-(curvature 0 there; cells never straddle an end, where the curvature may jump); arc
-lengths outside the table are reported as such. Closed paths are tabulated over one lap
+Open paths are tabulated at least ``MARGIN_M`` beyond both ends, along their straight extensions
+(curvature 0 there; cells never straddle an end, where the curvature may jump, so within
+rounding of an end node a lookup may take either side's c and g); arc lengths outside the
+table are reported as such. Closed paths are tabulated over one lap
 and looked up modulo the length.
 """
 
@@ -55,7 +56,7 @@ CURVATURE_TOLERANCE_PER_M = 1e-9
 CURVATURE_RATE_TOLERANCE_PER_M2 = 1e-8
 #: Most cells a table may have (24 floats each: 192 B; 2^16 cells = 12.6 MB).
 MAX_CELLS = 1 << 16
-#: How far beyond each end of an open path the table runs (m), along its extensions.
+#: How far beyond each end of an open path the table runs at least (m), along its extensions.
 MARGIN_M = 4.0
 
 _FIRST_SPACING_M = 0.05
@@ -234,7 +235,7 @@ def tabulate(path) -> PathTable | None:
     cell_count = max(1, math.ceil(length / _FIRST_SPACING_M))
     while True:
         spacing = length / cell_count
-        margin_cells = 0 if path.is_closed else math.ceil(MARGIN_M / spacing)
+        margin_cells = 0 if path.is_closed else math.ceil(MARGIN_M / spacing) + 1
         if cell_count + 2 * margin_cells > MAX_CELLS:
             return None
         table, nodes = _build(path, cell_count, margin_cells)

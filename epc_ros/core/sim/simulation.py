@@ -308,13 +308,19 @@ def _small_angle_cos_sin(angle: np.ndarray, largest: float) -> tuple[np.ndarray,
     while largest ** (2 * terms) / math.factorial(2 * terms) > _POLYNOMIAL_ERROR:
         terms += 1  # cos through angle^(2 terms - 2); sin through angle^(2 terms - 1)
     square = angle * angle
-    cos = np.full_like(angle, (-1.0) ** (terms - 1) / math.factorial(2 * terms - 2))
-    sin = np.full_like(angle, (-1.0) ** (terms - 1) / math.factorial(2 * terms - 1))
-    for power in range(terms - 2, -1, -1):
-        cos *= square
+    # Horner's rule in angle^2 from the highest kept term; the Taylor coefficients of cos and
+    # sin are (-1)^k / (2k)! and (-1)^k / (2k + 1)!.
+    top = terms - 1
+    if top == 0:
+        return np.ones_like(angle), angle.copy()
+    cos = square * ((-1.0) ** top / math.factorial(2 * top))
+    sin = square * ((-1.0) ** top / math.factorial(2 * top + 1))
+    for power in range(top - 1, -1, -1):
         cos += (-1.0) ** power / math.factorial(2 * power)
-        sin *= square
         sin += (-1.0) ** power / math.factorial(2 * power + 1)
+        if power:
+            cos *= square
+            sin *= square
     sin *= angle
     return cos, sin
 
