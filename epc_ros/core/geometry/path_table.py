@@ -29,9 +29,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import weakref
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
+from epc_ros.core.geometry.path_geometry import GuidePath
 
 __all__ = [
     "PathTable",
@@ -96,7 +99,7 @@ class PathTable:
     max_error: tuple[float, ...]
     node_s_m: FloatArray
     node_xy_m: FloatArray
-    _tree: list = dataclasses.field(default_factory=list, repr=False)
+    _tree: list[Any] = dataclasses.field(default_factory=list, repr=False)
 
     def nearest_nodes(self, x_m: FloatArray, y_m: FloatArray, count: int) -> FloatArray:
         """The arc lengths of the ``count`` table nodes nearest each point (N, count),
@@ -106,7 +109,8 @@ class PathTable:
 
             self._tree.append(cKDTree(self.node_xy_m))
         _, index = self._tree[0].query(np.stack([x_m, y_m], axis=-1), k=count)
-        return self.node_s_m[np.asarray(index).reshape(len(x_m), count)]
+        nearest: FloatArray = self.node_s_m[np.asarray(index).reshape(len(x_m), count)]
+        return nearest
 
     def cells_of(self, s_m: FloatArray) -> tuple[npt.NDArray[np.intp], FloatArray,
                                                   npt.NDArray[np.bool_] | None]:
@@ -134,7 +138,7 @@ class PathTable:
         """One tabulated quantity (its index in ``QUANTITIES``) at cells and fractions from
         :meth:`cells_of`: one gather per coefficient and Horner's rule."""
         c0, c1, c2, c3 = self.coefficients[quantity]
-        result = c3.take(cell, mode="clip")
+        result: FloatArray = c3.take(cell, mode="clip")
         result *= t
         result += c2.take(cell, mode="clip")
         result *= t
@@ -154,7 +158,7 @@ class PathTable:
         return np.stack([self.value(q, cell, t) for q in range(len(QUANTITIES))]), outside
 
 
-def _node_values(path, s: FloatArray) -> FloatArray:
+def _node_values(path: GuidePath, s: FloatArray) -> FloatArray:
     """(6, len(s)): the analytic quantities at arc lengths s."""
     sample = path.sample(s)
     tangent = np.asarray(sample.tangent_rad, dtype=float)
@@ -170,7 +174,8 @@ def _derivatives(values: FloatArray, rate_slope: FloatArray) -> FloatArray:
     return np.stack([tx, ty, -c * ty, c * tx, g, rate_slope])
 
 
-def _build(path, cell_count: int, margin_cells: int) -> tuple[PathTable, FloatArray]:
+def _build(path: GuidePath, cell_count: int,
+           margin_cells: int) -> tuple[PathTable, FloatArray]:
     """A table of ``cell_count`` cells over the path (plus margins), and its nodes."""
     length = float(path.length_m)
     spacing = length / cell_count
@@ -219,14 +224,15 @@ def _build(path, cell_count: int, margin_cells: int) -> tuple[PathTable, FloatAr
     return table, nodes
 
 
-def _check(path, table: PathTable, nodes: FloatArray) -> FloatArray:
+def _check(path: GuidePath, table: PathTable, nodes: FloatArray) -> FloatArray:
     """The largest error per quantity at five interior points of every cell."""
     points = (nodes[:-1, None] + np.diff(nodes)[:, None] * _CHECK_FRACTIONS).reshape(-1)
     values, _ = table.lookup(points.copy())
-    return np.max(np.abs(values - _node_values(path, points)), axis=1)
+    error: FloatArray = np.max(np.abs(values - _node_values(path, points)), axis=1)
+    return error
 
 
-def tabulate(path) -> PathTable | None:
+def tabulate(path: GuidePath) -> PathTable | None:
     """Tabulate ``path`` (a GuidePath) to the module's tolerances, or None where more than
     MAX_CELLS cells would be needed (or the path has zero length)."""
     length = float(path.length_m)
@@ -245,10 +251,10 @@ def tabulate(path) -> PathTable | None:
         cell_count *= 2
 
 
-_TABLES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_TABLES: weakref.WeakKeyDictionary[GuidePath, PathTable | None] = weakref.WeakKeyDictionary()
 
 
-def path_table(path) -> PathTable | None:
+def path_table(path: GuidePath) -> PathTable | None:
     """``tabulate(path)``, built once per path (paths equal by spec share one table)."""
     try:
         return _TABLES[path]
