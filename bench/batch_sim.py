@@ -10,8 +10,13 @@ global projection that starts it. All N alternate over the repetitions; the N = 
 also measured on a straight line, where the path geometry costs least, and in CONTINUOUS timing
 (the law at every RK stage, the proofs' timing). The bar rows use SAMPLED: the controller runs
 sampled at its control rate and holds its command, as SAMPLED simulates. Its RK stages skip the
-law but still project every vehicle (the speed profile v(t, s) and the path length travelled,
-eta' = |s'|, need s there), so a step costs one full law and projection plus three projections.
+law (the command is held) but need s (the speed profile v(t, s) and the path length travelled,
+eta' = |s'|). On a path the table of ``core.geometry.path_table`` covers (the sine and the line
+here), SAMPLED runs the tabulated loop: per step one projection (Newton on the table from the s
+the step before integrated) and the full law, its stages only c(s) from the table and the
+Frenet kinematics integrated with the pose; no transcendental per vehicle and stage. The same
+law, guards, elastic factor, normal input and RK4 at 10 ms per vehicle-step as the projecting
+loop, which CONTINUOUS timing still runs (a projection at every stage, where the law is).
 
 Bars: >= 5 million vehicle-steps/s at N = 10,000, and >= 20x the scalar simulator's rate.
 
