@@ -439,6 +439,9 @@ def _tabulated_global_s(path, table: PathTable, x: np.ndarray, y: np.ndarray,
 
 
 def _frenet_from(s, lateral, tx, ty, c, g, cos_yaw, sin_yaw, yaw):
+    """The FrenetState of a tabulated projection (unit tangent (tx, ty)), with cos and sin of
+    its heading error theta by the angle-difference identities. ``tangent_rad`` is yaw -
+    theta, the tangent angle to a multiple of 2 pi (no law reads it; a run stores none)."""
     cos_theta = cos_yaw * tx
     cos_theta += sin_yaw * ty
     sin_theta = sin_yaw * tx
