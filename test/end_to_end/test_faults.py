@@ -114,17 +114,12 @@ def test_every_bad_or_missing_sample_is_detected_and_the_vehicle_stops_within_it
     assert exercised, liveness_misses
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "issue 15, open: on a loaded machine the odometry node falls 0.3-0.8 s behind; with the "
-    "splay law on the poses' clock the campaign's Scooter F/T stops peaked at 0.79-1.20 m/s^2 "
-    "(bar 1.32), but stops whose pose went stale mid-stop took 7.58 s and 2.5 s (bound "
-    "1.77: the FAULT held a partial splay while the person pushed on; a FAULT now stops "
-    "blind: passed once in a fresh-clone make test) and one at load 11-15 "
-    "peaked at 1.73 after a burst of late poses; in process, poses up to 0.4 s late: <= 1.16"))
 def test_the_scooters_splay_stop_after_a_refused_handle_sample_keeps_its_bounds(campaign):
     """The Scooter's part of the stop bounds above: stopped within the bound (its profile
     plus the graded splay's lag), and no harder than 1.1 x a_max, against the person's
-    continuing push (the per-tick on/off splay it replaced peaked at 2.5-4 m/s^2 here)."""
+    continuing push (the per-tick on/off splay it replaced peaked at 2.5-4 m/s^2 here). It
+    was an expected failure until the blind stop (docs/decisions.md, session 6); it has passed
+    in every fresh-clone make test since (three)."""
     results = _results(campaign, "scooter")
     for name in ("nan ft_sensor/wrench", "saturate ft_sensor/wrench",
                  "wrong_frame ft_sensor/wrench"):
