@@ -9,7 +9,8 @@ discovery (`--spin-time 3`), lists nodes and topics, takes one /epc/state messag
 the controller's get_parameters, then exits. ``--joins`` of them over the run, one at a time
 in the first run and two at a time in the second. The bag says what the controller saw: the
 ticks in FAULT with a stale pose or intent, and the worst input age (tick stamp minus the
-stamp of the inputs it used), each over the whole run.
+stamp of the inputs it used), each over the whole run; a first run with nobody joining is the
+baseline (``--at-once 0``).
 
 Bar: no stale FAULT tick (issue 18). Writes bench/results/graph_churn.json.
 
@@ -76,6 +77,8 @@ def churn(joins: int, at_once: int, duration_s: float, stop: threading.Event) ->
     """Start ``joins`` join processes, ``at_once`` at a time, spread over the run."""
     from epc_ros.tools.child_processes import popen_tied
 
+    if at_once == 0:  # the baseline: the same run with nobody joining
+        return 0
     started = 0
     period_s = max(duration_s - 10.0, 1.0) / max(joins // at_once, 1)
     stop.wait(5.0)  # the graph up and driving first
@@ -126,16 +129,18 @@ def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=120.0, help="s of each run")
     parser.add_argument("--joins", type=int, default=30, help="joins per run")
+    parser.add_argument("--at-once", type=int, nargs="+", default=[0, 1, 2],
+                        help="runs by how many join at a time (0: the baseline, no joins)")
     options = parser.parse_args(argv)
     from epc_ros.tools.ros_domain import claim_domain_id
 
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = str(claim_domain_id())
     report = Report("graph_churn", f"Tools joining a realtime graph: {options.joins} joins "
-                    f"in {options.duration:g} s, one and two at a time")
+                    f"in {options.duration:g} s, by {options.at_once} at a time")
     failed = False
     with tempfile.TemporaryDirectory(prefix="epc_bench_churn_") as temporary:
-        for at_once in (1, 2):
+        for at_once in options.at_once:
             result = one_run(options.duration, options.joins, at_once, Path(temporary))
             print(f"graph_churn: {at_once} at a time: {result}", flush=True)
             failed |= result["stale_ticks"] > 0
