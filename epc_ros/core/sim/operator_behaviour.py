@@ -17,6 +17,17 @@ __all__ = ["WalkingPace", "forward_push_force_n", "joystick_axes", "ArcLengthTra
            "StopReaction", "StopWatcher"]
 
 
+def _require_positive(settings) -> None:
+    """Every field of a settings dataclass a finite number > 0, else ValueError naming it."""
+    for field in dataclasses.fields(settings):
+        value = getattr(settings, field.name)
+        name = f"{type(settings).__name__}.{field.name}"
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{name} must be a number, got {value!r}")
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+
+
 @dataclasses.dataclass(frozen=True, slots=True)
 class WalkingPace:
     """The pace a person pushing the Scooter keeps.
@@ -32,12 +43,7 @@ class WalkingPace:
     max_force_n: float = 40.0
 
     def __post_init__(self) -> None:
-        for name in ("speed_mps", "gain_n_per_mps", "max_force_n"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"WalkingPace.{name} must be a number, got {value!r}")
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"WalkingPace.{name} must be finite and > 0, got {value!r}")
+        _require_positive(self)
 
 
 def forward_push_force_n(pace: WalkingPace, scripted_force_n: float, speed_mps: float) -> float:
@@ -130,12 +136,7 @@ class StopReaction:
     stopped_speed_mps: float = 0.02
 
     def __post_init__(self) -> None:
-        for name in ("notice_s", "hold_s", "stopped_speed_mps"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"StopReaction.{name} must be a number, got {value!r}")
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"StopReaction.{name} must be finite and > 0, got {value!r}")
+        _require_positive(self)
 
 
 class StopWatcher:
