@@ -282,7 +282,7 @@ def test_scooter_law_and_steering_on_floats_agree_with_the_vectorized_ones():
                for scalar, row in zip(scalars, rows)]
     seen_limits = 0
     for index in range(0, STATE_COUNT, 97):  # every 97th state through the array path
-        one = FrenetState(*(np.array([getattr(states[index], f)]) for f in FRENET_FIELDS))
+        one = stacked([states[index]])
         law = scooter_law(one, **{k: np.array([v]) for k, v in rows[index].items()
                                   if k != "period"}, orientation=orientation, params=params)
         expected = integrate_steering(np.array([rows[index]["front_wheel_angle_rad"]]),
