@@ -59,6 +59,7 @@ __all__ = [
     "closest_name",
     "params_file_key",
     "node_block",
+    "flat_parameters",
 ]
 
 NODE_RCLPY_PARAMETERS = ("use_sim_time", "start_type_description_service")
@@ -516,3 +517,16 @@ def node_block(document: Mapping[str, Any] | None, node_name: str) -> dict[str, 
                                                           Mapping):
             return dict(section["ros__parameters"])
     return {}
+
+
+def flat_parameters(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A params file's nested ``ros__parameters`` as {dotted ROS name: value} (rclpy reads
+    either spelling; tuples become lists, as YAML has them)."""
+    flat: dict[str, Any] = {}
+    for key, value in values.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(flat_parameters(value, name + "."))
+        else:
+            flat[name] = list(value) if isinstance(value, tuple) else value
+    return flat

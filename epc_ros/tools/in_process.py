@@ -29,13 +29,18 @@ from typing import Any
 import numpy as np
 
 from epc_ros.core.control.controller import (
+    ControllerOutput,
     ElasticPathController,
     IntentSample,
     PoseSample,
     steering_sample_from_joints,
 )
 from epc_ros.core.control.driver_logic import StartupInterlock, SteeringDriver, WheelDriver
-from epc_ros.core.estimation.odometry_fusion import ScooterOdometry, WheelchairOdometry
+from epc_ros.core.estimation.odometry_fusion import (
+    OdometryUpdate,
+    ScooterOdometry,
+    WheelchairOdometry,
+)
 from epc_ros.core.files.path_files import load_path_yaml, path_to_yaml
 from epc_ros.core.input.input_shaping import JoystickShaper, WrenchShaper
 from epc_ros.core.kinematics.joints import STEERING_JOINTS
@@ -52,9 +57,10 @@ from epc_ros.core.sim.scenario import Scenario, load_scenario
 from epc_ros.core.units import NS_PER_S
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
-from epc_ros.graph.nodes import NODES
+from epc_ros.graph.nodes import NODES, flat_parameters
 
-__all__ = ["CLOCK_PERIOD_NS", "InProcessRun", "node_values", "run_in_process"]
+__all__ = ["CHAIN_NODES", "CLOCK_PERIOD_NS", "InProcessRun", "ScooterChain", "ScooterStep",
+           "chain_values", "node_values", "run_in_process"]
 
 CLOCK_PERIOD_NS = 10_000_000
 """The plant's /clock period on sim time (nodes/plant.py): the clocks the input node and the
@@ -131,12 +137,27 @@ def node_values(node_name: str, vehicle: VehicleKind, section: dict[str, Any]) -
     return values
 
 
+CHAIN_NODES = ("plant", "input", "odometry", "controller", "driver")
+"""The nodes whose core objects the in-process chain steps."""
+
+
+def chain_values(scenario: Scenario, scenario_file: Path, run_dir: Path | None = None
+                 ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """The params file the graph would run ``scenario`` with ({node: {ros__parameters}}),
+    and {node: {slot: validated schema}} of the chain's nodes from it (``node_values``)."""
+    from epc_ros.tools.sim import node_parameters
+
+    document = node_parameters(scenario, Path(scenario_file), Path(run_dir or "."), False)
+    sections = _flat_sections(document)
+    vehicle = VehicleKind(getattr(scenario.vehicle, "value", scenario.vehicle))
+    values = {name: node_values(name, vehicle, sections.get(name, {})) for name in CHAIN_NODES}
+    return document, values
+
+
 def _flat_sections(document: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """{node: {dotted ROS name: value}}: the config's nested blocks and the scenario's dotted
     overrides in one spelling (later entries win, as in the params file ``sim`` writes)."""
-    from epc_ros.tools.sim import _flatten
-
-    return {name: _flatten(dict(section.get("ros__parameters", {})))
+    return {name: flat_parameters(dict(section.get("ros__parameters", {})))
             for name, section in document.items()}
 
 
@@ -228,15 +249,10 @@ def run_in_process(scenario_file: Path, *, scenario: Scenario | None = None,
         encoder_fault: for the Scooter, what the fault injector would do to the glide-wheel
             encoders' joint_states: called with each sample's stamp (ns) and positions.
     """
-    from epc_ros.tools.sim import node_parameters
-
     scenario_file = Path(scenario_file)
     scenario = scenario or load_scenario(scenario_file)
-    document = node_parameters(scenario, scenario_file, Path(run_dir or "."), False)
-    sections = _flat_sections(document)
+    document, values = chain_values(scenario, scenario_file, run_dir)
     vehicle = VehicleKind(getattr(scenario.vehicle, "value", scenario.vehicle))
-    values = {name: node_values(name, vehicle, sections.get(name, {}))
-              for name in ("plant", "input", "odometry", "controller", "driver")}
     if vehicle is VehicleKind.SCOOTER:
         recorder = _run_scooter(scenario, values, wrench_fault, encoder_fault)
     else:
@@ -270,8 +286,14 @@ def run_in_process(scenario_file: Path, *, scenario: Scenario | None = None,
                                            if scooter else np.zeros((0, 3))))
 
 
-def _controller(values: dict[str, Any], scenario: Scenario) -> ElasticPathController:
-    """The controller node's core, on the path it loads from the run's path file."""
+def _path_as_loaded(scenario: Scenario):
+    """The scenario's path through the path file's text, as `epc-ros sim` hands the path
+    to the controller."""
+    return load_path_yaml(path_to_yaml(scenario.path), filename="path.yaml")
+
+
+def _controller(values: dict[str, Any], path) -> ElasticPathController:
+    """The controller node's core on ``path`` (world frame)."""
     settings = values["controller"]
     core = ElasticPathController(
         settings[""], wheelchair=settings["wheelchair"], scooter=settings["scooter"],
@@ -279,8 +301,7 @@ def _controller(values: dict[str, Any], scenario: Scenario) -> ElasticPathContro
         elastic_rotation=settings["elastic_rotation"], orientation=settings["orientation"],
         drive=settings["drive"], wheelchair_geometry=settings["wheelchair_geometry"],
         free_mode=settings["free_mode"])
-    # Through the path file's text, as `epc-ros sim` hands the path to the controller.
-    core.set_path(load_path_yaml(path_to_yaml(scenario.path), filename="path.yaml"))
+    core.set_path(path)
     return core
 
 
@@ -304,7 +325,7 @@ def _run_wheelchair(scenario: Scenario, values: dict[str, Any]) -> _Recorder:
                                   odometry_values["odometry"])
     odometry.reset((odometry_settings.initial_x_m, odometry_settings.initial_y_m,
                     odometry_settings.initial_yaw_rad))
-    core = _controller(values, scenario)
+    core = _controller(values, _path_as_loaded(scenario))
     clock = _Clock()
     wheels = WheelDriver(driver_values["wheelchair_geometry"], driver_values[""], start_ns=0)
     watcher = _stop_watcher(scenario)
@@ -357,35 +378,151 @@ def _run_wheelchair(scenario: Scenario, values: dict[str, Any]) -> _Recorder:
     return recorder
 
 
+@dataclasses.dataclass(frozen=True, slots=True)
+class ScooterStep:
+    """What one step of the Scooter chain saw and did (before the plant moves).
+
+    stamp_ns: the step's stamp (the plant's sim time, ns).
+    measured_wrench: the F/T reading the input node got, (f_x N, f_y N, torque_z N m),
+        sensor frame (after ``wrench_fault``).
+    glide_rad: the glide-wheel encoder positions the odometry got (rad, cumulative; after
+        ``encoder_fault``).
+    steering_rad: the measured steering angles (rad, the plant's joint_states).
+    intent: the UserIntent the controller read.
+    odometry: the odometry node's fused update (pose of M in the world frame).
+    output: the controller's tick.
+    wheel_command_rad: the steering angles the driver sent (rad).
+    """
+
+    stamp_ns: int
+    measured_wrench: tuple[float, float, float]
+    glide_rad: np.ndarray
+    steering_rad: np.ndarray
+    intent: IntentSample
+    odometry: OdometryUpdate
+    output: ControllerOutput
+    wheel_command_rad: np.ndarray
+
+
+class ScooterChain:
+    """The Scooter graph's chain, one lockstep step at a time: handle wrench -> plant's F/T
+    sensor -> input node (shaper, interlock) ; glide encoders + steering joints -> odometry
+    node ; steering joints -> (phi, sigma) -> controller -> driver -> steering motors.
+
+    The one home of that order: ``run_in_process`` drives it with the scenario's operator,
+    the core's closed-loop tests with their own scripted person. ``values`` are the nodes'
+    validated schemas ({node: {slot: schema}}, ``node_values``); ``path`` is the
+    controller's guiding path (world frame); ``start_pose`` (x m, y m, yaw rad) the plant's
+    and the odometry's initial pose of M.
+    """
+
+    def __init__(self, values: dict[str, Any], path, start_pose: tuple[float, float, float],
+                 *, wrench_fault: WrenchFault | None = None,
+                 encoder_fault: EncoderFault | None = None) -> None:
+        plant_values, input_values = values["plant"], values["input"]
+        odometry_values, driver_values = values["odometry"], values["driver"]
+        self.plant = ScooterPlant(plant_values["scooter_geometry"],
+                                  plant_values["scooter_plant"], initial_pose=start_pose)
+        self._input_settings = input_values[""]
+        self._shaper = WrenchShaper(input_values["wrench"])
+        self._interlock = StartupInterlock()
+        self._odometry_settings = odometry_values[""]
+        self.odometry = ScooterOdometry(odometry_values["scooter_geometry"],
+                                        odometry_values["odometry"])
+        self.odometry.reset(start_pose)
+        self.controller = _controller(values, path)
+        self._controller_geometry = values["controller"]["scooter_geometry"]
+        self._driver = SteeringDriver(driver_values["scooter_geometry"], driver_values[""])
+        self._glide_count = len(plant_values["scooter_geometry"].glide_wheel_positions())
+        self._clock = _Clock()
+        self._latest_steering = None
+        self._wrench_fault = wrench_fault
+        self._encoder_fault = encoder_fault
+
+    def step(self, handle_wrench: tuple[float, float, float]) -> ScooterStep:
+        """One step at the plant's present time, the person pushing ``handle_wrench``
+        (f_x N, f_y N, torque_z N m, base frame at the handle; implausible values count as
+        hands off); ``advance`` then moves the plant."""
+        plant = self.plant
+        stamp_ns = plant.time_ns
+        self._clock.publish(stamp_ns)
+        if not all(abs(value) <= MAX_HANDLE_WRENCH for value in handle_wrench):
+            handle_wrench = (0.0, 0.0, 0.0)
+        plant.set_handle_wrench(*handle_wrench)
+        measured = tuple(float(value) for value in plant.measure_handle_wrench())
+        if self._wrench_fault is not None:
+            measured = self._wrench_fault(stamp_ns, measured)
+        glide = np.asarray(plant.measure_glide_wheel_positions(), dtype=float)
+        if self._encoder_fault is not None:
+            glide = np.asarray(self._encoder_fault(stamp_ns, glide.copy()), dtype=float)
+        steering_angles = np.asarray(plant.steering_angles, dtype=float)
+        intent = self._input_node(stamp_ns, measured)
+        # odometry node
+        if self._odometry_settings.use_steering_constraints:
+            update = self.odometry.update(stamp_ns, glide[:self._glide_count], steering_angles)
+        else:
+            update = self.odometry.update(stamp_ns, glide[:self._glide_count])
+        # controller node: the measured steering, then the tick
+        joints = dict(zip([f"glide_wheel_{i}" for i in range(self._glide_count)], glide))
+        joints.update(zip(STEERING_JOINTS, steering_angles))
+        core = self.controller
+        sample = steering_sample_from_joints(
+            stamp_ns, joints, self._controller_geometry, self._latest_steering,
+            max_curvature_per_m=core.scooter.max_curvature_per_m)
+        if sample is not None:
+            self._latest_steering = sample
+        # driver node: the measured angles first (one hop), then the command (three)
+        self._driver.set_measured(steering_angles)
+        x, y, yaw = (float(value) for value in update.pose)
+        vx, vy = float(update.twist[0]), float(update.twist[1])
+        latest = self._latest_steering
+        angle = latest.front_wheel_angle_rad if latest is not None else 0.0
+        pose_sample = PoseSample(stamp_ns, x, y, yaw,
+                                 float(vx * math.cos(angle) + vy * math.sin(angle)))
+        output = core.step(stamp_ns, pose_sample, intent, latest)
+        time_ns = output.stamp_ns or self._clock.now_ns
+        try:
+            steering = self._driver.command(
+                float(output.front_wheel_angle_rad), float(output.curvature_command_per_m),
+                immobilize=bool(output.immobilize), time_ns=time_ns,
+                splay_fraction=float(output.splay_fraction))
+        except ValueError:
+            steering = self._driver.hold(time_ns=time_ns)
+        return ScooterStep(stamp_ns, measured, glide, steering_angles, intent, update, output,
+                           np.asarray(steering.angles_rad, dtype=float))
+
+    def advance(self, step: ScooterStep, step_s: float) -> None:
+        """Send ``step``'s steering command to the motors and move the plant by step_s (s)."""
+        self.plant.set_steering_command(step.wheel_command_rad)
+        self.plant.step(step_s)
+
+    def _input_node(self, stamp_ns: int, measured: tuple[float, float, float]) -> IntentSample:
+        """The input node's UserIntent for one F/T sample (nodes/input.py ``on_wrench``)."""
+        # The plant's F/T frame is the one the input expects by default.
+        if self._input_settings.expected_frame_id != names.FT_FRAME:
+            self._interlock.update(is_rejected=True, is_neutral=False, is_released=False,
+                                   is_usable=False)
+            return IntentSample(stamp_ns, 0.0, 0.0, 0.0, 0.0, False)
+        shaped = self._shaper.update(measured, stamp_ns=stamp_ns, now_ns=self._clock.now_ns)
+        return _interlocked_intent(
+            self._interlock, stamp_ns, is_rejected=shaped.rejection is not None,
+            is_neutral=shaped.is_neutral, is_released=False, is_usable=shaped.ok,
+            force=tuple(float(value) for value in shaped.wrench_in_base))
+
+
 def _run_scooter(scenario: Scenario, values: dict[str, Any],
                  wrench_fault: WrenchFault | None = None,
                  encoder_fault: EncoderFault | None = None) -> _Recorder:
-    plant_values, input_values = values["plant"], values["input"]
-    odometry_values, driver_values = values["odometry"], values["driver"]
-    plant = ScooterPlant(plant_values["scooter_geometry"], plant_values["scooter_plant"],
-                         initial_pose=scenario.start_pose)
+    chain = ScooterChain(values, _path_as_loaded(scenario), scenario.start_pose,
+                         wrench_fault=wrench_fault, encoder_fault=encoder_fault)
+    plant = chain.plant
     tracker = ArcLengthTracker(scenario.path)
-    input_settings = input_values[""]
-    shaper = WrenchShaper(input_values["wrench"])
-    interlock = StartupInterlock()
-    odometry_settings = odometry_values[""]
-    odometry = ScooterOdometry(odometry_values["scooter_geometry"], odometry_values["odometry"])
-    odometry.reset((odometry_settings.initial_x_m, odometry_settings.initial_y_m,
-                    odometry_settings.initial_yaw_rad))
-    core = _controller(values, scenario)
-    controller_geometry = values["controller"]["scooter_geometry"]
-    steering_driver = SteeringDriver(driver_values["scooter_geometry"], driver_values[""])
-    glide_count = len(plant_values["scooter_geometry"].glide_wheel_positions())
-    clock = _Clock()
     watcher = _stop_watcher(scenario)
     recorder = _Recorder()
-    latest_steering = None
-    step_s = scenario.step_s
     for index in range(scenario.step_count + 1):
         stamp_ns = plant.time_ns
         pose, twist = plant.pose, plant.twist
         recorder.ground_truth(stamp_ns, pose, twist)
-        clock.publish(stamp_ns)
         # operator: the true handle wrench, the forward push regulated to a walking pace
         speed_mps = math.hypot(float(twist[0]), float(twist[1]))
         s_m = _operator_position(pose, tracker) if math.isfinite(speed_mps) else None
@@ -399,68 +536,12 @@ def _run_scooter(scenario: Scenario, values: dict[str, Any],
         if watcher is not None and watcher.update(stamp_ns / NS_PER_S, speed_mps,
                                                   pushing=any(wrench)):
             wrench = (0.0, 0.0, 0.0)
-        # plant: the push, then the F/T reading and the joint states of this step
-        if not all(abs(value) <= MAX_HANDLE_WRENCH for value in wrench):
-            wrench = (0.0, 0.0, 0.0)
-        plant.set_handle_wrench(*wrench)
-        measured = plant.measure_handle_wrench()
-        if wrench_fault is not None:
-            measured = wrench_fault(stamp_ns, tuple(float(value) for value in measured))
-        glide = np.asarray(plant.measure_glide_wheel_positions(), dtype=float)
-        if encoder_fault is not None:
-            glide = np.asarray(encoder_fault(stamp_ns, glide.copy()), dtype=float)
-        steering_angles = np.asarray(plant.steering_angles, dtype=float)
-        recorder.steering.append(tuple(float(angle) for angle in steering_angles))
-        recorder.wrench.append((stamp_ns, float(measured[0]), float(measured[1])))
-        # input node (the plant's F/T frame is the one the input expects by default)
-        frame_ok = input_settings.expected_frame_id == names.FT_FRAME
-        if frame_ok:
-            shaped = shaper.update((float(measured[0]), float(measured[1]),
-                                    float(measured[2])), stamp_ns=stamp_ns,
-                                   now_ns=clock.now_ns)
-            is_rejected = not (shaped.ok or shaped.is_saturated
-                               or shaped.reason.startswith("not tared"))
-            intent = _interlocked_intent(
-                interlock, stamp_ns, is_rejected=is_rejected, is_neutral=shaped.is_neutral,
-                is_released=False, is_usable=shaped.ok,
-                force=tuple(float(value) for value in shaped.wrench_in_base))
-        else:
-            interlock.update(is_rejected=True, is_neutral=False, is_released=False,
-                             is_usable=False)
-            intent = IntentSample(stamp_ns, 0.0, 0.0, 0.0, 0.0, False)
-        # odometry node
-        if odometry_settings.use_steering_constraints:
-            update = odometry.update(stamp_ns, glide[:glide_count], steering_angles)
-        else:
-            update = odometry.update(stamp_ns, glide[:glide_count])
-        # controller node: the measured steering, then the tick
-        joints = dict(zip([f"glide_wheel_{i}" for i in range(glide_count)], glide))
-        joints.update(zip(STEERING_JOINTS, steering_angles))
-        sample = steering_sample_from_joints(
-            stamp_ns, joints, controller_geometry, latest_steering,
-            max_curvature_per_m=core.scooter.max_curvature_per_m)
-        if sample is not None:
-            latest_steering = sample
-        # driver node: the measured angles first (one hop), then the command (three)
-        steering_driver.set_measured(steering_angles)
-        x, y, yaw = (float(value) for value in update.pose)
-        vx, vy = float(update.twist[0]), float(update.twist[1])
-        angle = latest_steering.front_wheel_angle_rad if latest_steering is not None else 0.0
-        pose_sample = PoseSample(stamp_ns, x, y, yaw,
-                                 float(vx * math.cos(angle) + vy * math.sin(angle)))
-        output = core.step(stamp_ns, pose_sample, intent, latest_steering)
-        recorder.tick(output, intent)
-        time_ns = output.stamp_ns or clock.now_ns
-        try:
-            steering = steering_driver.command(
-                float(output.front_wheel_angle_rad), float(output.curvature_command_per_m),
-                immobilize=bool(output.immobilize), time_ns=time_ns,
-                splay_fraction=float(output.splay_fraction))
-        except ValueError:
-            steering = steering_driver.hold(time_ns=time_ns)
-        recorder.wheel_command.append(tuple(float(angle) for angle in steering.angles_rad))
+        step = chain.step(wrench)
+        recorder.steering.append(tuple(float(angle) for angle in step.steering_rad))
+        recorder.wrench.append((stamp_ns, step.measured_wrench[0], step.measured_wrench[1]))
+        recorder.tick(step.output, step.intent)
+        recorder.wheel_command.append(tuple(float(angle) for angle in step.wheel_command_rad))
         if index == scenario.step_count:
             break
-        plant.set_steering_command(steering.angles_rad)
-        plant.step(step_s)
+        chain.advance(step, scenario.step_s)
     return recorder

@@ -52,7 +52,7 @@ from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.core.parameters import parameter_specs
 from epc_ros.core.units import NS_PER_S
 from epc_ros.graph import names
-from epc_ros.graph.nodes import params_file_key
+from epc_ros.graph.nodes import flat_parameters, params_file_key
 
 __all__ = [
     "CONTROLLER_SCHEMAS",
@@ -84,17 +84,6 @@ def run_parameters_file(bag: Path) -> Path | None:
     return None
 
 
-def _flatten(values: dict, prefix: str = "") -> dict[str, Any]:
-    flat = {}
-    for key, value in values.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict):
-            flat.update(_flatten(value, name + "."))
-        else:
-            flat[name] = value
-    return flat
-
-
 def _controller_section(document: dict, node_name: str) -> dict:
     for key in (params_file_key(node_name), node_name, "/" + node_name, "/**"):
         section = (document or {}).get(key)
@@ -122,7 +111,7 @@ def controller_parameters(params_file: Path | None, sets: list[str], *,
     changes: dict[str, dict[str, Any]] = {prefix: {} for prefix in CONTROLLER_SCHEMAS}
     if params_file is not None:
         document = yaml.safe_load(Path(params_file).read_text()) or {}
-        for name, value in _flatten(_controller_section(document, node_name)).items():
+        for name, value in flat_parameters(_controller_section(document, node_name)).items():
             target = _schema_field(name)
             if target is not None:  # use_sim_time and the like are not the controller's
                 changes[target[0]][target[1]] = value

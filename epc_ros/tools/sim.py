@@ -26,6 +26,7 @@ from epc_ros.core.sim.scenario import PlantOutcome, RunOutcome
 from epc_ros.graph.nodes import (
     NODES,
     closest_name,
+    flat_parameters,
     is_rclpy_parameter,
     node_block,
     params_file_key,
@@ -108,8 +109,8 @@ def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool
         section["use_sim_time"] = name not in CLOCK_FREE_NODES
         if name in ("controller", "input", "odometry", "driver"):
             section["vehicle"] = vehicle
-        section.update(_flatten(wiring.get(name, {})))
-        section.update(_flatten(scenario.parameters.get(name, {})))
+        section.update(flat_parameters(wiring.get(name, {})))
+        section.update(flat_parameters(scenario.parameters.get(name, {})))
     return document
 
 
@@ -132,7 +133,7 @@ def check_scenario_parameters(scenario, scenario_file: Path) -> None:
             raise ScenarioError(str(scenario_file), None,
                                 f"parameters: no node {node_name!r} in the graph{hint}")
         declared = spec.parameter_names(vehicle)
-        for name in _flatten(dict(overrides)):
+        for name in flat_parameters(dict(overrides)):
             if name not in declared and not is_rclpy_parameter(name):
                 closest = closest_name(name, declared)
                 hint = f" (closest: {closest!r})" if closest else ""
@@ -140,17 +141,6 @@ def check_scenario_parameters(scenario, scenario_file: Path) -> None:
                     str(scenario_file), None,
                     f"parameters.{node_name}: node {node_name} ({vehicle.value}) has no "
                     f"parameter {name!r}{hint}")
-
-
-def _flatten(values: dict, prefix: str = "") -> dict:
-    flat = {}
-    for key, value in values.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict):
-            flat.update(_flatten(value, name + "."))
-        else:
-            flat[name] = list(value) if isinstance(value, tuple) else value
-    return flat
 
 
 def _nest(flat: dict) -> dict:

@@ -23,10 +23,9 @@ from pathlib import Path
 
 import yaml
 
-from epc_ros.graph.nodes import STUDIO_NODES, params_file_key
+from epc_ros.graph.nodes import STUDIO_NODES, flat_parameters, params_file_key
 from epc_ros.tools.sim import (
     GraphProcesses,
-    _flatten,
     _nest,
     graph_environment,
     node_parameters,
@@ -64,7 +63,7 @@ def studio_parameters(scenario_file: Path, run_dir: Path, *, host: str, port: in
     document["studio"] = {"ros__parameters": {
         "use_sim_time": True, "vehicle": vehicle, "host": host, "port": port,
         "url_file": str(run_dir / "logs" / "studio_url.txt"),
-        **_flatten(scenario.parameters.get("studio", {}))}}
+        **flat_parameters(scenario.parameters.get("studio", {}))}}
     return document
 
 

@@ -24,12 +24,9 @@ from epc_ros.core.control.controller import (
     IntentSample,
     Mode,
     PoseSample,
-    steering_sample_from_joints,
 )
 from epc_ros.core.control.driver_logic import (
     DriverParameters,
-    StartupInterlock,
-    SteeringDriver,
     WheelDriver,
 )
 from epc_ros.core.control.elastic import (
@@ -40,25 +37,23 @@ from epc_ros.core.control.elastic import (
     steady_deviation,
 )
 from epc_ros.core.control.scooter_control import steering_nearest
-from epc_ros.core.estimation.odometry_fusion import OdometryParameters, ScooterOdometry
 from epc_ros.core.geometry.path_geometry import StraightLine
 from epc_ros.core.input.input_shaping import (
     JoystickShaper,
     WrenchShaper,
     WrenchShaperParameters,
 )
-from epc_ros.core.kinematics.joints import STEERING_JOINTS
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.core.sim.operator_behaviour import WalkingPace, forward_push_force_n
 from epc_ros.core.sim.operator_model import operator_input
 from epc_ros.core.sim.plant_models import (
-    ScooterPlant,
-    ScooterPlantParameters,
     WheelchairPlant,
     WheelchairPlantParameters,
 )
 from epc_ros.core.sim.scenario import load_scenario
-from epc_ros.graph.nodes import node_block
+from epc_ros.core.vehicle import VehicleKind
+from epc_ros.graph.nodes import flat_parameters, node_block
+from epc_ros.tools.in_process import CHAIN_NODES, ScooterChain, node_values
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 NS_PER_S = 1_000_000_000
@@ -127,61 +122,42 @@ def run_wheelchair(person, *, path=LINE, start=(0.0, 0.0, 0.0), duration_s=20.0,
     return {name: np.array(column) for name, column in zip(names, zip(*rows))}
 
 
+def scooter_chain_values(overrides: dict | None = None) -> dict:
+    """{node: {slot: schema}} of the Scooter chain's nodes from config/scooter.yaml, the
+    controller's with ``overrides`` ({dotted ROS name: value})."""
+    document = yaml.safe_load((CONFIG / "scooter.yaml").read_text())
+    values = {}
+    for name in CHAIN_NODES:
+        section = flat_parameters(node_block(document, name))
+        if name == "controller":
+            section.update(overrides or {})
+        values[name] = node_values(name, VehicleKind.SCOOTER, section)
+    return values
+
+
 def run_scooter(person, *, path=LINE, start=(0.0, 0.0, 0.0), duration_s=20.0,
                 overrides=None) -> dict:
-    """One run of the Scooter chain; ``person(t, s) -> (forward N, lateral N, torque N*m)``,
-    the forward push regulated to walking pace as the operator node does."""
-    document = yaml.safe_load((CONFIG / "scooter.yaml").read_text())
-    values = controller_values("scooter", overrides)
-    geometry = ScooterGeometry()
-    plant = ScooterPlant(geometry, ScooterPlantParameters(), initial_pose=start)
-    shaper = WrenchShaper(WrenchShaperParameters())
-    interlock = StartupInterlock()
-    odometry = ScooterOdometry(
-        geometry, OdometryParameters(**dict(node_block(document, "odometry").get("odometry",
-                                                                                  {}))))
-    odometry.reset(start)
-    controller = ElasticPathController(
-        values[""], scooter=values["scooter"],
-        elastic_translation=values["elastic_translation"],
-        elastic_rotation=values["elastic_rotation"], path=path)
-    driver = SteeringDriver(geometry, DriverParameters(vehicle="scooter"))
-    steering = None
+    """One run of the Scooter chain (``in_process.ScooterChain``); ``person(t, s) ->
+    (forward N, lateral N, torque N*m)``, the forward push regulated to walking pace as the
+    operator node does."""
+    chain = ScooterChain(scooter_chain_values(overrides), path, start)
+    plant = chain.plant
     rows = []
     s_now = 0.0
     for _ in range(round(duration_s * NS_PER_S / STEP_NS) + 1):
         now = plant.time_ns
         x, y, yaw = plant.pose
-        truth = plant.twist
         forward, lateral, torque = person(now / NS_PER_S, s_now)
-        push = forward_push_force_n(PACE, forward, math.hypot(*truth[:2])) if forward else 0.0
-        plant.set_handle_wrench(push, lateral, torque)
-        shaped = shaper.update(plant.measure_handle_wrench(), stamp_ns=now, now_ns=now)
-        enabled = interlock.update(is_rejected=False, is_neutral=shaped.is_neutral,
-                                   is_released=False, is_usable=shaped.ok)
-        force_x, force_y, torque_z = (float(v) for v in shaped.wrench_in_base)
-        intent = (IntentSample(now, force_x, force_x, force_y, torque_z, True) if enabled
-                  else IntentSample(now, 0.0, 0.0, 0.0, 0.0, False))
-        angles = plant.steering_angles
-        steering = steering_sample_from_joints(
-            now, dict(zip(STEERING_JOINTS, angles)), geometry, steering,
-            max_curvature_per_m=controller.scooter.max_curvature_per_m)
-        update = odometry.update(now, plant.measure_glide_wheel_positions(), angles)
-        vx, vy, _ = update.twist
-        phi = steering.front_wheel_angle_rad
-        pose = PoseSample(now, *(float(v) for v in update.pose),
-                          speed_mps=float(vx * math.cos(phi) + vy * math.sin(phi)))
-        out = controller.step(now, pose, intent, steering)
+        push = (forward_push_force_n(PACE, forward, math.hypot(*plant.twist[:2])) if forward
+                else 0.0)
+        step = chain.step((push, lateral, torque))
+        out = step.output
         s_now = out.s_m
-        driver.set_measured(angles)
-        command = driver.command(out.front_wheel_angle_rad, out.curvature_command_per_m,
-                                 immobilize=out.immobilize, time_ns=now,
-                                 splay_fraction=out.splay_fraction)
-        plant.set_steering_command(command.angles_rad)
         true_lateral = float(path.project(x, y, s_hint_m=max(s_now, 0.0)).lateral_m)
         rows.append((now / NS_PER_S, x, y, yaw, out.s_m, true_lateral, out.alpha_translation,
-                     int(out.mode), out.limits, out.speed_mps, force_x, force_y))
-        plant.step(STEP_NS / NS_PER_S)
+                     int(out.mode), out.limits, out.speed_mps, step.intent.force_x,
+                     step.intent.force_y))
+        chain.advance(step, STEP_NS / NS_PER_S)
     names = ("t", "x", "y", "yaw", "s", "lateral", "alpha", "mode", "limits", "speed",
              "forward", "shaped_lateral")
     return {name: np.array(column) for name, column in zip(names, zip(*rows))}

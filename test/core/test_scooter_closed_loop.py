@@ -4,8 +4,9 @@ Per step, as the nodes do it: the plant's ground truth -> the scripted person (p
 on the ground-truth speed of M) -> handle wrench -> F/T sample -> WrenchShaper + interlock ->
 UserIntent; glide encoders + steering joints -> ScooterOdometry -> pose and the speed of M
 along the front wheel; steering joints -> (phi, sigma) -> ElasticPathController -> driver ->
-steering angles -> plant step. Gains come from config/scooter.yaml, the script from the
-scenario file, so this is what `epc-ros sim scooter_line_obstacle` runs, without DDS.
+steering angles -> plant step. The parameters are the graph's (config/scooter.yaml and the
+scenario's overrides: ``in_process.chain_values``) and the chain is ``in_process.ScooterChain``,
+so this is what `epc-ros sim scooter_line_obstacle` runs, without DDS.
 """
 
 import dataclasses
@@ -14,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from epc_ros.core.analysis.run_metrics import (
     DECELERATION_TOLERANCE,
@@ -30,91 +30,53 @@ from epc_ros.core.control.controller import (
     PoseSample,
     steering_sample_from_joints,
 )
-from epc_ros.core.control.driver_logic import DriverParameters, StartupInterlock, SteeringDriver
-from epc_ros.core.control.elastic import ElasticParameters
-from epc_ros.core.control.scooter_control import ScooterControlParameters
-from epc_ros.core.estimation.odometry_fusion import OdometryParameters, ScooterOdometry
+from epc_ros.core.estimation.odometry_fusion import ScooterOdometry
 from epc_ros.core.input.input_shaping import WrenchShaper, WrenchShaperParameters
 from epc_ros.core.kinematics.joints import STEERING_JOINTS
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry, splay_angles
 from epc_ros.core.sim.operator_behaviour import ArcLengthTracker, forward_push_force_n
 from epc_ros.core.sim.operator_model import operator_input
-from epc_ros.core.sim.plant_models import ScooterPlant, ScooterPlantParameters
 from epc_ros.core.sim.scenario import load_scenario
-from epc_ros.graph.nodes import node_block
+from epc_ros.core.units import NS_PER_S
+from epc_ros.tools.in_process import ScooterChain, chain_values
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 SCENARIO = CONFIG / "scenarios" / "scooter_line_obstacle.yaml"
 
 
-def _section(document, node, prefix):
-    return dict(node_block(document, node).get(prefix, {}))
-
-
-def run_chain(scenario, *, lock_at_s=None, plant_params=None):
+def run_chain(scenario, *, lock_at_s=None, plant_changes=None):
     """Columns (numpy arrays) of one lockstep run of the whole chain (the controller locked
-    from ``lock_at_s`` on, if given)."""
-    document = yaml.safe_load((CONFIG / "scooter.yaml").read_text())
-    geometry = ScooterGeometry()
-    plant = ScooterPlant(geometry, plant_params or ScooterPlantParameters(),
-                         initial_pose=scenario.start_pose)
-    shaper = WrenchShaper(WrenchShaperParameters())
-    interlock = StartupInterlock()
-    odometry = ScooterOdometry(geometry,
-                               OdometryParameters(**_section(document, "odometry", "odometry")))
-    odometry.reset(scenario.start_pose)
-    dead_reckoning = ScooterOdometry(geometry, odometry._params)  # glide wheels alone
+    from ``lock_at_s`` on, if given; ``plant_changes`` replace scooter_plant fields)."""
+    _, values = chain_values(scenario, SCENARIO)
+    if plant_changes:
+        values["plant"] = {**values["plant"], "scooter_plant": dataclasses.replace(
+            values["plant"]["scooter_plant"], **plant_changes)}
+    chain = ScooterChain(values, scenario.path, scenario.start_pose)
+    odometry_values = values["odometry"]
+    dead_reckoning = ScooterOdometry(odometry_values["scooter_geometry"],
+                                     odometry_values["odometry"])  # glide wheels alone
     dead_reckoning.reset(scenario.start_pose)
-    controller = ElasticPathController(
-        ControllerParameters(vehicle="scooter"),
-        scooter=ScooterControlParameters(**_section(document, "controller", "scooter")),
-        elastic_translation=ElasticParameters(
-            **_section(document, "controller", "elastic_translation")),
-        elastic_rotation=ElasticParameters(**_section(document, "controller", "elastic_rotation")),
-        path=scenario.path)
-    driver = SteeringDriver(geometry, DriverParameters(vehicle="scooter"))
     tracker = ArcLengthTracker(scenario.path)
-    steering = None
+    plant = chain.plant
     rows = []
-    for step in range(scenario.step_count + 1):
+    for index in range(scenario.step_count + 1):
         now = plant.time_ns
         x, y, yaw = plant.pose
-        truth = plant.twist
-        scripted = operator_input(scenario.operator, now / 1e9, tracker.update(x, y))
-        push = forward_push_force_n(scenario.pace, scripted.forward, math.hypot(*truth[:2]))
-        plant.set_handle_wrench(push, scripted.lateral, scripted.torque)
-        shaped = shaper.update(plant.measure_handle_wrench(), stamp_ns=now, now_ns=now)
-        enabled = interlock.update(is_rejected=False, is_neutral=shaped.is_neutral,
-                                   is_released=False, is_usable=shaped.ok)
-        force_x, force_y, torque = (float(v) for v in shaped.wrench_in_base)
-        intent = (IntentSample(now, force_x, force_x, force_y, torque, True) if enabled
-                  else IntentSample(now, 0.0, 0.0, 0.0, 0.0, False))
-        angles = plant.steering_angles
-        steering = steering_sample_from_joints(
-            now, dict(zip(STEERING_JOINTS, angles)), geometry, steering,
-            max_curvature_per_m=controller.scooter.max_curvature_per_m)
-        encoders = plant.measure_glide_wheel_positions()
-        update = odometry.update(now, encoders, angles)
-        glide_only = dead_reckoning.update(now, encoders)
-        vx, vy, _ = update.twist
-        phi = steering.front_wheel_angle_rad
-        pose = PoseSample(now, *(float(v) for v in update.pose),
-                          speed_mps=float(vx * math.cos(phi) + vy * math.sin(phi)))
-        controller.locked = lock_at_s is not None and now / 1e9 >= lock_at_s
-        output = controller.step(now, pose, intent, steering)
-        driver.set_measured(angles)
-        command = driver.command(output.front_wheel_angle_rad, output.curvature_command_per_m,
-                                 immobilize=output.immobilize, time_ns=now,
-                                 splay_fraction=output.splay_fraction)
-        plant.set_steering_command(command.angles_rad)
-        rows.append((now / 1e9, x, y, yaw, math.hypot(*truth[:2]), *update.pose, output.s_m,
+        speed = math.hypot(*plant.twist[:2])
+        scripted = operator_input(scenario.operator, now / NS_PER_S, tracker.update(x, y))
+        push = forward_push_force_n(scenario.pace, scripted.forward, speed)
+        chain.controller.locked = lock_at_s is not None and now / NS_PER_S >= lock_at_s
+        step = chain.step((push, scripted.lateral, scripted.torque))
+        update, output = step.odometry, step.output
+        glide_only = dead_reckoning.update(now, step.glide_rad)
+        rows.append((now / NS_PER_S, x, y, yaw, speed, *update.pose, output.s_m,
                      output.lateral_m, int(output.mode), output.alpha_translation,
-                     output.alpha_rotation, torque, output.front_wheel_angle_rad,
+                     output.alpha_rotation, step.intent.torque_z, output.front_wheel_angle_rad,
                      *glide_only.pose[:2], float(np.trace(update.pose_covariance[:2, :2])),
                      update.chi_square if update.ok else math.nan,
                      len(update.residuals) - 3 if update.ok else 0))
-        if step < scenario.step_count:
-            plant.step(scenario.step_s)
+        if index < scenario.step_count:
+            chain.advance(step, scenario.step_s)
     names = ("t", "x", "y", "yaw", "speed", "odom_x", "odom_y", "odom_yaw", "s", "lateral",
              "mode", "alpha_1", "alpha_2", "torque", "phi_command", "dead_x", "dead_y",
              "position_variance", "chi_square", "dof")
@@ -244,7 +206,7 @@ def test_ideal_glide_wheels_give_the_pose_to_2_mm(which, request):
     rows, whose tyres slip, no longer bias the pose (they did by 6.3 mm), guided or pushed
     round the obstacle of scooter_line_obstacle."""
     scenario, _ = request.getfixturevalue(which)
-    run = run_chain(scenario, plant_params=ScooterPlantParameters(glide_encoder_counts_per_rev=0))
+    run = run_chain(scenario, plant_changes={"glide_encoder_counts_per_rev": 0})
     assert _final_position_error(run, "odom") <= 0.002
 
 
@@ -254,8 +216,8 @@ def test_quantized_noisy_glide_wheels_and_slipping_tyres_the_pose_and_its_test(o
     reckoning on the same readings, and the chi-square statistic (steering rows against the
     glide wheels) averages its degrees of freedom (0.8-1.2 x), so the test has power."""
     scenario, _ = obstacle_run
-    run = run_chain(scenario, plant_params=ScooterPlantParameters(
-        glide_encoder_counts_per_rev=2048, glide_encoder_noise_std_rad=2e-4))
+    run = run_chain(scenario, plant_changes={
+        "glide_encoder_counts_per_rev": 2048, "glide_encoder_noise_std_rad": 2e-4})
     error = _final_position_error(run, "odom")
     assert error <= 2.0 * math.sqrt(run["position_variance"][-1])
     assert error <= _final_position_error(run, "dead") + 1e-12

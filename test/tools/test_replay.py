@@ -15,19 +15,13 @@ rclpy = pytest.importorskip("rclpy")
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from rosbags.interfaces import (  # noqa: E402  # noqa: E402
-    Qos,
-    QosDurability,
-    QosHistory,
-    QosLiveliness,
-    QosReliability,
-    QosTime,
-)
+from rosbags.interfaces import QosDurability  # noqa: E402
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Joy, Range  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
+from epc_ros.bag.metadata import default_qos  # noqa: E402
 from epc_ros.bag.reader import TopicInfo  # noqa: E402
 from epc_ros.bag.typestore import typestore  # noqa: E402
 from epc_ros.bag.writer import BagWriter  # noqa: E402
@@ -47,9 +41,7 @@ MS = 1_000_000
 COUNT = 40
 SPACING_MS = 20
 RELIABLE = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED_QOS = Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE,
-                  QosDurability.TRANSIENT_LOCAL, QosTime(0, 0), QosTime(0, 0),
-                  QosLiveliness.AUTOMATIC, QosTime(0, 0), False)
+LATCHED_QOS = default_qos(durability=QosDurability.TRANSIENT_LOCAL, depth=1)
 
 
 def serialized(msgtype: str, **fields) -> bytes:
