@@ -12,7 +12,8 @@ ticks in FAULT with a stale pose or intent, and the worst input age (tick stamp 
 stamp of the inputs it used), each over the whole run; a first run with nobody joining is the
 baseline (``--at-once 0``).
 
-Bar: no stale FAULT tick (issue 18). Writes bench/results/graph_churn.json.
+Bar: no stale FAULT tick (issue 18). Writes bench/results/graph_churn.json, or with
+``--rt-priority N`` (the chain under SCHED_FIFO) bench/results/graph_churn_fifo.json.
 
 Run: ``tools/with_env.sh .venv/bin/python bench/graph_churn.py --duration 30 --joins 6``.
 """
@@ -93,7 +94,8 @@ def churn(joins: int, at_once: int, duration_s: float, stop: threading.Event) ->
     return started
 
 
-def one_run(duration_s: float, joins: int, at_once: int, directory: Path) -> dict:
+def one_run(duration_s: float, joins: int, at_once: int, directory: Path,
+            rt_priority: int | None = None) -> dict:
     from epc_ros.bag.reader import BagReader
     from epc_ros.core.units import ns_from_stamp
     from epc_ros.tools.sim import run_scenario
@@ -107,7 +109,7 @@ def one_run(duration_s: float, joins: int, at_once: int, directory: Path) -> dic
     thread.start()
     try:
         summary = run_scenario(scenario, directory / f"run_{at_once}", realtime=True,
-                               plot=False)
+                               plot=False, rt_priority=rt_priority)
     finally:
         stop.set()
         thread.join()
@@ -131,17 +133,25 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--joins", type=int, default=30, help="joins per run")
     parser.add_argument("--at-once", type=int, nargs="+", default=[0, 1, 2],
                         help="runs by how many join at a time (0: the baseline, no joins)")
+    parser.add_argument("--rt-priority", type=int, metavar="N",
+                        help="run the control chain under SCHED_FIFO priority N "
+                        "(`epc-ros sim --rt-priority`); default: normal scheduling")
     options = parser.parse_args(argv)
     from epc_ros.tools.ros_domain import claim_domain_id
 
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = str(claim_domain_id())
-    report = Report("graph_churn", f"Tools joining a realtime graph: {options.joins} joins "
-                    f"in {options.duration:g} s, by {options.at_once} at a time")
+    scheduling = (f"SCHED_FIFO {options.rt_priority}" if options.rt_priority is not None
+                  else "normal scheduling")
+    name = "graph_churn" if options.rt_priority is None else "graph_churn_fifo"
+    report = Report(name, f"Tools joining a realtime graph: {options.joins} joins "
+                    f"in {options.duration:g} s, by {options.at_once} at a time, the chain "
+                    f"under {scheduling}")
     failed = False
     with tempfile.TemporaryDirectory(prefix="epc_bench_churn_") as temporary:
         for at_once in options.at_once:
-            result = one_run(options.duration, options.joins, at_once, Path(temporary))
+            result = one_run(options.duration, options.joins, at_once, Path(temporary),
+                             options.rt_priority)
             print(f"graph_churn: {at_once} at a time: {result}", flush=True)
             failed |= result["stale_ticks"] > 0
             report.add(f"{at_once} at a time: stale FAULT ticks", "ticks",

@@ -10,22 +10,7 @@ import numpy as np
 import pytest
 
 from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
-from epc_ros.core.input.browser_input import (
-    MAX_MESSAGE_BYTES,
-    NEUTRAL_JOY,
-    NEUTRAL_WRENCH,
-    ControlRequest,
-    InputWatchdog,
-    JoyInput,
-    MessageKind,
-    ParameterRequest,
-    RateLimiter,
-    Refusal,
-    RefusalKind,
-    ResetRequest,
-    WrenchInput,
-    parse_message,
-)
+from epc_ros.core.input import browser_input as bi
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.core.sim.plant_models import ScooterPlant, WheelchairPlant
 from epc_ros.core.sim.scenario import PlantNodeParameters
@@ -35,21 +20,21 @@ LIMITS = {"max_force_n": 80.0, "max_torque_nm": 20.0}
 
 
 def parse(document) -> object:
-    return parse_message(json.dumps(document), **LIMITS)
+    return bi.parse_message(json.dumps(document), **LIMITS)
 
 
 def test_valid_messages_become_their_value_objects():
-    assert parse({"type": "joy", "lateral": 0.5, "forward": -1, "enabled": True}) == JoyInput(
+    assert parse({"type": "joy", "lateral": 0.5, "forward": -1, "enabled": True}) == bi.JoyInput(
         0.5, -1.0, True)
     assert parse({"type": "wrench", "force_x_n": 30, "force_y_n": -5.5,
-                  "torque_z_nm": 2}) == WrenchInput(30.0, -5.5, 2.0)
-    assert parse({"type": "reset", "x_m": 3, "y_m": 0.4, "yaw_rad": 0.2}) == ResetRequest(
+                  "torque_z_nm": 2}) == bi.WrenchInput(30.0, -5.5, 2.0)
+    assert parse({"type": "reset", "x_m": 3, "y_m": 0.4, "yaw_rad": 0.2}) == bi.ResetRequest(
         3.0, 0.4, 0.2)
     assert parse({"type": "set_parameter", "node": "controller",
-                  "name": "elastic_translation.threshold", "value": 0.2}) == ParameterRequest(
+                  "name": "elastic_translation.threshold", "value": 0.2}) == bi.ParameterRequest(
         "controller", "elastic_translation.threshold", 0.2)
     for kind in ("start", "abort", "release"):
-        assert parse({"type": kind, "seq": 4}) == ControlRequest(MessageKind(kind))
+        assert parse({"type": kind, "seq": 4}) == bi.ControlRequest(bi.MessageKind(kind))
 
 
 @pytest.mark.parametrize("document, words", [
@@ -68,26 +53,26 @@ def test_valid_messages_become_their_value_objects():
 ])
 def test_malformed_messages_are_refused_naming_the_problem(document, words):
     refusal = parse(document)
-    assert isinstance(refusal, Refusal) and refusal.kind is RefusalKind.MALFORMED
+    assert isinstance(refusal, bi.Refusal) and refusal.kind is bi.RefusalKind.MALFORMED
     assert words in refusal.reason
 
 
 def test_non_json_and_non_finite_numbers_are_malformed():
-    assert parse_message("{not json", **LIMITS).kind is RefusalKind.MALFORMED
+    assert bi.parse_message("{not json", **LIMITS).kind is bi.RefusalKind.MALFORMED
     text = '{"type": "joy", "lateral": NaN, "forward": 0, "enabled": true}'
-    assert parse_message(text, **LIMITS).kind is RefusalKind.MALFORMED
-    assert parse_message(b"\xff\xfe", **LIMITS).kind is RefusalKind.MALFORMED
+    assert bi.parse_message(text, **LIMITS).kind is bi.RefusalKind.MALFORMED
+    assert bi.parse_message(b"\xff\xfe", **LIMITS).kind is bi.RefusalKind.MALFORMED
 
 
 def test_a_message_over_4_kb_is_oversized_whatever_it_holds():
-    padded = json.dumps({"type": "release", "seq": 1}) + " " * (MAX_MESSAGE_BYTES - 20)
-    assert not isinstance(parse_message(padded[:MAX_MESSAGE_BYTES], **LIMITS), Refusal)
-    refusal = parse_message(padded[:MAX_MESSAGE_BYTES] + " ", **LIMITS)
-    assert refusal.kind is RefusalKind.OVERSIZED and "4097 bytes" in refusal.reason
+    padded = json.dumps({"type": "release", "seq": 1}) + " " * (bi.MAX_MESSAGE_BYTES - 20)
+    assert not isinstance(bi.parse_message(padded[:bi.MAX_MESSAGE_BYTES], **LIMITS), bi.Refusal)
+    refusal = bi.parse_message(padded[:bi.MAX_MESSAGE_BYTES] + " ", **LIMITS)
+    assert refusal.kind is bi.RefusalKind.OVERSIZED and "4097 bytes" in refusal.reason
 
 
 def test_rate_limit_passes_a_burst_then_200_hz_sustained():
-    limiter = RateLimiter(rate_hz=200.0, burst=20)
+    limiter = bi.RateLimiter(rate_hz=200.0, burst=20)
     now = 0
     assert all(limiter.allow(now) for _ in range(20))  # a burst, back to back
     assert not limiter.allow(now)
@@ -99,14 +84,15 @@ def test_rate_limit_passes_a_burst_then_200_hz_sustained():
 
 
 def test_a_30_hz_page_is_never_limited():
-    limiter = RateLimiter()
+    limiter = bi.RateLimiter()
     assert all(limiter.allow(k * NS_PER_S // 30) for k in range(3000))
 
 
 @pytest.mark.parametrize("neutral, sample", [
-    (NEUTRAL_JOY, JoyInput(0.2, 0.9, True)), (NEUTRAL_WRENCH, WrenchInput(30.0, 5.0, 0.0))])
+    (bi.NEUTRAL_JOY, bi.JoyInput(0.2, 0.9, True)),
+    (bi.NEUTRAL_WRENCH, bi.WrenchInput(30.0, 5.0, 0.0))])
 def test_watchdog_one_sample_per_message_then_one_neutral_then_nothing(neutral, sample):
-    watchdog = InputWatchdog(neutral, silence_timeout_s=0.1)
+    watchdog = bi.InputWatchdog(neutral, silence_timeout_s=0.1)
     assert watchdog.on_tick(0) is None  # never held: nothing to release
     assert watchdog.on_sample(sample, 0) == sample and watchdog.is_held
     assert watchdog.on_tick(99_999_999) is None  # 0.1 s not yet

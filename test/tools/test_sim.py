@@ -2,6 +2,8 @@
 environment, the start-up retry."""
 
 import math
+import os
+import sys
 
 import pytest
 
@@ -149,3 +151,49 @@ def test_start_composed_puts_the_plant_and_the_recorder_first(tmp_path, monkeypa
     assert names[:2] == ["plant", "recorder"] and sorted(names) == sorted(sim.SIM_NODES)
     assert argv[1] == "-P"  # never a source tree in the working directory
     assert argv[-2:] == ["--params-file", str(tmp_path / "params.yaml")]
+
+
+def test_rt_priority_is_refused_out_of_range_and_for_a_lockstep_run(tmp_path):
+    for priority in (0, 100, -3):
+        with pytest.raises(ValueError, match="1-99"):
+            sim.check_rt_priority(priority)
+    scenario = sim.resolve_scenario("wheelchair_short_elastic")
+    with pytest.raises(ValueError, match="--rt-priority is for realtime runs"):
+        sim.run_scenario_once(scenario, tmp_path / "run", rt_priority=10)
+    assert not (tmp_path / "run").exists()  # refused before anything is written or started
+    assert sim.main(["wheelchair_short_elastic", "--out", str(tmp_path / "cli"),
+                     "--rt-priority", "10"]) == 1
+
+
+FIFO_PROBE = """\
+import os, threading
+policies = [os.sched_getscheduler(0), os.sched_getparam(0).sched_priority]
+def worker():
+    policies.extend([os.sched_getscheduler(0), os.sched_getparam(0).sched_priority])
+thread = threading.Thread(target=worker); thread.start(); thread.join()
+print(*policies)
+"""
+
+
+def test_the_chain_nodes_start_under_fifo_with_every_thread(tmp_path, monkeypatch):
+    """GraphProcesses sets SCHED_FIFO in the child before exec, so threads the node starts
+    later (DDS's) inherit it; the recorder is not among the prioritized nodes."""
+    try:
+        sim.check_rt_priority(7)
+    except ValueError as refused:
+        if os.environ.get("CI") == "true":  # CI runs as root: there it must work
+            raise
+        pytest.skip(f"this user may not take SCHED_FIFO: {refused}")
+    assert "recorder" not in sim.REALTIME_PRIORITY_NODES
+    assert {"plant", "controller", "driver", "odometry", "input"} <= set(
+        sim.REALTIME_PRIORITY_NODES)
+    graph = sim.GraphProcesses(tmp_path, tmp_path / "params.yaml")
+    graph.priorities["probe"] = 7
+    monkeypatch.setattr(sim, "executable", lambda name: sys.executable)
+    real_popen = sim.popen_tied
+    monkeypatch.setattr(sim, "popen_tied", lambda argv, **kwargs: real_popen(
+        [argv[0], "-c", FIFO_PROBE], **kwargs))
+    graph.start("probe")
+    assert graph.wait_for("probe", 30.0) == 0
+    printed = (tmp_path / "logs" / "probe.log").read_text().split()
+    assert printed == [str(os.SCHED_FIFO), "7"] * 2
