@@ -13,7 +13,7 @@ stamp of the inputs it used), each over the whole run; a first run with nobody j
 baseline (``--at-once 0``).
 
 Bar: no stale FAULT tick (issue 18). Writes bench/results/graph_churn.json, or with
-``--rt-priority N`` (the chain under SCHED_FIFO) bench/results/graph_churn_fifo.json.
+``--chain-nice N`` (the chain at nice N) bench/results/graph_churn_nice.json.
 
 Run: ``tools/with_env.sh .venv/bin/python bench/graph_churn.py --duration 30 --joins 6``.
 """
@@ -95,7 +95,7 @@ def churn(joins: int, at_once: int, duration_s: float, stop: threading.Event) ->
 
 
 def one_run(duration_s: float, joins: int, at_once: int, directory: Path,
-            rt_priority: int | None = None) -> dict:
+            chain_nice: int | None = None) -> dict:
     from epc_ros.bag.reader import BagReader
     from epc_ros.core.units import ns_from_stamp
     from epc_ros.tools.sim import run_scenario
@@ -109,11 +109,12 @@ def one_run(duration_s: float, joins: int, at_once: int, directory: Path,
     thread.start()
     try:
         summary = run_scenario(scenario, directory / f"run_{at_once}", realtime=True,
-                               plot=False, rt_priority=rt_priority)
+                               plot=False, chain_nice=chain_nice)
     finally:
         stop.set()
         thread.join()
     ages, stale, ticks = [], 0, 0
+    faults: dict[int, int] = {}  # reason code -> FAULT ticks
     with BagReader(directory / f"run_{at_once}" / "bag") as reader:
         for record in reader.messages(["/epc/state"]):
             message = record.message
@@ -121,10 +122,12 @@ def one_run(duration_s: float, joins: int, at_once: int, directory: Path,
             used_ns = ns_from_stamp(message.input_stamp)
             if used_ns:
                 ages.append((ns_from_stamp(message.header.stamp) - used_ns) / 1e9)
+            if message.mode == 3:
+                faults[int(message.reason_code)] = faults.get(int(message.reason_code), 0) + 1
             stale += int(message.mode == 3 and message.reason_code in STALE_CODES)
     return {"joins": count[0] if count else 0, "stale_ticks": stale,
             "worst_input_age_s": float(np.max(ages)) if ages else float("nan"),
-            "ticks": ticks, "verdict": summary["verdict"]}
+            "ticks": ticks, "fault_ticks_by_reason_code": faults, "verdict": summary["verdict"]}
 
 
 def main(argv: list[str]) -> int:
@@ -133,17 +136,17 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--joins", type=int, default=30, help="joins per run")
     parser.add_argument("--at-once", type=int, nargs="+", default=[0, 1, 2],
                         help="runs by how many join at a time (0: the baseline, no joins)")
-    parser.add_argument("--rt-priority", type=int, metavar="N",
-                        help="run the control chain under SCHED_FIFO priority N "
-                        "(`epc-ros sim --rt-priority`); default: normal scheduling")
+    parser.add_argument("--chain-nice", type=int, metavar="N",
+                        help="run the control chain at nice value N (`epc-ros sim "
+                        "--chain-nice`); default: normal scheduling")
     options = parser.parse_args(argv)
     from epc_ros.tools.ros_domain import claim_domain_id
 
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = str(claim_domain_id())
-    scheduling = (f"SCHED_FIFO {options.rt_priority}" if options.rt_priority is not None
+    scheduling = (f"nice {options.chain_nice}" if options.chain_nice is not None
                   else "normal scheduling")
-    name = "graph_churn" if options.rt_priority is None else "graph_churn_fifo"
+    name = "graph_churn" if options.chain_nice is None else "graph_churn_nice"
     report = Report(name, f"Tools joining a realtime graph: {options.joins} joins "
                     f"in {options.duration:g} s, by {options.at_once} at a time, the chain "
                     f"under {scheduling}")
@@ -151,7 +154,7 @@ def main(argv: list[str]) -> int:
     with tempfile.TemporaryDirectory(prefix="epc_bench_churn_") as temporary:
         for at_once in options.at_once:
             result = one_run(options.duration, options.joins, at_once, Path(temporary),
-                             options.rt_priority)
+                             options.chain_nice)
             print(f"graph_churn: {at_once} at a time: {result}", flush=True)
             failed |= result["stale_ticks"] > 0
             report.add(f"{at_once} at a time: stale FAULT ticks", "ticks",

@@ -168,9 +168,9 @@ class GraphProcesses:
         # -p overrides), kept so that a restart starts the same process again.
         self.executables: dict[str, str] = {}
         self.ros_args: dict[str, list[str]] = {}
-        # Per process name: its SCHED_FIFO priority (1-99), set in the child before exec, so
-        # every thread it starts (DDS's included) inherits it.
-        self.priorities: dict[str, int] = {}
+        # Per process name: its nice value, set in the child before exec, so every thread it
+        # starts (DDS's included) inherits it.
+        self.nice_values: dict[str, int] = {}
         (run_dir / "logs").mkdir(parents=True, exist_ok=True)
 
     def start(self, name: str) -> None:
@@ -179,12 +179,12 @@ class GraphProcesses:
                 "--params-file", str(self.params_file), *self.ros_args.get(name, ())]
         # A recorder that outlives this tool closes its bag (SIGTERM); any other node dies.
         is_recorder = self.executables.get(name, name) == "recorder"
-        priority = self.priorities.get(name)
+        nice_value = self.nice_values.get(name)
         self.processes[name] = popen_tied(
             argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             env=self.environment,
             death_signal=signal.SIGTERM if is_recorder else signal.SIGKILL,
-            preexec=None if priority is None else lambda: _set_fifo_priority(priority))
+            preexec=None if nice_value is None else lambda: _set_nice(nice_value))
         log.close()
 
     def start_composed(self, names: Sequence[str]) -> None:
@@ -357,32 +357,31 @@ def prepare_run(scenario, scenario_file: Path, run_dir: Path, *, realtime: bool)
     return params_file
 
 
-MAX_RT_PRIORITY = 99
-"""SCHED_FIFO's highest priority on Linux (``chrt -m``)."""
+NICE_RANGE = (-20, 19)
+"""Linux's nice values: -20 is the most favoured."""
 
 
-def _set_fifo_priority(priority: int) -> None:
-    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+def _set_nice(nice_value: int) -> None:
+    os.setpriority(os.PRIO_PROCESS, 0, nice_value)
 
 
-def check_rt_priority(priority: int) -> None:
-    """Refuse a SCHED_FIFO priority this user may not take, before any node starts.
+def check_chain_nice(nice_value: int) -> None:
+    """Refuse a nice value this user may not take, before any node starts.
 
     Raises:
-        ValueError: out of 1-99, or the kernel refuses it (one line with the remedy).
+        ValueError: out of -20..19, or the kernel refuses it (one line with the remedy).
     """
-    if not 1 <= priority <= MAX_RT_PRIORITY:
-        raise ValueError(f"--rt-priority {priority}: SCHED_FIFO priorities are 1-99")
+    if not NICE_RANGE[0] <= nice_value <= NICE_RANGE[1]:
+        raise ValueError(f"--chain-nice {nice_value}: nice values are -20..19")
     probe = subprocess.run(
-        [sys.executable, "-c", "import os, sys; os.sched_setscheduler(0, os.SCHED_FIFO, "
-         "os.sched_param(int(sys.argv[1])))", str(priority)],
-        capture_output=True, text=True, check=False)
+        [sys.executable, "-c", "import os, sys; os.setpriority(os.PRIO_PROCESS, 0, "
+         "int(sys.argv[1]))", str(nice_value)], capture_output=True, text=True, check=False)
     if probe.returncode != 0:
+        lines = probe.stderr.strip().splitlines()
         raise ValueError(
-            f"--rt-priority {priority}: the kernel refuses SCHED_FIFO here "
-            f"({probe.stderr.strip().splitlines()[-1] if probe.stderr.strip() else 'error'}); "
-            "allow it with an rtprio limit (/etc/security/limits.conf: '<user> - rtprio "
-            f"{priority}') or run as root")
+            f"--chain-nice {nice_value}: the kernel refuses it here "
+            f"({lines[-1] if lines else 'error'}); allow it with a nice limit "
+            f"(/etc/security/limits.conf: '<user> - nice {nice_value}') or run as root")
 
 
 def default_run_dir(scenario_file: Path) -> Path:
@@ -414,7 +413,7 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
                       plot: bool = True, timeout_s: float | None = None,
                       on_started=None, analyse: bool = True, ros_args=None,
                       extra_nodes=None, force_lockstep: bool = False,
-                      composed: bool = False, rt_priority: int | None = None) -> dict:
+                      composed: bool = False, chain_nice: int | None = None) -> dict:
     """Run one scenario; returns the summary (also written to run_dir/summary.json).
 
     It runs in real time when ``realtime`` or the scenario asks for it, unless
@@ -429,9 +428,9 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
     (``-r __node:=<name>`` in ``ros_args`` renames one).
     ``composed``: every node in one process (``epc_ros.nodes.composed``), lockstep only, with
     none of the per-process options above; the same figures as separate processes, faster.
-    ``rt_priority``: realtime runs only: the SCHED_FIFO priority (1-99) of
+    ``chain_nice``: realtime runs only: the nice value (-20..19; negative favours them) of
     ``REALTIME_PRIORITY_NODES``, so that tools joining the graph cannot starve the control
-    chain (README "Realtime priority"); checked before any node starts.
+    chain (README "Realtime runs beside other programs"); checked before any node starts.
     """
     from epc_ros.core.sim.scenario import load_scenario
     from epc_ros.tools.run_report import summarize_run
@@ -441,11 +440,11 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
     if composed and (realtime or on_started or ros_args or extra_nodes):
         raise ValueError("a composed run is lockstep, with no per-process options (fault "
                          "injection, ros_args, extra nodes)")
-    if rt_priority is not None:
+    if chain_nice is not None:
         if not realtime:
-            raise ValueError("--rt-priority is for realtime runs (--realtime): a lockstep run "
+            raise ValueError("--chain-nice is for realtime runs (--realtime): a lockstep run "
                              "waits for every node and cannot go stale")
-        check_rt_priority(rt_priority)
+        check_chain_nice(chain_nice)
     params_file = prepare_run(scenario, scenario_file, run_dir, realtime=realtime)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if not os.environ.get("ROS_DOMAIN_ID"):
@@ -456,8 +455,8 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
     graph = GraphProcesses(run_dir, params_file, graph_environment(run_dir))
     graph.ros_args.update({name: list(args) for name, args in (ros_args or {}).items()})
     graph.executables.update(extra_nodes or {})
-    if rt_priority is not None:
-        graph.priorities.update(dict.fromkeys(REALTIME_PRIORITY_NODES, rt_priority))
+    if chain_nice is not None:
+        graph.nice_values.update(dict.fromkeys(REALTIME_PRIORITY_NODES, chain_nice))
     every = list(SIM_NODES) + list(extra_nodes or {})
     started = time.monotonic()
     plant_code: int | None = None
@@ -544,16 +543,17 @@ def main(argv: list[str], prog: str = "epc-ros sim") -> int:
     parser.add_argument("--composed", action="store_true",
                         help="every node in one process (lockstep only): the same figures, "
                         "faster")
-    parser.add_argument("--rt-priority", type=int, metavar="N",
+    parser.add_argument("--chain-nice", type=int, metavar="N",
                         help="with --realtime: run the control chain and the simulated "
-                        "devices under SCHED_FIFO priority N (1-99; root or an rtprio limit)")
+                        "devices at nice value N (-20..19; negative needs root or a nice "
+                        "limit)")
     options = parser.parse_args(argv)
     scenario_file = resolve_scenario(options.scenario)
     run_dir = options.out or default_run_dir(scenario_file)
     try:
         summary = run_scenario(scenario_file, run_dir.resolve(), realtime=options.realtime,
                                plot=not options.no_plot, composed=options.composed,
-                               rt_priority=options.rt_priority)
+                               chain_nice=options.chain_nice)
     except (RuntimeError, ValueError) as err:
         print(f"{prog}: {err}", file=sys.stderr)
         return 1

@@ -100,25 +100,50 @@ class NodeUnderFuzz:
         return {value.key: value.value for value in arrays[0].status[0].values}
 
 
+class CapturingPublisher:
+    """A node's real publisher whose ``publish`` records ``(topic, message)`` instead of
+    sending; everything else (topic_name, subscription counts...) is the real one's."""
+
+    def __init__(self, publisher, published: list) -> None:
+        self._publisher = publisher
+        self._published = published
+
+    def publish(self, message) -> None:
+        self._published.append((self._publisher.topic_name, message))
+
+    def __getattr__(self, name: str):
+        return getattr(self._publisher, name)
+
+
+def capturing(node_class, published: list):
+    """A subclass of ``node_class`` whose publishers capture into ``published``: the node's
+    own ``create_publisher``, overridden, so no rclpy code is patched."""
+
+    class Capturing(node_class):
+        def create_publisher(self, *args, **kwargs):
+            return CapturingPublisher(super().create_publisher(*args, **kwargs), published)
+
+    Capturing.__name__ = Capturing.__qualname__ = f"Capturing{node_class.__name__}"
+    return Capturing
+
+
 @pytest.fixture
-def node_under_fuzz(rclpy_context, monkeypatch):
+def node_under_fuzz(rclpy_context):
     """``make(NodeClass, **parameters) -> NodeUnderFuzz``: the node in this test's context.
 
     Every node is built with use_sim_time (the test sets the clock) and ``parameters`` as
-    overrides; rclpy's Publisher.publish is replaced by a recorder for the test's duration.
+    overrides; its publishers record what it publishes (:func:`capturing`).
     """
     from rclpy.parameter import Parameter
-    from rclpy.publisher import Publisher
 
     published: list = []
-    monkeypatch.setattr(Publisher, "publish",
-                        lambda self, message: published.append((self.topic_name, message)))
     nodes = []
 
     def make(node_class, **parameters):
         overrides = [Parameter("use_sim_time", value=True)] + [
             Parameter(name, value=value) for name, value in parameters.items()]
-        node = node_class(context=rclpy_context, parameter_overrides=overrides)
+        node = capturing(node_class, published)(context=rclpy_context,
+                                                parameter_overrides=overrides)
         nodes.append(node)
         fuzzed = NodeUnderFuzz(node, published)
         fuzzed.set_time(1_000_000_000)

@@ -153,47 +153,48 @@ def test_start_composed_puts_the_plant_and_the_recorder_first(tmp_path, monkeypa
     assert argv[-2:] == ["--params-file", str(tmp_path / "params.yaml")]
 
 
-def test_rt_priority_is_refused_out_of_range_and_for_a_lockstep_run(tmp_path):
-    for priority in (0, 100, -3):
-        with pytest.raises(ValueError, match="1-99"):
-            sim.check_rt_priority(priority)
+def test_chain_nice_is_refused_out_of_range_and_for_a_lockstep_run(tmp_path):
+    for nice_value in (-21, 20, 100):
+        with pytest.raises(ValueError, match="-20..19"):
+            sim.check_chain_nice(nice_value)
     scenario = sim.resolve_scenario("wheelchair_short_elastic")
-    with pytest.raises(ValueError, match="--rt-priority is for realtime runs"):
-        sim.run_scenario_once(scenario, tmp_path / "run", rt_priority=10)
+    with pytest.raises(ValueError, match="--chain-nice is for realtime runs"):
+        sim.run_scenario_once(scenario, tmp_path / "run", chain_nice=-5)
     assert not (tmp_path / "run").exists()  # refused before anything is written or started
     assert sim.main(["wheelchair_short_elastic", "--out", str(tmp_path / "cli"),
-                     "--rt-priority", "10"]) == 1
+                     "--chain-nice", "-5"]) == 1
 
 
-FIFO_PROBE = """\
+NICE_PROBE = """\
 import os, threading
-policies = [os.sched_getscheduler(0), os.sched_getparam(0).sched_priority]
+values = [os.getpriority(os.PRIO_PROCESS, 0)]
 def worker():
-    policies.extend([os.sched_getscheduler(0), os.sched_getparam(0).sched_priority])
+    values.append(os.getpriority(os.PRIO_PROCESS, 0))
 thread = threading.Thread(target=worker); thread.start(); thread.join()
-print(*policies)
+print(*values)
 """
 
 
-def test_the_chain_nodes_start_under_fifo_with_every_thread(tmp_path, monkeypatch):
-    """GraphProcesses sets SCHED_FIFO in the child before exec, so threads the node starts
-    later (DDS's) inherit it; the recorder is not among the prioritized nodes."""
+def test_the_chain_nodes_start_at_their_nice_value_with_every_thread(tmp_path, monkeypatch):
+    """GraphProcesses sets the nice value in the child before exec, so threads the node
+    starts later (DDS's) inherit it; the recorder is not among the favoured nodes."""
+    nice_value = -7
     try:
-        sim.check_rt_priority(7)
+        sim.check_chain_nice(nice_value)
     except ValueError as refused:
         if os.environ.get("CI") == "true":  # CI runs as root: there it must work
             raise
-        pytest.skip(f"this user may not take SCHED_FIFO: {refused}")
+        pytest.skip(f"this user may not lower a nice value: {refused}")
     assert "recorder" not in sim.REALTIME_PRIORITY_NODES
     assert {"plant", "controller", "driver", "odometry", "input"} <= set(
         sim.REALTIME_PRIORITY_NODES)
     graph = sim.GraphProcesses(tmp_path, tmp_path / "params.yaml")
-    graph.priorities["probe"] = 7
+    graph.nice_values["probe"] = nice_value
     monkeypatch.setattr(sim, "executable", lambda name: sys.executable)
     real_popen = sim.popen_tied
     monkeypatch.setattr(sim, "popen_tied", lambda argv, **kwargs: real_popen(
-        [argv[0], "-c", FIFO_PROBE], **kwargs))
+        [argv[0], "-c", NICE_PROBE], **kwargs))
     graph.start("probe")
     assert graph.wait_for("probe", 30.0) == 0
     printed = (tmp_path / "logs" / "probe.log").read_text().split()
-    assert printed == [str(os.SCHED_FIFO), "7"] * 2
+    assert printed == [str(nice_value)] * 2
