@@ -45,11 +45,11 @@ from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Level
 from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import DeadlineSchedule, run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
+from epc_ros.ros_io.throttled_log import ThrottledLog
 
 MARKER_PERIOD_NS = 100_000_000
 """RViz markers at 10 Hz whatever the control rate: a person watching needs no more, and at
 1 kHz building them every tick cost a quarter of the tick."""
-LOG_THROTTLE_S = 1.0
 
 
 class ControllerNode(Node):
@@ -70,6 +70,7 @@ class ControllerNode(Node):
     def __init__(self, **node_options) -> None:
         """Args: node_options: passed to rclpy's Node (context, parameter_overrides)."""
         super().__init__("controller", **node_options)
+        self._log = ThrottledLog(self.get_logger())
         values = declare_node_parameters(self, NODES["controller"],
                                          on_change=self.on_parameters_changed)
         self.settings: ControllerNodeParameters = values["node"]
@@ -263,7 +264,7 @@ class ControllerNode(Node):
     def reject(self, reason: str) -> None:
         """Count a refused message (diagnostics rejected_messages) and say why (throttled)."""
         self.rejected += 1
-        self.get_logger().warning(f"rejected {reason}", throttle_duration_sec=LOG_THROTTLE_S)
+        self._log.warning(f"rejected {reason}")
 
     def use_path(self, path) -> None:
         self.core.set_path(path)

@@ -58,11 +58,11 @@ from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
+from epc_ros.ros_io.throttled_log import ThrottledLog
 
 __all__ = ["DriverNode", "main"]
 
 COMMANDS_LOST_AFTER_S = 1.0
-LOG_THROTTLE_S = 1.0
 
 
 class DriverNode(Node):
@@ -70,6 +70,7 @@ class DriverNode(Node):
 
     def __init__(self, **node_options) -> None:
         super().__init__("driver", **node_options)
+        self._log = ThrottledLog(self.get_logger())
         values = declare_node_parameters(self, NODES["driver"],
                                          on_change=self.on_parameters_changed)
         self._params: DriverParameters = values[""]
@@ -231,14 +232,12 @@ class DriverNode(Node):
     def _reject(self, reason: str) -> None:
         self._rejected += 1
         self._last_note = f"rejected: {reason}"
-        self.get_logger().warning(f"rejected command: {reason}",
-                                  throttle_duration_sec=LOG_THROTTLE_S)
+        self._log.warning(f"rejected command: {reason}")
 
     def _internal_error(self, err: Exception) -> None:
         self._errors += 1
         self._last_note = f"internal error: {err}"
-        self.get_logger().error(f"driver callback failed: {err!r}",
-                                throttle_duration_sec=LOG_THROTTLE_S)
+        self._log.error(f"driver callback failed: {err!r}")
 
     def _health(self) -> Health:
         """This node's health for /diagnostics (sampled once a wall second)."""

@@ -57,13 +57,13 @@ from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
+from epc_ros.ros_io.throttled_log import ThrottledLog
 
 RESET_PARAMETERS = frozenset({"initial_x_m", "initial_y_m", "initial_yaw_rad"})
 
 __all__ = ["OdometryNode", "main"]
 
 INPUT_LOST_AFTER_S = 1.0
-LOG_THROTTLE_S = 1.0
 FUTURE_TOLERANCE_NS = 500_000_000
 """joint_states stamped further ahead of the node clock are refused (a clock at 0, sim time
 before the first /clock, judges nothing): one such sample would otherwise be fused and make
@@ -75,6 +75,7 @@ class OdometryNode(Node):
 
     def __init__(self, **node_options) -> None:
         super().__init__("odometry", **node_options)
+        self._log = ThrottledLog(self.get_logger())
         values = declare_node_parameters(self, NODES["odometry"],
                                          on_change=self.on_parameters_changed)
         self._settings: OdometryNodeParameters = values[""]
@@ -157,8 +158,7 @@ class OdometryNode(Node):
         except Exception as err:  # noqa: BLE001 - no exception may escape a callback
             self._errors += 1
             self._last_note = f"internal error: {err}"
-            self.get_logger().error(f"odometry callback failed: {err!r}",
-                                    throttle_duration_sec=LOG_THROTTLE_S)
+            self._log.error(f"odometry callback failed: {err!r}")
 
     def _fuse(self, message: JointState, stamp_ns: int):
         is_scooter = self._vehicle is VehicleKind.SCOOTER
@@ -191,10 +191,9 @@ class OdometryNode(Node):
         if update.is_fault_detected:
             self._faults += 1
             persistence = self._fusion_params.fault_persistence_samples
-            self.get_logger().warning(
+            self._log.warning(
                 f"wheel fault: residual test failed {persistence} samples running; suspect "
-                f"wheel {update.suspect_wheel}",
-                throttle_duration_sec=LOG_THROTTLE_S)
+                f"wheel {update.suspect_wheel}")
             if not was_faulted:
                 # Reported with the sample that raised it, stamped now: waiting for the
                 # once-a-second health message would hide a stuck wheel for up to a second.
@@ -219,8 +218,7 @@ class OdometryNode(Node):
     def _reject(self, kind: RejectionKind, reason: str) -> None:
         self._rejections[kind] += 1
         self._last_note = reason
-        self.get_logger().warning(f"rejected joint_states ({kind.value}): {reason}",
-                                  throttle_duration_sec=LOG_THROTTLE_S)
+        self._log.warning(f"rejected joint_states ({kind.value}): {reason}")
 
     def _health(self) -> Health:
         """This node's health for /diagnostics (sampled once a wall second)."""

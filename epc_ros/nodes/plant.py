@@ -45,12 +45,12 @@ from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import StopRequest, run_node
 from epc_ros.ros_io.parameters import declare_node_parameters, startup_value
+from epc_ros.ros_io.throttled_log import ThrottledLog
 
 __all__ = ["PlantNode", "main"]
 
 SUPERVISOR_PERIOD_S = 0.05  # wall s between graph / watchdog checks
 LINGER_S = 0.5  # wall s between the final diagnostic and exit, so it is delivered
-LOG_THROTTLE_S = 1.0
 CLOCK_PERIOD_NS = 10_000_000  # /clock at most every 10 ms of sim time (100 Hz)
 IGNORED_TOPICS = frozenset({names.ROSOUT, names.PARAMETER_EVENTS})
 """Every node publishes these; a required subscriber need not record them."""
@@ -74,6 +74,7 @@ class PlantNode(Node):
         """Args: stop: requested when the run ends (None: keep spinning, as in tests);
         node_options: passed to rclpy's Node (context, parameter_overrides)."""
         super().__init__("plant", **node_options)
+        self._log = ThrottledLog(self.get_logger())
         self._stop = stop
         self.exit_code = 0
         # The scenario says which vehicle (so which models) before anything is declared.
@@ -171,9 +172,9 @@ class PlantNode(Node):
         values = plant_io.command_values(message.data, self._command_count)
         if values is None:
             self._counts["rejected_commands"] += 1
-            self.get_logger().warn(
+            self._log.warning(
                 f"rejected command {list(message.data)!r}: need {self._command_count} finite "
-                "values", throttle_duration_sec=LOG_THROTTLE_S)
+                "values")
         if self._params.lockstep:
             if self._phase not in (Phase.AWAITING_WRENCH, Phase.AWAITING_COMMAND):
                 self._counts["unexpected_commands"] += 1  # before step 0 or after the end
@@ -188,11 +189,10 @@ class PlantNode(Node):
         values = plant_io.wrench_values(message)
         if values is None or message.header.frame_id not in ("", self._params.base_frame_id):
             self._counts["rejected_wrenches"] += 1
-            self.get_logger().warn(
+            self._log.warning(
                 f"rejected handle wrench (frame {message.header.frame_id!r}, not finite, beyond "
                 f"{plant_io.MAX_HANDLE_WRENCH:g} or not {self._params.base_frame_id!r}): the "
-                "operator lets go",
-                throttle_duration_sec=LOG_THROTTLE_S)
+                "operator lets go")
             values = (0.0, 0.0, 0.0)
         if not self._params.lockstep:
             self._plant.set_handle_wrench(*values)
@@ -213,10 +213,9 @@ class PlantNode(Node):
         pose = plant_io.planar_pose(message)
         if pose is None or message.header.frame_id not in ("", self._params.odom_frame_id):
             self._counts["rejected_resets"] += 1
-            self.get_logger().warn(
+            self._log.warning(
                 f"rejected reset pose (frame {message.header.frame_id!r}, not finite or "
-                f"beyond {plant_io.MAX_RESET_COORDINATE_M:g} m): the vehicle stays",
-                throttle_duration_sec=LOG_THROTTLE_S)
+                f"beyond {plant_io.MAX_RESET_COORDINATE_M:g} m): the vehicle stays")
             return
         self._plant.reset_pose(pose)
         self._counts["resets"] += 1

@@ -80,6 +80,7 @@ from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import StopRequest, run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
+from epc_ros.ros_io.throttled_log import ThrottledLog
 
 __all__ = ["StudioNode", "main", "SETTINGS", "web_directory"]
 
@@ -183,6 +184,7 @@ class StudioNode(Node):
         """Args: stop: requested when the node must end (a graph it did not start);
         token: the session token (default: a fresh random one); node_options: rclpy's."""
         super().__init__("studio", **node_options)
+        self._log = ThrottledLog(self.get_logger())
         self._stop = stop
         self.exit_code = 0
         values = declare_node_parameters(self, NODES["studio"])
@@ -429,8 +431,7 @@ class StudioNode(Node):
                 token.encode(), self.token.encode()):
             self._counts["refused_sockets"] += 1
             reason = "origin" if origin not in self._origins else "token"
-            self.get_logger().warn(f"refused a WebSocket: wrong {reason} ({origin!r})",
-                                   throttle_duration_sec=1.0)
+            self._log.warning(f"refused a WebSocket: wrong {reason} ({origin!r})")
             raise web.HTTPForbidden(text=f"refused: wrong {reason}")
         socket = web.WebSocketResponse(max_msg_size=SOCKET_READ_LIMIT_BYTES, heartbeat=None)
         await socket.prepare(request)
@@ -460,8 +461,8 @@ class StudioNode(Node):
 
     def _refuse(self, socket: web.WebSocketResponse, refusal: Refusal) -> None:
         self._counts[refusal.kind.value] += 1
-        self.get_logger().warn(f"refused a browser message ({refusal.kind.value}): "
-                               f"{refusal.reason}", throttle_duration_sec=1.0)
+        self._log.warning(f"refused a browser message ({refusal.kind.value}): "
+                          f"{refusal.reason}")
         self._loop.create_task(self._send(socket, {
             "type": "refused", "kind": refusal.kind.value, "reason": refusal.reason}))
 
