@@ -30,6 +30,7 @@ __all__ = [
     "MANUAL",
     "MARKERS",
     "OBSTACLES",
+    "OBSTACLE_REQUEST",
     "ODOM",
     "ODOM_FRAME",
     "BASE_FRAME",
@@ -99,7 +100,11 @@ HANDLE_WRENCH = "operator/handle_wrench"
 GROUND_TRUTH = "sim/ground_truth"
 """nav_msgs/Odometry: the simulated vehicle's true pose."""
 OBSTACLES = "sim/obstacles"
-"""visualization_msgs/MarkerArray: the scenario's obstacles (latched)."""
+"""visualization_msgs/MarkerArray: the simulated world's obstacles, the scenario's and those
+added at run time (latched; marker id = obstacle id)."""
+OBSTACLE_REQUEST = "sim/obstacle_request"
+"""std_msgs/String: add or remove an obstacle at run time, one YAML/JSON request a message
+(``epc_ros.core.sim.obstacles``; the plant answers on sim/obstacles)."""
 RESET_POSE = "sim/reset_pose"
 """geometry_msgs/PoseStamped: put the simulated vehicle at rest there (open-ended plant only)."""
 FAULT_REQUESTS = "sim/fault_requests"

@@ -262,6 +262,9 @@ def _plant_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoin
                            on_chain=True),)
     if values[""].open_ended:
         inputs = (*inputs, Endpoint(names.RESET_POSE, _POSE_STAMPED, QosRole.COMMAND))
+    # Run-time obstacles: not on the step chain (they change no motion, only the world the
+    # clearance is measured against), so a lockstep run need not wait for a publisher.
+    inputs = (*inputs, Endpoint(names.OBSTACLE_REQUEST, _STRING, QosRole.COMMAND))
     return Endpoints(
         (Endpoint(names.CLOCK, _CLOCK, QosRole.STREAM),
          Endpoint(names.GROUND_TRUTH, _ODOMETRY, QosRole.STREAM, on_chain=True),

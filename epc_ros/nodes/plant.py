@@ -6,6 +6,11 @@ for the driver's command for step k (matched in FIFO order, one per step) and ad
 wall-clock watchdog ends a run whose chain stops answering: diagnostic ERROR, exit 1.
 Realtime: a wall timer steps at 1/step_s with the latest command; the wheelchair's own
 command timeout stops the base when commands stop.
+
+Obstacles: the scenario's, changed at run time by requests on ``sim/obstacle_request``
+(``epc_ros.core.sim.obstacles``); every change republishes the whole set on the latched
+``sim/obstacles``, and each step's footprint clearance against the current set is tracked
+(diagnostics). A refused request is logged and counted; the world stays as it was.
 """
 
 from __future__ import annotations
@@ -21,9 +26,15 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 
 from epc_ros.core.kinematics.joints import WHEELCHAIR_JOINTS
+from epc_ros.core.sim.obstacles import (
+    FootprintClearance,
+    ObstacleRequestError,
+    ObstacleSet,
+    parse_obstacle_request,
+)
 from epc_ros.core.sim.plant_models import (
     ScooterPlant,
     WheelchairPlant,
@@ -99,6 +110,10 @@ class PlantNode(Node):
         self._fault_reason = ""
         self._stop_at: float | None = None
         self._missing: list[str] = []
+        self._obstacles = ObstacleSet.from_obstacles(self._scenario.obstacles)
+        self._clearance = FootprintClearance(self._geometry.footprint_vertices())
+        self._clearance.set_obstacles(self._obstacles)
+        self._last_obstacle_refusal = ""
 
         frames = {"frame_id": self._params.odom_frame_id,
                   "child_frame_id": self._params.base_frame_id}
@@ -110,6 +125,7 @@ class PlantNode(Node):
             callbacks = {names.WHEEL_COMMANDS: self.on_command}
         if self._params.open_ended:
             callbacks[names.RESET_POSE] = self.on_reset_pose
+        callbacks[names.OBSTACLE_REQUEST] = self.on_obstacle_request
         endpoints = create_endpoints(
             self, NODES["plant"].endpoints_for(self._vehicle, models), callbacks)
         publishers = endpoints.publishers
@@ -121,12 +137,12 @@ class PlantNode(Node):
         if self._vehicle is VehicleKind.SCOOTER:
             self._wrench_publisher = publishers[names.FT_WRENCH]
             self._outputs.append(self._wrench_publisher)
-        # A reset has no publisher until the studio sends one: it is no input to wait for.
+        # A reset or an obstacle request has no publisher until someone sends one: neither
+        # is an input to wait for.
         self._inputs = [subscription for topic, subscription in endpoints.subscriptions.items()
-                        if topic != names.RESET_POSE]
+                        if topic not in (names.RESET_POSE, names.OBSTACLE_REQUEST)]
 
-        self._obstacle_publisher.publish(plant_io.obstacle_markers(
-            self._scenario.obstacles, frame_id=self._params.odom_frame_id))
+        self._publish_obstacles()
         self.create_timer(SUPERVISOR_PERIOD_S, self.on_supervisor_tick, clock=self._wall)
         self.diagnostics = DiagnosticsPublisher(
             self, sample=self._health, stamp_ns=lambda: self._plant.time_ns)
@@ -223,6 +239,23 @@ class PlantNode(Node):
         self.get_logger().info(f"reset to x {pose[0]:.3f} m, y {pose[1]:.3f} m, yaw "
                                f"{pose[2]:.3f} rad at {self._plant.time_ns / NS_PER_S:.3f} s")
 
+    def on_obstacle_request(self, message: String) -> None:
+        """Simulation only: add or remove an obstacle (a refused request changes nothing)."""
+        try:
+            updated = self._obstacles.apply(parse_obstacle_request(message.data))
+        except ObstacleRequestError as err:
+            self._counts["rejected_obstacle_requests"] += 1
+            self._last_obstacle_refusal = f"{err.kind.value}: {err}"
+            self.get_logger().warn(f"refused obstacle request ({err.kind.value}): {err}",
+                                   throttle_duration_sec=LOG_THROTTLE_S)
+            return
+        self._obstacles = updated
+        self._counts["obstacle_requests"] += 1
+        self._clearance.set_obstacles(updated)
+        self._publish_obstacles()
+        self.get_logger().info(
+            f"obstacles now {list(updated.ids)} at {self._plant.time_ns / NS_PER_S:.3f} s")
+
     def on_supervisor_tick(self) -> None:
         """Wall-clock checks: graph readiness before the run, the lockstep watchdog, exit."""
         now = time.monotonic()
@@ -297,6 +330,7 @@ class PlantNode(Node):
         time_ns = self._plant.time_ns
         self._ground_truth_publisher.publish(plant_io.ground_truth_message(
             time_ns, self._plant.pose, self._plant.twist, **self._frames))
+        self._observe_clearance()
         if self._vehicle is VehicleKind.SCOOTER and self._params.lockstep:
             self._publish_clock(time_ns)
             self._set_phase(Phase.AWAITING_WRENCH)
@@ -305,6 +339,21 @@ class PlantNode(Node):
         self._publish_clock(time_ns)
         if self._params.lockstep:
             self._set_phase(Phase.AWAITING_COMMAND)
+
+    def _publish_obstacles(self) -> None:
+        self._obstacle_publisher.publish(plant_io.obstacle_markers(
+            self._obstacles.obstacles, ids=self._obstacles.ids,
+            frame_id=self._params.odom_frame_id))
+
+    def _observe_clearance(self) -> None:
+        """The footprint's clearance at the published step; a contact's start is logged."""
+        was_in_contact = self._clearance.is_in_contact
+        self._clearance.observe(self._plant.pose)
+        if self._clearance.is_in_contact and not was_in_contact:
+            self.get_logger().warn(
+                f"the footprint touches obstacle {self._clearance.nearest_id} (clearance "
+                f"{self._clearance.clearance_m:.3f} m) at {self._plant.time_ns / NS_PER_S:.3f} s",
+                throttle_duration_sec=LOG_THROTTLE_S)
 
     def _publish_clock(self, time_ns: int) -> None:
         """/clock at the plant time, at most every CLOCK_PERIOD_NS of it (each step below).
@@ -463,6 +512,14 @@ class PlantNode(Node):
             "unexpected_wrenches": self._counts["unexpected_wrenches"],
             "resets": self._counts["resets"],
             "rejected_resets": self._counts["rejected_resets"],
+            "obstacles": len(self._obstacles.entries),
+            "obstacle_ids": ",".join(str(i) for i in self._obstacles.ids),
+            "obstacle_requests": self._counts["obstacle_requests"],
+            "rejected_obstacle_requests": self._counts["rejected_obstacle_requests"],
+            "last_rejected_obstacle_request": self._last_obstacle_refusal,
+            "footprint_clearance_m": f"{self._clearance.clearance_m:.4f}",
+            "min_footprint_clearance_m": f"{self._clearance.min_clearance_m:.4f}",
+            "obstacle_contact_steps": self._clearance.contact_steps,
             "finished": self._phase is Phase.FINISHED,
         }
         if self._vehicle is VehicleKind.WHEELCHAIR:

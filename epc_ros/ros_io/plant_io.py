@@ -86,14 +86,18 @@ def wrench_message(time_ns: int, wrench: Sequence[float], *, frame_id: str) -> W
     return message
 
 
-def obstacle_markers(obstacles: Sequence[Obstacle], *, frame_id: str) -> MarkerArray:
-    """One cylinder per obstacle (namespace ``obstacles``), after a DELETEALL."""
+def obstacle_markers(obstacles: Sequence[Obstacle], *, frame_id: str,
+                     ids: Sequence[int] | None = None) -> MarkerArray:
+    """One cylinder per obstacle (namespace ``obstacles``), after a DELETEALL: the whole
+    world in every message, so the latched last one is all a late joiner needs.
+
+    ``ids``: each obstacle's id, its marker id (None: 0 .. n-1, the scenario's)."""
     markers = [Marker(action=Marker.DELETEALL, ns="obstacles")]
     for index, obstacle in enumerate(obstacles):
         marker = Marker()
         marker.header.frame_id = frame_id
         marker.ns = "obstacles"
-        marker.id = index
+        marker.id = index if ids is None else int(ids[index])
         marker.type = Marker.CYLINDER
         marker.action = Marker.ADD
         marker.pose.position.x = obstacle.x_m
