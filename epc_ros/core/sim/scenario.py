@@ -55,6 +55,7 @@ __all__ = [
     "ScenarioError",
     "Obstacle",
     "Scenario",
+    "pose_from_path_coordinates",
     "EXPECTATION_KEYS",
     "load_scenario",
     "load_scenario_yaml",
@@ -269,16 +270,36 @@ def _load_path(reader: _Reader, doc: Mapping[str, Any], base_dir: Path | None
     return path, path.spec()
 
 
-def _path_relative_point(reader: _Reader, path: GuidePath, s_m: float, lateral_m: float,
-                         field: tuple[Any, ...]) -> tuple[float, float, float]:
-    if not path.is_closed and not (0.0 <= s_m <= path.length_m):
-        raise reader.fail(field + ("s_m",), f"{reader.name(field + ('s_m',))} must lie on the "
-                                            f"path, in [0, {path.length_m:g}] m, got {s_m!r}")
+def pose_from_path_coordinates(path: GuidePath, s_m: float, lateral_m: float,
+                               heading_error_rad: float = 0.0) -> tuple[float, float, float]:
+    """The world pose at path coordinates: how a scenario's path-relative start and
+    obstacles (and a studio set-up's initial pose) become poses in the path frame.
+
+    Args:
+        path: the guiding path.
+        s_m: arc length of the foot point (m).
+        lateral_m: offset along the path's normal there (m, + = left of the direction of
+            travel, the controller's y).
+        heading_error_rad: yaw relative to the path's tangent there (rad, + = turned
+            counter-clockwise, the controller's heading error).
+
+    Returns:
+        ``(x_m, y_m, yaw_rad)`` in the path's frame (yaw = tangent + heading error, unwrapped).
+    """
     sample = path.sample(s_m)
     tangent = float(sample.tangent_rad)
     x_m = float(sample.x_m) - lateral_m * math.sin(tangent)
     y_m = float(sample.y_m) + lateral_m * math.cos(tangent)
-    return x_m, y_m, tangent
+    return x_m, y_m, tangent + heading_error_rad
+
+
+def _path_relative_point(reader: _Reader, path: GuidePath, s_m: float, lateral_m: float,
+                         field: tuple[Any, ...]) -> tuple[float, float, float]:
+    """(x_m, y_m, tangent_rad) at path coordinates, the arc length checked to lie on it."""
+    if not path.is_closed and not (0.0 <= s_m <= path.length_m):
+        raise reader.fail(field + ("s_m",), f"{reader.name(field + ('s_m',))} must lie on the "
+                                            f"path, in [0, {path.length_m:g}] m, got {s_m!r}")
+    return pose_from_path_coordinates(path, s_m, lateral_m)
 
 
 def _load_start(reader: _Reader, value: Any, path: GuidePath) -> tuple[float, float, float]:
