@@ -245,8 +245,7 @@ class PlantNode(Node):
         except ObstacleRequestError as err:
             self._counts["rejected_obstacle_requests"] += 1
             self._last_obstacle_refusal = f"{err.kind.value}: {err}"
-            self.get_logger().warn(f"refused obstacle request ({err.kind.value}): {err}",
-                                   throttle_duration_sec=LOG_THROTTLE_S)
+            self._log.warning(f"refused obstacle request ({err.kind.value}): {err}")
             return
         self._obstacles = updated
         self._counts["obstacle_requests"] += 1
@@ -349,10 +348,9 @@ class PlantNode(Node):
         was_in_contact = self._clearance.is_in_contact
         self._clearance.observe(self._plant.pose)
         if self._clearance.is_in_contact and not was_in_contact:
-            self.get_logger().warn(
+            self._log.warning(
                 f"the footprint touches obstacle {self._clearance.nearest_id} (clearance "
-                f"{self._clearance.clearance_m:.3f} m) at {self._plant.time_ns / NS_PER_S:.3f} s",
-                throttle_duration_sec=LOG_THROTTLE_S)
+                f"{self._clearance.clearance_m:.3f} m) at {self._plant.time_ns / NS_PER_S:.3f} s")
 
     def _publish_clock(self, time_ns: int) -> None:
         """/clock at the plant time, at most every CLOCK_PERIOD_NS of it (each step below).
