@@ -82,7 +82,9 @@ def probe(rclpy_context, tmp_path):
     file.write_text(SCENARIO)
     plant = PlantNode(context=rclpy_context, parameter_overrides=[
         Parameter("scenario_file", value=str(file)), Parameter("graph_topics", value=""),
-        Parameter("graph_settle_s", value=0.2)])
+        Parameter("graph_settle_s", value=0.2),
+        # The probe answers steps only when a test says so, seconds apart at times.
+        Parameter("lockstep_watchdog_s", value=600.0)])
     harness = Probe(rclpy_context, plant)
     # Step 0 out (the graph is complete without a request publisher) and the plant listening.
     assert harness.spin_until(lambda: len(harness.truth) == 1), "step 0 never came"
