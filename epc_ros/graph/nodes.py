@@ -279,9 +279,13 @@ def _studio_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoi
     # Start/Abort (lock) and Reset controls; it watches what the page draws.
     hand = (Endpoint(names.HANDLE_WRENCH, _WRENCH_STAMPED, QosRole.STREAM)
             if vehicle is VehicleKind.SCOOTER else Endpoint(names.JOY, _JOY, QosRole.STREAM))
+    # The set-up: obstacles added and removed, a path chosen (the controller takes it as any
+    # path request).
     return Endpoints(
         (hand, Endpoint(names.LOCK, _BOOL, QosRole.COMMAND),
-         Endpoint(names.RESET_POSE, _POSE_STAMPED, QosRole.COMMAND), DIAGNOSTICS_ENDPOINT),
+         Endpoint(names.RESET_POSE, _POSE_STAMPED, QosRole.COMMAND),
+         Endpoint(names.OBSTACLE_REQUEST, _STRING, QosRole.COMMAND),
+         Endpoint(names.PATH_REQUEST, _STRING, QosRole.COMMAND), DIAGNOSTICS_ENDPOINT),
         (Endpoint(names.GROUND_TRUTH, _ODOMETRY, QosRole.STREAM),
          Endpoint(names.ELASTIC_STATE, _ELASTIC_STATE, QosRole.STREAM),
          Endpoint(names.PATH_DEFINITION, _STRING, QosRole.LATCHED),

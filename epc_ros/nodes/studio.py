@@ -9,6 +9,14 @@ simulated vehicle at rest at a pose (``sim/reset_pose``) and restarts odometry t
 ``initial_*`` parameters); settings go through the nodes' parameter services, so a refused
 value comes back with ROS's reason.
 
+The set-up (``epc_ros.core.input.setup_messages``): obstacles added and removed by click go to
+the plant as requests on ``sim/obstacle_request`` (the page sees the result on the latched
+``sim/obstacles``); an applied set-up sends its path (a bundled path file, or the clicked
+waypoints smoothed as the controller smooths a nav_msgs/Path) on ``epc/path_request`` and
+resets the vehicle to its initial pose relative to that path; a saved set-up is that path and
+pose, the current obstacles and the page's settings as a scenario that ``epc-ros sim`` runs
+(written to ``setup_dir``, and its text sent back to the page).
+
 Safety (see ``epc_ros.core.input.browser_input``): one device message per browser message,
 never a repeat; on release, WebSocket close or ``silence_timeout_s`` without a message one
 centred, disabled sample, then nothing, so the graph's input timeout and start-up interlock
@@ -50,7 +58,7 @@ from std_msgs.msg import Bool, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
-from epc_ros.core.files.path_files import load_path_yaml
+from epc_ros.core.files.path_files import load_path_file, load_path_yaml, path_to_yaml
 from epc_ros.core.input.browser_input import (
     MAX_MESSAGE_BYTES,
     NEUTRAL_JOY,
@@ -68,8 +76,26 @@ from epc_ros.core.input.browser_input import (
     WrenchInput,
     parse_message,
 )
+from epc_ros.core.input.setup_messages import BundledPath, SaveSetupRequest, SetupRequest
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.core.parameters import parameter_specs
+from epc_ros.core.sim.obstacles import (
+    MAX_OBSTACLES,
+    AddObstacle,
+    RemoveObstacle,
+    obstacle_request_text,
+)
+from epc_ros.core.sim.scenario import Obstacle
+from epc_ros.core.sim.studio_setup import (
+    InitialPose,
+    PathFromSpec,
+    PathFromWaypoints,
+    SetupError,
+    StudioSetup,
+    initial_world_pose,
+    scenario_yaml,
+    setup_path,
+)
 from epc_ros.core.units import NS_PER_S
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
@@ -198,7 +224,10 @@ class StudioNode(Node):
         self._last_xy: tuple[float, float] | None = None
         self._path = None
         self._path_points: list[list[float]] = []
-        self._obstacles: list[list[float]] = []
+        self._obstacles: list[list[float]] = []  # [x_m, y_m, radius_m, id] each
+        # The set-up applied last: its path source, built path and initial pose (to save).
+        self._applied_setup: tuple[PathFromSpec | PathFromWaypoints, Any, InitialPose] | None \
+            = None
         self._locked = True
         self._lock_sent = False
         self._last_stamp_ns = 0
@@ -217,6 +246,8 @@ class StudioNode(Node):
             names.HANDLE_WRENCH if self._vehicle is VehicleKind.SCOOTER else names.JOY]
         self._lock_publisher = publishers[names.LOCK]
         self._reset_publisher = publishers[names.RESET_POSE]
+        self._obstacle_request_publisher = publishers[names.OBSTACLE_REQUEST]
+        self._path_request_publisher = publishers[names.PATH_REQUEST]
         self._set_clients = {node: self.create_client(SetParameters, f"{node}/set_parameters")
                              for node in ("controller",)}
         self._reset_client = self.create_client(SetParametersAtomically,
@@ -281,8 +312,9 @@ class StudioNode(Node):
         self._broadcast_threadsafe({"type": "scene", **self._scene()})
 
     def on_obstacles(self, message: MarkerArray) -> None:
-        """The scenario's round obstacles (latched markers): centre and radius (m)."""
-        obstacles = [[m.pose.position.x, m.pose.position.y, 0.5 * m.scale.x]
+        """The world's round obstacles (latched markers): centre and radius (m), and the id
+        (the marker's) that a removal names."""
+        obstacles = [[m.pose.position.x, m.pose.position.y, 0.5 * m.scale.x, m.id]
                      for m in message.markers if m.action == Marker.ADD]
         with self._lock:
             self._obstacles = obstacles
@@ -498,6 +530,12 @@ class StudioNode(Node):
             await self._refresh_settings(socket)
         elif isinstance(parsed, ResetRequest):
             await socket.send_json(await self._reset(parsed))
+        elif isinstance(parsed, (AddObstacle, RemoveObstacle)):
+            await socket.send_json(self._request_obstacle(parsed))
+        elif isinstance(parsed, SetupRequest):
+            await socket.send_json(await self._apply_setup(parsed))
+        elif isinstance(parsed, SaveSetupRequest):
+            await socket.send_json(await self._save_setup(parsed))
         elif isinstance(parsed, ControlRequest):
             if parsed.kind is MessageKind.RELEASE:
                 self._release()
@@ -613,6 +651,87 @@ class StudioNode(Node):
         with self._lock:
             self._last_xy = None
         return {"type": "reset_result", "successful": True, "reason": "", "pose": list(pose)}
+
+    def _request_obstacle(self, request: AddObstacle | RemoveObstacle) -> dict[str, Any]:
+        """Send an obstacle request to the plant; refused here what the plant would refuse
+        against the world it last published (the plant still has the last word)."""
+        answer: dict[str, Any] = {"type": "obstacle_result", "successful": False}
+        with self._lock:
+            ids = [int(obstacle[3]) for obstacle in self._obstacles]
+        if isinstance(request, RemoveObstacle) and request.obstacle_id not in ids:
+            return {**answer, "reason": f"no obstacle {request.obstacle_id} (ids: {ids})"}
+        if isinstance(request, AddObstacle) and len(ids) >= MAX_OBSTACLES:
+            return {**answer, "reason": f"the world holds {MAX_OBSTACLES} obstacles already"}
+        self._obstacle_request_publisher.publish(String(data=obstacle_request_text(request)))
+        return {**answer, "successful": True, "reason": ""}
+
+    @staticmethod
+    def _setup_source(choice: BundledPath | PathFromWaypoints
+                      ) -> tuple[PathFromSpec | PathFromWaypoints, Any]:
+        """The path source and its built path (a drawn path's smoothing takes a while: this
+        runs in a worker thread)."""
+        source: PathFromSpec | PathFromWaypoints = choice if isinstance(
+            choice, PathFromWaypoints) else PathFromSpec(
+            load_path_file(plant_io.bundled_path_file(choice.name)).spec(),
+            f"bundled {choice.name}")
+        return source, setup_path(source)
+
+    async def _apply_setup(self, request: SetupRequest) -> dict[str, Any]:
+        """The set-up's path to the controller, the vehicle reset to its initial pose."""
+        answer: dict[str, Any] = {"type": "setup_result", "successful": False}
+        try:
+            source, path = await self._loop.run_in_executor(
+                None, self._setup_source, request.path)
+        except (SetupError, OSError) as err:  # a path file's PathFileError is a ValueError
+            return {**answer, "reason": str(err)}
+        except ValueError as err:
+            return {**answer, "reason": f"the bundled path: {err}"}
+        pose = initial_world_pose(path, request.initial_pose)
+        self._path_request_publisher.publish(String(data=path_to_yaml(path)))
+        reset = await self._reset(ResetRequest(*pose))
+        if not reset["successful"]:
+            return {**answer, "reason": f"the path is sent, but the reset failed: "
+                                        f"{reset['reason']}"}
+        with self._lock:
+            self._applied_setup = (source, path, request.initial_pose)
+        points = [[float(sample.x_m), float(sample.y_m)] for sample in (
+            path.sample(path.length_m * index / PATH_POINTS) for index in range(PATH_POINTS + 1))]
+        return {**answer, "successful": True, "reason": "", "pose": list(pose), "path": points}
+
+    async def _save_setup(self, request: SaveSetupRequest) -> dict[str, Any]:
+        """The applied set-up (else the current path, the vehicle at its start), the current
+        obstacles and the page's settings as a scenario file and text."""
+        answer: dict[str, Any] = {"type": "setup_saved", "name": request.name,
+                                  "successful": False}
+        with self._lock:
+            applied, current_path = self._applied_setup, self._path
+            obstacles = tuple(Obstacle(o[0], o[1], o[2]) for o in self._obstacles)
+        if applied is None:
+            if current_path is None:
+                return {**answer, "reason": "no guiding path yet"}
+            applied = (PathFromSpec(current_path.spec(), "the studio's path"), current_path,
+                       InitialPose())
+        source, path, initial_pose = applied
+        settings = {s["name"]: s["value"] for s in self._settings if s["value"] is not None}
+        try:
+            setup = StudioSetup(request.name, self._vehicle, source, initial_pose, obstacles,
+                                duration_s=request.duration_s,
+                                parameters={"controller": settings})
+            text = scenario_yaml(setup, path=path)
+        except SetupError as err:
+            return {**answer, "reason": str(err)}
+        file = ""
+        if self._params.setup_dir:
+            target = Path(self._params.setup_dir) / f"{request.name}.yaml"
+            try:
+                target.parent.mkdir(parents=True, exist_ok=True)
+                partial = target.with_name(target.name + ".partial")
+                partial.write_text(text)
+                partial.replace(target)
+            except OSError as err:
+                return {**answer, "reason": f"cannot write {target}: {err}", "scenario": text}
+            file = str(target)
+        return {**answer, "successful": True, "reason": "", "file": file, "scenario": text}
 
     async def _check_plant(self) -> None:
         """End the node unless the graph's plant is the studio's open-ended simulated one."""

@@ -26,6 +26,7 @@ __all__ = [
     "command_values",
     "wrench_values",
     "scenario_search_dirs",
+    "bundled_path_file",
     "planar_pose",
     "pose_message",
     "MAX_RESET_COORDINATE_M",
@@ -162,8 +163,28 @@ def pose_message(time_ns: int, pose: Sequence[float], *, frame_id: str) -> PoseS
 
 def scenario_search_dirs() -> list[Path]:
     """Where bundled scenarios are looked up: the source tree's, then the installed share."""
+    return _config_dirs("scenarios")
+
+
+def bundled_path_file(name: str) -> Path:
+    """config/paths/<name>.yaml (source tree first, then the installed share).
+
+    Raises:
+        FileNotFoundError: no such bundled path (the message says where it looked).
+    """
+    dirs = _config_dirs("paths")
+    for directory in dirs:
+        file = directory / f"{name}.yaml"
+        if file.is_file():
+            return file
+    looked = ", ".join(str(d) for d in dirs) or "no directories"
+    raise FileNotFoundError(f"no bundled path {name!r} in {looked}")
+
+
+def _config_dirs(kind: str) -> list[Path]:
+    """config/<kind> of the source tree, then of the installed share, where they exist."""
     dirs = []
-    source = Path(__file__).resolve().parents[2] / "config" / "scenarios"
+    source = Path(__file__).resolve().parents[2] / "config" / kind
     if source.is_dir():
         dirs.append(source)
     try:
@@ -172,7 +193,7 @@ def scenario_search_dirs() -> list[Path]:
             get_package_share_directory,
         )
         try:
-            share = Path(get_package_share_directory("epc_ros")) / "config" / "scenarios"
+            share = Path(get_package_share_directory("epc_ros")) / "config" / kind
         except PackageNotFoundError:
             share = None
         if share is not None and share.is_dir() and share not in dirs:

@@ -63,6 +63,7 @@ def studio_parameters(scenario_file: Path, run_dir: Path, *, host: str, port: in
     document["studio"] = {"ros__parameters": {
         "use_sim_time": True, "vehicle": vehicle, "host": host, "port": port,
         "url_file": str(run_dir / "logs" / "studio_url.txt"),
+        "setup_dir": str(run_dir / "setups"),
         **flat_parameters(scenario.parameters.get("studio", {}))}}
     return document
 

@@ -26,7 +26,16 @@ import json
 import math
 from typing import Any
 
+from epc_ros.core.input.setup_messages import (
+    SaveSetupRequest,
+    SetupRequest,
+    parse_add_obstacle,
+    parse_remove_obstacle,
+    parse_save_setup,
+    parse_setup,
+)
 from epc_ros.core.parameters import parameter, parameter_schema
+from epc_ros.core.sim.obstacles import AddObstacle, RemoveObstacle
 from epc_ros.core.units import NS_PER_S
 from epc_ros.core.vehicle import VehicleKind
 
@@ -105,6 +114,11 @@ class StudioParameters:
         description="refuse to run unless the graph's plant is the studio's simulated one "
         "(open_ended): never drive a graph the studio did not start",
     )
+    setup_dir: str = parameter(
+        "", read_only=True,
+        description="directory a saved set-up's scenario file is written to (<name>.yaml); "
+        "empty: the page gets the scenario's text only",
+    )
 
 
 class MessageKind(enum.Enum):
@@ -117,6 +131,10 @@ class MessageKind(enum.Enum):
     ABORT = "abort"
     RESET = "reset"
     SET_PARAMETER = "set_parameter"
+    ADD_OBSTACLE = "add_obstacle"
+    REMOVE_OBSTACLE = "remove_obstacle"
+    APPLY_SETUP = "apply_setup"
+    SAVE_SETUP = "save_setup"
 
 
 class RefusalKind(enum.Enum):
@@ -185,7 +203,8 @@ class ParameterRequest:
     value: bool | int | float | str
 
 
-BrowserMessage = JoyInput | WrenchInput | ControlRequest | ResetRequest | ParameterRequest
+BrowserMessage = (JoyInput | WrenchInput | ControlRequest | ResetRequest | ParameterRequest
+                  | AddObstacle | RemoveObstacle | SetupRequest | SaveSetupRequest)
 
 _NAME_CHARACTERS = frozenset("abcdefghijklmnopqrstuvwxyz0123456789_.")
 MAX_POSE_M = 1e4
@@ -271,6 +290,15 @@ def _parse_kind(kind: MessageKind, document: dict[str, Any], max_force_n: float,
             raise ValueError(f"'value' must be a bool, number or short string, got {value!r}")
         assert isinstance(node, str) and isinstance(name, str)
         return ParameterRequest(node, name, value)
+    # The set-up's messages (epc_ros.core.input.setup_messages).
+    if kind is MessageKind.ADD_OBSTACLE:
+        return parse_add_obstacle(document)
+    if kind is MessageKind.REMOVE_OBSTACLE:
+        return parse_remove_obstacle(document)
+    if kind is MessageKind.APPLY_SETUP:
+        return parse_setup(document)
+    if kind is MessageKind.SAVE_SETUP:
+        return parse_save_setup(document)
     _check_keys(document, set())
     return ControlRequest(kind)
 
