@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
-from typing import Any
+from collections.abc import Mapping, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -18,6 +18,7 @@ __all__ = [
     "Obstacle",
     "polygon_circle_clearance",
     "footprint_clearance",
+    "footprint_clearances",
     "travelled_distance",
     "release_index",
     "max_abs_after",
@@ -86,9 +87,8 @@ def _inside(points: np.ndarray, point: np.ndarray) -> bool:
 
 def footprint_clearance(x_m, y_m, yaw_rad, footprint_m: np.ndarray,
                         obstacles: list[Obstacle]) -> float:
-    """Smallest clearance (m) between the moving footprint and any obstacle over a run:
-    :func:`polygon_circle_clearance` at every pose, for all poses at once (a Python loop over
-    a run's thousands of poses was the slowest part of a report).
+    """Smallest clearance (m) between the moving footprint and any obstacle over a run
+    (:func:`footprint_clearances`' minimum).
 
     Args:
         x_m, y_m, yaw_rad: base-frame poses over time (arrays of equal length).
@@ -98,31 +98,63 @@ def footprint_clearance(x_m, y_m, yaw_rad, footprint_m: np.ndarray,
     Returns:
         The minimum signed clearance; +inf without obstacles or poses.
     """
+    clearances = footprint_clearances(x_m, y_m, yaw_rad, footprint_m, obstacles)
+    return float(np.min(clearances)) if clearances.size else math.inf
+
+
+class Disc(Protocol):
+    """What the clearance needs of an obstacle (this module's or the scenario's): centre and
+    radius (m)."""
+
+    @property
+    def x_m(self) -> float: ...
+    @property
+    def y_m(self) -> float: ...
+    @property
+    def radius_m(self) -> float: ...
+
+
+def footprint_clearances(x_m, y_m, yaw_rad, footprint_m: np.ndarray,
+                         obstacles: Sequence[Disc]) -> npt.NDArray[np.float64]:
+    """Signed clearance (m) between the footprint at each pose and each obstacle:
+    :func:`polygon_circle_clearance` for all poses and obstacles at once (a Python loop over
+    a run's thousands of poses was the slowest part of a report).
+
+    Args:
+        x_m, y_m, yaw_rad: base-frame poses (arrays of equal length, n).
+        footprint_m: polygon vertices in the base frame (k, 2).
+        obstacles: discs in the poses' frame (m of them).
+
+    Returns:
+        ``(n, m)`` clearances, obstacles in the order given.
+    """
     x, y, yaw = (np.asarray(v, dtype=float).ravel() for v in (x_m, y_m, yaw_rad))
     if not obstacles or x.size == 0:
-        return math.inf
-    footprint = np.asarray(footprint_m, dtype=float)
+        return np.empty((x.size, len(obstacles)))
+    footprint = np.asarray(footprint_m, dtype=float).reshape(-1, 2)
     cos, sin = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-    # World vertices per pose, (n, k): the footprint rotated by yaw, then moved to (x, y).
-    world_x = x[:, None] + cos * footprint[:, 0] - sin * footprint[:, 1]
-    world_y = y[:, None] + sin * footprint[:, 0] + cos * footprint[:, 1]
-    next_x, next_y = np.roll(world_x, -1, axis=1), np.roll(world_y, -1, axis=1)
+    # World vertices per pose, (n, 1, k): the footprint rotated by yaw, moved to (x, y); the
+    # middle axis is broadcast over the obstacles.
+    world_x = (x[:, None] + cos * footprint[:, 0] - sin * footprint[:, 1])[:, None, :]
+    world_y = (y[:, None] + sin * footprint[:, 0] + cos * footprint[:, 1])[:, None, :]
+    next_x, next_y = np.roll(world_x, -1, axis=2), np.roll(world_y, -1, axis=2)
     edge_x, edge_y = next_x - world_x, next_y - world_y
     length_sq = np.maximum(edge_x**2 + edge_y**2, 1e-18)
-    best = math.inf
-    for obstacle in obstacles:
-        to_x, to_y = obstacle.x_m - world_x, obstacle.y_m - world_y
-        t = np.clip((to_x * edge_x + to_y * edge_y) / length_sq, 0.0, 1.0)
-        distance = np.min(np.hypot(to_x - t * edge_x, to_y - t * edge_y), axis=1)
-        # Crossing number of a ray from the centre towards +x (as _inside).
-        straddles = (world_y > obstacle.y_m) != (next_y > obstacle.y_m)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            crossing = world_x + (obstacle.y_m - world_y) * edge_x / edge_y
-        inside = np.count_nonzero(straddles & (obstacle.x_m < crossing), axis=1) % 2 == 1
-        clearance = np.where(inside, -(distance + obstacle.radius_m),
-                             distance - obstacle.radius_m)
-        best = min(best, float(np.min(clearance)))
-    return best
+    # Obstacles as (1, m, 1).
+    centre_x = np.array([o.x_m for o in obstacles], dtype=float)[None, :, None]
+    centre_y = np.array([o.y_m for o in obstacles], dtype=float)[None, :, None]
+    radius = np.array([o.radius_m for o in obstacles], dtype=float)[None, :]
+    to_x, to_y = centre_x - world_x, centre_y - world_y
+    t = np.clip((to_x * edge_x + to_y * edge_y) / length_sq, 0.0, 1.0)
+    distance = np.min(np.hypot(to_x - t * edge_x, to_y - t * edge_y), axis=2)
+    # Crossing number of a ray from each centre towards +x (as _inside).
+    straddles = (world_y > centre_y) != (next_y > centre_y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        crossing = world_x + (centre_y - world_y) * edge_x / edge_y
+    inside = np.count_nonzero(straddles & (centre_x < crossing), axis=2) % 2 == 1
+    clearances: npt.NDArray[np.float64] = np.where(inside, -(distance + radius),
+                                                   distance - radius)
+    return clearances
 
 
 def travelled_distance(x_m, y_m) -> np.ndarray:

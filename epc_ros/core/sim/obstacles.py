@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from epc_ros.core.analysis import run_metrics
 from epc_ros.core.files.yaml_source import SourceError, parse_yaml
 from epc_ros.core.sim.scenario import Obstacle
 
@@ -319,11 +320,8 @@ class ObstacleSet:
 
 def footprint_clearances(pose: Sequence[float], footprint_m: npt.ArrayLike,
                          obstacles: Sequence[Obstacle]) -> npt.NDArray[np.float64]:
-    """Signed clearance (m) between the footprint at ``pose`` and each obstacle.
-
-    The same rule as ``analysis.run_metrics.polygon_circle_clearance`` (the gap between
-    polygon and disc; when the centre lies inside the footprint, -(distance to the nearest
-    edge + radius)), for every obstacle at once.
+    """Signed clearance (m) between the footprint at ``pose`` and each obstacle: the run
+    metrics' rule (``analysis.run_metrics.footprint_clearances``) at one pose.
 
     Args:
         pose: ``(x_m, y_m, yaw_rad)`` of the base frame in the obstacles' frame.
@@ -333,31 +331,9 @@ def footprint_clearances(pose: Sequence[float], footprint_m: npt.ArrayLike,
     Returns:
         ``(len(obstacles),)`` clearances, in the obstacles' order.
     """
-    if not obstacles:
-        return np.zeros(0)
-    footprint = np.asarray(footprint_m, dtype=float).reshape(-1, 2)
     x, y, yaw = (float(value) for value in pose)
-    cos, sin = math.cos(yaw), math.sin(yaw)
-    vertices = np.column_stack([x + cos * footprint[:, 0] - sin * footprint[:, 1],
-                                y + sin * footprint[:, 0] + cos * footprint[:, 1]])
-    edges = np.roll(vertices, -1, axis=0) - vertices
-    length_sq = np.maximum(np.sum(edges * edges, axis=1), 1e-18)
-    centres = np.array([[o.x_m, o.y_m] for o in obstacles])
-    radii = np.array([o.radius_m for o in obstacles])
-    # (m obstacles, k edges, 2): each centre relative to each edge's start.
-    offsets = centres[:, None, :] - vertices[None, :, :]
-    t = np.clip(np.sum(offsets * edges[None], axis=2) / length_sq, 0.0, 1.0)
-    nearest = offsets - t[:, :, None] * edges[None]
-    distance = np.min(np.hypot(nearest[:, :, 0], nearest[:, :, 1]), axis=1)
-    # Crossing number of a ray from each centre towards +x.
-    start_y, end_y = vertices[:, 1][None, :], np.roll(vertices[:, 1], -1)[None, :]
-    centre_x, centre_y = centres[:, 0][:, None], centres[:, 1][:, None]
-    straddles = (start_y > centre_y) != (end_y > centre_y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        crossing = vertices[:, 0][None, :] + (centre_y - start_y) * edges[:, 0] / edges[:, 1]
-    inside = np.count_nonzero(straddles & (centre_x < crossing), axis=1) % 2 == 1
-    clearances: npt.NDArray[np.float64] = np.where(inside, -(distance + radii),
-                                                   distance - radii)
+    clearances: npt.NDArray[np.float64] = run_metrics.footprint_clearances(
+        [x], [y], [yaw], np.asarray(footprint_m, dtype=float), obstacles)[0]
     return clearances
 
 
