@@ -430,7 +430,7 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
     none of the per-process options above; the same figures as separate processes, faster.
     ``chain_nice``: realtime runs only: the nice value (-20..19; negative favours them) of
     ``REALTIME_PRIORITY_NODES``, so that tools joining the graph cannot starve the control
-    chain (README "Realtime runs beside other programs"); checked before any node starts.
+    chain (README "Running a simulation"); checked before any node starts.
     """
     from epc_ros.core.sim.scenario import load_scenario
     from epc_ros.tools.run_report import summarize_run

@@ -29,6 +29,7 @@ from typing import Any
 from epc_ros.core.input.setup_messages import (
     SaveSetupRequest,
     SetupRequest,
+    message_number,
     parse_add_obstacle,
     parse_remove_obstacle,
     parse_save_setup,
@@ -212,14 +213,7 @@ MAX_POSE_M = 1e4
 
 
 def _number(document: dict[str, Any], key: str, *, limit: float) -> float:
-    value = document.get(key)
-    # bool is an int in Python: a true/false is not a number here.
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{key!r} must be a number, got {value!r}")
-    number = float(value)
-    if not (math.isfinite(number) and abs(number) <= limit):
-        raise ValueError(f"{key!r} must be finite and within +-{limit:g}, got {value!r}")
-    return number
+    return message_number(document.get(key), key, limit=limit)
 
 
 def _check_keys(document: dict[str, Any], allowed: set[str]) -> None:

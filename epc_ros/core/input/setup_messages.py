@@ -36,6 +36,7 @@ __all__ = [
     "SaveSetupRequest",
     "DEFAULT_SAVED_DURATION_S",
     "MAX_SAVED_DURATION_S",
+    "message_number",
     "parse_add_obstacle",
     "parse_remove_obstacle",
     "parse_setup",
@@ -82,12 +83,21 @@ def _keys(document: dict[str, Any], allowed: set[str], required: set[str]) -> No
                          f"unknown keys {unknown}" if unknown else f"missing keys {missing}")
 
 
-def _number(value: Any, key: str) -> float:
+def message_number(value: Any, key: str, *, limit: float = math.inf) -> float:
+    """A browser message's number, checked: a finite int or float (bool is an int in Python:
+    a true/false is not a number here), within +-``limit`` when one is given.
+
+    Raises:
+        ValueError: the rule broken, naming ``key``.
+    """
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ValueError(f"{key!r} must be a number, got {value!r}")
-    if not math.isfinite(value):
+    number = float(value)
+    if math.isinf(limit) and not math.isfinite(number):
         raise ValueError(f"{key!r} must be finite, got {value!r}")
-    return float(value)
+    if not (math.isfinite(number) and abs(number) <= limit):
+        raise ValueError(f"{key!r} must be finite and within +-{limit:g}, got {value!r}")
+    return number
 
 
 def parse_add_obstacle(document: dict[str, Any]) -> AddObstacle:
@@ -139,12 +149,13 @@ def parse_setup(document: dict[str, Any]) -> SetupRequest:
                 isinstance(point, list) and len(point) == 2 for point in points):
             raise ValueError("'waypoints' must be a list of [x_m, y_m] pairs")
         path = PathFromWaypoints(tuple(
-            (_number(x, f"waypoint {index} x_m"), _number(y, f"waypoint {index} y_m"))
+            (message_number(x, f"waypoint {index} x_m"),
+             message_number(y, f"waypoint {index} y_m"))
             for index, (x, y) in enumerate(points)))
     try:
-        pose = InitialPose(_number(document.get("lateral_m", 0.0), "lateral_m"),
-                           _number(document.get("heading_error_rad", 0.0),
-                                   "heading_error_rad"))
+        pose = InitialPose(message_number(document.get("lateral_m", 0.0), "lateral_m"),
+                           message_number(document.get("heading_error_rad", 0.0),
+                                          "heading_error_rad"))
     except SetupError as err:
         raise ValueError(str(err)) from err
     return SetupRequest(path, pose)
@@ -162,7 +173,8 @@ def parse_save_setup(document: dict[str, Any]) -> SaveSetupRequest:
     if not (isinstance(name, str) and _SETUP_NAME.fullmatch(name)):
         raise ValueError(f"'name' must be 1-64 of [A-Za-z0-9_-] (it names the file), got "
                          f"{str(name)[:80]!r}")
-    duration = _number(document.get("duration_s", DEFAULT_SAVED_DURATION_S), "duration_s")
+    duration = message_number(document.get("duration_s", DEFAULT_SAVED_DURATION_S),
+                              "duration_s")
     if not 0.0 < duration <= MAX_SAVED_DURATION_S:
         raise ValueError(f"'duration_s' must be in (0, {MAX_SAVED_DURATION_S:g}] s, got "
                          f"{duration!r}")
