@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import threading
 
@@ -9,6 +10,7 @@ import yaml
 from epc_ros_msgs.msg import ElasticState, SteeringCommand, UserIntent
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, String
@@ -124,8 +126,14 @@ class ControllerNode(Node):
                 self.schedule = DeadlineSchedule(int(round(period_s * NS_PER_S)))
             self.control_timer = self.create_timer(period_s, self.on_control_tick)
 
+        # After the schema checks: an orientation mode the path cannot serve is refused too.
+        self.add_on_set_parameters_callback(self.check_orientation_against_path)
         if self.settings.path_file:
-            self.use_path(load_path_file(self.settings.path_file))
+            path = load_path_file(self.settings.path_file)
+            problem = self.core.orientation_problem(path=path)
+            if problem:
+                raise ValueError(f"node.path_file {self.settings.path_file}: {problem}")
+            self.use_path(path)
 
     # ------------------------------------------------------------------ callbacks
     def on_parameters_changed(self, changes) -> None:
@@ -142,6 +150,22 @@ class ControllerNode(Node):
         self.core.update_parameters(**schemas)
         if "" in changes:
             self.set_control_period(1.0 / self.core.params.control_rate_hz)
+
+    def check_orientation_against_path(self, parameters) -> SetParametersResult:
+        """Refuse orientation.mode waypoint_headings while the path gives no headings (the
+        schema alone cannot know the path)."""
+        for parameter in parameters:
+            if parameter.name == "orientation.mode" and parameter.value != getattr(
+                    self.core.orientation.mode, "value", None):
+                try:
+                    profile = dataclasses.replace(self.core.orientation,
+                                                  mode=parameter.value)
+                except (TypeError, ValueError):
+                    break  # the schema's own callback gives the reason
+                problem = self.core.orientation_problem(profile=profile)
+                if problem:
+                    return SetParametersResult(successful=False, reason=problem)
+        return SetParametersResult(successful=True)
 
     def set_control_period(self, period_s: float) -> None:
         """A new control_rate_hz applies from the next tick."""
@@ -226,6 +250,10 @@ class ControllerNode(Node):
             self._prepare_path(path)
 
     def _switch_to(self, path) -> None:
+        problem = self.core.orientation_problem(path=path)
+        if problem:
+            self.reject(f"new path: {problem}")
+            return
         if self.settings.lockstep:
             # Lockstep: the switch happens at this message, whatever the set-up costs, so
             # that a run is the same at any machine load (a re-run switches at the same tick).
@@ -294,8 +322,13 @@ class ControllerNode(Node):
         with self._pending_path_lock:
             pending, self._pending_path = self._pending_path, None
         if pending is not None:
-            self.use_path(pending)
-            self.get_logger().info("switched to a new guiding path; waiting for a neutral input")
+            problem = self.core.orientation_problem(path=pending)
+            if problem:  # the mode changed while the path was being set up
+                self.reject(f"new path: {problem}")
+            else:
+                self.use_path(pending)
+                self.get_logger().info(
+                    "switched to a new guiding path; waiting for a neutral input")
         self.last_tick_stamp_ns = now_ns
         fault = ""
         pose = None

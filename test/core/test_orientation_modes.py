@@ -22,9 +22,10 @@ from epc_ros.core.control.scooter_control import (
     OrientationMode,
     OrientationProfile,
     ScooterControlParameters,
+    orientation_reference,
     scooter_law,
 )
-from epc_ros.core.geometry.path_geometry import Circle, StraightLine
+from epc_ros.core.geometry.path_geometry import Circle, StraightLine, WaypointPath
 from epc_ros.core.sim.simulation import constant_speed, second_order_response, simulate_scooter
 
 from helpers.switching import assert_a_switch_while_moving_waits_for_neutral
@@ -88,8 +89,11 @@ def test_free_keeps_the_angle_to_the_path_without_torque_and_a_torque_turns_it()
 def test_the_float_fast_path_agrees_in_every_mode():
     rng = np.random.default_rng(7)
     params = ScooterControlParameters()
+    headed = WaypointPath([[0.0, 0.0], [8.0, 1.0], [16.0, 0.0], [24.0, 0.0]],
+                          headings_rad=[0.0, 0.5, -0.4, 0.1])
     for mode in OrientationMode:
-        orientation = OrientationProfile(mode=mode, world_heading_rad=0.7, offset_rad=0.1)
+        orientation = orientation_reference(
+            OrientationProfile(mode=mode, world_heading_rad=0.7, offset_rad=0.1), headed)
         for _ in range(50):
             state = FrenetState(s_m=float(rng.uniform(0, 20)), lateral_m=float(rng.normal(0, 1)),
                                 heading_error_rad=float(rng.uniform(-3, 3)),

@@ -274,3 +274,54 @@ def test_a_path_request_from_ros2_topic_pub_defaults_arrives(controller_harness)
     request.publish(String(data="kind: circle\nradius_m: 3.0\n"))
     assert spin_until(harness, lambda: len(definitions) == 2)
     assert "circle" in definitions[-1].data
+
+
+def test_the_waypoint_headings_mode_and_the_path_must_agree_over_the_service(rclpy_context,
+                                                                              tmp_path):
+    """orientation.mode waypoint_headings is refused while the path gives no headings (as
+    `ros2 param set` sees it); once it is on, a path request without headings is refused."""
+    from rclpy.qos import QoSProfile
+    from std_msgs.msg import String
+
+    harness = build_harness(rclpy_context, tmp_path, [Parameter("vehicle", value="scooter")])
+    try:
+        client = harness.probe.create_client(SetParameters, "/controller/set_parameters")
+        assert client.wait_for_service(timeout_sec=10.0)
+
+        def set_mode(mode):
+            future = client.call_async(SetParameters.Request(parameters=[
+                Parameter("orientation.mode", value=mode).to_parameter_msg()]))
+            assert spin_until(harness, future.done)
+            return future.result().results[0]
+
+        refused = set_mode("waypoint_headings")
+        assert not refused.successful
+        assert "headings_rad" in refused.reason and "line path gives none" in refused.reason
+        assert harness.controller.core.orientation.mode.value == "path_relative"
+
+        definitions = []
+        harness.probe.create_subscription(String, "epc/path_definition", definitions.append,
+                                          LATCHED)
+        assert spin_until(harness, lambda: definitions)
+        request = harness.probe.create_publisher(String, "epc/path_request",
+                                                 QoSProfile(depth=10))
+        assert spin_until(harness, lambda: request.get_subscription_count() == 1)
+        request.publish(String(data="kind: waypoints\npoints: [[0, 0], [4, 0.5], [8, 0]]\n"
+                                    "headings_rad: [0.0, 0.4, 0.0]\n"))
+        assert spin_until(harness, lambda: len(definitions) == 2)
+        assert "headings_rad" in definitions[-1].data
+        assert set_mode("waypoint_headings").successful
+        rejected = harness.controller.rejected
+        request.publish(String(data="kind: circle\nradius_m: 3.0\n"))
+        assert spin_until(harness, lambda: harness.controller.rejected == rejected + 1)
+        assert len(definitions) == 2 and "headings_rad" in definitions[-1].data
+    finally:
+        close_harness(harness)
+
+
+def test_the_waypoint_headings_mode_on_a_path_file_without_headings_is_refused_at_start_up(
+        rclpy_context, tmp_path):
+    with pytest.raises(ValueError, match=r"node.path_file .*line.yaml: .*headings_rad"):
+        build_harness(rclpy_context, tmp_path, [
+            Parameter("vehicle", value="scooter"),
+            Parameter("orientation.mode", value="waypoint_headings")])

@@ -59,9 +59,11 @@ from epc_ros.core.control.path_following import (
 )
 from epc_ros.core.control.scooter_control import (
     OrientationProfile,
+    OrientationReference,
     ScooterControlParameters,
     UserControls,
     integrate_steering,
+    orientation_reference,
     scooter_law,
     steer_toward,
     steering_nearest,
@@ -436,6 +438,7 @@ class ElasticPathController:
         self.drive = drive or DriveParameters()
         self.wheelchair_geometry = wheelchair_geometry or WheelchairGeometry()
         self.free_mode = free_mode or FreeModeParameters()
+        self._orientation = self._orientation_for(self.orientation, path)
         self.path = path
         if path is not None:
             path.prepare_search()
@@ -466,17 +469,45 @@ class ElasticPathController:
     def set_path(self, path) -> None:
         """Switch to a new guiding path: the projection restarts globally on it, and motion
         needs a neutral input again (a new path must not yank the vehicle). The path's
-        global search is set up here, not on the first tick after it."""
+        global search is set up here, not on the first tick after it.
+
+        Raises:
+            ValueError: the orientation mode needs headings this path does not give
+                (:meth:`orientation_problem` says so beforehand); nothing is switched.
+        """
+        orientation = self._orientation_for(self.orientation, path)
         if path is not None:
             path.prepare_search()
         self.path = path
+        self._orientation = orientation
         if path is not None and self.vehicle is VehicleKind.WHEELCHAIR:
             self._curvature_acceleration(0.0)  # its table, now rather than on a tick
         self._s_hint = None
         self._armed = False
 
+    @staticmethod
+    def _orientation_for(profile: OrientationProfile, path) -> OrientationReference:
+        return profile if path is None else orientation_reference(profile, path)
+
+    def orientation_problem(self, *, path=None, profile: OrientationProfile | None = None
+                            ) -> str:
+        """Why ``path`` (default: the current one) cannot be guided along with orientation
+        ``profile`` (default: the current one), or "" when it can: the waypoint_headings
+        mode needs a path that gives headings. What callers refuse a path request or a
+        mode change with, before anything changes."""
+        try:
+            self._orientation_for(profile or self.orientation,
+                                  self.path if path is None else path)
+        except ValueError as err:
+            return str(err)
+        return ""
+
     def update_parameters(self, **schemas) -> None:
-        """Replace parameter schemas at run time (already validated by their constructors)."""
+        """Replace parameter schemas at run time (already validated by their constructors;
+        an orientation mode the current path cannot serve raises ValueError, see
+        :meth:`orientation_problem`)."""
+        if "orientation" in schemas:  # refused before anything changes
+            self._orientation_for(schemas["orientation"], self.path)
         for name, value in schemas.items():
             if name == "params":
                 if value.vehicle != self.params.vehicle:
@@ -489,9 +520,11 @@ class ElasticPathController:
                           "orientation", "drive", "wheelchair_geometry", "free_mode"):
                 if name == "scooter" and value.user_controls is not self.scooter.user_controls:
                     self._armed = False  # a new option must not yank: neutral input first
-                if name == "orientation" and (value.mode is not self.orientation.mode or (
-                        value.world_heading_rad != self.orientation.world_heading_rad)):
-                    self._armed = False
+                if name == "orientation":
+                    self._orientation = self._orientation_for(value, self.path)
+                    if (value.mode is not self.orientation.mode
+                            or value.world_heading_rad != self.orientation.world_heading_rad):
+                        self._armed = False
                 if name == "free_mode" and value.law is not self.free_mode.law:
                     self._armed = False  # a new free-mode law must not yank either
                 setattr(self, name, value)
@@ -995,7 +1028,7 @@ class ElasticPathController:
             state, front_wheel_angle_rad=measured_angle,
             curvature_per_m=measured_curvature, speed_mps=speed,
             normal_input=f_perp, torque_input=intent.torque_z, alpha_translation=alpha_1,
-            alpha_rotation=alpha_2, orientation=self.orientation, params=self.scooter)
+            alpha_rotation=alpha_2, orientation=self._orientation, params=self.scooter)
         angle, curvature, limits = integrate_steering(
             measured_angle, measured_curvature, command, period_s, self.scooter)
         self._last_steering = (float(angle), float(curvature))
@@ -1031,7 +1064,7 @@ class ElasticPathController:
 
     def _aligned_steering(self, state: FrenetState) -> tuple[float, float]:
         """(phi, sigma) moving M along the path tangent without changing theta~."""
-        _, c_d, _ = self.orientation.evaluate_on_path(state)
+        _, c_d, _ = self._orientation.evaluate_on_path(state)
         d, _ = safe_distance_factor(state.curvature_per_m, state.lateral_m,
                                     self.scooter.min_distance_factor)
         sigma = (float(state.curvature_per_m) + float(c_d)) / float(d)

@@ -47,12 +47,16 @@ from epc_ros.core.control.path_following import (
     travel_sign,
     wrap_angle,
 )
+from epc_ros.core.geometry.heading_profile import HeadingProfile
 from epc_ros.core.parameters import parameter, parameter_schema
 
 __all__ = [
     "OrientationMode",
     "UserControls",
     "OrientationProfile",
+    "OrientationReference",
+    "WaypointOrientation",
+    "orientation_reference",
     "ScooterControlParameters",
     "ScooterCommand",
     "scooter_law",
@@ -74,6 +78,11 @@ class OrientationMode(str, enum.Enum):
     """No orientation spring: u_theta = -k_v,theta theta~' + k_tau tau about the
     path-relative reference, so without torque the body stops turning relative to it and a
     torque turns it (alpha_2 = 1 would also remove the damping)."""
+    WAYPOINT_HEADINGS = "waypoint_headings"
+    """The heading the path gives per waypoint (a waypoints path with ``headings_rad``),
+    a C2 spline theta_w(s): theta_d(s) = theta_w(s) - theta_c(s), c_d = theta_w' - c_c,
+    g_d = theta_w'' - g_c (``WaypointOrientation``). A path without headings is refused
+    in this mode."""
 
 
 class UserControls(str, enum.Enum):
@@ -101,9 +110,10 @@ class OrientationProfile:
     mode: OrientationMode = parameter(
         OrientationMode.PATH_RELATIVE,
         description="path_relative (offset + sinusoid), world_fixed (world_heading_rad in "
-        "the path frame) or free (no orientation spring: a torque turns the body, which "
-        "then keeps its angle to the path); changing it while moving stops until the input "
-        "is neutral",
+        "the path frame), free (no orientation spring: a torque turns the body, which "
+        "then keeps its angle to the path) or waypoint_headings (the path's headings_rad, "
+        "refused while the path gives none); changing it while moving stops until the "
+        "input is neutral",
     )
     world_heading_rad: float = parameter(
         0.0, unit="rad", minimum=-math.pi, maximum=math.pi,
@@ -128,7 +138,11 @@ class OrientationProfile:
     )
 
     def evaluate_on_path(self, state: FrenetState):
-        """(theta_d, c_d, g_d) at a Frenet state, in every mode (floats or arrays)."""
+        """(theta_d, c_d, g_d) at a Frenet state (floats or arrays), in every mode but
+        waypoint_headings, whose reference needs the path (:func:`orientation_reference`)."""
+        if self.mode is OrientationMode.WAYPOINT_HEADINGS:
+            raise ValueError("orientation mode waypoint_headings takes its reference from "
+                             "the path: use orientation_reference(profile, path)")
         if self.mode is OrientationMode.WORLD_FIXED:
             return (wrap_angle(self.world_heading_rad - state.tangent_rad),
                     -state.curvature_per_m, -state.curvature_rate_per_m2)
@@ -149,6 +163,47 @@ class OrientationProfile:
         c_d = self.amplitude_rad * k * np.cos(phase)
         g_d = -self.amplitude_rad * k * k * np.sin(phase)
         return scalar_or_array(theta_d), scalar_or_array(c_d), scalar_or_array(g_d)
+
+
+@dataclasses.dataclass(frozen=True)
+class WaypointOrientation:
+    """The reference of the ``waypoint_headings`` mode: the path's per-waypoint headings.
+
+    theta_d(s) = theta_w(s) - theta_c(s) (wrapped), c_d = theta_w'(s) - c_c(s) and
+    g_d = theta_w''(s) - g_c(s), from the path's :class:`HeadingProfile` theta_w. Used in
+    place of an :class:`OrientationProfile` by :func:`scooter_law` (build it with
+    :func:`orientation_reference`)."""
+
+    headings: HeadingProfile
+    mode: OrientationMode = OrientationMode.WAYPOINT_HEADINGS
+
+    def evaluate_on_path(self, state: FrenetState):
+        """(theta_d, c_d, g_d) at a Frenet state (floats or arrays)."""
+        heading, rate, acceleration = self.headings.evaluate(state.s_m)
+        return (wrap_angle(heading - state.tangent_rad),
+                rate - state.curvature_per_m, acceleration - state.curvature_rate_per_m2)
+
+
+OrientationReference = OrientationProfile | WaypointOrientation
+
+
+def orientation_reference(profile: OrientationProfile, path) -> OrientationReference:
+    """What :func:`scooter_law` takes for ``profile`` on ``path`` (a GuidePath or None).
+
+    Raises:
+        ValueError: the mode is waypoint_headings and the path gives no headings (a
+            waypoints path without ``headings_rad``, or no path): the reason, to refuse the
+            path or the mode with.
+    """
+    if profile.mode is not OrientationMode.WAYPOINT_HEADINGS:
+        return profile
+    headings = None if path is None else path.heading_profile
+    if headings is None:
+        raise ValueError("orientation.mode waypoint_headings needs a waypoints path with "
+                         "headings_rad (one world heading per waypoint); "
+                         + ("there is no path" if path is None else
+                            f"this {path.kind.value} path gives none"))
+    return WaypointOrientation(headings)
 
 
 @parameter_schema
@@ -291,7 +346,7 @@ def scooter_law(
     torque_input,
     alpha_translation,
     alpha_rotation,
-    orientation: OrientationProfile,
+    orientation: OrientationReference,
     params: ScooterControlParameters,
 ) -> ScooterCommand:
     """Rates of front_wheel_angle and sigma that make y'' = u_y and theta~'' = u_theta.
@@ -303,7 +358,8 @@ def scooter_law(
         speed_mps: v of M along the front wheel's rolling direction (m/s, signed).
         normal_input: F_perp (N, + toward +y). torque_input: handle torque (N*m, + = CCW).
         alpha_translation, alpha_rotation: alpha_1 and alpha_2.
-        orientation: the desired orientation profile theta_d(s).
+        orientation: where theta_d(s) comes from: an OrientationProfile, or the path's
+            headings (:func:`orientation_reference`).
         params: gains and guards.
     """
     scalar_inputs = (state.s_m, state.lateral_m, state.heading_error_rad,
@@ -415,13 +471,16 @@ def _clip(value: float, limit: float) -> float:
 
 def _scooter_law_scalar(s: float, y: float, theta: float, c: float, g: float, phi: float,
                         sigma: float, v: float, f_perp: float, torque: float, alpha_1: float,
-                        alpha_2: float, orientation: OrientationProfile,
+                        alpha_2: float, orientation: OrientationReference,
                         params: ScooterControlParameters,
                         tangent: float = 0.0) -> ScooterCommand:
     """``scooter_law`` for one vehicle in float arithmetic: the same steps and guards
     (numpy's overhead per call would cost more than the arithmetic; tests compare both)."""
     if orientation.mode is OrientationMode.WORLD_FIXED:
         theta_d, c_d, g_d = _wrap(orientation.world_heading_rad - tangent), -c, -g
+    elif orientation.mode is OrientationMode.WAYPOINT_HEADINGS:
+        heading, rate, acceleration = orientation.headings.evaluate(s)
+        theta_d, c_d, g_d = _wrap(heading - tangent), rate - c, acceleration - g
     else:
         k = 2.0 * math.pi / orientation.wavelength_m
         phase = k * s + orientation.phase_rad

@@ -38,6 +38,8 @@ from typing import Any, ClassVar
 import numpy as np
 import numpy.typing as npt
 
+from epc_ros.core.geometry.heading_profile import HeadingProfile, HeadingProfileError
+
 __all__ = [
     "FloatOrArray",
     "PathKind",
@@ -297,6 +299,12 @@ class GuidePath(abc.ABC):
         """Do the one-off set-up of the unhinted (global) projection now, so that the first
         projection does not pay for it (for a curve: a k-d tree of dense samples, and
         scipy's import). Calling it again does nothing."""
+
+    @property
+    def heading_profile(self) -> HeadingProfile | None:
+        """The world heading wanted along the path, when the path gives one (waypoint
+        paths with ``headings_rad``); None otherwise."""
+        return None
 
     @abc.abstractmethod
     def is_past_end(self, s_m: FloatOrArray) -> bool | npt.NDArray[np.bool_]:
@@ -1498,18 +1506,24 @@ class WaypointPath(_CurvePath):
     kind = PathKind.WAYPOINTS
     _DEGREE = 5
 
-    def __init__(self, points_xy: Any, *, closed: bool = False) -> None:
+    def __init__(self, points_xy: Any, *, closed: bool = False,
+                 headings_rad: Any = None) -> None:
         """Args:
             points_xy: waypoints (m, world frame), shape (n, 2); n >= 2 (open) or 3 (closed).
                 A closed path's last point must not repeat its first (closure is implied).
             closed: make a periodic loop through the points.
+            headings_rad: optional, one world heading (rad) per waypoint: the body
+                orientation wanted there (the Scooter's ``waypoint_headings`` orientation
+                mode), a C2 spline in s (:class:`~epc_ros.core.geometry.heading_profile.
+                HeadingProfile`). None: the path gives no orientation.
 
         Raises:
             PathSpecError (a ValueError, with ``field = ("points", i)`` where it concerns one
                 point): too few points, a non-finite point, consecutive points closer than
                 MIN_POINT_SPACING_M, or a smoothing that would make a cusp (ds/du below
                 MIN_RELATIVE_SPEED) or a loop (more than MAX_TURN_PER_SEGMENT_RAD of turning
-                between two waypoints).
+                between two waypoints); ``headings_rad`` not one finite number per point,
+                or two consecutive headings nearly opposite (``field = ("headings_rad", i)``).
         """
         from scipy.interpolate import make_interp_spline  # deferred: scipy loads slowly
 
@@ -1579,6 +1593,33 @@ class WaypointPath(_CurvePath):
         median_chord = float(np.median(chords))
         self._setup(u_knots, closed=closed, unit_speed=False, spacing_m=0.5 * median_chord)
         self._check_smoothing(len(points))
+        self._headings = None if headings_rad is None else self._heading_profile(headings_rad)
+
+    def _heading_profile(self, headings_rad: Any) -> HeadingProfile:
+        try:
+            headings = np.array(headings_rad, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise PathSpecError(f"headings_rad must be a list of numbers in rad: {err}",
+                                field=("headings_rad",)) from err
+        if headings.ndim != 1:
+            raise PathSpecError(f"headings_rad must be a list of numbers in rad, got an "
+                                f"array of shape {headings.shape}", field=("headings_rad",))
+        bad = np.flatnonzero(~(np.abs(headings) <= MAX_SPEC_MAGNITUDE))
+        if len(bad):
+            raise PathSpecError(f"heading {bad[0]} must be finite and within "
+                                f"±{MAX_SPEC_MAGNITUDE:g} rad, got {headings[bad[0]]}",
+                                field=("headings_rad", int(bad[0])))
+        try:
+            return HeadingProfile(self.waypoint_arc_lengths_m, headings,
+                                  closed=self._closed_flag, length_m=self.length_m)
+        except HeadingProfileError as err:
+            field: tuple[str | int, ...] = (("headings_rad",) if err.index is None
+                                            else ("headings_rad", err.index))
+            raise PathSpecError(str(err), field=field) from err
+
+    @property
+    def heading_profile(self) -> HeadingProfile | None:
+        return self._headings
 
     def _check_smoothing(self, n_points: int) -> None:
         def segment(j: int) -> str:
@@ -1705,15 +1746,20 @@ class WaypointPath(_CurvePath):
         return out[0], out[1]
 
     def spec(self) -> dict[str, Any]:
-        return {"kind": self.kind.value, "closed": self._closed_flag,
-                "points": self._points.tolist()}
+        spec: dict[str, Any] = {"kind": self.kind.value, "closed": self._closed_flag,
+                                "points": self._points.tolist()}
+        if self._headings is not None:
+            spec["headings_rad"] = self._headings.headings_rad.tolist()
+        return spec
 
     def mirrored(self) -> WaypointPath:
-        return WaypointPath(self._points * np.array([1.0, -1.0]), closed=self._closed_flag)
+        return WaypointPath(
+            self._points * np.array([1.0, -1.0]), closed=self._closed_flag,
+            headings_rad=None if self._headings is None else -self._headings.headings_rad)
 
 
 # --------------------------------------------------------------------------- specs
-_NUMBER, _XY, _BOOL, _POINTS = "number", "xy", "bool", "points"
+_NUMBER, _XY, _BOOL, _POINTS, _NUMBERS = "number", "xy", "bool", "points", "numbers"
 _SCHEMAS: dict[PathKind, tuple[type[_CurvePath], dict[str, tuple[str, bool]]]] = {
     PathKind.LINE: (StraightLine, {"start_xy": (_XY, False), "heading_rad": (_NUMBER, False),
                                    "length_m": (_NUMBER, True)}),
@@ -1730,7 +1776,8 @@ _SCHEMAS: dict[PathKind, tuple[type[_CurvePath], dict[str, tuple[str, bool]]]] =
                                           "center_xy": (_XY, False),
                                           "heading_rad": (_NUMBER, False),
                                           "right_lobe_clockwise": (_BOOL, False)}),
-    PathKind.WAYPOINTS: (WaypointPath, {"points": (_POINTS, True), "closed": (_BOOL, False)}),
+    PathKind.WAYPOINTS: (WaypointPath, {"points": (_POINTS, True), "closed": (_BOOL, False),
+                                        "headings_rad": (_NUMBERS, False)}),
 }
 
 
@@ -1761,6 +1808,15 @@ def _check_field(name: str, tag: str, value: Any) -> None:
     elif tag == _XY:
         if not (isinstance(value, (list, tuple, np.ndarray)) and len(value) == 2):
             raise PathSpecError(f"{name} must be an [x, y] pair in m, got {value!r}",
+                                field=(name,))
+        for i, item in enumerate(value):
+            if not _is_number(item):
+                raise PathSpecError(
+                    f"{name}[{i}] must be a number, got {item!r}{_number_hint(item)}",
+                    field=(name, i))
+    elif tag == _NUMBERS:
+        if not isinstance(value, (list, tuple, np.ndarray)):
+            raise PathSpecError(f"{name} must be a list of numbers, got {value!r}",
                                 field=(name,))
         for i, item in enumerate(value):
             if not _is_number(item):

@@ -37,6 +37,7 @@ from epc_ros.core.control.path_following import (
 )
 from epc_ros.core.control.scooter_control import (
     OrientationProfile,
+    OrientationReference,
     ScooterControlParameters,
     scooter_law,
 )
@@ -725,7 +726,7 @@ def simulate_scooter(
     duration_s: float,
     speed: SpeedProfile,
     user_input: InputProfile | None = None,
-    orientation: OrientationProfile | None = None,
+    orientation: OrientationReference | None = None,
     control: ScooterControlParameters | None = None,
     elastic_translation: ElasticParameters | None = None,
     elastic_rotation: ElasticParameters | None = None,
@@ -742,7 +743,8 @@ def simulate_scooter(
         speed: v(t, s) of M along the front wheel's direction (m/s).
         user_input: (t, s) -> (forward, lateral, torque) handle input in the base frame
             (N, N, N*m); None = guided.
-        orientation: theta_d(s); default: body aligned with the path.
+        orientation: theta_d(s) (a profile, or the path's headings through
+            ``orientation_reference``); default: body aligned with the path.
         Others as for :func:`simulate_wheelchair`.
     """
     control = control or ScooterControlParameters()
