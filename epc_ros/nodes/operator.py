@@ -63,6 +63,15 @@ class OperatorNode(Node):
         self._counts = collections.Counter()
         self._last = (0.0, 0.0, 0.0)
         self._last_stamp_ns = 0
+        self._recording = None
+        if self._params.recorded_input_bag:
+            from epc_ros.bag.reader import BagReadError
+            from epc_ros.bag.recorded_input import read_recorded_input
+            try:
+                self._recording = read_recorded_input(self._params.recorded_input_bag,
+                                                      self._scenario.vehicle)
+            except (BagReadError, ValueError) as err:
+                raise ValueError(f"recorded_input_bag: {err}") from err
         reaction = self._scenario.operator.stop_reaction
         self._stop_watcher = StopWatcher(reaction) if reaction is not None else None
 
@@ -93,6 +102,9 @@ class OperatorNode(Node):
             s_m = self._tracker.update(position.x, position.y)
         stamp_ns = ns_from_stamp(message.header.stamp)
         self._last_stamp_ns = stamp_ns
+        if self._recording is not None:
+            self._play_recording(message)
+            return
         if s_m is None:
             forward = lateral = torque = 0.0
         else:
@@ -116,12 +128,31 @@ class OperatorNode(Node):
             self._joy_publisher.publish(joy)
         self._counts["answered"] += 1
 
+    def _play_recording(self, message: Odometry) -> None:
+        """Answer with the recorded input at this stamp, as recorded (hands off outside)."""
+        sample = self._recording.at(ns_from_stamp(message.header.stamp))
+        if sample is None:
+            self._counts["outside_recording"] += 1
+        if self._scenario.vehicle is VehicleKind.SCOOTER:
+            self._last = sample or (0.0, 0.0, 0.0)
+            self._wrench_publisher.publish(plant_io.wrench_message(
+                self._last_stamp_ns, self._last, frame_id=self._params.base_frame_id))
+        else:
+            lateral_axis, forward_axis, enable = sample or (0.0, 0.0, 1.0)
+            self._last = (forward_axis, lateral_axis, 0.0)
+            joy = Joy(axes=[lateral_axis, forward_axis], buttons=[int(enable)])
+            joy.header.stamp = message.header.stamp
+            self._joy_publisher.publish(joy)
+        self._counts["answered"] += 1
+        self._counts["replayed"] += sample is not None
+
     def _health(self) -> Health:
         """This node's health for /diagnostics (sampled once a wall second)."""
         level = Level.WARN if self._counts["rejected_ground_truth"] else Level.OK
         forward, lateral, torque = self._last
         return Health(level, f"following {self._scenario.name}", {
             "answered": self._counts["answered"],
+            "replayed": self._counts["replayed"],
             "releases_after_a_stop": (self._stop_watcher.releases
                                       if self._stop_watcher is not None else 0),
             "rejected_ground_truth": self._counts["rejected_ground_truth"],

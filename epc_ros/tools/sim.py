@@ -79,7 +79,8 @@ def executable(name: str) -> Path:
     return path
 
 
-def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool) -> dict:
+def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool, *,
+                    input_bag: Path | None = None) -> dict:
     """The params file for the whole graph: vehicle config, scenario overrides, sim wiring."""
     vehicle = getattr(scenario.vehicle, "value", scenario.vehicle)
     check_scenario_parameters(scenario, scenario_file)
@@ -95,7 +96,8 @@ def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool
                   "required_subscriber_nodes": "recorder",
                   "lockstep_watchdog_s": LOCKSTEP_WATCHDOG_S,
                   "outcome_file": str(outcome_path(run_dir))},
-        "operator": {"scenario_file": str(scenario_file), "lockstep": not realtime},
+        "operator": {"scenario_file": str(scenario_file), "lockstep": not realtime,
+                     **({"recorded_input_bag": str(input_bag)} if input_bag else {})},
         "input": {"lockstep": not realtime},
         "driver": {"lockstep": not realtime},
         "odometry": {"initial_x_m": start_x, "initial_y_m": start_y,
@@ -341,7 +343,8 @@ def run_scenario(scenario_file: Path, run_dir: Path, **options) -> dict:
     return summary
 
 
-def prepare_run(scenario, scenario_file: Path, run_dir: Path, *, realtime: bool) -> Path:
+def prepare_run(scenario, scenario_file: Path, run_dir: Path, *, realtime: bool,
+                input_bag: Path | None = None) -> Path:
     """Write a run directory's path.yaml and params.yaml (the whole graph's parameters, as
     :func:`node_parameters` makes them); returns the params file. ``ros2 launch epc_ros
     sim.launch.py`` starts the graph on it as ``epc-ros sim`` does."""
@@ -349,7 +352,7 @@ def prepare_run(scenario, scenario_file: Path, run_dir: Path, *, realtime: bool)
 
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "path.yaml").write_text(path_to_yaml(scenario.path))
-    document = node_parameters(scenario, scenario_file, run_dir, realtime)
+    document = node_parameters(scenario, scenario_file, run_dir, realtime, input_bag=input_bag)
     params_file = run_dir / "params.yaml"
     params_file.write_text(yaml.safe_dump(
         {params_file_key(name): {"ros__parameters": _nest(section["ros__parameters"])}
@@ -413,7 +416,8 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
                       plot: bool = True, timeout_s: float | None = None,
                       on_started=None, analyse: bool = True, ros_args=None,
                       extra_nodes=None, force_lockstep: bool = False,
-                      composed: bool = False, chain_nice: int | None = None) -> dict:
+                      composed: bool = False, chain_nice: int | None = None,
+                      input_bag: Path | None = None) -> dict:
     """Run one scenario; returns the summary (also written to run_dir/summary.json).
 
     It runs in real time when ``realtime`` or the scenario asks for it, unless
@@ -428,6 +432,9 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
     (``-r __node:=<name>`` in ``ros_args`` renames one).
     ``composed``: every node in one process (``epc_ros.nodes.composed``), lockstep only, with
     none of the per-process options above; the same figures as separate processes, faster.
+    ``input_bag``: a run's bag whose operator input the simulated operator plays instead of
+    its script (lockstep replay: the same joystick or handle stream, sample for step; the
+    thesis's Fig. 5.8 fed one run's stream to the other F_perp methods).
     ``chain_nice``: realtime runs only: the nice value (-20..19; negative favours them) of
     ``REALTIME_PRIORITY_NODES``, so that tools joining the graph cannot starve the control
     chain (README "Running a simulation"); checked before any node starts.
@@ -445,7 +452,8 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
             raise ValueError("--chain-nice is for realtime runs (--realtime): a lockstep run "
                              "waits for every node and cannot go stale")
         check_chain_nice(chain_nice)
-    params_file = prepare_run(scenario, scenario_file, run_dir, realtime=realtime)
+    params_file = prepare_run(scenario, scenario_file, run_dir, realtime=realtime,
+                              input_bag=input_bag)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if not os.environ.get("ROS_DOMAIN_ID"):
         # A domain of its own: two simulations on one machine must never cross-talk.
@@ -543,17 +551,24 @@ def main(argv: list[str], prog: str = "epc-ros sim") -> int:
     parser.add_argument("--composed", action="store_true",
                         help="every node in one process (lockstep only): the same figures, "
                         "faster")
+    parser.add_argument("--input-from", type=Path, metavar="BAG",
+                        help="the simulated person plays this run's recorded input (joy or "
+                        "handle wrench) instead of the scenario's script, sample for step")
     parser.add_argument("--chain-nice", type=int, metavar="N",
                         help="with --realtime: run the control chain and the simulated "
                         "devices at nice value N (-20..19; negative needs root or a nice "
                         "limit)")
     options = parser.parse_args(argv)
+    if options.input_from is not None and not options.input_from.exists():
+        print(f"{prog}: --input-from {options.input_from}: no such bag", file=sys.stderr)
+        return 1
     scenario_file = resolve_scenario(options.scenario)
     run_dir = options.out or default_run_dir(scenario_file)
     try:
         summary = run_scenario(scenario_file, run_dir.resolve(), realtime=options.realtime,
                                plot=not options.no_plot, composed=options.composed,
-                               chain_nice=options.chain_nice)
+                               chain_nice=options.chain_nice,
+                               input_bag=options.input_from and options.input_from.resolve())
     except (RuntimeError, ValueError) as err:
         print(f"{prog}: {err}", file=sys.stderr)
         return 1

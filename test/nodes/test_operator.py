@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
@@ -98,3 +100,61 @@ def test_handle_wrench_pushes_at_walking_pace(harness):
     assert pushing.wrench.torque.z == pytest.approx(2.0)
     hands_off = harness(3_000_000_000, 7.0, speed_mps=0.65)
     assert hands_off.wrench.force.y == 0.0
+
+
+RECORDED = Path(__file__).resolve().parents[1] / "fixtures" / "pre_contract_bags"
+
+
+def test_a_recorded_handle_stream_is_played_sample_for_step(rclpy_context, tmp_path):
+    """recorded_input_bag: each ground-truth stamp gets the recorded wrench of that stamp,
+    not the script's (the script here would push 9 N + pace); hands off past the end."""
+    from epc_ros.bag.recorded_input import read_recorded_input
+    from epc_ros.core.vehicle import VehicleKind
+    from epc_ros.nodes.operator import OperatorNode
+
+    bag = RECORDED / "scooter_line_obstacle_5s" / "bag"
+    recording = read_recorded_input(bag, VehicleKind.SCOOTER)
+    file = tmp_path / "scenario.yaml"
+    file.write_text(SCENARIO.replace("VEHICLE", "scooter").replace("FORWARD", "9.0")
+                    .replace("PUSH", "30.0").replace("TORQUE", "2.0").replace("  PACE\n", ""))
+    operator = OperatorNode(context=rclpy_context, parameter_overrides=[
+        Parameter("scenario_file", value=str(file)),
+        Parameter("recorded_input_bag", value=str(bag))])
+    harness = NodeHarness(rclpy_context, operator, "operator_probe")
+    try:
+        outputs = harness.collect(WrenchStamped, "operator/handle_wrench", STREAM)
+        truth = harness.probe.create_publisher(Odometry, "sim/ground_truth", STREAM)
+        assert harness.spin_until(lambda: truth.get_subscription_count() > 0
+                                  and operator.count_subscribers("operator/handle_wrench") > 0)
+        for index in (0, 100, 250, len(recording.stamps_ns) - 1):
+            stamp_ns = recording.stamps_ns[index]
+            message = Odometry()
+            message.header.stamp = ns_to_stamp(stamp_ns)
+            message.pose.pose.orientation.w = 1.0
+            truth.publish(message)
+            assert harness.spin_until(lambda stamp_ns=stamp_ns: outputs and ns_from_stamp(
+                outputs[-1].header.stamp) == stamp_ns)
+            wrench = outputs[-1].wrench
+            assert (wrench.force.x, wrench.force.y, wrench.torque.z) == pytest.approx(
+                recording.samples[index])
+        message.header.stamp = ns_to_stamp(recording.end_ns)
+        truth.publish(message)
+        assert harness.spin_until(lambda: ns_from_stamp(outputs[-1].header.stamp)
+                                  == recording.end_ns)
+        assert outputs[-1].wrench.force.x == 0.0  # past the recording: hands off
+    finally:
+        harness.close()
+
+
+def test_a_recording_without_the_vehicles_input_is_refused_at_start_up(rclpy_context,
+                                                                       tmp_path):
+    from epc_ros.nodes.operator import OperatorNode
+
+    file = tmp_path / "scenario.yaml"
+    file.write_text(SCENARIO.replace("VEHICLE", "wheelchair").replace("FORWARD", "1.0")
+                    .replace("PUSH", "0.7").replace("TORQUE", "0.0").replace("  PACE\n", ""))
+    bag = RECORDED / "scooter_line_obstacle_5s" / "bag"  # a Scooter run: no joystick
+    with pytest.raises(ValueError, match=r"recorded_input_bag: .*no /joy to replay"):
+        OperatorNode(context=rclpy_context, parameter_overrides=[
+            Parameter("scenario_file", value=str(file)),
+            Parameter("recorded_input_bag", value=str(bag))])

@@ -678,6 +678,13 @@ class OperatorNodeParameters:
         description="the plant steps in lockstep: subscribe to the ground truth and publish "
         "the input with the lockstep chain's QoS (reliable, transient local)",
     )
+    recorded_input_bag: str = parameter(
+        "", read_only=True,
+        description="a run's bag whose operator input (joy, or operator/handle_wrench) is "
+        "played instead of the script: each ground-truth sample is answered with the newest "
+        "recorded sample stamped at or before it (hands off outside the recording); empty: "
+        "follow the script",
+    )
 
 
 class RunOutcome(str, enum.Enum):
