@@ -8,7 +8,6 @@ theta~'' + k_v theta~' + k_p theta~ = 0 in eta, the path length M travels (k_p =
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -17,11 +16,7 @@ import pytest
 from epc_ros.core.control.controller import (
     ControllerParameters,
     ElasticPathController,
-    IntentSample,
     Mode,
-    PoseSample,
-    ReasonCode,
-    SteeringSample,
 )
 from epc_ros.core.control.path_following import FrenetState, wrap_angle
 from epc_ros.core.control.scooter_control import (
@@ -29,7 +24,6 @@ from epc_ros.core.control.scooter_control import (
     OrientationProfile,
     ScooterControlParameters,
     orientation_reference,
-    scooter_law,
 )
 from epc_ros.core.files.path_files import PathFileError, load_path_yaml
 from epc_ros.core.geometry.heading_profile import HeadingProfile
@@ -40,6 +34,8 @@ from epc_ros.core.geometry.path_geometry import (
     path_from_spec,
 )
 from epc_ros.core.sim.simulation import constant_speed, second_order_response, simulate_scooter
+
+from helpers.switching import assert_a_switch_while_moving_waits_for_neutral
 
 POINTS = [[0.0, 0.0], [4.0, 0.6], [8.0, 0.0], [12.0, -0.6], [16.0, 0.0], [20.0, 0.0]]
 HEADINGS = [0.0, 0.3, 0.6, 0.2, -0.3, 0.0]
@@ -154,11 +150,11 @@ def test_a_path_file_names_the_line_of_a_bad_heading():
 # The law --------------------------------------------------------------------------------------
 
 
-def test_the_reference_is_the_world_heading_seen_from_the_path_and_the_fast_path_agrees():
+def test_the_reference_is_the_world_heading_seen_from_the_path():
+    """(Both spellings of the law agree in this mode too: test_orientation_modes.)"""
     reference = orientation_reference(WAYPOINT_MODE, WAYPOINTS_WITH_HEADINGS)
     assert reference.mode is OrientationMode.WAYPOINT_HEADINGS
     rng = np.random.default_rng(11)
-    params = ScooterControlParameters()
     for _ in range(100):
         s = float(rng.uniform(-2.0, 25.0))
         state = FrenetState(s_m=s, lateral_m=float(rng.normal(0, 0.5)),
@@ -171,22 +167,6 @@ def test_the_reference_is_the_world_heading_seen_from_the_path_and_the_fast_path
         assert theta_d == pytest.approx(wrap_angle(theta_w - state.tangent_rad), abs=1e-12)
         assert c_d == pytest.approx(rate - state.curvature_per_m, abs=1e-12)
         assert g_d == pytest.approx(acceleration - state.curvature_rate_per_m2, abs=1e-12)
-        inputs = dict(front_wheel_angle_rad=float(rng.normal(0, 0.5)),
-                      curvature_per_m=float(rng.normal(0, 0.5)),
-                      speed_mps=float(rng.normal(0.5, 0.5)), normal_input=float(rng.normal(0, 20)),
-                      torque_input=float(rng.normal(0, 8)),
-                      alpha_translation=float(rng.uniform(0, 0.9)),
-                      alpha_rotation=float(rng.uniform(0, 0.9)))
-        scalar = scooter_law(state, **inputs, orientation=reference, params=params)
-        arrays = FrenetState(*(np.array([getattr(state, f.name)])
-                               for f in dataclasses.fields(FrenetState)))
-        vector = scooter_law(arrays, **{k: np.array([v]) for k, v in inputs.items()},
-                             orientation=reference, params=params)
-        for field in ("front_wheel_rate_rad_s", "curvature_rate_per_m_s", "u_theta",
-                      "orientation_error_rad", "orientation_slope"):
-            np.testing.assert_allclose(getattr(scalar, field),
-                                       np.asarray(getattr(vector, field))[0],
-                                       rtol=1e-12, atol=1e-9, err_msg=field)
 
 
 def test_in_closed_loop_the_body_heading_error_obeys_the_linear_dynamics_and_follows_the_spline():
@@ -243,25 +223,11 @@ def test_a_path_without_headings_is_refused_in_the_waypoint_mode_and_nothing_cha
 
 
 def test_switching_to_the_waypoint_mode_while_moving_waits_for_neutral():
-    controller = scooter_controller(WAYPOINTS_WITH_HEADINGS, OrientationProfile())
-    neutral = IntentSample(0, 0.0, 0.0, 0.0, 0.0, True)
-    pushing = IntentSample(0, 20.0, 20.0, 0.0, 0.0, True)
-
-    def tick(k, intent):
-        now = k * 10_000_000
-        return controller.step(now, PoseSample(now, 0.01 * k, 0.0, 0.0, 0.5),
-                               dataclasses.replace(intent, stamp_ns=now),
-                               SteeringSample(now, 0.0, 0.0))
-
-    tick(0, neutral)
-    assert tick(1, pushing).mode is not Mode.STOPPED
-    controller.update_parameters(orientation=WAYPOINT_MODE)
-    stopped = tick(2, pushing)
-    assert stopped.mode is Mode.STOPPED
-    assert stopped.reason_code is ReasonCode.WAITING_FOR_NEUTRAL
-    tick(3, neutral)
-    moving = tick(4, pushing)
+    controller, tick, pushing = assert_a_switch_while_moving_waits_for_neutral(
+        lambda controller: controller.update_parameters(orientation=WAYPOINT_MODE),
+        path=WAYPOINTS_WITH_HEADINGS)
+    moving = tick(5, pushing)
     assert moving.mode is not Mode.STOPPED
-    # The tick's orientation error is the body's against the path's heading at s.
+    # The tick's orientation error is the body's (yaw 0) against the path's heading at s.
     theta_w = WAYPOINTS_WITH_HEADINGS.heading_profile.evaluate(moving.s_m)[0]
     assert moving.orientation_error_rad == pytest.approx(wrap_angle(0.0 - theta_w), abs=1e-9)

@@ -18,13 +18,14 @@ from epc_ros.core.geometry.path_geometry import StraightLine
 
 
 def assert_a_switch_while_moving_waits_for_neutral(
-        switch: Callable[[ElasticPathController], None]):
-    """Guided and pushing on a line, ``switch(controller)`` changes a parameter: the next
-    tick is STOPPED (waiting for neutral), and motion resumes only after a neutral tick.
+        switch: Callable[[ElasticPathController], None], *, path=None):
+    """Guided and pushing on ``path`` (default: a line), ``switch(controller)`` changes a
+    parameter: the next tick is STOPPED (waiting for neutral), and motion resumes only after
+    a neutral tick.
 
     Returns (controller, tick(k, intent), the pushing intent), to go on from tick 5."""
     controller = ElasticPathController(ControllerParameters(vehicle="scooter"),
-                                       path=StraightLine(length_m=50.0))
+                                       path=path or StraightLine(length_m=50.0))
     neutral = IntentSample(0, 0.0, 0.0, 0.0, 0.0, True)
     pushing = IntentSample(0, 20.0, 20.0, 0.0, 0.0, True)
 

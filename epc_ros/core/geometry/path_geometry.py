@@ -1805,17 +1805,12 @@ def _check_field(name: str, tag: str, value: Any) -> None:
     elif tag == _BOOL:
         if not isinstance(value, (bool, np.bool_)):
             raise PathSpecError(f"{name} must be true or false, got {value!r}", field=(name,))
-    elif tag == _XY:
-        if not (isinstance(value, (list, tuple, np.ndarray)) and len(value) == 2):
+    elif tag in (_XY, _NUMBERS):
+        is_list = isinstance(value, (list, tuple, np.ndarray))
+        if tag == _XY and not (is_list and len(value) == 2):
             raise PathSpecError(f"{name} must be an [x, y] pair in m, got {value!r}",
                                 field=(name,))
-        for i, item in enumerate(value):
-            if not _is_number(item):
-                raise PathSpecError(
-                    f"{name}[{i}] must be a number, got {item!r}{_number_hint(item)}",
-                    field=(name, i))
-    elif tag == _NUMBERS:
-        if not isinstance(value, (list, tuple, np.ndarray)):
+        if not is_list:
             raise PathSpecError(f"{name} must be a list of numbers, got {value!r}",
                                 field=(name,))
         for i, item in enumerate(value):
