@@ -83,7 +83,8 @@ class QosRole(enum.Enum):
     SENSOR = "sensor"
     """Subscribing to device data: best effort, so it matches any driver's publisher."""
     NEWEST_ONLY = "newest_only"
-    """Subscribing where only the newest sample is used (the realtime controller's inputs)."""
+    """Subscribing where only the newest sample is used (the realtime controller's inputs,
+    the odometry's absolute encoder angles)."""
     LOCKSTEP_CHAIN = "lockstep_chain"
     """Simulated lockstep's step chain, on both ends: reliable, transient local, deep."""
     ANY_DURABILITY = "any_durability"
@@ -176,7 +177,8 @@ def _controller_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> En
     if vehicle is VehicleKind.SCOOTER:
         command = Endpoint(names.STEERING_COMMAND, _STEERING_COMMAND, QosRole.COMMAND,
                            on_chain=True)
-        steering = (Endpoint(names.JOINT_STATES, _JOINT_STATE, QosRole.STREAM, on_chain=True),)
+        steering = (Endpoint(names.JOINT_STATES, _JOINT_STATE, QosRole.NEWEST_ONLY,
+                             on_chain=True),)
     else:
         command = Endpoint(names.CMD_VEL, _twist_type(node.publish_stamped_twist),
                            QosRole.COMMAND, on_chain=True)
@@ -235,7 +237,10 @@ def _odometry_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endp
         (Endpoint(names.ODOM, _ODOMETRY, QosRole.STREAM, on_chain=True),
          Endpoint(names.TF, _TF_MESSAGE, QosRole.STREAM),
          DIAGNOSTICS_ENDPOINT),
-        (Endpoint(names.JOINT_STATES, _JOINT_STATE, QosRole.STREAM, on_chain=True),),
+        # Realtime: the newest sample only. The encoders' angles are absolute, so a sample
+        # skipped after a stall loses no distance (the next one spans both intervals), where a
+        # queue of them kept a starved node working seconds behind the vehicle.
+        (Endpoint(names.JOINT_STATES, _JOINT_STATE, QosRole.NEWEST_ONLY, on_chain=True),),
         lockstep=values[""].lockstep)
 
 

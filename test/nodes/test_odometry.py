@@ -252,3 +252,32 @@ def test_a_new_initial_pose_at_run_time_restarts_the_pose_there(rclpy_context):
         np.testing.assert_allclose(after, expected, atol=1e-9)
     finally:
         harness.close()
+
+
+def test_a_node_that_fell_behind_answers_the_newest_sample_not_a_backlog(rclpy_context):
+    """Realtime: samples that queued up while the node could not run (a stall) are not
+    worked through one by one behind the vehicle: the node answers the newest, and its pose
+    spans the skipped intervals (the angles are absolute: the drive is not lost)."""
+    from rclpy.duration import Duration
+
+    harness = Harness(rclpy_context)
+    try:
+        names = ("left_wheel_joint", "right_wheel_joint")
+        harness.send(0, names, (0.0, 0.0))  # the baseline
+        radius = WheelchairGeometry().wheel_radius_m
+        # 50 samples of a straight drive at 1 rad/s per wheel, published while the node's
+        # executor does not run: every one is in DDS's hands (acknowledged) before it does.
+        for k in range(1, 51):
+            message = JointState(name=list(names), position=[k * 0.02, k * 0.02])
+            message.header.stamp = ns_to_stamp(k * STEP_NS)
+            harness.joints.publish(message)
+        assert harness.joints.wait_for_all_acked(Duration(seconds=10))
+        count = len(harness.odom)
+        harness.wait_for(lambda: len(harness.odom) > count)
+        harness.spin_until(lambda: False, timeout_s=0.2, period_s=0.05)  # anything more?
+        answered = harness.odom[count:]
+        assert len(answered) == 1
+        assert ns_from_stamp(answered[0].header.stamp) == 50 * STEP_NS
+        assert answered[0].pose.pose.position.x == pytest.approx(50 * 0.02 * radius, rel=1e-6)
+    finally:
+        harness.close()
