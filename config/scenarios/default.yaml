@@ -2,7 +2,7 @@
 # The wheelchair follows a sine path in elastic mode past an obstacle that sits ON the path:
 # the operator pushes the joystick left before it (the path bends away), and releases after it
 # (the path pulls back). The push (0.82) is sized so the whole 1.1 m x 0.68 m footprint, not
-# just the axle midpoint, clears the obstacle (by 0.14 m in the lockstep graph); the stiffer
+# just the axle midpoint, clears the obstacle (by 0.54 m in the lockstep graph); the stiffer
 # gains settle |y| < 5 cm within 2 m of release (9 mm measured).
 name: wheelchair_sine_obstacle
 description: >-
