@@ -12,7 +12,7 @@ ticks in FAULT with a stale pose or intent, and the worst input age (tick stamp 
 stamp of the inputs it used), each over the whole run; a first run with nobody joining is the
 baseline (``--at-once 0``).
 
-Bar: no stale FAULT tick (issue 18). Writes bench/results/graph_churn.json, or with
+Bar: no stale fault (issue 18). Writes bench/results/graph_churn.json, or with
 ``--chain-nice N`` (the chain at nice N) bench/results/graph_churn_nice.json.
 
 Run: ``tools/with_env.sh .venv/bin/python bench/graph_churn.py --duration 30 --joins 6``.
@@ -44,7 +44,7 @@ description: the wheelchair drives laps of a circle at the default rate, for the
 vehicle: wheelchair
 path: {{kind: circle, radius_m: 4.0}}
 start: {{s_m: 0.0, lateral_m: 0.0, heading_error_rad: 0.0}}
-operator: {{forward_input: 0.8, start_delay_s: 1.0}}
+operator: {{forward_input: 0.8, start_delay_s: 1.0, release_after_stop: true}}
 duration_s: {duration}
 step_s: 0.01
 """
@@ -113,8 +113,9 @@ def one_run(duration_s: float, joins: int, at_once: int, directory: Path,
     finally:
         stop.set()
         thread.join()
-    ages, stale, ticks = [], 0, 0
+    ages, stale, onsets, ticks = [], 0, 0, 0
     faults: dict[int, int] = {}  # reason code -> FAULT ticks
+    was_stale = False
     with BagReader(directory / f"run_{at_once}" / "bag") as reader:
         for record in reader.messages(["/epc/state"]):
             message = record.message
@@ -124,8 +125,11 @@ def one_run(duration_s: float, joins: int, at_once: int, directory: Path,
                 ages.append((ns_from_stamp(message.header.stamp) - used_ns) / 1e9)
             if message.mode == 3:
                 faults[int(message.reason_code)] = faults.get(int(message.reason_code), 0) + 1
-            stale += int(message.mode == 3 and message.reason_code in STALE_CODES)
-    return {"joins": count[0] if count else 0, "stale_ticks": stale,
+            is_stale = message.mode == 3 and message.reason_code in STALE_CODES
+            stale += int(is_stale)
+            onsets += int(is_stale and not was_stale)
+            was_stale = is_stale
+    return {"joins": count[0] if count else 0, "stale_ticks": stale, "stale_faults": onsets,
             "worst_input_age_s": float(np.max(ages)) if ages else float("nan"),
             "ticks": ticks, "fault_ticks_by_reason_code": faults, "verdict": summary["verdict"]}
 
@@ -156,12 +160,17 @@ def main(argv: list[str]) -> int:
             result = one_run(options.duration, options.joins, at_once, Path(temporary),
                              options.chain_nice)
             print(f"graph_churn: {at_once} at a time: {result}", flush=True)
-            failed |= result["stale_ticks"] > 0
-            report.add(f"{at_once} at a time: stale FAULT ticks", "ticks",
-                       float(result["stale_ticks"]), bar="0",
-                       passed=result["stale_ticks"] == 0,
+            failed |= result["stale_faults"] > 0
+            report.add(f"{at_once} at a time: stale faults", "onsets",
+                       float(result["stale_faults"]), bar="0",
+                       passed=result["stale_faults"] == 0,
                        reference=f"{result['joins']} joins, {result['ticks']} ticks, "
                        f"verdict {result['verdict']}")
+            if result["joins"]:
+                report.add(f"{at_once} at a time: stale faults per join", "onsets",
+                           result["stale_faults"] / result["joins"], bar="0")
+            report.add(f"{at_once} at a time: stale FAULT ticks", "ticks",
+                       float(result["stale_ticks"]))
             report.add(f"{at_once} at a time: worst input age", "s",
                        result["worst_input_age_s"], reference="pose/intent timeout 0.25 s")
     report.write()
