@@ -17,6 +17,11 @@ const studio = {
   wrench: [0, 0, 0],   // Scooter handle: f_x, f_y (N), t_z (N*m), base frame
   sent: 0, refused: [], results: [],
   view: { scale: 60, cx: 0, cy: 0, follow: true },
+  waypoints: [],       // the drawn path's clicked waypoints [x_m, y_m], odom frame
+  plotFields: { state: [], truth: [] },
+  plots: [],           // {x, y, points: [[stamp_ns, x, y]]}: what each plot draws
+  latestRow: { state: null, truth: null },
+  runs: [], compareChecked: new Set(), comparison: null, savedScenario: null,
 };
 window.studio = studio;
 
@@ -80,6 +85,16 @@ function onMessage(message) {
     line.className = message.successful ? "" : "refused";
   } else if (message.type === "refused") {
     studio.refused.push(message);
+  } else if (message.type === "samples") {
+    onSamples(message);
+  } else if (message.type === "setup_result" || message.type === "obstacle_result"
+             || message.type === "setup_saved") {
+    onSetupAnswer(message);
+  } else if (message.type === "runs") {
+    studio.runs = message.runs;
+    showRuns();
+  } else if (message.type === "play_result" || message.type === "compare_result") {
+    onRunAnswer(message);
   }
 }
 
@@ -91,6 +106,8 @@ function onScene(scene) {
     ? "drag the handle: push (up = forward, sideways = lateral); wheel or shift+drag: torque"
     : "hold and drag the stick (or arrow keys): the deadman is the hold";
   if (scene.settings) { studio.settings = scene.settings; showSettings(); }
+  if (scene.bundled_paths) showBundledPaths(scene.bundled_paths);
+  if (scene.plot_fields) showPlotFields(scene.plot_fields);
 }
 
 // --- numbers ------------------------------------------------------------------------------
@@ -307,17 +324,28 @@ setInterval(pollPad, SEND_PERIOD_MS);
 
 // --- drawing ------------------------------------------------------------------------------
 const view = $("view");
+// A press and lift within CLICK_SLOP_PX is a click (obstacle or waypoint); more is a pan.
+const CLICK_SLOP_PX = 4;
 let drag = null;
-view.addEventListener("pointerdown", (event) => { drag = [event.clientX, event.clientY]; view.setPointerCapture(event.pointerId); });
+view.addEventListener("pointerdown", (event) => {
+  drag = { last: [event.clientX, event.clientY], first: [event.clientX, event.clientY], panned: false };
+  view.setPointerCapture(event.pointerId);
+});
 view.addEventListener("pointermove", (event) => {
   if (!drag) return;
+  if (!drag.panned && Math.hypot(event.clientX - drag.first[0], event.clientY - drag.first[1]) <= CLICK_SLOP_PX) return;
+  drag.panned = true;
   studio.view.follow = false;
   $("follow").checked = false;
-  studio.view.cx -= (event.clientX - drag[0]) / studio.view.scale;
-  studio.view.cy += (event.clientY - drag[1]) / studio.view.scale;
-  drag = [event.clientX, event.clientY];
+  studio.view.cx -= (event.clientX - drag.last[0]) / studio.view.scale;
+  studio.view.cy += (event.clientY - drag.last[1]) / studio.view.scale;
+  drag.last = [event.clientX, event.clientY];
 });
-view.addEventListener("pointerup", () => { drag = null; });
+view.addEventListener("pointerup", (event) => {
+  const click = drag && !drag.panned;
+  drag = null;
+  if (click) onViewClick(pageToWorld(event.clientX, event.clientY));
+});
 view.addEventListener("wheel", (event) => {
   event.preventDefault();
   studio.view.scale = Math.max(5, Math.min(600, studio.view.scale * (event.deltaY < 0 ? 1.15 : 1 / 1.15)));
@@ -443,8 +471,303 @@ for (const name of ["pointermove", "pointerdown", "pointerup", "wheel", "keydown
   document.addEventListener(name, markDirty, { passive: true });
 }
 function frame() {
-  if (dirty) { dirty = false; drawView(); drawStick(); }
+  if (dirty) { dirty = false; drawView(); drawWaypoints(); drawStick(); drawPlots(); }
   requestAnimationFrame(frame);
 }
 requestAnimationFrame(frame);
+
+
+// --- the view's coordinates -------------------------------------------------------------------
+// The top view maps the odom frame (m, x right, y up) to canvas pixels around the view's
+// centre; these two are its inverse and, for tests, its forward map in CSS px from the
+// canvas's centre (what a pointer offset from the element's centre is).
+function pageToWorld(clientX, clientY) {
+  const box = view.getBoundingClientRect();
+  const a = (clientX - box.left) * view.width / box.width, b = (clientY - box.top) * view.height / box.height;
+  const v = studio.view;
+  return [v.cx + (a - view.width / 2) / v.scale, v.cy - (b - view.height / 2) / v.scale];
+}
+studio.worldToOffset = (x, y) => {
+  const box = view.getBoundingClientRect(), v = studio.view;
+  return [(x - v.cx) * v.scale * box.width / view.width, -(y - v.cy) * v.scale * box.height / view.height];
+};
+studio.setView = (cx, cy, scale) => {
+  studio.view.follow = false; $("follow").checked = false;
+  studio.view.cx = cx; studio.view.cy = cy; studio.view.scale = scale; markDirty();
+};
+
+// --- set-up: path, initial pose, obstacles by click -------------------------------------------
+const centimetre = (v) => Math.round(v * 100) / 100;
+function onViewClick([x, y]) {
+  const mode = $("click-mode").value;
+  if (mode === "waypoint") {
+    studio.waypoints.push([centimetre(x), centimetre(y)]);
+    $("source-drawn").checked = true;
+    $("waypoint-count").textContent = String(studio.waypoints.length);
+    markDirty();
+  } else if (mode === "obstacle") {
+    const hit = ((studio.scene || {}).obstacles || []).find(([ox, oy, r]) => Math.hypot(x - ox, y - oy) <= r);
+    if (hit) send({ type: "remove_obstacle", id: hit[3] });
+    else send({ type: "add_obstacle", x_m: centimetre(x), y_m: centimetre(y), radius_m: Number($("obstacle-radius").value) });
+  }
+}
+
+function showBundledPaths(names) {
+  const select = $("bundled-path");
+  if (select.options.length === names.length) return;
+  select.textContent = "";
+  for (const name of names) {
+    const option = document.createElement("option");
+    option.value = name; option.textContent = name;
+    select.appendChild(option);
+  }
+}
+
+$("clear-waypoints").onclick = () => { studio.waypoints = []; $("waypoint-count").textContent = "0"; markDirty(); };
+$("apply-setup").onclick = () => {
+  const drawn = $("source-drawn").checked;
+  const path = drawn ? { waypoints: studio.waypoints } : { bundled: $("bundled-path").value };
+  send({ type: "apply_setup", path, lateral_m: Number($("setup-lateral").value),
+         heading_error_rad: Number($("setup-heading").value) });
+};
+$("save-setup").onclick = () => {
+  send({ type: "save_setup", name: $("setup-name").value, duration_s: Number($("setup-duration").value) });
+};
+
+function onSetupAnswer(message) {
+  studio.results.push(message);
+  const line = $("setup-result");
+  const what = { setup_result: "set-up applied", obstacle_result: "obstacle request sent", setup_saved: "set-up saved" }[message.type];
+  line.textContent = message.successful ? what + (message.file ? `: ${message.file}` : "") : `refused: ${message.reason}`;
+  line.className = message.successful ? "" : "refused";
+  if (message.type === "setup_result" && message.successful) {
+    // The smoothed path, drawn before Start (the latched path definition follows).
+    studio.scene = { ...(studio.scene || {}), path: message.path };
+    studio.trail = [];
+    markDirty();
+  }
+  if (message.type === "setup_saved" && message.successful) {
+    studio.savedScenario = message.scenario;
+    const link = $("setup-download");
+    if (link.href) URL.revokeObjectURL(link.href);
+    link.href = URL.createObjectURL(new Blob([message.scenario], { type: "application/x-yaml" }));
+    link.download = `${message.name}.yaml`;
+    link.hidden = false;
+  }
+}
+
+// The drawn waypoints over the view (drawView draws the rest).
+function drawWaypoints() {
+  if (!studio.waypoints.length) return;
+  const context = view.getContext("2d"), v = studio.view;
+  const px = (x, y) => [view.width / 2 + (x - v.cx) * v.scale, view.height / 2 - (y - v.cy) * v.scale];
+  context.strokeStyle = "#2d6cdf"; context.fillStyle = "#2d6cdf"; context.lineWidth = 1;
+  context.beginPath();
+  studio.waypoints.forEach(([x, y], i) => { const [a, b] = px(x, y); if (i) context.lineTo(a, b); else context.moveTo(a, b); });
+  context.stroke();
+  for (const [x, y] of studio.waypoints) { const [a, b] = px(x, y); context.fillRect(a - 3, b - 3, 6, 6); }
+}
+
+// --- live plots: any ElasticState or ground-truth field against time or another field -------
+const PLOT_POINTS = 3000;  // per plot: a minute of a 50 Hz topic
+const PLOT_COLOURS = ["#2d6cdf", "#c23b32", "#3c9a4a", "#8a4fbf", "#d08a1f", "#333"];
+
+function showPlotFields(fields) {
+  studio.plotFields = fields;
+  const names = [...fields.state.map((f) => `state.${f}`), ...fields.truth.map((f) => `truth.${f}`)];
+  for (const [id, extra] of [["plot-y", []], ["plot-x", ["time"]]]) {
+    const select = $(id);
+    if (select.options.length) continue;
+    for (const name of [...extra, ...names]) {
+      const option = document.createElement("option");
+      option.value = name; option.textContent = name === "time" ? "time (s)" : name;
+      select.appendChild(option);
+    }
+  }
+  $("plot-y").value = "state.y_m";
+}
+
+function fieldIndex(name) {  // "state.y_m" -> ["state", column of the row]
+  const [source, field] = name.split(".");
+  return [source, 1 + studio.plotFields[source].indexOf(field)];
+}
+
+function addPlot(y, x) {
+  const box = document.createElement("div");
+  box.className = "plot";
+  const title = document.createElement("div");
+  title.className = "plot-title";
+  title.textContent = `${y} against ${x} `;
+  const remove = document.createElement("button");
+  remove.type = "button"; remove.textContent = "×";
+  const canvas = document.createElement("canvas");
+  canvas.width = 360; canvas.height = 150;
+  const plot = { x, y, points: [], canvas, dirty: true };
+  remove.onclick = () => { studio.plots.splice(studio.plots.indexOf(plot), 1); box.remove(); };
+  title.appendChild(remove);
+  box.append(title, canvas);
+  $("plots").appendChild(box);
+  studio.plots.push(plot);
+  return plot;
+}
+$("add-plot").onclick = () => addPlot($("plot-y").value, $("plot-x").value);
+studio.addPlot = addPlot;
+
+function onSamples(message) {
+  // Both sources in stamp order, so a field plotted against the other source's field pairs
+  // with that source's newest sample at or before its stamp.
+  const rows = [...message.state.map((row) => ["state", row]), ...message.truth.map((row) => ["truth", row])];
+  rows.sort((a, b) => a[1][0] - b[1][0]);
+  const plots = studio.plots.map((plot) => ({ plot, y: fieldIndex(plot.y), x: plot.x === "time" ? null : fieldIndex(plot.x) }));
+  for (const [source, row] of rows) {
+    studio.latestRow[source] = row;
+    for (const { plot, y, x } of plots) {
+      if (y[0] !== source) continue;
+      const yValue = row[y[1]];
+      let xValue;
+      if (x === null) xValue = row[0] / 1e9;
+      else if (x[0] === source) xValue = row[x[1]];
+      else xValue = studio.latestRow[x[0]] ? studio.latestRow[x[0]][x[1]] : null;
+      if (yValue === null || xValue === null || xValue === undefined) continue;
+      plot.points.push([row[0], xValue, yValue]);
+      if (plot.points.length > PLOT_POINTS) plot.points.shift();
+      plot.dirty = true;
+    }
+  }
+  studio.samplesDropped = message.dropped;
+  if (plots.length) markDirty();
+}
+
+function drawLines(canvas, series, { xLabel = "", yLabel = "", path = null } = {}) {
+  // series: [{points: [[x, y]], colour}]; equal axes when a path is given (a top view).
+  const context = canvas.getContext("2d");
+  const { width, height } = canvas, margin = 28;
+  context.clearRect(0, 0, width, height);
+  const all = series.flatMap((s) => s.points).concat(path || []);
+  if (!all.length) return;
+  let [x0, x1, y0, y1] = [Infinity, -Infinity, Infinity, -Infinity];
+  for (const [x, y] of all) { x0 = Math.min(x0, x); x1 = Math.max(x1, x); y0 = Math.min(y0, y); y1 = Math.max(y1, y); }
+  if (x1 - x0 < 1e-9) { x0 -= 0.5; x1 += 0.5; }
+  if (y1 - y0 < 1e-9) { y0 -= 0.5; y1 += 0.5; }
+  let sx = (width - 2 * margin) / (x1 - x0), sy = (height - 2 * margin) / (y1 - y0);
+  if (path) { sx = sy = Math.min(sx, sy); }
+  const px = (x, y) => [margin + (x - x0) * sx, height - margin - (y - y0) * sy];
+  context.strokeStyle = "#bbb"; context.lineWidth = 1;
+  context.strokeRect(margin, margin, width - 2 * margin, height - 2 * margin);
+  context.fillStyle = "#555"; context.font = "10px sans-serif";
+  context.fillText(`${y1.toPrecision(3)}`, 2, margin + 4);
+  context.fillText(`${y0.toPrecision(3)}`, 2, height - margin);
+  context.fillText(`${x0.toPrecision(3)}`, margin, height - 8);
+  context.fillText(`${x1.toPrecision(3)}`, width - margin - 30, height - 8);
+  context.fillText(`${xLabel}`, width / 2 - 20, height - 8);
+  context.fillText(`${yLabel}`, margin + 4, margin - 6);
+  if (path) {
+    context.strokeStyle = "#999"; context.setLineDash([5, 4]); context.beginPath();
+    path.forEach(([x, y], i) => { const [a, b] = px(x, y); if (i) context.lineTo(a, b); else context.moveTo(a, b); });
+    context.stroke(); context.setLineDash([]);
+  }
+  for (const { points, colour } of series) {
+    context.strokeStyle = colour; context.lineWidth = 1.5; context.beginPath();
+    let pen = false;
+    for (const [x, y] of points) {
+      if (x === null || y === null) { pen = false; continue; }
+      const [a, b] = px(x, y);
+      if (pen) context.lineTo(a, b); else context.moveTo(a, b);
+      pen = true;
+    }
+    context.stroke();
+  }
+}
+
+function drawPlots() {
+  for (const plot of studio.plots) {
+    if (!plot.dirty) continue;
+    plot.dirty = false;
+    drawLines(plot.canvas, [{ points: plot.points.map(([, x, y]) => [x, y]), colour: PLOT_COLOURS[0] }],
+              { xLabel: plot.x, yLabel: plot.y });
+  }
+}
+
+// --- runs: record (download), play, compare ---------------------------------------------------
+function showRuns() {
+  const body = $("runs").querySelector("tbody");
+  body.textContent = "";
+  for (const run of studio.runs) {
+    const row = document.createElement("tr");
+    row.id = `run-${run.run}`;
+    const cell = (text) => { const td = document.createElement("td"); td.textContent = text; row.appendChild(td); return td; };
+    cell(String(run.run));
+    cell(run.duration_s === null ? "…" : run.duration_s.toFixed(1));
+    cell(run.played_from ? `play of ${run.played_from}` : "person");
+    const record = cell(run.downloadable ? "" : run.status + (run.reason ? `: ${run.reason}` : ""));
+    if (run.downloadable) {
+      const link = document.createElement("a");
+      link.href = `/runs/${run.run}.mcap?token=${encodeURIComponent(token)}`;
+      link.id = `download-run-${run.run}`;
+      link.textContent = "bag (.mcap)";
+      link.setAttribute("download", `studio_run_${run.run}.mcap`);
+      record.appendChild(link);
+    }
+    const actions = cell("");
+    const box = cell("");
+    if (run.status === "ready") {
+      const play = document.createElement("button");
+      play.type = "button"; play.textContent = "Play"; play.id = `play-run-${run.run}`;
+      play.onclick = () => { studio.held = null; send({ type: "play_run", run: run.run }); };
+      actions.appendChild(play);
+      const check = document.createElement("input");
+      check.type = "checkbox"; check.id = `compare-run-${run.run}`;
+      check.checked = studio.compareChecked.has(run.run);
+      check.onchange = () => { if (check.checked) studio.compareChecked.add(run.run); else studio.compareChecked.delete(run.run); };
+      box.appendChild(check);
+    }
+    body.appendChild(row);
+  }
+  const select = $("compare-variable");
+  if (!select.options.length) {
+    for (const name of ["lateral_m", "s_m", "heading_error_rad", "alpha_translation", "alpha_rotation", "normal_input",
+                        "speed_mps", "orientation_error_rad", "torque_input", "turn_rate_rad_s", "front_wheel_angle_rad", "mode"]) {
+      const option = document.createElement("option");
+      option.value = name; option.textContent = name;
+      select.appendChild(option);
+    }
+  }
+}
+$("compare").onclick = () => {
+  send({ type: "compare_runs", runs: [...studio.compareChecked].sort((a, b) => a - b), variable: $("compare-variable").value });
+};
+
+function onRunAnswer(message) {
+  studio.results.push(message);
+  const line = $("run-result");
+  line.className = message.successful ? "" : "refused";
+  if (!message.successful) { line.textContent = `refused: ${message.reason}`; return; }
+  if (message.type === "play_result") {
+    line.textContent = `playing run ${message.played} as run ${message.run} (${message.inputs} inputs)`;
+    studio.trail = [];
+    return;
+  }
+  line.textContent = `runs ${message.runs.join(", ")} compared`;
+  studio.comparison = message;
+  const table = document.createElement("table");
+  table.id = "compare-table";
+  const head = document.createElement("tr");
+  for (const text of message.header) { const th = document.createElement("th"); th.textContent = text; head.appendChild(th); }
+  table.appendChild(head);
+  for (const cells of message.rows) {
+    const row = document.createElement("tr");
+    for (const text of cells) { const td = document.createElement("td"); td.textContent = text; row.appendChild(td); }
+    table.appendChild(row);
+  }
+  $("compare-table-box").textContent = "";
+  $("compare-table-box").appendChild(table);
+  const colour = (i) => PLOT_COLOURS[i % PLOT_COLOURS.length];
+  const overlays = message.overlays;
+  $("compare-view").hidden = false; $("compare-plot").hidden = false;
+  drawLines($("compare-view"), overlays.map((o, i) => ({ points: o.x_m.map((x, k) => [x, o.y_m[k]]), colour: colour(i) })),
+            { xLabel: "x (m)", yLabel: "trajectories: " + overlays.map((o, i) => `run ${o.run} ${["blue", "red", "green", "purple", "orange", "black"][i % 6]}`).join(", "), path: message.path });
+  drawLines($("compare-plot"), overlays.map((o, i) => ({ points: o.time_s.map((t, k) => [t, o.values[k]]), colour: colour(i) })),
+            { xLabel: "t from the run's first state (s)", yLabel: message.variable });
+}
+
 connect();

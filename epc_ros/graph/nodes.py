@@ -279,6 +279,9 @@ def _studio_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoi
     # Start/Abort (lock) and Reset controls; it watches what the page draws.
     hand = (Endpoint(names.HANDLE_WRENCH, _WRENCH_STAMPED, QosRole.STREAM)
             if vehicle is VehicleKind.SCOOTER else Endpoint(names.JOY, _JOY, QosRole.STREAM))
+    # A run's bag holds the Scooter's command (a comparison's command row).
+    steering = ((Endpoint(names.STEERING_COMMAND, _STEERING_COMMAND, QosRole.COMMAND),)
+                if vehicle is VehicleKind.SCOOTER else ())
     # The set-up: obstacles added and removed, a path chosen (the controller takes it as any
     # path request).
     return Endpoints(
@@ -289,7 +292,7 @@ def _studio_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoi
         (Endpoint(names.GROUND_TRUTH, _ODOMETRY, QosRole.STREAM),
          Endpoint(names.ELASTIC_STATE, _ELASTIC_STATE, QosRole.STREAM),
          Endpoint(names.PATH_DEFINITION, _STRING, QosRole.LATCHED),
-         Endpoint(names.OBSTACLES, _MARKER_ARRAY, QosRole.LATCHED)))
+         Endpoint(names.OBSTACLES, _MARKER_ARRAY, QosRole.LATCHED), *steering))
 
 
 def _recorder_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endpoints:

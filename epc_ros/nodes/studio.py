@@ -17,6 +17,16 @@ resets the vehicle to its initial pose relative to that path; a saved set-up is 
 pose, the current obstacles and the page's settings as a scenario that ``epc-ros sim`` runs
 (written to ``setup_dir``, and its text sent back to the page).
 
+Plots, Record, Play, Compare: every ElasticState and ground truth goes to the page as a row of
+numbers stamped with its header stamp (``epc_ros.core.input.plot_stream``, bounded, sent with
+the live state). A run is a Start..end segment of the session (``epc_ros.core.sim.studio_runs``):
+its record is a bag the studio writes from Start to the run's end (``runs_dir/<n>/bag``: the
+state, true pose, path, obstacles, the page's input and lock), served on
+``/runs/<n>.mcap?token=...``; Play resets to a recorded run's path, pose and
+obstacles, presses Start and publishes that run's recorded input at the same offsets from
+Start (as ``epc-ros replay --into-graph`` plays a device topic into live nodes); Compare runs
+``epc-ros compare``'s analysis on recorded runs and sends its table and the overlaid series.
+
 Safety (see ``epc_ros.core.input.browser_input``): one device message per browser message,
 never a repeat; on release, WebSocket close or ``silence_timeout_s`` without a message one
 centred, disabled sample, then nothing, so the graph's input timeout and start-up interlock
@@ -53,10 +63,12 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Joy
 from std_msgs.msg import Bool, String
 from visualization_msgs.msg import Marker, MarkerArray
 
+from epc_ros.bag.writer import BagWriteError, BagWriter
 from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
 from epc_ros.core.files.path_files import load_path_file, load_path_yaml, path_to_yaml
 from epc_ros.core.input.browser_input import (
@@ -76,16 +88,38 @@ from epc_ros.core.input.browser_input import (
     WrenchInput,
     parse_message,
 )
-from epc_ros.core.input.setup_messages import BundledPath, SaveSetupRequest, SetupRequest
+from epc_ros.core.input.plot_stream import (
+    STATE_PLOT_FIELDS,
+    TRUTH_PLOT_FIELDS,
+    PlotBuffer,
+    state_row,
+    truth_row,
+)
+from epc_ros.core.input.setup_messages import (
+    BundledPath,
+    CompareRunsRequest,
+    PlayRunRequest,
+    SaveSetupRequest,
+    SetupRequest,
+)
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.core.parameters import parameter_specs
 from epc_ros.core.sim.obstacles import (
     MAX_OBSTACLES,
     AddObstacle,
+    ClearObstacles,
     RemoveObstacle,
+    checked_obstacle,
     obstacle_request_text,
 )
 from epc_ros.core.sim.scenario import Obstacle
+from epc_ros.core.sim.studio_runs import (
+    RunSetup,
+    RunStatus,
+    StudioRun,
+    StudioRuns,
+    play_due_times,
+)
 from epc_ros.core.sim.studio_setup import (
     InitialPose,
     PathFromSpec,
@@ -106,6 +140,7 @@ from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.endpoints import create_endpoints
 from epc_ros.ros_io.node_main import StopRequest, run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
+from epc_ros.ros_io.qos import LATCHED, STREAM, bag_qos
 from epc_ros.ros_io.throttled_log import ThrottledLog
 
 __all__ = ["StudioNode", "main", "SETTINGS", "web_directory"]
@@ -115,6 +150,23 @@ TICK_S = 0.02  # wall s between checks of the silence timeout
 SERVICE_TIMEOUT_S = 5.0
 PLANT_CHECK_TIMEOUT_S = 30.0
 PATH_POINTS = 400
+RUN_TOPIC_TYPES = {
+    names.ELASTIC_STATE: ("epc_ros_msgs/msg/ElasticState", STREAM),
+    names.GROUND_TRUTH: ("nav_msgs/msg/Odometry", STREAM),
+    names.PATH_DEFINITION: ("std_msgs/msg/String", LATCHED),
+    names.OBSTACLES: ("visualization_msgs/msg/MarkerArray", LATCHED),
+    names.JOY: ("sensor_msgs/msg/Joy", STREAM),
+    names.HANDLE_WRENCH: ("geometry_msgs/msg/WrenchStamped", STREAM),
+    names.LOCK: ("std_msgs/msg/Bool", STREAM),
+    names.STEERING_COMMAND: ("epc_ros_msgs/msg/SteeringCommand", STREAM),
+}
+"""What a run's bag holds (topic: type, the QoS its publisher offers): the controller's state,
+the true pose, the path and obstacles (latched: their last message before Start is written at
+Start), the page's input and lock, and the Scooter's steering command."""
+LATCHED_RUN_TOPICS = (names.PATH_DEFINITION, names.OBSTACLES)
+RUN_FLUSH_PERIOD_S = 1e9
+COMPARE_POINTS = 600  # points per overlaid series sent to the page
+PLAY_TAIL_NS = 200_000_000  # sim ns a played run goes on after the recorded run's last input
 TRAIL_SPACING_M = 0.02
 # The page's own WebSocket messages are small; anything up to this is read and refused by
 # size as "oversized" (counted); beyond it aiohttp closes the socket (also counted).
@@ -195,6 +247,29 @@ def _python_value(value: ParameterValue) -> Any:
             ParameterType.PARAMETER_STRING: value.string_value}.get(value.type)
 
 
+def _bundled_path_names() -> list[str]:
+    """The bundled path files (config/paths) the page offers: those that load."""
+    names_found: set[str] = set()
+    for directory in plant_io._config_dirs("paths"):
+        for file in sorted(directory.glob("*.yaml")):
+            try:
+                load_path_file(file)
+            except (ValueError, OSError):
+                continue  # e.g. a deliberately invalid file kept for tests
+            names_found.add(file.stem)
+    return sorted(names_found)
+
+
+def _downsampled(values, limit: int = COMPARE_POINTS) -> list:
+    """At most ``limit`` evenly spaced values (the last kept), as JSON numbers (NaN: null)."""
+    count = len(values)
+    step = max(1, math.ceil(count / limit))
+    picked = list(range(0, count, step))
+    if count and picked[-1] != count - 1:
+        picked.append(count - 1)
+    return [float(values[i]) if math.isfinite(float(values[i])) else None for i in picked]
+
+
 class Connection(enum.Enum):
     """A page's role: the first open page drives, later ones only watch."""
 
@@ -232,6 +307,17 @@ class StudioNode(Node):
             = None
         self._locked = True
         self._lock_sent = False
+        self._path_yaml = ""
+        self._plot_state, self._plot_truth = PlotBuffer(), PlotBuffer()
+        self._runs = StudioRuns()
+        self._run_lock = threading.Lock()
+        self._play_task: asyncio.Task | None = None
+        # The recording run's bag (None: no run records) and the latched topics' newest
+        # messages (CDR), written at a run's Start; guarded by _record_lock (both threads).
+        self._record_lock = threading.Lock()
+        self._run_writer: BagWriter | None = None
+        self._latched_data: dict[str, bytes] = {}
+        self._bundled_paths = _bundled_path_names()
         self._last_stamp_ns = 0
         self._reset_pose: tuple[float, float, float] | None = None
         self._reset_seen = False
@@ -240,9 +326,13 @@ class StudioNode(Node):
         neutral = NEUTRAL_WRENCH if self._vehicle is VehicleKind.SCOOTER else NEUTRAL_JOY
         self._watchdog = InputWatchdog(neutral, silence_timeout_s=self._params.silence_timeout_s)
 
-        endpoints = create_endpoints(self, NODES["studio"].endpoints_for(self._vehicle, values), {
+        callbacks = {
             names.GROUND_TRUTH: self.on_ground_truth, names.ELASTIC_STATE: self.on_state,
-            names.PATH_DEFINITION: self.on_path_definition, names.OBSTACLES: self.on_obstacles})
+            names.PATH_DEFINITION: self.on_path_definition, names.OBSTACLES: self.on_obstacles}
+        if self._vehicle is VehicleKind.SCOOTER:
+            callbacks[names.STEERING_COMMAND] = self.on_steering_command
+        endpoints = create_endpoints(
+            self, NODES["studio"].endpoints_for(self._vehicle, values), callbacks)
         publishers = endpoints.publishers
         self._hand_publisher = publishers[
             names.HANDLE_WRENCH if self._vehicle is VehicleKind.SCOOTER else names.JOY]
@@ -272,9 +362,17 @@ class StudioNode(Node):
     # --- ROS callbacks (rclpy thread) ---------------------------------------------------------
     def on_ground_truth(self, message: Odometry) -> None:
         """Keep the newest true pose; add its step to the distance travelled."""
+        self._record(names.GROUND_TRUTH, message)
         position = message.pose.pose.position
+        twist = message.twist.twist
+        stamp = message.header.stamp
+        q = message.pose.pose.orientation
         with self._lock:
             self._truth = message
+            self._plot_truth.add(truth_row(
+                stamp.sec * NS_PER_S + stamp.nanosec, position.x, position.y,
+                yaw_from_quaternion(q.x, q.y, q.z, q.w), twist.linear.x, twist.linear.y,
+                twist.angular.z))
             if self._reset_pose is not None:
                 q = message.pose.pose.orientation
                 yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
@@ -292,13 +390,17 @@ class StudioNode(Node):
             self._last_xy = (position.x, position.y)
 
     def on_state(self, message) -> None:
-        """Keep the controller's newest ElasticState."""
+        """Keep the controller's newest ElasticState (and its row for the plots)."""
+        self._record(names.ELASTIC_STATE, message)
+        stamp = message.header.stamp
         with self._lock:
             self._state = message
+            self._plot_state.add(state_row(stamp.sec * NS_PER_S + stamp.nanosec, message))
 
     def on_path_definition(self, message: String) -> None:
         """The guiding path (latched YAML): kept for the projection point, sampled for the
         page's top view."""
+        self._record(names.PATH_DEFINITION, message)
         try:
             path = load_path_yaml(message.data, filename=names.PATH_DEFINITION)
         except (ValueError, OSError) as err:
@@ -310,17 +412,46 @@ class StudioNode(Node):
             sample = path.sample(length * index / PATH_POINTS)
             points.append([float(sample.x_m), float(sample.y_m)])
         with self._lock:
-            self._path, self._path_points = path, points
+            self._path, self._path_points, self._path_yaml = path, points, message.data
         self._broadcast_threadsafe({"type": "scene", **self._scene()})
 
     def on_obstacles(self, message: MarkerArray) -> None:
         """The world's round obstacles (latched markers): centre and radius (m), and the id
         (the marker's) that a removal names."""
+        self._record(names.OBSTACLES, message)
         obstacles = [[m.pose.position.x, m.pose.position.y, 0.5 * m.scale.x, m.id]
                      for m in message.markers if m.action == Marker.ADD]
         with self._lock:
             self._obstacles = obstacles
         self._broadcast_threadsafe({"type": "scene", **self._scene()})
+
+    def on_steering_command(self, message) -> None:
+        """The Scooter's steering command: recorded in a run's bag only (its command)."""
+        self._record(names.STEERING_COMMAND, message)
+
+    def _record(self, topic: str, message) -> None:
+        """Write a message into the recording run's bag (logged at the studio's sim time, as
+        the recorder logs); keep a latched topic's newest for the next run's Start."""
+        if not self._params.runs_dir:
+            return
+        with self._record_lock:
+            writer = self._run_writer
+            if writer is None and topic not in LATCHED_RUN_TOPICS:
+                return
+            data = serialize_message(message)
+            if topic in LATCHED_RUN_TOPICS:
+                self._latched_data[topic] = data
+            if writer is None:
+                return
+            try:
+                writer.write("/" + topic, data, self._now_ns())
+            except BagWriteError as err:
+                self._run_writer = None
+                self._log.error(f"run recording stopped: {err}")
+                with self._run_lock:
+                    run = self._runs.recording
+                    if run is not None:
+                        run.reason = f"recording stopped: {err}"
 
     def on_lock_tick(self) -> None:
         """Hold the controller (locked) from the start: sent once the controller listens."""
@@ -331,7 +462,9 @@ class StudioNode(Node):
     # --- publishing (either thread: rclpy publishers are thread-safe) ----------------------------
     def _publish_lock(self, locked: bool) -> None:
         self._locked = locked
-        self._lock_publisher.publish(Bool(data=locked))
+        message = Bool(data=locked)
+        self._lock_publisher.publish(message)
+        self._record(names.LOCK, message)
 
     def _publish_input(self, sample: JoyInput | WrenchInput, *, released: bool = False) -> None:
         """Publish one device sample: a browser control message's (counted ``published``) or,
@@ -350,10 +483,12 @@ class StudioNode(Node):
             message.wrench.force.y = sample.force_y_n
             message.wrench.torque.z = sample.torque_z_nm
             self._hand_publisher.publish(message)
+            self._record(names.HANDLE_WRENCH, message)
         else:
             joy = Joy(axes=[sample.lateral, sample.forward], buttons=[int(sample.enabled)])
             joy.header.stamp = stamp
             self._hand_publisher.publish(joy)
+            self._record(names.JOY, joy)
         self._counts["published_neutral" if released else "published"] += 1
 
     # --- the page's state --------------------------------------------------------------------
@@ -361,7 +496,10 @@ class StudioNode(Node):
         with self._lock:
             return {"vehicle": self._vehicle.value, "path": self._path_points,
                     "obstacles": self._obstacles, "footprint": self._footprint(),
-                    "settings": self._settings}
+                    "settings": self._settings, "bundled_paths": self._bundled_paths,
+                    "plot_fields": {"state": [name for name, _ in STATE_PLOT_FIELDS],
+                                    "truth": list(TRUTH_PLOT_FIELDS)},
+                    "recording": bool(self._params.runs_dir)}
 
     def _footprint(self) -> list[list[float]]:
         """The vehicle's outline in its base frame (m)."""
@@ -429,6 +567,7 @@ class StudioNode(Node):
         app = web.Application()
         app.router.add_get("/", self._on_index)
         app.router.add_get("/ws", self._on_socket)
+        app.router.add_get(r"/runs/{number:\d+}.mcap", self._on_run_download)
         app.router.add_static("/static/", web_directory(), show_index=False)
         self._runner = web.AppRunner(app, access_log=None)
         await self._runner.setup()
@@ -472,6 +611,7 @@ class StudioNode(Node):
         self._sockets[socket] = role
         limiter = RateLimiter()
         await socket.send_json({"type": "hello", "role": role.value, **self._scene()})
+        await self._send(socket, self._runs_document())
         await self._refresh_settings(socket)
         try:
             async for message in socket:
@@ -488,7 +628,9 @@ class StudioNode(Node):
                 self._counts[RefusalKind.OVERSIZED.value] += 1
             del self._sockets[socket]
             if role is Connection.DRIVER:
+                self._cancel_play()
                 self._release()
+                self._end_run()  # the person left: their run ends here
         return socket
 
     def _refuse(self, socket: web.WebSocketResponse, refusal: Refusal) -> None:
@@ -523,6 +665,7 @@ class StudioNode(Node):
                 self._refuse(socket, Refusal(RefusalKind.MALFORMED,
                                              f"the {self._vehicle.value} takes no such input"))
                 return
+            self._cancel_play(neutral=False)  # a person's hand takes over a played run
             self._publish_input(self._watchdog.on_sample(parsed, now_ns))
             return
         self._watchdog.on_message(now_ns)
@@ -537,14 +680,21 @@ class StudioNode(Node):
             await socket.send_json(await self._apply_setup(parsed))
         elif isinstance(parsed, SaveSetupRequest):
             await socket.send_json(await self._save_setup(parsed))
+        elif isinstance(parsed, PlayRunRequest):
+            await socket.send_json(await self._play(parsed))
+        elif isinstance(parsed, CompareRunsRequest):
+            await socket.send_json(await self._compare(parsed))
         elif isinstance(parsed, ControlRequest):
             if parsed.kind is MessageKind.RELEASE:
                 self._release()
             elif parsed.kind is MessageKind.START:
+                self._begin_run()
                 self._publish_lock(False)
             elif parsed.kind is MessageKind.ABORT:
+                self._cancel_play()
                 self._release()
                 self._publish_lock(True)
+                self._end_run()
 
     def _release(self) -> None:
         neutral = self._watchdog.on_release()
@@ -565,8 +715,14 @@ class StudioNode(Node):
             await asyncio.sleep(period)
             if self._sockets:
                 live = self._live()
+                with self._lock:
+                    samples = {"type": "samples", "state": self._plot_state.take(),
+                               "truth": self._plot_truth.take(),
+                               "dropped": self._plot_state.dropped + self._plot_truth.dropped}
                 for socket in list(self._sockets):
                     await self._send(socket, live)
+                    if samples["state"] or samples["truth"]:
+                        await self._send(socket, samples)
 
     async def _send(self, socket: web.WebSocketResponse, document: dict) -> None:
         if not socket.closed:
@@ -624,8 +780,10 @@ class StudioNode(Node):
 
     async def _reset(self, request: ResetRequest) -> dict[str, Any]:
         """Hold the controller, put the vehicle at rest at the pose, restart odometry there."""
+        self._cancel_play()
         self._release()
         self._publish_lock(True)
+        self._end_run()
         pose = (request.x_m, request.y_m, request.yaw_rad)
         with self._lock:
             self._reset_seen = False
@@ -734,6 +892,207 @@ class StudioNode(Node):
             file = str(target)
         return {**answer, "successful": True, "reason": "", "file": file, "scenario": text}
 
+    # --- runs: record, download, play, compare --------------------------------------------------
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _begin_run(self, *, played_from: int | None = None) -> StudioRun | None:
+        """Start recording a run at this sim time (Start) into ``runs_dir/<n>/bag``; its
+        set-up is the world now."""
+        if not self._params.runs_dir:
+            return None
+        with self._lock:
+            truth, path_yaml = self._truth, self._path_yaml
+            obstacles = tuple((o[0], o[1], o[2]) for o in self._obstacles)
+        pose = (0.0, 0.0, 0.0)
+        if truth is not None:
+            q = truth.pose.pose.orientation
+            pose = (truth.pose.pose.position.x, truth.pose.pose.position.y,
+                    yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        with self._run_lock:
+            run = self._runs.begin(self._now_ns(), RunSetup(path_yaml, pose, obstacles),
+                                   played_from=played_from)
+        if run is None:
+            return None
+        bag = Path(self._params.runs_dir) / str(run.number) / "bag"
+        # No fsync while the run records (it would stall the thread writing, the one that
+        # also publishes the page's input): the bag is flushed once, when the run ends.
+        writer = BagWriter(bag, flush_period_s=RUN_FLUSH_PERIOD_S)
+        try:
+            writer.open()
+            for topic, (msgtype, qos) in RUN_TOPIC_TYPES.items():
+                writer.add_topic("/" + topic, msgtype, offered_qos_profiles=[bag_qos(qos)])
+            with self._record_lock:
+                for topic, data in sorted(self._latched_data.items()):
+                    writer.write("/" + topic, data, run.start_ns)
+                self._run_writer = writer
+        except (OSError, ValueError) as err:  # BagWriteError and FileExistsError are OSErrors
+            with self._run_lock:
+                run.status, run.reason = RunStatus.FAILED, f"cannot record: {err}"
+        run.bag = str(bag)
+        self._broadcast_runs()
+        return run
+
+    def _end_run(self) -> None:
+        """End the recording run (if any) now: its bag closed (summary, index, metadata)."""
+        with self._record_lock:
+            writer, self._run_writer = self._run_writer, None
+        with self._run_lock:
+            run = self._runs.end(self._now_ns())
+        if run is None:
+            return
+        try:
+            if writer is not None:
+                writer.close()
+                run.file = str(writer.file_paths[0]) if writer.file_paths else ""
+        except OSError as err:
+            run.status, run.reason = RunStatus.FAILED, f"closing its bag: {err}"
+        if writer is None or not run.file:
+            run.status = RunStatus.FAILED
+            run.reason = run.reason or "nothing recorded"
+        self._broadcast_runs()
+
+    def _runs_document(self) -> dict[str, Any]:
+        with self._run_lock:
+            return {"type": "runs", "runs": self._runs.summaries(),
+                    "recording": bool(self._params.runs_dir)}
+
+    def _broadcast_runs(self) -> None:
+        self._broadcast_threadsafe(self._runs_document())
+
+    async def _on_run_download(self, request: web.Request) -> web.StreamResponse:
+        """A run's record (its MCAP file), to the holder of the session token only."""
+        token = request.query.get("token", "")
+        if not hmac.compare_digest(token.encode(), self.token.encode()):
+            self._counts["refused_downloads"] += 1
+            raise web.HTTPForbidden(text="refused: wrong token")
+        number = int(request.match_info["number"])
+        with self._run_lock:
+            run = self._runs.get(number)
+            file = run.file if run is not None else ""
+        if not file:
+            raise web.HTTPNotFound(text=f"no recorded run {number}")
+        return web.FileResponse(file, headers={
+            "Content-Disposition": f'attachment; filename="studio_run_{number}.mcap"',
+            "Cache-Control": "no-store"})
+
+    def _cancel_play(self, *, neutral: bool = True) -> None:
+        """Stop a played run's input (Abort, Reset, the page gone: then one neutral input, as
+        on release; a person's own input taking over: none, theirs follows)."""
+        task, self._play_task = self._play_task, None
+        if task is not None and not task.done():
+            task.cancel()
+            if neutral:
+                self._publish_input(NEUTRAL_WRENCH if self._vehicle is VehicleKind.SCOOTER
+                                    else NEUTRAL_JOY, released=True)
+
+    def _recorded_inputs(self, run: StudioRun) -> list[tuple[int, JoyInput | WrenchInput]]:
+        """The run's recorded input (the studio's joy or handle wrench), header stamps in ns,
+        each checked as a browser message is (an out-of-range value is refused, not
+        played)."""
+        from epc_ros.bag.reader import BagReader
+
+        topic = "/" + (names.HANDLE_WRENCH if self._vehicle is VehicleKind.SCOOTER
+                       else names.JOY)
+        inputs: list[tuple[int, JoyInput | WrenchInput]] = []
+        with BagReader(run.bag) as reader:
+            for message in reader.messages([topic]):
+                value = message.message
+                stamp = value.header.stamp
+                if self._vehicle is VehicleKind.SCOOTER:
+                    document = {"type": "wrench", "force_x_n": value.wrench.force.x,
+                                "force_y_n": value.wrench.force.y,
+                                "torque_z_nm": value.wrench.torque.z}
+                else:
+                    axes, buttons = list(value.axes), list(value.buttons)
+                    document = {"type": "joy", "lateral": axes[0] if axes else 0.0,
+                                "forward": axes[1] if len(axes) > 1 else 0.0,
+                                "enabled": bool(buttons and buttons[0])}
+                parsed = parse_message(json.dumps(document), max_force_n=self._params.max_force_n,
+                                       max_torque_nm=self._params.max_torque_nm)
+                if isinstance(parsed, Refusal):
+                    raise ValueError(f"a recorded input at {stamp.sec}.{stamp.nanosec:09d} s "
+                                     f"is refused: {parsed.reason}")
+                assert isinstance(parsed, (JoyInput, WrenchInput))
+                inputs.append((stamp.sec * NS_PER_S + stamp.nanosec, parsed))
+        inputs.sort(key=lambda item: item[0])
+        return inputs
+
+    async def _play(self, request: PlayRunRequest) -> dict[str, Any]:
+        """A new run from run ``request.run``'s set-up, its recorded input played into it."""
+        answer: dict[str, Any] = {"type": "play_result", "played": request.run,
+                                  "successful": False}
+        with self._run_lock:
+            try:
+                source = self._runs.ready(request.run)
+            except ValueError as err:
+                return {**answer, "reason": str(err)}
+        try:
+            inputs = await self._loop.run_in_executor(None, self._recorded_inputs, source)
+        except (ValueError, OSError) as err:
+            return {**answer, "reason": f"cannot read run {request.run}'s input: {err}"}
+        if not inputs:
+            return {**answer, "reason": f"run {request.run} recorded no input"}
+        setup = source.setup
+        if setup.path_yaml:
+            self._path_request_publisher.publish(String(data=setup.path_yaml))
+        self._obstacle_request_publisher.publish(String(data=obstacle_request_text(
+            ClearObstacles())))
+        for x_m, y_m, radius_m in setup.obstacles:
+            self._obstacle_request_publisher.publish(String(data=obstacle_request_text(
+                AddObstacle(checked_obstacle(x_m, y_m, radius_m)))))
+        reset = await self._reset(ResetRequest(*setup.pose))
+        if not reset["successful"]:
+            return {**answer, "reason": f"the reset to run {request.run}'s pose failed: "
+                                        f"{reset['reason']}"}
+        new = self._begin_run(played_from=request.run)
+        if new is None:
+            return {**answer, "reason": "a run is recording already"}
+        self._publish_lock(False)
+        due = play_due_times([stamp for stamp, _ in inputs], source.start_ns, new.start_ns)
+        assert source.stop_ns is not None
+        end_ns = new.start_ns + (source.stop_ns - source.start_ns) + PLAY_TAIL_NS
+        self._play_task = self._loop.create_task(self._play_inputs(
+            list(zip(due, (sample for _, sample in inputs))), end_ns))
+        return {**answer, "successful": True, "reason": "", "run": new.number,
+                "inputs": len(inputs)}
+
+    async def _play_inputs(self, schedule: list[tuple[int, JoyInput | WrenchInput]],
+                           end_ns: int) -> None:
+        """Publish each input when the sim clock reaches its due time; at the end, a neutral
+        input, the controller held and the run ended (as Abort)."""
+        for due_ns, sample in schedule:
+            while self._now_ns() < due_ns:
+                await asyncio.sleep(0.002)
+            self._publish_input(sample)
+            self._counts["played"] += 1
+        while self._now_ns() < end_ns:
+            await asyncio.sleep(0.01)
+        # Played to the end (a cancelled play is ended by whoever cancelled it).
+        self._play_task = None
+        self._publish_input(NEUTRAL_WRENCH if self._vehicle is VehicleKind.SCOOTER
+                            else NEUTRAL_JOY, released=True)
+        self._publish_lock(True)
+        self._end_run()
+
+    async def _compare(self, request: CompareRunsRequest) -> dict[str, Any]:
+        """``epc-ros compare`` on recorded runs: its table and the overlaid series."""
+        answer: dict[str, Any] = {"type": "compare_result", "runs": list(request.runs),
+                                  "variable": request.variable, "successful": False}
+        with self._run_lock:
+            try:
+                runs = [self._runs.ready(number) for number in request.runs]
+            except ValueError as err:
+                return {**answer, "reason": str(err)}
+        try:
+            result = await self._loop.run_in_executor(None, _comparison, runs,
+                                                      request.variable)
+        except (ValueError, OSError) as err:  # a BagReadError is neither: caught below
+            return {**answer, "reason": str(err)}
+        except Exception as err:  # noqa: BLE001 - a bag the compare tool cannot read
+            return {**answer, "reason": f"{type(err).__name__}: {err}"}
+        return {**answer, "successful": True, "reason": "", **result}
+
     async def _check_plant(self) -> None:
         """End the node unless the graph's plant is the studio's open-ended simulated one."""
         client = self._get_clients["plant"]
@@ -764,6 +1123,32 @@ class StudioNode(Node):
             self._loop.call_soon_threadsafe(self._loop.stop)
             self._thread.join(timeout=5.0)
         super().destroy_node()
+
+
+def _comparison(runs: list[StudioRun], variable: str) -> dict[str, Any]:
+    """``epc-ros compare``'s table of the runs' bags (Markdown and as rows) and, per run, its
+    trajectory (x, y in m) and ``variable`` against time from its first state (s)."""
+    from epc_ros.tools.compare import compare_runs, markdown_table
+
+    series, summaries = compare_runs([Path(run.bag) for run in runs])
+    table = markdown_table(series, summaries)
+    lines = [line for line in table.splitlines() if line.startswith("|")]
+    split = [[cell.strip() for cell in line.strip("|").split(" | ")] for line in lines]
+    header, rows = split[0], split[2:]
+    overlays = []
+    for run, one in zip(runs, series):
+        overlays.append({"run": run.number,
+                         "x_m": _downsampled(one.series["x_m"]),
+                         "y_m": _downsampled(one.series["y_m"]),
+                         "time_s": _downsampled(one.series["state_time_s"]),
+                         "values": _downsampled(one.series[variable])})
+    path = next((one.path for one in series if one.path is not None), None)
+    path_points = []
+    if path is not None:
+        path_points = [[float(s.x_m), float(s.y_m)] for s in (
+            path.sample(path.length_m * i / PATH_POINTS) for i in range(PATH_POINTS + 1))]
+    return {"markdown": table, "header": header, "rows": rows, "overlays": overlays,
+            "path": path_points}
 
 
 def main(args=None) -> int:

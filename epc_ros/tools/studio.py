@@ -64,6 +64,7 @@ def studio_parameters(scenario_file: Path, run_dir: Path, *, host: str, port: in
         "use_sim_time": True, "vehicle": vehicle, "host": host, "port": port,
         "url_file": str(run_dir / "logs" / "studio_url.txt"),
         "setup_dir": str(run_dir / "setups"),
+        "runs_dir": str(run_dir / "runs"),
         **flat_parameters(scenario.parameters.get("studio", {}))}}
     return document
 

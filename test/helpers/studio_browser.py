@@ -109,8 +109,9 @@ class GraphWatch:
         from rclpy.node import Node
         from rclpy.parameter import Parameter
         from sensor_msgs.msg import Joy
+        from visualization_msgs.msg import MarkerArray
 
-        from epc_ros.ros_io.qos import COMMAND, STREAM
+        from epc_ros.ros_io.qos import COMMAND, LATCHED, STREAM
 
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
@@ -122,7 +123,8 @@ class GraphWatch:
                                  ("epc/state", ElasticState, STREAM),
                                  ("odom", Odometry, STREAM), ("joy", Joy, STREAM),
                                  ("operator/handle_wrench", WrenchStamped, STREAM),
-                                 ("cmd_vel", TwistStamped, COMMAND)):
+                                 ("cmd_vel", TwistStamped, COMMAND),
+                                 ("sim/obstacles", MarkerArray, LATCHED)):
             self.messages[topic] = []
             self.node.create_subscription(kind, topic, self._keeper(topic), qos)
         self.executor = SingleThreadedExecutor(context=self.context)

@@ -27,10 +27,14 @@ import math
 from typing import Any
 
 from epc_ros.core.input.setup_messages import (
+    CompareRunsRequest,
+    PlayRunRequest,
     SaveSetupRequest,
     SetupRequest,
     message_number,
     parse_add_obstacle,
+    parse_compare_runs,
+    parse_play_run,
     parse_remove_obstacle,
     parse_save_setup,
     parse_setup,
@@ -120,6 +124,11 @@ class StudioParameters:
         description="directory a saved set-up's scenario file is written to (<name>.yaml); "
         "empty: the page gets the scenario's text only",
     )
+    runs_dir: str = parameter(
+        "", read_only=True,
+        description="directory of the runs' bags (<n>/bag, each Start to its end); empty: "
+        "runs are not recorded (no Record, Play, Compare)",
+    )
 
 
 class MessageKind(enum.Enum):
@@ -136,6 +145,8 @@ class MessageKind(enum.Enum):
     REMOVE_OBSTACLE = "remove_obstacle"
     APPLY_SETUP = "apply_setup"
     SAVE_SETUP = "save_setup"
+    PLAY_RUN = "play_run"
+    COMPARE_RUNS = "compare_runs"
 
 
 class RefusalKind(enum.Enum):
@@ -205,7 +216,8 @@ class ParameterRequest:
 
 
 BrowserMessage = (JoyInput | WrenchInput | ControlRequest | ResetRequest | ParameterRequest
-                  | AddObstacle | RemoveObstacle | SetupRequest | SaveSetupRequest)
+                  | AddObstacle | RemoveObstacle | SetupRequest | SaveSetupRequest
+                  | PlayRunRequest | CompareRunsRequest)
 
 _NAME_CHARACTERS = frozenset("abcdefghijklmnopqrstuvwxyz0123456789_.")
 MAX_POSE_M = 1e4
@@ -293,6 +305,10 @@ def _parse_kind(kind: MessageKind, document: dict[str, Any], max_force_n: float,
         return parse_setup(document)
     if kind is MessageKind.SAVE_SETUP:
         return parse_save_setup(document)
+    if kind is MessageKind.PLAY_RUN:
+        return parse_play_run(document)
+    if kind is MessageKind.COMPARE_RUNS:
+        return parse_compare_runs(document)
     _check_keys(document, set())
     return ControlRequest(kind)
 

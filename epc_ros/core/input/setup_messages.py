@@ -14,6 +14,11 @@ problem raises ValueError (the page sees it as a ``malformed`` refusal with the 
   the centimetre.
 * ``save_setup`` ``{name, duration_s?}``: save the applied set-up and the current obstacles
   as a scenario named ``name`` (letters, digits, ``_`` and ``-``; it names the file).
+* ``play_run`` ``{run}``: play recorded run ``run``'s input into a new run from its set-up
+  (``epc_ros.core.sim.studio_runs``).
+* ``compare_runs`` ``{runs, variable}``: 2 to :data:`MAX_COMPARED_RUNS` distinct recorded
+  runs, overlaid, with ``epc-ros compare``'s table; ``variable`` is one of
+  :data:`COMPARE_VARIABLES` (the compared runs' series keys, units in the name).
 """
 
 from __future__ import annotations
@@ -41,12 +46,27 @@ __all__ = [
     "parse_remove_obstacle",
     "parse_setup",
     "parse_save_setup",
+    "PlayRunRequest",
+    "CompareRunsRequest",
+    "COMPARE_VARIABLES",
+    "MAX_COMPARED_RUNS",
+    "parse_play_run",
+    "parse_compare_runs",
 ]
 
 DEFAULT_SAVED_DURATION_S = 30.0
 """Simulated time of a saved set-up's run when the page gives none (s)."""
 MAX_SAVED_DURATION_S = 3600.0
 """Longest saved run (s)."""
+MAX_COMPARED_RUNS = 8
+"""Most runs one comparison overlays."""
+COMPARE_VARIABLES = (
+    "lateral_m", "s_m", "heading_error_rad", "alpha_translation", "alpha_rotation",
+    "normal_input", "speed_mps", "orientation_error_rad", "torque_input", "turn_rate_rad_s",
+    "front_wheel_angle_rad", "mode",
+)
+"""Variables a comparison overlays against time (``epc_ros.bag.run_series.STATE_FIELDS``'s
+series keys)."""
 _BUNDLED_NAME = re.compile(r"[a-z0-9_]{1,64}")
 _SETUP_NAME = re.compile(r"[A-Za-z0-9_-]{1,64}")
 
@@ -72,6 +92,21 @@ class SaveSetupRequest:
 
     name: str
     duration_s: float = DEFAULT_SAVED_DURATION_S
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class PlayRunRequest:
+    """Play run ``run``'s recorded input into a new run from the same set-up."""
+
+    run: int
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class CompareRunsRequest:
+    """Overlay ``runs`` (distinct run numbers) and their ``variable`` against time."""
+
+    runs: tuple[int, ...]
+    variable: str
 
 
 def _keys(document: dict[str, Any], allowed: set[str], required: set[str]) -> None:
@@ -179,3 +214,43 @@ def parse_save_setup(document: dict[str, Any]) -> SaveSetupRequest:
         raise ValueError(f"'duration_s' must be in (0, {MAX_SAVED_DURATION_S:g}] s, got "
                          f"{duration!r}")
     return SaveSetupRequest(name, duration)
+
+
+def _run_number(value: Any, key: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 1_000_000:
+        raise ValueError(f"{key!r} must be a run number (an integer >= 1), got {value!r}")
+    return value
+
+
+def parse_play_run(document: dict[str, Any]) -> PlayRunRequest:
+    """``play_run``: the run number (whether it exists and is recorded is the studio's to
+    say).
+
+    Raises:
+        ValueError: keys, or a run that is not an integer >= 1.
+    """
+    _keys(document, {"run"}, {"run"})
+    return PlayRunRequest(_run_number(document["run"], "run"))
+
+
+def parse_compare_runs(document: dict[str, Any]) -> CompareRunsRequest:
+    """``compare_runs``: 2 to :data:`MAX_COMPARED_RUNS` distinct run numbers and a variable
+    of :data:`COMPARE_VARIABLES` (default ``lateral_m``).
+
+    Raises:
+        ValueError: keys, a runs list of the wrong length or with repeats or non-numbers, an
+            unknown variable.
+    """
+    _keys(document, {"runs", "variable"}, {"runs"})
+    runs = document["runs"]
+    if not isinstance(runs, list) or not 2 <= len(runs) <= MAX_COMPARED_RUNS:
+        raise ValueError(f"'runs' must be a list of 2 to {MAX_COMPARED_RUNS} run numbers, "
+                         f"got {str(runs)[:80]}")
+    numbers = tuple(_run_number(run, "runs") for run in runs)
+    if len(set(numbers)) != len(numbers):
+        raise ValueError(f"'runs' names a run twice: {list(numbers)}")
+    variable = document.get("variable", "lateral_m")
+    if variable not in COMPARE_VARIABLES:
+        raise ValueError(f"'variable' must be one of {', '.join(COMPARE_VARIABLES)}, got "
+                         f"{str(variable)[:40]!r}")
+    return CompareRunsRequest(numbers, variable)
