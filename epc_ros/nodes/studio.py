@@ -260,6 +260,20 @@ def _bundled_path_names() -> list[str]:
     return sorted(names_found)
 
 
+def _warm_bag_types() -> None:
+    """Build the run bags' message definitions and hashes once (cached by the bag layer)."""
+    from epc_ros.bag.typestore import typestore
+    from epc_ros.bag.writer import message_definition
+
+    store = typestore()
+    for msgtype, _qos in RUN_TOPIC_TYPES.values():
+        try:
+            message_definition(msgtype, store)
+            store.hash_rihs01(msgtype)
+        except Exception:  # noqa: BLE001 - only a warm-up; add_topic says what is wrong
+            pass
+
+
 def _downsampled(values, limit: int = COMPARE_POINTS) -> list:
     """At most ``limit`` evenly spaced values (the last kept), as JSON numbers (NaN: null)."""
     count = len(values)
@@ -308,6 +322,7 @@ class StudioNode(Node):
         self._locked = True
         self._lock_sent = False
         self._path_yaml = ""
+        self._path_definitions = 0  # path definitions received (a sent path took effect)
         self._plot_state, self._plot_truth = PlotBuffer(), PlotBuffer()
         self._runs = StudioRuns()
         self._run_lock = threading.Lock()
@@ -318,6 +333,9 @@ class StudioNode(Node):
         self._run_writer: BagWriter | None = None
         self._latched_data: dict[str, bytes] = {}
         self._bundled_paths = _bundled_path_names()
+        # The bag layer's typestore takes seconds to build: built now, beside the start-up,
+        # not when the first run's bag opens on Start (that would stall the page's loop).
+        threading.Thread(target=_warm_bag_types, name="studio-bag-types", daemon=True).start()
         self._last_stamp_ns = 0
         self._reset_pose: tuple[float, float, float] | None = None
         self._reset_seen = False
@@ -413,6 +431,7 @@ class StudioNode(Node):
             points.append([float(sample.x_m), float(sample.y_m)])
         with self._lock:
             self._path, self._path_points, self._path_yaml = path, points, message.data
+            self._path_definitions += 1
         self._broadcast_threadsafe({"type": "scene", **self._scene()})
 
     def on_obstacles(self, message: MarkerArray) -> None:
@@ -999,15 +1018,17 @@ class StudioNode(Node):
             for message in reader.messages([topic]):
                 value = message.message
                 stamp = value.header.stamp
+                # The bag's numbers are numpy scalars (axes float32): as plain floats, the
+                # browser message's JSON.
                 if self._vehicle is VehicleKind.SCOOTER:
-                    document = {"type": "wrench", "force_x_n": value.wrench.force.x,
-                                "force_y_n": value.wrench.force.y,
-                                "torque_z_nm": value.wrench.torque.z}
+                    document = {"type": "wrench", "force_x_n": float(value.wrench.force.x),
+                                "force_y_n": float(value.wrench.force.y),
+                                "torque_z_nm": float(value.wrench.torque.z)}
                 else:
-                    axes, buttons = list(value.axes), list(value.buttons)
+                    axes, buttons = [float(a) for a in value.axes], list(value.buttons)
                     document = {"type": "joy", "lateral": axes[0] if axes else 0.0,
                                 "forward": axes[1] if len(axes) > 1 else 0.0,
-                                "enabled": bool(buttons and buttons[0])}
+                                "enabled": bool(len(buttons) and buttons[0])}
                 parsed = parse_message(json.dumps(document), max_force_n=self._params.max_force_n,
                                        max_torque_nm=self._params.max_torque_nm)
                 if isinstance(parsed, Refusal):
@@ -1029,18 +1050,15 @@ class StudioNode(Node):
                 return {**answer, "reason": str(err)}
         try:
             inputs = await self._loop.run_in_executor(None, self._recorded_inputs, source)
-        except (ValueError, OSError) as err:
-            return {**answer, "reason": f"cannot read run {request.run}'s input: {err}"}
+        except Exception as err:  # noqa: BLE001 - an unreadable bag: refused, with why
+            return {**answer, "reason": f"cannot read run {request.run}'s input: "
+                                        f"{type(err).__name__}: {err}"}
         if not inputs:
             return {**answer, "reason": f"run {request.run} recorded no input"}
         setup = source.setup
-        if setup.path_yaml:
-            self._path_request_publisher.publish(String(data=setup.path_yaml))
-        self._obstacle_request_publisher.publish(String(data=obstacle_request_text(
-            ClearObstacles())))
-        for x_m, y_m, radius_m in setup.obstacles:
-            self._obstacle_request_publisher.publish(String(data=obstacle_request_text(
-                AddObstacle(checked_obstacle(x_m, y_m, radius_m)))))
+        problem = await self._restore_world(setup)
+        if problem:
+            return {**answer, "reason": f"run {request.run}'s set-up: {problem}"}
         reset = await self._reset(ResetRequest(*setup.pose))
         if not reset["successful"]:
             return {**answer, "reason": f"the reset to run {request.run}'s pose failed: "
@@ -1056,6 +1074,42 @@ class StudioNode(Node):
             list(zip(due, (sample for _, sample in inputs))), end_ns))
         return {**answer, "successful": True, "reason": "", "run": new.number,
                 "inputs": len(inputs)}
+
+    async def _restore_world(self, setup: RunSetup) -> str:
+        """The run's path and obstacles again, each only if the world now differs, and each
+        seen in effect (a new path definition; the obstacles on sim/obstacles) before the
+        run starts: a path switching under the played input would make the controller wait
+        for neutral mid-run. Returns what went wrong ("" when in place)."""
+        with self._lock:
+            path_yaml, definitions = self._path_yaml, self._path_definitions
+        if setup.path_yaml and setup.path_yaml != path_yaml:
+            self._path_request_publisher.publish(String(data=setup.path_yaml))
+            if not await self._until(lambda: self._path_definitions > definitions):
+                return "the controller did not take the path"
+        wanted = sorted(setup.obstacles)
+
+        def current() -> list[tuple[float, float, float]]:
+            with self._lock:
+                return sorted((o[0], o[1], o[2]) for o in self._obstacles)
+        if current() != wanted:
+            self._obstacle_request_publisher.publish(String(data=obstacle_request_text(
+                ClearObstacles())))
+            for x_m, y_m, radius_m in setup.obstacles:
+                self._obstacle_request_publisher.publish(String(data=obstacle_request_text(
+                    AddObstacle(checked_obstacle(x_m, y_m, radius_m)))))
+            if not await self._until(lambda: current() == wanted):
+                return "the plant did not take the obstacles"
+        return ""
+
+    @staticmethod
+    async def _until(condition, timeout_s: float = SERVICE_TIMEOUT_S) -> bool:
+        """Wait (wall time) until ``condition()``; whether it came true."""
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            if time.monotonic() > deadline:
+                return False
+            await asyncio.sleep(0.02)
+        return True
 
     async def _play_inputs(self, schedule: list[tuple[int, JoyInput | WrenchInput]],
                            end_ns: int) -> None:

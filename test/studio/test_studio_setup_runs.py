@@ -96,20 +96,16 @@ def _apply(run, driver, *, lateral_m: float, heading_error_rad: float) -> dict:
 
 
 def _start_and_first_truth(run, driver):
-    """Press Start; the first ground truth stamped after the controller's release."""
+    """Press Start; the first ground truth stamped after the press (sim time), once the
+    controller has released (a state stamped after the press, not locked)."""
     watch = run.watch
     pressed = watch.now_ns()
     driver.find_element("id", "start").click()
-    watch.wait_for(lambda: any(m.reason_code != REASON_LOCKED
+    watch.wait_for(lambda: any(_stamp_ns(m) >= pressed and m.reason_code != REASON_LOCKED
                                for _, m in watch.since("epc/state", pressed)),
                    what="the controller released (Start)")
-    released = next(_stamp_ns(m) for _, m in watch.since("epc/state", pressed)
-                    if m.reason_code != REASON_LOCKED)
-    watch.wait_for(lambda: any(_stamp_ns(m) >= released
-                               for _, m in watch.since("sim/ground_truth", pressed)),
-                   what="ground truth after Start")
     return next(m for _, m in watch.since("sim/ground_truth", pressed)
-                if _stamp_ns(m) >= released)
+                if _stamp_ns(m) >= pressed)
 
 
 def _abort(run, driver) -> None:
