@@ -234,10 +234,14 @@ function release(control) {
 
 // The on-screen stick (wheelchair) or handle (Scooter), by pointer: mouse, pen and touch.
 const stick = $("stick");
+// Within CENTRE_PX of the centre is the centre: a press there is exactly 0 wherever the
+// layout puts the stick (a fractional position would otherwise give +-0.01).
+const CENTRE_PX = 1.5;
 function stickFromEvent(event) {
   const box = stick.getBoundingClientRect();
-  const dx = event.clientX - box.left - box.width / 2;
-  const dy = event.clientY - box.top - box.height / 2;
+  const centred = (v) => (Math.abs(v) < CENTRE_PX ? 0 : v);
+  const dx = centred(event.clientX - box.left - box.width / 2);
+  const dy = centred(event.clientY - box.top - box.height / 2);
   if (studio.scene && studio.scene.vehicle === "scooter") {
     const limit = 80;
     const clamp = (v) => Math.max(-limit, Math.min(limit, v));

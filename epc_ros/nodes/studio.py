@@ -333,9 +333,11 @@ class StudioNode(Node):
         self._run_writer: BagWriter | None = None
         self._latched_data: dict[str, bytes] = {}
         self._bundled_paths = _bundled_path_names()
-        # The bag layer's typestore takes seconds to build: built now, beside the start-up,
-        # not when the first run's bag opens on Start (that would stall the page's loop).
-        threading.Thread(target=_warm_bag_types, name="studio-bag-types", daemon=True).start()
+        # The bag layer's typestore takes seconds to build: built now, before the page is
+        # served, not when the first run's bag opens on Start (that stalled the page's loop
+        # and so the Start itself, for 15 s on a loaded machine).
+        if self._params.runs_dir:
+            _warm_bag_types()
         self._last_stamp_ns = 0
         self._reset_pose: tuple[float, float, float] | None = None
         self._reset_seen = False

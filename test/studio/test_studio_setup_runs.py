@@ -188,6 +188,19 @@ def test_a_bundled_and_a_drawn_path_start_the_vehicle_at_the_set_pose(wheelchair
     assert state.heading_error == pytest.approx(0.15, abs=2e-3)
     _abort(run, driver)
 
+    # Save set-up: the scenario's text offered as a download, the drawn path and the pose.
+    import yaml
+    _set_field(driver, "setup-name", "drawn_s")
+    count = _results(driver)
+    driver.find_element("id", "save-setup").click()
+    saved = _answer(run, driver, "setup_saved", count)
+    assert saved["successful"], saved
+    link = driver.find_element("id", "setup-download")
+    assert link.is_displayed() and link.get_attribute("download") == "drawn_s.yaml"
+    assert link.get_attribute("href").startswith("blob:")
+    document = yaml.safe_load(_page(driver, "window.studio.savedScenario"))
+    assert document["start"] == {"s_m": 0.0, "lateral_m": -0.3, "heading_error_rad": 0.15}
+
 
 def _guided_state(run, driver):
     """The controller's state once GUIDED with the stick held still at centre (the vehicle
