@@ -1023,12 +1023,13 @@ class StudioNode(Node):
                 # The bag's numbers are numpy scalars (axes float32): as plain floats, the
                 # browser message's JSON.
                 if self._vehicle is VehicleKind.SCOOTER:
-                    document = {"type": "wrench", "force_x_n": float(value.wrench.force.x),
+                    document = {"type": MessageKind.WRENCH.value,
+                                "force_x_n": float(value.wrench.force.x),
                                 "force_y_n": float(value.wrench.force.y),
                                 "torque_z_nm": float(value.wrench.torque.z)}
                 else:
                     axes, buttons = [float(a) for a in value.axes], list(value.buttons)
-                    document = {"type": "joy", "lateral": axes[0] if axes else 0.0,
+                    document = {"type": MessageKind.JOY.value, "lateral": axes[0] if axes else 0.0,
                                 "forward": axes[1] if len(axes) > 1 else 0.0,
                                 "enabled": bool(len(buttons) and buttons[0])}
                 parsed = parse_message(json.dumps(document), max_force_n=self._params.max_force_n,

@@ -15,8 +15,11 @@ import collections
 import math
 from typing import Any
 
-__all__ = ["STATE_PLOT_FIELDS", "TRUTH_PLOT_FIELDS", "PlotBuffer", "state_row", "truth_row",
-           "MAX_ROWS_BUFFERED"]
+PlotRow = list[int | float | None]
+"""``[stamp_ns, value, ...]``; a non-finite value is None."""
+
+__all__ = ["PlotRow", "STATE_PLOT_FIELDS", "TRUTH_PLOT_FIELDS", "PlotBuffer", "state_row",
+           "truth_row", "MAX_ROWS_BUFFERED"]
 
 STATE_PLOT_FIELDS: tuple[tuple[str, str], ...] = (
     ("s_m", "s"), ("y_m", "y"), ("heading_error_rad", "heading_error"),
@@ -43,14 +46,14 @@ def _finite_or_none(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def state_row(stamp_ns: int, message: Any) -> list:
+def state_row(stamp_ns: int, message: Any) -> PlotRow:
     """One ElasticState as ``[stamp_ns, *STATE_PLOT_FIELDS values]``."""
     return [int(stamp_ns), *(_finite_or_none(getattr(message, field))
                              for _, field in STATE_PLOT_FIELDS)]
 
 
 def truth_row(stamp_ns: int, x_m: float, y_m: float, yaw_rad: float, vx_mps: float,
-              vy_mps: float, wz_rad_s: float) -> list:
+              vy_mps: float, wz_rad_s: float) -> PlotRow:
     """One ground-truth sample as ``[stamp_ns, *TRUTH_PLOT_FIELDS values]``."""
     return [int(stamp_ns), *(_finite_or_none(v) for v in (x_m, y_m, yaw_rad, vx_mps, vy_mps,
                                                           wz_rad_s))]
@@ -62,16 +65,16 @@ class PlotBuffer:
     def __init__(self, limit: int = MAX_ROWS_BUFFERED) -> None:
         if limit < 1:
             raise ValueError(f"limit must be >= 1, got {limit!r}")
-        self._rows: collections.deque = collections.deque(maxlen=limit)
+        self._rows: collections.deque[PlotRow] = collections.deque(maxlen=limit)
         self.dropped = 0
 
-    def add(self, row: list) -> None:
+    def add(self, row: PlotRow) -> None:
         """Keep one row (dropping, and counting, the oldest when full)."""
         if len(self._rows) == self._rows.maxlen:
             self.dropped += 1
         self._rows.append(row)
 
-    def take(self) -> list[list]:
+    def take(self) -> list[PlotRow]:
         """Every row kept since the last take, oldest first; the buffer is then empty."""
         rows = list(self._rows)
         self._rows.clear()

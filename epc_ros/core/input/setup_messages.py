@@ -219,7 +219,7 @@ def parse_save_setup(document: dict[str, Any]) -> SaveSetupRequest:
 def _run_number(value: Any, key: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 1_000_000:
         raise ValueError(f"{key!r} must be a run number (an integer >= 1), got {value!r}")
-    return value
+    return int(value)
 
 
 def parse_play_run(document: dict[str, Any]) -> PlayRunRequest:
