@@ -126,8 +126,6 @@ def test_a_bundled_and_a_drawn_path_start_the_vehicle_at_the_set_pose(wheelchair
                                                                       driver):
     """(1) Bundled path, then a drawn one smoothed by the server and drawn before Start; each
     with an initial pose, and the first ground truth after Start there."""
-    import time
-
     from epc_ros.core.files.path_files import load_path_file
     from epc_ros.core.sim.studio_setup import (
         InitialPose,
@@ -137,25 +135,18 @@ def test_a_bundled_and_a_drawn_path_start_the_vehicle_at_the_set_pose(wheelchair
         setup_path,
     )
     from epc_ros.ros_io import plant_io
-    run = wheelchair_studio
-    began = time.monotonic()
 
-    def mark(what: str) -> None:
-        print(f"{time.monotonic() - began:6.2f} s {what}")
+    run = wheelchair_studio
     open_page(driver, run.url)
-    mark("page")
     assert "sine_slalom" in _page(driver, "window.studio.scene.bundled_paths")
     _select(driver, "bundled-path", "sine_slalom")
     _apply(run, driver, lateral_m=0.4, heading_error_rad=-0.2)
-    mark("applied")
     bundled = setup_path(PathFromSpec(load_path_file(
         plant_io.bundled_path_file("sine_slalom")).spec()))
     expected = initial_world_pose(bundled, InitialPose(0.4, -0.2))
     first = _start_and_first_truth(run, driver)
-    mark("started")
     assert _close(_pose(first), expected, 1e-6), (_pose(first), expected)
     state = _guided_state(run, driver)
-    mark("guided")
     assert state.y == pytest.approx(0.4, abs=2e-3)  # the controller has the bundled path
     assert state.heading_error == pytest.approx(-0.2, abs=2e-3)
 
@@ -164,13 +155,11 @@ def test_a_bundled_and_a_drawn_path_start_the_vehicle_at_the_set_pose(wheelchair
     _page(driver, "window.studio.setView(6, 0.5, 50) || true")
     for x, y in CLICKS:
         _click_world(driver, x, y)
-    mark("clicked")
     clicked = [tuple(p) for p in _page(driver, "window.studio.waypoints")]
     assert len(clicked) == len(CLICKS)
     assert all(_close((*c, 0), (*w, 0), 0.03) for c, w in zip(clicked, CLICKS))
     assert driver.find_element("id", "source-drawn").is_selected()
     answer = _apply(run, driver, lateral_m=-0.3, heading_error_rad=0.15)
-    mark("applied drawn")
     drawn = setup_path(PathFromWaypoints(tuple(clicked)))
     shown = _page(driver, "window.studio.scene.path")
     assert shown == answer["path"] and len(shown) > 100
@@ -181,15 +170,14 @@ def test_a_bundled_and_a_drawn_path_start_the_vehicle_at_the_set_pose(wheelchair
     assert _page(driver, "(window.studio.live || {}).locked") is True  # not started yet
     first = _start_and_first_truth(run, driver)
     assert _close(_pose(first), expected, 1e-6), (_pose(first), expected)
-    mark("started drawn")
     state = _guided_state(run, driver)
-    mark("guided drawn")
     assert state.y == pytest.approx(-0.3, abs=2e-3)
     assert state.heading_error == pytest.approx(0.15, abs=2e-3)
     _abort(run, driver)
 
-    # Save set-up: the scenario's text offered as a download, the drawn path and the pose.
+    # Save set-up: the scenario's text offered as a download, with the pose.
     import yaml
+
     _set_field(driver, "setup-name", "drawn_s")
     count = _results(driver)
     driver.find_element("id", "save-setup").click()
