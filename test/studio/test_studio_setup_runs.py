@@ -96,16 +96,22 @@ def _apply(run, driver, *, lateral_m: float, heading_error_rad: float) -> dict:
 
 
 def _start_and_first_truth(run, driver):
-    """Press Start; the first ground truth stamped after the press (sim time), once the
-    controller has released (a state stamped after the press, not locked)."""
+    """Press Start; once the controller has released (a state arriving after the press, not
+    locked), the first ground truth stamped at or after the press (sim time)."""
     watch = run.watch
     pressed = watch.now_ns()
     driver.find_element("id", "start").click()
-    watch.wait_for(lambda: any(_stamp_ns(m) >= pressed and m.reason_code != REASON_LOCKED
+    watch.wait_for(lambda: any(m.reason_code != REASON_LOCKED
                                for _, m in watch.since("epc/state", pressed)),
-                   what="the controller released (Start)")
-    return next(m for _, m in watch.since("sim/ground_truth", pressed)
-                if _stamp_ns(m) >= pressed)
+                   timeout_s=30.0, what="the controller released (Start)")
+    after = []
+
+    def stamped_after() -> bool:
+        after[:] = [m for _, m in watch.since("sim/ground_truth", pressed)
+                    if _stamp_ns(m) >= pressed][:1]
+        return bool(after)
+    watch.wait_for(stamped_after, what="ground truth stamped after Start")
+    return after[0]
 
 
 def _abort(run, driver) -> None:
