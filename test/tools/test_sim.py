@@ -198,3 +198,20 @@ def test_the_chain_nodes_start_at_their_nice_value_with_every_thread(tmp_path, m
     assert graph.wait_for("probe", 30.0) == 0
     printed = (tmp_path / "logs" / "probe.log").read_text().split()
     assert printed == [str(nice_value)] * 2
+
+
+def test_input_from_puts_the_bag_in_the_operators_parameters_or_is_refused(tmp_path, capsys):
+    from epc_ros.core.sim.scenario import load_scenario
+
+    scenario_file = sim.resolve_scenario("fig_5_8/method1")
+    bag = tmp_path / "method2" / "bag"
+    document = sim.node_parameters(load_scenario(scenario_file), scenario_file, tmp_path,
+                                   realtime=False, input_bag=bag)
+    assert document["operator"]["ros__parameters"]["recorded_input_bag"] == str(bag)
+    plain = sim.node_parameters(load_scenario(scenario_file), scenario_file, tmp_path,
+                                realtime=False)
+    assert "recorded_input_bag" not in plain["operator"]["ros__parameters"]
+    assert sim.main(["fig_5_8/method1", "--out", str(tmp_path / "cli"),
+                     "--input-from", str(bag)]) == 1
+    assert "no such bag" in capsys.readouterr().err
+    assert not (tmp_path / "cli").exists()
