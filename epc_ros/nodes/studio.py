@@ -164,7 +164,7 @@ RUN_TOPIC_TYPES = {
 the true pose, the path and obstacles (latched: their last message before Start is written at
 Start), the page's input and lock, and the Scooter's steering command."""
 LATCHED_RUN_TOPICS = (names.PATH_DEFINITION, names.OBSTACLES)
-RUN_FLUSH_PERIOD_S = 1e9
+RUN_FLUSH_PERIOD_S = math.inf  # no periodic fsync while a run records (once at its end)
 COMPARE_POINTS = 600  # points per overlaid series sent to the page
 PLAY_TAIL_NS = 200_000_000  # sim ns a played run goes on after the recorded run's last input
 TRAIL_SPACING_M = 0.02

@@ -16,6 +16,8 @@ import enum
 from collections.abc import Sequence
 from typing import Any
 
+from epc_ros.core.units import NS_PER_S
+
 __all__ = ["RunStatus", "RunSetup", "StudioRun", "StudioRuns", "play_due_times"]
 
 
@@ -53,8 +55,9 @@ class StudioRun:
 
     def summary(self) -> dict[str, Any]:
         """The page's view of the run (no paths on disk: the page downloads by number)."""
-        duration = None if self.stop_ns is None else (self.stop_ns - self.start_ns) / 1e9
-        return {"run": self.number, "start_s": self.start_ns / 1e9, "duration_s": duration,
+        duration = (None if self.stop_ns is None
+                    else (self.stop_ns - self.start_ns) / NS_PER_S)
+        return {"run": self.number, "start_s": self.start_ns / NS_PER_S, "duration_s": duration,
                 "played_from": self.played_from, "status": self.status.value,
                 "reason": self.reason, "downloadable": bool(self.file)}
 
