@@ -86,3 +86,10 @@ def test_handlers_windows_and_what_is_not_asked_for():
 ])
 def test_find_topic_takes_the_name_under_any_namespace(recorded, found):
     assert find_topic(recorded, names.ELASTIC_STATE) == found
+
+
+def test_every_variable_the_studio_offers_to_compare_is_a_run_series_key():
+    from epc_ros.bag.run_series import STATE_FIELDS
+    from epc_ros.core.input.setup_messages import COMPARE_VARIABLES
+
+    assert set(COMPARE_VARIABLES) <= set(STATE_FIELDS)

@@ -18,7 +18,6 @@ from epc_ros.core.input.plot_stream import (
     truth_row,
 )
 from epc_ros.core.input.setup_messages import (
-    COMPARE_VARIABLES,
     MAX_COMPARED_RUNS,
     CompareRunsRequest,
     PlayRunRequest,
@@ -39,9 +38,8 @@ def test_play_and_compare_messages_become_their_requests():
         (3, 1), "lateral_m")
     assert parse({"type": "compare_runs", "runs": [1, 2, 3], "variable": "speed_mps"}) == \
         CompareRunsRequest((1, 2, 3), "speed_mps")
-    # Every variable offered is a series key the comparison has.
-    from epc_ros.bag.run_series import STATE_FIELDS
-    assert set(COMPARE_VARIABLES) <= set(STATE_FIELDS)
+    # (Every variable offered is a series key the comparison has: test/bag/test_run_series.py,
+    # since test/core also runs without the bag layer's dependencies.)
 
 
 @pytest.mark.parametrize(("document", "words"), [
