@@ -117,34 +117,34 @@ class OperatorNode(Node):
                 stamp_ns / NS_PER_S, speed_mps, pushing=bool(forward or lateral or torque)):
             forward = lateral = torque = 0.0  # the vehicle stopped under them: hands off
         if self._scenario.vehicle is VehicleKind.SCOOTER:
-            self._last = (forward, lateral, torque)
-            self._wrench_publisher.publish(plant_io.wrench_message(
-                stamp_ns, self._last, frame_id=self._params.base_frame_id))
+            self._publish_hand(message, (forward, lateral, torque))
         else:
             lateral_axis, forward_axis = joystick_axes(forward, lateral)
-            self._last = (forward_axis, lateral_axis, 0.0)
-            joy = Joy(axes=[lateral_axis, forward_axis], buttons=[1])
-            joy.header.stamp = message.header.stamp
-            self._joy_publisher.publish(joy)
-        self._counts["answered"] += 1
+            self._publish_hand(message, (lateral_axis, forward_axis, 1.0))
 
     def _play_recording(self, message: Odometry) -> None:
         """Answer with the recorded input at this stamp, as recorded (hands off outside)."""
         sample = self._recording.at(ns_from_stamp(message.header.stamp))
-        if sample is None:
-            self._counts["outside_recording"] += 1
+        self._counts["replayed"] += sample is not None
+        hands_off = (0.0, 0.0, 0.0) if self._scenario.vehicle is VehicleKind.SCOOTER else (
+            0.0, 0.0, 1.0)
+        self._publish_hand(message, sample or hands_off)
+
+    def _publish_hand(self, message: Odometry, values: tuple[float, ...]) -> None:
+        """Publish the person's hand for this ground-truth sample, stamped with it: the
+        handle wrench (force x, force y, torque z) or the joystick (lateral axis, forward
+        axis, enable button)."""
         if self._scenario.vehicle is VehicleKind.SCOOTER:
-            self._last = sample or (0.0, 0.0, 0.0)
+            self._last = tuple(values)
             self._wrench_publisher.publish(plant_io.wrench_message(
                 self._last_stamp_ns, self._last, frame_id=self._params.base_frame_id))
         else:
-            lateral_axis, forward_axis, enable = sample or (0.0, 0.0, 1.0)
+            lateral_axis, forward_axis, enable = values
             self._last = (forward_axis, lateral_axis, 0.0)
             joy = Joy(axes=[lateral_axis, forward_axis], buttons=[int(enable)])
             joy.header.stamp = message.header.stamp
             self._joy_publisher.publish(joy)
         self._counts["answered"] += 1
-        self._counts["replayed"] += sample is not None
 
     def _health(self) -> Health:
         """This node's health for /diagnostics (sampled once a wall second)."""
