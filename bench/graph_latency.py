@@ -293,7 +293,7 @@ class Probe:
         rclpy.init(args=[])
         self.graph_node = rclpy.create_node("bench_graph_probe")
         self.floor_node = rclpy.create_node("bench_floor_probe")
-        # The input and driver nodes' executor (single unless $EPC_ROS_EXECUTOR), twice: a
+        # The input and driver nodes' executor (events unless $EPC_ROS_EXECUTOR), twice: a
         # floor window spins only the floor's node, so the idle graph's messages wait in
         # their queues (and are discarded) instead of disturbing the floor.
         self.graph_executor = create_executor()

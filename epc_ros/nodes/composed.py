@@ -27,25 +27,17 @@ from collections.abc import Callable
 from rclpy.node import Node
 
 from epc_ros.graph.nodes import SIM_NODES
-from epc_ros.ros_io.node_main import StopRequest, run_nodes
+from epc_ros.ros_io.node_main import DEFAULT_EXECUTOR, StopRequest, run_nodes
 
 __all__ = ["COMPOSABLE_NODES", "main"]
 
 COMPOSABLE_NODES = SIM_NODES
 """The nodes this process can hold: the simulated graph's."""
 
-EXECUTORS = {"controller": "events", "driver": "events", "input": "events",
-             "odometry": "events", "operator": "events", "plant": "events"}
-"""Each node's executor here. rclpy's EventsExecutor (C++) takes a delivery without a wait
-set rebuilt in Python: with SingleThreadedExecutors the composed default scenario stepped no
-faster than separate processes (the threads then contend for the GIL in Python's wait-set
-code), with these 2.6x faster. The recorder stays on the SingleThreadedExecutor: its raw
-subscriptions fail on this wheel's EventsExecutor ("SystemError: null argument to internal
-routine"). $EPC_ROS_EXECUTOR still overrides every node's choice."""
-
 
 def _factories(names: list[str], stop: StopRequest,
-               built: dict[str, Node]) -> list[Callable[[], Node]]:
+               built: dict[str, Node]) -> tuple[list[Callable[[], Node]], list[str]]:
+    """Each named node's factory, and its executor (the one its own process would spin)."""
     # Imported here: each node module imports its core (a second or so on this machine).
     from epc_ros.nodes.controller import ControllerNode
     from epc_ros.nodes.driver import DriverNode
@@ -53,6 +45,7 @@ def _factories(names: list[str], stop: StopRequest,
     from epc_ros.nodes.odometry import OdometryNode
     from epc_ros.nodes.operator import OperatorNode
     from epc_ros.nodes.plant import PlantNode
+    from epc_ros.nodes.recorder import EXECUTOR as RECORDER_EXECUTOR
     from epc_ros.nodes.recorder import RecorderNode
 
     classes: dict[str, Callable[[], Node]] = {
@@ -66,7 +59,9 @@ def _factories(names: list[str], stop: StopRequest,
             return built[name]
         return build
 
-    return [factory(name) for name in names]
+    executors = [RECORDER_EXECUTOR if name == "recorder" else DEFAULT_EXECUTOR
+                 for name in names]
+    return [factory(name) for name in names], executors
 
 
 def main(args: list[str] | None = None) -> int:
@@ -84,8 +79,8 @@ def main(args: list[str] | None = None) -> int:
     stop = StopRequest()
     built: dict[str, Node] = {}
     try:
-        status = run_nodes(_factories(names, stop, built), ["composed", *ros_args], stop=stop,
-                           executor=[EXECUTORS.get(name, "single") for name in names])
+        factories, executors = _factories(names, stop, built)
+        status = run_nodes(factories, ["composed", *ros_args], stop=stop, executor=executors)
     except OSError as err:  # an unreadable scenario (bad values: run_nodes reports them)
         print(f"error: {err}", file=sys.stderr, flush=True)
         return 2

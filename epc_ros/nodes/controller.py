@@ -389,7 +389,7 @@ class ControllerNode(Node):
 def main(args=None) -> int:
     """``ros2 run epc_ros controller``."""
     # EventsExecutor: less CPU per tick and a punctual timer at 1 kHz (see node_main).
-    return run_node(ControllerNode, args, executor="events")
+    return run_node(ControllerNode, args)
 
 
 if __name__ == "__main__":

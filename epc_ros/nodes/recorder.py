@@ -37,6 +37,11 @@ __all__ = ["RecorderNode", "main"]
 
 DRAIN_LIMIT = 500  # messages taken per topic and callback beyond the dispatched one
 COALESCE_S = 0.002  # wall s a callback waits for the rest of a burst before draining
+EXECUTOR = "single"
+"""The recorder's executor (every other node's is the EventsExecutor, node_main): its raw
+callbacks take ``(data, message_info)`` for the receive time and the publisher's sequence
+number, and this rclpy wheel's EventsExecutor fails on such a callback ("SystemError: null
+argument to internal routine")."""
 
 
 def _message_class(msgtype: str) -> type:
@@ -272,7 +277,7 @@ def main(args=None) -> int:
     """`ros2 run epc_ros recorder`: record until SIGINT/SIGTERM."""
     # A full file system under RLIMIT_FSIZE must fail the write (EFBIG), not kill the process.
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-    return run_node(RecorderNode, args)
+    return run_node(RecorderNode, args, executor=EXECUTOR)
 
 
 if __name__ == "__main__":

@@ -11,21 +11,21 @@ Why it is written this way:
 - The node spins with `spin_once(timeout_sec=SPIN_TIMEOUT_S)` in a loop that checks the event, so
   shutdown takes at most one timeout plus the callback in progress (well under 2 s), even when
   rclpy's wait set is not woken by the signal.
-- The executor is the SingleThreadedExecutor unless the node asks for rclpy's EventsExecutor
-  (``run_node(..., executor='events')``; the controller does). EventsExecutor is C++: no wait
-  set rebuilt in Python per spin_once (~30 us of CPU for a node with five subscriptions
-  instead of 150-230 us on the 2-core project machine) and a C++ timer thread that wakes a
-  1 kHz timer more punctually (bench/control_rate.py). Its spin() never runs callbacks in
-  this rclpy wheel and it does not stop on SIGTERM by itself, so it is only ever driven by
-  spin_once(timeout) from this loop, which checks the stop request. Not (yet) the default:
-  with the input, driver, plant or recorder on it the lockstep simulation stalled at step 0
-  in every try (the driver's step-0 command reached the recorder, not the plant), but the
-  same stall then also showed with the SingleThreadedExecutor under pytest on the loaded
-  machine, so the executor is suspected, not convicted; and a subscription callback taking
-  ``(message, message_info)`` fails on it with "SystemError: null argument to internal
-  routine". ``EPC_ROS_EXECUTOR=events|single`` overrides the choice for every node. A
-  composed process (``epc_ros.nodes.composed``, :func:`run_nodes`) puts every node but the
-  recorder on it, and there the lockstep graph runs (the graph tests run it so).
+- Every node spins rclpy's EventsExecutor (C++) except the recorder, which asks for the
+  SingleThreadedExecutor (``run_node(..., executor='single')``). The EventsExecutor takes a
+  delivery without a wait set rebuilt in Python (~30 us of CPU per spin for a node with five
+  subscriptions instead of 150-230 us on the 2-core project machine) and its C++ timer
+  thread wakes a 1 kHz timer more punctually (bench/control_rate.py). Measured in one window
+  (bench/lockstep.py, separate processes): 11.9 ms per lockstep step at 100 Hz against
+  15.2 ms with SingleThreadedExecutors, 10.4 against 15.1 ms at 1 kHz, no stall in 20 runs;
+  the realtime studio graph at 50 Hz: driver 19 -> 9 %, plant 29 -> 16 %, odometry 22 ->
+  15 % of a core. Its spin() never runs callbacks in this rclpy wheel and it does not stop on
+  SIGTERM by itself, so it is only ever driven by spin_once(timeout) from this loop, which
+  checks the stop request. A subscription callback taking ``(message, message_info)`` fails
+  on it ("SystemError: null argument to internal routine"): the recorder's do (receive
+  time, sequence number). ``EPC_ROS_EXECUTOR=events|single`` overrides the choice for every
+  node. A composed process (``epc_ros.nodes.composed``, :func:`run_nodes`) makes the same
+  choice per node.
 - :class:`DeadlineSchedule` is for a node whose timer must keep a rate the way a plain loop
   sleeping to absolute deadlines does: an rcl timer that wakes late skips every period it
   missed (on a loaded 2-core machine 10-30 % of the ticks at 1 kHz); the schedule tells the
@@ -50,12 +50,14 @@ from rclpy.signals import SignalHandlerOptions
 from epc_ros.ros_io.parameters import remember_arguments
 
 __all__ = ["EXECUTOR_ENV", "SPIN_TIMEOUT_S", "DeadlineSchedule", "StopRequest",
-           "create_executor", "run_node", "run_nodes"]
+           "DEFAULT_EXECUTOR", "create_executor", "run_node", "run_nodes"]
 
 SPIN_TIMEOUT_S = 0.1  # s, longest a stop request waits for the executor to return
 EXECUTOR_ENV = "EPC_ROS_EXECUTOR"
 """Environment variable that overrides every node's executor: ``events`` or ``single``."""
 EXECUTOR_NAMES = ("events", "single")
+DEFAULT_EXECUTOR = "events"
+"""Every node's executor unless it asks for another (the recorder: ``single``)."""
 
 
 class StopRequest:
@@ -125,7 +127,7 @@ class DeadlineSchedule:
         return due
 
 
-def create_executor(name: str = "single", **kwargs) -> Executor:
+def create_executor(name: str = DEFAULT_EXECUTOR, **kwargs) -> Executor:
     """$EPC_ROS_EXECUTOR's executor if set, else ``name``: ``single`` or ``events``.
 
     Raises:
@@ -157,7 +159,7 @@ def run_node(
     args: list[str] | None = None,
     *,
     stop: StopRequest | None = None,
-    executor: str = "single",
+    executor: str = DEFAULT_EXECUTOR,
 ) -> int:
     """Initialise rclpy, build the node, spin until a stop is requested, and tear down.
 
@@ -180,7 +182,7 @@ def run_nodes(
     args: list[str] | None = None,
     *,
     stop: StopRequest | None = None,
-    executor: str | Sequence[str] = "single",
+    executor: str | Sequence[str] = DEFAULT_EXECUTOR,
 ) -> int:
     """:func:`run_node` for several nodes in one process, as ROS composition's isolated
     container (``component_container_isolated``) runs them: each node on an executor of its
