@@ -49,7 +49,10 @@ def require_browser() -> None:
 
 
 class StudioRun:
-    """A running `epc-ros studio`: its URL and ROS domain, and a test node watching it."""
+    """A running `epc-ros studio`: its URL and ROS domain, and a test node watching it.
+
+    The tool starts in the background: ``url`` waits for it, so a browser started meanwhile
+    (the module's ``driver`` fixture) comes up while the graph's processes do."""
 
     def __init__(self, vehicle: str, run_dir: Path) -> None:
         from epc_ros.tools.child_processes import popen_tied
@@ -66,8 +69,24 @@ class StudioRun:
              "studio", "--vehicle", vehicle, "--port", "0", "--out", str(run_dir / "run")],
             stdout=self.log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             env=environment, cwd=run_dir)
-        self.url = self._wait_for_url()
-        self.watch = GraphWatch(self.domain_id)
+        self._url: str | None = None
+        self._watch: GraphWatch | None = None
+
+    @property
+    def url(self) -> str:
+        """The page's URL with its token, once the studio serves it."""
+        if self._url is None:
+            self._url = self._wait_for_url()
+        return self._url
+
+    @property
+    def watch(self) -> GraphWatch:
+        """The test node, joining the domain once the studio runs (the tool refuses to start
+        in a domain where nodes already are)."""
+        if self._watch is None:
+            self.url  # noqa: B018 - waits for the studio
+            self._watch = GraphWatch(self.domain_id)
+        return self._watch
 
     def _wait_for_url(self) -> str:
         deadline = time.monotonic() + START_TIMEOUT_S
@@ -85,7 +104,8 @@ class StudioRun:
         return (self.run_dir / "studio-tool.log").read_text(errors="replace")
 
     def close(self) -> None:
-        self.watch.close()
+        if self._watch is not None:
+            self._watch.close()
         if self.process.poll() is None:
             os.killpg(self.process.pid, signal.SIGTERM)
             try:
@@ -105,12 +125,12 @@ class GraphWatch:
         from epc_ros_msgs.msg import ElasticState
         from geometry_msgs.msg import TwistStamped, WrenchStamped
         from nav_msgs.msg import Odometry
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from rclpy.parameter import Parameter
         from sensor_msgs.msg import Joy
         from visualization_msgs.msg import MarkerArray
 
+        from epc_ros.ros_io.node_main import create_executor
         from epc_ros.ros_io.qos import COMMAND, LATCHED, STREAM
 
         self.context = rclpy.Context()
@@ -127,11 +147,17 @@ class GraphWatch:
                                  ("sim/obstacles", MarkerArray, LATCHED)):
             self.messages[topic] = []
             self.node.create_subscription(kind, topic, self._keeper(topic), qos)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        # The nodes' own executor (rclpy's EventsExecutor): the watch keeps up with seven
+        # topics at a fraction of the SingleThreadedExecutor's CPU, left to the browser.
+        self.executor = create_executor(context=self.context)
         self.executor.add_node(self.node)
         self._stopping = False
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
+        # Matched: from the first state and ground truth on, the reliable topics lose nothing.
+        self.wait_for(lambda: self.latest("epc/state") is not None
+                      and self.latest("sim/ground_truth") is not None,
+                      what="the watch's first /epc/state and /sim/ground_truth")
 
     def _keeper(self, topic: str):
         def keep(message) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from helpers.studio_browser import require_browser, studio_run
+from helpers.studio_browser import require_browser, start_browser, studio_run
 
 
 @pytest.fixture(scope="module")
@@ -23,3 +23,15 @@ def wheelchair_studio(browser_ready, tmp_path_factory):
 def scooter_studio(browser_ready, tmp_path_factory):
     """One Scooter studio graph for the module's tests."""
     yield from studio_run("scooter", tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def driver(browser_ready):
+    """One headless chromium for the module (seconds to start: it starts while the studio's
+    graph does). Tests name the studio fixture first, so the browser leaves before the
+    studio stops."""
+    browser = start_browser()
+    try:
+        yield browser
+    finally:
+        browser.quit()

@@ -14,22 +14,13 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from helpers.studio_browser import open_page, start_browser  # noqa: E402
+from helpers.studio_browser import open_page  # noqa: E402
 
 # A realtime graph and a browser: run alone, after the rest (make test).
 pytestmark = [pytest.mark.timeout(240), pytest.mark.realtime]
 
 GUIDED, ELASTIC = 0, 1
 REASON_LOCKED, WAITING_FOR_NEUTRAL, INPUT_DISABLED = 21, 20, 22
-
-
-@pytest.fixture(scope="module")
-def driver(scooter_studio):
-    browser = start_browser()
-    try:
-        yield browser
-    finally:
-        browser.quit()
 
 
 def _truth_x(watch) -> float:

@@ -8,15 +8,18 @@ One studio graph for the module; judged on the graph's own topics and stamps (/s
 
 from __future__ import annotations
 
+import importlib
 import math
+import threading
 import urllib.error
 import urllib.request
+from pathlib import Path
 
 import pytest
 
 pytest.importorskip("rclpy")
 
-from helpers.studio_browser import open_page, start_browser  # noqa: E402
+from helpers.studio_browser import open_page  # noqa: E402
 from helpers.studio_driving import (  # noqa: E402
     REASON_LOCKED,
     _drive,
@@ -34,16 +37,6 @@ pytestmark = [pytest.mark.timeout(240), pytest.mark.realtime]
 CLICKS = [(0.0, 0.0), (3.0, 0.3), (6.0, 1.0), (9.0, 1.2), (12.0, 0.8)]
 
 
-@pytest.fixture(scope="module")
-def driver(wheelchair_studio):
-    """One headless chromium for the module."""
-    browser = start_browser()
-    try:
-        yield browser
-    finally:
-        browser.quit()
-
-
 def _page(driver, expression: str):
     return driver.execute_script(f"return {expression}")
 
@@ -53,8 +46,8 @@ def _answer(run, driver, kind: str, count: int, *, timeout_s: float = 15.0) -> d
     found: list[dict] = []
 
     def arrived() -> bool:
-        found[:] = [r for r in _page(driver, "window.studio.results")[count:]
-                    if r["type"] == kind]
+        found[:] = _page(driver, f"window.studio.results.slice({count})"
+                                 f".filter((r) => r.type === {kind!r}).slice(0, 1)")
         return bool(found)
     run.watch.wait_for(arrived, timeout_s=timeout_s, what=f"the page's {kind}")
     return found[0]
@@ -64,30 +57,42 @@ def _results(driver) -> int:
     return _page(driver, "window.studio.results.length")
 
 
-def _select(driver, element_id: str, value: str) -> None:
-    from selenium.webdriver.support.ui import Select
+FILL = """for (const [id, value] of Object.entries(arguments[0])) {
+  const element = document.getElementById(id);
+  if (!element) throw new Error(`no element #${id}`);
+  if (element.tagName === "SELECT" && ![...element.options].some((o) => o.value === value))
+    throw new Error(`#${id} offers no ${value}`);
+  element.value = value;
+  element.dispatchEvent(new Event("input", {bubbles: true}));
+  element.dispatchEvent(new Event("change", {bubbles: true}));
+}"""
 
-    Select(driver.find_element("id", element_id)).select_by_value(value)
+
+def _fill(driver, **values) -> None:
+    """Type into the page's fields and choose its selects' options (element id: value), in
+    one WebDriver round trip: beside the realtime graph on two cores each command costs
+    0.05-0.5 s, and clear + send_keys per field made most of a set-up's time. The buttons,
+    the view and the stick are still clicked and dragged as a person does."""
+    driver.execute_script(FILL, {key.replace("_", "-"): str(v) for key, v in values.items()})
 
 
-def _set_field(driver, element_id: str, value) -> None:
-    field = driver.find_element("id", element_id)
-    field.clear()
-    field.send_keys(str(value))
-
-
-def _click_world(driver, x_m: float, y_m: float) -> None:
-    """A click on the top view at (x, y) in the odom frame."""
+def _click_world(driver, *points_m: tuple[float, float]) -> None:
+    """Clicks on the top view at each (x, y) of the odom frame, in order: one pointer action
+    sequence (one WebDriver round trip for all of them)."""
     from selenium.webdriver import ActionChains
 
-    dx, dy = _page(driver, f"window.studio.worldToOffset({x_m}, {y_m})")
-    ActionChains(driver).move_to_element_with_offset(
-        driver.find_element("id", "view"), round(dx), round(dy)).click().perform()
+    view = driver.find_element("id", "view")
+    offsets = driver.execute_script(
+        "return arguments[0].map(([x, y]) => window.studio.worldToOffset(x, y))",
+        [list(p) for p in points_m])
+    actions = ActionChains(driver)
+    for dx, dy in offsets:
+        actions.move_to_element_with_offset(view, round(dx), round(dy)).click()
+    actions.perform()
 
 
 def _apply(run, driver, *, lateral_m: float, heading_error_rad: float) -> dict:
-    _set_field(driver, "setup-lateral", lateral_m)
-    _set_field(driver, "setup-heading", heading_error_rad)
+    _fill(driver, setup_lateral=lateral_m, setup_heading=heading_error_rad)
     count = _results(driver)
     driver.find_element("id", "apply-setup").click()
     answer = _answer(run, driver, "setup_result", count)
@@ -142,10 +147,14 @@ def test_a_bundled_and_a_drawn_path_start_the_vehicle_at_the_set_pose(wheelchair
     )
     from epc_ros.ros_io import plant_io
 
+    # The drawn path's smoothing imports scipy.interpolate (1-3.5 s of CPU beside the realtime
+    # graph): done in a thread while this one waits for the studio and the page.
+    warm_up = threading.Thread(target=importlib.import_module, args=("scipy.interpolate",))
+    warm_up.start()
     run = wheelchair_studio
     open_page(driver, run.url)
     assert "sine_slalom" in _page(driver, "window.studio.scene.bundled_paths")
-    _select(driver, "bundled-path", "sine_slalom")
+    _fill(driver, bundled_path="sine_slalom")
     _apply(run, driver, lateral_m=0.4, heading_error_rad=-0.2)
     bundled = setup_path(PathFromSpec(load_path_file(
         plant_io.bundled_path_file("sine_slalom")).spec()))
@@ -157,15 +166,15 @@ def test_a_bundled_and_a_drawn_path_start_the_vehicle_at_the_set_pose(wheelchair
     assert state.heading_error == pytest.approx(-0.2, abs=2e-3)
 
     # Drawn: waypoints clicked on the view, smoothed by Apply and drawn before Start.
-    _select(driver, "click-mode", "waypoint")
+    _fill(driver, click_mode="waypoint")
     _page(driver, "window.studio.setView(6, 0.5, 50) || true")
-    for x, y in CLICKS:
-        _click_world(driver, x, y)
+    _click_world(driver, *CLICKS)
     clicked = [tuple(p) for p in _page(driver, "window.studio.waypoints")]
     assert len(clicked) == len(CLICKS)
     assert all(_close((*c, 0), (*w, 0), 0.03) for c, w in zip(clicked, CLICKS))
     assert driver.find_element("id", "source-drawn").is_selected()
     answer = _apply(run, driver, lateral_m=-0.3, heading_error_rad=0.15)
+    warm_up.join()
     drawn = setup_path(PathFromWaypoints(tuple(clicked)))
     shown = _page(driver, "window.studio.scene.path")
     assert shown == answer["path"] and len(shown) > 100
@@ -184,7 +193,7 @@ def test_a_bundled_and_a_drawn_path_start_the_vehicle_at_the_set_pose(wheelchair
     # Save set-up: the scenario's text offered as a download, with the pose.
     import yaml
 
-    _set_field(driver, "setup-name", "drawn_s")
+    _fill(driver, setup_name="drawn_s")
     count = _results(driver)
     driver.find_element("id", "save-setup").click()
     saved = _answer(run, driver, "setup_saved", count)
@@ -216,11 +225,10 @@ def test_obstacles_added_and_removed_by_click_at_run_time(wheelchair_studio, dri
     run, watch = wheelchair_studio, wheelchair_studio.watch
     open_page(driver, run.url)
     _start_and_first_truth(run, driver)
-    _select(driver, "click-mode", "obstacle")
-    _set_field(driver, "obstacle-radius", 0.25)
+    _fill(driver, click_mode="obstacle", obstacle_radius=0.25)
     _page(driver, "window.studio.setView(4, 0, 50) || true")
     before = {m.id for m in _markers(watch)}
-    _click_world(driver, 5.0, 1.5)
+    _click_world(driver, (5.0, 1.5))
     watch.wait_for(lambda: {m.id for m in _markers(watch)} - before,
                    what="the clicked obstacle on /sim/obstacles")
     (added,) = [m for m in _markers(watch) if m.id not in before]
@@ -229,7 +237,7 @@ def test_obstacles_added_and_removed_by_click_at_run_time(wheelchair_studio, dri
     watch.wait_for(lambda: any(o[3] == added.id for o in _page(
         driver, "window.studio.scene.obstacles")), what="the page shows it")
     assert _page(driver, "(window.studio.live || {}).locked") is False  # at run time
-    _click_world(driver, added.pose.position.x, added.pose.position.y)
+    _click_world(driver, (added.pose.position.x, added.pose.position.y))
     watch.wait_for(lambda: added.id not in {m.id for m in _markers(watch)},
                    what="the obstacle removed from /sim/obstacles")
     assert {m.id for m in _markers(watch)} == before
@@ -237,26 +245,22 @@ def test_obstacles_added_and_removed_by_click_at_run_time(wheelchair_studio, dri
 
 
 def test_a_live_plot_of_y_against_s_shows_epc_state_values(wheelchair_studio, driver):
-    """(3) A plot of y against s while driving: every plotted point is the /epc/state
-    message of the same stamp's (s, y), exactly."""
+    """(3) A plot of y against s while driving (on whatever set-up the studio has): every
+    plotted point is the /epc/state message of the same stamp's (s, y), exactly."""
     run, watch = wheelchair_studio, wheelchair_studio.watch
     open_page(driver, run.url)
-    driver.find_element("id", "source-bundled").click()
-    _select(driver, "bundled-path", "sine_slalom")
-    _apply(run, driver, lateral_m=0.0, heading_error_rad=0.0)
-    _select(driver, "plot-y", "state.y_m")
-    _select(driver, "plot-x", "state.s_m")
+    _fill(driver, plot_y="state.y_m", plot_x="state.s_m")
     driver.find_element("id", "add-plot").click()
-    _select(driver, "plot-y", "truth.x_m")
-    _select(driver, "plot-x", "time")
+    _fill(driver, plot_y="truth.x_m", plot_x="time")
     driver.find_element("id", "add-plot").click()  # several at once
     plots = _page(driver, "window.studio.plots.map((p) => [p.y, p.x])")
     assert plots == [["state.y_m", "state.s_m"], ["truth.x_m", "time"]]
     _start_and_first_truth(run, driver)
     since = watch.now_ns()
+    y_start = watch.latest("epc/state").y
     _drive(run, driver, -60, -60, lambda: any(
-        abs(m.y) > 0.05 for _, m in watch.since("epc/state", since)),
-        what="the vehicle pushed 5 cm off the path")
+        abs(m.y - y_start) > 0.05 for _, m in watch.since("epc/state", since)),
+        what="the vehicle pushed 5 cm sideways")
     _release_stick(driver)
     points = _page(driver, "window.studio.plots[0].points")
     timeline = _page(driver, "window.studio.plots[1].points")
@@ -269,7 +273,7 @@ def test_a_live_plot_of_y_against_s_shows_epc_state_values(wheelchair_studio, dr
     assert all(stamp in states for stamp, _, _ in points)  # reliable topics: none lost
     assert [(s, y) for _, s, y in points] == [
         (states[stamp].s, states[stamp].y) for stamp, _, _ in points]
-    assert max(abs(y) for _, _, y in points) > 0.05
+    assert max(y for _, _, y in points) - min(y for _, _, y in points) > 0.05
     truths = {_stamp_ns(m): _pose(m)[0] for _, m in watch.since("sim/ground_truth", 0)}
     assert [(t, x) for _, t, x in timeline] == [
         (stamp / 1e9, truths[stamp]) for stamp, _, _ in timeline]
@@ -290,43 +294,54 @@ def _wait_ready(run, driver, number: int) -> dict:
 
 
 def _recorded_run(run, driver, dx_px: int) -> int:
-    """Apply the bundled set-up, Start, drive 0.4 m (stick at dx, 70 px up), Abort."""
+    """Start where the vehicle is, drive 0.25 m (stick at dx, 70 px up), Abort: one run."""
     watch = run.watch
-    _apply(run, driver, lateral_m=0.0, heading_error_rad=0.0)
     start = _pose(_start_and_first_truth(run, driver))
     _drive(run, driver, dx_px, -70, lambda: math.dist(
-        _pose(watch.latest("sim/ground_truth"))[:2], start[:2]) > 0.4,
-        what="0.4 m driven")
+        _pose(watch.latest("sim/ground_truth"))[:2], start[:2]) > 0.25,
+        what="0.25 m driven")
     _abort(run, driver)
     return max(r["run"] for r in _runs(driver))
+
+
+def _download(link: str, linked: int, number: int, directory: Path) -> Path:
+    """Run ``number``'s bag, fetched with the page's link of run ``linked`` (its token)."""
+    target = directory / f"run{number}" / "bag" / "run.mcap"
+    target.parent.mkdir(parents=True)
+    with urllib.request.urlopen(link.replace(f"/runs/{linked}.", f"/runs/{number}."),
+                                timeout=10) as response:
+        target.write_bytes(response.read())
+    return target.parent
+
+
+TABLE = """return [...document.querySelectorAll("#compare-table tr")].map(
+  (row) => [...row.querySelectorAll("th, td")].map((cell) => cell.innerText.trim()));"""
 
 
 def test_record_two_runs_play_one_and_compare(wheelchair_studio, driver, tmp_path):
     """(4) Two recorded runs (their bags downloadable with the token only), one played into a
     new run from its set-up (the same joys at the same offsets from Start), and the three
     compared: `epc-ros compare`'s table on the page."""
-    from epc_ros.bag.reader import BagReader
-    from epc_ros.tools.compare import compare_runs, markdown_table
-
+    # `epc-ros compare`'s imports (seconds beside the realtime graph) while the runs are made.
+    warm_up = threading.Thread(target=importlib.import_module, args=("epc_ros.tools.compare",))
+    warm_up.start()
     run, watch = wheelchair_studio, wheelchair_studio.watch
     open_page(driver, run.url)
     driver.find_element("id", "source-bundled").click()
-    _select(driver, "bundled-path", "sine_slalom")
+    _fill(driver, bundled_path="sine_slalom")
+    _apply(run, driver, lateral_m=0.0, heading_error_rad=0.0)
     first = _recorded_run(run, driver, 0)
-    second = _recorded_run(run, driver, -40)
+    second = _recorded_run(run, driver, -40)  # on from where the first ended
     records = {n: _wait_ready(run, driver, n) for n in (first, second)}
+    warm_up.join()
+    from epc_ros.bag.reader import BagReader
+    from epc_ros.tools.compare import compare_runs, markdown_table
+
     assert all(r["downloadable"] and r["played_from"] is None for r in records.values())
 
     # Record: the run's bag from the page's own link (the token is the session's).
     link = driver.find_element("id", f"download-run-{first}").get_attribute("href")
-    files = {}
-    for number in (first, second):
-        target = tmp_path / f"run{number}" / "bag" / "run.mcap"
-        target.parent.mkdir(parents=True)
-        with urllib.request.urlopen(link.replace(f"/runs/{first}.", f"/runs/{number}."),
-                                    timeout=10) as response:
-            target.write_bytes(response.read())
-        files[number] = target.parent
+    files = {number: _download(link, first, number, tmp_path) for number in (first, second)}
     with pytest.raises(urllib.error.HTTPError) as refused:
         urllib.request.urlopen(link.split("?")[0] + "?token=wrong", timeout=10)
     assert refused.value.code == 403
@@ -362,14 +377,9 @@ def test_record_two_runs_play_one_and_compare(wheelchair_studio, driver, tmp_pat
     driver.find_element("id", "compare").click()
     answer = _answer(run, driver, "compare_result", count, timeout_s=30.0)
     assert answer["successful"], answer
-    table = driver.find_element("id", "compare-table")
-    rows = [[cell.text for cell in row.find_elements("css selector", "th, td")]
-            for row in table.find_elements("tag name", "tr")]
-    with urllib.request.urlopen(link.replace(f"/runs/{first}.", f"/runs/{third}."),
-                                timeout=10) as response:
-        (tmp_path / "run3" / "bag").mkdir(parents=True)
-        (tmp_path / "run3" / "bag" / "run.mcap").write_bytes(response.read())
-    series, summaries = compare_runs([files[first], files[second], tmp_path / "run3" / "bag"])
+    rows = driver.execute_script(TABLE)  # the table's cells as shown, in one round trip
+    files[third] = _download(link, first, third, tmp_path)
+    series, summaries = compare_runs([files[first], files[second], files[third]])
     expected = [[c.strip() for c in line.strip("|").split(" | ")]
                 for line in markdown_table(series, summaries).splitlines()][2:]
     assert len(rows) == 1 + len(expected) and len(rows[0]) == 4

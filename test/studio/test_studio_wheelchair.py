@@ -15,7 +15,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from helpers.studio_browser import open_page, start_browser  # noqa: E402
+from helpers.studio_browser import open_page  # noqa: E402
 from helpers.studio_driving import (  # noqa: E402
     ELASTIC,
     GUIDED,
@@ -35,16 +35,6 @@ from helpers.studio_driving import (  # noqa: E402
 
 # A realtime graph and a browser: run alone, after the rest (make test).
 pytestmark = [pytest.mark.timeout(240), pytest.mark.realtime]
-
-
-@pytest.fixture(scope="module")
-def driver(wheelchair_studio):
-    """One headless chromium for the module (it takes seconds to start)."""
-    browser = start_browser()
-    try:
-        yield browser
-    finally:
-        browser.quit()
 
 
 def test_start_then_drive_forward_on_the_stick_moves_the_vehicle(wheelchair_studio, driver):
