@@ -84,7 +84,7 @@ class QosRole(enum.Enum):
     """Subscribing to device data: best effort, so it matches any driver's publisher."""
     NEWEST_ONLY = "newest_only"
     """Subscribing where only the newest sample is used (the realtime controller's inputs,
-    the odometry's absolute encoder angles)."""
+    the odometry's absolute encoder angles, the simulated person's view of the vehicle)."""
     LOCKSTEP_CHAIN = "lockstep_chain"
     """Simulated lockstep's step chain, on both ends: reliable, transient local, deep."""
     ANY_DURABILITY = "any_durability"
@@ -248,9 +248,11 @@ def _operator_endpoints(vehicle: VehicleKind, values: Mapping[str, Any]) -> Endp
     hand = (Endpoint(names.HANDLE_WRENCH, _WRENCH_STAMPED, QosRole.STREAM, on_chain=True)
             if vehicle is VehicleKind.SCOOTER
             else Endpoint(names.JOY, _JOY, QosRole.STREAM, on_chain=True))
+    # Realtime: the person reacts to where the vehicle is now; a queue of poses behind a stall
+    # would have them answer each old one, and every answer is stamped as old (intent stale).
     return Endpoints(
         (hand, DIAGNOSTICS_ENDPOINT),
-        (Endpoint(names.GROUND_TRUTH, _ODOMETRY, QosRole.STREAM, on_chain=True),),
+        (Endpoint(names.GROUND_TRUTH, _ODOMETRY, QosRole.NEWEST_ONLY, on_chain=True),),
         lockstep=values[""].lockstep)
 
 

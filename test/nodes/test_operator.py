@@ -102,6 +102,40 @@ def test_handle_wrench_pushes_at_walking_pace(harness):
     assert hands_off.wrench.force.y == 0.0
 
 
+def test_an_operator_that_fell_behind_answers_the_newest_pose_not_a_backlog(rclpy_context,
+                                                                            tmp_path):
+    """Realtime: poses that queued while the node could not run (a stall) get one answer,
+    stamped with the newest, instead of a run of answers stamped ever older than the clock."""
+    from rclpy.duration import Duration
+
+    from epc_ros.nodes.operator import OperatorNode
+
+    file = tmp_path / "scenario.yaml"
+    file.write_text(SCENARIO.replace("VEHICLE", "wheelchair").replace("FORWARD", "1.0")
+                    .replace("PUSH", "0.7").replace("TORQUE", "0.0").replace("  PACE\n", ""))
+    operator = OperatorNode(context=rclpy_context,
+                            parameter_overrides=[Parameter("scenario_file", value=str(file))])
+    harness = NodeHarness(rclpy_context, operator, "operator_backlog_probe")
+    try:
+        joys = harness.collect(Joy, "joy", STREAM)
+        truth = harness.probe.create_publisher(Odometry, "sim/ground_truth", STREAM)
+        assert harness.spin_until(lambda: truth.get_subscription_count() > 0
+                                  and operator.count_subscribers("joy") > 0)
+        for k in range(1, 31):  # 0.3 s of poses at 100 Hz, the node not spinning
+            message = Odometry()
+            message.header.stamp = ns_to_stamp(1_000_000_000 + k * 10_000_000)
+            message.header.frame_id = "odom"
+            message.pose.pose.position.x = 1.0 + 0.01 * k
+            message.pose.pose.orientation.w = 1.0
+            truth.publish(message)
+        assert truth.wait_for_all_acked(Duration(seconds=10))
+        assert harness.spin_until(lambda: len(joys) > 0)
+        harness.spin_until(lambda: False, timeout_s=0.2, period_s=0.05)  # anything more?
+        assert [ns_from_stamp(j.header.stamp) for j in joys] == [1_300_000_000]
+    finally:
+        harness.close()
+
+
 RECORDED = Path(__file__).resolve().parents[1] / "fixtures" / "pre_contract_bags"
 
 
