@@ -114,11 +114,6 @@ def test_every_bad_or_missing_sample_is_detected_and_the_vehicle_stops_within_it
     assert exercised, liveness_misses
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "issue 15, open: passed in the three fresh-clone make test runs since the blind stop, "
-    "but `make faults` on an idle machine (3 repetitions) had one saturated-F/T stop peak at "
-    "1.46 m/s^2 (bar 1.32) and the glide-encoder faults' stale-pose blind stops at 1.96-2.36: "
-    "the odometry node falls 0.3-1.5 s behind in realtime during encoder faults"))
 def test_the_scooters_splay_stop_after_a_refused_handle_sample_keeps_its_bounds(campaign):
     """The Scooter's part of the stop bounds above: stopped within the bound (its profile
     plus the graded splay's lag), and no harder than 1.1 x a_max, against the person's
