@@ -28,21 +28,39 @@ duration_s: 30.0
 """
 
 
+def _scenario_file(directory: Path, vehicle: str, *, pace: bool = False) -> Path:
+    """SCENARIO for ``vehicle`` (the Scooter's push in N, the joystick's as a deflection),
+    with the Scooter's walking pace when ``pace``."""
+    text = SCENARIO.replace("VEHICLE", vehicle)
+    if vehicle == "scooter":
+        text = text.replace("FORWARD", "9.0").replace("PUSH", "30.0").replace("TORQUE", "2.0")
+    else:
+        text = text.replace("FORWARD", "1.0").replace("PUSH", "0.7").replace("TORQUE", "0.0")
+    text = (text.replace("PACE", "pace: {speed_mps: 0.65, gain_n_per_mps: 40.0, "
+                                 "max_force_n: 40.0}") if pace
+            else text.replace("  PACE\n", ""))
+    file = directory / "scenario.yaml"
+    file.write_text(text)
+    return file
+
+
+def _truth(stamp_ns: int, x_m: float = 0.0, speed_mps: float = 0.0) -> Odometry:
+    """A ground-truth sample on the x axis, heading along it."""
+    message = Odometry()
+    message.header.stamp = ns_to_stamp(stamp_ns)
+    message.header.frame_id = "odom"
+    message.pose.pose.position.x = x_m
+    message.pose.pose.orientation.w = 1.0
+    message.twist.twist.linear.x = speed_mps
+    return message
+
+
 @pytest.fixture
 def harness(rclpy_context, tmp_path, request):
     from epc_ros.nodes.operator import OperatorNode
 
     vehicle = request.param
-    text = SCENARIO.replace("VEHICLE", vehicle)
-    if vehicle == "scooter":
-        text = text.replace("FORWARD", "9.0").replace("PUSH", "30.0").replace("TORQUE", "2.0")
-        text = text.replace("PACE", "pace: {speed_mps: 0.65, gain_n_per_mps: 40.0, "
-                                    "max_force_n: 40.0}")
-    else:
-        text = text.replace("FORWARD", "1.0").replace("PUSH", "0.7").replace("TORQUE", "0.0")
-        text = text.replace("  PACE\n", "")
-    file = tmp_path / "scenario.yaml"
-    file.write_text(text)
+    file = _scenario_file(tmp_path, vehicle, pace=vehicle == "scooter")
     operator = OperatorNode(context=rclpy_context,
                             parameter_overrides=[Parameter("scenario_file", value=str(file))])
     harness = NodeHarness(rclpy_context, operator, "operator_probe")
@@ -56,14 +74,8 @@ def harness(rclpy_context, tmp_path, request):
                           "operator/handle_wrench" if vehicle == "scooter" else "joy") > 0)
 
     def answer(stamp_ns, x_m, speed_mps=0.0):
-        message = Odometry()
-        message.header.stamp = ns_to_stamp(stamp_ns)
-        message.header.frame_id = "odom"
-        message.pose.pose.position.x = x_m
-        message.pose.pose.orientation.w = 1.0
-        message.twist.twist.linear.x = speed_mps
         count = len(outputs)
-        truth.publish(message)
+        truth.publish(_truth(stamp_ns, x_m, speed_mps))
         assert spin_until(lambda: len(outputs) == count + 1)
         return outputs[-1]
 
@@ -110,9 +122,7 @@ def test_an_operator_that_fell_behind_answers_the_newest_pose_not_a_backlog(rclp
 
     from epc_ros.nodes.operator import OperatorNode
 
-    file = tmp_path / "scenario.yaml"
-    file.write_text(SCENARIO.replace("VEHICLE", "wheelchair").replace("FORWARD", "1.0")
-                    .replace("PUSH", "0.7").replace("TORQUE", "0.0").replace("  PACE\n", ""))
+    file = _scenario_file(tmp_path, "wheelchair")
     operator = OperatorNode(context=rclpy_context,
                             parameter_overrides=[Parameter("scenario_file", value=str(file))])
     harness = NodeHarness(rclpy_context, operator, "operator_backlog_probe")
@@ -122,12 +132,7 @@ def test_an_operator_that_fell_behind_answers_the_newest_pose_not_a_backlog(rclp
         assert harness.spin_until(lambda: truth.get_subscription_count() > 0
                                   and operator.count_subscribers("joy") > 0)
         for k in range(1, 31):  # 0.3 s of poses at 100 Hz, the node not spinning
-            message = Odometry()
-            message.header.stamp = ns_to_stamp(1_000_000_000 + k * 10_000_000)
-            message.header.frame_id = "odom"
-            message.pose.pose.position.x = 1.0 + 0.01 * k
-            message.pose.pose.orientation.w = 1.0
-            truth.publish(message)
+            truth.publish(_truth(1_000_000_000 + k * 10_000_000, 1.0 + 0.01 * k))
         assert truth.wait_for_all_acked(Duration(seconds=10))
         assert harness.spin_until(lambda: len(joys) > 0)
         harness.spin_until(lambda: False, timeout_s=0.2, period_s=0.05)  # anything more?
@@ -148,9 +153,7 @@ def test_a_recorded_handle_stream_is_played_sample_for_step(rclpy_context, tmp_p
 
     bag = RECORDED / "scooter_line_obstacle_5s" / "bag"
     recording = read_recorded_input(bag, VehicleKind.SCOOTER)
-    file = tmp_path / "scenario.yaml"
-    file.write_text(SCENARIO.replace("VEHICLE", "scooter").replace("FORWARD", "9.0")
-                    .replace("PUSH", "30.0").replace("TORQUE", "2.0").replace("  PACE\n", ""))
+    file = _scenario_file(tmp_path, "scooter")
     operator = OperatorNode(context=rclpy_context, parameter_overrides=[
         Parameter("scenario_file", value=str(file)),
         Parameter("recorded_input_bag", value=str(bag))])
@@ -162,17 +165,13 @@ def test_a_recorded_handle_stream_is_played_sample_for_step(rclpy_context, tmp_p
                                   and operator.count_subscribers("operator/handle_wrench") > 0)
         for index in (0, 100, 250, len(recording.stamps_ns) - 1):
             stamp_ns = recording.stamps_ns[index]
-            message = Odometry()
-            message.header.stamp = ns_to_stamp(stamp_ns)
-            message.pose.pose.orientation.w = 1.0
-            truth.publish(message)
+            truth.publish(_truth(stamp_ns))
             assert harness.spin_until(lambda stamp_ns=stamp_ns: outputs and ns_from_stamp(
                 outputs[-1].header.stamp) == stamp_ns)
             wrench = outputs[-1].wrench
             assert (wrench.force.x, wrench.force.y, wrench.torque.z) == pytest.approx(
                 recording.samples[index])
-        message.header.stamp = ns_to_stamp(recording.end_ns)
-        truth.publish(message)
+        truth.publish(_truth(recording.end_ns))
         assert harness.spin_until(lambda: ns_from_stamp(outputs[-1].header.stamp)
                                   == recording.end_ns)
         assert outputs[-1].wrench.force.x == 0.0  # past the recording: hands off
@@ -184,9 +183,7 @@ def test_a_recording_without_the_vehicles_input_is_refused_at_start_up(rclpy_con
                                                                        tmp_path):
     from epc_ros.nodes.operator import OperatorNode
 
-    file = tmp_path / "scenario.yaml"
-    file.write_text(SCENARIO.replace("VEHICLE", "wheelchair").replace("FORWARD", "1.0")
-                    .replace("PUSH", "0.7").replace("TORQUE", "0.0").replace("  PACE\n", ""))
+    file = _scenario_file(tmp_path, "wheelchair")
     bag = RECORDED / "scooter_line_obstacle_5s" / "bag"  # a Scooter run: no joystick
     with pytest.raises(ValueError, match=r"recorded_input_bag: .*no /joy to replay"):
         OperatorNode(context=rclpy_context, parameter_overrides=[
