@@ -148,6 +148,7 @@ __all__ = ["StudioNode", "main", "SETTINGS", "web_directory"]
 STAMP_STEP_NS = 1000  # a sample within the previous one's sim step: 1 us after it
 TICK_S = 0.02  # wall s between checks of the silence timeout
 SERVICE_TIMEOUT_S = 5.0
+RESET_RESEND_S = 0.5  # wall s between sends of a reset the plant has not yet reported
 PLANT_CHECK_TIMEOUT_S = 30.0
 PATH_POINTS = 400
 RUN_TOPIC_TYPES = {
@@ -809,12 +810,18 @@ class StudioNode(Node):
         with self._lock:
             self._reset_seen = False
             self._reset_pose = pose
-        self._reset_publisher.publish(plant_io.pose_message(
-            self.get_clock().now().nanoseconds, pose, frame_id=names.ODOM_FRAME))
         # Odometry restarts only once the plant is at rest there: a vehicle still rolling
-        # between the two would leave odometry off by that roll.
+        # between the two would leave odometry off by that roll. The request is volatile:
+        # sent again every RESET_RESEND_S until the plant reports the pose (one sent just
+        # after start-up was lost to DDS still matching the plant; a second reset to the
+        # same pose at rest is the same reset).
         deadline = time.monotonic() + SERVICE_TIMEOUT_S
+        next_send = time.monotonic()
         while not self._reset_seen and time.monotonic() < deadline:
+            if time.monotonic() >= next_send:
+                self._reset_publisher.publish(plant_io.pose_message(
+                    self.get_clock().now().nanoseconds, pose, frame_id=names.ODOM_FRAME))
+                next_send = time.monotonic() + RESET_RESEND_S
             await asyncio.sleep(0.01)
         if not self._reset_seen:
             return {"type": "reset_result", "successful": False,
@@ -831,6 +838,17 @@ class StudioNode(Node):
         with self._lock:
             self._last_xy = None
         return {"type": "reset_result", "successful": True, "reason": "", "pose": list(pose)}
+
+    @staticmethod
+    async def _until_subscribed(publisher, deadline: float) -> bool:
+        """Wait (until ``deadline``, monotonic s) for a subscriber of ``publisher``'s topic: a
+        volatile message sent before DDS matched one is lost. Whether one came; the caller
+        sends either way (the receiving node then reports what it did not get)."""
+        while publisher.get_subscription_count() == 0:
+            if time.monotonic() >= deadline:
+                return False
+            await asyncio.sleep(0.01)
+        return True
 
     def _request_obstacle(self, request: AddObstacle | RemoveObstacle) -> dict[str, Any]:
         """Send an obstacle request to the plant; refused here what the plant would refuse
@@ -867,6 +885,8 @@ class StudioNode(Node):
         except ValueError as err:
             return {**answer, "reason": f"the bundled path: {err}"}
         pose = initial_world_pose(path, request.initial_pose)
+        await self._until_subscribed(self._path_request_publisher,
+                                     time.monotonic() + SERVICE_TIMEOUT_S)
         self._path_request_publisher.publish(String(data=path_to_yaml(path)))
         reset = await self._reset(ResetRequest(*pose))
         if not reset["successful"]:
