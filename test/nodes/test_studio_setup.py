@@ -109,6 +109,8 @@ class PlantProbe(NodeHarness):
 
     def __init__(self, context, studio) -> None:
         super().__init__(context, studio, "studio_setup_probe")
+        self.resets_received = 0
+        self.resets_to_lose = 0  # how many reset requests it misses (as if lost to DDS)
         self.odometry = Node("odometry", context=context)  # the studio sets its initial pose
         for name in ("initial_x_m", "initial_y_m", "initial_yaw_rad"):
             self.odometry.declare_parameter(name, 0.0)
@@ -129,6 +131,9 @@ class PlantProbe(NodeHarness):
 
     def on_reset(self, message: PoseStamped) -> None:
         """As the plant: at rest at the pose, on the next step."""
+        self.resets_received += 1
+        if self.resets_received <= self.resets_to_lose:
+            return
         q = message.pose.orientation
         pose = (message.pose.position.x, message.pose.position.y,
                 yaw_from_quaternion(q.x, q.y, q.z, q.w))
@@ -212,6 +217,21 @@ def test_an_applied_set_up_sends_its_path_resets_to_its_pose_and_saves_as_a_scen
     assert scenario.duration_s == 12.0 and not scenario.realtime
     assert scenario.parameters_for("controller") == controller_settings()  # the page's
     assert (tmp_path / "setups" / "kerb_test.yaml").read_text() == saved["scenario"]
+
+
+def test_a_reset_the_plant_did_not_get_is_sent_again_until_it_reports_the_pose(studio):
+    """The reset request is volatile: one lost (sent while DDS was still matching the plant,
+    as right after start-up) is sent again, and the set-up still applies."""
+    probe, page, _ = studio
+    probe.resets_to_lose = 1
+    page.send({"type": "apply_setup", "path": {"bundled": "sine_slalom"}, "lateral_m": 0.2,
+               "heading_error_rad": 0.0})
+    probe.wait_for(lambda: bool(page.replies("setup_result")), timeout_s=15.0)
+    result = page.replies("setup_result")[0]
+    assert result["successful"], result
+    assert probe.resets_received == 2
+    assert probe.odometry.get_parameter("initial_y_m").value == pytest.approx(
+        result["pose"][1], abs=1e-12)
 
 
 def test_a_set_up_whose_path_cannot_be_built_is_refused_with_the_reason(studio):
