@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import pytest
 from geometry_msgs.msg import WrenchStamped
@@ -55,32 +56,48 @@ def _truth(stamp_ns: int, x_m: float = 0.0, speed_mps: float = 0.0) -> Odometry:
     return message
 
 
-@pytest.fixture
-def harness(rclpy_context, tmp_path, request):
+class OperatorProbe(NamedTuple):
+    """An operator node wired to a probe: its hand output collected, ground truth to feed."""
+
+    harness: NodeHarness
+    outputs: list
+    truth: Any
+
+
+def _operator_probe(context, file: Path, vehicle: str, *, probe_name: str = "operator_probe",
+                    recorded_input_bag: Path | None = None) -> OperatorProbe:
+    """The operator node on scenario ``file``, matched with a probe that collects its joy (or
+    handle wrench) and publishes ground truth."""
     from epc_ros.nodes.operator import OperatorNode
 
-    vehicle = request.param
-    file = _scenario_file(tmp_path, vehicle, pace=vehicle == "scooter")
-    operator = OperatorNode(context=rclpy_context,
-                            parameter_overrides=[Parameter("scenario_file", value=str(file))])
-    harness = NodeHarness(rclpy_context, operator, "operator_probe")
-    outputs = (harness.collect(WrenchStamped, "operator/handle_wrench", STREAM)
-               if vehicle == "scooter" else harness.collect(Joy, "joy", STREAM))
+    overrides = [Parameter("scenario_file", value=str(file))]
+    if recorded_input_bag is not None:
+        overrides.append(Parameter("recorded_input_bag", value=str(recorded_input_bag)))
+    operator = OperatorNode(context=context, parameter_overrides=overrides)
+    harness = NodeHarness(context, operator, probe_name)
+    hand_topic, hand_type = (("operator/handle_wrench", WrenchStamped) if vehicle == "scooter"
+                             else ("joy", Joy))
+    outputs = harness.collect(hand_type, hand_topic, STREAM)
     truth = harness.probe.create_publisher(Odometry, "sim/ground_truth", STREAM)
-    spin_until = harness.spin_until
+    assert harness.spin_until(lambda: truth.get_subscription_count() > 0
+                              and operator.count_subscribers(hand_topic) > 0)
+    return OperatorProbe(harness, outputs, truth)
 
-    assert spin_until(lambda: truth.get_subscription_count() > 0
-                      and operator.count_subscribers(
-                          "operator/handle_wrench" if vehicle == "scooter" else "joy") > 0)
+
+@pytest.fixture
+def harness(rclpy_context, tmp_path, request):
+    vehicle = request.param
+    probe = _operator_probe(rclpy_context, _scenario_file(tmp_path, vehicle,
+                                                          pace=vehicle == "scooter"), vehicle)
 
     def answer(stamp_ns, x_m, speed_mps=0.0):
-        count = len(outputs)
-        truth.publish(_truth(stamp_ns, x_m, speed_mps))
-        assert spin_until(lambda: len(outputs) == count + 1)
-        return outputs[-1]
+        count = len(probe.outputs)
+        probe.truth.publish(_truth(stamp_ns, x_m, speed_mps))
+        assert probe.harness.spin_until(lambda: len(probe.outputs) == count + 1)
+        return probe.outputs[-1]
 
     yield answer
-    harness.close()
+    probe.harness.close()
 
 
 @pytest.mark.parametrize("harness", ["wheelchair"], indirect=True)
@@ -120,17 +137,9 @@ def test_an_operator_that_fell_behind_answers_the_newest_pose_not_a_backlog(rclp
     stamped with the newest, instead of a run of answers stamped ever older than the clock."""
     from rclpy.duration import Duration
 
-    from epc_ros.nodes.operator import OperatorNode
-
-    file = _scenario_file(tmp_path, "wheelchair")
-    operator = OperatorNode(context=rclpy_context,
-                            parameter_overrides=[Parameter("scenario_file", value=str(file))])
-    harness = NodeHarness(rclpy_context, operator, "operator_backlog_probe")
+    harness, joys, truth = _operator_probe(rclpy_context, _scenario_file(tmp_path, "wheelchair"),
+                                           "wheelchair", probe_name="operator_backlog_probe")
     try:
-        joys = harness.collect(Joy, "joy", STREAM)
-        truth = harness.probe.create_publisher(Odometry, "sim/ground_truth", STREAM)
-        assert harness.spin_until(lambda: truth.get_subscription_count() > 0
-                                  and operator.count_subscribers("joy") > 0)
         for k in range(1, 31):  # 0.3 s of poses at 100 Hz, the node not spinning
             truth.publish(_truth(1_000_000_000 + k * 10_000_000, 1.0 + 0.01 * k))
         assert truth.wait_for_all_acked(Duration(seconds=10))
@@ -149,20 +158,12 @@ def test_a_recorded_handle_stream_is_played_sample_for_step(rclpy_context, tmp_p
     not the script's (the script here would push 9 N + pace); hands off past the end."""
     from epc_ros.bag.recorded_input import read_recorded_input
     from epc_ros.core.vehicle import VehicleKind
-    from epc_ros.nodes.operator import OperatorNode
 
     bag = RECORDED / "scooter_line_obstacle_5s" / "bag"
     recording = read_recorded_input(bag, VehicleKind.SCOOTER)
-    file = _scenario_file(tmp_path, "scooter")
-    operator = OperatorNode(context=rclpy_context, parameter_overrides=[
-        Parameter("scenario_file", value=str(file)),
-        Parameter("recorded_input_bag", value=str(bag))])
-    harness = NodeHarness(rclpy_context, operator, "operator_probe")
+    harness, outputs, truth = _operator_probe(rclpy_context, _scenario_file(tmp_path, "scooter"),
+                                              "scooter", recorded_input_bag=bag)
     try:
-        outputs = harness.collect(WrenchStamped, "operator/handle_wrench", STREAM)
-        truth = harness.probe.create_publisher(Odometry, "sim/ground_truth", STREAM)
-        assert harness.spin_until(lambda: truth.get_subscription_count() > 0
-                                  and operator.count_subscribers("operator/handle_wrench") > 0)
         for index in (0, 100, 250, len(recording.stamps_ns) - 1):
             stamp_ns = recording.stamps_ns[index]
             truth.publish(_truth(stamp_ns))
