@@ -840,15 +840,12 @@ class StudioNode(Node):
         return {"type": "reset_result", "successful": True, "reason": "", "pose": list(pose)}
 
     @staticmethod
-    async def _until_subscribed(publisher, deadline: float) -> bool:
+    async def _until_subscribed(publisher, deadline: float) -> None:
         """Wait (until ``deadline``, monotonic s) for a subscriber of ``publisher``'s topic: a
-        volatile message sent before DDS matched one is lost. Whether one came; the caller
-        sends either way (the receiving node then reports what it did not get)."""
-        while publisher.get_subscription_count() == 0:
-            if time.monotonic() >= deadline:
-                return False
+        volatile message sent before DDS matched one is lost. The caller sends either way
+        (the receiving node then reports what it did not get)."""
+        while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
             await asyncio.sleep(0.01)
-        return True
 
     def _request_obstacle(self, request: AddObstacle | RemoveObstacle) -> dict[str, Any]:
         """Send an obstacle request to the plant; refused here what the plant would refuse

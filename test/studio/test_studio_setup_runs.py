@@ -128,6 +128,14 @@ def _abort(run, driver) -> None:
                        what="the page shows the hold")
 
 
+def _import_meanwhile(module: str) -> threading.Thread:
+    """Import ``module`` in a thread of its own (started; join it before the import is
+    used): a test's heavy oracle imports then overlap its waits on the page and the graph."""
+    thread = threading.Thread(target=importlib.import_module, args=(module,))
+    thread.start()
+    return thread
+
+
 def _close(a, b, tolerance: float) -> bool:
     return all(abs(math.remainder(x - y, math.tau)) <= tolerance if i == 2 else
                abs(x - y) <= tolerance for i, (x, y) in enumerate(zip(a, b)))
@@ -148,9 +156,8 @@ def test_a_bundled_and_a_drawn_path_start_the_vehicle_at_the_set_pose(wheelchair
     from epc_ros.ros_io import plant_io
 
     # The drawn path's smoothing imports scipy.interpolate (1-3.5 s of CPU beside the realtime
-    # graph): done in a thread while this one waits for the studio and the page.
-    warm_up = threading.Thread(target=importlib.import_module, args=("scipy.interpolate",))
-    warm_up.start()
+    # graph): done while this thread waits for the studio and the page.
+    warm_up = _import_meanwhile("scipy.interpolate")
     run = wheelchair_studio
     open_page(driver, run.url)
     assert "sine_slalom" in _page(driver, "window.studio.scene.bundled_paths")
@@ -323,8 +330,7 @@ def test_record_two_runs_play_one_and_compare(wheelchair_studio, driver, tmp_pat
     new run from its set-up (the same joys at the same offsets from Start), and the three
     compared: `epc-ros compare`'s table on the page."""
     # `epc-ros compare`'s imports (seconds beside the realtime graph) while the runs are made.
-    warm_up = threading.Thread(target=importlib.import_module, args=("epc_ros.tools.compare",))
-    warm_up.start()
+    warm_up = _import_meanwhile("epc_ros.tools.compare")
     run, watch = wheelchair_studio, wheelchair_studio.watch
     open_page(driver, run.url)
     driver.find_element("id", "source-bundled").click()
