@@ -45,9 +45,9 @@ from epc_ros.ros_io.controller_io import (
 from epc_ros.ros_io.conversions import ns_from_stamp
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Level
 from epc_ros.ros_io.endpoints import create_endpoints
+from epc_ros.ros_io.node_log import NodeLog
 from epc_ros.ros_io.node_main import DeadlineSchedule, run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
-from epc_ros.ros_io.throttled_log import ThrottledLog
 
 MARKER_PERIOD_NS = 100_000_000
 """RViz markers at 10 Hz whatever the control rate: a person watching needs no more, and at
@@ -72,7 +72,7 @@ class ControllerNode(Node):
     def __init__(self, **node_options) -> None:
         """Args: node_options: passed to rclpy's Node (context, parameter_overrides)."""
         super().__init__("controller", **node_options)
-        self._log = ThrottledLog(self.get_logger())
+        self._log = NodeLog(self.get_logger())
         values = declare_node_parameters(self, NODES["controller"],
                                          on_change=self.on_parameters_changed)
         self.settings: ControllerNodeParameters = values["node"]
@@ -235,7 +235,7 @@ class ControllerNode(Node):
             with self._pending_path_lock:
                 self.reject(f"planned path: {err}")
             return None
-        self.get_logger().info(
+        self._log.info(
             f"planned path of {len(points[0])} poses: a {given.path.length_m:.3g} m "
             f"guiding path within {given.max_deviation_m * 100:.2g} cm of them")
         return given.path
@@ -244,7 +244,7 @@ class ControllerNode(Node):
         try:
             path = self._smoothed(points)
         except Exception as err:  # noqa: BLE001 - a worker thread must not die silently
-            self.get_logger().error(f"planned path: smoothing failed: {err!r}")
+            self._log.error(f"planned path: smoothing failed: {err!r}")
             return
         if path is not None:
             self._prepare_path(path)
@@ -258,7 +258,7 @@ class ControllerNode(Node):
             # Lockstep: the switch happens at this message, whatever the set-up costs, so
             # that a run is the same at any machine load (a re-run switches at the same tick).
             self.use_path(path)
-            self.get_logger().info("switched to a new guiding path; waiting for a neutral input")
+            self._log.info("switched to a new guiding path; waiting for a neutral input")
             return
         # Realtime: the new path's global-search set-up (a k-d tree, and scipy's import the
         # first time: 0.6 s here, seconds on a loaded machine) runs beside the control loop,
@@ -271,7 +271,7 @@ class ControllerNode(Node):
         try:
             path.prepare_search()
         except Exception as err:  # noqa: BLE001 - a worker thread must not die silently
-            self.get_logger().error(f"new path: set-up failed: {err!r}")
+            self._log.error(f"new path: set-up failed: {err!r}")
             return
         with self._pending_path_lock:
             self._pending_path = path
@@ -292,7 +292,7 @@ class ControllerNode(Node):
     def reject(self, reason: str) -> None:
         """Count a refused message (diagnostics rejected_messages) and say why (throttled)."""
         self.rejected += 1
-        self._log.warning(f"rejected {reason}")
+        self._log.throttled_warning(f"rejected {reason}")
 
     def use_path(self, path) -> None:
         self.core.set_path(path)
@@ -327,7 +327,7 @@ class ControllerNode(Node):
                 self.reject(f"new path: {problem}")
             else:
                 self.use_path(pending)
-                self.get_logger().info(
+                self._log.info(
                     "switched to a new guiding path; waiting for a neutral input")
         self.last_tick_stamp_ns = now_ns
         fault = ""

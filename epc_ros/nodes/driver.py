@@ -56,9 +56,9 @@ from epc_ros.ros_io.device_io import (
 )
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.endpoints import create_endpoints
+from epc_ros.ros_io.node_log import NodeLog
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
-from epc_ros.ros_io.throttled_log import ThrottledLog
 
 __all__ = ["DriverNode", "main"]
 
@@ -70,7 +70,7 @@ class DriverNode(Node):
 
     def __init__(self, **node_options) -> None:
         super().__init__("driver", **node_options)
-        self._log = ThrottledLog(self.get_logger())
+        self._log = NodeLog(self.get_logger())
         values = declare_node_parameters(self, NODES["driver"],
                                          on_change=self.on_parameters_changed)
         self._params: DriverParameters = values[""]
@@ -167,7 +167,7 @@ class DriverNode(Node):
             command = self._wheels.tick(self._now_ns())
             if command is not None:
                 if self._last_note != "command timeout: braking":
-                    self.get_logger().warning(
+                    self._log.warning(
                         f"no cmd_vel for {self._params.command_timeout_s:g} s: braking to zero")
                 self._last_note = "command timeout: braking"
                 self._publish_wheels(command)
@@ -232,12 +232,12 @@ class DriverNode(Node):
     def _reject(self, reason: str) -> None:
         self._rejected += 1
         self._last_note = f"rejected: {reason}"
-        self._log.warning(f"rejected command: {reason}")
+        self._log.throttled_warning(f"rejected command: {reason}")
 
     def _internal_error(self, err: Exception) -> None:
         self._errors += 1
         self._last_note = f"internal error: {err}"
-        self._log.error(f"driver callback failed: {err!r}")
+        self._log.throttled_error(f"driver callback failed: {err!r}")
 
     def _health(self) -> Health:
         """This node's health for /diagnostics (sampled once a wall second)."""

@@ -44,6 +44,7 @@ from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.conversions import ns_from_stamp, ns_to_stamp
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Level
 from epc_ros.ros_io.endpoints import create_endpoints
+from epc_ros.ros_io.node_log import NodeLog
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
 
@@ -54,6 +55,7 @@ class FaultInjectorNode(Node):
 
     def __init__(self, **node_options) -> None:
         super().__init__("fault_injector", **node_options)
+        self._log = NodeLog(self.get_logger())
         values = declare_node_parameters(self, NODES["fault_injector"])
         self._params: FaultInjectorParameters = values[""]
         self._faults: tuple[Fault, ...] = (
@@ -85,11 +87,11 @@ class FaultInjectorNode(Node):
             added = load_fault_schedule_yaml(f"faults:\n  - {message.data}\n",
                                              filename=names.FAULT_REQUESTS)
         except ValueError as err:
-            self.get_logger().error(f"rejected fault request: {err}")
+            self._log.error(f"rejected fault request: {err}")
             return
         self._faults = tuple(sorted(self._faults + added, key=lambda fault: fault.at_s))
-        self.get_logger().info(f"fault requested: {', '.join(f.name for f in added)} at "
-                               f"{', '.join(f'{f.at_s:.2f}' for f in added)} s")
+        self._log.info(f"fault requested: {', '.join(f.name for f in added)} at "
+                       f"{', '.join(f'{f.at_s:.2f}' for f in added)} s")
 
     def on_sample(self, topic: str, message) -> None:
         """One true sample in, zero (drop) or one faulted sample out."""
@@ -159,8 +161,8 @@ class FaultInjectorNode(Node):
             "event": event, "fault": fault.name, "kind": fault.kind.value,
             "topic": fault.topic, "joint": fault.joint, "at_s": fault.at_s,
             "duration_s": fault.duration_s, "sample_stamp_ns": stamp_ns})))
-        self.get_logger().info(f"fault {fault.name} {event}s at sample stamp "
-                               f"{stamp_ns / NS_PER_S:.3f} s")
+        self._log.info(f"fault {fault.name} {event}s at sample stamp "
+                       f"{stamp_ns / NS_PER_S:.3f} s")
         active = sorted({f.name for f, e in self._reported
                          if e == "start" and (f, "end") not in self._reported})
         self.diagnostics.report(Level.WARN if active else Level.OK,

@@ -43,9 +43,9 @@ from epc_ros.ros_io.device_io import (
 )
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.endpoints import create_endpoints
+from epc_ros.ros_io.node_log import NodeLog
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
-from epc_ros.ros_io.throttled_log import ThrottledLog
 
 __all__ = ["InputNode", "main"]
 
@@ -57,7 +57,7 @@ class InputNode(Node):
 
     def __init__(self, **node_options) -> None:
         super().__init__("input", **node_options)
-        self._log = ThrottledLog(self.get_logger())
+        self._log = NodeLog(self.get_logger())
         values = declare_node_parameters(self, NODES["input"],
                                          on_change=self.on_parameters_changed)
         self._settings: InputParameters = values[""]
@@ -178,7 +178,7 @@ class InputNode(Node):
                 self._reject(shaped.rejection, shaped.reason)
             if shaped.is_saturated:
                 self._saturated += 1
-                self._log.warning(shaped.reason)
+                self._log.throttled_warning(shaped.reason)
             enabled = self._interlock.update(
                 is_rejected=is_rejected, is_neutral=shaped.is_neutral, is_released=False,
                 is_usable=shaped.ok)
@@ -209,7 +209,7 @@ class InputNode(Node):
 
     def _reject(self, kind: RejectionKind, reason: str) -> None:
         self._rejections[kind] += 1
-        self._log.warning(f"rejected {self._device} sample ({kind.value}): {reason}")
+        self._log.throttled_warning(f"rejected {self._device} sample ({kind.value}): {reason}")
 
     def _set_state(self, enabled: bool, reason: str, ok: bool) -> None:
         self._is_enabled = enabled
@@ -224,7 +224,7 @@ class InputNode(Node):
         self._errors += 1
         self._is_enabled = False
         self._last_note = f"internal error: {err}"
-        self._log.error(f"input callback failed: {err!r}")
+        self._log.throttled_error(f"input callback failed: {err!r}")
         try:
             self._publish_safe(stamp_ns)
         except Exception:  # noqa: BLE001

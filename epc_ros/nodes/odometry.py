@@ -58,9 +58,9 @@ from epc_ros.ros_io.device_io import (
 )
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.endpoints import create_endpoints
+from epc_ros.ros_io.node_log import NodeLog
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
-from epc_ros.ros_io.throttled_log import ThrottledLog
 
 RESET_PARAMETERS = frozenset({"initial_x_m", "initial_y_m", "initial_yaw_rad"})
 
@@ -78,7 +78,7 @@ class OdometryNode(Node):
 
     def __init__(self, **node_options) -> None:
         super().__init__("odometry", **node_options)
-        self._log = ThrottledLog(self.get_logger())
+        self._log = NodeLog(self.get_logger())
         values = declare_node_parameters(self, NODES["odometry"],
                                          on_change=self.on_parameters_changed)
         self._settings: OdometryNodeParameters = values[""]
@@ -138,7 +138,7 @@ class OdometryNode(Node):
                        "initial_yaw_rad": self._settings.initial_yaw_rad, **given}
             pose = (current["initial_x_m"], current["initial_y_m"], current["initial_yaw_rad"])
             self._fusion.reset(pose)
-            self.get_logger().info(f"pose reset to {pose}")
+            self._log.info(f"pose reset to {pose}")
 
     def on_fusion_changed(self, values: dict) -> None:
         """New geometry or noise model: a new fusion continuing from the present pose."""
@@ -161,7 +161,7 @@ class OdometryNode(Node):
         except Exception as err:  # noqa: BLE001 - no exception may escape a callback
             self._errors += 1
             self._last_note = f"internal error: {err}"
-            self._log.error(f"odometry callback failed: {err!r}")
+            self._log.throttled_error(f"odometry callback failed: {err!r}")
 
     def _fuse(self, message: JointState, stamp_ns: int):
         is_scooter = self._vehicle is VehicleKind.SCOOTER
@@ -194,7 +194,7 @@ class OdometryNode(Node):
         if update.is_fault_detected:
             self._faults += 1
             persistence = self._fusion_params.fault_persistence_samples
-            self._log.warning(
+            self._log.throttled_warning(
                 f"wheel fault: residual test failed {persistence} samples running; suspect "
                 f"wheel {update.suspect_wheel}")
             if not was_faulted:
@@ -221,7 +221,7 @@ class OdometryNode(Node):
     def _reject(self, kind: RejectionKind, reason: str) -> None:
         self._rejections[kind] += 1
         self._last_note = reason
-        self._log.warning(f"rejected joint_states ({kind.value}): {reason}")
+        self._log.throttled_warning(f"rejected joint_states ({kind.value}): {reason}")
 
     def _health(self) -> Health:
         """This node's health for /diagnostics (sampled once a wall second)."""

@@ -33,9 +33,9 @@ from epc_ros.ros_io import plant_io
 from epc_ros.ros_io.conversions import ns_from_stamp
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.endpoints import create_endpoints
+from epc_ros.ros_io.node_log import NodeLog
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
-from epc_ros.ros_io.throttled_log import ThrottledLog
 
 __all__ = ["OperatorNode", "main"]
 
@@ -47,7 +47,7 @@ class OperatorNode(Node):
     def __init__(self, **node_options) -> None:
         """Args: node_options: passed to rclpy's Node (context, parameter_overrides)."""
         super().__init__("operator", **node_options)
-        self._log = ThrottledLog(self.get_logger())
+        self._log = NodeLog(self.get_logger())
         values = declare_node_parameters(self, NODES["operator"])
         self._params: OperatorNodeParameters = values[""]
         scenario_file = resolve_scenario_file(self._params.scenario_file,
@@ -96,7 +96,8 @@ class OperatorNode(Node):
         if not (math.isfinite(speed_mps) and abs(position.x) <= MAX_POSE_COORDINATE_M
                 and abs(position.y) <= MAX_POSE_COORDINATE_M):  # False for NaN too
             self._counts["rejected_ground_truth"] += 1
-            self._log.warning("rejected non-finite or implausible ground truth: hands off")
+            self._log.throttled_warning(
+                "rejected non-finite or implausible ground truth: hands off")
             s_m = None
         else:
             s_m = self._tracker.update(position.x, position.y)

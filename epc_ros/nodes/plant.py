@@ -54,9 +54,9 @@ from epc_ros.ros_io import plant_io
 from epc_ros.ros_io.conversions import ns_from_stamp
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.endpoints import create_endpoints
+from epc_ros.ros_io.node_log import NodeLog
 from epc_ros.ros_io.node_main import StopRequest, run_node
 from epc_ros.ros_io.parameters import declare_node_parameters, startup_value
-from epc_ros.ros_io.throttled_log import ThrottledLog
 
 __all__ = ["PlantNode", "main"]
 
@@ -85,7 +85,7 @@ class PlantNode(Node):
         """Args: stop: requested when the run ends (None: keep spinning, as in tests);
         node_options: passed to rclpy's Node (context, parameter_overrides)."""
         super().__init__("plant", **node_options)
-        self._log = ThrottledLog(self.get_logger())
+        self._log = NodeLog(self.get_logger())
         self._stop = stop
         self.exit_code = 0
         # The scenario says which vehicle (so which models) before anything is declared.
@@ -188,7 +188,7 @@ class PlantNode(Node):
         values = plant_io.command_values(message.data, self._command_count)
         if values is None:
             self._counts["rejected_commands"] += 1
-            self._log.warning(
+            self._log.throttled_warning(
                 f"rejected command {list(message.data)!r}: need {self._command_count} finite "
                 "values")
         if self._params.lockstep:
@@ -205,7 +205,7 @@ class PlantNode(Node):
         values = plant_io.wrench_values(message)
         if values is None or message.header.frame_id not in ("", self._params.base_frame_id):
             self._counts["rejected_wrenches"] += 1
-            self._log.warning(
+            self._log.throttled_warning(
                 f"rejected handle wrench (frame {message.header.frame_id!r}, not finite, beyond "
                 f"{plant_io.MAX_HANDLE_WRENCH:g} or not {self._params.base_frame_id!r}): the "
                 "operator lets go")
@@ -229,14 +229,14 @@ class PlantNode(Node):
         pose = plant_io.planar_pose(message)
         if pose is None or message.header.frame_id not in ("", self._params.odom_frame_id):
             self._counts["rejected_resets"] += 1
-            self._log.warning(
+            self._log.throttled_warning(
                 f"rejected reset pose (frame {message.header.frame_id!r}, not finite or "
                 f"beyond {plant_io.MAX_RESET_COORDINATE_M:g} m): the vehicle stays")
             return
         self._plant.reset_pose(pose)
         self._counts["resets"] += 1
-        self.get_logger().info(f"reset to x {pose[0]:.3f} m, y {pose[1]:.3f} m, yaw "
-                               f"{pose[2]:.3f} rad at {self._plant.time_ns / NS_PER_S:.3f} s")
+        self._log.info(f"reset to x {pose[0]:.3f} m, y {pose[1]:.3f} m, yaw "
+                       f"{pose[2]:.3f} rad at {self._plant.time_ns / NS_PER_S:.3f} s")
 
     def on_obstacle_request(self, message: String) -> None:
         """Simulation only: add or remove an obstacle (a refused request changes nothing)."""
@@ -245,13 +245,13 @@ class PlantNode(Node):
         except ObstacleRequestError as err:
             self._counts["rejected_obstacle_requests"] += 1
             self._last_obstacle_refusal = f"{err.kind.value}: {err}"
-            self._log.warning(f"refused obstacle request ({err.kind.value}): {err}")
+            self._log.throttled_warning(f"refused obstacle request ({err.kind.value}): {err}")
             return
         self._obstacles = updated
         self._counts["obstacle_requests"] += 1
         self._clearance.set_obstacles(updated)
         self._publish_obstacles()
-        self.get_logger().info(
+        self._log.info(
             f"obstacles now {list(updated.ids)} at {self._plant.time_ns / NS_PER_S:.3f} s")
 
     def on_supervisor_tick(self) -> None:
@@ -348,7 +348,7 @@ class PlantNode(Node):
         was_in_contact = self._clearance.is_in_contact
         self._clearance.observe(self._plant.pose)
         if self._clearance.is_in_contact and not was_in_contact:
-            self._log.warning(
+            self._log.throttled_warning(
                 f"the footprint touches obstacle {self._clearance.nearest_id} (clearance "
                 f"{self._clearance.clearance_m:.3f} m) at {self._plant.time_ns / NS_PER_S:.3f} s")
 

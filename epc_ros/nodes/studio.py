@@ -138,10 +138,10 @@ from epc_ros.ros_io import plant_io
 from epc_ros.ros_io.conversions import ns_to_stamp, yaw_from_quaternion
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.endpoints import create_endpoints
+from epc_ros.ros_io.node_log import NodeLog
 from epc_ros.ros_io.node_main import StopRequest, run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
 from epc_ros.ros_io.qos import LATCHED, STREAM, bag_qos
-from epc_ros.ros_io.throttled_log import ThrottledLog
 
 __all__ = ["StudioNode", "main", "SETTINGS", "web_directory"]
 
@@ -300,7 +300,7 @@ class StudioNode(Node):
         """Args: stop: requested when the node must end (a graph it did not start);
         token: the session token (default: a fresh random one); node_options: rclpy's."""
         super().__init__("studio", **node_options)
-        self._log = ThrottledLog(self.get_logger())
+        self._log = NodeLog(self.get_logger())
         self._stop = stop
         self.exit_code = 0
         values = declare_node_parameters(self, NODES["studio"])
@@ -469,7 +469,7 @@ class StudioNode(Node):
                 writer.write("/" + topic, data, self._now_ns())
             except BagWriteError as err:
                 self._run_writer = None
-                self._log.error(f"run recording stopped: {err}")
+                self._log.throttled_error(f"run recording stopped: {err}")
                 with self._run_lock:
                     run = self._runs.recording
                     if run is not None:
@@ -624,7 +624,7 @@ class StudioNode(Node):
                 token.encode(), self.token.encode()):
             self._counts["refused_sockets"] += 1
             reason = "origin" if origin not in self._origins else "token"
-            self._log.warning(f"refused a WebSocket: wrong {reason} ({origin!r})")
+            self._log.throttled_warning(f"refused a WebSocket: wrong {reason} ({origin!r})")
             raise web.HTTPForbidden(text=f"refused: wrong {reason}")
         socket = web.WebSocketResponse(max_msg_size=SOCKET_READ_LIMIT_BYTES, heartbeat=None)
         await socket.prepare(request)
@@ -657,7 +657,7 @@ class StudioNode(Node):
 
     def _refuse(self, socket: web.WebSocketResponse, refusal: Refusal) -> None:
         self._counts[refusal.kind.value] += 1
-        self._log.warning(f"refused a browser message ({refusal.kind.value}): "
+        self._log.throttled_warning(f"refused a browser message ({refusal.kind.value}): "
                           f"{refusal.reason}")
         self._loop.create_task(self._send(socket, {
             "type": "refused", "kind": refusal.kind.value, "reason": refusal.reason}))
