@@ -17,6 +17,7 @@ from std_msgs.msg import Bool, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from epc_ros.core.control.controller import (
+    WAITING_CODES,
     ControllerNodeParameters,
     ElasticPathController,
     Mode,
@@ -372,7 +373,8 @@ class ControllerNode(Node):
     def markers(self, output) -> MarkerArray:
         """The projection onto the path and the normal input, for RViz."""
         array = MarkerArray()
-        if self.core.path is None or output.mode is Mode.FAULT:
+        if (self.core.path is None or output.mode is Mode.FAULT
+                or output.reason_code in WAITING_CODES):  # no projection to show
             return array
         sample = self.core.path.sample(output.s_m)
         marker = Marker(type=Marker.SPHERE, action=Marker.ADD, ns="projection", id=0)

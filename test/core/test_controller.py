@@ -10,6 +10,7 @@ from epc_ros.core.control.controller import (
     IntentSample,
     Mode,
     PoseSample,
+    ReasonCode,
     SteeringSample,
 )
 from epc_ros.core.control.elastic import ElasticParameters
@@ -53,12 +54,24 @@ def test_a_deflected_joystick_at_start_up_does_nothing():
     assert output.mode is Mode.GUIDED and output.speed_mps > 0.2
 
 
-def test_missing_inputs_are_faults_with_reasons():
+def test_inputs_not_yet_received_are_waits_and_lost_ones_faults():
+    """Before its first pose or intent the controller waits (STOPPED, braking, as at any
+    stop): a realtime graph ticks between the two at start-up and nothing has failed. Once
+    an input has come, a tick without it (or with it stale) is a FAULT."""
     controller = wheelchair()
-    assert controller.step(0, None, None).fault_reason == "no pose yet"
-    assert controller.step(0, pose(0), None).fault_reason == "no user intent yet"
+    waiting = [controller.step(0, None, None), controller.step(10 * MS, pose(10 * MS), None)]
+    assert [(o.mode, o.reason_code, o.fault_reason) for o in waiting] == [
+        (Mode.STOPPED, ReasonCode.NO_POSE, "waiting for the first pose"),
+        (Mode.STOPPED, ReasonCode.NO_INTENT, "waiting for the first user intent")]
+    assert all(o.speed_mps == 0.0 for o in waiting)
+    assert controller.step(20 * MS, pose(20 * MS), intent(20 * MS)).mode is Mode.GUIDED
+    lost = controller.step(30 * MS, pose(30 * MS), None)
+    assert (lost.mode, lost.fault_reason) == (Mode.FAULT, "user intent missing")
+    stale = controller.step(1_000 * MS, pose(1_000 * MS), intent(20 * MS))
+    assert stale.mode is Mode.FAULT and stale.reason_code is ReasonCode.INTENT_STALE
     controller.set_path(None)
-    assert controller.step(0, pose(0), intent(0)).fault_reason == "no guiding path"
+    no_path = controller.step(1_010 * MS, pose(1_010 * MS), intent(1_010 * MS))
+    assert (no_path.mode, no_path.fault_reason) == (Mode.FAULT, "no guiding path")
 
 
 @pytest.mark.parametrize("stale", ["pose", "intent"])
@@ -163,11 +176,11 @@ def test_scooter_holds_steering_on_fault_and_splays_when_stopped():
     controller = ElasticPathController(ControllerParameters(vehicle="scooter"),
                                        path=StraightLine(length_m=10.0))
     steering = SteeringSample(stamp_ns=0, front_wheel_angle_rad=0.3, curvature_per_m=0.1)
-    first_fault = controller.step(0, None, intent(0), steering)
-    assert first_fault.mode is Mode.FAULT and not first_fault.immobilize  # nothing to brake
-    assert first_fault.splay_fraction == 0.0
-    assert first_fault.front_wheel_angle_rad == 0.3
-    assert first_fault.curvature_command_per_m == 0.1
+    no_pose = controller.step(0, None, intent(0), steering)
+    assert no_pose.mode is Mode.STOPPED and not no_pose.immobilize  # nothing seen to brake
+    assert no_pose.reason_code is ReasonCode.NO_POSE and no_pose.splay_fraction == 0.0
+    assert no_pose.front_wheel_angle_rad == 0.3
+    assert no_pose.curvature_command_per_m == 0.1
     waiting = controller.step(10 * MS, pose(10 * MS), intent(10 * MS, forward=20.0), steering)
     assert waiting.mode is Mode.STOPPED and waiting.immobilize  # at rest: the full splay
     fault = controller.step(1_000 * MS, pose(0), intent(1_000 * MS), steering)
@@ -176,6 +189,22 @@ def test_scooter_holds_steering_on_fault_and_splays_when_stopped():
     assert fault.front_wheel_angle_rad == 0.3 and fault.curvature_command_per_m == 0.1
     missing = controller.step(1_000 * MS, pose(1_000 * MS), intent(1_000 * MS), None)
     assert missing.mode is Mode.FAULT and "steering" in missing.fault_reason
+
+
+def test_a_respawned_scooter_controller_stops_a_rolling_scooter_graded_before_any_intent():
+    """A controller restarted under a rolling Scooter sees poses before the input node's
+    next intent: it waits (STOPPED), and its stop is graded on those poses, the splay rising
+    from none rather than all at once (which stops M within centimetres at ~0.4 g)."""
+    controller = ElasticPathController(ControllerParameters(vehicle="scooter"),
+                                       path=StraightLine(length_m=10.0))
+    fractions = []
+    for tick in range(30):
+        t = tick * 10 * MS
+        output = controller.step(t, pose(t, x=1.0 + 0.6 * t / 1e9, v=0.6), None,
+                                 SteeringSample(t, 0.0, 0.0))
+        assert (output.mode, output.reason_code) == (Mode.STOPPED, ReasonCode.NO_INTENT)
+        fractions.append(output.splay_fraction)
+    assert fractions[0] < 0.5 and max(fractions) > 0.0  # graded, and it does brake
 
 
 def test_scooter_guided_tick_integrates_from_the_measured_steering():

@@ -153,6 +153,32 @@ def test_a_new_control_rate_applies_to_the_timer(realtime_harness):
     assert controller.schedule.period_ns == 20_000_000
 
 
+def test_a_realtime_controller_waits_stopped_for_its_first_inputs(realtime_harness):
+    """Ticks before the first pose, then before the first intent, are STOPPED with the reason
+    code of what is awaited (a realtime graph coming up, a respawned controller): none is a
+    FAULT, which a run's verdict counts, and every command is zero."""
+    harness = realtime_harness
+    assert spin_until(harness, lambda: len(harness.states) >= 3)
+    assert {(s.mode, s.reason_code) for s in harness.states} == {
+        (ElasticState.STOPPED, ElasticState.REASON_NO_POSE)}
+    assert spin_until(harness, lambda: harness.odom.get_subscription_count() > 0)
+
+    def odometry_came():
+        odometry = Odometry()
+        odometry.header.stamp = harness.controller.get_clock().now().to_msg()
+        odometry.header.frame_id = "odom"
+        odometry.pose.pose.position.x = 1.0
+        odometry.pose.pose.orientation.w = 1.0
+        harness.odom.publish(odometry)
+        return any(s.reason_code == ElasticState.REASON_NO_INTENT for s in harness.states)
+
+    assert spin_until(harness, odometry_came)
+    assert ElasticState.FAULT not in {s.mode for s in harness.states}
+    assert "waiting for the first user intent" in {s.fault_reason for s in harness.states}
+    assert all(c.twist.linear.x == 0.0 and c.twist.angular.z == 0.0
+               for c in harness.commands)
+
+
 def stamp_ns(stamp):
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 

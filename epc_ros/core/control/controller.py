@@ -7,13 +7,15 @@ this class, so a bag re-run reproduces the node bit for bit.
 
 Modes and their rules (README "Safety" states them for users):
 
-* FAULT: no guiding path, or pose or intent missing or older than its timeout, or a
-  non-finite input. Wheelchair: speed ramps to 0 at ``max_deceleration_mps2`` from the
+* FAULT: no guiding path, or pose or intent older than its timeout, or a non-finite
+  input. Wheelchair: speed ramps to 0 at ``max_deceleration_mps2`` from the
   speed last commanded, turn rate 0. Scooter: steering held where it is measured.
   Recovery: the fault clears when fresh data is back, and motion resumes only after the
   input has been neutral again (as at start-up).
-* STOPPED: not yet armed (start-up: no motion until pose, path and a neutral input have all
-  been seen), locked, or past the end of an open path. Wheelchair: the same braking ramp.
+* STOPPED: waiting for the first pose, intent or (Scooter) steering measurement (start-up,
+  or a respawned controller: nothing has failed yet, ``WAITING_CODES``), not yet armed
+  (no motion until pose, path and a neutral input have all been seen), locked, or past the
+  end of an open path. Wheelchair: the same braking ramp.
   Scooter: the wheels are splayed (no rigid motion is possible: a brake for a passive
   vehicle), since here the person means to stop.
 * MANUAL: wheelchair: the joystick drives speed and turn rate directly. Scooter, the free
@@ -91,8 +93,7 @@ __all__ = [
     "ControllerOutput",
     "ReasonCode",
     "STOP_TEXT",
-    "ReasonCode",
-    "STOP_TEXT",
+    "WAITING_CODES",
     "ElasticPathController",
     "SpeedShaper",
     "ControllerNodeParameters",
@@ -320,12 +321,28 @@ class ReasonCode(enum.IntEnum):
     NO_STEERING = 12
     STEERING_STALE = 13
     STEERING_NOT_FINITE = 14
-    # STOPPED: the data is good; the controller holds the vehicle.
+    # STOPPED: the data is good, or has never come yet (NO_POSE, NO_INTENT, NO_STEERING:
+    # WAITING_CODES); the controller holds the vehicle.
     WAITING_FOR_NEUTRAL = 20
     LOCKED = 21
     INPUT_DISABLED = 22
     END_OF_PATH = 23
 
+
+WAITING_CODES = frozenset({ReasonCode.NO_POSE, ReasonCode.NO_INTENT, ReasonCode.NO_STEERING})
+"""An input never received since start-up: STOPPED, not FAULT. Nothing has failed (a graph
+coming up in realtime ticks between its first pose and its first intent; a respawned
+controller starts here), and the vehicle is held as any STOPPED tick holds it (the Scooter's
+stop graded on the pose when there is one). FAULT is for an input that came and was lost or
+bad, which is what a run's verdict and a fault campaign count."""
+
+MISSING_TEXT = {
+    ReasonCode.NO_POSE: "pose missing",
+    ReasonCode.NO_INTENT: "user intent missing",
+    ReasonCode.NO_STEERING: "steering measurement missing",
+}
+"""The FAULT text of a WAITING_CODES input given as None after it had come (the nodes pass
+the newest sample, so only a caller of the core can do that)."""
 
 STOP_TEXT = {
     ReasonCode.WAITING_FOR_NEUTRAL: "waiting for a neutral input",
@@ -458,6 +475,8 @@ class ElasticPathController:
         # fault's first tick: what a Scooter's blind stop starts from.
         self._last_seen: tuple[int, float] | None = None
         self._blind_from: tuple[int, float] | None = None
+        # The WAITING_CODES inputs given at least once: until then a tick without one waits.
+        self._received: set[ReasonCode] = set()
         self._splay_fraction = 0.0
         self._splay_integral = 0.0
         self._splay_measured_ns: int | None = None  # the stamp of the pose it last acted on
@@ -567,6 +586,20 @@ class ElasticPathController:
         input_stamp = 0 if input_stamp is None else input_stamp
         code, reason = ((ReasonCode.ODOMETRY_REJECTED, fault) if fault
                         else self._fault_reason(now_ns, pose, intent, steering))
+        for kind, sample in ((ReasonCode.NO_POSE, pose), (ReasonCode.NO_INTENT, intent),
+                             (ReasonCode.NO_STEERING, steering)):
+            if sample is not None:
+                self._received.add(kind)
+        if code in WAITING_CODES and code in self._received:
+            reason = MISSING_TEXT[code]  # it came before: a caller that lost it (FAULT)
+        elif code in WAITING_CODES:
+            self._armed = False
+            if code is not ReasonCode.NO_POSE:
+                assert pose is not None  # and it passed its checks
+                self._last_seen = (pose.stamp_ns, abs(pose.speed_mps))
+                self._blind_from = None
+            return self._safe_output(now_ns, input_stamp, Mode.STOPPED, code, reason,
+                                     period_s, steering, immobilize=True, pose=pose)
         if code is not ReasonCode.NONE:
             self._armed = False
             # The Scooter stops blind (_blind_stop_splay).
@@ -615,7 +648,7 @@ class ElasticPathController:
         if self.path is None:
             return ReasonCode.NO_PATH, "no guiding path"
         if pose is None:
-            return ReasonCode.NO_POSE, "no pose yet"
+            return ReasonCode.NO_POSE, "waiting for the first pose"
         if now_ns - pose.stamp_ns > self.params.pose_timeout_s * NS_PER_S:
             return ReasonCode.POSE_STALE, (
                 f"pose stale ({(now_ns - pose.stamp_ns) / NS_PER_S:.3f} s old)")
@@ -627,7 +660,7 @@ class ElasticPathController:
             return ReasonCode.POSE_IMPLAUSIBLE, (
                 f"pose implausible: ({pose.x_m:.6g}, {pose.y_m:.6g}) m from the origin")
         if intent is None:
-            return ReasonCode.NO_INTENT, "no user intent yet"
+            return ReasonCode.NO_INTENT, "waiting for the first user intent"
         if now_ns - intent.stamp_ns > self.params.intent_timeout_s * NS_PER_S:
             return ReasonCode.INTENT_STALE, (
                 f"user intent stale ({(now_ns - intent.stamp_ns) / NS_PER_S:.3f} s old)")
@@ -637,7 +670,7 @@ class ElasticPathController:
             return ReasonCode.INTENT_NOT_FINITE, "user intent not finite"
         if self.vehicle is VehicleKind.SCOOTER:
             if steering is None:
-                return ReasonCode.NO_STEERING, "no steering measurement yet"
+                return ReasonCode.NO_STEERING, "waiting for the first steering measurement"
             if now_ns - steering.stamp_ns > self.params.pose_timeout_s * NS_PER_S:
                 return ReasonCode.STEERING_STALE, "steering measurement stale"
             if not _finite(steering.front_wheel_angle_rad, steering.curvature_per_m):
