@@ -148,7 +148,9 @@ __all__ = ["StudioNode", "main", "SETTINGS", "web_directory"]
 STAMP_STEP_NS = 1000  # a sample within the previous one's sim step: 1 us after it
 TICK_S = 0.02  # wall s between checks of the silence timeout
 SERVICE_TIMEOUT_S = 5.0
-RESET_RESEND_S = 0.5  # wall s between sends of a reset the plant has not yet reported
+RESEND_S = 0.5  # wall s before a request whose effect is not seen is sent again (doubling)
+PATH_TAKE_TIMEOUT_S = 15.0  # wall s for the controller's first path set-up (scipy's import
+# and a k-d tree beside the realtime loop: seconds on a loaded machine)
 PLANT_CHECK_TIMEOUT_S = 30.0
 PATH_POINTS = 400
 RUN_TOPIC_TYPES = {
@@ -811,19 +813,12 @@ class StudioNode(Node):
             self._reset_seen = False
             self._reset_pose = pose
         # Odometry restarts only once the plant is at rest there: a vehicle still rolling
-        # between the two would leave odometry off by that roll. The request is volatile:
-        # sent again every RESET_RESEND_S until the plant reports the pose (one sent just
-        # after start-up was lost to DDS still matching the plant; a second reset to the
-        # same pose at rest is the same reset).
-        deadline = time.monotonic() + SERVICE_TIMEOUT_S
-        next_send = time.monotonic()
-        while not self._reset_seen and time.monotonic() < deadline:
-            if time.monotonic() >= next_send:
-                self._reset_publisher.publish(plant_io.pose_message(
-                    self.get_clock().now().nanoseconds, pose, frame_id=names.ODOM_FRAME))
-                next_send = time.monotonic() + RESET_RESEND_S
-            await asyncio.sleep(0.01)
-        if not self._reset_seen:
+        # between the two would leave odometry off by that roll. (A second reset to the
+        # same pose at rest is the same reset.)
+        if not await self._send_until_seen(
+                lambda: self._reset_publisher.publish(plant_io.pose_message(
+                    self.get_clock().now().nanoseconds, pose, frame_id=names.ODOM_FRAME)),
+                lambda: self._reset_seen):
             return {"type": "reset_result", "successful": False,
                     "reason": "the plant did not report the reset pose"}
         # One atomic set: odometry restarts once, at the whole pose.
@@ -840,12 +835,33 @@ class StudioNode(Node):
         return {"type": "reset_result", "successful": True, "reason": "", "pose": list(pose)}
 
     @staticmethod
-    async def _until_subscribed(publisher, deadline: float) -> None:
-        """Wait (until ``deadline``, monotonic s) for a subscriber of ``publisher``'s topic: a
-        volatile message sent before DDS matched one is lost. The caller sends either way
-        (the receiving node then reports what it did not get)."""
-        while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
+    async def _send_until_seen(send, seen, timeout_s: float = SERVICE_TIMEOUT_S) -> bool:
+        """``send()`` now and again until ``seen()``, the request's effect reported back by
+        the node that acts on it; whether it was seen in ``timeout_s`` (wall s). The
+        requests are volatile, and one sent while DDS is still matching its receiver is lost
+        (a reset right after start-up was); waiting for any subscriber is not enough, since
+        the recorder subscribes too. The wait between sends starts at RESEND_S and doubles,
+        so a receiver that is merely slow (a path's set-up) gets few duplicates."""
+        deadline = time.monotonic() + timeout_s
+        next_send, wait_s = time.monotonic(), RESEND_S
+        while not seen():
+            now = time.monotonic()
+            if now > deadline:
+                return False
+            if now >= next_send:
+                send()
+                next_send, wait_s = now + wait_s, 2.0 * wait_s
             await asyncio.sleep(0.01)
+        return True
+
+    def _send_path_until_taken(self, path_yaml: str):
+        """A path request, sent until the controller's latched definition shows a path
+        taken since (see _send_until_seen); the awaitable of whether it was."""
+        with self._lock:
+            definitions = self._path_definitions
+        return self._send_until_seen(
+            lambda: self._path_request_publisher.publish(String(data=path_yaml)),
+            lambda: self._path_definitions > definitions, PATH_TAKE_TIMEOUT_S)
 
     def _request_obstacle(self, request: AddObstacle | RemoveObstacle) -> dict[str, Any]:
         """Send an obstacle request to the plant; refused here what the plant would refuse
@@ -882,9 +898,8 @@ class StudioNode(Node):
         except ValueError as err:
             return {**answer, "reason": f"the bundled path: {err}"}
         pose = initial_world_pose(path, request.initial_pose)
-        await self._until_subscribed(self._path_request_publisher,
-                                     time.monotonic() + SERVICE_TIMEOUT_S)
-        self._path_request_publisher.publish(String(data=path_to_yaml(path)))
+        if not await self._send_path_until_taken(path_to_yaml(path)):
+            return {**answer, "reason": "the controller did not take the path"}
         reset = await self._reset(ResetRequest(*pose))
         if not reset["successful"]:
             return {**answer, "reason": f"the path is sent, but the reset failed: "
@@ -1101,10 +1116,9 @@ class StudioNode(Node):
         run starts: a path switching under the played input would make the controller wait
         for neutral mid-run. Returns what went wrong ("" when in place)."""
         with self._lock:
-            path_yaml, definitions = self._path_yaml, self._path_definitions
+            path_yaml = self._path_yaml
         if setup.path_yaml and setup.path_yaml != path_yaml:
-            self._path_request_publisher.publish(String(data=setup.path_yaml))
-            if not await self._until(lambda: self._path_definitions > definitions):
+            if not await self._send_path_until_taken(setup.path_yaml):
                 return "the controller did not take the path"
         wanted = sorted(setup.obstacles)
 

@@ -111,6 +111,7 @@ class PlantProbe(NodeHarness):
         super().__init__(context, studio, "studio_setup_probe")
         self.resets_received = 0
         self.resets_to_lose = 0  # how many reset requests it misses (as if lost to DDS)
+        self.path_requests_to_lose = 0  # the same for path requests (as the controller)
         self.odometry = Node("odometry", context=context)  # the studio sets its initial pose
         for name in ("initial_x_m", "initial_y_m", "initial_yaw_rad"):
             self.odometry.declare_parameter(name, 0.0)
@@ -120,14 +121,22 @@ class PlantProbe(NodeHarness):
             self.controller.declare_parameter(name, value)
         self.executor.add_node(self.controller)
         self.obstacle_requests = self.collect(String, names.OBSTACLE_REQUEST, COMMAND)
-        self.path_requests = self.collect(String, names.PATH_REQUEST, COMMAND)
+        self.path_requests: list[String] = []
+        self.collect(String, names.PATH_REQUEST, COMMAND, into=self.on_path_request)
         self.collect(PoseStamped, names.RESET_POSE, COMMAND, into=self.on_reset)
         self.truth = self.probe.create_publisher(Odometry, names.GROUND_TRUTH, STREAM)
         obstacles = self.probe.create_publisher(MarkerArray, names.OBSTACLES, LATCHED)
         obstacles.publish(plant_io.obstacle_markers(WORLD, ids=WORLD_IDS, frame_id="odom"))
-        path = self.probe.create_publisher(String, names.PATH_DEFINITION, LATCHED)
-        path.publish(String(data=path_to_yaml(path_from_spec({"kind": "line",
-                                                             "length_m": 30.0}))))
+        self.path_definition = self.probe.create_publisher(String, names.PATH_DEFINITION,
+                                                           LATCHED)
+        self.path_definition.publish(String(data=path_to_yaml(path_from_spec(
+            {"kind": "line", "length_m": 30.0}))))
+
+    def on_path_request(self, message: String) -> None:
+        """As the controller: the path it takes becomes its latched definition."""
+        self.path_requests.append(message)
+        if len(self.path_requests) > self.path_requests_to_lose:
+            self.path_definition.publish(String(data=message.data))
 
     def on_reset(self, message: PoseStamped) -> None:
         """As the plant: at rest at the pose, on the next step."""
@@ -200,8 +209,10 @@ def test_an_applied_set_up_sends_its_path_resets_to_its_pose_and_saves_as_a_scen
     assert result["successful"], result
     assert result["pose"] == pytest.approx(list(initial_world_pose(drawn, initial)), abs=1e-12)
     assert result["path"][0] == pytest.approx([0.0, 0.0], abs=0.02)  # the points to draw
-    assert len(probe.path_requests) == 1
-    assert load_path_yaml(probe.path_requests[0].data) == drawn  # what the controller gets
+    # What the controller gets (sent again only while its definition is late: a loaded
+    # machine).
+    assert probe.path_requests
+    assert all(load_path_yaml(r.data) == drawn for r in probe.path_requests)
     assert probe.odometry.get_parameter("initial_x_m").value == pytest.approx(
         result["pose"][0], abs=1e-12)
 
@@ -232,6 +243,22 @@ def test_a_reset_the_plant_did_not_get_is_sent_again_until_it_reports_the_pose(s
     assert probe.resets_received == 2
     assert probe.odometry.get_parameter("initial_y_m").value == pytest.approx(
         result["pose"][1], abs=1e-12)
+
+
+def test_a_path_request_the_controller_did_not_get_is_sent_again_until_it_takes_it(studio):
+    """The path request is volatile too, and the recorder also subscribes it, so a
+    subscriber being matched says nothing of the controller: the set-up waits for the
+    controller's definition of the new path, sending again meanwhile."""
+    probe, page, _ = studio
+    probe.path_requests_to_lose = 2
+    page.send({"type": "apply_setup", "path": {"bundled": "sine_slalom"}, "lateral_m": 0.0,
+               "heading_error_rad": 0.0})
+    probe.wait_for(lambda: bool(page.replies("setup_result")), timeout_s=15.0)
+    result = page.replies("setup_result")[0]
+    assert result["successful"], result
+    assert len(probe.path_requests) == 3
+    assert len({request.data for request in probe.path_requests}) == 1  # the same path
+    assert probe.resets_received >= 1  # the reset came after the path was taken
 
 
 def test_a_set_up_whose_path_cannot_be_built_is_refused_with_the_reason(studio):
