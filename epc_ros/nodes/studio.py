@@ -585,6 +585,12 @@ class StudioNode(Node):
             self._loop.run_forever()
         finally:
             self._loop.run_until_complete(self._runner.cleanup())
+            # The periodic tasks (_tick, _send_state, a play) end here, not in the garbage
+            # collector ("Task was destroyed but it is pending!" at every shutdown).
+            leftover = asyncio.all_tasks(self._loop)
+            for task in leftover:
+                task.cancel()
+            self._loop.run_until_complete(asyncio.gather(*leftover, return_exceptions=True))
             self._loop.close()
 
     async def _start_server(self) -> None:

@@ -273,3 +273,21 @@ def test_a_set_up_whose_path_cannot_be_built_is_refused_with_the_reason(studio):
     assert "no bundled path 'no_such_path'" in reasons[1]
     assert "invalid_duplicate_points.yaml" in reasons[2]
     assert probe.path_requests == [] and probe.obstacle_requests == []
+
+
+def test_the_studio_shuts_down_without_leaving_asyncio_tasks_pending(rclpy_context, caplog):
+    """The web loop's periodic tasks end with it: none is left for the garbage collector to
+    report ("Task was destroyed but it is pending!", in every studio.log before)."""
+    import gc
+    import logging
+
+    from epc_ros.nodes.studio import StudioNode
+
+    node = StudioNode(context=rclpy_context, parameter_overrides=[
+        Parameter("vehicle", value="wheelchair"), Parameter("port", value=0),
+        Parameter("require_sim_plant", value=False)])
+    with caplog.at_level(logging.ERROR, logger="asyncio"):
+        node.destroy_node()
+        del node
+        gc.collect()
+    assert not [r for r in caplog.records if "pending" in r.getMessage()], caplog.text
