@@ -10,7 +10,7 @@ operator:
   forward_input: 9.0
   start_delay_s: 3.0
   pace: {speed_mps: 0.65, gain_n_per_mps: 40.0, max_force_n: 40.0}
-duration_s: 30.0
+duration_s: 35.0
 step_s: 0.02
 realtime: true
 # 50 Hz and longer timeouts than the defaults: see wheelchair_faults.yaml.

@@ -169,6 +169,11 @@ SCOOTER_SCHEDULE = (
                          hand_topic=names.HANDLE_WRENCH, duration_s=2.0, neutral_s=1.2),
     *_fault_then_neutral(23.5, "wrong_frame", names.FT_WRENCH,
                          hand_topic=names.HANDLE_WRENCH, duration_s=2.0, neutral_s=1.2),
+    # The odometry's output lost while the encoders still report: FAULT on the stale pose,
+    # the stop graded on the glide wheels' speed in joint_states (blind, it braked at up to
+    # ~2 a_max from walking pace). Longer than its stop: the timeout comes first.
+    *_fault_then_neutral(30.0, "drop", names.ODOM, hand_topic=names.HANDLE_WRENCH,
+                         duration_s=2.5, neutral_s=1.2, label="odometry lost"),
 )
 
 CAMPAIGN = (

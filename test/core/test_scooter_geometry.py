@@ -12,6 +12,8 @@ from numpy.testing import assert_allclose
 
 from epc_ros.core.kinematics.scooter_geometry import (
     ScooterGeometry,
+    glide_wheel_rows,
+    glide_wheel_twist,
     icr_from_steering,
     is_immobilising,
     limit_steering_angles,
@@ -278,3 +280,44 @@ def test_limit_aware_choice_takes_the_far_representative_at_the_end_of_travel():
     chosen = steering_angles_from_motion(phi, 0.0, WHEELS, current, angle_limit_rad=limit)
     assert_allclose(chosen, phi + math.pi)
     assert np.all(np.abs(chosen) <= limit)
+
+
+@given(st.floats(-1.5, 1.5), st.floats(-0.5, 0.5), st.floats(-1.0, 1.0),
+       st.floats(0.005, 0.5))
+@settings(max_examples=50, deadline=None)
+def test_the_glide_wheel_increments_of_a_twist_give_it_back(v_x, v_y, omega, dt_s):
+    """The glide wheels' rolling rows forward (a twist at M rolls each wheel by
+    row . twist * dt / radius), glide_wheel_twist back: the same twist."""
+
+    geometry = ScooterGeometry()
+    twist = np.array([v_x, v_y, omega])
+    rows = glide_wheel_rows(geometry.glide_wheel_positions(), geometry.glide_wheel_angles())
+    increments = rows @ twist * dt_s / geometry.glide_wheel_radius_m
+    assert_allclose(glide_wheel_twist(geometry, increments, dt_s), twist, atol=1e-9)
+
+
+def test_a_steering_sample_carries_the_glide_wheels_speed_of_m():
+    """Two joint_states 20 ms apart, M translating at 0.6 m/s along body x: the second
+    sample's glide speed is 0.6 m/s; the first has none (no interval yet), nor has one
+    without glide joints."""
+    from epc_ros.core.control.controller import steering_sample_from_joints
+    from epc_ros.core.kinematics.joints import GLIDE_WHEEL_JOINTS, STEERING_JOINTS
+
+    geometry = ScooterGeometry()
+    rows = glide_wheel_rows(geometry.glide_wheel_positions(), geometry.glide_wheel_angles())
+    per_second = rows @ np.array([0.6, 0.0, 0.0]) / geometry.glide_wheel_radius_m
+
+    def joints(t_s, glide=True):
+        positions = dict.fromkeys(STEERING_JOINTS, 0.0)
+        if glide:
+            positions.update(zip(GLIDE_WHEEL_JOINTS, per_second * t_s))
+        return positions
+
+    first = steering_sample_from_joints(0, joints(0.0), geometry, None, max_curvature_per_m=5.0)
+    second = steering_sample_from_joints(20_000_000, joints(0.02), geometry, first,
+                                         max_curvature_per_m=5.0)
+    assert math.isnan(first.glide_speed_mps)
+    assert second.glide_speed_mps == pytest.approx(0.6, abs=1e-9)
+    bare = steering_sample_from_joints(40_000_000, joints(0.04, glide=False), geometry,
+                                       second, max_curvature_per_m=5.0)
+    assert bare.glide_angles_rad is None and math.isnan(bare.glide_speed_mps)

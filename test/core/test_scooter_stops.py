@@ -30,6 +30,7 @@ FAULT_S = 3.0
 A_MAX = 1.2  # the controller's max_deceleration_mps2 (the scenario keeps the default)
 BRAKE = 0.5 * A_MAX  # scooter.brake_deceleration_fraction's default
 SATURATED_N = 1e3  # beyond the sensor's 150 N range
+TIMEOUT_S = 0.5  # the scenario's pose_timeout_s and intent_timeout_s
 
 
 def _saturated_during_the_fault(stamp_ns, wrench):
@@ -148,30 +149,41 @@ def test_a_pose_that_is_not_new_holds_the_splay():
     assert np.all(fraction[frozen] == fraction[frozen][0])
 
 
-def test_a_stop_whose_poses_go_stale_still_ends_on_its_profile():
-    """The odometry stops mid-stop (the poses go stale: FAULT) while the person pushes on.
-    The stop keeps its clock: the splay rises to full by the profile's end plus the splay's
-    lag, and M stands within that, braking within the bar. (Held where it was for the fault, the
-    splay let M roll on at the push: a realtime campaign stop took 7.6 s against 1.8 s.)"""
-    scenario = dataclasses.replace(load_scenario(SCENARIO), duration_s=ONSET_S + FAULT_S)
+def _held_from(onset_s, *held_inputs):
+    """A step that stops receiving ``held_inputs`` ("pose", "intent", "steering") from
+    ``onset_s`` on (each stays at its last sample, so it goes stale), recording each tick's
+    (time s, splay fraction, mode)."""
     step = controller_module.ElasticPathController.step
-    blind_from = ONSET_S + 0.3
     held: dict = {}
-    ticks = []
+    ticks: list = []
 
-    def blind_step(self, now_ns, pose, intent, steering=None, **kwargs):
-        if now_ns / 1e9 >= blind_from:
-            pose = held.setdefault("pose", pose)  # no new pose: stale after pose_timeout_s
-        output = step(self, now_ns, pose, intent, steering, **kwargs)
+    def held_step(self, now_ns, pose, intent, steering=None, **kwargs):
+        given = {"pose": pose, "intent": intent, "steering": steering}
+        if now_ns / 1e9 >= onset_s:
+            for name in held_inputs:
+                given[name] = held.setdefault(name, given[name])
+        output = step(self, now_ns, given["pose"], given["intent"], given["steering"],
+                      **kwargs)
         ticks.append((now_ns / 1e9, output.splay_fraction, output.mode))
         return output
+    return held_step, ticks
 
+
+def test_a_stop_whose_poses_and_encoders_go_stale_still_ends_on_its_profile():
+    """The odometry and the encoders stop mid-stop (joint_states lost: nothing of M is seen,
+    FAULT) while the person pushes on. The stop keeps its clock: the splay rises to full by
+    the profile's end plus the splay's lag, and M stands within that, braking within the
+    bar. (Held where it was for the fault, the splay let M roll on at the push: a realtime
+    campaign stop took 7.6 s against 1.8 s.)"""
+    scenario = dataclasses.replace(load_scenario(SCENARIO), duration_s=ONSET_S + FAULT_S)
+    blind_from = ONSET_S + 0.3
+    held_step, ticks = _held_from(blind_from, "pose", "steering")
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(controller_module.ElasticPathController, "step", blind_step)
+        patch.setattr(controller_module.ElasticPathController, "step", held_step)
         run = run_in_process(SCENARIO, scenario=scenario,
                              wrench_fault=_saturated_during_the_fault)
     times, fraction, mode = (np.array(column) for column in zip(*ticks))
-    blind = times > blind_from + 0.5  # pose_timeout_s (0.25 s) and a tick or two on
+    blind = times > blind_from + 0.5  # pose_timeout_s (0.5 s here) and a tick on
     assert np.all(mode[blind] == Mode.FAULT)  # it never saw M again
     rising = fraction[blind]
     assert np.all(np.diff(rising) >= 0.0) and rising[0] < 1.0
@@ -183,22 +195,39 @@ def test_a_stop_whose_poses_go_stale_still_ends_on_its_profile():
     assert check.peak_mps2 <= 1.1 * A_MAX, check
 
 
-def test_poses_lost_while_rolling_start_a_blind_stop_that_ends_in_its_time():
-    """No stop under way: the odometry dies at walking pace while the person pushes on. The
-    stop starts from the last speed seen and ends in its profile's time plus the splay's lag
-    (counted from the last pose); nothing seen can grade it, so it brakes harder than a
-    seen stop (1.9-2.1 m/s^2 measured), but M does not roll on blind."""
+@pytest.mark.parametrize("lost", [("pose",), ("intent",)])
+def test_a_rolling_scooter_that_loses_its_pose_or_its_intent_stops_graded_within_a_max(lost):
+    """No stop under way, the person pushing on at walking pace. The odometry dies while the
+    encoders still report (the stop is graded on M's speed from the glide wheels in
+    joint_states), or the handle's stream dies (graded on the pose, which is fine): FAULT
+    for the whole stop, which keeps within 1.1 a_max (0.72 m/s^2 measured) and ends behind
+    its profile by the PI loop's lag. Blind (the stop before this measure): 2.11 m/s^2 on
+    the lost pose, 1.46 on the lost intent, though it stood sooner (1.28 s against 1.76)."""
     scenario = dataclasses.replace(load_scenario(SCENARIO), duration_s=ONSET_S + FAULT_S)
-    step = controller_module.ElasticPathController.step
-    held: dict = {}
-
-    def blind_step(self, now_ns, pose, intent, steering=None, **kwargs):
-        if now_ns / 1e9 >= ONSET_S:
-            pose = held.setdefault("pose", pose)
-        return step(self, now_ns, pose, intent, steering, **kwargs)
-
+    held_step, ticks = _held_from(ONSET_S, *lost)
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(controller_module.ElasticPathController, "step", blind_step)
+        patch.setattr(controller_module.ElasticPathController, "step", held_step)
+        run = run_in_process(SCENARIO, scenario=scenario)  # no F/T fault: rolling
+    onset_speed, stop_s, check = _stop(run)
+    assert onset_speed > 0.6
+    assert check.peak_mps2 <= 1.1 * A_MAX, check
+    # The profile starts at the FAULT, the scenario's timeout after the last sample, and M
+    # trails it by the splay's lag (0.18 s here; a seen STOPPED stop from the same pace:
+    # 0.16 s), which the campaign allows 0.3 s of.
+    assert stop_s <= TIMEOUT_S + onset_speed / BRAKE + 0.3, stop_s
+    mode = run.series["mode"][run.series["state_time_s"] > ONSET_S + 0.5]
+    assert np.all(mode == Mode.FAULT)
+
+
+def test_poses_and_encoders_lost_while_rolling_start_a_blind_stop_that_ends_in_its_time():
+    """No stop under way: joint_states die at walking pace (the odometry with them) while the
+    person pushes on. The stop starts from the last speed seen and ends in its profile's
+    time plus the splay's lag (counted from the last pose); nothing seen can grade it, so it
+    brakes harder than a seen stop (1.9-2.1 m/s^2 measured), but M does not roll on blind."""
+    scenario = dataclasses.replace(load_scenario(SCENARIO), duration_s=ONSET_S + FAULT_S)
+    held_step, _ = _held_from(ONSET_S, "pose", "steering")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(controller_module.ElasticPathController, "step", held_step)
         run = run_in_process(SCENARIO, scenario=scenario)  # no F/T fault: rolling
     onset_speed, stop_s, check = _stop(run)
     assert onset_speed > 0.6

@@ -73,7 +73,7 @@ def test_every_bad_or_missing_sample_is_detected_and_the_vehicle_stops_within_it
     counts such misses as not survived)."""
     results = _results(campaign, run_name)
     sample_faults = [name for name in EXPECTED_STATE if name in results]
-    assert len(sample_faults) == {"wheelchair": 9, "scooter": 3}[run_name]
+    assert len(sample_faults) == {"wheelchair": 9, "scooter": 4}[run_name]
     liveness_misses = []
     unseen: set[str] = set()  # faults whose own reason the controller never reported
     for name in sample_faults:

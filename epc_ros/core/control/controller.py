@@ -9,7 +9,8 @@ Modes and their rules (README "Safety" states them for users):
 
 * FAULT: no guiding path, or pose or intent older than its timeout, or a non-finite
   input. Wheelchair: speed ramps to 0 at ``max_deceleration_mps2`` from the
-  speed last commanded, turn rate 0. Scooter: steering held where it is measured.
+  speed last commanded, turn rate 0. Scooter: steering held where it is measured, the splay
+  graded on the pose or the glide wheels' speed, blind when neither is fresh.
   Recovery: the fault clears when fresh data is back, and motion resumes only after the
   input has been neutral again (as at start-up).
 * STOPPED: waiting for the first pose, intent or (Scooter) steering measurement (start-up,
@@ -77,8 +78,12 @@ from epc_ros.core.control.wheelchair_control import (
     wheelchair_law,
 )
 from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
-from epc_ros.core.kinematics.joints import STEERING_JOINTS
-from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry, motion_from_steering
+from epc_ros.core.kinematics.joints import GLIDE_WHEEL_JOINTS, STEERING_JOINTS
+from epc_ros.core.kinematics.scooter_geometry import (
+    ScooterGeometry,
+    glide_wheel_twist,
+    motion_from_steering,
+)
 from epc_ros.core.parameters import parameter, parameter_schema
 from epc_ros.core.units import NS_PER_S
 from epc_ros.core.vehicle import VehicleKind
@@ -287,17 +292,25 @@ class IntentSample:
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class SteeringSample:
-    """The Scooter's measured steering, as (front_wheel_angle, curvature).
+    """The Scooter's measured steering, as (front_wheel_angle, curvature), and M's speed as
+    the glide wheels in the same joint_states measured it.
 
     inconsistency: how far the angles are from admitting any rigid motion (dimensionless,
     ``scooter_geometry.rigid_motion_inconsistency``): about 0.9 in the splay pose, where
     (phi, sigma) is only a least-squares fit that no motion realises.
+    glide_angles_rad: the glide-wheel encoder angles of this sample (rad), or None.
+    glide_speed_mps: |v| of M (m/s) over the interval since the previous sample from the
+        glide-wheel increments (``scooter_geometry.glide_wheel_twist``), NaN when unknown.
+        What grades a stop whose pose cannot be trusted (``_graded_stop_measurement``):
+        the encoders often outlive the odometry that fuses them.
     """
 
     stamp_ns: int
     front_wheel_angle_rad: float
     curvature_per_m: float
     inconsistency: float = 0.0
+    glide_angles_rad: tuple[float, ...] | None = None
+    glide_speed_mps: float = math.nan
 
 
 class ReasonCode(enum.IntEnum):
@@ -335,6 +348,12 @@ coming up in realtime ticks between its first pose and its first intent; a respa
 controller starts here), and the vehicle is held as any STOPPED tick holds it (the Scooter's
 stop graded on the pose when there is one). FAULT is for an input that came and was lost or
 bad, which is what a run's verdict and a fault campaign count."""
+
+POSE_TRUSTED_FAULTS = frozenset({
+    ReasonCode.NO_INTENT, ReasonCode.INTENT_STALE, ReasonCode.INTENT_IN_FUTURE,
+    ReasonCode.INTENT_NOT_FINITE, ReasonCode.NO_STEERING, ReasonCode.STEERING_STALE,
+    ReasonCode.STEERING_NOT_FINITE})
+"""FAULT codes that ``_fault_reason`` returns only after the pose passed every check."""
 
 MISSING_TEXT = {
     ReasonCode.NO_POSE: "pose missing",
@@ -698,10 +717,14 @@ class ElasticPathController:
             return ControllerOutput(stamp_ns=now_ns, input_stamp_ns=input_stamp, mode=mode,
                                     fault_reason=reason, reason_code=code, speed_mps=speed)
         fraction = self._splay_fraction
-        if immobilize and pose is not None:
-            fraction = self._scooter_stop_splay(pose)
+        seen = ((pose.stamp_ns, abs(pose.speed_mps)) if immobilize and pose is not None
+                else self._graded_stop_measurement(now_ns, code, pose, steering))
+        if seen is not None:
+            self._blind_from = None  # a later blind spell rises from where this leaves it
+            fraction = self._scooter_stop_splay(*seen)
         elif mode is Mode.FAULT:
             fraction = self._blind_stop_splay(now_ns)
+        # else STOPPED with nothing seen yet (start-up): the splay is held
         held = self._last_steering
         if steering is not None and _finite(steering.front_wheel_angle_rad,
                                             steering.curvature_per_m):
@@ -717,7 +740,29 @@ class ElasticPathController:
         """The Scooter's stop profile deceleration: a fraction of a_max, as headroom."""
         return self.params.max_deceleration_mps2 * self.scooter.brake_deceleration_fraction
 
-    def _scooter_stop_splay(self, pose: PoseSample) -> float:
+    def _graded_stop_measurement(self, now_ns: int, code: ReasonCode,
+                                 pose: PoseSample | None, steering: SteeringSample | None
+                                 ) -> tuple[int, float] | None:
+        """What a FAULT tick on the Scooter can still see of M's speed, as (stamp_ns, |v|
+        m/s), or None (the stop is then blind: ``_blind_stop_splay``).
+
+        The pose, when the fault is the intent's or the steering's (it passed its checks);
+        else M's speed from the glide-wheel increments in the newest joint_states, when that
+        is fresh (``pose_timeout_s``) and finite: the odometry node can die, lag or be
+        refused while the encoders still report. Graded on either, the stop is the STOPPED
+        one; blind, nothing can grade it, and one from a rolling Scooter brakes at up to
+        ~2 a_max (``test_scooter_stops``). (A stuck or slipping glide wheel biases the
+        second measure; the odometry's own test names it, and it is used only while the
+        pose is out.)
+        """
+        if pose is not None and (code in POSE_TRUSTED_FAULTS or code in WAITING_CODES):
+            return pose.stamp_ns, abs(pose.speed_mps)
+        if (steering is not None and math.isfinite(steering.glide_speed_mps)
+                and abs(now_ns - steering.stamp_ns) <= self.params.pose_timeout_s * NS_PER_S):
+            return steering.stamp_ns, steering.glide_speed_mps
+        return None
+
+    def _scooter_stop_splay(self, stamp_ns: int, speed: float) -> float:
         """The splay fraction of a Scooter stop this tick.
 
         The splay's tyre drag is the only brake a passive vehicle has, and all at once it
@@ -725,16 +770,19 @@ class ElasticPathController:
         stop follows a profile braking from the speed at its onset at
         ``_brake_deceleration_mps2``, with the splay graded to keep M on it
         (``_splay_toward``). Once the profile is at 0 the full splay holds the vehicle. The
-        profile runs on the poses' stamps, not on the ticks: see ``_splay_toward``.
+        profile runs on the measurements' stamps, not on the ticks: see ``_splay_toward``.
+
+        Args:
+            stamp_ns: when M's speed was measured (ns).
+            speed: |v| of M then (m/s).
         """
-        speed = abs(pose.speed_mps)
         if self._brake_onset is None:
-            self._brake_onset = (pose.stamp_ns, speed)
+            self._brake_onset = (stamp_ns, speed)
         self._splay_is_approach = False
         onset_ns, onset_speed = self._brake_onset
         profile = (onset_speed
-                   - self._brake_deceleration_mps2() * (pose.stamp_ns - onset_ns) / NS_PER_S)
-        return self._splay_toward(pose.stamp_ns, speed, profile)
+                   - self._brake_deceleration_mps2() * (stamp_ns - onset_ns) / NS_PER_S)
+        return self._splay_toward(stamp_ns, speed, profile)
 
     def _blind_stop_splay(self, now_ns: int) -> float:
         """The splay fraction of a FAULT tick on the Scooter: M's state cannot be seen (or
@@ -1156,5 +1204,19 @@ def steering_sample_from_joints(
     curvature = motion.curvature_per_m
     if not math.isfinite(curvature):
         curvature = math.copysign(max_curvature_per_m, curvature)
+    glide = None
+    speed = math.nan
+    if all(name in positions for name in GLIDE_WHEEL_JOINTS):
+        glide = tuple(float(positions[name]) for name in GLIDE_WHEEL_JOINTS)
+        if (previous is not None and previous.glide_angles_rad is not None
+                and stamp_ns > previous.stamp_ns):
+            increments = np.subtract(glide, previous.glide_angles_rad)
+            try:
+                twist = glide_wheel_twist(geometry, increments,
+                                          (stamp_ns - previous.stamp_ns) / NS_PER_S)
+                speed = math.hypot(float(twist[0]), float(twist[1]))
+            except ValueError:
+                pass
     return SteeringSample(stamp_ns=stamp_ns, front_wheel_angle_rad=motion.front_wheel_angle_rad,
-                          curvature_per_m=curvature, inconsistency=motion.inconsistency)
+                          curvature_per_m=curvature, inconsistency=motion.inconsistency,
+                          glide_angles_rad=glide, glide_speed_mps=speed)

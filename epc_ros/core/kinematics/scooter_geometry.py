@@ -44,6 +44,7 @@ __all__ = [
     "splay_angles",
     "is_immobilising",
     "glide_wheel_rows",
+    "glide_wheel_twist",
     "limit_steering_angles",
     "limit_steering_rates",
 ]
@@ -196,6 +197,20 @@ def glide_wheel_rows(positions_m: FloatArray, angles_rad: FloatArray) -> FloatAr
     cos_a, sin_a = np.cos(angles_rad), np.sin(angles_rad)
     x, y = positions_m[:, 0], positions_m[:, 1]
     return np.column_stack([cos_a, sin_a, x * sin_a - y * cos_a])
+
+
+def glide_wheel_twist(geometry: ScooterGeometry, increments_rad: npt.ArrayLike,
+                      dt_s: float) -> FloatArray:
+    """The constant body twist at M, ``(v_x, v_y, omega)`` (m/s, m/s, rad/s, base frame),
+    that rolls the glide wheels by ``increments_rad`` (``(G,)``, rad) in ``dt_s`` (s > 0):
+    the least-squares solution of ``glide_wheel_rows @ twist = radius * increments / dt``
+    (exact for three wheels in general position). Raises ValueError on a singular layout."""
+    rows = glide_wheel_rows(geometry.glide_wheel_positions(), geometry.glide_wheel_angles())
+    rolled = geometry.glide_wheel_radius_m * np.asarray(increments_rad, dtype=float) / dt_s
+    twist, _, rank, _ = np.linalg.lstsq(rows, rolled, rcond=None)
+    if rank < 3:
+        raise ValueError("the glide wheels do not determine a twist")
+    return twist
 
 
 @dataclasses.dataclass(frozen=True, slots=True, eq=False)
