@@ -49,6 +49,7 @@ from epc_ros.core.sim.scenario import (
 from epc_ros.core.units import NS_PER_S
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
+from epc_ros.graph.namespaces import is_namespace_topic
 from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io import plant_io
 from epc_ros.ros_io.conversions import ns_from_stamp
@@ -368,7 +369,8 @@ class PlantNode(Node):
         time_ns = self._plant.time_ns
         if self._vehicle is VehicleKind.SCOOTER:
             self._wrench_publisher.publish(plant_io.wrench_message(
-                time_ns, self._plant.measure_handle_wrench(), frame_id=names.FT_FRAME))
+                time_ns, self._plant.measure_handle_wrench(),
+                frame_id=self._params.ft_frame_id))
             positions = [*self._plant.measure_glide_wheel_positions(),
                          *self._plant.steering_angles]
             self._joint_state_publisher.publish(plant_io.joint_state_message(
@@ -471,17 +473,22 @@ class PlantNode(Node):
         Not only the plant's outputs: every topic of the graph that has a publisher, but for
         rclpy's own (/rosout, /parameter_events) and hidden ones, so that a recorder started
         with the graph has subscribed to the controller's and odometry's outputs too before
-        step 0 (it discovers topics periodically).
+        step 0 (it discovers topics periodically). The graph is the plant's namespace's: its
+        topics and the global ones, recorded by the required node of that namespace (another
+        fleet member's topics and recorder are that member's plant's concern).
         """
+        namespace = self.get_namespace()
         topics = {publisher.topic_name for publisher in self._outputs}
         for topic, _types in self.get_topic_names_and_types():
             if (topic in IGNORED_TOPICS or any(part.startswith("_") for part in topic.split("/"))
+                    or not is_namespace_topic(topic, namespace)
                     or self.count_publishers(topic) == 0):
                 continue
             topics.add(topic)
         missing = []
         for topic in sorted(topics):
-            present = {info.node_name for info in self.get_subscriptions_info_by_topic(topic)}
+            present = {info.node_name for info in self.get_subscriptions_info_by_topic(topic)
+                       if info.node_namespace == namespace}
             missing += [f"{name} subscribed to {topic}" for name in required
                         if name not in present]
         return missing

@@ -9,6 +9,11 @@ clock when the message is taken, else when DDS received it); its MCAP sequence f
 publisher's DDS sequence number, so that a gap shows a lost message. A topic's offered QoS list
 (every publisher's offer, as rosbag2 stores it) is taken from the graph up to its first
 message, then fixed: every storage file's channel and metadata.yaml carry that same list.
+With ``own_namespace_only`` (a fleet member, README "Running a fleet") it records only its
+namespace: the topics in it, and of the global topics (``GLOBAL_TOPIC_ORIGINS``: /rosout,
+/diagnostics, /parameter_events, /tf, /tf_static) only the messages whose own origin field
+names it (``epc_ros.graph.namespaces.is_own_message``); the others are counted
+(``foreign_messages``), never written.
 Teardown (SIGINT/SIGTERM through run_node, or destroy_node) closes the bag: summary and index
 written, metadata.yaml in place. A write error (disk full) stops recording with an ERROR
 diagnostic but leaves the node, and the rest of the graph, running.
@@ -20,13 +25,16 @@ import importlib
 import signal
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message
 
 from epc_ros.bag.writer import BagWriteError, BagWriter, RecorderParameters, default_bag_path
+from epc_ros.graph.namespaces import GLOBAL_TOPIC_ORIGINS, is_namespace_topic, is_own_message
 from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
 from epc_ros.ros_io.node_main import run_node
@@ -80,6 +88,9 @@ class RecorderNode(Node):
         self.is_recording = True
         self.write_error: BagWriteError | None = None
         self.recorded_subscriptions = {}
+        # Global topics of a fleet member's recorder: topic -> whether a message is its own.
+        self._origin_filters: dict[str, Callable[[bytes], bool]] = {}
+        self.foreign_messages = 0
         self._offers_open: set[str] = set()  # topics whose QoS list the bag has not fixed
         self.skipped_topics: dict[str, str] = {}
         self._now_ns = self._receive_clock()
@@ -108,6 +119,9 @@ class RecorderNode(Node):
                 continue
             if not wanted and _is_hidden(topic):
                 continue
+            if (self.parameters.own_namespace_only
+                    and not is_namespace_topic(topic, self.get_namespace())):
+                continue
             offers = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
             if topic in self.recorded_subscriptions:
                 if offers:  # publishers found late: taken until the topic's first message
@@ -131,7 +145,8 @@ class RecorderNode(Node):
         values: dict[str, object] = {f"count {topic}": count for topic, count in counts.items()}
         values.update(bag=str(self.bag_path), recorded=sum(counts.values()),
                       kept=self.writer.kept_message_count, topics=len(counts),
-                      files=len(self.writer.file_paths))
+                      files=len(self.writer.file_paths),
+                      foreign_messages=self.foreign_messages)
         if self.write_error is not None:
             return Health(Level.ERROR, f"recording stopped: {self.write_error}", values)
         if self.skipped_topics:
@@ -185,6 +200,9 @@ class RecorderNode(Node):
             self.get_logger().warning(f"not recording {topic}: {err}")
             return
         self._offers_open.add(topic)
+        is_own = self._origin_filter(topic, message_class)
+        if is_own is not None:
+            self._origin_filters[topic] = is_own
         qos = adapted_qos(offers, self.parameters.queue_depth)
         self.recorded_subscriptions[topic] = self.create_subscription(
             message_class, topic, self._writer_callback(topic), qos, raw=True)
@@ -206,6 +224,7 @@ class RecorderNode(Node):
         """
         write = self.writer.write
         log_time_ns = self._log_time_ns
+        is_own = self._origin_filters.get(topic)
 
         def on_message(data: bytes, info: dict) -> None:
             if not self.is_recording:
@@ -213,7 +232,10 @@ class RecorderNode(Node):
             try:
                 if topic in self._offers_open:
                     self._take_offers(topic)
-                write(topic, data, log_time_ns(info), sequence=_sequence(info))
+                if is_own is None or is_own(data):
+                    write(topic, data, log_time_ns(info), sequence=_sequence(info))
+                else:
+                    self.foreign_messages += 1
                 time.sleep(COALESCE_S)
                 self._drain_queues()
             except BagWriteError as err:
@@ -227,6 +249,7 @@ class RecorderNode(Node):
         log_time_ns = self._log_time_ns
         for topic, subscription in list(self.recorded_subscriptions.items()):
             handle, message_class = subscription.handle, subscription.msg_type
+            is_own = self._origin_filters.get(topic)
             for _ in range(DRAIN_LIMIT):
                 with handle:
                     taken = handle.take_message(message_class, True)
@@ -234,9 +257,26 @@ class RecorderNode(Node):
                     break
                 if topic in self._offers_open:
                     self._take_offers(topic)
+                if is_own is not None and not is_own(taken[0]):
+                    self.foreign_messages += 1
+                    continue
                 write(topic, taken[0], log_time_ns(taken[1]), sequence=_sequence(taken[1]))
             if not self.is_recording:
                 return
+
+    def _origin_filter(self, topic: str, message_class: type) -> Callable[[bytes], bool] | None:
+        """Whether a serialized message on a global topic is this namespace's own (None: every
+        message is: not a fleet member, not a global topic, or the root namespace)."""
+        namespace = self.get_namespace()
+        if (not self.parameters.own_namespace_only or namespace == "/"
+                or topic not in GLOBAL_TOPIC_ORIGINS):
+            return None
+
+        def is_own(data: bytes) -> bool:
+            # Deserialized only here: four low-rate topics (the step chain stays raw).
+            return is_own_message(topic, deserialize_message(data, message_class), namespace)
+
+        return is_own
 
     def _take_offers(self, topic: str) -> None:
         """Give the writer every publisher's offer just before the topic's first message

@@ -22,6 +22,14 @@ class RecorderParameters:
     exclude_topics: str = parameter(
         "", description="topics never to record, comma-separated",
     )
+    own_namespace_only: bool = parameter(
+        False, read_only=True,
+        description="record only this node's namespace: its topics and, of the global ones "
+        "(/rosout, /diagnostics, /parameter_events, /tf, /tf_static), the messages whose "
+        "origin is in it (the log's name, each status's hardware_id, the event's node, each "
+        "transform's frames with the namespace's prefix): one member of a fleet sharing a "
+        "ROS domain",
+    )
     discovery_period_s: float = parameter(
         0.5, unit="s", minimum=0.0, exclusive_minimum=True, maximum=60.0, read_only=True,
         description="how often the graph is searched for new topics and publishers",

@@ -647,6 +647,9 @@ class PlantNodeParameters:
                                    description="frame of the ground truth and obstacles")
     base_frame_id: str = parameter("base_link", read_only=True,
                                    description="the vehicle's base frame")
+    ft_frame_id: str = parameter("ft_sensor", read_only=True,
+                                 description="Scooter: frame of the simulated F/T sensor's "
+                                 "wrench (the input node's expected_frame_id)")
 
     def __post_init__(self) -> None:
         if self.open_ended and self.lockstep:
