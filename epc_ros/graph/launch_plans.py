@@ -28,6 +28,7 @@ from typing import Any
 
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
+from epc_ros.graph.namespaces import namespace_remaps
 from epc_ros.graph.nodes import NODES, SIM_NODES
 
 __all__ = [
@@ -181,9 +182,13 @@ def bringup_plan(vehicle: VehicleKind | str, *, params_file: str | Path,
 
 def sim_plan(params_file: str | Path, *, namespace: str = "") -> LaunchPlan:
     """The simulated graph on a run directory's params file (``epc-ros sim``'s nodes and
-    order); the plant's exit ends the launch."""
+    order); the plant's exit ends the launch. Under a namespace every node takes the
+    namespace's own clock (``/clock`` -> ``/chair1/clock``), as ``epc-ros sim --namespace``
+    starts them (the run directory's frames and recorder are the params file's)."""
+    namespace = _namespace(namespace)
+    remappings = namespace_remaps(namespace or "/")
     return LaunchPlan(tuple(
         NodePlan(name=name, executable=NODES[name].executable,
-                 parameters=(str(params_file),), namespace=_namespace(namespace),
-                 ends_launch=name == "plant")
+                 parameters=(str(params_file),), remappings=remappings,
+                 namespace=namespace, ends_launch=name == "plant")
         for name in SIM_NODES))

@@ -74,6 +74,7 @@ def sim_launch_description():
 
     def nodes(context):
         params_file = LaunchConfiguration("params_file").perform(context)
+        namespace = LaunchConfiguration("namespace").perform(context).strip()
         realtime = LaunchConfiguration("realtime").perform(context).lower() == "true"
         messages = []
         if not params_file:
@@ -81,9 +82,10 @@ def sim_launch_description():
 
             run_dir, params_file = fresh_run(
                 LaunchConfiguration("scenario").perform(context) or None,
-                LaunchConfiguration("out").perform(context) or None, realtime=realtime)
+                LaunchConfiguration("out").perform(context) or None, realtime=realtime,
+                namespace=namespace or "/")
             messages.append(LogInfo(msg=f"epc_ros sim: run directory {run_dir}"))
-        plan = sim_plan(params_file, namespace=LaunchConfiguration("namespace").perform(context))
+        plan = sim_plan(params_file, namespace=namespace)
         return messages + plan_actions(plan, reason="the simulation is over")
 
     return LaunchDescription([

@@ -22,9 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from epc_ros.bag.controller_inputs import topic_names
 from epc_ros.bag.reader import BagReadError
-from epc_ros.bag.run_series import read_run, state_series
+from epc_ros.bag.run_series import find_topic, read_run, state_series
 from epc_ros.core.files.path_files import load_path_yaml
 from epc_ros.graph import names
 from epc_ros.tools.rerun import run_parameters_file
@@ -77,11 +76,12 @@ def load_series(bag: Path) -> RunSeries:
     """
     recording = read_run(bag, pose_topics=(names.GROUND_TRUTH, names.ODOM),
                          path_definition=True)
-    if STATE_TOPIC not in recording.topics:
+    # Under any namespace (a fleet member's bag holds /chair1/epc/state), as read_run reads.
+    if find_topic(recording.topics, names.ELASTIC_STATE) is None:
         raise BagReadError(f"{bag}: no {STATE_TOPIC} in the bag: not a controller run")
     truth = recording.pose(names.GROUND_TRUTH)
     trajectory = truth if truth is not None else recording.pose(names.ODOM)
-    scooter = topic_names("/")[names.STEERING_COMMAND] in recording.topics
+    scooter = find_topic(recording.topics, names.STEERING_COMMAND) is not None
     series = state_series(recording, trajectory, from_first_stamp=True)
     definition = recording.path_definition
     path = load_path_yaml(definition, filename=f"{bag}:/epc/path_definition") if definition \

@@ -23,6 +23,7 @@ from pathlib import Path
 import yaml
 
 from epc_ros.core.sim.scenario import PlantOutcome, RunOutcome
+from epc_ros.graph.namespaces import frame_parameters, namespace_remaps, normalized_namespace
 from epc_ros.graph.nodes import (
     NODES,
     closest_name,
@@ -80,9 +81,17 @@ def executable(name: str) -> Path:
 
 
 def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool, *,
-                    input_bag: Path | None = None) -> dict:
-    """The params file for the whole graph: vehicle config, scenario overrides, sim wiring."""
+                    input_bag: Path | None = None, namespace: str = "/") -> dict:
+    """The params file for the whole graph: vehicle config, scenario overrides, sim wiring.
+
+    Under a ``namespace`` other than ``/`` (a fleet member) every frame is the namespace's
+    vehicle's (``chair1/odom``, ``chair1/base_link``) and the recorder records only the
+    namespace (``own_namespace_only``).
+    """
+    from epc_ros.core.vehicle import VehicleKind
+
     vehicle = getattr(scenario.vehicle, "value", scenario.vehicle)
+    namespace = normalized_namespace(namespace)
     check_scenario_parameters(scenario, scenario_file)
     vehicle_config = share_directory() / "config" / f"{vehicle}.yaml"
     config = yaml.safe_load(vehicle_config.read_text()) or {}
@@ -102,10 +111,12 @@ def node_parameters(scenario, scenario_file: Path, run_dir: Path, realtime: bool
         "driver": {"lockstep": not realtime},
         "odometry": {"initial_x_m": start_x, "initial_y_m": start_y,
                      "initial_yaw_rad": start_yaw, "lockstep": not realtime},
-        "recorder": {"output_dir": str(run_dir / "bag")},
+        "recorder": {"output_dir": str(run_dir / "bag"),
+                     **({"own_namespace_only": True} if namespace != "/" else {})},
     }
     for name in SIM_NODES:
         section = document.setdefault(name, {}).setdefault("ros__parameters", {})
+        section.update(frame_parameters(NODES[name], VehicleKind(vehicle), namespace))
         # The plant is the clock and the operator answers ground-truth stamps: neither reads
         # its clock, so neither subscribes to /clock (one delivery less each, every step).
         section["use_sim_time"] = name not in CLOCK_FREE_NODES
@@ -161,10 +172,13 @@ class GraphProcesses:
     """The running node processes; always stopped and reaped, whatever happens."""
 
     def __init__(self, run_dir: Path, params_file: Path,
-                 environment: dict[str, str] | None = None) -> None:
+                 environment: dict[str, str] | None = None, *,
+                 common_ros_args: Sequence[str] = ()) -> None:
         self.run_dir = run_dir
         self.params_file = params_file
         self.environment = environment
+        # Every process's ros-args (a namespace and its clock's remap), before its own.
+        self.common_ros_args = list(common_ros_args)
         self.processes: dict[str, subprocess.Popen] = {}
         # Per process name: the executable (default: the name) and extra ros-args (remaps,
         # -p overrides), kept so that a restart starts the same process again.
@@ -178,7 +192,8 @@ class GraphProcesses:
     def start(self, name: str) -> None:
         log = open(self.run_dir / "logs" / f"{name}.log", "ab")
         argv = [str(executable(self.executables.get(name, name))), "--ros-args",
-                "--params-file", str(self.params_file), *self.ros_args.get(name, ())]
+                "--params-file", str(self.params_file), *self.common_ros_args,
+                *self.ros_args.get(name, ())]
         # A recorder that outlives this tool closes its bag (SIGTERM); any other node dies.
         is_recorder = self.executables.get(name, name) == "recorder"
         nice_value = self.nice_values.get(name)
@@ -199,7 +214,7 @@ class GraphProcesses:
         # -P: the installed epc_ros, as the other executables import it, never a source tree
         # that happens to be the working directory (Python >= 3.11).
         argv = [sys.executable, "-P", "-m", "epc_ros.nodes.composed", *order, "--ros-args",
-                "--params-file", str(self.params_file)]
+                "--params-file", str(self.params_file), *self.common_ros_args]
         # SIGTERM when this tool dies: the process then closes the bag, as a lone recorder.
         self.processes[COMPOSED] = popen_tied(
             argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
@@ -269,19 +284,21 @@ def graph_environment(run_dir: Path) -> dict[str, str]:
     return environment
 
 
-def wait_for_graph(names, timeout_s: float) -> list[str]:
-    """Wait until every named node is on the graph; returns the missing ones."""
+def wait_for_graph(names, timeout_s: float, *, namespace: str = "/") -> list[str]:
+    """Wait until every named node of ``namespace`` is on the graph; returns the missing
+    ones (another fleet member's nodes of the same names do not count)."""
     import rclpy
     from rclpy.node import Node
 
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        probe = Node("epc_ros_sim_probe", context=context)
+        probe = Node("epc_ros_sim_probe", namespace=namespace, context=context)
         deadline = time.monotonic() + timeout_s
         missing = list(names)
         while time.monotonic() < deadline:
-            present = {name for name, _ in probe.get_node_names_and_namespaces()}
+            present = {name for name, node_namespace in probe.get_node_names_and_namespaces()
+                       if node_namespace == namespace}
             missing = [name for name in names if name not in present]
             if not missing:
                 break
@@ -344,7 +361,7 @@ def run_scenario(scenario_file: Path, run_dir: Path, **options) -> dict:
 
 
 def prepare_run(scenario, scenario_file: Path, run_dir: Path, *, realtime: bool,
-                input_bag: Path | None = None) -> Path:
+                input_bag: Path | None = None, namespace: str = "/") -> Path:
     """Write a run directory's path.yaml and params.yaml (the whole graph's parameters, as
     :func:`node_parameters` makes them); returns the params file. ``ros2 launch epc_ros
     sim.launch.py`` starts the graph on it as ``epc-ros sim`` does."""
@@ -352,7 +369,8 @@ def prepare_run(scenario, scenario_file: Path, run_dir: Path, *, realtime: bool,
 
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "path.yaml").write_text(path_to_yaml(scenario.path))
-    document = node_parameters(scenario, scenario_file, run_dir, realtime, input_bag=input_bag)
+    document = node_parameters(scenario, scenario_file, run_dir, realtime, input_bag=input_bag,
+                               namespace=namespace)
     params_file = run_dir / "params.yaml"
     params_file.write_text(yaml.safe_dump(
         {params_file_key(name): {"ros__parameters": _nest(section["ros__parameters"])}
@@ -394,7 +412,7 @@ def default_run_dir(scenario_file: Path) -> Path:
 
 
 def fresh_run(scenario: str | None, out: str | Path | None, *,
-              realtime: bool = False) -> tuple[Path, Path]:
+              realtime: bool = False, namespace: str = "/") -> tuple[Path, Path]:
     """A new run directory for a scenario (name or file), prepared as ``epc-ros sim``
     prepares one (:func:`prepare_run`); for sim.launch.py. Returns (run dir, params file).
 
@@ -409,7 +427,7 @@ def fresh_run(scenario: str | None, out: str | Path | None, *,
         raise ValueError(f"{run_dir} already holds a run's bag: give a new out:= directory")
     loaded = load_scenario(scenario_file)
     return run_dir, prepare_run(loaded, scenario_file, run_dir,
-                                realtime=realtime or loaded.realtime)
+                                realtime=realtime or loaded.realtime, namespace=namespace)
 
 
 def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = False,
@@ -417,7 +435,7 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
                       on_started=None, analyse: bool = True, ros_args=None,
                       extra_nodes=None, force_lockstep: bool = False,
                       composed: bool = False, chain_nice: int | None = None,
-                      input_bag: Path | None = None) -> dict:
+                      input_bag: Path | None = None, namespace: str = "/") -> dict:
     """Run one scenario; returns the summary (also written to run_dir/summary.json).
 
     It runs in real time when ``realtime`` or the scenario asks for it, unless
@@ -435,6 +453,9 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
     ``input_bag``: a run's bag whose operator input the simulated operator plays instead of
     its script (lockstep replay: the same joystick or handle stream, sample for step; the
     thesis's Fig. 5.8 fed one run's stream to the other F_perp methods).
+    ``namespace``: every node's (``/chair1``: one member of a fleet in a shared ROS domain),
+    with ``/clock`` remapped into it, the frames prefixed and the recorder recording only the
+    namespace (:func:`node_parameters`).
     ``chain_nice``: realtime runs only: the nice value (-20..19; negative favours them) of
     ``REALTIME_PRIORITY_NODES``, so that tools joining the graph cannot starve the control
     chain (README "Running a simulation"); checked before any node starts.
@@ -452,15 +473,17 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
             raise ValueError("--chain-nice is for realtime runs (--realtime): a lockstep run "
                              "waits for every node and cannot go stale")
         check_chain_nice(chain_nice)
+    namespace = normalized_namespace(namespace)
     params_file = prepare_run(scenario, scenario_file, run_dir, realtime=realtime,
-                              input_bag=input_bag)
+                              input_bag=input_bag, namespace=namespace)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if not os.environ.get("ROS_DOMAIN_ID"):
         # A domain of its own: two simulations on one machine must never cross-talk.
         from epc_ros.tools.ros_domain import claim_domain_id
         os.environ["ROS_DOMAIN_ID"] = str(claim_domain_id())
 
-    graph = GraphProcesses(run_dir, params_file, graph_environment(run_dir))
+    graph = GraphProcesses(run_dir, params_file, graph_environment(run_dir),
+                           common_ros_args=namespace_ros_args(namespace))
     graph.ros_args.update({name: list(args) for name, args in (ros_args or {}).items()})
     graph.executables.update(extra_nodes or {})
     if chain_nice is not None:
@@ -479,7 +502,8 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
                 graph.start(name)
         plant_process = COMPOSED if composed else START_LAST
         # The plant may be done already (a short scenario), so it is judged by its exit code.
-        missing = wait_for_graph([n for n in every if n != START_LAST], timeout_s=30.0)
+        missing = wait_for_graph([n for n in every if n != START_LAST], timeout_s=30.0,
+                                 namespace=namespace)
         dead = [n for n in graph.dead() if n != plant_process]
         if missing or dead:
             raise RuntimeError(f"nodes did not come up: {sorted(set(missing) | set(dead))}"
@@ -505,11 +529,24 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
         summary = {}
     summary.update(outcome_figures(read_outcome(run_dir)))
     summary.update({"scenario": scenario.name, "scenario_file": str(scenario_file),
+                    "namespace": namespace,
                     "ros_domain_id": int(os.environ["ROS_DOMAIN_ID"]),
                     "mode": "realtime" if realtime else "lockstep", "wall_time_s": wall_s,
                     "plant_exit_code": plant_code, "exit_codes": codes})
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
     return summary
+
+
+def namespace_ros_args(namespace: str) -> list[str]:
+    """The ros-args that put every node of a process into ``namespace`` with its own clock
+    (none for ``/``)."""
+    namespace = normalized_namespace(namespace)
+    if namespace == "/":
+        return []
+    arguments = ["-r", f"__ns:={namespace}"]
+    for source, target in namespace_remaps(namespace):
+        arguments += ["-r", f"{source}:={target}"]
+    return arguments
 
 
 def outcome_figures(outcome) -> dict:
@@ -558,17 +595,33 @@ def main(argv: list[str], prog: str = "epc-ros sim") -> int:
                         help="with --realtime: run the control chain and the simulated "
                         "devices at nice value N (-20..19; negative needs root or a nice "
                         "limit)")
+    parser.add_argument("--namespace", default="/", metavar="NS",
+                        help="every node's namespace (e.g. chair1), with its own /clock "
+                        "(NS/clock), frames NS/odom and NS/base_link, and a recorder that "
+                        "records only NS: one vehicle of a fleet in a shared ROS domain")
+    parser.add_argument("--fleet", type=int, metavar="N",
+                        help="run N vehicles of the scenario at once in one ROS domain "
+                        "(namespaces chair1..chairN, or scooter1..), each a --namespace run "
+                        "in <out>/<member>; fleet_summary.json beside them")
     options = parser.parse_args(argv)
+    try:
+        options.namespace = normalized_namespace(options.namespace)
+    except ValueError as err:
+        print(f"{prog}: --namespace: {err}", file=sys.stderr)
+        return 1
     if options.input_from is not None and not options.input_from.exists():
         print(f"{prog}: --input-from {options.input_from}: no such bag", file=sys.stderr)
         return 1
+    if options.fleet is not None:
+        return fleet_main(options, prog)
     scenario_file = resolve_scenario(options.scenario)
     run_dir = options.out or default_run_dir(scenario_file)
     try:
         summary = run_scenario(scenario_file, run_dir.resolve(), realtime=options.realtime,
                                plot=not options.no_plot, composed=options.composed,
                                chain_nice=options.chain_nice,
-                               input_bag=options.input_from and options.input_from.resolve())
+                               input_bag=options.input_from and options.input_from.resolve(),
+                               namespace=options.namespace)
     except (RuntimeError, ValueError) as err:
         print(f"{prog}: {err}", file=sys.stderr)
         return 1
@@ -576,4 +629,36 @@ def main(argv: list[str], prog: str = "epc-ros sim") -> int:
         if key != "exit_codes":
             print(f"{key:>32}: {value}")
     print(f"{'run directory':>32}: {run_dir}")
+    return 0 if summary["verdict"] == "pass" else 1
+
+
+def fleet_main(options: argparse.Namespace, prog: str) -> int:
+    """``--fleet N``: the members' runs (``epc_ros.tools.fleet``), one line per member."""
+    from epc_ros.tools.fleet import run_fleet
+
+    if options.namespace != "/":
+        print(f"{prog}: --fleet names its members' namespaces itself; drop --namespace",
+              file=sys.stderr)
+        return 1
+    scenario_file = resolve_scenario(options.scenario)
+    out_dir = (options.out or default_run_dir(scenario_file)).resolve()
+    member_options = [flag for flag, given in (
+        ("--realtime", options.realtime), ("--no-plot", options.no_plot),
+        ("--composed", options.composed)) if given]
+    if options.chain_nice is not None:
+        member_options += ["--chain-nice", str(options.chain_nice)]
+    if options.input_from is not None:
+        member_options += ["--input-from", str(options.input_from.resolve())]
+    try:
+        summary = run_fleet(scenario_file, out_dir, members=options.fleet,
+                            member_options=member_options)
+    except ValueError as err:
+        print(f"{prog}: {err}", file=sys.stderr)
+        return 1
+    for name, member in summary["members"].items():
+        print(f"{name:>10}: {member.get('verdict')} ({member.get('ticks', '?')} ticks, "
+              f"{member.get('distance_travelled_m', float('nan')):.3f} m, "
+              f"{member.get('wall_time_s', float('nan')):.1f} s)")
+    print(f"{'fleet':>10}: {summary['verdict']} in {summary['wall_time_s']:.1f} s, ROS domain "
+          f"{summary['ros_domain_id']}; {out_dir}")
     return 0 if summary["verdict"] == "pass" else 1

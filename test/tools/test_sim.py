@@ -215,3 +215,60 @@ def test_input_from_puts_the_bag_in_the_operators_parameters_or_is_refused(tmp_p
                      "--input-from", str(bag)]) == 1
     assert "no such bag" in capsys.readouterr().err
     assert not (tmp_path / "cli").exists()
+
+
+def test_a_namespaced_run_gets_its_frames_its_clock_and_a_recorder_of_its_own(tmp_path):
+    """``--namespace /chair1``: every frame parameter is chair1's, the recorder records only
+    the namespace, and every process takes the namespace and its clock's remap."""
+    import yaml
+
+    from epc_ros.core.sim.scenario import load_scenario
+    from epc_ros.graph.nodes import node_block
+
+    scenario_file = sim.resolve_scenario("wheelchair_short_elastic")
+    scenario = load_scenario(scenario_file)
+    document = yaml.safe_load(sim.prepare_run(
+        scenario, scenario_file, tmp_path / "run", realtime=False,
+        namespace="chair1").read_text())
+    plant, controller = node_block(document, "plant"), node_block(document, "controller")
+    assert (plant["odom_frame_id"], plant["base_frame_id"]) == ("chair1/odom", "chair1/base_link")
+    assert controller["node"]["path_frame_id"] == "chair1/odom"
+    assert node_block(document, "odometry")["odom_frame_id"] == "chair1/odom"
+    assert node_block(document, "recorder")["own_namespace_only"] is True
+    solo = yaml.safe_load(sim.prepare_run(scenario, scenario_file, tmp_path / "solo",
+                                          realtime=False).read_text())
+    assert node_block(solo, "plant").get("odom_frame_id", "odom") == "odom"
+    assert "own_namespace_only" not in node_block(solo, "recorder")
+    assert sim.namespace_ros_args("/chair1") == ["-r", "__ns:=/chair1",
+                                                 "-r", "/clock:=/chair1/clock"]
+    assert sim.namespace_ros_args("/") == []
+
+
+def test_start_puts_the_namespace_before_a_nodes_own_ros_args(tmp_path, monkeypatch):
+    started = []
+    monkeypatch.setattr(sim, "popen_tied", lambda argv, **kwargs: started.append(argv))
+    monkeypatch.setattr(sim, "executable", lambda name: tmp_path / name)
+    graph = sim.GraphProcesses(tmp_path, tmp_path / "params.yaml",
+                               common_ros_args=sim.namespace_ros_args("chair2"))
+    graph.ros_args["controller"] = ["-p", "node.lockstep:=true"]
+    graph.start("controller")
+    graph.start_composed(list(sim.SIM_NODES))
+    separate, composed = started
+    assert separate[separate.index("--ros-args"):] == [
+        "--ros-args", "--params-file", str(tmp_path / "params.yaml"), "-r", "__ns:=/chair2",
+        "-r", "/clock:=/chair2/clock", "-p", "node.lockstep:=true"]
+    assert composed[-4:] == ["-r", "__ns:=/chair2", "-r", "/clock:=/chair2/clock"]
+
+
+def test_a_bad_namespace_or_a_namespaced_fleet_is_refused_before_anything_runs(tmp_path,
+                                                                              capsys):
+    assert sim.main(["wheelchair_short_elastic", "--out", str(tmp_path / "a"),
+                     "--namespace", "chair 1"]) == 1
+    assert "not a valid ROS namespace" in capsys.readouterr().err
+    assert sim.main(["wheelchair_short_elastic", "--out", str(tmp_path / "b"),
+                     "--fleet", "2", "--namespace", "chair1"]) == 1
+    assert "drop --namespace" in capsys.readouterr().err
+    assert sim.main(["wheelchair_short_elastic", "--out", str(tmp_path / "c"),
+                     "--fleet", "0"]) == 1
+    assert "at least 1" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())

@@ -170,6 +170,18 @@ def test_the_sim_file_prepares_a_fresh_run_directory_for_a_scenario(monkeypatch,
             "scenario": "wheelchair_short_elastic", "out": str(run_dir)})
 
 
+def test_a_namespaced_sim_file_gives_the_namespace_its_clock_and_frames(monkeypatch, tmp_path):
+    run_dir = tmp_path / "run"
+    _, actions = _run_launch_file(monkeypatch, "sim.launch.py", {
+        "scenario": "wheelchair_short_elastic", "out": str(run_dir), "namespace": "chair1"})
+    for node in _nodes(actions):
+        assert node.kwargs["namespace"] == "/chair1"
+        assert node.kwargs["remappings"] == [(names.CLOCK, "/chair1/clock")]
+    document = yaml.safe_load((run_dir / "params.yaml").read_text())
+    assert node_block(document, "odometry")["base_frame_id"] == "chair1/base_link"
+    assert node_block(document, "recorder")["own_namespace_only"] is True
+
+
 def test_the_launch_files_spell_no_node_list_of_their_own():
     for path in LAUNCH.glob("*.launch.py"):
         tree = ast.parse(path.read_text())
