@@ -30,6 +30,7 @@ BENCHMARKS = (
     "lockstep",        # 6. lockstep graph: wall time per step against hops x floor
     "recorder",        # 7. lossless recording: whole graph, and a rate ramp
     "lag_compensation",  # 8. wheelchair on its lagging drive: fitted loop, with and without
+    "fleet",           # 9. four wheelchairs in one ROS domain against one alone
 )
 """Run order; `make soak` (memory, 10 minutes) is separate: bench/soak.py."""
 
