@@ -11,12 +11,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import shutil
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -179,6 +180,9 @@ class GraphProcesses:
         self.environment = environment
         # Every process's ros-args (a namespace and its clock's remap), before its own.
         self.common_ros_args = list(common_ros_args)
+        # Per process name: a command its command line is handed to, as ros2 launch's
+        # ``prefix=`` (``ip netns exec robot``: the node runs on another network's host).
+        self.prefixes: dict[str, list[str]] = {}
         self.processes: dict[str, subprocess.Popen] = {}
         # Per process name: the executable (default: the name) and extra ros-args (remaps,
         # -p overrides), kept so that a restart starts the same process again.
@@ -191,8 +195,8 @@ class GraphProcesses:
 
     def start(self, name: str) -> None:
         log = open(self.run_dir / "logs" / f"{name}.log", "ab")
-        argv = [str(executable(self.executables.get(name, name))), "--ros-args",
-                "--params-file", str(self.params_file), *self.common_ros_args,
+        argv = [*self.prefixes.get(name, ()), str(executable(self.executables.get(name, name))),
+                "--ros-args", "--params-file", str(self.params_file), *self.common_ros_args,
                 *self.ros_args.get(name, ())]
         # A recorder that outlives this tool closes its bag (SIGTERM); any other node dies.
         is_recorder = self.executables.get(name, name) == "recorder"
@@ -204,19 +208,20 @@ class GraphProcesses:
             preexec=None if nice_value is None else lambda: _set_nice(nice_value))
         log.close()
 
-    def start_composed(self, names: Sequence[str]) -> None:
+    def start_composed(self, names: Sequence[str], *, process_name: str = COMPOSED) -> None:
         """Start ``names`` as nodes of one process (``epc_ros.nodes.composed``), kept under
-        :data:`COMPOSED`: the plant and the recorder first, so that the recorder is destroyed
-        after every node it hears and the plant last."""
+        ``process_name`` (with its prefix, if any): the plant and the recorder first, so that
+        the recorder is destroyed after every node it hears and the plant last."""
         first = [n for n in (START_LAST, "recorder") if n in names]
         order = first + [n for n in names if n not in first]
-        log = open(self.run_dir / "logs" / f"{COMPOSED}.log", "ab")
+        log = open(self.run_dir / "logs" / f"{process_name}.log", "ab")
         # -P: the installed epc_ros, as the other executables import it, never a source tree
         # that happens to be the working directory (Python >= 3.11).
-        argv = [sys.executable, "-P", "-m", "epc_ros.nodes.composed", *order, "--ros-args",
+        argv = [*self.prefixes.get(process_name, ()), sys.executable, "-P", "-m",
+                "epc_ros.nodes.composed", *order, "--ros-args",
                 "--params-file", str(self.params_file), *self.common_ros_args]
         # SIGTERM when this tool dies: the process then closes the bag, as a lone recorder.
-        self.processes[COMPOSED] = popen_tied(
+        self.processes[process_name] = popen_tied(
             argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             env=self.environment, death_signal=signal.SIGTERM)
         log.close()
@@ -435,7 +440,8 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
                       on_started=None, analyse: bool = True, ros_args=None,
                       extra_nodes=None, force_lockstep: bool = False,
                       composed: bool = False, chain_nice: int | None = None,
-                      input_bag: Path | None = None, namespace: str = "/") -> dict:
+                      input_bag: Path | None = None, namespace: str = "/",
+                      node_prefixes: Mapping[str, Sequence[str]] | None = None) -> dict:
     """Run one scenario; returns the summary (also written to run_dir/summary.json).
 
     It runs in real time when ``realtime`` or the scenario asks for it, unless
@@ -456,6 +462,9 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
     ``namespace``: every node's (``/chair1``: one member of a fleet in a shared ROS domain),
     with ``/clock`` remapped into it, the frames prefixed and the recorder recording only the
     namespace (:func:`node_parameters`).
+    ``node_prefixes``: {node name: a command its command line is handed to} (ros2 launch's
+    ``prefix=``; :func:`parse_prefixes`): ``ip netns exec robot`` runs the node in another
+    network namespace, a host of its own. Composed, the nodes of one prefix are one process.
     ``chain_nice``: realtime runs only: the nice value (-20..19; negative favours them) of
     ``REALTIME_PRIORITY_NODES``, so that tools joining the graph cannot starve the control
     chain (README "Running a simulation"); checked before any node starts.
@@ -489,6 +498,22 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
     if chain_nice is not None:
         graph.nice_values.update(dict.fromkeys(REALTIME_PRIORITY_NODES, chain_nice))
     every = list(SIM_NODES) + list(extra_nodes or {})
+    node_prefixes = dict(node_prefixes or {})
+    unknown = sorted(set(node_prefixes) - set(every))
+    if unknown:
+        raise ValueError(f"a prefix for {', '.join(unknown)}: not a node of the graph "
+                         f"({', '.join(every)})")
+    groups = composed_groups(every, node_prefixes) if composed else {}
+    if composed:
+        graph.prefixes.update({process: list(prefix) for process, (_, prefix)
+                               in groups.items()})
+        plant_process = next(process for process, (members, _) in groups.items()
+                             if START_LAST in members)
+        recorder_process = next(process for process, (members, _) in groups.items()
+                                if "recorder" in members)
+    else:
+        graph.prefixes.update({name: list(prefix) for name, prefix in node_prefixes.items()})
+        plant_process, recorder_process = START_LAST, "recorder"
     started = time.monotonic()
     plant_code: int | None = None
     try:
@@ -496,11 +521,11 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
         # the plant cost seconds per run): the plant (the clock) holds step 0 until every
         # chain topic is connected and the recorder subscribes to every topic.
         if composed:
-            graph.start_composed(every)
+            for process, (members, _) in groups.items():
+                graph.start_composed(members, process_name=process)
         else:
             for name in every:
                 graph.start(name)
-        plant_process = COMPOSED if composed else START_LAST
         # The plant may be done already (a short scenario), so it is judged by its exit code.
         missing = wait_for_graph([n for n in every if n != START_LAST], timeout_s=30.0,
                                  namespace=namespace)
@@ -516,9 +541,9 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
             raise RuntimeError(f"the plant did not finish within {limit:.0f} s")
     finally:
         started_nodes = set(graph.processes)
-        others = [n for n in graph.processes if n not in ("recorder", START_LAST, COMPOSED)]
-        codes = graph.stop(others)
-        for name in ("recorder", START_LAST, COMPOSED):
+        last = (recorder_process, plant_process)
+        codes = graph.stop([n for n in graph.processes if n not in last])
+        for name in dict.fromkeys(last):
             if name in started_nodes:
                 codes.update(graph.stop([name]))
     wall_s = time.monotonic() - started
@@ -535,6 +560,43 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
                     "plant_exit_code": plant_code, "exit_codes": codes})
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
     return summary
+
+
+def composed_groups(names: Sequence[str], node_prefixes: Mapping[str, Sequence[str]]
+                    ) -> dict[str, tuple[list[str], tuple[str, ...]]]:
+    """The processes of a composed run: {process name: (its nodes, their prefix)}, one
+    process per prefix; the plant's is :data:`COMPOSED`, the others ``composed-2``, ... in
+    the order their first node comes."""
+    by_prefix: dict[tuple[str, ...], list[str]] = {}
+    for name in names:
+        by_prefix.setdefault(tuple(node_prefixes.get(name, ())), []).append(name)
+    ordered = sorted(by_prefix.items(), key=lambda item: START_LAST not in item[1])
+    return {COMPOSED if index == 0 else f"{COMPOSED}-{index + 1}": (members, prefix)
+            for index, (prefix, members) in enumerate(ordered)}
+
+
+def parse_prefixes(texts: Sequence[str]) -> dict[str, list[str]]:
+    """``--prefix NODES=COMMAND`` options as {node name: the command, split as a shell
+    would} (``plant,driver=ip netns exec robot``).
+
+    Raises:
+        ValueError: no ``=``, an empty command, an unknown node or one given twice.
+    """
+    prefixes: dict[str, list[str]] = {}
+    for text in texts:
+        nodes, separator, command = text.partition("=")
+        argv = shlex.split(command)
+        if not separator or not argv:
+            raise ValueError(f"--prefix {text!r}: give NODES=COMMAND (e.g. "
+                             "'plant,driver=ip netns exec robot')")
+        for name in (node.strip() for node in nodes.split(",") if node.strip()):
+            if name not in SIM_NODES:
+                raise ValueError(f"--prefix {text!r}: no node {name!r} in the graph "
+                                 f"({', '.join(SIM_NODES)})")
+            if name in prefixes:
+                raise ValueError(f"--prefix {text!r}: {name} has a prefix already")
+            prefixes[name] = argv
+    return prefixes
 
 
 def namespace_ros_args(namespace: str) -> list[str]:
@@ -603,11 +665,21 @@ def main(argv: list[str], prog: str = "epc-ros sim") -> int:
                         help="run N vehicles of the scenario at once in one ROS domain "
                         "(namespaces chair1..chairN, or scooter1..), each a --namespace run "
                         "in <out>/<member>; fleet_summary.json beside them")
+    parser.add_argument("--prefix", action="append", default=[], metavar="NODES=COMMAND",
+                        help="start these nodes (comma-separated) through COMMAND, as ros2 "
+                        "launch's prefix= does: 'plant,driver=ip netns exec robot' runs them "
+                        "in another network namespace (repeatable; composed: one process "
+                        "per prefix)")
     options = parser.parse_args(argv)
     try:
         options.namespace = normalized_namespace(options.namespace)
     except ValueError as err:
         print(f"{prog}: --namespace: {err}", file=sys.stderr)
+        return 1
+    try:
+        node_prefixes = parse_prefixes(options.prefix)
+    except ValueError as err:
+        print(f"{prog}: {err}", file=sys.stderr)
         return 1
     if options.input_from is not None and not options.input_from.exists():
         print(f"{prog}: --input-from {options.input_from}: no such bag", file=sys.stderr)
@@ -621,7 +693,7 @@ def main(argv: list[str], prog: str = "epc-ros sim") -> int:
                                plot=not options.no_plot, composed=options.composed,
                                chain_nice=options.chain_nice,
                                input_bag=options.input_from and options.input_from.resolve(),
-                               namespace=options.namespace)
+                               namespace=options.namespace, node_prefixes=node_prefixes)
     except (RuntimeError, ValueError) as err:
         print(f"{prog}: {err}", file=sys.stderr)
         return 1
@@ -649,6 +721,8 @@ def fleet_main(options: argparse.Namespace, prog: str) -> int:
         member_options += ["--chain-nice", str(options.chain_nice)]
     if options.input_from is not None:
         member_options += ["--input-from", str(options.input_from.resolve())]
+    for prefix in options.prefix:
+        member_options += ["--prefix", prefix]
     try:
         summary = run_fleet(scenario_file, out_dir, members=options.fleet,
                             member_options=member_options)

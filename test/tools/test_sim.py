@@ -272,3 +272,42 @@ def test_a_bad_namespace_or_a_namespaced_fleet_is_refused_before_anything_runs(t
                      "--fleet", "0"]) == 1
     assert "at least 1" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
+
+
+def test_prefixes_name_graph_nodes_and_a_command():
+    given = ["plant, driver=ip netns exec robot", "recorder=taskset -c 1"]
+    assert sim.parse_prefixes(given) == {
+        "plant": ["ip", "netns", "exec", "robot"], "driver": ["ip", "netns", "exec", "robot"],
+        "recorder": ["taskset", "-c", "1"]}
+    for bad, message in (("plant", "NODES=COMMAND"), ("plant=", "NODES=COMMAND"),
+                         ("planner=ip netns exec a", "no node 'planner'")):
+        with pytest.raises(ValueError, match=message):
+            sim.parse_prefixes([bad])
+    with pytest.raises(ValueError, match="plant has a prefix already"):
+        sim.parse_prefixes(["plant=a", "plant,driver=b"])
+
+
+def test_a_composed_run_is_one_process_per_prefix_the_plants_first():
+    far = ("ip", "netns", "exec", "robot")
+    groups = sim.composed_groups(list(sim.SIM_NODES), dict.fromkeys(
+        ("plant", "operator", "input", "odometry", "driver"), far))
+    assert groups == {
+        sim.COMPOSED: (["driver", "input", "odometry", "operator", "plant"], far),
+        f"{sim.COMPOSED}-2": (["recorder", "controller"], ())}
+    assert sim.composed_groups(list(sim.SIM_NODES), {}) == {
+        sim.COMPOSED: (list(sim.SIM_NODES), ())}
+
+
+def test_a_prefix_goes_in_front_of_the_nodes_command(tmp_path, monkeypatch):
+    started = []
+    monkeypatch.setattr(sim, "popen_tied", lambda argv, **kwargs: started.append(argv))
+    monkeypatch.setattr(sim, "executable", lambda name: tmp_path / name)
+    graph = sim.GraphProcesses(tmp_path, tmp_path / "params.yaml")
+    graph.prefixes.update({"driver": ["ip", "netns", "exec", "robot"],
+                           "composed-2": ["taskset", "-c", "1"]})
+    graph.start("driver")
+    graph.start_composed(["controller", "recorder"], process_name="composed-2")
+    separate, composed = started
+    assert separate[:5] == ["ip", "netns", "exec", "robot", str(tmp_path / "driver")]
+    assert composed[:4] == ["taskset", "-c", "1", sys.executable]
+    assert (tmp_path / "logs" / "composed-2.log").exists()
