@@ -1,11 +1,13 @@
 """A node's health as diagnostic_msgs/DiagnosticArray on /diagnostics: one publisher, every node.
 
-Each node has one status, named ``epc_ros/<node name>``, published once a period on the steady
-clock (so a slow lockstep run, whose sim clock crawls, still reports every wall second), stamped
-with the node's clock. A node either reports its health as it changes (``report``, e.g. every
-control tick) or hands the publisher a ``sample`` callable that builds the health when it is
-due; both may be used. Each message carries the worst level seen since the previous one (with
-its message), so a fault shorter than the period is still on /diagnostics.
+Each node has one status, named ``epc_ros/<node name>`` (``epc_ros/chair1/<node name>`` under
+a namespace, so that a fleet's members stay apart in a monitor), published once a period on
+the steady clock (so a slow lockstep run, whose sim clock crawls, still reports every wall
+second), stamped with the node's clock. A node either reports its health as it changes
+(``report``, e.g. every control tick) or hands the publisher a ``sample`` callable that builds
+the health when it is due; both may be used. Each message carries the worst level seen since
+the previous one (with its message), so a fault shorter than the period is still on
+/diagnostics.
 """
 
 from __future__ import annotations
@@ -56,7 +58,7 @@ class DiagnosticsPublisher:
     """Publishes one node's health on /diagnostics every ``period_s`` of steady time.
 
     Args:
-        node: the node whose health this is (status name ``epc_ros/<node name>``).
+        node: the node whose health this is (status name ``epc_ros/<namespace/node name>``).
         sample: called when a message is due; its Health is the current one (optional).
         hardware_id: the device or topic the status is about (default: the node's full name).
         stamp_ns: the header stamp (ns) of a message due now (default: the node's clock; the
@@ -79,8 +81,9 @@ class DiagnosticsPublisher:
 
     @property
     def name(self) -> str:
-        """The status name: ``epc_ros/<node name>``."""
-        return f"epc_ros/{self._node.get_name()}"
+        """The status name: ``epc_ros/`` and the node's full name (``epc_ros/controller``,
+        ``epc_ros/chair1/controller``)."""
+        return f"epc_ros/{self._node.get_fully_qualified_name().lstrip('/')}"
 
     def report(self, level: Level, message: str, **values: object) -> None:
         """Set the current health. Cheap enough to call every control tick: values are kept as

@@ -119,10 +119,11 @@ def test_each_bag_holds_its_namespace_and_its_own_global_messages(solo_and_fleet
                 own = message.node.startswith(f"/{member}/")
             elif record.topic == names.DIAGNOSTICS:
                 own = all(status.hardware_id.startswith(f"/{member}/")
+                          and status.name.startswith(f"epc_ros/{member}/")
                           for status in message.status)
                 recorder_foreign_counts += [
                     int(value.value) for status in message.status
-                    if status.name == "epc_ros/recorder" for value in status.values
+                    if status.name == f"epc_ros/{member}/recorder" for value in status.values
                     if value.key == "foreign_messages"]
             else:
                 own = all(frame.startswith(f"{member}/") for transform in message.transforms

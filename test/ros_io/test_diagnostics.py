@@ -73,3 +73,15 @@ def test_a_sampled_health_is_published_under_the_node_name_on_the_steady_clock(r
         executor.shutdown()
         node.destroy_node()
         listener.destroy_node()
+
+
+def test_a_namespaced_nodes_status_carries_its_namespace(rclpy_context):
+    """Two vehicles' controllers in one domain must not share a status name in a monitor."""
+    nodes = [Node("controller", namespace=namespace, context=rclpy_context)
+             for namespace in ("/", "/chair1")]
+    try:
+        assert [DiagnosticsPublisher(node, period_s=3600.0).name for node in nodes] == [
+            "epc_ros/controller", "epc_ros/chair1/controller"]
+    finally:
+        for node in nodes:
+            node.destroy_node()
