@@ -13,7 +13,8 @@ stamp of the inputs it used), each over the whole run; a first run with nobody j
 baseline (``--at-once 0``).
 
 Bar: no stale fault (issue 18). Writes bench/results/graph_churn.json, or with
-``--chain-nice N`` (the chain at nice N) bench/results/graph_churn_nice.json.
+``--chain-nice N`` (the chain at nice N) bench/results/graph_churn_nice.json, or with
+``--chain-fifo P`` (the chain under SCHED_FIFO at priority P) graph_churn_fifo.json.
 
 Run: ``tools/with_env.sh .venv/bin/python bench/graph_churn.py --duration 30 --joins 6``.
 """
@@ -95,10 +96,11 @@ def churn(joins: int, at_once: int, duration_s: float, stop: threading.Event) ->
 
 
 def one_run(duration_s: float, joins: int, at_once: int, directory: Path,
-            chain_nice: int | None = None) -> dict:
+            chain_nice: int | None = None, chain_fifo: int | None = None) -> dict:
     from epc_ros.bag.reader import BagReader
     from epc_ros.core.units import ns_from_stamp
     from epc_ros.tools.sim import run_scenario
+    from epc_ros.tools.sim_graph import REALTIME_PRIORITY_NODES
 
     scenario = directory / f"churn_{at_once}.yaml"
     scenario.write_text(SCENARIO.format(duration=duration_s))
@@ -108,8 +110,11 @@ def one_run(duration_s: float, joins: int, at_once: int, directory: Path,
                                                                  stop)))
     thread.start()
     try:
+        # SCHED_FIFO through a launch prefix, as a robot's launch file would give it.
+        prefixes = ({} if chain_fifo is None else dict.fromkeys(
+            REALTIME_PRIORITY_NODES, ["chrt", "--fifo", str(chain_fifo)]))
         summary = run_scenario(scenario, directory / f"run_{at_once}", realtime=True,
-                               plot=False, chain_nice=chain_nice)
+                               plot=False, chain_nice=chain_nice, node_prefixes=prefixes)
     finally:
         stop.set()
         thread.join()
@@ -143,14 +148,22 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--chain-nice", type=int, metavar="N",
                         help="run the control chain at nice value N (`epc-ros sim "
                         "--chain-nice`); default: normal scheduling")
+    parser.add_argument("--chain-fifo", type=int, metavar="P",
+                        help="run the control chain under SCHED_FIFO at priority P (1-99, "
+                        "`chrt --fifo P` as each node's launch prefix; root or an rtprio "
+                        "limit)")
     options = parser.parse_args(argv)
+    if options.chain_nice is not None and options.chain_fifo is not None:
+        parser.error("--chain-nice and --chain-fifo: one or the other")
     from epc_ros.tools.ros_domain import claim_domain_id
 
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = str(claim_domain_id())
-    scheduling = (f"nice {options.chain_nice}" if options.chain_nice is not None
-                  else "normal scheduling")
-    name = "graph_churn" if options.chain_nice is None else "graph_churn_nice"
+    scheduling, name = "normal scheduling", "graph_churn"
+    if options.chain_nice is not None:
+        scheduling, name = f"nice {options.chain_nice}", "graph_churn_nice"
+    if options.chain_fifo is not None:
+        scheduling, name = f"SCHED_FIFO {options.chain_fifo}", "graph_churn_fifo"
     report = Report(name, f"Tools joining a realtime graph: {options.joins} joins "
                     f"in {options.duration:g} s, by {options.at_once} at a time, the chain "
                     f"under {scheduling}")
@@ -158,7 +171,7 @@ def main(argv: list[str]) -> int:
     with tempfile.TemporaryDirectory(prefix="epc_bench_churn_") as temporary:
         for at_once in options.at_once:
             result = one_run(options.duration, options.joins, at_once, Path(temporary),
-                             options.chain_nice)
+                             options.chain_nice, options.chain_fifo)
             print(f"graph_churn: {at_once} at a time: {result}", flush=True)
             failed |= result["stale_faults"] > 0
             report.add(f"{at_once} at a time: stale faults", "onsets",

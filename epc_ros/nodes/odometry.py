@@ -12,12 +12,13 @@ rejected like a missing joint. The first sample only sets the baseline and publi
 initial pose (``initial_x_m``, ``initial_y_m``, ``initial_yaw_rad``: the sim starts the
 vehicle there, so odom is the path frame), a rejected sample republishes the last good pose.
 /tf gets odom -> base_link for every sample whose stamp is newer than the last one sent
-(tf buffers refuse repeated or older stamps). joint_states is subscribed reliable because
-lockstep stalls on a lost sample (a best-effort encoder driver needs a relay or a QoS
-override); in realtime it keeps only the newest sample (NEWEST_ONLY): the angles are
-absolute, so after a stall the next sample spans the skipped intervals and the pose loses
-nothing, where a queue kept a starved node working through a backlog seconds behind the
-vehicle (the controller then stopped on stale poses).
+(tf buffers refuse repeated or older stamps). In lockstep joint_states is subscribed
+reliable because lockstep stalls on a lost sample; in realtime it keeps only the newest
+sample, best effort (NEWEST_ONLY, so a best-effort encoder driver matches too): the angles
+are absolute, so after a stall or a lost sample the next one spans the skipped intervals and
+the pose loses nothing, where a queue kept a starved node working through a backlog seconds
+behind the vehicle, and a reliable reader held every sample back until a lost one was
+repaired (the controller then stopped on stale poses).
 
 Twist convention (what the controller reads as signed speed): ``twist.twist.linear.x`` and
 ``.y`` are the velocity of base_link's origin M (wheelchair: the axle midpoint; Scooter: the

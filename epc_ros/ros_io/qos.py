@@ -64,10 +64,15 @@ LATCHED = QoSProfile(
 
 NEWEST_ONLY = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-"""Subscribing where only the newest sample is ever used (the realtime controller's odometry
-and intent): after a stall the tick sees the newest at once instead of working through a
-backlog it would discard. Matches the STREAM publishers; never for a recorded consumer."""
+    reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+"""Subscribing where only the newest sample is ever used (in realtime: the controller's
+odometry, intent and steering, the odometry's joint_states, the simulated person's ground
+truth): after a stall the tick sees the newest at once instead of working through a backlog
+it would discard. Best effort, because a reliable reader delivers in order: one lost sample
+held every later one back until the writer's next heartbeat repaired it (0.27-0.33 s in
+`make churn`, as tools joined: stale-input FAULTs even with the chain under SCHED_FIFO),
+where the next sample is 10-20 ms away and supersedes it. Matches the STREAM publishers;
+never for a recorded consumer."""
 
 LOCKSTEP_CHAIN = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=STREAM_DEPTH,

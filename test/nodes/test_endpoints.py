@@ -32,7 +32,7 @@ W, S = VehicleKind.WHEELCHAIR, VehicleKind.SCOOTER
 ROLE_QOS = {
     QosRole.STREAM: (ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE, 500),
     QosRole.COMMAND: (ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE, 500),
-    QosRole.NEWEST_ONLY: (ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE, 1),
+    QosRole.NEWEST_ONLY: (ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE, 1),
     QosRole.LATCHED: (ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL, 1),
     QosRole.SENSOR: (ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE, 500),
     QosRole.LOCKSTEP_CHAIN: (ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL, 500),
