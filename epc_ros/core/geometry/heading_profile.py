@@ -105,6 +105,9 @@ class HeadingProfile:
             spline = CubicSpline(knots, unwrapped, bc_type="natural")
         self._knots = knots
         self._knot_list = knots.tolist()
+        # Held beyond an open path's ends: the headings as given there, not the end piece's
+        # polynomial at its end (which rounds: -5.6e-17 for a 0 heading under scipy 1.11).
+        self._end_headings = (float(unwrapped[0]), float(unwrapped[-1]))
         # Ascending-power coefficients per piece: theta = sum a_p (s - s_j)^p.
         self._coefficients = spline.c[::-1].T.copy()  # (pieces, 4)
         self._pieces = [tuple(row) for row in self._coefficients.tolist()]
@@ -132,6 +135,9 @@ class HeadingProfile:
             theta = theta + self._turn_rate * (local + laps * self._length)
             rate = rate + self._turn_rate
         else:
+            first, last = self._end_headings
+            theta = np.where(s < self._knots[0], first, np.where(s > self._knots[-1], last,
+                                                                   theta))
             rate = np.where(outside, 0.0, rate)
             curvature = np.where(outside, 0.0, curvature)
         return theta, rate, curvature
@@ -147,21 +153,20 @@ class HeadingProfile:
     def _evaluate_scalar(self, s: float) -> tuple[float, float, float]:
         """``evaluate`` for one float (numpy's overhead per call exceeds the arithmetic)."""
         knots = self._knot_list
-        outside = False
         laps = 0.0
         if self._closed:
             laps = math.floor(s / self._length)
             local = s - laps * self._length
-        elif s < knots[0] or s > knots[-1]:
-            local, outside = min(max(s, knots[0]), knots[-1]), True
+        elif s < knots[0]:
+            return self._end_headings[0], 0.0, 0.0
+        elif s > knots[-1]:
+            return self._end_headings[1], 0.0, 0.0
         else:
             local = s
         j = min(max(bisect.bisect_right(knots, local) - 1, 0), len(self._pieces) - 1)
         a0, a1, a2, a3 = self._pieces[j]
         t = local - knots[j]
         theta = a0 + t * (a1 + t * (a2 + t * a3))
-        if outside:
-            return theta, 0.0, 0.0
         rate = a1 + t * (2.0 * a2 + 3.0 * t * a3)
         curvature = 2.0 * a2 + 6.0 * t * a3
         if self._closed:
