@@ -28,6 +28,7 @@ __all__ = [
     "distance_factor_and_sign_scalar",
     "linearizing_curvature",
     "elastic_auxiliary_input",
+    "flag_where",
     "scalar_or_array",
     "approach_direction",
 ]
@@ -125,6 +126,8 @@ def travel_sign(speed_mps, direction_cos) -> np.ndarray:
     when even that is undefined, so that y' and the laws stay defined at standstill.
     """
     moving = np.sign(np.asarray(speed_mps) * direction_cos)
+    if np.ndim(moving) and moving.all():
+        return moving  # the common case: every vehicle moves (np.where costs ~10 numpy ops)
     forward = np.sign(direction_cos)
     return np.where(moving != 0, moving, np.where(forward != 0, forward, 1.0))
 
@@ -183,9 +186,13 @@ def linearizing_curvature(lateral_m, direction_rad, curvature_per_m, curvature_r
     else:
         cos_psi, sin_psi = direction_cos_sin
     d = distance_factor
-    return (u * cos_psi**3 / d**2
-            + curvature_per_m * cos_psi * (1.0 + sin_psi**2) / d
-            + curvature_rate_per_m2 * lateral_m * sin_psi * cos_psi**2 / d**2)
+    # Powers as products: numpy computes an array's x**3 by pow() per element (~25x a
+    # multiplication); the results differ from pow's by an ulp at most.
+    cos_squared = cos_psi * cos_psi
+    d_squared = d * d
+    return (u * (cos_squared * cos_psi) / d_squared
+            + curvature_per_m * cos_psi * (1.0 + sin_psi * sin_psi) / d
+            + curvature_rate_per_m2 * lateral_m * sin_psi * cos_squared / d_squared)
 
 
 def elastic_auxiliary_input(error, error_slope, user_input, alpha, *, stiffness, damping,
@@ -207,9 +214,18 @@ def elastic_auxiliary_input(error, error_slope, user_input, alpha, *, stiffness,
     """
     spring_error = np.clip(error, -error_limit, error_limit)
     saturated = np.abs(error) > error_limit
-    wanted = (-(1.0 - alpha) * (stiffness * spring_error + damping * error_slope)
-              + alpha * input_gain * user_input)
+    # damping = 0 (the callers that scale the damping themselves): the term is 0 for every
+    # finite slope, and the slopes are clipped finite, so it is left out.
+    restoring = (stiffness * spring_error if damping == 0.0
+                 else stiffness * spring_error + damping * error_slope)
+    wanted = -(1.0 - alpha) * restoring + alpha * input_gain * user_input
     return wanted, saturated
+
+
+def flag_where(mask, flag: LimitFlag):
+    """``np.where(mask, int(flag), 0)`` as an integer array (or numpy integer for a 0-d
+    mask): a guard's bit where it acted. A multiplication, ~5x cheaper than np.where."""
+    return np.asarray(mask) * int(flag)
 
 
 def scalar_or_array(value: Any, kind: type = float) -> Any:

@@ -87,6 +87,7 @@ from epc_ros.core.control.path_following import (
     check_approach_angle,
     distance_factor_and_sign_scalar,
     elastic_auxiliary_input,
+    flag_where,
     linearizing_curvature,
     safe_distance_factor,
     scalar_or_array,
@@ -227,28 +228,32 @@ def wheelchair_law(
         cos_theta, sin_theta = (np.asarray(value, dtype=float) for value in heading_cos_sin)
     d, clamped = safe_distance_factor(c, y, params.min_distance_factor)
     sign = travel_sign(v, cos_theta)
-    limits = np.where(clamped, int(LimitFlag.CURVATURE_SINGULARITY), 0)
+    limits = flag_where(clamped, LimitFlag.CURVATURE_SINGULARITY)
 
     # y' = tan(theta) d s'; bounded where cos(theta) = 0 (the reaching law takes over there).
-    safe_cos = np.where(np.abs(cos_theta) < 1e-6, np.copysign(1e-6, cos_theta), cos_theta)
+    near_zero = np.abs(cos_theta) < 1e-6
+    safe_cos = (np.where(near_zero, np.copysign(1e-6, cos_theta), cos_theta) if near_zero.any()
+                else cos_theta)
     slope = np.clip(sin_theta / safe_cos * d * sign, -1e6, 1e6)
     scaling = DampingScaling(params.elastic_damping)
     u, saturated = elastic_auxiliary_input(
         y, slope, normal_input, alpha, stiffness=params.k_p,
         damping=params.k_v if scaling is DampingScaling.ONE_MINUS_ALPHA else 0.0,
         input_gain=params.k_f, error_limit=params.max_restoring_deviation_m)
-    if scaling is not DampingScaling.ONE_MINUS_ALPHA:
+    if scaling is DampingScaling.UNSCALED:
+        u = u - params.k_v * slope  # delta = 1: the same numbers as 1.0 * k_v * slope
+    elif scaling is not DampingScaling.ONE_MINUS_ALPHA:
         u = u - damping_factor(alpha, scaling) * params.k_v * slope
-    limits = limits | np.where(saturated, int(LimitFlag.DEVIATION), 0)
+    limits = limits | flag_where(saturated, LimitFlag.DEVIATION)
     turn_rate = v * linearizing_curvature(y, theta, c, g, d, u,
                                           direction_cos_sin=(cos_theta, sin_theta))
 
     # Reaching law where the linearizing law has no authority.
     no_authority = np.abs(cos_theta) < params.min_authority_cos
     if np.any(no_authority):
-        reach = _reaching_turn_rate(v, y, theta, c, d, sign, params)
+        reach = _reaching_turn_rate(v, y, theta, c, d, sign, params, cos_theta=cos_theta)
         turn_rate = np.where(no_authority, reach, turn_rate)
-        limits = limits | np.where(no_authority, int(LimitFlag.NO_AUTHORITY), 0)
+        limits = limits | flag_where(no_authority, LimitFlag.NO_AUTHORITY)
 
     turn_rate, limits = limit_turn_rate(turn_rate, v, limits, params)
     return WheelchairCommand(
@@ -325,13 +330,14 @@ def _wheelchair_law_scalar(y: float, theta: float, c: float, g: float, v: float,
     return WheelchairCommand(turn_rate_rad_s=capped, u=u, lateral_slope=slope, limits=limits)
 
 
-def _reaching_turn_rate(v, y, theta, c, d, sign, params):
-    """Turn toward a bounded approach angle, on top of the path's own rotation c*s-dot."""
+def _reaching_turn_rate(v, y, theta, c, d, sign, params, *, cos_theta=None):
+    """Turn toward a bounded approach angle, on top of the path's own rotation c*s-dot
+    (``cos_theta``: cos(theta) where the caller has it; None: computed here)."""
     target = approach_direction(
         v, y, d, sign, stiffness=params.k_p, damping=params.k_v,
         error_limit=params.max_restoring_deviation_m,
         max_approach_angle_rad=params.max_approach_angle_rad)
-    path_rate = c * v * np.cos(theta) / d
+    path_rate = c * v * (np.cos(theta) if cos_theta is None else cos_theta) / d
     return path_rate + params.reaching_gain_per_m * np.abs(v) * wrap_angle(target - theta)
 
 
@@ -341,13 +347,14 @@ def limit_turn_rate(turn_rate: Any, v: Any, limits: Any,
     returns (w, limits with TURN_RATE / LATERAL_ACCELERATION set where each acted)."""
     max_rate = params.max_turn_rate_rad_s
     limited = np.clip(turn_rate, -max_rate, max_rate)
-    limits = limits | np.where(limited != turn_rate, int(LimitFlag.TURN_RATE), 0)
+    limits = limits | flag_where(limited != turn_rate, LimitFlag.TURN_RATE)
     speed = np.abs(v)
-    lateral_cap = np.where(
-        speed > 0.0, params.max_lateral_acceleration_mps2 / np.maximum(speed, 1e-9), np.inf
-    )
+    lateral_cap = params.max_lateral_acceleration_mps2 / np.maximum(speed, 1e-9)
+    standing = speed <= 0.0
+    if np.any(standing):
+        lateral_cap = np.where(standing, np.inf, lateral_cap)
     capped = np.clip(limited, -lateral_cap, lateral_cap)
-    limits = limits | np.where(capped != limited, int(LimitFlag.LATERAL_ACCELERATION), 0)
+    limits = limits | flag_where(capped != limited, LimitFlag.LATERAL_ACCELERATION)
     return capped, limits
 
 
