@@ -27,6 +27,7 @@ from epc_ros.core.geometry.path_table import (
     CURVATURE_TOLERANCE_PER_M,
     MARGIN_M,
     POSITION_TOLERANCE_M,
+    TANGENT_ANGLE_TOLERANCE_RAD,
     TANGENT_TOLERANCE,
     path_table,
     tabulate,
@@ -45,7 +46,8 @@ PATHS: dict[str, GuidePath] = {
     "figure_eight": FigureEight(half_length_m=5.0, center_xy=(1.0, -1.0), heading_rad=0.2),
 }
 TOLERANCES = (POSITION_TOLERANCE_M, POSITION_TOLERANCE_M, TANGENT_TOLERANCE,
-              TANGENT_TOLERANCE, CURVATURE_TOLERANCE_PER_M, CURVATURE_RATE_TOLERANCE_PER_M2)
+              TANGENT_TOLERANCE, CURVATURE_TOLERANCE_PER_M, CURVATURE_RATE_TOLERANCE_PER_M2,
+              TANGENT_ANGLE_TOLERANCE_RAD)
 
 
 def _analytic(path: GuidePath, s: np.ndarray) -> np.ndarray:
@@ -53,7 +55,7 @@ def _analytic(path: GuidePath, s: np.ndarray) -> np.ndarray:
     tangent = np.asarray(sample.tangent_rad)
     return np.stack([np.asarray(sample.x_m), np.asarray(sample.y_m), np.cos(tangent),
                      np.sin(tangent), np.asarray(sample.curvature_per_m),
-                     np.asarray(sample.curvature_rate_per_m2)])
+                     np.asarray(sample.curvature_rate_per_m2), tangent])
 
 
 @pytest.mark.parametrize("name", PATHS)
@@ -73,8 +75,9 @@ def test_the_table_matches_the_analytic_path_within_its_tolerances(name):
         s = np.concatenate([s, s[:2000] + 3.0 * path.length_m, s[:2000] - path.length_m])
     values, outside = table.lookup(s)
     assert outside is None
-    error = np.max(np.abs(values - _analytic(path, np.mod(s, path.length_m)
-                                             if path.is_closed else s)), axis=1)
+    difference = values - _analytic(path, np.mod(s, path.length_m) if path.is_closed else s)
+    difference[6] = np.angle(np.exp(1j * difference[6]))  # the angle to a multiple of 2 pi
+    error = np.max(np.abs(difference), axis=1)
     assert np.all(error <= TOLERANCES), dict(zip(path_table_module.QUANTITIES, error))
     assert np.all(np.asarray(table.max_error) <= TOLERANCES)
 

@@ -4,11 +4,13 @@
 a sin and a cos per vehicle and Newton iteration). A batch of vehicles that only ever needs
 the geometry at arc lengths it already knows closely (the simulator's RK stages and the
 projection warm-started from the integrated s) can instead interpolate a table: position,
-unit tangent, curvature c and curvature rate g at nodes ``spacing_m`` apart, one cubic
-Hermite piece per cell for each (the derivatives are the geometry's own: r' = t,
-t' = c n, c' = g, and g' by a one-sided difference inside the cell), written as power-basis
-coefficients so that a lookup is one gather and three multiply-adds per quantity, with no
-transcendental function.
+unit tangent, curvature c, curvature rate g and tangent angle at nodes ``spacing_m`` apart,
+one cubic Hermite piece per cell for each (the derivatives are the geometry's own: r' = t,
+t' = c n, c' = g, angle' = c, and g' by a one-sided difference inside the cell), written as
+power-basis coefficients so that a lookup is one gather and three multiply-adds per
+quantity, with no transcendental function. The angle is continuous within each cell (a path
+that reports it wrapped to (-pi, pi] is unwrapped cell by cell), so lookups in two cells may
+differ by a multiple of 2 pi.
 
 Accuracy is checked, not assumed: at set-up every cell is compared with the analytic path
 at five interior points (where a Hermite piece's error peaks) and the spacing halved until
@@ -43,6 +45,7 @@ __all__ = [
     "TANGENT_TOLERANCE",
     "CURVATURE_TOLERANCE_PER_M",
     "CURVATURE_RATE_TOLERANCE_PER_M2",
+    "TANGENT_ANGLE_TOLERANCE_RAD",
     "MAX_CELLS",
     "MARGIN_M",
 ]
@@ -57,7 +60,9 @@ TANGENT_TOLERANCE = 1e-10
 CURVATURE_TOLERANCE_PER_M = 1e-9
 #: Largest error of the tabulated curvature rate (1/m^2), checked.
 CURVATURE_RATE_TOLERANCE_PER_M2 = 1e-8
-#: Most cells a table may have (24 floats each: 192 B; 2^16 cells = 12.6 MB).
+#: Largest error of the tabulated tangent angle (rad, to a multiple of 2 pi), checked.
+TANGENT_ANGLE_TOLERANCE_RAD = 1e-10
+#: Most cells a table may have (28 floats each: 224 B; 2^16 cells = 14.7 MB).
 MAX_CELLS = 1 << 16
 #: How far beyond each end of an open path the table runs at least (m), along its extensions.
 MARGIN_M = 4.0
@@ -67,9 +72,9 @@ _CHECK_FRACTIONS = np.array([0.125, 0.25, 0.5, 0.75, 0.875])
 _DIFFERENCE_STEP_FRACTION = 1e-3  # g' by a one-sided difference over this fraction of a cell
 _TOLERANCES = np.array([POSITION_TOLERANCE_M, POSITION_TOLERANCE_M, TANGENT_TOLERANCE,
                         TANGENT_TOLERANCE, CURVATURE_TOLERANCE_PER_M,
-                        CURVATURE_RATE_TOLERANCE_PER_M2])
+                        CURVATURE_RATE_TOLERANCE_PER_M2, TANGENT_ANGLE_TOLERANCE_RAD])
 QUANTITIES = ("x_m", "y_m", "tangent_x", "tangent_y", "curvature_per_m",
-              "curvature_rate_per_m2")
+              "curvature_rate_per_m2", "tangent_rad")
 """The tabulated quantities, in the order of a lookup's columns."""
 
 
@@ -83,9 +88,11 @@ class PathTable:
         cells: number of cells.
         closed: s is looked up modulo ``length_m``.
         length_m: the path's length (one lap) (m).
-        coefficients: (6, 4, cells): per quantity (``QUANTITIES``) and power of the cell's
+        coefficients: (7, 4, cells): per quantity (``QUANTITIES``) and power of the cell's
             fraction t in [0, 1] the cubics' power-basis coefficients, one contiguous row
-            per quantity and power (a lookup gathers from four rows).
+            per quantity and power (a lookup of one quantity gathers from four rows).
+        by_power: the same numbers as (4, 7, cells), each power's rows for every quantity
+            together (a lookup of every quantity gathers four (7, N) blocks).
         max_error: the largest error found at set-up per quantity, against the path.
         node_s_m, node_xy_m: the nodes' arc lengths (m) and positions (m), (cells + 1, 2).
     """
@@ -96,6 +103,7 @@ class PathTable:
     closed: bool
     length_m: float
     coefficients: FloatArray
+    by_power: FloatArray
     max_error: tuple[float, ...]
     node_s_m: FloatArray
     node_xy_m: FloatArray
@@ -147,31 +155,52 @@ class PathTable:
         result += c0.take(cell, mode="clip")
         return result
 
+    def values(self, cell: npt.NDArray[np.intp], t: FloatArray) -> FloatArray:
+        """Every tabulated quantity at cells and fractions from :meth:`cells_of`, as (7, N)
+        in ``QUANTITIES`` order: four gathers of (7, N) blocks and Horner's rule on them
+        (fewer numpy calls than seven :meth:`value` calls, the same numbers)."""
+        c0, c1, c2, c3 = self.by_power
+        result: FloatArray = c3.take(cell, axis=1, mode="clip")
+        result *= t
+        result += c2.take(cell, axis=1, mode="clip")
+        result *= t
+        result += c1.take(cell, axis=1, mode="clip")
+        result *= t
+        result += c0.take(cell, axis=1, mode="clip")
+        return result
+
     def lookup(self, s_m: FloatArray) -> tuple[FloatArray, npt.NDArray[np.bool_] | None]:
         """Every tabulated quantity at arc lengths ``s_m`` (shape (N,)).
 
         Returns:
-            (values of shape (6, N), rows in ``QUANTITIES`` order; the mask of entries
+            (values of shape (7, N), rows in ``QUANTITIES`` order; the mask of entries
             outside the table, or None, as :meth:`cells_of`).
         """
         cell, t, outside = self.cells_of(s_m)
-        return np.stack([self.value(q, cell, t) for q in range(len(QUANTITIES))]), outside
+        return self.values(cell, t), outside
 
 
 def _node_values(path: GuidePath, s: FloatArray) -> FloatArray:
-    """(6, len(s)): the analytic quantities at arc lengths s."""
+    """(7, len(s)): the analytic quantities at arc lengths s (the angle as the path gives it)."""
     sample = path.sample(s)
     tangent = np.asarray(sample.tangent_rad, dtype=float)
     return np.stack([np.asarray(sample.x_m, dtype=float), np.asarray(sample.y_m, dtype=float),
                      np.cos(tangent), np.sin(tangent),
                      np.asarray(sample.curvature_per_m, dtype=float),
-                     np.asarray(sample.curvature_rate_per_m2, dtype=float)])
+                     np.asarray(sample.curvature_rate_per_m2, dtype=float), tangent])
+
+
+def _wrapped(angle_rad: FloatArray) -> FloatArray:
+    """Angles to [-pi, pi] (to the nearest multiple of 2 pi)."""
+    wrapped: FloatArray = angle_rad - (2.0 * math.pi) * np.rint(angle_rad / (2.0 * math.pi))
+    return wrapped
 
 
 def _derivatives(values: FloatArray, rate_slope: FloatArray) -> FloatArray:
-    """d/ds of the quantities: r' = t, t' = c n (n the left normal), c' = g, g' given."""
-    _, _, tx, ty, c, g = values
-    return np.stack([tx, ty, -c * ty, c * tx, g, rate_slope])
+    """d/ds of the quantities: r' = t, t' = c n (n the left normal), c' = g, g' given,
+    angle' = c."""
+    _, _, tx, ty, c, g, _ = values
+    return np.stack([tx, ty, -c * ty, c * tx, g, rate_slope, c])
 
 
 def _build(path: GuidePath, cell_count: int,
@@ -207,9 +236,11 @@ def _build(path: GuidePath, cell_count: int,
             extension = (ends < 0.0) | (ends > length)
             # A cell touching an end from outside: the extension's curvature there.
             touching = ((ends == 0.0) & (high <= 0.0)) | ((ends == length) & (low >= length))
-            values[4:, extension | touching] = 0.0
+            values[4:6, extension | touching] = 0.0
         left_slope[(high <= 0.0) | (low >= length)] = 0.0
         right_slope[(high <= 0.0) | (low >= length)] = 0.0
+    # Each cell's angle continuous from its left end (the path may wrap it between the ends).
+    right[6] = left[6] + _wrapped(right[6] - left[6])
     widths = high - low
     m0 = _derivatives(left, left_slope) * widths
     m1 = _derivatives(right, right_slope) * widths
@@ -218,6 +249,7 @@ def _build(path: GuidePath, cell_count: int,
     table = PathTable(start_m=start, spacing_m=spacing, cells=cells, closed=closed,
                       length_m=length,
                       coefficients=np.ascontiguousarray(coefficients.transpose(1, 0, 2)),
+                      by_power=np.ascontiguousarray(coefficients),
                       max_error=(), node_s_m=nodes,
                       node_xy_m=np.stack([np.concatenate([left[0], right[0][-1:]]),
                                           np.concatenate([left[1], right[1][-1:]])], axis=1))
@@ -228,7 +260,9 @@ def _check(path: GuidePath, table: PathTable, nodes: FloatArray) -> FloatArray:
     """The largest error per quantity at five interior points of every cell."""
     points = (nodes[:-1, None] + np.diff(nodes)[:, None] * _CHECK_FRACTIONS).reshape(-1)
     values, _ = table.lookup(points.copy())
-    error: FloatArray = np.max(np.abs(values - _node_values(path, points)), axis=1)
+    difference = values - _node_values(path, points)
+    difference[6] = _wrapped(difference[6])
+    error: FloatArray = np.max(np.abs(difference), axis=1)
     return error
 
 

@@ -293,7 +293,7 @@ first-order correction of the geometry leaves errors of at most |step| |dg/ds| (
 _PROJECTION_ITERATIONS = 6
 _RESYNC_STEPS = 32
 """Steps after which the propagated (cos, sin) of the heading are recomputed from it."""
-_X, _Y, _TANGENT_X, _TANGENT_Y, _CURVATURE, _CURVATURE_RATE = range(6)
+_CURVATURE = 4  # the curvature's row in path_table.QUANTITIES
 
 
 def _turned(cos_a: np.ndarray, sin_a: np.ndarray, cos_b: np.ndarray, sin_b: np.ndarray):
@@ -348,53 +348,59 @@ def _tabulated_frenet(path, table: PathTable, x: np.ndarray, y: np.ndarray,
     gives them to the table's tolerance; and cos(theta), sin(theta).
 
     One Newton step s += (p - r).t / (1 - c y) from the hint; the geometry is then moved to
-    the new s to first order (t += ds c n, c += ds g; y and r change by O(ds^2)), and g is
-    left (an error of at most |ds| |dg/ds|). Entries whose step exceeds
-    _PROJECTION_STEP_LIMIT_M iterate again; entries outside the table, where the distance has
-    no minimum (1 - c y <= 0), or still moving, are projected by the path itself.
+    the new s to first order (t += ds c n, the tangent angle += ds c, c += ds g; y and r
+    change by O(ds^2)), and g is left (an error of at most |ds| |dg/ds|). Entries whose step
+    exceeds _PROJECTION_STEP_LIMIT_M iterate again; entries outside the table, where the
+    distance has no minimum (1 - c y <= 0), or still moving, are projected by the path itself.
     """
     s = s_hint.copy()
     pending = np.arange(len(s))
     refused = []
-    lateral = tangent_x = tangent_y = curvature = rate = np.empty(0)
+    geometry = np.empty(0)
     for iteration in range(_PROJECTION_ITERATIONS):
         cell, t, outside = table.cells_of(s if iteration == 0 else s[pending])
-        tx = table.value(_TANGENT_X, cell, t)
-        ty = table.value(_TANGENT_Y, cell, t)
-        c = table.value(_CURVATURE, cell, t)
-        g = table.value(_CURVATURE_RATE, cell, t)
-        offset_x = (x if iteration == 0 else x[pending]) - table.value(_X, cell, t)
-        offset_y = (y if iteration == 0 else y[pending]) - table.value(_Y, cell, t)
-        along = offset_x * tx
-        along += offset_y * ty
+        values = table.values(cell, t)  # (7, n) in QUANTITIES order, overwritten below
+        point_x, point_y, tx, ty, c, g, angle = values
+        offset_x = np.subtract(x if iteration == 0 else x[pending], point_x, out=point_x)
+        offset_y = np.subtract(y if iteration == 0 else y[pending], point_y, out=point_y)
+        step = offset_x * tx
+        step += offset_y * ty
         normal = offset_y * tx
         normal -= offset_x * ty
-        distance_factor = c * normal
+        distance_factor = np.multiply(c, normal, out=offset_x)
         np.subtract(1.0, distance_factor, out=distance_factor)
-        step = along
         step /= distance_factor
-        settled = np.abs(step) <= _PROJECTION_STEP_LIMIT_M
-        bad = distance_factor <= 0.0
-        if outside is not None:
-            bad |= outside
-        turn = step * c
-        c += step * g
-        corrected_x = tx - turn * ty
-        ty += turn * tx
-        if iteration == 0 and bool(settled.all()) and not bool(bad.any()):
-            s += step
-            return _frenet_from(s, normal, corrected_x, ty, c, g, cos_yaw, sin_yaw, yaw)
         if iteration == 0:
-            lateral, tangent_x, tangent_y = normal.copy(), corrected_x.copy(), ty.copy()
-            curvature, rate = c.copy(), g.copy()
+            settled_all = float(np.max(np.abs(step))) <= _PROJECTION_STEP_LIMIT_M
+            bad_any = outside is not None or bool(np.min(distance_factor) <= 0.0)
+        else:
+            settled_all = bad_any = False
+        if not (settled_all and not bad_any):
+            settled = np.abs(step) <= _PROJECTION_STEP_LIMIT_M
+            bad = distance_factor <= 0.0
+            if outside is not None:
+                bad |= outside
+        # The geometry moved to s + step: rows 0 and 1 (spent) become the lateral offset and
+        # the turned tangent's x, so that the block holds the projection's state.
+        turn = np.multiply(step, c, out=offset_y)
+        angle += turn
+        np.multiply(step, g, out=distance_factor)
+        c += distance_factor
+        corrected_x = np.multiply(turn, ty, out=distance_factor)
+        np.subtract(tx, corrected_x, out=corrected_x)
+        turn *= tx
+        ty += turn
+        tx[...] = corrected_x
+        offset_x[...] = normal
+        if settled_all and not bad_any:
+            s += step
+            return _frenet_from(s, offset_x, tx, ty, c, g, angle, cos_yaw, sin_yaw, yaw)
+        if iteration == 0:
+            geometry = values.copy()
         accept = settled & ~bad
         index = pending[accept]
         s[index] += step[accept]
-        tangent_x[index] = corrected_x[accept]
-        tangent_y[index] = ty[accept]
-        curvature[index] = c[accept]
-        rate[index] = g[accept]
-        lateral[index] = normal[accept]
+        geometry[:, index] = values[:, accept]
         refused.append(pending[bad])
         moving = ~settled & ~bad
         s[pending[moving]] += step[moving]
@@ -403,18 +409,20 @@ def _tabulated_frenet(path, table: PathTable, x: np.ndarray, y: np.ndarray,
             break
     refused.append(pending)
     fallback = np.concatenate(refused)
+    lateral, tangent_x, tangent_y, curvature, rate, tangent = (
+        geometry[0], geometry[2], geometry[3], geometry[4], geometry[5], geometry[6])
     if len(fallback):
         projection = path.project(x[fallback], y[fallback], s_hint_m=s_hint[fallback])
         sample = projection.sample
         s[fallback] = projection.s_m
         lateral[fallback] = projection.lateral_m
-        tangent = np.asarray(sample.tangent_rad)
-        tangent_x[fallback] = np.cos(tangent)
-        tangent_y[fallback] = np.sin(tangent)
+        tangent[fallback] = sample.tangent_rad
+        tangent_x[fallback] = np.cos(tangent[fallback])
+        tangent_y[fallback] = np.sin(tangent[fallback])
         curvature[fallback] = sample.curvature_per_m
         rate[fallback] = sample.curvature_rate_per_m2
-    return _frenet_from(s, lateral, tangent_x, tangent_y, curvature, rate, cos_yaw, sin_yaw,
-                        yaw)
+    return _frenet_from(s, lateral, tangent_x, tangent_y, curvature, rate, tangent, cos_yaw,
+                        sin_yaw, yaw)
 
 
 _START_CANDIDATES = 4
@@ -439,17 +447,21 @@ def _tabulated_global_s(path, table: PathTable, x: np.ndarray, y: np.ndarray,
     return best_s
 
 
-def _frenet_from(s, lateral, tx, ty, c, g, cos_yaw, sin_yaw, yaw):
-    """The FrenetState of a tabulated projection (unit tangent (tx, ty)), with cos and sin of
-    its heading error theta by the angle-difference identities. ``tangent_rad`` is yaw -
-    theta, the tangent angle to a multiple of 2 pi (no law reads it; a run stores none)."""
+def _frenet_from(s, lateral, tx, ty, c, g, tangent, cos_yaw, sin_yaw, yaw):
+    """The FrenetState of a tabulated projection (unit tangent (tx, ty) at the tangent angle
+    ``tangent``, rad), with cos and sin of its heading error theta by the angle-difference
+    identities; theta itself is yaw - tangent wrapped to [-pi, pi] (no arctan2)."""
     cos_theta = cos_yaw * tx
     cos_theta += sin_yaw * ty
     sin_theta = sin_yaw * tx
     sin_theta -= cos_yaw * ty
-    theta = np.arctan2(sin_theta, cos_theta)
+    theta = np.subtract(yaw, tangent)
+    turns = np.multiply(theta, 1.0 / (2.0 * math.pi))
+    np.rint(turns, out=turns)
+    turns *= 2.0 * math.pi
+    theta -= turns
     return FrenetState(s_m=s, lateral_m=lateral, heading_error_rad=theta, curvature_per_m=c,
-                       curvature_rate_per_m2=g, tangent_rad=yaw - theta), cos_theta, sin_theta
+                       curvature_rate_per_m2=g, tangent_rad=tangent), cos_theta, sin_theta
 
 
 def _tabulated_curvature(path, table: PathTable, s: np.ndarray) -> np.ndarray:
