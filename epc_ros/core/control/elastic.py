@@ -40,6 +40,11 @@ __all__ = [
     "NoEquilibriumError",
     "DampingScaling",
     "damping_factor",
+    "DAMPING_CODES",
+    "normal_input_float",
+    "elastic_factor_float",
+    "elastic_surface",
+    "damping_factor_float",
 ]
 
 
@@ -80,13 +85,10 @@ def normal_input(
     if isinstance(theta, float) and isinstance(forward_input, (float, int)) and isinstance(
             lateral_input, (float, int)):
         # One vehicle: float arithmetic (numpy's overhead per call exceeds the arithmetic).
-        if method is NormalInputMethod.PATH_NORMAL:
-            return forward_input * math.sin(theta) + lateral_input * math.cos(theta)
-        if method is NormalInputMethod.VEHICLE_NORMAL:
-            return lateral_input + 0.0 * theta
-        if method is NormalInputMethod.PROJECTED:
-            return lateral_input * math.cos(theta)
-        raise ValueError(f"unknown normal input method {method!r}")
+        if method not in _NORMAL_INPUT_CODES:
+            raise ValueError(f"unknown normal input method {method!r}")
+        return normal_input_float(float(forward_input), float(lateral_input), theta,
+                                  math.cos(theta), math.sin(theta), int(method))
     if method is NormalInputMethod.VEHICLE_NORMAL:
         return lateral_input + 0.0 * theta
     if method is NormalInputMethod.PROJECTED:
@@ -96,6 +98,22 @@ def normal_input(
                                 else heading_cos_sin)
         return forward_input * sin_theta + lateral_input * cos_theta
     raise ValueError(f"unknown normal input method {method!r}")
+
+
+_NORMAL_INPUT_CODES = frozenset(int(method) for method in NormalInputMethod)
+
+
+def normal_input_float(forward_input: float, lateral_input: float, heading_error_rad: float,
+                       cos_theta: float, sin_theta: float, method_code: int) -> float:
+    """:func:`normal_input` for one vehicle in floats, given cos and sin of the heading error
+    theta: the float path's arithmetic, which the batch simulator's compiled kernel runs too
+    (floats and ints only, so that it compiles; ``method_code`` is int(NormalInputMethod),
+    checked by the caller)."""
+    if method_code == 1:  # PATH_NORMAL
+        return forward_input * sin_theta + lateral_input * cos_theta
+    if method_code == 2:  # VEHICLE_NORMAL
+        return lateral_input + 0.0 * heading_error_rad
+    return lateral_input * cos_theta  # PROJECTED
 
 
 class DampingScaling(str, enum.Enum):
@@ -128,13 +146,27 @@ def damping_factor(alpha, scaling: DampingScaling):
         delta, same shape as alpha.
     """
     scaling = DampingScaling(scaling)
+    if isinstance(alpha, (float, int)):
+        return damping_factor_float(float(alpha), DAMPING_CODES[scaling])
     if scaling is DampingScaling.ONE_MINUS_ALPHA:
         return 1.0 - alpha
     if scaling is DampingScaling.UNSCALED:
         return 1.0 + 0.0 * alpha
-    if isinstance(alpha, (float, int)):
-        return math.sqrt(max(1.0 - alpha, 0.0))
     return np.sqrt(np.maximum(1.0 - np.asarray(alpha, dtype=float), 0.0))
+
+
+DAMPING_CODES = {DampingScaling.ONE_MINUS_ALPHA: 0, DampingScaling.UNSCALED: 1,
+                 DampingScaling.SQRT_ONE_MINUS_ALPHA: 2}
+"""DampingScaling as the integers the float kernels take (a compiled kernel takes no enum)."""
+
+
+def damping_factor_float(alpha: float, damping_code: int) -> float:
+    """:func:`damping_factor` for a float alpha, the rule as ``DAMPING_CODES`` numbers it."""
+    if damping_code == 0:
+        return 1.0 - alpha
+    if damping_code == 1:
+        return 1.0 + 0.0 * alpha
+    return math.sqrt(max(1.0 - alpha, 0.0))
 
 
 class NoEquilibriumError(ValueError):
@@ -203,12 +235,8 @@ def elastic_factor(
     """
     if isinstance(input_value, (float, int)) and isinstance(distance_m, (float, int)):
         # One vehicle: float arithmetic, the same steps as below.
-        magnitude_f = abs(float(input_value))
-        surface_f = 0.5 * ((magnitude_f / params.max_input) ** 2
-                           - (float(distance_m) / params.max_distance_m) ** 2 + 1.0)
-        clamped_f = min(max(surface_f, params.alpha_min), params.alpha_max)
-        ramp_f = min(max((magnitude_f - params.threshold) / params.ramp, 0.0), 1.0)
-        return clamped_f * ramp_f
+        return elastic_factor_float(float(input_value), float(distance_m),
+                                    elastic_surface(params))
     magnitude = np.abs(input_value)
     surface = 0.5 * ((magnitude / params.max_input) ** 2
                      - (np.asarray(distance_m) / params.max_distance_m) ** 2 + 1.0)
@@ -216,6 +244,27 @@ def elastic_factor(
     ramp = np.clip((magnitude - params.threshold) / params.ramp, 0.0, 1.0)
     alpha = clamped * ramp
     return float(alpha) if np.ndim(alpha) == 0 else alpha
+
+
+def elastic_surface(params: ElasticParameters) -> tuple[float, float, float, float, float,
+                                                         float]:
+    """The surface's numbers as :func:`elastic_factor_float` takes them: (threshold, ramp,
+    max_input, max_distance_m, alpha_min, alpha_max)."""
+    return (params.threshold, params.ramp, params.max_input, params.max_distance_m,
+            params.alpha_min, params.alpha_max)
+
+
+def elastic_factor_float(input_value: float, distance_m: float,
+                         surface: tuple[float, float, float, float, float, float]) -> float:
+    """:func:`elastic_factor` for one input in floats, the surface as :func:`elastic_surface`
+    gives it: the float path's arithmetic, which the batch simulator's compiled kernel runs
+    too (floats and tuples only, so that it compiles)."""
+    threshold, ramp, max_input, max_distance_m, alpha_min, alpha_max = surface
+    magnitude = abs(input_value)
+    value = 0.5 * ((magnitude / max_input) ** 2 - (distance_m / max_distance_m) ** 2 + 1.0)
+    clamped = min(max(value, alpha_min), alpha_max)
+    rising = min(max((magnitude - threshold) / ramp, 0.0), 1.0)
+    return clamped * rising
 
 
 def steady_deviation(

@@ -79,7 +79,12 @@ from typing import Any
 
 import numpy as np
 
-from epc_ros.core.control.elastic import DampingScaling, damping_factor
+from epc_ros.core.control.elastic import (
+    DAMPING_CODES,
+    DampingScaling,
+    damping_factor,
+    damping_factor_float,
+)
 from epc_ros.core.control.path_following import (
     FrenetState,
     LimitFlag,
@@ -101,6 +106,8 @@ __all__ = [
     "WheelchairControlParameters",
     "WheelchairCommand",
     "wheelchair_law",
+    "wheelchair_law_float",
+    "wheelchair_law_gains",
     "DriveParameters",
     "DriveCommand",
     "compensate_drive_lag",
@@ -276,6 +283,7 @@ _DEVIATION = int(LimitFlag.DEVIATION)
 _NO_AUTHORITY = int(LimitFlag.NO_AUTHORITY)
 _TURN_RATE = int(LimitFlag.TURN_RATE)
 _LATERAL_ACCELERATION = int(LimitFlag.LATERAL_ACCELERATION)
+_ONE_MINUS_ALPHA_CODE = DAMPING_CODES[DampingScaling.ONE_MINUS_ALPHA]
 
 
 def _wheelchair_law_scalar(y: float, theta: float, c: float, g: float, v: float,
@@ -283,51 +291,79 @@ def _wheelchair_law_scalar(y: float, theta: float, c: float, g: float, v: float,
                            params: WheelchairControlParameters) -> WheelchairCommand:
     """``wheelchair_law`` for one vehicle in float arithmetic: the same steps and guards
     (numpy's overhead per call would cost more than the arithmetic; tests compare both)."""
-    cos_theta = math.cos(theta)
-    sin_theta = math.sin(theta)
-    d, clamped, sign = distance_factor_and_sign_scalar(c, y, v, cos_theta,
-                                                       params.min_distance_factor)
+    turn_rate, u, slope, limits = wheelchair_law_float(
+        y, theta, math.cos(theta), math.sin(theta), c, g, v, f_perp, alpha,
+        wheelchair_law_gains(params))
+    return WheelchairCommand(turn_rate_rad_s=turn_rate, u=u, lateral_slope=slope,
+                             limits=limits)
+
+
+WheelchairLawGains = tuple[float, float, float, float, float, float, float, float, float,
+                           float, int]
+"""The law's parameters as :func:`wheelchair_law_float` takes them (wheelchair_law_gains)."""
+
+
+def wheelchair_law_gains(params: WheelchairControlParameters) -> WheelchairLawGains:
+    """(k_p, k_v, k_f, max_turn_rate_rad_s, max_lateral_acceleration_mps2,
+    min_distance_factor, min_authority_cos, max_approach_angle_rad, reaching_gain_per_m,
+    max_restoring_deviation_m, the elastic damping's DAMPING_CODES number)."""
+    return (params.k_p, params.k_v, params.k_f, params.max_turn_rate_rad_s,
+            params.max_lateral_acceleration_mps2, params.min_distance_factor,
+            params.min_authority_cos, params.max_approach_angle_rad,
+            params.reaching_gain_per_m, params.max_restoring_deviation_m,
+            DAMPING_CODES[DampingScaling(params.elastic_damping)])
+
+
+def wheelchair_law_float(y: float, theta: float, cos_theta: float, sin_theta: float, c: float,
+                         g: float, v: float, f_perp: float, alpha: float,
+                         gains: WheelchairLawGains) -> tuple[float, float, float, int]:
+    """The law for one vehicle in floats: (w (rad/s), u (1/m), y', limits).
+
+    The float path's arithmetic (``wheelchair_law`` on floats), given cos and sin of the
+    heading error theta; the batch simulator's compiled kernel runs this very function, so
+    it takes floats, ints and a tuple only (``wheelchair_law_gains``) and calls only float
+    helpers. Arguments as for ``wheelchair_law``.
+    """
+    (k_p, k_v, k_f, max_rate, max_lateral_acceleration, min_distance_factor,
+     min_authority_cos, max_approach_angle, reaching_gain, error_limit, damping_code) = gains
+    d, clamped, sign = distance_factor_and_sign_scalar(c, y, v, cos_theta, min_distance_factor)
     limits = _CURVATURE_SINGULARITY if clamped else 0
     safe_cos = math.copysign(1e-6, cos_theta) if abs(cos_theta) < 1e-6 else cos_theta
     slope = min(max(sin_theta / safe_cos * d * sign, -1e6), 1e6)
-    error_limit = params.max_restoring_deviation_m
     spring_error = min(max(y, -error_limit), error_limit)
     if abs(y) > error_limit:
         limits |= _DEVIATION
-    scaling = params.elastic_damping
-    if scaling is DampingScaling.ONE_MINUS_ALPHA:
-        u = (-(1.0 - alpha) * (params.k_p * spring_error + params.k_v * slope)
-             + alpha * params.k_f * f_perp)
+    if damping_code == _ONE_MINUS_ALPHA_CODE:
+        u = -(1.0 - alpha) * (k_p * spring_error + k_v * slope) + alpha * k_f * f_perp
     else:
-        u = (-(1.0 - alpha) * params.k_p * spring_error
-             - damping_factor(alpha, scaling) * params.k_v * slope
-             + alpha * params.k_f * f_perp)
+        u = (-(1.0 - alpha) * k_p * spring_error
+             - damping_factor_float(alpha, damping_code) * k_v * slope
+             + alpha * k_f * f_perp)
     turn_rate = v * (u * cos_theta**3 / d**2
                      + c * cos_theta * (1.0 + sin_theta**2) / d
                      + g * y * sin_theta * cos_theta**2 / d**2)
-    if abs(cos_theta) < params.min_authority_cos:
-        wanted_slope = -(params.k_p / params.k_v) * spring_error
-        max_slope = math.tan(params.max_approach_angle_rad)
+    if abs(cos_theta) < min_authority_cos:
+        wanted_slope = -(k_p / k_v) * spring_error
+        max_slope = math.tan(max_approach_angle)
         target = math.atan2(min(max(wanted_slope / d, -max_slope), max_slope), sign)
         if v < 0.0:
             target = target + math.pi
         path_rate = c * v * cos_theta / d
         error = (target - theta + math.pi) % (2.0 * math.pi) - math.pi
-        turn_rate = path_rate + params.reaching_gain_per_m * abs(v) * error
+        turn_rate = path_rate + reaching_gain * abs(v) * error
         limits |= _NO_AUTHORITY
-    max_rate = params.max_turn_rate_rad_s
     limited = min(max(turn_rate, -max_rate), max_rate)
     if limited != turn_rate:
         limits |= _TURN_RATE
     speed = abs(v)
     if speed > 0.0:
-        lateral_cap = params.max_lateral_acceleration_mps2 / max(speed, 1e-9)
+        lateral_cap = max_lateral_acceleration / max(speed, 1e-9)
         capped = min(max(limited, -lateral_cap), lateral_cap)
         if capped != limited:
             limits |= _LATERAL_ACCELERATION
     else:
         capped = limited
-    return WheelchairCommand(turn_rate_rad_s=capped, u=u, lateral_slope=slope, limits=limits)
+    return capped, u, slope, limits
 
 
 def _reaching_turn_rate(v, y, theta, c, d, sign, params, *, cos_theta=None):
