@@ -168,11 +168,45 @@ table's 1e-10 and the two RK4s' different stage values of s (both 4th order) giv
 u and the turn rate, ~2e-11 in the states, measured."""
 
 
+LOOPS = ("compiled", "numpy")
+"""The tabulated loop's two forms: its step compiled by numba (compiled_batch, the default
+where numba is installed, as requirements/ installs it) and in numpy."""
+
+
+def _use_loop(monkeypatch, loop: str) -> None:
+    if loop == "numpy":
+        monkeypatch.setattr(simulation, "_compiled_kernels", lambda: None)
+    else:
+        assert simulation._compiled_kernels() is not None, "numba is not installed"
+
+
+COMPILED_TOLERANCE = 1e-12
+"""Largest difference of any series between the compiled and the numpy tabulated loop: the
+same operations in the same order, but the law's float path (math, x**3) against its numpy
+path (x*x*x): ~1e-14 measured over 100 steps."""
+
+
+@pytest.mark.parametrize("name", ["bench_sine", "line", "figure_eight", "circle_cw"])
+def test_the_compiled_batch_is_the_numpy_batch(name, monkeypatch):
+    """300 vehicles of the bench's scenario, 100 steps: every series, and the same limits."""
+    path = PATHS[name]
+    scenario = _bench_scenario(path, 300)
+    compiled = simulate_wheelchair(path, **scenario)
+    _use_loop(monkeypatch, "numpy")
+    numpy_loop = simulate_wheelchair(path, **scenario)
+    for field in compiled.__dataclass_fields__:
+        assert_allclose(getattr(compiled, field), getattr(numpy_loop, field), rtol=0.0,
+                        atol=COMPILED_TOLERANCE, err_msg=field)
+    assert_array_equal(compiled.limits, numpy_loop.limits)
+
+
+@pytest.mark.parametrize("loop", LOOPS)
 @pytest.mark.parametrize("name", ["bench_sine", "line", "figure_eight"])
-def test_the_tabulated_batch_matches_the_projecting_batch(name, monkeypatch):
+def test_the_tabulated_batch_matches_the_projecting_batch(name, loop, monkeypatch):
     """Final states and whole series of 300 vehicles, 100 steps, before/after."""
     path = PATHS[name]
     scenario = _bench_scenario(path, 300)
+    _use_loop(monkeypatch, loop)
     tabulated = simulate_wheelchair(path, **scenario)
     monkeypatch.setattr(simulation, "path_table", lambda path: None)
     projecting = simulate_wheelchair(path, **scenario)
@@ -183,9 +217,11 @@ def test_the_tabulated_batch_matches_the_projecting_batch(name, monkeypatch):
     assert_array_equal(tabulated.limits, projecting.limits)
 
 
-def test_the_tabulated_batch_hands_vehicles_off_the_table_to_the_path():
+@pytest.mark.parametrize("loop", LOOPS)
+def test_the_tabulated_batch_hands_vehicles_off_the_table_to_the_path(loop, monkeypatch):
     """Vehicles that leave the table's margins are projected (and their stages sampled) by
     the path itself, as the projecting loop does."""
+    _use_loop(monkeypatch, loop)
     path = StraightLine(length_m=12.0)
     pose = (np.array([-MARGIN_M - 0.5, 1.0, path.length_m + MARGIN_M - 0.004]),
             np.array([0.3, -0.2, 0.1]), np.array([0.0, 0.2, 0.0]))

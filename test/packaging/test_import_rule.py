@@ -88,3 +88,13 @@ def test_bag_interfaces_and_tools_import_without_rclpy():
 def test_discovery_sees_the_modules():
     assert "epc_ros.bag.typestore" in modules_of("epc_ros.bag")
     assert "epc_ros.tools.cli" in modules_of("epc_ros.tools")
+
+
+def test_no_node_imports_the_compiled_batch_kernels():
+    """numba and the batch simulator's compiled kernels (core.sim.compiled_batch) are for
+    offline simulation only: importing every node leaves both out."""
+    modules = modules_of("epc_ros.nodes")
+    assert "epc_ros.nodes.controller" in modules
+    report = run_check([], modules, ["numba", "epc_ros.core.sim.compiled_batch"])
+    assert report["failures"] == {}
+    assert report["leaked"] == [], "a node imports numba or the compiled batch kernels"

@@ -250,8 +250,8 @@ def elastic_surface(params: ElasticParameters) -> tuple[float, float, float, flo
                                                          float]:
     """The surface's numbers as :func:`elastic_factor_float` takes them: (threshold, ramp,
     max_input, max_distance_m, alpha_min, alpha_max)."""
-    return (params.threshold, params.ramp, params.max_input, params.max_distance_m,
-            params.alpha_min, params.alpha_max)
+    return (float(params.threshold), float(params.ramp), float(params.max_input),
+            float(params.max_distance_m), float(params.alpha_min), float(params.alpha_max))
 
 
 def elastic_factor_float(input_value: float, distance_m: float,

@@ -293,7 +293,7 @@ def _wheelchair_law_scalar(y: float, theta: float, c: float, g: float, v: float,
     (numpy's overhead per call would cost more than the arithmetic; tests compare both)."""
     turn_rate, u, slope, limits = wheelchair_law_float(
         y, theta, math.cos(theta), math.sin(theta), c, g, v, f_perp, alpha,
-        wheelchair_law_gains(params))
+        _gains_of(params))
     return WheelchairCommand(turn_rate_rad_s=turn_rate, u=u, lateral_slope=slope,
                              limits=limits)
 
@@ -307,11 +307,27 @@ def wheelchair_law_gains(params: WheelchairControlParameters) -> WheelchairLawGa
     """(k_p, k_v, k_f, max_turn_rate_rad_s, max_lateral_acceleration_mps2,
     min_distance_factor, min_authority_cos, max_approach_angle_rad, reaching_gain_per_m,
     max_restoring_deviation_m, the elastic damping's DAMPING_CODES number)."""
-    return (params.k_p, params.k_v, params.k_f, params.max_turn_rate_rad_s,
-            params.max_lateral_acceleration_mps2, params.min_distance_factor,
-            params.min_authority_cos, params.max_approach_angle_rad,
-            params.reaching_gain_per_m, params.max_restoring_deviation_m,
+    return (float(params.k_p), float(params.k_v), float(params.k_f),
+            float(params.max_turn_rate_rad_s), float(params.max_lateral_acceleration_mps2),
+            float(params.min_distance_factor), float(params.min_authority_cos),
+            float(params.max_approach_angle_rad), float(params.reaching_gain_per_m),
+            float(params.max_restoring_deviation_m),
             DAMPING_CODES[DampingScaling(params.elastic_damping)])
+
+
+_last_gains: tuple[Any, WheelchairLawGains | None] = (None, None)
+
+
+def _gains_of(params: WheelchairControlParameters) -> WheelchairLawGains:
+    """``wheelchair_law_gains(params)``, kept for the last params seen (a controller ticks on
+    one params object; its eleven reads and conversions would cost ~1.5 us a tick). One
+    tuple read and replaced whole, so concurrent callers never pair other params' gains."""
+    global _last_gains
+    cached_params, gains = _last_gains
+    if cached_params is not params or gains is None:
+        gains = wheelchair_law_gains(params)
+        _last_gains = (params, gains)
+    return gains
 
 
 def wheelchair_law_float(y: float, theta: float, cos_theta: float, sin_theta: float, c: float,

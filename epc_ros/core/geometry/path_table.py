@@ -93,6 +93,8 @@ class PathTable:
             per quantity and power (a lookup of one quantity gathers from four rows).
         by_power: the same numbers as (4, 7, cells), each power's rows for every quantity
             together (a lookup of every quantity gathers four (7, N) blocks).
+        by_cell: the same numbers as (cells, 7, 4), each cell's 28 together (what a loop
+            over vehicles reads: one cell's lookup touches four cache lines).
         max_error: the largest error found at set-up per quantity, against the path.
         node_s_m, node_xy_m: the nodes' arc lengths (m) and positions (m), (cells + 1, 2).
     """
@@ -104,6 +106,7 @@ class PathTable:
     length_m: float
     coefficients: FloatArray
     by_power: FloatArray
+    by_cell: FloatArray
     max_error: tuple[float, ...]
     node_s_m: FloatArray
     node_xy_m: FloatArray
@@ -250,6 +253,7 @@ def _build(path: GuidePath, cell_count: int,
                       length_m=length,
                       coefficients=np.ascontiguousarray(coefficients.transpose(1, 0, 2)),
                       by_power=np.ascontiguousarray(coefficients),
+                      by_cell=np.ascontiguousarray(coefficients.transpose(2, 1, 0)),
                       max_error=(), node_s_m=nodes,
                       node_xy_m=np.stack([np.concatenate([left[0], right[0][-1:]]),
                                           np.concatenate([left[1], right[1][-1:]])], axis=1))

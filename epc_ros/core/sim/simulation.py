@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import math
 from collections.abc import Callable
 
@@ -27,6 +28,7 @@ from epc_ros.core.control.elastic import (
     ElasticParameters,
     NormalInputMethod,
     elastic_factor,
+    elastic_surface,
     normal_input,
 )
 from epc_ros.core.control.path_following import (
@@ -41,7 +43,11 @@ from epc_ros.core.control.scooter_control import (
     ScooterControlParameters,
     scooter_law,
 )
-from epc_ros.core.control.wheelchair_control import WheelchairControlParameters, wheelchair_law
+from epc_ros.core.control.wheelchair_control import (
+    WheelchairControlParameters,
+    wheelchair_law,
+    wheelchair_law_gains,
+)
 from epc_ros.core.geometry.path_table import PathTable, path_table
 
 __all__ = [
@@ -206,10 +212,12 @@ def simulate_wheelchair(
     if timing is ControlTiming.SAMPLED:
         table = path_table(path)
         if table is not None:
-            return _simulate_wheelchairs_tabulated(
-                path, table, state, steps=steps, substeps=substeps, step_s=step_s,
-                speed=speed, user_input=user_input, control=control, elastic=elastic,
-                method=method)
+            kernels = _compiled_kernels()
+            loop = (_simulate_wheelchairs_tabulated if kernels is None
+                    else functools.partial(_simulate_wheelchairs_compiled, kernels))
+            return loop(path, table, state, steps=steps, substeps=substeps, step_s=step_s,
+                        speed=speed, user_input=user_input, control=control,
+                        elastic=elastic, method=method)
     s_hint = np.asarray(path.project(state[:, 0], state[:, 1]).s_m, dtype=float)
 
     def stage_rates(t, pose):
@@ -301,25 +309,39 @@ def _turned(cos_a: np.ndarray, sin_a: np.ndarray, cos_b: np.ndarray, sin_b: np.n
     return cos_a * cos_b - sin_a * sin_b, sin_a * cos_b + cos_a * sin_b
 
 
-def _small_angle_cos_sin(angle: np.ndarray, largest: float) -> tuple[np.ndarray, np.ndarray]:
-    """cos and sin of small angles (|angle| <= largest <= _MAX_POLYNOMIAL_ANGLE_RAD) by their
-    Taylor polynomials, to _POLYNOMIAL_ERROR: truncated where the first term left out (the
-    series alternate, so it bounds the error) is below it at ``largest``."""
+def _small_angle_coefficients(largest: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The Taylor coefficients of cos and sin that ``_small_angle_cos_sin`` evaluates for
+    angles up to ``largest`` (rad), highest power first: as many terms as keep the first
+    term left out (the series alternate, so it bounds the error) below _POLYNOMIAL_ERROR."""
     terms = 1
     while largest ** (2 * terms) / math.factorial(2 * terms) > _POLYNOMIAL_ERROR:
         terms += 1  # cos through angle^(2 terms - 2); sin through angle^(2 terms - 1)
-    square = angle * angle
-    # Horner's rule in angle^2 from the highest kept term; the Taylor coefficients of cos and
-    # sin are (-1)^k / (2k)! and (-1)^k / (2k + 1)!.
-    top = terms - 1
-    if top == 0:
+    # The Taylor coefficients of cos and sin in angle^2: (-1)^k / (2k)! and (-1)^k / (2k + 1)!.
+    return _small_angle_coefficients_of(terms)
+
+
+def _small_angle_coefficients_of(terms: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The first ``terms`` Taylor coefficients of cos and sin in angle^2, highest first."""
+    powers = range(terms - 1, -1, -1)
+    return (tuple((-1.0) ** power / math.factorial(2 * power) for power in powers),
+            tuple((-1.0) ** power / math.factorial(2 * power + 1) for power in powers))
+
+
+def _small_angle_cos_sin(angle: np.ndarray, largest: float) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of small angles (|angle| <= largest <= _MAX_POLYNOMIAL_ANGLE_RAD) by their
+    Taylor polynomials (``_small_angle_coefficients``), to _POLYNOMIAL_ERROR, by Horner's
+    rule in angle^2 from the highest kept term."""
+    cos_coefficients, sin_coefficients = _small_angle_coefficients(largest)
+    if len(cos_coefficients) == 1:
         return np.ones_like(angle), angle.copy()
-    cos = square * ((-1.0) ** top / math.factorial(2 * top))
-    sin = square * ((-1.0) ** top / math.factorial(2 * top + 1))
-    for power in range(top - 1, -1, -1):
-        cos += (-1.0) ** power / math.factorial(2 * power)
-        sin += (-1.0) ** power / math.factorial(2 * power + 1)
-        if power:
+    square = angle * angle
+    cos = square * cos_coefficients[0]
+    sin = square * sin_coefficients[0]
+    last = len(cos_coefficients) - 1
+    for index in range(1, last + 1):
+        cos += cos_coefficients[index]
+        sin += sin_coefficients[index]
+        if index < last:
             cos *= square
             sin *= square
     sin *= angle
@@ -429,17 +451,21 @@ _START_CANDIDATES = 4
 
 
 def _tabulated_global_s(path, table: PathTable, x: np.ndarray, y: np.ndarray,
-                        cos_yaw: np.ndarray, sin_yaw: np.ndarray,
-                        yaw: np.ndarray) -> np.ndarray:
+                        cos_yaw: np.ndarray, sin_yaw: np.ndarray, yaw: np.ndarray,
+                        kernels=None) -> np.ndarray:
     """The s of N poses' closest points, without a hint: as the path's global search does
     (the nearest dense samples, each refined, the closest kept), from the table's nodes
-    nearest each point, each refined by ``_tabulated_frenet``."""
+    nearest each point, each refined by ``_tabulated_frenet`` (or ``_compiled_frenet``
+    with the compiled ``kernels``)."""
     candidates = table.nearest_nodes(x, y, _START_CANDIDATES)
     best_s = np.empty(len(x))
     best_distance = np.full(len(x), np.inf)
     for column in range(candidates.shape[1]):
-        frenet = _tabulated_frenet(path, table, x, y, cos_yaw, sin_yaw,
-                                   candidates[:, column].copy(), yaw)[0]
+        hint = candidates[:, column].copy()
+        frenet = (_tabulated_frenet(path, table, x, y, cos_yaw, sin_yaw, hint, yaw)[0]
+                  if kernels is None
+                  else _compiled_frenet(kernels, path, table, x, y, cos_yaw, sin_yaw, hint,
+                                        yaw))
         distance = np.abs(frenet.lateral_m)
         closer = distance < best_distance
         best_s[closer] = frenet.s_m[closer]
@@ -596,6 +622,156 @@ def _simulate_wheelchairs_tabulated(
         else:
             cos_yaw, sin_yaw = cos_end, sin_end
 
+    series["limits"] = series["limits"].astype(np.int64)
+    return WheelchairRun(time_s=times, **series)
+
+
+def _compiled_kernels():
+    """``compiled_batch`` (the tabulated loop's step compiled by numba), or None where numba
+    is not installed: then the numpy loop runs, the same step to 1e-10 at ~0.4x the rate."""
+    try:
+        from epc_ros.core.sim import compiled_batch
+    except ImportError:
+        return None
+    return compiled_batch
+
+
+@functools.lru_cache(maxsize=64)
+def _coefficient_arrays(terms: int) -> tuple[np.ndarray, np.ndarray]:
+    """The small-angle polynomials' coefficients for ``terms`` terms as arrays (0: none,
+    the kernels then call cos and sin), as the compiled kernels take them."""
+    if terms == 0:
+        return np.empty(0), np.empty(0)
+    cos_coefficients, sin_coefficients = _small_angle_coefficients_of(terms)
+    return np.array(cos_coefficients), np.array(sin_coefficients)
+
+
+def _polynomial_terms(largest: float) -> int:
+    """How many terms ``_small_angle_cos_sin`` takes for angles up to ``largest`` (rad), 0
+    beyond _MAX_POLYNOMIAL_ANGLE_RAD (where ``_cos_sin_of_small`` calls np.cos, np.sin)."""
+    if largest > _MAX_POLYNOMIAL_ANGLE_RAD:
+        return 0
+    return len(_small_angle_coefficients(largest)[0])
+
+
+def _compiled_frenet(kernels, path, table: PathTable, x: np.ndarray, y: np.ndarray,
+                     cos_yaw: np.ndarray, sin_yaw: np.ndarray, s: np.ndarray, yaw: np.ndarray,
+                     *, out: tuple[np.ndarray, ...] | None = None,
+                     refused: np.ndarray | None = None) -> FrenetState:
+    """``_tabulated_frenet`` by the compiled projection, s (the hints) moved to the
+    projections in place; the vehicles it refuses by ``_tabulated_frenet`` itself (which
+    hands them to the path). ``out``: the arrays (lateral, theta, cos theta, sin theta, c, g)
+    to fill; ``refused``: a boolean work array. Returns the FrenetState of those arrays
+    (tangent_rad left out: NaN); cos and sin of theta are out[2] and out[3]."""
+    count = len(s)
+    lateral, theta, cos_theta, sin_theta, curvature, curvature_rate = (
+        np.empty((6, count)) if out is None else out)
+    refused = np.empty(count, dtype=bool) if refused is None else refused
+    if kernels.project(table.by_cell, table.start_m, 1.0 / table.spacing_m, table.cells,
+                       table.closed, _PROJECTION_STEP_LIMIT_M, _PROJECTION_ITERATIONS, x, y,
+                       cos_yaw, sin_yaw, yaw, s, lateral, theta, cos_theta, sin_theta,
+                       curvature, curvature_rate, refused):
+        chosen = np.flatnonzero(refused)
+        frenet, chosen_cos, chosen_sin = _tabulated_frenet(
+            path, table, x[chosen], y[chosen], cos_yaw[chosen], sin_yaw[chosen], s[chosen],
+            yaw[chosen])
+        s[chosen] = frenet.s_m
+        lateral[chosen] = frenet.lateral_m
+        theta[chosen] = frenet.heading_error_rad
+        curvature[chosen] = frenet.curvature_per_m
+        curvature_rate[chosen] = frenet.curvature_rate_per_m2
+        cos_theta[chosen] = chosen_cos
+        sin_theta[chosen] = chosen_sin
+    return FrenetState(s_m=s, lateral_m=lateral, heading_error_rad=theta,
+                       curvature_per_m=curvature, curvature_rate_per_m2=curvature_rate,
+                       tangent_rad=np.full(count, np.nan))
+
+
+def _curvature_off_table(path, table: PathTable, s: np.ndarray) -> np.ndarray:
+    """c(s) from the path where s is outside the table, NaN elsewhere (the compiled stage
+    looks those up in the table itself)."""
+    _, _, outside = table.cells_of(s.copy())
+    given = np.full(len(s), np.nan)
+    if outside is not None:
+        given[outside] = path.sample(s[outside]).curvature_per_m
+    return given
+
+
+def _simulate_wheelchairs_compiled(
+        kernels, path, table: PathTable, state: np.ndarray, *, steps: int, substeps: int,
+        step_s: float, speed: SpeedProfile, user_input: InputProfile | None,
+        control: WheelchairControlParameters, elastic: ElasticParameters,
+        method: NormalInputMethod) -> WheelchairRun:
+    """``_simulate_wheelchairs_tabulated`` with each step's arithmetic in compiled loops over
+    the vehicles (``kernels``: module ``compiled_batch``): the same projection, law (its float
+    path), stages and update, in the same order; v(t, s) and the user input are still called
+    once per stage with arrays. A vehicle the compiled projection refuses (off the table, no
+    minimum, a Newton step that has not settled) is projected by ``_tabulated_frenet``, and a
+    stage off the table takes c from the path, as the numpy loop does."""
+    count = len(state)
+    h = step_s
+    half = 0.5 * h
+    x, y, yaw, eta = (np.ascontiguousarray(state[:, index]) for index in range(4))
+    cos_yaw = np.cos(yaw)
+    sin_yaw = np.sin(yaw)
+    s = _tabulated_global_s(path, table, x, y, cos_yaw, sin_yaw, yaw, kernels)
+    frenet_arrays = tuple(np.empty((6, count)))
+    lateral, theta, cos_theta, sin_theta, curvature, curvature_rate = frenet_arrays
+    refused = np.zeros(count, dtype=bool)
+    held_turn_rate = np.zeros(count)
+    # rates[k]: (s-dot, y-dot, theta-dot) of RK stage k + 1.
+    rates = np.empty((4, 3, count))
+    s_stage = np.empty(count)
+    block = np.empty((len(kernels.SERIES), steps + 1, count))  # one block: see the numpy loop
+    times = np.arange(steps + 1) * step_s
+    zeros = np.zeros(count)
+    by_cell = table.by_cell
+    cells = (table.start_m, 1.0 / table.spacing_m, table.cells, table.closed)
+    gains = wheelchair_law_gains(control)
+    surface = elastic_surface(elastic)
+    min_distance_factor = control.min_distance_factor
+    no_curvature = np.empty(0)
+    stages = ((half, half, half), (half, h, half), (h, 0.0, h))  # fraction, next, time
+
+    def as_column(value) -> np.ndarray:
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=float), (count,)))
+
+    for index in range(steps + 1):
+        t = float(times[index])
+        _compiled_frenet(kernels, path, table, x, y, cos_yaw, sin_yaw, s, yaw,
+                         out=frenet_arrays, refused=refused)
+        v = as_column(speed(t, s))
+        if user_input is None:
+            forward = lateral_input = zeros
+        else:
+            forward, lateral_input = (as_column(value) for value in user_input(t, s)[:2])
+        largest_stage, largest_turn, outside = kernels.law_and_first_stage(
+            s, lateral, theta, cos_theta, sin_theta, curvature, curvature_rate, v, forward,
+            lateral_input, user_input is not None, int(method), surface, gains,
+            index % substeps == 0, held_turn_rate, x, y, yaw, eta, block[:, index, :],
+            min_distance_factor, half, rates[0, 0], rates[0, 1], rates[0, 2], s_stage,
+            *cells)
+        if index == steps:
+            break
+        speeds = [v]
+        for number, (fraction, next_fraction, offset) in enumerate(stages, start=1):
+            v_stage = as_column(speed(t + offset, s_stage))
+            speeds.append(v_stage)
+            given = _curvature_off_table(path, table, s_stage) if outside else no_curvature
+            cos_coefficients, sin_coefficients = _coefficient_arrays(
+                _polynomial_terms(largest_stage))
+            largest_stage, outside = kernels.stage(
+                by_cell, *cells, fraction, s, lateral, cos_theta, sin_theta, held_turn_rate,
+                s_stage, v_stage, cos_coefficients, sin_coefficients, given,
+                min_distance_factor, rates[number - 1, 1], rates[number - 1, 2],
+                rates[number, 0], rates[number, 1], rates[number, 2], next_fraction)
+        cos_coefficients, sin_coefficients = _coefficient_arrays(_polynomial_terms(largest_turn))
+        kernels.update_pose(h, x, y, yaw, eta, s, cos_yaw, sin_yaw, held_turn_rate, *speeds,
+                            rates[0, 0], rates[1, 0], rates[2, 0], rates[3, 0],
+                            cos_coefficients, sin_coefficients,
+                            (index + 1) % _RESYNC_STEPS == 0)
+
+    series = dict(zip(kernels.SERIES, block))
     series["limits"] = series["limits"].astype(np.int64)
     return WheelchairRun(time_s=times, **series)
 
