@@ -14,9 +14,12 @@ law (the command is held) but need s (the speed profile v(t, s) and the path len
 eta' = |s'|). On a path the table of ``core.geometry.path_table`` covers (the sine and the line
 here), SAMPLED runs the tabulated loop: per step one projection (Newton on the table from the s
 the step before integrated) and the full law, its stages only c(s) from the table and the
-Frenet kinematics integrated with the pose; no transcendental per vehicle and stage. The same
-law, guards, elastic factor, normal input and RK4 at 10 ms per vehicle-step as the projecting
-loop, which CONTINUOUS timing still runs (a projection at every stage, where the law is).
+Frenet kinematics integrated with the pose; no transcendental per vehicle and stage. Its step
+runs compiled by numba (``core.sim.compiled_batch``: one loop over the vehicles per RK stage,
+the law being the float path's own function), which compiles once per process: compiled here
+before anything is timed. The same law, guards, elastic factor, normal input and RK4 at 10 ms
+per vehicle-step as the projecting loop, which CONTINUOUS timing still runs (a projection at
+every stage, where the law is).
 
 Bars: >= 5 million vehicle-steps/s at N = 10,000, and >= 20x the scalar simulator's rate.
 
@@ -100,6 +103,7 @@ def main() -> int:
     sides["continuous N=10000"] = side(sine, 10_000, timing="CONTINUOUS")
     for path in (sine, line):  # scipy's import and each path's global-search tree
         path.project(0.0, 0.0)
+    side(sine, 2)()  # compiles the batch kernels (numba, once per process), builds the table
     samples = alternate(sides, repetitions=REPETITIONS)
     stats = {name: summarize(values) for name, values in samples.items()}
     scalar = stats["N=1"]

@@ -10,8 +10,10 @@ to 1e-9). Why compiled: numpy's cost per operation on 10,000 floats times the ~4
 operations a step needs left the loop at ~3 M vehicle-steps/s; one pass per vehicle and
 stage keeps each vehicle's numbers in registers (README "Performance").
 
-The kernels compile when first called in a process (a few seconds) and are not cached
-(``cache=False``): nothing is written beside the installed sources.
+The kernels compile when first called in a process (~5 s here) and are not cached
+(``cache=False``): nothing is written beside the installed sources. They divide as numpy
+does (``error_model="numpy"``: a zero divisor gives inf or NaN, as in the numpy loop, instead
+of raising).
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ def _compiled(function: Callable[..., Any], **helpers: Any) -> Any:
     scope.update(helpers)
     clone = types.FunctionType(function.__code__, scope, function.__name__,
                                function.__defaults__, function.__closure__)
-    return numba.njit(cache=False)(clone)
+    return numba.njit(cache=False, error_model="numpy")(clone)
 
 
 _distance_factor_and_sign = _compiled(path_following.distance_factor_and_sign_scalar)
@@ -57,7 +59,7 @@ _elastic_factor = _compiled(elastic.elastic_factor_float)
 _normal_input = _compiled(elastic.normal_input_float)
 
 
-@numba.njit(cache=False)
+@numba.njit(cache=False, error_model="numpy")
 def _cell_of(s: float, start: float, inv_spacing: float, cells: int,
              closed: bool) -> tuple[int, float, bool]:
     """PathTable.cells_of for one arc length: (cell, fraction t, outside the table)."""
@@ -70,7 +72,7 @@ def _cell_of(s: float, start: float, inv_spacing: float, cells: int,
     return cell, position - cell, outside
 
 
-@numba.njit(cache=False)
+@numba.njit(cache=False, error_model="numpy")
 def _value(by_cell: FloatArray, quantity: int, cell: int, t: float) -> float:
     """PathTable.values for one quantity, cell and fraction (from PathTable.by_cell):
     Horner's rule in the same order."""
@@ -83,7 +85,7 @@ def _value(by_cell: FloatArray, quantity: int, cell: int, t: float) -> float:
     return result
 
 
-@numba.njit(cache=False)
+@numba.njit(cache=False, error_model="numpy")
 def _small_angle(angle: float, cos_coefficients: np.ndarray,
                  sin_coefficients: np.ndarray) -> tuple[float, float]:
     """simulation._small_angle_cos_sin for one angle with the coefficients it chose
@@ -105,7 +107,7 @@ def _small_angle(angle: float, cos_coefficients: np.ndarray,
     return cos, sin * angle
 
 
-@numba.njit(cache=False)
+@numba.njit(cache=False, error_model="numpy")
 def project(by_cell: FloatArray, start: float, inv_spacing: float, cells: int, closed: bool,
             step_limit: float, iterations: int, x: FloatArray, y: FloatArray,
             cos_yaw: FloatArray, sin_yaw: FloatArray, yaw: FloatArray, s: FloatArray,
@@ -163,7 +165,7 @@ def project(by_cell: FloatArray, start: float, inv_spacing: float, cells: int, c
     return count
 
 
-@numba.njit(cache=False)
+@numba.njit(cache=False, error_model="numpy")
 def law_and_first_stage(s: FloatArray, lateral: FloatArray, theta: FloatArray,
                         cos_theta: FloatArray, sin_theta: FloatArray, curvature: FloatArray,
                         curvature_rate: FloatArray, speed: FloatArray,
@@ -224,7 +226,7 @@ def law_and_first_stage(s: FloatArray, lateral: FloatArray, theta: FloatArray,
     return largest_stage, largest_turn, outside
 
 
-@numba.njit(cache=False)
+@numba.njit(cache=False, error_model="numpy")
 def stage(by_cell: FloatArray, start: float, inv_spacing: float, cells: int, closed: bool,
           fraction: float, s: FloatArray, lateral: FloatArray, cos_theta: FloatArray,
           sin_theta: FloatArray, held_turn_rate: FloatArray, s_stage: FloatArray,
@@ -268,7 +270,7 @@ def stage(by_cell: FloatArray, start: float, inv_spacing: float, cells: int, clo
     return largest, outside
 
 
-@numba.njit(cache=False)
+@numba.njit(cache=False, error_model="numpy")
 def update_pose(step_s: float, x: FloatArray, y: FloatArray, yaw: FloatArray, eta: FloatArray,
                 s: FloatArray, cos_yaw: FloatArray, sin_yaw: FloatArray,
                 held_turn_rate: FloatArray, speed_1: FloatArray, speed_2: FloatArray,

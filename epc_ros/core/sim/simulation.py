@@ -313,15 +313,21 @@ def _small_angle_coefficients(largest: float) -> tuple[tuple[float, ...], tuple[
     """The Taylor coefficients of cos and sin that ``_small_angle_cos_sin`` evaluates for
     angles up to ``largest`` (rad), highest power first: as many terms as keep the first
     term left out (the series alternate, so it bounds the error) below _POLYNOMIAL_ERROR."""
+    return _small_angle_coefficients_of(_terms_for(largest))
+
+
+def _terms_for(largest: float) -> int:
+    """How many Taylor terms of cos and sin keep the first one left out below
+    _POLYNOMIAL_ERROR at ``largest`` (rad)."""
     terms = 1
     while largest ** (2 * terms) / math.factorial(2 * terms) > _POLYNOMIAL_ERROR:
         terms += 1  # cos through angle^(2 terms - 2); sin through angle^(2 terms - 1)
-    # The Taylor coefficients of cos and sin in angle^2: (-1)^k / (2k)! and (-1)^k / (2k + 1)!.
-    return _small_angle_coefficients_of(terms)
+    return terms
 
 
 def _small_angle_coefficients_of(terms: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """The first ``terms`` Taylor coefficients of cos and sin in angle^2, highest first."""
+    """The first ``terms`` Taylor coefficients of cos and sin in angle^2, highest first:
+    (-1)^k / (2k)! and (-1)^k / (2k + 1)!."""
     powers = range(terms - 1, -1, -1)
     return (tuple((-1.0) ** power / math.factorial(2 * power) for power in powers),
             tuple((-1.0) ** power / math.factorial(2 * power + 1) for power in powers))
@@ -651,7 +657,7 @@ def _polynomial_terms(largest: float) -> int:
     beyond _MAX_POLYNOMIAL_ANGLE_RAD (where ``_cos_sin_of_small`` calls np.cos, np.sin)."""
     if largest > _MAX_POLYNOMIAL_ANGLE_RAD:
         return 0
-    return len(_small_angle_coefficients(largest)[0])
+    return _terms_for(largest)
 
 
 def _compiled_frenet(kernels, path, table: PathTable, x: np.ndarray, y: np.ndarray,
