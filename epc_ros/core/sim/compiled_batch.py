@@ -5,10 +5,12 @@ tested). It adds no equation of its own: the law, the elastic factor and the nor
 are the float paths' own functions (``wheelchair_law_float``, ``elastic_factor_float``,
 ``normal_input_float``) compiled here, and the projection, the RK stages and the pose
 update are those of ``simulation._simulate_wheelchairs_tabulated`` written per vehicle, in
-the same order of operations (tested against it to 1e-10 and against the projecting loop
+the same order of operations (tested against it to 1e-12 and against the projecting loop
 to 1e-9). Why compiled: numpy's cost per operation on 10,000 floats times the ~400
-operations a step needs left the loop at ~3 M vehicle-steps/s; one pass per vehicle and
-stage keeps each vehicle's numbers in registers (README "Performance").
+operations a step needs left the loop at ~3 M vehicle-steps/s; here a step is six passes
+over the vehicles (the projection; the law and the first RK stage; each other stage; the
+pose update), v(t, s) and the input called between them, and each vehicle's numbers stay
+in registers within a pass (README "Performance").
 
 The kernels compile when first called in a process (~5 s here) and are not cached
 (``cache=False``): nothing is written beside the installed sources. They divide as numpy
