@@ -30,7 +30,10 @@ Why it is written this way:
   sleeping to absolute deadlines does: an rcl timer that wakes late skips every period it
   missed (on a loaded 2-core machine 10-30 % of the ticks at 1 kHz); the schedule tells the
   callback how many deadlines have passed, so a late tick is run late instead of lost.
-- A second signal while shutting down raises KeyboardInterrupt, so a stuck teardown still ends.
+- A second signal while shutting down raises KeyboardInterrupt, so a stuck teardown still ends;
+  one within REPEAT_SIGNAL_S of the first is the same request (Ctrl-C under `ros2 launch`
+  reaches each node twice: from the terminal and forwarded by launch). Once torn down,
+  SIGINT is ignored for the interpreter's exit (see the end of :func:`run_nodes`).
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -60,18 +64,28 @@ DEFAULT_EXECUTOR = "events"
 """Every node's executor unless it asks for another (the recorder: ``single``)."""
 
 
+REPEAT_SIGNAL_S = 1.0
+"""A signal this soon (s, monotonic) after the one that requested the stop repeats it."""
+
+
 class StopRequest:
-    """Set by SIGINT/SIGTERM; a second signal escalates to KeyboardInterrupt."""
+    """Set by SIGINT/SIGTERM; a later signal escalates to KeyboardInterrupt."""
 
     def __init__(self) -> None:
         self._event = threading.Event()
         self.signal_number: int | None = None
+        self._signalled_at: float | None = None
 
     def handle(self, signal_number: int, _frame: object) -> None:
-        """Signal handler: request a stop, or interrupt if one was already requested."""
+        """Signal handler: request a stop, or interrupt if one was already requested (and
+        this signal is not the same request arriving twice, within REPEAT_SIGNAL_S)."""
+        now = time.monotonic()
         if self._event.is_set():
+            if self._signalled_at is not None and now - self._signalled_at < REPEAT_SIGNAL_S:
+                return
             raise KeyboardInterrupt
         self.signal_number = signal_number
+        self._signalled_at = now
         self._event.set()
 
     def request(self) -> None:
@@ -249,6 +263,11 @@ def run_nodes(
         except KeyboardInterrupt:
             pass
         rclpy.try_shutdown()
+        # Torn down: the interpreter's exit is left, during which Python resets its signal
+        # handlers to the default, and a late copy of the stop signal then killed the process
+        # (`ros2 launch` forwards the terminal's Ctrl-C: "process has died [... exit code
+        # -2]", no traceback). SIGTERM keeps its default: a hung exit still ends.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     return 1 if failed else 0
 
 

@@ -42,6 +42,29 @@ def test_demo_node_stops_promptly(sig, sigint_ignored, rclpy_context, tmp_path):
         probe.destroy_node()
 
 
+def test_after_its_teardown_a_node_process_ignores_a_late_sigint(tmp_path):
+    """Ctrl-C under `ros2 launch` reaches a node twice (from the terminal, and forwarded by
+    launch); a copy that came while the interpreter exited, its handlers reset to the
+    default, killed the process ("process has died [... exit code -2]", no traceback). Once
+    run_node has torn down, SIGINT is ignored; the stop itself is a request (no signal)."""
+    import subprocess
+
+    script = tmp_path / "late_signal.py"
+    script.write_text(
+        "import os, signal\n"
+        "from rclpy.node import Node\n"
+        "from epc_ros.ros_io.node_main import StopRequest, run_node\n"
+        "stop = StopRequest()\n"
+        "stop.request()\n"
+        "code = run_node(lambda: Node('late_signal_probe'), [], stop=stop)\n"
+        "os.kill(os.getpid(), signal.SIGINT)  # the late copy\n"
+        "print('disposition', signal.getsignal(signal.SIGINT) is signal.SIG_IGN, code)\n")
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert "disposition True 0" in done.stdout, done.stdout + done.stderr
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
 def test_events_executor_also_stops_promptly(sig, rclpy_context, tmp_path):
     """The EventsExecutor (the controller's) keeps the same prompt, clean stop."""
