@@ -230,16 +230,22 @@ def test_an_applied_set_up_sends_its_path_resets_to_its_pose_and_saves_as_a_scen
     assert (tmp_path / "setups" / "kerb_test.yaml").read_text() == saved["scenario"]
 
 
+def _apply_bundled_sine(probe, page, *, lateral_m: float) -> dict:
+    """Apply the bundled sine_slalom set-up from the page; its (successful) result."""
+    page.send({"type": "apply_setup", "path": {"bundled": "sine_slalom"},
+               "lateral_m": lateral_m, "heading_error_rad": 0.0})
+    probe.wait_for(lambda: bool(page.replies("setup_result")), timeout_s=15.0)
+    result = page.replies("setup_result")[0]
+    assert result["successful"], result
+    return result
+
+
 def test_a_reset_the_plant_did_not_get_is_sent_again_until_it_reports_the_pose(studio):
     """The reset request is volatile: one lost (sent while DDS was still matching the plant,
     as right after start-up) is sent again, and the set-up still applies."""
     probe, page, _ = studio
     probe.resets_to_lose = 1
-    page.send({"type": "apply_setup", "path": {"bundled": "sine_slalom"}, "lateral_m": 0.2,
-               "heading_error_rad": 0.0})
-    probe.wait_for(lambda: bool(page.replies("setup_result")), timeout_s=15.0)
-    result = page.replies("setup_result")[0]
-    assert result["successful"], result
+    result = _apply_bundled_sine(probe, page, lateral_m=0.2)
     assert probe.resets_received == 2
     assert probe.odometry.get_parameter("initial_y_m").value == pytest.approx(
         result["pose"][1], abs=1e-12)
@@ -251,11 +257,7 @@ def test_a_path_request_the_controller_did_not_get_is_sent_again_until_it_takes_
     controller's definition of the new path, sending again meanwhile."""
     probe, page, _ = studio
     probe.path_requests_to_lose = 2
-    page.send({"type": "apply_setup", "path": {"bundled": "sine_slalom"}, "lateral_m": 0.0,
-               "heading_error_rad": 0.0})
-    probe.wait_for(lambda: bool(page.replies("setup_result")), timeout_s=15.0)
-    result = page.replies("setup_result")[0]
-    assert result["successful"], result
+    _apply_bundled_sine(probe, page, lateral_m=0.0)
     assert len(probe.path_requests) == 3
     assert len({request.data for request in probe.path_requests}) == 1  # the same path
     assert probe.resets_received >= 1  # the reset came after the path was taken
