@@ -265,13 +265,17 @@ def test_a_live_plot_of_y_against_s_shows_epc_state_values(wheelchair_studio, dr
     _start_and_first_truth(run, driver)
     since = watch.now_ns()
     y_start = watch.latest("epc/state").y
-    _drive(run, driver, -60, -60, lambda: any(
+    # Pushed 5 cm sideways, and for at least a second of states (the push alone took 0.8 s
+    # in one CI run: 42 points): enough points that the exact-match checks below are not
+    # vacuous.
+    _drive(run, driver, -60, -60, lambda: len(watch.since("epc/state", since)) >= 60 and any(
         abs(m.y - y_start) > 0.05 for _, m in watch.since("epc/state", since)),
-        what="the vehicle pushed 5 cm sideways")
+        what="the vehicle pushed 5 cm sideways, 60 states on")
     _release_stick(driver)
-    points = _page(driver, "window.studio.plots[0].points")
-    timeline = _page(driver, "window.studio.plots[1].points")
-    assert len(points) > 50 and len(timeline) > 50
+    plotted = "window.studio.plots.map((p) => p.points)"
+    watch.wait_for(lambda: all(len(p) > 50 for p in _page(driver, plotted)),
+                   what="50 points in each of the page's plots")
+    points, timeline = _page(driver, plotted)
     for topic, last in (("epc/state", points[-1][0]), ("sim/ground_truth", timeline[-1][0])):
         watch.wait_for(lambda topic=topic, last=last: any(
             _stamp_ns(m) >= last for _, m in watch.since(topic, since)),
