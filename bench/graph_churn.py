@@ -22,6 +22,7 @@ Run: ``tools/with_env.sh .venv/bin/python bench/graph_churn.py --duration 30 --j
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import tempfile
@@ -152,6 +153,9 @@ def main(argv: list[str]) -> int:
                         help="run the control chain under SCHED_FIFO at priority P (1-99, "
                         "`chrt --fifo P` as each node's launch prefix; root or an rtprio "
                         "limit)")
+    parser.add_argument("--keep", type=Path, metavar="DIR",
+                        help="keep each run's directory (bag, logs) under DIR, to read a stale "
+                        "onset's stamps afterwards; default: a temporary directory")
     options = parser.parse_args(argv)
     if options.chain_nice is not None and options.chain_fifo is not None:
         parser.error("--chain-nice and --chain-fifo: one or the other")
@@ -168,7 +172,13 @@ def main(argv: list[str]) -> int:
                     f"in {options.duration:g} s, by {options.at_once} at a time, the chain "
                     f"under {scheduling}")
     failed = False
-    with tempfile.TemporaryDirectory(prefix="epc_bench_churn_") as temporary:
+    with contextlib.ExitStack() as stack:
+        if options.keep is not None:
+            options.keep.mkdir(parents=True, exist_ok=True)
+            temporary = str(options.keep)
+        else:
+            temporary = stack.enter_context(
+                tempfile.TemporaryDirectory(prefix="epc_bench_churn_"))
         for at_once in options.at_once:
             result = one_run(options.duration, options.joins, at_once, Path(temporary),
                              options.chain_nice, options.chain_fifo)
