@@ -666,7 +666,7 @@ class StudioNode(Node):
     def _refuse(self, socket: web.WebSocketResponse, refusal: Refusal) -> None:
         self._counts[refusal.kind.value] += 1
         self._log.throttled_warning(f"refused a browser message ({refusal.kind.value}): "
-                          f"{refusal.reason}")
+                                    f"{refusal.reason}")
         self._loop.create_task(self._send(socket, {
             "type": "refused", "kind": refusal.kind.value, "reason": refusal.reason}))
 

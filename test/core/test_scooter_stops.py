@@ -12,6 +12,7 @@ old (the odometry node starved) are reproduced the same way.
 from __future__ import annotations
 
 import dataclasses
+import math
 import random
 from pathlib import Path
 
@@ -122,23 +123,33 @@ def test_the_splay_is_graded_then_full_at_a_standstill():
     assert np.all(fraction[end] == 1.0) and np.all(immobilize[end])
 
 
+def _held_from(onset_s, *held_inputs, until_s=math.inf):
+    """A step that stops receiving ``held_inputs`` ("pose", "intent", "steering") from
+    ``onset_s`` until ``until_s`` (each stays at its last sample, so it goes stale), recording
+    each tick's (time s, splay fraction, mode)."""
+    step = controller_module.ElasticPathController.step
+    held: dict = {}
+    ticks: list = []
+
+    def held_step(self, now_ns, pose, intent, steering=None, **kwargs):
+        given = {"pose": pose, "intent": intent, "steering": steering}
+        if onset_s <= now_ns / 1e9 < until_s:
+            for name in held_inputs:
+                given[name] = held.setdefault(name, given[name])
+        output = step(self, now_ns, given["pose"], given["intent"], given["steering"],
+                      **kwargs)
+        ticks.append((now_ns / 1e9, output.splay_fraction, output.mode))
+        return output
+    return held_step, ticks
+
+
 def test_a_pose_that_is_not_new_holds_the_splay():
     """The odometry stalls for 0.2 s mid-stop (the controller ticks on with the last pose,
     within its timeout): the law has nothing new to act on, so the fraction is held (it
     wound up on the repeated excess before)."""
     scenario = dataclasses.replace(load_scenario(SCENARIO), duration_s=ONSET_S + 1.5)
-    step = controller_module.ElasticPathController.step
     frozen_from, frozen_to = ONSET_S + 0.2, ONSET_S + 0.4
-    held: dict = {}
-    fractions = []
-
-    def stalled_step(self, now_ns, pose, intent, steering=None, **kwargs):
-        if frozen_from <= now_ns / 1e9 < frozen_to:
-            pose = held.setdefault("pose", pose)
-        output = step(self, now_ns, pose, intent, steering, **kwargs)
-        fractions.append((now_ns / 1e9, output.splay_fraction, output.mode))
-        return output
-
+    stalled_step, fractions = _held_from(frozen_from, "pose", until_s=frozen_to)
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(controller_module.ElasticPathController, "step", stalled_step)
         run_in_process(SCENARIO, scenario=scenario, wrench_fault=_saturated_during_the_fault)
@@ -147,26 +158,6 @@ def test_a_pose_that_is_not_new_holds_the_splay():
     assert np.all(mode[frozen] == Mode.STOPPED)
     assert 0.0 < fraction[frozen][0] < 1.0  # a graded splay under way
     assert np.all(fraction[frozen] == fraction[frozen][0])
-
-
-def _held_from(onset_s, *held_inputs):
-    """A step that stops receiving ``held_inputs`` ("pose", "intent", "steering") from
-    ``onset_s`` on (each stays at its last sample, so it goes stale), recording each tick's
-    (time s, splay fraction, mode)."""
-    step = controller_module.ElasticPathController.step
-    held: dict = {}
-    ticks: list = []
-
-    def held_step(self, now_ns, pose, intent, steering=None, **kwargs):
-        given = {"pose": pose, "intent": intent, "steering": steering}
-        if now_ns / 1e9 >= onset_s:
-            for name in held_inputs:
-                given[name] = held.setdefault(name, given[name])
-        output = step(self, now_ns, given["pose"], given["intent"], given["steering"],
-                      **kwargs)
-        ticks.append((now_ns / 1e9, output.splay_fraction, output.mode))
-        return output
-    return held_step, ticks
 
 
 def test_a_stop_whose_poses_and_encoders_go_stale_still_ends_on_its_profile():

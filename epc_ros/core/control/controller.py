@@ -616,7 +616,6 @@ class ElasticPathController:
             if code is not ReasonCode.NO_POSE:
                 assert pose is not None  # and it passed its checks
                 self._last_seen = (pose.stamp_ns, abs(pose.speed_mps))
-                self._blind_from = None
             return self._safe_output(now_ns, input_stamp, Mode.STOPPED, code, reason,
                                      period_s, steering, immobilize=True, pose=pose)
         if code is not ReasonCode.NONE:
@@ -755,7 +754,7 @@ class ElasticPathController:
         second measure; the odometry's own test names it, and it is used only while the
         pose is out.)
         """
-        if pose is not None and (code in POSE_TRUSTED_FAULTS or code in WAITING_CODES):
+        if pose is not None and code in POSE_TRUSTED_FAULTS:
             return pose.stamp_ns, abs(pose.speed_mps)
         if (steering is not None and math.isfinite(steering.glide_speed_mps)
                 and abs(now_ns - steering.stamp_ns) <= self.params.pose_timeout_s * NS_PER_S):
