@@ -12,10 +12,12 @@ Each repetition measures, in alternating order (the harness), three things on th
   the last step (the plant's log); start-up, step 0 (reported on its own: the first round
   through the chain waits on DDS completing its connections) and shutdown excluded.
 
-The bar: wall time per step <= 1.5 x (serial hops per step x the floor's median). A step has
-``SERIAL_HOPS`` = 5 hops in series: plant -> operator (ground truth) -> input (joy) ->
-controller (user intent) -> driver (cmd_vel) -> plant (wheel command); odometry's two hops
-(joint states, odom) run beside the operator's and the input's.
+The bars (issue 21), on simulated seconds per wall second at 100 Hz: >= 2.5 with every node
+its own process, >= 4 composed (<= 2.5 ms of wall time per step). The reference beside the
+wall time per step is serial hops per step x the floor's median: a step has ``SERIAL_HOPS`` =
+5 hops in series: plant -> operator (ground truth) -> input (joy) -> controller (user intent)
+-> driver (cmd_vel) -> plant (wheel command); odometry's two hops (joint states, odom) run
+beside the operator's and the input's.
 
 Run: ``tools/with_env.sh .venv/bin/python bench/lockstep.py`` (``--echo`` is the floor's
 second process, started by the script itself).
@@ -43,14 +45,13 @@ from _harness import Report, alternate, summarize  # noqa: E402
 from epc_ros.tools.child_processes import popen_tied  # noqa: E402
 
 SERIAL_HOPS = 5
-BAR_FACTOR = 1.5
 REPETITIONS = 5
 ROUND_TRIPS = 300  # per repetition of the floor
 FLOOR_TOPICS = ("bench_ping", "bench_pong")
-RATES = {  # name: (step_s, simulated duration_s, composed) of the lockstep runs
-    "100 Hz": (0.01, 1.0, False),
-    "1 kHz": (0.001, 0.15, False),
-    "100 Hz composed": (0.01, 1.0, True),
+RATES = {  # name: (step_s, simulated duration_s, composed, bar: simulated s per wall s)
+    "100 Hz": (0.01, 1.0, False, 2.5),
+    "1 kHz": (0.001, 0.15, False, None),
+    "100 Hz composed": (0.01, 1.0, True, 4.0),
 }
 OPERATOR_START_S = 0.05  # hands off first (the input's start-up interlock), then drive
 NEUTRAL_HOLD_S = 0.02
@@ -243,7 +244,7 @@ def main(argv: list[str]) -> int:
         work_dir = Path(temporary)
         runs = {name: LockstepRuns(bench_scenario(work_dir, step_s, duration_s), work_dir, name,
                                    composed)
-                for name, (step_s, duration_s, composed) in RATES.items()}
+                for name, (step_s, duration_s, composed, _bar) in RATES.items()}
         floor = OneHopFloor(floor_domain)
         try:
             floor.wait_until_matched()
@@ -256,7 +257,7 @@ def main(argv: list[str]) -> int:
                note=f"{ROUND_TRIPS} round trips x {options.repetitions}, STREAM QoS, "
                "run_node's executor loop")
     reference_ms = SERIAL_HOPS * hop.median / 1e3
-    for name, (step_s, _duration_s, _composed) in RATES.items():
+    for name, (step_s, _duration_s, _composed, bar) in RATES.items():
         finite = [s for s in samples[name] if s == s]
         failures = runs[name].failures
         note = f"{len(finite)} of {runs[name].runs} runs" + (
@@ -268,12 +269,12 @@ def main(argv: list[str]) -> int:
         per_step = summarize(finite)
         report.add(f"lockstep {name}: wall per step", "ms", per_step,
                    reference=f"{SERIAL_HOPS} hops x floor = {reference_ms:.3g} ms",
-                   bar=f"<= {BAR_FACTOR:g} x reference", passed=bool(
-                       per_step.median <= BAR_FACTOR * reference_ms and not failures),
                    note=f"{per_step.median / reference_ms:.1f} x reference; {note}")
-        report.add(f"lockstep {name}: simulated s per wall s", "s/s",
-                   summarize([1e3 * step_s / s for s in finite]),
-                   note="1 = real time")
+        speed = summarize([1e3 * step_s / s for s in finite])
+        report.add(f"lockstep {name}: simulated s per wall s", "s/s", speed,
+                   reference="1 = real time", bar="" if bar is None else f">= {bar:g}",
+                   passed=None if bar is None else bool(speed.median >= bar and not failures),
+                   note=note)
         report.add(f"lockstep {name}: step 0 (first round through the chain)", "s",
                    summarize(runs[name].first_step_s),
                    note="not in the per-step figure: DDS completing its connections (a lost "

@@ -141,13 +141,18 @@ class DeadlineSchedule:
         return due
 
 
+def resolved_executor_name(name: str = DEFAULT_EXECUTOR) -> str:
+    """The executor a node asking for ``name`` gets: $EPC_ROS_EXECUTOR's if set."""
+    return os.environ.get(EXECUTOR_ENV, "") or name
+
+
 def create_executor(name: str = DEFAULT_EXECUTOR, **kwargs) -> Executor:
     """$EPC_ROS_EXECUTOR's executor if set, else ``name``: ``single`` or ``events``.
 
     Raises:
         ValueError: for any other name.
     """
-    name = os.environ.get(EXECUTOR_ENV, "") or name
+    name = resolved_executor_name(name)
     if name == "events":
         from rclpy.experimental import EventsExecutor
         return EventsExecutor(**kwargs)
@@ -198,14 +203,19 @@ def run_nodes(
     stop: StopRequest | None = None,
     executor: str | Sequence[str] = DEFAULT_EXECUTOR,
 ) -> int:
-    """:func:`run_node` for several nodes in one process, as ROS composition's isolated
-    container (``component_container_isolated``) runs them: each node on an executor of its
-    own, spun in a thread of its own (``epc_ros.nodes.composed``). One executor for all
-    would rebuild a wait set of every node's entities in Python for each delivery of a
-    lockstep chain (~60-90 ms per step of seven nodes instead of ~11 ms in separate
-    processes); rclpy's waits release the GIL, so the threads cost little. Built in the given
-    order, destroyed in the reverse order (a node built first, e.g. the recorder, goes after
-    every node it hears).
+    """:func:`run_node` for several nodes in one process (``epc_ros.nodes.composed``).
+
+    The nodes that ask for the EventsExecutor share one, spun in one thread, as ROS
+    composition's ``component_container`` spins its nodes; each node that asks for the
+    SingleThreadedExecutor (the recorder) gets one of its own in a thread of its own, as
+    ``component_container_isolated`` does. Why: the EventsExecutor dispatches from a C++ event
+    queue, so sharing it costs nothing per delivery, and one thread instead of six saves the
+    GIL hand-overs and thread wake-ups of every delivery of a lockstep chain (bench/lockstep.py,
+    the default scenario composed: 4.2 ms per step with a thread per node, 2.6 ms shared). A
+    shared SingleThreadedExecutor would rebuild one wait set of every node's entities in
+    Python for each delivery (~60-90 ms per step of seven nodes). Built in the given order,
+    destroyed in the reverse order (a node built first, e.g. the recorder, goes after every
+    node it hears).
 
     Every node reads its own parameters from the params files in ``args`` (a file's blocks
     are keyed by node name); a bad configuration of any node stops all of them (exit 2), and
@@ -227,22 +237,31 @@ def run_nodes(
     try:
         try:
             names = [executor] * len(node_factories) if isinstance(executor, str) else executor
+            each_node_executor: list[Executor] = []
+            shared_events: Executor | None = None
             for factory, name in zip(node_factories, names, strict=True):
-                spinners.append(create_executor(name))
+                if resolved_executor_name(name) != "events":
+                    each_node_executor.append(create_executor(name))
+                    spinners.append(each_node_executor[-1])
+                else:
+                    if shared_events is None:
+                        shared_events = create_executor(name)
+                        spinners.append(shared_events)
+                    each_node_executor.append(shared_events)
                 nodes.append(factory())
         except ValueError as err:
             # Bad configuration: one clear line naming the parameter, no traceback, and
             # nothing left half-started.
             print(f"error: {err}", file=sys.stderr)
             return 2
-        for node, spinner in zip(nodes, spinners):
+        for node, spinner in zip(nodes, each_node_executor, strict=True):
             spinner.add_node(node)
         if len(nodes) == 1:
             spin_until_stopped(spinners[0], stop)
         else:
             threads = [threading.Thread(target=_spin_in_thread, args=(spinner, stop, failed),
-                                        name=f"spin-{node.get_name()}", daemon=True)
-                       for node, spinner in zip(nodes, spinners)]
+                                        name=f"spin-{index}", daemon=True)
+                       for index, spinner in enumerate(spinners)]
             for thread in threads:
                 thread.start()
             # The main thread only waits (signal handlers run here); a node's callback that

@@ -530,6 +530,10 @@ def run_scenario_once(scenario_file: Path, run_dir: Path, *, realtime: bool = Fa
         missing = wait_for_graph([n for n in every if n != START_LAST], timeout_s=30.0,
                                  namespace=namespace)
         dead = [n for n in graph.dead() if n != plant_process]
+        if composed and plant_process in graph.dead():
+            # The plant's process ends with the plant: its other nodes went with it, judged
+            # by its exit code (a short scenario can end before the probe saw them).
+            missing = [n for n in missing if n not in groups[plant_process][0]]
         if missing or dead:
             raise RuntimeError(f"nodes did not come up: {sorted(set(missing) | set(dead))}"
                                f" (see {run_dir / 'logs'})")

@@ -31,3 +31,31 @@ def test_ten_lockstep_starts_in_a_row_never_stall(tmp_path):
         else:
             assert outcome.steps == 20
     assert stalls == []
+
+
+
+def test_a_composed_run_over_before_the_probe_saw_its_nodes_is_judged_by_the_plant(
+        tmp_path, monkeypatch):
+    """A composed graph is one process that ends with the plant: a short run can be over
+    before the start-up probe discovered its nodes (the lockstep bench's 1 s runs, every
+    time). Such a run is judged by the plant's outcome, not reported as nodes missing."""
+    from epc_ros.tools import sim
+
+    graphs = []
+    start_composed = sim.GraphProcesses.start_composed
+
+    def start_and_keep(graph, names, **options):
+        graphs.append(graph)
+        start_composed(graph, names, **options)
+
+    def probe_seeing_nothing_until_the_process_ended(names, timeout_s, namespace="/"):
+        graphs[0].wait_for(sim.COMPOSED, timeout_s)
+        return list(names)
+
+    monkeypatch.setattr(sim.GraphProcesses, "start_composed", start_and_keep)
+    monkeypatch.setattr(sim, "wait_for_graph", probe_seeing_nothing_until_the_process_ended)
+    run_dir = tmp_path / "composed"
+    summary = run_scenario(STARTS[0], run_dir, plot=False, analyse=False, composed=True)
+    outcome = read_outcome(run_dir)
+    assert summary["start_retries"] == 0 and summary["plant_exit_code"] == 0
+    assert outcome is not None and outcome.outcome.value == "finished" and outcome.steps == 20

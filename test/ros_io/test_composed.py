@@ -108,3 +108,39 @@ def test_a_raising_callback_stops_every_node_and_exits_1():
     assert "RuntimeError: a callback failed" in result.stderr
     # Destroyed in the reverse order of building: the raising node first, then the other.
     assert "destroyed raising,quiet" in result.stdout
+
+
+THREADS = textwrap.dedent("""
+    import sys
+    import threading
+    from rclpy.node import Node
+    from epc_ros.ros_io.node_main import StopRequest, run_nodes
+
+    stop = StopRequest()
+    threads = {}
+
+    def node(name):
+        class Ticking(Node):
+            def __init__(self):
+                super().__init__(name)
+                self.create_timer(0.01, self.tick)
+            def tick(self):
+                threads.setdefault(name, set()).add(threading.get_ident())
+                if len(threads) == 3 and all(len(ids) for ids in threads.values()):
+                    stop.request()
+        return Ticking
+
+    status = run_nodes([node("a"), node("b"), node("c")], ["composed"], stop=stop,
+                       executor=["events", "single", "events"])
+    print("threads", threads["a"] == threads["c"], threads["a"] != threads["b"])
+    sys.exit(status)
+""")
+
+
+def test_the_events_nodes_share_one_thread_and_a_single_executor_node_has_its_own():
+    """The nodes asking for the EventsExecutor share one (one thread, as a component_container
+    spins its nodes); a SingleThreadedExecutor node (the recorder) spins in a thread of its
+    own, as in component_container_isolated."""
+    result = _run([sys.executable, "-c", THREADS], timeout_s=60.0)
+    assert result.returncode == 0, result
+    assert "threads True True" in result.stdout, result
