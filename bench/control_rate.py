@@ -11,19 +11,25 @@ its ``epc/state`` (ElasticState.header.stamp is the tick's time on the controlle
 clock, so the periods are the controller's, not this probe's receive times; the stream is
 reliable and 500 deep, so none is lost).
 
-The reference, measured in the same run, alternating with the controller (A B, B A, ...),
-with every controller paused: ``deadline += period; sleep(deadline - now)`` in this process,
-recording ``time.time_ns()`` each wake-up. Per window (0.8 s after 0.25 s of warm-up): achieved
-rate = (ticks - 1) / (last - first stamp), and the p99 of the periods. Bar (1 kHz): the
-controller's median achieved rate >= 95 % of the plain loop's, and its median (over windows)
-p99 period <= 1.2 x the plain loop's. $EPC_ROS_EXECUTOR (events, the controller's default, or
-single) is passed on to the controllers, to measure either executor. Run:
-``tools/with_env.sh .venv/bin/python bench/control_rate.py``.
+The reference runs at the same time, in a process of its own (so it meets the same VM
+stalls, issue 21): ``deadline += period; sleep(deadline - now)``, recording ``time.time_ns()``
+each wake-up, over the same window of wall time as the controller's. Per window (WINDOW_S
+after WARMUP_S of warm-up, WINDOWS of them per rate): achieved rate = (ticks - 1) / (last -
+first stamp), the p99 of the periods, and the ratio of the controller's p99 to the plain
+loop's in that window. Bars: at every rate, the median over windows of that ratio <= 1.2;
+at 1 kHz also the controller's median achieved rate >= 95 % of the plain loop's.
+$EPC_ROS_EXECUTOR (events, the controller's default, or single) is passed on to the
+controllers, to measure either executor. Run:
+``tools/with_env.sh .venv/bin/python bench/control_rate.py`` (``--window-s 30`` for long
+windows; ``--plain-loop`` is the reference's process, started by the script itself).
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -32,7 +38,7 @@ from pathlib import Path
 BENCH_DIR = Path(__file__).resolve().parent
 sys.path.insert(0, str(BENCH_DIR))
 
-from _harness import Report, alternate, summarize  # noqa: E402
+from _harness import Report, summarize  # noqa: E402
 from graph_latency import (  # noqa: E402
     LINE_PATH,
     ROOT,
@@ -42,12 +48,13 @@ from graph_latency import (  # noqa: E402
 )
 
 from epc_ros.graph import names  # noqa: E402
+from epc_ros.tools.child_processes import popen_tied  # noqa: E402
 
 RATES_HZ = (100.0, 500.0, 1000.0)
 BAR_RATE_HZ = 1000.0
-REPETITIONS = 5
+WINDOWS = 10  # per rate
 WARMUP_S = 0.25
-WINDOW_S = 0.8
+WINDOW_S = 1.5
 DRAIN_S = 0.5         # at most this long to receive the window's last states
 ODOMETRY_PERIOD_S = 0.01
 INTENT_PERIOD_S = 0.02
@@ -90,6 +97,41 @@ def plain_loop(rate_hz: float, duration_s: float) -> list[int]:
             return wakes
         if deadline > now:
             time.sleep(deadline - now)
+
+
+def run_plain_loop_process() -> int:
+    """The reference's process: for each line ``rate_hz duration_s`` on stdin, run
+    :func:`plain_loop` and answer one line, the JSON list of its wake-up times (ns)."""
+    for line in sys.stdin:
+        rate_hz, duration_s = (float(value) for value in line.split())
+        print(json.dumps(plain_loop(rate_hz, duration_s)), flush=True)
+    return 0
+
+
+class PlainLoopProcess:
+    """The plain loop in a child process, run on request beside a controller window."""
+
+    def __init__(self) -> None:
+        self.process = popen_tied([sys.executable, __file__, "--plain-loop"],
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+
+    def start(self, rate_hz: float, duration_s: float) -> None:
+        assert self.process.stdin is not None
+        self.process.stdin.write(f"{rate_hz} {duration_s}\n")
+        self.process.stdin.flush()
+
+    def wakes(self) -> list[int]:
+        assert self.process.stdout is not None
+        return json.loads(self.process.stdout.readline())
+
+    def close(self) -> None:
+        if self.process.stdin is not None:
+            self.process.stdin.close()
+        try:
+            self.process.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
 
 
 def window_figures(stamps_ns: list[int]) -> tuple[float, list[float]]:
@@ -160,16 +202,17 @@ class RateProbe:
             self.executor.spin_once(timeout_sec=0.05)
         return False
 
-    def controller_window(self, rate: float) -> tuple[list[int], float, int]:
-        """Tick stamps (ns) of one measured window, the fraction of them in GUIDED mode, and
-        the number of ticks since the controller was resumed."""
+    def controller_window(self, rate: float, window_s: float = WINDOW_S
+                          ) -> tuple[list[int], float, int, tuple[int, int]]:
+        """Tick stamps (ns) of one measured window, the fraction of them in GUIDED mode, the
+        number of ticks since the controller was resumed, and the window (ns, wall clock)."""
         from epc_ros.ros_io.conversions import ns_to_stamp
 
         self.ticks[rate] = []
         start = time.monotonic()
         measure_from_ns = time.time_ns() + int(WARMUP_S * 1e9)
-        measure_to_ns = measure_from_ns + int(WINDOW_S * 1e9)
-        end = start + WARMUP_S + WINDOW_S
+        measure_to_ns = measure_from_ns + int(window_s * 1e9)
+        end = start + WARMUP_S + window_s
         next_odometry = next_intent = start
         while time.monotonic() < end:
             now = time.monotonic()
@@ -190,7 +233,8 @@ class RateProbe:
         window = [(stamp, mode) for stamp, mode in self.ticks[rate]
                   if measure_from_ns <= stamp < measure_to_ns]
         guided = sum(mode == self.guided_mode for _, mode in window) / max(1, len(window))
-        return [stamp for stamp, _ in window], guided, len(self.ticks[rate])
+        return ([stamp for stamp, _ in window], guided, len(self.ticks[rate]),
+                (measure_from_ns, measure_to_ns))
 
     def close(self) -> None:
         import rclpy
@@ -201,14 +245,26 @@ class RateProbe:
 
 
 def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--plain-loop", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--window-s", type=float, default=WINDOW_S,
+                        help=f"measured seconds per window (default {WINDOW_S})")
+    parser.add_argument("--windows", type=int, default=WINDOWS,
+                        help=f"windows per rate (default {WINDOWS})")
+    options = parser.parse_args(argv)
+    if options.plain_loop:
+        return run_plain_loop_process()
+    if options.window_s <= 0 or options.windows < 1:
+        parser.error("--window-s must be > 0 and --windows >= 1")
     claim_bench_domain()
     executor_name = os.environ.get("EPC_ROS_EXECUTOR", "") or "events (the controller's own)"
     run_dir = Path(tempfile.mkdtemp(prefix="epc_bench_control_rate_"))
     (run_dir / "path.yaml").write_text(LINE_PATH)
     processes = NodeProcesses(run_dir)
     report = Report("control_rate", "Achieved controller period in realtime mode against a "
-                    "plain loop sleeping to absolute deadlines")
+                    "plain loop sleeping to absolute deadlines at the same time")
     probe = None
+    plain = PlainLoopProcess()
     try:
         for rate in RATES_HZ:
             processes.start(f"controller_{rate:.0f}", [
@@ -226,75 +282,78 @@ def main(argv: list[str]) -> int:
         for name in processes.processes:
             processes.pause(name)
         for rate in RATES_HZ:
-            name = f"controller_{rate:.0f}"
-            windows: dict[str, list[tuple[float, list[float]]]] = {"controller": [],
-                                                                    "plain": []}
-            guided: list[float] = []
-            cpu_per_tick_us: list[float] = []
-
-            def controller_side(rate=rate, name=name, windows=windows, guided=guided,
-                                cpu_per_tick_us=cpu_per_tick_us):
-                pid = processes.processes[name].pid
-                cpu_before_s = cpu_seconds(pid)
-                processes.resume(name)
-                try:
-                    stamps, guided_fraction, ticks = probe.controller_window(rate)
-                finally:
-                    processes.pause(name)
-                windows["controller"].append(window_figures(stamps))
-                guided.append(guided_fraction)
-                cpu_per_tick_us.append((cpu_seconds(pid) - cpu_before_s) / max(1, ticks) * 1e6)
-                return []
-
-            def plain_side(rate=rate, windows=windows):
-                wakes = plain_loop(rate, WARMUP_S + WINDOW_S)
-                first_ns = wakes[0] + int(WARMUP_S * 1e9)
-                windows["plain"].append(window_figures([w for w in wakes if w >= first_ns]))
-                return []
-
-            alternate({"controller": controller_side, "plain": plain_side},
-                      repetitions=REPETITIONS)
-            figures = {}
-            for side, results in windows.items():
-                rates = [r for r, _ in results]
-                p99s = [percentile(periods, 99) for _, periods in results]
-                periods = [p for _, window_periods in results for p in window_periods]
-                figures[side] = (summarize(rates), summarize(p99s), summarize(periods))
-            (c_rate, c_p99, c_periods), (p_rate, p_p99, p_periods) = (
-                figures["controller"], figures["plain"])
-            label = f"{rate:.0f} Hz"
-            is_bar = rate == BAR_RATE_HZ
-            rate_ratio = c_rate.median / p_rate.median
-            p99_ratio = c_p99.median / p_p99.median
-            report.add(f"{label}: controller achieved rate", "Hz", c_rate,
-                       reference=f"plain loop {p_rate.median:.1f} Hz (ratio {rate_ratio:.3f})",
-                       bar=f">= {BAR_RATE_RATIO:.0%} of the plain loop" if is_bar else "",
-                       passed=rate_ratio >= BAR_RATE_RATIO if is_bar else None,
-                       note=f"executor {executor_name}; GUIDED ticks "
-                            f"{min(guided):.0%}-{max(guided):.0%}; per-window rates")
-            report.add(f"{label}: plain loop achieved rate", "Hz", p_rate,
-                       note="per-window rates")
-            report.add(f"{label}: controller p99 period (per window)", "ms", c_p99,
-                       reference=f"plain loop {p_p99.median:.3f} ms (ratio {p99_ratio:.2f})",
-                       bar=f"median <= {BAR_P99_RATIO} x the plain loop's" if is_bar else "",
-                       passed=p99_ratio <= BAR_P99_RATIO if is_bar else None)
-            report.add(f"{label}: plain loop p99 period (per window)", "ms", p_p99)
-            report.add(f"{label}: controller CPU per tick (per window)", "us",
-                       summarize(cpu_per_tick_us),
-                       note="whole process (tick, receiving odometry and intent, executor)")
-            report.add(f"{label}: controller period (all windows)", "ms", c_periods,
-                       reference=f"plain loop {p_periods.median:.3f} / {p_periods.p99:.3f} / "
-                                 f"{p_periods.max:.3f} ms (median/p99/max)",
-                       note="VM shared with other runs (noisy)")
+            measure_rate(rate, options.windows, options.window_s, processes, probe, plain,
+                         report, executor_name)
     finally:
         if probe is not None:
             probe.close()
+        plain.close()
         codes = processes.stop_all()
     unclean = {name: code for name, code in codes.items() if code != 0}
     if unclean:
         print(f"note: exit codes {unclean}", file=sys.stderr)
     report.write()
     return 0
+
+
+def measure_rate(rate: float, windows: int, window_s: float, processes: NodeProcesses,
+                 probe: RateProbe, plain: PlainLoopProcess, report: Report,
+                 executor_name: str) -> None:
+    """``windows`` windows of the controller at ``rate`` with the plain loop beside it."""
+    name = f"controller_{rate:.0f}"
+    pid = processes.processes[name].pid
+    results: dict[str, list[tuple[float, list[float]]]] = {"controller": [], "plain": []}
+    ratios: list[float] = []
+    guided: list[float] = []
+    cpu_per_tick_us: list[float] = []
+    for _ in range(windows):
+        cpu_before_s = cpu_seconds(pid)
+        processes.resume(name)
+        plain.start(rate, WARMUP_S + window_s + DRAIN_S)
+        try:
+            stamps, guided_fraction, ticks, (from_ns, to_ns) = probe.controller_window(
+                rate, window_s)
+        finally:
+            processes.pause(name)
+        wakes = [wake for wake in plain.wakes() if from_ns <= wake < to_ns]
+        controller, reference = window_figures(stamps), window_figures(wakes)
+        results["controller"].append(controller)
+        results["plain"].append(reference)
+        ratios.append(percentile(controller[1], 99) / percentile(reference[1], 99))
+        guided.append(guided_fraction)
+        cpu_per_tick_us.append((cpu_seconds(pid) - cpu_before_s) / max(1, ticks) * 1e6)
+    figures = {}
+    for side, side_results in results.items():
+        rates = [r for r, _ in side_results]
+        p99s = [percentile(periods, 99) for _, periods in side_results]
+        periods = [p for _, window_periods in side_results for p in window_periods]
+        figures[side] = (summarize(rates), summarize(p99s), summarize(periods))
+    (c_rate, c_p99, c_periods), (p_rate, p_p99, p_periods) = (
+        figures["controller"], figures["plain"])
+    label = f"{rate:.0f} Hz"
+    is_rate_bar = rate == BAR_RATE_HZ
+    rate_ratio = c_rate.median / p_rate.median
+    ratio = summarize(ratios)
+    report.add(f"{label}: controller achieved rate", "Hz", c_rate,
+               reference=f"plain loop {p_rate.median:.1f} Hz (ratio {rate_ratio:.3f})",
+               bar=f">= {BAR_RATE_RATIO:.0%} of the plain loop" if is_rate_bar else "",
+               passed=rate_ratio >= BAR_RATE_RATIO if is_rate_bar else None,
+               note=f"executor {executor_name}; GUIDED ticks "
+                    f"{min(guided):.0%}-{max(guided):.0%}; per-window rates")
+    report.add(f"{label}: plain loop achieved rate", "Hz", p_rate, note="per-window rates")
+    report.add(f"{label}: controller p99 period (per window)", "ms", c_p99,
+               reference=f"plain loop {p_p99.median:.3f} ms")
+    report.add(f"{label}: plain loop p99 period (per window)", "ms", p_p99)
+    report.add(f"{label}: p99 period, controller / plain loop (per window)", "x", ratio,
+               bar=f"median <= {BAR_P99_RATIO}", passed=ratio.median <= BAR_P99_RATIO,
+               note=f"{windows} windows of {window_s:g} s, both at once")
+    report.add(f"{label}: controller CPU per tick (per window)", "us",
+               summarize(cpu_per_tick_us),
+               note="whole process (tick, receiving odometry and intent, executor)")
+    report.add(f"{label}: controller period (all windows)", "ms", c_periods,
+               reference=f"plain loop {p_periods.median:.3f} / {p_periods.p99:.3f} / "
+                         f"{p_periods.max:.3f} ms (median/p99/max)",
+               note="VM shared with other runs (noisy)")
 
 
 if __name__ == "__main__":

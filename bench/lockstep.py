@@ -49,10 +49,12 @@ REPETITIONS = 5
 ROUND_TRIPS = 300  # per repetition of the floor
 FLOOR_TOPICS = ("bench_ping", "bench_pong")
 RATES = {  # name: (step_s, simulated duration_s, composed, bar: simulated s per wall s)
-    "100 Hz": (0.01, 1.0, False, 2.5),
+    "100 Hz": (0.01, 4.0, False, 2.5),
     "1 kHz": (0.001, 0.15, False, None),
-    "100 Hz composed": (0.01, 1.0, True, 4.0),
+    "100 Hz composed": (0.01, 4.0, True, 4.0),
 }
+"""The 100 Hz runs are 4 s long: in a 1 s run a third of the steps met the start-up probe's
+discovery traffic (3.1 against 2.6 ms per step composed)."""
 OPERATOR_START_S = 0.05  # hands off first (the input's start-up interlock), then drive
 NEUTRAL_HOLD_S = 0.02
 REAP_GRACE_S = (5.0, 3.0, 3.0)  # after SIGINT, SIGTERM, SIGKILL
