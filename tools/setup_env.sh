@@ -131,6 +131,14 @@ export AMENT_PREFIX_PATH="$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export CMAKE_PREFIX_PATH="$VENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
 export PATH="$VENV/bin:$PATH"
 
+PURELIB="$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
+byte_compile() {  # $@ = installed package directories
+  # As colcon's install does. setup.py and cmake skip it when PYTHONDONTWRITEBYTECODE is set
+  # (this project's machines set it), and every node process then compiled epc_ros again
+  # (~0.15 s of CPU each, hundreds of processes in `make test`). Imports still only read them.
+  "$VENV/bin/python" -m compileall -q -j 0 "$@" > /dev/null || die "byte-compiling $* failed."
+}
+
 build_interface_package() {  # $1 = package name, $2.. = msgs-package arguments
   local name="$1"; shift
   local src="$STATE/src/$name" build="$STATE/build/$name"
@@ -145,6 +153,7 @@ build_interface_package() {  # $1 = package name, $2.. = msgs-package arguments
         -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$VENV/bin/python" \
       && cmake --build "$build" -j "$JOBS" && cmake --install "$build"; } >> "$LOGS/$name.log" 2>&1 \
     || fail_with_log "building $name with rosidl (cmake)" "$LOGS/$name.log"
+  byte_compile "$PURELIB/$name"
 }
 
 IF_KEY="$(hash_files msg_defs epc_ros/interfaces.py epc_ros/tools/msgs_package.py tools/setup_env.sh)-$REQ_KEY"
@@ -160,7 +169,7 @@ fi
 # the installed tree is then exactly what `colcon build` makes (data_files, ament index, share/),
 # a removed module or executable disappears, and tests prove the real layout. The check costs a
 # hash of the sources; the reinstall about two seconds.
-INSTALL_KEY="$(hash_files setup.py setup.cfg package.xml resource epc_ros config msg_defs launch studio_web)-$REQ_KEY"
+INSTALL_KEY="$(hash_files setup.py setup.cfg package.xml resource epc_ros config msg_defs launch studio_web tools/setup_env.sh)-$REQ_KEY"
 if ! stamp_ok install "$INSTALL_KEY"; then
   say "installing epc_ros into .venv (log: $LOGS/install.log)"
   if [ -f "$STATE/install-record.txt" ]; then  # uninstall the previous copy first
@@ -174,6 +183,8 @@ if ! stamp_ok install "$INSTALL_KEY"; then
               --record "$STATE/install-record.txt") > "$LOGS/install.log" 2>&1 \
     || fail_with_log "installing epc_ros (setup.py install)" "$LOGS/install.log"
   rm -rf "$STATE/build/epc_ros.egg-info"
+  find "$PURELIB/epc_ros" -name __pycache__ -prune -exec rm -rf {} + 2>/dev/null || true
+  byte_compile "$PURELIB/epc_ros"
   # The console command also on the venv's PATH (ros2 run finds it in lib/epc_ros/).
   ln -sfn ../lib/epc_ros/epc-ros "$VENV/bin/epc-ros"
   stamp_set install "$INSTALL_KEY"
