@@ -53,10 +53,10 @@ test-main: setup
 test-np126: setup
 	@if [ -d $(ROOT)/test/core ] && ls $(ROOT)/test/core/test_*.py >/dev/null 2>&1; then \
 	  echo "== test/core under numpy $$($(NP_VENV)/bin/python -c 'import numpy; print(numpy.__version__)') =="; \
-	  $(NP_VENV)/bin/python -m pytest -n 2 $(PYTEST_ARGS) test/core; \
+	  $(NP_VENV)/bin/python -m pytest $(XDIST) $(PYTEST_ARGS) test/core; \
 	else echo "== test/core: no tests yet =="; fi
 
-# Figures, not tests: bench/*.py one at a time (< 5 min), table in bench/results/latest.md.
+# Figures, not tests: bench/*.py one at a time (< 10 min), table in bench/results/latest.md.
 bench: setup
 	$(WITH_ENV) $(VENV)/bin/python $(ROOT)/bench/run_all.py $(BENCH_ARGS)
 

@@ -34,8 +34,12 @@ BENCHMARKS = (
 )
 """Run order; `make soak` (memory, 10 minutes) is separate: bench/soak.py."""
 
-BUDGET_S = 300.0
-README_BEGIN = "<!-- BEGIN GENERATED: bench (make bench) -->"
+BUDGET_S = 600.0
+"""The whole run's budget (s): ten windows per rate of the control-rate bench and 4 s lockstep
+runs took it past the earlier 5 minutes."""
+MIN_TIMEOUT_S = 180.0
+"""A benchmark's own limit, however little of the budget is left (a starved 30 s limit once cut
+the fleet bench off, reported as a failed script)."""README_BEGIN = "<!-- BEGIN GENERATED: bench (make bench) -->"
 README_END = "<!-- END GENERATED: bench -->"
 
 
@@ -89,7 +93,7 @@ def main(argv: list[str]) -> int:
             records.append(json.loads((RESULTS_DIR / f"{name}.json").read_text()))
             continue
         print(f"== {name} ==", flush=True)
-        records.append(run_benchmark(name, timeout_s=max(30.0, remaining)))
+        records.append(run_benchmark(name, timeout_s=max(MIN_TIMEOUT_S, remaining)))
     total_s = (sum(r.get("wall_time_s", 0.0) for r in records) if options.collect
                else time.monotonic() - started)
     table = markdown_table(records)

@@ -49,7 +49,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             directory = path.relative_to(TEST_DIR).parts[0]
         except ValueError:
             continue
-        if directory in SPREAD_DIRECTORIES:
+        if directory in SPREAD_DIRECTORIES and not _uses_a_module_fixture(module_items):
             continue
         uses_shared_run = any(SHARED_RUN in getattr(item, "fixturenames", ())
                               for item in module_items)
@@ -57,6 +57,19 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         for item in module_items:
             if item.get_closest_marker("xdist_group") is None:
                 item.add_marker(pytest.mark.xdist_group(group))
+
+
+def _uses_a_module_fixture(module_items: list[pytest.Item]) -> bool:
+    """Some test of the module uses a module- or class-scoped fixture of its own module
+    (e.g. simulated runs shared by its tests): spread over two workers, each would make it."""
+    for item in module_items:
+        info = getattr(item, "_fixtureinfo", None)
+        for definitions in (info.name2fixturedefs.values() if info is not None else ()):
+            if any(definition.scope in ("module", "class")
+                   and str(definition.baseid).split("::")[0] == item.nodeid.split("::")[0]
+                   for definition in definitions):
+                return True
+    return False
 
 
 def pytest_report_header(config: pytest.Config) -> str:
