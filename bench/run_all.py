@@ -39,7 +39,8 @@ BUDGET_S = 600.0
 runs took it past the earlier 5 minutes."""
 MIN_TIMEOUT_S = 180.0
 """A benchmark's own limit, however little of the budget is left (a starved 30 s limit once cut
-the fleet bench off, reported as a failed script)."""README_BEGIN = "<!-- BEGIN GENERATED: bench (make bench) -->"
+the fleet bench off, reported as a failed script)."""
+README_BEGIN = "<!-- BEGIN GENERATED: bench (make bench) -->"
 README_END = "<!-- END GENERATED: bench -->"
 
 

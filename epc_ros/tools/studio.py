@@ -110,7 +110,8 @@ class StudioGraph:
              for name, section in document.items()}, sort_keys=False))
         url_file = Path(document["studio"]["ros__parameters"]["url_file"])
         url_file.unlink(missing_ok=True)
-        self.graph = GraphProcesses(self.run_dir, params_file, graph_environment(self.run_dir))
+        self.graph = GraphProcesses(self.run_dir, params_file,
+                                    graph_environment(self.run_dir, realtime=True))
         for name in STUDIO_NODES:
             self.graph.start(name)
         missing = wait_for_graph(list(STUDIO_NODES), timeout_s=30.0)

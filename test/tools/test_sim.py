@@ -64,6 +64,37 @@ def test_graph_environment_gives_fast_dds_a_short_heartbeat(tmp_path, monkeypatc
     assert "<heartbeatPeriod><sec>0</sec><nanosec>200000000</nanosec>" in open(profiles).read()
 
 
+def test_a_realtime_graph_on_localhost_gets_udp_loopback_without_shared_memory(
+        tmp_path, monkeypatch):
+    """Fast DDS's shared-memory port health check can hold a process's publishers for 333 ms
+    when a participant joins (sim.UDP_LOOPBACK_PROFILE): a realtime run's nodes use UDP on
+    127.0.0.1 only, on the SUBNET range (rmw's LOCALHOST mode would add shared memory back);
+    a lockstep run, or one with static peers (two hosts), keeps the transports it had."""
+    import xml.etree.ElementTree as ElementTree
+
+    for variable in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE",
+                     "RMW_IMPLEMENTATION", "ROS_STATIC_PEERS"):
+        monkeypatch.delenv(variable, raising=False)
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    namespace = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
+
+    def transports(environment):
+        root = ElementTree.parse(environment["FASTRTPS_DEFAULT_PROFILES_FILE"]).getroot()
+        return ([element.text for element in root.iter(f"{namespace}useBuiltinTransports")],
+                [element.text for element in root.iter(f"{namespace}address")])
+
+    realtime = sim.graph_environment(tmp_path, realtime=True)
+    assert realtime["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+    assert transports(realtime) == (["false"], ["127.0.0.1", "127.0.0.1"])
+    lockstep = sim.graph_environment(tmp_path)
+    assert lockstep["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert transports(lockstep) == ([], [])
+    monkeypatch.setenv("ROS_STATIC_PEERS", "10.0.0.1")
+    two_hosts = sim.graph_environment(tmp_path, realtime=True)
+    assert two_hosts["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert transports(two_hosts) == ([], [])
+
+
 def test_graph_environment_keeps_the_users_profiles_and_middleware(tmp_path, monkeypatch):
     monkeypatch.setenv("FASTRTPS_DEFAULT_PROFILES_FILE", "/etc/mine.xml")
     assert sim.graph_environment(tmp_path)["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/etc/mine.xml"
@@ -311,3 +342,17 @@ def test_a_prefix_goes_in_front_of_the_nodes_command(tmp_path, monkeypatch):
     assert separate[:5] == ["ip", "netns", "exec", "robot", str(tmp_path / "driver")]
     assert composed[:4] == ["taskset", "-c", "1", sys.executable]
     assert (tmp_path / "logs" / "composed-2.log").exists()
+
+
+def test_the_robot_profile_takes_shared_memory_out_on_every_interface():
+    """config/fastdds_udp_only.xml (README: On real hardware): the realtime graph's choice
+    for a robot, UDP without an interface white list."""
+    import xml.etree.ElementTree as ElementTree
+    from pathlib import Path
+
+    namespace = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
+    root = ElementTree.parse(Path(__file__).resolve().parents[2] / "config"
+                             / "fastdds_udp_only.xml").getroot()
+    assert [e.text for e in root.iter(f"{namespace}useBuiltinTransports")] == ["false"]
+    assert [e.text for e in root.iter(f"{namespace}type")] == ["UDPv4"]
+    assert not list(root.iter(f"{namespace}interfaceWhiteList"))
