@@ -73,11 +73,15 @@ if client.wait_for_service(timeout_sec=1.0):
     future = client.call_async(GetParameters.Request(names=["max_speed_mps"]))
     rclpy.spin_until_future_complete(node, future, timeout_sec=2.0)
 node.destroy_node(); rclpy.shutdown()
+sys.exit(0 if got else 3)  # 3: this participant never heard the graph
 """
 
 
-def churn(joins: int, at_once: int, duration_s: float, stop: threading.Event) -> int:
-    """Start ``joins`` join processes, ``at_once`` at a time, spread over the run."""
+def churn(joins: int, at_once: int, duration_s: float, stop: threading.Event,
+          heard: list[int]) -> int:
+    """Start ``joins`` join processes, ``at_once`` at a time, spread over the run; ``heard``
+    gets one entry per join that received an /epc/state message (a join that never
+    discovered the graph would prove nothing)."""
     from epc_ros.tools.child_processes import popen_tied
 
     if at_once == 0:  # the baseline: the same run with nobody joining
@@ -91,7 +95,8 @@ def churn(joins: int, at_once: int, duration_s: float, stop: threading.Event) ->
                  for k in range(min(at_once, joins - started))]
         started += len(group)
         for process in group:
-            process.wait()
+            if process.wait() == 0:
+                heard.append(1)
         stop.wait(max(period_s - SPIN_S - 1.0, 0.2))
     return started
 
@@ -107,8 +112,9 @@ def one_run(duration_s: float, joins: int, at_once: int, directory: Path,
     scenario.write_text(SCENARIO.format(duration=duration_s))
     stop = threading.Event()
     count: list[int] = []
+    heard: list[int] = []
     thread = threading.Thread(target=lambda: count.append(churn(joins, at_once, duration_s,
-                                                                 stop)))
+                                                                 stop, heard)))
     thread.start()
     try:
         # SCHED_FIFO through a launch prefix, as a robot's launch file would give it.
@@ -135,7 +141,8 @@ def one_run(duration_s: float, joins: int, at_once: int, directory: Path,
             stale += int(is_stale)
             onsets += int(is_stale and not was_stale)
             was_stale = is_stale
-    return {"joins": count[0] if count else 0, "stale_ticks": stale, "stale_faults": onsets,
+    return {"joins": count[0] if count else 0, "joins_that_heard_the_graph": len(heard),
+            "stale_ticks": stale, "stale_faults": onsets,
             "worst_input_age_s": float(np.max(ages)) if ages else float("nan"),
             "ticks": ticks, "fault_ticks_by_reason_code": faults, "verdict": summary["verdict"]}
 
@@ -187,8 +194,9 @@ def main(argv: list[str]) -> int:
             report.add(f"{at_once} at a time: stale faults", "onsets",
                        float(result["stale_faults"]), bar="0",
                        passed=result["stale_faults"] == 0,
-                       reference=f"{result['joins']} joins, {result['ticks']} ticks, "
-                       f"verdict {result['verdict']}")
+                       reference=f"{result['joins']} joins "
+                       f"({result['joins_that_heard_the_graph']} heard /epc/state), "
+                       f"{result['ticks']} ticks, verdict {result['verdict']}")
             if result["joins"]:
                 report.add(f"{at_once} at a time: stale faults per join", "onsets",
                            result["stale_faults"] / result["joins"], bar="0")
