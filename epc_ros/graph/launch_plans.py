@@ -85,9 +85,11 @@ class NodePlan:
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class LaunchPlan:
-    """The nodes a launch starts, in start order."""
+    """The nodes a launch starts, in start order; ``environment``: (name, value) pairs set
+    for every one of them (the simulation's Fast DDS profiles and discovery range)."""
 
     nodes: tuple[NodePlan, ...]
+    environment: tuple[tuple[str, str], ...] = ()
 
     def node(self, name: str) -> NodePlan:
         """The plan of the node ``name``."""
@@ -180,15 +182,17 @@ def bringup_plan(vehicle: VehicleKind | str, *, params_file: str | Path,
     return LaunchPlan(tuple(plans))
 
 
-def sim_plan(params_file: str | Path, *, namespace: str = "") -> LaunchPlan:
+def sim_plan(params_file: str | Path, *, namespace: str = "",
+             environment: Mapping[str, str] | None = None) -> LaunchPlan:
     """The simulated graph on a run directory's params file (``epc-ros sim``'s nodes and
     order); the plant's exit ends the launch. Under a namespace every node takes the
     namespace's own clock (``/clock`` -> ``/chair1/clock``), as ``epc-ros sim --namespace``
-    starts them (the run directory's frames and recorder are the params file's)."""
+    starts them (the run directory's frames and recorder are the params file's).
+    ``environment``: variables for every node (``epc_ros.tools.sim.launch_environment``)."""
     namespace = _namespace(namespace)
     remappings = namespace_remaps(namespace or "/")
     return LaunchPlan(tuple(
         NodePlan(name=name, executable=NODES[name].executable,
                  parameters=(str(params_file),), remappings=remappings,
                  namespace=namespace, ends_launch=name == "plant")
-        for name in SIM_NODES))
+        for name in SIM_NODES), tuple(sorted((environment or {}).items())))

@@ -27,7 +27,9 @@ def plan_actions(plan: LaunchPlan, *, reason: str) -> list:
 
     actions = []
     for node in plan.nodes:
-        extra = {}
+        extra: dict = {}
+        if plan.environment:
+            extra["additional_env"] = dict(plan.environment)
         if node.ends_launch:
             extra["on_exit"] = [Shutdown(reason=f"{node.name} exited: {reason}")]
         actions.append(Node(package="epc_ros", executable=node.executable, name=node.name,
@@ -77,15 +79,18 @@ def sim_launch_description():
         namespace = LaunchConfiguration("namespace").perform(context).strip()
         realtime = LaunchConfiguration("realtime").perform(context).lower() == "true"
         messages = []
-        if not params_file:
-            from epc_ros.tools.sim import fresh_run
+        from epc_ros.tools.sim import fresh_run, launch_environment
 
+        if not params_file:
             run_dir, params_file = fresh_run(
                 LaunchConfiguration("scenario").perform(context) or None,
                 LaunchConfiguration("out").perform(context) or None, realtime=realtime,
                 namespace=namespace or "/")
             messages.append(LogInfo(msg=f"epc_ros sim: run directory {run_dir}"))
-        plan = sim_plan(params_file, namespace=namespace)
+        else:
+            run_dir = Path(params_file).resolve().parent  # epc-ros sim wrote it there
+        plan = sim_plan(params_file, namespace=namespace,
+                        environment=launch_environment(run_dir, realtime=realtime))
         return messages + plan_actions(plan, reason="the simulation is over")
 
     return LaunchDescription([

@@ -313,12 +313,13 @@ def fast_dds_profiles(*, udp_loopback: bool) -> str:
             + "</profiles>\n")
 
 
-def graph_environment(run_dir: Path, *, realtime: bool = False) -> dict[str, str]:
-    """The node processes' environment: ours, plus this graph's Fast DDS profiles
-    (:func:`fast_dds_profiles`) unless the user set a Fast DDS profiles file or another
+def graph_environment(run_dir: Path, *, realtime: bool = False,
+                      base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """The node processes' environment: ``base`` (ours by default), plus this graph's Fast DDS
+    profiles (:func:`fast_dds_profiles`) unless it names a Fast DDS profiles file or another
     middleware. A realtime run on the LOCALHOST range without static peers gets the
     UDP-loopback profile and the SUBNET range it needs (:data:`UDP_LOOPBACK_PROFILE`)."""
-    environment = dict(os.environ)
+    environment = dict(os.environ if base is None else base)
     rmw = environment.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     if rmw.startswith("rmw_fastrtps") and not (
             environment.get("FASTRTPS_DEFAULT_PROFILES_FILE")
@@ -331,6 +332,16 @@ def graph_environment(run_dir: Path, *, realtime: bool = False) -> dict[str, str
         if udp_loopback:
             environment["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
     return environment
+
+
+def launch_environment(run_dir: Path, *, realtime: bool) -> dict[str, str]:
+    """What sim.launch.py sets for its nodes: the variables :func:`graph_environment` changes,
+    on the LOCALHOST range ``epc-ros sim`` defaults to, so both start the same graph."""
+    base = dict(os.environ)
+    base.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    environment = graph_environment(run_dir, realtime=realtime, base=base)
+    return {name: value for name, value in environment.items()
+            if os.environ.get(name) != value}
 
 
 def wait_for_graph(names, timeout_s: float, *, namespace: str = "/") -> list[str]:

@@ -170,6 +170,28 @@ def test_the_sim_file_prepares_a_fresh_run_directory_for_a_scenario(monkeypatch,
             "scenario": "wheelchair_short_elastic", "out": str(run_dir)})
 
 
+@pytest.mark.parametrize("realtime", [False, True], ids=["lockstep", "realtime"])
+def test_the_sim_file_gives_its_nodes_the_environment_epc_ros_sim_gives(
+        monkeypatch, tmp_path, realtime):
+    """The Fast DDS profiles of the run (a short heartbeat; in realtime also UDP on 127.0.0.1
+    without shared memory, on the SUBNET range: epc_ros/tools/sim.py), on every node."""
+    for variable in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE",
+                     "RMW_IMPLEMENTATION", "ROS_STATIC_PEERS"):
+        monkeypatch.delenv(variable, raising=False)
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    run_dir = tmp_path / "run"
+    _, actions = _run_launch_file(monkeypatch, "sim.launch.py", {
+        "scenario": "wheelchair_short_elastic", "out": str(run_dir),
+        "realtime": str(realtime).lower()})
+    profiles = str(run_dir / "fastdds_profiles.xml")
+    expected = ({"FASTRTPS_DEFAULT_PROFILES_FILE": profiles, "ROS_AUTOMATIC_DISCOVERY_RANGE":
+                 "SUBNET"} if realtime else {"FASTRTPS_DEFAULT_PROFILES_FILE": profiles})
+    assert all(node.kwargs["additional_env"] == expected for node in _nodes(actions))
+    text = Path(profiles).read_text()
+    assert ("<useBuiltinTransports>false</useBuiltinTransports>" in text) is realtime
+    assert "<heartbeatPeriod>" in text
+
+
 def test_a_namespaced_sim_file_gives_the_namespace_its_clock_and_frames(monkeypatch, tmp_path):
     run_dir = tmp_path / "run"
     _, actions = _run_launch_file(monkeypatch, "sim.launch.py", {
