@@ -33,6 +33,7 @@ SPREAD_DIRECTORIES = ("core", "bag", "fuzz")
 SHARED_RUN = "default_scenario_run"
 
 
+@pytest.hookimpl(tryfirst=True)  # before xdist's, which turns the marks into node-id groups
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Under `pytest -n N --dist loadgroup`, keep each expensive fixture on one worker.
 
