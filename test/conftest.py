@@ -33,7 +33,8 @@ SPREAD_DIRECTORIES = ("core", "bag", "fuzz")
 SHARED_RUN = "default_scenario_run"
 
 
-@pytest.hookimpl(tryfirst=True)  # before xdist's, which turns the marks into node-id groups
+# Before xdist's own hook: pytest-xdist 3.6 (the numpy 1.26 venv) reads the marks there.
+@pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Under `pytest -n N --dist loadgroup`, keep each expensive fixture on one worker.
 
