@@ -231,31 +231,29 @@ def run_nodes(
         print(f'error: cannot start: {str(err).split(", at /")[0]}', file=sys.stderr)
         return 2
     nodes: list[Node] = []
-    spinners: list[Executor] = []
+    node_executors: list[Executor] = []  # each node's, in build order
     threads: list[threading.Thread] = []
     failed: list[BaseException] = []
     try:
         try:
             names = [executor] * len(node_factories) if isinstance(executor, str) else executor
-            each_node_executor: list[Executor] = []
             shared_events: Executor | None = None
             for factory, name in zip(node_factories, names, strict=True):
                 if resolved_executor_name(name) != "events":
-                    each_node_executor.append(create_executor(name))
-                    spinners.append(each_node_executor[-1])
+                    node_executors.append(create_executor(name))
                 else:
                     if shared_events is None:
                         shared_events = create_executor(name)
-                        spinners.append(shared_events)
-                    each_node_executor.append(shared_events)
+                    node_executors.append(shared_events)
                 nodes.append(factory())
         except ValueError as err:
             # Bad configuration: one clear line naming the parameter, no traceback, and
             # nothing left half-started.
             print(f"error: {err}", file=sys.stderr)
             return 2
-        for node, spinner in zip(nodes, each_node_executor, strict=True):
+        for node, spinner in zip(nodes, node_executors, strict=True):
             spinner.add_node(node)
+        spinners = _distinct(node_executors)
         if len(nodes) == 1:
             spin_until_stopped(spinners[0], stop)
         else:
@@ -275,7 +273,7 @@ def run_nodes(
         try:
             for thread in threads:
                 thread.join()
-            for spinner in spinners:
+            for spinner in _distinct(node_executors):
                 spinner.shutdown(timeout_sec=SPIN_TIMEOUT_S)
             for node in reversed(nodes):
                 node.destroy_node()
@@ -288,6 +286,11 @@ def run_nodes(
         # -2]", no traceback). SIGTERM keeps its default: a hung exit still ends.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     return 1 if failed else 0
+
+
+def _distinct(executors: list[Executor]) -> list[Executor]:
+    """Each executor once, in first-use order (nodes sharing one list it once)."""
+    return list(dict.fromkeys(executors))
 
 
 def _spin_in_thread(spinner: Executor, stop: StopRequest, failed: list) -> None:
