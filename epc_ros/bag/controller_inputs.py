@@ -143,10 +143,16 @@ def read_controller_inputs(bag: os.PathLike | str, *, namespace: str = "/",
     with BagReader(bag) as reader:
         inputs.damage = list(reader.damage)
         inputs.topics = {name: info.msgtype for name, info in reader.topics.items()}
-        for candidate in (resolved_topics[names.CMD_VEL], resolved_topics[names.STEERING_COMMAND]):
-            if candidate in inputs.topics:
-                inputs.command_topic = candidate
-                inputs.command_type = inputs.topics[candidate]
+        present = [candidate for candidate in (resolved_topics[names.CMD_VEL],
+                                               resolved_topics[names.STEERING_COMMAND])
+                   if candidate in inputs.topics]
+        # A topic recorded empty only had a publisher in the domain for a moment (a departing
+        # participant of another graph, still known to discovery): the commands are on the
+        # one that holds messages.
+        holding = [name for name in present if reader.topics[name].message_count > 0]
+        for candidate in (holding or present)[-1:]:
+            inputs.command_topic = candidate
+            inputs.command_type = inputs.topics[candidate]
         wanted = [n for n in resolved_topics.values() if n in inputs.topics]
         for record in reader.messages(wanted):
             message, log_ns, topic = record.message, record.log_time_ns, record.topic

@@ -184,3 +184,27 @@ def test_a_damaged_bags_last_ticks_whose_inputs_were_lost_are_not_re_run():
     realtime = TickSamples(SimpleNamespace(stamp_ns=35, input_stamp_ns=30, log_time_ns=36),
                            2, 1, None)
     assert without_unread_tail(inputs, [*pairs[:2], realtime])[-1] is realtime
+
+
+def test_the_commands_are_read_from_the_topic_that_holds_them(tmp_path):
+    """A topic recorded empty (another graph's publisher that discovery still knew of) does not
+    decide the vehicle: the one holding messages does (seen with two busy loops beside
+    `make test`: the re-run refused a wheelchair bag as a Scooter's)."""
+    from epc_ros.bag.controller_inputs import read_controller_inputs
+
+    store = typestore()
+    types = store.types
+    stamp = types["builtin_interfaces/msg/Time"](sec=0, nanosec=0)
+    command = types["geometry_msgs/msg/TwistStamped"](
+        header=types["std_msgs/msg/Header"](stamp=stamp, frame_id="base_link"),
+        twist=types["geometry_msgs/msg/Twist"](
+            linear=types["geometry_msgs/msg/Vector3"](x=0.5, y=0.0, z=0.0),
+            angular=types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)))
+    bag = tmp_path / "bag"
+    with BagWriter(bag) as writer:
+        writer.add_topic("/cmd_vel", "geometry_msgs/msg/TwistStamped")
+        writer.add_topic("/steering_command", "epc_ros_msgs/msg/SteeringCommand")
+        writer.write("/cmd_vel", bytes(store.serialize_cdr(
+            command, "geometry_msgs/msg/TwistStamped")), 0)
+    inputs = read_controller_inputs(bag, require_path=False)
+    assert inputs.command_topic == "/cmd_vel" and not inputs.is_scooter
