@@ -244,7 +244,10 @@ def test_a_cross_origin_socket_and_a_wrong_token_are_refused(wheelchair_studio, 
     finally:
         elsewhere.shutdown()
     open_page(driver, run.url)
-    wrong = socket_url.replace(token, "x" + token[1:])
+    # A token that differs in its first character (the random token starts with "x" once in
+    # 64 runs: a fixed "x" then sent the right token and the probe saw the socket open).
+    wrong = socket_url.replace(token, ("y" if token[0] == "x" else "x") + token[1:])
+    assert wrong != socket_url
     assert driver.execute_async_script(SOCKET_PROBE, wrong) == "refused"
     # Same origin, right token: accepted (as a viewer: this page already drives).
     assert driver.execute_async_script(SOCKET_PROBE, socket_url) == "opened"
