@@ -104,19 +104,22 @@ def twist_command(message: Twist | TwistStamped) -> tuple[int | None, float, flo
     return stamp_ns, float(twist.linear.x), float(twist.angular.z)
 
 
-def covariance_6x6(planar: npt.ArrayLike) -> list[float]:
-    """A 3x3 (x, y, yaw) covariance as ROS's row-major 6x6 (x, y, z, roll, pitch, yaw).
+_PLANAR_IN_6X6 = np.array([6 * row + column for row in _PLANAR_INDICES
+                           for column in _PLANAR_INDICES])
+"""Where the 3x3's entries go in the row-major 6x6."""
+_UNOBSERVED_6X6 = np.zeros(36)
+_UNOBSERVED_6X6[[6 * axis + axis for axis in (2, 3, 4)]] = UNOBSERVED_VARIANCE
+
+
+def covariance_6x6(planar: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """A 3x3 (x, y, yaw) covariance as ROS's row-major 6x6 (x, y, z, roll, pitch, yaw), flat
+    (36 float64: what a message's covariance field holds, so assigning it copies no list).
 
     z, roll and pitch get :data:`UNOBSERVED_VARIANCE` on the diagonal, no correlations.
     """
-    source = np.asarray(planar, dtype=float).reshape(3, 3)
-    full = np.zeros((6, 6))
-    for axis in (2, 3, 4):
-        full[axis, axis] = UNOBSERVED_VARIANCE
-    for row, row_index in enumerate(_PLANAR_INDICES):
-        for column, column_index in enumerate(_PLANAR_INDICES):
-            full[row_index, column_index] = source[row, column]
-    return [float(value) for value in full.reshape(-1)]
+    full = _UNOBSERVED_6X6.copy()
+    full[_PLANAR_IN_6X6] = np.asarray(planar, dtype=float).reshape(9)
+    return full
 
 
 def odometry_message(

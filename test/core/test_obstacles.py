@@ -143,7 +143,8 @@ def test_clearances_equal_the_polygon_disc_rule_for_every_obstacle(footprint):
 def test_the_clearance_follows_the_set_and_counts_steps_in_contact():
     footprint = WheelchairGeometry().footprint_vertices()  # 0.8 m ahead, 0.3 behind, +-0.34
     clearance = FootprintClearance(footprint)
-    assert clearance.observe((0.0, 0.0, 0.0)) == math.inf and not clearance.is_in_contact
+    clearance.observe((0.0, 0.0, 0.0))
+    assert clearance.clearance_m == math.inf and not clearance.is_in_contact
     world = ObstacleSet.from_obstacles([Obstacle(3.0, 0.0, 0.2)])
     clearance.set_obstacles(world)
     assert clearance.clearance_m == pytest.approx(3.0 - 0.8 - 0.2)
@@ -170,3 +171,60 @@ def test_a_footprint_that_is_no_polygon_is_refused():
         FootprintClearance(np.array([[0.0, 0.0], [1.0, 0.0]]))
     with pytest.raises(ValueError, match="footprint_m"):
         FootprintClearance(np.array([[0.0, 0.0], [1.0, float("nan")], [0.0, 1.0]]))
+
+
+class _EveryStepClearance:
+    """The clearance rule evaluated exactly at every step: what the gated tracker must equal."""
+
+    def __init__(self, footprint):
+        self.footprint, self.world = footprint, ObstacleSet()
+        self.minimum, self.contact_steps, self.last = math.inf, 0, (math.inf, None)
+
+    def set_obstacles(self, world, pose):
+        self.world = world
+        if pose is not None:
+            self._evaluate(pose)
+
+    def observe(self, pose):
+        if self._evaluate(pose) <= 0.0:
+            self.contact_steps += 1
+
+    def _evaluate(self, pose):
+        values = footprint_clearances(pose, self.footprint, self.world.obstacles)
+        nearest = int(np.argmin(values)) if len(values) else None
+        self.last = ((float(values[nearest]), self.world.ids[nearest]) if nearest is not None
+                     else (math.inf, None))
+        self.minimum = min(self.minimum, self.last[0])
+        return self.last[0]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_gated_clearance_equals_an_exact_evaluation_at_every_step(seed):
+    """Drives through, past and into discs (and changes the set mid-run): every figure the
+    tracker reports (last clearance, nearest id, minimum, steps in contact) is the exact
+    one's, read at random moments (a read evaluates what the bound had put off)."""
+    rng = np.random.default_rng(seed)
+    footprint = WheelchairGeometry().footprint_vertices()
+    gated, exact = FootprintClearance(footprint), _EveryStepClearance(footprint)
+    world = ObstacleSet.from_obstacles(
+        [Obstacle(float(x), float(y), float(r)) for x, y, r in zip(
+            rng.uniform(2.0, 18.0, 4), rng.uniform(-1.5, 1.5, 4), rng.uniform(0.1, 0.5, 4))])
+    gated.set_obstacles(world)
+    exact.set_obstacles(world, None)
+    x, y, yaw, pose = 0.0, 0.0, 0.0, None
+    for step in range(3000):
+        yaw += rng.normal(0.0, 0.05)
+        x, y = x + 0.01 * math.cos(yaw), y + 0.01 * math.sin(yaw)
+        pose = (x, y, yaw)
+        gated.observe(pose)
+        exact.observe(pose)
+        assert gated.is_in_contact == (exact.last[0] <= 0.0)  # read every step, as the plant
+        if step == 1500:  # a disc placed just ahead of the vehicle
+            world = world.apply(AddObstacle(Obstacle(x + 1.0, y, 0.3), 9))
+            gated.set_obstacles(world)
+            exact.set_obstacles(world, pose)
+        if rng.random() < 0.02 or step == 2999:
+            assert gated.min_clearance_m == exact.minimum
+            assert (gated.clearance_m, gated.nearest_id) == exact.last
+            assert gated.contact_steps == exact.contact_steps
+    assert exact.minimum < 1.0, "the drive never came near a disc"

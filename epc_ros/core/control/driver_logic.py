@@ -342,9 +342,11 @@ def limit_wheel_velocities(
     Raises:
         ValueError: for non-finite inputs, a negative ``dt_s`` or a non-positive limit.
     """
-    target = np.asarray(target_rad_per_s, dtype=float).reshape(2)
-    previous = np.asarray(previous_rad_per_s, dtype=float).reshape(2)
-    if not (np.all(np.isfinite(target)) and np.all(np.isfinite(previous))):
+    # Plain floats, not numpy: two wheels, every control step (numpy's per-call cost on
+    # 2-vectors was most of this function's time).
+    target = _wheel_pair(target_rad_per_s)
+    previous = _wheel_pair(previous_rad_per_s)
+    if not all(math.isfinite(value) for value in (*target, *previous)):
         raise ValueError(f"wheel velocities must be finite, got {target!r}, {previous!r}")
     if not (math.isfinite(dt_s) and dt_s >= 0.0):
         raise ValueError(f"dt_s must be >= 0, got {dt_s!r}")
@@ -355,20 +357,21 @@ def limit_wheel_velocities(
     ):
         if not (math.isfinite(value) and value > 0.0):
             raise ValueError(f"{name} must be > 0, got {value!r}")
-    fastest = float(np.max(np.abs(target)))
+    fastest = max(abs(target[0]), abs(target[1]))
     is_speed_limited = fastest > max_speed
     if is_speed_limited:
-        target = target * (max_speed / fastest)
+        scale_down = max_speed / fastest
+        target = (target[0] * scale_down, target[1] * scale_down)
     bounds = [
         wheel_velocity_bounds(
-            float(value), dt_s, max_speed=max_speed,
+            value, dt_s, max_speed=max_speed,
             max_acceleration=max_acceleration, max_deceleration=max_deceleration,
         )
         for value in previous
     ]
     if all(low <= wanted <= high for wanted, (low, high) in zip(target, bounds)):
-        return WheelCommand(float(target[0]), float(target[1]), is_speed_limited, False, True)
-    is_braking = not np.any(target)
+        return WheelCommand(target[0], target[1], is_speed_limited, False, True)
+    is_braking = target[0] == 0.0 and target[1] == 0.0
     direction = previous if is_braking else target
     wanted_scale = 0.0 if is_braking else 1.0
     low_scale, high_scale = 0.0, math.inf
@@ -381,10 +384,18 @@ def limit_wheel_velocities(
         low_scale, high_scale = max(low_scale, first), min(high_scale, second)
     if low_scale <= high_scale:
         scale = min(max(wanted_scale, low_scale), high_scale)
-        output = direction * scale
-        return WheelCommand(float(output[0]), float(output[1]), is_speed_limited, True, True)
-    output = np.array([min(max(wanted, low), high) for wanted, (low, high) in zip(target, bounds)])
-    return WheelCommand(float(output[0]), float(output[1]), is_speed_limited, True, False)
+        return WheelCommand(direction[0] * scale, direction[1] * scale, is_speed_limited, True,
+                            True)
+    left, right = (min(max(wanted, low), high) for wanted, (low, high) in zip(target, bounds))
+    return WheelCommand(left, right, is_speed_limited, True, False)
+
+
+def _wheel_pair(values: tuple[float, float] | npt.ArrayLike) -> tuple[float, float]:
+    """``(left, right)`` as floats (a pair, or anything numpy reads as two numbers)."""
+    if isinstance(values, tuple) and len(values) == 2:
+        return float(values[0]), float(values[1])
+    left, right = np.asarray(values, dtype=float).reshape(2)
+    return float(left), float(right)
 
 
 class WheelDriver:

@@ -338,21 +338,21 @@ def displacement_between(pose_from: npt.ArrayLike, pose_to: npt.ArrayLike) -> Fl
 
 
 def _pose_jacobians(pose: FloatArray, displacement: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """d(pose * exp(xi)) / d pose and / d xi."""
+    """d(pose * exp(xi)) / d pose and / d xi (scalar arithmetic: 3x3, once per sample)."""
     yaw = float(pose[2])
     dx, dy, dyaw = (float(value) for value in displacement)
     sinc, cosc, dsinc, dcosc = _exp_coefficients(dyaw)
     cos_y, sin_y = math.cos(yaw), math.sin(yaw)
-    rotation = np.array([[cos_y, -sin_y], [sin_y, cos_y]])
-    local = np.array([sinc * dx - cosc * dy, cosc * dx + sinc * dy])
-    world = rotation @ local
-    by_pose = np.array([[1.0, 0.0, -world[1]], [0.0, 1.0, world[0]], [0.0, 0.0, 1.0]])
-    by_local = np.column_stack(
-        [[sinc, cosc], [-cosc, sinc], [dsinc * dx - dcosc * dy, dcosc * dx + dsinc * dy]]
-    )
-    by_displacement = np.zeros((3, 3))
-    by_displacement[:2, :] = rotation @ by_local
-    by_displacement[2, 2] = 1.0
+    # The displacement in the base frame, then rotated into the world.
+    forward, left = sinc * dx - cosc * dy, cosc * dx + sinc * dy
+    world_x, world_y = cos_y * forward - sin_y * left, sin_y * forward + cos_y * left
+    by_pose = np.array([[1.0, 0.0, -world_y], [0.0, 1.0, world_x], [0.0, 0.0, 1.0]])
+    # d(forward, left) / d(dx, dy, dyaw), then rotated as the displacement is.
+    by_local = ((sinc, -cosc, dsinc * dx - dcosc * dy), (cosc, sinc, dcosc * dx + dsinc * dy))
+    by_displacement = np.array([
+        [cos_y * by_local[0][k] - sin_y * by_local[1][k] for k in range(3)],
+        [sin_y * by_local[0][k] + cos_y * by_local[1][k] for k in range(3)],
+        [0.0, 0.0, 1.0]])
     return by_pose, by_displacement
 
 
@@ -414,31 +414,56 @@ _PINV_RCOND = 1e-15
 """numpy's default relative cutoff of ``pinv`` (1.26 and 2.x alike)."""
 
 
-def _weighted_solve(rows: FloatArray, measured: FloatArray, variances: FloatArray) -> _Solution:
-    """Weighted least squares: what ``lstsq(A, b)`` and ``pinv(A.T @ A)`` give (A the rows
-    scaled by 1/sigma), from one thin SVD of A instead of two decompositions. A's singular
-    values s decide both: the displacement keeps s > eps * max(M, N) * s_max (lstsq's
-    rcond=None), the covariance keeps s^2 > 1e-15 * s_max^2 (pinv's cutoff on the
-    singular values of A.T @ A, which are s^2), so a rank-deficient set (a named wheel
-    left out) gets the same minimum-norm answer as before."""
+@dataclasses.dataclass(frozen=True, slots=True)
+class _Factorization:
+    """What a weighted solve needs of the rows and variances alone (not of the measurement)."""
+
+    weights: FloatArray  # 1 / sigma per row
+    solver: FloatArray  # (3, rows): weighted measurement -> displacement
+    covariance: FloatArray  # (3, 3), symmetric
+
+
+def _factorize(rows: FloatArray, variances: FloatArray) -> _Factorization:
+    """The weighted least-squares solver of ``rows`` and its covariance: what ``lstsq(A, b)``
+    and ``pinv(A.T @ A)`` give (A the rows scaled by 1/sigma), from one thin SVD of A instead
+    of two decompositions. A's singular values s decide both: the displacement keeps
+    s > eps * max(M, N) * s_max (lstsq's rcond=None), the covariance keeps
+    s^2 > 1e-15 * s_max^2 (pinv's cutoff on the singular values of A.T @ A, which are s^2),
+    so a rank-deficient set (a named wheel left out) gets the same minimum-norm answer."""
     weights = 1.0 / np.sqrt(variances)
     weighted_rows = rows * weights[:, None]
     u, singular, vt = np.linalg.svd(weighted_rows, full_matrices=False)
     largest = singular[0] if singular.size else 0.0
     solved = singular > np.finfo(float).eps * max(weighted_rows.shape) * largest
     inverse = np.divide(1.0, singular, out=np.zeros_like(singular), where=solved)
-    displacement = vt.T @ (inverse * (u.T @ (measured * weights)))
     squared = singular * singular
     kept = squared > _PINV_RCOND * (largest * largest)
     inverse_squared = np.divide(1.0, squared, out=np.zeros_like(squared), where=kept)
     covariance = (vt.T * inverse_squared) @ vt
+    factorization = _Factorization(weights=weights, solver=(vt.T * inverse) @ u.T,
+                                   covariance=0.5 * (covariance + covariance.T))
+    for array in (factorization.weights, factorization.solver, factorization.covariance):
+        array.setflags(write=False)  # shared by every solution of a cached factorization
+    return factorization
+
+
+def _solve_factorized(factorization: _Factorization, rows: FloatArray,
+                      measured: FloatArray) -> _Solution:
+    weights = factorization.weights
+    displacement = factorization.solver @ (measured * weights)
     normalised = (measured - rows @ displacement) * weights
-    return _Solution(
-        displacement=displacement,
-        covariance=0.5 * (covariance + covariance.T),
-        residuals=normalised,
-        chi_square=float(normalised @ normalised),
-    )
+    return _Solution(displacement=displacement, covariance=factorization.covariance,
+                     residuals=normalised, chi_square=float(normalised @ normalised))
+
+
+def _weighted_solve(rows: FloatArray, measured: FloatArray, variances: FloatArray) -> _Solution:
+    """Weighted least squares of ``rows`` (see :func:`_factorize`) for one measurement."""
+    return _solve_factorized(_factorize(rows, variances), rows, measured)
+
+
+_FACTORIZATION_CACHE_SIZE = 16
+"""Factorizations kept per odometry: a fixed sample period makes the wheelchair's rows and
+variances the same every sample (and the Scooter's glide-wheel set), so the SVD runs once."""
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -467,6 +492,7 @@ class _ConstraintOdometry:
         self._rejections = 0
         self._inconsistent_streak = 0
         self._thresholds: dict[int, float] = {}
+        self._factorizations: dict[tuple[bytes, bytes], _Factorization] = {}
 
     @property
     def pose(self) -> FloatArray:
@@ -510,6 +536,16 @@ class _ConstraintOdometry:
         raise NotImplementedError
 
     # Shared machinery --------------------------------------------------------------------
+
+    def _solve(self, rows: FloatArray, measured: FloatArray, variances: FloatArray) -> _Solution:
+        """:func:`_weighted_solve`, the factorization reused while rows and variances repeat."""
+        key = (rows.tobytes(), variances.tobytes())
+        factorization = self._factorizations.get(key)
+        if factorization is None:
+            if len(self._factorizations) >= _FACTORIZATION_CACHE_SIZE:
+                self._factorizations.clear()
+            factorization = self._factorizations[key] = _factorize(rows, variances)
+        return _solve_factorized(factorization, rows, measured)
 
     def _threshold(self, dof: int) -> float:
         if dof < 1:
@@ -570,7 +606,7 @@ class _ConstraintOdometry:
     def _diagnose(
         self, rows: FloatArray, measured: FloatArray, variances: FloatArray, *, is_testable: bool
     ) -> _Diagnosis:
-        full = _weighted_solve(rows, measured, variances)
+        full = self._solve(rows, measured, variances)
         dof = len(rows) - 3
         threshold = self._threshold(dof) if is_testable else math.inf
         if not full.chi_square > threshold:
@@ -581,7 +617,7 @@ class _ConstraintOdometry:
             keep = np.arange(len(rows)) != index
             if np.linalg.matrix_rank(rows[keep], tol=1e-9) < 3:
                 continue
-            reduced = _weighted_solve(rows[keep], measured[keep], variances[keep])
+            reduced = self._solve(rows[keep], measured[keep], variances[keep])
             candidates.append((reduced.chi_square, index, reduced))
         candidates.sort(key=lambda item: item[0])
         explained = [item for item in candidates if item[0] <= reduced_threshold]
@@ -812,7 +848,7 @@ def _finite_pair(stamp_ns: object, positions: object) -> FloatArray | None:
         values = np.asarray(positions, dtype=float).reshape(-1)
     except (TypeError, ValueError):
         return None
-    if values.size != 2 or not np.all(np.isfinite(values)):
+    if values.size != 2 or not (math.isfinite(values[0]) and math.isfinite(values[1])):
         return None
     return values
 
@@ -880,7 +916,7 @@ class ScooterOdometry(_ConstraintOdometry):
             return diagnosis.solution
         if len(rows) == glide:
             return diagnosis.solution
-        return _weighted_solve(rows[:glide], measured[:glide], variances[:glide])
+        return self._solve(rows[:glide], measured[:glide], variances[:glide])
 
     def _check_steering(self, steering: FloatArray) -> Rejection | None:
         count = len(self._steering_positions)

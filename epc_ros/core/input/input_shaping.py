@@ -449,7 +449,7 @@ class JoystickShaper:
             return JoystickCommand(False, problem.text, stamp, 0.0, 0.0, _STOPPED, False, False,
                                    rejection=problem.kind)
         self._last_ns = stamp
-        raw = np.clip([forward_raw, lateral_raw], -1.0, 1.0)
+        raw = (min(max(float(forward_raw), -1.0), 1.0), min(max(float(lateral_raw), -1.0), 1.0))
         dead = params.deadzone
         if self._shape is DeadzoneShape.RADIAL:
             is_inside = math.hypot(raw[0], raw[1]) <= dead

@@ -343,47 +343,102 @@ class FootprintClearance:
     ``set_obstacles`` when the set changes (it re-checks the last pose), ``observe`` at each
     published step. Clearances in m, signed (negative: the footprint overlaps an obstacle);
     +inf without obstacles.
+
+    The exact clearance (:func:`footprint_clearances`, ~0.1 ms of numpy per pose) runs only
+    where it can matter. Every vertex lies within ``reach`` of the base origin, so the
+    clearance to a disc is at least ``|centre - origin| - reach - radius``: while that bound
+    is above zero a step is not in contact, and while it is also at or above the minimum so
+    far the minimum keeps. Poses that pass neither test are evaluated together, exactly, when
+    the minimum is read (or every :data:`PENDING_POSES`), and the last pose's clearance when
+    it is read: every figure is the exact one, as if each step were evaluated.
     """
+
+    PENDING_POSES = 256
+    _BOUND_MARGIN_M = 1e-9  # the bound's rounding, kept on the safe side
 
     def __init__(self, footprint_m: npt.ArrayLike) -> None:
         self._footprint = np.asarray(footprint_m, dtype=float).reshape(-1, 2)
         if len(self._footprint) < 3 or not np.all(np.isfinite(self._footprint)):
             raise ValueError(f"footprint_m must be 3 or more finite vertices, got "
                              f"{self._footprint.tolist()!r}")
+        self._reach_m = float(np.max(np.hypot(self._footprint[:, 0], self._footprint[:, 1])))
         self._obstacles = ObstacleSet()
+        self._discs: tuple[tuple[float, float, float], ...] = ()
         self._pose: tuple[float, float, float] | None = None
-        self.clearance_m = math.inf
-        self.nearest_id: int | None = None
-        self.min_clearance_m = math.inf
+        # (clearance, nearest id) at the last pose; None: not evaluated yet.
+        self._last: tuple[float, int | None] | None = (math.inf, None)
+        self._pending: list[tuple[float, float, float]] = []
+        self._in_contact = False
+        self._min_clearance_m = math.inf
         self.contact_steps = 0
+
+    @property
+    def clearance_m(self) -> float:
+        """The clearance at the last pose (m)."""
+        return self._last_evaluated()[0]
+
+    @property
+    def nearest_id(self) -> int | None:
+        """The id of the obstacle nearest the footprint at the last pose (None: no obstacle)."""
+        return self._last_evaluated()[1]
+
+    @property
+    def min_clearance_m(self) -> float:
+        """The least clearance of the run so far (m)."""
+        self._evaluate_pending()
+        return self._min_clearance_m
 
     @property
     def is_in_contact(self) -> bool:
         """The footprint touches or overlaps an obstacle at the last pose."""
-        return self.clearance_m <= 0.0
+        return self._in_contact
 
     def set_obstacles(self, obstacles: ObstacleSet) -> None:
         """The set changed: the clearance at the last pose against the new set (an obstacle
         placed onto the vehicle counts in the minimum at once, not as a step in contact)."""
+        self._evaluate_pending()  # against the set they were observed with
         self._obstacles = obstacles
+        self._discs = tuple((o.x_m, o.y_m, o.radius_m) for o in obstacles.obstacles)
         if self._pose is not None:
             self._evaluate(self._pose)
 
-    def observe(self, pose: Sequence[float]) -> float:
-        """One published step at ``pose`` (x_m, y_m, yaw_rad): its clearance (m)."""
-        self._pose = (float(pose[0]), float(pose[1]), float(pose[2]))
-        clearance = self._evaluate(self._pose)
-        if clearance <= 0.0:
-            self.contact_steps += 1
-        return clearance
+    def observe(self, pose: Sequence[float]) -> None:
+        """One published step at ``pose`` (x_m, y_m, yaw_rad)."""
+        self._pose = x, y, _ = (float(pose[0]), float(pose[1]), float(pose[2]))
+        self._last, self._in_contact = None, False
+        bound = min((math.hypot(cx - x, cy - y) - radius for cx, cy, radius in self._discs),
+                    default=math.inf) - self._reach_m - self._BOUND_MARGIN_M
+        if bound <= 0.0:  # possibly in contact: decided now, to count the step
+            if self._evaluate(self._pose) <= 0.0:
+                self.contact_steps += 1
+        elif bound < self._min_clearance_m:
+            self._pending.append(self._pose)
+            if len(self._pending) >= self.PENDING_POSES:
+                self._evaluate_pending()
+
+    def _last_evaluated(self) -> tuple[float, int | None]:
+        if self._last is None:
+            assert self._pose is not None
+            self._evaluate(self._pose)
+            assert self._last is not None
+        return self._last
+
+    def _evaluate_pending(self) -> None:
+        if not self._pending:
+            return
+        x, y, yaw = zip(*self._pending)
+        self._pending.clear()
+        clearances = run_metrics.footprint_clearances(x, y, yaw, self._footprint,
+                                                      self._obstacles.obstacles)
+        self._min_clearance_m = min(self._min_clearance_m, float(np.min(clearances)))
 
     def _evaluate(self, pose: tuple[float, float, float]) -> float:
         clearances = footprint_clearances(pose, self._footprint, self._obstacles.obstacles)
         if len(clearances) == 0:
-            self.clearance_m, self.nearest_id = math.inf, None
+            self._last = (math.inf, None)
         else:
             nearest = int(np.argmin(clearances))
-            self.clearance_m = float(clearances[nearest])
-            self.nearest_id = self._obstacles.ids[nearest]
-        self.min_clearance_m = min(self.min_clearance_m, self.clearance_m)
-        return self.clearance_m
+            self._last = (float(clearances[nearest]), self._obstacles.ids[nearest])
+        self._in_contact = self._last[0] <= 0.0
+        self._min_clearance_m = min(self._min_clearance_m, self._last[0])
+        return self._last[0]

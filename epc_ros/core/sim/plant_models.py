@@ -229,11 +229,11 @@ class WheelchairPlant:
             False (and the command is ignored, the timeout not refreshed) when a value is
             not finite, as a motor controller would discard a corrupt frame.
         """
-        wanted = np.array([left_rad_per_s, right_rad_per_s], dtype=float)
-        if not np.all(np.isfinite(wanted)):
+        left, right = float(left_rad_per_s), float(right_rad_per_s)
+        if not (math.isfinite(left) and math.isfinite(right)):
             return False
         limit = self._params.max_wheel_speed_rad_per_s
-        self._command = np.clip(wanted, -limit, limit)
+        self._command = np.array([min(max(left, -limit), limit), min(max(right, -limit), limit)])
         self._deadline_ns = int(stamp_ns) + round(self._params.command_timeout_s * NS_PER_S)
         return True
 
