@@ -6,7 +6,7 @@ NP_VENV := $(ROOT)/.venv-np126
 WITH_ENV := $(ROOT)/tools/with_env.sh
 PYTEST_ARGS ?=
 
-.PHONY: setup sim studio screenshots test test-parts test-main test-np126 bench soak churn soak-start faults study scenarios msgs-package clean
+.PHONY: setup sim studio screenshots test test-parts test-main test-realtime test-realtime-np126 test-np126 bench soak churn soak-start faults study scenarios msgs-package clean
 
 setup:
 	@bash $(ROOT)/tools/setup_env.sh
@@ -22,38 +22,49 @@ studio: setup
 screenshots: setup
 	cd $(ROOT) && $(WITH_ENV) $(VENV)/bin/python $(ROOT)/tools/studio_screenshots.py $(SCREENSHOT_ARGS)
 
-# Everything (lint is a test: test/packaging/test_lint.py) in the main venv, then test/core
+# Everything (lint is a test: test/packaging/test_lint.py) in the main venv, and test/core
 # again under numpy 1.26 (what Ubuntu 24.04 ships). All parts run even if one fails.
-# Every test not marked realtime (pure CPU, lockstep graph runs, in-process DDS: their results do
-# not depend on load) runs on two pytest-xdist workers, a module outside test/core, test/bag
-# and test/fuzz whole on one worker (test/conftest.py: its module fixture runs once); then the
-# realtime tests (wall-clock rates and stop bounds, recorded timing, the fault campaign) alone.
+# First every test not marked realtime (pure CPU, lockstep graph runs, in-process DDS: their
+# results do not depend on load) on two pytest-xdist workers, a module outside test/core,
+# test/bag and test/fuzz whole on one worker (test/conftest.py: its module fixture runs once).
+# Then the realtime tests (wall-clock rates and stop bounds, recorded timing, the fault
+# campaign), which mostly wait on the wall clock, with test/core under numpy 1.26 on one
+# worker beside them (tools/run_beside.sh): the realtime tests hold their bounds at a load of
+# two busy loops, and one CPU-bound process beside them is less.
 XDIST := -n 2 --dist loadgroup
+NP126_XDIST := $(XDIST)
 # The slowest tests of each part, printed at its end (where the suite's time goes: issue 21).
 DURATIONS := --durations=15
 PARALLEL_TESTS := -m "not realtime" test
 SERIAL_TESTS := -m realtime test
-TEST_PARTS := test-main test-np126
+SUBMAKE = $(MAKE) --no-print-directory $(foreach f,$(MAKEFILE_LIST),-f $(abspath $(f)))
+TEST_PARTS := test-main test-realtime-np126
 test: setup
 	@$(MAKE) --no-print-directory test-parts
 
 # Every part runs; the exit status is non-zero when any part failed (test/packaging/test_make_status.py).
 test-parts:
-	@bash $(ROOT)/tools/run_parts.sh \
-	  $(foreach part,$(TEST_PARTS),"$(MAKE) --no-print-directory $(foreach f,$(MAKEFILE_LIST),-f $(abspath $(f))) $(part)")
+	@bash $(ROOT)/tools/run_parts.sh $(foreach part,$(TEST_PARTS),"$(SUBMAKE) $(part)")
 
 test-main: setup
 	@status=0; \
 	$(WITH_ENV) $(VENV)/bin/python -m pytest $(XDIST) $(DURATIONS) $(PYTEST_ARGS) $(PARALLEL_TESTS) || status=$$?; \
 	[ $$status -ne 5 ] || echo "make test: FAILED: pytest ran no test (exit 5)." >&2; \
-	$(WITH_ENV) $(VENV)/bin/python -m pytest $(DURATIONS) $(PYTEST_ARGS) $(SERIAL_TESTS) || { s=$$?; \
-	  [ $$s -ne 5 ] || echo "make test: FAILED: pytest ran no test (exit 5)." >&2; status=$$s; }; \
 	[ $$status -eq 0 ] || status=1; exit $$status
+
+test-realtime: setup
+	@status=0; \
+	$(WITH_ENV) $(VENV)/bin/python -m pytest $(DURATIONS) $(PYTEST_ARGS) $(SERIAL_TESTS) || status=$$?; \
+	[ $$status -ne 5 ] || echo "make test: FAILED: pytest ran no test (exit 5)." >&2; \
+	[ $$status -eq 0 ] || status=1; exit $$status
+
+test-realtime-np126: setup
+	@bash $(ROOT)/tools/run_beside.sh "$(SUBMAKE) test-np126 NP126_XDIST=" "$(SUBMAKE) test-realtime"
 
 test-np126: setup
 	@if [ -d $(ROOT)/test/core ] && ls $(ROOT)/test/core/test_*.py >/dev/null 2>&1; then \
 	  echo "== test/core under numpy $$($(NP_VENV)/bin/python -c 'import numpy; print(numpy.__version__)') =="; \
-	  $(NP_VENV)/bin/python -m pytest $(XDIST) $(PYTEST_ARGS) test/core; \
+	  $(NP_VENV)/bin/python -m pytest $(NP126_XDIST) $(PYTEST_ARGS) test/core; \
 	else echo "== test/core: no tests yet =="; fi
 
 # Figures, not tests: bench/*.py one at a time (< 10 min), table in bench/results/latest.md.

@@ -7,6 +7,7 @@ detection limit being the timeout for a lost stream and one hop for a rejected s
 """
 
 import re
+from pathlib import Path
 
 import pytest
 
@@ -24,6 +25,7 @@ from epc_ros.tools.faults import (
 pytestmark = [pytest.mark.timeout(400), pytest.mark.realtime]
 
 RUNS = {run.name: run for run in CAMPAIGN}
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 # What ElasticState says for each fault (mode, fault_reason). A rejected input sample disables
 # the intent: "input not enabled", or, if a stale sample of the loaded machine disarmed the
@@ -45,15 +47,58 @@ EXPECTED_STATE = {
 }
 
 
+# The Scooter's run goes to a child process in a domain of its own while the wheelchair's runs
+# here: the two realtime runs (~100 s each) side by side, as on a machine under load (the
+# bounds hold at a load of two busy loops: README "Safety").
+CHILD_RUN = """
+import sys
+from pathlib import Path
+from epc_ros.tools.faults import CAMPAIGN, run_campaign_run
+run = next(run for run in CAMPAIGN if run.name == sys.argv[1])
+run_campaign_run(run, Path(sys.argv[2]))
+"""
+
+
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory):
-    """Both campaign runs once: {run name: (analysis, run directory)}."""
-    results = {}
-    for run in CAMPAIGN:
+    """Both campaign runs once, at once: {run name: (analysis, run directory)}."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from epc_ros.tools.child_processes import popen_tied
+    from epc_ros.tools.ros_domain import claim_domain_id
+
+    here, *elsewhere = CAMPAIGN
+    children = {}
+    for run in elsewhere:
         run_dir = tmp_path_factory.mktemp(f"faults_{run.name}")
-        record = run_campaign_run(run, run_dir)
+        environment = dict(os.environ, ROS_DOMAIN_ID=str(claim_domain_id()))
+        log = (run_dir / "campaign.log").open("w")
+        children[run.name] = (run, run_dir, log, popen_tied(
+            [sys.executable, "-c", CHILD_RUN, run.name, str(run_dir)], env=environment,
+            cwd=REPO_ROOT, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT))
+    results = {}
+    try:
+        run_dir = tmp_path_factory.mktemp(f"faults_{here.name}")
+        record = run_campaign_run(here, run_dir)
         assert record["plant_exit_code"] == 0, record
-        results[run.name] = (analyse_run(run, record), run_dir)
+        results[here.name] = (analyse_run(here, record), run_dir)
+        for name, (run, run_dir, log, child) in children.items():
+            code = child.wait(timeout=600)
+            log.close()
+            assert code == 0, (f"the {name} campaign run exited {code}: "
+                               f"{(run_dir / 'campaign.log').read_text()[-3000:]}")
+            record = json.loads((run_dir / "actions.json").read_text())
+            assert record["plant_exit_code"] == 0, record
+            results[name] = (analyse_run(run, record), run_dir)
+    finally:
+        for _, _, log, child in children.values():
+            if child.poll() is None:
+                child.kill()
+                child.wait()
+            log.close()
     return results
 
 

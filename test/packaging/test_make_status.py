@@ -55,11 +55,32 @@ def test_all_green_parts_pass(stand_in_makefile):
     assert result.stdout.count("green part ran") == 2
 
 
-def test_make_test_runs_both_real_parts_through_test_parts():
+def test_make_test_runs_every_real_part_through_test_parts():
     makefile = (REPO / "Makefile").read_text()
-    assert "TEST_PARTS := test-main test-np126" in makefile
+    assert "TEST_PARTS := test-main test-realtime-np126" in makefile
     recipe = makefile.split("\ntest: setup\n", 1)[1].split("\n\n", 1)[0]
     assert "test-parts" in recipe
+    beside = makefile.split("\ntest-realtime-np126: setup\n", 1)[1].split("\n\n", 1)[0]
+    assert "run_beside.sh" in beside and "test-np126" in beside and "test-realtime" in beside
+
+
+@pytest.mark.parametrize(("background", "foreground", "failed"), [
+    ("echo bg ran", "echo fg ran", None),
+    ("echo bg ran; exit 4", "echo fg ran", "bg"),   # the background's failure is not lost
+    ("echo bg ran", "echo fg ran; exit 3", "fg"),
+])
+def test_a_part_run_beside_another_fails_make_test_and_shows_its_output(
+        background, foreground, failed):
+    result = subprocess.run(["bash", str(REPO / "tools" / "run_beside.sh"), background,
+                             foreground], capture_output=True, text=True, timeout=60)
+    assert "bg ran" in result.stdout and "fg ran" in result.stdout, result.stdout
+    # The foreground's output comes as it runs, the background's after it.
+    assert result.stdout.index("fg ran") < result.stdout.index("bg ran")
+    if failed is None:
+        assert result.returncode == 0, result.stderr
+    else:
+        assert result.returncode == 1
+        assert "FAILED part" in result.stderr and f"echo {failed} ran" in result.stderr
 
 
 def test_every_epc_ros_command_a_make_target_runs_exists():
