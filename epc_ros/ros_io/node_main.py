@@ -49,7 +49,10 @@ import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.time_source import CLOCK_TOPIC, TimeSource
+from rosgraph_msgs.msg import Clock
 
 from epc_ros.ros_io.parameters import remember_arguments
 
@@ -251,6 +254,9 @@ def run_nodes(
             # nothing left half-started.
             print(f"error: {err}", file=sys.stderr)
             return 2
+        if shared_events is not None:
+            share_sim_time(nodes, host=[node for node, spinner in zip(nodes, node_executors)
+                                        if spinner is shared_events])
         for node, spinner in zip(nodes, node_executors, strict=True):
             spinner.add_node(node)
         spinners = _distinct(node_executors)
@@ -286,6 +292,39 @@ def run_nodes(
         # -2]", no traceback). SIGTERM keeps its default: a hung exit still ends.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     return 1 if failed else 0
+
+
+def share_sim_time(nodes: Sequence[Node], *, host: Sequence[Node]) -> TimeSource | None:
+    """One /clock subscription for the nodes of one process that are on sim time.
+
+    A time source of the process's own, subscribed once (on the first node of ``host`` on sim
+    time: one spun by the shared EventsExecutor, so that /clock never waits behind the
+    recorder's coalescing; rclpy's /clock QoS), sets every such node's clock, and the nodes'
+    own /clock subscriptions go: one delivery per /clock message in the process instead of
+    one per node (four fewer each step of a composed lockstep graph). Each node keeps its own
+    time source and its ``use_sim_time`` parameter: set false, that node's clock runs on
+    system time; set true again, its time source subscribes again (the shared one still sets
+    it: the same time).
+    Returns the shared time source (None: fewer than two nodes on sim time).
+    """
+    on_sim_time = [node for node in nodes if node.get_parameter("use_sim_time").value]
+    hosts = [node for node in host if node in on_sim_time]
+    if len(on_sim_time) < 2 or not hosts:
+        return None
+    shared = TimeSource()  # no node: its own parameter never turns it off
+    shared.ros_time_is_active = True
+    hosts[0].create_subscription(
+        Clock, CLOCK_TOPIC, shared.clock_callback,
+        QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    for node in on_sim_time:
+        # rclpy keeps a node's TimeSource private (Node._time_source): its subscription is
+        # what its ros_time_is_active setter destroys and its _subscribe_to_clock_topic makes.
+        own = node._time_source
+        if own._clock_sub is not None:
+            node.destroy_subscription(own._clock_sub)
+            own._clock_sub = None
+        shared.attach_clock(node.get_clock())
+    return shared
 
 
 def _distinct(executors: list[Executor]) -> list[Executor]:

@@ -144,3 +144,51 @@ def test_the_events_nodes_share_one_thread_and_a_single_executor_node_has_its_ow
     result = _run([sys.executable, "-c", THREADS], timeout_s=60.0)
     assert result.returncode == 0, result
     assert "threads True True" in result.stdout, result
+
+
+def test_the_nodes_on_sim_time_share_one_clock_subscription(rclpy_context):
+    """share_sim_time: one /clock subscription sets every composed node's clock (not one per
+    node), and each node's use_sim_time still works: off, its clock is system time; on again,
+    sim time."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.time import Time
+    from rosgraph_msgs.msg import Clock
+
+    from epc_ros.ros_io.node_main import share_sim_time
+
+    sim_time = [Parameter("use_sim_time", value=True)]
+    first, second = (Node(name, context=rclpy_context, parameter_overrides=sim_time)
+                     for name in ("shares_a", "shares_b"))
+    wall = Node("shares_wall", context=rclpy_context)
+    clock_publisher = wall.create_publisher(Clock, "/clock", 10)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    nodes = (first, second, wall)
+    try:
+        assert share_sim_time(nodes, host=[second, first]) is not None
+        for node in nodes:
+            executor.add_node(node)
+        clock_subscriptions = [node for node in nodes for subscription in node.subscriptions
+                               if subscription.topic_name == "/clock"]
+        assert clock_subscriptions == [second], "one subscription, on the first host"
+
+        def publish_until(seconds: int, clocks) -> None:
+            for _ in range(200):
+                clock_publisher.publish(Clock(clock=Time(seconds=seconds).to_msg()))
+                executor.spin_once(timeout_sec=0.05)
+                if all(c.now().nanoseconds == seconds * 10**9 for c in clocks):
+                    return
+            pytest.fail(f"the clocks never read {seconds} s: "
+                        f"{[c.now().nanoseconds for c in clocks]}")
+
+        publish_until(7, [first.get_clock(), second.get_clock()])
+        first.set_parameters([Parameter("use_sim_time", value=False)])
+        assert first.get_clock().now().nanoseconds > 10**18  # system time (ns since 1970)
+        publish_until(8, [second.get_clock()])  # the other node keeps sim time
+        first.set_parameters([Parameter("use_sim_time", value=True)])
+        publish_until(9, [first.get_clock(), second.get_clock()])
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
