@@ -194,6 +194,11 @@ INPUTS = {"wheelchair": (0.25, 0.4, 0.55, 0.75, 1.0), "scooter": (10.0, 16.0, 22
 DURATION = {"wheelchair": 22.0, "scooter": 24.0}
 
 
+# The tests reading steady_points share one xdist worker, so that its five runs per vehicle
+# (~20 s for the Scooter) are made once, not once per worker that runs one of them.
+STEADY_POINTS_GROUP = pytest.mark.xdist_group("test_elastic_feel.steady_points")
+
+
 @functools.cache
 def steady_points(vehicle: str) -> tuple[float, ...]:
     return tuple(steady(RUNNERS[vehicle](value, duration_s=DURATION[vehicle]))
@@ -247,6 +252,7 @@ def test_a_steering_reading_is_one_motion_in_either_representative():
 # R2 and steady_deviation --------------------------------------------------------------------
 
 
+@STEADY_POINTS_GROUP
 @pytest.mark.parametrize("vehicle", VEHICLES)
 def test_r2_steady_deviation_strictly_increases_with_the_input(vehicle):
     points = steady_points(vehicle)
@@ -254,6 +260,7 @@ def test_r2_steady_deviation_strictly_increases_with_the_input(vehicle):
     assert points[0] > 0.1
 
 
+@STEADY_POINTS_GROUP
 @pytest.mark.parametrize("vehicle", VEHICLES)
 def test_steady_deviation_matches_the_closed_loop_within_2_percent(vehicle):
     surface, k_p, k_f, saturation = gains(vehicle)

@@ -21,7 +21,8 @@ def default_runs(default_scenario_run, tmp_path_factory):
     tests, and a module fixture was then made twice (the composed run: 53 s more on CI)."""
     run_dir = tmp_path_factory.mktemp("default_composed")
     return [default_scenario_run,
-            (run_dir, run_scenario(resolve_scenario("default"), run_dir, composed=True))]
+            (run_dir, run_scenario(resolve_scenario("default"), run_dir, plot=False,
+                                   composed=True))]  # the session's run draws the plot
 
 
 def test_default_scenario_passes_the_obstacle_and_returns(default_runs):
