@@ -5,12 +5,17 @@
 # which mostly wait on the wall clock.
 set -u
 held="$(mktemp)"
-bash -c "$1" > "$held" 2>&1 &
+# Each part in a process group of its own (setsid), so that a stop reaches all of it (make,
+# pytest, its workers); the shell waits with `wait`, which a signal interrupts (a foreground
+# command would hold the trap back until it ended).
+setsid bash -c "$1" > "$held" 2>&1 &
 background=$!
-# Stopped early (Ctrl-C, a CI timeout): the background part goes too, and its output is shown.
-trap 'kill -- -$background 2>/dev/null || kill $background 2>/dev/null; cat "$held"; rm -f "$held"; exit 130' INT TERM
+setsid bash -c "$2" &
+foreground=$!
+# Stopped early (Ctrl-C, a CI timeout): both parts go, and the held output is shown.
+trap 'kill -TERM -- -$foreground -$background 2>/dev/null; wait; cat "$held"; rm -f "$held"; exit 130' INT TERM
 failed=()
-bash -c "$2" || failed+=("$2 (exit $?)")
+wait "$foreground" || failed+=("$2 (exit $?)")
 wait "$background" || failed+=("$1 (exit $?)")
 trap - INT TERM
 cat "$held"

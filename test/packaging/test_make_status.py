@@ -93,3 +93,36 @@ def test_every_epc_ros_command_a_make_target_runs_exists():
     called = set(re.findall(r"/bin/epc-ros ([a-z][a-z-]*)", makefile))
     assert {"sim", "study", "faults", "scenarios"} <= called
     assert called <= set(SUBCOMMANDS), called - set(SUBCOMMANDS)
+
+
+def test_a_stopped_run_beside_stops_the_background_part_with_its_children(tmp_path):
+    """SIGTERM to run_beside.sh (a CI timeout) reaches both parts' whole process groups: no
+    pytest worker is left running."""
+    import os
+    import signal
+    import time
+
+    pid_files = [tmp_path / "background.pid", tmp_path / "foreground.pid"]
+    parts = [f"sleep 600 & echo $! > {pid_file}; wait" for pid_file in pid_files]
+    script = subprocess.Popen(["bash", str(REPO / "tools" / "run_beside.sh"), *parts],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for _ in range(1500):
+            if all(p.is_file() and p.read_text().strip() for p in pid_files):
+                break
+            time.sleep(0.02)
+        children = [int(p.read_text()) for p in pid_files]
+        script.send_signal(signal.SIGTERM)
+        assert script.wait(timeout=30) == 130
+        for child in children:
+            for _ in range(500):  # gone once killed and reaped by its shell
+                try:
+                    os.kill(child, 0)
+                except ProcessLookupError:
+                    break
+                time.sleep(0.02)
+            else:
+                pytest.fail(f"a part's child {child} survived the stop")
+    finally:
+        if script.poll() is None:
+            script.kill()
