@@ -104,8 +104,10 @@ def test_a_stopped_run_beside_stops_the_background_part_with_its_children(tmp_pa
 
     pid_files = [tmp_path / "background.pid", tmp_path / "foreground.pid"]
     parts = [f"sleep 600 & echo $! > {pid_file}; wait" for pid_file in pid_files]
-    script = subprocess.Popen(["bash", str(REPO / "tools" / "run_beside.sh"), *parts],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    from epc_ros.tools.child_processes import popen_tied
+
+    script = popen_tied(["bash", str(REPO / "tools" / "run_beside.sh"), *parts],
+                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         for _ in range(1500):
             if all(p.is_file() and p.read_text().strip() for p in pid_files):
