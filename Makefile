@@ -46,17 +46,17 @@ test: setup
 test-parts:
 	@bash $(ROOT)/tools/run_parts.sh $(foreach part,$(TEST_PARTS),"$(SUBMAKE) $(part)")
 
-test-main: setup
-	@status=0; \
-	$(WITH_ENV) $(VENV)/bin/python -m pytest $(XDIST) $(DURATIONS) $(PYTEST_ARGS) $(PARALLEL_TESTS) || status=$$?; \
+# A part's pytest command ($(1)) with every part's exit rule: exit 5 (no test ran) is said, any
+# failure exits 1.
+run_pytest = status=0; $(1) || status=$$?; \
 	[ $$status -ne 5 ] || echo "make test: FAILED: pytest ran no test (exit 5)." >&2; \
 	[ $$status -eq 0 ] || status=1; exit $$status
 
+test-main: setup
+	@$(call run_pytest,$(WITH_ENV) $(VENV)/bin/python -m pytest $(XDIST) $(DURATIONS) $(PYTEST_ARGS) $(PARALLEL_TESTS))
+
 test-realtime: setup
-	@status=0; \
-	$(WITH_ENV) $(VENV)/bin/python -m pytest $(DURATIONS) $(PYTEST_ARGS) $(SERIAL_TESTS) || status=$$?; \
-	[ $$status -ne 5 ] || echo "make test: FAILED: pytest ran no test (exit 5)." >&2; \
-	[ $$status -eq 0 ] || status=1; exit $$status
+	@$(call run_pytest,$(WITH_ENV) $(VENV)/bin/python -m pytest $(DURATIONS) $(PYTEST_ARGS) $(SERIAL_TESTS))
 
 test-realtime-np126: setup
 	@bash $(ROOT)/tools/run_beside.sh "$(SUBMAKE) test-np126 NP126_XDIST=" "$(SUBMAKE) test-realtime"

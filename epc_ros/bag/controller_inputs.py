@@ -150,9 +150,9 @@ def read_controller_inputs(bag: os.PathLike | str, *, namespace: str = "/",
         # participant of another graph, still known to discovery): the commands are on the
         # one that holds messages.
         holding = [name for name in present if reader.topics[name].message_count > 0]
-        for candidate in (holding or present)[-1:]:
-            inputs.command_topic = candidate
-            inputs.command_type = inputs.topics[candidate]
+        if present:
+            inputs.command_topic = (holding or present)[-1]
+            inputs.command_type = inputs.topics[inputs.command_topic]
         wanted = [n for n in resolved_topics.values() if n in inputs.topics]
         for record in reader.messages(wanted):
             message, log_ns, topic = record.message, record.log_time_ns, record.topic

@@ -433,8 +433,14 @@ def test_wheelchair_odometry_tracks_counts_only_when_told_its_resolution():
     assert tracked.update(20_000_000, [float("nan"), 0.0]).ok is False
 
 
+def _weighted_solve(rows, measured, variances):
+    """The odometry's weighted solve, uncached: the one-SVD factorization, then the solve."""
+    factorization = odometry_fusion._factorize(rows, variances)
+    return odometry_fusion._solve_factorized(factorization, rows, measured)
+
+
 def _lstsq_and_pinv(rows, measured, variances):
-    """The weighted solve as lstsq + pinv spell it (what _weighted_solve replaced)."""
+    """The weighted solve as lstsq + pinv spell it (what _factorize replaced)."""
     weights = 1.0 / np.sqrt(variances)
     weighted = rows * weights[:, None]
     displacement, *_ = np.linalg.lstsq(weighted, measured * weights, rcond=None)
@@ -449,7 +455,7 @@ def test_the_one_svd_weighted_solve_equals_lstsq_and_pinv_to_1e_12(shape):
         rows = generator.normal(size=shape)
         measured = generator.normal(size=shape[0]) * 1e-3
         variances = generator.uniform(1e-8, 1e-6, size=shape[0])
-        solution = odometry_fusion._weighted_solve(rows, measured, variances)
+        solution = _weighted_solve(rows, measured, variances)
         displacement, covariance = _lstsq_and_pinv(rows, measured, variances)
         assert_allclose(solution.displacement, displacement,
                         rtol=1e-12, atol=1e-12 * np.abs(displacement).max())
@@ -463,7 +469,7 @@ def test_the_one_svd_weighted_solve_drops_a_dependent_row_as_lstsq_and_pinv_do()
     rows = np.array([[1.0, 0.0, 0.2], [1.0, 0.0, 0.2], [0.0, 1.0, -0.3]])
     measured = np.array([1e-3, 2e-3, -1e-3])
     variances = np.full(3, 1e-6)
-    solution = odometry_fusion._weighted_solve(rows, measured, variances)
+    solution = _weighted_solve(rows, measured, variances)
     displacement, covariance = _lstsq_and_pinv(rows, measured, variances)
     assert_allclose(solution.displacement, displacement, rtol=1e-12, atol=1e-15)
     assert_allclose(solution.covariance, 0.5 * (covariance + covariance.T), rtol=1e-9,

@@ -456,11 +456,6 @@ def _solve_factorized(factorization: _Factorization, rows: FloatArray,
                      residuals=normalised, chi_square=float(normalised @ normalised))
 
 
-def _weighted_solve(rows: FloatArray, measured: FloatArray, variances: FloatArray) -> _Solution:
-    """Weighted least squares of ``rows`` (see :func:`_factorize`) for one measurement."""
-    return _solve_factorized(_factorize(rows, variances), rows, measured)
-
-
 _FACTORIZATION_CACHE_SIZE = 16
 """Factorizations kept per odometry: a fixed sample period makes the wheelchair's rows and
 variances the same every sample (and the Scooter's glide-wheel set), so the SVD runs once."""
@@ -538,7 +533,8 @@ class _ConstraintOdometry:
     # Shared machinery --------------------------------------------------------------------
 
     def _solve(self, rows: FloatArray, measured: FloatArray, variances: FloatArray) -> _Solution:
-        """:func:`_weighted_solve`, the factorization reused while rows and variances repeat."""
+        """Weighted least squares of ``rows`` (:func:`_factorize`) for one measurement, the
+        factorization reused while rows and variances repeat."""
         key = (rows.tobytes(), variances.tobytes())
         factorization = self._factorizations.get(key)
         if factorization is None:

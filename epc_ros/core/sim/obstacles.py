@@ -400,7 +400,7 @@ class FootprintClearance:
         self._obstacles = obstacles
         self._discs = tuple((o.x_m, o.y_m, o.radius_m) for o in obstacles.obstacles)
         if self._pose is not None:
-            self._evaluate(self._pose)
+            self._evaluate()
 
     def observe(self, pose: Sequence[float]) -> None:
         """One published step at ``pose`` (x_m, y_m, yaw_rad)."""
@@ -409,7 +409,7 @@ class FootprintClearance:
         bound = min((math.hypot(cx - x, cy - y) - radius for cx, cy, radius in self._discs),
                     default=math.inf) - self._reach_m - self._BOUND_MARGIN_M
         if bound <= 0.0:  # possibly in contact: decided now, to count the step
-            if self._evaluate(self._pose) <= 0.0:
+            if self._evaluate() <= 0.0:
                 self.contact_steps += 1
         elif bound < self._min_clearance_m:
             self._pending.append(self._pose)
@@ -418,9 +418,8 @@ class FootprintClearance:
 
     def _last_evaluated(self) -> tuple[float, int | None]:
         if self._last is None:
-            assert self._pose is not None
-            self._evaluate(self._pose)
-            assert self._last is not None
+            self._evaluate()
+        assert self._last is not None
         return self._last
 
     def _evaluate_pending(self) -> None:
@@ -432,8 +431,11 @@ class FootprintClearance:
                                                       self._obstacles.obstacles)
         self._min_clearance_m = min(self._min_clearance_m, float(np.min(clearances)))
 
-    def _evaluate(self, pose: tuple[float, float, float]) -> float:
-        clearances = footprint_clearances(pose, self._footprint, self._obstacles.obstacles)
+    def _evaluate(self) -> float:
+        """The exact clearance at the last pose (which there is)."""
+        assert self._pose is not None
+        clearances = footprint_clearances(self._pose, self._footprint,
+                                          self._obstacles.obstacles)
         if len(clearances) == 0:
             self._last = (math.inf, None)
         else:
