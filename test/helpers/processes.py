@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import atexit
 import os
+import shutil
 import signal
 import subprocess
 import tempfile
@@ -22,6 +23,18 @@ from epc_ros.tools.child_processes import popen_tied
 __all__ = ["NodeProcess", "StopResult", "kill_all"]
 
 _live: dict[int, NodeProcess] = {}
+_log_dir: Path | None = None
+"""Where logs without a given path go: one directory per test process, removed at its exit."""
+
+
+def _default_log_path() -> Path:
+    global _log_dir
+    if _log_dir is None:
+        _log_dir = Path(tempfile.mkdtemp(prefix="epc_ros_node_logs_"))
+        atexit.register(shutil.rmtree, _log_dir, ignore_errors=True)
+    handle, name = tempfile.mkstemp(prefix="node_", suffix=".log", dir=_log_dir)
+    os.close(handle)
+    return Path(name)
 
 
 class StopResult:
@@ -58,11 +71,7 @@ class NodeProcess:
         self.env = dict(os.environ if env is None else env)
         self.cwd = cwd
         self.sigint_ignored = sigint_ignored
-        if log_path is None:
-            handle, name = tempfile.mkstemp(prefix="epc_ros_node_", suffix=".log")
-            os.close(handle)
-            log_path = name
-        self.log_path = Path(log_path)
+        self.log_path = Path(log_path) if log_path is not None else _default_log_path()
         self.process: subprocess.Popen | None = None
 
     # -- lifecycle -------------------------------------------------------------------------
