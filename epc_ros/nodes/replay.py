@@ -185,6 +185,12 @@ class ReplayNode(Node):
         try:
             if self._stop.wait(params.delay_s):
                 return
+            if not self.published_publishers():
+                # No selected topic and no /clock: waiting for subscribers would only delay it.
+                self.get_logger().error("nothing played: no topic of the bag is selected and "
+                                        "/clock is off")
+                self.diagnostics.report(Level.ERROR, "nothing played: nothing selected")
+                return
             if not self.wait_for_subscribers():
                 return
             window = replay_window(self.reader.start_ns, params)

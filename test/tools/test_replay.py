@@ -313,7 +313,9 @@ def test_nothing_selected_exits_nothing_played(mcap_bag):
     with replay(mcap_bag, "--topics", "/absent", "--no-clock", "--delay", "0") as process:
         process.process.wait(timeout=30)
         assert process.process.returncode == ReplayExit.NOTHING_PLAYED, process.output()
-        assert "nothing played" in process.output()
+        assert "nothing played: no topic of the bag is selected" in process.output()
+        # Said at once: with nothing to publish there are no subscribers to wait for.
+        assert "discovered" not in process.output() and "matched" not in process.output()
 
 
 def test_into_graph_without_device_topics_runs_the_clock_warns_and_exits_nothing_played(
