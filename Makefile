@@ -6,7 +6,7 @@ NP_VENV := $(ROOT)/.venv-np126
 WITH_ENV := $(ROOT)/tools/with_env.sh
 PYTEST_ARGS ?=
 
-.PHONY: setup sim studio screenshots test test-parts test-main test-realtime test-realtime-np126 test-np126 bench soak churn soak-start faults study scenarios msgs-package clean
+.PHONY: setup sim studio screenshots test test-parts test-main test-realtime test-main-and-realtime test-np126 bench soak churn soak-start faults study scenarios msgs-package clean
 
 setup:
 	@bash $(ROOT)/tools/setup_env.sh
@@ -24,21 +24,25 @@ screenshots: setup
 
 # Everything (lint is a test: test/packaging/test_lint.py) in the main venv, and test/core
 # again under numpy 1.26 (what Ubuntu 24.04 ships). All parts run even if one fails.
-# First every test not marked realtime (pure CPU, lockstep graph runs, in-process DDS: their
-# results do not depend on load) on two pytest-xdist workers, a module outside test/core,
-# test/bag and test/fuzz whole on one worker (test/conftest.py: its module fixture runs once).
-# Then the realtime tests (wall-clock rates and stop bounds, recorded timing, the fault
-# campaign), which mostly wait on the wall clock, with test/core under numpy 1.26 on one
-# worker beside them (tools/run_beside.sh): the realtime tests hold their bounds at a load of
-# two busy loops, and one CPU-bound process beside them is less.
+# Every test not marked realtime (pure CPU, lockstep graph runs, in-process DDS: their results
+# do not depend on load) runs on two pytest-xdist workers, a module outside test/core, test/bag
+# and test/fuzz whole on one worker (test/conftest.py: its module fixture runs once). Beside
+# them, from the start, the realtime tests (wall-clock rates and stop bounds, recorded timing,
+# the fault campaign) one at a time (tools/run_beside.sh): they mostly wait on the wall clock
+# and hold their bounds with both cores busy (two busy loops). Then test/core under numpy 1.26
+# on both workers.
 XDIST := -n 2 --dist loadgroup
 NP126_XDIST := $(XDIST)
+# numpy 1.26 checks that the code runs on the numpy a Jazzy machine has (API, dtype promotion,
+# linear algebra): every test/core test but the closed-loop runs of many seconds, which call
+# the same functions as the short tests and would double the suite's CPU (issue 21).
+NP126_SELECTION := -m "not long_closed_loop"
 # The slowest tests of each part, printed at its end (where the suite's time goes: issue 21).
 DURATIONS := --durations=15
 PARALLEL_TESTS := -m "not realtime" test
 SERIAL_TESTS := -m realtime test
 SUBMAKE = $(MAKE) --no-print-directory $(foreach f,$(MAKEFILE_LIST),-f $(abspath $(f)))
-TEST_PARTS := test-main test-realtime-np126
+TEST_PARTS := test-main-and-realtime test-np126
 test: setup
 	@$(MAKE) --no-print-directory test-parts
 
@@ -58,13 +62,13 @@ test-main: setup
 test-realtime: setup
 	@$(call run_pytest,$(WITH_ENV) $(VENV)/bin/python -m pytest $(DURATIONS) $(PYTEST_ARGS) $(SERIAL_TESTS))
 
-test-realtime-np126: setup
-	@bash $(ROOT)/tools/run_beside.sh "$(SUBMAKE) test-np126 NP126_XDIST=" "$(SUBMAKE) test-realtime"
+test-main-and-realtime: setup
+	@bash $(ROOT)/tools/run_beside.sh "$(SUBMAKE) test-realtime" "$(SUBMAKE) test-main"
 
 test-np126: setup
 	@if [ -d $(ROOT)/test/core ] && ls $(ROOT)/test/core/test_*.py >/dev/null 2>&1; then \
 	  echo "== test/core under numpy $$($(NP_VENV)/bin/python -c 'import numpy; print(numpy.__version__)') =="; \
-	  $(NP_VENV)/bin/python -m pytest $(NP126_XDIST) $(PYTEST_ARGS) test/core; \
+	  $(NP_VENV)/bin/python -m pytest $(NP126_XDIST) $(NP126_SELECTION) $(PYTEST_ARGS) test/core; \
 	else echo "== test/core: no tests yet =="; fi
 
 # Figures, not tests: bench/*.py one at a time (< 10 min), table in bench/results/latest.md.

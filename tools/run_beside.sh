@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Run the first argument (a shell command) in the background, its output held in a file,
 # while the second runs in the foreground; then print the first's output. Exit 1 if either
-# failed, naming it. `make test` runs test/core under numpy 1.26 beside the realtime tests,
-# which mostly wait on the wall clock.
+# failed, naming it. `make test` runs the realtime tests, which mostly wait on the wall clock,
+# beside the rest.
 set -u
 held="$(mktemp)"
 # Each part in a process group of its own (setsid), so that a stop reaches all of it (make,

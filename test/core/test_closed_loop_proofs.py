@@ -141,6 +141,7 @@ def scooter_speed(t, s):
     return 0.6 + 0.3 * np.sin(1.3 * t)
 
 
+@pytest.mark.long_closed_loop
 @pytest.mark.parametrize("name", PATHS)
 @pytest.mark.parametrize("theta0", [math.pi / 4, -math.pi / 4], ids=["+45deg", "-45deg"])
 def test_scooter_guided_is_two_designed_linear_systems(name, theta0):

@@ -220,6 +220,7 @@ R1_CASES += [("scooter", 0.5, 0.0), ("scooter", -0.5, 0.0)]
 # its own command, ``scooter_control.steering_nearest``, so M keeps rolling forward.)
 
 
+@pytest.mark.long_closed_loop
 @pytest.mark.parametrize(("vehicle", "offset", "theta0"), R1_CASES)
 def test_r1_guided_mode_tracks_the_path(vehicle, offset, theta0):
     if vehicle == "wheelchair":
@@ -253,6 +254,7 @@ def test_a_steering_reading_is_one_motion_in_either_representative():
 
 
 @STEADY_POINTS_GROUP
+@pytest.mark.long_closed_loop
 @pytest.mark.parametrize("vehicle", VEHICLES)
 def test_r2_steady_deviation_strictly_increases_with_the_input(vehicle):
     points = steady_points(vehicle)
@@ -261,6 +263,7 @@ def test_r2_steady_deviation_strictly_increases_with_the_input(vehicle):
 
 
 @STEADY_POINTS_GROUP
+@pytest.mark.long_closed_loop
 @pytest.mark.parametrize("vehicle", VEHICLES)
 def test_steady_deviation_matches_the_closed_loop_within_2_percent(vehicle):
     surface, k_p, k_f, saturation = gains(vehicle)
@@ -328,6 +331,7 @@ R4 = {"wheelchair": {"elastic_translation.max_distance_m": 50.0,
                   "scooter.elastic_damping": "sqrt_one_minus_alpha"}}
 
 
+@pytest.mark.long_closed_loop
 @pytest.mark.parametrize("vehicle", VEHICLES)
 def test_r4_no_clamp_on_the_deviation(vehicle):
     overrides = R4[vehicle]
@@ -441,6 +445,7 @@ def scenario_clearance(name: str) -> float:
     return float(footprint_clearance(run["x"], run["y"], run["yaw"], footprint, obstacles))
 
 
+@pytest.mark.long_closed_loop
 @pytest.mark.parametrize("name", ["default", "wheelchair_short_elastic", "scooter_line_obstacle"])
 def test_the_elastic_scenarios_pass_their_obstacles_with_10_cm_clearance(name):
     assert scenario_clearance(name) >= 0.1

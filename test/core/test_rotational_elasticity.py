@@ -26,7 +26,7 @@ from epc_ros.tools.in_process import run_in_process
 from epc_ros.tools.sim import resolve_scenario
 
 # In-process lockstep runs of 38-48 s of sim time each (about a minute on an idle core).
-pytestmark = pytest.mark.timeout(900)
+pytestmark = [pytest.mark.timeout(900), pytest.mark.long_closed_loop]
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 DOCUMENT = yaml.safe_load((CONFIG / "scooter.yaml").read_text())

@@ -42,6 +42,7 @@ from epc_ros.tools.in_process import ScooterChain, chain_values
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 SCENARIO = CONFIG / "scenarios" / "scooter_line_obstacle.yaml"
+pytestmark = pytest.mark.long_closed_loop
 
 
 def run_chain(scenario, *, lock_at_s=None, plant_changes=None):

@@ -52,7 +52,7 @@ from epc_ros.tools.sim import resolve_scenario
 
 from helpers import free_mode as measure
 
-pytestmark = pytest.mark.timeout(300)
+pytestmark = [pytest.mark.timeout(300), pytest.mark.long_closed_loop]
 
 FREE = FreeModeParameters()
 """The scenarios run the defaults (config/scooter.yaml names only the law)."""

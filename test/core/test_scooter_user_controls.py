@@ -27,7 +27,7 @@ from epc_ros.tools.sim import resolve_scenario
 from helpers.switching import assert_a_switch_while_moving_waits_for_neutral
 
 # In-process lockstep runs of 38-48 s of sim time each (about a minute on an idle core).
-pytestmark = pytest.mark.timeout(900)
+pytestmark = [pytest.mark.timeout(900), pytest.mark.long_closed_loop]
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 _CONTROLLER = node_block(yaml.safe_load((CONFIG / "scooter.yaml").read_text()), "controller")

@@ -57,11 +57,11 @@ def test_all_green_parts_pass(stand_in_makefile):
 
 def test_make_test_runs_every_real_part_through_test_parts():
     makefile = (REPO / "Makefile").read_text()
-    assert "TEST_PARTS := test-main test-realtime-np126" in makefile
+    assert "TEST_PARTS := test-main-and-realtime test-np126" in makefile
     recipe = makefile.split("\ntest: setup\n", 1)[1].split("\n\n", 1)[0]
     assert "test-parts" in recipe
-    beside = makefile.split("\ntest-realtime-np126: setup\n", 1)[1].split("\n\n", 1)[0]
-    assert "run_beside.sh" in beside and "test-np126" in beside and "test-realtime" in beside
+    beside = makefile.split("\ntest-main-and-realtime: setup\n", 1)[1].split("\n\n", 1)[0]
+    assert "run_beside.sh" in beside and "test-main" in beside and "test-realtime" in beside
 
 
 @pytest.mark.parametrize(("background", "foreground", "failed"), [
@@ -128,3 +128,25 @@ def test_a_stopped_run_beside_stops_the_background_part_with_its_children(tmp_pa
     finally:
         if script.poll() is None:
             script.kill()
+
+
+def test_the_numpy_126_rerun_leaves_out_only_the_long_closed_loop_runs():
+    """test-np126 deselects the `long_closed_loop` tests (issue 21: they would double the
+    suite's CPU); the wheelchair's proof of the designed linear dynamics and most of test/core
+    still run under numpy 1.26."""
+    import sys
+
+    makefile = (REPO / "Makefile").read_text()
+    selection = makefile.split("\nNP126_SELECTION := ", 1)[1].split("\n", 1)[0]
+    assert selection == '-m "not long_closed_loop"'
+    collected = {}
+    for name, marks in (("all", []), ("np126", ["-m", "not long_closed_loop"])):
+        result = subprocess.run(
+            [sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider",
+             *marks, "test/core"], cwd=REPO, capture_output=True, text=True, timeout=120)
+        assert result.returncode == 0, result.stdout + result.stderr
+        collected[name] = {line for line in result.stdout.splitlines() if "::" in line}
+    left_out = collected["all"] - collected["np126"]
+    assert left_out and len(left_out) < 0.1 * len(collected["all"]), len(left_out)
+    assert any("test_wheelchair_guided_is_the_designed_linear_system" in test
+               for test in collected["np126"])
