@@ -434,6 +434,7 @@ class ScooterChain:
         self._controller_geometry = values["controller"]["scooter_geometry"]
         self._driver = SteeringDriver(driver_values["scooter_geometry"], driver_values[""])
         self._glide_count = len(plant_values["scooter_geometry"].glide_wheel_positions())
+        self._glide_joint_names = [f"glide_wheel_{i}" for i in range(self._glide_count)]
         self._clock = _Clock()
         self._latest_steering = None
         self._wrench_fault = wrench_fault
@@ -449,7 +450,8 @@ class ScooterChain:
         if not all(abs(value) <= MAX_HANDLE_WRENCH for value in handle_wrench):
             handle_wrench = (0.0, 0.0, 0.0)
         plant.set_handle_wrench(*handle_wrench)
-        measured = tuple(float(value) for value in plant.measure_handle_wrench())
+        force_x, force_y, torque = plant.measure_handle_wrench().tolist()
+        measured = (force_x, force_y, torque)
         if self._wrench_fault is not None:
             measured = self._wrench_fault(stamp_ns, measured)
         glide = np.asarray(plant.measure_glide_wheel_positions(), dtype=float)
@@ -463,8 +465,8 @@ class ScooterChain:
         else:
             update = self.odometry.update(stamp_ns, glide[:self._glide_count])
         # controller node: the measured steering, then the tick
-        joints = dict(zip([f"glide_wheel_{i}" for i in range(self._glide_count)], glide))
-        joints.update(zip(STEERING_JOINTS, steering_angles))
+        joints = dict(zip(self._glide_joint_names, glide.tolist()))
+        joints.update(zip(STEERING_JOINTS, steering_angles.tolist()))
         core = self.controller
         sample = steering_sample_from_joints(
             stamp_ns, joints, self._controller_geometry, self._latest_steering,
@@ -473,8 +475,8 @@ class ScooterChain:
             self._latest_steering = sample
         # driver node: the measured angles first (one hop), then the command (three)
         self._driver.set_measured(steering_angles)
-        x, y, yaw = (float(value) for value in update.pose)
-        vx, vy = float(update.twist[0]), float(update.twist[1])
+        x, y, yaw = update.pose.tolist()
+        vx, vy, _ = update.twist.tolist()
         latest = self._latest_steering
         angle = latest.front_wheel_angle_rad if latest is not None else 0.0
         pose_sample = PoseSample(stamp_ns, x, y, yaw,

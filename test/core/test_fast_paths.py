@@ -378,3 +378,72 @@ def test_tabulated_arc_length_agrees_with_the_quadrature(name):
                     rtol=0.0, atol=_ARC_TABLE_TOLERANCE_M)
     assert_allclose(path._arc_length_in_domain(u), path._tabulated_arc_length(u, table),
                     rtol=0.0, atol=0.0)
+
+
+# --- the input shaping's float channels -------------------------------------------------------
+
+
+def _array_filter_step(kind, omega, output, rate, sample, dt_s):
+    """One LowPassFilter interval in the array form the channel loop replaced."""
+    from epc_ros.core.input.input_shaping import FilterKind
+
+    error = output - sample
+    if kind is FilterKind.FIRST_ORDER:
+        return sample + error * math.exp(-omega * dt_s), rate
+    sigma = omega / math.sqrt(2.0)
+    damped = sigma
+    decay = math.exp(-sigma * dt_s)
+    cos_d, sin_d = math.cos(damped * dt_s), math.sin(damped * dt_s)
+    new_output = sample + decay * (
+        error * (cos_d + sigma / damped * sin_d) + rate * sin_d / damped)
+    new_rate = decay * (
+        -error * omega**2 / damped * sin_d + rate * (cos_d - sigma / damped * sin_d))
+    return new_output, new_rate
+
+
+@pytest.mark.parametrize("kind", ["first_order", "butterworth_2"])
+def test_low_pass_channels_in_floats_are_the_array_form(kind):
+    """LowPassFilter runs each channel in plain floats: the array expressions' very bits, on
+    random samples and irregular stamps (repeated and older stamps hold the state)."""
+    from epc_ros.core.input.input_shaping import FilterKind, LowPassFilter
+
+    kind = FilterKind(kind)
+    rng = np.random.default_rng(4)
+    lowpass = LowPassFilter(kind, 5.0, size=3)
+    stamp = 0
+    output = lowpass.update(stamp, [1.0, -2.0, 0.5])
+    rate = np.zeros(3)
+    for _ in range(500):
+        step = int(rng.choice([0, -3_000_000, 1_000_000, 10_000_000, 37_000_000]))
+        sample = rng.normal(0.0, 20.0, 3)
+        if step > 0:  # a new stamp: one interval; a repeated or older one holds the state
+            output, rate = _array_filter_step(kind, lowpass._omega, output, rate, sample,
+                                              step / 1e9)
+            stamp += step
+            got = lowpass.update(stamp, sample)
+        else:
+            got = lowpass.update(stamp + step, sample)
+        np.testing.assert_array_equal(got, output)
+        np.testing.assert_array_equal(lowpass._rate, rate)
+
+
+def test_wrench_window_mean_and_transform_in_floats_are_numpys():
+    """The tare window's mean summed in floats is np.mean's, bit for bit (numpy adds the
+    rows in order down axis 0); wrench_to_base's float helper is its array form."""
+    from epc_ros.core.input import input_shaping
+
+    rng = np.random.default_rng(9)
+    for count in (1, 2, 7, 50, 51):
+        samples = [tuple(rng.normal(0.0, 3.0, 3).tolist()) for _ in range(count)]
+        np.testing.assert_array_equal(input_shaping._window_mean(samples),
+                                      np.mean([np.array(s) for s in samples], axis=0))
+    for _ in range(200):
+        wrench, yaw, position = rng.normal(0.0, 30.0, 3), rng.uniform(-4, 4), rng.normal(0, 1, 2)
+        cos_y, sin_y = math.cos(yaw), math.sin(yaw)
+        force = np.array([cos_y * wrench[0] - sin_y * wrench[1],
+                          sin_y * wrench[0] + cos_y * wrench[1]])
+        torque = wrench[2] + position[0] * force[1] - position[1] * force[0]
+        expected = [force[0], force[1], torque]
+        np.testing.assert_array_equal(
+            input_shaping.wrench_to_base(wrench, sensor_yaw_rad=yaw, sensor_position_m=position),
+            expected)

@@ -483,3 +483,117 @@ def test_the_scooters_glide_solver_is_lstsq_on_the_glide_rows():
         measured = generator.normal(size=len(odometry._glide_rows)) * 1e-3
         expected, *_ = np.linalg.lstsq(odometry._glide_rows, measured, rcond=None)
         assert_allclose(odometry._glide_solver @ measured, expected, rtol=1e-12, atol=1e-18)
+
+
+# --- the float normal-equation solve against the SVD factorization ---------------------------
+
+
+def _svd_solution(rows, measured, variances):
+    return odometry_fusion._solve_factorized(odometry_fusion._factorize(rows, variances), rows,
+                                             measured)
+
+
+def test_float_solve_agrees_with_the_svd_factorization():
+    """_solve_floats (3x3 normal equations) gives _factorize's displacement, covariance,
+    residuals and chi-square to ~1e-12 on random weighted rows (3 to 6, the Scooter's
+    included) whose conditioning it accepts; it declines (None: the SVD decides) a
+    rank-deficient set, a badly conditioned one and non-finite values."""
+    rng = np.random.default_rng(21)
+    accepted = 0
+    for trial in range(3000):
+        count = 3 + trial % 4
+        rows = rng.normal(0.0, 1.0, (count, 3)) * rng.uniform(0.2, 2.0, 3)
+        variances = rng.uniform(0.1, 10.0, count) * 10.0 ** rng.uniform(-10, 0)
+        measured = rng.normal(0.0, 1.0, count) * np.sqrt(variances) * 30.0
+        fast = odometry_fusion._solve_floats(rows, measured, variances)
+        if fast is None:
+            continue
+        accepted += 1
+        slow = _svd_solution(rows, measured, variances)
+        scale = float(np.max(np.abs(measured / np.sqrt(variances))))
+        assert_allclose(fast.displacement, slow.displacement, rtol=1e-11,
+                        atol=1e-12 * float(np.max(np.abs(slow.displacement))))
+        assert_allclose(fast.covariance, slow.covariance, rtol=1e-11,
+                        atol=1e-12 * float(np.max(np.abs(slow.covariance))))
+        assert_allclose(fast.residuals, slow.residuals, rtol=0, atol=1e-12 * scale)
+        assert fast.chi_square == pytest.approx(slow.chi_square, rel=1e-11,
+                                                abs=1e-12 * scale * scale)
+    assert accepted > 2000
+    rows = np.array([[1.0, 0.0, 0.5], [2.0, 0.0, 1.0], [0.0, 1.0, 0.0], [0.0, 2.0, 0.0]])
+    ones = np.ones(4)
+    assert odometry_fusion._solve_floats(rows, ones, ones) is None  # rank 2
+    skewed = np.diag([1.0, 1.0, 1e-3])
+    assert odometry_fusion._solve_floats(skewed, np.ones(3), np.ones(3)) is None  # cond 1e6
+    assert odometry_fusion._solve_floats(np.eye(3), np.ones(3), np.ones(3)) is not None
+    with_nan = np.eye(3)
+    with_nan[1, 1] = math.nan
+    assert odometry_fusion._solve_floats(with_nan, np.ones(3), np.ones(3)) is None
+
+
+@pytest.mark.parametrize("fault", [None, "stuck", "slipping"])
+def test_scooter_float_fusion_gives_the_svd_fusions_updates(fault, monkeypatch):
+    """The Scooter odometry with its float constraints and solve against the same odometry
+    forced through the SVD factorization: the same poses, covariances, residuals, chi-square
+    and fault decisions over a run with encoder and steering noise (a stuck or slipping
+    glide wheel exercises the leave-one-out search and the exclusion)."""
+    rng = np.random.default_rng(8)
+    samples, glide, t_ns = [], np.zeros(3), 0
+    for index in range(300):
+        phi, sigma, speed = 0.3 * math.sin(index / 40), 0.8 * math.cos(index / 60), 0.7
+        twist, steering = _scooter_motion(phi, sigma, speed)
+        increments = _glide_increments(twist, PERIOD_S) + rng.normal(0.0, 1e-3, 3)
+        if fault is not None and index > 100:
+            increments[1] = 0.0 if fault == "stuck" else 0.6 * increments[1]
+        glide = glide + increments
+        t_ns += PERIOD_NS
+        samples.append((t_ns, glide.copy(), steering + rng.normal(0.0, 2e-3, 3)))
+    params = OdometryParameters(exclude_suspect_constraint=True)
+
+    def run():
+        odometry = ScooterOdometry(SCOOTER, params)
+        return [odometry.update(*sample) for sample in samples]
+
+    fast = run()
+    monkeypatch.setattr(odometry_fusion, "_solve_floats", lambda *args: None)
+    slow = run()
+    for a, b in zip(fast, slow):
+        assert (a.ok, a.is_inconsistent, a.is_fault_detected, a.suspect_constraint,
+                a.is_suspect_excluded) == (b.ok, b.is_inconsistent, b.is_fault_detected,
+                                           b.suspect_constraint, b.is_suspect_excluded)
+        assert_allclose(a.pose, b.pose, rtol=1e-12, atol=1e-13)
+        assert_allclose(a.pose_covariance, b.pose_covariance, rtol=1e-10, atol=1e-20)
+        assert_allclose(a.twist, b.twist, rtol=1e-12, atol=1e-12)
+        assert_allclose(a.residuals, b.residuals, rtol=0, atol=1e-9)
+        assert a.chi_square == pytest.approx(b.chi_square, rel=1e-10, abs=1e-9)
+    if fault is not None:
+        assert any(update.is_suspect_excluded for update in fast)
+
+
+def test_scooter_float_constraints_are_the_array_formulas():
+    """The Scooter's constraint rows and variances built in floats: the array formulas
+    (glide rows, lateral rows l_i^T [I | z x r_i], variances with the travel term)."""
+    params = OdometryParameters()
+    odometry = ScooterOdometry(SCOOTER, params)
+    rng = np.random.default_rng(2)
+    positions = SCOOTER.steering_wheel_positions()
+    for _ in range(200):
+        increments = rng.normal(0.0, 0.3, 3)
+        steering = rng.uniform(-4.0, 4.0, 3)
+        dt_s = float(rng.uniform(0.005, 0.05))
+        rows, measured, variances, labels = odometry._constraints(increments, steering, dt_s)
+        radius = SCOOTER.glide_wheel_radius_m
+        glide_only = np.linalg.pinv(GLIDE_ROWS) @ (radius * increments)
+        travel = np.hypot(glide_only[0] - glide_only[2] * positions[:, 1],
+                          glide_only[1] + glide_only[2] * positions[:, 0])
+        cos_a, sin_a = np.cos(steering), np.sin(steering)
+        lateral = np.column_stack([-sin_a, cos_a,
+                                   positions[:, 0] * cos_a + positions[:, 1] * sin_a])
+        assert_allclose(rows, np.vstack([GLIDE_ROWS, lateral]), rtol=1e-14, atol=1e-15)
+        assert_allclose(measured, np.concatenate([radius * increments, np.zeros(3)]),
+                        rtol=1e-15, atol=0)
+        expected = np.concatenate([
+            np.full(3, (radius * params.encoder_increment_std_rad) ** 2),
+            (params.lateral_slip_std_mps * dt_s) ** 2
+            + (params.steering_angle_std_rad * travel) ** 2])
+        assert_allclose(variances, expected, rtol=1e-12)
+        assert labels == odometry.constraint_labels

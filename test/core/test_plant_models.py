@@ -346,3 +346,117 @@ def test_wheelchair_encoders_read_whole_counts():
     assert np.all(true - plant.encoder_positions < resolution)
     exact = WheelchairPlant(CHAIR, WheelchairPlantParameters(encoder_counts_per_revolution=0))
     assert_allclose(exact.encoder_positions, exact.wheel_positions, atol=0.0)
+
+
+# --- the Scooter plant's float step against its matrix form --------------------------------
+
+
+def _rotation(yaw: float) -> np.ndarray:
+    return np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+
+
+def _matrix_scooter_step(plant: ScooterPlant, dt_s: float) -> dict:
+    """One ScooterPlant.step in its matrix form (the numpy code the float step replaced):
+    the state after it, from the plant's state before (which it leaves alone)."""
+    from epc_ros.core.estimation.odometry_fusion import displacement_between
+    from epc_ros.core.kinematics.scooter_geometry import limit_steering_rates
+
+    params, geometry = plant._params, plant._geometry
+    steering = limit_steering_rates(
+        plant._steering_command, plant._steering,
+        max_rate_rad_per_s=geometry.steering_rate_limit_rad_per_s, dt_s=dt_s).angles_rad
+    center = np.asarray(params.center_of_mass_m, dtype=float)
+    yaw, com, velocity = plant._yaw, plant._com.copy(), plant._velocity.copy()
+    rotation = _rotation(yaw)
+    pose_before = np.array([*(com - rotation @ center), yaw])
+    mass = np.diag([params.mass_kg, params.mass_kg, params.yaw_inertia_kg_m2])
+    damping = np.zeros((3, 3))
+    wheels = geometry.steering_wheel_positions()
+    load_n = params.mass_kg * GRAVITY / len(wheels)
+    lateral_rows = []
+    for wheel, angle in zip(wheels, steering):
+        offset = rotation @ (wheel - center)
+        to_point = np.array([[1.0, 0.0, -offset[1]], [0.0, 1.0, offset[0]]])
+        rolling = rotation @ np.array([math.cos(angle), math.sin(angle)])
+        lateral = np.array([-rolling[1], rolling[0]])
+        rolling_row, lateral_row = rolling @ to_point, lateral @ to_point
+        resistance = (params.rolling_resistance_coefficient * load_n
+                      / max(abs(float(rolling_row @ velocity)),
+                            params.rolling_regularization_speed_mps))
+        damping += params.lateral_slip_damping_n_s_per_m * np.outer(lateral_row, lateral_row)
+        damping += resistance * np.outer(rolling_row, rolling_row)
+        lateral_rows.append(lateral_row)
+    force = plant._wrench[:2]
+    arm = np.asarray(params.handle_position_m) - center
+    applied = np.array([*(rotation @ force),
+                        plant._wrench[2] + arm[0] * force[1] - arm[1] * force[0]])
+    velocity = np.linalg.solve(mass / dt_s + damping, mass @ velocity / dt_s + applied)
+    com = com + velocity[:2] * dt_s
+    yaw = yaw + velocity[2] * dt_s
+    pose_after = np.array([*(com - _rotation(yaw) @ center), yaw])
+    rows = plant._glide_rows
+    glide = plant._glide_positions + (rows @ displacement_between(pose_before, pose_after)) / (
+        geometry.glide_wheel_radius_m)
+    return {"steering": steering, "velocity": velocity, "com": com, "yaw": yaw,
+            "lateral_slip": np.array([row @ velocity for row in lateral_rows]),
+            "glide": glide, "pose": pose_after}
+
+
+def test_scooter_float_step_agrees_with_its_matrix_form():
+    """The step runs in plain floats (a 3x3 LDL^T solve); on random states, pushes and
+    steering (consistent, skidding, rate-limited, resting) it gives the matrix form's
+    numbers to rounding."""
+    rng = np.random.default_rng(20261218)
+    for trial in range(400):
+        plant = ScooterPlant(SCOOTER, SCOOTER_PARAMS, initial_pose=rng.uniform(-5, 5, 3),
+                             initial_steering_rad=rng.uniform(-4, 4, 3))
+        if trial % 4:  # at rest otherwise: the rolling resistance's regularized branch
+            plant._velocity = rng.normal(0.0, [1.0, 1.0, 1.5])
+        plant._glide_positions = rng.uniform(-50, 50, 3)
+        if trial % 3 == 0:
+            plant.set_steering_command(steering_angles_from_motion(
+                rng.uniform(-3, 3), rng.uniform(-2, 2), SCOOTER.steering_wheel_positions(),
+                plant.steering_angles))
+        else:
+            plant.set_steering_command(plant.steering_angles + rng.normal(0.0, 0.5, 3))
+        plant.set_handle_wrench(*rng.normal(0.0, [30.0, 30.0, 5.0]))
+        dt_s = float(rng.choice([0.001, 0.01, 0.05]))
+        expected = _matrix_scooter_step(plant, dt_s)
+        plant.step(dt_s)
+        assert_allclose(plant.steering_angles, expected["steering"], rtol=0, atol=1e-15)
+        assert_allclose(plant._velocity, expected["velocity"], rtol=1e-12, atol=1e-13)
+        assert_allclose(plant._com, expected["com"], rtol=1e-12, atol=1e-13)
+        assert plant._yaw == pytest.approx(expected["yaw"], rel=1e-12, abs=1e-13)
+        assert_allclose(plant.lateral_slip_mps, expected["lateral_slip"], rtol=1e-12,
+                        atol=1e-13)
+        assert_allclose(plant.glide_wheel_positions, expected["glide"], rtol=1e-12, atol=1e-11)
+        assert_allclose(plant.pose, expected["pose"], rtol=1e-12, atol=1e-13)
+
+
+def test_scooter_float_sensor_and_twist_agree_with_their_matrix_form():
+    """measure_handle_wrench (same generator stream) and the ground-truth twist in plain
+    floats: the matrix form's numbers, saturation included."""
+    params = ScooterPlantParameters(sensor_yaw_rad=0.3, sensor_position_m=(-1.0, 0.1))
+    rng = np.random.default_rng(7)
+    plant = ScooterPlant(SCOOTER, params, initial_pose=(1.0, -2.0, 0.4))
+    reference = np.random.default_rng(params.sensor_seed)
+    center = np.asarray(params.center_of_mass_m)
+    for _ in range(300):
+        wrench = rng.normal(0.0, [80.0, 80.0, 8.0])
+        plant.set_handle_wrench(*wrench)
+        arm = np.asarray(params.handle_position_m) - np.asarray(params.sensor_position_m)
+        force = _rotation(params.sensor_yaw_rad).T @ wrench[:2]
+        torque = wrench[2] + arm[0] * wrench[1] - arm[1] * wrench[0]
+        noise = reference.normal(size=3) * np.array(
+            [params.sensor_force_noise_std_n] * 2 + [params.sensor_torque_noise_std_nm])
+        bias = np.array([*params.sensor_force_bias_n, params.sensor_torque_bias_nm])
+        limits = np.array([params.sensor_force_range_n] * 2 + [params.sensor_torque_range_nm])
+        expected = np.clip(np.array([*force, torque]) + bias + noise, -limits, limits)
+        assert_allclose(plant.measure_handle_wrench(), expected, rtol=1e-14, atol=1e-14)
+        plant._velocity = rng.normal(0.0, 1.0, 3)
+        plant._yaw = float(rng.uniform(-4, 4))
+        rotation = _rotation(plant._yaw)
+        offset = -(rotation @ center)
+        velocity_m = plant._velocity[:2] + plant._velocity[2] * np.array([-offset[1], offset[0]])
+        assert_allclose(plant.twist, [*(rotation.T @ velocity_m), plant._velocity[2]],
+                        rtol=1e-13, atol=1e-14)

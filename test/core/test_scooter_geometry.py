@@ -10,6 +10,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
+from epc_ros.core.kinematics import scooter_geometry as _geometry
 from epc_ros.core.kinematics.scooter_geometry import (
     ScooterGeometry,
     glide_wheel_rows,
@@ -321,3 +322,141 @@ def test_a_steering_sample_carries_the_glide_wheels_speed_of_m():
     bare = steering_sample_from_joints(40_000_000, joints(0.04, glide=False), geometry,
                                        second, max_curvature_per_m=5.0)
     assert bare.glide_angles_rad is None and math.isnan(bare.glide_speed_mps)
+
+
+# --- float fast paths against the numpy code they shortcut ----------------------------------
+
+
+def _random_layout(rng: np.random.Generator) -> np.ndarray:
+    """Three to five wheels, M at the origin."""
+    count = int(rng.integers(3, 6))
+    return np.vstack([[0.0, 0.0], rng.uniform(-1.5, 0.5, (count - 1, 2))])
+
+
+def test_float_steering_angles_agree_with_the_array_path():
+    """steering_angles_from_twist runs finite inputs in plain floats: the numpy path's
+    angles on random twists, layouts and current angles, with and without a limit, a wheel
+    at the ICR, a zero twist and twists down to 1e-300; non-finite inputs keep the numpy
+    path (NaN twist: every wheel keeps its angle)."""
+    rng = np.random.default_rng(11)
+    for trial in range(3000):
+        points = WHEELS if trial % 2 else _random_layout(rng)
+        current = rng.uniform(-6.0, 6.0, len(points))
+        twist = rng.normal(0.0, 1.0, 3) * 10.0 ** rng.uniform(-300, 3)
+        if trial % 7 == 0:  # a wheel at the ICR: twist = omega z x (r - r_k)
+            k = int(rng.integers(len(points)))
+            omega = float(rng.normal())
+            twist = np.array([omega * points[k][1], -omega * points[k][0], omega])
+        if trial % 11 == 0:
+            twist = np.zeros(3)
+        limit = None if trial % 3 == 0 else float(rng.uniform(0.5 * math.pi, 2.0 * math.pi))
+        fast = steering_angles_from_twist(twist, points, current, angle_limit_rad=limit)
+        slow = _geometry._steering_angles_from_twist_arrays(
+            twist, np.asarray(points), current, limit, 1e-9)
+        assert_allclose(fast, slow, rtol=1e-12, atol=1e-12)
+    for bad in ([math.nan, 0.0, 1.0], [math.inf, 0.0, 0.0]):
+        current = np.array([0.1, 0.2, 0.3])
+        expected = _geometry._steering_angles_from_twist_arrays(bad, WHEELS, current, None,
+                                                                1e-9)
+        np.testing.assert_array_equal(steering_angles_from_twist(bad, WHEELS, current),
+                                      expected)
+    with pytest.raises(ValueError):
+        steering_angles_from_twist((1.0, 0.0, 0.0), WHEELS, np.zeros(3), angle_limit_rad=1.0)
+    # a zero twist returns before the limit is looked at, in both paths
+    np.testing.assert_array_equal(
+        steering_angles_from_twist((0.0, 0.0, 0.0), WHEELS, [0.1, 0.2, 0.3],
+                                   angle_limit_rad=1.0), [0.1, 0.2, 0.3])
+
+
+def _svd_motion(angles, points, reference):
+    """motion_from_steering through the SVD (the code the closed form shortcuts)."""
+    singular, vt, scale = _geometry._scaled_svd(angles, points)
+    twist = np.array([vt[2, 0], vt[2, 1], vt[2, 2] / scale])
+    phi, sigma, oriented = _geometry.motion_from_twist(twist, reference_angle_rad=reference,
+                                                       length_scale_m=scale)
+    return phi, sigma, max(0.0, float(singular[2])), oriented
+
+
+def test_closed_form_least_singular_vector_agrees_with_the_svd():
+    """The smallest singular value and vector of the scaled constraint matrix in closed form
+    (eigenvector of C^T C, singular value |C v|): the SVD's to ~1e-12 on random angles,
+    on consistent angles (inconsistency 0) with noise from 1e-12 to 0.1 and on random
+    layouts; the motion built on it is the SVD's. Rank below two (wheels whose rows
+    coincide) and non-finite angles go to the SVD itself. A rotation about M (sigma
+    infinite) gives phi = the reference in both; its sign is not compared, since LAPACK's
+    follows the rounding noise in the singular vector."""
+    rng = np.random.default_rng(5)
+    closed_count = 0
+    for trial in range(4000):
+        points = WHEELS if trial % 2 else _random_layout(rng)
+        if trial % 3 == 0:
+            angles = rng.uniform(-4.0, 4.0, len(points))
+        else:
+            angles = steering_angles_from_motion(
+                rng.uniform(-3, 3), rng.uniform(-3, 3), points, rng.uniform(-3, 3, len(points)))
+            angles = angles + rng.normal(0.0, 10.0 ** rng.uniform(-12, -1), len(points))
+        rows, _ = _geometry._scaled_rows(np.asarray(angles), np.asarray(points))
+        closed = _geometry._least_singular_floats(rows)
+        singular, vt, _ = _geometry._scaled_svd(angles, points)
+        if closed is not None:
+            closed_count += 1
+            least, vector = closed
+            assert least == pytest.approx(singular[2], abs=1e-13)
+            error = min(np.abs(np.array(vector) - vt[2]).max(),
+                        np.abs(np.array(vector) + vt[2]).max())
+            assert error < 1e-12
+        reference = float(rng.uniform(-4, 4))
+        motion = motion_from_steering(angles, points, reference_angle_rad=reference)
+        phi, sigma, inconsistency, oriented = _svd_motion(angles, points, reference)
+        assert motion.inconsistency == pytest.approx(inconsistency, abs=1e-13)
+        direction = abs(oriented[0] * math.cos(reference) + oriented[1] * math.sin(reference))
+        if math.isfinite(sigma) and direction > 1e-9:
+            assert motion.front_wheel_angle_rad == pytest.approx(phi, abs=1e-11)
+            assert motion.curvature_per_m == pytest.approx(sigma, rel=1e-9, abs=1e-11)
+            assert_allclose(motion.unit_twist, oriented, atol=1e-12)
+    assert closed_count > 3900  # the closed form is the rule, the SVD the exception
+    # rotation about M: M's wheel anywhere, the others across their radius from M
+    for front in (0.0, 0.7, -2.0):
+        chosen = steering_angles_from_twist((0.0, 0.0, 1.0), WHEELS, [front, 0.3, -0.2])
+        motion = motion_from_steering(chosen, WHEELS, reference_angle_rad=0.4)
+        phi, sigma, inconsistency, _ = _svd_motion(chosen, WHEELS, 0.4)
+        assert math.isinf(motion.curvature_per_m) and math.isinf(sigma)
+        assert motion.front_wheel_angle_rad == phi == 0.4
+        assert motion.inconsistency == pytest.approx(inconsistency, abs=1e-13)
+    # coinciding rows (three wheels side by side, all straight): rank 1, the SVD's answer
+    side_by_side = np.array([[0.0, 0.0], [0.0, 0.35], [0.0, -0.35]])
+    rows, _ = _geometry._scaled_rows(np.zeros(3), side_by_side)
+    assert _geometry._least_singular_floats(rows) is None
+    motion = motion_from_steering(np.zeros(3), side_by_side, reference_angle_rad=0.0)
+    phi, sigma, inconsistency, oriented = _svd_motion(np.zeros(3), side_by_side, 0.0)
+    assert (motion.front_wheel_angle_rad, motion.curvature_per_m) == (phi, sigma)
+    assert motion.inconsistency == inconsistency
+    assert_allclose(motion.unit_twist, oriented, atol=0.0)
+    # non-finite angles: the SVD decides (it raises, or answers NaN), as before
+    rows, _ = _geometry._scaled_rows(np.array([math.nan, 0.0, 0.0]), WHEELS)
+    assert _geometry._least_singular_floats(rows) is None
+    assert _geometry._least_singular_floats(rows[:2]) is None  # two wheels: the SVD pads
+
+
+def test_cached_glide_solver_agrees_with_lstsq():
+    """glide_wheel_twist multiplies by the glide rows' pseudo-inverse (lstsq's cutoff),
+    cached per layout: lstsq's twist on random increments and layouts, more wheels than
+    three included."""
+    rng = np.random.default_rng(3)
+    for trial in range(300):
+        count = 3 + trial % 3
+        positions = rng.uniform(-1.0, 0.5, (count, 2))
+        angles = rng.uniform(-math.pi, math.pi, count)
+        rows = glide_wheel_rows(positions, angles)
+        if np.linalg.matrix_rank(rows, tol=1e-6) < 3:
+            continue
+        geometry = ScooterGeometry(glide_wheel_positions_m=tuple(positions.ravel().tolist()),
+                                   glide_wheel_angles_rad=tuple(angles.tolist()))
+        increments = rng.normal(0.0, 0.5, count)
+        dt_s = float(rng.uniform(0.001, 0.1))
+        expected, *_ = np.linalg.lstsq(rows, geometry.glide_wheel_radius_m * increments / dt_s,
+                                       rcond=None)
+        assert_allclose(glide_wheel_twist(geometry, increments, dt_s), expected, rtol=1e-12,
+                        atol=1e-12 * float(np.max(np.abs(expected))))
+    with pytest.raises(ValueError):
+        glide_wheel_twist(GEOMETRY, [0.1, 0.2], 0.01)

@@ -1209,7 +1209,7 @@ def steering_sample_from_joints(
         glide = tuple(float(positions[name]) for name in GLIDE_WHEEL_JOINTS)
         if (previous is not None and previous.glide_angles_rad is not None
                 and stamp_ns > previous.stamp_ns):
-            increments = np.subtract(glide, previous.glide_angles_rad)
+            increments = [now - before for now, before in zip(glide, previous.glide_angles_rad)]
             try:
                 twist = glide_wheel_twist(geometry, increments,
                                           (stamp_ns - previous.stamp_ns) / NS_PER_S)

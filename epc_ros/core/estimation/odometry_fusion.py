@@ -56,6 +56,7 @@ __all__ = [
     "twist_from_wheel_speeds",
     "pose_after_displacement",
     "displacement_between",
+    "displacement_floats",
     "chi_square_survival",
     "chi_square_threshold",
 ]
@@ -307,8 +308,8 @@ def pose_after_displacement(pose: npt.ArrayLike, displacement: npt.ArrayLike) ->
     Returns:
         The new pose ``pose * exp(xi)``; the yaw is not wrapped (continuous).
     """
-    x, y, yaw = (float(value) for value in np.asarray(pose, dtype=float).reshape(3))
-    dx, dy, dyaw = (float(value) for value in np.asarray(displacement, dtype=float).reshape(3))
+    x, y, yaw = np.asarray(pose, dtype=float).reshape(3).tolist()
+    dx, dy, dyaw = np.asarray(displacement, dtype=float).reshape(3).tolist()
     sinc, cosc, _, _ = _exp_coefficients(dyaw)
     forward = sinc * dx - cosc * dy
     left = cosc * dx + sinc * dy
@@ -324,23 +325,29 @@ def displacement_between(pose_from: npt.ArrayLike, pose_to: npt.ArrayLike) -> Fl
     The SE(2) logarithm; the yaw change is taken as given (not wrapped), so turns of more
     than pi within one interval are kept.
     """
-    x0, y0, yaw0 = (float(value) for value in np.asarray(pose_from, dtype=float).reshape(3))
-    x1, y1, yaw1 = (float(value) for value in np.asarray(pose_to, dtype=float).reshape(3))
+    x0, y0, yaw0 = np.asarray(pose_from, dtype=float).reshape(3).tolist()
+    x1, y1, yaw1 = np.asarray(pose_to, dtype=float).reshape(3).tolist()
+    return np.array(displacement_floats((x0, y0, yaw0), (x1, y1, yaw1)))
+
+
+def displacement_floats(pose_from: tuple[float, float, float],
+                        pose_to: tuple[float, float, float]) -> tuple[float, float, float]:
+    """:func:`displacement_between` on plain floats (for per-step callers: no arrays)."""
+    x0, y0, yaw0 = pose_from
+    x1, y1, yaw1 = pose_to
     cos_y, sin_y = math.cos(yaw0), math.sin(yaw0)
     forward = cos_y * (x1 - x0) + sin_y * (y1 - y0)
     left = -sin_y * (x1 - x0) + cos_y * (y1 - y0)
     dyaw = yaw1 - yaw0
     sinc, cosc, _, _ = _exp_coefficients(dyaw)
     norm = sinc * sinc + cosc * cosc
-    return np.array(
-        [(sinc * forward + cosc * left) / norm, (-cosc * forward + sinc * left) / norm, dyaw]
-    )
+    return ((sinc * forward + cosc * left) / norm, (-cosc * forward + sinc * left) / norm, dyaw)
 
 
 def _pose_jacobians(pose: FloatArray, displacement: FloatArray) -> tuple[FloatArray, FloatArray]:
     """d(pose * exp(xi)) / d pose and / d xi (scalar arithmetic: 3x3, once per sample)."""
     yaw = float(pose[2])
-    dx, dy, dyaw = (float(value) for value in displacement)
+    dx, dy, dyaw = np.asarray(displacement, dtype=float).reshape(3).tolist()
     sinc, cosc, dsinc, dcosc = _exp_coefficients(dyaw)
     cos_y, sin_y = math.cos(yaw), math.sin(yaw)
     # The displacement in the base frame, then rotated into the world.
@@ -454,6 +461,72 @@ def _solve_factorized(factorization: _Factorization, rows: FloatArray,
     normalised = (measured - rows @ displacement) * weights
     return _Solution(displacement=displacement, covariance=factorization.covariance,
                      residuals=normalised, chi_square=float(normalised @ normalised))
+
+
+_FLOAT_SOLVE_MAX_CONDITION = 1e4
+"""Largest bound ``trace(N)^3 / det(N)`` on the condition number of the normal matrix
+``N = A.T @ A`` (A the weighted rows) that :func:`_solve_floats` accepts. It bounds cond(N)
+from above (lambda_max <= trace, lambda_min >= det / trace^2), so every singular value s of A
+then has s^2 >= 1e-4 s_max^2: far above the cutoffs :func:`_factorize` applies (lstsq's
+s > eps * rows * s_max, pinv's s^2 > 1e-15 s_max^2), which therefore keep all three, and its
+answer is the plain inverse. The normal equations' rounding, about cond(N) * eps, stays near
+1e-12 relative. (The Scooter's six rows have cond(N) ~ 12, the bound ~ 100.)"""
+
+
+def _dot(a: Sequence[float], b: Sequence[float]) -> float:
+    """Sum of a_i b_i, in order (plain floats)."""
+    total = 0.0
+    for left, right in zip(a, b):
+        total += left * right
+    return total
+
+
+def _solve_floats(rows: FloatArray, measured: FloatArray,
+                  variances: FloatArray) -> _Solution | None:
+    """:func:`_factorize` and :func:`_solve_factorized` for one measurement in plain floats
+    through the 3x3 normal equations, for rows that change every sample (the Scooter's
+    steering rows: an SVD per sample costs more than the rest of the update); None where the
+    conditioning test above does not accept them (the caller takes the SVD)."""
+    if rows.ndim != 2 or rows.shape[1] != 3:
+        return None
+    row_floats = rows.tolist()
+    measured_floats = measured.tolist()
+    weights = [1.0 / math.sqrt(variance) for variance in variances.tolist()]
+    n00 = n01 = n02 = n11 = n12 = n22 = 0.0
+    c0 = c1 = c2 = 0.0  # A.T @ (weighted measurement)
+    for (r0, r1, r2), value, weight in zip(row_floats, measured_floats, weights):
+        w2 = weight * weight
+        n00 += w2 * r0 * r0
+        n01 += w2 * r0 * r1
+        n02 += w2 * r0 * r2
+        n11 += w2 * r1 * r1
+        n12 += w2 * r1 * r2
+        n22 += w2 * r2 * r2
+        c0 += w2 * r0 * value
+        c1 += w2 * r1 * value
+        c2 += w2 * r2 * value
+    # inverse of N by cofactors (symmetric)
+    i00 = n11 * n22 - n12 * n12
+    i01 = n02 * n12 - n01 * n22
+    i02 = n01 * n12 - n02 * n11
+    det = n00 * i00 + n01 * i01 + n02 * i02
+    trace = n00 + n11 + n22
+    if not (math.isfinite(det) and math.isfinite(trace) and det > 0.0
+            and trace * trace * trace <= _FLOAT_SOLVE_MAX_CONDITION * det):
+        return None
+    i11 = n00 * n22 - n02 * n02
+    i12 = n01 * n02 - n00 * n12
+    i22 = n00 * n11 - n01 * n01
+    i00, i01, i02, i11, i12, i22 = (value / det for value in (i00, i01, i02, i11, i12, i22))
+    x0 = i00 * c0 + i01 * c1 + i02 * c2
+    x1 = i01 * c0 + i11 * c1 + i12 * c2
+    x2 = i02 * c0 + i12 * c1 + i22 * c2
+    residuals = [(value - (r0 * x0 + r1 * x1 + r2 * x2)) * weight
+                 for (r0, r1, r2), value, weight in zip(row_floats, measured_floats, weights)]
+    return _Solution(displacement=np.array([x0, x1, x2]),
+                     covariance=np.array([[i00, i01, i02], [i01, i11, i12], [i02, i12, i22]]),
+                     residuals=np.array(residuals),
+                     chi_square=sum(value * value for value in residuals))
 
 
 _FACTORIZATION_CACHE_SIZE = 16
@@ -650,7 +723,7 @@ class _ConstraintOdometry:
                 stamp,
                 rejection=RejectionKind.MALFORMED,
             )
-        if not np.all(np.isfinite(positions)):
+        if not all(math.isfinite(value) for value in positions.tolist()):
             return self._result(False, f"non-finite wheel position in {positions.tolist()}", stamp,
                                 rejection=RejectionKind.NON_FINITE)
         if steering is not None:
@@ -670,9 +743,12 @@ class _ConstraintOdometry:
                 steering,
             )
         dt_s = (stamp - self._stamp_ns) / NS_PER_S
-        increments = positions - self._positions
-        speeds = np.abs(increments) / dt_s
-        fastest = int(np.argmax(speeds))
+        # A few wheels: plain floats (the same operations as the array form).
+        increment_floats = [now - before for now, before in
+                            zip(positions.tolist(), self._positions.tolist())]
+        increments = np.array(increment_floats)
+        speeds = [abs(value) / dt_s for value in increment_floats]
+        fastest = max(range(len(speeds)), key=speeds.__getitem__)  # the first, as argmax
         if speeds[fastest] > self._params.max_wheel_speed_rad_per_s:
             return self._reject(
                 RejectionKind.IMPLAUSIBLE,
@@ -685,9 +761,11 @@ class _ConstraintOdometry:
             )
         interval_steering = None
         if steering is not None and self._steering is not None:
-            # Rows are pi-periodic in the angle, so average along the shorter axle turn.
-            change = np.mod(steering - self._steering + 0.5 * math.pi, math.pi) - 0.5 * math.pi
-            interval_steering = self._steering + 0.5 * change
+            # Rows are pi-periodic in the angle, so average along the shorter axle turn
+            # (float % takes the divisor's sign, as np.mod).
+            interval_steering = np.array([
+                before + 0.5 * ((now - before + 0.5 * math.pi) % math.pi - 0.5 * math.pi)
+                for now, before in zip(steering.tolist(), self._steering.tolist())])
         rows, measured, variances, labels = self._constraints(increments, interval_steering, dt_s)
         is_testable = dt_s <= self._params.max_sample_gap_s
         diagnosis = self._diagnose(rows, measured, variances, is_testable=is_testable)
@@ -871,6 +949,10 @@ class ScooterOdometry(_ConstraintOdometry):
         self._glide_solver = np.linalg.pinv(
             self._glide_rows, rcond=np.finfo(float).eps * max(self._glide_rows.shape))
         self._steering_positions = geometry.steering_wheel_positions()
+        self._glide_row_floats = [tuple(row) for row in self._glide_rows.tolist()]
+        self._glide_solver_floats = [tuple(row) for row in self._glide_solver.tolist()]
+        self._steering_position_floats = [tuple(row) for row in
+                                          self._steering_positions.tolist()]
 
     @property
     def constraint_labels(self) -> tuple[str, ...]:
@@ -914,12 +996,22 @@ class ScooterOdometry(_ConstraintOdometry):
             return diagnosis.solution
         return self._solve(rows[:glide], measured[:glide], variances[:glide])
 
+    def _solve(self, rows: FloatArray, measured: FloatArray, variances: FloatArray) -> _Solution:
+        """Sets with steering rows are new every sample (the angles move): solved in floats
+        where well conditioned (:func:`_solve_floats`), not cached; the glide rows alone, the
+        same every sample, through the cached factorization."""
+        if len(rows) > len(self._glide_rows):
+            solution = _solve_floats(rows, measured, variances)
+            if solution is not None:
+                return solution
+        return super()._solve(rows, measured, variances)
+
     def _check_steering(self, steering: FloatArray) -> Rejection | None:
         count = len(self._steering_positions)
         if steering.size != count:
             return Rejection(RejectionKind.MALFORMED,
                              f"expected {count} steering angles, got {steering.size}")
-        if not np.all(np.isfinite(steering)):
+        if not all(math.isfinite(angle) for angle in steering.tolist()):
             return Rejection(RejectionKind.NON_FINITE,
                              f"non-finite steering angle in {steering.tolist()}")
         return None
@@ -933,24 +1025,21 @@ class ScooterOdometry(_ConstraintOdometry):
         if steering is None:
             return self._glide_rows, measured, variances, self._rolling_labels
         # The angle noise moves a lateral row by |wheel displacement| * angle error, so its
-        # variance needs the displacement, taken from the glide wheels alone.
-        glide_only = self._glide_solver @ measured
-        positions = self._steering_positions
-        travel = np.hypot(
-            glide_only[0] - glide_only[2] * positions[:, 1],
-            glide_only[1] + glide_only[2] * positions[:, 0],
-        )
-        cos_a, sin_a = np.cos(steering), np.sin(steering)
-        lateral_rows = np.column_stack(
-            [-sin_a, cos_a, positions[:, 0] * cos_a + positions[:, 1] * sin_a]
-        )
-        lateral_var = (self._params.lateral_slip_std_mps * dt_s) ** 2 + (
-            self._params.steering_angle_std_rad * travel
-        ) ** 2
-        rows = np.vstack([self._glide_rows, lateral_rows])
+        # variance needs the displacement, taken from the glide wheels alone. Plain floats:
+        # a handful of rows, built every sample (test_odometry_fusion checks the numbers).
+        measured_floats = measured.tolist()
+        dx, dy, dyaw = (_dot(row, measured_floats) for row in self._glide_solver_floats)
+        slip_var = (self._params.lateral_slip_std_mps * dt_s) ** 2
+        angle_std = self._params.steering_angle_std_rad
+        lateral_rows, lateral_var = [], []
+        for (x, y), angle in zip(self._steering_position_floats, steering.tolist()):
+            cos_a, sin_a = math.cos(angle), math.sin(angle)
+            lateral_rows.append((-sin_a, cos_a, x * cos_a + y * sin_a))
+            lateral_var.append(slip_var + (angle_std * math.hypot(dx - dyaw * y,
+                                                                  dy + dyaw * x)) ** 2)
         return (
-            rows,
-            np.concatenate([measured, np.zeros(len(positions))]),
-            np.concatenate([variances, lateral_var]),
+            np.array(self._glide_row_floats + lateral_rows),
+            np.array(measured_floats + [0.0] * len(lateral_rows)),
+            np.array(variances.tolist() + lateral_var),
             self.constraint_labels,
         )

@@ -241,21 +241,28 @@ class LowPassFilter:
         self._stamp_ns = stamp_ns
         # The sample stands for the input over the interval that ends at its stamp, so the
         # output answers it at once (no extra sample of delay).
-        error = self._output - sample
+        # Channel by channel in plain floats: the same operations, in the same order, as the
+        # array expressions they replace (identical results, without numpy's per-call cost).
+        samples, outputs = sample.tolist(), self._output.tolist()
         if self._kind is FilterKind.FIRST_ORDER:
-            self._output = sample + error * math.exp(-self._omega * dt_s)
+            factor = math.exp(-self._omega * dt_s)
+            self._output = np.array([value + (output - value) * factor
+                                     for value, output in zip(samples, outputs)])
         else:
             sigma = self._omega / math.sqrt(2.0)
             damped = sigma
             decay = math.exp(-sigma * dt_s)
             cos_d, sin_d = math.cos(damped * dt_s), math.sin(damped * dt_s)
-            rate = self._rate
-            self._output = sample + decay * (
-                error * (cos_d + sigma / damped * sin_d) + rate * sin_d / damped
-            )
-            self._rate = decay * (
-                -error * self._omega**2 / damped * sin_d + rate * (cos_d - sigma / damped * sin_d)
-            )
+            output_gain = cos_d + sigma / damped * sin_d
+            rate_gain = cos_d - sigma / damped * sin_d
+            omega_squared = self._omega**2
+            new_outputs, new_rates = [], []
+            for value, output, rate in zip(samples, outputs, self._rate.tolist()):
+                error = output - value
+                new_outputs.append(value + decay * (error * output_gain + rate * sin_d / damped))
+                new_rates.append(decay * (-error * omega_squared / damped * sin_d
+                                          + rate * rate_gain))
+            self._output, self._rate = np.array(new_outputs), np.array(new_rates)
         return self._output.copy()
 
 
@@ -484,14 +491,21 @@ def wrench_to_base(
         ``(f_x_n, f_y_n, torque_z_nm)`` in the base frame, torque about the base origin M:
         ``f_b = R f_s`` and ``tau_b = tau_s + p x f_b``.
     """
-    wrench = np.asarray(wrench_in_sensor, dtype=float).reshape(3)
-    position = np.asarray(sensor_position_m, dtype=float).reshape(2)
+    force_x, force_y, torque = np.asarray(wrench_in_sensor, dtype=float).reshape(3).tolist()
+    position_x, position_y = np.asarray(sensor_position_m, dtype=float).reshape(2).tolist()
+    return np.array(_wrench_to_base_floats((force_x, force_y, torque), sensor_yaw_rad,
+                                           (position_x, position_y)))
+
+
+def _wrench_to_base_floats(wrench: tuple[float, float, float], sensor_yaw_rad: float,
+                           sensor_position_m: tuple[float, float]
+                           ) -> tuple[float, float, float]:
+    """:func:`wrench_to_base` on plain floats."""
     cos_y, sin_y = math.cos(sensor_yaw_rad), math.sin(sensor_yaw_rad)
-    force = np.array(
-        [cos_y * wrench[0] - sin_y * wrench[1], sin_y * wrench[0] + cos_y * wrench[1]]
-    )
-    torque = wrench[2] + position[0] * force[1] - position[1] * force[0]
-    return np.array([force[0], force[1], torque])
+    force_x = cos_y * wrench[0] - sin_y * wrench[1]
+    force_y = sin_y * wrench[0] + cos_y * wrench[1]
+    torque = wrench[2] + sensor_position_m[0] * force_y - sensor_position_m[1] * force_x
+    return force_x, force_y, torque
 
 
 @parameter_schema
@@ -620,6 +634,16 @@ class ShapedWrench:
     rejection: RejectionKind | None = None
 
 
+def _window_mean(samples: list[tuple[float, ...]]) -> FloatArray:
+    """``np.mean(samples, axis=0)`` summed in plain floats in numpy's order (row after row
+    down the axis), so the same bits without building a (K, 3) array every sample."""
+    totals = list(samples[0])
+    for sample in samples[1:]:
+        for axis, value in enumerate(sample):
+            totals[axis] += value
+    return np.array([total / len(samples) for total in totals])
+
+
 class WrenchShaper:
     """Handle F/T sensor samples to a tared, filtered wrench in the base frame.
 
@@ -655,7 +679,7 @@ class WrenchShaper:
             FilterKind(self._params.filter_kind), self._params.filter_cutoff_hz, size=3
         )
         self._hands_off = NeutralDetector(self._params.hands_off_hold_s)
-        self._window: collections.deque[tuple[int, FloatArray]] = collections.deque()
+        self._window: collections.deque[tuple[int, tuple[float, ...]]] = collections.deque()
         self._bias = np.zeros(3)
         self._is_tared = False
         self._tared_ns = 0
@@ -690,9 +714,13 @@ class WrenchShaper:
         if self._is_tared:
             params = self._params
             elapsed_s = max(stamp_ns - self._tared_ns, 0) / NS_PER_S
-            reach = elapsed_s * np.array([params.max_tare_drift_force_n_per_s] * 2
-                                         + [params.max_tare_drift_torque_nm_per_s])
-            window_mean = self._bias + np.clip(window_mean - self._bias, -reach, reach)
+            reaches = (elapsed_s * params.max_tare_drift_force_n_per_s,
+                       elapsed_s * params.max_tare_drift_force_n_per_s,
+                       elapsed_s * params.max_tare_drift_torque_nm_per_s)
+            window_mean = np.array([
+                bias + min(max(mean - bias, -reach), reach)
+                for mean, bias, reach in zip(window_mean.tolist(), self._bias.tolist(), reaches)
+            ])
         self._bias = window_mean
         self._is_tared = True
         self._tared_ns = stamp_ns
@@ -704,7 +732,7 @@ class WrenchShaper:
             limits = (params.force_deadband_n, params.force_deadband_n,
                       params.torque_deadband_nm)
             out = []
-            for value, limit in zip((float(v) for v in wrench), limits):
+            for value, limit in zip(wrench.tolist(), limits):
                 if abs(value) <= limit:
                     out.append(0.0)
                 elif shape is DeadzoneShape.PER_AXIS_PASS:
@@ -745,7 +773,7 @@ class WrenchShaper:
             problem = Rejection(RejectionKind.MALFORMED,
                                 f"wrench must be three numbers, got {wrench_in_sensor!r}")
         else:
-            if not np.all(np.isfinite(raw)):
+            if not all(math.isfinite(value) for value in raw.tolist()):
                 problem = Rejection(RejectionKind.NON_FINITE,
                                     f"non-finite wrench {raw.tolist()!r}")
         problem = problem or _stamp_problem(
@@ -755,39 +783,47 @@ class WrenchShaper:
         if problem is not None:
             return self._rejected(problem, stamp)
         self._last_ns = stamp
-        limits = np.array([params.sensor_force_range_n] * 2 + [params.sensor_torque_range_nm])
-        saturated_axes = np.abs(raw) >= limits * (1.0 - params.saturation_margin)
-        is_saturated = bool(np.any(saturated_axes))
+        # Per-axis checks in plain floats (three values a sample; numpy costs more).
+        limits = (params.sensor_force_range_n, params.sensor_force_range_n,
+                  params.sensor_torque_range_nm)
+        raw_floats = raw.tolist()
+        saturated_axes = [abs(value) >= limit * (1.0 - params.saturation_margin)
+                          for value, limit in zip(raw_floats, limits)]
+        is_saturated = any(saturated_axes)
         # A sensor measures nothing beyond its range: clip what enters the filter, so a
         # corrupt reading (1e300) cannot linger in its state past the saturated sample.
-        raw = np.clip(raw, -limits, limits)
+        clipped = tuple(min(max(value, -limit), limit)
+                        for value, limit in zip(raw_floats, limits))
+        raw = np.array(clipped)
         filtered = self._filter.update(stamp, raw)
         # Hands off needs both the filtered and the raw tared wrench below the thresholds:
         # the filter lags the onset of a push, and raw samples of a push must never enter
         # the tare window.
+        bias = self._bias.tolist()
+        filtered_floats = filtered.tolist()
         is_hands_off = not is_saturated and all(
-            float(np.hypot(tared[0], tared[1])) < params.hands_off_force_n
-            and abs(float(tared[2])) < params.hands_off_torque_nm
-            for tared in (filtered - self._bias, raw - self._bias)
+            math.hypot(tared[0], tared[1]) < params.hands_off_force_n
+            and abs(tared[2]) < params.hands_off_torque_nm
+            for tared in ([value - offset for value, offset in zip(filtered_floats, bias)],
+                          [value - offset for value, offset in zip(clipped, bias)])
         )
         is_held = self._hands_off.update(stamp, is_hands_off)
         if is_hands_off:
-            self._window.append((stamp, raw))
+            self._window.append((stamp, clipped))
             oldest = stamp - round(params.hands_off_hold_s * NS_PER_S)
             while self._window and self._window[0][0] < oldest:
                 self._window.popleft()
             if is_held:
-                self._retare(np.mean([sample for _, sample in self._window], axis=0), stamp)
+                self._retare(_window_mean([sample for _, sample in self._window]), stamp)
         else:
             self._window.clear()
         is_neutral = is_held and self._is_tared
         # Torque about the handle: move the wrench by the sensor's offset from the handle.
-        offset = np.subtract(params.sensor_position_m, params.handle_position_m)
-        shaped = wrench_to_base(
-            self._deadband(filtered - self._bias),
-            sensor_yaw_rad=params.sensor_yaw_rad,
-            sensor_position_m=offset,
-        )
+        offset = (float(params.sensor_position_m[0]) - float(params.handle_position_m[0]),
+                  float(params.sensor_position_m[1]) - float(params.handle_position_m[1]))
+        dead_x, dead_y, dead_z = self._deadband(filtered - self._bias).tolist()
+        shaped = np.array(_wrench_to_base_floats((dead_x, dead_y, dead_z),
+                                                 params.sensor_yaw_rad, offset))
         reason = ""
         if is_saturated:
             names = [name for name, hit in zip(("f_x", "f_y", "torque_z"), saturated_axes) if hit]

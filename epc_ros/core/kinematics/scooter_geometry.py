@@ -17,6 +17,7 @@ wheel's current angle is chosen to avoid half-turn flips.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Sequence
 
@@ -205,12 +206,31 @@ def glide_wheel_twist(geometry: ScooterGeometry, increments_rad: npt.ArrayLike,
     that rolls the glide wheels by ``increments_rad`` (``(G,)``, rad) in ``dt_s`` (s > 0):
     the least-squares solution of ``glide_wheel_rows @ twist = radius * increments / dt``
     (exact for three wheels in general position). Raises ValueError on a singular layout."""
-    rows = glide_wheel_rows(geometry.glide_wheel_positions(), geometry.glide_wheel_angles())
-    rolled = geometry.glide_wheel_radius_m * np.asarray(increments_rad, dtype=float) / dt_s
-    twist, _, rank, _ = np.linalg.lstsq(rows, rolled, rcond=None)
-    if rank < 3:
+    solver = _glide_solver(geometry.glide_wheel_positions_m, geometry.glide_wheel_angles_rad)
+    if solver is None:
         raise ValueError("the glide wheels do not determine a twist")
-    return twist
+    radius = geometry.glide_wheel_radius_m
+    rolled = [radius * value / dt_s
+              for value in np.asarray(increments_rad, dtype=float).reshape(-1).tolist()]
+    if len(rolled) != len(solver[0]):
+        raise ValueError(f"expected {len(solver[0])} glide-wheel increments, got {len(rolled)}")
+    return np.array([sum(weight * value for weight, value in zip(row, rolled))
+                     for row in solver])
+
+
+@functools.lru_cache(maxsize=16)
+def _glide_solver(positions_m: tuple, angles_rad: tuple) -> tuple[tuple[float, ...], ...] | None:
+    """``lstsq(rows, b, rcond=None)`` of the fixed glide rows as one (3, G) matrix (rows of
+    floats): their pseudo-inverse with lstsq's cutoff (singular values up to
+    eps * max(G, 3) * s_max dropped); None when that leaves rank < 3 (lstsq's rank).
+    Cached: the layout is fixed, and an SVD per sample costs more than the product."""
+    rows = glide_wheel_rows(_points(positions_m, "glide_wheel_positions_m", "ScooterGeometry"),
+                            np.asarray(angles_rad, dtype=float))
+    cutoff = np.finfo(float).eps * max(rows.shape)
+    singular = np.linalg.svd(rows, compute_uv=False)
+    if int(np.sum(singular > cutoff * singular[0])) < 3:
+        return None
+    return tuple(tuple(row) for row in np.linalg.pinv(rows, rcond=cutoff).tolist())
 
 
 @dataclasses.dataclass(frozen=True, slots=True, eq=False)
@@ -385,6 +405,58 @@ def steering_angles_from_twist(
     """
     points = _as_positions(positions_m)
     current = _as_angles(current_angles_rad, len(points), "current_angles_rad")
+    twist_floats = np.asarray(twist, dtype=float).reshape(3).tolist()
+    point_floats, current_floats = points.tolist(), current.tolist()
+    if _all_finite(twist_floats, current_floats, *point_floats):
+        return np.array(_steering_angles_from_twist_floats(
+            twist_floats, point_floats, current_floats, angle_limit_rad, stationary_ratio))
+    return _steering_angles_from_twist_arrays(twist, points, current, angle_limit_rad,
+                                              stationary_ratio)
+
+
+def _all_finite(*groups: Sequence[float]) -> bool:
+    return all(math.isfinite(value) for group in groups for value in group)
+
+
+def _steering_angles_from_twist_floats(
+    twist: Sequence[float], points: Sequence[Sequence[float]], current: Sequence[float],
+    angle_limit_rad: float | None, stationary_ratio: float,
+) -> list[float]:
+    """:func:`steering_angles_from_twist` on finite floats: a few wheels cost less in plain
+    arithmetic than in numpy calls (test_scooter_geometry compares the two paths)."""
+    vx, vy, omega = twist
+    velocities = [(vx - omega * y, vy + omega * x) for x, y in points]
+    speeds = [math.hypot(u, v) for u, v in velocities]
+    fastest = max(speeds) if speeds else 0.0
+    if not fastest > 0.0:
+        return list(current)
+    if angle_limit_rad is not None and not angle_limit_rad >= 0.5 * math.pi - 1e-12:
+        raise ValueError(f"angle_limit_rad must be >= pi/2, got {angle_limit_rad!r}")
+    stationary = stationary_ratio * fastest
+    return [
+        reference if speed <= stationary
+        else _nearest_axle_equivalent_float(math.atan2(v, u), reference, angle_limit_rad)
+        for (u, v), speed, reference in zip(velocities, speeds, current)
+    ]
+
+
+def _nearest_axle_equivalent_float(angle: float, reference: float,
+                                   angle_limit_rad: float | None) -> float:
+    """:func:`nearest_axle_equivalent` for one finite angle, the limit (if any) already
+    checked to be >= pi/2; round() rounds half to even as np.round does."""
+    turns = float(round((reference - angle) / math.pi))
+    if angle_limit_rad is not None:
+        lowest = math.ceil((-angle_limit_rad - angle) / math.pi - 1e-12)
+        highest = math.floor((angle_limit_rad - angle) / math.pi + 1e-12)
+        turns = min(max(turns, lowest), highest)
+    return angle + math.pi * turns
+
+
+def _steering_angles_from_twist_arrays(
+    twist: npt.ArrayLike, points: FloatArray, current: FloatArray,
+    angle_limit_rad: float | None, stationary_ratio: float,
+) -> FloatArray:
+    """:func:`steering_angles_from_twist` in numpy (any values, NaN included)."""
     velocity = point_velocity(twist, points)
     speed = np.hypot(velocity[:, 0], velocity[:, 1])
     fastest = float(np.max(speed)) if speed.size else 0.0
@@ -448,17 +520,120 @@ def rigid_motion_constraint_matrix(
     return np.column_stack([-sin_a, cos_a, points[:, 0] * cos_a + points[:, 1] * sin_a])
 
 
+def _length_scale_floats(points: Sequence[Sequence[float]]) -> float:
+    """:func:`_length_scale` of a few points in plain floats (sums in numpy's order)."""
+    count = len(points)
+    if count == 0:
+        return 1.0
+    mean_x = sum(point[0] for point in points) / count
+    mean_y = sum(point[1] for point in points) / count
+    squared = sum((x - mean_x) ** 2 + (y - mean_y) ** 2 for x, y in points) / count
+    scale = math.sqrt(squared)
+    return scale if scale > 1e-9 else 1.0
+
+
+def _scaled_rows(angles: FloatArray, points: FloatArray) -> tuple[list[tuple[float, ...]], float]:
+    """:func:`rigid_motion_constraint_matrix` with its rotation column divided by the length
+    scale, as rows of floats (its numpy form costs more than the SVD on three wheels)."""
+    point_floats = points.tolist()
+    scale = _length_scale_floats(point_floats)
+    rows = []
+    for (x, y), angle in zip(point_floats, angles.tolist()):
+        cos_a, sin_a = math.cos(angle), math.sin(angle)
+        rows.append((-sin_a, cos_a, (x * cos_a + y * sin_a) / scale))
+    return rows, scale
+
+
 def _scaled_svd(
     angles_rad: npt.ArrayLike, positions_m: npt.ArrayLike
 ) -> tuple[FloatArray, FloatArray, float]:
+    """Singular values (padded to three), V^T and the length scale of the scaled matrix."""
     points = _as_positions(positions_m)
-    scale = _length_scale(points)
-    constraint = rigid_motion_constraint_matrix(angles_rad, points)
-    constraint[:, 2] /= scale
+    angles = _as_angles(angles_rad, len(points), "angles_rad")
+    rows, scale = _scaled_rows(angles, points)
+    constraint = np.array(rows, dtype=float).reshape(-1, 3)
     _, singular, vt = np.linalg.svd(constraint, full_matrices=True)
     padded = np.zeros(3)
     padded[: singular.size] = singular
     return padded, vt, scale
+
+
+_CLOSED_FORM_MIN_GAP = 1e-3
+"""Least gap ``(lambda_2 - lambda_3) / lambda_1`` between the eigenvalues of ``C.T @ C`` that
+:func:`_least_singular_floats` accepts. Its null vector then carries a rounding error of
+about eps * lambda_1 / gap <= 2e-13, as does LAPACK's singular vector (about eps * s_1 /
+(s_2 - s_3), and s_2 - s_3 >= gap * s_1 / 2): the two agree to ~1e-12. Closer eigenvalues
+(two wheels' rows alike, rank below two) go to the SVD, whose vector there is as arbitrary."""
+
+
+def _least_singular_floats(
+    rows: Sequence[tuple[float, ...]],
+) -> tuple[float, tuple[float, float, float]] | None:
+    """The smallest singular value of the (N, 3) matrix ``rows`` (N >= 3) and its right
+    singular vector (unit, sign arbitrary as LAPACK's), in closed form: the least
+    eigenvalue of the 3x3 ``G = C.T @ C`` (trigonometric formula), its eigenvector as the
+    largest cross product of two rows of ``G - lambda_3 I``, and the singular value as
+    ``|C v|`` (accurate near 0, where the square root of lambda_3 is not). None when the
+    eigenvalues are too close (:data:`_CLOSED_FORM_MIN_GAP`) or a value is not finite."""
+    if len(rows) < 3:
+        return None
+    g00 = g01 = g02 = g11 = g12 = g22 = 0.0
+    for r0, r1, r2 in rows:
+        g00 += r0 * r0
+        g01 += r0 * r1
+        g02 += r0 * r2
+        g11 += r1 * r1
+        g12 += r1 * r2
+        g22 += r2 * r2
+    mean = (g00 + g11 + g22) / 3.0
+    b00, b11, b22 = g00 - mean, g11 - mean, g22 - mean
+    off = g01 * g01 + g02 * g02 + g12 * g12
+    spread = math.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) / 6.0)
+    if not (math.isfinite(spread) and spread > 0.0):
+        return None
+    det_b = (b00 * (b11 * b22 - g12 * g12) - g01 * (g01 * b22 - g12 * g02)
+             + g02 * (g01 * g12 - b11 * g02))
+    half_det = min(max(det_b / (2.0 * spread ** 3), -1.0), 1.0)
+    angle = math.acos(half_det) / 3.0
+    largest = mean + 2.0 * spread * math.cos(angle)
+    least = mean + 2.0 * spread * math.cos(angle + 2.0 * math.pi / 3.0)
+    middle = 3.0 * mean - largest - least
+    if not middle - least >= _CLOSED_FORM_MIN_GAP * largest:
+        return None
+    a0 = (g00 - least, g01, g02)
+    a1 = (g01, g11 - least, g12)
+    a2 = (g02, g12, g22 - least)
+    best, best_norm = (0.0, 0.0, 0.0), 0.0
+    for u, w in ((a0, a1), (a0, a2), (a1, a2)):
+        cross = (u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2],
+                 u[0] * w[1] - u[1] * w[0])
+        norm = math.sqrt(cross[0] * cross[0] + cross[1] * cross[1] + cross[2] * cross[2])
+        if norm > best_norm:
+            best, best_norm = cross, norm
+    if not best_norm > 0.0:
+        return None
+    vector = (best[0] / best_norm, best[1] / best_norm, best[2] / best_norm)
+    residual = math.sqrt(sum((r0 * vector[0] + r1 * vector[1] + r2 * vector[2]) ** 2
+                             for r0, r1, r2 in rows))
+    return residual, vector
+
+
+def _least_singular(
+    angles_rad: npt.ArrayLike, positions_m: npt.ArrayLike
+) -> tuple[float, tuple[float, float, float], float]:
+    """(smallest singular value, its right singular vector, length scale) of the scaled
+    constraint matrix: closed form where it is accurate, else the SVD (``_scaled_svd``)."""
+    points = _as_positions(positions_m)
+    angles = _as_angles(angles_rad, len(points), "angles_rad")
+    rows, scale = _scaled_rows(angles, points)
+    closed = _least_singular_floats(rows)
+    if closed is not None:
+        return closed[0], closed[1], scale
+    constraint = np.array(rows, dtype=float).reshape(-1, 3)
+    _, singular, vt = np.linalg.svd(constraint, full_matrices=True)
+    least = float(singular[2]) if singular.size >= 3 else 0.0
+    v0, v1, v2 = vt[2].tolist()
+    return least, (v0, v1, v2), scale
 
 
 def rigid_motion_inconsistency(angles_rad: npt.ArrayLike, positions_m: npt.ArrayLike) -> float:
@@ -468,8 +643,8 @@ def rigid_motion_inconsistency(angles_rad: npt.ArrayLike, positions_m: npt.Array
     by the wheels' RMS distance from their centroid: 0 when some non-zero twist slips no
     wheel, about 1 when every motion makes the wheels slip as much as they move.
     """
-    singular, _, _ = _scaled_svd(angles_rad, positions_m)
-    return max(0.0, float(singular[2]))
+    least, _, _ = _least_singular(angles_rad, positions_m)
+    return max(0.0, least)
 
 
 def icr_from_steering(angles_rad: npt.ArrayLike, positions_m: npt.ArrayLike) -> IcrEstimate:
@@ -518,15 +693,15 @@ def motion_from_steering(
     """
     points = _as_positions(positions_m)
     angles = _as_angles(angles_rad, len(points), "angles_rad")
-    singular, vt, scale = _scaled_svd(angles, points)
-    twist = np.array([vt[2, 0], vt[2, 1], vt[2, 2] / scale])
+    least, vector, scale = _least_singular(angles, points)
+    twist = np.array([vector[0], vector[1], vector[2] / scale])
     reference = float(angles[0]) if reference_angle_rad is None else float(reference_angle_rad)
     phi, sigma, twist = motion_from_twist(twist, reference_angle_rad=reference,
                                           length_scale_m=scale)
     return MotionEstimate(
         front_wheel_angle_rad=phi,
         curvature_per_m=sigma,
-        inconsistency=max(0.0, float(singular[2])),
+        inconsistency=max(0.0, least),
         unit_twist=twist,
     )
 

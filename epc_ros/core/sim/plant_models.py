@@ -15,7 +15,7 @@ import numpy.typing as npt
 
 from epc_ros.core.estimation.odometry_fusion import (
     WheelchairGeometry,
-    displacement_between,
+    displacement_floats,
     pose_after_displacement,
     twist_from_wheel_speeds,
 )
@@ -23,7 +23,6 @@ from epc_ros.core.kinematics.scooter_geometry import (
     ScooterGeometry,
     glide_wheel_rows,
     limit_steering_angles,
-    limit_steering_rates,
 )
 from epc_ros.core.parameters import parameter, parameter_schema
 from epc_ros.core.units import NS_PER_S
@@ -46,8 +45,26 @@ def _rotation(yaw_rad: float) -> FloatArray:
     return np.array([[cos_y, -sin_y], [sin_y, cos_y]])
 
 
-def _cross(a: FloatArray, b: FloatArray) -> float:
-    return float(a[0] * b[1] - a[1] * b[0])
+def _solve_symmetric_3x3(
+    upper: tuple[float, float, float, float, float, float],
+    rhs: tuple[float, float, float],
+) -> tuple[float, float, float]:
+    """x with A x = rhs for a symmetric positive definite 3x3 A given by its upper triangle
+    ``(a00, a01, a02, a11, a12, a22)``: LDL^T elimination (no pivoting needed for a positive
+    definite matrix; what ``np.linalg.solve`` gives, to rounding, without its per-call cost)."""
+    a00, a01, a02, a11, a12, a22 = upper
+    l10, l20 = a01 / a00, a02 / a00
+    d1 = a11 - l10 * a01
+    e12 = a12 - l20 * a01
+    l21 = e12 / d1
+    d2 = a22 - l20 * a02 - l21 * e12
+    y0 = rhs[0]
+    y1 = rhs[1] - l10 * y0
+    y2 = rhs[2] - l20 * y0 - l21 * y1
+    x2 = y2 / d2
+    x1 = y1 / d1 - l21 * x2
+    x0 = y0 / a00 - l10 * x1 - l20 * x2
+    return x0, x1, x2
 
 
 @parameter_schema
@@ -406,6 +423,13 @@ class ScooterPlant:
             geometry.glide_wheel_positions(), geometry.glide_wheel_angles()
         )
         self._center = np.asarray(self._params.center_of_mass_m, dtype=float)
+        self._center_xy = (float(self._center[0]), float(self._center[1]))
+        # Per wheel: its contact point relative to the centre of mass (m, base frame).
+        self._wheel_offsets = tuple(
+            (float(x) - self._center_xy[0], float(y) - self._center_xy[1])
+            for x, y in geometry.steering_wheel_positions())
+        self._glide_row_floats = tuple(tuple(float(value) for value in row)
+                                       for row in self._glide_rows)
         pose = np.asarray(initial_pose, dtype=float).reshape(3)
         if not np.all(np.isfinite(pose)):
             raise ValueError(f"initial_pose must be finite, got {initial_pose!r}")
@@ -442,17 +466,28 @@ class ScooterPlant:
     @property
     def pose(self) -> FloatArray:
         """Ground-truth ``(x_m, y_m, yaw_rad)`` of M (the front wheel) in the world frame."""
-        position = self._com - _rotation(self._yaw) @ self._center
-        return np.array([position[0], position[1], self._yaw])
+        return np.array(self._pose_floats())
+
+    def _pose_floats(self) -> tuple[float, float, float]:
+        # Plain floats: this runs several times per step (numpy on 2-vectors costs more).
+        cos_y, sin_y = math.cos(self._yaw), math.sin(self._yaw)
+        center_x, center_y = self._center_xy
+        com_x, com_y = float(self._com[0]), float(self._com[1])
+        return (com_x - (cos_y * center_x - sin_y * center_y),
+                com_y - (sin_y * center_x + cos_y * center_y), self._yaw)
 
     @property
     def twist(self) -> FloatArray:
         """Ground-truth ``(v_x, v_y, omega)`` at M (m/s, m/s, rad/s, base frame)."""
-        rotation = _rotation(self._yaw)
-        omega = self._velocity[2]
-        offset = -(rotation @ self._center)
-        velocity_m = self._velocity[:2] + omega * np.array([-offset[1], offset[0]])
-        return np.concatenate([rotation.T @ velocity_m, [omega]])
+        cos_y, sin_y = math.cos(self._yaw), math.sin(self._yaw)
+        center_x, center_y = self._center_xy
+        velocity_x, velocity_y, omega = (float(value) for value in self._velocity)
+        # M's velocity: the centre of mass's plus omega z x (M - com), world frame.
+        offset_x = -(cos_y * center_x - sin_y * center_y)
+        offset_y = -(sin_y * center_x + cos_y * center_y)
+        world_x, world_y = velocity_x - omega * offset_y, velocity_y + omega * offset_x
+        return np.array([cos_y * world_x + sin_y * world_y, -sin_y * world_x + cos_y * world_y,
+                         omega])
 
     @property
     def steering_angles(self) -> FloatArray:
@@ -494,7 +529,7 @@ class ScooterPlant:
             ValueError: for a non-finite value (a simulation input, not sensor data).
         """
         wrench = np.array([force_x_n, force_y_n, torque_z_nm], dtype=float)
-        if not np.all(np.isfinite(wrench)):
+        if not all(math.isfinite(value) for value in wrench.tolist()):
             raise ValueError(f"handle wrench must be finite, got {wrench.tolist()!r}")
         self._wrench = wrench
 
@@ -522,12 +557,12 @@ class ScooterPlant:
         Returns:
             False (command ignored) for the wrong length or a non-finite angle.
         """
-        angles = np.asarray(angles_rad, dtype=float).reshape(-1)
-        if angles.size != len(self._wheels) or not np.all(np.isfinite(angles)):
+        angles = np.asarray(angles_rad, dtype=float).reshape(-1).tolist()
+        if len(angles) != len(self._wheels) or not all(math.isfinite(a) for a in angles):
             return False
-        self._steering_command = limit_steering_angles(
-            angles, self._geometry.max_steering_angle_rad
-        ).angles_rad
+        # limit_steering_angles' clip, on floats (once per step)
+        limit = self._geometry.max_steering_angle_rad
+        self._steering_command = np.array([min(max(angle, -limit), limit) for angle in angles])
         return True
 
     def measure_handle_wrench(self) -> FloatArray:
@@ -537,17 +572,23 @@ class ScooterPlant:
         Gaussian noise, clipped to the sensor range. Draws from the seeded generator.
         """
         params = self._params
-        force_base = self._wrench[:2]
-        arm = np.asarray(params.handle_position_m) - np.asarray(params.sensor_position_m)
-        torque = self._wrench[2] + _cross(arm, force_base)
-        force = _rotation(params.sensor_yaw_rad).T @ force_base
-        noise = self._rng.normal(size=3) * np.array(
-            [params.sensor_force_noise_std_n] * 2 + [params.sensor_torque_noise_std_nm]
+        force_x, force_y, torque_z = self._wrench.tolist()
+        arm_x = float(params.handle_position_m[0]) - float(params.sensor_position_m[0])
+        arm_y = float(params.handle_position_m[1]) - float(params.sensor_position_m[1])
+        torque = torque_z + (arm_x * force_y - arm_y * force_x)
+        cos_s, sin_s = math.cos(params.sensor_yaw_rad), math.sin(params.sensor_yaw_rad)
+        noise = self._rng.normal(size=3).tolist()  # the generator's stream as before
+        # The reading in plain floats, clipped to the sensor range (3 values a step).
+        values = (
+            (cos_s * force_x + sin_s * force_y, params.sensor_force_bias_n[0],
+             noise[0] * params.sensor_force_noise_std_n, params.sensor_force_range_n),
+            (-sin_s * force_x + cos_s * force_y, params.sensor_force_bias_n[1],
+             noise[1] * params.sensor_force_noise_std_n, params.sensor_force_range_n),
+            (torque, params.sensor_torque_bias_nm,
+             noise[2] * params.sensor_torque_noise_std_nm, params.sensor_torque_range_nm),
         )
-        bias = np.array(list(params.sensor_force_bias_n) + [params.sensor_torque_bias_nm])
-        reading = np.array([force[0], force[1], torque]) + bias + noise
-        limits = np.array([params.sensor_force_range_n] * 2 + [params.sensor_torque_range_nm])
-        return np.clip(reading, -limits, limits)
+        return np.array([min(max(true + float(bias) + error, -limit), limit)
+                         for true, bias, error, limit in values])
 
     def step(self, dt_s: float) -> None:
         """Advance the plant by ``dt_s`` seconds.
@@ -562,47 +603,62 @@ class ScooterPlant:
             return
         dt_s = step_ns / NS_PER_S
         params = self._params
-        self._steering = limit_steering_rates(
-            self._steering_command,
-            self._steering,
-            max_rate_rad_per_s=self._geometry.steering_rate_limit_rad_per_s,
-            dt_s=dt_s,
-        ).angles_rad
-        rotation = _rotation(self._yaw)
-        pose_before = self.pose
-        mass = np.diag([params.mass_kg, params.mass_kg, params.yaw_inertia_kg_m2])
-        damping = np.zeros((3, 3))
+        # Scalar arithmetic throughout: N wheels, a 3x3 system (numpy's per-call cost on
+        # these sizes dominates); test_plant_models compares it with the matrix form.
+        max_step_rad = self._geometry.steering_rate_limit_rad_per_s * dt_s
+        steering = [current + min(max(target - current, -max_step_rad), max_step_rad)
+                    for target, current in zip(self._steering_command.tolist(),
+                                               self._steering.tolist())]
+        self._steering = np.array(steering)
+        cos_y, sin_y = math.cos(self._yaw), math.sin(self._yaw)
+        pose_before = self._pose_floats()
+        velocity = self._velocity.tolist()
+        inertia = (params.mass_kg / dt_s, params.mass_kg / dt_s, params.yaw_inertia_kg_m2 / dt_s)
+        # (M/dt + D), upper triangle: d00 d01 d02 d11 d12 d22 (D is symmetric)
+        d00 = d01 = d02 = d11 = d12 = d22 = 0.0
         load_n = params.mass_kg * _GRAVITY_MPS2 / len(self._wheels)
+        slip_damping = params.lateral_slip_damping_n_s_per_m
         lateral_rows = []
-        for wheel, angle in zip(self._wheels, self._steering):
-            offset = rotation @ (wheel - self._center)
-            to_point = np.array([[1.0, 0.0, -offset[1]], [0.0, 1.0, offset[0]]])
-            rolling = rotation @ np.array([math.cos(angle), math.sin(angle)])
-            lateral = np.array([-rolling[1], rolling[0]])
-            rolling_row = rolling @ to_point
-            lateral_row = lateral @ to_point
-            rolling_speed = abs(float(rolling_row @ self._velocity))
-            resistance = (
-                params.rolling_resistance_coefficient
-                * load_n
-                / max(rolling_speed, params.rolling_regularization_speed_mps)
-            )
-            damping += params.lateral_slip_damping_n_s_per_m * np.outer(lateral_row, lateral_row)
-            damping += resistance * np.outer(rolling_row, rolling_row)
+        for (wheel_x, wheel_y), angle in zip(self._wheel_offsets, steering):
+            # the wheel's offset from the centre of mass and its rolling direction, world
+            offset_x = cos_y * wheel_x - sin_y * wheel_y
+            offset_y = sin_y * wheel_x + cos_y * wheel_y
+            cos_a, sin_a = math.cos(angle), math.sin(angle)
+            roll_x = cos_y * cos_a - sin_y * sin_a
+            roll_y = sin_y * cos_a + cos_y * sin_a
+            # rows of u . (v + omega z x offset): the rolling (u) and lateral speeds
+            rolling_row = (roll_x, roll_y, -roll_x * offset_y + roll_y * offset_x)
+            lateral_row = (-roll_y, roll_x, roll_y * offset_y + roll_x * offset_x)
+            rolling_speed = abs(rolling_row[0] * velocity[0] + rolling_row[1] * velocity[1]
+                                + rolling_row[2] * velocity[2])
+            resistance = (params.rolling_resistance_coefficient * load_n
+                          / max(rolling_speed, params.rolling_regularization_speed_mps))
+            lat0, lat1, lat2 = lateral_row
+            rol0, rol1, rol2 = rolling_row
+            d00 += slip_damping * lat0 * lat0 + resistance * rol0 * rol0
+            d01 += slip_damping * lat0 * lat1 + resistance * rol0 * rol1
+            d02 += slip_damping * lat0 * lat2 + resistance * rol0 * rol2
+            d11 += slip_damping * lat1 * lat1 + resistance * rol1 * rol1
+            d12 += slip_damping * lat1 * lat2 + resistance * rol1 * rol2
+            d22 += slip_damping * lat2 * lat2 + resistance * rol2 * rol2
             lateral_rows.append(lateral_row)
-        force_base = self._wrench[:2]
-        arm = np.asarray(params.handle_position_m) - self._center
-        applied = np.array(
-            [*(rotation @ force_base), self._wrench[2] + _cross(arm, force_base)]
-        )
-        self._velocity = np.linalg.solve(
-            mass / dt_s + damping, mass @ self._velocity / dt_s + applied
-        )
-        self._com = self._com + self._velocity[:2] * dt_s
-        self._yaw += self._velocity[2] * dt_s
-        self._lateral_slip = np.array([row @ self._velocity for row in lateral_rows])
-        displacement = displacement_between(pose_before, self.pose)
-        self._glide_positions += (self._glide_rows @ displacement) / (
-            self._geometry.glide_wheel_radius_m
-        )
+        force_x, force_y, torque = self._wrench.tolist()
+        arm_x = float(params.handle_position_m[0]) - self._center_xy[0]
+        arm_y = float(params.handle_position_m[1]) - self._center_xy[1]
+        rhs = (inertia[0] * velocity[0] + cos_y * force_x - sin_y * force_y,
+               inertia[1] * velocity[1] + sin_y * force_x + cos_y * force_y,
+               inertia[2] * velocity[2] + torque + arm_x * force_y - arm_y * force_x)
+        new_velocity = _solve_symmetric_3x3(
+            (inertia[0] + d00, d01, d02, inertia[1] + d11, d12, inertia[2] + d22), rhs)
+        self._velocity = np.array(new_velocity)
+        vx, vy, omega = new_velocity
+        self._com = np.array([float(self._com[0]) + vx * dt_s, float(self._com[1]) + vy * dt_s])
+        self._yaw += omega * dt_s
+        self._lateral_slip = np.array([row[0] * vx + row[1] * vy + row[2] * omega
+                                       for row in lateral_rows])
+        moved = displacement_floats(pose_before, self._pose_floats())
+        radius = self._geometry.glide_wheel_radius_m
+        self._glide_positions += np.array([
+            (row[0] * moved[0] + row[1] * moved[1] + row[2] * moved[2]) / radius
+            for row in self._glide_row_floats])
         self._time_ns += step_ns
