@@ -4,7 +4,8 @@ Each requirement is a named test on the chain the graph runs, in process and in 
 the person's input -> JoystickShaper / WrenchShaper -> ElasticPathController (gains from
 config/wheelchair.yaml, config/scooter.yaml) -> driver -> plant, the pose from the plant's
 ground truth (wheelchair) or the odometry node's fusion (Scooter). Steady points are the mean
-ground-truth deviation over the last 2 s of a constant input on a long line.
+ground-truth deviation over the last 2 s of a constant input on a long line (R2: of each
+plateau of one input stepping up through five).
 """
 
 from __future__ import annotations
@@ -54,6 +55,10 @@ from epc_ros.core.sim.scenario import load_scenario
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph.nodes import flat_parameters, node_block
 from epc_ros.tools.in_process import CHAIN_NODES, ScooterChain, node_values
+
+from helpers.scooter_chain import SCENARIO as SCOOTER_OBSTACLE_SCENARIO
+from helpers.scooter_chain import XDIST_GROUP as SCOOTER_OBSTACLE_RUNS_GROUP
+from helpers.scooter_chain import line_obstacle_run
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 NS_PER_S = 1_000_000_000
@@ -173,36 +178,78 @@ def _held(value, onset_s=1.0, ramp_s=1.0):
     return profile
 
 
-def wheelchair_constant(lateral, **kwargs):
-    profile = _held(lateral)
+def _staircase(values, onset_s, first_end_s, hold_s, ramp_s=1.0):
+    """``values`` one after the other: the first as ``_held`` gives it until first_end_s,
+    each next reached from the one before over ramp_s (raised cosine) and held hold_s.
+    Returns (profile, the end of each plateau in s)."""
+    first = _held(values[0], onset_s, ramp_s)
+    ends = [first_end_s + k * (ramp_s + hold_s) for k in range(len(values))]
+
+    def profile(t):
+        if t <= ends[0]:
+            return first(t)
+        k = min(int((t - ends[0]) // (ramp_s + hold_s)) + 1, len(values) - 1)
+        phase = min((t - ends[k - 1]) / ramp_s, 1.0)
+        return values[k - 1] + (values[k] - values[k - 1]) * 0.5 * (1.0 - math.cos(
+            math.pi * phase))
+    return profile, ends
+
+
+def wheelchair_input(profile, **kwargs):
+    """The wheelchair chain, full forward from 0.5 s, ``profile(t)`` the lateral axis."""
     return run_wheelchair(lambda t, s: (1.0 if t >= 0.5 else 0.0, profile(t)), **kwargs)
 
 
-def scooter_constant(lateral_n, **kwargs):
-    profile = _held(lateral_n, onset_s=2.0)
+def scooter_input(profile, **kwargs):
+    """The Scooter chain, the walking push from 1 s, ``profile(t)`` the lateral force (N)."""
     return run_scooter(lambda t, s: (SCOOTER_FORWARD_N if t >= 1.0 else 0.0, profile(t), 0.0),
                        **kwargs)
 
 
-def steady(run, window_s=2.0) -> float:
-    return float(np.mean(run["lateral"][run["t"] >= run["t"][-1] - window_s]))
+def wheelchair_constant(lateral, **kwargs):
+    return wheelchair_input(_held(lateral, onset_s=ONSET["wheelchair"]), **kwargs)
+
+
+def scooter_constant(lateral_n, **kwargs):
+    return scooter_input(_held(lateral_n, onset_s=ONSET["scooter"]), **kwargs)
+
+
+def steady(run, window_s=2.0, end_s=None) -> float:
+    """Mean deviation over the window_s up to end_s (default: the run's end)."""
+    end_s = run["t"][-1] if end_s is None else end_s
+    return float(np.mean(run["lateral"][(run["t"] >= end_s - window_s)
+                                        & (run["t"] <= end_s)]))
 
 
 RUNNERS = {"wheelchair": wheelchair_constant, "scooter": scooter_constant}
+STAIRCASE_RUNNERS = {"wheelchair": wheelchair_input, "scooter": scooter_input}
+ONSET = {"wheelchair": 1.0, "scooter": 2.0}
+"""When the lateral input starts (s)."""
 # Five constant inputs per vehicle, up to full input F_m (joystick units; N).
 INPUTS = {"wheelchair": (0.25, 0.4, 0.55, 0.75, 1.0), "scooter": (10.0, 16.0, 22.0, 30.0, 40.0)}
 DURATION = {"wheelchair": 22.0, "scooter": 24.0}
+"""The first plateau's end (s): from zero, the slowest to settle (near the threshold)."""
+STEP_HOLD_S = {"wheelchair": 8.0, "scooter": 10.0}
+"""How long each later input is held after its 1 s ramp from the one before (s). Measured:
+each plateau's mean over its last 2 s is the from-zero run's (one run per input, DURATION
+long) within 2e-4 on the wheelchair and 6e-4 on the Scooter (relative), against R2's 2 %;
+the first plateau is the from-zero run itself."""
 
 
-# The tests reading steady_points share one xdist worker, so that its five runs per vehicle
-# (~20 s for the Scooter) are made once, not once per worker that runs one of them.
+# The tests reading steady_points share one xdist worker, so that its run per vehicle
+# (68 s of Scooter time) is made once, not once per worker that runs one of them.
 STEADY_POINTS_GROUP = pytest.mark.xdist_group("test_elastic_feel.steady_points")
+# Likewise the tests reading the default scenario's run (wheelchair_scenario_run).
+DEFAULT_RUN_GROUP = pytest.mark.xdist_group("test_elastic_feel.default_scenario")
 
 
 @functools.cache
 def steady_points(vehicle: str) -> tuple[float, ...]:
-    return tuple(steady(RUNNERS[vehicle](value, duration_s=DURATION[vehicle]))
-                 for value in INPUTS[vehicle])
+    """The steady deviation of each of INPUTS[vehicle] (m): one run stepping through them."""
+    profile, ends = _staircase(INPUTS[vehicle], ONSET[vehicle], DURATION[vehicle],
+                               STEP_HOLD_S[vehicle])
+    run = STAIRCASE_RUNNERS[vehicle](profile, duration_s=ends[-1])
+    return tuple(steady(run, end_s=end) for end in ends)
 
 
 VEHICLES = ("wheelchair", "scooter")
@@ -398,9 +445,9 @@ def test_damping_keeps_the_method2_peak_within_5_percent_of_its_steady_deviation
     assert thesis["lateral"].max() > 1.05 * steady(thesis)  # the thesis's scaling overshoots
 
 
+@DEFAULT_RUN_GROUP
 def test_the_return_after_release_crosses_the_path_by_at_most_5_percent():
-    scenario = load_scenario(CONFIG / "scenarios" / "default.yaml")
-    run = run_scenario_wheelchair(scenario, scenario_overrides(scenario))
+    _, run = wheelchair_scenario_run("default")
     released = np.flatnonzero(run["alpha"] > 0.0)[-1] + 1
     at_release = run["lateral"][released]
     after = run["lateral"][released:] * math.copysign(1.0, at_release)
@@ -431,22 +478,40 @@ def run_scenario_scooter(scenario, overrides=None) -> dict:
                        duration_s=scenario.duration_s, overrides=overrides)
 
 
+@functools.cache
+def wheelchair_scenario_run(name: str) -> tuple:
+    """(scenario, run) of a bundled wheelchair scenario, made once per process (the default
+    scenario's is read by two tests: :data:`DEFAULT_RUN_GROUP`); the columns are read-only."""
+    scenario = load_scenario(CONFIG / "scenarios" / f"{name}.yaml")
+    run = run_scenario_wheelchair(scenario, scenario_overrides(scenario))
+    for column in run.values():
+        column.setflags(write=False)
+    return scenario, run
+
+
 def scenario_clearance(name: str) -> float:
     scenario = load_scenario(CONFIG / "scenarios" / f"{name}.yaml")
     vehicle = getattr(scenario.vehicle, "value", scenario.vehicle)
     if vehicle == "wheelchair":
         from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
-        run = run_scenario_wheelchair(scenario, scenario_overrides(scenario))
+        _, run = wheelchair_scenario_run(name)
         footprint = WheelchairGeometry().footprint_vertices()
     else:
-        run = run_scenario_scooter(scenario, scenario_overrides(scenario))
+        if name == SCOOTER_OBSTACLE_SCENARIO.stem:
+            # The graph's chain on it, test_scooter_closed_loop.py's obstacle_run (made once).
+            _, run = line_obstacle_run("designed")
+        else:
+            run = run_scenario_scooter(scenario, scenario_overrides(scenario))
         footprint = ScooterGeometry().footprint_vertices()
     obstacles = [Obstacle(o.x_m, o.y_m, o.radius_m) for o in scenario.obstacles]
     return float(footprint_clearance(run["x"], run["y"], run["yaw"], footprint, obstacles))
 
 
 @pytest.mark.long_closed_loop
-@pytest.mark.parametrize("name", ["default", "wheelchair_short_elastic", "scooter_line_obstacle"])
+@pytest.mark.parametrize("name", [pytest.param("default", marks=DEFAULT_RUN_GROUP),
+                                  "wheelchair_short_elastic",
+                                  pytest.param("scooter_line_obstacle",
+                                               marks=SCOOTER_OBSTACLE_RUNS_GROUP)])
 def test_the_elastic_scenarios_pass_their_obstacles_with_10_cm_clearance(name):
     assert scenario_clearance(name) >= 0.1
 

@@ -11,7 +11,6 @@ so this is what `epc-ros sim scooter_line_obstacle` runs, without DDS.
 
 import dataclasses
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -30,72 +29,27 @@ from epc_ros.core.control.controller import (
     PoseSample,
     steering_sample_from_joints,
 )
-from epc_ros.core.estimation.odometry_fusion import ScooterOdometry
 from epc_ros.core.input.input_shaping import WrenchShaper, WrenchShaperParameters
 from epc_ros.core.kinematics.joints import STEERING_JOINTS
 from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry, splay_angles
-from epc_ros.core.sim.operator_behaviour import ArcLengthTracker, forward_push_force_n
-from epc_ros.core.sim.operator_model import operator_input
-from epc_ros.core.sim.scenario import load_scenario
-from epc_ros.core.units import NS_PER_S
-from epc_ros.tools.in_process import ScooterChain, chain_values
 
-CONFIG = Path(__file__).resolve().parents[2] / "config"
-SCENARIO = CONFIG / "scenarios" / "scooter_line_obstacle.yaml"
-pytestmark = pytest.mark.long_closed_loop
+from helpers.scooter_chain import XDIST_GROUP, line_obstacle_run, run_chain
 
-
-def run_chain(scenario, *, lock_at_s=None, plant_changes=None):
-    """Columns (numpy arrays) of one lockstep run of the whole chain (the controller locked
-    from ``lock_at_s`` on, if given; ``plant_changes`` replace scooter_plant fields)."""
-    _, values = chain_values(scenario, SCENARIO)
-    if plant_changes:
-        values["plant"] = {**values["plant"], "scooter_plant": dataclasses.replace(
-            values["plant"]["scooter_plant"], **plant_changes)}
-    chain = ScooterChain(values, scenario.path, scenario.start_pose)
-    odometry_values = values["odometry"]
-    dead_reckoning = ScooterOdometry(odometry_values["scooter_geometry"],
-                                     odometry_values["odometry"])  # glide wheels alone
-    dead_reckoning.reset(scenario.start_pose)
-    tracker = ArcLengthTracker(scenario.path)
-    plant = chain.plant
-    rows = []
-    for index in range(scenario.step_count + 1):
-        now = plant.time_ns
-        x, y, yaw = plant.pose
-        speed = math.hypot(*plant.twist[:2])
-        scripted = operator_input(scenario.operator, now / NS_PER_S, tracker.update(x, y))
-        push = forward_push_force_n(scenario.pace, scripted.forward, speed)
-        chain.controller.locked = lock_at_s is not None and now / NS_PER_S >= lock_at_s
-        step = chain.step((push, scripted.lateral, scripted.torque))
-        update, output = step.odometry, step.output
-        glide_only = dead_reckoning.update(now, step.glide_rad)
-        rows.append((now / NS_PER_S, x, y, yaw, speed, *update.pose, output.s_m,
-                     output.lateral_m, int(output.mode), output.alpha_translation,
-                     output.alpha_rotation, step.intent.torque_z, output.front_wheel_angle_rad,
-                     *glide_only.pose[:2], float(np.trace(update.pose_covariance[:2, :2])),
-                     update.chi_square if update.ok else math.nan,
-                     len(update.residuals) - 3 if update.ok else 0))
-        if index < scenario.step_count:
-            chain.advance(step, scenario.step_s)
-    names = ("t", "x", "y", "yaw", "speed", "odom_x", "odom_y", "odom_yaw", "s", "lateral",
-             "mode", "alpha_1", "alpha_2", "torque", "phi_command", "dead_x", "dead_y",
-             "position_variance", "chi_square", "dof")
-    return {name: np.array(column) for name, column in zip(names, zip(*rows))}
+# (the chain's loop is helpers.scooter_chain.run_chain; its two plain runs are made once for
+# this module and test/tools/test_report_chapter6.py, on one xdist worker)
+pytestmark = [pytest.mark.long_closed_loop, XDIST_GROUP]
 
 
 @pytest.fixture(scope="module")
 def obstacle_run():
-    scenario = load_scenario(SCENARIO)
-    return scenario, run_chain(scenario)
+    """(scenario, run) as designed: the run test/tools/test_report_chapter6.py reads too."""
+    return line_obstacle_run("designed")
 
 
 @pytest.fixture(scope="module")
 def guided_run():
-    scenario = load_scenario(SCENARIO)
-    guided = dataclasses.replace(scenario,
-                                 operator=dataclasses.replace(scenario.operator, pushes=()))
-    return guided, run_chain(guided)
+    """(scenario, run) without the push (shared with test_report_chapter6.py's no_push)."""
+    return line_obstacle_run("no_push")
 
 
 def _walking(run):
@@ -188,9 +142,15 @@ def test_the_end_of_path_stop_brakes_within_a_max_while_the_person_walks_on(guid
     assert run["x"][-1] == pytest.approx(14.0, abs=0.1)
 
 
+LOCKED_RUN_S = 14.0
+"""The locking run's length: 8 s locked. (The scenario's 26 s, measured: from 7.5 s on the
+held Scooter creeps at one constant 9.3 mm/s, its peak speed at 7.51 s, and the whole run's
+peak deceleration comes at the lock: the same figures in 14 s.)"""
+
+
 def test_locking_the_scooter_at_walking_pace_brakes_within_a_max(obstacle_run):
     scenario, _ = obstacle_run
-    run = run_chain(scenario, lock_at_s=6.0)
+    run = run_chain(dataclasses.replace(scenario, duration_s=LOCKED_RUN_S), lock_at_s=6.0)
     at_lock = int(np.searchsorted(run["t"], 6.0))
     assert run["speed"][at_lock] > 0.5
     assert peak_deceleration(run["t"], run["x"], run["y"]) <= DECELERATION_TOLERANCE * A_MAX

@@ -26,11 +26,13 @@ K_P_ORIENTATION, K_V_ORIENTATION = 1.0, 2.0
 
 
 def run(name: str, tmp_path) -> dict[str, np.ndarray]:
+    # analyse=False: the bag is read once, here (the summary's fault_ticks is this count).
     summary = run_scenario(resolve_scenario(f"scooter_orientation/{name}"), tmp_path,
-                           plot=False, composed=True)
+                           plot=False, composed=True, analyse=False)
     assert summary["plant_exit_code"] == 0, summary
-    assert summary["fault_ticks"] == 0, summary
     series = load_run_series(tmp_path / "bag")
+    fault_ticks = int(np.count_nonzero(series["mode"] == int(Mode.FAULT)))
+    assert fault_ticks == 0, (fault_ticks, summary)
     moving = series["mode"] != float(Mode.STOPPED.value)
     assert moving.sum() > 1000
     return {key: value[moving] for key, value in series.items()}

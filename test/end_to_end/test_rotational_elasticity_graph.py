@@ -22,8 +22,9 @@ HOLD_END_S_M = 22.5
 
 
 def test_a_twist_settles_at_the_formula_and_returns_in_the_graph(tmp_path):
+    # (analyse=False: the bag is read once, below; the summary's figures are not checked)
     summary = run_scenario(resolve_scenario("scooter_twist/torque_8nm"), tmp_path, plot=False,
-                           composed=True)
+                           composed=True, analyse=False)
     assert summary["plant_exit_code"] == 0, summary
     series = load_run_series(tmp_path / "bag")
     s = series["s_m"]

@@ -16,11 +16,15 @@ import pytest
 import yaml
 
 from epc_ros.core.analysis import trial_analysis as ta
-from epc_ros.core.sim.scenario import load_scenario
 from epc_ros.tools import report as rp
 from epc_ros.tools.cli import main as cli
 
+from helpers.scooter_chain import XDIST_GROUP, line_obstacle_run, run_chain
+
 HERE = Path(__file__).resolve().parent
+# The designed and no-push runs are test/core/test_scooter_closed_loop.py's own, made once
+# for both modules (one xdist worker: this group).
+pytestmark = XDIST_GROUP
 
 
 def _module(path: Path):
@@ -165,8 +169,6 @@ def test_the_cutoff_sweep_figure_for_one_subject(tmp_path):
 
 
 # --- success from the run's own gains, on the Scooter chain's obstacle run ------------------
-closed_loop = _module(HERE.parent / "core" / "test_scooter_closed_loop.py")
-SCENARIO = closed_loop.SCENARIO
 
 
 def write_chain_bag(path: Path, scenario, run: dict) -> Path:
@@ -208,18 +210,15 @@ def write_chain_bag(path: Path, scenario, run: dict) -> Path:
 @pytest.fixture(scope="module")
 def obstacle_runs(tmp_path_factory):
     """The bundled scenario as designed, with the push never released, and without a push."""
-    scenario = load_scenario(SCENARIO)
+    runs = {name: line_obstacle_run(name) for name in ("designed", "no_push")}
+    scenario, _ = runs["designed"]
     (push,) = scenario.operator.pushes
-    variants = {
-        "designed": scenario,
-        "held": dataclasses.replace(scenario, operator=dataclasses.replace(
-            scenario.operator, pushes=(dataclasses.replace(push, end_s_m=40.0),))),
-        "no_push": dataclasses.replace(scenario, operator=dataclasses.replace(
-            scenario.operator, pushes=())),
-    }
+    held = dataclasses.replace(scenario, operator=dataclasses.replace(
+        scenario.operator, pushes=(dataclasses.replace(push, end_s_m=40.0),)))
+    runs["held"] = (held, run_chain(held))
     root = tmp_path_factory.mktemp("obstacle_runs")
-    return {name: write_chain_bag(root / name, variant, closed_loop.run_chain(variant))
-            for name, variant in variants.items()}
+    return {name: write_chain_bag(root / name, variant, run)
+            for name, (variant, run) in runs.items()}
 
 
 def test_the_designed_obstacle_run_succeeds_by_its_own_gains(obstacle_runs, tmp_path):
