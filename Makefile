@@ -6,7 +6,7 @@ NP_VENV := $(ROOT)/.venv-np126
 WITH_ENV := $(ROOT)/tools/with_env.sh
 PYTEST_ARGS ?=
 
-.PHONY: setup sim studio screenshots test test-parts test-main test-realtime test-main-and-realtime test-np126 bench soak churn soak-start faults study scenarios msgs-package clean
+.PHONY: setup sim studio screenshots test test-parts test-main test-realtime test-np126 bench soak churn soak-start faults study scenarios msgs-package clean
 
 setup:
 	@bash $(ROOT)/tools/setup_env.sh
@@ -29,8 +29,8 @@ screenshots: setup
 # and test/fuzz whole on one worker (test/conftest.py: its module fixture runs once). Beside
 # them, from the start, the realtime tests (wall-clock rates and stop bounds, recorded timing,
 # the fault campaign) one at a time (tools/run_beside.sh): they mostly wait on the wall clock
-# and hold their bounds with both cores busy (two busy loops). Then test/core under numpy 1.26
-# on both workers.
+# and hold their bounds with both cores busy (two busy loops). After the first part, test/core
+# under numpy 1.26 on both workers, while the realtime tests go on.
 XDIST := -n 2 --dist loadgroup
 NP126_XDIST := $(XDIST)
 # numpy 1.26 checks that the code runs on the numpy a Jazzy machine has (API, dtype promotion,
@@ -42,9 +42,9 @@ DURATIONS := --durations=15
 PARALLEL_TESTS := -m "not realtime" test
 SERIAL_TESTS := -m realtime test
 SUBMAKE = $(MAKE) --no-print-directory $(foreach f,$(MAKEFILE_LIST),-f $(abspath $(f)))
-TEST_PARTS := test-main-and-realtime test-np126
+TEST_PARTS := test-main test-np126
 test: setup
-	@$(MAKE) --no-print-directory test-parts
+	@bash $(ROOT)/tools/run_beside.sh "$(SUBMAKE) test-realtime" "$(SUBMAKE) test-parts"
 
 # Every part runs; the exit status is non-zero when any part failed (test/packaging/test_make_status.py).
 test-parts:
@@ -61,9 +61,6 @@ test-main: setup
 
 test-realtime: setup
 	@$(call run_pytest,$(WITH_ENV) $(VENV)/bin/python -m pytest $(DURATIONS) $(PYTEST_ARGS) $(SERIAL_TESTS))
-
-test-main-and-realtime: setup
-	@bash $(ROOT)/tools/run_beside.sh "$(SUBMAKE) test-realtime" "$(SUBMAKE) test-main"
 
 test-np126: setup
 	@if [ -d $(ROOT)/test/core ] && ls $(ROOT)/test/core/test_*.py >/dev/null 2>&1; then \

@@ -57,11 +57,10 @@ def test_all_green_parts_pass(stand_in_makefile):
 
 def test_make_test_runs_every_real_part_through_test_parts():
     makefile = (REPO / "Makefile").read_text()
-    assert "TEST_PARTS := test-main-and-realtime test-np126" in makefile
+    assert "TEST_PARTS := test-main test-np126" in makefile
     recipe = makefile.split("\ntest: setup\n", 1)[1].split("\n\n", 1)[0]
-    assert "test-parts" in recipe
-    beside = makefile.split("\ntest-main-and-realtime: setup\n", 1)[1].split("\n\n", 1)[0]
-    assert "run_beside.sh" in beside and "test-main" in beside and "test-realtime" in beside
+    # The realtime tests beside the parts, which run one after the other.
+    assert "run_beside.sh" in recipe and "test-realtime" in recipe and "test-parts" in recipe
 
 
 @pytest.mark.parametrize(("background", "foreground", "failed"), [
