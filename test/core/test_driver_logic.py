@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
@@ -94,11 +94,14 @@ def test_bounds_decelerate_through_zero_then_accelerate():
     previous=st.tuples(st.floats(-10, 10), st.floats(-10, 10)),
     dt_s=st.floats(0.0, 0.3),
 )
+# Found by hypothesis under numpy 1.26 (CI, 2026-12-18): a tiny target scaled by 4096 carried
+# its ~0 right wheel 1.9e-9 past a standing wheel's interval [0, 0].
+@example(target=(0.000244140625, 4.547473508864641e-13), previous=(1.0, 0.0), dt_s=0.0)
 def test_output_is_always_reachable_and_on_the_curvature_when_claimed(target, previous, dt_s):
     command = limit_wheel_velocities(target, previous, dt_s, **LIMITS)
     for value, before in zip(command.as_tuple(), previous):
         low, high = wheel_velocity_bounds(before, dt_s, **LIMITS)
-        assert low - 1e-9 <= value <= high + 1e-9
+        assert low <= value <= high
     if command.is_curvature_kept and any(target):
         cross = command.left_rad_per_s * target[1] - command.right_rad_per_s * target[0]
         assert abs(cross) <= 1e-9 * (1.0 + max(map(abs, target))) ** 2

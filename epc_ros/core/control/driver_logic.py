@@ -384,8 +384,11 @@ def limit_wheel_velocities(
         low_scale, high_scale = max(low_scale, first), min(high_scale, second)
     if low_scale <= high_scale:
         scale = min(max(wanted_scale, low_scale), high_scale)
-        return WheelCommand(direction[0] * scale, direction[1] * scale, is_speed_limited, True,
-                            True)
+        # Clamped: a component skipped above as ~0 is scaled too, and a large scale (a tiny
+        # target) can carry it past its interval (4.5e-13 * 4096 = 1.9e-9 over a bound of 0).
+        left, right = (min(max(component * scale, low), high)
+                       for component, (low, high) in zip(direction, bounds))
+        return WheelCommand(left, right, is_speed_limited, True, True)
     left, right = (min(max(wanted, low), high) for wanted, (low, high) in zip(target, bounds))
     return WheelCommand(left, right, is_speed_limited, True, False)
 
