@@ -14,6 +14,24 @@ import pytest
 from epc_ros.tools.ros_domain import claim_domain_id
 
 
+def _load_the_property_test_profile() -> None:
+    """Every hypothesis test outside test/fuzz (which has its own profile) draws the same
+    examples each run, so a suite run fails only on a change (issue 21: a random example
+    once failed CI on an unrelated commit); ``EPC_ROS_HYPOTHESIS_RANDOM=1`` explores new ones,
+    and a failure prints its reproduce blob."""
+    try:
+        from hypothesis import settings
+    except ImportError:  # a venv without hypothesis runs no property test
+        return
+    settings.register_profile(
+        "epc_ros", derandomize=os.environ.get("EPC_ROS_HYPOTHESIS_RANDOM", "") in ("", "0"),
+        database=None, print_blob=True)
+    settings.load_profile("epc_ros")
+
+
+_load_the_property_test_profile()
+
+
 def pytest_configure(config: pytest.Config) -> None:
     """Claim a domain before any test (or node subprocess) can create a DDS participant."""
     domain_id = claim_domain_id()
