@@ -58,49 +58,50 @@ HEADINGS = (math.pi / 4, -math.pi / 4)
 
 @pytest.fixture(scope="module")
 def wheelchair_runs():
-    """Per path: (continuous, sampled) runs, both starting headings as one batch of N = 2."""
+    """Per path and starting heading (HEADINGS' order): (continuous, sampled) runs of one
+    vehicle each. One vehicle takes the simulator's float path, 13x faster than a batch of
+    two (numpy's per-call cost); test_wheelchair_batch_equals_one_by_one ties the batch to it."""
     runs = {}
     for name, path in PATHS.items():
-        poses = np.array([start_pose(path, 0.5, theta0, s_m=1.0) for theta0 in HEADINGS])
-        common = dict(initial_pose=tuple(poses.T), duration_s=8.0,
-                      speed=constant_speed(1.0), step_s=0.01)
-        runs[name] = (
-            simulate_wheelchair(path, **common),
-            simulate_wheelchair(path, **common, timing=ControlTiming.SAMPLED,
-                                control_period_s=PERIOD_S),
-        )
+        runs[name] = []
+        for theta0 in HEADINGS:
+            common = dict(initial_pose=start_pose(path, 0.5, theta0, s_m=1.0), duration_s=8.0,
+                          speed=constant_speed(1.0), step_s=0.01)
+            runs[name].append((
+                simulate_wheelchair(path, **common),
+                simulate_wheelchair(path, **common, timing=ControlTiming.SAMPLED,
+                                    control_period_s=PERIOD_S),
+            ))
     return runs
 
 
 @pytest.mark.parametrize("name", PATHS)
 @pytest.mark.parametrize("theta0", [math.pi / 4, -math.pi / 4], ids=["+45deg", "-45deg"])
 def test_wheelchair_guided_is_the_designed_linear_system(wheelchair_runs, name, theta0):
-    continuous, _ = wheelchair_runs[name]
-    i = HEADINGS.index(theta0)
-    assert np.all(continuous.limits[:, i] == 0), "a limiter engaged: the proof's condition fails"
+    continuous, _ = wheelchair_runs[name][HEADINGS.index(theta0)]
+    assert np.all(continuous.limits[:, 0] == 0), "a limiter engaged: the proof's condition fails"
     reference = second_order_response(
-        continuous.eta_m[:, i], 0.5, initial_slope(PATHS[name], 0.5, theta0, 1.0), K_P, K_V)
-    error = np.abs(continuous.lateral_m[:, i] - reference)
+        continuous.eta_m[:, 0], 0.5, initial_slope(PATHS[name], 0.5, theta0, 1.0), K_P, K_V)
+    error = np.abs(continuous.lateral_m[:, 0] - reference)
     assert error.max() < 1e-3
     assert error.max() < 1e-6          # in fact it is exact up to the integrator
-    assert continuous.eta_m[-1, i] > 6.5
+    assert continuous.eta_m[-1, 0] > 6.5
 
 
 @pytest.mark.parametrize("name", PATHS)
 @pytest.mark.parametrize("theta0", [math.pi / 4, -math.pi / 4], ids=["+45deg", "-45deg"])
 def test_wheelchair_sampled_at_100hz_stays_within_the_derived_bound(wheelchair_runs, name,
                                                                       theta0):
-    continuous, sampled = wheelchair_runs[name]
-    i = HEADINGS.index(theta0)
-    assert np.all(sampled.limits[:, i] == 0)
-    theta = continuous.heading_error_rad[:, i]
-    d = 1.0 - continuous.curvature_per_m[:, i] * continuous.lateral_m[:, i]
-    turn_acceleration = np.gradient(continuous.turn_rate_rad_s[:, i], continuous.time_s)
-    sensitivity = d**2 / (np.abs(continuous.speed_mps[:, i]) * np.abs(np.cos(theta)) ** 3)
+    continuous, sampled = wheelchair_runs[name][HEADINGS.index(theta0)]
+    assert np.all(sampled.limits[:, 0] == 0)
+    theta = continuous.heading_error_rad[:, 0]
+    d = 1.0 - continuous.curvature_per_m[:, 0] * continuous.lateral_m[:, 0]
+    turn_acceleration = np.gradient(continuous.turn_rate_rad_s[:, 0], continuous.time_s)
+    sensitivity = d**2 / (np.abs(continuous.speed_mps[:, 0]) * np.abs(np.cos(theta)) ** 3)
     bound = PERIOD_S / K_P * np.max(np.abs(turn_acceleration) * sensitivity)
     reference = second_order_response(
-        sampled.eta_m[:, i], 0.5, initial_slope(PATHS[name], 0.5, theta0, 1.0), K_P, K_V)
-    error = np.abs(sampled.lateral_m[:, i] - reference).max()
+        sampled.eta_m[:, 0], 0.5, initial_slope(PATHS[name], 0.5, theta0, 1.0), K_P, K_V)
+    error = np.abs(sampled.lateral_m[:, 0] - reference).max()
     assert error <= bound
     assert error < 5e-3                 # what the bound means here: a few millimetres
 
