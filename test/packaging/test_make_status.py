@@ -133,19 +133,23 @@ def test_the_numpy_126_rerun_leaves_out_only_the_long_closed_loop_runs():
     """test-np126 deselects the `long_closed_loop` tests (issue 21: they would double the
     suite's CPU); the wheelchair's proof of the designed linear dynamics and most of test/core
     still run under numpy 1.26."""
+    import re
     import sys
 
     makefile = (REPO / "Makefile").read_text()
     selection = makefile.split("\nNP126_SELECTION := ", 1)[1].split("\n", 1)[0]
     assert selection == '-m "not long_closed_loop"'
-    collected = {}
-    for name, marks in (("all", []), ("np126", ["-m", "not long_closed_loop"])):
-        result = subprocess.run(
-            [sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider",
-             *marks, "test/core"], cwd=REPO, capture_output=True, text=True, timeout=120)
-        assert result.returncode == 0, result.stdout + result.stderr
-        collected[name] = {line for line in result.stdout.splitlines() if "::" in line}
-    left_out = collected["all"] - collected["np126"]
-    assert left_out and len(left_out) < 0.1 * len(collected["all"]), len(left_out)
-    assert any("test_wheelchair_guided_is_the_designed_linear_system" in test
-               for test in collected["np126"])
+    # One collection (the suite's CPU: issue 21): the selected tests' ids, then a line like
+    # "1340/1418 tests collected (78 deselected) in 9.1s".
+    result = subprocess.run(
+        [sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider",
+         "-m", "not long_closed_loop", "test/core"],
+        cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    counts = re.search(r"(\d+)/(\d+) tests collected \((\d+) deselected\)", result.stdout)
+    assert counts, result.stdout[-500:]
+    selected, total, left_out = (int(value) for value in counts.groups())
+    assert selected + left_out == total
+    assert 0 < left_out < 0.1 * total, (left_out, total)
+    assert any("::test_wheelchair_guided_is_the_designed_linear_system[" in line
+               for line in result.stdout.splitlines())
