@@ -44,6 +44,8 @@ from epc_ros.core.geometry.path_geometry import (
 )
 from epc_ros.core.sim.simulation import ControlTiming, constant_speed, simulate_wheelchair
 
+from helpers.xdist_groups import COMPILED_BATCH
+
 TOLERANCE = 1e-9
 LAW_RTOL = LAW_ATOL = 1e-12
 """Float and vectorized paths of one equation: the same to rounding (relative 1e-12)."""
@@ -313,6 +315,7 @@ def test_normal_input_and_elastic_factor_on_floats_agree(method):
                                               params)[0], rtol=0.0, atol=TOLERANCE)
 
 
+@COMPILED_BATCH  # a SAMPLED batch: the compiled loop
 @pytest.mark.parametrize("timing", list(ControlTiming))
 def test_scalar_simulator_matches_a_batch_of_the_same_vehicle(timing):
     """N = 1 runs the float simulator; a batch of two identical vehicles runs numpy."""
@@ -337,6 +340,7 @@ def test_scalar_simulator_matches_a_batch_of_the_same_vehicle(timing):
                         rtol=0.0, atol=TOLERANCE, err_msg=field)
 
 
+@COMPILED_BATCH  # a SAMPLED batch: the compiled loop
 def test_a_batch_split_into_chunks_gives_the_same_run(monkeypatch):
     """Large batches are simulated in chunks (cache-sized arrays); the joined run matches the
     one-pass run to rounding (the quadrature's dot products sum in another order)."""

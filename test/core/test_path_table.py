@@ -35,6 +35,8 @@ from epc_ros.core.geometry.path_table import (
 from epc_ros.core.sim import simulation
 from epc_ros.core.sim.simulation import ControlTiming, constant_speed, simulate_wheelchair
 
+from helpers.xdist_groups import COMPILED_BATCH
+
 PATHS: dict[str, GuidePath] = {
     "bench_sine": SineWave(amplitude_m=0.5, wavelength_m=8.0, length_x_m=24.0),
     "sine": SineWave(amplitude_m=0.6, wavelength_m=7.0, length_x_m=20.0, start_xy=(1.0, 1.0),
@@ -168,9 +170,8 @@ table's 1e-10 and the two RK4s' different stage values of s (both 4th order) giv
 u and the turn rate, ~2e-11 in the states, measured."""
 
 
-COMPILED_GROUP = pytest.mark.xdist_group("test_path_table.compiled_batch")
-"""On the tests that run the compiled loop: numba compiles its kernels once per process
-(cache=False, ~5 CPU-s), so they share one xdist worker. (No other test runs that loop.)"""
+COMPILED_GROUP = COMPILED_BATCH
+"""On the tests that run the compiled loop (helpers.xdist_groups)."""
 LOOPS = (pytest.param("compiled", marks=COMPILED_GROUP), "numpy")
 """The tabulated loop's two forms: its step compiled by numba (compiled_batch, the default
 where numba is installed, as requirements/ installs it) and in numpy."""
