@@ -31,6 +31,7 @@ import numpy.typing as npt
 from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry, wheel_speeds_from_twist
 from epc_ros.core.kinematics.scooter_geometry import (
     ScooterGeometry,
+    length_scale_m,
     motion_from_steering,
     splay_angles,
     steering_angles_from_motion,
@@ -520,12 +521,6 @@ class SteeringOutput:
     is_held: bool = False
 
 
-def _length_scale(positions: FloatArray) -> float:
-    spread = positions - positions.mean(axis=0)
-    scale = float(np.sqrt(np.mean(np.sum(spread**2, axis=1))))
-    return scale if scale > 1e-9 else 1.0
-
-
 def _unit(twist: FloatArray, scale: float) -> FloatArray:
     norm = math.sqrt(twist[0] ** 2 + twist[1] ** 2 + (twist[2] * scale) ** 2)
     return twist / norm
@@ -575,7 +570,7 @@ def rate_limited_steering(
     present = motion_from_steering(current, positions)
     if not present.inconsistency <= consistency_tolerance:
         return fallback, True
-    scale = _length_scale(positions)
+    scale = length_scale_m(positions.tolist())
     start = _unit(np.asarray(present.unit_twist, dtype=float), scale)
     end = _unit(twist_from_motion(target_motion[0], target_motion[1], 1.0), scale)
     if float(np.dot(start * [1, 1, scale], end * [1, 1, scale])) < 0.0:

@@ -48,6 +48,7 @@ __all__ = [
     "glide_wheel_twist",
     "limit_steering_angles",
     "limit_steering_rates",
+    "length_scale_m",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -500,12 +501,6 @@ def steering_angles_from_motion(
     )
 
 
-def _length_scale(points: FloatArray) -> float:
-    spread = points - points.mean(axis=0)
-    scale = float(np.sqrt(np.mean(np.sum(spread**2, axis=1))))
-    return scale if scale > 1e-9 else 1.0
-
-
 def rigid_motion_constraint_matrix(
     angles_rad: npt.ArrayLike, positions_m: npt.ArrayLike
 ) -> FloatArray:
@@ -520,8 +515,10 @@ def rigid_motion_constraint_matrix(
     return np.column_stack([-sin_a, cos_a, points[:, 0] * cos_a + points[:, 1] * sin_a])
 
 
-def _length_scale_floats(points: Sequence[Sequence[float]]) -> float:
-    """:func:`_length_scale` of a few points in plain floats (sums in numpy's order)."""
+def length_scale_m(points: Sequence[Sequence[float]]) -> float:
+    """The RMS distance of ``points`` (``(x, y)`` floats, m) from their centroid, or 1.0 when
+    they coincide: the length that puts a twist's rotation on the scale of its translation.
+    Plain floats, summed in the order numpy's mean would (a few wheels, every sample)."""
     count = len(points)
     if count == 0:
         return 1.0
@@ -536,7 +533,7 @@ def _scaled_rows(angles: FloatArray, points: FloatArray) -> tuple[list[tuple[flo
     """:func:`rigid_motion_constraint_matrix` with its rotation column divided by the length
     scale, as rows of floats (its numpy form costs more than the SVD on three wheels)."""
     point_floats = points.tolist()
-    scale = _length_scale_floats(point_floats)
+    scale = length_scale_m(point_floats)
     rows = []
     for (x, y), angle in zip(point_floats, angles.tolist()):
         cos_a, sin_a = math.cos(angle), math.sin(angle)
@@ -629,11 +626,9 @@ def _least_singular(
     closed = _least_singular_floats(rows)
     if closed is not None:
         return closed[0], closed[1], scale
-    constraint = np.array(rows, dtype=float).reshape(-1, 3)
-    _, singular, vt = np.linalg.svd(constraint, full_matrices=True)
-    least = float(singular[2]) if singular.size >= 3 else 0.0
+    singular, vt, scale = _scaled_svd(angles, points)
     v0, v1, v2 = vt[2].tolist()
-    return least, (v0, v1, v2), scale
+    return float(singular[2]), (v0, v1, v2), scale
 
 
 def rigid_motion_inconsistency(angles_rad: npt.ArrayLike, positions_m: npt.ArrayLike) -> float:
@@ -786,7 +781,7 @@ def splay_angles(
     radial = points - points.mean(axis=0)
     wanted = np.arctan2(radial[:, 1], radial[:, 0])
     chosen = nearest_axle_equivalent(wanted, current, angle_limit_rad=angle_limit_rad)
-    at_centroid = np.hypot(radial[:, 0], radial[:, 1]) <= 1e-9 * _length_scale(points)
+    at_centroid = np.hypot(radial[:, 0], radial[:, 1]) <= 1e-9 * length_scale_m(points.tolist())
     return np.where(at_centroid, current, chosen)
 
 
@@ -816,9 +811,12 @@ def limit_steering_angles(angles_rad: npt.ArrayLike, max_angle_rad: float) -> Li
     """
     if not max_angle_rad > 0.0:
         raise ValueError(f"max_angle_rad must be > 0, got {max_angle_rad!r}")
-    wanted = np.asarray(angles_rad, dtype=float).reshape(-1)
-    limited = np.clip(wanted, -max_angle_rad, max_angle_rad)
-    return LimitedAngles(angles_rad=limited, is_limited=limited != wanted)
+    # Plain floats: a few wheels, every plant step (np.clip's per-call cost dominates).
+    wanted = np.asarray(angles_rad, dtype=float).reshape(-1).tolist()
+    limited = [min(max(angle, -max_angle_rad), max_angle_rad) for angle in wanted]
+    return LimitedAngles(angles_rad=np.array(limited, dtype=float),
+                         is_limited=np.array([new != old for new, old in zip(limited, wanted)],
+                                             dtype=bool))
 
 
 def limit_steering_rates(
@@ -846,6 +844,10 @@ def limit_steering_rates(
     target = np.asarray(target_angles_rad, dtype=float).reshape(-1)
     current = _as_angles(current_angles_rad, target.size, "current_angles_rad")
     step = max_rate_rad_per_s * dt_s
-    change = np.clip(target - current, -step, step)
-    limited = current + change
-    return LimitedAngles(angles_rad=limited, is_limited=np.abs(target - current) > step)
+    # Plain floats, as limit_steering_angles.
+    changes = [wanted - now for wanted, now in zip(target.tolist(), current.tolist())]
+    limited = [now + min(max(change, -step), step)
+               for now, change in zip(current.tolist(), changes)]
+    return LimitedAngles(angles_rad=np.array(limited, dtype=float),
+                         is_limited=np.array([abs(change) > step for change in changes],
+                                             dtype=bool))

@@ -23,6 +23,7 @@ from epc_ros.core.kinematics.scooter_geometry import (
     ScooterGeometry,
     glide_wheel_rows,
     limit_steering_angles,
+    limit_steering_rates,
 )
 from epc_ros.core.parameters import parameter, parameter_schema
 from epc_ros.core.units import NS_PER_S
@@ -560,9 +561,8 @@ class ScooterPlant:
         angles = np.asarray(angles_rad, dtype=float).reshape(-1).tolist()
         if len(angles) != len(self._wheels) or not all(math.isfinite(a) for a in angles):
             return False
-        # limit_steering_angles' clip, on floats (once per step)
-        limit = self._geometry.max_steering_angle_rad
-        self._steering_command = np.array([min(max(angle, -limit), limit) for angle in angles])
+        self._steering_command = limit_steering_angles(
+            angles, self._geometry.max_steering_angle_rad).angles_rad
         return True
 
     def measure_handle_wrench(self) -> FloatArray:
@@ -605,11 +605,11 @@ class ScooterPlant:
         params = self._params
         # Scalar arithmetic throughout: N wheels, a 3x3 system (numpy's per-call cost on
         # these sizes dominates); test_plant_models compares it with the matrix form.
-        max_step_rad = self._geometry.steering_rate_limit_rad_per_s * dt_s
-        steering = [current + min(max(target - current, -max_step_rad), max_step_rad)
-                    for target, current in zip(self._steering_command.tolist(),
-                                               self._steering.tolist())]
-        self._steering = np.array(steering)
+        self._steering = limit_steering_rates(
+            self._steering_command, self._steering,
+            max_rate_rad_per_s=self._geometry.steering_rate_limit_rad_per_s, dt_s=dt_s,
+        ).angles_rad
+        steering = self._steering.tolist()
         cos_y, sin_y = math.cos(self._yaw), math.sin(self._yaw)
         pose_before = self._pose_floats()
         velocity = self._velocity.tolist()
