@@ -32,7 +32,6 @@ screenshots: setup
 # and hold their bounds with both cores busy (two busy loops). After the first part, test/core
 # under numpy 1.26 on both workers, while the realtime tests go on.
 XDIST := -n 2 --dist loadgroup
-NP126_XDIST := $(XDIST)
 # numpy 1.26 checks that the code runs on the numpy a Jazzy machine has (API, dtype promotion,
 # linear algebra): every test/core test but the closed-loop runs of many seconds, which call
 # the same functions as the short tests and would double the suite's CPU (issue 21).
@@ -65,7 +64,7 @@ test-realtime: setup
 test-np126: setup
 	@if [ -d $(ROOT)/test/core ] && ls $(ROOT)/test/core/test_*.py >/dev/null 2>&1; then \
 	  echo "== test/core under numpy $$($(NP_VENV)/bin/python -c 'import numpy; print(numpy.__version__)') =="; \
-	  $(NP_VENV)/bin/python -m pytest $(NP126_XDIST) $(NP126_SELECTION) $(PYTEST_ARGS) test/core; \
+	  $(NP_VENV)/bin/python -m pytest $(XDIST) $(NP126_SELECTION) $(PYTEST_ARGS) test/core; \
 	else echo "== test/core: no tests yet =="; fi
 
 # Figures, not tests: bench/*.py one at a time (< 10 min), table in bench/results/latest.md.

@@ -170,9 +170,7 @@ table's 1e-10 and the two RK4s' different stage values of s (both 4th order) giv
 u and the turn rate, ~2e-11 in the states, measured."""
 
 
-COMPILED_GROUP = COMPILED_BATCH
-"""On the tests that run the compiled loop (helpers.xdist_groups)."""
-LOOPS = (pytest.param("compiled", marks=COMPILED_GROUP), "numpy")
+LOOPS = (pytest.param("compiled", marks=COMPILED_BATCH), "numpy")
 """The tabulated loop's two forms: its step compiled by numba (compiled_batch, the default
 where numba is installed, as requirements/ installs it) and in numpy."""
 
@@ -190,7 +188,7 @@ same operations in the same order, but the law's float path (math, x**3) against
 path (x*x*x): ~1e-14 measured over 100 steps."""
 
 
-@COMPILED_GROUP
+@COMPILED_BATCH
 @pytest.mark.parametrize("name", ["bench_sine", "line", "figure_eight", "circle_cw"])
 def test_the_compiled_batch_is_the_numpy_batch(name, monkeypatch):
     """300 vehicles of the bench's scenario, 100 steps: every series, and the same limits."""
