@@ -7,10 +7,13 @@ here imports rclpy at module level.
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
 
+from epc_ros.tools.fast_dds import PROFILES_VARIABLES, fast_dds_profiles
 from epc_ros.tools.ros_domain import claim_domain_id
 
 
@@ -41,9 +44,33 @@ def pytest_configure(config: pytest.Config) -> None:
     os.environ.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above replaces it
     os.environ["PYTHONUNBUFFERED"] = "1"
     config.stash[_DOMAIN_KEY] = domain_id
+    _give_every_participant_the_graphs_heartbeat(config)
+
+
+def _give_every_participant_the_graphs_heartbeat(config: pytest.Config) -> None:
+    """Every Fast DDS participant of the run (this process's, each node process's, each
+    tool's) gets the writer heartbeat `epc-ros sim` gives its graph (tools/fast_dds.py: a
+    node's name otherwise reached a probe that joined first up to 3 s late, in one start in
+    three). A graph epc-ros starts replaces this file with its own; a profiles file or a
+    middleware the developer chose is kept. xdist workers inherit the controller's."""
+    rmw = os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    if not rmw.startswith("rmw_fastrtps") or any(os.environ.get(v) for v in PROFILES_VARIABLES):
+        return
+    directory = Path(tempfile.mkdtemp(prefix="epc_ros_fast_dds_"))
+    profiles = directory / "fastdds_profiles.xml"
+    profiles.write_text(fast_dds_profiles(udp_loopback=False))
+    os.environ[PROFILES_VARIABLES[0]] = str(profiles)
+    config.stash[_PROFILES_DIRECTORY_KEY] = directory
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    directory = config.stash.get(_PROFILES_DIRECTORY_KEY, None)
+    if directory is not None:
+        shutil.rmtree(directory, ignore_errors=True)
 
 
 _DOMAIN_KEY = pytest.StashKey[int]()
+_PROFILES_DIRECTORY_KEY = pytest.StashKey[Path]()
 
 TEST_DIR = Path(__file__).resolve().parent
 SPREAD_DIRECTORIES = ("core", "bag", "fuzz")

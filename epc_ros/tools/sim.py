@@ -34,6 +34,7 @@ from epc_ros.graph.nodes import (
     params_file_key,
 )
 from epc_ros.tools.child_processes import popen_tied
+from epc_ros.tools.fast_dds import PROFILES_VARIABLES, fast_dds_profiles, written_here
 from epc_ros.tools.sim_graph import REALTIME_PRIORITY_NODES, SIM_NODES, START_LAST
 
 __all__ = ["main", "run_scenario", "resolve_scenario"]
@@ -257,73 +258,17 @@ class GraphProcesses:
         return codes
 
 
-HEARTBEAT_PROFILE = """\
-  <data_writer profile_name="epc_ros_sim" is_default_profile="true">
-    <times>
-      <heartbeatPeriod><sec>0</sec><nanosec>200000000</nanosec></heartbeatPeriod>
-    </times>
-  </data_writer>
-"""
-"""Fast DDS writer profile of the simulated graph. A reliable writer resends a sample that its
-reader missed only when the reader answers a heartbeat, every 3 s by default. In lockstep
-nothing else moves meanwhile, and the first message on a connection often is missed (the
-subscription's side of the match completes a moment after the publisher's): step 0 took ~3 s
-in nearly every run on the loaded 2-core machine, ~0.8 s with this 0.2 s period."""
-
-UDP_LOOPBACK_PROFILE = """\
-  <transport_descriptors>
-    <transport_descriptor>
-      <transport_id>epc_ros_udp_loopback</transport_id>
-      <type>UDPv4</type>
-      <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>
-      <maxInitialPeersRange>32</maxInitialPeersRange>
-    </transport_descriptor>
-  </transport_descriptors>
-  <participant profile_name="epc_ros_realtime" is_default_profile="true">
-    <rtps>
-      <useBuiltinTransports>false</useBuiltinTransports>
-      <userTransports><transport_id>epc_ros_udp_loopback</transport_id></userTransports>
-      <builtin>
-        <initialPeersList>
-          <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
-        </initialPeersList>
-      </builtin>
-    </rtps>
-  </participant>
-"""
-"""Participant profile of a realtime graph: UDP on 127.0.0.1 only, no shared memory. Fast
-DDS 2.14's shared-memory transport, opening the port of a participant that has just joined,
-may sleep a third of its 1 s health-check timeout (333 ms) while it holds the participant's
-send mutex, so every publisher of that process stands still (eProsima/Fast-DDS#6535; strace
-of a `make churn` run: one 333 ms clock_nanosleep in the input node). With 0.25 s input
-timeouts that is a stale-input FAULT in the controller whenever a `ros2` tool joins at the
-wrong moment. rmw_fastrtps's LOCALHOST mode adds its own shared-memory transport to any
-profile, so a run with this profile takes the SUBNET range instead; the white list and the
-initial peers keep discovery and traffic on the loopback interface, as LOCALHOST does, and
-LOCALHOST participants (tests, `ros2` tools) still discover the graph."""
-
-
-def fast_dds_profiles(*, udp_loopback: bool) -> str:
-    """The profiles file of a simulated graph (:data:`HEARTBEAT_PROFILE`, and
-    :data:`UDP_LOOPBACK_PROFILE` for a realtime run)."""
-    return ('<?xml version="1.0" encoding="UTF-8"?>\n'
-            '<!-- Written by epc-ros sim (epc_ros/tools/sim.py says why). -->\n'
-            '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">\n'
-            + (UDP_LOOPBACK_PROFILE if udp_loopback else "") + HEARTBEAT_PROFILE
-            + "</profiles>\n")
-
-
 def graph_environment(run_dir: Path, *, realtime: bool = False,
                       base: Mapping[str, str] | None = None) -> dict[str, str]:
     """The node processes' environment: ``base`` (ours by default), plus this graph's Fast DDS
-    profiles (:func:`fast_dds_profiles`) unless it names a Fast DDS profiles file or another
-    middleware. A realtime run on the LOCALHOST range without static peers gets the
-    UDP-loopback profile and the SUBNET range it needs (:data:`UDP_LOOPBACK_PROFILE`)."""
+    profiles (:func:`fast_dds.fast_dds_profiles`) unless it names a Fast DDS profiles file of
+    its own (not one :mod:`epc_ros.tools.fast_dds` wrote) or another middleware. A realtime
+    run on the LOCALHOST range without static peers gets the UDP-loopback profile and the
+    SUBNET range it needs (:data:`fast_dds.UDP_LOOPBACK_PROFILE`)."""
     environment = dict(os.environ if base is None else base)
     rmw = environment.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    if rmw.startswith("rmw_fastrtps") and not (
-            environment.get("FASTRTPS_DEFAULT_PROFILES_FILE")
-            or environment.get("FASTDDS_DEFAULT_PROFILES_FILE")):
+    named = [environment.get(variable) for variable in PROFILES_VARIABLES]
+    if rmw.startswith("rmw_fastrtps") and all(not path or written_here(path) for path in named):
         udp_loopback = (realtime and not environment.get("ROS_STATIC_PEERS")
                         and environment.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST")
         profiles = run_dir / "fastdds_profiles.xml"

@@ -1,5 +1,5 @@
 """A realtime graph runs on UDP over the loopback interface, without Fast DDS's shared memory
-(epc_ros/tools/sim.py: UDP_LOOPBACK_PROFILE), and ordinary LOCALHOST participants (this
+(epc_ros/tools/fast_dds.py: UDP_LOOPBACK_PROFILE), and ordinary LOCALHOST participants (this
 test, a `ros2` tool) still discover it and hear its topics."""
 
 import time

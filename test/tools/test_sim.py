@@ -67,7 +67,7 @@ def test_graph_environment_gives_fast_dds_a_short_heartbeat(tmp_path, monkeypatc
 def test_a_realtime_graph_on_localhost_gets_udp_loopback_without_shared_memory(
         tmp_path, monkeypatch):
     """Fast DDS's shared-memory port health check can hold a process's publishers for 333 ms
-    when a participant joins (sim.UDP_LOOPBACK_PROFILE): a realtime run's nodes use UDP on
+    when a participant joins (fast_dds.UDP_LOOPBACK_PROFILE): a realtime run's nodes use UDP on
     127.0.0.1 only, on the SUBNET range (rmw's LOCALHOST mode would add shared memory back);
     a lockstep run, or one with static peers (two hosts), keeps the transports it had."""
     import xml.etree.ElementTree as ElementTree
@@ -93,6 +93,31 @@ def test_a_realtime_graph_on_localhost_gets_udp_loopback_without_shared_memory(
     two_hosts = sim.graph_environment(tmp_path, realtime=True)
     assert two_hosts["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert transports(two_hosts) == ([], [])
+
+
+def test_a_profiles_file_epc_ros_wrote_is_replaced_by_the_graphs_own(tmp_path, monkeypatch):
+    """The test run's own heartbeat file (test/conftest.py) is not a user's choice: a realtime
+    graph still gets its UDP-loopback profile and the SUBNET range."""
+    from epc_ros.tools.fast_dds import fast_dds_profiles, written_here
+
+    ours = tmp_path / "ours.xml"
+    ours.write_text(fast_dds_profiles(udp_loopback=False))
+    users = tmp_path / "users.xml"
+    users.write_text(ours.read_text().replace("epc_ros", "mine"))
+    assert written_here(ours) and not written_here(users)
+    assert not written_here(tmp_path / "missing.xml")
+    for variable in ("FASTDDS_DEFAULT_PROFILES_FILE", "RMW_IMPLEMENTATION", "ROS_STATIC_PEERS"):
+        monkeypatch.delenv(variable, raising=False)
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.setenv("FASTRTPS_DEFAULT_PROFILES_FILE", str(ours))
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    realtime = sim.graph_environment(run_dir, realtime=True)
+    assert realtime["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(run_dir / "fastdds_profiles.xml")
+    assert realtime["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+    monkeypatch.setenv("FASTRTPS_DEFAULT_PROFILES_FILE", str(users))
+    kept = sim.graph_environment(run_dir, realtime=True)
+    assert kept["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(users)
 
 
 def test_graph_environment_keeps_the_users_profiles_and_middleware(tmp_path, monkeypatch):
