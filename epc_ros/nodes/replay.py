@@ -191,9 +191,15 @@ class ReplayNode(Node):
                                         "/clock is off")
                 self.diagnostics.report(Level.ERROR, "nothing played: nothing selected")
                 return
+            window = replay_window(self.reader.start_ns, params)
+            if window.start_ns > self.reader.end_ns:
+                # Nothing of the bag (not even a /clock tick) lies in it: said at once.
+                self.get_logger().error("nothing played: the window starts after the bag's "
+                                        "last message (start_offset_s)")
+                self.diagnostics.report(Level.ERROR, "nothing played: window outside the bag")
+                return
             if not self.wait_for_subscribers():
                 return
-            window = replay_window(self.reader.start_ns, params)
             if not self.publishers_by_topic and window.stop_ns is None:
                 # No message to carry the clock along: it runs over the bag's span by itself.
                 window = ReplayWindow(window.start_ns, self.reader.end_ns + 1)

@@ -345,10 +345,13 @@ def test_into_graph_without_device_topics_runs_the_clock_warns_and_exits_nothing
 
 
 def test_selected_topics_outside_the_window_exit_nothing_played(mcap_bag):
+    """Said at once: no wait for subscribers (wait.timeout_s) when nothing can be played."""
     with replay(mcap_bag, "--start-offset", "60", "--delay", "0") as process:
         process.process.wait(timeout=30)
         assert process.process.returncode == ReplayExit.NOTHING_PLAYED, process.output()
-        assert "nothing played" in process.output()
+        assert "nothing played: the window starts after the bag's last message" in (
+            process.output())
+        assert "within 5.0 s (wait.timeout_s)" not in process.output()
 
 
 def test_a_late_subscriber_gets_every_latched_message(tmp_path, listener_factory):
