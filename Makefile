@@ -27,10 +27,11 @@ screenshots: setup
 # Every test not marked realtime (pure CPU, lockstep graph runs, in-process DDS: their results
 # do not depend on load) runs on two pytest-xdist workers, a module outside test/core, test/bag
 # and test/fuzz whole on one worker (test/conftest.py: its module fixture runs once). Beside
-# them, from the start, the realtime tests (wall-clock rates and stop bounds, recorded timing,
-# the fault campaign) one at a time (tools/run_beside.sh): they mostly wait on the wall clock
-# and hold their bounds with both cores busy (two busy loops). After the first part, test/core
-# under numpy 1.26 on both workers, while the realtime tests go on.
+# them, from the start (tools/run_beside.sh), the other parts one after the other: the realtime
+# tests (wall-clock rates and stop bounds, recorded timing, the fault campaign) one at a time,
+# which mostly wait on the wall clock and hold their bounds with both cores busy (two busy
+# loops), then test/core under numpy 1.26 on two workers. Both lanes end about together: the
+# suite is CPU-bound, and a part left to run alone at the end would leave a core idle.
 XDIST := -n 2 --dist loadgroup
 # numpy 1.26 checks that the code runs on the numpy a Jazzy machine has (API, dtype promotion,
 # linear algebra): every test/core test but the closed-loop runs of many seconds, which call
@@ -41,9 +42,9 @@ DURATIONS := --durations=15
 PARALLEL_TESTS := -m "not realtime" test
 SERIAL_TESTS := -m realtime test
 SUBMAKE = $(MAKE) --no-print-directory $(foreach f,$(MAKEFILE_LIST),-f $(abspath $(f)))
-TEST_PARTS := test-main test-np126
+TEST_PARTS := test-realtime test-np126
 test: setup
-	@bash $(ROOT)/tools/run_beside.sh "$(SUBMAKE) test-realtime" "$(SUBMAKE) test-parts"
+	@bash $(ROOT)/tools/run_beside.sh "$(SUBMAKE) test-parts" "$(SUBMAKE) test-main"
 
 # Every part runs; the exit status is non-zero when any part failed (test/packaging/test_make_status.py).
 test-parts:

@@ -11,7 +11,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 
 # Two stand-in parts, added beside the real Makefile with a second -f: the recipe under test
-# (`test-parts`) is the real one, only TEST_PARTS names these instead of test-main/test-np126.
+# (`test-parts`) is the real one, only TEST_PARTS names these instead of test-realtime/test-np126.
 STAND_IN_PARTS = """
 part-green:
 \t@echo green part ran
@@ -57,10 +57,10 @@ def test_all_green_parts_pass(stand_in_makefile):
 
 def test_make_test_runs_every_real_part_through_test_parts():
     makefile = (REPO / "Makefile").read_text()
-    assert "TEST_PARTS := test-main test-np126" in makefile
+    assert "TEST_PARTS := test-realtime test-np126" in makefile
     recipe = makefile.split("\ntest: setup\n", 1)[1].split("\n\n", 1)[0]
-    # The realtime tests beside the parts, which run one after the other.
-    assert "run_beside.sh" in recipe and "test-realtime" in recipe and "test-parts" in recipe
+    # The main part beside the other parts, which run one after the other.
+    assert "run_beside.sh" in recipe and "test-main" in recipe and "test-parts" in recipe
 
 
 @pytest.mark.parametrize(("background", "foreground", "failed"), [
