@@ -12,7 +12,6 @@ and ``rerun`` and ``report`` refuse in one line naming what the bag lacks.
 
 from __future__ import annotations
 
-import os
 import shutil
 import sys
 import time
@@ -54,7 +53,6 @@ from helpers.foreign_bags import (  # noqa: E402
 )
 from helpers.processes import NodeProcess  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[2]
 MS = 1_000_000
 START_NS = 1_000 * MS
 SPACING_NS = 40 * MS
@@ -246,10 +244,9 @@ MESSAGE_CLASSES = {CHATTER: String, ODOM: Odometry, SERVICE_EVENT_TOPIC: GetPara
 
 
 def replay_process(bag: Path, *options: str) -> NodeProcess:
-    return NodeProcess([sys.executable, "-m", "epc_ros.tools.cli", "replay", str(bag),
-                        *options], cwd=REPO,
-                       env={**os.environ,
-                            "PYTHONPATH": f'{REPO}:{os.environ.get("PYTHONPATH", "")}'})
+    """`epc-ros replay` from the installed copy (-P: not the source tree)."""
+    return NodeProcess([sys.executable, "-P", "-m", "epc_ros.tools.cli", "replay", str(bag),
+                        *options])
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,6 @@ ours, a sqlite3 bag of rosbags' writer, a truncated bag; a missing bag is a clea
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 from pathlib import Path
@@ -36,7 +35,6 @@ from helpers.processes import NodeProcess  # noqa: E402
 # Recorded timing is asserted on receive wall times.
 pytestmark = pytest.mark.realtime
 
-REPO = Path(__file__).resolve().parents[2]
 MS = 1_000_000
 COUNT = 40
 SPACING_MS = 20
@@ -78,11 +76,11 @@ def mcap_bag(tmp_path_factory) -> Path:
 
 
 def replay(bag: Path, *options: str) -> NodeProcess:
-    """`epc-ros replay` as a process (no fixed delay: it waits for the subscribers)."""
-    return NodeProcess([sys.executable, "-m", "epc_ros.tools.cli", "replay", str(bag),
-                        *options], cwd=REPO,
-                       env={**os.environ,
-                            "PYTHONPATH": f'{REPO}:{os.environ.get("PYTHONPATH", "")}'})
+    """`epc-ros replay` as a process (no fixed delay: it waits for the subscribers), from the
+    installed, byte-compiled copy (-P: not the source tree, which this machine's
+    PYTHONDONTWRITEBYTECODE has compiled again in every process)."""
+    return NodeProcess([sys.executable, "-P", "-m", "epc_ros.tools.cli", "replay", str(bag),
+                        *options])
 
 
 class Listener:
