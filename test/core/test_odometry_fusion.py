@@ -95,6 +95,71 @@ def test_pose_jacobians_match_finite_differences(dyaw):
         assert_allclose(by_displacement[:, column], numeric_disp, atol=1e-7)
 
 
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-4.0, 4.0), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.floats(-2.0, 2.0),
+       st.integers(0, 2**32 - 1))
+def test_float_covariance_propagation_is_the_jacobian_product(yaw, dx, dy, dyaw, seed):
+    """_propagated_pose_covariance (floats on the Jacobians' zeros and ones) is
+    J_p P J_p^T + J_xi C J_xi^T, symmetrized, as numpy multiplies it (any P and C, also
+    asymmetric)."""
+    generator = np.random.default_rng(seed)
+    pose_covariance = generator.normal(size=(3, 3)) * 10.0 ** generator.uniform(-8, 0)
+    displacement_covariance = generator.normal(size=(3, 3)) * 10.0 ** generator.uniform(-8, 0)
+    by_pose, by_displacement = odometry_fusion._pose_jacobians(np.array([0.3, -0.2, yaw]),
+                                                               np.array([dx, dy, dyaw]))
+    expected = (by_pose @ pose_covariance @ by_pose.T
+                + by_displacement @ displacement_covariance @ by_displacement.T)
+    expected = 0.5 * (expected + expected.T)
+    propagated = odometry_fusion._propagated_pose_covariance(
+        pose_covariance, yaw, (dx, dy, dyaw), displacement_covariance)
+    scale = float(np.abs(pose_covariance).max() + np.abs(displacement_covariance).max())
+    assert_allclose(propagated, expected, rtol=1e-13, atol=1e-14 * scale)
+    assert np.array_equal(propagated, propagated.T)
+
+
+def _tracked_with_arrays(resolution, time_constant_s, stamps_ns, readings):
+    """EncoderCountTracker's rule in numpy's array form (what its float loop replaced)."""
+    estimate = speed = None
+    previous_ns = None
+    tracked = []
+    for stamp_ns, reading in zip(stamps_ns, readings):
+        low = np.asarray(reading, dtype=float)
+        if previous_ns is None or stamp_ns <= previous_ns:
+            new = low + 0.5 * resolution
+            speed = np.zeros(low.shape)
+        else:
+            dt_s = (stamp_ns - previous_ns) / 1e9
+            new = np.clip(estimate + speed * dt_s, low, low + resolution)
+            smoothing = 1.0 - math.exp(-dt_s / time_constant_s)
+            speed = speed + smoothing * ((new - estimate) / dt_s - speed)
+        previous_ns, estimate = stamp_ns, new
+        tracked.append(new.copy())
+    return tracked
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(64, 8192), st.floats(0.01, 0.5), st.floats(-20.0, 20.0),
+       st.floats(-20.0, 20.0), st.integers(0, 2**32 - 1))
+def test_the_count_tracker_is_its_array_rule(counts, time_constant_s, left_speed, right_speed,
+                                             seed):
+    """Whole-count readings of two wheels at irregular (also repeated) stamps: the float
+    tracker's angles equal the array rule's."""
+    generator = np.random.default_rng(seed)
+    resolution = 2.0 * math.pi / counts
+    steps = generator.integers(0, 30_000_000, size=80)
+    stamps_ns = np.cumsum(steps).tolist()
+    times = np.array(stamps_ns) / 1e9
+    angles = np.column_stack([left_speed * times, right_speed * times])
+    angles += generator.normal(0.0, 0.01, size=angles.shape)
+    readings = np.floor(angles / resolution) * resolution
+    tracker = odometry_fusion.EncoderCountTracker(counts, time_constant_s)
+    tracked = [tracker.update(stamp, reading) for stamp, reading in zip(stamps_ns, readings)]
+    expected = _tracked_with_arrays(resolution, time_constant_s, stamps_ns, readings)
+    for value, reference in zip(tracked, expected):
+        assert value.shape == reference.shape
+        assert_allclose(value, reference, rtol=1e-15, atol=0.0)
+
+
 def test_wheel_speed_conversions_are_inverse():
     left, right = wheel_speeds_from_twist(CHAIR, 0.8, -0.6)
     assert twist_from_wheel_speeds(CHAIR, left, right) == pytest.approx((0.8, -0.6))

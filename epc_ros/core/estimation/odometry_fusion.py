@@ -55,6 +55,7 @@ __all__ = [
     "wheel_speeds_from_twist",
     "twist_from_wheel_speeds",
     "pose_after_displacement",
+    "pose_after_displacement_floats",
     "displacement_between",
     "displacement_floats",
     "chi_square_survival",
@@ -308,15 +309,21 @@ def pose_after_displacement(pose: npt.ArrayLike, displacement: npt.ArrayLike) ->
     Returns:
         The new pose ``pose * exp(xi)``; the yaw is not wrapped (continuous).
     """
-    x, y, yaw = np.asarray(pose, dtype=float).reshape(3).tolist()
-    dx, dy, dyaw = np.asarray(displacement, dtype=float).reshape(3).tolist()
+    return np.array(pose_after_displacement_floats(
+        np.asarray(pose, dtype=float).reshape(3).tolist(),
+        np.asarray(displacement, dtype=float).reshape(3).tolist()))
+
+
+def pose_after_displacement_floats(pose: Sequence[float], displacement: Sequence[float]
+                                   ) -> tuple[float, float, float]:
+    """:func:`pose_after_displacement` on plain floats (for per-step callers: no arrays)."""
+    x, y, yaw = pose
+    dx, dy, dyaw = displacement
     sinc, cosc, _, _ = _exp_coefficients(dyaw)
     forward = sinc * dx - cosc * dy
     left = cosc * dx + sinc * dy
     cos_y, sin_y = math.cos(yaw), math.sin(yaw)
-    return np.array(
-        [x + cos_y * forward - sin_y * left, y + sin_y * forward + cos_y * left, yaw + dyaw]
-    )
+    return (x + cos_y * forward - sin_y * left, y + sin_y * forward + cos_y * left, yaw + dyaw)
 
 
 def displacement_between(pose_from: npt.ArrayLike, pose_to: npt.ArrayLike) -> FloatArray:
@@ -344,23 +351,77 @@ def displacement_floats(pose_from: tuple[float, float, float],
     return ((sinc * forward + cosc * left) / norm, (-cosc * forward + sinc * left) / norm, dyaw)
 
 
+Matrix3 = tuple[tuple[float, float, float], tuple[float, float, float],
+                tuple[float, float, float]]
+"""A 3x3 matrix as its rows of plain floats."""
+
+
 def _pose_jacobians(pose: FloatArray, displacement: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """d(pose * exp(xi)) / d pose and / d xi (scalar arithmetic: 3x3, once per sample)."""
-    yaw = float(pose[2])
-    dx, dy, dyaw = np.asarray(displacement, dtype=float).reshape(3).tolist()
+    """d(pose * exp(xi)) / d pose and / d xi as arrays (:func:`_pose_jacobian_floats`)."""
+    by_pose, by_displacement = _pose_jacobian_floats(
+        float(pose[2]), np.asarray(displacement, dtype=float).reshape(3).tolist())
+    return np.array(by_pose), np.array(by_displacement)
+
+
+def _pose_jacobian_floats(yaw: float, displacement: Sequence[float]) -> tuple[Matrix3, Matrix3]:
+    """d(pose * exp(xi)) / d pose and / d xi at heading ``yaw`` (rad) of the pose, as rows
+    of floats (3x3, once per sample: numpy's per-call cost would dominate)."""
+    dx, dy, dyaw = displacement
     sinc, cosc, dsinc, dcosc = _exp_coefficients(dyaw)
     cos_y, sin_y = math.cos(yaw), math.sin(yaw)
     # The displacement in the base frame, then rotated into the world.
     forward, left = sinc * dx - cosc * dy, cosc * dx + sinc * dy
     world_x, world_y = cos_y * forward - sin_y * left, sin_y * forward + cos_y * left
-    by_pose = np.array([[1.0, 0.0, -world_y], [0.0, 1.0, world_x], [0.0, 0.0, 1.0]])
+    by_pose = ((1.0, 0.0, -world_y), (0.0, 1.0, world_x), (0.0, 0.0, 1.0))
     # d(forward, left) / d(dx, dy, dyaw), then rotated as the displacement is.
-    by_local = ((sinc, -cosc, dsinc * dx - dcosc * dy), (cosc, sinc, dcosc * dx + dsinc * dy))
-    by_displacement = np.array([
-        [cos_y * by_local[0][k] - sin_y * by_local[1][k] for k in range(3)],
-        [sin_y * by_local[0][k] + cos_y * by_local[1][k] for k in range(3)],
-        [0.0, 0.0, 1.0]])
-    return by_pose, by_displacement
+    forward_by_dyaw, left_by_dyaw = dsinc * dx - dcosc * dy, dcosc * dx + dsinc * dy
+    row_x = (cos_y * sinc - sin_y * cosc, cos_y * -cosc - sin_y * sinc,
+             cos_y * forward_by_dyaw - sin_y * left_by_dyaw)
+    row_y = (sin_y * sinc + cos_y * cosc, sin_y * -cosc + cos_y * sinc,
+             sin_y * forward_by_dyaw + cos_y * left_by_dyaw)
+    return by_pose, (row_x, row_y, (0.0, 0.0, 1.0))
+
+
+def _propagated_pose_covariance(pose_covariance: FloatArray, yaw: float,
+                                displacement: Sequence[float],
+                                displacement_covariance: FloatArray) -> FloatArray:
+    """The covariance of ``pose * exp(xi)`` to first order, symmetrized: J_p P J_p^T +
+    J_xi C J_xi^T with the Jacobians of :func:`_pose_jacobian_floats` at the pose's heading
+    ``yaw`` (rad), P the pose's and C the displacement's 3x3 covariance.
+
+    In plain floats on the Jacobians' shape (numpy's ten calls cost ~20 us a sample, the
+    arithmetic a few): J_p is the identity but for its last column (-w_y, w_x, 1), and both
+    Jacobians' last row is (0, 0, 1), so the products by their ones and zeros, which are
+    exact, are left out; the rest is summed as numpy's ``(J @ M) @ J.T`` sums it.
+    """
+    by_pose, by_displacement = _pose_jacobian_floats(yaw, displacement)
+    shear_x, shear_y = by_pose[0][2], by_pose[1][2]  # -w_y, w_x
+    (u0, u1, u2), (v0, v1, v2), _ = by_displacement
+    (p00, p01, p02), (p10, p11, p12), (p20, p21, p22) = pose_covariance.tolist()
+    (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = displacement_covariance.tolist()
+    # J_p P, then (J_p P) J_p^T
+    a00, a01, a02 = p00 + shear_x * p20, p01 + shear_x * p21, p02 + shear_x * p22
+    a10, a11, a12 = p10 + shear_y * p20, p11 + shear_y * p21, p12 + shear_y * p22
+    # J_xi C
+    b00 = u0 * c00 + u1 * c10 + u2 * c20
+    b01 = u0 * c01 + u1 * c11 + u2 * c21
+    b02 = u0 * c02 + u1 * c12 + u2 * c22
+    b10 = v0 * c00 + v1 * c10 + v2 * c20
+    b11 = v0 * c01 + v1 * c11 + v2 * c21
+    b12 = v0 * c02 + v1 * c12 + v2 * c22
+    # the sum t of (J_p P) J_p^T and (J_xi C) J_xi^T, entry by entry
+    t00 = (a00 + a02 * shear_x) + (b00 * u0 + b01 * u1 + b02 * u2)
+    t01 = (a01 + a02 * shear_y) + (b00 * v0 + b01 * v1 + b02 * v2)
+    t02 = a02 + b02
+    t10 = (a10 + a12 * shear_x) + (b10 * u0 + b11 * u1 + b12 * u2)
+    t11 = (a11 + a12 * shear_y) + (b10 * v0 + b11 * v1 + b12 * v2)
+    t12 = a12 + b12
+    t20 = (p20 + p22 * shear_x) + (c20 * u0 + c21 * u1 + c22 * u2)
+    t21 = (p21 + p22 * shear_y) + (c20 * v0 + c21 * v1 + c22 * v2)
+    t22 = p22 + c22
+    s01, s02, s12 = 0.5 * (t01 + t10), 0.5 * (t02 + t20), 0.5 * (t12 + t21)
+    return np.array([[0.5 * (t00 + t00), s01, s02], [s01, 0.5 * (t11 + t11), s12],
+                     [s02, s12, 0.5 * (t22 + t22)]])
 
 
 def chi_square_survival(value: float, dof: int) -> float:
@@ -409,6 +470,14 @@ def chi_square_threshold(dof: int, probability: float) -> float:
     return 0.5 * (low + high)
 
 
+def _dot(a: Sequence[float], b: Sequence[float]) -> float:
+    """Sum of a_i b_i, in order (plain floats)."""
+    total = 0.0
+    for left, right in zip(a, b):
+        total += left * right
+    return total
+
+
 @dataclasses.dataclass(frozen=True, slots=True)
 class _Solution:
     displacement: FloatArray
@@ -428,6 +497,9 @@ class _Factorization:
     weights: FloatArray  # 1 / sigma per row
     solver: FloatArray  # (3, rows): weighted measurement -> displacement
     covariance: FloatArray  # (3, 3), symmetric
+    # weights and solver as plain floats, for the per-sample solve
+    weight_floats: tuple[float, ...]
+    solver_floats: tuple[tuple[float, ...], ...]
 
 
 def _factorize(rows: FloatArray, variances: FloatArray) -> _Factorization:
@@ -447,8 +519,11 @@ def _factorize(rows: FloatArray, variances: FloatArray) -> _Factorization:
     kept = squared > _PINV_RCOND * (largest * largest)
     inverse_squared = np.divide(1.0, squared, out=np.zeros_like(squared), where=kept)
     covariance = (vt.T * inverse_squared) @ vt
-    factorization = _Factorization(weights=weights, solver=(vt.T * inverse) @ u.T,
-                                   covariance=0.5 * (covariance + covariance.T))
+    solver = (vt.T * inverse) @ u.T
+    factorization = _Factorization(weights=weights, solver=solver,
+                                   covariance=0.5 * (covariance + covariance.T),
+                                   weight_floats=tuple(weights.tolist()),
+                                   solver_floats=tuple(tuple(row) for row in solver.tolist()))
     for array in (factorization.weights, factorization.solver, factorization.covariance):
         array.setflags(write=False)  # shared by every solution of a cached factorization
     return factorization
@@ -456,11 +531,17 @@ def _factorize(rows: FloatArray, variances: FloatArray) -> _Factorization:
 
 def _solve_factorized(factorization: _Factorization, rows: FloatArray,
                       measured: FloatArray) -> _Solution:
-    weights = factorization.weights
-    displacement = factorization.solver @ (measured * weights)
-    normalised = (measured - rows @ displacement) * weights
-    return _Solution(displacement=displacement, covariance=factorization.covariance,
-                     residuals=normalised, chi_square=float(normalised @ normalised))
+    """The weighted solution of one measurement with a factorization of its rows: the
+    displacement ``solver @ (b w)``, the residuals ``(b - A x) w`` (w = 1 / sigma) and their
+    sum of squares. In plain floats: a few rows, every sample."""
+    weights = factorization.weight_floats
+    measured_floats = measured.tolist()
+    weighted = [value * weight for value, weight in zip(measured_floats, weights)]
+    displacement = [_dot(row, weighted) for row in factorization.solver_floats]
+    normalised = [(value - _dot(row, displacement)) * weight
+                  for row, value, weight in zip(rows.tolist(), measured_floats, weights)]
+    return _Solution(displacement=np.array(displacement), covariance=factorization.covariance,
+                     residuals=np.array(normalised), chi_square=_dot(normalised, normalised))
 
 
 _FLOAT_SOLVE_MAX_CONDITION = 1e4
@@ -471,14 +552,6 @@ then has s^2 >= 1e-4 s_max^2: far above the cutoffs :func:`_factorize` applies (
 s > eps * rows * s_max, pinv's s^2 > 1e-15 s_max^2), which therefore keep all three, and its
 answer is the plain inverse. The normal equations' rounding, about cond(N) * eps, stays near
 1e-12 relative. (The Scooter's six rows have cond(N) ~ 12, the bound ~ 100.)"""
-
-
-def _dot(a: Sequence[float], b: Sequence[float]) -> float:
-    """Sum of a_i b_i, in order (plain floats)."""
-    total = 0.0
-    for left, right in zip(a, b):
-        total += left * right
-    return total
 
 
 def _solve_floats(rows: FloatArray, measured: FloatArray,
@@ -702,7 +775,7 @@ class _ConstraintOdometry:
     def _update(
         self, stamp_ns: object, wheel_positions_rad: object, steering_angles_rad: object
     ) -> OdometryUpdate:
-        if isinstance(stamp_ns, bool) or not isinstance(stamp_ns, numbers.Integral):
+        if not _is_integer(stamp_ns):
             return self._result(False, f"stamp_ns must be an integer, got {stamp_ns!r}", -1,
                                 rejection=RejectionKind.MALFORMED)
         stamp = int(stamp_ns)
@@ -775,13 +848,11 @@ class _ConstraintOdometry:
             self._inconsistent_streak = 0
         solution = self._pose_solution(diagnosis, rows, measured, variances)
         displacement = solution.displacement
-        by_pose, by_displacement = _pose_jacobians(self._pose, displacement)
-        covariance = (
-            by_pose @ self._pose_covariance @ by_pose.T
-            + by_displacement @ solution.covariance @ by_displacement.T
-        )
-        self._pose = pose_after_displacement(self._pose, displacement)
-        self._pose_covariance = 0.5 * (covariance + covariance.T)
+        displacement_floats = displacement.tolist()
+        pose_floats = self._pose.tolist()
+        self._pose_covariance = _propagated_pose_covariance(
+            self._pose_covariance, pose_floats[2], displacement_floats, solution.covariance)
+        self._pose = np.array(pose_after_displacement_floats(pose_floats, displacement_floats))
         self._twist = displacement / dt_s
         self._twist_covariance = solution.covariance / (dt_s * dt_s)
         self._stamp_ns, self._positions, self._steering = stamp, positions, steering
@@ -836,25 +907,34 @@ class EncoderCountTracker:
     def reset(self) -> None:
         """Forget the track: the next reading starts it again."""
         self._stamp_ns: int | None = None
-        self._estimate: FloatArray | None = None
-        self._speed: FloatArray | None = None
+        self._shape: tuple[int, ...] | None = None
+        # The estimates and speeds of the readings in order (plain floats: a wheel pair
+        # every sample, where numpy's per-call cost would be most of the update).
+        self._estimate: list[float] = []
+        self._speed: list[float] = []
 
     def update(self, stamp_ns: int, readings_rad: FloatArray) -> FloatArray:
-        """The tracked angles for whole-count ``readings_rad`` at ``stamp_ns`` (rad)."""
-        low = np.asarray(readings_rad, dtype=float)
-        high = low + self._resolution
-        if (self._stamp_ns is None or self._estimate is None or self._speed is None
-                or stamp_ns <= self._stamp_ns or self._estimate.shape != low.shape):
-            estimate = low + 0.5 * self._resolution
-            self._speed = np.zeros(low.shape)
+        """The tracked angles for whole-count ``readings_rad`` at ``stamp_ns`` (rad), in the
+        readings' shape."""
+        readings = np.asarray(readings_rad, dtype=float)
+        resolution = self._resolution
+        lows = readings.reshape(-1).tolist()
+        if (self._stamp_ns is None or self._shape is None or stamp_ns <= self._stamp_ns
+                or self._shape != readings.shape):
+            estimate = [low + 0.5 * resolution for low in lows]
+            self._speed = [0.0] * len(lows)
         else:
             dt_s = (stamp_ns - self._stamp_ns) / NS_PER_S
-            estimate = np.clip(self._estimate + self._speed * dt_s, low, high)
             smoothing = 1.0 - math.exp(-dt_s / self._speed_time_constant_s)
-            self._speed = self._speed + smoothing * ((estimate - self._estimate) / dt_s
-                                                     - self._speed)
-        self._stamp_ns, self._estimate = int(stamp_ns), estimate
-        return estimate.copy()
+            estimate, speeds = [], []
+            for low, before, speed in zip(lows, self._estimate, self._speed):
+                # clip(predicted, low, low + resolution), as np.clip spells it
+                now = min(max(before + speed * dt_s, low), low + resolution)
+                estimate.append(now)
+                speeds.append(speed + smoothing * ((now - before) / dt_s - speed))
+            self._speed = speeds
+        self._stamp_ns, self._shape, self._estimate = int(stamp_ns), readings.shape, estimate
+        return np.array(estimate).reshape(readings.shape)
 
 
 class WheelchairOdometry(_ConstraintOdometry):
@@ -914,9 +994,15 @@ class WheelchairOdometry(_ConstraintOdometry):
         return self._rows, measured, variances, self.constraint_labels
 
 
+def _is_integer(value: object) -> bool:
+    """An integral stamp, not a bool (a plain int decided without the ABC check's ~1 us)."""
+    return type(value) is int or (not isinstance(value, bool)
+                                  and isinstance(value, numbers.Integral))
+
+
 def _finite_pair(stamp_ns: object, positions: object) -> FloatArray | None:
     """Two finite wheel angles with an integer stamp, or None (for the rejection path)."""
-    if isinstance(stamp_ns, bool) or not isinstance(stamp_ns, numbers.Integral):
+    if not _is_integer(stamp_ns):
         return None
     try:
         values = np.asarray(positions, dtype=float).reshape(-1)
@@ -953,12 +1039,13 @@ class ScooterOdometry(_ConstraintOdometry):
         self._glide_solver_floats = [tuple(row) for row in self._glide_solver.tolist()]
         self._steering_position_floats = [tuple(row) for row in
                                           self._steering_positions.tolist()]
+        self._constraint_labels = self._rolling_labels + tuple(
+            f"lateral[{index}]" for index in range(len(self._steering_positions)))
 
     @property
     def constraint_labels(self) -> tuple[str, ...]:
         """Names of all constraint rows when steering angles are given."""
-        steering = tuple(f"lateral[{index}]" for index in range(len(self._steering_positions)))
-        return self._rolling_labels + steering
+        return self._constraint_labels
 
     def update(
         self,
@@ -1019,15 +1106,16 @@ class ScooterOdometry(_ConstraintOdometry):
     def _constraints(
         self, increments: FloatArray, steering: FloatArray | None, dt_s: float
     ) -> tuple[FloatArray, FloatArray, FloatArray, tuple[str, ...]]:
+        # Plain floats: a handful of rows, built every sample (test_odometry_fusion checks
+        # the numbers).
         radius = self._geometry.glide_wheel_radius_m
-        measured = radius * increments
-        variances = np.full(len(measured), (radius * self._params.encoder_increment_std_rad) ** 2)
+        measured_floats = [radius * value for value in increments.tolist()]
+        rolling_var = (radius * self._params.encoder_increment_std_rad) ** 2
         if steering is None:
-            return self._glide_rows, measured, variances, self._rolling_labels
+            return (self._glide_rows, np.array(measured_floats),
+                    np.array([rolling_var] * len(measured_floats)), self._rolling_labels)
         # The angle noise moves a lateral row by |wheel displacement| * angle error, so its
-        # variance needs the displacement, taken from the glide wheels alone. Plain floats:
-        # a handful of rows, built every sample (test_odometry_fusion checks the numbers).
-        measured_floats = measured.tolist()
+        # variance needs the displacement, taken from the glide wheels alone.
         dx, dy, dyaw = (_dot(row, measured_floats) for row in self._glide_solver_floats)
         slip_var = (self._params.lateral_slip_std_mps * dt_s) ** 2
         angle_std = self._params.steering_angle_std_rad
@@ -1040,6 +1128,6 @@ class ScooterOdometry(_ConstraintOdometry):
         return (
             np.array(self._glide_row_floats + lateral_rows),
             np.array(measured_floats + [0.0] * len(lateral_rows)),
-            np.array(variances.tolist() + lateral_var),
+            np.array([rolling_var] * len(measured_floats) + lateral_var),
             self.constraint_labels,
         )
