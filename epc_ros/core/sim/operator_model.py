@@ -10,6 +10,7 @@ Inputs are in the device's units: joystick axes in [-1, 1], or newtons / newton-
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -49,7 +50,13 @@ class LateralPush:
                 f"two ramps of {self.ramp_m} m")
 
     def envelope(self, s_m):
-        """0..1: how much of the push acts at arc length s (raised-cosine edges)."""
+        """0..1: how much of the push acts at arc length s (m; raised-cosine edges); a float
+        for a float s, else an array (numpy's cost per call would dwarf one sample's
+        arithmetic, and the operator is sampled every step)."""
+        if isinstance(s_m, float):
+            rise = min(max((s_m - self.start_s_m) / self.ramp_m, 0.0), 1.0)
+            fall = min(max((self.end_s_m - s_m) / self.ramp_m, 0.0), 1.0)
+            return 0.5 - 0.5 * math.cos(math.pi * (rise if rise <= fall else fall))
         s = np.asarray(s_m, dtype=float)
         rise = np.clip((s - self.start_s_m) / self.ramp_m, 0.0, 1.0)
         fall = np.clip((self.end_s_m - s) / self.ramp_m, 0.0, 1.0)
@@ -102,20 +109,36 @@ class OperatorInput:
     torque: np.ndarray | float
 
 
-def _tremor(script: OperatorScript, time_s, axis: int):
-    if script.tremor_amplitude == 0.0:
-        return 0.0
-    rng = np.random.default_rng(script.seed + 7919 * axis)
+@functools.lru_cache(maxsize=64)
+def _tremor_components(seed: int, axis: int) -> tuple[tuple[float, float], ...]:
+    """(frequency factor, phase rad) of the tremor's three sinusoids on one axis, drawn from
+    the seeded generator (once per seed and axis, not per sample)."""
+    rng = np.random.default_rng(seed + 7919 * axis)
     factors = 1.0 + 0.15 * rng.standard_normal(3)
     phases = rng.uniform(0.0, 2.0 * math.pi, 3)
+    return tuple(zip(factors.tolist(), phases.tolist()))
+
+
+def _tremor(script: OperatorScript, time_s, axis: int):
+    """The tremor on one axis at time t (s; a float for a float t, else an array)."""
+    if script.tremor_amplitude == 0.0:
+        return 0.0
+    components = _tremor_components(script.seed, axis)
+    if isinstance(time_s, float):
+        total = sum(math.sin(2.0 * math.pi * script.tremor_frequency_hz * f * time_s + p)
+                    for f, p in components)
+        return script.tremor_amplitude * total / 3.0
     t = np.asarray(time_s, dtype=float)
     total = sum(np.sin(2.0 * math.pi * script.tremor_frequency_hz * f * t + p)
-                for f, p in zip(factors, phases))
+                for f, p in components)
     return script.tremor_amplitude * total / 3.0
 
 
 def operator_input(script: OperatorScript, time_s, s_m) -> OperatorInput:
-    """The scripted input at time t (s) with the vehicle at arc length s (m)."""
+    """The scripted input at time t (s) with the vehicle at arc length s (m): floats for
+    float t and s (:func:`_operator_input_float`), else arrays of their broadcast shape."""
+    if isinstance(time_s, float) and isinstance(s_m, float):
+        return _operator_input_float(script, time_s, s_m)
     t = np.asarray(time_s, dtype=float)
     active = (t >= script.start_delay_s) & (
         True if script.stop_time_s is None else t < script.stop_time_s)
@@ -133,3 +156,20 @@ def operator_input(script: OperatorScript, time_s, s_m) -> OperatorInput:
         return float(value) if np.ndim(value) == 0 else value
 
     return OperatorInput(forward=out(forward), lateral=out(lateral), torque=out(torque))
+
+
+def _operator_input_float(script: OperatorScript, time_s: float, s_m: float) -> OperatorInput:
+    """:func:`operator_input` of one instant in plain floats (its per-step caller, the
+    simulated operator, would spend ~50 us a sample in numpy's per-call overhead);
+    test_operator_model ties it to the array form."""
+    active = time_s >= script.start_delay_s and (
+        script.stop_time_s is None or time_s < script.stop_time_s)
+    if not active:
+        return OperatorInput(forward=0.0, lateral=0.0, torque=0.0)
+    lateral = torque = 0.0
+    for push in script.pushes:
+        envelope = push.envelope(s_m)
+        lateral = lateral + push.magnitude * envelope
+        torque = torque + push.torque * envelope
+    return OperatorInput(forward=script.forward_input + _tremor(script, time_s, 0),
+                         lateral=lateral + _tremor(script, time_s, 1), torque=torque)
