@@ -14,27 +14,10 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import enum
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
-from epc_ros.core.control.controller import CONTROLLER_SCHEMAS
-from epc_ros.core.control.driver_logic import (
-    DriverParameters,
-    InputParameters,
-    JoystickMappingParameters,
-    OdometryNodeParameters,
-    check_enable_button,
-)
-from epc_ros.core.estimation.odometry_fusion import OdometryParameters, WheelchairGeometry
-from epc_ros.core.files.recording import RecorderParameters
-from epc_ros.core.input.browser_input import StudioParameters
-from epc_ros.core.input.input_shaping import JoystickShaperParameters, WrenchShaperParameters
-from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
 from epc_ros.core.parameters import parameter_specs
-from epc_ros.core.playback.replay_schedule import ReplayParameters, SubscriberWaitParameters
-from epc_ros.core.sim.fault_injection import FaultInjectorParameters
-from epc_ros.core.sim.plant_models import ScooterPlantParameters, WheelchairPlantParameters
-from epc_ros.core.sim.scenario import OperatorNodeParameters, PlantNodeParameters
 from epc_ros.core.vehicle import VehicleKind
 from epc_ros.graph import names
 
@@ -363,6 +346,8 @@ def _slots(schemas: Mapping[str, type]) -> tuple[SchemaSlot, ...]:
 
 def _input_check(values: Mapping[str, Any]) -> None:
     """The wheelchair input: a required enable button must be mapped."""
+    from epc_ros.core.control.driver_logic import check_enable_button  # see _NodeTable
+
     if "joystick" in values and "joystick_mapping" in values:
         check_enable_button(values["joystick"].require_enable_button,
                             values["joystick_mapping"].enable_button)
@@ -421,58 +406,167 @@ def _same_for_every_vehicle(slots: tuple[SchemaSlot, ...]
 
 
 def _geometry(vehicle: VehicleKind) -> SchemaSlot:
+    # Imported here, as every schema below: see _NodeTable.
+    from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
+    from epc_ros.core.kinematics.scooter_geometry import ScooterGeometry
+
     schema = WheelchairGeometry if vehicle is VehicleKind.WHEELCHAIR else ScooterGeometry
     return SchemaSlot(f"{vehicle.value}_geometry", schema)
 
 
-_SPECS = (
-    NodeSpec("plant", "plant", {
+# One builder per node, in the table's order. Each imports the modules of its own schemas
+# only (see _NodeTable).
+
+
+def _plant_spec() -> NodeSpec:
+    from epc_ros.core.sim.plant_models import ScooterPlantParameters, WheelchairPlantParameters
+    from epc_ros.core.sim.scenario import PlantNodeParameters
+
+    return NodeSpec("plant", "plant", {
         VehicleKind.WHEELCHAIR: (SchemaSlot("", PlantNodeParameters),
                                  SchemaSlot("wheelchair_plant", WheelchairPlantParameters),
                                  _geometry(VehicleKind.WHEELCHAIR)),
         VehicleKind.SCOOTER: (SchemaSlot("", PlantNodeParameters),
                               SchemaSlot("scooter_plant", ScooterPlantParameters),
                               _geometry(VehicleKind.SCOOTER)),
-    }, endpoints=_plant_endpoints),
-    NodeSpec("operator", "operator",
-             _same_for_every_vehicle((SchemaSlot("", OperatorNodeParameters),)),
-             endpoints=_operator_endpoints),
-    NodeSpec("controller", "controller",
-             _same_for_every_vehicle(_slots(CONTROLLER_SCHEMAS)),
-             vehicle_parameter="vehicle", endpoints=_controller_endpoints),
-    NodeSpec("recorder", "recorder",
-             _same_for_every_vehicle((SchemaSlot("", RecorderParameters),)),
-             endpoints=_recorder_endpoints),
-    NodeSpec("input", "input", {
+    }, endpoints=_plant_endpoints)
+
+
+def _operator_spec() -> NodeSpec:
+    from epc_ros.core.sim.scenario import OperatorNodeParameters
+
+    return NodeSpec("operator", "operator",
+                    _same_for_every_vehicle((SchemaSlot("", OperatorNodeParameters),)),
+                    endpoints=_operator_endpoints)
+
+
+def _controller_spec() -> NodeSpec:
+    from epc_ros.core.control.controller import CONTROLLER_SCHEMAS
+
+    return NodeSpec("controller", "controller",
+                    _same_for_every_vehicle(_slots(CONTROLLER_SCHEMAS)),
+                    vehicle_parameter="vehicle", endpoints=_controller_endpoints)
+
+
+def _recorder_spec() -> NodeSpec:
+    from epc_ros.core.files.recording import RecorderParameters
+
+    return NodeSpec("recorder", "recorder",
+                    _same_for_every_vehicle((SchemaSlot("", RecorderParameters),)),
+                    endpoints=_recorder_endpoints)
+
+
+def _input_spec() -> NodeSpec:
+    from epc_ros.core.control.driver_logic import InputParameters, JoystickMappingParameters
+    from epc_ros.core.input.input_shaping import (
+        JoystickShaperParameters,
+        WrenchShaperParameters,
+    )
+
+    return NodeSpec("input", "input", {
         VehicleKind.WHEELCHAIR: (
             SchemaSlot("", InputParameters),
             SchemaSlot("joystick", JoystickShaperParameters),
             SchemaSlot("joystick", JoystickMappingParameters, key="joystick_mapping")),
         VehicleKind.SCOOTER: (SchemaSlot("", InputParameters),
                               SchemaSlot("wrench", WrenchShaperParameters)),
-    }, vehicle_parameter="vehicle", check=_input_check, endpoints=_input_endpoints),
-    NodeSpec("odometry", "odometry", {
+    }, vehicle_parameter="vehicle", check=_input_check, endpoints=_input_endpoints)
+
+
+def _odometry_spec() -> NodeSpec:
+    from epc_ros.core.control.driver_logic import OdometryNodeParameters
+    from epc_ros.core.estimation.odometry_fusion import OdometryParameters
+
+    return NodeSpec("odometry", "odometry", {
         vehicle: (SchemaSlot("", OdometryNodeParameters), _geometry(vehicle),
                   SchemaSlot("odometry", OdometryParameters))
         for vehicle in VehicleKind
-    }, vehicle_parameter="vehicle", endpoints=_odometry_endpoints),
-    NodeSpec("driver", "driver", {
+    }, vehicle_parameter="vehicle", endpoints=_odometry_endpoints)
+
+
+def _driver_spec() -> NodeSpec:
+    from epc_ros.core.control.driver_logic import DriverParameters
+
+    return NodeSpec("driver", "driver", {
         vehicle: (SchemaSlot("", DriverParameters), _geometry(vehicle))
         for vehicle in VehicleKind
-    }, vehicle_parameter="vehicle", endpoints=_driver_endpoints),
-    NodeSpec("replay", "replay", _same_for_every_vehicle((
-        SchemaSlot("", ReplayParameters), SchemaSlot("wait", SubscriberWaitParameters))),
-        endpoints=_replay_endpoints),
-    NodeSpec("studio", "studio",
-             _same_for_every_vehicle((SchemaSlot("", StudioParameters),)),
-             vehicle_parameter="vehicle", endpoints=_studio_endpoints),
-    NodeSpec("fault_injector", "fault_injector",
-             _same_for_every_vehicle((SchemaSlot("", FaultInjectorParameters),)),
-             endpoints=_fault_injector_endpoints),
-)
+    }, vehicle_parameter="vehicle", endpoints=_driver_endpoints)
 
-NODES: Mapping[str, NodeSpec] = {spec.name: spec for spec in _SPECS}
-"""Every node of the graph by node name."""
+
+def _replay_spec() -> NodeSpec:
+    from epc_ros.core.playback.replay_schedule import ReplayParameters, SubscriberWaitParameters
+
+    return NodeSpec("replay", "replay", _same_for_every_vehicle((
+        SchemaSlot("", ReplayParameters), SchemaSlot("wait", SubscriberWaitParameters))),
+        endpoints=_replay_endpoints)
+
+
+def _studio_spec() -> NodeSpec:
+    from epc_ros.core.input.browser_input import StudioParameters
+
+    return NodeSpec("studio", "studio",
+                    _same_for_every_vehicle((SchemaSlot("", StudioParameters),)),
+                    vehicle_parameter="vehicle", endpoints=_studio_endpoints)
+
+
+def _fault_injector_spec() -> NodeSpec:
+    from epc_ros.core.sim.fault_injection import FaultInjectorParameters
+
+    return NodeSpec("fault_injector", "fault_injector",
+                    _same_for_every_vehicle((SchemaSlot("", FaultInjectorParameters),)),
+                    endpoints=_fault_injector_endpoints)
+
+
+class _NodeTable(Mapping[str, NodeSpec]):
+    """:data:`NODES`: a read-only mapping whose specs are built on first look-up.
+
+    Why: the schemas live beside the code that uses them (the studio's beside the browser
+    input, the plant's beside the scenario loader, ...), and importing all ten nodes' modules
+    cost every node process ~50 ms of CPU at start (the recorder, which needs none of them,
+    ~150 ms with numpy) for one spec it reads. A node process looks up its own spec only;
+    iterating (docs, tests, the sim tool) builds every one. Each spec is built once and kept,
+    so a name always gives the same object.
+    """
+
+    def __init__(self, builders: Mapping[str, Callable[[], NodeSpec]]) -> None:
+        self._builders = dict(builders)
+        self._specs: dict[str, NodeSpec] = {}
+
+    def __getitem__(self, name: str) -> NodeSpec:
+        spec = self._specs.get(name)
+        if spec is None:
+            built = self._builders[name]()  # KeyError for a name that is no node
+            assert built.name == name, (built.name, name)
+            # setdefault: two threads building at once keep the same (first) spec.
+            spec = self._specs.setdefault(name, built)
+        return spec
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._builders  # no need to build the spec
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._builders)
+
+    def __len__(self) -> int:
+        return len(self._builders)
+
+    def __repr__(self) -> str:
+        return f"NODES({', '.join(self._builders)})"
+
+
+NODES: Mapping[str, NodeSpec] = _NodeTable({
+    "plant": _plant_spec,
+    "operator": _operator_spec,
+    "controller": _controller_spec,
+    "recorder": _recorder_spec,
+    "input": _input_spec,
+    "odometry": _odometry_spec,
+    "driver": _driver_spec,
+    "replay": _replay_spec,
+    "studio": _studio_spec,
+    "fault_injector": _fault_injector_spec,
+})
+"""Every node of the graph by node name (specs built on first look-up, see _NodeTable)."""
 
 SIM_NODES = ("recorder", "controller", "driver", "input", "odometry", "operator", "plant")
 """The simulated graph (``epc-ros sim``, launch/sim.launch.py) in start order: the recorder
