@@ -28,7 +28,6 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2.metadata import parse_qos
 
 __all__ = [
     "METADATA_FILENAME",
@@ -111,6 +110,10 @@ def parse_qos_profiles(value: Any) -> list[Qos]:
     """Profiles from either form (v9 list, v8 string with integer enums, '' or None)."""
     if not value:
         return []
+    # Imported here: rosbags.rosbag2 loads its reader, writer and ruamel.yaml (~20 ms), which
+    # a process that only writes bags (the recorder, the studio) never needs.
+    from rosbags.rosbag2.metadata import parse_qos
+
     return parse_qos(value)
 
 

@@ -84,7 +84,7 @@ class OperatorNode(Node):
             self._joy_publisher = publishers[names.JOY]
         self.diagnostics = DiagnosticsPublisher(
             self, sample=self._health, stamp_ns=lambda: self._last_stamp_ns)
-        self.get_logger().info(f"following scenario {self._scenario.name!r} ({scenario_file})")
+        self._log.info(f"following scenario {self._scenario.name!r} ({scenario_file})")
 
     def on_ground_truth(self, message: Odometry) -> None:
         """Answer one ground-truth sample with the script's input, stamped the same."""

@@ -149,7 +149,7 @@ class PlantNode(Node):
         self.diagnostics = DiagnosticsPublisher(
             self, sample=self._health, stamp_ns=lambda: self._plant.time_ns)
         self._step_timer = None
-        self.get_logger().info(
+        self._log.info(
             f"scenario {self._scenario.name!r} ({scenario_file}): {self._vehicle.value}, "
             f"{'open-ended' if self._params.open_ended else self._scenario.step_count} steps "
             f"of {self._scenario.step_s:g} s, "
@@ -291,7 +291,7 @@ class PlantNode(Node):
     # --- the run -----------------------------------------------------------------------------
     def _begin_run(self) -> None:
         self._stepping_since = time.monotonic()
-        self.get_logger().info("the graph is complete: publishing step 0")
+        self._log.info("the graph is complete: publishing step 0")
         if self._params.lockstep:
             self._publish_step()
         else:
@@ -391,7 +391,7 @@ class PlantNode(Node):
         now = time.monotonic()
         stepping_s = now - self._stepping_since
         first_step_s = (self._step_1_at or now) - self._stepping_since
-        self.get_logger().info(
+        self._log.info(
             f"finished: {self._step_index} steps, {self._plant.time_ns / NS_PER_S:g} s simulated "
             f"in {stepping_s:.3f} s wall ({1e3 * stepping_s / max(1, self._step_index):.3f} "
             f"ms per step; step 0 took {first_step_s:.3f} s)")
@@ -415,7 +415,7 @@ class PlantNode(Node):
                                     if stepping and self._step_1_at else math.nan)))
         self._set_phase(Phase.FAULT)
         self.exit_code = 1
-        self.get_logger().error(reason)
+        self._log.error(reason)
         self.diagnostics.publish()
         self._stop_at = time.monotonic() + LINGER_S
 
@@ -430,7 +430,7 @@ class PlantNode(Node):
             partial.write_text(outcome.to_json())
             partial.replace(target)
         except OSError as err:
-            self.get_logger().error(f"cannot write the outcome file {target}: {err}")
+            self._log.error(f"cannot write the outcome file {target}: {err}")
 
     def _set_phase(self, phase: Phase) -> None:
         self._phase = phase

@@ -37,6 +37,7 @@ from epc_ros.bag.writer import BagWriteError, BagWriter, RecorderParameters, def
 from epc_ros.graph.namespaces import GLOBAL_TOPIC_ORIGINS, is_namespace_topic, is_own_message
 from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Health, Level
+from epc_ros.ros_io.node_log import NodeLog
 from epc_ros.ros_io.node_main import run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
 from epc_ros.ros_io.qos import adapted_qos, bag_qos
@@ -72,6 +73,7 @@ class RecorderNode(Node):
     def __init__(self, **node_options) -> None:
         """Args: node_options: passed to rclpy's Node (context, parameter_overrides)."""
         super().__init__("recorder", **node_options)
+        self._log = NodeLog(self.get_logger())
         self.parameters: RecorderParameters = declare_node_parameters(
             self, NODES["recorder"], on_change=self.on_parameters)[""]
         self.bag_path = Path(self.parameters.output_dir) if self.parameters.output_dir else (
@@ -100,7 +102,7 @@ class RecorderNode(Node):
         self.create_timer(self.parameters.discovery_period_s, self.on_discovery, clock=steady)
         self.create_timer(min(0.25, self.parameters.flush_period_s / 2), self.on_flush_tick,
                           clock=steady)
-        self.get_logger().info(f"recording to {self.bag_path}")
+        self._log.info(f"recording to {self.bag_path}")
         self.on_discovery()
 
     # -- callbacks -----------------------------------------------------------------------------
@@ -160,7 +162,7 @@ class RecorderNode(Node):
             return
         self.write_error = err
         self.is_recording = False
-        self.get_logger().error(f"recording stopped: {err}")
+        self._log.error(f"recording stopped: {err}")
         for subscription in self.recorded_subscriptions.values():
             self.destroy_subscription(subscription)
         self.recorded_subscriptions.clear()
@@ -173,9 +175,9 @@ class RecorderNode(Node):
         try:
             self.writer.close()
         except BagWriteError as err:
-            self.get_logger().error(f"closing the bag failed: {err}")
+            self._log.error(f"closing the bag failed: {err}")
         else:
-            self.get_logger().info(
+            self._log.info(
                 f"bag closed: {self.bag_path} ({self.writer.kept_message_count} messages)")
 
     def destroy_node(self) -> None:
@@ -189,15 +191,15 @@ class RecorderNode(Node):
             message_class = _message_class(msgtype)
         except (ImportError, AttributeError, ValueError) as err:
             self.skipped_topics[topic] = msgtype
-            self.get_logger().warning(f"not recording {topic}: type {msgtype} is not "
-                                      f"installed for Python ({err})")
+            self._log.warning(f"not recording {topic}: type {msgtype} is not "
+                              f"installed for Python ({err})")
             return
         try:
             self.writer.add_topic(topic, msgtype,
                                   offered_qos_profiles=[bag_qos(o) for o in offers])
         except ValueError as err:
             self.skipped_topics[topic] = msgtype
-            self.get_logger().warning(f"not recording {topic}: {err}")
+            self._log.warning(f"not recording {topic}: {err}")
             return
         self._offers_open.add(topic)
         is_own = self._origin_filter(topic, message_class)
@@ -206,7 +208,7 @@ class RecorderNode(Node):
         qos = adapted_qos(offers, self.parameters.queue_depth)
         self.recorded_subscriptions[topic] = self.create_subscription(
             message_class, topic, self._writer_callback(topic), qos, raw=True)
-        self.get_logger().info(
+        self._log.info(
             f"recording {topic} ({msgtype}, {qos.reliability.name.lower()}, "
             f"{qos.durability.name.lower()})")
 

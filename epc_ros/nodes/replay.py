@@ -57,6 +57,7 @@ from epc_ros.graph.nodes import NODES
 from epc_ros.ros_io.conversions import ns_to_stamp
 from epc_ros.ros_io.diagnostics import DiagnosticsPublisher, Level
 from epc_ros.ros_io.endpoints import message_class
+from epc_ros.ros_io.node_log import NodeLog
 from epc_ros.ros_io.node_main import StopRequest, run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
 from epc_ros.ros_io.qos import STREAM, replay_qos
@@ -90,6 +91,7 @@ class ReplayNode(Node):
         """Args: on_finished: called once the bag has played; node_options: passed to
         rclpy's Node (context, parameter_overrides)."""
         super().__init__("replay", **node_options)
+        self._log = NodeLog(self.get_logger())
         values = declare_node_parameters(self, NODES["replay"])
         self.parameters: ReplayParameters = values[""]
         self.wait_parameters: SubscriberWaitParameters = values["wait"]
@@ -101,7 +103,7 @@ class ReplayNode(Node):
         if not self.parameters.bag:
             # Idle rather than exit, like the controller without a path: the node stays
             # inspectable (parameters, diagnostics) and says what is missing.
-            self.get_logger().error("no bag to play: set -p bag:=<directory or .mcap>")
+            self._log.error("no bag to play: set -p bag:=<directory or .mcap>")
             self.diagnostics = DiagnosticsPublisher(self)
             self.diagnostics.report(Level.ERROR, "no bag to play (parameter bag is empty)")
             self.reader = None
@@ -113,7 +115,7 @@ class ReplayNode(Node):
         except BagReadError as err:
             raise ValueError(f"replay: cannot play bag: {err}") from err
         for damage in self.reader.damage:
-            self.get_logger().warning(f"bag damaged, playing what precedes it: {damage}")
+            self._log.warning(f"bag damaged, playing what precedes it: {damage}")
         self.skipped_topics: dict[str, str] = {}
         self.converters: dict[str, MessageConverter] = {}
         self.unconverted_counts: dict[str, int] = {}
@@ -121,7 +123,7 @@ class ReplayNode(Node):
         remaps = parse_remaps(self.parameters.remap)
         available = {name: info.msgtype for name, info in self.reader.topics.items()}
         if self.parameters.into_graph and not device_topics(available):
-            self.get_logger().warning(
+            self._log.warning(
                 f"into_graph: the bag holds no device topic ({', '.join(sorted(DEVICE_TYPES))}"
                 f"): only /clock is published, from bag time "
                 f"{self.reader.start_ns / NS_PER_S:.3f} s to {self.reader.end_ns / NS_PER_S:.3f}"
@@ -144,17 +146,17 @@ class ReplayNode(Node):
             cls = message_class(msgtype)
         except ImportError as err:
             self.skipped_topics[topic] = msgtype
-            self.get_logger().warning(f"not playing {topic}: {err}")
+            self._log.warning(f"not playing {topic}: {err}")
             return
         if msgtype in self.reader.types_differing_from_installed:
             reason = self.prepare_conversion(topic, msgtype, cls)
             if reason:
                 self.skipped_topics[topic] = msgtype
-                self.get_logger().warning(f"not playing {topic}: {reason}")
+                self._log.warning(f"not playing {topic}: {reason}")
                 return
         qos = replay_qos(self.reader.topics[topic])
         self.publishers_by_topic[topic] = self.create_publisher(cls, published_name, qos)
-        self.get_logger().info(
+        self._log.info(
             f"playing {topic} -> {published_name} ({msgtype}, "
             f"{qos.reliability.name.lower()}, {qos.durability.name.lower()})")
 
@@ -172,7 +174,7 @@ class ReplayNode(Node):
                     f"Python type's fields {sorted(installed_fields)} are not the typestore's "
                     f"{sorted(known_fields)}: no conversion is safe")
         self.converters[topic] = converter
-        self.get_logger().warning(
+        self._log.warning(
             f"converting {topic}: the bag's {msgtype} differs from the installed one "
             f"({'; '.join(converter.differences)}): fields matched by name, missing ones at "
             "their defaults")
@@ -187,15 +189,15 @@ class ReplayNode(Node):
                 return
             if not self.published_publishers():
                 # No selected topic and no /clock: waiting for subscribers would only delay it.
-                self.get_logger().error("nothing played: no topic of the bag is selected and "
-                                        "/clock is off")
+                self._log.error("nothing played: no topic of the bag is selected and "
+                                "/clock is off")
                 self.diagnostics.report(Level.ERROR, "nothing played: nothing selected")
                 return
             window = replay_window(self.reader.start_ns, params)
             if window.start_ns > self.reader.end_ns:
                 # Nothing of the bag (not even a /clock tick) lies in it: said at once.
-                self.get_logger().error("nothing played: the window starts after the bag's "
-                                        "last message (start_offset_s)")
+                self._log.error("nothing played: the window starts after the bag's "
+                                "last message (start_offset_s)")
                 self.diagnostics.report(Level.ERROR, "nothing played: window outside the bag")
                 return
             if not self.wait_for_subscribers():
@@ -211,17 +213,17 @@ class ReplayNode(Node):
                     break
                 loop_offset_ns += pass_length_ns(window, last_log_ns, params.rate)
             self.wait_for_delivery()
-            self.get_logger().info(f"bag played: {self.published_count} messages")
+            self._log.info(f"bag played: {self.published_count} messages")
             self.diagnostics.report(Level.OK, "bag played", published=self.published_count)
             if self.published_count:
                 self.exit_status = ReplayExit.PLAYED
             else:
                 clock = (f" (only the generated /clock: {self.clock_count} ticks)"
                          if self.clock_count else "")
-                self.get_logger().error("nothing played: no message of the selected topics "
-                                        f"in the window{clock}")
+                self._log.error("nothing played: no message of the selected topics "
+                                f"in the window{clock}")
         except Exception as err:  # noqa: BLE001 - a read error ends playback, loudly
-            self.get_logger().error(f"replay stopped: {err}")
+            self._log.error(f"replay stopped: {err}")
             self.diagnostics.report(Level.ERROR, f"replay stopped: {err}")
             if self.published_count:
                 self.exit_status = ReplayExit.STOPPED_BY_ERROR
@@ -253,7 +255,7 @@ class ReplayNode(Node):
                                   < MATCH_SETTLE_S * NS_PER_S):
                 if time.monotonic_ns() >= deadline_ns:
                     if nodes_seen_ns is None:
-                        self.get_logger().warning(
+                        self._log.warning(
                             f"no other node discovered within {self.wait_parameters.timeout_s} "
                             "s (wait.timeout_s): playing to an empty graph")
                     return True
@@ -273,13 +275,13 @@ class ReplayNode(Node):
         missing = "; ".join(f"{name}: {matched} of {wanted} subscribers matched"
                             for name, (matched, wanted) in sorted(unmatched.items()))
         if any(name in required for name in unmatched):
-            self.get_logger().error(
+            self._log.error(
                 f"nothing played: subscribers not matched after {self.wait_parameters.timeout_s}"
                 f" s (wait.timeout_s): {missing}")
             self.diagnostics.report("error", f"subscribers not matched: {missing}")
             return False
-        self.get_logger().warning(f"playing although not every subscriber matched after "
-                                  f"{self.wait_parameters.timeout_s} s: {missing}")
+        self._log.warning(f"playing although not every subscriber matched after "
+                          f"{self.wait_parameters.timeout_s} s: {missing}")
         return True
 
     def wait_for_delivery(self) -> None:
@@ -307,8 +309,8 @@ class ReplayNode(Node):
         for topic, count in self.wait_parameters.subscriber_counts.items():
             name = aliases.get(topic, topic)
             if name not in published:
-                self.get_logger().error(f"nothing played: wait.for_topics names {topic}, "
-                                        "which this replay does not publish")
+                self._log.error(f"nothing played: wait.for_topics names {topic}, "
+                                "which this replay does not publish")
                 return None
             required[name] = count
         return required
@@ -367,8 +369,8 @@ class ReplayNode(Node):
         """A message that does not convert is not published (a warning once per topic)."""
         self.unconverted_counts[topic] = self.unconverted_counts.get(topic, 0) + 1
         if self.unconverted_counts[topic] == 1:
-            self.get_logger().warning(f"not publishing {topic} messages that do not convert: "
-                                      f"{err}")
+            self._log.warning(f"not publishing {topic} messages that do not convert: "
+                              f"{err}")
 
     def wait_until(self, due_ns: int) -> bool:
         """Sleep until the monotonic time ``due_ns``; False when a stop was requested."""

@@ -54,7 +54,7 @@ import secrets
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from aiohttp import WSMsgType, web
 from geometry_msgs.msg import WrenchStamped
@@ -68,7 +68,6 @@ from sensor_msgs.msg import Joy
 from std_msgs.msg import Bool, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from epc_ros.bag.writer import BagWriteError, BagWriter
 from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
 from epc_ros.core.files.path_files import load_path_file, load_path_yaml, path_to_yaml
 from epc_ros.core.input.browser_input import (
@@ -142,6 +141,11 @@ from epc_ros.ros_io.node_log import NodeLog
 from epc_ros.ros_io.node_main import StopRequest, run_node
 from epc_ros.ros_io.parameters import declare_node_parameters
 from epc_ros.ros_io.qos import LATCHED, STREAM, bag_qos
+
+if TYPE_CHECKING:
+    # The bag layer (mcap, rosbags: ~65 ms) is imported only where runs are recorded
+    # (runs_dir set): see _warm_bag_types, _record and _begin_run.
+    from epc_ros.bag.writer import BagWriter
 
 __all__ = ["StudioNode", "main", "SETTINGS", "web_directory"]
 
@@ -380,7 +384,7 @@ class StudioNode(Node):
         self._thread.start()
         if not self._ready.wait(timeout=10.0) or self._server_error is not None:
             raise RuntimeError(f"the studio's web server did not start: {self._server_error}")
-        self.get_logger().info(f"serving {self.url}")
+        self._log.info(f"serving {self.url}")
 
     # --- ROS callbacks (rclpy thread) ---------------------------------------------------------
     def on_ground_truth(self, message: Odometry) -> None:
@@ -427,7 +431,7 @@ class StudioNode(Node):
         try:
             path = load_path_yaml(message.data, filename=names.PATH_DEFINITION)
         except (ValueError, OSError) as err:
-            self.get_logger().warn(f"cannot read the path definition: {err}")
+            self._log.warning(f"cannot read the path definition: {err}")
             return
         length = path.length_m
         points = []
@@ -467,6 +471,8 @@ class StudioNode(Node):
                 self._latched_data[topic] = data
             if writer is None:
                 return
+            from epc_ros.bag.writer import BagWriteError  # loaded with the writer
+
             try:
                 writer.write("/" + topic, data, self._now_ns())
             except BagWriteError as err:
@@ -973,6 +979,8 @@ class StudioNode(Node):
                                    played_from=played_from)
         if run is None:
             return None
+        from epc_ros.bag.writer import BagWriter  # see TYPE_CHECKING above
+
         bag = Path(self._params.runs_dir) / str(run.number) / "bag"
         # No fsync while the run records (it would stall the thread writing, the one that
         # also publishes the page's input): the bag is flushed once, when the run ends.
@@ -1198,8 +1206,8 @@ class StudioNode(Node):
             return
         why = ("no plant answered" if response is None
                else "the plant is not an open-ended simulated one")
-        self.get_logger().error(f"refusing to run: {why} (the studio drives only the "
-                                "graph `epc-ros studio` started)")
+        self._log.error(f"refusing to run: {why} (the studio drives only the "
+                        "graph `epc-ros studio` started)")
         self.exit_code = 2
         if self._stop is not None:
             self._stop.request()

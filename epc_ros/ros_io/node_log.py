@@ -14,7 +14,9 @@ which a fault repeating on every 50 Hz sample pays on every sample.
 the line to the same rcutils call rclpy makes after its inspection, so the console, the log
 file and /rosout get the same record (logger name, severity, function, file, line); the
 ``throttled_*`` lines print at most once per call site per period, decided on the steady
-clock before anything else. Start-up and shutdown lines keep ``get_logger()``.
+clock before anything else. The nodes print their start-up and shutdown lines through it too:
+rclpy's first inspected line in a process costs ~25 ms of CPU (every module's path resolved),
+paid by each of the few hundred node processes a test run starts.
 """
 
 from __future__ import annotations
