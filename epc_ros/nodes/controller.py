@@ -261,9 +261,9 @@ class ControllerNode(Node):
             self.use_path(path)
             self._log.info("switched to a new guiding path; waiting for a neutral input")
             return
-        # Realtime: the new path's global-search set-up (a k-d tree, and scipy's import the
-        # first time: 0.6 s here, seconds on a loaded machine) runs beside the control loop,
-        # which ticks on meanwhile (on the old path, or FAULT without one); the next tick
+        # Realtime: the new path's global-search set-up (its dense samples: a long path's
+        # take a while on a loaded machine) runs beside the control loop, which ticks on
+        # meanwhile (on the old path, or FAULT without one); the next tick
         # after it is ready switches.
         threading.Thread(target=self._prepare_path, args=(path,), daemon=True,
                          name="path set-up").start()

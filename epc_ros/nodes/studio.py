@@ -153,8 +153,8 @@ STAMP_STEP_NS = 1000  # a sample within the previous one's sim step: 1 us after 
 TICK_S = 0.02  # wall s between checks of the silence timeout
 SERVICE_TIMEOUT_S = 5.0
 RESEND_S = 0.5  # wall s before a request whose effect is not seen is sent again (doubling)
-PATH_TAKE_TIMEOUT_S = 15.0  # wall s for the controller's first path set-up (scipy's import
-# and a k-d tree beside the realtime loop: seconds on a loaded machine)
+PATH_TAKE_TIMEOUT_S = 15.0  # wall s for the controller's path set-up beside the realtime loop
+# (a waypoint path's spline imports scipy.interpolate: seconds on a loaded machine)
 PLANT_CHECK_TIMEOUT_S = 30.0
 PATH_POINTS = 400
 RUN_TOPIC_TYPES = {

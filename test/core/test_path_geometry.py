@@ -312,6 +312,28 @@ def test_projection_onto_random_sine_is_closest(amplitude: float, wavelength: fl
     _assert_projection_is_closest(path, px, py)
 
 
+def test_the_unhinted_search_finds_the_nearest_dense_samples_block_by_block(monkeypatch):
+    """The global search's nearest dense samples (by brute force, a block of points at a
+    time) are the k nearest by a full sort, whatever the block size; and the projection
+    of many points at once is each point's own."""
+    from epc_ros.core.geometry import path_geometry
+
+    path = SineWave(amplitude_m=0.5, wavelength_m=8.0, length_x_m=24.0)
+    points = np.random.default_rng(5).uniform([-3.0, -3.0], [27.0, 3.0], size=(500, 2))
+    path.prepare_search()
+    dense = path._dense_points
+    distance_sq = np.sum((points[:, None, :] - dense[None, :, :]) ** 2, axis=2)
+    expected = np.sort(distance_sq, axis=1)[:, :4]
+    whole = path._nearest_dense_samples(points, 4)
+    monkeypatch.setattr(path_geometry, "_GLOBAL_SEARCH_BLOCK_ELEMENTS", 7 * len(dense))
+    blocks = path._nearest_dense_samples(points, 4)
+    for index in (whole, blocks):
+        assert_allclose(np.sort(np.take_along_axis(distance_sq, index, axis=1), axis=1),
+                        expected, rtol=0, atol=0)
+    one_by_one = [path.project(x, y).s_m for x, y in points[:40]]
+    assert_allclose(path.project(points[:40, 0], points[:40, 1]).s_m, one_by_one, atol=1e-12)
+
+
 # -------------------------------------------------------------------- mirroring
 def _assert_mirror(path: GuidePath) -> None:
     mirror = path.mirrored()

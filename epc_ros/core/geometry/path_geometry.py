@@ -86,6 +86,7 @@ MAX_SPEC_MAGNITUDE = 1e6
 _TWO_PI = 2.0 * math.pi
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(10)
 _DEFAULT_WINDOW_M = 2.0  # half-width of the warm-started projection search (m)
+_GLOBAL_SEARCH_BLOCK_ELEMENTS = 1 << 20  # points x dense samples per block of the unhinted search
 _WINDOW_EXPANSIONS = 4  # doublings of the window before falling back to a global search
 _FAST_BRACKET_M = 0.25
 _FAST_NEWTON_ITERATIONS = 8
@@ -297,8 +298,8 @@ class GuidePath(abc.ABC):
     @abc.abstractmethod
     def prepare_search(self) -> None:
         """Do the one-off set-up of the unhinted (global) projection now, so that the first
-        projection does not pay for it (for a curve: a k-d tree of dense samples, and
-        scipy's import). Calling it again does nothing."""
+        projection does not pay for it (for a curve: its dense samples). Calling it again
+        does nothing."""
 
     @property
     def heading_profile(self) -> HeadingProfile | None:
@@ -363,7 +364,7 @@ class _CurvePath(GuidePath):
     _interval_turning_rad: FloatArray
     _max_abs_curvature_per_m: float
     _dense_u: FloatArray | None
-    _dense_tree: Any
+    _dense_points: FloatArray | None
 
     @abc.abstractmethod
     def _curve_derivatives(self, u: FloatArray, order: int, *,
@@ -470,7 +471,7 @@ class _CurvePath(GuidePath):
         self._window_m = window
         self._window_samples = int(np.clip(2 * math.ceil(window / self._spacing_m) + 1, 9, 65))
         self._dense_u = None
-        self._dense_tree = None
+        self._dense_points = None
         self._scalar_parameters: dict[float, float] = {}
         self._recent_projections: list[tuple[FloatArray, FloatArray]] = []
         self._interval_cache: tuple | None = None
@@ -1076,17 +1077,37 @@ class _CurvePath(GuidePath):
         self._ensure_dense_samples()
 
     def _ensure_dense_samples(self) -> None:
-        if self._dense_tree is not None:
+        if self._dense_points is not None:
             return
-        from scipy.spatial import cKDTree  # deferred: only the unhinted search needs it
-
         count = max(64, int(math.ceil(2.0 * self._length_m / self._spacing_m)) + 1)
         if self._closed:
             dense_u = self._u0 + self._u_period * np.arange(count) / count
         else:
             dense_u = np.linspace(self._u0, self._u1, count)
         self._dense_u = dense_u
-        self._dense_tree = cKDTree(self._derivatives(dense_u, 0)[0])
+        self._dense_points = self._derivatives(dense_u, 0)[0]
+
+    def _nearest_dense_samples(self, points: FloatArray, neighbours: int
+                               ) -> npt.NDArray[np.intp]:
+        """The indices of the ``neighbours`` dense samples nearest each point, (n, k), in no
+        particular order. By brute force over the samples, a block of points at a time: a
+        path's few thousand samples take ~20 us a point, where a k-d tree cost scipy.spatial's
+        import (~0.4 s of CPU) in every process that projects once without a hint (the
+        operator, the controller on each new path)."""
+        assert self._dense_points is not None
+        dense = self._dense_points
+        block = max(1, _GLOBAL_SEARCH_BLOCK_ELEMENTS // len(dense))
+        index = np.empty((len(points), neighbours), dtype=np.intp)
+        for start in range(0, len(points), block):
+            chunk = points[start:start + block]
+            distance_sq = (np.square(chunk[:, None, 0] - dense[None, :, 0])
+                           + np.square(chunk[:, None, 1] - dense[None, :, 1]))
+            if neighbours < len(dense):
+                index[start:start + block] = np.argpartition(
+                    distance_sq, neighbours - 1, axis=1)[:, :neighbours]
+            else:
+                index[start:start + block] = np.arange(len(dense))
+        return index
 
     def _global_search(self, points: FloatArray) -> FloatArray:
         """Global closest point: nearest dense samples, refined, plus the end extensions."""
@@ -1094,8 +1115,7 @@ class _CurvePath(GuidePath):
         assert self._dense_u is not None
         dense_u = self._dense_u
         neighbours = min(4, len(dense_u))
-        _, index = self._dense_tree.query(points, k=neighbours)
-        index = np.asarray(index).reshape(len(points), neighbours)
+        index = self._nearest_dense_samples(points, neighbours)
         step = (self._u_period / len(dense_u) if self._closed
                 else self._u_period / (len(dense_u) - 1))
         candidates = self._refine(
