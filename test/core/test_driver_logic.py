@@ -10,6 +10,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
+from epc_ros.core.control import driver_logic
 from epc_ros.core.control.driver_logic import (
     DriverParameters,
     InputParameters,
@@ -311,3 +312,23 @@ def test_interlock_needs_neutral_first_and_again_after_a_loss_or_a_deflected_rel
     assert interlock.update(is_neutral=False, **sample)  # unusable (saturated) keeps it armed
 
 
+
+
+_change_values = st.one_of(st.floats(-10.0, 10.0), st.just(math.nan), st.just(math.inf),
+                           st.just(-math.inf))
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(_change_values, _change_values), max_size=4), st.floats(0.5, 4.0))
+def test_float_steering_limits_match_numpy(pairs, limit):
+    """The driver's float largest-change and clip are numpy's max(abs(change)) (NaN when a
+    change is NaN, whatever the order) and np.clip, bit for bit."""
+    target = [wanted for wanted, _ in pairs]
+    current = [now for _, now in pairs]
+    with np.errstate(invalid="ignore"):
+        change = np.array(target) - np.array(current)
+        expected = float(np.max(np.abs(change))) if change.size else 0.0
+    found = driver_logic._largest_change(target, current)
+    assert found == expected or (math.isnan(found) and math.isnan(expected))
+    np.testing.assert_array_equal(np.array(driver_logic._clipped(target, limit), dtype=float),
+                                  np.clip(np.array(target, dtype=float), -limit, limit))

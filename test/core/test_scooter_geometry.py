@@ -460,3 +460,47 @@ def test_cached_glide_solver_agrees_with_lstsq():
                         atol=1e-12 * float(np.max(np.abs(expected))))
     with pytest.raises(ValueError):
         glide_wheel_twist(GEOMETRY, [0.1, 0.2], 0.01)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-0.8, 0.8), min_size=3, max_size=3), st.floats(0.001, 0.1))
+def test_glide_wheel_speed_is_the_speed_of_the_glide_wheel_twist(increments, dt_s):
+    """The per-sample speed of M (floats) is the hypot of glide_wheel_twist's, bit for bit."""
+    twist = glide_wheel_twist(GEOMETRY, increments, dt_s)
+    assert (_geometry.glide_wheel_speed_mps(GEOMETRY, increments, dt_s)
+            == math.hypot(float(twist[0]), float(twist[1])))
+    with pytest.raises(ValueError):
+        _geometry.glide_wheel_speed_mps(GEOMETRY, increments[:2], dt_s)
+
+
+@settings(max_examples=60, deadline=None)
+@given(currents, st.one_of(st.none(), st.floats(-4.0, 4.0)))
+def test_motion_from_steering_floats_on_the_cached_layout_is_motion_from_steering(
+        angles, reference):
+    """The joint-state path (floats, the geometry's cached layout) gives the array form's
+    numbers exactly; a count that does not match the wheels raises in both."""
+    layout = GEOMETRY.steering_wheel_layout()
+    assert layout is GEOMETRY.steering_wheel_layout()  # cached
+    phi, sigma, inconsistency, twist = _geometry.motion_from_steering_floats(
+        angles, layout, reference_angle_rad=reference)
+    motion = motion_from_steering(angles, GEOMETRY.steering_wheel_positions(),
+                                  reference_angle_rad=reference)
+    assert (phi, inconsistency) == (motion.front_wheel_angle_rad, motion.inconsistency)
+    assert sigma == motion.curvature_per_m or (math.isnan(sigma)
+                                               and math.isnan(motion.curvature_per_m))
+    np.testing.assert_array_equal(np.array(twist), motion.unit_twist)
+    with pytest.raises(ValueError):
+        _geometry.motion_from_steering_floats(angles[:2], layout)
+
+
+def test_steering_angles_from_motion_floats_take_the_array_path_for_non_finite_values():
+    """Non-finite angles go through numpy as steering_angles_from_twist sends them."""
+    layout = GEOMETRY.steering_wheel_layout()
+    current = [0.1, math.nan, 0.3]
+    expected = steering_angles_from_twist(twist_from_motion(0.2, 0.5, 1.0),
+                                          GEOMETRY.steering_wheel_positions(), current)
+    np.testing.assert_array_equal(
+        np.array(_geometry.steering_angles_from_motion_floats(0.2, 0.5, layout, current)),
+        expected)
+    with pytest.raises(ValueError):
+        _geometry.steering_angles_from_motion_floats(0.2, 0.5, layout, [0.0, 0.0])

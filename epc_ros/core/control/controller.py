@@ -81,8 +81,8 @@ from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry
 from epc_ros.core.kinematics.joints import GLIDE_WHEEL_JOINTS, STEERING_JOINTS
 from epc_ros.core.kinematics.scooter_geometry import (
     ScooterGeometry,
-    glide_wheel_twist,
-    motion_from_steering,
+    glide_wheel_speed_mps,
+    motion_from_steering_floats,
 )
 from epc_ros.core.parameters import parameter, parameter_schema
 from epc_ros.core.units import NS_PER_S
@@ -1195,12 +1195,12 @@ def steering_sample_from_joints(
         return None
     reference = previous.front_wheel_angle_rad if previous is not None else None
     try:
-        motion = motion_from_steering([positions[name] for name in STEERING_JOINTS],
-                                      geometry.steering_wheel_positions(),
-                                      reference_angle_rad=reference)
-    except ValueError:
+        # Floats and the geometry's cached layout: this runs on every joint-state sample.
+        phi, curvature, inconsistency, _ = motion_from_steering_floats(
+            [float(positions[name]) for name in STEERING_JOINTS],
+            geometry.steering_wheel_layout(), reference_angle_rad=reference)
+    except (TypeError, ValueError):  # a value that is not a number (NaN fails the SVD)
         return None
-    curvature = motion.curvature_per_m
     if not math.isfinite(curvature):
         curvature = math.copysign(max_curvature_per_m, curvature)
     glide = None
@@ -1211,11 +1211,10 @@ def steering_sample_from_joints(
                 and stamp_ns > previous.stamp_ns):
             increments = [now - before for now, before in zip(glide, previous.glide_angles_rad)]
             try:
-                twist = glide_wheel_twist(geometry, increments,
-                                          (stamp_ns - previous.stamp_ns) / NS_PER_S)
-                speed = math.hypot(float(twist[0]), float(twist[1]))
+                speed = glide_wheel_speed_mps(geometry, increments,
+                                              (stamp_ns - previous.stamp_ns) / NS_PER_S)
             except ValueError:
                 pass
-    return SteeringSample(stamp_ns=stamp_ns, front_wheel_angle_rad=motion.front_wheel_angle_rad,
-                          curvature_per_m=curvature, inconsistency=motion.inconsistency,
+    return SteeringSample(stamp_ns=stamp_ns, front_wheel_angle_rad=phi,
+                          curvature_per_m=curvature, inconsistency=inconsistency,
                           glide_angles_rad=glide, glide_speed_mps=speed)

@@ -34,7 +34,7 @@ from epc_ros.core.kinematics.scooter_geometry import (
     length_scale_m,
     motion_from_steering,
     splay_angles,
-    steering_angles_from_motion,
+    steering_angles_from_motion_floats,
     steering_angles_from_twist,
     twist_from_motion,
 )
@@ -526,6 +526,24 @@ def _unit(twist: FloatArray, scale: float) -> FloatArray:
     return twist / norm
 
 
+def _largest_change(target: list[float], current: list[float]) -> float:
+    """``max |target - current|`` over the wheels (rad; 0 for none), NaN when a change is
+    NaN as numpy's max gives it (Python's max would depend on the order)."""
+    largest = 0.0
+    for wanted, now in zip(target, current):
+        change = abs(wanted - now)
+        if change != change:
+            return math.nan
+        if change > largest:
+            largest = change
+    return largest
+
+
+def _clipped(angles: list[float], limit: float) -> list[float]:
+    """``np.clip(angles, -limit, limit)`` in floats (NaN stays NaN), half its cost."""
+    return [min(max(angle, -limit), limit) for angle in angles]
+
+
 def rate_limited_steering(
     target_rad: npt.ArrayLike,
     current_rad: npt.ArrayLike,
@@ -561,7 +579,8 @@ def rate_limited_steering(
     current = np.asarray(current_rad, dtype=float).reshape(-1)
     positions = np.asarray(positions_m, dtype=float).reshape(-1, 2)
     change = target - current
-    largest = float(np.max(np.abs(change))) if change.size else 0.0
+    largest = (_largest_change(target.tolist(), current.tolist())
+               if target.shape == current.shape else float(np.max(np.abs(change))))
     if largest <= max_step_rad:
         return target.copy(), False
     fallback = current + change * (max_step_rad / largest)
@@ -614,6 +633,7 @@ class SteeringDriver:
         self.geometry = geometry
         self.params = params
         self._positions = geometry.steering_wheel_positions()
+        self._layout = geometry.steering_wheel_layout()
         self._count = len(self._positions)
         self._measured: FloatArray | None = None
         self._command: FloatArray | None = None
@@ -628,6 +648,7 @@ class SteeringDriver:
         """Use a new geometry; the state is kept unless the number of wheels changed."""
         self.geometry = geometry
         self._positions = geometry.steering_wheel_positions()
+        self._layout = geometry.steering_wheel_layout()
         if len(self._positions) != self._count:
             self._count = len(self._positions)
             self._measured = self._command = None
@@ -645,7 +666,7 @@ class SteeringDriver:
             ValueError: for the wrong count or a non-finite angle.
         """
         angles = np.asarray(angles_rad, dtype=float).reshape(-1)
-        if angles.size != self._count or not np.all(np.isfinite(angles)):
+        if angles.size != self._count or not all(map(math.isfinite, angles.tolist())):
             raise ValueError(
                 f"expected {self._count} finite steering angles, got {angles.tolist()!r}"
             )
@@ -695,41 +716,46 @@ class SteeringDriver:
         motion: tuple[float, float] | None = None
         if not 0.0 <= fraction <= 1.0:  # NaN fails too
             raise ValueError(f"splay fraction must be in [0, 1], got {splay_fraction!r}")
+        # Plain floats for three wheels (every command); numpy only on the rarer paths.
+        target: list[float]
         if fraction >= 1.0:
-            target = splay_angles(self._positions, reference, angle_limit_rad=limit)
+            target = splay_angles(self._positions, reference, angle_limit_rad=limit).tolist()
         else:
             if not (math.isfinite(front_wheel_angle_rad) and math.isfinite(curvature_per_m)):
                 raise ValueError(
                     "steering command must be finite, got "
                     f"{(front_wheel_angle_rad, curvature_per_m)!r}"
                 )
-            target = steering_angles_from_motion(
-                front_wheel_angle_rad, curvature_per_m, self._positions, reference,
+            target = steering_angles_from_motion_floats(
+                front_wheel_angle_rad, curvature_per_m, self._layout, reference.tolist(),
                 angle_limit_rad=limit,
             )
             motion = (front_wheel_angle_rad, curvature_per_m)
             if fraction > 0.0:
                 # No rigid motion between rolling and splay: every wheel moves by the same
                 # fraction of its change (rate_limited_steering without a target motion).
-                splay = splay_angles(self._positions, target, angle_limit_rad=limit)
-                target = target + fraction * (splay - target)
+                splay = splay_angles(self._positions, np.array(target),
+                                     angle_limit_rad=limit).tolist()
+                target = [wanted + fraction * (splayed - wanted)
+                          for wanted, splayed in zip(target, splay)]
                 motion = None
-        target = np.clip(target, -limit, limit)
+        target = _clipped(target, limit)
         step = self._step_rad(time_ns)
-        if math.isinf(step):
-            angles, is_limited = target.copy(), False
-        else:
-            angles, is_limited = rate_limited_steering(
+        angles: list[float] = target
+        is_limited = False
+        # rate_limited_steering's first test, in floats: most commands are within the step.
+        if not math.isinf(step) and not _largest_change(target, base.tolist()) <= step:
+            limited, is_limited = rate_limited_steering(
                 target, base, self._positions,
                 max_step_rad=step, target_motion=motion, angle_limit_rad=limit,
             )
-        angles = np.clip(angles, -limit, limit)
-        self._command = angles
+            angles = _clipped(limited.tolist(), limit)
+        self._command = np.array(angles)
         if self._command_ns is None or int(time_ns) > self._command_ns:
             self._command_ns = int(time_ns)
         return SteeringOutput(
-            angles_rad=angles.copy(), target_rad=target, is_rate_limited=is_limited,
-            is_splay=fraction >= 1.0,
+            angles_rad=np.array(angles), target_rad=np.array(target),
+            is_rate_limited=is_limited, is_splay=fraction >= 1.0,
         )
 
     def hold(self, *, time_ns: int) -> SteeringOutput:

@@ -536,12 +536,19 @@ def _solve_factorized(factorization: _Factorization, rows: FloatArray,
     sum of squares. In plain floats: a few rows, every sample."""
     weights = factorization.weight_floats
     measured_floats = measured.tolist()
-    weighted = [value * weight for value, weight in zip(measured_floats, weights)]
-    displacement = [_dot(row, weighted) for row in factorization.solver_floats]
+    displacement = _factorized_displacement(factorization, measured_floats)
     normalised = [(value - _dot(row, displacement)) * weight
                   for row, value, weight in zip(rows.tolist(), measured_floats, weights)]
     return _Solution(displacement=np.array(displacement), covariance=factorization.covariance,
                      residuals=np.array(normalised), chi_square=_dot(normalised, normalised))
+
+
+def _factorized_displacement(factorization: _Factorization,
+                             measured: list[float]) -> list[float]:
+    """The displacement ``solver @ (b w)`` of :func:`_solve_factorized` alone (floats; m, m,
+    rad), for callers that need no residuals."""
+    weighted = [value * weight for value, weight in zip(measured, factorization.weight_floats)]
+    return [_dot(row, weighted) for row in factorization.solver_floats]
 
 
 _FLOAT_SOLVE_MAX_CONDITION = 1e4
@@ -681,13 +688,17 @@ class _ConstraintOdometry:
     def _solve(self, rows: FloatArray, measured: FloatArray, variances: FloatArray) -> _Solution:
         """Weighted least squares of ``rows`` (:func:`_factorize`) for one measurement, the
         factorization reused while rows and variances repeat."""
+        return _solve_factorized(self._factorization(rows, variances), rows, measured)
+
+    def _factorization(self, rows: FloatArray, variances: FloatArray) -> _Factorization:
+        """:func:`_factorize` of ``rows`` and ``variances``, cached while they repeat."""
         key = (rows.tobytes(), variances.tobytes())
         factorization = self._factorizations.get(key)
         if factorization is None:
             if len(self._factorizations) >= _FACTORIZATION_CACHE_SIZE:
                 self._factorizations.clear()
             factorization = self._factorizations[key] = _factorize(rows, variances)
-        return _solve_factorized(factorization, rows, measured)
+        return factorization
 
     def _threshold(self, dof: int) -> float:
         if dof < 1:
@@ -846,15 +857,13 @@ class _ConstraintOdometry:
             self._inconsistent_streak += 1
         elif is_testable:
             self._inconsistent_streak = 0
-        solution = self._pose_solution(diagnosis, rows, measured, variances)
-        displacement = solution.displacement
-        displacement_floats = displacement.tolist()
+        displacement_floats, covariance = self._pose_step(diagnosis, rows, measured, variances)
         pose_floats = self._pose.tolist()
         self._pose_covariance = _propagated_pose_covariance(
-            self._pose_covariance, pose_floats[2], displacement_floats, solution.covariance)
+            self._pose_covariance, pose_floats[2], displacement_floats, covariance)
         self._pose = np.array(pose_after_displacement_floats(pose_floats, displacement_floats))
-        self._twist = displacement / dt_s
-        self._twist_covariance = solution.covariance / (dt_s * dt_s)
+        self._twist = np.array(displacement_floats) / dt_s
+        self._twist_covariance = covariance / (dt_s * dt_s)
         self._stamp_ns, self._positions, self._steering = stamp, positions, steering
         self._rejections = 0
         reason = ""
@@ -868,12 +877,14 @@ class _ConstraintOdometry:
     def _check_steering(self, steering: FloatArray) -> Rejection | None:
         return Rejection(RejectionKind.MALFORMED, "this vehicle has no steering angles")
 
-    def _pose_solution(
+    def _pose_step(
         self, diagnosis: _Diagnosis, rows: FloatArray, measured: FloatArray,
         variances: FloatArray,
-    ) -> _Solution:
-        """The displacement the pose advances by: the fused one (subclasses may choose)."""
-        return diagnosis.solution
+    ) -> tuple[list[float], FloatArray]:
+        """The displacement the pose advances by, ``(dx m, dy m, dyaw rad)`` in the body
+        frame at the interval's start, and its 3x3 covariance: the fused one (subclasses
+        may choose)."""
+        return diagnosis.solution.displacement.tolist(), diagnosis.solution.covariance
 
 
 class EncoderCountTracker:
@@ -1020,7 +1031,7 @@ class ScooterOdometry(_ConstraintOdometry):
     no-lateral-slip row per steering wheel at its measured angle (the mean over the
     interval). With three of each there are six rows for three unknowns, so the residuals
     carry information and a stuck or slipping glide wheel can be flagged and named. The pose
-    advances by the glide wheels alone (see ``_pose_solution``): the steering rows detect.
+    advances by the glide wheels alone (see ``_pose_step``): the steering rows detect.
     """
 
     def __init__(self, geometry: ScooterGeometry, params: OdometryParameters | None = None):
@@ -1067,10 +1078,10 @@ class ScooterOdometry(_ConstraintOdometry):
         """
         return self._update(stamp_ns, wheel_positions_rad, steering_angles_rad)
 
-    def _pose_solution(
+    def _pose_step(
         self, diagnosis: _Diagnosis, rows: FloatArray, measured: FloatArray,
         variances: FloatArray,
-    ) -> _Solution:
+    ) -> tuple[list[float], FloatArray]:
         """The glide wheels own the pose: they roll on a load-free plastic tyre that does
         not slip, while the steering wheels' tyres carry the push and slip sideways, so
         their no-slip rows would bias the pose. The steering rows only test the glide
@@ -1078,10 +1089,14 @@ class ScooterOdometry(_ConstraintOdometry):
         rest of the set (two glide wheels and the steering rows) carries the pose."""
         glide = len(self._glide_rows)
         if diagnosis.is_excluded and diagnosis.suspect is not None and diagnosis.suspect < glide:
-            return diagnosis.solution
+            return super()._pose_step(diagnosis, rows, measured, variances)
         if len(rows) == glide:
-            return diagnosis.solution
-        return self._solve(rows[:glide], measured[:glide], variances[:glide])
+            return super()._pose_step(diagnosis, rows, measured, variances)
+        # The glide rows alone (_solve's cached factorization); only the displacement and
+        # its covariance are needed, not the residuals.
+        factorization = self._factorization(rows[:glide], variances[:glide])
+        return (_factorized_displacement(factorization, measured[:glide].tolist()),
+                factorization.covariance)
 
     def _solve(self, rows: FloatArray, measured: FloatArray, variances: FloatArray) -> _Solution:
         """Sets with steering rows are new every sample (the angles move): solved in floats

@@ -49,6 +49,10 @@ __all__ = [
     "limit_steering_angles",
     "limit_steering_rates",
     "length_scale_m",
+    "WheelLayout",
+    "motion_from_steering_floats",
+    "glide_wheel_speed_mps",
+    "steering_angles_from_motion_floats",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -172,6 +176,10 @@ class ScooterGeometry:
         """Steering wheel contact points, ``(N, 2)`` (m, base frame)."""
         return np.asarray(self.steering_wheel_positions_m, dtype=float).reshape(-1, 2)
 
+    def steering_wheel_layout(self) -> WheelLayout:
+        """The steering wheels' contact points and length scale as floats (cached)."""
+        return _wheel_layout(tuple(self.steering_wheel_positions_m))
+
     def glide_wheel_positions(self) -> FloatArray:
         """Glide wheel contact points, ``(G, 2)`` (m, base frame)."""
         return np.asarray(self.glide_wheel_positions_m, dtype=float).reshape(-1, 2)
@@ -183,6 +191,32 @@ class ScooterGeometry:
     def footprint_vertices(self) -> FloatArray:
         """Footprint polygon vertices, ``(K, 2)`` (m, base frame)."""
         return np.asarray(self.footprint_polygon_m, dtype=float).reshape(-1, 2)
+
+
+@dataclasses.dataclass(frozen=True, slots=True, eq=False)
+class WheelLayout:
+    """Wheel contact points in the plain-float form the per-sample paths take.
+
+    Attributes:
+        points_m: ``((x, y), ...)`` (m, base frame).
+        length_scale_m: :func:`length_scale_m` of the points (m).
+    """
+
+    points_m: tuple[tuple[float, float], ...]
+    length_scale_m: float
+
+    @classmethod
+    def of(cls, points: FloatArray) -> WheelLayout:
+        """The layout of ``(N, 2)`` points (m, base frame)."""
+        floats = points.tolist()
+        return cls(tuple((x, y) for x, y in floats), length_scale_m(floats))
+
+
+@functools.lru_cache(maxsize=16)
+def _wheel_layout(positions_m: tuple) -> WheelLayout:
+    """:class:`WheelLayout` of a flat ``(x0, y0, ...)`` tuple. Cached: a vehicle's wheels do
+    not move, and converting them costs more than the per-sample arithmetic."""
+    return WheelLayout.of(_points(positions_m, "steering_wheel_positions_m", "ScooterGeometry"))
 
 
 def glide_wheel_rows(positions_m: FloatArray, angles_rad: FloatArray) -> FloatArray:
@@ -210,13 +244,31 @@ def glide_wheel_twist(geometry: ScooterGeometry, increments_rad: npt.ArrayLike,
     solver = _glide_solver(geometry.glide_wheel_positions_m, geometry.glide_wheel_angles_rad)
     if solver is None:
         raise ValueError("the glide wheels do not determine a twist")
-    radius = geometry.glide_wheel_radius_m
-    rolled = [radius * value / dt_s
-              for value in np.asarray(increments_rad, dtype=float).reshape(-1).tolist()]
+    return np.array(_glide_wheel_twist_floats(
+        solver, geometry.glide_wheel_radius_m,
+        np.asarray(increments_rad, dtype=float).reshape(-1).tolist(), dt_s))
+
+
+def glide_wheel_speed_mps(geometry: ScooterGeometry, increments_rad: Sequence[float],
+                          dt_s: float) -> float:
+    """The speed of M (m/s) of :func:`glide_wheel_twist` for float increments (rad), without
+    its arrays (every joint-state sample). Raises ValueError as it does."""
+    solver = _glide_solver(geometry.glide_wheel_positions_m, geometry.glide_wheel_angles_rad)
+    if solver is None:
+        raise ValueError("the glide wheels do not determine a twist")
+    vx, vy, _ = _glide_wheel_twist_floats(solver, geometry.glide_wheel_radius_m,
+                                          [float(value) for value in increments_rad], dt_s)
+    return math.hypot(vx, vy)
+
+
+def _glide_wheel_twist_floats(solver: tuple[tuple[float, ...], ...], radius_m: float,
+                              increments_rad: list[float], dt_s: float) -> list[float]:
+    """The pseudo-inverse ``solver`` (3, G) times the rolled speeds ``radius * increment /
+    dt`` (m/s): the twist at M (m/s, m/s, rad/s, base frame) as floats."""
+    rolled = [radius_m * value / dt_s for value in increments_rad]
     if len(rolled) != len(solver[0]):
         raise ValueError(f"expected {len(solver[0])} glide-wheel increments, got {len(rolled)}")
-    return np.array([sum(weight * value for weight, value in zip(row, rolled))
-                     for row in solver])
+    return [sum(weight * value for weight, value in zip(row, rolled)) for row in solver]
 
 
 @functools.lru_cache(maxsize=16)
@@ -493,12 +545,36 @@ def steering_angles_from_motion(
     Returns:
         The steering angles ``(N,)`` (rad).
     """
-    return steering_angles_from_twist(
-        twist_from_motion(front_wheel_angle_rad, curvature_per_m, 1.0),
-        positions_m,
-        current_angles_rad,
-        angle_limit_rad=angle_limit_rad,
-    )
+    points = _as_positions(positions_m)
+    current = _as_angles(current_angles_rad, len(points), "current_angles_rad")
+    return np.array(steering_angles_from_motion_floats(
+        front_wheel_angle_rad, curvature_per_m, WheelLayout.of(points), current.tolist(),
+        angle_limit_rad=angle_limit_rad))
+
+
+def steering_angles_from_motion_floats(
+    front_wheel_angle_rad: float,
+    curvature_per_m: float,
+    layout: WheelLayout,
+    current_angles_rad: Sequence[float],
+    *,
+    angle_limit_rad: float | None = None,
+) -> list[float]:
+    """:func:`steering_angles_from_motion` on floats and a :class:`WheelLayout` (its body):
+    the angles (rad) as a list, without arrays for finite values (every command)."""
+    current = [float(angle) for angle in current_angles_rad]
+    if len(current) != len(layout.points_m):
+        raise ValueError(f"current_angles_rad must have one angle per wheel "
+                         f"({len(layout.points_m)}), got {len(current)}")
+    # twist_from_motion(phi, sigma, 1.0), whose products by 1.0 are exact
+    twist = [math.cos(front_wheel_angle_rad), math.sin(front_wheel_angle_rad),
+             float(curvature_per_m)]
+    if _all_finite(twist, current, *layout.points_m):
+        return _steering_angles_from_twist_floats(twist, layout.points_m, current,
+                                                  angle_limit_rad, 1e-9)
+    return _steering_angles_from_twist_arrays(
+        np.array(twist), np.array(layout.points_m, dtype=float).reshape(-1, 2),
+        np.array(current), angle_limit_rad, 1e-9).tolist()
 
 
 def rigid_motion_constraint_matrix(
@@ -534,11 +610,18 @@ def _scaled_rows(angles: FloatArray, points: FloatArray) -> tuple[list[tuple[flo
     scale, as rows of floats (its numpy form costs more than the SVD on three wheels)."""
     point_floats = points.tolist()
     scale = length_scale_m(point_floats)
+    return _scaled_rows_floats(angles.tolist(), point_floats, scale), scale
+
+
+def _scaled_rows_floats(angles: Sequence[float], points: Sequence[Sequence[float]],
+                        scale: float) -> list[tuple[float, float, float]]:
+    """The rows of :func:`_scaled_rows` from float angles (rad), points (m) and their
+    length scale (m)."""
     rows = []
-    for (x, y), angle in zip(point_floats, angles.tolist()):
+    for (x, y), angle in zip(points, angles):
         cos_a, sin_a = math.cos(angle), math.sin(angle)
         rows.append((-sin_a, cos_a, (x * cos_a + y * sin_a) / scale))
-    return rows, scale
+    return rows
 
 
 def _scaled_svd(
@@ -623,12 +706,23 @@ def _least_singular(
     points = _as_positions(positions_m)
     angles = _as_angles(angles_rad, len(points), "angles_rad")
     rows, scale = _scaled_rows(angles, points)
+    least, vector = _least_singular_of_rows(rows)
+    return least, vector, scale
+
+
+def _least_singular_of_rows(
+    rows: list[tuple[float, float, float]],
+) -> tuple[float, tuple[float, float, float]]:
+    """(smallest singular value, its right singular vector) of the scaled constraint rows:
+    closed form where it is accurate, else the SVD (as ``_scaled_svd``, zero-padded to three
+    singular values)."""
     closed = _least_singular_floats(rows)
     if closed is not None:
-        return closed[0], closed[1], scale
-    singular, vt, scale = _scaled_svd(angles, points)
+        return closed
+    constraint = np.array(rows, dtype=float).reshape(-1, 3)
+    _, singular, vt = np.linalg.svd(constraint, full_matrices=True)
     v0, v1, v2 = vt[2].tolist()
-    return float(singular[2]), (v0, v1, v2), scale
+    return (float(singular[2]) if singular.size > 2 else 0.0), (v0, v1, v2)
 
 
 def rigid_motion_inconsistency(angles_rad: npt.ArrayLike, positions_m: npt.ArrayLike) -> float:
@@ -688,17 +782,36 @@ def motion_from_steering(
     """
     points = _as_positions(positions_m)
     angles = _as_angles(angles_rad, len(points), "angles_rad")
-    least, vector, scale = _least_singular(angles, points)
-    twist = np.array([vector[0], vector[1], vector[2] / scale])
-    reference = float(angles[0]) if reference_angle_rad is None else float(reference_angle_rad)
-    phi, sigma, twist = motion_from_twist(twist, reference_angle_rad=reference,
-                                          length_scale_m=scale)
+    phi, sigma, inconsistency, twist = motion_from_steering_floats(
+        angles.tolist(), WheelLayout.of(points), reference_angle_rad=reference_angle_rad)
     return MotionEstimate(
         front_wheel_angle_rad=phi,
         curvature_per_m=sigma,
-        inconsistency=max(0.0, least),
-        unit_twist=twist,
+        inconsistency=inconsistency,
+        unit_twist=np.array(twist),
     )
+
+
+def motion_from_steering_floats(
+    angles_rad: Sequence[float],
+    layout: WheelLayout,
+    *,
+    reference_angle_rad: float | None = None,
+) -> tuple[float, float, float, tuple[float, float, float]]:
+    """:func:`motion_from_steering` on float angles (rad) and a :class:`WheelLayout`, as
+    ``(phi_rad, sigma_per_m, inconsistency, unit_twist)``; the one body of that function,
+    without its arrays (every joint-state sample). Raises ValueError as it does."""
+    if len(angles_rad) != len(layout.points_m):
+        raise ValueError(f"angles_rad must have one angle per wheel ({len(layout.points_m)}), "
+                         f"got {len(angles_rad)}")
+    scale = layout.length_scale_m
+    least, vector = _least_singular_of_rows(
+        _scaled_rows_floats(angles_rad, layout.points_m, scale))
+    reference = (float(angles_rad[0]) if reference_angle_rad is None
+                 else float(reference_angle_rad))
+    phi, sigma, twist = _motion_from_twist_floats(vector[0], vector[1], vector[2] / scale,
+                                                  reference, scale)
+    return phi, sigma, max(0.0, least), twist
 
 
 def motion_from_twist(
@@ -720,19 +833,27 @@ def motion_from_twist(
         ``(phi_rad, sigma_per_m, oriented_twist)``: sigma = omega / |v_M| of the twist
         oriented along phi (+-inf for a rotation about M, phi then the reference).
     """
-    oriented = np.asarray(twist, dtype=float).reshape(3)
-    reference = float(reference_angle_rad)
-    if oriented[0] * math.cos(reference) + oriented[1] * math.sin(reference) < 0.0:
-        oriented = -oriented
-    speed = math.hypot(oriented[0], oriented[1])
-    if speed <= 1e-12 * abs(oriented[2]) * length_scale_m:
+    vx, vy, omega = np.asarray(twist, dtype=float).reshape(3).tolist()
+    phi, sigma, oriented = _motion_from_twist_floats(vx, vy, omega, float(reference_angle_rad),
+                                                     float(length_scale_m))
+    return phi, sigma, np.array(oriented)
+
+
+def _motion_from_twist_floats(
+    vx: float, vy: float, omega: float, reference: float, length_scale: float
+) -> tuple[float, float, tuple[float, float, float]]:
+    """:func:`motion_from_twist` on floats (m/s, m/s, rad/s; rad; m)."""
+    if vx * math.cos(reference) + vy * math.sin(reference) < 0.0:
+        vx, vy, omega = -vx, -vy, -omega
+    speed = math.hypot(vx, vy)
+    if speed <= 1e-12 * abs(omega) * length_scale:
         phi = reference
-        sigma = math.copysign(math.inf, oriented[2])
+        sigma = math.copysign(math.inf, omega)
     else:
-        heading = math.atan2(oriented[1], oriented[0])
+        heading = math.atan2(vy, vx)
         phi = heading + 2.0 * math.pi * round((reference - heading) / (2.0 * math.pi))
-        sigma = oriented[2] / speed
-    return float(phi), float(sigma), oriented
+        sigma = omega / speed
+    return float(phi), float(sigma), (vx, vy, omega)
 
 
 def icr_from_twist(twist: npt.ArrayLike) -> FloatArray | None:
