@@ -27,6 +27,7 @@ from epc_ros.core.control.driver_logic import (
 from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry, wheel_speeds_from_twist
 from epc_ros.core.kinematics.scooter_geometry import (
     ScooterGeometry,
+    clipped_angles,
     is_immobilising,
     rigid_motion_inconsistency,
     steering_angles_from_motion,
@@ -321,8 +322,8 @@ _change_values = st.one_of(st.floats(-10.0, 10.0), st.just(math.nan), st.just(ma
 @settings(max_examples=100, deadline=None)
 @given(st.lists(st.tuples(_change_values, _change_values), max_size=4), st.floats(0.5, 4.0))
 def test_float_steering_limits_match_numpy(pairs, limit):
-    """The driver's float largest-change and clip are numpy's max(abs(change)) (NaN when a
-    change is NaN, whatever the order) and np.clip, bit for bit."""
+    """The driver's float largest-change and the steering clip are numpy's max(abs(change))
+    (NaN when a change is NaN, whatever the order) and np.clip, bit for bit."""
     target = [wanted for wanted, _ in pairs]
     current = [now for _, now in pairs]
     with np.errstate(invalid="ignore"):
@@ -330,5 +331,5 @@ def test_float_steering_limits_match_numpy(pairs, limit):
         expected = float(np.max(np.abs(change))) if change.size else 0.0
     found = driver_logic._largest_change(target, current)
     assert found == expected or (math.isnan(found) and math.isnan(expected))
-    np.testing.assert_array_equal(np.array(driver_logic._clipped(target, limit), dtype=float),
+    np.testing.assert_array_equal(np.array(clipped_angles(target, limit), dtype=float),
                                   np.clip(np.array(target, dtype=float), -limit, limit))

@@ -31,6 +31,7 @@ import numpy.typing as npt
 from epc_ros.core.estimation.odometry_fusion import WheelchairGeometry, wheel_speeds_from_twist
 from epc_ros.core.kinematics.scooter_geometry import (
     ScooterGeometry,
+    clipped_angles,
     length_scale_m,
     motion_from_steering,
     splay_angles,
@@ -539,11 +540,6 @@ def _largest_change(target: list[float], current: list[float]) -> float:
     return largest
 
 
-def _clipped(angles: list[float], limit: float) -> list[float]:
-    """``np.clip(angles, -limit, limit)`` in floats (NaN stays NaN), half its cost."""
-    return [min(max(angle, -limit), limit) for angle in angles]
-
-
 def rate_limited_steering(
     target_rad: npt.ArrayLike,
     current_rad: npt.ArrayLike,
@@ -739,7 +735,7 @@ class SteeringDriver:
                 target = [wanted + fraction * (splayed - wanted)
                           for wanted, splayed in zip(target, splay)]
                 motion = None
-        target = _clipped(target, limit)
+        target = clipped_angles(target, limit)
         step = self._step_rad(time_ns)
         angles: list[float] = target
         is_limited = False
@@ -749,7 +745,7 @@ class SteeringDriver:
                 target, base, self._positions,
                 max_step_rad=step, target_motion=motion, angle_limit_rad=limit,
             )
-            angles = _clipped(limited.tolist(), limit)
+            angles = clipped_angles(limited.tolist(), limit)
         self._command = np.array(angles)
         if self._command_ns is None or int(time_ns) > self._command_ns:
             self._command_ns = int(time_ns)

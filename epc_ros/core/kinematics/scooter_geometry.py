@@ -49,6 +49,7 @@ __all__ = [
     "limit_steering_angles",
     "limit_steering_rates",
     "length_scale_m",
+    "clipped_angles",
     "WheelLayout",
     "motion_from_steering_floats",
     "glide_wheel_speed_mps",
@@ -241,30 +242,27 @@ def glide_wheel_twist(geometry: ScooterGeometry, increments_rad: npt.ArrayLike,
     that rolls the glide wheels by ``increments_rad`` (``(G,)``, rad) in ``dt_s`` (s > 0):
     the least-squares solution of ``glide_wheel_rows @ twist = radius * increments / dt``
     (exact for three wheels in general position). Raises ValueError on a singular layout."""
-    solver = _glide_solver(geometry.glide_wheel_positions_m, geometry.glide_wheel_angles_rad)
-    if solver is None:
-        raise ValueError("the glide wheels do not determine a twist")
     return np.array(_glide_wheel_twist_floats(
-        solver, geometry.glide_wheel_radius_m,
-        np.asarray(increments_rad, dtype=float).reshape(-1).tolist(), dt_s))
+        geometry, np.asarray(increments_rad, dtype=float).reshape(-1).tolist(), dt_s))
 
 
 def glide_wheel_speed_mps(geometry: ScooterGeometry, increments_rad: Sequence[float],
                           dt_s: float) -> float:
     """The speed of M (m/s) of :func:`glide_wheel_twist` for float increments (rad), without
     its arrays (every joint-state sample). Raises ValueError as it does."""
-    solver = _glide_solver(geometry.glide_wheel_positions_m, geometry.glide_wheel_angles_rad)
-    if solver is None:
-        raise ValueError("the glide wheels do not determine a twist")
-    vx, vy, _ = _glide_wheel_twist_floats(solver, geometry.glide_wheel_radius_m,
-                                          [float(value) for value in increments_rad], dt_s)
+    vx, vy, _ = _glide_wheel_twist_floats(
+        geometry, [float(value) for value in increments_rad], dt_s)
     return math.hypot(vx, vy)
 
 
-def _glide_wheel_twist_floats(solver: tuple[tuple[float, ...], ...], radius_m: float,
-                              increments_rad: list[float], dt_s: float) -> list[float]:
-    """The pseudo-inverse ``solver`` (3, G) times the rolled speeds ``radius * increment /
-    dt`` (m/s): the twist at M (m/s, m/s, rad/s, base frame) as floats."""
+def _glide_wheel_twist_floats(geometry: ScooterGeometry, increments_rad: list[float],
+                              dt_s: float) -> list[float]:
+    """:func:`glide_wheel_twist` as floats (m/s, m/s, rad/s, base frame): the glide wheels'
+    cached pseudo-inverse (3, G) times the rolled speeds ``radius * increment / dt`` (m/s)."""
+    solver = _glide_solver(geometry.glide_wheel_positions_m, geometry.glide_wheel_angles_rad)
+    if solver is None:
+        raise ValueError("the glide wheels do not determine a twist")
+    radius_m = geometry.glide_wheel_radius_m
     rolled = [radius_m * value / dt_s for value in increments_rad]
     if len(rolled) != len(solver[0]):
         raise ValueError(f"expected {len(solver[0])} glide-wheel increments, got {len(rolled)}")
@@ -920,6 +918,12 @@ def is_immobilising(
     return rigid_motion_inconsistency(angles_rad, positions_m) > tolerance
 
 
+def clipped_angles(angles_rad: Sequence[float], limit_rad: float) -> list[float]:
+    """``np.clip(angles, -limit, limit)`` (rad) on plain floats, NaN kept: for the few wheels
+    of a per-step caller, where np.clip's per-call cost is most of the work."""
+    return [min(max(angle, -limit_rad), limit_rad) for angle in angles_rad]
+
+
 def limit_steering_angles(angles_rad: npt.ArrayLike, max_angle_rad: float) -> LimitedAngles:
     """Clip steering angles to ``[-max_angle_rad, max_angle_rad]``.
 
@@ -934,7 +938,7 @@ def limit_steering_angles(angles_rad: npt.ArrayLike, max_angle_rad: float) -> Li
         raise ValueError(f"max_angle_rad must be > 0, got {max_angle_rad!r}")
     # Plain floats: a few wheels, every plant step (np.clip's per-call cost dominates).
     wanted = np.asarray(angles_rad, dtype=float).reshape(-1).tolist()
-    limited = [min(max(angle, -max_angle_rad), max_angle_rad) for angle in wanted]
+    limited = clipped_angles(wanted, max_angle_rad)
     return LimitedAngles(angles_rad=np.array(limited, dtype=float),
                          is_limited=np.array([new != old for new, old in zip(limited, wanted)],
                                              dtype=bool))
