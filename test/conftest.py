@@ -13,7 +13,11 @@ from pathlib import Path
 
 import pytest
 
-from epc_ros.tools.fast_dds import PROFILES_VARIABLES, fast_dds_profiles
+from epc_ros.tools.fast_dds import (
+    PROFILES_VARIABLES,
+    fast_dds_profiles,
+    profiles_are_ours_to_choose,
+)
 from epc_ros.tools.ros_domain import claim_domain_id
 
 
@@ -53,9 +57,9 @@ def _give_every_participant_the_graphs_heartbeat(config: pytest.Config) -> None:
     node's name otherwise reached a probe that joined first up to 3 s late, in one start in
     three). A graph epc-ros starts replaces this file with its own; a profiles file or a
     middleware the developer chose is kept. xdist workers inherit the controller's."""
-    rmw = os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    if not rmw.startswith("rmw_fastrtps") or any(os.environ.get(v) for v in PROFILES_VARIABLES):
-        return
+    if not profiles_are_ours_to_choose(os.environ) or any(
+            os.environ.get(variable) for variable in PROFILES_VARIABLES):
+        return  # another choice, or this run's file already (an xdist worker)
     directory = Path(tempfile.mkdtemp(prefix="epc_ros_fast_dds_"))
     profiles = directory / "fastdds_profiles.xml"
     profiles.write_text(fast_dds_profiles(udp_loopback=False))

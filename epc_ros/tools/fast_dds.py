@@ -10,10 +10,11 @@ graph's own.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 __all__ = ["HEARTBEAT_PROFILE", "PROFILES_VARIABLES", "UDP_LOOPBACK_PROFILE", "fast_dds_profiles",
-           "written_here"]
+           "profiles_are_ours_to_choose", "written_here"]
 
 PROFILES_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 """Where Fast DDS 2.x (Jazzy's) and 3.x look for the default profiles file."""
@@ -88,3 +89,13 @@ def written_here(path: str | Path) -> bool:
             return [profiles.readline().strip() for _ in range(2)][1] == PROFILES_HEADER
     except (OSError, UnicodeDecodeError):
         return False
+
+
+def profiles_are_ours_to_choose(environment: Mapping[str, str]) -> bool:
+    """Whether processes started with ``environment`` may get epc_ros's profiles: Fast DDS is
+    their middleware (rmw_fastrtps, the default), and every profiles file it names is one this
+    module wrote (none named counts)."""
+    if not environment.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp").startswith("rmw_fastrtps"):
+        return False
+    return all(not path or written_here(path)
+               for path in (environment.get(variable) for variable in PROFILES_VARIABLES))

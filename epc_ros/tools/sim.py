@@ -34,7 +34,7 @@ from epc_ros.graph.nodes import (
     params_file_key,
 )
 from epc_ros.tools.child_processes import popen_tied
-from epc_ros.tools.fast_dds import PROFILES_VARIABLES, fast_dds_profiles, written_here
+from epc_ros.tools.fast_dds import fast_dds_profiles, profiles_are_ours_to_choose
 from epc_ros.tools.sim_graph import REALTIME_PRIORITY_NODES, SIM_NODES, START_LAST
 
 __all__ = ["main", "run_scenario", "resolve_scenario"]
@@ -266,9 +266,7 @@ def graph_environment(run_dir: Path, *, realtime: bool = False,
     run on the LOCALHOST range without static peers gets the UDP-loopback profile and the
     SUBNET range it needs (:data:`fast_dds.UDP_LOOPBACK_PROFILE`)."""
     environment = dict(os.environ if base is None else base)
-    rmw = environment.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    named = [environment.get(variable) for variable in PROFILES_VARIABLES]
-    if rmw.startswith("rmw_fastrtps") and all(not path or written_here(path) for path in named):
+    if profiles_are_ours_to_choose(environment):
         udp_loopback = (realtime and not environment.get("ROS_STATIC_PEERS")
                         and environment.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST")
         profiles = run_dir / "fastdds_profiles.xml"
